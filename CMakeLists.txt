@@ -1,0 +1,53 @@
+cmake_minimum_required(VERSION 3.25)
+project(spangle VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(SPANGLE_BUILD_TESTS "Build the test suite" ON)
+option(SPANGLE_BUILD_BENCHMARKS "Build the benchmarks" ON)
+option(SPANGLE_SANITIZE "Build with ASan and UBSan" OFF)
+
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+include(SpangleDependencies)
+
+if(SPANGLE_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# Generated headers: the version and the built-in OCIO config.
+set(SPANGLE_GEN "${CMAKE_CURRENT_BINARY_DIR}/generated")
+configure_file(core/version.h.in "${SPANGLE_GEN}/spangle_version.h" @ONLY)
+file(READ io/ocio/config.ocio SPANGLE_OCIO_CONFIG)
+configure_file(io/ocio/builtin_config.h.in "${SPANGLE_GEN}/spangle_builtin_ocio.h" @ONLY)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS io/ocio/config.ocio)
+
+# The renderer as a library (the CLI, tests and benchmarks link it).
+add_library(spangle_core STATIC
+  core/error.cpp core/params.cpp core/camera.cpp core/stats.cpp core/filter.cpp
+  core/hider.cpp core/render.cpp core/ri.cpp core/cli.cpp
+  dicing/surface.cpp dicing/quadrics.cpp dicing/polygons.cpp dicing/dicer.cpp
+  shading/shader.cpp shading/registry.cpp shading/shading_system.cpp
+  plugins/stdlib/standard_shaders.cpp
+  io/rib_lexer.cpp io/rib_parser.cpp io/color.cpp io/image_output.cpp io/frame_output.cpp)
+target_include_directories(spangle_core PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" "${SPANGLE_GEN}")
+target_compile_options(spangle_core PRIVATE -Wall -Wextra -Wno-unused-parameter)
+target_link_libraries(spangle_core PUBLIC
+  Imath::Imath TBB::tbb OpenImageIO::OpenImageIO OpenColorIO::OpenColorIO OpenEXR::OpenEXR
+  OpenSubdiv::osdCPU CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json Threads::Threads)
+
+add_executable(spangle core/main.cpp)
+target_link_libraries(spangle PRIVATE spangle_core)
+
+install(TARGETS spangle RUNTIME DESTINATION bin)
+
+if(SPANGLE_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,218 @@
+#include "core/cli.h"
+
+#include "core/error.h"
+#include "core/filter.h"
+#include "core/render.h"
+#include "core/ri.h"
+#include "io/color.h"
+#include "io/frame_output.h"
+#include "io/rib_parser.h"
+#include "shading/registry.h"
+#include "shading/shader.h"
+#include "spangle_version.h"
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <unistd.h>
+
+namespace spangle {
+
+namespace {
+
+struct RenderArgs {
+  std::string scene, output, stats, preview;
+  int threads = 0;
+  bool quiet = false, progress = false;
+  std::vector<float> crop;
+};
+
+std::string formatSeconds(double s) {
+  if (s < 60) return fmt::format("{:.1f}s", s);
+  int m = int(s / 60);
+  return fmt::format("{}m{:02d}s", m, int(s - 60 * m));
+}
+
+/// Progress line on a terminal: buckets done, elapsed, remaining.
+struct Progress {
+  bool enabled = false;
+  std::chrono::steady_clock::time_point start = std::chrono::steady_clock::now();
+  std::chrono::steady_clock::time_point last{};
+  int frame = 0;
+  void operator()(int done, int total) {
+    if (!enabled) return;
+    auto now = std::chrono::steady_clock::now();
+    if (done != total && now - last < std::chrono::milliseconds(100)) return;
+    last = now;
+    double el = std::chrono::duration<double>(now - start).count();
+    double eta = done > 0 ? el * double(total - done) / double(done) : 0.0;
+    std::fprintf(stderr, "\rframe %d  [%d/%d buckets] %5.1f%%  elapsed %s  ETA %s   ", frame, done, total,
+                 total ? 100.0 * done / total : 100.0, formatSeconds(el).c_str(), formatSeconds(eta).c_str());
+    if (done == total) std::fprintf(stderr, "\n");
+    std::fflush(stderr);
+  }
+};
+
+/// Parses the whole file once without rendering, so a malformed file fails
+/// before any image is written; returns the number of frames.
+int validate(const std::string& path, Diagnostics& diag) {
+  Diagnostics quiet;
+  quiet.setLevel(Diagnostics::Level::Quiet);
+  RiBuilder ri(quiet, ShaderRegistry::standard(), nullptr);
+  RibParser(ri).parseFile(path);
+  (void)diag;
+  return ri.framesDone();
+}
+
+int doRender(const RenderArgs& a) {
+  Diagnostics diag;
+  if (a.quiet) diag.setLevel(Diagnostics::Level::Error);
+  auto cm = ColorManager::fromEnvironment();
+  const int frames = validate(a.scene, diag);
+  OutputSettings os;
+  os.outputOverride = a.output;
+  os.preview = a.preview;
+  os.sceneFile = a.scene;
+  os.frameCount = frames;
+  nlohmann::json statsFrames = nlohmann::json::array();
+  Progress progress;
+  progress.enabled = a.progress || (!a.quiet && isatty(STDERR_FILENO));
+  RenderSettings rs;
+  rs.threads = a.threads;
+  rs.progress = [&](int d, int t) { progress(d, t); };
+  RiBuilder ri(diag, ShaderRegistry::standard(), [&](Scene& scene) {
+    if (a.crop.size() == 4)
+      for (int i = 0; i < 4; ++i) scene.options.crop[i] = std::clamp(a.crop[size_t(i)], 0.f, 1.f);
+    progress.frame = scene.options.frame;
+    progress.start = std::chrono::steady_clock::now();
+    FrameResult r = renderFrame(scene, rs, diag);
+    auto files = writeFrameImages(scene, r, os, *cm, diag);
+    if (!a.quiet)
+      for (auto& f : files) std::fprintf(stderr, "wrote %s (%.2fs)\n", f.c_str(), r.seconds_total);
+    if (r.stats.nan_replaced)
+      for (auto& [shader, n] : r.stats.nan_by_shader)
+        diag.warn("nan " + shader, fmt::format("shader \"{}\" produced {} non-finite values; replaced", shader, n));
+    if (r.stats.fragments_dropped)
+      diag.warn("fragments dropped", fmt::format("{} transparent fragments dropped at the per-sample limit",
+                                                 r.stats.fragments_dropped));
+    statsFrames.push_back(frameStatsJson(scene, r));
+  });
+  RibParser(ri).parseFile(a.scene);
+  if (!a.stats.empty()) {
+    nlohmann::json j;
+    j["spangle"] = kVersion;
+    j["scene"] = a.scene;
+    j["threads"] = a.threads;
+    j["frames"] = statsFrames;
+    j["warnings"] = diag.counts();
+    std::ofstream out(a.stats);
+    if (!out) throw RenderError("cannot write stats file " + a.stats);
+    out << j.dump(2) << "\n";
+  }
+  diag.printSummary();
+  return kExitOk;
+}
+
+int doInfo(const std::string& path, bool json) {
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Error);
+  nlohmann::json frames = nlohmann::json::array();
+  RiBuilder ri(diag, ShaderRegistry::standard(), [&](Scene& s) {
+    const Options& o = s.options;
+    nlohmann::json f;
+    f["frame"] = o.frame;
+    f["format"] = {o.xres, o.yres};
+    f["projection"] = o.projection == Projection::Perspective ? "perspective" : "orthographic";
+    if (o.projection == Projection::Perspective) f["fov"] = o.fov;
+    f["pixel_samples"] = {o.pixelSamplesX, o.pixelSamplesY};
+    f["filter"] = {{"type", filterName(o.filter.type)}, {"width", {o.filter.xwidth, o.filter.ywidth}}};
+    nlohmann::json d = nlohmann::json::array();
+    for (auto& x : o.displays) d.push_back({{"name", x.name}, {"type", x.type}, {"mode", x.mode}});
+    f["displays"] = d;
+    f["primitives"] = s.requestCounts;
+    f["surfaces"] = s.surfaces.size();
+    f["shaders"] = s.shadersNamed;
+    frames.push_back(f);
+  });
+  RibParser(ri).parseFile(path);
+  if (json) {
+    std::printf("%s\n", nlohmann::json{{"scene", path}, {"frames", frames}}.dump(2).c_str());
+    return kExitOk;
+  }
+  std::printf("scene: %s\nframes: %zu\n", path.c_str(), frames.size());
+  for (auto& f : frames) {
+    std::printf("frame %d: %dx%d %s", f["frame"].get<int>(), f["format"][0].get<int>(), f["format"][1].get<int>(),
+                f["projection"].get<std::string>().c_str());
+    if (f.contains("fov")) std::printf(" fov %g", f["fov"].get<double>());
+    std::printf(", pixel samples %dx%d, filter %s %gx%g\n", f["pixel_samples"][0].get<int>(),
+                f["pixel_samples"][1].get<int>(), f["filter"]["type"].get<std::string>().c_str(),
+                f["filter"]["width"][0].get<double>(), f["filter"]["width"][1].get<double>());
+    for (auto& d : f["displays"])
+      std::printf("  display %s (%s, %s)\n", d["name"].get<std::string>().c_str(),
+                  d["type"].get<std::string>().c_str(), d["mode"].get<std::string>().c_str());
+    std::printf("  primitives:");
+    for (auto& [k, v] : f["primitives"].items()) std::printf(" %s %d", k.c_str(), v.get<int>());
+    std::printf(" (%zu surfaces)\n  shaders:", f["surfaces"].get<size_t>());
+    for (auto& sh : f["shaders"]) std::printf(" %s;", sh.get<std::string>().c_str());
+    std::printf("\n");
+  }
+  return kExitOk;
+}
+
+}  // namespace
+
+int runCli(int argc, char** argv) {
+  CLI::App app{"spangle: a REYES renderer for RIB scenes", "spangle"};
+  app.set_version_flag("--version", std::string("spangle ") + kVersion);
+  app.require_subcommand(1);
+
+  RenderArgs ra;
+  auto* render = app.add_subcommand("render", "Render a RIB scene to images");
+  render->add_option("scene", ra.scene, "RIB scene file")->required();
+  render->add_option("-o,--output", ra.output,
+                     "Output image (replaces the first Display; '#' runs become the frame number)");
+  render->add_option("--threads", ra.threads, "Worker threads (0: all cores)")->check(CLI::Range(0, 1024));
+  render->add_option("--stats", ra.stats, "Write per-frame stats as JSON to this file");
+  render->add_option("--preview", ra.preview, "Also write an sRGB PNG preview through the OCIO view");
+  render->add_option("--crop", ra.crop, "Render only a crop window: xmin xmax ymin ymax (0..1)")
+      ->expected(4)
+      ->group("Debugging");
+  render->add_flag("-q,--quiet", ra.quiet, "Only errors on stderr");
+  render->add_flag("--progress", ra.progress, "Print progress even when stderr is not a terminal");
+
+  std::string infoScene;
+  bool infoJson = false;
+  auto* info = app.add_subcommand("info", "Summarize a RIB scene: frames, options, primitives, shaders");
+  info->add_option("scene", infoScene, "RIB scene file")->required();
+  info->add_flag("--json", infoJson, "Print JSON");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    int code = app.exit(e);
+    return code == 0 ? kExitOk : kExitSceneError;
+  }
+  try {
+    if (*render) return doRender(ra);
+    if (*info) return doInfo(infoScene, infoJson);
+  } catch (const SceneError& e) {
+    std::fprintf(stderr, "%s\n", e.what());
+    return kExitSceneError;
+  } catch (const RenderError& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return kExitRenderFailure;
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "error: out of memory\n");
+    return kExitRenderFailure;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return kExitRenderFailure;
+  }
+  return kExitOk;
+}
+
+}  // namespace spangle

@@ -1,0 +1,60 @@
+#include "core/error.h"
+
+#include <cstdio>
+
+namespace spangle {
+
+std::string FileLoc::str() const {
+  if (!valid()) return file.empty() ? std::string("<unknown>") : file;
+  return file + ":" + std::to_string(line) + ":" + std::to_string(column);
+}
+
+SceneError::SceneError(FileLoc loc, const std::string& msg)
+    : std::runtime_error(loc.str() + ": error: " + msg), loc_(std::move(loc)), msg_(msg) {}
+
+void Diagnostics::warn(const std::string& key, const FileLoc& loc, const std::string& msg) {
+  std::lock_guard<std::mutex> lock(mu_);
+  int n = ++counts_[key];
+  if (n > kMaxRepeats) return;
+  std::string text = (loc.valid() || !loc.file.empty() ? loc.str() + ": " : std::string()) +
+                     "warning: " + msg;
+  if (messages_.size() < 10000) messages_.push_back(text);
+  if (level_ >= Level::Warning) std::fprintf(stderr, "%s\n", text.c_str());
+}
+
+void Diagnostics::info(const std::string& msg) {
+  if (level_ >= Level::Info) std::fprintf(stderr, "%s\n", msg.c_str());
+}
+
+int Diagnostics::count(const std::string& key) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = counts_.find(key);
+  return it == counts_.end() ? 0 : it->second;
+}
+
+int Diagnostics::totalWarnings() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  int t = 0;
+  for (auto& [k, n] : counts_) t += n;
+  return t;
+}
+
+void Diagnostics::printSummary() const {
+  if (level_ < Level::Warning) return;
+  std::lock_guard<std::mutex> lock(mu_);
+  for (auto& [k, n] : counts_)
+    if (n > kMaxRepeats)
+      std::fprintf(stderr, "warning: %d more of \"%s\" not shown\n", n - kMaxRepeats, k.c_str());
+}
+
+std::map<std::string, int> Diagnostics::counts() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return counts_;
+}
+
+std::vector<std::string> Diagnostics::messages() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return messages_;
+}
+
+}  // namespace spangle

@@ -1,0 +1,71 @@
+#pragma once
+/// \file
+/// Scene locations, scene errors and the warning sink.
+
+#include <map>
+#include <mutex>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace spangle {
+
+/// Where something was written in a scene file.
+struct FileLoc {
+  std::string file;
+  int line = 0;
+  int column = 0;
+  std::string str() const;  ///< "file:line:col"
+  bool valid() const { return line > 0; }
+};
+
+/// An error in the scene description: reported with its location, exit code 2.
+class SceneError : public std::runtime_error {
+ public:
+  SceneError(FileLoc loc, const std::string& msg);
+  const FileLoc& loc() const { return loc_; }
+  const std::string& message() const { return msg_; }
+
+ private:
+  FileLoc loc_;
+  std::string msg_;
+};
+
+/// A failure while rendering (I/O, resources): exit code 1.
+class RenderError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Collects warnings. A warning with the same key is printed a few times, then
+/// only counted; the summary says how many were suppressed. Thread-safe.
+class Diagnostics {
+ public:
+  enum class Level { Quiet, Error, Warning, Info, Debug };
+
+  void setLevel(Level l) { level_ = l; }
+  Level level() const { return level_; }
+  /// `key` groups repeats (e.g. "unknown request Patch").
+  void warn(const std::string& key, const FileLoc& loc, const std::string& msg);
+  void warn(const std::string& key, const std::string& msg) { warn(key, FileLoc{}, msg); }
+  void info(const std::string& msg);
+  /// Number of warnings ever issued with `key` (including suppressed ones).
+  int count(const std::string& key) const;
+  int totalWarnings() const;
+  /// Prints "N more warnings of ..." lines for suppressed repeats.
+  void printSummary() const;
+  /// Every (key, count), for the stats.
+  std::map<std::string, int> counts() const;
+  /// Messages retained (for tests).
+  std::vector<std::string> messages() const;
+
+  static constexpr int kMaxRepeats = 3;
+
+ private:
+  mutable std::mutex mu_;
+  std::map<std::string, int> counts_;
+  std::vector<std::string> messages_;
+  Level level_ = Level::Warning;
+};
+
+}  // namespace spangle

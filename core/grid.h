@@ -1,0 +1,48 @@
+#pragma once
+/// \file
+/// A grid of micropolygons in structure-of-arrays form: what dicing makes,
+/// shading fills in and the hider rasterizes. (nu x nv) micropolygons, so
+/// (nu+1) x (nv+1) vertices, row-major with u fastest.
+
+#include "core/math.h"
+
+#include <vector>
+
+namespace spangle {
+
+/// Optional per-sample trimming of a grid: a sample is kept only if its
+/// interpolated (u, v) is inside (used by concave and holed polygons,
+/// even-odd rule). Implementations must be thread-safe (const).
+class Trim {
+ public:
+  virtual ~Trim() = default;
+  virtual bool inside(float u, float v) const = 0;
+};
+
+struct Grid {
+  int nu = 0, nv = 0;
+  /// Vertex arrays: camera space positions and derivatives.
+  std::vector<V3f> P, N, Ng, dPdu, dPdv, I;
+  std::vector<float> u, v, s, t;
+  std::vector<C3f> Cs, Os, Ci, Oi;
+  float du = 0.f, dv = 0.f;  ///< parametric step between vertices
+  const Trim* trim = nullptr;
+  /// Front-facing micropolygons have positive raster area when false.
+  bool flipFacing = false;
+  bool twoSided = true;
+  bool matte = false;
+
+  int verts() const { return (nu + 1) * (nv + 1); }
+  int idx(int i, int j) const { return j * (nu + 1) + i; }
+  void resize(int nu_, int nv_) {
+    nu = nu_;
+    nv = nv_;
+    size_t n = size_t(verts());
+    for (auto* a : {&P, &N, &Ng, &dPdu, &dPdv, &I}) a->resize(n);
+    for (auto* a : {&u, &v, &s, &t}) a->resize(n);
+    for (auto* a : {&Cs, &Os, &Ci, &Oi}) a->resize(n);
+  }
+  size_t bytes() const { return size_t(verts()) * (6 * sizeof(V3f) + 4 * sizeof(float) + 4 * sizeof(C3f)); }
+};
+
+}  // namespace spangle

@@ -1,0 +1,323 @@
+#include "core/hider.h"
+
+#include "core/filter.h"
+
+#include <cstring>
+#include <limits>
+
+namespace spangle {
+
+namespace {
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+inline uint32_t mix32(uint32_t h) {
+  // A 32-bit finalizer (after Murmur3's fmix32).
+  h ^= h >> 16;
+  h *= 0x85ebca6bu;
+  h ^= h >> 13;
+  h *= 0xc2b2ae35u;
+  h ^= h >> 16;
+  return h;
+}
+
+inline bool owns(const int64_t* a, const int64_t* b) {
+  // Tie rule for a sample exactly on edge a->b: antisymmetric, so exactly one
+  // of two triangles sharing the edge (in opposite directions) takes it.
+  int64_t dy = b[1] - a[1], dx = b[0] - a[0];
+  return dy > 0 || (dy == 0 && dx < 0);
+}
+
+inline int64_t edge(const int64_t* a, const int64_t* b, int64_t px, int64_t py) {
+  return (b[0] - a[0]) * (py - a[1]) - (b[1] - a[1]) * (px - a[0]);
+}
+
+}  // namespace
+
+V2f sampleJitter(int px, int py, int i, int j, uint32_t seed) {
+  uint32_t h = mix32(uint32_t(px) * 0x9e3779b1u ^ mix32(uint32_t(py) + 0x7f4a7c15u));
+  h = mix32(h ^ (uint32_t(i) * 0x632be5abu) ^ (uint32_t(j) << 16) ^ seed * 0x85157af5u);
+  uint32_t h2 = mix32(h + 0x68e31da4u);
+  return V2f(float(h >> 8) * (1.f / 16777216.f), float(h2 >> 8) * (1.f / 16777216.f));
+}
+
+BucketHider::BucketHider(const Options& o, const Camera& cam) : opts_(o), cam_(cam) {
+  nx_ = o.pixelSamplesX;
+  ny_ = o.pixelSamplesY;
+  ns_ = nx_ * ny_;
+  margin_x_ = filterMargin(o.filter.xwidth);
+  margin_y_ = filterMargin(o.filter.ywidth);
+}
+
+void BucketHider::begin(int x0, int y0, int x1, int y1) {
+  bx0_ = x0, by0_ = y0, bx1_ = x1, by1_ = y1;
+  rx0_ = x0 - margin_x_;
+  ry0_ = y0 - margin_y_;
+  rw_ = (x1 - x0) + 2 * margin_x_;
+  rh_ = (y1 - y0) + 2 * margin_y_;
+  size_t n = size_t(rw_) * size_t(rh_) * size_t(ns_);
+  sx_.resize(n);
+  sy_.resize(n);
+  z_.assign(n, kInf);
+  col_.assign(n, C3f(0.f));
+  alpha_.assign(n, 0.f);
+  head_.clear();
+  frags_.clear();
+  maxZDirty_ = true;
+  const uint32_t seed = opts_.seed * 7919u + uint32_t(opts_.frame);
+  size_t s = 0;
+  for (int py = ry0_; py < ry0_ + rh_; ++py)
+    for (int px = rx0_; px < rx0_ + rw_; ++px)
+      for (int j = 0; j < ny_; ++j)
+        for (int i = 0; i < nx_; ++i, ++s) {
+          V2f jt = opts_.jitter ? sampleJitter(px, py, i, j, seed) : V2f(0.5f, 0.5f);
+          int ox = std::min(int((float(i) + jt.x) * float(kSub) / float(nx_)), kSub - 1);
+          int oy = std::min(int((float(j) + jt.y) * float(kSub) / float(ny_)), kSub - 1);
+          sx_[s] = px * kSub + ox;
+          sy_[s] = py * kSub + oy;
+        }
+}
+
+Box2f BucketHider::sampleRegion() const {
+  return Box2f(V2f(float(rx0_), float(ry0_)), V2f(float(rx0_ + rw_), float(ry0_ + rh_)));
+}
+
+float BucketHider::maxOpaqueDepth() {
+  if (maxZDirty_) {
+    float m = 0.f;
+    for (float z : z_) m = std::max(m, z);
+    maxZ_ = m;
+    maxZDirty_ = false;
+  }
+  return maxZ_;
+}
+
+size_t BucketHider::bytes() const {
+  return sx_.capacity() * 8 + z_.capacity() * 4 + col_.capacity() * sizeof(C3f) + alpha_.capacity() * 4 +
+         head_.capacity() * 4 + frags_.capacity() * sizeof(Frag) + fx_.capacity() * sizeof(FxVert) +
+         rz_.capacity() * 4 + resolved_.capacity() * sizeof(C3f) + resolvedA_.capacity() * 4;
+}
+
+void BucketHider::hide(const Grid& g, bool smooth, Stats& st) {
+  smooth_ = smooth;
+  const size_t n = size_t(g.verts());
+  fx_.resize(n);
+  rz_.resize(n);
+  constexpr float lim = float(1 << 20);
+  for (size_t k = 0; k < n; ++k) {
+    const V3f& P = g.P[k];
+    V3f r = (cam_.perspective() && P.z <= 0.f) ? V3f(0.f, 0.f, P.z) : cam_.toRaster(P);
+    float x = std::clamp(std::isfinite(r.x) ? r.x : 0.f, -lim, lim);
+    float y = std::clamp(std::isfinite(r.y) ? r.y : 0.f, -lim, lim);
+    fx_[k] = FxVert{{int64_t(std::llround(double(x) * kSub)), int64_t(std::llround(double(y) * kSub))}};
+    rz_[k] = P.z;
+  }
+  const bool perspective = cam_.perspective();
+  for (int j = 0; j < g.nv; ++j)
+    for (int i = 0; i < g.nu; ++i) {
+      int a = g.idx(i, j), b = g.idx(i + 1, j), c = g.idx(i + 1, j + 1), d = g.idx(i, j + 1);
+      if (perspective && (g.P[size_t(a)].z <= 0.f || g.P[size_t(b)].z <= 0.f || g.P[size_t(c)].z <= 0.f ||
+                          g.P[size_t(d)].z <= 0.f))
+        continue;  // behind the eye: never projected (pieces are eye-split before this)
+      C3f fc, fo;
+      if (!smooth) {
+        fc = (g.Ci[size_t(a)] + g.Ci[size_t(b)] + g.Ci[size_t(c)] + g.Ci[size_t(d)]) * 0.25f;
+        fo = (g.Oi[size_t(a)] + g.Oi[size_t(b)] + g.Oi[size_t(c)] + g.Oi[size_t(d)]) * 0.25f;
+      }
+      triangle(g, a, b, c, smooth ? nullptr : &fc, smooth ? nullptr : &fo, st);
+      triangle(g, a, c, d, smooth ? nullptr : &fc, smooth ? nullptr : &fo, st);
+    }
+}
+
+void BucketHider::triangle(const Grid& g, int ia, int ib, int ic, const C3f* flatC, const C3f* flatO,
+                           Stats& st) {
+  const int64_t* A = fx_[size_t(ia)].p;
+  const int64_t* B = fx_[size_t(ib)].p;
+  const int64_t* C = fx_[size_t(ic)].p;
+  int64_t area = edge(A, B, C[0], C[1]);
+  if (area == 0) return;  // degenerate: covers no sample
+  // Front-facing micropolygons have positive raster area (y down) unless the
+  // surface's normals are flipped.
+  bool front = (area > 0) != g.flipFacing;
+  if (!g.twoSided && !front) {
+    ++st.culled_backface_micropolygons;
+    return;
+  }
+  if (area < 0) {
+    std::swap(B, C);
+    std::swap(ib, ic);
+    area = -area;
+  }
+  int64_t minX = std::min({A[0], B[0], C[0]}), maxX = std::max({A[0], B[0], C[0]});
+  int64_t minY = std::min({A[1], B[1], C[1]}), maxY = std::max({A[1], B[1], C[1]});
+  const int64_t rX0 = int64_t(rx0_) * kSub, rX1 = int64_t(rx0_ + rw_) * kSub;
+  const int64_t rY0 = int64_t(ry0_) * kSub, rY1 = int64_t(ry0_ + rh_) * kSub;
+  if (maxX < rX0 || minX >= rX1 || maxY < rY0 || minY >= rY1) return;
+
+  const bool ownA = owns(B, C), ownB = owns(C, A), ownC = owns(A, B);  // edge opposite each vertex
+  const double invArea = 1.0 / double(area);
+  const float za = rz_[size_t(ia)], zb = rz_[size_t(ib)], zc = rz_[size_t(ic)];
+  const float nearZ = cam_.nearClip(), farZ = cam_.farClip();
+  const int64_t* V[3] = {A, B, C};
+
+  int py0 = int(std::max(minY, rY0) >> kSubBits), py1 = int(std::min(maxY, rY1 - 1) >> kSubBits);
+  for (int py = py0; py <= py1; ++py) {
+    for (int j = 0; j < ny_; ++j) {
+      // Stratum band of this sample row, fixed point [yb0, yb1).
+      int64_t yb0 = int64_t(py) * kSub + (int64_t(j) * kSub) / ny_;
+      int64_t yb1 = int64_t(py) * kSub + (int64_t(j + 1) * kSub) / ny_;
+      if (yb1 <= minY || yb0 > maxY) continue;
+      // Span of the triangle within the band: from vertices inside it and
+      // edge crossings of its top and bottom.
+      double xl = 1e300, xr = -1e300;
+      for (int e = 0; e < 3; ++e) {
+        const int64_t* p = V[e];
+        const int64_t* q = V[(e + 1) % 3];
+        if (p[1] >= yb0 && p[1] <= yb1) xl = std::min(xl, double(p[0])), xr = std::max(xr, double(p[0]));
+        if (p[1] != q[1]) {
+          for (int64_t yy : {yb0, yb1}) {
+            if ((p[1] - yy) * (q[1] - yy) <= 0) {
+              double x = double(p[0]) + double(yy - p[1]) * double(q[0] - p[0]) / double(q[1] - p[1]);
+              xl = std::min(xl, x);
+              xr = std::max(xr, x);
+            }
+          }
+        }
+      }
+      if (xl > xr) continue;
+      int64_t sx0 = std::max(int64_t(std::floor(xl)) - 1, rX0);
+      int64_t sx1 = std::min(int64_t(std::ceil(xr)) + 1, rX1 - 1);
+      if (sx0 > sx1) continue;
+      int px0 = int(sx0 >> kSubBits), px1 = int(sx1 >> kSubBits);
+      for (int px = px0; px <= px1; ++px) {
+        int base = (((py - ry0_) * rw_) + (px - rx0_)) * ns_ + j * nx_;
+        for (int i = 0; i < nx_; ++i) {
+          int s = base + i;
+          int64_t X = sx_[size_t(s)], Y = sy_[size_t(s)];
+          if (X < sx0 || X > sx1) continue;
+          ++st.samples_tested;
+          int64_t w0 = edge(B, C, X, Y);
+          if (w0 < 0 || (w0 == 0 && !ownA)) continue;
+          int64_t w1 = edge(C, A, X, Y);
+          if (w1 < 0 || (w1 == 0 && !ownB)) continue;
+          int64_t w2 = edge(A, B, X, Y);
+          if (w2 < 0 || (w2 == 0 && !ownC)) continue;
+          float l0 = float(double(w0) * invArea), l1 = float(double(w1) * invArea), l2 = 1.f - l0 - l1;
+          float z = za * l0 + zb * l1 + zc * l2;
+          if (!(z >= nearZ && z <= farZ)) continue;
+          if (g.trim) {
+            float u = g.u[size_t(ia)] * l0 + g.u[size_t(ib)] * l1 + g.u[size_t(ic)] * l2;
+            float v = g.v[size_t(ia)] * l0 + g.v[size_t(ib)] * l1 + g.v[size_t(ic)] * l2;
+            if (!g.trim->inside(u, v)) {
+              ++st.samples_trimmed;
+              continue;
+            }
+          }
+          ++st.samples_hit;
+          if (flatC) {
+            store(s, z, *flatC, *flatO, g.matte, st);
+          } else {
+            C3f c = g.Ci[size_t(ia)] * l0 + g.Ci[size_t(ib)] * l1 + g.Ci[size_t(ic)] * l2;
+            C3f o = g.Oi[size_t(ia)] * l0 + g.Oi[size_t(ib)] * l1 + g.Oi[size_t(ic)] * l2;
+            store(s, z, c, o, g.matte, st);
+          }
+        }
+      }
+    }
+  }
+}
+
+void BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, Stats& st) {
+  float& zs = z_[size_t(s)];
+  if (!(z < zs)) return;
+  if (std::min({o.x, o.y, o.z}) >= 0.9999f) {
+    zs = z;
+    col_[size_t(s)] = c;
+    alpha_[size_t(s)] = matte ? 0.f : 1.f;
+    maxZDirty_ = true;
+    return;
+  }
+  if (matte) return;  // a transparent matte hides nothing and shows nothing
+  if (head_.empty()) head_.assign(z_.size(), -1);
+  // Insert sorted by depth (stable: after equal depths), bounded length.
+  int32_t* link = &head_[size_t(s)];
+  int len = 0;
+  while (*link >= 0 && frags_[size_t(*link)].z <= z) {
+    link = &frags_[size_t(*link)].next;
+    ++len;
+  }
+  if (len >= opts_.limits.maxFragments) {
+    ++st.fragments_dropped;
+    return;
+  }
+  frags_.push_back(Frag{z, c, o, *link});
+  *link = int32_t(frags_.size() - 1);
+  ++st.fragments;
+  // Drop the farthest fragment if the list grew past its bound.
+  int count = 0;
+  int32_t* walk = &head_[size_t(s)];
+  while (*walk >= 0) {
+    if (++count > opts_.limits.maxFragments) {
+      *walk = -1;
+      ++st.fragments_dropped;
+      break;
+    }
+    walk = &frags_[size_t(*walk)].next;
+  }
+}
+
+void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
+  const size_t n = z_.size();
+  resolved_.resize(n);
+  resolvedA_.resize(n);
+  const float thr = opts_.limits.opacityThreshold;
+  for (size_t s = 0; s < n; ++s) {
+    C3f c(0.f), o(0.f);
+    if (!head_.empty()) {
+      for (int32_t f = head_[s]; f >= 0; f = frags_[size_t(f)].next) {
+        const Frag& fr = frags_[size_t(f)];
+        if (!(fr.z < z_[s])) break;
+        c += (C3f(1.f) - o) * fr.c;
+        o += (C3f(1.f) - o) * fr.o;
+        if (std::min({o.x, o.y, o.z}) >= thr) break;
+      }
+    }
+    if (z_[s] < kInf && std::min({o.x, o.y, o.z}) < thr) {
+      c += (C3f(1.f) - o) * col_[s];
+      o += (C3f(1.f) - o) * alpha_[s];
+    }
+    resolved_[s] = c;
+    resolvedA_[s] = (o.x + o.y + o.z) * (1.f / 3.f);
+  }
+  // Pixel filter over the samples around each pixel centre.
+  const FilterSpec& f = opts_.filter;
+  const float inv = 1.f / float(kSub);
+  for (int py = by0_; py < by1_; ++py)
+    for (int px = bx0_; px < bx1_; ++px) {
+      float cx = float(px) + 0.5f, cy = float(py) + 0.5f;
+      double acc[4] = {0, 0, 0, 0}, wsum = 0;
+      float zmin = kInf;
+      for (int qy = py - margin_y_; qy <= py + margin_y_; ++qy)
+        for (int qx = px - margin_x_; qx <= px + margin_x_; ++qx) {
+          int base = (((qy - ry0_) * rw_) + (qx - rx0_)) * ns_;
+          for (int k = 0; k < ns_; ++k) {
+            size_t s = size_t(base + k);
+            float w = filterWeight(f, float(sx_[s]) * inv - cx, float(sy_[s]) * inv - cy);
+            if (qx == px && qy == py) zmin = std::min(zmin, z_[s]);
+            if (w == 0.f) continue;
+            acc[0] += double(w) * resolved_[s].x;
+            acc[1] += double(w) * resolved_[s].y;
+            acc[2] += double(w) * resolved_[s].z;
+            acc[3] += double(w) * resolvedA_[s];
+            wsum += w;
+          }
+        }
+      float* out = &fb.rgba[(size_t(py) * size_t(fb.width) + size_t(px)) * 4];
+      double k = wsum != 0 ? 1.0 / wsum : 0.0;
+      for (int ch = 0; ch < 4; ++ch) out[ch] = float(acc[ch] * k);
+      fb.z[size_t(py) * size_t(fb.width) + size_t(px)] = zmin;
+    }
+  ++st.buckets;
+}
+
+}  // namespace spangle

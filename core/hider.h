@@ -1,0 +1,90 @@
+#pragma once
+/// \file
+/// The hider: scanline rasterization of a grid's micropolygons at sample
+/// resolution into a bucket's A-buffer, then resolve and pixel filtering.
+///
+/// Sample positions are stratified and jittered by a hash of (pixel, sample,
+/// seed) and snapped, like micropolygon vertices, to a fixed-point grid of
+/// 1/256 pixel. Each micropolygon is two triangles sharing the (00, 11)
+/// diagonal; for each sample row (stratum band) a triangle crosses, the span
+/// between its edges is found and walked, and each sample in it gets an exact
+/// integer edge test with a top-left tie rule, so micropolygons that share an
+/// edge cover every sample exactly once (DESIGN: Watertight).
+///
+/// Opaque fragments go to a per-sample z-buffer (the fast path: no lists);
+/// transparent ones to per-sample fragment lists, sorted by depth, allocated
+/// only when a transparent fragment arrives (DESIGN: model only what the
+/// scene needs). Resolve composites lists front to back over the opaque
+/// sample.
+
+#include "core/grid.h"
+#include "core/options.h"
+#include "core/stats.h"
+
+#include <cstdint>
+#include <vector>
+
+namespace spangle {
+
+struct FrameBuffer {
+  int width = 0, height = 0;
+  std::vector<float> rgba;  ///< premultiplied, scene-linear
+  std::vector<float> z;     ///< nearest opaque camera depth, +inf where empty
+};
+
+/// Jitter in [0,1)^2 of sample (i, j) of pixel (px, py): a pure hash.
+V2f sampleJitter(int px, int py, int i, int j, uint32_t seed);
+
+class BucketHider {
+ public:
+  static constexpr int kSubBits = 8;
+  static constexpr int kSub = 1 << kSubBits;
+
+  BucketHider(const Options& o, const Camera& cam);
+  /// Starts a bucket covering pixels [x0,x1) x [y0,y1).
+  void begin(int x0, int y0, int x1, int y1);
+  /// Raster rectangle holding every sample of the bucket (with filter margin).
+  Box2f sampleRegion() const;
+  /// The farthest opaque depth over the bucket's samples; +inf while any
+  /// sample has no opaque fragment. Used for occlusion culling.
+  float maxOpaqueDepth();
+  /// Rasterizes every micropolygon of a shaded grid.
+  void hide(const Grid& g, bool smooth, Stats& st);
+  /// Resolves samples and filters them into fb's pixels of this bucket.
+  void resolve(FrameBuffer& fb, Stats& st);
+  size_t bytes() const;
+
+ private:
+  struct Frag {
+    float z;
+    C3f c, o;
+    int32_t next;
+  };
+  struct FxVert {
+    int64_t p[2];  // fixed-point raster x, y
+  };
+  void triangle(const Grid& g, int a, int b, int c, const C3f* flatC, const C3f* flatO, Stats& st);
+  void store(int s, float z, const C3f& c, const C3f& o, bool matte, Stats& st);
+
+  const Options& opts_;
+  const Camera& cam_;
+  int nx_, ny_, ns_, margin_x_, margin_y_;
+  int bx0_ = 0, by0_ = 0, bx1_ = 0, by1_ = 0;  // bucket pixels
+  int rx0_ = 0, ry0_ = 0, rw_ = 0, rh_ = 0;    // sample region pixels
+  std::vector<int32_t> sx_, sy_;              // fixed-point sample positions
+  std::vector<float> z_;
+  std::vector<C3f> col_;
+  std::vector<float> alpha_;
+  std::vector<int32_t> head_;  // transparent lists, empty until needed
+  std::vector<Frag> frags_;
+  float maxZ_ = 0;
+  bool maxZDirty_ = true;
+  // Per-grid scratch: fixed-point raster vertices and depths.
+  std::vector<FxVert> fx_;
+  std::vector<float> rz_;
+  std::vector<C3f> resolved_;
+  std::vector<float> resolvedA_;
+  bool smooth_ = false;
+};
+
+}  // namespace spangle

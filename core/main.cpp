@@ -1,0 +1,3 @@
+#include "core/cli.h"
+
+int main(int argc, char** argv) { return spangle::runCli(argc, argv); }

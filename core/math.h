@@ -1,0 +1,64 @@
+#pragma once
+/// \file
+/// Math types of spangle: Imath's, with a few helpers. Transforms are composed
+/// in double (M44d) and geometry is moved to camera space before dicing.
+
+#include <Imath/ImathBox.h>
+#include <Imath/ImathColor.h>
+#include <Imath/ImathMatrix.h>
+#include <Imath/ImathVec.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace spangle {
+
+using V2f = Imath::V2f;
+using V3f = Imath::V3f;
+using V3d = Imath::V3d;
+using M44d = Imath::M44d;
+using M44f = Imath::M44f;
+using Box2f = Imath::Box2f;
+using Box3f = Imath::Box3f;
+using C3f = Imath::C3f;
+
+constexpr double kPi = 3.14159265358979323846;
+
+inline double radians(double deg) { return deg * (kPi / 180.0); }
+
+/// Point transform (row vectors, as RIB and Imath).
+inline V3f xformPoint(const M44d& m, const V3f& p) {
+  V3d q;
+  m.multVecMatrix(V3d(p.x, p.y, p.z), q);
+  return V3f(float(q.x), float(q.y), float(q.z));
+}
+/// Direction transform (no translation).
+inline V3f xformVector(const M44d& m, const V3f& v) {
+  V3d q;
+  m.multDirMatrix(V3d(v.x, v.y, v.z), q);
+  return V3f(float(q.x), float(q.y), float(q.z));
+}
+/// Normal transform: by the inverse transpose, given the inverse.
+inline V3f xformNormal(const M44d& inverse, const V3f& n) {
+  const M44d& m = inverse;
+  double x = m[0][0] * n.x + m[0][1] * n.y + m[0][2] * n.z;
+  double y = m[1][0] * n.x + m[1][1] * n.y + m[1][2] * n.z;
+  double z = m[2][0] * n.x + m[2][1] * n.y + m[2][2] * n.z;
+  return V3f(float(x), float(y), float(z));
+}
+
+inline bool isFinite(const V3f& v) {
+  return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
+}
+inline bool isFinite(const C3f& v) {
+  return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
+}
+
+/// Unit vector, or `fallback` when v is (nearly) zero or not finite.
+inline V3f normalizeOr(const V3f& v, const V3f& fallback) {
+  float l2 = v.length2();
+  if (!(l2 > 1e-30f) || !std::isfinite(l2)) return fallback;
+  return v / std::sqrt(l2);
+}
+
+}  // namespace spangle

@@ -1,0 +1,111 @@
+#pragma once
+/// \file
+/// Frame options (camera, format, sampling, filter, displays, limits) and the
+/// camera that projects camera space to raster space.
+
+#include "core/math.h"
+#include "core/params.h"
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace spangle {
+
+enum class Projection { Orthographic, Perspective };
+
+enum class FilterType { Box, Triangle, Gaussian, CatmullRom, SeparableCatmullRom, Sinc, BlackmanHarris };
+
+struct FilterSpec {
+  FilterType type = FilterType::Gaussian;  // RenderMan's default: gaussian 2 2
+  float xwidth = 2.f, ywidth = 2.f;
+};
+
+/// A Display request: where and how an image is written.
+struct Display {
+  std::string name;   ///< file name
+  std::string type;   ///< "openexr", "exr", "file", "png", ...
+  std::string mode;   ///< "rgb", "rgba", "rgbaz", "z"
+  bool halfFloat = true;  ///< EXR pixel type: half unless "float" requested
+  FileLoc loc;
+};
+
+/// Hard limits that bound input-driven work (DESIGN: Bounded).
+struct Limits {
+  int gridSize = 256;         ///< micropolygons per grid, at most
+  int bucketSize = 16;        ///< pixels per bucket side
+  int eyeSplits = 10;         ///< split depth for pieces crossing the eye plane
+  int maxSplitDepth = 24;     ///< split depth of any piece
+  int maxDiceRate = 1 << 14;  ///< micropolygons along one parametric direction
+  int maxFragments = 64;      ///< transparent fragments kept per sample
+  float opacityThreshold = 0.996f;
+  static constexpr int kMaxResolution = 16384;
+  static constexpr int kMaxPixelSamples = 32;
+};
+
+struct Options {
+  int xres = 640, yres = 480;
+  float pixelAspect = 1.f;
+  std::optional<float> frameAspect;
+  std::optional<Box2f> screenWindow;  ///< min=(left,bottom), max=(right,top)
+  float crop[4] = {0.f, 1.f, 0.f, 1.f};  ///< xmin xmax ymin ymax (NDC)
+  Projection projection = Projection::Orthographic;
+  float fov = 90.f;
+  float nearClip = 1e-5f, farClip = 1e30f;
+  int pixelSamplesX = 2, pixelSamplesY = 2;
+  FilterSpec filter;
+  std::vector<Display> displays;
+  std::string hider = "hidden";
+  int frame = 0;           ///< FrameBegin number
+  uint32_t seed = 0;       ///< sample jitter seed (mixed with frame)
+  bool jitter = true;
+  Limits limits;
+  M44d worldToCamera;      ///< identity by default
+};
+
+/// Camera derived from the options: camera space -> screen -> raster.
+/// Camera space is RenderMan's: x right, y up, z into the screen.
+class Camera {
+ public:
+  explicit Camera(const Options& o);
+
+  /// Raster x, y (pixels, y down) and camera-space depth z. For perspective,
+  /// requires p.z > 0.
+  V3f toRaster(const V3f& p) const {
+    float sx = p.x, sy = p.y;
+    if (persp_) {
+      float iz = 1.f / p.z;
+      sx *= iz * invTan_;
+      sy *= iz * invTan_;
+    }
+    return V3f((sx - left_) * sxScale_, (top_ - sy) * syScale_, p.z);
+  }
+  bool perspective() const { return persp_; }
+  float nearClip() const { return near_; }
+  float farClip() const { return far_; }
+  int xres() const { return xres_; }
+  int yres() const { return yres_; }
+  /// Pixel rectangle to render (crop window), [x0,x1) x [y0,y1).
+  int cropX0, cropX1, cropY0, cropY1;
+  /// Screen window.
+  float left() const { return left_; }
+  float right() const { return right_; }
+  float bottom() const { return bottom_; }
+  float top() const { return top_; }
+  /// True if the camera-space box cannot touch the raster rectangle
+  /// [rx0,rx1] x [ry0,ry1] (expanded by nothing) between the clip planes.
+  /// Robust for boxes that cross the eye plane.
+  bool boxOutside(const Box3f& b, float rx0, float ry0, float rx1, float ry1) const;
+  /// Camera to NDC-ish screen matrix for metadata.
+  M44d cameraToScreen() const;
+
+ private:
+  bool persp_;
+  float invTan_ = 1.f;
+  float left_, right_, bottom_, top_;
+  float sxScale_, syScale_;
+  float near_, far_;
+  int xres_, yres_;
+};
+
+}  // namespace spangle

@@ -1,0 +1,530 @@
+#include "core/ri.h"
+
+#include "core/filter.h"
+#include "dicing/polygons.h"
+#include "shading/registry.h"
+
+#include <cmath>
+#include <numeric>
+
+namespace spangle {
+
+namespace {
+
+bool finite(double x) { return std::isfinite(x); }
+
+M44d matrixFrom(const double m[16]) {
+  return M44d(m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8], m[9], m[10], m[11], m[12], m[13], m[14],
+              m[15]);
+}
+
+double det3(const M44d& m) {
+  return m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+         m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+}
+
+}  // namespace
+
+RiBuilder::RiBuilder(Diagnostics& diag, const ShaderRegistry& shaders, FrameCallback onFrame)
+    : diag_(diag), shaders_(shaders), onFrame_(std::move(onFrame)) {
+  cur_.attrs = std::make_shared<Attributes>();
+  static const char* standard[][2] = {
+      {"P", "vertex point"},        {"Pw", "vertex hpoint"},      {"Pz", "vertex float"},
+      {"N", "varying normal"},      {"Np", "uniform normal"},     {"Cs", "varying color"},
+      {"Os", "varying color"},      {"st", "varying float[2]"},   {"s", "varying float"},
+      {"t", "varying float"},       {"fov", "float"},             {"intensity", "float"},
+      {"lightcolor", "color"},      {"from", "point"},            {"to", "point"},
+      {"Ka", "float"},              {"Kd", "float"},              {"Ks", "float"},
+      {"roughness", "float"},       {"specularcolor", "color"},   {"coneangle", "float"},
+      {"conedeltaangle", "float"},  {"beamdistribution", "float"}, {"gridsize", "integer"},
+      {"bucketsize", "integer[2]"}, {"eyesplits", "integer"},      {"othreshold", "color"},
+      {"sphere", "float"},          {"coordinatesystem", "string"}, {"name", "string"},
+      {"width", "varying float"},   {"constantwidth", "constant float"}};
+  for (auto& d : standard) decls_[d[0]] = parseDeclaration(d[1])->decl;
+}
+
+RiBuilder::~RiBuilder() = default;
+
+const TypeDecl* RiBuilder::declaration(const std::string& name) const {
+  auto it = decls_.find(name);
+  return it == decls_.end() ? nullptr : &it->second;
+}
+
+void RiBuilder::Declare(const std::string& name, const std::string& decl) {
+  auto d = parseDeclaration(decl);
+  if (!d || !d->name.empty()) throw SceneError(loc_, "bad declaration \"" + decl + "\" for \"" + name + "\"");
+  decls_[name] = d->decl;
+}
+
+void RiBuilder::requireWorld(const char* what) {
+  if (!inWorld_) throw SceneError(loc_, std::string(what) + " outside WorldBegin/WorldEnd");
+}
+void RiBuilder::requireOutsideWorld(const char* what) {
+  if (inWorld_) {
+    diag_.warn(std::string("option in world ") + what, loc_,
+               std::string(what) + " inside WorldBegin/WorldEnd has no effect on this frame");
+  }
+}
+
+// ---------------------------------------------------------------- options
+
+void RiBuilder::Format(int xres, int yres, float pa) {
+  requireOutsideWorld("Format");
+  if (xres < 1 || yres < 1 || xres > Limits::kMaxResolution || yres > Limits::kMaxResolution)
+    throw SceneError(loc_, "Format " + std::to_string(xres) + " " + std::to_string(yres) +
+                               " is outside 1.." + std::to_string(Limits::kMaxResolution));
+  options_.xres = xres;
+  options_.yres = yres;
+  options_.pixelAspect = (pa > 0 && finite(pa)) ? pa : 1.f;
+}
+
+void RiBuilder::FrameAspectRatio(float a) {
+  if (!(a > 0) || !finite(a)) throw SceneError(loc_, "FrameAspectRatio must be positive");
+  options_.frameAspect = a;
+}
+
+void RiBuilder::ScreenWindow(float l, float r, float b, float t) {
+  if (!(l != r && b != t) || !finite(l) || !finite(r) || !finite(b) || !finite(t))
+    throw SceneError(loc_, "ScreenWindow must have a non-empty area");
+  options_.screenWindow = Box2f(V2f(l, b), V2f(r, t));
+}
+
+void RiBuilder::CropWindow(float x0, float x1, float y0, float y1) {
+  auto c = [](float v) { return std::clamp(finite(v) ? v : 0.f, 0.f, 1.f); };
+  options_.crop[0] = c(x0), options_.crop[1] = c(x1), options_.crop[2] = c(y0), options_.crop[3] = c(y1);
+}
+
+void RiBuilder::Projection(const std::string& name, const ParamList& params) {
+  requireOutsideWorld("Projection");
+  if (name == "perspective") {
+    options_.projection = Projection::Perspective;
+    double fov = params.getFloat("fov", 90.0);
+    if (!(fov > 0 && fov < 180)) throw SceneError(loc_, "perspective fov must be in (0, 180)");
+    options_.fov = float(fov);
+  } else if (name == "orthographic") {
+    options_.projection = Projection::Orthographic;
+  } else {
+    diag_.warn("unknown projection " + name, loc_, "unknown projection \"" + name + "\"; using orthographic");
+    options_.projection = Projection::Orthographic;
+  }
+  cur_.xform = M44d();  // the current transform becomes the camera's from here
+}
+
+void RiBuilder::Clipping(float n, float f) {
+  if (!(n > 0) || !(f > n)) throw SceneError(loc_, "Clipping needs 0 < near < far");
+  options_.nearClip = std::max(n, 1e-7f);
+  options_.farClip = f;
+}
+
+void RiBuilder::PixelSamples(float x, float y) {
+  auto fix = [&](float v) {
+    int n = finite(v) ? int(std::lround(v)) : 1;
+    if (n < 1 || n > Limits::kMaxPixelSamples) {
+      diag_.warn("PixelSamples range", loc_,
+                 "PixelSamples clamped to 1.." + std::to_string(Limits::kMaxPixelSamples));
+      n = std::clamp(n, 1, Limits::kMaxPixelSamples);
+    }
+    return n;
+  };
+  options_.pixelSamplesX = fix(x);
+  options_.pixelSamplesY = fix(y);
+}
+
+void RiBuilder::PixelFilter(const std::string& name, float xw, float yw) {
+  auto t = filterFromName(name);
+  if (!t) {
+    diag_.warn("unknown filter " + name, loc_, "unknown pixel filter \"" + name + "\"; using gaussian");
+    t = FilterType::Gaussian;
+  }
+  if (!(xw > 0 && yw > 0 && xw <= 16 && yw <= 16)) throw SceneError(loc_, "PixelFilter widths must be in (0, 16]");
+  options_.filter = FilterSpec{*t, xw, yw};
+}
+
+void RiBuilder::Display(const std::string& name, const std::string& type, const std::string& mode,
+                        const ParamList& params) {
+  spangle::Display d;
+  bool add = !name.empty() && name[0] == '+';
+  d.name = add ? name.substr(1) : name;
+  d.type = type;
+  d.mode = mode;
+  d.loc = loc_;
+  std::string pt = params.getString("type", "half");
+  d.halfFloat = pt != "float";
+  if (!add) options_.displays.clear();
+  options_.displays.push_back(d);
+}
+
+void RiBuilder::Option(const std::string& name, const ParamList& params) {
+  for (const Param& p : params.items()) {
+    bool used = false;
+    if (name == "limits") {
+      if (p.name == "gridsize" && !p.nums.empty()) {
+        options_.limits.gridSize = std::clamp(int(p.nums[0]), 1, 1 << 16);
+        used = true;
+      } else if (p.name == "bucketsize" && !p.nums.empty()) {
+        options_.limits.bucketSize = std::clamp(int(p.nums[0]), 1, 1024);
+        used = true;
+      } else if (p.name == "eyesplits" && !p.nums.empty()) {
+        options_.limits.eyeSplits = std::clamp(int(p.nums[0]), 0, 32);
+        used = true;
+      } else if (p.name == "othreshold" && !p.nums.empty()) {
+        options_.limits.opacityThreshold = float(std::clamp(p.nums[0], 0.0, 1.0));
+        used = true;
+      }
+    } else if (name == "render" && p.name == "seed" && !p.nums.empty()) {
+      options_.seed = uint32_t(int64_t(p.nums[0]));
+      used = true;
+    } else if (name == "hider" && p.name == "jitter" && !p.nums.empty()) {
+      options_.jitter = p.nums[0] != 0;
+      used = true;
+    }
+    if (!used)
+      diag_.warn("unknown option " + name + "." + p.name, p.loc,
+                 "Option \"" + name + "\" \"" + p.name + "\" is not supported; ignored");
+  }
+}
+
+void RiBuilder::Hider(const std::string& name, const ParamList& params) {
+  if (name != "hidden" && name != "null")
+    diag_.warn("unknown hider " + name, loc_, "unknown hider \"" + name + "\"; using \"hidden\"");
+  options_.hider = name == "null" ? "null" : "hidden";
+  if (auto* j = params.find("jitter"); j && !j->nums.empty()) options_.jitter = j->nums[0] != 0;
+}
+
+// -------------------------------------------------------------- structure
+
+void RiBuilder::FrameBegin(int frame) {
+  if (inFrame_) throw SceneError(loc_, "FrameBegin inside a frame");
+  if (inWorld_) throw SceneError(loc_, "FrameBegin inside WorldBegin/WorldEnd");
+  inFrame_ = true;
+  savedOptions_.push_back(options_);
+  stack_.push_back(cur_);
+  stack_.back().barrier = true;
+  options_.frame = frame;
+}
+
+void RiBuilder::FrameEnd() {
+  if (!inFrame_) throw SceneError(loc_, "FrameEnd without FrameBegin");
+  if (inWorld_) throw SceneError(loc_, "FrameEnd before WorldEnd");
+  if (stack_.empty() || !stack_.back().barrier)
+    throw SceneError(loc_, "FrameEnd inside an unclosed AttributeBegin or TransformBegin");
+  inFrame_ = false;
+  options_ = savedOptions_.back();
+  savedOptions_.pop_back();
+  cur_ = stack_.back();
+  stack_.pop_back();
+}
+
+void RiBuilder::WorldBegin() {
+  if (inWorld_) throw SceneError(loc_, "WorldBegin inside WorldBegin/WorldEnd");
+  inWorld_ = true;
+  options_.worldToCamera = cur_.xform;
+  scene_ = std::make_unique<Scene>();
+  scene_->worldLoc = loc_;
+  stack_.push_back(cur_);
+  stack_.back().barrier = true;
+  ParamList none;
+  scene_->defaultSurface = bindShader(*shaders_.find("defaultsurface", ShaderKind::Surface), none, M44d(), loc_, diag_);
+}
+
+void RiBuilder::WorldEnd() {
+  if (!inWorld_) throw SceneError(loc_, "WorldEnd without WorldBegin");
+  if (stack_.empty() || !stack_.back().barrier)
+    throw SceneError(loc_, "WorldEnd inside an unclosed AttributeBegin or TransformBegin");
+  inWorld_ = false;
+  cur_ = stack_.back();
+  stack_.pop_back();
+  scene_->options = options_;
+  std::unique_ptr<Scene> s = std::move(scene_);
+  ++framesDone_;
+  if (onFrame_) onFrame_(*s);
+}
+
+void RiBuilder::AttributeBegin() {
+  stack_.push_back(cur_);
+  stack_.back().transformOnly = false;
+  stack_.back().barrier = false;
+}
+
+void RiBuilder::AttributeEnd() {
+  if (stack_.empty() || stack_.back().barrier)
+    throw SceneError(loc_, "AttributeEnd without AttributeBegin");
+  if (stack_.back().transformOnly)
+    throw SceneError(loc_, "AttributeEnd closes a TransformBegin");
+  cur_ = stack_.back();
+  stack_.pop_back();
+}
+
+void RiBuilder::TransformBegin() {
+  State s = cur_;
+  s.transformOnly = true;
+  s.barrier = false;
+  stack_.push_back(s);
+}
+
+void RiBuilder::TransformEnd() {
+  if (stack_.empty() || !stack_.back().transformOnly)
+    throw SceneError(loc_, "TransformEnd without TransformBegin");
+  cur_.xform = stack_.back().xform;
+  stack_.pop_back();
+}
+
+void RiBuilder::finish() {
+  if (inWorld_) throw SceneError(loc_, "end of input inside WorldBegin (missing WorldEnd)");
+  if (inFrame_) throw SceneError(loc_, "end of input inside FrameBegin (missing FrameEnd)");
+}
+
+// ------------------------------------------------------------- transforms
+
+void RiBuilder::Identity() { cur_.xform = inWorld_ ? options_.worldToCamera : M44d(); }
+
+void RiBuilder::Transform(const double m[16]) {
+  for (int i = 0; i < 16; ++i)
+    if (!finite(m[i])) throw SceneError(loc_, "Transform has a non-finite element");
+  cur_.xform = inWorld_ ? matrixFrom(m) * options_.worldToCamera : matrixFrom(m);
+}
+
+void RiBuilder::ConcatTransform(const double m[16]) {
+  for (int i = 0; i < 16; ++i)
+    if (!finite(m[i])) throw SceneError(loc_, "ConcatTransform has a non-finite element");
+  cur_.xform = matrixFrom(m) * cur_.xform;
+}
+
+void RiBuilder::Translate(double x, double y, double z) {
+  if (!finite(x) || !finite(y) || !finite(z)) throw SceneError(loc_, "Translate needs finite values");
+  M44d t;
+  t.setTranslation(V3d(x, y, z));
+  cur_.xform = t * cur_.xform;
+}
+
+void RiBuilder::Rotate(double angle, double x, double y, double z) {
+  V3d axis(x, y, z);
+  if (!finite(angle) || !(axis.length2() > 0) || !finite(axis.length2()))
+    throw SceneError(loc_, "Rotate needs a finite angle and a non-zero axis");
+  M44d r;
+  r.setAxisAngle(axis.normalized(), radians(angle));
+  cur_.xform = r * cur_.xform;
+}
+
+void RiBuilder::Scale(double x, double y, double z) {
+  if (!finite(x) || !finite(y) || !finite(z)) throw SceneError(loc_, "Scale needs finite values");
+  M44d s;
+  s.setScale(V3d(x, y, z));
+  cur_.xform = s * cur_.xform;
+}
+
+void RiBuilder::Perspective(double) {
+  diag_.warn("Perspective", loc_, "Perspective as a transform is not supported; use Projection; ignored");
+}
+
+void RiBuilder::CoordinateSystem(const std::string& name) { coordSystems_[name] = cur_.xform; }
+
+void RiBuilder::CoordSysTransform(const std::string& name) {
+  if (name == "world") {
+    cur_.xform = options_.worldToCamera;
+    return;
+  }
+  if (name == "camera") {
+    cur_.xform = M44d();
+    return;
+  }
+  auto it = coordSystems_.find(name);
+  if (it == coordSystems_.end()) throw SceneError(loc_, "unknown coordinate system \"" + name + "\"");
+  cur_.xform = it->second;
+}
+
+// ------------------------------------------------------------- attributes
+
+Attributes& RiBuilder::mutAttrs() {
+  if (cur_.attrs.use_count() > 1) cur_.attrs = std::make_shared<Attributes>(*cur_.attrs);
+  return *cur_.attrs;
+}
+
+std::shared_ptr<const Attributes> RiBuilder::sharedAttrs() { return cur_.attrs; }
+
+void RiBuilder::Attribute(const std::string& name, const ParamList& params) {
+  for (const Param& p : params.items()) {
+    bool used = false;
+    if (name == "displacementbound" && p.name == "sphere" && !p.nums.empty()) {
+      // In the current space; a uniform scale gives the camera-space size.
+      float s = float(std::cbrt(std::abs(det3(cur_.xform))));
+      mutAttrs().displacementBound = float(std::abs(p.nums[0])) * s;
+      used = true;
+    } else if (name == "displacementbound" && p.name == "coordinatesystem") {
+      used = true;
+    } else if (name == "identifier" && p.name == "name" && !p.strs.empty()) {
+      mutAttrs().name = p.strs[0];
+      used = true;
+    }
+    if (!used)
+      diag_.warn("unknown attribute " + name + "." + p.name, p.loc,
+                 "Attribute \"" + name + "\" \"" + p.name + "\" is not supported; ignored");
+  }
+}
+
+void RiBuilder::Color(const C3f& c) { mutAttrs().Cs = c; }
+void RiBuilder::Opacity(const C3f& o) {
+  mutAttrs().Os = C3f(std::clamp(o.x, 0.f, 1.f), std::clamp(o.y, 0.f, 1.f), std::clamp(o.z, 0.f, 1.f));
+}
+
+void RiBuilder::ShadingRate(float r) {
+  constexpr float kMin = 1.f / 64.f;
+  if (!(r >= kMin) || !finite(r)) {
+    diag_.warn("ShadingRate range", loc_, "ShadingRate below 1/64 clamped (bounds micropolygons per pixel)");
+    r = (finite(r) && r > kMin) ? r : kMin;
+  }
+  mutAttrs().shadingRate = std::min(r, 1e6f);
+}
+
+void RiBuilder::ShadingInterpolation(const std::string& type) {
+  if (type != "smooth" && type != "constant")
+    diag_.warn("ShadingInterpolation " + type, loc_, "unknown ShadingInterpolation \"" + type + "\"; ignored");
+  else
+    mutAttrs().smoothShading = type == "smooth";
+}
+
+void RiBuilder::Sides(int n) {
+  if (n != 1 && n != 2) throw SceneError(loc_, "Sides must be 1 or 2");
+  mutAttrs().sides = n;
+}
+
+void RiBuilder::Orientation(const std::string& o) {
+  if (o == "outside" || o == "lh") mutAttrs().orientationInside = false;
+  else if (o == "inside" || o == "rh") mutAttrs().orientationInside = true;
+  else throw SceneError(loc_, "unknown Orientation \"" + o + "\"");
+}
+
+void RiBuilder::ReverseOrientation() { mutAttrs().orientationInside = !cur_.attrs->orientationInside; }
+
+void RiBuilder::Matte(bool on) { mutAttrs().matte = on; }
+
+void RiBuilder::Surface(const std::string& name, const ParamList& params) {
+  if (scene_) scene_->shadersNamed.insert("surface " + name);
+  const ShaderDesc* d = shaders_.find(name, ShaderKind::Surface);
+  if (!d) {
+    diag_.warn("unknown surface " + name, loc_,
+               "surface shader \"" + name + "\" not found in the standard library; using defaultsurface");
+    mutAttrs().surface = nullptr;
+    return;
+  }
+  mutAttrs().surface = bindShader(*d, params, cur_.xform, loc_, diag_);
+}
+
+void RiBuilder::Displacement(const std::string& name, const ParamList& params) {
+  if (scene_) scene_->shadersNamed.insert("displacement " + name);
+  const ShaderDesc* d = shaders_.find(name, ShaderKind::Displacement);
+  if (!d) {
+    diag_.warn("unknown displacement " + name, loc_,
+               "displacement shader \"" + name + "\" not found; no displacement");
+    mutAttrs().displacement = nullptr;
+    return;
+  }
+  mutAttrs().displacement = bindShader(*d, params, cur_.xform, loc_, diag_);
+}
+
+void RiBuilder::LightSource(const std::string& name, const std::string& handle, const ParamList& params) {
+  if (scene_) scene_->shadersNamed.insert("light " + name);
+  const ShaderDesc* d = shaders_.find(name, ShaderKind::Light);
+  if (!d) {
+    diag_.warn("unknown light " + name, loc_, "light shader \"" + name + "\" not found; the light is skipped");
+    return;
+  }
+  auto inst = bindShader(*d, params, cur_.xform, loc_, diag_);
+  lightHandles_[handle] = inst;
+  mutAttrs().lights.push_back(inst);
+}
+
+void RiBuilder::Illuminate(const std::string& handle, bool on) {
+  auto it = lightHandles_.find(handle);
+  if (it == lightHandles_.end()) {
+    diag_.warn("unknown light handle " + handle, loc_, "Illuminate: no light \"" + handle + "\"; ignored");
+    return;
+  }
+  auto& lights = mutAttrs().lights;
+  auto pos = std::find(lights.begin(), lights.end(), it->second);
+  if (on && pos == lights.end()) lights.push_back(it->second);
+  if (!on && pos != lights.end()) lights.erase(pos);
+}
+
+// --------------------------------------------------------------- geometry
+
+bool RiBuilder::flipNormals() const { return cur_.attrs->orientationInside != (det3(cur_.xform) < 0); }
+
+void RiBuilder::addSurfaces(std::vector<std::unique_ptr<spangle::Surface>>&& s, const char* request) {
+  scene_->requestCounts[request] += 1;
+  for (auto& x : s) scene_->surfaces.push_back(std::move(x));
+}
+
+void RiBuilder::Quadric(const QuadricParams& q, const char* request, const ParamList& params) {
+  requireWorld(request);
+  for (double a : q.a)
+    if (!finite(a)) throw SceneError(loc_, std::string(request) + " needs finite arguments");
+  for (const Param& p : params.items())
+    diag_.warn(std::string("quadric primvar ") + p.name, p.loc,
+               std::string("primitive variable \"") + p.name + "\" on " + request + " is not supported; ignored");
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  v.push_back(std::make_unique<spangle::Quadric>(q, cur_.xform, sharedAttrs(), flipNormals()));
+  addSurfaces(std::move(v), request);
+}
+
+void RiBuilder::Polygon(const ParamList& params) {
+  requireWorld("Polygon");
+  const Param* P = params.find("P");
+  if (!P) throw SceneError(loc_, "Polygon has no \"P\"");
+  PolygonMesh m;
+  int n = int(P->nums.size() / 3);
+  m.loopsPerFace = {1};
+  m.vertsPerLoop = {n};
+  m.indices.resize(size_t(n));
+  std::iota(m.indices.begin(), m.indices.end(), 0);
+  m.params = params;
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  makePolygons(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
+  addSurfaces(std::move(v), "Polygon");
+}
+
+void RiBuilder::GeneralPolygon(const std::vector<int>& nverts, const ParamList& params) {
+  requireWorld("GeneralPolygon");
+  PolygonMesh m;
+  m.loopsPerFace = {int(nverts.size())};
+  m.vertsPerLoop = nverts;
+  long total = 0;
+  for (int n : nverts) {
+    if (n < 0 || n > (1 << 26)) throw SceneError(loc_, "GeneralPolygon vertex count out of range");
+    total += n;
+  }
+  m.indices.resize(size_t(total));
+  std::iota(m.indices.begin(), m.indices.end(), 0);
+  m.params = params;
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  makePolygons(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
+  addSurfaces(std::move(v), "GeneralPolygon");
+}
+
+void RiBuilder::PointsPolygons(const std::vector<int>& nverts, const std::vector<int>& verts,
+                               const ParamList& params) {
+  requireWorld("PointsPolygons");
+  PolygonMesh m;
+  m.loopsPerFace.assign(nverts.size(), 1);
+  m.vertsPerLoop = nverts;
+  m.indices = verts;
+  m.params = params;
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  makePolygons(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
+  addSurfaces(std::move(v), "PointsPolygons");
+}
+
+void RiBuilder::PointsGeneralPolygons(const std::vector<int>& nloops, const std::vector<int>& nverts,
+                                      const std::vector<int>& verts, const ParamList& params) {
+  requireWorld("PointsGeneralPolygons");
+  PolygonMesh m;
+  m.loopsPerFace = nloops;
+  m.vertsPerLoop = nverts;
+  m.indices = verts;
+  m.params = params;
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  makePolygons(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
+  addSurfaces(std::move(v), "PointsGeneralPolygons");
+}
+
+}  // namespace spangle

@@ -1,0 +1,19 @@
+#include "core/stats.h"
+
+#include <algorithm>
+
+namespace spangle {
+
+void Stats::merge(const Stats& o) {
+#define SPANGLE_ADD(name, desc) name += o.name;
+  SPANGLE_COUNTERS(SPANGLE_ADD)
+#undef SPANGLE_ADD
+  peak_bucket_bytes = std::max(peak_bucket_bytes, o.peak_bucket_bytes);
+  t_dice += o.t_dice;
+  t_shade += o.t_shade;
+  t_hide += o.t_hide;
+  t_filter += o.t_filter;
+  for (auto& [k, v] : o.nan_by_shader) nan_by_shader[k] += v;
+}
+
+}  // namespace spangle

@@ -1,0 +1,56 @@
+#pragma once
+/// \file
+/// Named counters and stage times of one frame. Each bucket counts into its
+/// own Stats; the frame merges them, so counts are exact and deterministic.
+
+#include <cstdint>
+#include <map>
+#include <string>
+
+namespace spangle {
+
+// name, description
+#define SPANGLE_COUNTERS(X)                                                        \
+  X(primitives, "surfaces read")                                                   \
+  X(pieces, "pieces after eye and guard-band splits")                              \
+  X(splits, "splits made")                                                         \
+  X(eye_splits, "splits of pieces crossing the eye plane")                         \
+  X(culled_frustum, "pieces or grids outside the view")                            \
+  X(culled_behind_eye, "pieces behind the eye or near plane")                      \
+  X(culled_split_limit, "pieces dropped at the split-depth limit")                 \
+  X(culled_occlusion, "grids behind opaque samples of a bucket")                   \
+  X(culled_backface_grids, "grids facing away (Sides 1)")                          \
+  X(culled_backface_micropolygons, "micropolygons facing away (Sides 1)")          \
+  X(dice_rate_clamped, "pieces whose dice rate hit the limit")                     \
+  X(grids, "grids diced and shaded")                                               \
+  X(micropolygons, "micropolygons diced")                                          \
+  X(shaded_points, "grid vertices shaded")                                         \
+  X(samples_tested, "sample-in-micropolygon tests")                                \
+  X(samples_hit, "samples covered")                                                \
+  X(samples_trimmed, "samples removed by polygon trimming")                        \
+  X(fragments, "transparent fragments stored")                                     \
+  X(fragments_dropped, "fragments dropped at the per-sample list limit")           \
+  X(nan_replaced, "non-finite shader outputs replaced")                            \
+  X(buckets, "buckets rendered")
+
+struct Stats {
+#define SPANGLE_DECL(name, desc) uint64_t name = 0;
+  SPANGLE_COUNTERS(SPANGLE_DECL)
+#undef SPANGLE_DECL
+  uint64_t peak_bucket_bytes = 0;
+  /// CPU seconds per stage, summed over threads.
+  double t_dice = 0, t_shade = 0, t_hide = 0, t_filter = 0;
+  /// Non-finite values replaced, by shader name.
+  std::map<std::string, uint64_t> nan_by_shader;
+
+  void merge(const Stats& o);
+  /// Visits every counter: f(name, description, value).
+  template <class F>
+  void forEach(F&& f) const {
+#define SPANGLE_VISIT(name, desc) f(#name, desc, name);
+    SPANGLE_COUNTERS(SPANGLE_VISIT)
+#undef SPANGLE_VISIT
+  }
+};
+
+}  // namespace spangle

@@ -1,0 +1,38 @@
+#pragma once
+/// \file
+/// The RenderMan quadrics, parametrised as in the RI Specification 3.2
+/// (section 5.3): u sweeps theta over [0, thetamax], v runs along the profile.
+
+#include "dicing/surface.h"
+
+namespace spangle {
+
+enum class QuadricKind { Sphere, Cylinder, Cone, Disk, Paraboloid, Hyperboloid, Torus };
+
+struct QuadricParams {
+  QuadricKind kind = QuadricKind::Sphere;
+  /// Arguments as in the RIB request, angles in degrees:
+  /// Sphere r zmin zmax thetamax; Cylinder r zmin zmax thetamax;
+  /// Cone height radius thetamax; Disk height radius thetamax;
+  /// Paraboloid rmax zmin zmax thetamax; Hyperboloid x1 y1 z1 x2 y2 z2 thetamax;
+  /// Torus rmajor rminor phimin phimax thetamax.
+  double a[7] = {0, 0, 0, 0, 0, 0, 0};
+};
+
+class Quadric final : public Surface {
+ public:
+  Quadric(const QuadricParams& q, const M44d& objectToCamera, std::shared_ptr<const Attributes> attrs,
+          bool flipNormals);
+  const char* typeName() const override;
+  void eval(float u, float v, V3f& P, V3f& dPdu, V3f& dPdv) const override;
+  /// Object-space evaluation (double).
+  void evalObject(double u, double v, V3d& P, V3d& dPdu, V3d& dPdv) const;
+
+ private:
+  QuadricParams q_;
+  M44d toCamera_;
+  double thetamax_;
+  double p0_ = 0, p1_ = 0;  // profile range (phi for sphere and torus)
+};
+
+}  // namespace spangle

@@ -1,0 +1,69 @@
+#include "dicing/surface.h"
+
+namespace spangle {
+
+Box3f Surface::bound(float u0, float u1, float v0, float v1) const {
+  constexpr int K = 8;
+  V3f pts[K + 1][K + 1];
+  Box3f b;
+  for (int j = 0; j <= K; ++j)
+    for (int i = 0; i <= K; ++i) {
+      V3f du, dv;
+      eval(u0 + (u1 - u0) * float(i) / K, v0 + (v1 - v0) * float(j) / K, pts[j][i], du, dv);
+      b.extendBy(pts[j][i]);
+    }
+  if (planar()) return b;
+  float step2 = 0.f;
+  for (int j = 0; j <= K; ++j)
+    for (int i = 0; i < K; ++i) {
+      step2 = std::max(step2, (pts[j][i + 1] - pts[j][i]).length2());
+      step2 = std::max(step2, (pts[i + 1][j] - pts[i][j]).length2());
+    }
+  float pad = 0.25f * std::sqrt(step2) + 1e-6f * (std::abs(b.max.z) + std::abs(b.min.z));
+  b.min -= V3f(pad);
+  b.max += V3f(pad);
+  return b;
+}
+
+void Surface::geometricNormals(Grid& g) const {
+  const int nu = g.nu, nv = g.nv;
+  for (int j = 0; j <= nv; ++j)
+    for (int i = 0; i <= nu; ++i) {
+      size_t k = size_t(g.idx(i, j));
+      V3f n = g.dPdu[k].cross(g.dPdv[k]);
+      if (!(n.length2() > 1e-30f)) {
+        // Degenerate derivatives (poles, collapsed edges): the normal of the
+        // neighbouring micropolygon diagonals, then a fixed fallback.
+        int i0 = std::max(i - 1, 0), i1 = std::min(i + 1, nu);
+        int j0 = std::max(j - 1, 0), j1 = std::min(j + 1, nv);
+        V3f a = g.P[size_t(g.idx(i1, j1))] - g.P[size_t(g.idx(i0, j0))];
+        V3f b = g.P[size_t(g.idx(i0, j1))] - g.P[size_t(g.idx(i1, j0))];
+        n = a.cross(b);  // (du+dv) x (dv-du) = 2 du x dv
+        if (!(n.length2() > 1e-30f)) {
+          // Ask the surface slightly inside the patch.
+          V3f P, du, dv;
+          float eu = g.u[k] < 0.5f ? 1e-3f : -1e-3f, ev = g.v[k] < 0.5f ? 1e-3f : -1e-3f;
+          eval(g.u[k] + eu, g.v[k] + ev, P, du, dv);
+          n = du.cross(dv);
+        }
+      }
+      n = normalizeOr(n, V3f(0, 0, -1));
+      if (flip_) n = -n;
+      g.Ng[k] = n;
+      g.N[k] = n;
+    }
+}
+
+void Surface::fillVariables(Grid& g) const {
+  geometricNormals(g);
+  const size_t n = size_t(g.verts());
+  const Attributes& a = attributes();
+  for (size_t k = 0; k < n; ++k) {
+    g.s[k] = g.u[k];
+    g.t[k] = g.v[k];
+    g.Cs[k] = a.Cs;
+    g.Os[k] = a.Os;
+  }
+}
+
+}  // namespace spangle

@@ -1,0 +1,470 @@
+#include "io/rib_parser.h"
+
+#include "io/rib_lexer.h"
+
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <sstream>
+#include <unordered_map>
+#include <unordered_set>
+
+namespace spangle {
+
+namespace {
+
+struct Arg {
+  enum Kind { Num, Str, NumArr, StrArr } kind = Num;
+  std::vector<double> nums;
+  std::vector<std::string> strs;
+  FileLoc loc;
+};
+
+const char* argKindName(Arg::Kind k) {
+  switch (k) {
+    case Arg::Num: return "a number";
+    case Arg::Str: return "a string";
+    case Arg::NumArr: return "a number array";
+    case Arg::StrArr: return "a string array";
+  }
+  return "?";
+}
+
+/// One request with its arguments, read positionally.
+struct Request {
+  std::string name;
+  FileLoc loc;
+  std::vector<Arg> args;
+  size_t pos = 0, sub = 0;  // next argument, and next element within an array
+  const RiBuilder* ri = nullptr;
+
+  [[noreturn]] void fail(const FileLoc& at, const std::string& msg) const { throw SceneError(at, name + ": " + msg); }
+  const FileLoc& hereLoc() const { return pos < args.size() ? args[pos].loc : loc; }
+
+  /// The next number; arrays of numbers are read element by element.
+  double num() {
+    if (pos >= args.size()) fail(loc, "too few arguments");
+    Arg& a = args[pos];
+    if (a.kind == Arg::Num) {
+      ++pos;
+      return a.nums[0];
+    }
+    if (a.kind == Arg::NumArr && sub < a.nums.size()) {
+      double v = a.nums[sub++];
+      if (sub == a.nums.size()) ++pos, sub = 0;
+      return v;
+    }
+    fail(a.loc, std::string("expected a number, got ") + argKindName(a.kind));
+  }
+  int integer() {
+    FileLoc at = hereLoc();
+    double v = num();
+    if (v != std::floor(v) || std::abs(v) > 2e9) fail(at, "expected an integer");
+    return int(v);
+  }
+  void nums(double* out, int n) {
+    for (int i = 0; i < n; ++i) out[i] = num();
+  }
+  std::string str() {
+    if (pos >= args.size()) fail(loc, "too few arguments: expected a string");
+    Arg& a = args[pos];
+    if (sub != 0) fail(a.loc, "expected a string");
+    if (a.kind == Arg::Str || (a.kind == Arg::StrArr && a.strs.size() == 1)) {
+      ++pos;
+      return a.strs[0];
+    }
+    fail(a.loc, std::string("expected a string, got ") + argKindName(a.kind));
+  }
+  /// A light handle: a number or a string.
+  std::string handle() {
+    if (pos < args.size() && (args[pos].kind == Arg::Num) && sub == 0) {
+      double v = num();
+      std::ostringstream s;
+      s << v;
+      return s.str();
+    }
+    return str();
+  }
+  std::vector<int> intArray(size_t maxLen = size_t(1) << 26) {
+    if (pos >= args.size()) fail(loc, "too few arguments: expected an integer array");
+    Arg& a = args[pos];
+    if (sub != 0 || (a.kind != Arg::NumArr && a.kind != Arg::Num))
+      fail(a.loc, std::string("expected an integer array, got ") + argKindName(a.kind));
+    if (a.nums.size() > maxLen) fail(a.loc, "array too long");
+    std::vector<int> out;
+    out.reserve(a.nums.size());
+    for (double v : a.nums) {
+      if (v != std::floor(v) || std::abs(v) > 2e9) fail(a.loc, "expected integers in the array");
+      out.push_back(int(v));
+    }
+    ++pos;
+    return out;
+  }
+  /// The rest: "name" value pairs.
+  ParamList params() {
+    ParamList pl;
+    if (sub != 0) fail(args[pos].loc, "unexpected extra numbers");
+    while (pos < args.size()) {
+      Arg& a = args[pos];
+      if (a.kind != Arg::Str) fail(a.loc, std::string("expected a parameter name, got ") + argKindName(a.kind));
+      if (pos + 1 >= args.size()) fail(a.loc, "parameter \"" + a.strs[0] + "\" has no value");
+      Arg& v = args[pos + 1];
+      Param p;
+      p.loc = a.loc;
+      auto inl = parseDeclaration(a.strs[0]);
+      if (inl && !inl->name.empty()) {
+        p.name = inl->name;
+        p.decl = inl->decl;
+      } else {
+        p.name = a.strs[0];
+        if (const TypeDecl* d = ri->declaration(p.name)) p.decl = *d;
+      }
+      bool isStr = v.kind == Arg::Str || v.kind == Arg::StrArr;
+      if (p.decl && p.decl->isString() != isStr)
+        fail(v.loc, "parameter \"" + p.name + "\" is declared " + typeName(p.decl->type) + " but has " +
+                        argKindName(v.kind));
+      if (isStr) p.strs = v.strs;
+      else p.nums = v.nums;
+      pl.items().push_back(std::move(p));
+      pos += 2;
+    }
+    return pl;
+  }
+  void end() {
+    if (pos < args.size()) fail(args[pos].loc, "unexpected extra arguments");
+  }
+};
+
+using Handler = std::function<void(Request&, RiBuilder&)>;
+
+QuadricParams quadric(QuadricKind k, Request& r, int n) {
+  QuadricParams q;
+  q.kind = k;
+  r.nums(q.a, n);
+  return q;
+}
+
+const std::unordered_map<std::string, Handler>& handlers() {
+  static const std::unordered_map<std::string, Handler> h = {
+      {"Format", [](Request& r, RiBuilder& ri) {
+         int x = r.integer(), y = r.integer();
+         double a = r.num();
+         r.end();
+         ri.Format(x, y, float(a));
+       }},
+      {"FrameAspectRatio", [](Request& r, RiBuilder& ri) { ri.FrameAspectRatio(float(r.num())); r.end(); }},
+      {"ScreenWindow", [](Request& r, RiBuilder& ri) {
+         double v[4];
+         r.nums(v, 4);
+         r.end();
+         ri.ScreenWindow(float(v[0]), float(v[1]), float(v[2]), float(v[3]));
+       }},
+      {"CropWindow", [](Request& r, RiBuilder& ri) {
+         double v[4];
+         r.nums(v, 4);
+         r.end();
+         ri.CropWindow(float(v[0]), float(v[1]), float(v[2]), float(v[3]));
+       }},
+      {"Projection", [](Request& r, RiBuilder& ri) {
+         std::string n = r.str();
+         ri.Projection(n, r.params());
+       }},
+      {"Clipping", [](Request& r, RiBuilder& ri) {
+         double n = r.num(), f = r.num();
+         r.end();
+         ri.Clipping(float(n), float(std::min(f, 1e30)));
+       }},
+      {"PixelSamples", [](Request& r, RiBuilder& ri) {
+         double x = r.num(), y = r.num();
+         r.end();
+         ri.PixelSamples(float(x), float(y));
+       }},
+      {"PixelFilter", [](Request& r, RiBuilder& ri) {
+         std::string n = r.str();
+         double x = r.num(), y = r.num();
+         r.end();
+         ri.PixelFilter(n, float(x), float(y));
+       }},
+      {"Display", [](Request& r, RiBuilder& ri) {
+         std::string n = r.str(), t = r.str(), m = r.str();
+         ri.Display(n, t, m, r.params());
+       }},
+      {"Option", [](Request& r, RiBuilder& ri) {
+         std::string n = r.str();
+         ri.Option(n, r.params());
+       }},
+      {"Hider", [](Request& r, RiBuilder& ri) {
+         std::string n = r.str();
+         ri.Hider(n, r.params());
+       }},
+      {"FrameBegin", [](Request& r, RiBuilder& ri) { int f = r.integer(); r.end(); ri.FrameBegin(f); }},
+      {"FrameEnd", [](Request& r, RiBuilder& ri) { r.end(); ri.FrameEnd(); }},
+      {"WorldBegin", [](Request& r, RiBuilder& ri) { r.end(); ri.WorldBegin(); }},
+      {"WorldEnd", [](Request& r, RiBuilder& ri) { r.end(); ri.WorldEnd(); }},
+      {"AttributeBegin", [](Request& r, RiBuilder& ri) { r.end(); ri.AttributeBegin(); }},
+      {"AttributeEnd", [](Request& r, RiBuilder& ri) { r.end(); ri.AttributeEnd(); }},
+      {"TransformBegin", [](Request& r, RiBuilder& ri) { r.end(); ri.TransformBegin(); }},
+      {"TransformEnd", [](Request& r, RiBuilder& ri) { r.end(); ri.TransformEnd(); }},
+      {"Identity", [](Request& r, RiBuilder& ri) { r.end(); ri.Identity(); }},
+      {"Transform", [](Request& r, RiBuilder& ri) {
+         double m[16];
+         r.nums(m, 16);
+         r.end();
+         ri.Transform(m);
+       }},
+      {"ConcatTransform", [](Request& r, RiBuilder& ri) {
+         double m[16];
+         r.nums(m, 16);
+         r.end();
+         ri.ConcatTransform(m);
+       }},
+      {"Translate", [](Request& r, RiBuilder& ri) {
+         double v[3];
+         r.nums(v, 3);
+         r.end();
+         ri.Translate(v[0], v[1], v[2]);
+       }},
+      {"Rotate", [](Request& r, RiBuilder& ri) {
+         double v[4];
+         r.nums(v, 4);
+         r.end();
+         ri.Rotate(v[0], v[1], v[2], v[3]);
+       }},
+      {"Scale", [](Request& r, RiBuilder& ri) {
+         double v[3];
+         r.nums(v, 3);
+         r.end();
+         ri.Scale(v[0], v[1], v[2]);
+       }},
+      {"Perspective", [](Request& r, RiBuilder& ri) { double f = r.num(); r.end(); ri.Perspective(f); }},
+      {"CoordinateSystem", [](Request& r, RiBuilder& ri) { std::string n = r.str(); r.end(); ri.CoordinateSystem(n); }},
+      {"CoordSysTransform", [](Request& r, RiBuilder& ri) { std::string n = r.str(); r.end(); ri.CoordSysTransform(n); }},
+      {"Attribute", [](Request& r, RiBuilder& ri) {
+         std::string n = r.str();
+         ri.Attribute(n, r.params());
+       }},
+      {"Color", [](Request& r, RiBuilder& ri) {
+         double c[3];
+         r.nums(c, 3);
+         r.end();
+         ri.Color(C3f(float(c[0]), float(c[1]), float(c[2])));
+       }},
+      {"Opacity", [](Request& r, RiBuilder& ri) {
+         double c[3];
+         r.nums(c, 3);
+         r.end();
+         ri.Opacity(C3f(float(c[0]), float(c[1]), float(c[2])));
+       }},
+      {"ShadingRate", [](Request& r, RiBuilder& ri) { double v = r.num(); r.end(); ri.ShadingRate(float(v)); }},
+      {"ShadingInterpolation", [](Request& r, RiBuilder& ri) {
+         std::string t = r.str();
+         r.end();
+         ri.ShadingInterpolation(t);
+       }},
+      {"Sides", [](Request& r, RiBuilder& ri) { int n = r.integer(); r.end(); ri.Sides(n); }},
+      {"Orientation", [](Request& r, RiBuilder& ri) { std::string o = r.str(); r.end(); ri.Orientation(o); }},
+      {"ReverseOrientation", [](Request& r, RiBuilder& ri) { r.end(); ri.ReverseOrientation(); }},
+      {"Matte", [](Request& r, RiBuilder& ri) { int m = r.integer(); r.end(); ri.Matte(m != 0); }},
+      {"Surface", [](Request& r, RiBuilder& ri) {
+         std::string n = r.str();
+         ri.Surface(n, r.params());
+       }},
+      {"Displacement", [](Request& r, RiBuilder& ri) {
+         std::string n = r.str();
+         ri.Displacement(n, r.params());
+       }},
+      {"LightSource", [](Request& r, RiBuilder& ri) {
+         std::string n = r.str();
+         std::string h = r.handle();
+         ri.LightSource(n, h, r.params());
+       }},
+      {"Illuminate", [](Request& r, RiBuilder& ri) {
+         std::string h = r.handle();
+         int on = r.integer();
+         r.end();
+         ri.Illuminate(h, on != 0);
+       }},
+      {"Declare", [](Request& r, RiBuilder& ri) {
+         std::string n = r.str(), d = r.str();
+         r.end();
+         ri.Declare(n, d);
+       }},
+      {"Sphere", [](Request& r, RiBuilder& ri) {
+         auto q = quadric(QuadricKind::Sphere, r, 4);
+         ri.Quadric(q, "Sphere", r.params());
+       }},
+      {"Cylinder", [](Request& r, RiBuilder& ri) {
+         auto q = quadric(QuadricKind::Cylinder, r, 4);
+         ri.Quadric(q, "Cylinder", r.params());
+       }},
+      {"Cone", [](Request& r, RiBuilder& ri) {
+         auto q = quadric(QuadricKind::Cone, r, 3);
+         ri.Quadric(q, "Cone", r.params());
+       }},
+      {"Disk", [](Request& r, RiBuilder& ri) {
+         auto q = quadric(QuadricKind::Disk, r, 3);
+         ri.Quadric(q, "Disk", r.params());
+       }},
+      {"Paraboloid", [](Request& r, RiBuilder& ri) {
+         auto q = quadric(QuadricKind::Paraboloid, r, 4);
+         ri.Quadric(q, "Paraboloid", r.params());
+       }},
+      {"Hyperboloid", [](Request& r, RiBuilder& ri) {
+         auto q = quadric(QuadricKind::Hyperboloid, r, 7);
+         ri.Quadric(q, "Hyperboloid", r.params());
+       }},
+      {"Torus", [](Request& r, RiBuilder& ri) {
+         auto q = quadric(QuadricKind::Torus, r, 5);
+         ri.Quadric(q, "Torus", r.params());
+       }},
+      {"Polygon", [](Request& r, RiBuilder& ri) { ri.Polygon(r.params()); }},
+      {"GeneralPolygon", [](Request& r, RiBuilder& ri) {
+         auto nv = r.intArray();
+         ri.GeneralPolygon(nv, r.params());
+       }},
+      {"PointsPolygons", [](Request& r, RiBuilder& ri) {
+         auto nv = r.intArray();
+         auto v = r.intArray();
+         ri.PointsPolygons(nv, v, r.params());
+       }},
+      {"PointsGeneralPolygons", [](Request& r, RiBuilder& ri) {
+         auto nl = r.intArray();
+         auto nv = r.intArray();
+         auto v = r.intArray();
+         ri.PointsGeneralPolygons(nl, nv, v, r.params());
+       }},
+  };
+  return h;
+}
+
+/// Requests spangle knows but does not render yet: a warning, then skipped.
+const std::unordered_set<std::string>& unsupported() {
+  static const std::unordered_set<std::string> s = {
+      "Exposure", "Quantize", "Imager", "Atmosphere", "Interior", "Exterior", "Shutter", "MotionBegin",
+      "MotionEnd", "Basis", "Patch", "PatchMesh", "NuPatch", "TrimCurve", "SubdivisionMesh", "Points",
+      "Curves", "Blobby", "Procedural", "ObjectBegin", "ObjectEnd", "ObjectInstance", "SolidBegin",
+      "SolidEnd", "MakeTexture", "MakeShadow", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
+      "TextureCoordinates", "DetailRange", "Detail", "RelativeDetail", "GeometricApproximation", "Bound",
+      "DepthOfField", "ColorSamples", "AreaLightSource", "Deformation", "Geometry", "ArchiveRecord",
+      "Skew", "Atmosphere", "ShadingModel", "Resource", "ResourceBegin", "ResourceEnd", "IfBegin", "IfEnd",
+      "Else", "ElseIf", "DisplayChannel", "Camera", "Volume", "VPAtmosphere", "PixelVariance",
+      "PixelFidelity", "Integrator", "Bxdf", "Pattern", "Light", "EditBegin", "EditEnd",
+      "DelayedReadArchive", "ObjectBegin"};
+  return s;
+}
+
+}  // namespace
+
+void RibParser::parseFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw SceneError(FileLoc{path, 0, 0}, "cannot open scene file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::string src = ss.str();
+  parse(src, path, 0);
+  ri_.finish();
+}
+
+void RibParser::parseString(std::string_view src, const std::string& name) {
+  parse(src, name, 0);
+  ri_.finish();
+}
+
+void RibParser::parse(std::string_view src, const std::string& name, int depth) {
+  RibLexer lex(src, name);
+  Token tok = lex.next();
+  while (tok.kind != Token::End) {
+    if (tok.kind != Token::Name) {
+      if (tok.kind == Token::Bad)
+        throw SceneError(tok.loc, "malformed token \"" + tok.text + "\" where a request was expected");
+      throw SceneError(tok.loc, std::string("expected a request name, got ") + tokenKindName(tok.kind));
+    }
+    Request req;
+    req.name = tok.text;
+    req.loc = tok.loc;
+    req.ri = &ri_;
+    auto it = handlers().find(req.name);
+    const bool known = it != handlers().end() || req.name == "ReadArchive" || req.name == "version";
+    // Arguments up to the next request name.
+    tok = lex.next();
+    while (tok.kind != Token::Name && tok.kind != Token::End) {
+      Arg a;
+      a.loc = tok.loc;
+      if (tok.kind == Token::Number) {
+        a.kind = Arg::Num;
+        a.nums.push_back(tok.num);
+      } else if (tok.kind == Token::String) {
+        a.kind = Arg::Str;
+        a.strs.push_back(tok.text);
+      } else if (tok.kind == Token::LBracket) {
+        a.kind = Arg::NumArr;
+        bool any = false;
+        for (;;) {
+          Token e = lex.next();
+          if (e.kind == Token::RBracket) break;
+          if (e.kind == Token::End) throw SceneError(a.loc, "unterminated array");
+          if (e.kind == Token::Number && (!any || a.kind == Arg::NumArr)) {
+            a.nums.push_back(e.num);
+          } else if (e.kind == Token::String && (!any || a.kind == Arg::StrArr)) {
+            a.kind = Arg::StrArr;
+            a.strs.push_back(e.text);
+          } else if (e.kind == Token::Bad) {
+            if (known) throw SceneError(e.loc, "malformed number \"" + e.text + "\"");
+          } else if (e.kind == Token::Number || e.kind == Token::String) {
+            throw SceneError(e.loc, "array mixes numbers and strings");
+          } else {
+            throw SceneError(e.loc, std::string("unexpected ") + tokenKindName(e.kind) + " inside an array");
+          }
+          any = true;
+        }
+      } else if (tok.kind == Token::RBracket) {
+        throw SceneError(tok.loc, "']' without '['");
+      } else if (tok.kind == Token::Bad) {
+        if (known) throw SceneError(tok.loc, "malformed number \"" + tok.text + "\"");
+        tok = lex.next();
+        continue;
+      }
+      req.args.push_back(std::move(a));
+      tok = lex.next();
+    }
+    ri_.setLoc(req.loc);
+    if (it != handlers().end()) {
+      it->second(req, ri_);
+    } else if (req.name == "version") {
+      // "version 3.03": accepted.
+    } else if (req.name == "ReadArchive") {
+      std::string file = req.str();
+      req.end();
+      if (depth + 1 > kMaxArchiveDepth)
+        throw SceneError(req.loc, "ReadArchive nested deeper than " + std::to_string(kMaxArchiveDepth));
+      namespace fs = std::filesystem;
+      std::vector<fs::path> tried;
+      fs::path p(file);
+      if (p.is_relative()) tried.push_back(fs::path(name).parent_path() / p);
+      tried.push_back(p);
+      bool done = false;
+      for (auto& candidate : tried) {
+        std::ifstream in(candidate, std::ios::binary);
+        if (!in) continue;
+        std::stringstream ss;
+        ss << in.rdbuf();
+        std::string text = ss.str();
+        parse(text, candidate.string(), depth + 1);
+        done = true;
+        break;
+      }
+      if (!done) {
+        std::string where;
+        for (auto& c : tried) where += (where.empty() ? "" : ", ") + c.string();
+        throw SceneError(req.loc, "ReadArchive: cannot open \"" + file + "\" (searched: " + where + ")");
+      }
+    } else if (unsupported().count(req.name)) {
+      ri_.diag().warn("unsupported request " + req.name, req.loc,
+                      req.name + " is not supported yet; ignored");
+    } else {
+      ri_.diag().warn("unknown request " + req.name, req.loc, "unknown request \"" + req.name + "\"; skipped");
+    }
+  }
+}
+
+}  // namespace spangle

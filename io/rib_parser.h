@@ -1,0 +1,30 @@
+#pragma once
+/// \file
+/// The RIB parser: requests and their arguments, turned into RiBuilder calls.
+/// Malformed input throws SceneError with file:line:column; unknown requests
+/// are warnings (counted, not repeated) and are skipped.
+
+#include "core/ri.h"
+
+#include <string>
+#include <string_view>
+
+namespace spangle {
+
+class RibParser {
+ public:
+  explicit RibParser(RiBuilder& ri) : ri_(ri) {}
+  /// Parses a file (and the archives it reads), then checks the blocks are
+  /// closed. Throws SceneError.
+  void parseFile(const std::string& path);
+  /// Parses text as if it were a file named `name`.
+  void parseString(std::string_view src, const std::string& name);
+
+  static constexpr int kMaxArchiveDepth = 32;
+
+ private:
+  void parse(std::string_view src, const std::string& name, int depth);
+  RiBuilder& ri_;
+};
+
+}  // namespace spangle
