@@ -98,6 +98,13 @@ size_t BucketHider::bytes() const {
          rz_.capacity() * 4 + resolved_.capacity() * sizeof(C3f) + resolvedA_.capacity() * 4;
 }
 
+int BucketHider::fragmentCount(int s) const {
+  if (head_.empty()) return 0;
+  int n = 0;
+  for (int32_t f = head_[size_t(s)]; f >= 0; f = frags_[size_t(f)].next) ++n;
+  return n;
+}
+
 void BucketHider::hide(const Grid& g, bool smooth, Stats& st) {
   smooth_ = smooth;
   const size_t n = size_t(g.verts());
@@ -240,29 +247,31 @@ void BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, 
   if (matte) return;  // a transparent matte hides nothing and shows nothing
   if (head_.empty()) head_.assign(z_.size(), -1);
   // Insert sorted by depth (stable: after equal depths), bounded length.
-  int32_t* link = &head_[size_t(s)];
+  // Links are indices: frags_ may reallocate below.
+  int32_t prev = -1, cur = head_[size_t(s)];
   int len = 0;
-  while (*link >= 0 && frags_[size_t(*link)].z <= z) {
-    link = &frags_[size_t(*link)].next;
+  while (cur >= 0 && frags_[size_t(cur)].z <= z) {
+    prev = cur;
+    cur = frags_[size_t(cur)].next;
     ++len;
   }
   if (len >= opts_.limits.maxFragments) {
     ++st.fragments_dropped;
     return;
   }
-  frags_.push_back(Frag{z, c, o, *link});
-  *link = int32_t(frags_.size() - 1);
+  frags_.push_back(Frag{z, c, o, cur});
+  const int32_t added = int32_t(frags_.size() - 1);
+  if (prev < 0) head_[size_t(s)] = added;
+  else frags_[size_t(prev)].next = added;
   ++st.fragments;
   // Drop the farthest fragment if the list grew past its bound.
   int count = 0;
-  int32_t* walk = &head_[size_t(s)];
-  while (*walk >= 0) {
+  for (int32_t f = head_[size_t(s)], last = -1; f >= 0; last = f, f = frags_[size_t(f)].next) {
     if (++count > opts_.limits.maxFragments) {
-      *walk = -1;
+      frags_[size_t(last)].next = -1;
       ++st.fragments_dropped;
       break;
     }
-    walk = &frags_[size_t(*walk)].next;
   }
 }
 

@@ -54,6 +54,17 @@ class BucketHider {
   void resolve(FrameBuffer& fb, Stats& st);
   size_t bytes() const;
 
+  // Inspection of the samples (tests, deep output).
+  int sampleCount() const { return int(z_.size()); }
+  /// Fixed-point raster position of sample s (units of 1/kSub pixel).
+  V2f samplePosition(int s) const { return V2f(float(sx_[size_t(s)]), float(sy_[size_t(s)])) / float(kSub); }
+  int64_t sampleX(int s) const { return sx_[size_t(s)]; }
+  int64_t sampleY(int s) const { return sy_[size_t(s)]; }
+  /// Transparent fragments stored at sample s.
+  int fragmentCount(int s) const;
+  /// Nearest opaque depth at sample s (+inf if none).
+  float sampleDepth(int s) const { return z_[size_t(s)]; }
+
  private:
   struct Frag {
     float z;

@@ -68,13 +68,19 @@ void Dicer::prepare(const Surface& s, std::vector<Tile>& tiles, Stats& st, Diagn
     }
     // Split along the parametric direction that is longer in camera space.
     auto split = [&](bool eye) {
-      V3f P0, P1, P2, P3, d0, d1;
+      // Arc lengths through the middle (polylines, so closed curves such as a
+      // full circle do not look short).
       float um = 0.5f * (p.u0 + p.u1), vm = 0.5f * (p.v0 + p.v1);
-      s.eval(p.u0, vm, P0, d0, d1);
-      s.eval(p.u1, vm, P1, d0, d1);
-      s.eval(um, p.v0, P2, d0, d1);
-      s.eval(um, p.v1, P3, d0, d1);
-      bool alongU = (P1 - P0).length2() >= (P3 - P2).length2();
+      float lu = 0.f, lv = 0.f;
+      V3f pu, pv, d0, d1;
+      for (int k = 0; k <= 4; ++k) {
+        V3f qu, qv;
+        s.eval(lattice(p.u0, p.u1, k, 4), vm, qu, d0, d1);
+        s.eval(um, lattice(p.v0, p.v1, k, 4), qv, d0, d1);
+        if (k) lu += (qu - pu).length(), lv += (qv - pv).length();
+        pu = qu, pv = qv;
+      }
+      bool alongU = lu >= lv;
       Piece a = p, c = p;
       a.depth = c.depth = p.depth + 1;
       if (eye) a.eyeDepth = c.eyeDepth = p.eyeDepth + 1;
@@ -123,12 +129,43 @@ void Dicer::prepare(const Surface& s, std::vector<Tile>& tiles, Stats& st, Diagn
                                             std::to_string(lim.maxDiceRate) +
                                             " micropolygons along a direction at the split-depth limit; clamped");
     }
+    int edgeRate[4] = {0, 0, 0, 0};
+    if (s.stitchEdges() && p.u0 == 0.f && p.u1 == 1.f && p.v0 == 0.f && p.v1 == 1.f) {
+      // Each edge's rate from its own raster length: the same for both
+      // faces that share it. The lattice is at least as fine, so snapping
+      // its boundary onto the edge's points reaches every one of them.
+      float side = std::sqrt(std::max(s.attributes().shadingRate, 1e-4f));
+      for (int e = 0; e < 4; ++e) {
+        V3f a, b;
+        s.edgeEnds(e, a, b);
+        V3f ra = cam_.toRaster(a), rb = cam_.toRaster(b);
+        float len = std::sqrt((ra.x - rb.x) * (ra.x - rb.x) + (ra.y - rb.y) * (ra.y - rb.y));
+        float k = std::ceil(len / side);
+        edgeRate[e] = int(std::clamp(std::isfinite(k) ? k : 1.f, 1.f, float(lim.maxDiceRate)));
+      }
+      NU = std::max({NU, edgeRate[0], edgeRate[2]});
+      NV = std::max({NV, edgeRate[1], edgeRate[3]});
+    }
     ++st.pieces;
-    tile(s, p, NU, NV, tiles, st);
+    tile(s, p, NU, NV, edgeRate, tiles, st);
   }
 }
 
-void Dicer::tile(const Surface& s, const Piece& p, int NU, int NV, std::vector<Tile>& tiles, Stats& st) const {
+V3f Dicer::latticePoint(const Tile& t, int i, int j, V3f* dPdu, V3f* dPdv) {
+  V3f P, du, dv;
+  t.surf->eval(lattice(t.u0, t.u1, i, t.NU), lattice(t.v0, t.v1, j, t.NV), P, du, dv);
+  if (dPdu) *dPdu = du, *dPdv = dv;
+  // Snap: lattice index i of N onto edge point round(i * k / N).
+  auto snap = [](int i, int N, int k) { return int((int64_t(2) * i * k + N) / (int64_t(2) * N)); };
+  if (j == 0 && t.edgeRate[0]) return t.surf->edgePoint(0, snap(i, t.NU, t.edgeRate[0]), t.edgeRate[0]);
+  if (j == t.NV && t.edgeRate[2]) return t.surf->edgePoint(2, snap(i, t.NU, t.edgeRate[2]), t.edgeRate[2]);
+  if (i == 0 && t.edgeRate[3]) return t.surf->edgePoint(3, snap(j, t.NV, t.edgeRate[3]), t.edgeRate[3]);
+  if (i == t.NU && t.edgeRate[1]) return t.surf->edgePoint(1, snap(j, t.NV, t.edgeRate[1]), t.edgeRate[1]);
+  return P;
+}
+
+void Dicer::tile(const Surface& s, const Piece& p, int NU, int NV, const int* edgeRate, std::vector<Tile>& tiles,
+                 Stats& st) const {
   const int gs = std::max(opts_.limits.gridSize, 1);
   int side = std::max(1, int(std::sqrt(double(gs))));
   int tu = std::min(NU, side);
@@ -141,15 +178,12 @@ void Dicer::tile(const Surface& s, const Piece& p, int NU, int NV, std::vector<T
       t.surf = &s;
       t.u0 = p.u0, t.u1 = p.u1, t.v0 = p.v0, t.v1 = p.v1;
       t.NU = NU, t.NV = NV;
+      for (int e = 0; e < 4; ++e) t.edgeRate[e] = edgeRate[e];
       t.i0 = i0, t.i1 = std::min(i0 + tu, NU);
       t.j0 = j0, t.j1 = std::min(j0 + tv, NV);
       Box3f b;
       for (int j = t.j0; j <= t.j1; ++j)
-        for (int i = t.i0; i <= t.i1; ++i) {
-          V3f q, du, dv;
-          s.eval(lattice(p.u0, p.u1, i, NU), lattice(p.v0, p.v1, j, NV), q, du, dv);
-          b.extendBy(q);
-        }
+        for (int i = t.i0; i <= t.i1; ++i) b.extendBy(latticePoint(t, i, j));
       b = grow(b, db);
       if (b.max.z < cam_.nearClip() || b.min.z > cam_.farClip() ||
           cam_.boxOutside(b, region_.min.x, region_.min.y, region_.max.x, region_.max.y)) {
@@ -176,10 +210,9 @@ void Dicer::dice(const Tile& t, Grid& g) const {
   for (int j = 0; j <= g.nv; ++j) {
     float v = lattice(t.v0, t.v1, t.j0 + j, t.NV);
     for (int i = 0; i <= g.nu; ++i) {
-      float u = lattice(t.u0, t.u1, t.i0 + i, t.NU);
       size_t k = size_t(g.idx(i, j));
-      s.eval(u, v, g.P[k], g.dPdu[k], g.dPdv[k]);
-      g.u[k] = u;
+      g.P[k] = latticePoint(t, t.i0 + i, t.j0 + j, &g.dPdu[k], &g.dPdv[k]);
+      g.u[k] = lattice(t.u0, t.u1, t.i0 + i, t.NU);
       g.v[k] = v;
     }
   }

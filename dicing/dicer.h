@@ -25,6 +25,7 @@ struct Tile {
   const Surface* surf = nullptr;
   float u0 = 0, u1 = 1, v0 = 0, v1 = 1;  ///< the piece's parametric range
   int NU = 1, NV = 1;                    ///< the piece's lattice
+  int edgeRate[4] = {0, 0, 0, 0};        ///< stitched edge rates (0: not stitched)
   int i0 = 0, i1 = 1, j0 = 0, j1 = 1;    ///< micropolygon range of this tile
   Box2f raster;                          ///< raster bound (x, y) of its vertices
   float zmin = 0, zmax = 0;              ///< camera depth range
@@ -50,6 +51,10 @@ class Dicer {
     if (i == N) return b;
     return a + (b - a) * (float(i) / float(N));
   }
+  /// Position of lattice vertex (i, j) of tile t's piece: the surface at the
+  /// lattice parameters, except on a stitched edge, where the vertex snaps to
+  /// the nearest of the edge's own points.
+  static V3f latticePoint(const Tile& t, int i, int j, V3f* dPdu = nullptr, V3f* dPdv = nullptr);
 
  private:
   struct Piece {
@@ -57,7 +62,8 @@ class Dicer {
     int depth, eyeDepth;
   };
   bool rate(const Surface& s, const Piece& p, int& NU, int& NV) const;
-  void tile(const Surface& s, const Piece& p, int NU, int NV, std::vector<Tile>& tiles, Stats& st) const;
+  void tile(const Surface& s, const Piece& p, int NU, int NV, const int* edgeRate, std::vector<Tile>& tiles,
+            Stats& st) const;
 
   const Camera& cam_;
   const Options& opts_;

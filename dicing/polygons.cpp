@@ -24,6 +24,12 @@ void BilinearPatch::eval(float u, float v, V3f& P, V3f& dPdu, V3f& dPdv) const {
   dPdv = (c - a) * (1 - u) + (d - b) * u;
 }
 
+void BilinearPatch::edgeEnds(int e, V3f& a, V3f& b) const {
+  static const int ends[4][2] = {{0, 1}, {1, 3}, {2, 3}, {0, 2}};  // corners 00 10 01 11
+  a = c_[ends[e][0]].P;
+  b = c_[ends[e][1]].P;
+}
+
 void BilinearPatch::fillVariables(Grid& g) const {
   const size_t n = size_t(g.verts());
   if (faceNormal_.length2() > 0.f) {

@@ -33,6 +33,8 @@ class BilinearPatch final : public Surface {
   void eval(float u, float v, V3f& P, V3f& dPdu, V3f& dPdv) const override;
   void fillVariables(Grid& g) const override;
   bool planar() const override { return true; }
+  bool stitchEdges() const override { return true; }
+  void edgeEnds(int e, V3f& a, V3f& b) const override;
 
  private:
   Corner c_[4];

@@ -43,7 +43,10 @@ const char* Quadric::typeName() const {
 
 void Quadric::evalObject(double u, double v, V3d& P, V3d& du, V3d& dv) const {
   const double* a = q_.a;
-  double th = u * thetamax_, ct = std::cos(th), st = std::sin(th);
+  // On a full revolution the seam u = 1 is the same curve as u = 0: the same
+  // bits, or the seam would leave pinholes.
+  double th = (u >= 1.0 && std::abs(thetamax_) >= 2 * kPi - 1e-9) ? 0.0 : u * thetamax_;
+  double ct = std::cos(th), st = std::sin(th);
   double tm = thetamax_;
   switch (q_.kind) {
     case QuadricKind::Sphere: {

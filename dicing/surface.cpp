@@ -25,6 +25,20 @@ Box3f Surface::bound(float u0, float u1, float v0, float v1) const {
   return b;
 }
 
+V3f Surface::edgePoint(int e, int j, int k) const {
+  V3f a, b;
+  edgeEnds(e, a, b);
+  // Canonical direction: from the lexicographically smaller endpoint.
+  bool swap = b.x < a.x || (b.x == a.x && (b.y < a.y || (b.y == a.y && b.z < a.z)));
+  if (swap) {
+    std::swap(a, b);
+    j = k - j;
+  }
+  if (j <= 0) return a;
+  if (j >= k) return b;
+  return a + (b - a) * (float(j) / float(k));
+}
+
 void Surface::geometricNormals(Grid& g) const {
   const int nu = g.nu, nv = g.nv;
   for (int j = 0; j <= nv; ++j)

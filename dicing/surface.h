@@ -35,6 +35,16 @@ class Surface {
   virtual const Trim* trim() const { return nullptr; }
   /// Straight-edged (no curvature): bounds from corners are exact.
   virtual bool planar() const { return false; }
+  /// True for surfaces whose four parametric edges are shared with
+  /// neighbours (polygon meshes). The dicer then dices each edge at a rate
+  /// that depends on the edge alone and snaps the grid boundary onto it, so
+  /// both sides of a shared edge have bit-identical vertices (no cracks).
+  virtual bool stitchEdges() const { return false; }
+  /// Endpoints of edge e (0: v=0, 1: u=1, 2: v=1, 3: u=0), camera space.
+  virtual void edgeEnds(int e, V3f& a, V3f& b) const {}
+  /// Point j of k along edge e, computed from the edge's endpoints in a
+  /// canonical order so that a neighbour gets the same bits.
+  V3f edgePoint(int e, int j, int k) const;
 
   const Attributes& attributes() const { return *attrs_; }
   /// Normals point along -(dPdu x dPdv) (Orientation inside, or a

@@ -1,18 +1,243 @@
-#include "core/ri.h"
-#include "io/rib_parser.h"
-#include "shading/registry.h"
+// The RIB lexer and parser: tokens, arrays, declarations, every error path
+// with its file:line:column, unknown requests, and every RIB under
+// ../shared/scenes parsed without a crash.
+
+#include "io/rib_lexer.h"
+#include "test_util.h"
 
 #include <gtest/gtest.h>
 
-using namespace spangle;
+#include <filesystem>
+#include <fstream>
 
-TEST(Rib, ParsesSphere) {
+using namespace spangle;
+using namespace spangle::test;
+
+namespace {
+
+struct Parsed {
+  std::vector<std::unique_ptr<Scene>> frames;
   Diagnostics diag;
-  int frames = 0;
-  RiBuilder ri(diag, ShaderRegistry::standard(), [&](Scene& s) {
-    ++frames;
-    EXPECT_EQ(s.surfaces.size(), 1u);
+};
+
+std::unique_ptr<Parsed> parse(const std::string& rib) {
+  auto p = std::make_unique<Parsed>();
+  p->diag.setLevel(Diagnostics::Level::Quiet);
+  RiBuilder ri(p->diag, ShaderRegistry::standard(), [&](Scene& s) {
+    auto copy = std::make_unique<Scene>();
+    copy->options = s.options;
+    copy->surfaces = std::move(s.surfaces);
+    copy->requestCounts = s.requestCounts;
+    copy->shadersNamed = s.shadersNamed;
+    p->frames.push_back(std::move(copy));
   });
-  RibParser(ri).parseString("WorldBegin\nSphere 1 -1 1 360\nWorldEnd\n", "t.rib");
-  EXPECT_EQ(frames, 1);
+  RibParser(ri).parseString(rib, "t.rib");
+  return p;
+}
+
+/// The location of the SceneError `rib` throws, as "line:col".
+std::string errorAt(const std::string& rib, std::string* msg = nullptr) {
+  try {
+    parse(rib);
+  } catch (const SceneError& e) {
+    EXPECT_EQ(e.loc().file, "t.rib");
+    if (msg) *msg = e.what();
+    return std::to_string(e.loc().line) + ":" + std::to_string(e.loc().column);
+  }
+  return "no error";
+}
+
+}  // namespace
+
+TEST(RibLexer, Tokens) {
+  std::string src = "Sphere 1 -2.5e1 .5 +3 # comment\n[ \"a\\\"b\\n\" ] ##structure\nWorldEnd";
+  RibLexer lex(src, "f");
+  Token t = lex.next();
+  EXPECT_EQ(t.kind, Token::Name);
+  EXPECT_EQ(t.text, "Sphere");
+  EXPECT_EQ(t.loc.line, 1);
+  EXPECT_EQ(t.loc.column, 1);
+  EXPECT_EQ(lex.next().num, 1);
+  EXPECT_EQ(lex.next().num, -25);
+  EXPECT_EQ(lex.next().num, 0.5);
+  EXPECT_EQ(lex.next().num, 3);
+  t = lex.next();
+  EXPECT_EQ(t.kind, Token::LBracket);
+  EXPECT_EQ(t.loc.line, 2);
+  t = lex.next();
+  EXPECT_EQ(t.kind, Token::String);
+  EXPECT_EQ(t.text, "a\"b\n");
+  EXPECT_EQ(t.loc.column, 3);
+  EXPECT_EQ(lex.next().kind, Token::RBracket);
+  t = lex.next();
+  EXPECT_EQ(t.text, "WorldEnd");
+  EXPECT_EQ(t.loc.line, 3);
+  EXPECT_EQ(lex.next().kind, Token::End);
+}
+
+TEST(RibLexer, BadTokensAndErrors) {
+  RibLexer a("1.2.3 -x nan", "f");
+  EXPECT_EQ(a.next().kind, Token::Bad);
+  EXPECT_EQ(a.next().kind, Token::Bad);
+  EXPECT_EQ(a.next().kind, Token::Name);  // a name; the parser rejects it as a request
+  RibLexer b("\"open", "f");
+  EXPECT_THROW(b.next(), SceneError);
+  RibLexer c(std::string("Sphere \x01", 8), "f");
+  c.next();
+  EXPECT_THROW(c.next(), SceneError);
+  RibLexer d("1e999", "f");
+  EXPECT_THROW(d.next(), SceneError);
+}
+
+TEST(RibParser, RequestsAcrossLinesArraysAndDeclarations) {
+  auto p = parse(
+      "Format 64 32 1\nPixelSamples 3 2\nPixelFilter \"catmull-rom\" 4 4\n"
+      "Projection \"perspective\"\n  \"fov\" [45]\nDeclare \"myc\" \"varying color\"\n"
+      "FrameBegin 7\nWorldBegin\n"
+      "Color [0.5 0.25\n 1]\nSurface \"plastic\" \"uniform float Ks\" [0.7] \"roughness\" 0.2\n"
+      "Polygon \"P\" [0 0 1  1 0 1\n 1 1 1] \"myc\" [1 0 0 0 1 0 0 0 1]\n"
+      "Sphere 1 -1 1 360\nWorldEnd\nFrameEnd\n");
+  ASSERT_EQ(p->frames.size(), 1u);
+  const Options& o = p->frames[0]->options;
+  EXPECT_EQ(o.xres, 64);
+  EXPECT_EQ(o.yres, 32);
+  EXPECT_EQ(o.pixelSamplesX, 3);
+  EXPECT_EQ(o.pixelSamplesY, 2);
+  EXPECT_EQ(o.filter.type, FilterType::CatmullRom);
+  EXPECT_EQ(o.projection, Projection::Perspective);
+  EXPECT_FLOAT_EQ(o.fov, 45.f);
+  EXPECT_EQ(o.frame, 7);
+  EXPECT_EQ(p->frames[0]->surfaces.size(), 2u);
+  const Attributes& a = p->frames[0]->surfaces[1]->attributes();
+  EXPECT_FLOAT_EQ(a.Cs.y, 0.25f);
+  ASSERT_TRUE(a.surface);
+  EXPECT_EQ(a.surface->name(), "plastic");
+  EXPECT_FLOAT_EQ(a.surface->f(0), 0.7f);  // Ks
+  EXPECT_FLOAT_EQ(a.surface->f(3), 0.2f);  // roughness
+  EXPECT_EQ(p->frames[0]->requestCounts.at("Polygon"), 1);
+}
+
+TEST(RibParser, DeclarationParsing) {
+  auto d = parseDeclaration("uniform float[2] st");
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->name, "st");
+  EXPECT_EQ(d->decl.cls, PClass::Uniform);
+  EXPECT_EQ(d->decl.arraySize, 2);
+  d = parseDeclaration("varying color");
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->decl.type, PType::Color);
+  EXPECT_TRUE(d->name.empty());
+  EXPECT_FALSE(parseDeclaration("Ks"));
+  EXPECT_FALSE(parseDeclaration("uniform blah Ks"));
+  EXPECT_FALSE(parseDeclaration("float[x] a"));
+}
+
+TEST(RibParser, UnknownRequestsWarnOnceAndAreSkipped) {
+  auto p = parse("set -x\nWorldBegin\nPatch \"bilinear\" \"P\" [0 0 0 1 0 0 0 1 0 1 1 0]\n"
+                 "Patch \"bilinear\" \"P\" [0 0 0 1 0 0 0 1 0 1 1 0]\nFoo 1 2\nSphere 1 -1 1 360\nWorldEnd\n");
+  EXPECT_EQ(p->frames.size(), 1u);
+  EXPECT_EQ(p->frames[0]->surfaces.size(), 1u);
+  EXPECT_EQ(p->diag.count("unknown request set"), 1);
+  EXPECT_EQ(p->diag.count("unsupported request Patch"), 2);
+  EXPECT_EQ(p->diag.count("unknown request Foo"), 1);
+}
+
+TEST(RibParser, ErrorPathsNameLineAndColumn) {
+  struct Case {
+    const char* rib;
+    const char* where;
+  };
+  const Case cases[] = {
+      {"WorldBegin\nSphere 1 -1\nWorldEnd", "2:1"},                      // too few arguments
+      {"WorldBegin\nSphere 1 -1 \"a\" 360\nWorldEnd", "2:13"},          // string for a number
+      {"Format 10 10 1 7", "1:16"},                                      // extra arguments
+      {"Format 10.5 10 1", "1:8"},                                       // not an integer
+      {"WorldBegin\nSphere 1 -1 1 1.2.3\nWorldEnd", "2:15"},            // malformed number
+      {"Surface \"a\" [1 2\n", "1:13"},                                  // unterminated array
+      {"Surface \"a\" [1 \"b\"]", "1:16"},                               // mixed array
+      {"Surface \"a\" [[1]]", "1:14"},                                   // nested array
+      {"Surface \"a\" ]", "1:13"},                                       // stray bracket
+      {"\"Sphere\"", "1:1"},                                             // not a request name
+      {"12", "1:1"},                                                     // not a request name
+      {"Color 1 0 0\n  -x", "2:3"},                                      // bad token in a known request
+      {"Surface \"plastic\" \"Ks\"", "1:19"},                           // parameter without value
+      {"Surface \"plastic\" 0.5 \"Ks\"", "1:19"},                       // value where a name is expected
+      {"Surface \"plastic\" \"string Ks\" 0.5", "1:31"},                // declared string, got a number
+      {"Declare \"a\" \"bogus\"", "1:1"},                                // bad declaration
+      {"Surface \"a\n", "1:9"},                                          // unterminated string
+      {"AttributeEnd", "1:1"},                                           // unbalanced
+      {"TransformEnd", "1:1"},
+      {"WorldEnd", "1:1"},
+      {"FrameEnd", "1:1"},
+      {"WorldBegin\nWorldBegin", "2:1"},
+      {"WorldBegin\nAttributeBegin\nWorldEnd", "3:1"},
+      {"WorldBegin\nTransformBegin\nAttributeEnd\n", "3:1"},
+      {"Sphere 1 -1 1 360", "1:1"},                                      // geometry outside world
+      {"Format 0 10 1", "1:1"},                                          // bad option values
+      {"Format 100000 10 1", "1:1"},
+      {"Projection \"perspective\" \"fov\" 200", "1:1"},
+      {"Clipping 1 0.5", "1:1"},
+      {"PixelFilter \"box\" 0 1", "1:1"},
+      {"ScreenWindow 1 1 0 1", "1:1"},
+      {"Sides 3", "1:1"},
+      {"Orientation \"sideways\"", "1:1"},
+      {"Rotate 10 0 0 0", "1:1"},
+      {"CoordSysTransform \"nowhere\"", "1:1"},
+      {"WorldBegin\nPolygon \"P\" [0 0 0 1 0 0]\nWorldEnd", "2:1"},                       // < 3 vertices
+      {"WorldBegin\nPolygon \"N\" [0 0 1]\nWorldEnd", "2:1"},                              // no P
+      {"WorldBegin\nPolygon \"P\" [0 0 0 1 0 0 1]\nWorldEnd", "2:9"},                      // P not xyz
+      {"WorldBegin\nPointsPolygons [3] [0 1 5] \"P\" [0 0 0 1 0 0 0 1 0]\nWorldEnd", "2:1"},  // index range
+      {"WorldBegin\nPointsPolygons [3 3] [0 1 2] \"P\" [0 0 0 1 0 0 0 1 0]\nWorldEnd", "2:1"},
+      {"WorldBegin\nPointsGeneralPolygons [2] [3] [0 1 2] \"P\" [0 0 0 1 0 0 0 1 0]\nWorldEnd", "2:1"},
+      {"ReadArchive \"does-not-exist.rib\"", "1:1"},
+      {"WorldBegin\n", "1:1"},                                                              // missing WorldEnd
+      {"FrameBegin 1\n", "1:1"},                                                            // missing FrameEnd
+  };
+  for (const Case& c : cases) {
+    std::string msg;
+    std::string at = errorAt(c.rib, &msg);
+    EXPECT_EQ(at, c.where) << "for RIB: " << c.rib << "\nmessage: " << msg;
+    EXPECT_NE(msg.find("t.rib:"), std::string::npos) << msg;
+  }
+}
+
+TEST(RibParser, ReadArchiveRelativeToIncludingFile) {
+  namespace fs = std::filesystem;
+  fs::path dir = fs::temp_directory_path() / "spangle_archive_test";
+  fs::create_directories(dir / "sub");
+  {
+    std::ofstream(dir / "sub" / "inner.rib") << "Sphere 1 -1 1 360\nSphere 2 -2 2 360\n";
+    std::ofstream(dir / "main.rib") << "WorldBegin\nReadArchive \"sub/inner.rib\"\nWorldEnd\n";
+    std::ofstream(dir / "loop.rib") << "ReadArchive \"loop.rib\"\n";
+  }
+  Diagnostics diag;
+  size_t n = 0;
+  RiBuilder ri(diag, ShaderRegistry::standard(), [&](Scene& s) { n = s.surfaces.size(); });
+  RibParser(ri).parseFile((dir / "main.rib").string());
+  EXPECT_EQ(n, 2u);
+  RiBuilder ri2(diag, ShaderRegistry::standard(), nullptr);
+  EXPECT_THROW(RibParser(ri2).parseFile((dir / "loop.rib").string()), SceneError);  // depth bound
+  fs::remove_all(dir);
+}
+
+TEST(RibParser, EverySharedSceneParsesWithoutCrash) {
+  namespace fs = std::filesystem;
+  int files = 0, ok = 0;
+  for (auto& e : fs::recursive_directory_iterator(sharedScenes() + "/rib")) {
+    if (e.path().extension() != ".rib") continue;
+    ++files;
+    Diagnostics diag;
+    diag.setLevel(Diagnostics::Level::Quiet);
+    RiBuilder ri(diag, ShaderRegistry::standard(), nullptr);
+    try {
+      RibParser(ri).parseFile(e.path().string());
+      ++ok;
+    } catch (const SceneError& err) {
+      // Model fragments meant for ReadArchive have geometry outside a world
+      // block: an error with a location is the right answer.
+      EXPECT_TRUE(err.loc().valid()) << err.what();
+    }
+  }
+  EXPECT_GE(files, 20);
+  EXPECT_GE(ok, 18);
 }

@@ -1,0 +1,368 @@
+// Transforms, camera projection, and each quadric's bound, split and dice.
+
+#include "dicing/dicer.h"
+#include "dicing/polygons.h"
+#include "dicing/quadrics.h"
+#include "test_util.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+using namespace spangle;
+using namespace spangle::test;
+
+namespace {
+
+/// The object->camera transform of the first surface of `rib`'s world.
+struct Captured {
+  std::unique_ptr<Scene> scene;
+};
+
+Captured capture(const std::string& rib) {
+  Captured c;
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Quiet);
+  RiBuilder ri(diag, ShaderRegistry::standard(), [&](Scene& s) {
+    c.scene = std::make_unique<Scene>();
+    c.scene->options = s.options;
+    c.scene->surfaces = std::move(s.surfaces);
+  });
+  RibParser(ri).parseString(rib, "t.rib");
+  return c;
+}
+
+V3f centreOf(const Surface& s) {
+  Box3f b = s.bound(0, 1, 0, 1);
+  return b.center();
+}
+
+}  // namespace
+
+TEST(Transforms, RibConventions) {
+  // Rotate 90 about z maps +x to +y; Translate after Rotate moves in the
+  // rotated frame (transforms apply to the object, innermost first).
+  Captured c = capture("WorldBegin\nRotate 90 0 0 1\nTranslate 2 0 0\nSphere 0.5 -0.5 0.5 360\nWorldEnd\n");
+  V3f p = centreOf(*c.scene->surfaces[0]);
+  EXPECT_NEAR(p.x, 0, 1e-4);
+  EXPECT_NEAR(p.y, 2, 1e-4);
+  // The camera transform before WorldBegin; Identity in the world returns to it.
+  c = capture("Translate 0 0 5\nWorldBegin\nScale 3 3 3\nIdentity\nTranslate 1 0 0\nSphere 0.5 -0.5 0.5 360\nWorldEnd\n");
+  p = centreOf(*c.scene->surfaces[0]);
+  EXPECT_NEAR(p.x, 1, 1e-4);
+  EXPECT_NEAR(p.z, 5, 1e-4);
+  // Transform replaces the object-to-world part; ConcatTransform composes.
+  c = capture("Translate 0 0 5\nWorldBegin\nTranslate 9 9 9\nTransform [1 0 0 0 0 1 0 0 0 0 1 0 0 1 0 1]\n"
+              "ConcatTransform [2 0 0 0 0 2 0 0 0 0 2 0 1 0 0 1]\nSphere 0.5 -0.5 0.5 360\nWorldEnd\n");
+  p = centreOf(*c.scene->surfaces[0]);
+  EXPECT_NEAR(p.x, 1, 1e-4);
+  EXPECT_NEAR(p.y, 1, 1e-4);
+  EXPECT_NEAR(p.z, 5, 1e-4);
+  // TransformBegin/End and AttributeBegin/End restore the transform.
+  c = capture("WorldBegin\nTransformBegin\nTranslate 4 0 0\nTransformEnd\nAttributeBegin\nTranslate 0 4 0\n"
+              "AttributeEnd\nSphere 0.5 -0.5 0.5 360\nWorldEnd\n");
+  p = centreOf(*c.scene->surfaces[0]);
+  EXPECT_NEAR(p.length(), 0, 1e-4);
+  // CoordinateSystem / CoordSysTransform.
+  c = capture("WorldBegin\nTranslate 0 0 3\nCoordinateSystem \"here\"\nIdentity\nCoordSysTransform \"here\"\n"
+              "Sphere 0.5 -0.5 0.5 360\nWorldEnd\n");
+  EXPECT_NEAR(centreOf(*c.scene->surfaces[0]).z, 3, 1e-4);
+}
+
+TEST(Camera, PerspectiveProjection) {
+  Options o;
+  o.xres = 200;
+  o.yres = 100;
+  o.projection = Projection::Perspective;
+  o.fov = 90;
+  Camera cam(o);
+  // Frame aspect 2: screen window [-2,2]x[-1,1]; fov spans the short side.
+  V3f c = cam.toRaster(V3f(0, 0, 3));
+  EXPECT_FLOAT_EQ(c.x, 100);
+  EXPECT_FLOAT_EQ(c.y, 50);
+  V3f top = cam.toRaster(V3f(0, 3, 3));  // 45 degrees up: top edge
+  EXPECT_NEAR(top.y, 0, 1e-4);
+  V3f right = cam.toRaster(V3f(6, 0, 3));  // x/z = 2: right edge
+  EXPECT_NEAR(right.x, 200, 1e-3);
+  EXPECT_FLOAT_EQ(right.z, 3);
+  // Frustum culling of camera-space boxes, including boxes across the eye plane.
+  EXPECT_FALSE(cam.boxOutside(Box3f(V3f(-1, -1, 2), V3f(1, 1, 3)), 0, 0, 200, 100));
+  EXPECT_TRUE(cam.boxOutside(Box3f(V3f(10, -1, 2), V3f(11, 1, 3)), 0, 0, 200, 100));
+  EXPECT_TRUE(cam.boxOutside(Box3f(V3f(-1, -1, -3), V3f(1, 1, -2)), 0, 0, 200, 100));
+  EXPECT_FALSE(cam.boxOutside(Box3f(V3f(-1, -1, -1), V3f(1, 1, 1)), 0, 0, 200, 100));
+}
+
+TEST(Camera, ScreenWindowAndOrthographic) {
+  Options o;
+  o.xres = o.yres = 64;
+  o.screenWindow = Box2f(V2f(0, 0), V2f(2, 2));
+  Camera cam(o);
+  EXPECT_FLOAT_EQ(cam.toRaster(V3f(1, 1, 7)).x, 32);
+  EXPECT_FLOAT_EQ(cam.toRaster(V3f(0, 2, 7)).y, 0);
+}
+
+namespace {
+
+struct QuadricCase {
+  QuadricParams q;
+  /// Implicit test of a point on the surface (object space): ~0 on it.
+  std::function<double(const V3d&)> implicit;
+};
+
+std::vector<QuadricCase> quadricCases() {
+  auto mk = [](QuadricKind k, std::initializer_list<double> a) {
+    QuadricParams q;
+    q.kind = k;
+    int i = 0;
+    for (double x : a) q.a[i++] = x;
+    return q;
+  };
+  return {
+      {mk(QuadricKind::Sphere, {1.5, -1, 1.2, 300}), [](const V3d& p) { return p.length() - 1.5; }},
+      {mk(QuadricKind::Cylinder, {0.7, -1, 2, 360}), [](const V3d& p) { return std::hypot(p.x, p.y) - 0.7; }},
+      {mk(QuadricKind::Cone, {2, 0.5, 270}),
+       [](const V3d& p) { return std::hypot(p.x, p.y) - 0.5 * (1 - p.z / 2); }},
+      {mk(QuadricKind::Disk, {0.3, 1, 360}), [](const V3d& p) { return p.z - 0.3; }},
+      {mk(QuadricKind::Paraboloid, {1, 0.2, 2, 360}),
+       [](const V3d& p) { return p.x * p.x + p.y * p.y - p.z / 2; }},
+      {mk(QuadricKind::Hyperboloid, {1, 0, -1, 0, 1, 1, 360}),
+       [](const V3d& p) {  // ruled line (1,0,-1)-(0,1,1) swept: x^2+y^2 = (1+z^2)/2
+         return p.x * p.x + p.y * p.y - (1 + p.z * p.z) / 2;
+       }},
+      {mk(QuadricKind::Torus, {1, 0.25, 0, 360, 360}),
+       [](const V3d& p) { return std::hypot(std::hypot(p.x, p.y) - 1, p.z) - 0.25; }},
+  };
+}
+
+}  // namespace
+
+TEST(Quadrics, PointsLieOnTheSurfaceAndDerivativesMatch) {
+  for (auto& c : quadricCases()) {
+    Quadric s(c.q, M44d(), std::make_shared<Attributes>(), false);
+    for (int j = 0; j <= 10; ++j)
+      for (int i = 0; i <= 10; ++i) {
+        double u = i / 10.0, v = j / 10.0;
+        V3d P, du, dv;
+        s.evalObject(u, v, P, du, dv);
+        EXPECT_NEAR(c.implicit(P), 0, 1e-9) << s.typeName() << " at " << u << "," << v;
+        // Derivatives against central differences (away from the ends).
+        if (i > 0 && i < 10 && j > 0 && j < 10) {
+          V3d a, b, x, y;
+          const double h = 1e-6;
+          s.evalObject(u + h, v, a, x, y);
+          s.evalObject(u - h, v, b, x, y);
+          EXPECT_NEAR(((a - b) / (2 * h) - du).length(), 0, 1e-4 * (1 + du.length())) << s.typeName();
+          s.evalObject(u, v + h, a, x, y);
+          s.evalObject(u, v - h, b, x, y);
+          EXPECT_NEAR(((a - b) / (2 * h) - dv).length(), 0, 1e-4 * (1 + dv.length())) << s.typeName();
+        }
+      }
+  }
+}
+
+TEST(Quadrics, NormalsPointOutward) {
+  // dPdu x dPdv points away from the axis for sphere, cylinder, torus.
+  for (int k : {0, 1, 6}) {
+    auto c = quadricCases()[size_t(k)];
+    Quadric s(c.q, M44d(), std::make_shared<Attributes>(), false);
+    V3d P, du, dv;
+    s.evalObject(0.3, 0.5, P, du, dv);
+    V3d n = du.cross(dv);
+    V3d radial(P.x, P.y, k == 0 ? P.z : 0);
+    if (k == 6) radial = P - V3d(P.x, P.y, 0).normalized();
+    EXPECT_GT(n.dot(radial), 0) << s.typeName();
+  }
+}
+
+TEST(Quadrics, BoundsContainDenseSamplesOfEverySubrange) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> U(0, 1);
+  M44d xf;
+  xf.setAxisAngle(V3d(1, 2, 3).normalized(), 0.7);
+  xf *= M44d().setTranslation(V3d(0.5, -1, 6));
+  for (auto& c : quadricCases()) {
+    Quadric s(c.q, xf, std::make_shared<Attributes>(), false);
+    for (int trial = 0; trial < 20; ++trial) {
+      float u0 = U(rng), u1 = U(rng), v0 = U(rng), v1 = U(rng);
+      if (u0 > u1) std::swap(u0, u1);
+      if (v0 > v1) std::swap(v0, v1);
+      Box3f b = s.bound(u0, u1, v0, v1);
+      for (int j = 0; j <= 40; ++j)
+        for (int i = 0; i <= 40; ++i) {
+          V3f P, du, dv;
+          s.eval(u0 + (u1 - u0) * i / 40.f, v0 + (v1 - v0) * j / 40.f, P, du, dv);
+          EXPECT_TRUE(b.intersects(P)) << s.typeName() << " trial " << trial;
+        }
+    }
+  }
+}
+
+TEST(Dicer, TilesPartitionTheLatticeAndRespectGridSize) {
+  Options o;
+  o.xres = o.yres = 256;
+  o.projection = Projection::Perspective;
+  o.fov = 40;
+  o.limits.gridSize = 64;
+  Camera cam(o);
+  Dicer dicer(cam, o, Box2f(V2f(-1, -1), V2f(257, 257)));
+  auto attrs = std::make_shared<Attributes>();
+  for (auto& c : quadricCases()) {
+    Quadric s(c.q, M44d().setTranslation(V3d(0, 0, 8)), attrs, false);
+    std::vector<Tile> tiles;
+    Stats st;
+    dicer.prepare(s, tiles, st);
+    ASSERT_FALSE(tiles.empty()) << s.typeName();
+    long covered = 0;
+    for (const Tile& t : tiles) {
+      EXPECT_LE(t.nu() * t.nv(), 64) << s.typeName();
+      covered += long(t.nu()) * t.nv();
+    }
+    EXPECT_EQ(covered, long(tiles[0].NU) * tiles[0].NV) << s.typeName();  // one piece, no gaps
+    // Micropolygons are about ShadingRate (1 pixel) in size: check one grid.
+    Grid g;
+    dicer.dice(tiles[0], g);
+    EXPECT_EQ(g.verts(), (tiles[0].nu() + 1) * (tiles[0].nv() + 1));
+    for (size_t k = 0; k < size_t(g.verts()); ++k) {
+      EXPECT_TRUE(isFinite(g.N[k]));
+      EXPECT_NEAR(g.N[k].length(), 1.f, 1e-4f) << s.typeName();
+      EXPECT_TRUE(tiles[0].raster.intersects(V2f(cam.toRaster(g.P[k]).x, cam.toRaster(g.P[k]).y)));
+    }
+  }
+}
+
+TEST(Dicer, SharedTileEdgesHaveIdenticalVertices) {
+  // Neighbouring tiles of one piece must compute bit-identical boundary
+  // vertices: otherwise there are cracks.
+  Options o;
+  o.xres = o.yres = 512;
+  o.projection = Projection::Perspective;
+  o.limits.gridSize = 16;
+  Camera cam(o);
+  Dicer dicer(cam, o, Box2f(V2f(0, 0), V2f(512, 512)));
+  QuadricParams q;
+  q.kind = QuadricKind::Sphere;
+  q.a[0] = 1, q.a[1] = -1, q.a[2] = 1, q.a[3] = 360;
+  Quadric s(q, M44d().setTranslation(V3d(0.1, 0, 3)), std::make_shared<Attributes>(), false);
+  std::vector<Tile> tiles;
+  Stats st;
+  dicer.prepare(s, tiles, st);
+  ASSERT_GT(tiles.size(), 4u);
+  std::map<std::pair<int, int>, V3f> seen;
+  int shared = 0;
+  for (const Tile& t : tiles) {
+    Grid g;
+    dicer.dice(t, g);
+    for (int j = 0; j <= g.nv; ++j)
+      for (int i = 0; i <= g.nu; ++i) {
+        auto key = std::make_pair(t.i0 + i, t.j0 + j);
+        V3f P = g.P[size_t(g.idx(i, j))];
+        auto it = seen.find(key);
+        if (it == seen.end()) {
+          seen[key] = P;
+        } else {
+          ++shared;
+          EXPECT_EQ(it->second, P);
+        }
+      }
+  }
+  EXPECT_GT(shared, 100);
+}
+
+TEST(Dicer, EyeSplitsAndCulling) {
+  // A big disk through the eye plane: split until pieces are in front or
+  // culled, never projected through z <= 0, with a bounded split count.
+  Options o;
+  o.xres = o.yres = 64;
+  o.projection = Projection::Perspective;
+  Camera cam(o);
+  Dicer dicer(cam, o, Box2f(V2f(-1, -1), V2f(65, 65)));
+  QuadricParams q;
+  q.kind = QuadricKind::Disk;
+  q.a[0] = 0, q.a[1] = 50, q.a[2] = 360;
+  M44d xf;
+  xf.setAxisAngle(V3d(1, 0, 0), radians(-90));  // disk in the y = -1 plane... lying flat
+  xf *= M44d().setTranslation(V3d(0, -1, 0));
+  Quadric s(q, xf, std::make_shared<Attributes>(), false);
+  std::vector<Tile> tiles;
+  Stats st;
+  dicer.prepare(s, tiles, st);
+  EXPECT_GT(st.eye_splits, 0u);
+  EXPECT_EQ(st.culled_split_limit, 0u);  // every piece ends diced or culled as invisible
+  EXPECT_GT(st.culled_behind_eye + st.culled_frustum, 0u);
+  EXPECT_FALSE(tiles.empty());
+  for (const Tile& t : tiles) EXPECT_GT(t.zmin, 0.f);
+  // Behind the camera entirely: culled, no tiles.
+  Quadric behind(q, M44d().setTranslation(V3d(0, 0, -5)), std::make_shared<Attributes>(), false);
+  tiles.clear();
+  Stats st2;
+  dicer.prepare(behind, tiles, st2);
+  EXPECT_TRUE(tiles.empty());
+  EXPECT_GE(st2.culled_behind_eye, 1u);
+  EXPECT_EQ(st2.culled_split_limit, 0u);
+}
+
+TEST(Polygons, ConcaveAndHoledFillByEvenOdd) {
+  // A square with a square hole: covered area = outer - hole.
+  std::string rib =
+      "Format 100 100 1\nPixelSamples 6 6\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
+      "WorldBegin\nSurface \"constant\"\nTranslate 0 0 5\n"
+      "GeneralPolygon [4 4] \"P\" [-0.8 -0.8 0  0.8 -0.8 0  0.8 0.8 0  -0.8 0.8 0"
+      "  -0.4 -0.4 0  0.4 -0.4 0  0.4 0.4 0  -0.4 0.4 0]\n"
+      // A concave L-shaped polygon elsewhere is not needed: the holed one already
+      // takes the trimmed path.
+      "WorldEnd\n";
+  Rendered r = renderRib(rib);
+  double sum = 0;
+  for (int y = 0; y < 100; ++y)
+    for (int x = 0; x < 100; ++x) sum += r.px(x, y)[3];
+  double expect = (80.0 * 80.0) - (40.0 * 40.0);  // pixels: 0.8 -> 40 px half width
+  EXPECT_NEAR(sum, expect, expect * 0.002);
+  EXPECT_LT(r.px(50, 50)[3], 1e-6);  // the hole
+  EXPECT_GT(r.px(15, 50)[3], 0.999f);
+  // Concave: an L covering 3 of 4 quadrants of a square.
+  Rendered l = renderRib(
+      "Format 100 100 1\nPixelSamples 6 6\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
+      "WorldBegin\nSurface \"constant\"\nTranslate 0 0 5\n"
+      "Polygon \"P\" [-0.8 -0.8 0  0.8 -0.8 0  0.8 0 0  0 0 0  0 0.8 0  -0.8 0.8 0]\nWorldEnd\n");
+  double ls = 0;
+  for (int y = 0; y < 100; ++y)
+    for (int x = 0; x < 100; ++x) ls += l.px(x, y)[3];
+  EXPECT_NEAR(ls, 3 * 40.0 * 40.0, 3 * 40.0 * 40.0 * 0.002);
+}
+
+TEST(Polygons, MeshSharedEdgesLeaveNoGaps) {
+  // A tessellated square made of many triangles and quads (PointsPolygons):
+  // full coverage inside, exactly like one big quad.
+  std::string pts, idx, nv;
+  const int n = 7;
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) {
+      double x = -0.8 + 1.6 * i / n + ((i > 0 && i < n && j > 0 && j < n) ? 0.05 * std::sin(i * 3.1 + j) : 0);
+      double y = -0.8 + 1.6 * j / n + ((i > 0 && i < n && j > 0 && j < n) ? 0.05 * std::cos(i + j * 2.3) : 0);
+      pts += std::to_string(x) + " " + std::to_string(y) + " " + std::to_string(0.1 * x * y) + " ";
+    }
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      int a = j * (n + 1) + i, b = a + 1, c = a + n + 2, d = a + n + 1;
+      if ((i + j) % 2) {
+        nv += "4 ";
+        idx += std::to_string(a) + " " + std::to_string(b) + " " + std::to_string(c) + " " + std::to_string(d) + " ";
+      } else {
+        nv += "3 3 ";
+        idx += std::to_string(a) + " " + std::to_string(b) + " " + std::to_string(c) + " " + std::to_string(a) + " " +
+               std::to_string(c) + " " + std::to_string(d) + " ";
+      }
+    }
+  std::string rib = "Format 64 64 1\nPixelSamples 5 5\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
+                    "WorldBegin\nSurface \"constant\"\nTranslate 0 0 5\nOpacity [0.5 0.5 0.5]\nPointsPolygons [" +
+                    nv + "] [" + idx + "] \"P\" [" + pts + "]\nWorldEnd\n";
+  Rendered r = renderRib(rib);
+  // Every sample inside sees exactly one translucent layer: alpha 0.5.
+  int inside = 0;
+  for (int y = 8; y < 56; ++y)
+    for (int x = 8; x < 56; ++x) {
+      EXPECT_NEAR(r.px(x, y)[3], 0.5f, 1e-5f) << x << "," << y;
+      ++inside;
+    }
+  EXPECT_EQ(inside, 48 * 48);
+}

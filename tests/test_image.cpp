@@ -1,0 +1,167 @@
+// Image tests against analytic references: coverage of a sphere against its
+// projected area, a matte sphere against Kd * N.L, and determinism across
+// thread counts. Each check is also run on a deliberately wrong image to show
+// that it fails.
+
+#include "test_util.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <tbb/global_control.h>
+
+using namespace spangle;
+using namespace spangle::test;
+
+namespace {
+
+constexpr double kFov = 30.0;
+
+std::string sphereScene(double radius, const std::string& extra, int res, const std::string& body) {
+  char buf[2048];
+  std::snprintf(buf, sizeof buf,
+                "Format %d %d 1\nPixelSamples 8 8\nPixelFilter \"box\" 1 1\nShadingRate 0.5\n"
+                "Projection \"perspective\" \"fov\" %g\n%s\nWorldBegin\n%s\nTranslate 0 0 5\n"
+                "Sphere %g %g %g 360\nWorldEnd\n",
+                res, res, kFov, extra.c_str(), body.c_str(), radius, -radius, radius);
+  return buf;
+}
+
+double alphaSum(const Rendered& r) {
+  double s = 0;
+  for (int y = 0; y < r.height(); ++y)
+    for (int x = 0; x < r.width(); ++x) s += r.px(x, y)[3];
+  return s;
+}
+
+/// Area in pixels of a sphere of radius r at distance d on the optical axis:
+/// a disc of screen radius tan(asin(r/d)).
+double analyticArea(double r, double d, int res) {
+  double screenR = std::tan(std::asin(r / d));
+  double pixR = screenR * (res * 0.5) / std::tan(radians(kFov) * 0.5);
+  return kPi * pixR * pixR;
+}
+
+double relativeAreaError(const Rendered& r) {
+  double expect = analyticArea(1.0, 5.0, r.width());
+  return std::abs(alphaSum(r) - expect) / expect;
+}
+
+}  // namespace
+
+TEST(ImageCoverage, ConstantSphereAlphaMatchesProjectedArea) {
+  // Metric: |sum(alpha) - analytic area| / analytic area. Tolerance 0.5%.
+  Rendered r = renderRib(sphereScene(1.0, "", 128, "Surface \"constant\""));
+  double err = relativeAreaError(r);
+  std::printf("coverage: relative area error %.5f%%\n", err * 100);
+  EXPECT_LT(err, 0.005) << "alpha sum " << alphaSum(r) << " vs " << analyticArea(1, 5, 128);
+  // The same check on a wrong image (radius 1% too large) must fail.
+  Rendered wrong = renderRib(sphereScene(1.01, "", 128, "Surface \"constant\""));
+  std::printf("coverage: wrong image error %.3f%%\n", relativeAreaError(wrong) * 100);
+  EXPECT_GT(relativeAreaError(wrong), 0.005);
+}
+
+TEST(ImageCoverage, OrthographicDiskAreaAndSidesOne) {
+  // Orthographic: a sphere of radius 0.5 in a [-1,1] screen window covers
+  // pi * (0.5 * res/2)^2 pixels; Sides 1 keeps the front half, so the same area.
+  for (int sides : {1, 2}) {
+    std::string rib = "Format 100 100 1\nPixelSamples 8 8\nPixelFilter \"box\" 1 1\n"
+                      "Projection \"orthographic\"\nWorldBegin\nSides " +
+                      std::to_string(sides) +
+                      "\nSurface \"constant\"\nTranslate 0 0 5\nSphere 0.5 -0.5 0.5 360\nWorldEnd\n";
+    Rendered r = renderRib(rib);
+    double expect = kPi * 25.0 * 25.0;
+    EXPECT_NEAR(alphaSum(r), expect, expect * 0.005) << "Sides " << sides;
+    // Depth at the centre is the near side of the sphere (4.5), never the far one.
+    EXPECT_NEAR(r.result.image.z[size_t(50 * 100 + 50)], 4.5f, 0.01f) << "Sides " << sides;
+  }
+}
+
+namespace {
+
+/// Expected matte value at raster (x, y): Kd * max(0, N.L) for a unit sphere
+/// at (0,0,5), a distant light along `dir`; -1 where the ray misses.
+double matteAt(double x, double y, int res, const V3d& lightDir, double Kd) {
+  double t = std::tan(radians(kFov) * 0.5);
+  double sx = (x / res * 2 - 1) * t, sy = (1 - y / res * 2) * t;
+  V3d d = V3d(sx, sy, 1).normalized(), c(0, 0, 5);
+  double b = d.dot(c), disc = b * b - (c.length2() - 1);
+  if (disc < 0) return -1;
+  V3d P = d * (b - std::sqrt(disc)), N = (P - c).normalized();
+  V3d L = -lightDir.normalized();
+  return Kd * std::max(0.0, N.dot(L));
+}
+
+/// Largest relative error at interior pixels (every one of 8x8 analytic
+/// sub-samples hits the sphere and N.L > 0.1 throughout), against the mean of
+/// those sub-samples (the box-filtered value).
+double matteError(const Rendered& r, const V3d& lightDir, double Kd, int* count) {
+  int res = r.width(), n = 0;
+  double worst = 0;
+  for (int y = 0; y < res; ++y)
+    for (int x = 0; x < res; ++x) {
+      double sum = 0, lo = 1e9;
+      for (int j = 0; j < 8; ++j)
+        for (int i = 0; i < 8; ++i) {
+          double v = matteAt(x + (i + 0.5) / 8, y + (j + 0.5) / 8, res, lightDir, Kd);
+          lo = std::min(lo, v);
+          sum += v;
+        }
+      if (lo < 0.1 * Kd) continue;
+      double expect = sum / 64;
+      worst = std::max(worst, std::abs(r.px(x, y)[0] - expect) / expect);
+      ++n;
+    }
+  *count = n;
+  return worst;
+}
+
+std::string matteScene(double Kd, const V3d& to) {
+  char light[512];
+  std::snprintf(light, sizeof light,
+                "LightSource \"distantlight\" 1 \"intensity\" 1 \"from\" [0 0 0] \"to\" [%g %g %g]\n"
+                "ShadingInterpolation \"smooth\"\nSurface \"matte\" \"Ka\" 0 \"Kd\" %g",
+                to.x, to.y, to.z, Kd);
+  return sphereScene(1.0, "", 96, light);
+}
+
+}  // namespace
+
+TEST(ImageShading, MatteSphereMatchesKdNdotL) {
+  // Metric: max relative error |pixel - Kd N.L| / (Kd N.L) over interior
+  // pixels. Tolerance 1%.
+  const V3d dir(1, -1, 2);
+  Rendered r = renderRib(matteScene(0.8, dir));
+  int n = 0;
+  double err = matteError(r, dir, 0.8, &n);
+  std::printf("matte: max relative error %.4f%% over %d interior pixels\n", err * 100, n);
+  EXPECT_GT(n, 2000);
+  EXPECT_LT(err, 0.01);
+  // A wrong image (light turned by about 3 degrees) fails the same check.
+  Rendered wrong = renderRib(matteScene(0.8, V3d(1.1, -1, 2)));
+  double wrongErr = matteError(wrong, dir, 0.8, &n);
+  std::printf("matte: wrong image error %.3f%%\n", wrongErr * 100);
+  EXPECT_GT(wrongErr, 0.01);
+}
+
+TEST(Determinism, ThreadCountsGiveIdenticalPixels) {
+  // Bit-identical images with 1, 2 and 4 threads (more threads than cores).
+  std::string rib;
+  {
+    std::ifstream in(sourceDir() + "/scenes/default.rib");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    rib = ss.str();
+  }
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 4);
+  Rendered a = renderRib(rib, 1), b = renderRib(rib, 2), c = renderRib(rib, 4);
+  ASSERT_EQ(a.result.image.rgba.size(), b.result.image.rgba.size());
+  EXPECT_TRUE(a.result.image.rgba == b.result.image.rgba);
+  EXPECT_TRUE(a.result.image.rgba == c.result.image.rgba);
+  EXPECT_TRUE(a.result.image.z == b.result.image.z);
+  // And the counters agree too.
+  EXPECT_EQ(a.result.stats.micropolygons, c.result.stats.micropolygons);
+  EXPECT_EQ(a.result.stats.samples_hit, c.result.stats.samples_hit);
+}
