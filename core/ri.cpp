@@ -493,6 +493,11 @@ void RiBuilder::GeneralPolygon(const std::vector<int>& nverts, const ParamList& 
     if (n < 0 || n > (1 << 26)) throw SceneError(loc_, "GeneralPolygon vertex count out of range");
     total += n;
   }
+  const Param* P = params.find("P");
+  if (!P) throw SceneError(loc_, "GeneralPolygon has no \"P\"");
+  if (size_t(total) * 3 != P->nums.size())
+    throw SceneError(loc_, "GeneralPolygon loops have " + std::to_string(total) + " vertices but \"P\" has " +
+                               std::to_string(P->nums.size() / 3));
   m.indices.resize(size_t(total));
   std::iota(m.indices.begin(), m.indices.end(), 0);
   m.params = params;

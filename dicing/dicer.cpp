@@ -58,6 +58,13 @@ void Dicer::prepare(const Surface& s, std::vector<Tile>& tiles, Stats& st, Diagn
     Piece p = stack.back();
     stack.pop_back();
     Box3f b = grow(s.bound(p.u0, p.u1, p.v0, p.v1), db);
+    if (!isFinite(b.min) || !isFinite(b.max)) {
+      ++st.culled_frustum;
+      if (diag)
+        diag->warn("non-finite bound", std::string("a ") + s.typeName() +
+                                           " has a non-finite bound (coordinates overflow float); culled");
+      continue;
+    }
     if (b.max.z < cam_.nearClip() || b.min.z > cam_.farClip()) {
       ++st.culled_behind_eye;
       continue;

@@ -56,7 +56,7 @@ Token RibLexer::next() {
     return t;
   }
   char c = peek();
-  if (static_cast<unsigned char>(c) >= 0x80 || (static_cast<unsigned char>(c) < 0x20 && c != '\0')) {
+  if (static_cast<unsigned char>(c) >= 0x80 || static_cast<unsigned char>(c) < 0x20) {  // NUL included
     throw SceneError(t.loc, "binary or non-ASCII data (binary RIB is not supported)");
   }
   if (c == '[') {
@@ -115,7 +115,8 @@ Token RibLexer::next() {
   }
   // A run of non-delimiter characters: a name or a number.
   size_t start = pos_;
-  while (!isDelim(peek())) advance();
+  while (pos_ < src_.size() && !isDelim(peek())) advance();
+  if (pos_ == start) throw SceneError(t.loc, "unexpected character");  // cannot happen; never loop
   t.text = std::string(src_.substr(start, pos_ - start));
   unsigned char first = static_cast<unsigned char>(t.text[0]);
   if (std::isalpha(first) || first == '_') {

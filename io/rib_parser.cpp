@@ -412,6 +412,9 @@ void RibParser::parse(std::string_view src, const std::string& name, int depth) 
             if (known) throw SceneError(e.loc, "malformed number \"" + e.text + "\"");
           } else if (e.kind == Token::Number || e.kind == Token::String) {
             throw SceneError(e.loc, "array mixes numbers and strings");
+          } else if (e.kind == Token::Name) {
+            throw SceneError(a.loc, "unterminated array: no ']' before request \"" + e.text + "\" at " +
+                                        std::to_string(e.loc.line) + ":" + std::to_string(e.loc.column));
           } else {
             throw SceneError(e.loc, std::string("unexpected ") + tokenKindName(e.kind) + " inside an array");
           }

@@ -222,6 +222,8 @@ TEST(RibParser, ReadArchiveRelativeToIncludingFile) {
 
 TEST(RibParser, EverySharedSceneParsesWithoutCrash) {
   namespace fs = std::filesystem;
+  if (!fs::is_directory(sharedScenes() + "/rib"))
+    GTEST_SKIP() << "../shared/scenes is not beside this checkout (CI always has it)";
   int files = 0, ok = 0;
   for (auto& e : fs::recursive_directory_iterator(sharedScenes() + "/rib")) {
     if (e.path().extension() != ".rib") continue;
@@ -240,4 +242,11 @@ TEST(RibParser, EverySharedSceneParsesWithoutCrash) {
   }
   EXPECT_GE(files, 20);
   EXPECT_GE(ok, 18);
+}
+
+TEST(RibLexer, NulByteIsAnErrorNotALoop) {
+  std::string src("Foo \0 1", 7);
+  RibLexer lex(src, "f");
+  lex.next();
+  EXPECT_THROW(lex.next(), SceneError);
 }

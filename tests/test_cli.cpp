@@ -1,0 +1,204 @@
+// The spangle command line end to end: exit codes, outputs and their
+// metadata, malformed input (file:line:column, exit 2, no output written),
+// and a regression test of the default scene against a stored reference.
+
+#include "spangle_version.h"
+#include "test_util.h"
+
+#include <gtest/gtest.h>
+
+#include <OpenImageIO/imagebuf.h>
+#include <OpenImageIO/imagebufalgo.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <sys/wait.h>
+
+using namespace spangle;
+using namespace spangle::test;
+namespace fs = std::filesystem;
+
+namespace {
+
+struct CliRun {
+  int code = -1;
+  std::string err;
+};
+
+/// Runs the spangle binary with `args` (stdout discarded), capturing stderr.
+CliRun runSpangle(const std::string& args) {
+  fs::path errFile = fs::temp_directory_path() / ("spangle_cli_err_" + std::to_string(getpid()));
+  std::string cmd = std::string(SPANGLE_BINARY) + " " + args + " >/dev/null 2>" + errFile.string();
+  int status = std::system(cmd.c_str());
+  CliRun r;
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  std::ifstream in(errFile);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  r.err = ss.str();
+  fs::remove(errFile);
+  return r;
+}
+
+struct TempDir {
+  fs::path path;
+  TempDir() {
+    path = fs::temp_directory_path() / ("spangle_cli_" + std::to_string(getpid()) + "_" +
+                                        std::to_string(std::rand()));
+    fs::create_directories(path);
+  }
+  ~TempDir() { fs::remove_all(path); }
+  std::string operator/(const std::string& f) const { return (path / f).string(); }
+  void write(const std::string& f, const std::string& text) const { std::ofstream(path / f) << text; }
+};
+
+}  // namespace
+
+TEST(Cli, VersionAndUsage) {
+  CliRun v = runSpangle("--version");
+  EXPECT_EQ(v.code, 0);
+  EXPECT_EQ(runSpangle("").code, 2);              // a subcommand is required
+  EXPECT_EQ(runSpangle("render").code, 2);        // a scene is required
+  EXPECT_EQ(runSpangle("render --bogus x.rib").code, 2);
+  EXPECT_EQ(runSpangle("render /no/such/file.rib").code, 2);
+}
+
+TEST(Cli, RenderWritesExrWithMetadataPngAndStats) {
+  TempDir d;
+  d.write("s.rib",
+          "Format 40 30 1\nPixelSamples 2 2\nProjection \"perspective\" \"fov\" 40\nTranslate 0 0 4\n"
+          "WorldBegin\nLightSource \"distantlight\" 1\nSurface \"matte\"\nSphere 1 -1 1 360\nWorldEnd\n");
+  CliRun r = runSpangle("render " + d / "s.rib" + " -o " + d / "out.exr" + " --preview " + d / "out.png" + " --stats " +
+                  d / "stats.json" + " --threads 2 -q");
+  ASSERT_EQ(r.code, 0) << r.err;
+  OIIO::ImageBuf exr(d / "out.exr");
+  ASSERT_TRUE(exr.read()) << exr.geterror();
+  const OIIO::ImageSpec& spec = exr.spec();
+  EXPECT_EQ(spec.width, 40);
+  EXPECT_EQ(spec.nchannels, 4);
+  EXPECT_EQ(spec.format, OIIO::TypeDesc::HALF);
+  EXPECT_EQ(spec.channelnames[3], "A");
+  EXPECT_NE(spec.find_attribute("chromaticities"), nullptr);
+  EXPECT_NE(spec.find_attribute("worldToCamera"), nullptr);
+  EXPECT_EQ(spec.get_string_attribute("spangle:colorSpace"), "lin_rec709");
+  EXPECT_EQ(spec.get_string_attribute("spangle:version"), std::string(kVersion));
+  OIIO::ImageBuf png(d / "out.png");
+  ASSERT_TRUE(png.read());
+  EXPECT_EQ(png.spec().format, OIIO::TypeDesc::UINT8);
+  // The sphere's centre is lit, the corner is empty.
+  float c[4], e[4];
+  exr.getpixel(20, 15, c);
+  exr.getpixel(0, 0, e);
+  EXPECT_GT(c[3], 0.99f);
+  EXPECT_EQ(e[3], 0.f);
+  std::ifstream js(d / "stats.json");
+  std::stringstream ss;
+  ss << js.rdbuf();
+  EXPECT_NE(ss.str().find("\"micropolygons\""), std::string::npos);
+  EXPECT_NE(ss.str().find("\"peak_bucket_bytes\""), std::string::npos);
+  // Nothing but our outputs in the directory: no temporary files left.
+  int files = 0;
+  for (auto& f : fs::directory_iterator(d.path)) {
+    ++files;
+    EXPECT_EQ(f.path().filename().string().find(".tmp"), std::string::npos) << f.path();
+  }
+  EXPECT_EQ(files, 4);
+}
+
+TEST(Cli, MalformedSceneExitsTwoWithLocationAndWritesNothing) {
+  TempDir d;
+  // Frame 1 is fine; the error is later in the file: still no image at all.
+  d.write("bad.rib",
+          "Display \"img.exr\" \"openexr\" \"rgba\"\nFormat 16 16 1\nFrameBegin 1\nWorldBegin\n"
+          "Sphere 1 -1 1 360\nWorldEnd\nFrameEnd\nFrameBegin 2\nWorldBegin\n  Sphere 1 -1 [1 360\nWorldEnd\n");
+  CliRun r = runSpangle("render " + d / "bad.rib" + " -o " + d / "out.exr" + " -q");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("bad.rib:10:"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(d / "out.exr"));
+  EXPECT_FALSE(fs::exists(d / "out.0001.exr"));
+  // An existing output is never clobbered by a failed render.
+  d.write("out.exr", "precious");
+  r = runSpangle("render " + d / "bad.rib" + " -o " + d / "out.exr" + " -q");
+  EXPECT_EQ(r.code, 2);
+  std::ifstream in(d / "out.exr");
+  std::string content;
+  in >> content;
+  EXPECT_EQ(content, "precious");
+}
+
+TEST(Cli, UnwritableOutputIsRenderFailure) {
+  TempDir d;
+  d.write("s.rib", "Format 8 8 1\nWorldBegin\nSphere 1 -1 1 360\nWorldEnd\n");
+  CliRun r = runSpangle("render " + d / "s.rib" + " -o /nonexistent-dir/x.exr -q");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("/nonexistent-dir/x.exr"), std::string::npos) << r.err;
+}
+
+TEST(Cli, InfoSummarizesScene) {
+  TempDir d;
+  d.write("s.rib",
+          "Format 32 16 1\nPixelSamples 3 3\nFrameBegin 5\nWorldBegin\nSurface \"plastic\"\nSphere 1 -1 1 360\n"
+          "Sphere 1 -1 1 360\nLightSource \"pointlight\" 1\nPolygon \"P\" [0 0 0 1 0 0 1 1 0]\nWorldEnd\nFrameEnd\n");
+  std::string cmd = std::string(SPANGLE_BINARY) + " info --json " + d / "s.rib";
+  FILE* p = popen(cmd.c_str(), "r");
+  ASSERT_NE(p, nullptr);
+  std::string out;
+  std::array<char, 4096> buf;
+  while (size_t n = fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
+  EXPECT_EQ(WEXITSTATUS(pclose(p)), 0);
+  EXPECT_NE(out.find("\"Sphere\": 2"), std::string::npos) << out;
+  EXPECT_NE(out.find("\"Polygon\": 1"), std::string::npos) << out;
+  EXPECT_NE(out.find("surface plastic"), std::string::npos) << out;
+  EXPECT_NE(out.find("light pointlight"), std::string::npos) << out;
+  EXPECT_NE(out.find("\"frame\": 5"), std::string::npos) << out;
+}
+
+namespace {
+
+/// Regression metric: OIIO's compare over RGBA. Pass: RMS <= 0.002 and no
+/// more than 0.1% of pixels differing by more than 0.02.
+bool matchesReference(const OIIO::ImageBuf& img, const OIIO::ImageBuf& ref, std::string* why) {
+  auto cmp = OIIO::ImageBufAlgo::compare(img, ref, 0.02f, 1.0f);
+  double frac = double(cmp.nfail) / double(ref.spec().image_pixels());
+  *why = "rms " + std::to_string(cmp.rms_error) + ", max " + std::to_string(cmp.maxerror) + ", over 0.02: " +
+         std::to_string(frac * 100) + "%";
+  return !cmp.error && cmp.rms_error <= 0.002 && frac <= 0.001;
+}
+
+OIIO::ImageBuf toBuf(const FrameBuffer& fb) {
+  OIIO::ImageBuf b(OIIO::ImageSpec(fb.width, fb.height, 4, OIIO::TypeDesc::FLOAT));
+  b.set_pixels(OIIO::ROI(0, fb.width, 0, fb.height, 0, 1, 0, 4), OIIO::TypeDesc::FLOAT, fb.rgba.data());
+  return b;
+}
+
+std::string readFile(const std::string& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+}  // namespace
+
+TEST(RegressionImage, DefaultSceneMatchesReference) {
+  const std::string refPath = sourceDir() + "/tests/images/default.exr";
+  std::string rib = readFile(sourceDir() + "/scenes/default.rib");
+  Rendered r = renderRib(rib);
+  OIIO::ImageBuf img = toBuf(r.result.image);
+  if (std::getenv("SPANGLE_UPDATE_REFERENCES")) {
+    img.write(refPath, OIIO::TypeDesc::HALF);
+    GTEST_SKIP() << "reference updated: " << refPath;
+  }
+  OIIO::ImageBuf ref(refPath);
+  ASSERT_TRUE(ref.read(0, 0, true, OIIO::TypeDesc::FLOAT)) << ref.geterror();
+  std::string why;
+  EXPECT_TRUE(matchesReference(img, ref, &why)) << why;
+  // The metric fails on a wrong image: the distant light 10% brighter.
+  std::string brighter = rib;
+  brighter.replace(brighter.find("\"intensity\" 0.9"), 15, "\"intensity\" 1.0");
+  Rendered w = renderRib(brighter);
+  EXPECT_FALSE(matchesReference(toBuf(w.result.image), ref, &why)) << why;
+}
