@@ -49,6 +49,25 @@ float filterWeight(const FilterSpec& f, float dx, float dy) {
   return 0.f;
 }
 
+FilterTable::FilterTable(const FilterSpec& f, int sub) : separable_(f.type != FilterType::CatmullRom) {
+  hx_ = int(std::floor(f.xwidth * 0.5f * float(sub)));
+  hy_ = int(std::floor(f.ywidth * 0.5f * float(sub)));
+  const float inv = 1.f / float(sub);
+  if (separable_) {
+    // w(x, y) = w(x, 0) * w(0, y) / w(0, 0) for the separable filters.
+    float w00 = filterWeight(f, 0.f, 0.f);
+    x_.resize(size_t(hx_ + 1));
+    y_.resize(size_t(hy_ + 1));
+    for (int i = 0; i <= hx_; ++i) x_[size_t(i)] = filterWeight(f, float(i) * inv, 0.f) / w00;
+    for (int j = 0; j <= hy_; ++j) y_[size_t(j)] = filterWeight(f, 0.f, float(j) * inv);
+  } else {
+    xy_.resize(size_t(hx_ + 1) * size_t(hy_ + 1));
+    for (int i = 0; i <= hx_; ++i)
+      for (int j = 0; j <= hy_; ++j)
+        xy_[size_t(i) * size_t(hy_ + 1) + size_t(j)] = filterWeight(f, float(i) * inv, float(j) * inv);
+  }
+}
+
 std::optional<FilterType> filterFromName(const std::string& n) {
   if (n == "box") return FilterType::Box;
   if (n == "triangle") return FilterType::Triangle;

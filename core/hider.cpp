@@ -41,7 +41,8 @@ V2f sampleJitter(int px, int py, int i, int j, uint32_t seed) {
   return V2f(float(h >> 8) * (1.f / 16777216.f), float(h2 >> 8) * (1.f / 16777216.f));
 }
 
-BucketHider::BucketHider(const Options& o, const Camera& cam) : opts_(o), cam_(cam) {
+BucketHider::BucketHider(const Options& o, const Camera& cam)
+    : opts_(o), cam_(cam), filter_(o.filter, kSub) {
   nx_ = o.pixelSamplesX;
   ny_ = o.pixelSamplesY;
   ns_ = nx_ * ny_;
@@ -103,6 +104,25 @@ int BucketHider::fragmentCount(int s) const {
   int n = 0;
   for (int32_t f = head_[size_t(s)]; f >= 0; f = frags_[size_t(f)].next) ++n;
   return n;
+}
+
+bool BucketHider::allBackFacing(const Grid& g) const {
+  const bool persp = cam_.perspective();
+  auto r = [&](int k) {
+    const V3f& P = g.P[size_t(k)];
+    return (persp && P.z <= 0.f) ? V3f(0.f) : cam_.toRaster(P);
+  };
+  for (int j = 0; j < g.nv; ++j)
+    for (int i = 0; i < g.nu; ++i) {
+      V3f a = r(g.idx(i, j)), b = r(g.idx(i + 1, j)), c = r(g.idx(i + 1, j + 1)), d = r(g.idx(i, j + 1));
+      float a1 = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+      float a2 = (c.x - a.x) * (d.y - a.y) - (c.y - a.y) * (d.x - a.x);
+      // Conservative: anything not clearly back-facing keeps the grid.
+      bool back1 = g.flipFacing ? a1 > 0.f : a1 < 0.f;
+      bool back2 = g.flipFacing ? a2 > 0.f : a2 < 0.f;
+      if (!(back1 && back2)) return false;
+    }
+  return true;
 }
 
 void BucketHider::hide(const Grid& g, bool smooth, Stats& st) {
@@ -299,11 +319,9 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
     resolvedA_[s] = (o.x + o.y + o.z) * (1.f / 3.f);
   }
   // Pixel filter over the samples around each pixel centre.
-  const FilterSpec& f = opts_.filter;
-  const float inv = 1.f / float(kSub);
   for (int py = by0_; py < by1_; ++py)
     for (int px = bx0_; px < bx1_; ++px) {
-      float cx = float(px) + 0.5f, cy = float(py) + 0.5f;
+      const int cx = px * kSub + kSub / 2, cy = py * kSub + kSub / 2;
       double acc[4] = {0, 0, 0, 0}, wsum = 0;
       float zmin = kInf;
       for (int qy = py - margin_y_; qy <= py + margin_y_; ++qy)
@@ -311,7 +329,7 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
           int base = (((qy - ry0_) * rw_) + (qx - rx0_)) * ns_;
           for (int k = 0; k < ns_; ++k) {
             size_t s = size_t(base + k);
-            float w = filterWeight(f, float(sx_[s]) * inv - cx, float(sy_[s]) * inv - cy);
+            float w = filter_(sx_[s] - cx, sy_[s] - cy);
             if (qx == px && qy == py) zmin = std::min(zmin, z_[s]);
             if (w == 0.f) continue;
             acc[0] += double(w) * resolved_[s].x;

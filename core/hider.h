@@ -17,6 +17,7 @@
 /// scene needs). Resolve composites lists front to back over the opaque
 /// sample.
 
+#include "core/filter.h"
 #include "core/grid.h"
 #include "core/options.h"
 #include "core/stats.h"
@@ -48,6 +49,9 @@ class BucketHider {
   /// The farthest opaque depth over the bucket's samples; +inf while any
   /// sample has no opaque fragment. Used for occlusion culling.
   float maxOpaqueDepth();
+  /// True if every micropolygon of the (diced, unshaded) grid faces away
+  /// from the camera: with Sides 1 the grid need not be shaded at all.
+  bool allBackFacing(const Grid& g) const;
   /// Rasterizes every micropolygon of a shaded grid.
   void hide(const Grid& g, bool smooth, Stats& st);
   /// Resolves samples and filters them into fb's pixels of this bucket.
@@ -79,6 +83,7 @@ class BucketHider {
 
   const Options& opts_;
   const Camera& cam_;
+  FilterTable filter_;
   int nx_, ny_, ns_, margin_x_, margin_y_;
   int bx0_ = 0, by0_ = 0, bx1_ = 0, by1_ = 0;  // bucket pixels
   int rx0_ = 0, ry0_ = 0, rw_ = 0, rh_ = 0;    // sample region pixels

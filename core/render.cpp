@@ -140,6 +140,11 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
           st.micropolygons += uint64_t(t.nu()) * uint64_t(t.nv());
           double c1 = threadCpu();
           const Attributes& a = t.surf->attributes();
+          if (a.sides == 1 && !a.displacement && w.hider.allBackFacing(w.grid)) {
+            ++st.culled_backface_grids;
+            st.t_dice += c1 - c0;
+            continue;
+          }
           ShadingSystem::shade(w.grid, a, scene.defaultSurface.get(), w.scratch, st);
           double c2 = threadCpu();
           w.hider.hide(w.grid, a.smoothShading, st);

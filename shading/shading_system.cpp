@@ -12,8 +12,10 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
   for (size_t l = 0; l < a.lights.size(); ++l) {
     LightOutput& out = s.lights[l];
     out.ambient = false;
-    out.L.resize(n);
-    out.Cl.resize(n);
+    // Imath vectors do not initialise themselves: start from zero so a light
+    // that leaves an output unset cannot leak another grid's values.
+    out.L.assign(n, V3f(0.f));
+    out.Cl.assign(n, C3f(0.f));
     a.lights[l]->desc->light(g, *a.lights[l], out);
     // Guard: a light that makes NaN lights nothing there.
     for (size_t i = 0; i < n; ++i)

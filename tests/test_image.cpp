@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 #include <tbb/global_control.h>
@@ -158,8 +159,15 @@ TEST(Determinism, ThreadCountsGiveIdenticalPixels) {
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 4);
   Rendered a = renderRib(rib, 1), b = renderRib(rib, 2), c = renderRib(rib, 4);
   ASSERT_EQ(a.result.image.rgba.size(), b.result.image.rgba.size());
-  EXPECT_TRUE(a.result.image.rgba == b.result.image.rgba);
-  EXPECT_TRUE(a.result.image.rgba == c.result.image.rgba);
+  auto firstDiff = [](const std::vector<float>& x, const std::vector<float>& y) {
+    for (size_t i = 0; i < x.size(); ++i)
+      if (std::memcmp(&x[i], &y[i], sizeof(float)) != 0)
+        return "pixel " + std::to_string(i / 4) + " channel " + std::to_string(i % 4) + ": " +
+               std::to_string(x[i]) + " vs " + std::to_string(y[i]);
+    return std::string("none");
+  };
+  EXPECT_TRUE(a.result.image.rgba == b.result.image.rgba) << firstDiff(a.result.image.rgba, b.result.image.rgba);
+  EXPECT_TRUE(a.result.image.rgba == c.result.image.rgba) << firstDiff(a.result.image.rgba, c.result.image.rgba);
   EXPECT_TRUE(a.result.image.z == b.result.image.z);
   // And the counters agree too.
   EXPECT_EQ(a.result.stats.micropolygons, c.result.stats.micropolygons);

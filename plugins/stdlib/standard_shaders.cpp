@@ -78,6 +78,7 @@ void ambientlight(const Grid& g, const ShaderInstance& self, LightOutput& out) {
   C3f c = self.f(0) * self.c(1);
   out.ambient = true;
   std::fill(out.Cl.begin(), out.Cl.begin() + g.verts(), c);
+  std::fill(out.L.begin(), out.L.begin() + g.verts(), V3f(0.f));
 }
 
 // distantlight: solar(to - from, 0); Cl = intensity * lightcolor.
