@@ -33,14 +33,19 @@ add_library(spangle_core STATIC
   core/error.cpp core/params.cpp core/camera.cpp core/stats.cpp core/filter.cpp
   core/hider.cpp core/render.cpp core/ri.cpp core/cli.cpp
   dicing/surface.cpp dicing/quadrics.cpp dicing/polygons.cpp dicing/dicer.cpp
-  shading/shader.cpp shading/registry.cpp shading/shading_system.cpp
-  plugins/stdlib/standard_shaders.cpp
+  shading/shader.cpp shading/registry.cpp shading/shading_system.cpp shading/host.cpp
+  plugins/stdlib/surfaces.cpp plugins/stdlib/lights.cpp plugins/stdlib/displacement.cpp
+  plugins/stdlib/displays.cpp plugins/stdlib/stdlib.cpp
   io/rib_lexer.cpp io/rib_parser.cpp io/color.cpp io/image_output.cpp io/frame_output.cpp)
-target_include_directories(spangle_core PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" "${SPANGLE_GEN}")
+target_include_directories(spangle_core PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" "${SPANGLE_GEN}"
+  "${CMAKE_CURRENT_SOURCE_DIR}/plugins/include")
+include(GNUInstallDirs)
+set(SPANGLE_PLUGIN_DIR "${CMAKE_INSTALL_FULL_LIBDIR}/spangle/plugins")
+target_compile_definitions(spangle_core PRIVATE SPANGLE_PLUGIN_INSTALL_DIR="${SPANGLE_PLUGIN_DIR}")
 target_compile_options(spangle_core PRIVATE -Wall -Wextra -Wno-unused-parameter)
 target_link_libraries(spangle_core PUBLIC
   Imath::Imath TBB::tbb OpenImageIO::OpenImageIO OpenColorIO::OpenColorIO OpenEXR::OpenEXR
-  OpenSubdiv::osdCPU CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json Threads::Threads)
+  OpenSubdiv::osdCPU CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json Threads::Threads ${CMAKE_DL_LIBS})
 
 add_executable(spangle core/main.cpp)
 target_link_libraries(spangle PRIVATE spangle_core)

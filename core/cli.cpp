@@ -7,6 +7,7 @@
 #include "io/color.h"
 #include "io/frame_output.h"
 #include "io/rib_parser.h"
+#include "shading/host.h"
 #include "shading/registry.h"
 #include "shading/shader.h"
 #include "spangle_version.h"
@@ -17,6 +18,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <unistd.h>
 
@@ -29,7 +31,19 @@ struct RenderArgs {
   int threads = 0;
   bool quiet = false, progress = false;
   std::vector<float> crop;
+  std::vector<std::string> pluginPath;
+  bool allowScenePluginPaths = false;
+  std::string missingShaders = "error", missingTextures = "error";
 };
+
+RiPolicy policyOf(const RenderArgs& a) {
+  RiPolicy p;
+  p.missingShadersAreErrors = a.missingShaders != "warn";
+  p.allowScenePluginPaths = a.allowScenePluginPaths;
+  return p;
+}
+
+namespace fs = std::filesystem;
 
 std::string formatSeconds(double s) {
   if (s < 60) return fmt::format("{:.1f}s", s);
@@ -59,12 +73,12 @@ struct Progress {
 
 /// Parses the whole file once without rendering, so a malformed file fails
 /// before any image is written; returns the number of frames.
-int validate(const std::string& path, Diagnostics& diag) {
+int validate(const RenderArgs& a) {
   Diagnostics quiet;
   quiet.setLevel(Diagnostics::Level::Quiet);
-  RiBuilder ri(quiet, ShaderRegistry::standard(), nullptr);
-  RibParser(ri).parseFile(path);
-  (void)diag;
+  ShaderRegistry registry(ShaderRegistry::defaultSearchPath(a.pluginPath));
+  RiBuilder ri(quiet, registry, nullptr, policyOf(a));
+  RibParser(ri).parseFile(a.scene);
   return ri.framesDone();
 }
 
@@ -72,7 +86,12 @@ int doRender(const RenderArgs& a) {
   Diagnostics diag;
   if (a.quiet) diag.setLevel(Diagnostics::Level::Error);
   auto cm = ColorManager::fromEnvironment();
-  const int frames = validate(a.scene, diag);
+  const int frames = validate(a);
+  ShaderRegistry registry(ShaderRegistry::defaultSearchPath(a.pluginPath));
+  ShadingHost::Settings hs;
+  hs.missingTextureIsError = a.missingTextures != "warn";
+  hs.textureDirs.push_back(fs::path(a.scene).parent_path().string());
+  ShadingHost host(cm, diag, hs);
   OutputSettings os;
   os.outputOverride = a.output;
   os.preview = a.preview;
@@ -83,24 +102,31 @@ int doRender(const RenderArgs& a) {
   progress.enabled = a.progress || (!a.quiet && isatty(STDERR_FILENO));
   RenderSettings rs;
   rs.threads = a.threads;
+  rs.host = &host;
   rs.progress = [&](int d, int t) { progress(d, t); };
-  RiBuilder ri(diag, ShaderRegistry::standard(), [&](Scene& scene) {
+  RiBuilder ri(diag, registry, [&](Scene& scene) {
     if (a.crop.size() == 4)
       for (int i = 0; i < 4; ++i) scene.options.crop[i] = std::clamp(a.crop[size_t(i)], 0.f, 1.f);
     progress.frame = scene.options.frame;
     progress.start = std::chrono::steady_clock::now();
     FrameResult r = renderFrame(scene, rs, diag);
-    auto files = writeFrameImages(scene, r, os, *cm, diag);
+    auto files = writeFrameImages(scene, r, os, registry, host, diag);
     if (!a.quiet)
       for (auto& f : files) std::fprintf(stderr, "wrote %s (%.2fs)\n", f.c_str(), r.seconds_total);
     if (r.stats.nan_replaced)
       for (auto& [shader, n] : r.stats.nan_by_shader)
         diag.warn("nan " + shader, fmt::format("shader \"{}\" produced {} non-finite values; replaced", shader, n));
+    for (auto& [shader, n] : r.stats.exceeded_by_shader)
+      diag.warn("displacement bound " + shader,
+                fmt::format("displacement shader \"{}\" moved {} points beyond their displacementbound (largest "
+                            "displacement {:.2f}x the bound): raise Attribute \"displacementbound\" or geometry "
+                            "may be clipped at bucket edges",
+                            shader, n, r.stats.max_displacement_ratio));
     if (r.stats.fragments_dropped)
       diag.warn("fragments dropped", fmt::format("{} transparent fragments dropped at the per-sample limit",
                                                  r.stats.fragments_dropped));
     statsFrames.push_back(frameStatsJson(scene, r));
-  });
+  }, policyOf(a));
   RibParser(ri).parseFile(a.scene);
   if (!a.stats.empty()) {
     nlohmann::json j;
@@ -117,11 +143,14 @@ int doRender(const RenderArgs& a) {
   return kExitOk;
 }
 
-int doInfo(const std::string& path, bool json) {
+int doInfo(const std::string& path, bool json, const std::vector<std::string>& pluginPath) {
   Diagnostics diag;
   diag.setLevel(Diagnostics::Level::Error);
   nlohmann::json frames = nlohmann::json::array();
-  RiBuilder ri(diag, ShaderRegistry::standard(), [&](Scene& s) {
+  ShaderRegistry registry(ShaderRegistry::defaultSearchPath(pluginPath));
+  RiPolicy policy;
+  policy.missingShadersAreErrors = false;  // info lists what a scene names, found or not
+  RiBuilder ri(diag, registry, [&](Scene& s) {
     const Options& o = s.options;
     nlohmann::json f;
     f["frame"] = o.frame;
@@ -137,7 +166,7 @@ int doInfo(const std::string& path, bool json) {
     f["surfaces"] = s.surfaces.size();
     f["shaders"] = s.shadersNamed;
     frames.push_back(f);
-  });
+  }, policy);
   RibParser(ri).parseFile(path);
   if (json) {
     std::printf("%s\n", nlohmann::json{{"scene", path}, {"frames", frames}}.dump(2).c_str());
@@ -163,6 +192,49 @@ int doInfo(const std::string& path, bool json) {
   return kExitOk;
 }
 
+std::string typeStr(const ShaderParamDecl& p) {
+  std::string s = p.output ? "output " : "";
+  s += p.varying ? "varying " : "uniform ";
+  return s + typeName(p.type);
+}
+
+std::string defaultStr(const ShaderParamDecl& p) {
+  if (p.type == PType::String) return "\"" + p.defString + "\"";
+  if (p.def.size() == 1) return fmt::format("{:g}", p.def[0]);
+  return fmt::format("[{:g} {:g} {:g}]", p.def[0], p.def[1], p.def[2]);
+}
+
+int doPlugins(const std::vector<std::string>& pluginPath, bool json) {
+  ShaderRegistry registry(ShaderRegistry::defaultSearchPath(pluginPath));
+  std::vector<std::string> problems;
+  auto all = registry.all(&problems);
+  nlohmann::json j = nlohmann::json::array();
+  for (const ShaderDesc* d : all) {
+    nlohmann::json params = nlohmann::json::array();
+    for (auto& p : d->params)
+      params.push_back({{"name", p.name}, {"type", typeStr(p)}, {"default", defaultStr(p)}});
+    j.push_back({{"name", d->name}, {"kind", kindName(d->kind)}, {"source", d->source},
+                 {"description", d->description}, {"parameters", params}});
+  }
+  if (json) {
+    std::printf("%s\n", nlohmann::json{{"search_path", registry.directories()}, {"plugins", j}, {"problems", problems}}
+                             .dump(2)
+                             .c_str());
+  } else {
+    std::printf("search path:");
+    for (auto& d : registry.directories()) std::printf(" %s", d.c_str());
+    std::printf("\n\n");
+    for (const ShaderDesc* d : all) {
+      std::printf("%-13s %-16s %s  [%s]\n", kindName(d->kind), d->name.c_str(), d->description.c_str(),
+                  d->source.c_str());
+      for (auto& p : d->params)
+        std::printf("    %-18s %-22s %s\n", p.name.c_str(), typeStr(p).c_str(), defaultStr(p).c_str());
+    }
+    for (auto& pr : problems) std::fprintf(stderr, "warning: %s\n", pr.c_str());
+  }
+  return kExitOk;
+}
+
 }  // namespace
 
 int runCli(int argc, char** argv) {
@@ -182,6 +254,21 @@ int runCli(int argc, char** argv) {
       ->expected(4)
       ->group("Debugging");
   render->add_flag("-q,--quiet", ra.quiet, "Only errors on stderr");
+  render->add_option("--plugin-path", ra.pluginPath,
+                     "Directories searched for shader and display plugins first (before $SPANGLE_PLUGIN_PATH "
+                     "and the install directory); may repeat, or use ':'")
+      ->group("Plugins");
+  render->add_flag("--allow-scene-plugin-paths", ra.allowScenePluginPaths,
+                   "Let Option \"searchpath\" \"shader\" in the scene add plugin directories (loads code named "
+                   "by the scene file)")
+      ->group("Plugins");
+  render->add_option("--missing-shaders", ra.missingShaders, "A shader the scene names is not found: error or warn")
+      ->check(CLI::IsMember({"error", "warn"}))
+      ->group("Plugins");
+  render->add_option("--missing-textures", ra.missingTextures,
+                     "A texture is not found: error, or warn and use magenta")
+      ->check(CLI::IsMember({"error", "warn"}))
+      ->group("Plugins");
   render->add_flag("--progress", ra.progress, "Print progress even when stderr is not a terminal");
 
   std::string infoScene;
@@ -189,6 +276,14 @@ int runCli(int argc, char** argv) {
   auto* info = app.add_subcommand("info", "Summarize a RIB scene: frames, options, primitives, shaders");
   info->add_option("scene", infoScene, "RIB scene file")->required();
   info->add_flag("--json", infoJson, "Print JSON");
+  std::vector<std::string> infoPlugins;
+  info->add_option("--plugin-path", infoPlugins, "Plugin directories searched first");
+
+  std::vector<std::string> listPath;
+  bool listJson = false;
+  auto* plugins = app.add_subcommand("plugins", "List every shader and display driver found, with parameters");
+  plugins->add_option("--plugin-path", listPath, "Plugin directories searched first");
+  plugins->add_flag("--json", listJson, "Print JSON");
 
   try {
     app.parse(argc, argv);
@@ -198,7 +293,8 @@ int runCli(int argc, char** argv) {
   }
   try {
     if (*render) return doRender(ra);
-    if (*info) return doInfo(infoScene, infoJson);
+    if (*info) return doInfo(infoScene, infoJson, infoPlugins);
+    if (*plugins) return doPlugins(listPath, listJson);
   } catch (const SceneError& e) {
     std::fprintf(stderr, "%s\n", e.what());
     return kExitSceneError;

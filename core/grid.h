@@ -6,6 +6,7 @@
 
 #include "core/math.h"
 
+#include <string>
 #include <vector>
 
 namespace spangle {
@@ -19,12 +20,22 @@ class Trim {
   virtual bool inside(float u, float v) const = 0;
 };
 
+/// A primitive variable carried to the shaders (bound to shader parameters
+/// of the same name): `comps` floats per vertex.
+struct GridVar {
+  std::string name;
+  int comps = 1;
+  std::vector<float> data;
+};
+
 struct Grid {
   int nu = 0, nv = 0;
   /// Vertex arrays: camera space positions and derivatives.
   std::vector<V3f> P, N, Ng, dPdu, dPdv, I;
   std::vector<float> u, v, s, t;
   std::vector<C3f> Cs, Os, Ci, Oi;
+  std::vector<GridVar> vars;  ///< user primitive variables (first `nvars` in use)
+  int nvars = 0;
   float du = 0.f, dv = 0.f;  ///< parametric step between vertices
   const Trim* trim = nullptr;
   /// Front-facing micropolygons have positive raster area when false.
@@ -41,6 +52,11 @@ struct Grid {
     for (auto* a : {&P, &N, &Ng, &dPdu, &dPdv, &I}) a->resize(n);
     for (auto* a : {&u, &v, &s, &t}) a->resize(n);
     for (auto* a : {&Cs, &Os, &Ci, &Oi}) a->resize(n);
+  }
+  const GridVar* var(const std::string& name) const {
+    for (int i = 0; i < nvars; ++i)
+      if (vars[size_t(i)].name == name) return &vars[size_t(i)];
+    return nullptr;
   }
   size_t bytes() const { return size_t(verts()) * (6 * sizeof(V3f) + 4 * sizeof(float) + 4 * sizeof(C3f)); }
 };

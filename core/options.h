@@ -61,6 +61,9 @@ struct Options {
   bool jitter = true;
   Limits limits;
   M44d worldToCamera;      ///< identity by default
+  /// Directories searched for relative texture names (Option "searchpath"
+  /// "texture"), after the scene file's own directory.
+  std::vector<std::string> textureSearchPath;
 };
 
 /// Camera derived from the options: camera space -> screen -> raster.

@@ -2,6 +2,8 @@
 
 #include "core/filter.h"
 #include "dicing/dicer.h"
+#include "io/color.h"
+#include "shading/host.h"
 #include "shading/shader.h"
 #include "shading/shading_system.h"
 
@@ -56,6 +58,16 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   const Box2f region(V2f(float(cam.cropX0 - mx), float(cam.cropY0 - my)),
                      V2f(float(cam.cropX1 + mx), float(cam.cropY1 + my)));
   const Dicer dicer(cam, opts, region);
+
+  std::unique_ptr<ShadingHost> ownHost;
+  ShadingHost* host = settings.host;
+  if (!host) {
+    ownHost = std::make_unique<ShadingHost>(ColorManager::fromFile(""), diag, ShadingHost::Settings{});
+    host = ownHost.get();
+  }
+  host->addTextureDirs(opts.textureSearchPath);
+  host->setCameraToWorld(opts.worldToCamera.inverse());
+  const SpHost* abiHost = host->abi();
 
   int threads = settings.threads > 0 ? settings.threads : tbb::this_task_arena::max_concurrency();
   // A task_arena larger than the core count is capped unless lifted.
@@ -114,6 +126,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
       if (!wp) wp = std::make_unique<Worker>(opts, cam);
       Worker& w = *wp;
       for (int b = r.begin(); b != r.end(); ++b) {
+        if (host->failed()) return;  // a fatal shading problem: stop early
         Stats& st = bucketStats[size_t(b)];
         const int bx = b % nbx, by = b / nbx;
         const int x0 = cam.cropX0 + bx * bs, y0 = cam.cropY0 + by * bs;
@@ -145,7 +158,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
             st.t_dice += c1 - c0;
             continue;
           }
-          ShadingSystem::shade(w.grid, a, scene.defaultSurface.get(), w.scratch, st);
+          ShadingSystem::shade(w.grid, a, scene.defaultSurface.get(), abiHost, w.scratch, st);
           double c2 = threadCpu();
           w.hider.hide(w.grid, a.smoothShading, st);
           double c3 = threadCpu();
@@ -166,6 +179,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
       }
     });
   });
+  if (host->failed()) throw RenderError(host->error());
   for (const Stats& s : bucketStats) res.stats.merge(s);
   res.seconds_buckets = since(t1);
   res.seconds_total = since(t0);

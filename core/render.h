@@ -14,8 +14,13 @@
 
 namespace spangle {
 
+class ShadingHost;
+
 struct RenderSettings {
   int threads = 0;  ///< 0: all cores
+  /// Services for shaders (textures, ...). Null: a default one (built-in
+  /// colour config, missing textures are errors).
+  ShadingHost* host = nullptr;
   /// Called (from any thread, serialised) as buckets finish.
   std::function<void(int done, int total)> progress;
 };

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <numeric>
+#include <sstream>
 
 namespace spangle {
 
@@ -25,8 +26,8 @@ double det3(const M44d& m) {
 
 }  // namespace
 
-RiBuilder::RiBuilder(Diagnostics& diag, const ShaderRegistry& shaders, FrameCallback onFrame)
-    : diag_(diag), shaders_(shaders), onFrame_(std::move(onFrame)) {
+RiBuilder::RiBuilder(Diagnostics& diag, const ShaderRegistry& shaders, FrameCallback onFrame, RiPolicy policy)
+    : diag_(diag), shaders_(shaders), policy_(policy), onFrame_(std::move(onFrame)) {
   cur_.attrs = std::make_shared<Attributes>();
   static const char* standard[][2] = {
       {"P", "vertex point"},        {"Pw", "vertex hpoint"},      {"Pz", "vertex float"},
@@ -171,6 +172,11 @@ void RiBuilder::Option(const std::string& name, const ParamList& params) {
         options_.limits.opacityThreshold = float(std::clamp(p.nums[0], 0.0, 1.0));
         used = true;
       }
+    } else if (name == "searchpath") {
+      searchPath(p);
+      used = true;
+    } else if (name == "texture" && p.name == "missing") {
+      used = true;  // handled by the CLI's --missing-textures
     } else if (name == "render" && p.name == "seed" && !p.nums.empty()) {
       options_.seed = uint32_t(int64_t(p.nums[0]));
       used = true;
@@ -181,6 +187,37 @@ void RiBuilder::Option(const std::string& name, const ParamList& params) {
     if (!used)
       diag_.warn("unknown option " + name + "." + p.name, p.loc,
                  "Option \"" + name + "\" \"" + p.name + "\" is not supported; ignored");
+  }
+}
+
+void RiBuilder::searchPath(const Param& p) {
+  if (p.strs.size() != 1) {
+    diag_.warn("searchpath type", p.loc, "Option \"searchpath\" \"" + p.name + "\" expects one string; ignored");
+    return;
+  }
+  // Colon-separated; "&" stands for the current path.
+  std::vector<std::string> dirs;
+  std::string item;
+  std::stringstream ss(p.strs[0]);
+  bool keepOld = false;
+  while (std::getline(ss, item, ':')) {
+    if (item == "&") keepOld = true;
+    else if (!item.empty()) dirs.push_back(item);
+  }
+  if (p.name == "texture") {
+    if (!keepOld) options_.textureSearchPath.clear();
+    options_.textureSearchPath.insert(options_.textureSearchPath.end(), dirs.begin(), dirs.end());
+  } else if (p.name == "shader" || p.name == "display" || p.name == "procedural") {
+    if (!policy_.allowScenePluginPaths) {
+      diag_.warn("scene plugin path", p.loc,
+                 "Option \"searchpath\" \"" + p.name +
+                     "\" ignored: a scene file cannot add plugin directories unless the user passes "
+                     "--allow-scene-plugin-paths");
+      return;
+    }
+    shaders_.addDirectories(dirs);
+  } else {
+    diag_.warn("searchpath " + p.name, p.loc, "Option \"searchpath\" \"" + p.name + "\" is not supported; ignored");
   }
 }
 
@@ -398,12 +435,20 @@ void RiBuilder::ReverseOrientation() { mutAttrs().orientationInside = !cur_.attr
 
 void RiBuilder::Matte(bool on) { mutAttrs().matte = on; }
 
+const ShaderDesc* RiBuilder::lookup(const std::string& name, ShaderKind kind, const char* fallback) {
+  const ShaderDesc* d = shaders_.find(name, kind, loc_);
+  if (d) return d;
+  std::string msg = std::string(kindName(kind)) + " shader \"" + name + "\" not found (searched: " +
+                    shaders_.searched(name) + ")";
+  if (policy_.missingShadersAreErrors) throw SceneError(loc_, msg + "; pass --missing-shaders warn to go on without it");
+  diag_.warn(std::string("missing ") + kindName(kind) + " " + name, loc_, msg + "; " + fallback);
+  return nullptr;
+}
+
 void RiBuilder::Surface(const std::string& name, const ParamList& params) {
   if (scene_) scene_->shadersNamed.insert("surface " + name);
-  const ShaderDesc* d = shaders_.find(name, ShaderKind::Surface);
+  const ShaderDesc* d = lookup(name, ShaderKind::Surface, "using defaultsurface");
   if (!d) {
-    diag_.warn("unknown surface " + name, loc_,
-               "surface shader \"" + name + "\" not found in the standard library; using defaultsurface");
     mutAttrs().surface = nullptr;
     return;
   }
@@ -412,10 +457,8 @@ void RiBuilder::Surface(const std::string& name, const ParamList& params) {
 
 void RiBuilder::Displacement(const std::string& name, const ParamList& params) {
   if (scene_) scene_->shadersNamed.insert("displacement " + name);
-  const ShaderDesc* d = shaders_.find(name, ShaderKind::Displacement);
+  const ShaderDesc* d = lookup(name, ShaderKind::Displacement, "no displacement");
   if (!d) {
-    diag_.warn("unknown displacement " + name, loc_,
-               "displacement shader \"" + name + "\" not found; no displacement");
     mutAttrs().displacement = nullptr;
     return;
   }
@@ -424,11 +467,8 @@ void RiBuilder::Displacement(const std::string& name, const ParamList& params) {
 
 void RiBuilder::LightSource(const std::string& name, const std::string& handle, const ParamList& params) {
   if (scene_) scene_->shadersNamed.insert("light " + name);
-  const ShaderDesc* d = shaders_.find(name, ShaderKind::Light);
-  if (!d) {
-    diag_.warn("unknown light " + name, loc_, "light shader \"" + name + "\" not found; the light is skipped");
-    return;
-  }
+  const ShaderDesc* d = lookup(name, ShaderKind::Light, "the light is skipped");
+  if (!d) return;
   auto inst = bindShader(*d, params, cur_.xform, loc_, diag_);
   lightHandles_[handle] = inst;
   mutAttrs().lights.push_back(inst);
@@ -459,11 +499,35 @@ void RiBuilder::Quadric(const QuadricParams& q, const char* request, const Param
   requireWorld(request);
   for (double a : q.a)
     if (!finite(a)) throw SceneError(loc_, std::string(request) + " needs finite arguments");
-  for (const Param& p : params.items())
-    diag_.warn(std::string("quadric primvar ") + p.name, p.loc,
-               std::string("primitive variable \"") + p.name + "\" on " + request + " is not supported; ignored");
   std::vector<std::unique_ptr<spangle::Surface>> v;
   v.push_back(std::make_unique<spangle::Quadric>(q, cur_.xform, sharedAttrs(), flipNormals()));
+  // Primitive variables: constant/uniform (one value) or varying/vertex
+  // (four, at the parametric corners), bound to shader parameters by name.
+  for (const Param& p : params.items()) {
+    int comps = p.decl ? p.decl->components() : 0;
+    bool ok = p.decl && !p.decl->isString() && p.decl->arraySize == 1 && (comps == 1 || comps == 3);
+    size_t per = (p.decl && (p.decl->cls == PClass::Varying || p.decl->cls == PClass::Vertex ||
+                             p.decl->cls == PClass::FaceVarying))
+                     ? 4
+                     : 1;
+    if (!ok || p.nums.size() != per * size_t(comps)) {
+      diag_.warn(std::string("quadric primvar ") + p.name, p.loc,
+                 std::string("primitive variable \"") + p.name + "\" on " + request +
+                     " needs a float or triple declaration and 1 (uniform) or 4 (varying) values; ignored");
+      continue;
+    }
+    CornerVar cv;
+    cv.name = p.name;
+    cv.comps = comps;
+    for (int k = 0; k < 4; ++k)
+      for (int c = 0; c < comps; ++c) cv.corner[k][c] = float(p.nums[(per == 4 ? size_t(k) * size_t(comps) : 0) + size_t(c)]);
+    if (p.name == "Cs" || p.name == "Os") {
+      diag_.warn(std::string("quadric primvar ") + p.name, p.loc,
+                 "\"" + p.name + "\" on quadrics: use Color/Opacity; ignored");
+      continue;
+    }
+    v.back()->vars().push_back(cv);
+  }
   addSurfaces(std::move(v), request);
 }
 

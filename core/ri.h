@@ -11,6 +11,7 @@
 #include "core/params.h"
 #include "core/scene.h"
 #include "dicing/quadrics.h"
+#include "shading/shader.h"
 
 #include <functional>
 #include <map>
@@ -22,10 +23,16 @@ namespace spangle {
 
 class ShaderRegistry;
 
+/// What the user allows a scene to do and how strict to be.
+struct RiPolicy {
+  bool missingShadersAreErrors = true;   ///< else a warning and a fallback
+  bool allowScenePluginPaths = false;    ///< Option "searchpath" "shader"
+};
+
 class RiBuilder {
  public:
   using FrameCallback = std::function<void(Scene&)>;
-  RiBuilder(Diagnostics& diag, const ShaderRegistry& shaders, FrameCallback onFrame);
+  RiBuilder(Diagnostics& diag, const ShaderRegistry& shaders, FrameCallback onFrame, RiPolicy policy = {});
   ~RiBuilder();
 
   /// Location of the request being executed (for errors and warnings).
@@ -116,8 +123,12 @@ class RiBuilder {
   void requireWorld(const char* what);
   void requireOutsideWorld(const char* what);
 
+  const ShaderDesc* lookup(const std::string& name, ShaderKind kind, const char* what);
+  void searchPath(const Param& p);
+
   Diagnostics& diag_;
   const ShaderRegistry& shaders_;
+  RiPolicy policy_;
   FrameCallback onFrame_;
   FileLoc loc_;
   Options options_;

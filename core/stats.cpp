@@ -14,6 +14,8 @@ void Stats::merge(const Stats& o) {
   t_hide += o.t_hide;
   t_filter += o.t_filter;
   for (auto& [k, v] : o.nan_by_shader) nan_by_shader[k] += v;
+  for (auto& [k, v] : o.exceeded_by_shader) exceeded_by_shader[k] += v;
+  max_displacement_ratio = std::max(max_displacement_ratio, o.max_displacement_ratio);
 }
 
 }  // namespace spangle

@@ -31,6 +31,9 @@ namespace spangle {
   X(fragments, "transparent fragments stored")                                     \
   X(fragments_dropped, "fragments dropped at the per-sample list limit")           \
   X(nan_replaced, "non-finite shader outputs replaced")                            \
+  X(displaced_points, "points run through a displacement shader")                  \
+  X(displacement_exceeded, "displaced points beyond their displacementbound")      \
+  X(shader_failures, "shader calls that returned an error")                        \
   X(buckets, "buckets rendered")
 
 struct Stats {
@@ -42,6 +45,10 @@ struct Stats {
   double t_dice = 0, t_shade = 0, t_hide = 0, t_filter = 0;
   /// Non-finite values replaced, by shader name.
   std::map<std::string, uint64_t> nan_by_shader;
+  /// Points displaced beyond the bound, by shader; and the largest
+  /// displacement seen relative to its bound.
+  std::map<std::string, uint64_t> exceeded_by_shader;
+  double max_displacement_ratio = 0;
 
   void merge(const Stats& o);
   /// Visits every counter: f(name, description, value).

@@ -1,5 +1,6 @@
 #include "dicing/polygons.h"
 
+#include <algorithm>
 #include <string>
 
 namespace spangle {
@@ -54,6 +55,7 @@ void BilinearPatch::fillVariables(Grid& g) const {
       g.t[k] = v;
     }
   }
+  fillVars(g);
 }
 
 // ------------------------------------------------------------- trimmed
@@ -101,6 +103,7 @@ void TrimmedPolygon::fillVariables(Grid& g) const {
     g.Cs[k] = Cs_;
     g.Os[k] = Os_;
   }
+  fillVars(g);
 }
 
 bool TrimmedPolygon::inside(float u, float v) const {
@@ -223,12 +226,53 @@ void makePolygons(const PolygonMesh& mesh, const M44d& toCamera, std::shared_ptr
                  (pvST.present() || (pvS.present() && pvT.present()) ? BilinearPatch::kST : 0u);
   const M44d invT = toCamera.inverse();
 
+  // User primitive variables: declared floats or triples, bound to shader
+  // parameters of the same name.
+  static const char* standard[] = {"P", "N", "Cs", "Os", "st", "s", "t", "Pw", "Pz", "Np"};
+  std::vector<Primvar> user;
+  std::vector<std::string> userNames;
+  for (const Param& p : mesh.params.items()) {
+    if (std::find(std::begin(standard), std::end(standard), p.name) != std::end(standard)) continue;
+    if (!p.decl || p.decl->isString() || p.decl->arraySize != 1 ||
+        (p.decl->components() != 1 && p.decl->components() != 3)) {
+      diag.warn("primvar undeclared " + p.name, p.loc,
+                "primitive variable \"" + p.name + "\" needs a float, color, point, vector or normal declaration; ignored");
+      continue;
+    }
+    Primvar v = primvar(p.name.c_str(), PClass::Varying, p.decl->components());
+    if (!v.present()) continue;
+    user.push_back(v);
+    userNames.push_back(p.name);
+  }
+  std::vector<std::vector<float>> userVals;  // per corner of the current face
+  auto addVars = [&](Surface& surf, const int* idx) {
+    for (size_t u = 0; u < user.size(); ++u) {
+      CornerVar cv;
+      cv.name = userNames[u];
+      cv.comps = user[u].comps;
+      size_t off = 0;
+      for (size_t w = 0; w < u; ++w) off += size_t(user[w].comps);
+      for (int k = 0; k < 4; ++k)
+        for (int c = 0; c < cv.comps; ++c) {
+          if (idx) {
+            cv.corner[k][c] = userVals[size_t(idx[k])][off + size_t(c)];
+          } else {  // average over the face's corners
+            float sum = 0;
+            for (auto& cvv : userVals) sum += cvv[off + size_t(c)];
+            cv.corner[k][c] = sum / float(userVals.size());
+          }
+        }
+      surf.vars().push_back(cv);
+    }
+  };
+
   size_t loopIdx = 0, corner = 0;
   std::vector<Corner> cs;
   std::vector<std::vector<V3f>> loops;
   for (int f = 0; f < nFaces; ++f) {
     loops.clear();
     cs.clear();
+    userVals.clear();
     for (int l = 0; l < mesh.loopsPerFace[size_t(f)]; ++l, ++loopIdx) {
       std::vector<V3f> loop;
       for (int k = 0; k < mesh.vertsPerLoop[loopIdx]; ++k, ++corner) {
@@ -260,7 +304,15 @@ void makePolygons(const PolygonMesh& mesh, const M44d& toCamera, std::shared_ptr
           c.t = float(pvT.at(vi, f, int(corner))[0]);
         }
         loop.push_back(c.P);
-        if (l == 0) cs.push_back(c);
+        if (l == 0) {
+          cs.push_back(c);
+          std::vector<float> vals;
+          for (const Primvar& u : user) {
+            const double* x = u.at(vi, f, int(corner));
+            for (int q = 0; q < u.comps; ++q) vals.push_back(float(x[q]));
+          }
+          userVals.push_back(std::move(vals));
+        }
       }
       loops.push_back(std::move(loop));
     }
@@ -276,6 +328,7 @@ void makePolygons(const PolygonMesh& mesh, const M44d& toCamera, std::shared_ptr
       Cs /= float(cs.size());
       Os /= float(cs.size());
       out.push_back(std::make_unique<TrimmedPolygon>(loops, n.normalized(), Cs, Os, attrs, flip));
+      addVars(*out.back(), nullptr);
       continue;
     }
     // Planar test: every corner within a tiny distance of the plane.
@@ -288,12 +341,16 @@ void makePolygons(const PolygonMesh& mesh, const M44d& toCamera, std::shared_ptr
     if (cs.size() == 4) {
       Corner q[4] = {cs[0], cs[1], cs[3], cs[2]};
       out.push_back(std::make_unique<BilinearPatch>(q, has, faceN, attrs, flip));
+      const int idx[4] = {0, 1, 3, 2};
+      addVars(*out.back(), idx);
       continue;
     }
     // Convex: a fan of triangles, each a patch whose 01 and 11 corners meet.
     for (size_t k = 1; k + 1 < cs.size(); ++k) {
       Corner q[4] = {cs[0], cs[k], cs[k + 1], cs[k + 1]};
       out.push_back(std::make_unique<BilinearPatch>(q, has, planar ? un : V3f(0.f), attrs, flip));
+      const int idx[4] = {0, int(k), int(k + 1), int(k + 1)};
+      addVars(*out.back(), idx);
     }
   }
 }

@@ -68,8 +68,28 @@ void Surface::geometricNormals(Grid& g) const {
     }
 }
 
+void Surface::fillVars(Grid& g, const float* lu, const float* lv) const {
+  g.nvars = int(vars_.size());
+  if (g.vars.size() < vars_.size()) g.vars.resize(vars_.size());
+  const size_t n = size_t(g.verts());
+  for (size_t k = 0; k < vars_.size(); ++k) {
+    const CornerVar& cv = vars_[k];
+    GridVar& gv = g.vars[k];
+    gv.name = cv.name;
+    gv.comps = cv.comps;
+    gv.data.resize(n * size_t(cv.comps));
+    for (size_t i = 0; i < n; ++i) {
+      float u = lu ? lu[i] : g.u[i], v = lv ? lv[i] : g.v[i];
+      for (int c = 0; c < cv.comps; ++c)
+        gv.data[i * size_t(cv.comps) + size_t(c)] =
+            (cv.corner[0][c] * (1 - u) + cv.corner[1][c] * u) * (1 - v) + (cv.corner[2][c] * (1 - u) + cv.corner[3][c] * u) * v;
+    }
+  }
+}
+
 void Surface::fillVariables(Grid& g) const {
   geometricNormals(g);
+  fillVars(g);
   const size_t n = size_t(g.verts());
   const Attributes& a = attributes();
   for (size_t k = 0; k < n; ++k) {

@@ -10,8 +10,18 @@
 #include "core/math.h"
 
 #include <memory>
+#include <string>
+#include <vector>
 
 namespace spangle {
+
+/// User primitive variables of a surface, as values at the four parametric
+/// corners (00, 10, 01, 11), interpolated bilinearly over a grid.
+struct CornerVar {
+  std::string name;
+  int comps = 1;        ///< 1 (float) or 3 (color, point, vector, normal)
+  float corner[4][3] = {};
+};
 
 class Surface {
  public:
@@ -47,14 +57,21 @@ class Surface {
   V3f edgePoint(int e, int j, int k) const;
 
   const Attributes& attributes() const { return *attrs_; }
+  /// User primitive variables (bound to shader parameters by name).
+  std::vector<CornerVar>& vars() { return vars_; }
+  const std::vector<CornerVar>& vars() const { return vars_; }
   /// Normals point along -(dPdu x dPdv) (Orientation inside, or a
   /// handedness-flipping transform).
   bool flipNormals() const { return flip_; }
 
  protected:
   void geometricNormals(Grid& g) const;
+  /// Fills g.vars from vars() at each vertex's (u, v), or at (cu, cv) for a
+  /// patch-local parametrisation given per vertex by `local`.
+  void fillVars(Grid& g, const float* lu = nullptr, const float* lv = nullptr) const;
 
  private:
+  std::vector<CornerVar> vars_;
   std::shared_ptr<const Attributes> attrs_;
   bool flip_;
 };

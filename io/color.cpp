@@ -59,6 +59,43 @@ void ColorManager::convert(float* rgba, size_t pixels, const std::string& from, 
   }
 }
 
+void ColorManager::convertPacked(float* px, size_t pixels, int nch, const std::string& from,
+                                 const std::string& to) const {
+  if (from == to || pixels == 0 || nch < 3) return;
+  try {
+    auto proc = impl_->config->getProcessor(from.c_str(), to.c_str())->getDefaultCPUProcessor();
+    OCIO::PackedImageDesc img(px, long(pixels), 1, OCIO::ChannelOrdering::CHANNEL_ORDERING_RGB,
+                              OCIO::BIT_DEPTH_F32, sizeof(float), ptrdiff_t(nch) * ptrdiff_t(sizeof(float)),
+                              OCIO::AutoStride);
+    proc->apply(img);
+  } catch (const OCIO::Exception& e) {
+    throw RenderError("colour conversion " + from + " -> " + to + ": " + e.what());
+  }
+}
+
+void ColorManager::toDisplayFloat(const float* rgba, size_t pixels, float* out) const {
+  std::copy(rgba, rgba + pixels * 4, out);
+  for (size_t i = 0; i < pixels; ++i) {
+    float a = out[i * 4 + 3];
+    if (a > 0.f)
+      for (int c = 0; c < 3; ++c) out[i * 4 + size_t(c)] /= a;
+  }
+  try {
+    const auto& cfg = impl_->config;
+    std::string d = cfg->getDefaultDisplay();
+    std::string v = cfg->getDefaultView(d.c_str());
+    auto t = OCIO::DisplayViewTransform::Create();
+    t->setSrc(working_.c_str());
+    t->setDisplay(d.c_str());
+    t->setView(v.c_str());
+    auto proc = cfg->getProcessor(t)->getDefaultCPUProcessor();
+    OCIO::PackedImageDesc img(out, long(pixels), 1, 4);
+    proc->apply(img);
+  } catch (const OCIO::Exception& e) {
+    throw RenderError(std::string("display transform: ") + e.what());
+  }
+}
+
 void ColorManager::toDisplay(const float* rgba, size_t pixels, std::vector<uint8_t>& out,
                              const std::string& display, const std::string& view) const {
   std::vector<float> buf(rgba, rgba + pixels * 4);

@@ -28,6 +28,11 @@ class ColorManager {
   /// Converts RGB triples of `rgba` (stride 4 floats) in place, between two
   /// colour spaces of the config. Throws RenderError on unknown spaces.
   void convert(float* rgba, size_t pixels, const std::string& from, const std::string& to) const;
+  /// Converts packed pixels of `nch` channels (the first three are RGB).
+  void convertPacked(float* px, size_t pixels, int nch, const std::string& from, const std::string& to) const;
+  /// Premultiplied scene-linear RGBA -> unpremultiplied display-referred
+  /// RGBA floats through the default display and view.
+  void toDisplayFloat(const float* rgba, size_t pixels, float* out) const;
   /// Premultiplied scene-linear RGBA -> 8-bit display-referred RGBA through
   /// a display and view (alpha unpremultiplied, not colour managed).
   void toDisplay(const float* rgba, size_t pixels, std::vector<uint8_t>& out, const std::string& display = "",

@@ -3,6 +3,11 @@
 #include "core/error.h"
 #include "io/color.h"
 #include "io/image_output.h"
+#include "shading/host.h"
+#include "shading/registry.h"
+#include "spangle_version.h"
+
+#include <spangle/plugin.h>
 
 #include <nlohmann/json.hpp>
 
@@ -28,8 +33,41 @@ std::string frameFileName(const std::string& pattern, int frame, int frameCount)
   return (p.parent_path() / (p.stem().string() + buf + p.extension().string())).string();
 }
 
+namespace {
+
+/// Channels of the frame for a display mode.
+void gather(const FrameBuffer& fb, Channels ch, std::vector<float>& px, std::vector<const char*>& names) {
+  const bool color = ch != Channels::Z;
+  const bool alpha = ch == Channels::RGBA || ch == Channels::RGBAZ;
+  const bool z = ch == Channels::RGBAZ || ch == Channels::RGBZ || ch == Channels::Z;
+  names.clear();
+  if (color) names = {"R", "G", "B"};
+  if (alpha) names.push_back("A");
+  if (z) names.push_back("Z");
+  const size_t nch = names.size(), npix = size_t(fb.width) * size_t(fb.height);
+  px.resize(npix * nch);
+  for (size_t i = 0; i < npix; ++i) {
+    float* o = &px[i * nch];
+    size_t k = 0;
+    if (color)
+      for (int c = 0; c < 3; ++c) o[k++] = fb.rgba[i * 4 + size_t(c)];
+    if (alpha) o[k++] = fb.rgba[i * 4 + 3];
+    if (z) o[k++] = fb.z[i];
+  }
+}
+
+std::string driverFor(const std::string& type) {
+  if (type == "openexr" || type == "exr" || type == "file" || type == "tiff" || type == "framebuffer" ||
+      type.empty())
+    return "openexr";
+  return type;
+}
+
+}  // namespace
+
 std::vector<std::string> writeFrameImages(const Scene& scene, const FrameResult& r, const OutputSettings& s,
-                                          const ColorManager& cm, Diagnostics& diag) {
+                                          const ShaderRegistry& drivers, const ShadingHost& host,
+                                          Diagnostics& diag) {
   const Options& o = scene.options;
   std::vector<Display> displays = o.displays;
   if (displays.empty()) {
@@ -44,34 +82,66 @@ std::vector<std::string> writeFrameImages(const Scene& scene, const FrameResult&
     std::string ext = fs::path(s.outputOverride).extension().string();
     displays[0].type = (ext == ".png") ? "png" : "openexr";
   }
-  ImageMetadata md;
-  md.worldToCamera = o.worldToCamera;
-  md.worldToScreen = o.worldToCamera * Camera(o).cameraToScreen();
-  md.renderSeconds = r.seconds_total;
-  md.frame = o.frame;
-  md.scene = s.sceneFile;
-  md.colorSpace = cm.workingSpace();
+  if (!s.preview.empty()) {
+    Display d;
+    d.name = s.preview;
+    d.type = "png";
+    d.mode = "rgba";
+    displays.push_back(d);
+  }
+  // Metadata every driver receives.
+  M44d w2s = o.worldToCamera * Camera(o).cameraToScreen();
+  float w2c16[16], w2s16[16];
+  for (int i = 0; i < 16; ++i) {
+    w2c16[i] = float(o.worldToCamera[i / 4][i % 4]);
+    w2s16[i] = float(w2s[i / 4][i % 4]);
+  }
+  const std::string software = std::string("spangle ") + kVersion;
+  const std::string seconds = std::to_string(r.seconds_total), frame = std::to_string(o.frame);
+  const char* attrNames[] = {"Software", "spangle:version", "spangle:renderTime", "spangle:frame", "spangle:scene",
+                             "spangle:colorSpace"};
+  const char* attrValues[] = {software.c_str(), kVersion, seconds.c_str(), frame.c_str(), s.sceneFile.c_str(),
+                              host.color().workingSpace().c_str()};
+
   std::vector<std::string> written;
+  std::vector<float> px;
+  std::vector<const char*> names;
   for (const Display& d : displays) {
     std::string name = frameFileName(d.name, o.frame, s.frameCount);
-    if (d.type == "png") {
-      writePng(name, r.image, cm);
-    } else {
-      if (d.type != "openexr" && d.type != "exr" && d.type != "file" && d.type != "tiff" && d.type != "framebuffer")
-        diag.warn("display type " + d.type, d.loc, "display type \"" + d.type + "\" is not supported; writing OpenEXR");
-      if (fs::path(name).extension() != ".exr") {
-        std::string fixed = (fs::path(name).parent_path() / (fs::path(name).stem().string() + ".exr")).string();
-        diag.warn("display name not exr", d.loc,
-                  "display \"" + name + "\" is written as OpenEXR to \"" + fixed + "\"");
-        name = fixed;
-      }
-      writeExr(name, r.image, channelsFromMode(d.mode), d.halfFloat, md);
+    std::string driverName = driverFor(d.type);
+    const ShaderDesc* drv = drivers.find(driverName, ShaderKind::Display, d.loc);
+    if (!drv) {
+      diag.warn("display type " + d.type, d.loc,
+                "display driver \"" + d.type + "\" not found (searched: " + drivers.searched(driverName) +
+                    "); writing OpenEXR");
+      driverName = "openexr";
+      drv = drivers.find(driverName, ShaderKind::Display);
     }
-    written.push_back(name);
-  }
-  if (!s.preview.empty()) {
-    std::string name = frameFileName(s.preview, o.frame, s.frameCount);
-    writePng(name, r.image, cm);
+    if (driverName == "openexr" && fs::path(name).extension() != ".exr") {
+      std::string fixed = (fs::path(name).parent_path() / (fs::path(name).stem().string() + ".exr")).string();
+      diag.warn("display name not exr", d.loc, "display \"" + name + "\" is written as OpenEXR to \"" + fixed + "\"");
+      name = fixed;
+    }
+    gather(r.image, driverName == "png" ? Channels::RGBA : channelsFromMode(d.mode), px, names);
+    SpImage img{};
+    img.width = r.image.width;
+    img.height = r.image.height;
+    img.nchannels = int(names.size());
+    img.channel_names = names.data();
+    img.pixels = px.data();
+    img.half_float = d.halfFloat ? 1 : 0;
+    img.nattribs = int(std::size(attrNames));
+    img.attrib_names = attrNames;
+    img.attrib_values = attrValues;
+    img.world_to_camera = w2c16;
+    img.world_to_screen = w2s16;
+    std::vector<SpParamValue> params(drv->params.size());
+    for (size_t i = 0; i < params.size(); ++i) params[i].str = drv->params[i].defString.c_str();
+    writeAtomically(name, [&](const std::string& tmp) {
+      char err[1024] = {0};
+      if (drv->abi->display(host.abi(), &img, tmp.c_str(), params.data(), err, int(sizeof err)) != 0)
+        throw RenderError("cannot write " + name + " (display driver \"" + drv->name + "\"): " + err);
+    });
     written.push_back(name);
   }
   return written;

@@ -1,7 +1,8 @@
 #pragma once
 /// \file
-/// A rendered frame to files: every Display of the scene (EXR or PNG), an
-/// optional preview, and the frame's stats as JSON.
+/// A rendered frame to files: every Display of the scene through its display
+/// driver plugin (openexr, png, ...), an optional preview, and the frame's
+/// stats as JSON.
 
 #include "core/render.h"
 #include "core/scene.h"
@@ -13,7 +14,8 @@
 
 namespace spangle {
 
-class ColorManager;
+class ShaderRegistry;
+class ShadingHost;
 
 struct OutputSettings {
   std::string outputOverride;  ///< -o: replaces the first display's file name
@@ -29,7 +31,8 @@ std::string frameFileName(const std::string& pattern, int frame, int frameCount)
 
 /// Writes the frame's images; returns the paths written. Throws RenderError.
 std::vector<std::string> writeFrameImages(const Scene& scene, const FrameResult& r, const OutputSettings& s,
-                                          const ColorManager& cm, Diagnostics& diag);
+                                          const ShaderRegistry& drivers, const ShadingHost& host,
+                                          Diagnostics& diag);
 
 /// The frame's counters, times and memory as JSON.
 nlohmann::json frameStatsJson(const Scene& scene, const FrameResult& r);

@@ -1,20 +1,134 @@
 #include "shading/registry.h"
 
+#include "../plugins/stdlib/stdlib.h"
+
+#include <spangle/plugin.h>
+
+#include <dlfcn.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <sstream>
+
+#ifndef SPANGLE_PLUGIN_INSTALL_DIR
+#define SPANGLE_PLUGIN_INSTALL_DIR "/usr/local/lib/spangle/plugins"
+#endif
+
 namespace spangle {
 
+namespace fs = std::filesystem;
+
+ShaderRegistry::ShaderRegistry() {
+  const SpPluginInfo* info = spangle_stdlib_query();
+  for (int i = 0; i < info->ndescs; ++i) {
+    ShaderDesc d;
+    std::string err = descFromAbi(*info->descs[i], "built-in", d);
+    if (!err.empty()) throw std::logic_error("standard library: " + err);
+    owned_.push_back(std::move(d));
+    builtin_.push_back(&owned_.back());
+  }
+}
+
+ShaderRegistry::ShaderRegistry(std::vector<std::string> dirs) : ShaderRegistry() { dirs_ = std::move(dirs); }
+
 const ShaderRegistry& ShaderRegistry::standard() {
-  static const ShaderRegistry r = [] {
-    ShaderRegistry x;
-    registerStandardShaders(x);
-    return x;
-  }();
+  static const ShaderRegistry r;
   return r;
 }
 
-const ShaderDesc* ShaderRegistry::find(const std::string& name, ShaderKind kind) const {
-  for (const ShaderDesc* d : descs_)
+static void splitPath(const std::string& s, std::vector<std::string>& out) {
+  std::stringstream ss(s);
+  for (std::string item; std::getline(ss, item, ':');)
+    if (!item.empty()) out.push_back(item);
+}
+
+std::vector<std::string> ShaderRegistry::defaultSearchPath(const std::vector<std::string>& cli) {
+  std::vector<std::string> dirs;
+  for (const std::string& c : cli) splitPath(c, dirs);
+  if (const char* env = std::getenv("SPANGLE_PLUGIN_PATH")) splitPath(env, dirs);
+  dirs.push_back(SPANGLE_PLUGIN_INSTALL_DIR);
+  return dirs;
+}
+
+void ShaderRegistry::addDirectories(const std::vector<std::string>& dirs) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  for (auto& d : dirs) dirs_.push_back(d);
+}
+
+std::vector<std::string> ShaderRegistry::directories() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return dirs_;
+}
+
+const std::vector<const ShaderDesc*>& ShaderRegistry::load(const std::string& path, const FileLoc& loc) const {
+  auto it = loaded_.find(path);
+  if (it != loaded_.end()) return it->second;
+  void* h = dlopen(path.c_str(), RTLD_NOW | RTLD_LOCAL);
+  if (!h) throw SceneError(loc, "cannot load plugin " + path + ": " + dlerror());
+  auto query = reinterpret_cast<SpQueryFn>(dlsym(h, SPANGLE_PLUGIN_QUERY));
+  if (!query) throw SceneError(loc, "plugin " + path + " has no " SPANGLE_PLUGIN_QUERY "() entry point");
+  const SpPluginInfo* info = query();
+  if (!info) throw SceneError(loc, "plugin " + path + ": " SPANGLE_PLUGIN_QUERY "() returned nothing");
+  if (info->abi_version != SPANGLE_ABI_VERSION)
+    throw SceneError(loc, "plugin " + path + " was built for plugin ABI version " +
+                              std::to_string(info->abi_version) + "; this spangle has ABI version " +
+                              std::to_string(SPANGLE_ABI_VERSION) + " (rebuild the plugin against this SDK)");
+  if (info->ndescs < 0 || info->ndescs > 4096 || (info->ndescs > 0 && !info->descs))
+    throw SceneError(loc, "plugin " + path + " has a malformed descriptor table");
+  std::vector<const ShaderDesc*> descs;
+  for (int i = 0; i < info->ndescs; ++i) {
+    ShaderDesc d;
+    std::string err = info->descs[i] ? descFromAbi(*info->descs[i], path, d) : "a null descriptor";
+    if (!err.empty()) throw SceneError(loc, "plugin " + path + ": " + err);
+    owned_.push_back(std::move(d));
+    descs.push_back(&owned_.back());
+  }
+  // The library stays loaded for the life of the process: descriptors and
+  // functions point into it.
+  return loaded_[path] = std::move(descs);
+}
+
+const ShaderDesc* ShaderRegistry::find(const std::string& name, ShaderKind kind, const FileLoc& loc) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  for (const std::string& dir : dirs_) {
+    fs::path p = fs::path(dir) / (name + ".so");
+    std::error_code ec;
+    if (!fs::is_regular_file(p, ec)) continue;
+    for (const ShaderDesc* d : load(p.string(), loc))
+      if (d->name == name && d->kind == kind) return d;
+  }
+  for (const ShaderDesc* d : builtin_)
     if (d->name == name && d->kind == kind) return d;
   return nullptr;
+}
+
+std::string ShaderRegistry::searched(const std::string& name) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  std::string s;
+  for (auto& d : dirs_) s += (fs::path(d) / (name + ".so")).string() + ", ";
+  return s + "the built-in standard library";
+}
+
+std::vector<const ShaderDesc*> ShaderRegistry::all(std::vector<std::string>* problems) const {
+  std::vector<const ShaderDesc*> out;
+  std::lock_guard<std::mutex> lock(mu_);
+  for (const std::string& dir : dirs_) {
+    std::error_code ec;
+    if (!fs::is_directory(dir, ec)) continue;
+    std::vector<fs::path> files;
+    for (auto& e : fs::directory_iterator(dir, ec))
+      if (e.path().extension() == ".so") files.push_back(e.path());
+    std::sort(files.begin(), files.end());
+    for (auto& f : files) {
+      try {
+        for (const ShaderDesc* d : load(f.string(), FileLoc{})) out.push_back(d);
+      } catch (const SceneError& e) {
+        if (problems) problems->push_back(e.message());
+      }
+    }
+  }
+  for (const ShaderDesc* d : builtin_) out.push_back(d);
+  return out;
 }
 
 }  // namespace spangle

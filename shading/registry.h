@@ -1,10 +1,16 @@
 #pragma once
 /// \file
-/// Finds shaders by name. Today the standard library is compiled in; the
-/// plugin loader registers more descriptors through the same table.
+/// Finds shaders and display drivers by name: in the plugin search path
+/// (a file NAME.so exporting spangle_plugin_query), then in the standard
+/// library linked into the renderer. The search path is the command line's
+/// --plugin-path, then $SPANGLE_PLUGIN_PATH, then the install directory. A
+/// scene file cannot add directories unless the user allows it.
 
 #include "shading/shader.h"
 
+#include <deque>
+#include <map>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -12,17 +18,41 @@ namespace spangle {
 
 class ShaderRegistry {
  public:
-  /// The registry with the standard shaders (plugins/stdlib).
+  /// The standard library only (no directories): for tests and tools.
   static const ShaderRegistry& standard();
-  const ShaderDesc* find(const std::string& name, ShaderKind kind) const;
-  const std::vector<const ShaderDesc*>& all() const { return descs_; }
-  void add(const ShaderDesc* d) { descs_.push_back(d); }
+  /// The standard library plus plugins found in `dirs`, in order.
+  explicit ShaderRegistry(std::vector<std::string> dirs);
+  ShaderRegistry(const ShaderRegistry&) = delete;
+
+  /// The search path for a user: `cli` (colon-separated lists allowed), then
+  /// $SPANGLE_PLUGIN_PATH, then the install directory.
+  static std::vector<std::string> defaultSearchPath(const std::vector<std::string>& cli);
+
+  /// The shader or driver called `name` of `kind`, or null. Throws
+  /// SceneError at `loc` if a plugin file for it exists but cannot be used
+  /// (not loadable, no entry point, another ABI version, malformed).
+  const ShaderDesc* find(const std::string& name, ShaderKind kind, const FileLoc& loc = {}) const;
+  /// Human-readable list of what find() searched, for error messages.
+  std::string searched(const std::string& name) const;
+  /// Appends directories (a scene's searchpath, when allowed).
+  void addDirectories(const std::vector<std::string>& dirs) const;
+  std::vector<std::string> directories() const;
+
+  /// Every descriptor available: plugins in the search path (each .so
+  /// loaded) then the standard library. Unusable files are reported in
+  /// `problems`.
+  std::vector<const ShaderDesc*> all(std::vector<std::string>* problems = nullptr) const;
 
  private:
-  std::vector<const ShaderDesc*> descs_;
-};
+  ShaderRegistry();
+  /// Loads (once) the plugin at `path`; returns its descriptors.
+  const std::vector<const ShaderDesc*>& load(const std::string& path, const FileLoc& loc) const;
 
-/// Registers the standard library shaders into `r` (plugins/stdlib).
-void registerStandardShaders(ShaderRegistry& r);
+  mutable std::vector<std::string> dirs_;
+  std::vector<const ShaderDesc*> builtin_;
+  mutable std::mutex mu_;
+  mutable std::deque<ShaderDesc> owned_;
+  mutable std::map<std::string, std::vector<const ShaderDesc*>> loaded_;  // by file path
+};
 
 }  // namespace spangle

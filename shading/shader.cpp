@@ -1,5 +1,7 @@
 #include "shading/shader.h"
 
+#include <spangle/plugin.h>
+
 #include <cmath>
 
 namespace spangle {
@@ -9,6 +11,7 @@ const char* kindName(ShaderKind k) {
     case ShaderKind::Surface: return "surface";
     case ShaderKind::Displacement: return "displacement";
     case ShaderKind::Light: return "light";
+    case ShaderKind::Display: return "display";
   }
   return "?";
 }
@@ -17,6 +20,48 @@ int ShaderDesc::findParam(const std::string& n) const {
   for (size_t i = 0; i < params.size(); ++i)
     if (params[i].name == n) return int(i);
   return -1;
+}
+
+std::string descFromAbi(const SpShaderDesc& in, const std::string& source, ShaderDesc& out) {
+  if (!in.name || !*in.name) return "a descriptor has no name";
+  out = ShaderDesc{};
+  out.name = in.name;
+  out.description = in.description ? in.description : "";
+  out.source = source;
+  out.abi = &in;
+  switch (in.kind) {
+    case SP_KIND_SURFACE: out.kind = ShaderKind::Surface; break;
+    case SP_KIND_DISPLACEMENT: out.kind = ShaderKind::Displacement; break;
+    case SP_KIND_LIGHT: out.kind = ShaderKind::Light; break;
+    case SP_KIND_DISPLAY: out.kind = ShaderKind::Display; break;
+    default: return "\"" + out.name + "\" has an unknown kind " + std::to_string(in.kind);
+  }
+  if (out.kind == ShaderKind::Display ? !in.display : !in.shade)
+    return "\"" + out.name + "\" has no entry point for its kind";
+  if (in.nparams < 0 || in.nparams > 1024 || (in.nparams > 0 && !in.params))
+    return "\"" + out.name + "\" has a bad parameter table";
+  for (int i = 0; i < in.nparams; ++i) {
+    const SpParamDecl& p = in.params[i];
+    if (!p.name || !*p.name) return "\"" + out.name + "\" has a parameter without a name";
+    ShaderParamDecl d;
+    d.name = p.name;
+    switch (p.type) {
+      case SP_TYPE_FLOAT: d.type = PType::Float; break;
+      case SP_TYPE_COLOR: d.type = PType::Color; break;
+      case SP_TYPE_POINT: d.type = PType::Point; break;
+      case SP_TYPE_VECTOR: d.type = PType::Vector; break;
+      case SP_TYPE_NORMAL: d.type = PType::Normal; break;
+      case SP_TYPE_STRING: d.type = PType::String; break;
+      default: return "parameter \"" + d.name + "\" of \"" + out.name + "\" has an unknown type";
+    }
+    d.varying = p.storage == SP_STORAGE_VARYING;
+    d.output = p.is_output != 0;
+    int n = d.components();
+    d.def.assign(p.def, p.def + n);
+    d.defString = p.def_string ? p.def_string : "";
+    out.params.push_back(std::move(d));
+  }
+  return "";
 }
 
 std::shared_ptr<ShaderInstance> bindShader(const ShaderDesc& desc, const ParamList& params,
@@ -28,35 +73,50 @@ std::shared_ptr<ShaderInstance> bindShader(const ShaderDesc& desc, const ParamLi
   inst->values.resize(desc.params.size());
   inst->strings.resize(desc.params.size());
   for (size_t i = 0; i < desc.params.size(); ++i) {
-    inst->values[i] = desc.params[i].def;
-    inst->strings[i] = desc.params[i].defString;
+    std::vector<float> d = desc.params[i].def;
+    // Default points and vectors are in shader space too.
+    const ShaderParamDecl& pd = desc.params[i];
+    if (d.size() == 3 && pd.type == PType::Point) {
+      V3f x = xformPoint(toCamera, V3f(d[0], d[1], d[2]));
+      d = {x.x, x.y, x.z};
+    } else if (d.size() == 3 && pd.type == PType::Vector) {
+      V3f x = xformVector(toCamera, V3f(d[0], d[1], d[2]));
+      d = {x.x, x.y, x.z};
+    }
+    inst->values[i] = std::move(d);
+    inst->strings[i] = pd.defString;
   }
   for (const Param& p : params.items()) {
     int idx = desc.findParam(p.name);
     if (idx < 0) {
       diag.warn("unknown parameter " + desc.name + "." + p.name, p.loc,
-                "shader \"" + desc.name + "\" has no parameter \"" + p.name + "\"; ignored");
+                std::string(kindName(desc.kind)) + " \"" + desc.name + "\" has no parameter \"" + p.name +
+                    "\"; ignored");
       continue;
     }
     const ShaderParamDecl& d = desc.params[size_t(idx)];
+    if (d.output) {
+      diag.warn("output parameter " + desc.name + "." + p.name, p.loc,
+                "\"" + p.name + "\" is an output of \"" + desc.name + "\"; the value given is ignored");
+      continue;
+    }
     if (d.type == PType::String) {
       if (p.strs.size() != 1) {
         diag.warn("mistyped parameter " + desc.name + "." + p.name, p.loc,
-                  "parameter \"" + p.name + "\" of \"" + desc.name +
-                      "\" expects one string; default used");
+                  "parameter \"" + p.name + "\" of \"" + desc.name + "\" expects one string; default used");
         continue;
       }
       inst->strings[size_t(idx)] = p.strs[0];
       continue;
     }
-    size_t n = d.def.size();
+    size_t n = size_t(d.components());
     bool typeOk = !p.decl || p.decl->type == d.type ||
                   (p.decl->components() == int(n) && p.decl->type != PType::String);
     if (p.nums.size() != n || !typeOk) {
       diag.warn("mistyped parameter " + desc.name + "." + p.name, p.loc,
-                "parameter \"" + p.name + "\" of \"" + desc.name + "\" expects " +
-                    std::to_string(n) + " " + typeName(d.type) + " value(s), got " +
-                    std::to_string(p.nums.size()) + "; default used");
+                "parameter \"" + p.name + "\" of \"" + desc.name + "\" expects " + std::to_string(n) + " " +
+                    typeName(d.type) + " value(s), got " + std::to_string(p.nums.size()) +
+                    (p.decl ? std::string(" ") + typeName(p.decl->type) : std::string()) + "; default used");
       continue;
     }
     std::vector<float> v(p.nums.begin(), p.nums.end());
@@ -70,52 +130,6 @@ std::shared_ptr<ShaderInstance> bindShader(const ShaderDesc& desc, const ParamLi
     inst->values[size_t(idx)] = std::move(v);
   }
   return inst;
-}
-
-C3f ShadeContext::ambient(int i) const {
-  C3f c(0.f);
-  for (const LightOutput& l : lights_)
-    if (l.ambient) c += l.Cl[size_t(i)];
-  return c;
-}
-
-C3f ShadeContext::diffuse(int i, const V3f& N) const {
-  C3f c(0.f);
-  for (const LightOutput& l : lights_) {
-    if (l.ambient) continue;
-    V3f L = normalizeOr(l.L[size_t(i)], V3f(0.f));
-    float d = N.dot(L);
-    if (d > 0.f) c += l.Cl[size_t(i)] * d;
-  }
-  return c;
-}
-
-C3f ShadeContext::specular(int i, const V3f& N, const V3f& V, float roughness) const {
-  C3f c(0.f);
-  float invr = 1.f / std::max(roughness, 1e-4f);
-  for (const LightOutput& l : lights_) {
-    if (l.ambient) continue;
-    V3f L = normalizeOr(l.L[size_t(i)], V3f(0.f));
-    if (N.dot(L) <= 0.f) continue;  // illuminance cone: the hemisphere around N
-    V3f H = normalizeOr(L + V, N);
-    float d = N.dot(H);
-    if (d > 0.f) c += l.Cl[size_t(i)] * std::pow(d, invr);
-  }
-  return c;
-}
-
-V3f ShadeContext::Nf(int i) const {
-  V3f n = normalizeOr(grid.N[size_t(i)], normalizeOr(grid.Ng[size_t(i)], V3f(0, 0, -1)));
-  // faceforward(N, I): flip N so that it faces against I.
-  const V3f& I = grid.I[size_t(i)];
-  const V3f& ng = grid.Ng[size_t(i)];
-  float s = ng.dot(I);
-  if (s > 0.f || (s == 0.f && n.dot(I) > 0.f)) n = -n;
-  return n;
-}
-
-V3f ShadeContext::V(int i) const {
-  return -normalizeOr(grid.I[size_t(i)], V3f(0, 0, 1));
 }
 
 }  // namespace spangle

@@ -1,35 +1,185 @@
 #include "shading/shading_system.h"
 
+#include "shading/shader.h"
+
+#include <spangle/plugin.h>
+
 namespace spangle {
 
-void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fallbackSurface,
+namespace {
+
+static_assert(sizeof(V3f) == sizeof(SpVec3) && sizeof(C3f) == sizeof(SpVec3), "layouts match the ABI");
+SpVec3* sp(V3f* v) { return reinterpret_cast<SpVec3*>(v); }
+SpVec3* sp(C3f* v) { return reinterpret_cast<SpVec3*>(v); }
+const SpVec3* sp(const V3f* v) { return reinterpret_cast<const SpVec3*>(v); }
+const SpVec3* sp(const C3f* v) { return reinterpret_cast<const SpVec3*>(v); }
+
+/// The standard variables of a grid.
+SpGlobals globals(Grid& g, const SpHost* host) {
+  SpGlobals G{};
+  G.n = g.verts();
+  G.nu = g.nu;
+  G.nv = g.nv;
+  G.du = g.du;
+  G.dv = g.dv;
+  G.E = SpVec3{0, 0, 0};
+  G.P = sp(g.P.data());
+  G.N = sp(g.N.data());
+  G.Ng = sp(g.Ng.data());
+  G.I = sp(g.I.data());
+  G.dPdu = sp(g.dPdu.data());
+  G.dPdv = sp(g.dPdv.data());
+  G.u = g.u.data();
+  G.v = g.v.data();
+  G.s = g.s.data();
+  G.t = g.t.data();
+  G.Cs = sp(g.Cs.data());
+  G.Os = sp(g.Os.data());
+  G.Ci = sp(g.Ci.data());
+  G.Oi = sp(g.Oi.data());
+  G.host = host;
+  return G;
+}
+
+/// Parameter values of an instance on this grid: varying parameters bind to
+/// primitive variables of the same name; outputs get scratch arrays.
+void bindParams(const ShaderInstance& inst, const Grid& g, ShadingSystem::Scratch& s) {
+  const auto& decls = inst.desc->params;
+  s.params.resize(decls.size());
+  if (s.outputs.size() < decls.size()) s.outputs.resize(decls.size());
+  for (size_t i = 0; i < decls.size(); ++i) {
+    const ShaderParamDecl& d = decls[i];
+    SpParamValue& v = s.params[i];
+    v = SpParamValue{nullptr, 0, nullptr};
+    if (d.type == PType::String) {
+      v.str = inst.strings[i].c_str();
+      continue;
+    }
+    const int comps = d.components();
+    if (d.output) {
+      s.outputs[i].assign(size_t(g.verts()) * size_t(comps), 0.f);
+      v.data = s.outputs[i].data();
+      v.stride = comps;
+      continue;
+    }
+    if (d.varying)
+      if (const GridVar* gv = g.var(d.name); gv && gv->comps == comps) {
+        v.data = const_cast<float*>(gv->data.data());
+        v.stride = comps;
+        continue;
+      }
+    v.data = const_cast<float*>(inst.values[i].data());
+  }
+}
+
+bool call(const ShaderInstance& inst, SpGlobals& G, Stats& st) {
+  int rc = inst.desc->abi->shade(&G);
+  if (rc != 0) {
+    ++st.shader_failures;
+    return false;
+  }
+  return true;
+}
+
+/// Normals of a displaced grid from its positions (central differences
+/// inside, one-sided at the border), oriented like the surface's.
+void recomputeNormals(Grid& g) {
+  const int nu = g.nu, nv = g.nv;
+  for (int j = 0; j <= nv; ++j)
+    for (int i = 0; i <= nu; ++i) {
+      int i0 = std::max(i - 1, 0), i1 = std::min(i + 1, nu), j0 = std::max(j - 1, 0), j1 = std::min(j + 1, nv);
+      V3f du = g.P[size_t(g.idx(i1, j))] - g.P[size_t(g.idx(i0, j))];
+      V3f dv = g.P[size_t(g.idx(i, j1))] - g.P[size_t(g.idx(i, j0))];
+      size_t k = size_t(g.idx(i, j));
+      V3f n = du.cross(dv);
+      if (g.flipFacing) n = -n;
+      n = normalizeOr(n, g.Ng[k]);
+      g.N[k] = g.Ng[k] = n;
+    }
+}
+
+}  // namespace
+
+void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fallbackSurface, const SpHost* host,
                           Scratch& s, Stats& stats) {
   const size_t n = size_t(g.verts());
   for (size_t i = 0; i < n; ++i) g.I[i] = g.P[i];  // the eye is the camera-space origin
 
-  // Lights, each over the whole grid.
+  // 1. Displacement, then normals from the displaced surface.
+  if (a.displacement) {
+    const ShaderInstance& d = *a.displacement;
+    s.P0.assign(g.P.begin(), g.P.begin() + long(n));
+    SpGlobals G = globals(g, host);
+    bindParams(d, g, s);
+    G.params = s.params.data();
+    if (call(d, G, stats)) {
+      const float bound = a.displacementBound;
+      uint64_t over = 0, bad = 0;
+      for (size_t i = 0; i < n; ++i) {
+        if (!isFinite(g.P[i])) {
+          g.P[i] = s.P0[i];
+          ++bad;
+        }
+        float dist = (g.P[i] - s.P0[i]).length();
+        if (dist > bound * 1.0001f + 1e-6f) ++over;
+        if (bound > 0) stats.max_displacement_ratio = std::max(stats.max_displacement_ratio, double(dist / bound));
+        else if (dist > 1e-6f) stats.max_displacement_ratio = std::max(stats.max_displacement_ratio, 1e30);
+      }
+      if (bad) stats.nan_replaced += bad, stats.nan_by_shader[d.name()] += bad;
+      if (over) stats.displacement_exceeded += over, stats.exceeded_by_shader[d.name()] += over;
+      stats.displaced_points += n;
+      recomputeNormals(g);
+      for (size_t i = 0; i < n; ++i) g.I[i] = g.P[i];
+    } else {
+      std::copy(s.P0.begin(), s.P0.end(), g.P.begin());
+    }
+  }
+
+  // 2. Lights, each over the whole grid.
   s.lights.resize(a.lights.size());
+  s.lightL.resize(a.lights.size());
+  s.lightCl.resize(a.lights.size());
+  s.lightAmbient.resize(a.lights.size());
   for (size_t l = 0; l < a.lights.size(); ++l) {
-    LightOutput& out = s.lights[l];
-    out.ambient = false;
+    const ShaderInstance& li = *a.lights[l];
+    Scratch::Light& out = s.lights[l];
     // Imath vectors do not initialise themselves: start from zero so a light
     // that leaves an output unset cannot leak another grid's values.
     out.L.assign(n, V3f(0.f));
     out.Cl.assign(n, C3f(0.f));
-    a.lights[l]->desc->light(g, *a.lights[l], out);
-    // Guard: a light that makes NaN lights nothing there.
+    out.ambient = 0;
+    SpGlobals G = globals(g, host);
+    bindParams(li, g, s);
+    G.params = s.params.data();
+    G.L = sp(out.L.data());
+    G.Cl = sp(out.Cl.data());
+    G.ambient = &out.ambient;
+    if (!call(li, G, stats)) std::fill(out.Cl.begin(), out.Cl.end(), C3f(0.f));
     for (size_t i = 0; i < n; ++i)
       if (!isFinite(out.Cl[i]) || !isFinite(out.L[i])) {
         out.Cl[i] = C3f(0.f);
         out.L[i] = V3f(0.f);
         ++stats.nan_replaced;
-        ++stats.nan_by_shader[a.lights[l]->name()];
+        ++stats.nan_by_shader[li.name()];
       }
+    s.lightL[l] = out.L.data();
+    s.lightCl[l] = out.Cl.data();
+    s.lightAmbient[l] = out.ambient;
   }
 
+  // 3. The surface.
   const ShaderInstance* surf = a.surface ? a.surface.get() : fallbackSurface;
-  ShadeContext ctx(g, s.lights);
-  surf->desc->surface(ctx, *surf);
+  SpGlobals G = globals(g, host);
+  bindParams(*surf, g, s);
+  G.params = s.params.data();
+  G.nlights = int(a.lights.size());
+  G.light_L = reinterpret_cast<const SpVec3* const*>(s.lightL.data());
+  G.light_Cl = reinterpret_cast<const SpVec3* const*>(s.lightCl.data());
+  G.light_ambient = s.lightAmbient.data();
+  if (!call(*surf, G, stats)) {
+    std::fill(g.Ci.begin(), g.Ci.begin() + long(n), C3f(0.f));
+    std::fill(g.Oi.begin(), g.Oi.begin() + long(n), C3f(1.f));
+  }
   stats.shaded_points += n;
 
   // The shader boundary: non-finite values never reach the image.

@@ -1,26 +1,44 @@
 #pragma once
 /// \file
-/// Runs the shaders of an attribute state on a diced grid: displacement,
-/// normals, lights, surface; then guards the outputs against NaN and Inf.
+/// Runs the shaders of an attribute state on a diced grid through the plugin
+/// ABI: displacement (then normals recomputed from the displaced surface),
+/// lights, surface; and guards every output against NaN and Inf at the
+/// shader boundary.
 
 #include "core/attributes.h"
 #include "core/grid.h"
 #include "core/stats.h"
-#include "shading/shader.h"
+
+#include <spangle/plugin.h>
 
 #include <vector>
 
+
 namespace spangle {
+
+struct ShaderInstance;
 
 class ShadingSystem {
  public:
-  /// Shades `g` in place: fills I, Ci, Oi. `scratch` holds per-thread light
-  /// buffers so nothing is allocated per grid in the steady state.
+  /// Per-thread buffers, reused from grid to grid.
   struct Scratch {
-    std::vector<LightOutput> lights;
+    struct Light {
+      std::vector<V3f> L;
+      std::vector<C3f> Cl;
+      int ambient = 0;
+    };
+    std::vector<Light> lights;
+    std::vector<V3f> P0;
+    std::vector<std::vector<float>> outputs;
+    std::vector<SpParamValue> params;
+    std::vector<const V3f*> lightL;
+    std::vector<const C3f*> lightCl;
+    std::vector<int> lightAmbient;
   };
-  static void shade(Grid& g, const Attributes& a, const ShaderInstance* fallbackSurface, Scratch& s,
-                    Stats& stats);
+  /// Shades `g` in place: fills I, Ci, Oi (and displaces P). Returns false
+  /// if a shader reported failure (counted in stats).
+  static void shade(Grid& g, const Attributes& a, const ShaderInstance* fallbackSurface, const SpHost* host,
+                    Scratch& s, Stats& stats);
 };
 
 }  // namespace spangle

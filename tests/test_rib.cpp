@@ -230,7 +230,9 @@ TEST(RibParser, EverySharedSceneParsesWithoutCrash) {
     ++files;
     Diagnostics diag;
     diag.setLevel(Diagnostics::Level::Quiet);
-    RiBuilder ri(diag, ShaderRegistry::standard(), nullptr);
+    RiPolicy lenient;
+    lenient.missingShadersAreErrors = false;  // Aqsis shaders (dented, ...) are not ours
+    RiBuilder ri(diag, ShaderRegistry::standard(), nullptr, lenient);
     try {
       RibParser(ri).parseFile(e.path().string());
       ++ok;

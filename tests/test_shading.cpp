@@ -3,7 +3,10 @@
 // conversions of the shipped config.
 
 #include "io/color.h"
+#include "shading/host.h"
 #include "shading/shading_system.h"
+
+#include <spangle/sdk.hpp>
 #include "test_util.h"
 
 #include <gtest/gtest.h>
@@ -18,18 +21,22 @@ using namespace spangle::test;
 
 namespace {
 
-void nanSurface(ShadeContext& ctx, const ShaderInstance&) {
-  for (int i = 0; i < ctx.size(); ++i) {
-    ctx.grid.Ci[size_t(i)] = C3f(i % 2 ? std::numeric_limits<float>::quiet_NaN() : 0.5f, 0.f,
-                                 i % 3 ? 0.f : std::numeric_limits<float>::infinity());
-    ctx.grid.Oi[size_t(i)] = C3f(1.f);
+int nanSurface(SpGlobals* g) {
+  spangle::sdk::Shading sh(g);
+  for (int i = 0; i < sh.size(); ++i) {
+    sh.Ci(i) = V3f(i % 2 ? std::numeric_limits<float>::quiet_NaN() : 0.5f, 0.f,
+                   i % 3 ? 0.f : std::numeric_limits<float>::infinity());
+    sh.Oi(i) = V3f(1.f);
   }
+  return 0;
 }
+SPANGLE_SURFACE0(nanDesc, "nanmaker", "makes NaNs", nanSurface)
 
 }  // namespace
 
 TEST(ShadingSystem, NonFiniteOutputsAreReplacedAndCounted) {
-  ShaderDesc desc{ShaderKind::Surface, "nanmaker", {}, nanSurface, nullptr};
+  ShaderDesc desc;
+  ASSERT_EQ(descFromAbi(nanDesc, "test", desc), "");
   Diagnostics diag;
   auto inst = bindShader(desc, ParamList{}, M44d(), FileLoc{}, diag);
   Attributes a;
@@ -37,9 +44,10 @@ TEST(ShadingSystem, NonFiniteOutputsAreReplacedAndCounted) {
   Grid g;
   g.resize(3, 3);  // 16 vertices
   for (auto& p : g.P) p = V3f(0, 0, 1);
+  ShadingHost host(ColorManager::fromFile(""), diag, {});
   ShadingSystem::Scratch scratch;
   Stats st;
-  ShadingSystem::shade(g, a, inst.get(), scratch, st);
+  ShadingSystem::shade(g, a, inst.get(), host.abi(), scratch, st);
   int expectBad = 0;
   for (int i = 0; i < 16; ++i) expectBad += (i % 2 || i % 3 == 0) ? 1 : 0;  // points with a bad Ci
   EXPECT_EQ(st.nan_replaced, uint64_t(expectBad));

@@ -1,0 +1,184 @@
+/* spangle plugin ABI: the contract between the renderer and its plugins.
+ *
+ * A plugin is a shared library that exports one C function,
+ *
+ *     const SpPluginInfo* spangle_plugin_query(void);
+ *
+ * returning the ABI version it was built against and its descriptors. A
+ * descriptor names a shader (surface, displacement, light) or a display
+ * driver, lists its parameters with types, storage class and defaults, and
+ * points at a function that works on a whole grid of points at once
+ * (structure of arrays). The renderer refuses a plugin whose ABI version is
+ * not its own, and says which versions it saw.
+ *
+ * No C++ types or exceptions cross this boundary. Shaders report problems
+ * through SpHost::warning and return non-zero on failure.
+ *
+ * ABI version log (bump SPANGLE_ABI_VERSION on any change to this file's
+ * structs or semantics):
+ *   1  first version: surface, displacement, light, display kinds; uniform and
+ *      varying parameters; output parameters; host texture, environment,
+ *      display transform and warning services.
+ */
+#ifndef SPANGLE_PLUGIN_H
+#define SPANGLE_PLUGIN_H
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define SPANGLE_ABI_VERSION 1
+
+typedef struct SpVec3 {
+  float x, y, z;
+} SpVec3;
+
+typedef enum SpKind {
+  SP_KIND_SURFACE = 1,
+  SP_KIND_DISPLACEMENT = 2,
+  SP_KIND_LIGHT = 3,
+  SP_KIND_DISPLAY = 4
+} SpKind;
+
+typedef enum SpType {
+  SP_TYPE_FLOAT = 1,
+  SP_TYPE_COLOR = 2,
+  SP_TYPE_POINT = 3,
+  SP_TYPE_VECTOR = 4,
+  SP_TYPE_NORMAL = 5,
+  SP_TYPE_STRING = 6
+} SpType;
+
+/* Storage class of a parameter: uniform parameters have one value per grid;
+ * varying ones may be bound per point to a RIB primitive variable of the
+ * same name (constant, uniform, varying, vertex or facevarying in the RIB). */
+typedef enum SpStorage { SP_STORAGE_UNIFORM = 0, SP_STORAGE_VARYING = 1 } SpStorage;
+
+typedef struct SpParamDecl {
+  const char* name;
+  int type;            /* SpType */
+  int storage;         /* SpStorage */
+  int is_output;       /* written by the shader (an output variable, AOV) */
+  float def[3];        /* default numbers (1 for float, 3 otherwise) */
+  const char* def_string; /* default for strings (may be NULL) */
+} SpParamDecl;
+
+/* A bound parameter: `data` points at 1 or 3 floats per point; `stride` is
+ * the number of floats between points (0: the same value for every point).
+ * Points, vectors and normals are in camera space. Output parameters have
+ * a writable array with stride 1 or 3. */
+typedef struct SpParamValue {
+  float* data;
+  int stride;
+  const char* str; /* strings */
+} SpParamValue;
+
+typedef struct SpHost SpHost;
+
+/* Everything a shader sees. Arrays hold `n` points of a grid of nu x nv
+ * micropolygons ((nu+1) x (nv+1) points, u fastest). Camera space; the eye
+ * is at E (the origin). Surface shaders write Ci and Oi; displacement
+ * shaders write P (and may write N); light shaders write L (from the surface
+ * towards the light) and Cl. */
+typedef struct SpGlobals {
+  int n, nu, nv;
+  float time;
+  float du, dv;
+  SpVec3 E;
+  SpVec3* P;
+  SpVec3* N;
+  const SpVec3* Ng;
+  const SpVec3* I;
+  const SpVec3* dPdu;
+  const SpVec3* dPdv;
+  const float* u;
+  const float* v;
+  const float* s;
+  const float* t;
+  const SpVec3* Cs;
+  const SpVec3* Os;
+  SpVec3* Ci;
+  SpVec3* Oi;
+  /* Lights reaching this grid (surface shaders): per light, n values. */
+  int nlights;
+  const SpVec3* const* light_L;  /* surface -> light, unnormalized */
+  const SpVec3* const* light_Cl;
+  const int* light_ambient;      /* 1: no direction, ambient() only */
+  /* Light shaders write these. */
+  SpVec3* L;
+  SpVec3* Cl;
+  int* ambient;                  /* set to 1 by ambient lights */
+  /* Parameters, in descriptor order. */
+  const SpParamValue* params;
+  const SpHost* host;
+} SpGlobals;
+
+/* A finished image for a display driver: premultiplied scene-linear floats,
+ * `nchannels` per pixel, rows top to bottom. */
+typedef struct SpImage {
+  int width, height, nchannels;
+  const char* const* channel_names;
+  const float* pixels;
+  int half_float;                /* the display asked for half */
+  int nattribs;                  /* metadata: string keys, string values */
+  const char* const* attrib_names;
+  const char* const* attrib_values;
+  const float* world_to_camera;  /* 16 floats, row-major */
+  const float* world_to_screen;  /* 16 floats, row-major */
+} SpImage;
+
+typedef int (*SpShadeFn)(SpGlobals* g);
+/* Writes `img` to `filename` (the host renames it into place). Returns 0 on
+ * success; on failure writes a message into err. */
+typedef int (*SpDisplayFn)(const SpHost* host, const SpImage* img, const char* filename,
+                           const SpParamValue* params, char* err, int errlen);
+
+typedef struct SpShaderDesc {
+  int kind; /* SpKind */
+  const char* name;
+  const char* description;
+  int nparams;
+  const SpParamDecl* params;
+  SpShadeFn shade;     /* surface, displacement, light */
+  SpDisplayFn display; /* display drivers */
+} SpShaderDesc;
+
+typedef struct SpPluginInfo {
+  int abi_version; /* SPANGLE_ABI_VERSION at build time */
+  const char* plugin_name;
+  int ndescs;
+  const SpShaderDesc* const* descs;
+} SpPluginInfo;
+
+/* What the renderer offers plugins. Every function may be called from any
+ * thread. Ask supports("texture") etc. before relying on newer services. */
+struct SpHost {
+  int abi_version;
+  void* impl;
+  int (*supports)(const SpHost* host, const char* feature);
+  void (*warning)(const SpHost* host, const char* message);
+  /* Filtered texture lookup of `nchannels` channels starting at `channel`
+   * for n points, with the screen-space derivatives of s and t. Results in
+   * the working colour space. Returns 0 if the texture is missing (out is
+   * then filled with the fallback colour). */
+  int (*texture)(const SpHost* host, const char* file, int channel, int nchannels, int n, const float* s,
+                 const float* t, const float* dsdx, const float* dtdx, const float* dsdy, const float* dtdy,
+                 float* out);
+  /* Filtered environment lookup along directions R (camera space) with
+   * derivatives dRdx, dRdy. Returns 0 if the map is missing. */
+  int (*environment)(const SpHost* host, const char* file, int channel, int nchannels, int n, const SpVec3* R,
+                     const SpVec3* dRdx, const SpVec3* dRdy, float* out);
+  /* Premultiplied scene-linear RGBA -> unpremultiplied display-referred
+   * RGBA in [0,1] through the colour config's default display and view
+   * (for display drivers of 8-bit formats). Returns 0 on failure. */
+  int (*to_display)(const SpHost* host, const float* rgba, int npixels, float* out);
+};
+
+typedef const SpPluginInfo* (*SpQueryFn)(void);
+#define SPANGLE_PLUGIN_QUERY "spangle_plugin_query"
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* SPANGLE_PLUGIN_H */

@@ -1,0 +1,229 @@
+// spangle shader SDK: a header-only C++ layer over the C ABI in plugin.h.
+//
+//   #include <spangle/sdk.hpp>
+//   enum { KD, TINT };
+//   static const SpParamDecl params[] = {SPANGLE_FLOAT("Kd", 0.8f), SPANGLE_COLOR("tint", 1, 1, 1)};
+//   static int shade(SpGlobals* g) {
+//     spangle::sdk::Shading sh(g);
+//     for (int i = 0; i < sh.size(); ++i) {
+//       Imath::V3f n = sh.Nf(i);
+//       sh.Ci(i) = sh.Os(i) * sh.Cs(i) * sh.c(TINT, i) * (sh.f(KD, i) * sh.diffuse(i, n));
+//       sh.Oi(i) = sh.Os(i);
+//     }
+//     return 0;
+//   }
+//   SPANGLE_SURFACE(mine, "mine", "what it does", params, shade)
+//   SPANGLE_PLUGIN("mine", &mine)
+//
+// Nothing here throws across the ABI; `Shading` only wraps pointers.
+#pragma once
+
+#include "spangle/plugin.h"
+
+#include <Imath/ImathColor.h>
+#include <Imath/ImathVec.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <vector>
+
+namespace spangle {
+namespace sdk {
+inline namespace v1 {
+
+using V3f = Imath::V3f;
+using C3f = Imath::C3f;
+static_assert(sizeof(V3f) == sizeof(SpVec3), "SpVec3 and Imath::V3f share a layout");
+
+inline V3f& as(SpVec3& v) { return *reinterpret_cast<V3f*>(&v); }
+inline const V3f& as(const SpVec3& v) { return *reinterpret_cast<const V3f*>(&v); }
+inline V3f unit(const V3f& v, const V3f& fallback = V3f(0, 0, 1)) {
+  float l2 = v.length2();
+  return (l2 > 1e-30f && std::isfinite(l2)) ? v / std::sqrt(l2) : fallback;
+}
+inline float smoothstep(float a, float b, float x) {
+  if (x <= a) return 0.f;
+  if (x >= b) return 1.f;
+  float t = (x - a) / (b - a);
+  return t * t * (3.f - 2.f * t);
+}
+/// RSL's reflect(I, N) for unit N.
+inline V3f reflect(const V3f& I, const V3f& N) { return I - 2.f * I.dot(N) * N; }
+
+/// A grid as a shader sees it: the standard variables, parameters and
+/// lights of every point. Index points 0..size()-1.
+class Shading {
+ public:
+  explicit Shading(SpGlobals* g) : g_(g) {}
+  SpGlobals* raw() const { return g_; }
+  int size() const { return g_->n; }
+  int nu() const { return g_->nu; }
+  int nv() const { return g_->nv; }
+  float time() const { return g_->time; }
+  float du() const { return g_->du; }
+  float dv() const { return g_->dv; }
+
+  V3f& P(int i) { return as(g_->P[i]); }
+  V3f& N(int i) { return as(g_->N[i]); }
+  const V3f& Ng(int i) const { return as(g_->Ng[i]); }
+  const V3f& I(int i) const { return as(g_->I[i]); }
+  const V3f& dPdu(int i) const { return as(g_->dPdu[i]); }
+  const V3f& dPdv(int i) const { return as(g_->dPdv[i]); }
+  float u(int i) const { return g_->u[i]; }
+  float v(int i) const { return g_->v[i]; }
+  float s(int i) const { return g_->s[i]; }
+  float t(int i) const { return g_->t[i]; }
+  C3f Cs(int i) const { return C3f(as(g_->Cs[i])); }
+  C3f Os(int i) const { return C3f(as(g_->Os[i])); }
+  V3f& Ci(int i) { return as(g_->Ci[i]); }
+  V3f& Oi(int i) { return as(g_->Oi[i]); }
+  /// Light shaders: the outputs.
+  V3f& L(int i) { return as(g_->L[i]); }
+  V3f& Cl(int i) { return as(g_->Cl[i]); }
+  void setAmbient() { *g_->ambient = 1; }
+
+  // Parameters by index, per point (uniform parameters have one value).
+  float f(int p, int i) const {
+    const SpParamValue& v = g_->params[p];
+    return v.data[size_t(i) * size_t(v.stride)];
+  }
+  C3f c(int p, int i) const {
+    const float* d = g_->params[p].data + size_t(i) * size_t(g_->params[p].stride);
+    return C3f(d[0], d[1], d[2]);
+  }
+  V3f p3(int p, int i) const {
+    const float* d = g_->params[p].data + size_t(i) * size_t(g_->params[p].stride);
+    return V3f(d[0], d[1], d[2]);
+  }
+  const char* str(int p) const { return g_->params[p].str ? g_->params[p].str : ""; }
+  /// Output parameters: the value to write at point i.
+  float* out(int p, int i) { return g_->params[p].data + size_t(i) * size_t(g_->params[p].stride); }
+
+  /// faceforward(normalize(N), I): the shading normal facing the viewer.
+  V3f Nf(int i) const {
+    V3f n = unit(as(g_->N[i]), unit(Ng(i)));
+    float s = Ng(i).dot(I(i));
+    if (s > 0.f || (s == 0.f && n.dot(I(i)) > 0.f)) n = -n;
+    return n;
+  }
+  /// -normalize(I): towards the viewer.
+  V3f V(int i) const { return -unit(I(i)); }
+
+  /// illuminance(P, axis, angle): calls f(Ln, Cl) for every non-ambient
+  /// light whose unit direction Ln is within `angle` radians of `axis`.
+  template <class F>
+  void illuminance(int i, const V3f& axis, float angle, F&& f) const {
+    const float cosA = std::cos(angle);
+    for (int l = 0; l < g_->nlights; ++l) {
+      if (g_->light_ambient[l]) continue;
+      V3f Ln = unit(as(g_->light_L[l][i]), V3f(0.f));
+      if (Ln.length2() == 0.f || Ln.dot(axis) < cosA) continue;
+      f(Ln, C3f(as(g_->light_Cl[l][i])));
+    }
+  }
+  /// ambient(): the sum of ambient lights.
+  C3f ambient(int i) const {
+    C3f c(0.f);
+    for (int l = 0; l < g_->nlights; ++l)
+      if (g_->light_ambient[l]) c += C3f(as(g_->light_Cl[l][i]));
+    return c;
+  }
+  /// diffuse(N) = sum Cl * max(0, N.L) over the hemisphere around N.
+  C3f diffuse(int i, const V3f& n) const {
+    C3f c(0.f);
+    illuminance(i, n, float(M_PI / 2), [&](const V3f& Ln, const C3f& cl) { c += cl * std::max(0.f, n.dot(Ln)); });
+    return c;
+  }
+  /// specular(N, V, roughness), RISpec 3.2: sum Cl * pow(max(0, N.H),
+  /// 1/roughness), H = normalize(L + V).
+  C3f specular(int i, const V3f& n, const V3f& view, float roughness) const {
+    C3f c(0.f);
+    const float e = 1.f / std::max(roughness, 1e-4f);
+    illuminance(i, n, float(M_PI / 2), [&](const V3f& Ln, const C3f& cl) {
+      V3f H = unit(Ln + view, n);
+      c += cl * std::pow(std::max(0.f, n.dot(H)), e);
+    });
+    return c;
+  }
+
+  /// Screen-space-ish derivatives of s and t at point i from grid neighbours
+  /// (one micropolygon step along u and along v).
+  void stDerivatives(int i, float& dsdu, float& dtdu, float& dsdv, float& dtdv) const {
+    const int w = g_->nu + 1, x = i % w, y = i / w;
+    const int iu = x < g_->nu ? i + 1 : i - 1, iv = y < g_->nv ? i + w : i - w;
+    dsdu = std::abs(g_->s[iu] - g_->s[i]), dtdu = std::abs(g_->t[iu] - g_->t[i]);
+    dsdv = std::abs(g_->s[iv] - g_->s[i]), dtdv = std::abs(g_->t[iv] - g_->t[i]);
+  }
+  /// Filtered texture of the whole grid at (s, t), footprints from the grid:
+  /// `out` gets size() * nchannels floats. Returns false if missing.
+  bool texture(const char* file, int channel, int nchannels, std::vector<float>& out) const {
+    const int n = size();
+    std::vector<float> dsdx(static_cast<size_t>(n)), dtdx(dsdx), dsdy(dsdx), dtdy(dsdx);
+    for (int i = 0; i < n; ++i) stDerivatives(i, dsdx[size_t(i)], dtdx[size_t(i)], dsdy[size_t(i)], dtdy[size_t(i)]);
+    out.resize(size_t(n) * size_t(nchannels));
+    return g_->host->texture(g_->host, file, channel, nchannels, n, g_->s, g_->t, dsdx.data(), dtdx.data(),
+                             dsdy.data(), dtdy.data(), out.data()) != 0;
+  }
+  void warning(const char* msg) const { g_->host->warning(g_->host, msg); }
+  bool supports(const char* feature) const { return g_->host->supports(g_->host, feature) != 0; }
+
+ private:
+  SpGlobals* g_;
+};
+
+/// A value-noise in [-1, 1] (smooth, deterministic), for procedural shaders.
+inline float noise(float x, float y, float z) {
+  auto h = [](int i, int j, int k) {
+    unsigned n = unsigned(i) * 73856093u ^ unsigned(j) * 19349663u ^ unsigned(k) * 83492791u;
+    n = (n ^ (n >> 13)) * 0x5bd1e995u;
+    return float((n ^ (n >> 15)) & 0xffffu) / 32767.5f - 1.f;
+  };
+  int xi = int(std::floor(x)), yi = int(std::floor(y)), zi = int(std::floor(z));
+  float fx = x - float(xi), fy = y - float(yi), fz = z - float(zi);
+  auto s = [](float t) { return t * t * (3.f - 2.f * t); };
+  float ux = s(fx), uy = s(fy), uz = s(fz);
+  auto lerp = [](float a, float b, float t) { return a + (b - a) * t; };
+  float c00 = lerp(h(xi, yi, zi), h(xi + 1, yi, zi), ux), c10 = lerp(h(xi, yi + 1, zi), h(xi + 1, yi + 1, zi), ux);
+  float c01 = lerp(h(xi, yi, zi + 1), h(xi + 1, yi, zi + 1), ux);
+  float c11 = lerp(h(xi, yi + 1, zi + 1), h(xi + 1, yi + 1, zi + 1), ux);
+  return lerp(lerp(c00, c10, uy), lerp(c01, c11, uy), uz);
+}
+
+}  // namespace v1
+}  // namespace sdk
+}  // namespace spangle
+
+// Parameter declarations.
+#define SPANGLE_FLOAT(name, v) {name, SP_TYPE_FLOAT, SP_STORAGE_VARYING, 0, {v, 0.f, 0.f}, nullptr}
+#define SPANGLE_COLOR(name, r, g, b) {name, SP_TYPE_COLOR, SP_STORAGE_VARYING, 0, {r, g, b}, nullptr}
+#define SPANGLE_POINT(name, x, y, z) {name, SP_TYPE_POINT, SP_STORAGE_UNIFORM, 0, {x, y, z}, nullptr}
+#define SPANGLE_VECTOR(name, x, y, z) {name, SP_TYPE_VECTOR, SP_STORAGE_UNIFORM, 0, {x, y, z}, nullptr}
+#define SPANGLE_NORMAL(name, x, y, z) {name, SP_TYPE_NORMAL, SP_STORAGE_UNIFORM, 0, {x, y, z}, nullptr}
+#define SPANGLE_STRING(name, s) {name, SP_TYPE_STRING, SP_STORAGE_UNIFORM, 0, {0.f, 0.f, 0.f}, s}
+#define SPANGLE_OUTPUT_FLOAT(name) {name, SP_TYPE_FLOAT, SP_STORAGE_VARYING, 1, {0.f, 0.f, 0.f}, nullptr}
+#define SPANGLE_OUTPUT_COLOR(name) {name, SP_TYPE_COLOR, SP_STORAGE_VARYING, 1, {0.f, 0.f, 0.f}, nullptr}
+
+#define SPANGLE_DESC_(var, kind, name, doc, params, fn, disp) \
+  static const SpShaderDesc var = {kind, name, doc, int(sizeof(params) / sizeof(params[0])), params, fn, disp};
+/// A descriptor without parameters needs a placeholder array: use
+/// SPANGLE_NO_PARAMS(var) and pass var##_params.
+#define SPANGLE_SURFACE(var, name, doc, params, fn) SPANGLE_DESC_(var, SP_KIND_SURFACE, name, doc, params, fn, nullptr)
+#define SPANGLE_DISPLACEMENT(var, name, doc, params, fn) \
+  SPANGLE_DESC_(var, SP_KIND_DISPLACEMENT, name, doc, params, fn, nullptr)
+#define SPANGLE_LIGHT(var, name, doc, params, fn) SPANGLE_DESC_(var, SP_KIND_LIGHT, name, doc, params, fn, nullptr)
+#define SPANGLE_DISPLAY(var, name, doc, params, fn) SPANGLE_DESC_(var, SP_KIND_DISPLAY, name, doc, params, nullptr, fn)
+
+/// The plugin's entry point, listing its descriptors (pointers).
+#define SPANGLE_PLUGIN_NAMED(query, name, ...)                                                   \
+  extern "C" __attribute__((visibility("default"))) const SpPluginInfo* query(void) {           \
+    static const SpShaderDesc* const descs[] = {__VA_ARGS__};                                   \
+    static const SpPluginInfo info = {SPANGLE_ABI_VERSION, name,                                 \
+                                      int(sizeof(descs) / sizeof(descs[0])), descs};             \
+    return &info;                                                                                \
+  }
+#define SPANGLE_PLUGIN(name, ...) SPANGLE_PLUGIN_NAMED(spangle_plugin_query, name, __VA_ARGS__)
+
+/// Descriptors without parameters.
+#define SPANGLE_SURFACE0(var, name, doc, fn) \
+  static const SpShaderDesc var = {SP_KIND_SURFACE, name, doc, 0, nullptr, fn, nullptr};

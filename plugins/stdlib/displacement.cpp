@@ -1,0 +1,42 @@
+// Standard displacement: bumpy (RISpec 3.2): P += Km * amplitude * N, with the
+// amplitude from a texture, or from noise at `frequency` when no texture is
+// named. The host recomputes N from the displaced P afterwards.
+#include "stdlib.h"
+
+#include <spangle/sdk.hpp>
+
+using namespace spangle::sdk;
+
+namespace {
+
+const SpParamDecl bumpyParams[] = {SPANGLE_FLOAT("Km", 1.f), SPANGLE_STRING("texturename", ""),
+                                   SPANGLE_FLOAT("frequency", 4.f)};
+int bumpyShade(SpGlobals* g) {
+  Shading sh(g);
+  std::vector<float> tex;
+  const char* name = sh.str(1);
+  bool useTex = *name && sh.texture(name, 0, 1, tex);
+  for (int i = 0; i < sh.size(); ++i) {
+    float amp;
+    if (useTex) {
+      amp = tex[size_t(i)];
+    } else {
+      // Noise over the surface parameters: the same on every grid that
+      // shares a point, so displaced grids stay crack-free.
+      float fr = sh.f(2, i);
+      amp = 0.5f * (noise(sh.s(i) * fr, sh.t(i) * fr, 0.37f) + 1.f);
+    }
+    V3f n = unit(sh.N(i), unit(sh.Ng(i)));
+    sh.P(i) += n * (sh.f(0, i) * amp);
+  }
+  return 0;
+}
+
+}  // namespace
+
+SPANGLE_DISPLACEMENT(spBumpy, "bumpy", "Displace along N by Km * texture (or noise)", bumpyParams, bumpyShade)
+
+namespace spangle::stdlib {
+const SpShaderDesc* const displacements[] = {&spBumpy};
+const int ndisplacements = 1;
+}  // namespace spangle::stdlib

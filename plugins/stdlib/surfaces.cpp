@@ -1,0 +1,185 @@
+// Standard surface shaders, with RenderMan's names, parameters and defaults
+// and the formulas of the RenderMan Interface Specification 3.2, appendix A.
+#include "stdlib.h"
+
+#include <spangle/sdk.hpp>
+
+using namespace spangle::sdk;
+
+namespace {
+
+// defaultsurface: Ci = Os * Cs * (Ka + Kd * (I.N)^2), a headlight.
+const SpParamDecl defaultParams[] = {SPANGLE_FLOAT("Ka", .2f), SPANGLE_FLOAT("Kd", .8f)};
+int defaultShade(SpGlobals* g) {
+  Shading sh(g);
+  for (int i = 0; i < sh.size(); ++i) {
+    float d = sh.Nf(i).dot(sh.V(i));
+    sh.Oi(i) = sh.Os(i);
+    sh.Ci(i) = sh.Os(i) * sh.Cs(i) * (sh.f(0, i) + sh.f(1, i) * d * d);
+  }
+  return 0;
+}
+
+// constant: Ci = Os * Cs.
+int constantShade(SpGlobals* g) {
+  Shading sh(g);
+  for (int i = 0; i < sh.size(); ++i) {
+    sh.Oi(i) = sh.Os(i);
+    sh.Ci(i) = sh.Os(i) * sh.Cs(i);
+  }
+  return 0;
+}
+
+// matte: Ci = Os * Cs * (Ka*ambient() + Kd*diffuse(Nf)).
+const SpParamDecl matteParams[] = {SPANGLE_FLOAT("Ka", 1.f), SPANGLE_FLOAT("Kd", 1.f)};
+int matteShade(SpGlobals* g) {
+  Shading sh(g);
+  for (int i = 0; i < sh.size(); ++i) {
+    V3f n = sh.Nf(i);
+    sh.Oi(i) = sh.Os(i);
+    sh.Ci(i) = sh.Os(i) * sh.Cs(i) * (sh.f(0, i) * sh.ambient(i) + sh.f(1, i) * sh.diffuse(i, n));
+  }
+  return 0;
+}
+
+// plastic: Ci = Os * (Cs*(Ka*ambient() + Kd*diffuse(Nf)) +
+//                     specularcolor * Ks*specular(Nf, V, roughness)).
+enum { P_KS, P_KD, P_KA, P_ROUGH, P_SPEC, P_TEX };
+const SpParamDecl plasticParams[] = {SPANGLE_FLOAT("Ks", .5f), SPANGLE_FLOAT("Kd", .5f), SPANGLE_FLOAT("Ka", 1.f),
+                                     SPANGLE_FLOAT("roughness", .1f), SPANGLE_COLOR("specularcolor", 1, 1, 1)};
+void plasticWith(Shading& sh, const float* tex) {
+  for (int i = 0; i < sh.size(); ++i) {
+    V3f n = sh.Nf(i), v = sh.V(i);
+    C3f cs = sh.Cs(i);
+    if (tex) cs *= C3f(tex[i * 3], tex[i * 3 + 1], tex[i * 3 + 2]);
+    sh.Oi(i) = sh.Os(i);
+    sh.Ci(i) = sh.Os(i) * (cs * (sh.f(P_KA, i) * sh.ambient(i) + sh.f(P_KD, i) * sh.diffuse(i, n)) +
+                           sh.c(P_SPEC, i) * sh.f(P_KS, i) * sh.specular(i, n, v, sh.f(P_ROUGH, i)));
+  }
+}
+int plasticShade(SpGlobals* g) {
+  Shading sh(g);
+  plasticWith(sh, nullptr);
+  return 0;
+}
+
+// paintedplastic: plastic with Cs multiplied by texture(texturename).
+const SpParamDecl paintedParams[] = {SPANGLE_FLOAT("Ks", .5f),        SPANGLE_FLOAT("Kd", .5f),
+                                     SPANGLE_FLOAT("Ka", 1.f),        SPANGLE_FLOAT("roughness", .1f),
+                                     SPANGLE_COLOR("specularcolor", 1, 1, 1), SPANGLE_STRING("texturename", "")};
+int paintedShade(SpGlobals* g) {
+  Shading sh(g);
+  std::vector<float> tex;
+  const char* name = sh.str(P_TEX);
+  if (*name) {
+    sh.texture(name, 0, 3, tex);  // a missing texture comes back as the fallback colour
+    plasticWith(sh, tex.data());
+  } else {
+    plasticWith(sh, nullptr);
+  }
+  return 0;
+}
+
+// metal: Ci = Os * Cs * (Ka*ambient() + Ks*specular(Nf, V, roughness)).
+const SpParamDecl metalParams[] = {SPANGLE_FLOAT("Ka", 1.f), SPANGLE_FLOAT("Ks", 1.f), SPANGLE_FLOAT("roughness", .1f)};
+int metalShade(SpGlobals* g) {
+  Shading sh(g);
+  for (int i = 0; i < sh.size(); ++i) {
+    V3f n = sh.Nf(i), v = sh.V(i);
+    sh.Oi(i) = sh.Os(i);
+    sh.Ci(i) = sh.Os(i) * sh.Cs(i) * (sh.f(0, i) * sh.ambient(i) + sh.f(1, i) * sh.specular(i, n, v, sh.f(2, i)));
+  }
+  return 0;
+}
+
+/// Reflection directions and their grid derivatives, for environment maps.
+void reflections(Shading& sh, std::vector<SpVec3>& R, std::vector<SpVec3>& dRu, std::vector<SpVec3>& dRv) {
+  const int n = sh.size(), w = sh.nu() + 1;
+  R.resize(size_t(n));
+  dRu.resize(size_t(n));
+  dRv.resize(size_t(n));
+  for (int i = 0; i < n; ++i) as(R[size_t(i)]) = unit(reflect(unit(sh.I(i)), sh.Nf(i)));
+  for (int i = 0; i < n; ++i) {
+    int x = i % w, y = i / w;
+    int iu = x < sh.nu() ? i + 1 : i - 1, iv = y < sh.nv() ? i + w : i - w;
+    as(dRu[size_t(i)]) = as(R[size_t(iu)]) - as(R[size_t(i)]);
+    as(dRv[size_t(i)]) = as(R[size_t(iv)]) - as(R[size_t(i)]);
+  }
+}
+
+// shinymetal: metal plus Kr * environment(texturename, R).
+const SpParamDecl shinyParams[] = {SPANGLE_FLOAT("Ka", 1.f), SPANGLE_FLOAT("Ks", 1.f), SPANGLE_FLOAT("Kr", 1.f),
+                                   SPANGLE_FLOAT("roughness", .1f), SPANGLE_STRING("texturename", "")};
+int shinyShade(SpGlobals* g) {
+  Shading sh(g);
+  const int n = sh.size();
+  std::vector<float> env(size_t(n) * 3, 0.f);
+  const char* name = sh.str(4);
+  if (*name) {
+    std::vector<SpVec3> R, dRu, dRv;
+    reflections(sh, R, dRu, dRv);
+    g->host->environment(g->host, name, 0, 3, n, R.data(), dRu.data(), dRv.data(), env.data());
+  }
+  for (int i = 0; i < n; ++i) {
+    V3f nn = sh.Nf(i), v = sh.V(i);
+    C3f e(env[size_t(i) * 3], env[size_t(i) * 3 + 1], env[size_t(i) * 3 + 2]);
+    sh.Oi(i) = sh.Os(i);
+    sh.Ci(i) = sh.Os(i) * sh.Cs(i) *
+               (sh.f(0, i) * sh.ambient(i) + sh.f(1, i) * sh.specular(i, nn, v, sh.f(3, i)) + sh.f(2, i) * e);
+  }
+  return 0;
+}
+
+// glass: a thin transparent surface without ray tracing. Reflection is
+// Kr * fresnel * environment plus a specular highlight; the rest of the light
+// passes through: Oi = Os * (fresnel + (1 - Kt) * (1 - fresnel)).
+// Fresnel by Schlick's approximation with the index of refraction eta.
+enum { G_KA, G_KS, G_KR, G_KT, G_ROUGH, G_ETA, G_ENV };
+const SpParamDecl glassParams[] = {SPANGLE_FLOAT("Ka", .2f),         SPANGLE_FLOAT("Ks", .5f),
+                                   SPANGLE_FLOAT("Kr", 1.f),         SPANGLE_FLOAT("Kt", 1.f),
+                                   SPANGLE_FLOAT("roughness", .05f), SPANGLE_FLOAT("eta", 1.5f),
+                                   SPANGLE_STRING("envname", "")};
+int glassShade(SpGlobals* g) {
+  Shading sh(g);
+  const int n = sh.size();
+  std::vector<float> env(size_t(n) * 3, 0.f);
+  if (*sh.str(G_ENV)) {
+    std::vector<SpVec3> R, dRu, dRv;
+    reflections(sh, R, dRu, dRv);
+    g->host->environment(g->host, sh.str(G_ENV), 0, 3, n, R.data(), dRu.data(), dRv.data(), env.data());
+  }
+  for (int i = 0; i < n; ++i) {
+    V3f nn = sh.Nf(i), v = sh.V(i);
+    float eta = sh.f(G_ETA, i), r0 = (eta - 1) / (eta + 1);
+    r0 *= r0;
+    float c = std::clamp(nn.dot(v), 0.f, 1.f), m = 1 - c;
+    float fr = r0 + (1 - r0) * m * m * m * m * m;
+    C3f e(env[size_t(i) * 3], env[size_t(i) * 3 + 1], env[size_t(i) * 3 + 2]);
+    C3f os = sh.Os(i);
+    float kt = std::clamp(sh.f(G_KT, i), 0.f, 1.f);
+    C3f oi = os * (fr + (1 - kt) * (1 - fr));
+    sh.Oi(i) = oi;
+    sh.Ci(i) = os * (sh.Cs(i) * sh.f(G_KA, i) * sh.ambient(i) * (1 - kt) +
+                     sh.f(G_KS, i) * sh.specular(i, nn, v, sh.f(G_ROUGH, i)) + sh.f(G_KR, i) * fr * e);
+  }
+  return 0;
+}
+
+}  // namespace
+
+SPANGLE_SURFACE(spDefaultSurface, "defaultsurface", "Headlight shading: Os*Cs*(Ka + Kd*(I.N)^2)", defaultParams,
+                defaultShade)
+SPANGLE_SURFACE0(spConstant, "constant", "Ci = Os*Cs", constantShade)
+SPANGLE_SURFACE(spMatte, "matte", "Lambertian: Os*Cs*(Ka*ambient + Kd*diffuse)", matteParams, matteShade)
+SPANGLE_SURFACE(spPlastic, "plastic", "Diffuse plus a white specular highlight", plasticParams, plasticShade)
+SPANGLE_SURFACE(spPainted, "paintedplastic", "plastic with Cs multiplied by a texture", paintedParams, paintedShade)
+SPANGLE_SURFACE(spMetal, "metal", "Specular only, tinted by Cs", metalParams, metalShade)
+SPANGLE_SURFACE(spShiny, "shinymetal", "metal plus an environment-map reflection", shinyParams, shinyShade)
+SPANGLE_SURFACE(spGlass, "glass", "Thin glass: Fresnel reflection, transmission through Opacity", glassParams,
+                glassShade)
+
+namespace spangle::stdlib {
+const SpShaderDesc* const surfaces[] = {&spDefaultSurface, &spConstant, &spMatte,  &spPlastic,
+                                        &spPainted,        &spMetal,    &spShiny,  &spGlass};
+const int nsurfaces = int(sizeof(surfaces) / sizeof(surfaces[0]));
+}  // namespace spangle::stdlib

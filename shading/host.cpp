@@ -1,0 +1,191 @@
+#include "shading/host.h"
+
+#include "core/error.h"
+#include "io/color.h"
+
+#include <spangle/plugin.h>
+
+#include <OpenImageIO/texture.h>
+
+#include <cstring>
+#include <filesystem>
+
+namespace spangle {
+
+namespace fs = std::filesystem;
+
+namespace {
+ShadingHost& self(const SpHost* h) { return *static_cast<ShadingHost*>(h->impl); }
+OIIO::TextureSystem* tsOf(void* p) { return static_cast<OIIO::TextureSystem*>(p); }
+const float kFallback[3] = {1.f, 0.f, 1.f};  // a visible magenta
+}  // namespace
+
+ShadingHost::ShadingHost(std::shared_ptr<const ColorManager> cm, Diagnostics& diag, Settings s)
+    : abi_(std::make_unique<SpHost>()), cm_(std::move(cm)), diag_(diag), settings_(std::move(s)) {
+  abi_->abi_version = SPANGLE_ABI_VERSION;
+  abi_->impl = this;
+  abi_->supports = &ShadingHost::supports;
+  abi_->warning = &ShadingHost::warning;
+  abi_->texture = &ShadingHost::texture;
+  abi_->environment = &ShadingHost::environment;
+  abi_->to_display = &ShadingHost::toDisplay;
+  OIIO::TextureSystem* ts = OIIO::TextureSystem::create(true);
+  ts->attribute("automip", 1);  // untiled, un-mipmapped images still filter
+  ts_ = ts;
+}
+
+ShadingHost::~ShadingHost() {
+  // The shared TextureSystem lives for the process; release our files.
+  tsOf(ts_)->invalidate_all(true);
+}
+
+void ShadingHost::addTextureDirs(const std::vector<std::string>& d) {
+  std::lock_guard<std::mutex> lock(mu_);
+  settings_.textureDirs.insert(settings_.textureDirs.end(), d.begin(), d.end());
+}
+
+std::string ShadingHost::error() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return error_;
+}
+
+int ShadingHost::supports(const SpHost*, const char* f) {
+  static const char* features[] = {"texture", "environment", "to_display", "warning"};
+  for (const char* x : features)
+    if (f && std::strcmp(f, x) == 0) return 1;
+  return 0;
+}
+
+void ShadingHost::warning(const SpHost* h, const char* msg) {
+  self(h).diag_.warn(std::string("plugin: ") + (msg ? msg : ""), std::string("plugin: ") + (msg ? msg : ""));
+}
+
+std::string ShadingHost::resolve(const std::string& name, std::string* searched) const {
+  std::vector<fs::path> tried;
+  fs::path p(name);
+  if (p.is_absolute()) {
+    tried.push_back(p);
+  } else {
+    for (auto& d : settings_.textureDirs) tried.push_back(fs::path(d) / p);
+    tried.push_back(p);
+  }
+  std::string list;
+  for (auto& t : tried) {
+    std::error_code ec;
+    if (fs::is_regular_file(t, ec)) return t.string();
+    list += (list.empty() ? "" : ", ") + t.string();
+  }
+  if (searched) *searched = list;
+  return "";
+}
+
+void ShadingHost::missing(const std::string& name, const std::string& searched) {
+  std::string msg = "texture \"" + name + "\" not found (searched: " + searched + ")";
+  if (settings_.missingTextureIsError) {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (!failed_.exchange(true)) error_ = msg;
+  } else {
+    diag_.warn("missing texture " + name, msg + "; using magenta");
+  }
+}
+
+const ShadingHost::TexInfo& ShadingHost::info(const std::string& name) {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    auto it = infos_.find(name);
+    if (it != infos_.end()) return it->second;
+  }
+  TexInfo ti;
+  std::string searched;
+  ti.path = resolve(name, &searched);
+  if (!ti.path.empty()) {
+    OIIO::TextureSystem* ts = tsOf(ts_);
+    const OIIO::ImageSpec* spec = ts->imagespec(OIIO::ustring(ti.path));
+    if (spec) {
+      ti.ok = true;
+      // Declared colour space, else a guess: 8- and 16-bit integer images are
+      // sRGB-encoded, float and half ones scene-linear.
+      std::string cs = spec->get_string_attribute("oiio:ColorSpace");
+      bool integer = spec->format.basetype == OIIO::TypeDesc::UINT8 || spec->format.basetype == OIIO::TypeDesc::UINT16;
+      if (cs.empty()) cs = integer ? "srgb_texture" : cm_->workingSpace();
+      else if (cs == "Linear" || cs == "linear") cs = cm_->workingSpace();
+      else if (cs == "sRGB") cs = "srgb_texture";
+      ti.colorSpace = cs;
+    } else {
+      searched = ti.path + " (unreadable: " + ts->geterror() + ")";
+    }
+  }
+  bool inserted;
+  const TexInfo* out;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    auto r = infos_.emplace(name, ti);
+    inserted = r.second;
+    out = &r.first->second;
+  }
+  if (inserted && !ti.ok) missing(name, searched);
+  return *out;
+}
+
+int ShadingHost::texture(const SpHost* h, const char* file, int channel, int nch, int n, const float* s,
+                         const float* t, const float* dsdx, const float* dtdx, const float* dsdy, const float* dtdy,
+                         float* out) {
+  ShadingHost& me = self(h);
+  const TexInfo& ti = me.info(file ? file : "");
+  if (!ti.ok) {
+    for (int i = 0; i < n; ++i)
+      for (int c = 0; c < nch; ++c) out[i * nch + c] = kFallback[std::min(c, 2)];
+    return 0;
+  }
+  OIIO::TextureSystem* ts = tsOf(me.ts_);
+  OIIO::TextureOpt opt;
+  opt.firstchannel = channel;
+  opt.swrap = opt.twrap = OIIO::TextureOpt::WrapPeriodic;
+  OIIO::ustring u(ti.path);
+  auto* thread = ts->get_perthread_info();
+  auto* handle = ts->get_texture_handle(u, thread);
+  for (int i = 0; i < n; ++i)
+    ts->texture(handle, thread, opt, s[i], t[i], dsdx[i], dtdx[i], dsdy[i], dtdy[i], nch, out + i * nch);
+  if (nch >= 3 && ti.colorSpace != me.cm_->workingSpace())
+    me.cm_->convertPacked(out, size_t(n), nch, ti.colorSpace, me.cm_->workingSpace());
+  return 1;
+}
+
+int ShadingHost::environment(const SpHost* h, const char* file, int channel, int nch, int n, const SpVec3* R,
+                             const SpVec3* dRdx, const SpVec3* dRdy, float* out) {
+  ShadingHost& me = self(h);
+  const TexInfo& ti = me.info(file ? file : "");
+  if (!ti.ok) {
+    for (int i = 0; i < n; ++i)
+      for (int c = 0; c < nch; ++c) out[i * nch + c] = kFallback[std::min(c, 2)];
+    return 0;
+  }
+  OIIO::TextureSystem* ts = tsOf(me.ts_);
+  OIIO::TextureOpt opt;
+  opt.firstchannel = channel;
+  OIIO::ustring u(ti.path);
+  for (int i = 0; i < n; ++i) {
+    // Camera space to world space directions.
+    V3f r = xformVector(me.cameraToWorld_, V3f(R[i].x, R[i].y, R[i].z));
+    V3f dx = xformVector(me.cameraToWorld_, V3f(dRdx[i].x, dRdx[i].y, dRdx[i].z));
+    V3f dy = xformVector(me.cameraToWorld_, V3f(dRdy[i].x, dRdy[i].y, dRdy[i].z));
+    ts->environment(u, opt, Imath::V3f(r.x, r.y, r.z), Imath::V3f(dx.x, dx.y, dx.z), Imath::V3f(dy.x, dy.y, dy.z),
+                    nch, out + i * nch);
+  }
+  if (nch >= 3 && ti.colorSpace != me.cm_->workingSpace())
+    me.cm_->convertPacked(out, size_t(n), nch, ti.colorSpace, me.cm_->workingSpace());
+  return 1;
+}
+
+int ShadingHost::toDisplay(const SpHost* h, const float* rgba, int n, float* out) {
+  try {
+    std::vector<uint8_t> unused;
+    self(h).cm_->toDisplayFloat(rgba, size_t(n), out);
+    return 1;
+  } catch (const std::exception& e) {
+    self(h).diag_.warn("display transform", e.what());
+    return 0;
+  }
+}
+
+}  // namespace spangle

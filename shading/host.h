@@ -1,0 +1,75 @@
+#pragma once
+/// \file
+/// The services the renderer offers plugins (SpHost): textures and
+/// environment maps through one OpenImageIO TextureSystem shared by all
+/// threads, converted from each texture's colour space to the working space
+/// by OpenColorIO; the display transform; warnings. Safe defaults: a missing
+/// texture is an error for the frame, or, by option, a warning and a
+/// magenta fallback.
+
+#include "core/math.h"
+
+#include <atomic>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+struct SpHost;
+struct SpVec3;
+
+namespace spangle {
+
+class ColorManager;
+class Diagnostics;
+
+class ShadingHost {
+ public:
+  struct Settings {
+    bool missingTextureIsError = true;
+    std::vector<std::string> textureDirs;  ///< searched for relative names, in order
+  };
+  ShadingHost(std::shared_ptr<const ColorManager> cm, Diagnostics& diag, Settings s);
+  ~ShadingHost();
+  ShadingHost(const ShadingHost&) = delete;
+
+  const SpHost* abi() const { return abi_.get(); }
+  const ColorManager& color() const { return *cm_; }
+  /// Camera to world, for environment lookups (maps are in world space).
+  void setCameraToWorld(const M44d& m) { cameraToWorld_ = m; }
+  void addTextureDirs(const std::vector<std::string>& d);
+  /// The first fatal problem (a missing texture under the error policy).
+  bool failed() const { return failed_.load(); }
+  std::string error() const;
+  /// Resolves a texture name to a file, or "" (and what was searched).
+  std::string resolve(const std::string& name, std::string* searched = nullptr) const;
+
+ private:
+  struct TexInfo {
+    bool ok = false;
+    std::string path, colorSpace;
+  };
+  const TexInfo& info(const std::string& name);
+  void missing(const std::string& name, const std::string& searched);
+  static int supports(const SpHost*, const char*);
+  static void warning(const SpHost*, const char*);
+  static int texture(const SpHost*, const char*, int, int, int, const float*, const float*, const float*,
+                     const float*, const float*, const float*, float*);
+  static int environment(const SpHost*, const char*, int, int, int, const ::SpVec3*, const ::SpVec3*,
+                         const ::SpVec3*, float*);
+  static int toDisplay(const SpHost*, const float*, int, float*);
+
+  std::unique_ptr<SpHost> abi_;
+  std::shared_ptr<const ColorManager> cm_;
+  Diagnostics& diag_;
+  Settings settings_;
+  M44d cameraToWorld_;
+  void* ts_ = nullptr;  // OIIO::TextureSystem
+  mutable std::mutex mu_;
+  std::map<std::string, TexInfo> infos_;
+  std::atomic<bool> failed_{false};
+  std::string error_;
+};
+
+}  // namespace spangle
