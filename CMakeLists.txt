@@ -37,9 +37,9 @@ add_library(spangle_core STATIC
   plugins/stdlib/surfaces.cpp plugins/stdlib/lights.cpp plugins/stdlib/displacement.cpp
   plugins/stdlib/displays.cpp plugins/stdlib/stdlib.cpp
   io/rib_lexer.cpp io/rib_parser.cpp io/color.cpp io/image_output.cpp io/frame_output.cpp)
+include(GNUInstallDirs)
 target_include_directories(spangle_core PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}" "${SPANGLE_GEN}"
   "${CMAKE_CURRENT_SOURCE_DIR}/plugins/include")
-include(GNUInstallDirs)
 set(SPANGLE_PLUGIN_DIR "${CMAKE_INSTALL_FULL_LIBDIR}/spangle/plugins")
 target_compile_definitions(spangle_core PRIVATE SPANGLE_PLUGIN_INSTALL_DIR="${SPANGLE_PLUGIN_DIR}")
 target_compile_options(spangle_core PRIVATE -Wall -Wextra -Wno-unused-parameter)
@@ -50,7 +50,28 @@ target_link_libraries(spangle_core PUBLIC
 add_executable(spangle core/main.cpp)
 target_link_libraries(spangle PRIVATE spangle_core)
 
-install(TARGETS spangle RUNTIME DESTINATION bin)
+# The plugin SDK: headers only, exported for find_package(spangle).
+add_library(spangle_sdk INTERFACE)
+add_library(spangle::sdk ALIAS spangle_sdk)
+set_target_properties(spangle_sdk PROPERTIES EXPORT_NAME sdk)
+target_include_directories(spangle_sdk INTERFACE
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/plugins/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(spangle_sdk INTERFACE Imath::Imath)
+file(STRINGS plugins/include/spangle/plugin.h _abi REGEX "^#define SPANGLE_ABI_VERSION")
+string(REGEX MATCH "[0-9]+" SPANGLE_ABI "${_abi}")
+
+install(TARGETS spangle RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS spangle_sdk EXPORT spangleTargets)
+install(DIRECTORY plugins/include/spangle DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT spangleTargets NAMESPACE spangle:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/spangle)
+install(DIRECTORY DESTINATION ${CMAKE_INSTALL_LIBDIR}/spangle/plugins)
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/spangleConfig.cmake.in "${CMAKE_CURRENT_BINARY_DIR}/spangleConfig.cmake"
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/spangle)
+write_basic_package_version_file("${CMAKE_CURRENT_BINARY_DIR}/spangleConfigVersion.cmake"
+  COMPATIBILITY SameMinorVersion)
+install(FILES "${CMAKE_CURRENT_BINARY_DIR}/spangleConfig.cmake" "${CMAKE_CURRENT_BINARY_DIR}/spangleConfigVersion.cmake"
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/spangle)
 
 if(SPANGLE_BUILD_TESTS)
   enable_testing()

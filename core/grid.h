@@ -42,6 +42,7 @@ struct Grid {
   bool flipFacing = false;
   bool twoSided = true;
   bool matte = false;
+  bool orthographic = false;  ///< eye rays along +z (I = (0, 0, z)) instead of from the origin
 
   int verts() const { return (nu + 1) * (nv + 1); }
   int idx(int i, int j) const { return j * (nu + 1) + i; }

@@ -149,6 +149,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
           }
           double c0 = threadCpu();
           dicer.dice(t, w.grid);
+          w.grid.orthographic = !cam.perspective();
           ++st.grids;
           st.micropolygons += uint64_t(t.nu()) * uint64_t(t.nv());
           double c1 = threadCpu();

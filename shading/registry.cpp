@@ -97,15 +97,49 @@ const ShaderDesc* ShaderRegistry::find(const std::string& name, ShaderKind kind,
     for (const ShaderDesc* d : load(p.string(), loc))
       if (d->name == name && d->kind == kind) return d;
   }
+  // Not in a file of its own name: any other plugin of the search path.
+  for (const std::string& dir : dirs_) {
+    std::error_code ec;
+    if (!fs::is_directory(dir, ec)) continue;
+    std::vector<fs::path> files;
+    for (auto& e : fs::directory_iterator(dir, ec))
+      if (e.path().extension() == ".so") files.push_back(e.path());
+    std::sort(files.begin(), files.end());
+    for (auto& f : files) {
+      try {
+        for (const ShaderDesc* d : load(f.string(), loc))
+          if (d->name == name && d->kind == kind) return d;
+      } catch (const SceneError&) {
+        // Not usable: reported when it is named directly or listed, but it
+        // must not hide the plugins beside it.
+      }
+    }
+  }
+  for (const ShaderDesc* d : static_)
+    if (d->name == name && d->kind == kind) return d;
   for (const ShaderDesc* d : builtin_)
     if (d->name == name && d->kind == kind) return d;
   return nullptr;
+}
+
+void ShaderRegistry::addStatic(const SpPluginInfo* info, const std::string& source) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (!info || info->abi_version != SPANGLE_ABI_VERSION)
+    throw std::invalid_argument(source + ": not built for plugin ABI version " + std::to_string(SPANGLE_ABI_VERSION));
+  for (int i = 0; i < info->ndescs; ++i) {
+    ShaderDesc d;
+    std::string err = descFromAbi(*info->descs[i], source, d);
+    if (!err.empty()) throw std::invalid_argument(source + ": " + err);
+    owned_.push_back(std::move(d));
+    static_.push_back(&owned_.back());
+  }
 }
 
 std::string ShaderRegistry::searched(const std::string& name) const {
   std::lock_guard<std::mutex> lock(mu_);
   std::string s;
   for (auto& d : dirs_) s += (fs::path(d) / (name + ".so")).string() + ", ";
+  if (!dirs_.empty()) s += "every other plugin in those directories, ";
   return s + "the built-in standard library";
 }
 
@@ -127,6 +161,7 @@ std::vector<const ShaderDesc*> ShaderRegistry::all(std::vector<std::string>* pro
       }
     }
   }
+  for (const ShaderDesc* d : static_) out.push_back(d);
   for (const ShaderDesc* d : builtin_) out.push_back(d);
   return out;
 }

@@ -8,6 +8,8 @@
 
 #include "shading/shader.h"
 
+struct SpPluginInfo;
+
 #include <deque>
 #include <map>
 #include <mutex>
@@ -32,6 +34,11 @@ class ShaderRegistry {
   /// SceneError at `loc` if a plugin file for it exists but cannot be used
   /// (not loadable, no entry point, another ABI version, malformed).
   const ShaderDesc* find(const std::string& name, ShaderKind kind, const FileLoc& loc = {}) const;
+  /// Adds the descriptors of a plugin linked into the program (an
+  /// embedding application's own shaders; tests). Searched before the
+  /// standard library, after the directories. Throws std::invalid_argument
+  /// if malformed or of another ABI version.
+  void addStatic(const SpPluginInfo* info, const std::string& source);
   /// Human-readable list of what find() searched, for error messages.
   std::string searched(const std::string& name) const;
   /// Appends directories (a scene's searchpath, when allowed).
@@ -49,7 +56,7 @@ class ShaderRegistry {
   const std::vector<const ShaderDesc*>& load(const std::string& path, const FileLoc& loc) const;
 
   mutable std::vector<std::string> dirs_;
-  std::vector<const ShaderDesc*> builtin_;
+  std::vector<const ShaderDesc*> builtin_, static_;
   mutable std::mutex mu_;
   mutable std::deque<ShaderDesc> owned_;
   mutable std::map<std::string, std::vector<const ShaderDesc*>> loaded_;  // by file path

@@ -103,7 +103,14 @@ void recomputeNormals(Grid& g) {
 void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fallbackSurface, const SpHost* host,
                           Scratch& s, Stats& stats) {
   const size_t n = size_t(g.verts());
-  for (size_t i = 0; i < n; ++i) g.I[i] = g.P[i];  // the eye is the camera-space origin
+  // The eye is the camera-space origin; an orthographic camera looks along +z.
+  auto eyeRays = [&] {
+    if (g.orthographic)
+      for (size_t i = 0; i < n; ++i) g.I[i] = V3f(0.f, 0.f, g.P[i].z);
+    else
+      for (size_t i = 0; i < n; ++i) g.I[i] = g.P[i];
+  };
+  eyeRays();
 
   // 1. Displacement, then normals from the displaced surface.
   if (a.displacement) {
@@ -129,7 +136,7 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
       if (over) stats.displacement_exceeded += over, stats.exceeded_by_shader[d.name()] += over;
       stats.displaced_points += n;
       recomputeNormals(g);
-      for (size_t i = 0; i < n; ++i) g.I[i] = g.P[i];
+      eyeRays();
     } else {
       std::copy(s.P0.begin(), s.P0.end(), g.P.begin());
     }

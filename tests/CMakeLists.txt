@@ -2,7 +2,7 @@ find_package(GTest CONFIG REQUIRED)
 include(GoogleTest)
 
 add_executable(spangle_tests
-  test_rib.cpp test_image.cpp test_raster.cpp test_geometry.cpp test_cli.cpp test_fuzz.cpp test_shading.cpp)
+  test_rib.cpp test_image.cpp test_raster.cpp test_geometry.cpp test_cli.cpp test_fuzz.cpp test_shading.cpp test_plugins.cpp)
 target_link_libraries(spangle_tests PRIVATE spangle_core GTest::gtest_main)
 target_compile_definitions(spangle_tests PRIVATE
   SPANGLE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
@@ -10,3 +10,17 @@ target_compile_definitions(spangle_tests PRIVATE
   SPANGLE_BINARY="$<TARGET_FILE:spangle>")
 add_dependencies(spangle_tests spangle)
 gtest_discover_tests(spangle_tests DISCOVERY_TIMEOUT 60)
+
+# Plugins for the loading tests: a good one, one of another ABI version and
+# one without an entry point.
+foreach(p testplugin badabi noentry)
+  add_library(${p} MODULE plugins/${p}.cpp)
+  target_link_libraries(${p} PRIVATE spangle_sdk)
+  set_target_properties(${p} PROPERTIES PREFIX "" SUFFIX ".so" CXX_VISIBILITY_PRESET hidden
+                                         LIBRARY_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/plugins")
+  add_dependencies(spangle_tests ${p})
+endforeach()
+target_compile_definitions(spangle_tests PRIVATE SPANGLE_TEST_PLUGINS="${CMAKE_CURRENT_BINARY_DIR}/plugins")
+
+add_test(NAME ExamplePlugin.OutOfTreeBuildLoadRender
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/example_plugin.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})

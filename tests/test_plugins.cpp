@@ -1,0 +1,354 @@
+// The plugin layer: loading and its errors, parameter binding of every type,
+// the scene's plugin search path, displacement bounds, textures, and the
+// standard shaders against their formulas.
+
+#include "io/color.h"
+#include "shading/host.h"
+#include "test_util.h"
+
+#include <spangle/sdk.hpp>
+
+#include <gtest/gtest.h>
+
+#include <OpenImageIO/imagebuf.h>
+#include <OpenImageIO/imagebufalgo.h>
+
+#include <cmath>
+#include <filesystem>
+#include <mutex>
+
+using namespace spangle;
+using namespace spangle::test;
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kPlugins = SPANGLE_TEST_PLUGINS;
+
+std::string errorOf(const ShaderRegistry& reg, const std::string& rib, RiPolicy policy = {}) {
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Quiet);
+  RiBuilder ri(diag, reg, nullptr, policy);
+  try {
+    RibParser(ri).parseString(rib, "p.rib");
+  } catch (const SceneError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST(PluginLoading, FindsPluginsInTheSearchPathBeforeBuiltins) {
+  ShaderRegistry reg({kPlugins});
+  const ShaderDesc* d = reg.find("testflat", ShaderKind::Surface);
+  ASSERT_NE(d, nullptr);
+  EXPECT_EQ(d->source, kPlugins + "/testplugin.so");  // found by scanning: not named testflat.so
+  EXPECT_NE(reg.find("plastic", ShaderKind::Surface), nullptr);
+  EXPECT_EQ(reg.find("plastic", ShaderKind::Light), nullptr);
+  // Rendering with it: the flat tint.
+  Rendered r;
+  Diagnostics diag;
+  RiBuilder ri(diag, reg, [&](Scene& s) {
+    RenderSettings rs;
+    r.result = renderFrame(s, rs, diag);
+  });
+  RibParser(ri).parseString("Format 8 8 1\nPixelFilter \"box\" 1 1\nWorldBegin\nSurface \"testflat\"\n"
+                            "Translate 0 0 5\nPolygon \"P\" [-9 -9 0 9 -9 0 9 9 0 -9 9 0]\nWorldEnd\n",
+                            "p.rib");
+  EXPECT_NEAR(r.px(4, 4)[1], 0.5f, 1e-6f);
+}
+
+TEST(PluginLoading, MissingShaderNamesEverythingSearchedAndTheRibLine) {
+  ShaderRegistry reg({kPlugins, "/nonexistent/dir"});
+  std::string e = errorOf(reg, "WorldBegin\nSurface \"nosuchshader\"\nWorldEnd\n");
+  EXPECT_NE(e.find("p.rib:2:1"), std::string::npos) << e;
+  EXPECT_NE(e.find(kPlugins + "/nosuchshader.so"), std::string::npos) << e;
+  EXPECT_NE(e.find("/nonexistent/dir/nosuchshader.so"), std::string::npos) << e;
+  EXPECT_NE(e.find("built-in"), std::string::npos) << e;
+  // With the lenient policy: a warning, and the scene goes on.
+  RiPolicy lenient;
+  lenient.missingShadersAreErrors = false;
+  EXPECT_EQ(errorOf(reg, "WorldBegin\nSurface \"nosuchshader\"\nWorldEnd\n", lenient), "");
+}
+
+TEST(PluginLoading, AbiMismatchAndMissingEntryPointAreErrors) {
+  ShaderRegistry reg({kPlugins});
+  std::string e = errorOf(reg, "WorldBegin\nSurface \"badabi\"\nWorldEnd\n");
+  EXPECT_NE(e.find("p.rib:2:1"), std::string::npos) << e;
+  EXPECT_NE(e.find("badabi.so"), std::string::npos) << e;
+  EXPECT_NE(e.find("ABI version 999"), std::string::npos) << e;
+  EXPECT_NE(e.find("ABI version " + std::to_string(SPANGLE_ABI_VERSION)), std::string::npos) << e;
+  e = errorOf(reg, "WorldBegin\nSurface \"noentry\"\nWorldEnd\n");
+  EXPECT_NE(e.find("no spangle_plugin_query"), std::string::npos) << e;
+  // Listing reports the bad files but still lists the good ones.
+  std::vector<std::string> problems;
+  auto all = reg.all(&problems);
+  EXPECT_EQ(problems.size(), 2u);
+  EXPECT_TRUE(std::any_of(all.begin(), all.end(), [](auto* d) { return d->name == "testflat"; }));
+}
+
+TEST(PluginLoading, SceneCannotAddPluginDirectoriesUnlessAllowed) {
+  std::string rib = "Option \"searchpath\" \"shader\" \"" + kPlugins +
+                    "\"\nWorldBegin\nSurface \"testflat\"\nWorldEnd\n";
+  ShaderRegistry denied(std::vector<std::string>{});
+  std::string e = errorOf(denied, rib);
+  EXPECT_NE(e.find("testflat"), std::string::npos) << e;  // not found: the path was ignored
+  ShaderRegistry allowed(std::vector<std::string>{});
+  RiPolicy allow;
+  allow.allowScenePluginPaths = true;
+  EXPECT_EQ(errorOf(allowed, rib, allow), "");
+}
+
+// ------------------------------------------------------------ binding
+
+namespace {
+
+struct Seen {
+  std::mutex mu;
+  float f = 0, fmin = 1e9, fmax = -1e9;
+  V3f c, p, vec, nrm;
+  std::string str;
+  int calls = 0;
+} seen;
+
+enum { PF, PC, PP, PV, PN, PS, PK };
+const SpParamDecl probeParams[] = {SPANGLE_FLOAT("f", 1.f),         SPANGLE_COLOR("c", 0, 0, 0),
+                                   SPANGLE_POINT("p", 0, 0, 0),     SPANGLE_VECTOR("vec", 0, 0, 1),
+                                   SPANGLE_NORMAL("nrm", 0, 1, 0),  SPANGLE_STRING("str", "none"),
+                                   SPANGLE_FLOAT("k", 7.f)};
+int probeShade(SpGlobals* g) {
+  spangle::sdk::Shading sh(g);
+  std::lock_guard<std::mutex> lock(seen.mu);
+  ++seen.calls;
+  for (int i = 0; i < sh.size(); ++i) {
+    seen.fmin = std::min(seen.fmin, sh.f(PF, i));
+    seen.fmax = std::max(seen.fmax, sh.f(PF, i));
+    sh.Ci(i) = V3f(sh.f(PK, i));
+    sh.Oi(i) = V3f(1.f);
+  }
+  seen.c = sh.c(PC, 0);
+  seen.p = sh.p3(PP, 0);
+  seen.vec = sh.p3(PV, 0);
+  seen.nrm = sh.p3(PN, 0);
+  seen.str = sh.str(PS);
+  return 0;
+}
+SPANGLE_SURFACE(probeDesc, "probe", "records its parameters", probeParams, probeShade)
+SPANGLE_PLUGIN_NAMED(probeQuery, "probe", &probeDesc)
+
+Rendered renderWith(const ShaderRegistry& reg, const std::string& rib, Diagnostics& diag) {
+  Rendered r;
+  RiBuilder ri(diag, reg, [&](Scene& s) {
+    RenderSettings rs;
+    r.result = renderFrame(s, rs, diag);
+  });
+  RibParser(ri).parseString(rib, "b.rib");
+  return r;
+}
+
+}  // namespace
+
+TEST(ParameterBinding, EveryTypeAndPrimitiveVariables) {
+  ShaderRegistry reg(std::vector<std::string>{});
+  reg.addStatic(probeQuery(), "test");
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Quiet);
+  // The shader is bound under Translate 1 2 3 (with a camera at identity):
+  // points move, vectors do not; normals go through the inverse transpose.
+  Rendered r = renderWith(reg,
+                          "Format 8 8 1\nProjection \"orthographic\"\nWorldBegin\nTranslate 1 2 3\nScale 1 2 1\n"
+                          "Surface \"probe\" \"c\" [0.1 0.2 0.3] \"p\" [1 0 0] \"vec\" [0 1 0] \"nrm\" [0 1 0] "
+                          "\"str\" \"hello\" \"k\" \"oops\" \"bogus\" 1\n"
+                          "Identity\nTranslate 0 0 5\n"
+                          "Polygon \"P\" [-1 -1 0  1 -1 0  1 1 0  -1 1 0] \"varying float f\" [0 1 2 3]\nWorldEnd\n",
+                          diag);
+  EXPECT_GT(seen.calls, 0);
+  EXPECT_NEAR(seen.c.y, 0.2f, 1e-6f);
+  EXPECT_NEAR(seen.p.x, 2.f, 1e-5f);  // (1,0,0) scaled then moved by (1,2,3)
+  EXPECT_NEAR(seen.p.y, 2.f, 1e-5f);
+  EXPECT_NEAR(seen.p.z, 3.f, 1e-5f);
+  EXPECT_NEAR(seen.vec.y, 2.f, 1e-5f);  // scaled, not translated
+  EXPECT_NEAR(seen.vec.z, 0.f, 1e-5f);
+  EXPECT_NEAR(seen.nrm.y, 0.5f, 1e-5f);  // inverse transpose of Scale 1 2 1
+  EXPECT_EQ(seen.str, "hello");
+  // The varying primitive variable "f" overrides the parameter per point.
+  EXPECT_NEAR(seen.fmin, 0.f, 1e-5f);
+  EXPECT_NEAR(seen.fmax, 3.f, 1e-5f);
+  // Mistyped "k" (a string for a float) and unknown "bogus": warnings with
+  // their locations; the default (7) is used.
+  EXPECT_EQ(diag.count("mistyped parameter probe.k"), 1);
+  EXPECT_EQ(diag.count("unknown parameter probe.bogus"), 1);
+  bool located = false;
+  for (auto& m : diag.messages()) located |= m.find("b.rib:6:") != std::string::npos;
+  EXPECT_TRUE(located);
+  EXPECT_NEAR(r.px(4, 4)[0], 7.f, 1e-5f);
+}
+
+// -------------------------------------------------------- displacement
+
+TEST(Displacement, BoundsAreGrownAndExceedingThemIsCounted) {
+  // bumpy with noise displaces by up to Km = 0.2 along N.
+  std::string base = "Format 32 32 1\nProjection \"perspective\" \"fov\" 40\nWorldBegin\nTranslate 0 0 5\n";
+  auto scene = [&](const std::string& bound) {
+    return base + bound + "Displacement \"bumpy\" \"Km\" 0.2\nSphere 1 -1 1 360\nWorldEnd\n";
+  };
+  Diagnostics d1;
+  d1.setLevel(Diagnostics::Level::Quiet);
+  Rendered ok = renderRib(scene("Attribute \"displacementbound\" \"sphere\" 0.25\n"), 2, &d1);
+  EXPECT_GT(ok.result.stats.displaced_points, 0u);
+  EXPECT_EQ(ok.result.stats.displacement_exceeded, 0u);
+  EXPECT_LE(ok.result.stats.max_displacement_ratio, 1.0);
+  Rendered over = renderRib(scene("Attribute \"displacementbound\" \"sphere\" 0.05\n"), 2, &d1);
+  EXPECT_GT(over.result.stats.displacement_exceeded, 0u);
+  EXPECT_GT(over.result.stats.max_displacement_ratio, 2.0);
+  EXPECT_GT(over.result.stats.exceeded_by_shader["bumpy"], 0u);
+  // Displaced outward: more coverage than the plain sphere.
+  Rendered plain = renderRib(base + "Sphere 1 -1 1 360\nWorldEnd\n");
+  double a = 0, b = 0;
+  for (size_t i = 3; i < ok.result.image.rgba.size(); i += 4) a += ok.result.image.rgba[i];
+  for (size_t i = 3; i < plain.result.image.rgba.size(); i += 4) b += plain.result.image.rgba[i];
+  EXPECT_GT(a, b * 1.05);
+}
+
+// ------------------------------------------------------------ textures
+
+namespace {
+
+/// A checker texture: 8x8 squares of 0 and 1 (linear, float EXR).
+std::string checker() {
+  std::string path = ::testing::TempDir() + "/spangle_checker.exr";
+  OIIO::ImageBuf buf(OIIO::ImageSpec(256, 256, 3, OIIO::TypeDesc::FLOAT));
+  float on[3] = {1, 1, 1}, off[3] = {0, 0, 0};
+  OIIO::ImageBufAlgo::checker(buf, 32, 32, 1, on, off);
+  buf.write(path);
+  return path;
+}
+
+}  // namespace
+
+TEST(Textures, FilteredCheckerKeepsItsMeanAtADistance) {
+  std::string tex = checker();
+  // A square far away: each pixel covers many checks. Filtered lookups must
+  // average to the texture's mean (0.5), not alias to 0 or 1.
+  auto rib = [&](double z) {
+    return "Format 32 32 1\nPixelSamples 2 2\nPixelFilter \"box\" 1 1\nProjection \"perspective\" \"fov\" 30\n"
+           "WorldBegin\nLightSource \"ambientlight\" 1\nSurface \"paintedplastic\" \"texturename\" \"" +
+           tex + "\" \"Ka\" 1 \"Kd\" 0 \"Ks\" 0\nTranslate 0 0 " + std::to_string(z) +
+           "\nPolygon \"P\" [-1 -1 0  1 -1 0  1 1 0  -1 1 0] \"st\" [0 0  16 0  16 16  0 16]\nWorldEnd\n";
+  };
+  Rendered far = renderRib(rib(4.0));
+  double sum = 0, sum2 = 0;
+  int n = 0;
+  for (int y = 10; y < 22; ++y)
+    for (int x = 10; x < 22; ++x) {
+      double v = far.px(x, y)[0];
+      sum += v, sum2 += v * v, ++n;
+    }
+  double mean = sum / n, sd = std::sqrt(std::max(0.0, sum2 / n - mean * mean));
+  EXPECT_NEAR(mean, 0.5, 0.05);
+  EXPECT_LT(sd, 0.1);  // no aliasing: every pixel near the mean
+  // Close up (7 pixels a check), the checks are resolved: values near 0 and
+  // 1 both appear.
+  std::string close = rib(2.0);
+  close.replace(close.find("[0 0  16 0  16 16  0 16]"), 24, "[0 0  1 0  1 1  0 1]");
+  Rendered near = renderRib(close);
+  float lo = 1, hi = 0;
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 32; ++x) lo = std::min(lo, near.px(x, y)[0]), hi = std::max(hi, near.px(x, y)[0]);
+  EXPECT_LT(lo, 0.1f);
+  EXPECT_GT(hi, 0.9f);
+}
+
+TEST(Textures, SrgbTexturesAreLinearisedAndMissingOnesAreReported) {
+  // An 8-bit texture of value 128 is sRGB: linear 0.2158.
+  std::string path = ::testing::TempDir() + "/spangle_grey.png";
+  OIIO::ImageBuf buf(OIIO::ImageSpec(4, 4, 3, OIIO::TypeDesc::UINT8));
+  float grey[3] = {128 / 255.f, 128 / 255.f, 128 / 255.f};
+  OIIO::ImageBufAlgo::fill(buf, grey);
+  buf.write(path);
+  std::string rib = "Format 8 8 1\nPixelFilter \"box\" 1 1\nWorldBegin\nLightSource \"ambientlight\" 1\n"
+                    "Surface \"paintedplastic\" \"texturename\" \"" +
+                    path + "\" \"Ka\" 1 \"Kd\" 0 \"Ks\" 0\nTranslate 0 0 5\n"
+                           "Polygon \"P\" [-9 -9 0  9 -9 0  9 9 0  -9 9 0]\nWorldEnd\n";
+  Rendered r = renderRib(rib);
+  EXPECT_NEAR(r.px(4, 4)[0], 0.2158f, 0.002f);
+  // Missing: an error for the frame by default, naming what was searched ...
+  std::string missing = rib;
+  missing.replace(missing.find(path), path.size(), "no_such_texture.tx");
+  try {
+    renderRib(missing);
+    ADD_FAILURE() << "expected an error";
+  } catch (const RenderError& e) {
+    EXPECT_NE(std::string(e.what()).find("no_such_texture.tx"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("searched"), std::string::npos) << e.what();
+  }
+  // ... or a warning and a visible magenta.
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Quiet);
+  ShadingHost host(ColorManager::fromFile(""), diag, ShadingHost::Settings{false, {}});
+  Rendered m;
+  RiBuilder ri(diag, ShaderRegistry::standard(), [&](Scene& s) {
+    RenderSettings rs;
+    rs.host = &host;
+    m.result = renderFrame(s, rs, diag);
+  });
+  RibParser(ri).parseString(missing, "m.rib");
+  EXPECT_NEAR(m.px(4, 4)[0], 1.f, 1e-5f);
+  EXPECT_NEAR(m.px(4, 4)[1], 0.f, 1e-5f);
+  EXPECT_EQ(diag.count("missing texture no_such_texture.tx"), 1);
+}
+
+// ------------------------------------------------- shaders vs formulas
+
+TEST(StandardShaders, PlasticHighlightPositionAndValue) {
+  // Orthographic camera, a plane facing it, a distant light from the camera
+  // direction: N = L = V everywhere, so plastic is exactly
+  // Ka*ambient + Kd*Cs + Ks*1 (N.H = 1) wherever it is lit.
+  std::string rib =
+      "Format 16 16 1\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\nWorldBegin\n"
+      "LightSource \"ambientlight\" 1 \"intensity\" 0.1\n"
+      "LightSource \"distantlight\" 2 \"from\" [0 0 0] \"to\" [0 0 1]\n"
+      "Color [0.5 0.25 1]\nSurface \"plastic\" \"Ks\" 0.3 \"Kd\" 0.6 \"Ka\" 1 \"roughness\" 0.2\n"
+      "Translate 0 0 5\nPolygon \"P\" [-2 -2 0 2 -2 0 2 2 0 -2 2 0]\nWorldEnd\n";
+  Rendered r = renderRib(rib);
+  const float* p = r.px(8, 8);
+  EXPECT_NEAR(p[0], 0.5f * (0.1f + 0.6f) + 0.3f, 1e-5f);
+  EXPECT_NEAR(p[1], 0.25f * (0.1f + 0.6f) + 0.3f, 1e-5f);
+  // A sphere lit from the camera: the highlight peaks where N faces the eye
+  // (the centre for an orthographic camera), and it is Ks there.
+  Rendered s = renderRib(
+      "Format 33 33 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\nWorldBegin\n"
+      "LightSource \"distantlight\" 2 \"from\" [0 0 0] \"to\" [0 0 1]\nColor [0 0 0]\n"
+      "Surface \"plastic\" \"Ks\" 1 \"roughness\" 0.05\nShadingInterpolation \"smooth\"\nShadingRate 0.25\n"
+      "Translate 0 0 5\nSphere 0.9 -0.9 0.9 360\nWorldEnd\n");
+  int bx = 0, by = 0;
+  float best = -1;
+  for (int y = 0; y < 33; ++y)
+    for (int x = 0; x < 33; ++x)
+      if (s.px(x, y)[0] > best) best = s.px(x, y)[0], bx = x, by = y;
+  EXPECT_EQ(bx, 16);
+  EXPECT_EQ(by, 16);
+  EXPECT_NEAR(best, 1.f, 0.02f);
+}
+
+TEST(StandardShaders, MetalConstantAndSpotlightCone) {
+  // metal = Os*Cs*(Ka*ambient + Ks*specular): with the light at the eye on
+  // a facing plane, specular is 1.
+  Rendered m = renderRib(
+      "Format 8 8 1\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\nWorldBegin\n"
+      "LightSource \"distantlight\" 1\nColor [0.8 0.4 0.2]\nSurface \"metal\" \"Ks\" 0.5 \"Ka\" 0\n"
+      "Translate 0 0 5\nPolygon \"P\" [-2 -2 0 2 -2 0 2 2 0 -2 2 0]\nWorldEnd\n");
+  EXPECT_NEAR(m.px(4, 4)[0], 0.4f, 1e-5f);
+  EXPECT_NEAR(m.px(4, 4)[2], 0.1f, 1e-5f);
+  // A spotlight of cone 10 degrees from the eye onto a plane at z = 5 (cos^2
+  // beam, 1/d^2): lit inside the cone, dark outside it.
+  Rendered s = renderRib(
+      "Format 64 64 1\nPixelFilter \"box\" 1 1\nProjection \"perspective\" \"fov\" 60\nWorldBegin\n"
+      "LightSource \"spotlight\" 1 \"intensity\" 25 \"coneangle\" 0.17453 \"conedeltaangle\" 0.01\n"
+      "Surface \"matte\"\nTranslate 0 0 5\nPolygon \"P\" [-9 -9 0 9 -9 0 9 9 0 -9 9 0]\nWorldEnd\n");
+  EXPECT_NEAR(s.px(32, 32)[0], 1.f, 0.02f);  // 25 / 5^2 at the centre, N.L = 1
+  // tan(10 deg) * 5 = 0.88 units = 0.88 / (5 tan 30) * 32 px = 9.8 px from centre.
+  EXPECT_GT(s.px(32 + 7, 32)[0], 0.5f);
+  EXPECT_EQ(s.px(32 + 13, 32)[0], 0.f);
+}
