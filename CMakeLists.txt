@@ -73,6 +73,10 @@ write_basic_package_version_file("${CMAKE_CURRENT_BINARY_DIR}/spangleConfigVersi
 install(FILES "${CMAKE_CURRENT_BINARY_DIR}/spangleConfig.cmake" "${CMAKE_CURRENT_BINARY_DIR}/spangleConfigVersion.cmake"
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/spangle)
 
+if(SPANGLE_BUILD_BENCHMARKS)
+  add_subdirectory(benchmarks)
+endif()
+
 if(SPANGLE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

@@ -1,0 +1,116 @@
+// Micro-benchmarks of the hot loops: grid shading per point for each
+// standard shader, dicing per grid, micropolygon rasterization.
+//   build/benchmarks/spangle_microbench --benchmark_filter=Shade
+#include "core/hider.h"
+#include "dicing/dicer.h"
+#include "dicing/quadrics.h"
+#include "io/color.h"
+#include "shading/host.h"
+#include "shading/registry.h"
+#include "shading/shading_system.h"
+
+#include <benchmark/benchmark.h>
+
+using namespace spangle;
+
+namespace {
+
+struct World {
+  Options opts;
+  std::unique_ptr<Camera> cam;
+  std::unique_ptr<Dicer> dicer;
+  std::unique_ptr<Quadric> sphere;
+  std::shared_ptr<Attributes> attrs = std::make_shared<Attributes>();
+  std::vector<Tile> tiles;
+  Diagnostics diag;
+  World() {
+    opts.xres = opts.yres = 512;
+    opts.projection = Projection::Perspective;
+    opts.fov = 40;
+    cam = std::make_unique<Camera>(opts);
+    dicer = std::make_unique<Dicer>(*cam, opts, Box2f(V2f(0, 0), V2f(512, 512)));
+    QuadricParams q;
+    q.kind = QuadricKind::Sphere;
+    q.a[0] = 1, q.a[1] = -1, q.a[2] = 1, q.a[3] = 360;
+    ParamList none;
+    const auto& reg = ShaderRegistry::standard();
+    attrs->lights.push_back(bindShader(*reg.find("ambientlight", ShaderKind::Light), none, M44d(), {}, diag));
+    attrs->lights.push_back(bindShader(*reg.find("distantlight", ShaderKind::Light), none, M44d(), {}, diag));
+    attrs->lights.push_back(bindShader(*reg.find("pointlight", ShaderKind::Light), none, M44d(), {}, diag));
+    sphere = std::make_unique<Quadric>(q, M44d().setTranslation(V3d(0, 0, 3)), attrs, false);
+    Stats st;
+    dicer->prepare(*sphere, tiles, st);
+  }
+};
+
+World& world() {
+  static World w;
+  return w;
+}
+
+void Shade(benchmark::State& state, const char* shader) {
+  World& w = world();
+  Diagnostics diag;
+  ParamList none;
+  auto inst = bindShader(*ShaderRegistry::standard().find(shader, ShaderKind::Surface), none, M44d(), {}, diag);
+  Attributes a = *w.attrs;
+  a.surface = inst;
+  ShadingHost host(ColorManager::fromFile(""), diag, {});
+  Grid g;
+  w.dicer->dice(w.tiles[w.tiles.size() / 2], g);
+  ShadingSystem::Scratch scratch;
+  Stats st;
+  for (auto _ : state) {
+    ShadingSystem::shade(g, a, inst.get(), host.abi(), scratch, st);
+    benchmark::DoNotOptimize(g.Ci.data());
+  }
+  state.SetItemsProcessed(int64_t(state.iterations()) * g.verts());
+  state.counters["points/s"] = benchmark::Counter(double(state.iterations()) * g.verts(), benchmark::Counter::kIsRate);
+}
+BENCHMARK_CAPTURE(Shade, constant, "constant");
+BENCHMARK_CAPTURE(Shade, matte, "matte");
+BENCHMARK_CAPTURE(Shade, plastic, "plastic");
+BENCHMARK_CAPTURE(Shade, metal, "metal");
+BENCHMARK_CAPTURE(Shade, glass, "glass");
+BENCHMARK_CAPTURE(Shade, defaultsurface, "defaultsurface");
+
+void Dice(benchmark::State& state) {
+  World& w = world();
+  Grid g;
+  size_t i = 0;
+  int64_t mps = 0;
+  for (auto _ : state) {
+    const Tile& t = w.tiles[i++ % w.tiles.size()];
+    w.dicer->dice(t, g);
+    mps += t.nu() * t.nv();
+    benchmark::DoNotOptimize(g.P.data());
+  }
+  state.counters["micropolygons/s"] = benchmark::Counter(double(mps), benchmark::Counter::kIsRate);
+}
+BENCHMARK(Dice);
+
+void Rasterize(benchmark::State& state) {
+  World& w = world();
+  Options o = w.opts;
+  o.pixelSamplesX = o.pixelSamplesY = int(state.range(0));
+  BucketHider h(o, *w.cam);
+  Grid g;
+  const Tile& t = w.tiles[w.tiles.size() / 2];
+  w.dicer->dice(t, g);
+  for (auto& c : g.Ci) c = C3f(0.5f);
+  for (auto& c : g.Oi) c = C3f(1.f);
+  int x0 = int(t.raster.min.x) & ~15, y0 = int(t.raster.min.y) & ~15;
+  Stats st;
+  for (auto _ : state) {
+    h.begin(x0, y0, x0 + 32, y0 + 32);
+    h.hide(g, true, st);
+  }
+  state.counters["micropolygons/s"] =
+      benchmark::Counter(double(state.iterations()) * t.nu() * t.nv(), benchmark::Counter::kIsRate);
+  state.counters["samples tested/iter"] = double(st.samples_tested) / double(state.iterations());
+}
+BENCHMARK(Rasterize)->Arg(1)->Arg(2)->Arg(4)->Arg(8);
+
+}  // namespace
+
+BENCHMARK_MAIN();
