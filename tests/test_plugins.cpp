@@ -352,3 +352,28 @@ TEST(StandardShaders, MetalConstantAndSpotlightCone) {
   EXPECT_GT(s.px(32 + 7, 32)[0], 0.5f);
   EXPECT_EQ(s.px(32 + 13, 32)[0], 0.f);
 }
+
+TEST(StandardShaders, ShinymetalReflectsTheEnvironmentAndGlassTransmits) {
+  // A constant environment: every reflection direction sees (0.3, 0.6, 0.9).
+  std::string env = ::testing::TempDir() + "/spangle_env.exr";
+  OIIO::ImageBuf buf(OIIO::ImageSpec(64, 32, 3, OIIO::TypeDesc::FLOAT));
+  float c[3] = {0.3f, 0.6f, 0.9f};
+  OIIO::ImageBufAlgo::fill(buf, c);
+  buf.write(env);
+  Rendered s = renderRib("Format 16 16 1\nPixelFilter \"box\" 1 1\nProjection \"perspective\" \"fov\" 30\n"
+                         "WorldBegin\nSurface \"shinymetal\" \"Ka\" 0 \"Ks\" 0 \"Kr\" 1 \"texturename\" \"" +
+                         env + "\"\nTranslate 0 0 5\nSphere 1 -1 1 360\nWorldEnd\n");
+  EXPECT_NEAR(s.px(8, 8)[0], 0.3f, 0.003f);
+  EXPECT_NEAR(s.px(8, 8)[2], 0.9f, 0.009f);
+  // Glass in front of a red wall, facing the camera: at normal incidence the
+  // Fresnel reflectance is ((eta-1)/(eta+1))^2 = 0.04, so 96% of the wall
+  // shows through (Kr 0, Ks 0, Ka 0: the glass adds no light of its own).
+  Rendered g = renderRib(
+      "Format 16 16 1\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\nWorldBegin\n"
+      "AttributeBegin\nSurface \"glass\" \"Kr\" 0 \"Ks\" 0 \"Ka\" 0\nTranslate 0 0 4\n"
+      "Polygon \"P\" [-2 -2 0 2 -2 0 2 2 0 -2 2 0]\nAttributeEnd\n"
+      "Color [1 0 0]\nSurface \"constant\"\nTranslate 0 0 6\nPolygon \"P\" [-2 -2 0 2 -2 0 2 2 0 -2 2 0]\nWorldEnd\n");
+  EXPECT_NEAR(g.px(8, 8)[0], 0.96f, 1e-4f);
+  EXPECT_NEAR(g.px(8, 8)[3], 1.f, 1e-5f);
+  EXPECT_GT(g.result.stats.fragments, 0u);
+}
