@@ -35,6 +35,7 @@ struct Grid {
   std::vector<float> u, v, s, t;
   std::vector<C3f> Cs, Os, Ci, Oi;
   std::vector<GridVar> vars;  ///< user primitive variables (first `nvars` in use)
+  std::vector<std::vector<float>> aov;  ///< output variables a display asked for, per vertex
   int nvars = 0;
   float du = 0.f, dv = 0.f;  ///< parametric step between vertices
   const Trim* trim = nullptr;

@@ -48,6 +48,7 @@ BucketHider::BucketHider(const Options& o, const Camera& cam)
   ns_ = nx_ * ny_;
   margin_x_ = filterMargin(o.filter.xwidth);
   margin_y_ = filterMargin(o.filter.ywidth);
+  for (const AovSpec& a : o.aovs) aovComps_ += a.comps;
 }
 
 void BucketHider::begin(int x0, int y0, int x1, int y1) {
@@ -64,6 +65,7 @@ void BucketHider::begin(int x0, int y0, int x1, int y1) {
   alpha_.assign(n, 0.f);
   head_.clear();
   frags_.clear();
+  if (aovComps_) aovSamples_.assign(n * size_t(aovComps_), 0.f);
   maxZDirty_ = true;
   const uint32_t seed = opts_.seed * 7919u + uint32_t(opts_.frame);
   size_t s = 0;
@@ -241,12 +243,23 @@ void BucketHider::triangle(const Grid& g, int ia, int ib, int ic, const C3f* fla
             }
           }
           ++st.samples_hit;
+          bool won;
           if (flatC) {
-            store(s, z, *flatC, *flatO, g.matte, st);
+            won = store(s, z, *flatC, *flatO, g.matte, st);
           } else {
             C3f c = g.Ci[size_t(ia)] * l0 + g.Ci[size_t(ib)] * l1 + g.Ci[size_t(ic)] * l2;
             C3f o = g.Oi[size_t(ia)] * l0 + g.Oi[size_t(ib)] * l1 + g.Oi[size_t(ic)] * l2;
-            store(s, z, c, o, g.matte, st);
+            won = store(s, z, c, o, g.matte, st);
+          }
+          if (won && aovComps_ && g.aov.size() == opts_.aovs.size()) {
+            float* dst = &aovSamples_[size_t(s) * size_t(aovComps_)];
+            for (size_t k = 0; k < g.aov.size(); ++k) {
+              const int c = opts_.aovs[k].comps;
+              const float* src = g.aov[k].data();
+              for (int q = 0; q < c; ++q)
+                *dst++ = src[size_t(ia) * size_t(c) + size_t(q)] * l0 + src[size_t(ib) * size_t(c) + size_t(q)] * l1 +
+                         src[size_t(ic) * size_t(c) + size_t(q)] * l2;
+            }
           }
         }
       }
@@ -254,17 +267,17 @@ void BucketHider::triangle(const Grid& g, int ia, int ib, int ic, const C3f* fla
   }
 }
 
-void BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, Stats& st) {
+bool BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, Stats& st) {
   float& zs = z_[size_t(s)];
-  if (!(z < zs)) return;
+  if (!(z < zs)) return false;
   if (std::min({o.x, o.y, o.z}) >= 0.9999f) {
     zs = z;
     col_[size_t(s)] = c;
     alpha_[size_t(s)] = matte ? 0.f : 1.f;
     maxZDirty_ = true;
-    return;
+    return true;
   }
-  if (matte) return;  // a transparent matte hides nothing and shows nothing
+  if (matte) return false;  // a transparent matte hides nothing and shows nothing
   if (head_.empty()) head_.assign(z_.size(), -1);
   // Insert sorted by depth (stable: after equal depths), bounded length.
   // Links are indices: frags_ may reallocate below.
@@ -277,7 +290,7 @@ void BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, 
   }
   if (len >= opts_.limits.maxFragments) {
     ++st.fragments_dropped;
-    return;
+    return false;
   }
   frags_.push_back(Frag{z, c, o, cur});
   const int32_t added = int32_t(frags_.size() - 1);
@@ -293,6 +306,7 @@ void BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, 
       break;
     }
   }
+  return false;
 }
 
 void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
@@ -323,6 +337,8 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
     for (int px = bx0_; px < bx1_; ++px) {
       const int cx = px * kSub + kSub / 2, cy = py * kSub + kSub / 2;
       double acc[4] = {0, 0, 0, 0}, wsum = 0;
+      double aacc[64] = {0};  // output variables (at most 64 floats a pixel)
+      const int na = std::min(aovComps_, 64);
       float zmin = kInf;
       for (int qy = py - margin_y_; qy <= py + margin_y_; ++qy)
         for (int qx = px - margin_x_; qx <= px + margin_x_; ++qx) {
@@ -336,6 +352,7 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
             acc[1] += double(w) * resolved_[s].y;
             acc[2] += double(w) * resolved_[s].z;
             acc[3] += double(w) * resolvedA_[s];
+            for (int q = 0; q < na; ++q) aacc[q] += double(w) * aovSamples_[s * size_t(aovComps_) + size_t(q)];
             wsum += w;
           }
         }
@@ -343,6 +360,13 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
       double k = wsum != 0 ? 1.0 / wsum : 0.0;
       for (int ch = 0; ch < 4; ++ch) out[ch] = float(acc[ch] * k);
       fb.z[size_t(py) * size_t(fb.width) + size_t(px)] = zmin;
+      const size_t pix = size_t(py) * size_t(fb.width) + size_t(px);
+      for (size_t a = 0, off = 0; a < opts_.aovs.size() && a < fb.aov.size(); ++a) {
+        const int c = opts_.aovs[a].comps;
+        for (int q = 0; q < c && int(off) + q < na; ++q)
+          fb.aov[a][pix * size_t(c) + size_t(q)] = float(aacc[off + size_t(q)] * k);
+        off += size_t(c);
+      }
     }
   ++st.buckets;
 }

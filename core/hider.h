@@ -31,6 +31,9 @@ struct FrameBuffer {
   int width = 0, height = 0;
   std::vector<float> rgba;  ///< premultiplied, scene-linear
   std::vector<float> z;     ///< nearest opaque camera depth, +inf where empty
+  /// Output variables (Options::aovs), filtered like colour: comps floats
+  /// per pixel each. Values come from the nearest opaque surface.
+  std::vector<std::vector<float>> aov;
 };
 
 /// Jitter in [0,1)^2 of sample (i, j) of pixel (px, py): a pure hash.
@@ -79,7 +82,8 @@ class BucketHider {
     int64_t p[2];  // fixed-point raster x, y
   };
   void triangle(const Grid& g, int a, int b, int c, const C3f* flatC, const C3f* flatO, Stats& st);
-  void store(int s, float z, const C3f& c, const C3f& o, bool matte, Stats& st);
+  /// Returns true when the sample's opaque depth was replaced.
+  bool store(int s, float z, const C3f& c, const C3f& o, bool matte, Stats& st);
 
   const Options& opts_;
   const Camera& cam_;
@@ -99,6 +103,8 @@ class BucketHider {
   std::vector<FxVert> fx_;
   std::vector<float> rz_;
   std::vector<C3f> resolved_;
+  int aovComps_ = 0;               // floats per sample for output variables
+  std::vector<float> aovSamples_;  // nearest opaque surface's values
   std::vector<float> resolvedA_;
   bool smooth_ = false;
 };

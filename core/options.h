@@ -21,12 +21,21 @@ struct FilterSpec {
   float xwidth = 2.f, ywidth = 2.f;
 };
 
+/// An output variable a display asks for: a standard variable (N, Ng, P,
+/// s, t, u, v, Cs, Os, Ci, Oi, dPdu, dPdv) or a shader output parameter.
+struct AovSpec {
+  std::string name;
+  int comps = 1;       ///< 1 or 3
+  bool color = false;  ///< channel suffixes R G B rather than x y z
+};
+
 /// A Display request: where and how an image is written.
 struct Display {
   std::string name;   ///< file name
   std::string type;   ///< "openexr", "exr", "file", "png", ...
   std::string mode;   ///< "rgb", "rgba", "rgbaz", "z"
   bool halfFloat = true;  ///< EXR pixel type: half unless "float" requested
+  int aov = -1;           ///< index into Options::aovs when the mode names one
   FileLoc loc;
 };
 
@@ -55,6 +64,7 @@ struct Options {
   int pixelSamplesX = 2, pixelSamplesY = 2;
   FilterSpec filter;
   std::vector<Display> displays;
+  std::vector<AovSpec> aovs;  ///< output variables some display asks for (none: no buffers)
   std::string hider = "hidden";
   int frame = 0;           ///< FrameBegin number
   uint32_t seed = 0;       ///< sample jitter seed (mixed with frame)

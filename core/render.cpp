@@ -53,6 +53,9 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   fb.height = opts.yres;
   fb.rgba.assign(size_t(fb.width) * size_t(fb.height) * 4, 0.f);
   fb.z.assign(size_t(fb.width) * size_t(fb.height), std::numeric_limits<float>::infinity());
+  fb.aov.resize(opts.aovs.size());
+  for (size_t a = 0; a < opts.aovs.size(); ++a)
+    fb.aov[a].assign(size_t(fb.width) * size_t(fb.height) * size_t(opts.aovs[a].comps), 0.f);
 
   const int mx = filterMargin(opts.filter.xwidth), my = filterMargin(opts.filter.ywidth);
   const Box2f region(V2f(float(cam.cropX0 - mx), float(cam.cropY0 - my)),
@@ -159,7 +162,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
             st.t_dice += c1 - c0;
             continue;
           }
-          ShadingSystem::shade(w.grid, a, scene.defaultSurface.get(), abiHost, w.scratch, st);
+          ShadingSystem::shade(w.grid, a, scene.defaultSurface.get(), abiHost, w.scratch, st, &opts.aovs);
           double c2 = threadCpu();
           w.hider.hide(w.grid, a.smoothShading, st);
           double c3 = threadCpu();

@@ -151,8 +151,55 @@ void RiBuilder::Display(const std::string& name, const std::string& type, const 
   d.loc = loc_;
   std::string pt = params.getString("type", "half");
   d.halfFloat = pt != "float";
+  static const char* standardModes[] = {"rgb", "rgba", "rgbz", "rgbaz", "z", "a", "rgbza"};
+  bool standard = std::find(std::begin(standardModes), std::end(standardModes), mode) != std::end(standardModes);
+  if (!standard) {
+    // An output variable: declared inline ("varying color diffuse"), by
+    // Declare, or one of the standard variables.
+    AovSpec spec;
+    auto inl = parseDeclaration(mode);
+    static const std::pair<const char*, int> builtin[] = {{"N", 3}, {"Ng", 3}, {"P", 3}, {"dPdu", 3}, {"dPdv", 3},
+                                                          {"Cs", 3}, {"Os", 3}, {"Ci", 3}, {"Oi", 3}, {"s", 1},
+                                                          {"t", 1}, {"u", 1}, {"v", 1}};
+    if (inl && !inl->name.empty()) {
+      spec.name = inl->name;
+      spec.comps = inl->decl.components();
+      spec.color = inl->decl.type == PType::Color;
+    } else if (const TypeDecl* decl = declaration(mode)) {
+      spec.name = mode;
+      spec.comps = decl->components();
+      spec.color = decl->type == PType::Color;
+    } else {
+      for (auto& [n, c] : builtin)
+        if (mode == n) spec.name = n, spec.comps = c, spec.color = mode[0] == 'C' || mode[0] == 'O';
+    }
+    if (spec.name.empty() || (spec.comps != 1 && spec.comps != 3)) {
+      diag_.warn("display mode " + mode, loc_,
+                 "display mode \"" + mode + "\" is neither rgb(a)(z) nor a declared output variable; using rgba");
+      d.mode = "rgba";
+    } else {
+      auto it = std::find_if(options_.aovs.begin(), options_.aovs.end(),
+                             [&](const AovSpec& a) { return a.name == spec.name; });
+      if (it == options_.aovs.end()) {
+        options_.aovs.push_back(spec);
+        it = options_.aovs.end() - 1;
+      }
+      d.aov = int(it - options_.aovs.begin());
+      d.mode = spec.name;
+    }
+  }
   if (!add) options_.displays.clear();
   options_.displays.push_back(d);
+  // Output variables only for displays that exist.
+  std::vector<AovSpec> used;
+  for (auto& disp : options_.displays)
+    if (disp.aov >= 0) {
+      AovSpec a = options_.aovs[size_t(disp.aov)];
+      auto it = std::find_if(used.begin(), used.end(), [&](const AovSpec& x) { return x.name == a.name; });
+      if (it == used.end()) used.push_back(a), it = used.end() - 1;
+      disp.aov = int(it - used.begin());
+    }
+  options_.aovs = used;
 }
 
 void RiBuilder::Option(const std::string& name, const ParamList& params) {

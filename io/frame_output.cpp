@@ -122,7 +122,22 @@ std::vector<std::string> writeFrameImages(const Scene& scene, const FrameResult&
       diag.warn("display name not exr", d.loc, "display \"" + name + "\" is written as OpenEXR to \"" + fixed + "\"");
       name = fixed;
     }
-    gather(r.image, driverName == "png" ? Channels::RGBA : channelsFromMode(d.mode), px, names);
+    std::vector<std::string> aovNames;
+    if (d.aov >= 0 && size_t(d.aov) < r.image.aov.size() && driverName != "png") {
+      // An output variable: its own channels (name, or name.R/G/B, name.x/y/z).
+      const AovSpec& spec = o.aovs[size_t(d.aov)];
+      px = r.image.aov[size_t(d.aov)];
+      names.clear();
+      if (spec.comps == 1) {
+        aovNames = {spec.name};
+      } else {
+        const char* sfx = spec.color ? "RGB" : "xyz";
+        for (int c = 0; c < 3; ++c) aovNames.push_back(spec.name + "." + sfx[c]);
+      }
+      for (auto& n : aovNames) names.push_back(n.c_str());
+    } else {
+      gather(r.image, driverName == "png" ? Channels::RGBA : channelsFromMode(d.mode), px, names);
+    }
     SpImage img{};
     img.width = r.image.width;
     img.height = r.image.height;

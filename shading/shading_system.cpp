@@ -101,7 +101,7 @@ void recomputeNormals(Grid& g) {
 }  // namespace
 
 void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fallbackSurface, const SpHost* host,
-                          Scratch& s, Stats& stats) {
+                          Scratch& s, Stats& stats, const std::vector<AovSpec>* aovs) {
   const size_t n = size_t(g.verts());
   // The eye is the camera-space origin; an orthographic camera looks along +z.
   auto eyeRays = [&] {
@@ -206,6 +206,46 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
     stats.nan_by_shader[surf->name()] += bad;
   }
   if (g.matte) std::fill(g.Ci.begin(), g.Ci.begin() + long(n), C3f(0.f));
+
+  // Output variables for the displays that asked: the surface shader's
+  // output parameter of that name, else the standard variable, else zero.
+  if (aovs && !aovs->empty()) {
+    g.aov.resize(aovs->size());
+    for (size_t k = 0; k < aovs->size(); ++k) {
+      const AovSpec& spec = (*aovs)[k];
+      std::vector<float>& out = g.aov[k];
+      out.assign(n * size_t(spec.comps), 0.f);
+      int p = surf->desc->findParam(spec.name);
+      if (p >= 0 && surf->desc->params[size_t(p)].output &&
+          surf->desc->params[size_t(p)].components() == spec.comps) {
+        const std::vector<float>& src = s.outputs[size_t(p)];
+        uint64_t badOut = 0;
+        for (size_t i = 0; i < out.size(); ++i) {
+          out[i] = std::isfinite(src[i]) ? src[i] : (++badOut, 0.f);
+        }
+        if (badOut) stats.nan_replaced += badOut, stats.nan_by_shader[surf->name()] += badOut;
+        continue;
+      }
+      const float* std3 = nullptr;
+      const float* std1 = nullptr;
+      const std::string& nm = spec.name;
+      if (nm == "N") std3 = &g.N[0].x;
+      else if (nm == "Ng") std3 = &g.Ng[0].x;
+      else if (nm == "P") std3 = &g.P[0].x;
+      else if (nm == "dPdu") std3 = &g.dPdu[0].x;
+      else if (nm == "dPdv") std3 = &g.dPdv[0].x;
+      else if (nm == "Cs") std3 = &g.Cs[0].x;
+      else if (nm == "Os") std3 = &g.Os[0].x;
+      else if (nm == "Ci") std3 = &g.Ci[0].x;
+      else if (nm == "Oi") std3 = &g.Oi[0].x;
+      else if (nm == "s") std1 = g.s.data();
+      else if (nm == "t") std1 = g.t.data();
+      else if (nm == "u") std1 = g.u.data();
+      else if (nm == "v") std1 = g.v.data();
+      if (std3 && spec.comps == 3) std::copy(std3, std3 + n * 3, out.begin());
+      else if (std1 && spec.comps == 1) std::copy(std1, std1 + n, out.begin());
+    }
+  }
 }
 
 }  // namespace spangle

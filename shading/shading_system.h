@@ -7,6 +7,7 @@
 
 #include "core/attributes.h"
 #include "core/grid.h"
+#include "core/options.h"
 #include "core/stats.h"
 
 #include <spangle/plugin.h>
@@ -37,8 +38,9 @@ class ShadingSystem {
   };
   /// Shades `g` in place: fills I, Ci, Oi (and displaces P). Returns false
   /// if a shader reported failure (counted in stats).
+  /// `aovs`: output variables to fill into g.aov (null or empty: none).
   static void shade(Grid& g, const Attributes& a, const ShaderInstance* fallbackSurface, const SpHost* host,
-                    Scratch& s, Stats& stats);
+                    Scratch& s, Stats& stats, const std::vector<AovSpec>* aovs = nullptr);
 };
 
 }  // namespace spangle

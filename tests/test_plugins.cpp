@@ -377,3 +377,49 @@ TEST(StandardShaders, ShinymetalReflectsTheEnvironmentAndGlassTransmits) {
   EXPECT_NEAR(g.px(8, 8)[3], 1.f, 1e-5f);
   EXPECT_GT(g.result.stats.fragments, 0u);
 }
+
+// ------------------------------------------------------------------ AOVs
+
+namespace {
+const SpParamDecl aovParams[] = {SPANGLE_OUTPUT_COLOR("diffusepart"), SPANGLE_OUTPUT_FLOAT("broken")};
+int aovShade(SpGlobals* g) {
+  spangle::sdk::Shading sh(g);
+  for (int i = 0; i < sh.size(); ++i) {
+    float* d = sh.out(0, i);
+    d[0] = 0.25f, d[1] = 0.5f, d[2] = 1.f;
+    *sh.out(1, i) = std::numeric_limits<float>::quiet_NaN();
+    sh.Ci(i) = V3f(0.1f);
+    sh.Oi(i) = V3f(1.f);
+  }
+  return 0;
+}
+SPANGLE_SURFACE(aovDesc, "aovtest", "writes output variables", aovParams, aovShade)
+SPANGLE_PLUGIN_NAMED(aovQuery, "aov", &aovDesc)
+}  // namespace
+
+TEST(OutputVariables, ShaderOutputsAndStandardVariablesReachDisplays) {
+  ShaderRegistry reg(std::vector<std::string>{});
+  reg.addStatic(aovQuery(), "test");
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Quiet);
+  std::string body = "Format 16 16 1\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\nWorldBegin\n"
+                     "Surface \"aovtest\"\nTranslate 0 0 5\nSphere 0.5 -0.5 0.5 360\nWorldEnd\n";
+  Rendered r = renderWith(reg,
+                          "Display \"a.exr\" \"openexr\" \"rgba\"\n"
+                          "Display \"+d.exr\" \"openexr\" \"varying color diffusepart\"\n"
+                          "Display \"+b.exr\" \"openexr\" \"varying float broken\"\n"
+                          "Display \"+n.exr\" \"openexr\" \"N\"\n" + body,
+                          diag);
+  ASSERT_EQ(r.result.image.aov.size(), 3u);
+  const float* d = &r.result.image.aov[0][(8 * 16 + 8) * 3];
+  EXPECT_NEAR(d[0], 0.25f, 1e-6f);
+  EXPECT_NEAR(d[2], 1.f, 1e-6f);
+  EXPECT_EQ(r.result.image.aov[1][8 * 16 + 8], 0.f);  // NaN replaced at the shader boundary
+  EXPECT_GT(r.result.stats.nan_by_shader["aovtest"], 0u);
+  const float* n = &r.result.image.aov[2][(8 * 16 + 8) * 3];
+  EXPECT_LT(n[2], -0.9f);  // near the centre the sphere faces the camera (filtered, not renormalised)
+  EXPECT_EQ(r.result.image.aov[0][0], 0.f);  // nothing there
+  // No display asks: no output-variable buffers at all.
+  Rendered plain = renderWith(reg, body, diag);
+  EXPECT_TRUE(plain.result.image.aov.empty());
+}
