@@ -31,7 +31,7 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS io/ocio/config.oc
 # The renderer as a library (the CLI, tests and benchmarks link it).
 add_library(spangle_core STATIC
   core/error.cpp core/params.cpp core/camera.cpp core/stats.cpp core/filter.cpp
-  core/hider.cpp core/render.cpp core/ri.cpp core/cli.cpp
+  core/hider.cpp core/render.cpp core/ri.cpp
   dicing/surface.cpp dicing/quadrics.cpp dicing/polygons.cpp dicing/dicer.cpp
   shading/shader.cpp shading/registry.cpp shading/shading_system.cpp shading/host.cpp
   plugins/stdlib/surfaces.cpp plugins/stdlib/lights.cpp plugins/stdlib/displacement.cpp
@@ -47,8 +47,10 @@ target_link_libraries(spangle_core PUBLIC
   Imath::Imath TBB::tbb OpenImageIO::OpenImageIO OpenColorIO::OpenColorIO OpenEXR::OpenEXR
   OpenSubdiv::osdCPU CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json Threads::Threads ${CMAKE_DL_LIBS})
 
-add_executable(spangle core/main.cpp)
+add_executable(spangle core/main.cpp core/cli.cpp benchmarks/suite.cpp benchmarks/reference.cpp)
 target_link_libraries(spangle PRIVATE spangle_core)
+target_compile_definitions(spangle PRIVATE SPANGLE_BUILD_TYPE="${CMAKE_BUILD_TYPE}"
+  SPANGLE_BENCH_SCENES="${CMAKE_CURRENT_SOURCE_DIR}/benchmarks/scenes")
 
 # The plugin SDK: headers only, exported for find_package(spangle).
 add_library(spangle_sdk INTERFACE)
@@ -65,6 +67,7 @@ install(TARGETS spangle_sdk EXPORT spangleTargets)
 install(DIRECTORY plugins/include/spangle DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(EXPORT spangleTargets NAMESPACE spangle:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/spangle)
 install(DIRECTORY DESTINATION ${CMAKE_INSTALL_LIBDIR}/spangle/plugins)
+install(DIRECTORY benchmarks/scenes DESTINATION ${CMAKE_INSTALL_DATADIR}/spangle/benchmarks)
 include(CMakePackageConfigHelpers)
 configure_package_config_file(cmake/spangleConfig.cmake.in "${CMAKE_CURRENT_BINARY_DIR}/spangleConfig.cmake"
   INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/spangle)

@@ -1,5 +1,7 @@
 #include "core/cli.h"
 
+#include "benchmarks/suite.h"
+
 #include "core/error.h"
 #include "core/filter.h"
 #include "core/render.h"
@@ -34,12 +36,36 @@ struct RenderArgs {
   std::vector<std::string> pluginPath;
   bool allowScenePluginPaths = false;
   std::string missingShaders = "error", missingTextures = "error";
+  // Overrides for benchmark sweeps and debugging.
+  float shadingRate = 0;
+  int pixelSamples = 0, gridSize = 0, bucketSize = 0, width = 0;
+  std::string filter, hider;
 };
+
+/// Applies the command line's overrides to a parsed frame.
+void applyOverrides(const RenderArgs& a, Options& o) {
+  if (a.pixelSamples > 0) o.pixelSamplesX = o.pixelSamplesY = a.pixelSamples;
+  if (a.gridSize > 0) o.limits.gridSize = a.gridSize;
+  if (a.bucketSize > 0) o.limits.bucketSize = a.bucketSize;
+  if (a.width > 0) {
+    o.yres = std::max(1, int(std::lround(double(o.yres) * a.width / o.xres)));
+    o.xres = a.width;
+  }
+  if (!a.filter.empty()) {
+    auto colon = a.filter.find(':');
+    std::string name = a.filter.substr(0, colon);
+    float w = colon == std::string::npos ? 2.f : std::stof(a.filter.substr(colon + 1));
+    if (auto t = filterFromName(name)) o.filter = FilterSpec{*t, w, w};
+    else throw SceneError(FileLoc{}, "--filter: unknown filter \"" + name + "\"");
+  }
+  if (a.hider == "abuffer") o.limits.forceFragmentLists = true;
+}
 
 RiPolicy policyOf(const RenderArgs& a) {
   RiPolicy p;
   p.missingShadersAreErrors = a.missingShaders != "warn";
   p.allowScenePluginPaths = a.allowScenePluginPaths;
+  p.forceShadingRate = a.shadingRate;
   return p;
 }
 
@@ -107,6 +133,7 @@ int doRender(const RenderArgs& a) {
   RiBuilder ri(diag, registry, [&](Scene& scene) {
     if (a.crop.size() == 4)
       for (int i = 0; i < 4; ++i) scene.options.crop[i] = std::clamp(a.crop[size_t(i)], 0.f, 1.f);
+    applyOverrides(a, scene.options);
     progress.frame = scene.options.frame;
     progress.start = std::chrono::steady_clock::now();
     FrameResult r = renderFrame(scene, rs, diag);
@@ -270,6 +297,16 @@ int runCli(int argc, char** argv) {
       ->check(CLI::IsMember({"error", "warn"}))
       ->group("Plugins");
   render->add_flag("--progress", ra.progress, "Print progress even when stderr is not a terminal");
+  const char* ov = "Overrides (benchmarks, debugging)";
+  render->add_option("--shading-rate", ra.shadingRate, "Force every primitive's ShadingRate")->group(ov);
+  render->add_option("--pixel-samples", ra.pixelSamples, "PixelSamples N N")->check(CLI::Range(1, 32))->group(ov);
+  render->add_option("--filter", ra.filter, "Pixel filter NAME[:WIDTH]")->group(ov);
+  render->add_option("--gridsize", ra.gridSize, "Micropolygons per grid")->check(CLI::Range(1, 65536))->group(ov);
+  render->add_option("--bucket-size", ra.bucketSize, "Bucket side in pixels")->check(CLI::Range(1, 16384))->group(ov);
+  render->add_option("--width", ra.width, "Image width (height keeps the aspect)")->check(CLI::Range(1, 16384))->group(ov);
+  render->add_option("--hider", ra.hider, "zbuffer (opaque fast path, default) or abuffer (every fragment in lists)")
+      ->check(CLI::IsMember({"zbuffer", "abuffer"}))
+      ->group(ov);
 
   std::string infoScene;
   bool infoJson = false;
@@ -285,6 +322,13 @@ int runCli(int argc, char** argv) {
   plugins->add_option("--plugin-path", listPath, "Plugin directories searched first");
   plugins->add_flag("--json", listJson, "Print JSON");
 
+  bench::SuiteArgs ba;
+  auto* benchCmd = app.add_subcommand("bench", "Run the benchmark suite: speed against error, memory, threads");
+  benchCmd->add_flag("--quick", ba.quick, "CI-sized profile (a minute or two)");
+  benchCmd->add_option("--out", ba.out, "Output directory for report.json/csv/md and plots")->required();
+  benchCmd->add_option("--runs", ba.runs, "Runs per setting (default 1 quick, 3 full)")->check(CLI::Range(1, 20));
+  benchCmd->add_option("--scenes", ba.scenes, "Directory of the benchmark scenes");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -295,6 +339,14 @@ int runCli(int argc, char** argv) {
     if (*render) return doRender(ra);
     if (*info) return doInfo(infoScene, infoJson, infoPlugins);
     if (*plugins) return doPlugins(listPath, listJson);
+    if (*benchCmd) {
+      ba.spangle = fs::read_symlink("/proc/self/exe").string();
+      if (ba.scenes.empty()) {
+        fs::path installed = fs::path(ba.spangle).parent_path().parent_path() / "share/spangle/benchmarks/scenes";
+        ba.scenes = fs::is_directory(SPANGLE_BENCH_SCENES) ? SPANGLE_BENCH_SCENES : installed.string();
+      }
+      return bench::runSuite(ba);
+    }
   } catch (const SceneError& e) {
     std::fprintf(stderr, "%s\n", e.what());
     return kExitSceneError;

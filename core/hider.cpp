@@ -270,14 +270,14 @@ void BucketHider::triangle(const Grid& g, int ia, int ib, int ic, const C3f* fla
 bool BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, Stats& st) {
   float& zs = z_[size_t(s)];
   if (!(z < zs)) return false;
-  if (std::min({o.x, o.y, o.z}) >= 0.9999f) {
+  if (std::min({o.x, o.y, o.z}) >= 0.9999f && !opts_.limits.forceFragmentLists) {
     zs = z;
     col_[size_t(s)] = c;
     alpha_[size_t(s)] = matte ? 0.f : 1.f;
     maxZDirty_ = true;
     return true;
   }
-  if (matte) return false;  // a transparent matte hides nothing and shows nothing
+  if (matte && !opts_.limits.forceFragmentLists) return false;  // a transparent matte hides nothing
   if (head_.empty()) head_.assign(z_.size(), -1);
   // Insert sorted by depth (stable: after equal depths), bounded length.
   // Links are indices: frags_ may reallocate below.

@@ -48,6 +48,9 @@ struct Limits {
   int maxDiceRate = 1 << 14;  ///< micropolygons along one parametric direction
   int maxFragments = 64;      ///< transparent fragments kept per sample
   float opacityThreshold = 0.996f;
+  /// Every fragment goes through the per-sample lists, opaque ones too: the
+  /// classic A-buffer, for comparison with the z-buffer fast path.
+  bool forceFragmentLists = false;
   static constexpr int kMaxResolution = 16384;
   static constexpr int kMaxPixelSamples = 32;
 };

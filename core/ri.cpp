@@ -424,7 +424,11 @@ Attributes& RiBuilder::mutAttrs() {
   return *cur_.attrs;
 }
 
-std::shared_ptr<const Attributes> RiBuilder::sharedAttrs() { return cur_.attrs; }
+std::shared_ptr<const Attributes> RiBuilder::sharedAttrs() {
+  if (policy_.forceShadingRate > 0.f && cur_.attrs->shadingRate != policy_.forceShadingRate)
+    mutAttrs().shadingRate = policy_.forceShadingRate;
+  return cur_.attrs;
+}
 
 void RiBuilder::Attribute(const std::string& name, const ParamList& params) {
   for (const Param& p : params.items()) {

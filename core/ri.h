@@ -27,6 +27,7 @@ class ShaderRegistry;
 struct RiPolicy {
   bool missingShadersAreErrors = true;   ///< else a warning and a fallback
   bool allowScenePluginPaths = false;    ///< Option "searchpath" "shader"
+  float forceShadingRate = 0.f;          ///< > 0: every primitive's ShadingRate (benchmark sweeps)
 };
 
 class RiBuilder {

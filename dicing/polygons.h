@@ -35,6 +35,7 @@ class BilinearPatch final : public Surface {
   bool planar() const override { return true; }
   bool stitchEdges() const override { return true; }
   void edgeEnds(int e, V3f& a, V3f& b) const override;
+  const Corner& corner(int i) const { return c_[i]; }
 
  private:
   Corner c_[4];
@@ -54,6 +55,10 @@ class TrimmedPolygon final : public Surface, private Trim {
   const Trim* trim() const override { return this; }
   bool planar() const override { return true; }
   bool inside(float u, float v) const override;
+  /// The plane: P = origin + (x0 + u*w) e1 + (y0 + v*h) e2.
+  void plane(V3f& origin, V3f& e1, V3f& e2, float& x0, float& y0, float& w, float& h) const {
+    origin = origin_, e1 = e1_, e2 = e2_, x0 = x0_, y0 = y0_, w = w_, h = h_;
+  }
 
  private:
   V3f origin_, e1_, e2_;  // P = origin + (x0 + u*w) e1 + (y0 + v*h) e2

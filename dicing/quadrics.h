@@ -27,6 +27,8 @@ class Quadric final : public Surface {
   void eval(float u, float v, V3f& P, V3f& dPdu, V3f& dPdv) const override;
   /// Object-space evaluation (double).
   void evalObject(double u, double v, V3d& P, V3d& dPdu, V3d& dPdv) const;
+  const QuadricParams& params() const { return q_; }
+  const M44d& objectToCamera() const { return toCamera_; }
 
  private:
   QuadricParams q_;

@@ -1,0 +1,19 @@
+#pragma once
+// `spangle bench`: the scene suite that reports speed against error for every
+// quality knob, memory against resolution, and scaling against threads.
+#include <string>
+
+namespace spangle::bench {
+
+struct SuiteArgs {
+  bool quick = false;
+  std::string out;          ///< output directory
+  std::string spangle;      ///< the spangle binary to run for each render
+  std::string scenes;       ///< benchmarks/scenes
+  int runs = 0;             ///< 0: 1 for --quick, 3 otherwise
+};
+
+/// Runs the suite; returns the process exit code.
+int runSuite(const SuiteArgs& args);
+
+}  // namespace spangle::bench

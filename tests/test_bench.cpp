@@ -1,0 +1,54 @@
+// The benchmark suite's quick profile end to end: the report files, the
+// reference agreement, and the trends the suite exists to show. No timing
+// is asserted.
+#include "test_util.h"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <fstream>
+
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+TEST(BenchSuite, QuickProfileWritesReportsAndShowsTheTrends) {
+  fs::path out = fs::path(::testing::TempDir()) / "spangle_bench_quick";
+  fs::remove_all(out);
+  std::string cmd = std::string(SPANGLE_BINARY) + " bench --quick --out " + out.string() + " 2>/dev/null";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  for (const char* f : {"report.json", "report.csv", "report.md", "plots/pareto_quadrics.png", "plots/memory.png",
+                        "plots/threads.png", "plots/mps.png"})
+    EXPECT_TRUE(fs::exists(out / f)) << f;
+  std::ifstream in(out / "report.json");
+  json r = json::parse(in);
+  EXPECT_EQ(r["profile"], "quick");
+  EXPECT_TRUE(r.contains("machine"));
+  EXPECT_TRUE(r.contains("build_type"));
+  auto find = [&](const std::string& scene, const std::string& sweep, const std::string& setting) -> const json& {
+    for (const json& x : r["runs"])
+      if (x["scene"] == scene && x["sweep"] == sweep && x["setting"] == setting) return x;
+    static json none;
+    ADD_FAILURE() << "no run " << scene << " " << sweep << " " << setting;
+    return none;
+  };
+  for (const char* scene : {"quadrics", "polygons", "transparent"}) {
+    auto rmse = [&](const char* sweep, const char* s) { return find(scene, sweep, s)["error"]["rmse"].get<double>(); };
+    // Error falls as sampling and shading refine ...
+    EXPECT_GT(rmse("PixelSamples", "1"), rmse("PixelSamples", "4")) << scene;
+    EXPECT_GT(rmse("ShadingRate", "4"), rmse("ShadingRate", "0.5")) << scene;
+    // ... and the default render agrees with the independent ray-cast
+    // reference (RMSE 0.01, the reference's own noise is far below).
+    EXPECT_LT(rmse("PixelSamples", "4"), 0.01) << scene;
+    for (const json& x : r["runs"]) EXPECT_EQ(x["exit_code"], 0) << x.dump();
+  }
+  // Bucketed memory grows far slower than a full-frame buffer's.
+  double b0 = find("quadrics", "resolution-bucketed", "128")["peak_rss_mb"];
+  double b1 = find("quadrics", "resolution-bucketed", "512")["peak_rss_mb"];
+  double f1 = find("quadrics", "resolution-fullframe", "512")["peak_rss_mb"];
+  EXPECT_LT(b1 - b0, 0.5 * (f1 - b0));
+  // The A-buffer run stores fragments; the z-buffer run none.
+  EXPECT_GT(find("quadrics", "hider", "abuffer")["fragments"].get<uint64_t>(), 0u);
+  EXPECT_EQ(find("quadrics", "hider", "zbuffer")["fragments"].get<uint64_t>(), 0u);
+  fs::remove_all(out);
+}
