@@ -111,6 +111,38 @@ void Rasterize(benchmark::State& state) {
 }
 BENCHMARK(Rasterize)->Arg(1)->Arg(2)->Arg(4)->Arg(8);
 
+/// A-buffer insert: translucent grids stacked `range(0)` deep over the same
+/// samples, then resolve and filter.
+void AbufferInsertResolve(benchmark::State& state) {
+  World& w = world();
+  Options o = w.opts;
+  o.pixelSamplesX = o.pixelSamplesY = 4;
+  BucketHider h(o, *w.cam);
+  Grid g;
+  const Tile& t = w.tiles[w.tiles.size() / 2];
+  w.dicer->dice(t, g);
+  for (auto& c : g.Ci) c = C3f(0.1f);
+  for (auto& c : g.Oi) c = C3f(0.2f);
+  const int layers = int(state.range(0));
+  int x0 = int(t.raster.min.x) & ~15, y0 = int(t.raster.min.y) & ~15;
+  FrameBuffer fb;
+  fb.width = fb.height = 512;
+  fb.rgba.assign(512 * 512 * 4, 0.f);
+  fb.z.assign(512 * 512, 0.f);
+  Stats st;
+  std::vector<V3f> P0 = g.P;
+  for (auto _ : state) {
+    h.begin(x0, y0, x0 + 16, y0 + 16);
+    for (int l = 0; l < layers; ++l) {
+      for (size_t k = 0; k < P0.size(); ++k) g.P[k] = P0[k] * (1.f + 0.01f * float(l));  // further back
+      h.hide(g, true, st);
+    }
+    h.resolve(fb, st);
+  }
+  state.counters["fragments/s"] = benchmark::Counter(double(st.fragments), benchmark::Counter::kIsRate);
+}
+BENCHMARK(AbufferInsertResolve)->Arg(1)->Arg(4)->Arg(16);
+
 }  // namespace
 
 BENCHMARK_MAIN();

@@ -208,7 +208,15 @@ int runSuite(const SuiteArgs& args) {
       ReferenceResult ref = renderReference(*scene, refSpp, 0, diag);
       if (ref.supported) {
         writeExr(refPath, ref.image);
-        refKind = fmt::format("ray cast, {}x{} samples per pixel ({:.1f}s)", refSpp, refSpp, ref.seconds);
+        // The reference's own noise: against one with a quarter of the
+        // samples, whose error is twice as large, so noise ~ RMSE / 2.
+        ReferenceResult half = renderReference(*scene, refSpp / 2, 0, diag);
+        std::string halfPath = (out / "images" / ("refhalf_" + sc.name + ".exr")).string();
+        writeExr(halfPath, half.image);
+        Metrics nm = compare(halfPath, refPath);
+        report["reference_noise_rmse"][sc.name] = nm.rmse / 2;
+        refKind = fmt::format("ray cast, {}x{} samples per pixel ({:.1f}s; noise ~{:.5f} RMSE)", refSpp, refSpp,
+                              ref.seconds, nm.rmse / 2);
       } else {
         run({args.spangle, "render", sc.path, "-o", refPath, "-q", "--width", std::to_string(width), "--shading-rate",
              "0.125", "--pixel-samples", "16"});
@@ -224,6 +232,7 @@ int runSuite(const SuiteArgs& args) {
       for (auto& f : filters) add("filter", f, {"--filter", f}, f == "gaussian:2");
       for (int g : grids) add("gridsize", std::to_string(g), {"--gridsize", std::to_string(g)}, g == 256);
       for (int b : buckets) add("bucketsize", std::to_string(b), {"--bucket-size", std::to_string(b)}, b == 16);
+      add("quality", "highest", {"--shading-rate", "0.25", "--pixel-samples", "8"}, false);
       add("hider", "zbuffer", {}, true);
       add("hider", "abuffer", {"--hider", "abuffer"}, false);
     } else {
@@ -398,6 +407,12 @@ int runSuite(const SuiteArgs& args) {
     };
     double z = wallOf("hider", "zbuffer"), a = wallOf("hider", "abuffer");
     if (z > 0 && a > 0) md << fmt::format("\nA-buffer (every fragment in lists) / z-buffer fast path: {:.2f}x the render time.\n", a / z);
+    for (const json& r : all)
+      if (r["scene"] == sc.name && r["sweep"] == "quality" && r.contains("error") &&
+          report["reference_noise_rmse"].contains(sc.name))
+        md << fmt::format("\nspangle at its highest settings (ShadingRate 0.25, PixelSamples 8) against the "
+                          "reference: RMSE {:.5f}; the reference's own noise is about {:.5f}.\n",
+                          r["error"]["rmse"].get<double>(), report["reference_noise_rmse"][sc.name].get<double>());
     double t1 = wallOf("threads", "1"), t2 = wallOf("threads", "2");
     if (t1 > 0 && t2 > 0) md << fmt::format("Threads: 1 -> 2 is a {:.2f}x speed-up.\n", t1 / t2);
     md << "\n";
