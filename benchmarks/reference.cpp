@@ -102,28 +102,39 @@ bool hitQuadric(const Quadric& q, const V3d& o, const V3d& d, std::vector<Hit>& 
   }
 }
 
-bool hitPatch(const BilinearPatch& b, const V3d& o, const V3d& d, std::vector<Hit>& hits, std::string& why) {
-  // Planar faces (the 00-10-11 and 00-11-01 triangles of the patch).
-  V3f c[4] = {b.corner(0).P, b.corner(1).P, b.corner(2).P, b.corner(3).P};
-  const int tris[2][3] = {{0, 1, 3}, {0, 3, 2}};
-  for (auto& tr : tris) {
-    V3d A(c[tr[0]]), B(c[tr[1]]), C(c[tr[2]]);
-    V3d e1 = B - A, e2 = C - A, pv = d.cross(e2);
-    double det = e1.dot(pv);
-    if (std::abs(det) < 1e-18) continue;
-    double inv = 1 / det;
-    V3d tv = o - A;
-    double uu = tv.dot(pv) * inv;
-    if (uu < 0 || uu > 1) continue;
-    V3d qv = tv.cross(e1);
-    double vv = d.dot(qv) * inv;
-    if (vv < 0 || uu + vv > 1) continue;
-    double t = e2.dot(qv) * inv;
-    if (t <= 1e-9) continue;
-    hits.push_back(Hit{float(t), 0.5f, 0.5f, &b});
-    return true;  // one face: the two triangles do not overlap
+bool hitPatch(const BilinearPatch& b, const V3d& o, const V3d& d, std::vector<Hit>& hits, std::string&) {
+  // Exact ray / bilinear patch: for the line from A(u) = lerp(P00, P10, u) to
+  // B(u) = lerp(P01, P11, u) to meet the ray, (A - o, B - A, d) must be
+  // coplanar: a quadratic in u. Then v and t by least squares.
+  const V3d P00(b.corner(0).P), P10(b.corner(1).P), P01(b.corner(2).P), P11(b.corner(3).P);
+  const V3d a0 = P00 - o, a1 = P10 - P00, b0 = P01 - P00, b1 = P11 - P01 - P10 + P00;
+  const double c0 = a0.cross(b0).dot(d), c1 = (a0.cross(b1) + a1.cross(b0)).dot(d), c2 = a1.cross(b1).dot(d);
+  double us[2];
+  int nu = 0;
+  const double scale = std::abs(c0) + std::abs(c1) + std::abs(c2);
+  if (std::abs(c2) <= 1e-12 * scale) {
+    if (std::abs(c1) > 1e-300) us[nu++] = -c0 / c1;
+  } else {
+    double disc = c1 * c1 - 4 * c2 * c0;
+    if (disc >= 0) {
+      double sq = std::sqrt(disc), q = c1 < 0 ? -0.5 * (c1 - sq) : -0.5 * (c1 + sq);
+      us[nu++] = q / c2;
+      if (q != 0) us[nu++] = c0 / q;
+    }
   }
-  (void)why;
+  const double eps = 1e-9;
+  for (int k = 0; k < nu; ++k) {
+    double u = us[k];
+    if (u < -eps || u > 1 + eps) continue;
+    V3d A = a0 + a1 * u, E = b0 + b1 * u;
+    // o + t d = o + A + v E
+    double dd = d.dot(d), de = d.dot(E), ee = E.dot(E), da = d.dot(A), ea = E.dot(A);
+    double det = dd * ee - de * de;
+    if (std::abs(det) < 1e-30) continue;
+    double t = (da * ee - de * ea) / det, v = (de * da - dd * ea) / det;
+    if (v < -eps || v > 1 + eps || t <= 1e-9) continue;
+    hits.push_back(Hit{float(t), float(std::clamp(u, 0.0, 1.0)), float(std::clamp(v, 0.0, 1.0)), &b});
+  }
   return true;
 }
 

@@ -67,6 +67,9 @@ void BucketHider::begin(int x0, int y0, int x1, int y1) {
   frags_.clear();
   if (aovComps_) aovSamples_.assign(n * size_t(aovComps_), 0.f);
   maxZDirty_ = true;
+  uncovered_ = n;
+  storesSinceScan_ = 0;
+  maxZ_ = 0.f;
   const uint32_t seed = opts_.seed * 7919u + uint32_t(opts_.frame);
   size_t s = 0;
   for (int py = ry0_; py < ry0_ + rh_; ++py)
@@ -86,13 +89,18 @@ Box2f BucketHider::sampleRegion() const {
 }
 
 float BucketHider::maxOpaqueDepth() {
-  if (maxZDirty_) {
+  // While any sample is uncovered nothing can be culled; once all are, the
+  // farthest depth only decreases, so a stale value is conservative: rescan
+  // only after enough writes (a scan costs one pass over the samples).
+  if (uncovered_ > 0) return std::numeric_limits<float>::infinity();
+  if (maxZDirty_ && (storesSinceScan_ >= z_.size() / 8 || maxZ_ == 0.f)) {
     float m = 0.f;
     for (float z : z_) m = std::max(m, z);
     maxZ_ = m;
     maxZDirty_ = false;
+    storesSinceScan_ = 0;
   }
-  return maxZ_;
+  return maxZ_ == 0.f ? std::numeric_limits<float>::infinity() : maxZ_;
 }
 
 size_t BucketHider::bytes() const {
@@ -271,6 +279,8 @@ bool BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, 
   float& zs = z_[size_t(s)];
   if (!(z < zs)) return false;
   if (std::min({o.x, o.y, o.z}) >= 0.9999f && !opts_.limits.forceFragmentLists) {
+    if (zs == kInf) --uncovered_;
+    ++storesSinceScan_;
     zs = z;
     col_[size_t(s)] = c;
     alpha_[size_t(s)] = matte ? 0.f : 1.f;

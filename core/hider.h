@@ -99,6 +99,8 @@ class BucketHider {
   std::vector<Frag> frags_;
   float maxZ_ = 0;
   bool maxZDirty_ = true;
+  size_t uncovered_ = 0;      // samples without an opaque fragment
+  size_t storesSinceScan_ = 0;  // opaque depth writes since maxZ_ was computed
   // Per-grid scratch: fixed-point raster vertices and depths.
   std::vector<FxVert> fx_;
   std::vector<float> rz_;
