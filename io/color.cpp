@@ -73,7 +73,8 @@ void ColorManager::convertPacked(float* px, size_t pixels, int nch, const std::s
   }
 }
 
-void ColorManager::toDisplayFloat(const float* rgba, size_t pixels, float* out) const {
+void ColorManager::toDisplayFloat(const float* rgba, size_t pixels, float* out, const std::string& display,
+                                  const std::string& view) const {
   std::copy(rgba, rgba + pixels * 4, out);
   for (size_t i = 0; i < pixels; ++i) {
     float a = out[i * 4 + 3];
@@ -82,8 +83,8 @@ void ColorManager::toDisplayFloat(const float* rgba, size_t pixels, float* out) 
   }
   try {
     const auto& cfg = impl_->config;
-    std::string d = cfg->getDefaultDisplay();
-    std::string v = cfg->getDefaultView(d.c_str());
+    std::string d = display.empty() ? cfg->getDefaultDisplay() : display;
+    std::string v = view.empty() ? cfg->getDefaultView(d.c_str()) : view;
     auto t = OCIO::DisplayViewTransform::Create();
     t->setSrc(working_.c_str());
     t->setDisplay(d.c_str());
@@ -98,26 +99,8 @@ void ColorManager::toDisplayFloat(const float* rgba, size_t pixels, float* out) 
 
 void ColorManager::toDisplay(const float* rgba, size_t pixels, std::vector<uint8_t>& out,
                              const std::string& display, const std::string& view) const {
-  std::vector<float> buf(rgba, rgba + pixels * 4);
-  for (size_t i = 0; i < pixels; ++i) {
-    float a = buf[i * 4 + 3];
-    if (a > 0.f)
-      for (int c = 0; c < 3; ++c) buf[i * 4 + size_t(c)] /= a;
-  }
-  try {
-    const auto& cfg = impl_->config;
-    std::string d = display.empty() ? cfg->getDefaultDisplay() : display;
-    std::string v = view.empty() ? cfg->getDefaultView(d.c_str()) : view;
-    auto t = OCIO::DisplayViewTransform::Create();
-    t->setSrc(working_.c_str());
-    t->setDisplay(d.c_str());
-    t->setView(v.c_str());
-    auto proc = cfg->getProcessor(t)->getDefaultCPUProcessor();
-    OCIO::PackedImageDesc img(buf.data(), long(pixels), 1, 4);
-    proc->apply(img);
-  } catch (const OCIO::Exception& e) {
-    throw RenderError(std::string("display transform: ") + e.what());
-  }
+  std::vector<float> buf(pixels * 4);
+  toDisplayFloat(rgba, pixels, buf.data(), display, view);
   out.resize(pixels * 4);
   for (size_t i = 0; i < pixels * 4; ++i) {
     float x = std::isfinite(buf[i]) ? std::clamp(buf[i], 0.f, 1.f) : 0.f;

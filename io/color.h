@@ -32,9 +32,11 @@ class ColorManager {
   void convertPacked(float* px, size_t pixels, int nch, const std::string& from, const std::string& to) const;
   /// Premultiplied scene-linear RGBA -> unpremultiplied display-referred
   /// RGBA floats through the default display and view.
-  void toDisplayFloat(const float* rgba, size_t pixels, float* out) const;
+  void toDisplayFloat(const float* rgba, size_t pixels, float* out, const std::string& display = "",
+                      const std::string& view = "") const;
   /// Premultiplied scene-linear RGBA -> 8-bit display-referred RGBA through
-  /// a display and view (alpha unpremultiplied, not colour managed).
+  /// a display and view, the config's defaults when empty (alpha
+  /// unpremultiplied, not colour managed).
   void toDisplay(const float* rgba, size_t pixels, std::vector<uint8_t>& out, const std::string& display = "",
                  const std::string& view = "") const;
 

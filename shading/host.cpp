@@ -18,6 +18,11 @@ namespace {
 ShadingHost& self(const SpHost* h) { return *static_cast<ShadingHost*>(h->impl); }
 OIIO::TextureSystem* tsOf(void* p) { return static_cast<OIIO::TextureSystem*>(p); }
 const float kFallback[3] = {1.f, 0.f, 1.f};  // a visible magenta
+
+void fillFallback(float* out, int n, int nch) {
+  for (int i = 0; i < n; ++i)
+    for (int c = 0; c < nch; ++c) out[i * nch + c] = kFallback[std::min(c, 2)];
+}
 }  // namespace
 
 ShadingHost::ShadingHost(std::shared_ptr<const ColorManager> cm, Diagnostics& diag, Settings s)
@@ -127,16 +132,17 @@ const ShadingHost::TexInfo& ShadingHost::info(const std::string& name) {
   return *out;
 }
 
+void ShadingHost::toWorking(const TexInfo& ti, float* out, int n, int nch) const {
+  if (nch >= 3 && ti.colorSpace != cm_->workingSpace())
+    cm_->convertPacked(out, size_t(n), nch, ti.colorSpace, cm_->workingSpace());
+}
+
 int ShadingHost::texture(const SpHost* h, const char* file, int channel, int nch, int n, const float* s,
                          const float* t, const float* dsdx, const float* dtdx, const float* dsdy, const float* dtdy,
                          float* out) {
   ShadingHost& me = self(h);
   const TexInfo& ti = me.info(file ? file : "");
-  if (!ti.ok) {
-    for (int i = 0; i < n; ++i)
-      for (int c = 0; c < nch; ++c) out[i * nch + c] = kFallback[std::min(c, 2)];
-    return 0;
-  }
+  if (!ti.ok) return fillFallback(out, n, nch), 0;
   OIIO::TextureSystem* ts = tsOf(me.ts_);
   OIIO::TextureOpt opt;
   opt.firstchannel = channel;
@@ -146,8 +152,7 @@ int ShadingHost::texture(const SpHost* h, const char* file, int channel, int nch
   auto* handle = ts->get_texture_handle(u, thread);
   for (int i = 0; i < n; ++i)
     ts->texture(handle, thread, opt, s[i], t[i], dsdx[i], dtdx[i], dsdy[i], dtdy[i], nch, out + i * nch);
-  if (nch >= 3 && ti.colorSpace != me.cm_->workingSpace())
-    me.cm_->convertPacked(out, size_t(n), nch, ti.colorSpace, me.cm_->workingSpace());
+  me.toWorking(ti, out, n, nch);
   return 1;
 }
 
@@ -155,11 +160,7 @@ int ShadingHost::environment(const SpHost* h, const char* file, int channel, int
                              const SpVec3* dRdx, const SpVec3* dRdy, float* out) {
   ShadingHost& me = self(h);
   const TexInfo& ti = me.info(file ? file : "");
-  if (!ti.ok) {
-    for (int i = 0; i < n; ++i)
-      for (int c = 0; c < nch; ++c) out[i * nch + c] = kFallback[std::min(c, 2)];
-    return 0;
-  }
+  if (!ti.ok) return fillFallback(out, n, nch), 0;
   OIIO::TextureSystem* ts = tsOf(me.ts_);
   OIIO::TextureOpt opt;
   opt.firstchannel = channel;
@@ -172,8 +173,7 @@ int ShadingHost::environment(const SpHost* h, const char* file, int channel, int
     ts->environment(u, opt, Imath::V3f(r.x, r.y, r.z), Imath::V3f(dx.x, dx.y, dx.z), Imath::V3f(dy.x, dy.y, dy.z),
                     nch, out + i * nch);
   }
-  if (nch >= 3 && ti.colorSpace != me.cm_->workingSpace())
-    me.cm_->convertPacked(out, size_t(n), nch, ti.colorSpace, me.cm_->workingSpace());
+  me.toWorking(ti, out, n, nch);
   return 1;
 }
 

@@ -51,6 +51,7 @@ class ShadingHost {
     std::string path, colorSpace;
   };
   const TexInfo& info(const std::string& name);
+  void toWorking(const TexInfo& ti, float* out, int n, int nch) const;
   void missing(const std::string& name, const std::string& searched);
   static int supports(const SpHost*, const char*);
   static void warning(const SpHost*, const char*);

@@ -18,6 +18,19 @@ namespace spangle {
 
 namespace fs = std::filesystem;
 
+namespace {
+/// The plugin files of a directory, sorted (none if it does not exist).
+std::vector<fs::path> pluginFiles(const std::string& dir) {
+  std::vector<fs::path> files;
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return files;
+  for (auto& e : fs::directory_iterator(dir, ec))
+    if (e.path().extension() == ".so") files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  return files;
+}
+}  // namespace
+
 ShaderRegistry::ShaderRegistry() {
   const SpPluginInfo* info = spangle_stdlib_query();
   for (int i = 0; i < info->ndescs; ++i) {
@@ -99,13 +112,7 @@ const ShaderDesc* ShaderRegistry::find(const std::string& name, ShaderKind kind,
   }
   // Not in a file of its own name: any other plugin of the search path.
   for (const std::string& dir : dirs_) {
-    std::error_code ec;
-    if (!fs::is_directory(dir, ec)) continue;
-    std::vector<fs::path> files;
-    for (auto& e : fs::directory_iterator(dir, ec))
-      if (e.path().extension() == ".so") files.push_back(e.path());
-    std::sort(files.begin(), files.end());
-    for (auto& f : files) {
+    for (auto& f : pluginFiles(dir)) {
       try {
         for (const ShaderDesc* d : load(f.string(), loc))
           if (d->name == name && d->kind == kind) return d;
@@ -147,13 +154,7 @@ std::vector<const ShaderDesc*> ShaderRegistry::all(std::vector<std::string>* pro
   std::vector<const ShaderDesc*> out;
   std::lock_guard<std::mutex> lock(mu_);
   for (const std::string& dir : dirs_) {
-    std::error_code ec;
-    if (!fs::is_directory(dir, ec)) continue;
-    std::vector<fs::path> files;
-    for (auto& e : fs::directory_iterator(dir, ec))
-      if (e.path().extension() == ".so") files.push_back(e.path());
-    std::sort(files.begin(), files.end());
-    for (auto& f : files) {
+    for (auto& f : pluginFiles(dir)) {
       try {
         for (const ShaderDesc* d : load(f.string(), FileLoc{})) out.push_back(d);
       } catch (const SceneError& e) {
