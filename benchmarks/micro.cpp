@@ -101,15 +101,25 @@ void Rasterize(benchmark::State& state) {
   for (auto& c : g.Oi) c = C3f(1.f);
   int x0 = int(t.raster.min.x) & ~15, y0 = int(t.raster.min.y) & ~15;
   Stats st;
-  for (auto _ : state) {
-    h.begin(x0, y0, x0 + 32, y0 + 32);
-    h.hide(g, true, st);
-  }
+  h.begin(x0, y0, x0 + 32, y0 + 32);  // once: after the first pass the depth test fails, the edge tests remain
+  for (auto _ : state) h.hide(g, true, st);
   state.counters["micropolygons/s"] =
       benchmark::Counter(double(state.iterations()) * t.nu() * t.nv(), benchmark::Counter::kIsRate);
-  state.counters["samples tested/iter"] = double(st.samples_tested) / double(state.iterations());
+  state.counters["samples tested/s"] = benchmark::Counter(double(st.samples_tested), benchmark::Counter::kIsRate);
 }
 BENCHMARK(Rasterize)->Arg(1)->Arg(2)->Arg(4)->Arg(8);
+
+/// Starting a 32x32 bucket: jittered sample positions and buffers.
+void BucketBegin(benchmark::State& state) {
+  World& w = world();
+  Options o = w.opts;
+  o.pixelSamplesX = o.pixelSamplesY = int(state.range(0));
+  BucketHider h(o, *w.cam);
+  for (auto _ : state) h.begin(64, 64, 96, 96);
+  state.counters["samples/s"] =
+      benchmark::Counter(double(state.iterations()) * h.sampleCount(), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BucketBegin)->Arg(1)->Arg(4);
 
 /// A-buffer insert: translucent grids stacked `range(0)` deep over the same
 /// samples, then resolve and filter.

@@ -196,6 +196,14 @@ void BucketHider::triangle(const Grid& g, int ia, int ib, int ic, const C3f* fla
   const float za = rz_[size_t(ia)], zb = rz_[size_t(ib)], zc = rz_[size_t(ic)];
   const float nearZ = cam_.nearClip(), farZ = cam_.farClip();
   const int64_t* V[3] = {A, B, C};
+  // Per-edge slope dx/dy for the span computation (0 for horizontal edges).
+  double slope[3];
+  for (int e = 0; e < 3; ++e) {
+    const int64_t *p = V[e], *q = V[(e + 1) % 3];
+    slope[e] = p[1] != q[1] ? double(q[0] - p[0]) / double(q[1] - p[1]) : 0.0;
+  }
+  // Counters in registers, added to the stats once.
+  uint64_t tested = 0, hit = 0, trimmed = 0;
 
   int py0 = int(std::max(minY, rY0) >> kSubBits), py1 = int(std::min(maxY, rY1 - 1) >> kSubBits);
   for (int py = py0; py <= py1; ++py) {
@@ -214,7 +222,7 @@ void BucketHider::triangle(const Grid& g, int ia, int ib, int ic, const C3f* fla
         if (p[1] != q[1]) {
           for (int64_t yy : {yb0, yb1}) {
             if ((p[1] - yy) * (q[1] - yy) <= 0) {
-              double x = double(p[0]) + double(yy - p[1]) * double(q[0] - p[0]) / double(q[1] - p[1]);
+              double x = double(p[0]) + double(yy - p[1]) * slope[e];
               xl = std::min(xl, x);
               xr = std::max(xr, x);
             }
@@ -232,7 +240,7 @@ void BucketHider::triangle(const Grid& g, int ia, int ib, int ic, const C3f* fla
           int s = base + i;
           int64_t X = sx_[size_t(s)], Y = sy_[size_t(s)];
           if (X < sx0 || X > sx1) continue;
-          ++st.samples_tested;
+          ++tested;
           int64_t w0 = edge(B, C, X, Y);
           if (w0 < 0 || (w0 == 0 && !ownA)) continue;
           int64_t w1 = edge(C, A, X, Y);
@@ -246,11 +254,11 @@ void BucketHider::triangle(const Grid& g, int ia, int ib, int ic, const C3f* fla
             float u = g.u[size_t(ia)] * l0 + g.u[size_t(ib)] * l1 + g.u[size_t(ic)] * l2;
             float v = g.v[size_t(ia)] * l0 + g.v[size_t(ib)] * l1 + g.v[size_t(ic)] * l2;
             if (!g.trim->inside(u, v)) {
-              ++st.samples_trimmed;
+              ++trimmed;
               continue;
             }
           }
-          ++st.samples_hit;
+          ++hit;
           bool won;
           if (flatC) {
             won = store(s, z, *flatC, *flatO, g.matte, st);
@@ -273,6 +281,9 @@ void BucketHider::triangle(const Grid& g, int ia, int ib, int ic, const C3f* fla
       }
     }
   }
+  st.samples_tested += tested;
+  st.samples_hit += hit;
+  st.samples_trimmed += trimmed;
 }
 
 bool BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, Stats& st) {
