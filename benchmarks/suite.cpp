@@ -177,7 +177,7 @@ int runSuite(const SuiteArgs& args) {
   std::vector<std::string> filters = {"box:1", "gaussian:2", "catmull-rom:4"};
   if (!quick) filters.insert(filters.end(), {"triangle:2", "sinc:4", "blackman-harris:3"});
   std::vector<int> grids = quick ? std::vector<int>{16, 256, 1024} : std::vector<int>{16, 64, 256, 1024};
-  std::vector<int> buckets = quick ? std::vector<int>{8, 16, 64} : std::vector<int>{8, 16, 32, 64};
+  std::vector<int> buckets = quick ? std::vector<int>{8, 32, 64} : std::vector<int>{8, 16, 32, 64};
   std::vector<int> widths = quick ? std::vector<int>{128, 256, 512} : std::vector<int>{512, 1024, 2048, 4096};
   std::vector<int> threads = {1, 2};
   if (!quick && cores >= 4) threads.push_back(4);
@@ -189,7 +189,7 @@ int runSuite(const SuiteArgs& args) {
   report["build_type"] = SPANGLE_BUILD_TYPE;
   report["runs_per_setting"] = runs;
   report["default_settings"] = {{"ShadingRate", 1}, {"PixelSamples", 4}, {"filter", "gaussian:2"},
-                                {"gridsize", 256}, {"bucketsize", 16}};
+                                {"gridsize", 256}, {"bucketsize", 32}};
   json all = json::array();
   std::ofstream csv(out / "report.csv");
   csv << "scene,sweep,setting,threads,width,runs,wall_median_s,wall_min_s,wall_max_s,cpu_s,peak_rss_mb,"
@@ -231,7 +231,7 @@ int runSuite(const SuiteArgs& args) {
       for (int p : pss) add("PixelSamples", std::to_string(p), {"--pixel-samples", std::to_string(p)}, p == 4);
       for (auto& f : filters) add("filter", f, {"--filter", f}, f == "gaussian:2");
       for (int g : grids) add("gridsize", std::to_string(g), {"--gridsize", std::to_string(g)}, g == 256);
-      for (int b : buckets) add("bucketsize", std::to_string(b), {"--bucket-size", std::to_string(b)}, b == 16);
+      for (int b : buckets) add("bucketsize", std::to_string(b), {"--bucket-size", std::to_string(b)}, b == 32);
       add("quality", "highest", {"--shading-rate", "0.25", "--pixel-samples", "8"}, false);
       add("hider", "zbuffer", {}, true);
       add("hider", "abuffer", {"--hider", "abuffer"}, false);
@@ -354,7 +354,7 @@ int runSuite(const SuiteArgs& args) {
   plotScript += fmt::format(
       "set terminal pngcairo size 800,500\nset output '{0}/plots/memory.png'\nset title 'peak memory against image width'\n"
       "set xlabel 'image width (pixels)'\nset ylabel 'peak resident memory (MB)'\nset logscale x 2\nset grid\n"
-      "plot '{0}/plots/memory.dat' using 1:2 with linespoints title 'bucketed (16x16)', "
+      "plot '{0}/plots/memory.dat' using 1:2 with linespoints title 'bucketed (32x32)', "
       "'{0}/plots/memory_full.dat' using 1:2 with linespoints title 'one full-frame bucket'\nunset logscale x\n"
       "set output '{0}/plots/threads.png'\nset title 'wall time against threads'\nset xlabel 'threads'\n"
       "set ylabel 'wall time (s)'\nplot for [s in 'quadrics polygons transparent large'] '{0}/plots/threads.dat' "
@@ -377,7 +377,7 @@ int runSuite(const SuiteArgs& args) {
      << "and peak resident memory are its own. Errors against the reference over RGBA: RMSE, max abs, PSNR, "
      << "fraction of pixels differing by more than 0.01. 'render s' is the frame's own wall time from its stats "
      << "(no process start-up), used for the ratios and plots. Sweeps at " << width << " pixels wide; the default "
-     << "settings are ShadingRate 1, PixelSamples 4, gaussian 2, gridsize 256, bucket 16 (marked *).\n\n";
+     << "settings are ShadingRate 1, PixelSamples 4, gaussian 2, gridsize 256, bucket 32 (marked *).\n\n";
   for (const SceneDef& sc : scenes) {
     md << "## " << sc.name << "\n\nReference: " << report["references"][sc.name].get<std::string>() << "\n\n";
     if (plotted && sc.sweeps)

@@ -42,7 +42,7 @@ struct Display {
 /// Hard limits that bound input-driven work (DESIGN: Bounded).
 struct Limits {
   int gridSize = 256;         ///< micropolygons per grid, at most
-  int bucketSize = 16;        ///< pixels per bucket side
+  int bucketSize = 32;        ///< pixels per bucket side (32 measured faster than 16, same image)
   int eyeSplits = 10;         ///< split depth for pieces crossing the eye plane
   int maxSplitDepth = 24;     ///< split depth of any piece
   int maxDiceRate = 1 << 14;  ///< micropolygons along one parametric direction

@@ -173,3 +173,18 @@ TEST(Determinism, ThreadCountsGiveIdenticalPixels) {
   EXPECT_EQ(a.result.stats.micropolygons, c.result.stats.micropolygons);
   EXPECT_EQ(a.result.stats.samples_hit, c.result.stats.samples_hit);
 }
+
+TEST(Determinism, BucketSizeDoesNotChangeThePixels) {
+  // Dicing depends on the primitive and the camera only, jitter on the pixel:
+  // any bucket size (and so any bucket order) gives the same image.
+  std::ifstream in(sourceDir() + "/scenes/default.rib");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::vector<float> first;
+  for (int bs : {7, 16, 32, 64}) {
+    Rendered r = renderRib("Option \"limits\" \"bucketsize\" [" + std::to_string(bs) + " " + std::to_string(bs) +
+                           "]\n" + ss.str());
+    if (first.empty()) first = r.result.image.rgba;
+    else EXPECT_TRUE(r.result.image.rgba == first) << "bucket size " << bs;
+  }
+}
