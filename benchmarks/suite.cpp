@@ -222,6 +222,12 @@ int runSuite(const SuiteArgs& args) {
              "0.125", "--pixel-samples", "16"});
         refKind = "spangle at ShadingRate 0.125, PixelSamples 16 (no exact intersection for " + ref.unsupported + ")";
       }
+    } else {
+      // Too large to ray cast by brute force here: spangle's own highest
+      // settings are the reference, and the report says so.
+      run({args.spangle, "render", sc.path, "-o", refPath, "-q", "--width", std::to_string(width), "--shading-rate",
+           "0.25", "--pixel-samples", "8"});
+      refKind = "spangle's own highest settings (ShadingRate 0.25, PixelSamples 8): no analytic reference";
     }
     std::vector<Config> configs;
     auto add = [&](const std::string& sweep, const std::string& label, std::vector<std::string> flags, bool def,
@@ -293,7 +299,7 @@ int runSuite(const SuiteArgs& args) {
       j["fragments"] = frags;
       j["render_wall_s"] = renderWall;
       j["micropolygons_per_s"] = renderWall > 0 ? double(mps) / renderWall : 0.0;
-      Metrics m = sc.sweeps && w == width ? compare(img, refPath) : Metrics{};
+      Metrics m = w == width ? compare(img, refPath) : Metrics{};
       if (m.ok) j["error"] = {{"rmse", m.rmse}, {"max_abs", m.maxerr}, {"psnr", m.psnr}, {"fraction_over_0.01", m.over}};
       j["reference"] = m.ok ? refKind : "none";
       all.push_back(j);
@@ -305,7 +311,7 @@ int runSuite(const SuiteArgs& args) {
                          m.ok ? fmt::format("{:.5f}", m.over) : "", m.ok ? refKind : "none");
       fs::remove(img);
     }
-    report["references"][sc.name] = sc.sweeps ? refKind : "none (no analytic reference; too large to ray cast here)";
+    report["references"][sc.name] = refKind;
   }
   report["runs"] = all;
   std::ofstream(out / "report.json") << report.dump(2) << "\n";
