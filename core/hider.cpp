@@ -150,9 +150,16 @@ void BucketHider::hide(const Grid& g, bool smooth, Stats& st) {
     rz_[k] = P.z;
   }
   const bool perspective = cam_.perspective();
+  const int64_t rX0 = int64_t(rx0_) * kSub, rX1 = int64_t(rx0_ + rw_) * kSub;
+  const int64_t rY0 = int64_t(ry0_) * kSub, rY1 = int64_t(ry0_ + rh_) * kSub;
   for (int j = 0; j < g.nv; ++j)
     for (int i = 0; i < g.nu; ++i) {
       int a = g.idx(i, j), b = g.idx(i + 1, j), c = g.idx(i + 1, j + 1), d = g.idx(i, j + 1);
+      // Most micropolygons of a grid that straddles the bucket lie outside it.
+      const int64_t *pa = fx_[size_t(a)].p, *pb = fx_[size_t(b)].p, *pc = fx_[size_t(c)].p, *pd = fx_[size_t(d)].p;
+      if (std::max({pa[0], pb[0], pc[0], pd[0]}) < rX0 || std::min({pa[0], pb[0], pc[0], pd[0]}) >= rX1 ||
+          std::max({pa[1], pb[1], pc[1], pd[1]}) < rY0 || std::min({pa[1], pb[1], pc[1], pd[1]}) >= rY1)
+        continue;
       if (perspective && (g.P[size_t(a)].z <= 0.f || g.P[size_t(b)].z <= 0.f || g.P[size_t(c)].z <= 0.f ||
                           g.P[size_t(d)].z <= 0.f))
         continue;  // behind the eye: never projected (pieces are eye-split before this)
