@@ -36,6 +36,7 @@ struct Display {
   std::string mode;   ///< "rgb", "rgba", "rgbaz", "z"
   bool halfFloat = true;  ///< EXR pixel type: half unless "float" requested
   int aov = -1;           ///< index into Options::aovs when the mode names one
+  ParamList params;       ///< passed to the display driver by name
   FileLoc loc;
 };
 

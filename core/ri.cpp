@@ -149,6 +149,7 @@ void RiBuilder::Display(const std::string& name, const std::string& type, const 
   d.type = type;
   d.mode = mode;
   d.loc = loc_;
+  d.params = params;
   std::string pt = params.getString("type", "half");
   d.halfFloat = pt != "float";
   static const char* standardModes[] = {"rgb", "rgba", "rgbz", "rgbaz", "z", "a", "rgbza"};

@@ -150,8 +150,26 @@ std::vector<std::string> writeFrameImages(const Scene& scene, const FrameResult&
     img.attrib_values = attrValues;
     img.world_to_camera = w2c16;
     img.world_to_screen = w2s16;
+    // Driver parameters: the Display's values by name, else the defaults.
     std::vector<SpParamValue> params(drv->params.size());
-    for (size_t i = 0; i < params.size(); ++i) params[i].str = drv->params[i].defString.c_str();
+    std::vector<std::vector<float>> nums(drv->params.size());
+    for (size_t i = 0; i < params.size(); ++i) {
+      const ShaderParamDecl& pd = drv->params[i];
+      params[i].str = pd.defString.c_str();
+      nums[i] = pd.def;
+      if (const Param* p = d.params.find(pd.name)) {
+        if (pd.type == PType::String && p->strs.size() == 1) params[i].str = p->strs[0].c_str();
+        else if (pd.type != PType::String && p->nums.size() == size_t(pd.components()))
+          nums[i].assign(p->nums.begin(), p->nums.end());
+        else
+          diag.warn("display param " + pd.name, p->loc, "display parameter \"" + pd.name + "\" has the wrong type; default used");
+      }
+      params[i].data = nums[i].empty() ? nullptr : nums[i].data();
+    }
+    for (const Param& p : d.params.items())
+      if (drv->findParam(p.name) < 0 && p.name != "type")
+        diag.warn("display param unknown " + p.name, p.loc,
+                  "display driver \"" + drv->name + "\" has no parameter \"" + p.name + "\"; ignored");
     writeAtomically(name, [&](const std::string& tmp) {
       char err[1024] = {0};
       if (drv->abi->display(host.abi(), &img, tmp.c_str(), params.data(), err, int(sizeof err)) != 0)

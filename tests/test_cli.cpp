@@ -108,6 +108,18 @@ TEST(Cli, RenderWritesExrWithMetadataPngAndStats) {
   EXPECT_EQ(files, 4);
 }
 
+TEST(Cli, DisplayParametersReachTheDriver) {
+  TempDir d;
+  d.write("s.rib", "Display \"" + d / "piz.exr" + "\" \"openexr\" \"rgba\" \"string compression\" \"piz\" "
+                   "\"string type\" \"float\"\nFormat 8 8 1\nWorldBegin\nSphere 1 -1 1 360\nWorldEnd\n");
+  CliRun r = runSpangle("render " + d / "s.rib" + " -q");
+  ASSERT_EQ(r.code, 0) << r.err;
+  OIIO::ImageBuf exr(d / "piz.exr");
+  ASSERT_TRUE(exr.read()) << exr.geterror();
+  EXPECT_EQ(exr.spec().get_string_attribute("compression"), "piz");
+  EXPECT_EQ(exr.spec().format, OIIO::TypeDesc::FLOAT);
+}
+
 TEST(Cli, MalformedSceneExitsTwoWithLocationAndWritesNothing) {
   TempDir d;
   // Frame 1 is fine; the error is later in the file: still no image at all.

@@ -69,12 +69,12 @@ int pngWrite(const SpHost* host, const SpImage* img, const char* filename, const
   return 0;
 }
 
-const SpParamDecl pngParams[] = {SPANGLE_STRING("view", "")};
-
 }  // namespace
 
 SPANGLE_DISPLAY(spExr, "openexr", "Scene-linear OpenEXR, half or float, with chromaticities", exrParams, exrWrite)
-SPANGLE_DISPLAY(spPng, "png", "8-bit sRGB PNG through the OCIO display view", pngParams, pngWrite)
+// No parameters: the colour config's default display and view are used.
+static const SpShaderDesc spPng = {SP_KIND_DISPLAY, "png", "8-bit sRGB PNG through the OCIO display view", 0, nullptr,
+                                   nullptr, pngWrite};
 
 namespace spangle::stdlib {
 const SpShaderDesc* const displays[] = {&spExr, &spPng};
