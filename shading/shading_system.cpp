@@ -11,8 +11,6 @@ namespace {
 static_assert(sizeof(V3f) == sizeof(SpVec3) && sizeof(C3f) == sizeof(SpVec3), "layouts match the ABI");
 SpVec3* sp(V3f* v) { return reinterpret_cast<SpVec3*>(v); }
 SpVec3* sp(C3f* v) { return reinterpret_cast<SpVec3*>(v); }
-const SpVec3* sp(const V3f* v) { return reinterpret_cast<const SpVec3*>(v); }
-const SpVec3* sp(const C3f* v) { return reinterpret_cast<const SpVec3*>(v); }
 
 /// The standard variables of a grid.
 SpGlobals globals(Grid& g, const SpHost* host) {

@@ -82,7 +82,8 @@ TEST(RibLexer, BadTokensAndErrors) {
   EXPECT_EQ(a.next().kind, Token::Name);  // a name; the parser rejects it as a request
   RibLexer b("\"open", "f");
   EXPECT_THROW(b.next(), SceneError);
-  RibLexer c(std::string("Sphere \x01", 8), "f");
+  const std::string binary("Sphere \x01", 8);  // the lexer keeps a view: the text must outlive it
+  RibLexer c(binary, "f");
   c.next();
   EXPECT_THROW(c.next(), SceneError);
   RibLexer d("1e999", "f");
