@@ -1,5 +1,10 @@
-# The scene suite (spangle bench, benchmarks/suite.cpp) is compiled into the
-# spangle binary; these are the micro-benchmarks.
+# The scene suite (`spangle bench`: it registers the subcommand with the CLI)
+# with its independent ray-cast reference, and the micro-benchmarks.
+add_library(spangle_bench STATIC suite.cpp reference.cpp)
+target_link_libraries(spangle_bench PUBLIC spangle_render PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_compile_definitions(spangle_bench PRIVATE SPANGLE_BUILD_TYPE="${CMAKE_BUILD_TYPE}"
+  SPANGLE_BENCH_SCENES="${CMAKE_CURRENT_SOURCE_DIR}/scenes")
+
 find_package(benchmark CONFIG REQUIRED)
 add_executable(spangle_microbench micro.cpp)
-target_link_libraries(spangle_microbench PRIVATE spangle_core benchmark::benchmark)
+target_link_libraries(spangle_microbench PRIVATE spangle_render benchmark::benchmark)

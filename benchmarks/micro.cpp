@@ -4,7 +4,7 @@
 #include "core/hider.h"
 #include "dicing/dicer.h"
 #include "dicing/quadrics.h"
-#include "io/color.h"
+#include "shading/color.h"
 #include "shading/host.h"
 #include "shading/registry.h"
 #include "shading/shading_system.h"
@@ -21,7 +21,7 @@ struct World {
   std::unique_ptr<Dicer> dicer;
   std::unique_ptr<Quadric> sphere;
   std::shared_ptr<Attributes> attrs = std::make_shared<Attributes>();
-  std::vector<Tile> tiles;
+  std::vector<GridDesc> grids;
   Diagnostics diag;
   World() {
     opts.xres = opts.yres = 512;
@@ -33,13 +33,13 @@ struct World {
     q.kind = QuadricKind::Sphere;
     q.a[0] = 1, q.a[1] = -1, q.a[2] = 1, q.a[3] = 360;
     ParamList none;
-    const auto& reg = ShaderRegistry::standard();
-    attrs->lights.push_back(bindShader(*reg.find("ambientlight", ShaderKind::Light), none, M44d(), {}, diag));
-    attrs->lights.push_back(bindShader(*reg.find("distantlight", ShaderKind::Light), none, M44d(), {}, diag));
-    attrs->lights.push_back(bindShader(*reg.find("pointlight", ShaderKind::Light), none, M44d(), {}, diag));
+    const auto& reg = PluginRegistry::standard();
+    attrs->lights.push_back(bindShader(*reg.find("ambientlight", PluginKind::Light), none, M44d(), {}, diag));
+    attrs->lights.push_back(bindShader(*reg.find("distantlight", PluginKind::Light), none, M44d(), {}, diag));
+    attrs->lights.push_back(bindShader(*reg.find("pointlight", PluginKind::Light), none, M44d(), {}, diag));
     sphere = std::make_unique<Quadric>(q, M44d().setTranslation(V3d(0, 0, 3)), attrs, false);
     Stats st;
-    dicer->prepare(*sphere, tiles, st);
+    dicer->prepare(*sphere, grids, st);
   }
 };
 
@@ -52,12 +52,12 @@ void Shade(benchmark::State& state, const char* shader) {
   World& w = world();
   Diagnostics diag;
   ParamList none;
-  auto inst = bindShader(*ShaderRegistry::standard().find(shader, ShaderKind::Surface), none, M44d(), {}, diag);
+  auto inst = bindShader(*PluginRegistry::standard().find(shader, PluginKind::Surface), none, M44d(), {}, diag);
   Attributes a = *w.attrs;
   a.surface = inst;
   ShadingHost host(ColorManager::fromFile(""), diag, {});
   Grid g;
-  w.dicer->dice(w.tiles[w.tiles.size() / 2], g);
+  w.dicer->dice(w.grids[w.grids.size() / 2], g);
   ShadingSystem::Scratch scratch;
   Stats st;
   for (auto _ : state) {
@@ -80,7 +80,7 @@ void Dice(benchmark::State& state) {
   size_t i = 0;
   int64_t mps = 0;
   for (auto _ : state) {
-    const Tile& t = w.tiles[i++ % w.tiles.size()];
+    const GridDesc& t = w.grids[i++ % w.grids.size()];
     w.dicer->dice(t, g);
     mps += t.nu() * t.nv();
     benchmark::DoNotOptimize(g.P.data());
@@ -95,7 +95,7 @@ void Rasterize(benchmark::State& state) {
   o.pixelSamplesX = o.pixelSamplesY = int(state.range(0));
   BucketHider h(o, *w.cam);
   Grid g;
-  const Tile& t = w.tiles[w.tiles.size() / 2];
+  const GridDesc& t = w.grids[w.grids.size() / 2];
   w.dicer->dice(t, g);
   for (auto& c : g.Ci) c = C3f(0.5f);
   for (auto& c : g.Oi) c = C3f(1.f);
@@ -129,7 +129,7 @@ void AbufferInsertResolve(benchmark::State& state) {
   o.pixelSamplesX = o.pixelSamplesY = 4;
   BucketHider h(o, *w.cam);
   Grid g;
-  const Tile& t = w.tiles[w.tiles.size() / 2];
+  const GridDesc& t = w.grids[w.grids.size() / 2];
   w.dicer->dice(t, g);
   for (auto& c : g.Ci) c = C3f(0.1f);
   for (auto& c : g.Oi) c = C3f(0.2f);

@@ -6,7 +6,7 @@
 #include "shading/host.h"
 #include "shading/shader.h"
 #include "shading/shading_system.h"
-#include "io/color.h"
+#include "shading/color.h"
 
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>

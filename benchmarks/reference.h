@@ -4,7 +4,7 @@
 // scanline hider), shaded by the same shaders at each hit, thousands of
 // stratified samples per pixel splatted through the same pixel filter, and
 // transparency composited from every hit along a ray.
-#include "core/render.h"
+#include "render/frame.h"
 
 #include <string>
 

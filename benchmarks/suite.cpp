@@ -4,11 +4,13 @@
 #include "benchmarks/suite.h"
 
 #include "benchmarks/reference.h"
-#include "core/ri.h"
+#include "render/cli.h"
+#include "io/ri.h"
 #include "io/rib_parser.h"
 #include "shading/registry.h"
 #include "spangle_version.h"
 
+#include <CLI/CLI.hpp>
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imagebufalgo.h>
 #include <fmt/format.h>
@@ -100,7 +102,7 @@ std::unique_ptr<Scene> parseScene(const std::string& path, int width) {
   Diagnostics diag;
   diag.setLevel(Diagnostics::Level::Quiet);
   std::unique_ptr<Scene> out;
-  RiBuilder ri(diag, ShaderRegistry::standard(), [&](Scene& s) {
+  RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) {
     out = std::make_unique<Scene>();
     out->options = s.options;
     out->surfaces = std::move(s.surfaces);
@@ -439,5 +441,30 @@ int runSuite(const SuiteArgs& args) {
   std::fprintf(stderr, "bench: wrote %s/report.{json,csv,md}%s\n", out.c_str(), plotted ? " and plots/*.png" : "");
   return 0;
 }
+
+namespace {
+
+/// `spangle bench`, registered with the CLI when this library is linked in.
+CliSubcommand benchSubcommand(CLI::App& app) {
+  static SuiteArgs ba;
+  auto* cmd = app.add_subcommand("bench", "Run the benchmark suite: speed against error, memory, threads");
+  cmd->add_flag("--quick", ba.quick, "CI-sized profile (a minute or two)");
+  cmd->add_option("--out", ba.out, "Output directory for report.json/csv/md and plots")->required();
+  cmd->add_option("--runs", ba.runs, "Runs per setting (default 1 quick, 3 full)")->check(CLI::Range(1, 20));
+  cmd->add_option("--scenes", ba.scenes, "Directory of the benchmark scenes");
+  return CliSubcommand{cmd, [] {
+                         ba.spangle = fs::read_symlink("/proc/self/exe").string();
+                         if (ba.scenes.empty()) {
+                           fs::path installed =
+                               fs::path(ba.spangle).parent_path().parent_path() / "share/spangle/benchmarks/scenes";
+                           ba.scenes = fs::is_directory(SPANGLE_BENCH_SCENES) ? SPANGLE_BENCH_SCENES : installed.string();
+                         }
+                         return runSuite(ba);
+                       }};
+}
+
+const bool registered = (registerCliSubcommand(&benchSubcommand), true);
+
+}  // namespace
 
 }  // namespace spangle::bench

@@ -18,6 +18,7 @@
 /// sample.
 
 #include "core/filter.h"
+#include "core/framebuffer.h"
 #include "core/grid.h"
 #include "core/options.h"
 #include "core/stats.h"
@@ -26,15 +27,6 @@
 #include <vector>
 
 namespace spangle {
-
-struct FrameBuffer {
-  int width = 0, height = 0;
-  std::vector<float> rgba;  ///< premultiplied, scene-linear
-  std::vector<float> z;     ///< nearest opaque camera depth, +inf where empty
-  /// Output variables (Options::aovs), filtered like colour: comps floats
-  /// per pixel each. Values come from the nearest opaque surface.
-  std::vector<std::vector<float>> aov;
-};
 
 /// Jitter in [0,1)^2 of sample (i, j) of pixel (px, py): a pure hash.
 V2f sampleJitter(int px, int py, int i, int j, uint32_t seed);

@@ -49,7 +49,7 @@ bool Dicer::rate(const Surface& s, const Piece& p, int& NU, int& NV) const {
   return !clamped;
 }
 
-void Dicer::prepare(const Surface& s, std::vector<Tile>& tiles, Stats& st, Diagnostics* diag) const {
+void Dicer::prepare(const Surface& s, std::vector<GridDesc>& grids, Stats& st, Diagnostics* diag) const {
   ++st.primitives;
   const float db = s.attributes().displacementBound;
   const Limits& lim = opts_.limits;
@@ -154,11 +154,11 @@ void Dicer::prepare(const Surface& s, std::vector<Tile>& tiles, Stats& st, Diagn
       NV = std::max({NV, edgeRate[1], edgeRate[3]});
     }
     ++st.pieces;
-    tile(s, p, NU, NV, edgeRate, tiles, st);
+    cut(s, p, NU, NV, edgeRate, grids, st);
   }
 }
 
-V3f Dicer::latticePoint(const Tile& t, int i, int j, V3f* dPdu, V3f* dPdv) {
+V3f Dicer::latticePoint(const GridDesc& t, int i, int j, V3f* dPdu, V3f* dPdv) {
   V3f P, du, dv;
   t.surf->eval(lattice(t.u0, t.u1, i, t.NU), lattice(t.v0, t.v1, j, t.NV), P, du, dv);
   if (dPdu) *dPdu = du, *dPdv = dv;
@@ -171,7 +171,7 @@ V3f Dicer::latticePoint(const Tile& t, int i, int j, V3f* dPdu, V3f* dPdv) {
   return P;
 }
 
-void Dicer::tile(const Surface& s, const Piece& p, int NU, int NV, const int* edgeRate, std::vector<Tile>& tiles,
+void Dicer::cut(const Surface& s, const Piece& p, int NU, int NV, const int* edgeRate, std::vector<GridDesc>& grids,
                  Stats& st) const {
   const int gs = std::max(opts_.limits.gridSize, 1);
   int side = std::max(1, int(std::sqrt(double(gs))));
@@ -181,7 +181,7 @@ void Dicer::tile(const Surface& s, const Piece& p, int NU, int NV, const int* ed
   std::vector<V3f> P;
   for (int j0 = 0; j0 < NV; j0 += tv)
     for (int i0 = 0; i0 < NU; i0 += tu) {
-      Tile t;
+      GridDesc t;
       t.surf = &s;
       t.u0 = p.u0, t.u1 = p.u1, t.v0 = p.v0, t.v1 = p.v1;
       t.NU = NU, t.NV = NV;
@@ -207,11 +207,11 @@ void Dicer::tile(const Surface& s, const Piece& p, int NU, int NV, const int* ed
       t.raster = rb;
       t.zmin = b.min.z;
       t.zmax = b.max.z;
-      tiles.push_back(t);
+      grids.push_back(t);
     }
 }
 
-void Dicer::dice(const Tile& t, Grid& g) const {
+void Dicer::dice(const GridDesc& t, Grid& g) const {
   g.resize(t.nu(), t.nv());
   const Surface& s = *t.surf;
   for (int j = 0; j <= g.nv; ++j) {

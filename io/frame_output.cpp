@@ -1,7 +1,7 @@
 #include "io/frame_output.h"
 
 #include "core/error.h"
-#include "io/color.h"
+#include "shading/color.h"
 #include "io/image_output.h"
 #include "shading/host.h"
 #include "shading/registry.h"
@@ -66,7 +66,7 @@ std::string driverFor(const std::string& type) {
 }  // namespace
 
 std::vector<std::string> writeFrameImages(const Scene& scene, const FrameResult& r, const OutputSettings& s,
-                                          const ShaderRegistry& drivers, const ShadingHost& host,
+                                          const PluginRegistry& drivers, const ShadingHost& host,
                                           Diagnostics& diag) {
   const Options& o = scene.options;
   std::vector<Display> displays = o.displays;
@@ -109,13 +109,13 @@ std::vector<std::string> writeFrameImages(const Scene& scene, const FrameResult&
   for (const Display& d : displays) {
     std::string name = frameFileName(d.name, o.frame, s.frameCount);
     std::string driverName = driverFor(d.type);
-    const ShaderDesc* drv = drivers.find(driverName, ShaderKind::Display, d.loc);
+    const PluginDesc* drv = drivers.find(driverName, PluginKind::Display, d.loc);
     if (!drv) {
       diag.warn("display type " + d.type, d.loc,
                 "display driver \"" + d.type + "\" not found (searched: " + drivers.searched(driverName) +
                     "); writing OpenEXR");
       driverName = "openexr";
-      drv = drivers.find(driverName, ShaderKind::Display);
+      drv = drivers.find(driverName, PluginKind::Display);
     }
     if (driverName == "openexr" && fs::path(name).extension() != ".exr") {
       std::string fixed = (fs::path(name).parent_path() / (fs::path(name).stem().string() + ".exr")).string();
@@ -154,7 +154,7 @@ std::vector<std::string> writeFrameImages(const Scene& scene, const FrameResult&
     std::vector<SpParamValue> params(drv->params.size());
     std::vector<std::vector<float>> nums(drv->params.size());
     for (size_t i = 0; i < params.size(); ++i) {
-      const ShaderParamDecl& pd = drv->params[i];
+      const PluginParamDecl& pd = drv->params[i];
       params[i].str = pd.defString.c_str();
       nums[i] = pd.def;
       if (const Param* p = d.params.find(pd.name)) {

@@ -4,8 +4,8 @@
 /// driver plugin (openexr, png, ...), an optional preview, and the frame's
 /// stats as JSON.
 
-#include "core/render.h"
-#include "core/scene.h"
+#include "core/framebuffer.h"
+#include "io/scene.h"
 
 #include <nlohmann/json_fwd.hpp>
 
@@ -14,7 +14,7 @@
 
 namespace spangle {
 
-class ShaderRegistry;
+class PluginRegistry;
 class ShadingHost;
 
 struct OutputSettings {
@@ -31,7 +31,7 @@ std::string frameFileName(const std::string& pattern, int frame, int frameCount)
 
 /// Writes the frame's images; returns the paths written. Throws RenderError.
 std::vector<std::string> writeFrameImages(const Scene& scene, const FrameResult& r, const OutputSettings& s,
-                                          const ShaderRegistry& drivers, const ShadingHost& host,
+                                          const PluginRegistry& drivers, const ShadingHost& host,
                                           Diagnostics& diag);
 
 /// The frame's counters, times and memory as JSON.

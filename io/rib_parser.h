@@ -4,7 +4,7 @@
 /// Malformed input throws SceneError with file:line:column; unknown requests
 /// are warnings (counted, not repeated) and are skipped.
 
-#include "core/ri.h"
+#include "io/ri.h"
 
 #include <string>
 #include <string_view>

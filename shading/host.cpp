@@ -1,7 +1,7 @@
 #include "shading/host.h"
 
 #include "core/error.h"
-#include "io/color.h"
+#include "shading/color.h"
 
 #include <spangle/plugin.h>
 

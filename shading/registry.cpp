@@ -1,6 +1,6 @@
 #include "shading/registry.h"
 
-#include "../plugins/stdlib/stdlib.h"
+#include "plugins/stdlib/stdlib.h"
 
 #include <spangle/plugin.h>
 
@@ -31,10 +31,10 @@ std::vector<fs::path> pluginFiles(const std::string& dir) {
 }
 }  // namespace
 
-ShaderRegistry::ShaderRegistry() {
+PluginRegistry::PluginRegistry() {
   const SpPluginInfo* info = spangle_stdlib_query();
   for (int i = 0; i < info->ndescs; ++i) {
-    ShaderDesc d;
+    PluginDesc d;
     std::string err = descFromAbi(*info->descs[i], "built-in", d);
     if (!err.empty()) throw std::logic_error("standard library: " + err);
     owned_.push_back(std::move(d));
@@ -42,10 +42,10 @@ ShaderRegistry::ShaderRegistry() {
   }
 }
 
-ShaderRegistry::ShaderRegistry(std::vector<std::string> dirs) : ShaderRegistry() { dirs_ = std::move(dirs); }
+PluginRegistry::PluginRegistry(std::vector<std::string> dirs) : PluginRegistry() { dirs_ = std::move(dirs); }
 
-const ShaderRegistry& ShaderRegistry::standard() {
-  static const ShaderRegistry r;
+const PluginRegistry& PluginRegistry::standard() {
+  static const PluginRegistry r;
   return r;
 }
 
@@ -55,7 +55,7 @@ static void splitPath(const std::string& s, std::vector<std::string>& out) {
     if (!item.empty()) out.push_back(item);
 }
 
-std::vector<std::string> ShaderRegistry::defaultSearchPath(const std::vector<std::string>& cli) {
+std::vector<std::string> PluginRegistry::defaultSearchPath(const std::vector<std::string>& cli) {
   std::vector<std::string> dirs;
   for (const std::string& c : cli) splitPath(c, dirs);
   if (const char* env = std::getenv("SPANGLE_PLUGIN_PATH")) splitPath(env, dirs);
@@ -63,17 +63,17 @@ std::vector<std::string> ShaderRegistry::defaultSearchPath(const std::vector<std
   return dirs;
 }
 
-void ShaderRegistry::addDirectories(const std::vector<std::string>& dirs) const {
+void PluginRegistry::addDirectories(const std::vector<std::string>& dirs) const {
   std::lock_guard<std::mutex> lock(mu_);
   for (auto& d : dirs) dirs_.push_back(d);
 }
 
-std::vector<std::string> ShaderRegistry::directories() const {
+std::vector<std::string> PluginRegistry::directories() const {
   std::lock_guard<std::mutex> lock(mu_);
   return dirs_;
 }
 
-const std::vector<const ShaderDesc*>& ShaderRegistry::load(const std::string& path, const FileLoc& loc) const {
+const std::vector<const PluginDesc*>& PluginRegistry::load(const std::string& path, const FileLoc& loc) const {
   auto it = loaded_.find(path);
   if (it != loaded_.end()) return it->second;
   void* h = dlopen(path.c_str(), RTLD_NOW | RTLD_LOCAL);
@@ -88,9 +88,9 @@ const std::vector<const ShaderDesc*>& ShaderRegistry::load(const std::string& pa
                               std::to_string(SPANGLE_ABI_VERSION) + " (rebuild the plugin against this SDK)");
   if (info->ndescs < 0 || info->ndescs > 4096 || (info->ndescs > 0 && !info->descs))
     throw SceneError(loc, "plugin " + path + " has a malformed descriptor table");
-  std::vector<const ShaderDesc*> descs;
+  std::vector<const PluginDesc*> descs;
   for (int i = 0; i < info->ndescs; ++i) {
-    ShaderDesc d;
+    PluginDesc d;
     std::string err = info->descs[i] ? descFromAbi(*info->descs[i], path, d) : "a null descriptor";
     if (!err.empty()) throw SceneError(loc, "plugin " + path + ": " + err);
     owned_.push_back(std::move(d));
@@ -101,20 +101,20 @@ const std::vector<const ShaderDesc*>& ShaderRegistry::load(const std::string& pa
   return loaded_[path] = std::move(descs);
 }
 
-const ShaderDesc* ShaderRegistry::find(const std::string& name, ShaderKind kind, const FileLoc& loc) const {
+const PluginDesc* PluginRegistry::find(const std::string& name, PluginKind kind, const FileLoc& loc) const {
   std::lock_guard<std::mutex> lock(mu_);
   for (const std::string& dir : dirs_) {
     fs::path p = fs::path(dir) / (name + ".so");
     std::error_code ec;
     if (!fs::is_regular_file(p, ec)) continue;
-    for (const ShaderDesc* d : load(p.string(), loc))
+    for (const PluginDesc* d : load(p.string(), loc))
       if (d->name == name && d->kind == kind) return d;
   }
   // Not in a file of its own name: any other plugin of the search path.
   for (const std::string& dir : dirs_) {
     for (auto& f : pluginFiles(dir)) {
       try {
-        for (const ShaderDesc* d : load(f.string(), loc))
+        for (const PluginDesc* d : load(f.string(), loc))
           if (d->name == name && d->kind == kind) return d;
       } catch (const SceneError&) {
         // Not usable: reported when it is named directly or listed, but it
@@ -122,19 +122,19 @@ const ShaderDesc* ShaderRegistry::find(const std::string& name, ShaderKind kind,
       }
     }
   }
-  for (const ShaderDesc* d : static_)
+  for (const PluginDesc* d : static_)
     if (d->name == name && d->kind == kind) return d;
-  for (const ShaderDesc* d : builtin_)
+  for (const PluginDesc* d : builtin_)
     if (d->name == name && d->kind == kind) return d;
   return nullptr;
 }
 
-void ShaderRegistry::addStatic(const SpPluginInfo* info, const std::string& source) {
+void PluginRegistry::addStatic(const SpPluginInfo* info, const std::string& source) {
   std::lock_guard<std::mutex> lock(mu_);
   if (!info || info->abi_version != SPANGLE_ABI_VERSION)
     throw std::invalid_argument(source + ": not built for plugin ABI version " + std::to_string(SPANGLE_ABI_VERSION));
   for (int i = 0; i < info->ndescs; ++i) {
-    ShaderDesc d;
+    PluginDesc d;
     std::string err = descFromAbi(*info->descs[i], source, d);
     if (!err.empty()) throw std::invalid_argument(source + ": " + err);
     owned_.push_back(std::move(d));
@@ -142,7 +142,7 @@ void ShaderRegistry::addStatic(const SpPluginInfo* info, const std::string& sour
   }
 }
 
-std::string ShaderRegistry::searched(const std::string& name) const {
+std::string PluginRegistry::searched(const std::string& name) const {
   std::lock_guard<std::mutex> lock(mu_);
   std::string s;
   for (auto& d : dirs_) s += (fs::path(d) / (name + ".so")).string() + ", ";
@@ -150,20 +150,20 @@ std::string ShaderRegistry::searched(const std::string& name) const {
   return s + "the built-in standard library";
 }
 
-std::vector<const ShaderDesc*> ShaderRegistry::all(std::vector<std::string>* problems) const {
-  std::vector<const ShaderDesc*> out;
+std::vector<const PluginDesc*> PluginRegistry::all(std::vector<std::string>* problems) const {
+  std::vector<const PluginDesc*> out;
   std::lock_guard<std::mutex> lock(mu_);
   for (const std::string& dir : dirs_) {
     for (auto& f : pluginFiles(dir)) {
       try {
-        for (const ShaderDesc* d : load(f.string(), FileLoc{})) out.push_back(d);
+        for (const PluginDesc* d : load(f.string(), FileLoc{})) out.push_back(d);
       } catch (const SceneError& e) {
         if (problems) problems->push_back(e.message());
       }
     }
   }
-  for (const ShaderDesc* d : static_) out.push_back(d);
-  for (const ShaderDesc* d : builtin_) out.push_back(d);
+  for (const PluginDesc* d : static_) out.push_back(d);
+  for (const PluginDesc* d : builtin_) out.push_back(d);
   return out;
 }
 

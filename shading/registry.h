@@ -18,13 +18,13 @@ struct SpPluginInfo;
 
 namespace spangle {
 
-class ShaderRegistry {
+class PluginRegistry {
  public:
   /// The standard library only (no directories): for tests and tools.
-  static const ShaderRegistry& standard();
+  static const PluginRegistry& standard();
   /// The standard library plus plugins found in `dirs`, in order.
-  explicit ShaderRegistry(std::vector<std::string> dirs);
-  ShaderRegistry(const ShaderRegistry&) = delete;
+  explicit PluginRegistry(std::vector<std::string> dirs);
+  PluginRegistry(const PluginRegistry&) = delete;
 
   /// The search path for a user: `cli` (colon-separated lists allowed), then
   /// $SPANGLE_PLUGIN_PATH, then the install directory.
@@ -33,7 +33,7 @@ class ShaderRegistry {
   /// The shader or driver called `name` of `kind`, or null. Throws
   /// SceneError at `loc` if a plugin file for it exists but cannot be used
   /// (not loadable, no entry point, another ABI version, malformed).
-  const ShaderDesc* find(const std::string& name, ShaderKind kind, const FileLoc& loc = {}) const;
+  const PluginDesc* find(const std::string& name, PluginKind kind, const FileLoc& loc = {}) const;
   /// Adds the descriptors of a plugin linked into the program (an
   /// embedding application's own shaders; tests). Searched before the
   /// standard library, after the directories. Throws std::invalid_argument
@@ -48,18 +48,18 @@ class ShaderRegistry {
   /// Every descriptor available: plugins in the search path (each .so
   /// loaded) then the standard library. Unusable files are reported in
   /// `problems`.
-  std::vector<const ShaderDesc*> all(std::vector<std::string>* problems = nullptr) const;
+  std::vector<const PluginDesc*> all(std::vector<std::string>* problems = nullptr) const;
 
  private:
-  ShaderRegistry();
+  PluginRegistry();
   /// Loads (once) the plugin at `path`; returns its descriptors.
-  const std::vector<const ShaderDesc*>& load(const std::string& path, const FileLoc& loc) const;
+  const std::vector<const PluginDesc*>& load(const std::string& path, const FileLoc& loc) const;
 
   mutable std::vector<std::string> dirs_;
-  std::vector<const ShaderDesc*> builtin_, static_;
+  std::vector<const PluginDesc*> builtin_, static_;
   mutable std::mutex mu_;
-  mutable std::deque<ShaderDesc> owned_;
-  mutable std::map<std::string, std::vector<const ShaderDesc*>> loaded_;  // by file path
+  mutable std::deque<PluginDesc> owned_;
+  mutable std::map<std::string, std::vector<const PluginDesc*>> loaded_;  // by file path
 };
 
 }  // namespace spangle

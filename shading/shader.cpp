@@ -6,44 +6,44 @@
 
 namespace spangle {
 
-const char* kindName(ShaderKind k) {
+const char* kindName(PluginKind k) {
   switch (k) {
-    case ShaderKind::Surface: return "surface";
-    case ShaderKind::Displacement: return "displacement";
-    case ShaderKind::Light: return "light";
-    case ShaderKind::Display: return "display";
+    case PluginKind::Surface: return "surface";
+    case PluginKind::Displacement: return "displacement";
+    case PluginKind::Light: return "light";
+    case PluginKind::Display: return "display";
   }
   return "?";
 }
 
-int ShaderDesc::findParam(const std::string& n) const {
+int PluginDesc::findParam(const std::string& n) const {
   for (size_t i = 0; i < params.size(); ++i)
     if (params[i].name == n) return int(i);
   return -1;
 }
 
-std::string descFromAbi(const SpShaderDesc& in, const std::string& source, ShaderDesc& out) {
+std::string descFromAbi(const SpShaderDesc& in, const std::string& source, PluginDesc& out) {
   if (!in.name || !*in.name) return "a descriptor has no name";
-  out = ShaderDesc{};
+  out = PluginDesc{};
   out.name = in.name;
   out.description = in.description ? in.description : "";
   out.source = source;
   out.abi = &in;
   switch (in.kind) {
-    case SP_KIND_SURFACE: out.kind = ShaderKind::Surface; break;
-    case SP_KIND_DISPLACEMENT: out.kind = ShaderKind::Displacement; break;
-    case SP_KIND_LIGHT: out.kind = ShaderKind::Light; break;
-    case SP_KIND_DISPLAY: out.kind = ShaderKind::Display; break;
+    case SP_KIND_SURFACE: out.kind = PluginKind::Surface; break;
+    case SP_KIND_DISPLACEMENT: out.kind = PluginKind::Displacement; break;
+    case SP_KIND_LIGHT: out.kind = PluginKind::Light; break;
+    case SP_KIND_DISPLAY: out.kind = PluginKind::Display; break;
     default: return "\"" + out.name + "\" has an unknown kind " + std::to_string(in.kind);
   }
-  if (out.kind == ShaderKind::Display ? !in.display : !in.shade)
+  if (out.kind == PluginKind::Display ? !in.display : !in.shade)
     return "\"" + out.name + "\" has no entry point for its kind";
   if (in.nparams < 0 || in.nparams > 1024 || (in.nparams > 0 && !in.params))
     return "\"" + out.name + "\" has a bad parameter table";
   for (int i = 0; i < in.nparams; ++i) {
     const SpParamDecl& p = in.params[i];
     if (!p.name || !*p.name) return "\"" + out.name + "\" has a parameter without a name";
-    ShaderParamDecl d;
+    PluginParamDecl d;
     d.name = p.name;
     switch (p.type) {
       case SP_TYPE_FLOAT: d.type = PType::Float; break;
@@ -64,7 +64,7 @@ std::string descFromAbi(const SpShaderDesc& in, const std::string& source, Shade
   return "";
 }
 
-std::shared_ptr<ShaderInstance> bindShader(const ShaderDesc& desc, const ParamList& params,
+std::shared_ptr<ShaderInstance> bindShader(const PluginDesc& desc, const ParamList& params,
                                            const M44d& toCamera, const FileLoc& loc,
                                            Diagnostics& diag) {
   auto inst = std::make_shared<ShaderInstance>();
@@ -75,7 +75,7 @@ std::shared_ptr<ShaderInstance> bindShader(const ShaderDesc& desc, const ParamLi
   for (size_t i = 0; i < desc.params.size(); ++i) {
     std::vector<float> d = desc.params[i].def;
     // Default points and vectors are in shader space too.
-    const ShaderParamDecl& pd = desc.params[i];
+    const PluginParamDecl& pd = desc.params[i];
     if (d.size() == 3 && pd.type == PType::Point) {
       V3f x = xformPoint(toCamera, V3f(d[0], d[1], d[2]));
       d = {x.x, x.y, x.z};
@@ -94,7 +94,7 @@ std::shared_ptr<ShaderInstance> bindShader(const ShaderDesc& desc, const ParamLi
                     "\"; ignored");
       continue;
     }
-    const ShaderParamDecl& d = desc.params[size_t(idx)];
+    const PluginParamDecl& d = desc.params[size_t(idx)];
     if (d.output) {
       diag.warn("output parameter " + desc.name + "." + p.name, p.loc,
                 "\"" + p.name + "\" is an output of \"" + desc.name + "\"; the value given is ignored");

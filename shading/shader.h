@@ -19,10 +19,10 @@ namespace spangle {
 
 class Diagnostics;
 
-enum class ShaderKind { Surface, Displacement, Light, Display };
-const char* kindName(ShaderKind k);
+enum class PluginKind { Surface, Displacement, Light, Display };
+const char* kindName(PluginKind k);
 
-struct ShaderParamDecl {
+struct PluginParamDecl {
   std::string name;
   PType type = PType::Float;  ///< Float, Color, Point, Vector, Normal or String
   bool varying = false;       ///< may be bound per point to a primitive variable
@@ -32,22 +32,22 @@ struct ShaderParamDecl {
   int components() const { return type == PType::Float ? 1 : type == PType::String ? 0 : 3; }
 };
 
-struct ShaderDesc {
-  ShaderKind kind = ShaderKind::Surface;
+struct PluginDesc {
+  PluginKind kind = PluginKind::Surface;
   std::string name, description;
   std::string source;  ///< the plugin file, or "built-in"
-  std::vector<ShaderParamDecl> params;
+  std::vector<PluginParamDecl> params;
   const SpShaderDesc* abi = nullptr;
   int findParam(const std::string& n) const;
 };
 
 /// Converts an ABI descriptor; returns an error message if it is malformed.
-std::string descFromAbi(const SpShaderDesc& in, const std::string& source, ShaderDesc& out);
+std::string descFromAbi(const SpShaderDesc& in, const std::string& source, PluginDesc& out);
 
 /// A shader with its parameter values bound (RIB values over defaults),
 /// points/vectors/normals already in camera space. Immutable once built.
 struct ShaderInstance {
-  const ShaderDesc* desc = nullptr;
+  const PluginDesc* desc = nullptr;
   std::vector<std::vector<float>> values;  ///< per parameter
   std::vector<std::string> strings;        ///< per parameter (string params)
   FileLoc loc;
@@ -62,7 +62,7 @@ struct ShaderInstance {
 /// Binds a RIB parameter list to a shader: unknown or mistyped parameters are
 /// warnings with their location, and the default is used. `toCamera` is the
 /// shader space (current transform) to camera space.
-std::shared_ptr<ShaderInstance> bindShader(const ShaderDesc& desc, const ParamList& params,
+std::shared_ptr<ShaderInstance> bindShader(const PluginDesc& desc, const ParamList& params,
                                            const M44d& toCamera, const FileLoc& loc,
                                            Diagnostics& diag);
 

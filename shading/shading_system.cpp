@@ -46,7 +46,7 @@ void bindParams(const ShaderInstance& inst, const Grid& g, ShadingSystem::Scratc
   s.params.resize(decls.size());
   if (s.outputs.size() < decls.size()) s.outputs.resize(decls.size());
   for (size_t i = 0; i < decls.size(); ++i) {
-    const ShaderParamDecl& d = decls[i];
+    const PluginParamDecl& d = decls[i];
     SpParamValue& v = s.params[i];
     v = SpParamValue{nullptr, 0, nullptr};
     if (d.type == PType::String) {

@@ -3,7 +3,7 @@ include(GoogleTest)
 
 add_executable(spangle_tests
   test_rib.cpp test_image.cpp test_raster.cpp test_geometry.cpp test_cli.cpp test_fuzz.cpp test_shading.cpp test_plugins.cpp test_bench.cpp)
-target_link_libraries(spangle_tests PRIVATE spangle_core GTest::gtest_main)
+target_link_libraries(spangle_tests PRIVATE spangle_render spangle_bench GTest::gtest_main)
 target_compile_definitions(spangle_tests PRIVATE
   SPANGLE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   SPANGLE_SHARED_SCENES="${PROJECT_SOURCE_DIR}/../shared/scenes"
@@ -24,3 +24,8 @@ target_compile_definitions(spangle_tests PRIVATE SPANGLE_TEST_PLUGINS="${CMAKE_C
 
 add_test(NAME ExamplePlugin.OutOfTreeBuildLoadRender
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/example_plugin.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+
+# The folder layering, checked again as a test (the configure step already
+# refuses a back edge).
+add_test(NAME Layering.EveryIncludePointsDown
+         COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} -P ${PROJECT_SOURCE_DIR}/cmake/SpangleLayering.cmake)

@@ -62,7 +62,7 @@ TEST(Fuzz, ThousandCorruptedScenesNeverCrash) {
     std::string rib = corrupt(base, rng);
     Diagnostics diag;
     diag.setLevel(Diagnostics::Level::Quiet);
-    RiBuilder ri(diag, ShaderRegistry::standard(), [&](Scene& s) {
+    RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) {
       s.options.xres = std::min(s.options.xres, 48);
       s.options.yres = std::min(s.options.yres, 32);
       RenderSettings rs;

@@ -23,7 +23,7 @@ Captured capture(const std::string& rib) {
   Captured c;
   Diagnostics diag;
   diag.setLevel(Diagnostics::Level::Quiet);
-  RiBuilder ri(diag, ShaderRegistry::standard(), [&](Scene& s) {
+  RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) {
     c.scene = std::make_unique<Scene>();
     c.scene->options = s.options;
     c.scene->surfaces = std::move(s.surfaces);
@@ -208,30 +208,30 @@ TEST(Dicer, TilesPartitionTheLatticeAndRespectGridSize) {
   auto attrs = std::make_shared<Attributes>();
   for (auto& c : quadricCases()) {
     Quadric s(c.q, M44d().setTranslation(V3d(0, 0, 8)), attrs, false);
-    std::vector<Tile> tiles;
+    std::vector<GridDesc> grids;
     Stats st;
-    dicer.prepare(s, tiles, st);
-    ASSERT_FALSE(tiles.empty()) << s.typeName();
+    dicer.prepare(s, grids, st);
+    ASSERT_FALSE(grids.empty()) << s.typeName();
     long covered = 0;
-    for (const Tile& t : tiles) {
+    for (const GridDesc& t : grids) {
       EXPECT_LE(t.nu() * t.nv(), 64) << s.typeName();
       covered += long(t.nu()) * t.nv();
     }
-    EXPECT_EQ(covered, long(tiles[0].NU) * tiles[0].NV) << s.typeName();  // one piece, no gaps
+    EXPECT_EQ(covered, long(grids[0].NU) * grids[0].NV) << s.typeName();  // one piece, no gaps
     // Micropolygons are about ShadingRate (1 pixel) in size: check one grid.
     Grid g;
-    dicer.dice(tiles[0], g);
-    EXPECT_EQ(g.verts(), (tiles[0].nu() + 1) * (tiles[0].nv() + 1));
+    dicer.dice(grids[0], g);
+    EXPECT_EQ(g.verts(), (grids[0].nu() + 1) * (grids[0].nv() + 1));
     for (size_t k = 0; k < size_t(g.verts()); ++k) {
       EXPECT_TRUE(isFinite(g.N[k]));
       EXPECT_NEAR(g.N[k].length(), 1.f, 1e-4f) << s.typeName();
-      EXPECT_TRUE(tiles[0].raster.intersects(V2f(cam.toRaster(g.P[k]).x, cam.toRaster(g.P[k]).y)));
+      EXPECT_TRUE(grids[0].raster.intersects(V2f(cam.toRaster(g.P[k]).x, cam.toRaster(g.P[k]).y)));
     }
   }
 }
 
 TEST(Dicer, SharedTileEdgesHaveIdenticalVertices) {
-  // Neighbouring tiles of one piece must compute bit-identical boundary
+  // Neighbouring grids of one piece must compute bit-identical boundary
   // vertices: otherwise there are cracks.
   Options o;
   o.xres = o.yres = 512;
@@ -243,13 +243,13 @@ TEST(Dicer, SharedTileEdgesHaveIdenticalVertices) {
   q.kind = QuadricKind::Sphere;
   q.a[0] = 1, q.a[1] = -1, q.a[2] = 1, q.a[3] = 360;
   Quadric s(q, M44d().setTranslation(V3d(0.1, 0, 3)), std::make_shared<Attributes>(), false);
-  std::vector<Tile> tiles;
+  std::vector<GridDesc> grids;
   Stats st;
-  dicer.prepare(s, tiles, st);
-  ASSERT_GT(tiles.size(), 4u);
+  dicer.prepare(s, grids, st);
+  ASSERT_GT(grids.size(), 4u);
   std::map<std::pair<int, int>, V3f> seen;
   int shared = 0;
-  for (const Tile& t : tiles) {
+  for (const GridDesc& t : grids) {
     Grid g;
     dicer.dice(t, g);
     for (int j = 0; j <= g.nv; ++j)
@@ -283,20 +283,20 @@ TEST(Dicer, EyeSplitsAndCulling) {
   xf.setAxisAngle(V3d(1, 0, 0), radians(-90));  // disk in the y = -1 plane... lying flat
   xf *= M44d().setTranslation(V3d(0, -1, 0));
   Quadric s(q, xf, std::make_shared<Attributes>(), false);
-  std::vector<Tile> tiles;
+  std::vector<GridDesc> grids;
   Stats st;
-  dicer.prepare(s, tiles, st);
+  dicer.prepare(s, grids, st);
   EXPECT_GT(st.eye_splits, 0u);
   EXPECT_EQ(st.culled_split_limit, 0u);  // every piece ends diced or culled as invisible
   EXPECT_GT(st.culled_behind_eye + st.culled_frustum, 0u);
-  EXPECT_FALSE(tiles.empty());
-  for (const Tile& t : tiles) EXPECT_GT(t.zmin, 0.f);
-  // Behind the camera entirely: culled, no tiles.
+  EXPECT_FALSE(grids.empty());
+  for (const GridDesc& t : grids) EXPECT_GT(t.zmin, 0.f);
+  // Behind the camera entirely: culled, no grids.
   Quadric behind(q, M44d().setTranslation(V3d(0, 0, -5)), std::make_shared<Attributes>(), false);
-  tiles.clear();
+  grids.clear();
   Stats st2;
-  dicer.prepare(behind, tiles, st2);
-  EXPECT_TRUE(tiles.empty());
+  dicer.prepare(behind, grids, st2);
+  EXPECT_TRUE(grids.empty());
   EXPECT_GE(st2.culled_behind_eye, 1u);
   EXPECT_EQ(st2.culled_split_limit, 0u);
 }

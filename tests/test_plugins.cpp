@@ -2,7 +2,7 @@
 // the scene's plugin search path, displacement bounds, textures, and the
 // standard shaders against their formulas.
 
-#include "io/color.h"
+#include "shading/color.h"
 #include "shading/host.h"
 #include "test_util.h"
 
@@ -25,7 +25,7 @@ namespace {
 
 const std::string kPlugins = SPANGLE_TEST_PLUGINS;
 
-std::string errorOf(const ShaderRegistry& reg, const std::string& rib, RiPolicy policy = {}) {
+std::string errorOf(const PluginRegistry& reg, const std::string& rib, RiPolicy policy = {}) {
   Diagnostics diag;
   diag.setLevel(Diagnostics::Level::Quiet);
   RiBuilder ri(diag, reg, nullptr, policy);
@@ -40,12 +40,12 @@ std::string errorOf(const ShaderRegistry& reg, const std::string& rib, RiPolicy 
 }  // namespace
 
 TEST(PluginLoading, FindsPluginsInTheSearchPathBeforeBuiltins) {
-  ShaderRegistry reg({kPlugins});
-  const ShaderDesc* d = reg.find("testflat", ShaderKind::Surface);
+  PluginRegistry reg({kPlugins});
+  const PluginDesc* d = reg.find("testflat", PluginKind::Surface);
   ASSERT_NE(d, nullptr);
   EXPECT_EQ(d->source, kPlugins + "/testplugin.so");  // found by scanning: not named testflat.so
-  EXPECT_NE(reg.find("plastic", ShaderKind::Surface), nullptr);
-  EXPECT_EQ(reg.find("plastic", ShaderKind::Light), nullptr);
+  EXPECT_NE(reg.find("plastic", PluginKind::Surface), nullptr);
+  EXPECT_EQ(reg.find("plastic", PluginKind::Light), nullptr);
   // Rendering with it: the flat tint.
   Rendered r;
   Diagnostics diag;
@@ -60,7 +60,7 @@ TEST(PluginLoading, FindsPluginsInTheSearchPathBeforeBuiltins) {
 }
 
 TEST(PluginLoading, MissingShaderNamesEverythingSearchedAndTheRibLine) {
-  ShaderRegistry reg({kPlugins, "/nonexistent/dir"});
+  PluginRegistry reg({kPlugins, "/nonexistent/dir"});
   std::string e = errorOf(reg, "WorldBegin\nSurface \"nosuchshader\"\nWorldEnd\n");
   EXPECT_NE(e.find("p.rib:2:1"), std::string::npos) << e;
   EXPECT_NE(e.find(kPlugins + "/nosuchshader.so"), std::string::npos) << e;
@@ -73,7 +73,7 @@ TEST(PluginLoading, MissingShaderNamesEverythingSearchedAndTheRibLine) {
 }
 
 TEST(PluginLoading, AbiMismatchAndMissingEntryPointAreErrors) {
-  ShaderRegistry reg({kPlugins});
+  PluginRegistry reg({kPlugins});
   std::string e = errorOf(reg, "WorldBegin\nSurface \"badabi\"\nWorldEnd\n");
   EXPECT_NE(e.find("p.rib:2:1"), std::string::npos) << e;
   EXPECT_NE(e.find("badabi.so"), std::string::npos) << e;
@@ -91,10 +91,10 @@ TEST(PluginLoading, AbiMismatchAndMissingEntryPointAreErrors) {
 TEST(PluginLoading, SceneCannotAddPluginDirectoriesUnlessAllowed) {
   std::string rib = "Option \"searchpath\" \"shader\" \"" + kPlugins +
                     "\"\nWorldBegin\nSurface \"testflat\"\nWorldEnd\n";
-  ShaderRegistry denied(std::vector<std::string>{});
+  PluginRegistry denied(std::vector<std::string>{});
   std::string e = errorOf(denied, rib);
   EXPECT_NE(e.find("testflat"), std::string::npos) << e;  // not found: the path was ignored
-  ShaderRegistry allowed(std::vector<std::string>{});
+  PluginRegistry allowed(std::vector<std::string>{});
   RiPolicy allow;
   allow.allowScenePluginPaths = true;
   EXPECT_EQ(errorOf(allowed, rib, allow), "");
@@ -137,7 +137,7 @@ int probeShade(SpGlobals* g) {
 SPANGLE_SURFACE(probeDesc, "probe", "records its parameters", probeParams, probeShade)
 SPANGLE_PLUGIN_NAMED(probeQuery, "probe", &probeDesc)
 
-Rendered renderWith(const ShaderRegistry& reg, const std::string& rib, Diagnostics& diag) {
+Rendered renderWith(const PluginRegistry& reg, const std::string& rib, Diagnostics& diag) {
   Rendered r;
   RiBuilder ri(diag, reg, [&](Scene& s) {
     RenderSettings rs;
@@ -150,7 +150,7 @@ Rendered renderWith(const ShaderRegistry& reg, const std::string& rib, Diagnosti
 }  // namespace
 
 TEST(ParameterBinding, EveryTypeAndPrimitiveVariables) {
-  ShaderRegistry reg(std::vector<std::string>{});
+  PluginRegistry reg(std::vector<std::string>{});
   reg.addStatic(probeQuery(), "test");
   Diagnostics diag;
   diag.setLevel(Diagnostics::Level::Quiet);
@@ -288,7 +288,7 @@ TEST(Textures, SrgbTexturesAreLinearisedAndMissingOnesAreReported) {
   diag.setLevel(Diagnostics::Level::Quiet);
   ShadingHost host(ColorManager::fromFile(""), diag, ShadingHost::Settings{false, {}});
   Rendered m;
-  RiBuilder ri(diag, ShaderRegistry::standard(), [&](Scene& s) {
+  RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) {
     RenderSettings rs;
     rs.host = &host;
     m.result = renderFrame(s, rs, diag);
@@ -398,7 +398,7 @@ SPANGLE_PLUGIN_NAMED(aovQuery, "aov", &aovDesc)
 }  // namespace
 
 TEST(OutputVariables, ShaderOutputsAndStandardVariablesReachDisplays) {
-  ShaderRegistry reg(std::vector<std::string>{});
+  PluginRegistry reg(std::vector<std::string>{});
   reg.addStatic(aovQuery(), "test");
   Diagnostics diag;
   diag.setLevel(Diagnostics::Level::Quiet);

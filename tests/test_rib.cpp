@@ -23,7 +23,7 @@ struct Parsed {
 std::unique_ptr<Parsed> parse(const std::string& rib) {
   auto p = std::make_unique<Parsed>();
   p->diag.setLevel(Diagnostics::Level::Quiet);
-  RiBuilder ri(p->diag, ShaderRegistry::standard(), [&](Scene& s) {
+  RiBuilder ri(p->diag, PluginRegistry::standard(), [&](Scene& s) {
     auto copy = std::make_unique<Scene>();
     copy->options = s.options;
     copy->surfaces = std::move(s.surfaces);
@@ -213,10 +213,10 @@ TEST(RibParser, ReadArchiveRelativeToIncludingFile) {
   }
   Diagnostics diag;
   size_t n = 0;
-  RiBuilder ri(diag, ShaderRegistry::standard(), [&](Scene& s) { n = s.surfaces.size(); });
+  RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) { n = s.surfaces.size(); });
   RibParser(ri).parseFile((dir / "main.rib").string());
   EXPECT_EQ(n, 2u);
-  RiBuilder ri2(diag, ShaderRegistry::standard(), nullptr);
+  RiBuilder ri2(diag, PluginRegistry::standard(), nullptr);
   EXPECT_THROW(RibParser(ri2).parseFile((dir / "loop.rib").string()), SceneError);  // depth bound
   fs::remove_all(dir);
 }
@@ -233,7 +233,7 @@ TEST(RibParser, EverySharedSceneParsesWithoutCrash) {
     diag.setLevel(Diagnostics::Level::Quiet);
     RiPolicy lenient;
     lenient.missingShadersAreErrors = false;  // Aqsis shaders (dented, ...) are not ours
-    RiBuilder ri(diag, ShaderRegistry::standard(), nullptr, lenient);
+    RiBuilder ri(diag, PluginRegistry::standard(), nullptr, lenient);
     try {
       RibParser(ri).parseFile(e.path().string());
       ++ok;

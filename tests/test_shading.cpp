@@ -2,7 +2,7 @@
 // composited in depth order whatever the scene order, matte, and the OCIO
 // conversions of the shipped config.
 
-#include "io/color.h"
+#include "shading/color.h"
 #include "shading/host.h"
 #include "shading/shading_system.h"
 
@@ -35,7 +35,7 @@ SPANGLE_SURFACE0(nanDesc, "nanmaker", "makes NaNs", nanSurface)
 }  // namespace
 
 TEST(ShadingSystem, NonFiniteOutputsAreReplacedAndCounted) {
-  ShaderDesc desc;
+  PluginDesc desc;
   ASSERT_EQ(descFromAbi(nanDesc, "test", desc), "");
   Diagnostics diag;
   auto inst = bindShader(desc, ParamList{}, M44d(), FileLoc{}, diag);

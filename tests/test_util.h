@@ -1,8 +1,8 @@
 #pragma once
 // Helpers shared by the tests: render RIB text in-process.
 
-#include "core/render.h"
-#include "core/ri.h"
+#include "render/frame.h"
+#include "io/ri.h"
 #include "io/rib_parser.h"
 #include "shading/registry.h"
 
@@ -27,7 +27,7 @@ inline Rendered renderRib(const std::string& rib, int threads = 2, Diagnostics* 
   local.setLevel(Diagnostics::Level::Error);
   Diagnostics& d = diag ? *diag : local;
   Rendered out;
-  RiBuilder ri(d, ShaderRegistry::standard(), [&](Scene& s) {
+  RiBuilder ri(d, PluginRegistry::standard(), [&](Scene& s) {
     RenderSettings rs;
     rs.threads = threads;
     out.result = renderFrame(s, rs, d);

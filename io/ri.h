@@ -9,7 +9,7 @@
 #include "core/attributes.h"
 #include "core/error.h"
 #include "core/params.h"
-#include "core/scene.h"
+#include "io/scene.h"
 #include "dicing/quadrics.h"
 #include "shading/shader.h"
 
@@ -21,7 +21,7 @@
 
 namespace spangle {
 
-class ShaderRegistry;
+class PluginRegistry;
 
 /// What the user allows a scene to do and how strict to be.
 struct RiPolicy {
@@ -33,7 +33,7 @@ struct RiPolicy {
 class RiBuilder {
  public:
   using FrameCallback = std::function<void(Scene&)>;
-  RiBuilder(Diagnostics& diag, const ShaderRegistry& shaders, FrameCallback onFrame, RiPolicy policy = {});
+  RiBuilder(Diagnostics& diag, const PluginRegistry& shaders, FrameCallback onFrame, RiPolicy policy = {});
   ~RiBuilder();
 
   /// Location of the request being executed (for errors and warnings).
@@ -124,11 +124,11 @@ class RiBuilder {
   void requireWorld(const char* what);
   void requireOutsideWorld(const char* what);
 
-  const ShaderDesc* lookup(const std::string& name, ShaderKind kind, const char* what);
+  const PluginDesc* lookup(const std::string& name, PluginKind kind, const char* what);
   void searchPath(const Param& p);
 
   Diagnostics& diag_;
-  const ShaderRegistry& shaders_;
+  const PluginRegistry& shaders_;
   RiPolicy policy_;
   FrameCallback onFrame_;
   FileLoc loc_;

@@ -1,13 +1,13 @@
 #pragma once
 /// \file
-/// The frame driver: prepares tiles for every surface, sorts them into
+/// The frame driver: prepares grids for every surface, sorts them into
 /// buckets, and renders the buckets in parallel on a oneTBB pool. Each
 /// bucket owns its A-buffer; the image is bit-identical for any thread count
 /// and bucket order.
 
 #include "core/error.h"
 #include "core/hider.h"
-#include "core/scene.h"
+#include "io/scene.h"
 #include "core/stats.h"
 
 #include <functional>
@@ -23,13 +23,6 @@ struct RenderSettings {
   ShadingHost* host = nullptr;
   /// Called (from any thread, serialised) as buckets finish.
   std::function<void(int done, int total)> progress;
-};
-
-struct FrameResult {
-  FrameBuffer image;
-  Stats stats;
-  double seconds_prepare = 0, seconds_buckets = 0, seconds_total = 0;
-  int buckets = 0;
 };
 
 FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diagnostics& diag);

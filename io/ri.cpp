@@ -1,4 +1,4 @@
-#include "core/ri.h"
+#include "io/ri.h"
 
 #include "core/filter.h"
 #include "dicing/polygons.h"
@@ -26,7 +26,7 @@ double det3(const M44d& m) {
 
 }  // namespace
 
-RiBuilder::RiBuilder(Diagnostics& diag, const ShaderRegistry& shaders, FrameCallback onFrame, RiPolicy policy)
+RiBuilder::RiBuilder(Diagnostics& diag, const PluginRegistry& shaders, FrameCallback onFrame, RiPolicy policy)
     : diag_(diag), shaders_(shaders), policy_(policy), onFrame_(std::move(onFrame)) {
   cur_.attrs = std::make_shared<Attributes>();
   static const char* standard[][2] = {
@@ -309,7 +309,7 @@ void RiBuilder::WorldBegin() {
   stack_.push_back(cur_);
   stack_.back().barrier = true;
   ParamList none;
-  scene_->defaultSurface = bindShader(*shaders_.find("defaultsurface", ShaderKind::Surface), none, M44d(), loc_, diag_);
+  scene_->defaultSurface = bindShader(*shaders_.find("defaultsurface", PluginKind::Surface), none, M44d(), loc_, diag_);
 }
 
 void RiBuilder::WorldEnd() {
@@ -487,8 +487,8 @@ void RiBuilder::ReverseOrientation() { mutAttrs().orientationInside = !cur_.attr
 
 void RiBuilder::Matte(bool on) { mutAttrs().matte = on; }
 
-const ShaderDesc* RiBuilder::lookup(const std::string& name, ShaderKind kind, const char* fallback) {
-  const ShaderDesc* d = shaders_.find(name, kind, loc_);
+const PluginDesc* RiBuilder::lookup(const std::string& name, PluginKind kind, const char* fallback) {
+  const PluginDesc* d = shaders_.find(name, kind, loc_);
   if (d) return d;
   std::string msg = std::string(kindName(kind)) + " shader \"" + name + "\" not found (searched: " +
                     shaders_.searched(name) + ")";
@@ -499,7 +499,7 @@ const ShaderDesc* RiBuilder::lookup(const std::string& name, ShaderKind kind, co
 
 void RiBuilder::Surface(const std::string& name, const ParamList& params) {
   if (scene_) scene_->shadersNamed.insert("surface " + name);
-  const ShaderDesc* d = lookup(name, ShaderKind::Surface, "using defaultsurface");
+  const PluginDesc* d = lookup(name, PluginKind::Surface, "using defaultsurface");
   if (!d) {
     mutAttrs().surface = nullptr;
     return;
@@ -509,7 +509,7 @@ void RiBuilder::Surface(const std::string& name, const ParamList& params) {
 
 void RiBuilder::Displacement(const std::string& name, const ParamList& params) {
   if (scene_) scene_->shadersNamed.insert("displacement " + name);
-  const ShaderDesc* d = lookup(name, ShaderKind::Displacement, "no displacement");
+  const PluginDesc* d = lookup(name, PluginKind::Displacement, "no displacement");
   if (!d) {
     mutAttrs().displacement = nullptr;
     return;
@@ -519,7 +519,7 @@ void RiBuilder::Displacement(const std::string& name, const ParamList& params) {
 
 void RiBuilder::LightSource(const std::string& name, const std::string& handle, const ParamList& params) {
   if (scene_) scene_->shadersNamed.insert("light " + name);
-  const ShaderDesc* d = lookup(name, ShaderKind::Light, "the light is skipped");
+  const PluginDesc* d = lookup(name, PluginKind::Light, "the light is skipped");
   if (!d) return;
   auto inst = bindShader(*d, params, cur_.xform, loc_, diag_);
   lightHandles_[handle] = inst;

@@ -1,12 +1,10 @@
-#include "core/cli.h"
-
-#include "benchmarks/suite.h"
+#include "render/cli.h"
 
 #include "core/error.h"
 #include "core/filter.h"
-#include "core/render.h"
-#include "core/ri.h"
-#include "io/color.h"
+#include "render/frame.h"
+#include "io/ri.h"
+#include "shading/color.h"
 #include "io/frame_output.h"
 #include "io/rib_parser.h"
 #include "shading/host.h"
@@ -102,7 +100,7 @@ struct Progress {
 int validate(const RenderArgs& a) {
   Diagnostics quiet;
   quiet.setLevel(Diagnostics::Level::Quiet);
-  ShaderRegistry registry(ShaderRegistry::defaultSearchPath(a.pluginPath));
+  PluginRegistry registry(PluginRegistry::defaultSearchPath(a.pluginPath));
   RiBuilder ri(quiet, registry, nullptr, policyOf(a));
   RibParser(ri).parseFile(a.scene);
   return ri.framesDone();
@@ -113,7 +111,7 @@ int doRender(const RenderArgs& a) {
   if (a.quiet) diag.setLevel(Diagnostics::Level::Error);
   auto cm = ColorManager::fromEnvironment();
   const int frames = validate(a);
-  ShaderRegistry registry(ShaderRegistry::defaultSearchPath(a.pluginPath));
+  PluginRegistry registry(PluginRegistry::defaultSearchPath(a.pluginPath));
   ShadingHost::Settings hs;
   hs.missingTextureIsError = a.missingTextures != "warn";
   hs.textureDirs.push_back(fs::path(a.scene).parent_path().string());
@@ -174,7 +172,7 @@ int doInfo(const std::string& path, bool json, const std::vector<std::string>& p
   Diagnostics diag;
   diag.setLevel(Diagnostics::Level::Error);
   nlohmann::json frames = nlohmann::json::array();
-  ShaderRegistry registry(ShaderRegistry::defaultSearchPath(pluginPath));
+  PluginRegistry registry(PluginRegistry::defaultSearchPath(pluginPath));
   RiPolicy policy;
   policy.missingShadersAreErrors = false;  // info lists what a scene names, found or not
   RiBuilder ri(diag, registry, [&](Scene& s) {
@@ -219,24 +217,24 @@ int doInfo(const std::string& path, bool json, const std::vector<std::string>& p
   return kExitOk;
 }
 
-std::string typeStr(const ShaderParamDecl& p) {
+std::string typeStr(const PluginParamDecl& p) {
   std::string s = p.output ? "output " : "";
   s += p.varying ? "varying " : "uniform ";
   return s + typeName(p.type);
 }
 
-std::string defaultStr(const ShaderParamDecl& p) {
+std::string defaultStr(const PluginParamDecl& p) {
   if (p.type == PType::String) return "\"" + p.defString + "\"";
   if (p.def.size() == 1) return fmt::format("{:g}", p.def[0]);
   return fmt::format("[{:g} {:g} {:g}]", p.def[0], p.def[1], p.def[2]);
 }
 
 int doPlugins(const std::vector<std::string>& pluginPath, bool json) {
-  ShaderRegistry registry(ShaderRegistry::defaultSearchPath(pluginPath));
+  PluginRegistry registry(PluginRegistry::defaultSearchPath(pluginPath));
   std::vector<std::string> problems;
   auto all = registry.all(&problems);
   nlohmann::json j = nlohmann::json::array();
-  for (const ShaderDesc* d : all) {
+  for (const PluginDesc* d : all) {
     nlohmann::json params = nlohmann::json::array();
     for (auto& p : d->params)
       params.push_back({{"name", p.name}, {"type", typeStr(p)}, {"default", defaultStr(p)}});
@@ -251,7 +249,7 @@ int doPlugins(const std::vector<std::string>& pluginPath, bool json) {
     std::printf("search path:");
     for (auto& d : registry.directories()) std::printf(" %s", d.c_str());
     std::printf("\n\n");
-    for (const ShaderDesc* d : all) {
+    for (const PluginDesc* d : all) {
       std::printf("%-13s %-16s %s  [%s]\n", kindName(d->kind), d->name.c_str(), d->description.c_str(),
                   d->source.c_str());
       for (auto& p : d->params)
@@ -262,7 +260,14 @@ int doPlugins(const std::vector<std::string>& pluginPath, bool json) {
   return kExitOk;
 }
 
+std::vector<CliSubcommandFactory>& subcommandFactories() {
+  static std::vector<CliSubcommandFactory> f;
+  return f;
+}
+
 }  // namespace
+
+void registerCliSubcommand(CliSubcommandFactory f) { subcommandFactories().push_back(f); }
 
 int runCli(int argc, char** argv) {
   CLI::App app{"spangle: a REYES renderer for RIB scenes", "spangle"};
@@ -322,12 +327,8 @@ int runCli(int argc, char** argv) {
   plugins->add_option("--plugin-path", listPath, "Plugin directories searched first");
   plugins->add_flag("--json", listJson, "Print JSON");
 
-  bench::SuiteArgs ba;
-  auto* benchCmd = app.add_subcommand("bench", "Run the benchmark suite: speed against error, memory, threads");
-  benchCmd->add_flag("--quick", ba.quick, "CI-sized profile (a minute or two)");
-  benchCmd->add_option("--out", ba.out, "Output directory for report.json/csv/md and plots")->required();
-  benchCmd->add_option("--runs", ba.runs, "Runs per setting (default 1 quick, 3 full)")->check(CLI::Range(1, 20));
-  benchCmd->add_option("--scenes", ba.scenes, "Directory of the benchmark scenes");
+  std::vector<CliSubcommand> extra;
+  for (CliSubcommandFactory f : subcommandFactories()) extra.push_back(f(app));
 
   try {
     app.parse(argc, argv);
@@ -339,14 +340,8 @@ int runCli(int argc, char** argv) {
     if (*render) return doRender(ra);
     if (*info) return doInfo(infoScene, infoJson, infoPlugins);
     if (*plugins) return doPlugins(listPath, listJson);
-    if (*benchCmd) {
-      ba.spangle = fs::read_symlink("/proc/self/exe").string();
-      if (ba.scenes.empty()) {
-        fs::path installed = fs::path(ba.spangle).parent_path().parent_path() / "share/spangle/benchmarks/scenes";
-        ba.scenes = fs::is_directory(SPANGLE_BENCH_SCENES) ? SPANGLE_BENCH_SCENES : installed.string();
-      }
-      return bench::runSuite(ba);
-    }
+    for (auto& sub : extra)
+      if (sub.command && *sub.command) return sub.run();
   } catch (const SceneError& e) {
     std::fprintf(stderr, "%s\n", e.what());
     return kExitSceneError;

@@ -1,4 +1,4 @@
-#include "io/color.h"
+#include "shading/color.h"
 
 #include "core/error.h"
 #include "spangle_builtin_ocio.h"

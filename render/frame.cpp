@@ -1,8 +1,8 @@
-#include "core/render.h"
+#include "render/frame.h"
 
 #include "core/filter.h"
 #include "dicing/dicer.h"
-#include "io/color.h"
+#include "shading/color.h"
 #include "shading/host.h"
 #include "shading/shader.h"
 #include "shading/shading_system.h"
@@ -77,10 +77,10 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, size_t(threads));
   tbb::task_arena arena(threads);
 
-  // 1. Bound, cull, split and tile every surface (in parallel, merged in
-  //    surface order so the tile order is deterministic).
+  // 1. Bound, cull, split and cut into grids every surface (in parallel, merged in
+  //    surface order so the grid order is deterministic).
   const size_t nsurf = scene.surfaces.size();
-  std::vector<std::vector<Tile>> perSurface(nsurf);
+  std::vector<std::vector<GridDesc>> perSurface(nsurf);
   std::vector<Stats> perSurfaceStats(nsurf);
   arena.execute([&] {
     tbb::parallel_for(tbb::blocked_range<size_t>(0, nsurf, 16), [&](const tbb::blocked_range<size_t>& r) {
@@ -88,21 +88,21 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
         dicer.prepare(*scene.surfaces[i], perSurface[i], perSurfaceStats[i], &diag);
     });
   });
-  std::vector<Tile> tiles;
+  std::vector<GridDesc> grids;
   for (size_t i = 0; i < nsurf; ++i) {
     res.stats.merge(perSurfaceStats[i]);
-    tiles.insert(tiles.end(), perSurface[i].begin(), perSurface[i].end());
-    std::vector<Tile>().swap(perSurface[i]);
+    grids.insert(grids.end(), perSurface[i].begin(), perSurface[i].end());
+    std::vector<GridDesc>().swap(perSurface[i]);
   }
 
-  // 2. Bucket lists: each tile goes to every bucket whose samples it may touch.
+  // 2. Bucket lists: each grid goes to every bucket whose samples it may touch.
   const int bs = std::max(opts.limits.bucketSize, 1);
   const int cw = cam.cropX1 - cam.cropX0, ch = cam.cropY1 - cam.cropY0;
   const int nbx = cw > 0 ? (cw + bs - 1) / bs : 0, nby = ch > 0 ? (ch + bs - 1) / bs : 0;
   const int nbuckets = nbx * nby;
   std::vector<std::vector<uint32_t>> lists(size_t(std::max(nbuckets, 0)));
-  for (size_t t = 0; t < tiles.size(); ++t) {
-    const Box2f& rb = tiles[t].raster;
+  for (size_t t = 0; t < grids.size(); ++t) {
+    const Box2f& rb = grids[t].raster;
     // Bucket b's samples span pixels [x0 - mx, x1 + mx).
     int bx0 = int(std::floor((rb.min.x - float(cam.cropX0) - float(mx)) / float(bs)));
     int bx1 = int(std::floor((rb.max.x - float(cam.cropX0) + float(mx)) / float(bs)));
@@ -116,7 +116,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   res.seconds_prepare = since(t0);
   res.buckets = nbuckets;
 
-  // 3. Buckets in parallel. Each bucket dices, shades and hides its tiles
+  // 3. Buckets in parallel. Each bucket dices, shades and hides its grids
   //    front to back, culling those behind its opaque samples.
   const auto t1 = Clock::now();
   tbb::enumerable_thread_specific<std::unique_ptr<Worker>> workers;
@@ -139,10 +139,10 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
         auto& list = lists[size_t(b)];
         w.order = list;
         std::stable_sort(w.order.begin(), w.order.end(),
-                         [&](uint32_t a, uint32_t c) { return tiles[a].zmin < tiles[c].zmin; });
+                         [&](uint32_t a, uint32_t c) { return grids[a].zmin < grids[c].zmin; });
         size_t peakGrid = 0;
         for (uint32_t ti : w.order) {
-          const Tile& t = tiles[ti];
+          const GridDesc& t = grids[ti];
           if (t.raster.max.x < sr.min.x || t.raster.min.x > sr.max.x || t.raster.max.y < sr.min.y ||
               t.raster.min.y > sr.max.y)
             continue;

@@ -1,3 +1,3 @@
-#include "core/cli.h"
+#include "render/cli.h"
 
 int main(int argc, char** argv) { return spangle::runCli(argc, argv); }

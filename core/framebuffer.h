@@ -1,0 +1,29 @@
+#pragma once
+/// \file
+/// A rendered frame: its pixels (colour, alpha, depth, output variables) and
+/// what it cost (counters, stage times). The frame driver fills it; the
+/// output side writes it.
+
+#include "core/stats.h"
+
+#include <vector>
+
+namespace spangle {
+
+struct FrameBuffer {
+  int width = 0, height = 0;
+  std::vector<float> rgba;  ///< premultiplied, scene-linear
+  std::vector<float> z;     ///< nearest opaque camera depth, +inf where empty
+  /// Output variables (Options::aovs), filtered like colour: comps floats
+  /// per pixel each. Values come from the nearest opaque surface.
+  std::vector<std::vector<float>> aov;
+};
+
+struct FrameResult {
+  FrameBuffer image;
+  Stats stats;
+  double seconds_prepare = 0, seconds_buckets = 0, seconds_total = 0;
+  int buckets = 0;
+};
+
+}  // namespace spangle
