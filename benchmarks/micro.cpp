@@ -82,7 +82,7 @@ void Dice(benchmark::State& state) {
   for (auto _ : state) {
     const GridDesc& t = w.grids[i++ % w.grids.size()];
     w.dicer->dice(t, g);
-    mps += t.nu() * t.nv();
+    mps += t.nu * t.nv;
     benchmark::DoNotOptimize(g.P.data());
   }
   state.counters["micropolygons/s"] = benchmark::Counter(double(mps), benchmark::Counter::kIsRate);
@@ -104,7 +104,7 @@ void Rasterize(benchmark::State& state) {
   h.begin(x0, y0, x0 + 32, y0 + 32);  // once: after the first pass the depth test fails, the edge tests remain
   for (auto _ : state) h.hide(g, true, st);
   state.counters["micropolygons/s"] =
-      benchmark::Counter(double(state.iterations()) * t.nu() * t.nv(), benchmark::Counter::kIsRate);
+      benchmark::Counter(double(state.iterations()) * t.nu * t.nv, benchmark::Counter::kIsRate);
   state.counters["samples tested/s"] = benchmark::Counter(double(st.samples_tested), benchmark::Counter::kIsRate);
 }
 BENCHMARK(Rasterize)->Arg(1)->Arg(2)->Arg(4)->Arg(8);

@@ -138,21 +138,6 @@ bool hitPatch(const BilinearPatch& b, const V3d& o, const V3d& d, std::vector<Hi
   return true;
 }
 
-bool hitTrimmed(const TrimmedPolygon& p, const V3d& o, const V3d& d, std::vector<Hit>& hits) {
-  V3f org, e1, e2;
-  float x0, y0, w, h;
-  p.plane(org, e1, e2, x0, y0, w, h);
-  V3d n = V3d(e1).cross(V3d(e2));
-  double den = n.dot(d);
-  if (std::abs(den) < 1e-18) return true;
-  double t = n.dot(V3d(org) - o) / den;
-  if (t <= 1e-9) return true;
-  V3d P = o + d * t - V3d(org);
-  float u = float((P.dot(V3d(e1)) - x0) / w), v = float((P.dot(V3d(e2)) - y0) / h);
-  if (p.inside(u, v)) hits.push_back(Hit{float(t), u, v, &p});
-  return true;
-}
-
 }  // namespace
 
 ReferenceResult renderReference(const Scene& scene, int spp, int threads, Diagnostics& diag) {
@@ -252,8 +237,6 @@ ReferenceResult renderReference(const Scene& scene, int spp, int threads, Diagno
                 (void)before;
               } else if (auto* b = dynamic_cast<const BilinearPatch*>(s)) {
                 ok = hitPatch(*b, o, d, L.hits, w);
-              } else if (auto* t = dynamic_cast<const TrimmedPolygon*>(s)) {
-                ok = hitTrimmed(*t, o, d, L.hits);
               } else {
                 ok = false;
                 w = s->typeName();

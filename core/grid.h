@@ -11,15 +11,6 @@
 
 namespace spangle {
 
-/// Optional per-sample trimming of a grid: a sample is kept only if its
-/// interpolated (u, v) is inside (used by concave and holed polygons,
-/// even-odd rule). Implementations must be thread-safe (const).
-class Trim {
- public:
-  virtual ~Trim() = default;
-  virtual bool inside(float u, float v) const = 0;
-};
-
 /// A primitive variable carried to the shaders (bound to shader parameters
 /// of the same name): `comps` floats per vertex.
 struct GridVar {
@@ -38,7 +29,6 @@ struct Grid {
   std::vector<std::vector<float>> aov;  ///< output variables a display asked for, per vertex
   int nvars = 0;
   float du = 0.f, dv = 0.f;  ///< parametric step between vertices
-  const Trim* trim = nullptr;
   /// Front-facing micropolygons have positive raster area when false.
   bool flipFacing = false;
   bool twoSided = true;

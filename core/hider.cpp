@@ -61,6 +61,7 @@ void BucketHider::begin(int x0, int y0, int x1, int y1) {
   sx_.resize(n);
   sy_.resize(n);
   z_.assign(n, kInf);
+  occ_.assign(n, kInf);
   col_.assign(n, C3f(0.f));
   alpha_.assign(n, 0.f);
   head_.clear();
@@ -95,7 +96,7 @@ float BucketHider::maxOpaqueDepth() {
   if (uncovered_ > 0) return std::numeric_limits<float>::infinity();
   if (maxZDirty_ && (storesSinceScan_ >= z_.size() / 8 || maxZ_ == 0.f)) {
     float m = 0.f;
-    for (float z : z_) m = std::max(m, z);
+    for (float z : occ_) m = std::max(m, z);
     maxZ_ = m;
     maxZDirty_ = false;
     storesSinceScan_ = 0;
@@ -104,7 +105,7 @@ float BucketHider::maxOpaqueDepth() {
 }
 
 size_t BucketHider::bytes() const {
-  return sx_.capacity() * 8 + z_.capacity() * 4 + col_.capacity() * sizeof(C3f) + alpha_.capacity() * 4 +
+  return sx_.capacity() * 8 + z_.capacity() * 4 + occ_.capacity() * 4 + col_.capacity() * sizeof(C3f) + alpha_.capacity() * 4 +
          head_.capacity() * 4 + frags_.capacity() * sizeof(Frag) + fx_.capacity() * sizeof(FxVert) +
          rz_.capacity() * 4 + resolved_.capacity() * sizeof(C3f) + resolvedA_.capacity() * 4;
 }
@@ -140,29 +141,36 @@ void BucketHider::hide(const Grid& g, bool smooth, Stats& st) {
   const size_t n = size_t(g.verts());
   fx_.resize(n);
   rz_.resize(n);
+  bad_.resize(n);
+  // Raster positions beyond +-2^20 pixels (far outside any guard band) would
+  // overflow the exact edge functions: such vertices are not projected.
   constexpr float lim = float(1 << 20);
+  const bool perspective = cam_.perspective();
+  bool anyBad = false;
   for (size_t k = 0; k < n; ++k) {
     const V3f& P = g.P[k];
-    V3f r = (cam_.perspective() && P.z <= 0.f) ? V3f(0.f, 0.f, P.z) : cam_.toRaster(P);
-    float x = std::clamp(std::isfinite(r.x) ? r.x : 0.f, -lim, lim);
-    float y = std::clamp(std::isfinite(r.y) ? r.y : 0.f, -lim, lim);
-    fx_[k] = FxVert{{int64_t(std::llround(double(x) * kSub)), int64_t(std::llround(double(y) * kSub))}};
-    rz_[k] = P.z;
+    bool bad = !isFinite(P) || (perspective && !(P.z > 0.f));
+    V3f r = bad ? V3f(0.f) : cam_.toRaster(P);
+    if (!bad && !(std::abs(r.x) <= lim && std::abs(r.y) <= lim)) bad = true;
+    bad_[k] = bad;
+    anyBad |= bad;
+    fx_[k] = bad ? FxVert{{0, 0}} : FxVert{{int64_t(std::llround(double(r.x) * kSub)), int64_t(std::llround(double(r.y) * kSub))}};
+    rz_[k] = bad ? 0.f : perspective ? 1.f / P.z : P.z;
   }
-  const bool perspective = cam_.perspective();
   const int64_t rX0 = int64_t(rx0_) * kSub, rX1 = int64_t(rx0_ + rw_) * kSub;
   const int64_t rY0 = int64_t(ry0_) * kSub, rY1 = int64_t(ry0_ + rh_) * kSub;
   for (int j = 0; j < g.nv; ++j)
     for (int i = 0; i < g.nu; ++i) {
       int a = g.idx(i, j), b = g.idx(i + 1, j), c = g.idx(i + 1, j + 1), d = g.idx(i, j + 1);
+      if (anyBad && (bad_[size_t(a)] || bad_[size_t(b)] || bad_[size_t(c)] || bad_[size_t(d)])) {
+        ++st.culled_micropolygons;  // cannot be projected (the dicer keeps grids in front of the eye)
+        continue;
+      }
       // Most micropolygons of a grid that straddles the bucket lie outside it.
       const int64_t *pa = fx_[size_t(a)].p, *pb = fx_[size_t(b)].p, *pc = fx_[size_t(c)].p, *pd = fx_[size_t(d)].p;
       if (std::max({pa[0], pb[0], pc[0], pd[0]}) < rX0 || std::min({pa[0], pb[0], pc[0], pd[0]}) >= rX1 ||
           std::max({pa[1], pb[1], pc[1], pd[1]}) < rY0 || std::min({pa[1], pb[1], pc[1], pd[1]}) >= rY1)
         continue;
-      if (perspective && (g.P[size_t(a)].z <= 0.f || g.P[size_t(b)].z <= 0.f || g.P[size_t(c)].z <= 0.f ||
-                          g.P[size_t(d)].z <= 0.f))
-        continue;  // behind the eye: never projected (pieces are eye-split before this)
       C3f fc, fo;
       if (!smooth) {
         fc = (g.Ci[size_t(a)] + g.Ci[size_t(b)] + g.Ci[size_t(c)] + g.Ci[size_t(d)]) * 0.25f;
@@ -210,7 +218,8 @@ void BucketHider::triangle(const Grid& g, int ia, int ib, int ic, const C3f* fla
     slope[e] = p[1] != q[1] ? double(q[0] - p[0]) / double(q[1] - p[1]) : 0.0;
   }
   // Counters in registers, added to the stats once.
-  uint64_t tested = 0, hit = 0, trimmed = 0;
+  uint64_t tested = 0, hit = 0;
+  const bool perspective = cam_.perspective();
 
   int py0 = int(std::max(minY, rY0) >> kSubBits), py1 = int(std::min(maxY, rY1 - 1) >> kSubBits);
   for (int py = py0; py <= py1; ++py) {
@@ -255,16 +264,9 @@ void BucketHider::triangle(const Grid& g, int ia, int ib, int ic, const C3f* fla
           int64_t w2 = edge(A, B, X, Y);
           if (w2 < 0 || (w2 == 0 && !ownC)) continue;
           float l0 = float(double(w0) * invArea), l1 = float(double(w1) * invArea), l2 = 1.f - l0 - l1;
-          float z = za * l0 + zb * l1 + zc * l2;
+          float zi = za * l0 + zb * l1 + zc * l2;  // 1/z (perspective) or z: linear in screen space
+          float z = perspective ? 1.f / zi : zi;
           if (!(z >= nearZ && z <= farZ)) continue;
-          if (g.trim) {
-            float u = g.u[size_t(ia)] * l0 + g.u[size_t(ib)] * l1 + g.u[size_t(ic)] * l2;
-            float v = g.v[size_t(ia)] * l0 + g.v[size_t(ib)] * l1 + g.v[size_t(ic)] * l2;
-            if (!g.trim->inside(u, v)) {
-              ++trimmed;
-              continue;
-            }
-          }
           ++hit;
           bool won;
           if (flatC) {
@@ -290,22 +292,23 @@ void BucketHider::triangle(const Grid& g, int ia, int ib, int ic, const C3f* fla
   }
   st.samples_tested += tested;
   st.samples_hit += hit;
-  st.samples_trimmed += trimmed;
 }
 
 bool BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, Stats& st) {
-  float& zs = z_[size_t(s)];
-  if (!(z < zs)) return false;
-  if (std::min({o.x, o.y, o.z}) >= 0.9999f && !opts_.limits.forceFragmentLists) {
-    if (zs == kInf) --uncovered_;
+  float& occ = occ_[size_t(s)];
+  if (!(z < occ)) return false;  // behind what already hides the sample
+  const Limits& lim = opts_.limits;
+  const float thr = lim.opacityThreshold;
+  if (std::min({o.x, o.y, o.z}) >= thr && !lim.forceFragmentLists) {
+    if (occ == kInf) --uncovered_;
     ++storesSinceScan_;
-    zs = z;
+    z_[size_t(s)] = z;
+    occ = z;
     col_[size_t(s)] = c;
     alpha_[size_t(s)] = matte ? 0.f : 1.f;
     maxZDirty_ = true;
     return true;
   }
-  if (matte && !opts_.limits.forceFragmentLists) return false;  // a transparent matte hides nothing
   if (head_.empty()) head_.assign(z_.size(), -1);
   // Insert sorted by depth (stable: after equal depths), bounded length.
   // Links are indices: frags_ may reallocate below.
@@ -316,21 +319,31 @@ bool BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, 
     cur = frags_[size_t(cur)].next;
     ++len;
   }
-  if (len >= opts_.limits.maxFragments) {
+  if (len >= lim.maxFragments) {
     ++st.fragments_dropped;
     return false;
   }
-  frags_.push_back(Frag{z, c, o, cur});
+  frags_.push_back(Frag{z, c, o, cur, matte});
   const int32_t added = int32_t(frags_.size() - 1);
   if (prev < 0) head_[size_t(s)] = added;
   else frags_[size_t(prev)].next = added;
   ++st.fragments;
-  // Drop the farthest fragment if the list grew past its bound.
+  // Where the accumulated opacity reaches the threshold the sample is opaque:
+  // end the list there. Past the length bound, drop the farthest.
+  C3f acc(0.f);
   int count = 0;
-  for (int32_t f = head_[size_t(s)], last = -1; f >= 0; last = f, f = frags_[size_t(f)].next) {
-    if (++count > opts_.limits.maxFragments) {
-      frags_[size_t(last)].next = -1;
-      ++st.fragments_dropped;
+  for (int32_t f = head_[size_t(s)]; f >= 0; f = frags_[size_t(f)].next) {
+    Frag& fr = frags_[size_t(f)];
+    acc += (C3f(1.f) - acc) * fr.o;
+    if (++count >= lim.maxFragments || std::min({acc.x, acc.y, acc.z}) >= thr) {
+      if (fr.next >= 0 && count >= lim.maxFragments && std::min({acc.x, acc.y, acc.z}) < thr) ++st.fragments_dropped;
+      fr.next = -1;
+      if (std::min({acc.x, acc.y, acc.z}) >= thr && fr.z < occ) {
+        if (occ == kInf) --uncovered_;
+        ++storesSinceScan_;
+        occ = fr.z;
+        maxZDirty_ = true;
+      }
       break;
     }
   }
@@ -343,22 +356,25 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
   resolvedA_.resize(n);
   const float thr = opts_.limits.opacityThreshold;
   for (size_t s = 0; s < n; ++s) {
-    C3f c(0.f), o(0.f);
+    // Front to back: colour and alpha through the transmittance T; a matte
+    // fragment attenuates what lies behind it and adds neither.
+    C3f c(0.f), a(0.f), T(1.f);
     if (!head_.empty()) {
       for (int32_t f = head_[s]; f >= 0; f = frags_[size_t(f)].next) {
         const Frag& fr = frags_[size_t(f)];
         if (!(fr.z < z_[s])) break;
-        c += (C3f(1.f) - o) * fr.c;
-        o += (C3f(1.f) - o) * fr.o;
-        if (std::min({o.x, o.y, o.z}) >= thr) break;
+        c += T * fr.c;
+        if (!fr.matte) a += T * fr.o;
+        T *= C3f(1.f) - fr.o;
+        if (std::max({T.x, T.y, T.z}) <= 1.f - thr) break;
       }
     }
-    if (z_[s] < kInf && std::min({o.x, o.y, o.z}) < thr) {
-      c += (C3f(1.f) - o) * col_[s];
-      o += (C3f(1.f) - o) * alpha_[s];
+    if (z_[s] < kInf && std::max({T.x, T.y, T.z}) > 1.f - thr) {
+      c += T * col_[s];
+      a += T * alpha_[s];
     }
     resolved_[s] = c;
-    resolvedA_[s] = (o.x + o.y + o.z) * (1.f / 3.f);
+    resolvedA_[s] = (a.x + a.y + a.z) * (1.f / 3.f);
   }
   // Pixel filter over the samples around each pixel centre.
   for (int py = by0_; py < by1_; ++py)

@@ -11,11 +11,19 @@
 /// integer edge test with a top-left tie rule, so micropolygons that share an
 /// edge cover every sample exactly once (DESIGN: Watertight).
 ///
-/// Opaque fragments go to a per-sample z-buffer (the fast path: no lists);
-/// transparent ones to per-sample fragment lists, sorted by depth, allocated
-/// only when a transparent fragment arrives (DESIGN: model only what the
-/// scene needs). Resolve composites lists front to back over the opaque
-/// sample.
+/// Depth is interpolated as 1/z under perspective (what is linear in screen
+/// space), z under orthographic projection. Micropolygons with a vertex that
+/// cannot be projected (behind the eye, outside the fixed-point range, not
+/// finite) are skipped and counted, never clamped.
+///
+/// Fragments whose opacity reaches Option "limits" "othreshold" go to a
+/// per-sample z-buffer (the fast path: no lists); others to per-sample
+/// fragment lists, sorted by depth, allocated only when such a fragment
+/// arrives (DESIGN: model only what the scene needs). A list whose
+/// accumulated opacity reaches the threshold makes its sample opaque at that
+/// depth: what lies behind is hidden and culled. Resolve composites lists
+/// front to back over the opaque sample; matte fragments hold out what is
+/// behind them by their opacity and add neither colour nor alpha.
 
 #include "core/filter.h"
 #include "core/framebuffer.h"
@@ -63,12 +71,16 @@ class BucketHider {
   int fragmentCount(int s) const;
   /// Nearest opaque depth at sample s (+inf if none).
   float sampleDepth(int s) const { return z_[size_t(s)]; }
+  /// Depth from which sample s is hidden: its opaque depth, or where its
+  /// fragments' accumulated opacity reaches the threshold (+inf if neither).
+  float occlusionDepth(int s) const { return occ_[size_t(s)]; }
 
  private:
   struct Frag {
     float z;
     C3f c, o;
     int32_t next;
+    bool matte;
   };
   struct FxVert {
     int64_t p[2];  // fixed-point raster x, y
@@ -85,8 +97,9 @@ class BucketHider {
   int rx0_ = 0, ry0_ = 0, rw_ = 0, rh_ = 0;    // sample region pixels
   std::vector<int32_t> sx_, sy_;              // fixed-point sample positions
   std::vector<float> z_;
+  std::vector<float> occ_;
   std::vector<C3f> col_;
-  std::vector<float> alpha_;
+  std::vector<float> alpha_;  // 1, or 0 for an opaque matte
   std::vector<int32_t> head_;  // transparent lists, empty until needed
   std::vector<Frag> frags_;
   float maxZ_ = 0;
@@ -95,6 +108,7 @@ class BucketHider {
   size_t storesSinceScan_ = 0;  // opaque depth writes since maxZ_ was computed
   // Per-grid scratch: fixed-point raster vertices and depths.
   std::vector<FxVert> fx_;
+  std::vector<char> bad_;  // vertex cannot be projected
   std::vector<float> rz_;
   std::vector<C3f> resolved_;
   int aovComps_ = 0;               // floats per sample for output variables

@@ -16,6 +16,7 @@ namespace spangle {
 using V2f = Imath::V2f;
 using V3f = Imath::V3f;
 using V3d = Imath::V3d;
+using V2d = Imath::V2d;
 using M44d = Imath::M44d;
 using M44f = Imath::M44f;
 using Box2f = Imath::Box2f;
@@ -38,8 +39,20 @@ inline V3f xformVector(const M44d& m, const V3f& v) {
   m.multDirMatrix(V3d(v.x, v.y, v.z), q);
   return V3f(float(q.x), float(q.y), float(q.z));
 }
+/// Point transform in double (RIB numbers stay double until camera space).
+inline V3d xformPointD(const M44d& m, const V3d& p) {
+  V3d q;
+  m.multVecMatrix(p, q);
+  return q;
+}
+inline V3d xformVectorD(const M44d& m, const V3d& v) {
+  V3d q;
+  m.multDirMatrix(v, q);
+  return q;
+}
+inline V3f toFloat(const V3d& p) { return V3f(float(p.x), float(p.y), float(p.z)); }
 /// Normal transform: by the inverse transpose, given the inverse.
-inline V3f xformNormal(const M44d& inverse, const V3f& n) {
+inline V3f xformNormal(const M44d& inverse, const V3d& n) {
   const M44d& m = inverse;
   double x = m[0][0] * n.x + m[0][1] * n.y + m[0][2] * n.z;
   double y = m[1][0] * n.x + m[1][1] * n.y + m[1][2] * n.z;

@@ -44,9 +44,9 @@ struct Display {
 struct Limits {
   int gridSize = 256;         ///< micropolygons per grid, at most
   int bucketSize = 32;        ///< pixels per bucket side (32 measured faster than 16, same image)
-  int eyeSplits = 10;         ///< split depth for pieces crossing the eye plane
-  int maxSplitDepth = 24;     ///< split depth of any piece
-  int maxDiceRate = 1 << 14;  ///< micropolygons along one parametric direction
+  int eyeSplits = 10;         ///< splits of a piece because it crosses the eye plane (each cuts the straddle up to 8x)
+  int maxSplitDepth = 96;     ///< split depth of any piece, both directions (parameters are double)
+  int maxPieces = 1 << 20;    ///< pieces one surface may be split into
   int maxFragments = 64;      ///< transparent fragments kept per sample
   float opacityThreshold = 0.996f;
   /// Every fragment goes through the per-sample lists, opaque ones too: the
@@ -109,6 +109,9 @@ class Camera {
   float right() const { return right_; }
   float bottom() const { return bottom_; }
   float top() const { return top_; }
+  /// Raster pixels per camera-space unit at depth 1 (perspective) or at any
+  /// depth (orthographic), horizontally.
+  float pixelsPerUnit() const { return persp_ ? sxScale_ * invTan_ : sxScale_; }
   /// True if the camera-space box cannot touch the raster rectangle
   /// [rx0,rx1] x [ry0,ry1] (expanded by nothing) between the clip planes.
   /// Robust for boxes that cross the eye plane.

@@ -12,22 +12,23 @@ namespace spangle {
 // name, description
 #define SPANGLE_COUNTERS(X)                                                        \
   X(primitives, "surfaces read")                                                   \
-  X(pieces, "pieces after eye and guard-band splits")                              \
+  X(pieces, "pieces diced into grids")                              \
   X(splits, "splits made")                                                         \
   X(eye_splits, "splits of pieces crossing the eye plane")                         \
   X(culled_frustum, "pieces or grids outside the view")                            \
   X(culled_behind_eye, "pieces behind the eye or near plane")                      \
   X(culled_split_limit, "pieces dropped at the split-depth limit")                 \
+  X(culled_piece_limit, "pieces dropped because their surface reached the piece limit") \
+  X(culled_eye_split_limit, "pieces crossing the eye plane dropped at the eye-split limit") \
+  X(culled_micropolygons, "micropolygons behind the eye or outside the raster range")    \
   X(culled_occlusion, "grids behind opaque samples of a bucket")                   \
   X(culled_backface_grids, "grids facing away (Sides 1)")                          \
   X(culled_backface_micropolygons, "micropolygons facing away (Sides 1)")          \
-  X(dice_rate_clamped, "pieces whose dice rate hit the limit")                     \
   X(grids, "grids diced and shaded")                                               \
   X(micropolygons, "micropolygons diced")                                          \
   X(shaded_points, "grid vertices shaded")                                         \
   X(samples_tested, "sample-in-micropolygon tests")                                \
   X(samples_hit, "samples covered")                                                \
-  X(samples_trimmed, "samples removed by polygon trimming")                        \
   X(fragments, "transparent fragments stored")                                     \
   X(fragments_dropped, "fragments dropped at the per-sample list limit")           \
   X(nan_replaced, "non-finite shader outputs replaced")                            \

@@ -2,17 +2,93 @@
 
 #include "core/error.h"
 
+#include <cmath>
+
 namespace spangle {
 
-Dicer::Dicer(const Camera& cam, const Options& opts, const Box2f& region)
-    : cam_(cam), opts_(opts), region_(region) {
-  eyeEps_ = std::max(cam.nearClip() * 0.5f, 1e-7f);
-  // Pieces whose raster bound reaches further than this beyond the screen are
-  // split before rating, so off-screen parts neither cost nor overflow.
-  guard_ = 2.f * float(std::max(cam.xres(), cam.yres())) + 256.f;
+namespace {
+
+constexpr int kSamples = 8;  // segments an edge is measured with
+constexpr double kFlatness = 1.0 / 128;  // pixels a micropolygon edge may depart from the surface
+constexpr double kAspect = 1;  // raster elongation a curved surface's micropolygons may have
+
+bool isDomainCorner(const ParamPoint& p) {
+  return p.side < 0 && (p.u == 0.0 || p.u == 1.0) && (p.v == 0.0 || p.v == 1.0);
 }
 
-static Box3f grow(Box3f b, float d) {
+bool onSide(const ParamPoint& p, int s) {
+  if (p.side == s) return true;
+  if (!isDomainCorner(p)) return false;
+  switch (s) {
+    case 0: return p.v == 0.0;
+    case 1: return p.u == 1.0;
+    case 2: return p.v == 1.0;
+    default: return p.u == 0.0;
+  }
+}
+
+/// The canonical parameter of a point that lies on side s.
+double sideT(const Surface& surf, const ParamPoint& p, int s) {
+  if (p.side == s) return p.t;
+  double x = (s == 0 || s == 2) ? p.u : p.v;  // a domain corner: 0 or 1, exact
+  return surf.sideReversed(s) ? 1.0 - x : x;
+}
+
+int commonSide(const ParamPoint& a, const ParamPoint& b) {
+  for (int s = 0; s < 4; ++s)
+    if (onSide(a, s) && onSide(b, s)) return s;
+  return -1;
+}
+
+/// The canonical order of an edge's endpoints: by t along a side, else by
+/// (u, v). Both pieces sharing the edge see the same order.
+bool canonicalSwap(const Surface& surf, const ParamPoint& a, const ParamPoint& b) {
+  int s = commonSide(a, b);
+  if (s >= 0) return sideT(surf, b, s) < sideT(surf, a, s);
+  return b.u < a.u || (b.u == a.u && b.v < a.v);
+}
+
+/// The point at fraction f in (0,1) from a to b (canonical order).
+ParamPoint lerpPoint(const Surface& surf, const ParamPoint& a, const ParamPoint& b, double f) {
+  ParamPoint p;
+  int s = commonSide(a, b);
+  if (s >= 0) {
+    double ta = sideT(surf, a, s), tb = sideT(surf, b, s);
+    p.side = int8_t(s);
+    p.t = ta + (tb - ta) * f;
+    surf.sideParam(s, p.t, p.u, p.v);
+  } else {
+    p.u = a.u + (b.u - a.u) * f;
+    p.v = a.v + (b.v - a.v) * f;
+  }
+  return p;
+}
+
+/// Vertex k of n of the edge from a to b (canonical order).
+ParamPoint edgeVertex(const Surface& surf, const ParamPoint& a, const ParamPoint& b, int k, int n) {
+  if (k <= 0) return a;
+  if (k >= n) return b;
+  return lerpPoint(surf, a, b, double(k) / double(n));
+}
+
+ParamPoint runVertex(const Surface& surf, const EdgeRun& r, int j) {
+  return edgeVertex(surf, r.a, r.b, r.k1 >= r.k0 ? r.k0 + j : r.k0 - j, r.n);
+}
+
+/// The camera-space point of a parameter: points on a side come from the
+/// side's canonical evaluation.
+V3f pointAt(const Surface& surf, const ParamPoint& p) {
+  if (p.side >= 0) return surf.sidePoint(p.side, p.t);
+  if (isDomainCorner(p)) {
+    int s = p.v == 0.0 ? 0 : 2;
+    return surf.sidePoint(s, sideT(surf, p, s));
+  }
+  V3f P, du, dv;
+  surf.eval(p.u, p.v, P, du, dv);
+  return P;
+}
+
+Box3f grow(Box3f b, float d) {
   if (d > 0.f) {
     b.min -= V3f(d);
     b.max += V3f(d);
@@ -20,44 +96,175 @@ static Box3f grow(Box3f b, float d) {
   return b;
 }
 
-bool Dicer::rate(const Surface& s, const Piece& p, int& NU, int& NV) const {
-  constexpr int K = 8;
-  V3f r[K + 1][K + 1];
-  for (int j = 0; j <= K; ++j)
-    for (int i = 0; i <= K; ++i) {
-      V3f P, du, dv;
-      s.eval(lattice(p.u0, p.u1, i, K), lattice(p.v0, p.v1, j, K), P, du, dv);
-      r[j][i] = cam_.toRaster(P);
-    }
-  float lu = 0.f, lv = 0.f;
-  for (int j = 0; j <= K; ++j) {
-    float a = 0.f, b = 0.f;
-    for (int i = 0; i < K; ++i) {
-      V3f d1 = r[j][i + 1] - r[j][i], d2 = r[i + 1][j] - r[i][j];
-      a += std::sqrt(d1.x * d1.x + d1.y * d1.y);
-      b += std::sqrt(d2.x * d2.x + d2.y * d2.y);
-    }
-    lu = std::max(lu, a);
-    lv = std::max(lv, b);
+}  // namespace
+
+/// What is known of one edge of a piece.
+struct Dicer::Edge {
+  bool known = false;
+  bool uniform = false;
+  EdgeRun run;            // uniform edges
+  bool eye = false;       // some point is nearer than zEye (or not finite)
+  bool crossing = false;  // the endpoints lie on either side of zCut
+  float zA = 0, zB = 0;   // depths of the endpoints, canonical order
+  double length = 0;      // camera-space length of the polyline
+  bool degenerate = false;  // uniform, and shorter than 1e-4 pixel: a pole or collapsed side
+  /// May be cut: at its middle vertex, or anywhere if it is degenerate.
+  bool cuttable() const { return !uniform || run.rate() >= 2 || degenerate; }
+};
+
+struct Dicer::Piece {
+  ParamPoint c[4];  // 00 10 01 11
+  Edge e[4];        // 0: c0-c1, 1: c1-c3, 2: c2-c3, 3: c0-c2
+  int depth = 0, eyeDepth = 0;
+};
+
+namespace {
+constexpr int kEnds[4][2] = {{0, 1}, {1, 3}, {2, 3}, {0, 2}};
+}
+
+Dicer::Dicer(const Camera& cam, const Options& opts, const Box2f& region)
+    : cam_(cam), opts_(opts), region_(region) {
+  zEye_ = std::max(cam.nearClip() * 0.5f, 1e-9f);
+  zCut_ = std::max(cam.nearClip() * 0.75f, 1.5e-9f);
+  // Pieces whose edges reach further than this beyond the region are cut, so
+  // grids stay in a range the hider's fixed point represents exactly.
+  guard_ = 2.f * float(std::max(cam.xres(), cam.yres())) + 256.f;
+  maxRate_ = std::max(1, int(std::sqrt(double(std::max(opts.limits.gridSize, 1)))));
+}
+
+Dicer::Edge Dicer::measure(const Surface& s, const ParamPoint& a0, const ParamPoint& b0, float side) const {
+  const bool swap = canonicalSwap(s, a0, b0);
+  const ParamPoint& a = swap ? b0 : a0;
+  const ParamPoint& b = swap ? a0 : b0;
+  Edge e;
+  e.known = true;
+  V3f P[kSamples + 1];
+  for (int k = 0; k <= kSamples; ++k) P[k] = pointAt(s, edgeVertex(s, a, b, k, kSamples));
+  bool cut = false;
+  for (int k = 0; k <= kSamples; ++k) {
+    if (!isFinite(P[k])) e.eye = true;
+    else if (cam_.perspective() && P[k].z < zEye_) e.eye = true;
+    if (k) e.length += double((P[k] - P[k - 1]).length());
   }
-  float side = std::sqrt(std::max(s.attributes().shadingRate, 1e-4f));
-  float fu = std::ceil(lu / side), fv = std::ceil(lv / side);
-  const float cap = float(opts_.limits.maxDiceRate);
-  bool clamped = !(fu <= cap) || !(fv <= cap);
-  NU = int(std::clamp(std::isfinite(fu) ? fu : cap, 1.f, cap));
-  NV = int(std::clamp(std::isfinite(fv) ? fv : cap, 1.f, cap));
-  return !clamped;
+  if (!std::isfinite(e.length)) e.length = 1e30;
+  if (e.eye) {
+    e.crossing = isFinite(P[0]) && isFinite(P[kSamples]) && ((P[0].z < zCut_) != (P[kSamples].z < zCut_));
+    e.zA = P[0].z, e.zB = P[kSamples].z;
+    return e;
+  }
+  // A curved surface's micropolygons stay within kAspect:1 in raster space:
+  // each segment counts at least its camera-space length at its depth over
+  // kAspect. Near a silhouette, where raster lengths vanish, the normal
+  // still turns; flat surfaces (a ground plane at a grazing angle) do not
+  // need it.
+  double iso = 0;
+  if (!s.planar()) {
+    const double ppu = cam_.pixelsPerUnit();
+    for (int k = 1; k <= kSamples; ++k) {
+      double zm = cam_.perspective() ? 0.5 * (double(P[k].z) + P[k - 1].z) : 1.0;
+      iso = std::max(iso, double((P[k] - P[k - 1]).length()) * ppu / std::max(zm, 1e-30) / kAspect);
+    }
+  }
+  double L = 0, maxSeg = iso;
+  V2f prev;
+  V2f R[kSamples + 1];
+  for (int k = 0; k <= kSamples; ++k) {
+    V3f r = cam_.toRaster(P[k]);
+    R[k] = V2f(r.x, r.y);
+    if (r.x < region_.min.x - guard_ || r.x > region_.max.x + guard_ || r.y < region_.min.y - guard_ ||
+        r.y > region_.max.y + guard_)
+      cut = true;
+    V2f q(r.x, r.y);
+    if (k) {
+      double seg = double((q - prev).length());
+      L += seg;
+      maxSeg = std::max(maxSeg, seg);
+    }
+    prev = q;
+  }
+  // The rate keeps the largest micropolygon along the edge within the size
+  // ShadingRate asks for (not just the average: smooth shading's error grows
+  // with the square of the size, and foreshortened edges vary).
+  double T = std::max(1.0, std::ceil(maxSeg * kSamples / double(side)));
+  // Flat enough in raster space: point k departs from the segment between
+  // its neighbours by d = |P''| h^2 / 2 (h = 1/8 of the edge), and a chord of
+  // T segments from the curve by |P''| / (8 T^2) = 16 d / T^2; keep that
+  // under kFlatness. The distance is to the segment, not its line: a
+  // silhouette folds back along one line (the extreme lies between
+  // samples), while a straight edge seen at a grazing angle (a ground plane)
+  // only spaces its points unevenly along its line and needs nothing more.
+  double d = 0;
+  for (int k = 1; k < kSamples; ++k) {
+    V2f ab = R[k + 1] - R[k - 1], ap = R[k] - R[k - 1];
+    float l2 = ab.length2();
+    float f = l2 > 0.f ? std::clamp(ab.dot(ap) / l2, 0.f, 1.f) : 0.f;
+    d = std::max(d, double((ap - ab * f).length()));
+  }
+  T = std::max(T, std::ceil(std::sqrt(16.0 * d / kFlatness)));
+  if (!(T <= double(maxRate_))) cut = true;
+  // Strongly foreshortened along its length: cut, so micropolygons keep
+  // about the same size from one end to the other.
+  if (T >= 4 && maxSeg * kSamples > 2.0 * L) cut = true;
+  if (cut) return e;
+  e.uniform = true;
+  e.degenerate = L < 1e-4;
+  e.run.a = a;
+  e.run.b = b;
+  e.run.n = int(T);
+  e.run.k0 = swap ? e.run.n : 0;
+  e.run.k1 = swap ? 0 : e.run.n;
+  return e;
+}
+
+ParamPoint Dicer::cutPoint(const Surface& s, const Edge& e, const ParamPoint& a0, const ParamPoint& b0) const {
+  if (e.uniform && e.degenerate) {
+    // Degenerate (every point the same): any cut is consistent.
+    const bool swap = canonicalSwap(s, a0, b0);
+    return lerpPoint(s, swap ? b0 : a0, swap ? a0 : b0, 0.5);
+  }
+  if (e.uniform) {
+    // The middle vertex of the run (counted in the ancestor's canonical
+    // direction): both halves keep the ancestor's vertices. A run of one
+    // segment is cut at its first vertex: one half is a single point.
+    int lo = std::min(e.run.k0, e.run.k1);
+    return edgeVertex(s, e.run.a, e.run.b, lo + e.run.rate() / 2, e.run.n);
+  }
+  const bool swap = canonicalSwap(s, a0, b0);
+  const ParamPoint& a = swap ? b0 : a0;
+  const ParamPoint& b = swap ? a0 : b0;
+  if (!e.crossing) return lerpPoint(s, a, b, 0.5);
+  // Towards where the edge crosses z = zCut (from its endpoints' depths, so
+  // from the edge alone), within [1/8, 7/8] so pieces keep their shape: the
+  // part that straddles the eye plane shrinks eightfold a split, not twofold.
+  double f = (double(zCut_) - e.zA) / (double(e.zB) - e.zA);
+  return lerpPoint(s, a, b, std::clamp(std::isfinite(f) ? f : 0.5, 0.125, 0.875));
 }
 
 void Dicer::prepare(const Surface& s, std::vector<GridDesc>& grids, Stats& st, Diagnostics* diag) const {
   ++st.primitives;
   const float db = s.attributes().displacementBound;
   const Limits& lim = opts_.limits;
-  std::vector<Piece> stack{{0.f, 1.f, 0.f, 1.f, 0, 0}};
+  const float side = std::sqrt(std::max(s.attributes().shadingRate, 1e-4f));
+  std::vector<Piece> stack(1);
+  Piece& root = stack[0];
+  root.c[0].u = 0, root.c[0].v = 0;
+  root.c[1].u = 1, root.c[1].v = 0;
+  root.c[2].u = 0, root.c[2].v = 1;
+  root.c[3].u = 1, root.c[3].v = 1;
+  size_t made = 1;  // pieces of this surface so far (bounded: Limits::maxPieces)
   while (!stack.empty()) {
     Piece p = stack.back();
     stack.pop_back();
-    Box3f b = grow(s.bound(p.u0, p.u1, p.v0, p.v1), db);
+    double u0 = std::min({p.c[0].u, p.c[1].u, p.c[2].u, p.c[3].u});
+    double u1 = std::max({p.c[0].u, p.c[1].u, p.c[2].u, p.c[3].u});
+    double v0 = std::min({p.c[0].v, p.c[1].v, p.c[2].v, p.c[3].v});
+    double v1 = std::max({p.c[0].v, p.c[1].v, p.c[2].v, p.c[3].v});
+    // Rectangles (in the parameter domain) have the surface's own bound;
+    // pieces cut diagonally are sampled, or thin ones would keep the bound
+    // of their whole bounding rectangle.
+    const bool rect = p.c[0].u == p.c[2].u && p.c[1].u == p.c[3].u && p.c[0].v == p.c[1].v && p.c[2].v == p.c[3].v;
+    const double qu[4] = {p.c[0].u, p.c[1].u, p.c[2].u, p.c[3].u}, qv[4] = {p.c[0].v, p.c[1].v, p.c[2].v, p.c[3].v};
+    Box3f b = grow(rect ? s.bound(u0, u1, v0, v1) : s.boundQuad(qu, qv), db);
     if (!isFinite(b.min) || !isFinite(b.max)) {
       ++st.culled_frustum;
       if (diag)
@@ -73,161 +280,167 @@ void Dicer::prepare(const Surface& s, std::vector<GridDesc>& grids, Stats& st, D
       ++st.culled_frustum;
       continue;
     }
-    // Split along the parametric direction that is longer in camera space.
-    auto split = [&](bool eye) {
-      // Arc lengths through the middle (polylines, so closed curves such as a
-      // full circle do not look short).
-      float um = 0.5f * (p.u0 + p.u1), vm = 0.5f * (p.v0 + p.v1);
-      float lu = 0.f, lv = 0.f;
-      V3f pu, pv, d0, d1;
-      for (int k = 0; k <= 4; ++k) {
-        V3f qu, qv;
-        s.eval(lattice(p.u0, p.u1, k, 4), vm, qu, d0, d1);
-        s.eval(um, lattice(p.v0, p.v1, k, 4), qv, d0, d1);
-        if (k) lu += (qu - pu).length(), lv += (qv - pv).length();
-        pu = qu, pv = qv;
-      }
-      bool alongU = lu >= lv;
-      Piece a = p, c = p;
-      a.depth = c.depth = p.depth + 1;
-      if (eye) a.eyeDepth = c.eyeDepth = p.eyeDepth + 1;
-      if (alongU) a.u1 = c.u0 = um;
-      else a.v1 = c.v0 = vm;
-      stack.push_back(c);
-      stack.push_back(a);
-      ++st.splits;
-      if (eye) ++st.eye_splits;
-    };
-    if (cam_.perspective() && b.min.z <= eyeEps_) {
-      if (p.eyeDepth >= lim.eyeSplits || p.depth >= lim.maxSplitDepth) {
-        ++st.culled_split_limit;
-        if (diag)
-          diag->warn("eye split limit", std::string("a ") + s.typeName() +
-                                            " crossing the eye plane reached the eye-split limit (" +
-                                            std::to_string(lim.eyeSplits) + "); a piece of it was culled");
-        continue;
-      }
-      split(true);
-      continue;
+    for (int e = 0; e < 4; ++e)
+      if (!p.e[e].known) p.e[e] = measure(s, p.c[kEnds[e][0]], p.c[kEnds[e][1]], side);
+    const bool straddles = cam_.perspective() && b.min.z < zEye_;
+    // Which pair of opposite edges to cut: 0 cuts edges 0 and 2 (across u),
+    // 1 cuts edges 1 and 3 (across v); -1: none must be cut.
+    auto needs = [&](int e) { return !p.e[e].uniform; };
+    auto crossingPair = [&](int e0, int e1) { return p.e[e0].crossing || p.e[e1].crossing; };
+    auto pairLength = [&](int e0, int e1) { return p.e[e0].length + p.e[e1].length; };
+    const bool cu = needs(0) || needs(2), cv = needs(1) || needs(3);
+    int dir = -1;
+    int midU = 0, midV = 0;  // interior rates (along u at mid v, along v at mid u)
+    if (cu && cv) {
+      if (crossingPair(0, 2) != crossingPair(1, 3)) dir = crossingPair(0, 2) ? 0 : 1;
+      else dir = pairLength(0, 2) >= pairLength(1, 3) ? 0 : 1;
+    } else if (cu) {
+      dir = 0;
+    } else if (cv) {
+      dir = 1;
+    } else {
+      // Every edge is uniform. The interior may still be too long (a sphere
+      // whose edges are its poles and seam) or the bound may reach behind the
+      // eye (curvature): measure the midlines, which only this piece sees.
+      auto mid = [&](int e) {
+        ParamPoint q;
+        q.u = 0.5 * (p.c[kEnds[e][0]].u + p.c[kEnds[e][1]].u);
+        q.v = 0.5 * (p.c[kEnds[e][0]].v + p.c[kEnds[e][1]].v);
+        return q;
+      };
+      Edge mu = measure(s, mid(3), mid(1), side), mv = measure(s, mid(0), mid(2), side);
+      midU = mu.uniform ? mu.run.rate() : maxRate_ + 1;
+      midV = mv.uniform ? mv.run.rate() : maxRate_ + 1;
+      const bool wantU = midU > maxRate_ || (straddles && std::max(p.e[0].run.rate(), p.e[2].run.rate()) >= 2);
+      const bool wantV = midV > maxRate_ || (straddles && std::max(p.e[1].run.rate(), p.e[3].run.rate()) >= 2);
+      const bool okU = p.e[0].cuttable() && p.e[2].cuttable(), okV = p.e[1].cuttable() && p.e[3].cuttable();
+      if (wantU && okU && (!(wantV && okV) || midU >= midV)) dir = 0;
+      else if (wantV && okV) dir = 1;
     }
-    // Raster bound of the box (all corners are in front of the eye).
-    Box2f rb;
-    for (int c = 0; c < 8; ++c) {
-      V3f q((c & 1) ? b.max.x : b.min.x, (c & 2) ? b.max.y : b.min.y, (c & 4) ? b.max.z : b.min.z);
-      V3f r = cam_.toRaster(q);
-      rb.extendBy(V2f(r.x, r.y));
-    }
-    bool beyondGuard = rb.min.x < region_.min.x - guard_ || rb.max.x > region_.max.x + guard_ ||
-                       rb.min.y < region_.min.y - guard_ || rb.max.y > region_.max.y + guard_;
-    if (beyondGuard && p.depth < lim.maxSplitDepth) {
-      split(false);
-      continue;
-    }
-    int NU, NV;
-    bool ok = rate(s, p, NU, NV);
-    if (!ok && p.depth < lim.maxSplitDepth) {
-      split(false);
-      continue;
-    }
-    if (!ok) {
-      ++st.dice_rate_clamped;
-      if (diag)
-        diag->warn("dice rate clamped", std::string("a ") + s.typeName() + " needs more than " +
-                                            std::to_string(lim.maxDiceRate) +
-                                            " micropolygons along a direction at the split-depth limit; clamped");
-    }
-    int edgeRate[4] = {0, 0, 0, 0};
-    if (s.stitchEdges() && p.u0 == 0.f && p.u1 == 1.f && p.v0 == 0.f && p.v1 == 1.f) {
-      // Each edge's rate from its own raster length: the same for both
-      // faces that share it. The lattice is at least as fine, so snapping
-      // its boundary onto the edge's points reaches every one of them.
-      float side = std::sqrt(std::max(s.attributes().shadingRate, 1e-4f));
-      for (int e = 0; e < 4; ++e) {
-        V3f a, b;
-        s.edgeEnds(e, a, b);
-        V3f ra = cam_.toRaster(a), rb = cam_.toRaster(b);
-        float len = std::sqrt((ra.x - rb.x) * (ra.x - rb.x) + (ra.y - rb.y) * (ra.y - rb.y));
-        float k = std::ceil(len / side);
-        edgeRate[e] = int(std::clamp(std::isfinite(k) ? k : 1.f, 1.f, float(lim.maxDiceRate)));
-      }
-      NU = std::max({NU, edgeRate[0], edgeRate[2]});
-      NV = std::max({NV, edgeRate[1], edgeRate[3]});
-    }
-    ++st.pieces;
-    cut(s, p, NU, NV, edgeRate, grids, st);
-  }
-}
-
-V3f Dicer::latticePoint(const GridDesc& t, int i, int j, V3f* dPdu, V3f* dPdv) {
-  V3f P, du, dv;
-  t.surf->eval(lattice(t.u0, t.u1, i, t.NU), lattice(t.v0, t.v1, j, t.NV), P, du, dv);
-  if (dPdu) *dPdu = du, *dPdv = dv;
-  // Snap: lattice index i of N onto edge point round(i * k / N).
-  auto snap = [](int i, int N, int k) { return int((int64_t(2) * i * k + N) / (int64_t(2) * N)); };
-  if (j == 0 && t.edgeRate[0]) return t.surf->edgePoint(0, snap(i, t.NU, t.edgeRate[0]), t.edgeRate[0]);
-  if (j == t.NV && t.edgeRate[2]) return t.surf->edgePoint(2, snap(i, t.NU, t.edgeRate[2]), t.edgeRate[2]);
-  if (i == 0 && t.edgeRate[3]) return t.surf->edgePoint(3, snap(j, t.NV, t.edgeRate[3]), t.edgeRate[3]);
-  if (i == t.NU && t.edgeRate[1]) return t.surf->edgePoint(1, snap(j, t.NV, t.edgeRate[1]), t.edgeRate[1]);
-  return P;
-}
-
-void Dicer::cut(const Surface& s, const Piece& p, int NU, int NV, const int* edgeRate, std::vector<GridDesc>& grids,
-                 Stats& st) const {
-  const int gs = std::max(opts_.limits.gridSize, 1);
-  int side = std::max(1, int(std::sqrt(double(gs))));
-  int tu = std::min(NU, side);
-  int tv = std::min(NV, std::max(1, gs / tu));
-  const float db = s.attributes().displacementBound;
-  std::vector<V3f> P;
-  for (int j0 = 0; j0 < NV; j0 += tv)
-    for (int i0 = 0; i0 < NU; i0 += tu) {
-      GridDesc t;
-      t.surf = &s;
-      t.u0 = p.u0, t.u1 = p.u1, t.v0 = p.v0, t.v1 = p.v1;
-      t.NU = NU, t.NV = NV;
-      for (int e = 0; e < 4; ++e) t.edgeRate[e] = edgeRate[e];
-      t.i0 = i0, t.i1 = std::min(i0 + tu, NU);
-      t.j0 = j0, t.j1 = std::min(j0 + tv, NV);
-      Box3f b;
-      for (int j = t.j0; j <= t.j1; ++j)
-        for (int i = t.i0; i <= t.i1; ++i) b.extendBy(latticePoint(t, i, j));
-      b = grow(b, db);
-      if (b.max.z < cam_.nearClip() || b.min.z > cam_.farClip() ||
-          cam_.boxOutside(b, region_.min.x, region_.min.y, region_.max.x, region_.max.y)) {
-        ++st.culled_frustum;
-        continue;
-      }
-      float zlo = std::max(b.min.z, eyeEps_);
+    if (dir < 0) {
+      // A grid: every edge uniform. Lattice: the larger of opposite rates.
+      GridDesc g;
+      g.surf = &s;
+      for (int k = 0; k < 4; ++k) g.c[k] = p.c[k], g.edge[k] = p.e[k].run;
+      g.nu = std::min(maxRate_, std::max({1, p.e[0].run.rate(), p.e[2].run.rate(), midU}));
+      g.nv = std::min(maxRate_, std::max({1, p.e[1].run.rate(), p.e[3].run.rate(), midV}));
+      float zlo = std::max(b.min.z, zEye_);
       Box2f rb;
-      for (int c = 0; c < 8; ++c) {
-        V3f q((c & 1) ? b.max.x : b.min.x, (c & 2) ? b.max.y : b.min.y, (c & 4) ? b.max.z : zlo);
-        V3f r = cam_.toRaster(q);
-        rb.extendBy(V2f(r.x, r.y));
+      if (cam_.perspective() && b.min.z < zEye_) {
+        rb = Box2f(region_.min - V2f(guard_), region_.max + V2f(guard_));
+      } else {
+        for (int c = 0; c < 8; ++c) {
+          V3f q((c & 1) ? b.max.x : b.min.x, (c & 2) ? b.max.y : b.min.y, (c & 4) ? b.max.z : zlo);
+          V3f r = cam_.toRaster(q);
+          rb.extendBy(V2f(r.x, r.y));
+        }
       }
-      t.raster = rb;
-      t.zmin = b.min.z;
-      t.zmax = b.max.z;
-      grids.push_back(t);
+      g.raster = rb;
+      g.zmin = b.min.z;
+      g.zmax = b.max.z;
+      ++st.pieces;
+      grids.push_back(g);
+      continue;
     }
+    const int ea = dir == 0 ? 0 : 3, eb = dir == 0 ? 2 : 1;  // the two edges cut (ea: 0 or 3, eb: 2 or 1)
+    const bool eyeCut = p.e[ea].eye || p.e[eb].eye || (straddles && !cu && !cv && midU <= maxRate_ && midV <= maxRate_);
+    if (made + 2 > size_t(lim.maxPieces)) {
+      ++st.culled_piece_limit;
+      continue;
+    }
+    if (p.depth >= lim.maxSplitDepth || (eyeCut && p.eyeDepth >= lim.eyeSplits)) {
+      if (eyeCut) ++st.culled_eye_split_limit;
+      else ++st.culled_split_limit;
+      continue;
+    }
+    // Cut points and the halves of each cut edge.
+    Piece c0 = p, c1 = p;  // c0: the low side (u or v), c1: the high side
+    c0.depth = c1.depth = p.depth + 1;
+    if (eyeCut) c0.eyeDepth = c1.eyeDepth = p.eyeDepth + 1;
+    ParamPoint m[2];
+    Edge half[2][2];
+    const int cutEdges[2] = {ea, eb};
+    for (int k = 0; k < 2; ++k) {
+      const int e = cutEdges[k];
+      const ParamPoint &a = p.c[kEnds[e][0]], &bb = p.c[kEnds[e][1]];
+      m[k] = cutPoint(s, p.e[e], a, bb);
+      if (p.e[e].uniform && !p.e[e].degenerate) {
+        const EdgeRun& r = p.e[e].run;
+        int lo = std::min(r.k0, r.k1), mid = lo + r.rate() / 2;
+        half[k][0] = half[k][1] = p.e[e];
+        half[k][0].run.k1 = mid;  // from the edge's first corner to the cut
+        half[k][1].run.k0 = mid;  // from the cut to its second corner
+        for (Edge& h : half[k]) h.length = r.rate() ? p.e[e].length * h.run.rate() / r.rate() : 0.0;
+      } else {
+        half[k][0] = half[k][1] = Edge{};  // measured when the child is visited
+      }
+    }
+    // The new edge through both cut points, shared by both children.
+    Edge mid = measure(s, m[0], m[1], side);
+    if (dir == 0) {
+      // Left child {c0, m0, c2, m2}, right child {m0, c1, m2, c3}.
+      c0.c[1] = m[0], c0.c[3] = m[1];
+      c0.e[0] = half[0][0], c0.e[2] = half[1][0], c0.e[1] = mid;
+      c1.c[0] = m[0], c1.c[2] = m[1];
+      c1.e[0] = half[0][1], c1.e[2] = half[1][1], c1.e[3] = mid;
+    } else {
+      // Cut edges 3 (c0-c2, m[0]) and 1 (c1-c3, m[1]): bottom {c0, c1, m3, m1},
+      // top {m3, m1, c2, c3}.
+      c0.c[2] = m[0], c0.c[3] = m[1];
+      c0.e[3] = half[0][0], c0.e[1] = half[1][0], c0.e[2] = mid;
+      c1.c[0] = m[0], c1.c[1] = m[1];
+      c1.e[3] = half[0][1], c1.e[1] = half[1][1], c1.e[0] = mid;
+    }
+    ++st.splits;
+    made += 2;
+    if (eyeCut) ++st.eye_splits;
+    stack.push_back(c1);
+    stack.push_back(c0);
+  }
 }
 
 void Dicer::dice(const GridDesc& t, Grid& g) const {
-  g.resize(t.nu(), t.nv());
+  const int nu = t.nu, nv = t.nv;
+  g.resize(nu, nv);
   const Surface& s = *t.surf;
-  for (int j = 0; j <= g.nv; ++j) {
-    float v = lattice(t.v0, t.v1, t.j0 + j, t.NV);
-    for (int i = 0; i <= g.nu; ++i) {
-      size_t k = size_t(g.idx(i, j));
-      g.P[k] = latticePoint(t, t.i0 + i, t.j0 + j, &g.dPdu[k], &g.dPdv[k]);
-      g.u[k] = lattice(t.u0, t.u1, t.i0 + i, t.NU);
-      g.v[k] = v;
+  // Lattice index i of n onto run vertex round(i * rate / n).
+  auto snap = [](int i, int n, int rate) { return int((int64_t(2) * i * rate + n) / (int64_t(2) * n)); };
+  thread_local std::vector<ParamPoint> params;
+  params.resize(size_t(g.verts()));
+  double umin = 1, umax = 0, vmin = 1, vmax = 0;
+  for (int j = 0; j <= nv; ++j)
+    for (int i = 0; i <= nu; ++i) {
+      ParamPoint q;
+      if (j == 0) q = runVertex(s, t.edge[0], snap(i, nu, t.edge[0].rate()));
+      else if (j == nv) q = runVertex(s, t.edge[2], snap(i, nu, t.edge[2].rate()));
+      else if (i == 0) q = runVertex(s, t.edge[3], snap(j, nv, t.edge[3].rate()));
+      else if (i == nu) q = runVertex(s, t.edge[1], snap(j, nv, t.edge[1].rate()));
+      else {
+        const double x = double(i) / nu, y = double(j) / nv;
+        q.u = (t.c[0].u * (1 - x) + t.c[1].u * x) * (1 - y) + (t.c[2].u * (1 - x) + t.c[3].u * x) * y;
+        q.v = (t.c[0].v * (1 - x) + t.c[1].v * x) * (1 - y) + (t.c[2].v * (1 - x) + t.c[3].v * x) * y;
+      }
+      const size_t k = size_t(g.idx(i, j));
+      params[k] = q;
+      V3f P;
+      s.eval(q.u, q.v, P, g.dPdu[k], g.dPdv[k]);
+      g.P[k] = (q.side >= 0 || isDomainCorner(q)) ? pointAt(s, q) : P;
+      g.u[k] = float(q.u);
+      g.v[k] = float(q.v);
+      umin = std::min(umin, q.u), umax = std::max(umax, q.u);
+      vmin = std::min(vmin, q.v), vmax = std::max(vmax, q.v);
     }
-  }
-  g.du = (t.u1 - t.u0) / float(t.NU);
-  g.dv = (t.v1 - t.v0) / float(t.NV);
+  g.du = float((umax - umin) / nu);
+  g.dv = float((vmax - vmin) / nv);
   s.fillVariables(g);
+  // Vertices on shared sides: every shared variable from the side itself.
+  for (size_t k = 0; k < params.size(); ++k) {
+    const ParamPoint& q = params[k];
+    int sd = q.side;
+    if (sd < 0 && isDomainCorner(q)) sd = q.v == 0.0 ? 0 : 2;
+    if (sd >= 0 && s.sharedSide(sd)) s.sideVertex(sd, sideT(s, q, sd), g, k);
+  }
   const Attributes& a = s.attributes();
-  g.trim = s.trim();
   g.flipFacing = s.flipNormals();
   g.twoSided = a.sides != 1;
   g.matte = a.matte;

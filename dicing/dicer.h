@@ -1,36 +1,71 @@
 #pragma once
 /// \file
-/// Bound, cull, split and dice. A surface is first split only where it must
-/// be (crossing the eye plane, or far beyond the screen's guard band); each
-/// resulting piece gets one dicing lattice of NU x NV micropolygons sized by
-/// the shading rate, cut into grids of at most `gridsize` micropolygons. Grids
-/// of one piece share their boundary vertices exactly, so there are no cracks
-/// inside a piece; every decision depends on the surface and the camera only,
-/// never on the bucket (DESIGN: Deterministic, Watertight).
+/// Bound, cull, split and dice, crack-free by construction (after Fisher et
+/// al., "DiagSplit", 2009).
+///
+/// A surface is cut into pieces: quadrilaterals in its parameter domain. Each
+/// edge of a piece is measured on its own, from points evaluated along the
+/// edge alone (canonically, so the piece on the other side gets the same
+/// bits): it is either *uniform*, with a dice rate N (its raster length over
+/// the micropolygon size ShadingRate asks for, at most sqrt(gridsize)), or it
+/// must be cut (too long, strongly foreshortened, beyond the guard band, or
+/// crossing the eye plane). A piece with an edge that must be cut is split
+/// across it: an edge that must be cut is cut at its parametric midpoint,
+/// or, when it crosses the eye plane, where it crosses z = 3/4 near, so the
+/// part behind the eye is culled whole; a uniform edge that the split crosses
+/// is cut at its middle vertex, and its halves keep the vertices of the
+/// whole. Every decision about an edge depends on the edge alone, so both
+/// pieces that share it make the same one. A piece whose edges are all
+/// uniform becomes a grid of (max of opposite rates) micropolygons, its
+/// boundary vertices snapped onto the edges' own vertices: two grids that
+/// share an edge share every vertex on it, bit for bit.
+///
+/// Sides of the domain shared with another surface (polygon meshes, patch
+/// meshes) are evaluated through the surface's canonical side evaluation, so
+/// the same holds across surfaces. Every decision depends on the surface and
+/// the camera only, never on the bucket (DESIGN: Deterministic, Watertight).
 
 #include "core/grid.h"
 #include "core/options.h"
 #include "core/stats.h"
 #include "dicing/surface.h"
 
+#include <cstdint>
 #include <vector>
 
 namespace spangle {
 
 class Diagnostics;
 
-/// A rectangle of one piece's dicing lattice: the unit a bucket dices,
-/// shades and hides.
+/// A point of a surface's parameter domain. A point on a side of the domain
+/// also carries the side's canonical parameter t, the number both surfaces
+/// sharing the side agree on.
+struct ParamPoint {
+  double u = 0, v = 0;
+  int8_t side = -1;  ///< 0: v=0, 1: u=1, 2: v=1, 3: u=0; -1: not on a side (or a domain corner)
+  double t = 0;      ///< canonical parameter along `side`
+};
+
+/// An edge of a piece whose tessellation is decided: vertices k0..k1 (either
+/// direction) of an ancestor edge from a to b (canonical order) with n
+/// segments. A half of a uniform edge is the same ancestor with a shorter
+/// run, so its vertices are the ancestor's, bit for bit.
+struct EdgeRun {
+  ParamPoint a, b;
+  int n = 1;
+  int k0 = 0, k1 = 1;
+  int rate() const { return k1 > k0 ? k1 - k0 : k0 - k1; }
+};
+
+/// What a grid is made from: a piece of a surface, its four uniform edges
+/// and its lattice. The unit a bucket dices, shades and hides.
 struct GridDesc {
   const Surface* surf = nullptr;
-  float u0 = 0, u1 = 1, v0 = 0, v1 = 1;  ///< the piece's parametric range
-  int NU = 1, NV = 1;                    ///< the piece's lattice
-  int edgeRate[4] = {0, 0, 0, 0};        ///< stitched edge rates (0: not stitched)
-  int i0 = 0, i1 = 1, j0 = 0, j1 = 1;    ///< micropolygon range of this grid
-  Box2f raster;                          ///< raster bound (x, y) of its vertices
-  float zmin = 0, zmax = 0;              ///< camera depth range
-  int nu() const { return i1 - i0; }
-  int nv() const { return j1 - j0; }
+  ParamPoint c[4];   ///< corners 00, 10, 01, 11
+  EdgeRun edge[4];   ///< 0: c00-c10, 1: c10-c11, 2: c01-c11, 3: c00-c01 (each from its first corner)
+  int nu = 1, nv = 1;
+  Box2f raster;      ///< raster bound (x, y), conservative
+  float zmin = 0, zmax = 0;  ///< camera depth range
 };
 
 class Dicer {
@@ -39,37 +74,29 @@ class Dicer {
   /// grown by the filter radius).
   Dicer(const Camera& cam, const Options& opts, const Box2f& region);
 
-  /// Splits, rates and grids `s`, appending the grids that can be seen.
+  /// Splits `s` into pieces and appends a grid for each piece that can be
+  /// seen. Counts splits and culls in `st`; warns through `diag` when a
+  /// limit bites.
   void prepare(const Surface& s, std::vector<GridDesc>& grids, Stats& st, Diagnostics* diag = nullptr) const;
   /// Dices one grid: P, dPdu, dPdv, N, Ng, u, v, s, t, Cs, Os; du, dv.
   void dice(const GridDesc& t, Grid& g) const;
 
-  /// The lattice parameter of index i in [0, N] over [a, b]; the same float
-  /// in prepare() and dice(), exact at the ends.
-  static float lattice(float a, float b, int i, int N) {
-    if (i == 0) return a;
-    if (i == N) return b;
-    return a + (b - a) * (float(i) / float(N));
-  }
-  /// Position of lattice vertex (i, j) of grid t's piece: the surface at the
-  /// lattice parameters, except on a stitched edge, where the vertex snaps to
-  /// the nearest of the edge's own points.
-  static V3f latticePoint(const GridDesc& t, int i, int j, V3f* dPdu = nullptr, V3f* dPdv = nullptr);
+  /// The largest dice rate of an edge (micropolygons along it).
+  int maxRate() const { return maxRate_; }
 
  private:
-  struct Piece {
-    float u0, u1, v0, v1;
-    int depth, eyeDepth;
-  };
-  bool rate(const Surface& s, const Piece& p, int& NU, int& NV) const;
-  void cut(const Surface& s, const Piece& p, int NU, int NV, const int* edgeRate, std::vector<GridDesc>& grids,
-            Stats& st) const;
+  struct Edge;
+  struct Piece;
+  Edge measure(const Surface& s, const ParamPoint& a, const ParamPoint& b, float side) const;
+  ParamPoint cutPoint(const Surface& s, const Edge& e, const ParamPoint& a, const ParamPoint& b) const;
 
   const Camera& cam_;
   const Options& opts_;
   Box2f region_;
-  float eyeEps_;
-  float guard_;
+  float zEye_;    ///< nearest depth a diced vertex may have (half the near plane)
+  float zCut_;    ///< where edges crossing the eye plane are cut (3/4 of the near plane)
+  float guard_;   ///< raster distance beyond the region that pieces may reach
+  int maxRate_;
 };
 
 }  // namespace spangle

@@ -7,28 +7,57 @@ namespace spangle {
 
 // ---------------------------------------------------------------- patches
 
+namespace {
+constexpr int kSideEnds[4][2] = {{0, 1}, {1, 3}, {2, 3}, {0, 2}};  // corners 00 10 01 11
+bool lessPos(const V3d& a, const V3d& b) {
+  return a.x < b.x || (a.x == b.x && (a.y < b.y || (a.y == b.y && a.z < b.z)));
+}
+template <class T>
+T bilerp(const T& a, const T& b, const T& c, const T& d, double u, double v) {
+  return (a * (1 - u) + b * u) * (1 - v) + (c * (1 - u) + d * u) * v;
+}
+V3f toF(const V3d& p) { return V3f(float(p.x), float(p.y), float(p.z)); }
+}  // namespace
+
 BilinearPatch::BilinearPatch(const Corner c[4], unsigned has, const V3f& faceNormal,
                              std::shared_ptr<const Attributes> attrs, bool flipNormals)
     : Surface(std::move(attrs), flipNormals), has_(has), faceNormal_(faceNormal) {
   for (int i = 0; i < 4; ++i) c_[i] = c[i];
+  for (int s = 0; s < 4; ++s) reversed_[s] = lessPos(c_[kSideEnds[s][1]].P, c_[kSideEnds[s][0]].P);
 }
 
-template <class T>
-static T bilerp(const T& a, const T& b, const T& c, const T& d, float u, float v) {
-  return (a * (1 - u) + b * u) * (1 - v) + (c * (1 - u) + d * u) * v;
+void BilinearPatch::eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const {
+  const V3d &a = c_[0].P, &b = c_[1].P, &c = c_[2].P, &d = c_[3].P;
+  P = toF(bilerp(a, b, c, d, u, v));
+  dPdu = toF((b - a) * (1 - v) + (d - c) * v);
+  dPdv = toF((c - a) * (1 - u) + (d - b) * u);
 }
 
-void BilinearPatch::eval(float u, float v, V3f& P, V3f& dPdu, V3f& dPdv) const {
-  const V3f &a = c_[0].P, &b = c_[1].P, &c = c_[2].P, &d = c_[3].P;
-  P = bilerp(a, b, c, d, u, v);
-  dPdu = (b - a) * (1 - v) + (d - c) * v;
-  dPdv = (c - a) * (1 - u) + (d - b) * u;
+V3f BilinearPatch::sidePoint(int s, double t) const {
+  const V3d& a = c_[kSideEnds[s][reversed_[s] ? 1 : 0]].P;
+  const V3d& b = c_[kSideEnds[s][reversed_[s] ? 0 : 1]].P;
+  return toF(t <= 0 ? a : t >= 1 ? b : a + (b - a) * t);
 }
 
-void BilinearPatch::edgeEnds(int e, V3f& a, V3f& b) const {
-  static const int ends[4][2] = {{0, 1}, {1, 3}, {2, 3}, {0, 2}};  // corners 00 10 01 11
-  a = c_[ends[e][0]].P;
-  b = c_[ends[e][1]].P;
+void BilinearPatch::sideVertex(int s, double t, Grid& g, size_t k) const {
+  const Corner& a = c_[kSideEnds[s][reversed_[s] ? 1 : 0]];
+  const Corner& b = c_[kSideEnds[s][reversed_[s] ? 0 : 1]];
+  const float f = float(t);
+  g.P[k] = sidePoint(s, t);
+  if (has_ & kN) g.N[k] = normalizeOr(a.N + (b.N - a.N) * f, g.Ng[k]);
+  if (has_ & kCs) g.Cs[k] = a.Cs + (b.Cs - a.Cs) * f;
+  if (has_ & kOs) g.Os[k] = a.Os + (b.Os - a.Os) * f;
+  if (has_ & kST) {
+    g.s[k] = a.s + (b.s - a.s) * f;
+    g.t[k] = a.t + (b.t - a.t) * f;
+  }
+  const int ia = kSideEnds[s][reversed_[s] ? 1 : 0], ib = kSideEnds[s][reversed_[s] ? 0 : 1];
+  for (int n = 0; n < g.nvars; ++n) {
+    GridVar& gv = g.vars[size_t(n)];
+    const CornerVar& cv = vars()[size_t(n)];
+    for (int c = 0; c < cv.comps; ++c)
+      gv.data[k * size_t(cv.comps) + size_t(c)] = cv.corner[ia][c] + (cv.corner[ib][c] - cv.corner[ia][c]) * f;
+  }
 }
 
 void BilinearPatch::fillVariables(Grid& g) const {
@@ -58,77 +87,15 @@ void BilinearPatch::fillVariables(Grid& g) const {
   fillVars(g);
 }
 
-// ------------------------------------------------------------- trimmed
-
-TrimmedPolygon::TrimmedPolygon(const std::vector<std::vector<V3f>>& loops, const V3f& normal, const C3f& Cs,
-                               const C3f& Os, std::shared_ptr<const Attributes> attrs, bool flipNormals)
-    : Surface(std::move(attrs), flipNormals), normal_(normal), Cs_(Cs), Os_(Os) {
-  origin_ = loops[0][0];
-  // e1 along the longest outline edge from the origin's side, e2 = n x e1.
-  V3f e1(0.f);
-  for (size_t i = 0; i < loops[0].size(); ++i) {
-    V3f e = loops[0][(i + 1) % loops[0].size()] - loops[0][i];
-    e = e - normal * normal.dot(e);
-    if (e.length2() > e1.length2()) e1 = e;
-  }
-  e1_ = normalizeOr(e1, V3f(1, 0, 0));
-  e2_ = normal.cross(e1_);
-  Box2f b;
-  for (auto& loop : loops) {
-    for (size_t i = 0; i < loop.size(); ++i) {
-      V3f p = loop[i] - origin_, q = loop[(i + 1) % loop.size()] - origin_;
-      V2f a(p.dot(e1_), p.dot(e2_)), c(q.dot(e1_), q.dot(e2_));
-      edgesA_.push_back(a);
-      edgesB_.push_back(c);
-      b.extendBy(a);
-    }
-  }
-  x0_ = b.min.x, y0_ = b.min.y;
-  w_ = std::max(b.max.x - b.min.x, 1e-20f), h_ = std::max(b.max.y - b.min.y, 1e-20f);
-}
-
-void TrimmedPolygon::eval(float u, float v, V3f& P, V3f& dPdu, V3f& dPdv) const {
-  P = origin_ + e1_ * (x0_ + u * w_) + e2_ * (y0_ + v * h_);
-  dPdu = e1_ * w_;
-  dPdv = e2_ * h_;
-}
-
-void TrimmedPolygon::fillVariables(Grid& g) const {
-  const size_t n = size_t(g.verts());
-  V3f nn = flipNormals() ? -normal_ : normal_;
-  for (size_t k = 0; k < n; ++k) {
-    g.N[k] = g.Ng[k] = nn;
-    g.s[k] = g.u[k];
-    g.t[k] = g.v[k];
-    g.Cs[k] = Cs_;
-    g.Os[k] = Os_;
-  }
-  fillVars(g);
-}
-
-bool TrimmedPolygon::inside(float u, float v) const {
-  // Even-odd rule: count crossings of a ray towards +x, half-open in y.
-  float x = x0_ + u * w_, y = y0_ + v * h_;
-  bool in = false;
-  for (size_t i = 0; i < edgesA_.size(); ++i) {
-    const V2f &a = edgesA_[i], &b = edgesB_[i];
-    if ((a.y > y) != (b.y > y)) {
-      float xc = a.x + (y - a.y) * (b.x - a.x) / (b.y - a.y);
-      if (xc > x) in = !in;
-    }
-  }
-  return in;
-}
-
 // ------------------------------------------------------------ building
 
 namespace {
 
 /// Newell's normal of a loop (unnormalized; length = twice the area).
-V3f newell(const std::vector<V3f>& loop) {
-  V3f n(0.f);
+V3d newell(const std::vector<V3d>& loop) {
+  V3d n(0.0);
   for (size_t i = 0; i < loop.size(); ++i) {
-    const V3f &a = loop[i], &b = loop[(i + 1) % loop.size()];
+    const V3d &a = loop[i], &b = loop[(i + 1) % loop.size()];
     n.x += (a.y - b.y) * (a.z + b.z);
     n.y += (a.z - b.z) * (a.x + b.x);
     n.z += (a.x - b.x) * (a.y + b.y);
@@ -136,11 +103,13 @@ V3f newell(const std::vector<V3f>& loop) {
   return n;
 }
 
-bool convex(const std::vector<V3f>& loop, const V3f& n) {
+/// Convex (no reflex corner beyond a relative tolerance), for any scale:
+/// the turn at each corner against the unit normal, relative to its edges.
+bool convex(const std::vector<V3d>& loop, const V3d& unitN) {
   size_t m = loop.size();
   for (size_t i = 0; i < m; ++i) {
-    V3f e0 = loop[(i + 1) % m] - loop[i], e1 = loop[(i + 2) % m] - loop[(i + 1) % m];
-    if (e0.cross(e1).dot(n) < -1e-12f * e0.length() * e1.length()) return false;
+    V3d e0 = loop[(i + 1) % m] - loop[i], e1 = loop[(i + 2) % m] - loop[(i + 1) % m];
+    if (e0.cross(e1).dot(unitN) < -1e-9 * e0.length() * e1.length()) return false;
   }
   return true;
 }
@@ -225,6 +194,11 @@ void makePolygons(const PolygonMesh& mesh, const M44d& toCamera, std::shared_ptr
                  (pvOs.present() ? BilinearPatch::kOs : 0u) |
                  (pvST.present() || (pvS.present() && pvT.present()) ? BilinearPatch::kST : 0u);
   const M44d invT = toCamera.inverse();
+  auto xform = [&](const double* p) {
+    V3d q;
+    toCamera.multVecMatrix(V3d(p[0], p[1], p[2]), q);
+    return q;
+  };
 
   // User primitive variables: declared floats or triples, bound to shader
   // parameters of the same name.
@@ -244,7 +218,7 @@ void makePolygons(const PolygonMesh& mesh, const M44d& toCamera, std::shared_ptr
     user.push_back(v);
     userNames.push_back(p.name);
   }
-  std::vector<std::vector<float>> userVals;  // per corner of the current face
+  std::vector<std::vector<float>> userVals;  // per corner of the current face (every loop)
   auto addVars = [&](Surface& surf, const int* idx) {
     for (size_t u = 0; u < user.size(); ++u) {
       CornerVar cv;
@@ -253,36 +227,27 @@ void makePolygons(const PolygonMesh& mesh, const M44d& toCamera, std::shared_ptr
       size_t off = 0;
       for (size_t w = 0; w < u; ++w) off += size_t(user[w].comps);
       for (int k = 0; k < 4; ++k)
-        for (int c = 0; c < cv.comps; ++c) {
-          if (idx) {
-            cv.corner[k][c] = userVals[size_t(idx[k])][off + size_t(c)];
-          } else {  // average over the face's corners
-            float sum = 0;
-            for (auto& cvv : userVals) sum += cvv[off + size_t(c)];
-            cv.corner[k][c] = sum / float(userVals.size());
-          }
-        }
+        for (int c = 0; c < cv.comps; ++c) cv.corner[k][c] = userVals[size_t(idx[k])][off + size_t(c)];
       surf.vars().push_back(cv);
     }
   };
 
   size_t loopIdx = 0, corner = 0;
-  std::vector<Corner> cs;
-  std::vector<std::vector<V3f>> loops;
+  std::vector<Corner> cs;  // every corner of the face, loops concatenated
+  std::vector<std::vector<V3d>> loops;
   for (int f = 0; f < nFaces; ++f) {
     loops.clear();
     cs.clear();
     userVals.clear();
     for (int l = 0; l < mesh.loopsPerFace[size_t(f)]; ++l, ++loopIdx) {
-      std::vector<V3f> loop;
+      std::vector<V3d> loop;
       for (int k = 0; k < mesh.vertsPerLoop[loopIdx]; ++k, ++corner) {
         int vi = mesh.indices[corner];
-        const double* p = &pp->nums[size_t(vi) * 3];
         Corner c;
-        c.P = xformPoint(toCamera, V3f(float(p[0]), float(p[1]), float(p[2])));
+        c.P = xform(&pp->nums[size_t(vi) * 3]);
         if (pvN.present()) {
           const double* n = pvN.at(vi, f, int(corner));
-          c.N = normalizeOr(xformNormal(invT, V3f(float(n[0]), float(n[1]), float(n[2]))), V3f(0.f));
+          c.N = normalizeOr(xformNormal(invT, V3d(n[0], n[1], n[2])), V3f(0.f));
           if (flip) c.N = -c.N;
         }
         C3f cs0 = attrs->Cs, os0 = attrs->Os;
@@ -304,54 +269,58 @@ void makePolygons(const PolygonMesh& mesh, const M44d& toCamera, std::shared_ptr
           c.t = float(pvT.at(vi, f, int(corner))[0]);
         }
         loop.push_back(c.P);
-        if (l == 0) {
-          cs.push_back(c);
-          std::vector<float> vals;
-          for (const Primvar& u : user) {
-            const double* x = u.at(vi, f, int(corner));
-            for (int q = 0; q < u.comps; ++q) vals.push_back(float(x[q]));
-          }
-          userVals.push_back(std::move(vals));
+        cs.push_back(c);
+        std::vector<float> vals;
+        for (const Primvar& u : user) {
+          const double* x = u.at(vi, f, int(corner));
+          for (int q = 0; q < u.comps; ++q) vals.push_back(float(x[q]));
         }
+        userVals.push_back(std::move(vals));
       }
       loops.push_back(std::move(loop));
     }
-    V3f n = newell(loops[0]);
-    if (!(n.length2() > 0.f) || !isFinite(n)) continue;  // zero-area face: nothing to see
-    V3f un = n.normalized();
-    if (flip) un = -un;
-    bool simple = loops.size() == 1 && convex(loops[0], n);
-    if (!simple) {
-      // Even-odd fill of the plane rectangle; corner data is averaged.
-      C3f Cs(0.f), Os(0.f);
-      for (auto& c : cs) Cs += c.Cs, Os += c.Os;
-      Cs /= float(cs.size());
-      Os /= float(cs.size());
-      out.push_back(std::make_unique<TrimmedPolygon>(loops, n.normalized(), Cs, Os, attrs, flip));
-      addVars(*out.back(), nullptr);
-      continue;
-    }
-    // Planar test: every corner within a tiny distance of the plane.
+    V3d n = newell(loops[0]);
+    if (!(n.length2() > 0.0) || !std::isfinite(n.length2())) continue;  // zero-area face: nothing to see
+    const V3d un = n.normalized();
+    const V3f fn = V3f(float(un.x), float(un.y), float(un.z)) * (flip ? -1.f : 1.f);
+    // Planar: every corner within a tiny distance of the plane.
     bool planar = true;
-    float scale = 0.f;
-    for (auto& c : cs) scale = std::max(scale, (c.P - cs[0].P).length());
-    for (auto& c : cs)
-      if (std::abs((c.P - cs[0].P).dot(n.normalized())) > 1e-4f * scale) planar = false;
-    V3f faceN = planar ? un : V3f(0.f);
-    if (cs.size() == 4) {
-      Corner q[4] = {cs[0], cs[1], cs[3], cs[2]};
+    double scale = 0;
+    for (auto& p : loops[0]) scale = std::max(scale, (p - loops[0][0]).length());
+    for (auto& p : loops[0])
+      if (std::abs((p - loops[0][0]).dot(un)) > 1e-6 * scale) planar = false;
+    auto triangle = [&](int a, int b, int c, const V3f& faceN) {
+      Corner q[4] = {cs[size_t(a)], cs[size_t(b)], cs[size_t(c)], cs[size_t(c)]};
       out.push_back(std::make_unique<BilinearPatch>(q, has, faceN, attrs, flip));
-      const int idx[4] = {0, 1, 3, 2};
+      const int idx[4] = {a, b, c, c};
       addVars(*out.back(), idx);
+    };
+    const size_t outline = loops[0].size();
+    if (loops.size() == 1 && convex(loops[0], un)) {
+      if (outline == 4) {
+        Corner q[4] = {cs[0], cs[1], cs[3], cs[2]};
+        out.push_back(std::make_unique<BilinearPatch>(q, has, planar ? fn : V3f(0.f), attrs, flip));
+        const int idx[4] = {0, 1, 3, 2};
+        addVars(*out.back(), idx);
+      } else {
+        // A fan of triangles, each a patch whose 01 and 11 corners meet.
+        for (size_t k = 1; k + 1 < outline; ++k) triangle(0, int(k), int(k + 1), planar ? fn : V3f(0.f));
+      }
       continue;
     }
-    // Convex: a fan of triangles, each a patch whose 01 and 11 corners meet.
-    for (size_t k = 1; k + 1 < cs.size(); ++k) {
-      Corner q[4] = {cs[0], cs[k], cs[k + 1], cs[k + 1]};
-      out.push_back(std::make_unique<BilinearPatch>(q, has, planar ? un : V3f(0.f), attrs, flip));
-      const int idx[4] = {0, int(k), int(k + 1), int(k + 1)};
-      addVars(*out.back(), idx);
+    // Concave or holed: triangulate in the plane of the outline, keeping
+    // every corner's data. Triangles keep the loop's orientation.
+    V3d e1 = std::abs(un.x) < 0.9 ? V3d(1, 0, 0) : V3d(0, 1, 0);
+    e1 = (e1 - un * un.dot(e1)).normalized();
+    const V3d e2 = un.cross(e1);
+    std::vector<std::vector<Imath::V2d>> flat;
+    for (auto& loop : loops) {
+      std::vector<Imath::V2d> l;
+      for (auto& p : loop) l.push_back(Imath::V2d((p - loops[0][0]).dot(e1), (p - loops[0][0]).dot(e2)));
+      flat.push_back(std::move(l));
     }
+    std::vector<int> tris = triangulate(flat);
+    for (size_t k = 0; k + 2 < tris.size(); k += 3) triangle(tris[k], tris[k + 1], tris[k + 2], fn);
   }
 }
 

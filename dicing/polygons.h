@@ -1,8 +1,10 @@
 #pragma once
 /// \file
-/// Polygons: convex faces become bilinear patches (quads) or fans of
-/// collapsed-corner patches (triangles); concave and holed faces become a
-/// plane rectangle trimmed per sample by the even-odd rule.
+/// Polygons: convex quads become bilinear patches, other convex faces fans of
+/// triangles, and concave or holed faces are triangulated (ear clipping,
+/// holes bridged into the outline), every corner keeping its primitive
+/// variables. A triangle is a bilinear patch whose 01 and 11 corners meet.
+/// Corners are kept in double: RIB numbers stay double until camera space.
 
 #include "core/error.h"
 #include "core/params.h"
@@ -17,55 +19,35 @@ class Diagnostics;
 
 /// Vertex data a polygon corner carries.
 struct Corner {
-  V3f P;
-  V3f N;
-  C3f Cs, Os;
+  V3d P;
+  V3f N{0.f};
+  C3f Cs{1.f}, Os{1.f};
   float s = 0, t = 0;
 };
 
-/// A bilinear patch with corners 00, 10, 01, 11 (camera space).
+/// A bilinear patch with corners 00, 10, 01, 11 (camera space). Every side
+/// is evaluated from its two corners in the order of their positions, so a
+/// face sharing the side gets the same bits.
 class BilinearPatch final : public Surface {
  public:
   enum Has : unsigned { kN = 1, kCs = 2, kOs = 4, kST = 8 };
-  BilinearPatch(const Corner c[4], unsigned has, const V3f& faceNormal,
-                std::shared_ptr<const Attributes> attrs, bool flipNormals);
+  BilinearPatch(const Corner c[4], unsigned has, const V3f& faceNormal, std::shared_ptr<const Attributes> attrs,
+                bool flipNormals);
   const char* typeName() const override { return "polygon"; }
-  void eval(float u, float v, V3f& P, V3f& dPdu, V3f& dPdv) const override;
+  void eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const override;
   void fillVariables(Grid& g) const override;
   bool planar() const override { return true; }
-  bool stitchEdges() const override { return true; }
-  void edgeEnds(int e, V3f& a, V3f& b) const override;
+  bool sideReversed(int s) const override { return reversed_[s]; }
+  V3f sidePoint(int s, double t) const override;
+  bool sharedSide(int s) const override { return true; }
+  void sideVertex(int s, double t, Grid& g, size_t k) const override;
   const Corner& corner(int i) const { return c_[i]; }
 
  private:
   Corner c_[4];
   unsigned has_;
   V3f faceNormal_;  // oriented, unit; zero if the face is not planar
-};
-
-/// A planar polygon with any number of loops, filled by the even-odd rule.
-class TrimmedPolygon final : public Surface, private Trim {
- public:
-  /// `loops` are camera-space vertex loops (first the outline, then holes).
-  TrimmedPolygon(const std::vector<std::vector<V3f>>& loops, const V3f& normal, const C3f& Cs, const C3f& Os,
-                 std::shared_ptr<const Attributes> attrs, bool flipNormals);
-  const char* typeName() const override { return "polygon"; }
-  void eval(float u, float v, V3f& P, V3f& dPdu, V3f& dPdv) const override;
-  void fillVariables(Grid& g) const override;
-  const Trim* trim() const override { return this; }
-  bool planar() const override { return true; }
-  bool inside(float u, float v) const override;
-  /// The plane: P = origin + (x0 + u*w) e1 + (y0 + v*h) e2.
-  void plane(V3f& origin, V3f& e1, V3f& e2, float& x0, float& y0, float& w, float& h) const {
-    origin = origin_, e1 = e1_, e2 = e2_, x0 = x0_, y0 = y0_, w = w_, h = h_;
-  }
-
- private:
-  V3f origin_, e1_, e2_;  // P = origin + (x0 + u*w) e1 + (y0 + v*h) e2
-  float x0_, y0_, w_, h_;
-  std::vector<V2f> edgesA_, edgesB_;  // 2D edges in plane coordinates
-  V3f normal_;
-  C3f Cs_, Os_;
+  bool reversed_[4];
 };
 
 /// The RIB polygon requests, resolved into surfaces.
@@ -73,13 +55,19 @@ struct PolygonMesh {
   std::vector<int> loopsPerFace;  ///< 1 for Polygon/PointsPolygons
   std::vector<int> vertsPerLoop;
   std::vector<int> indices;       ///< into P
-  ParamList params;               ///< "P" (required), "N", "Cs", "Os", "st", "s", "t"
+  ParamList params;               ///< "P" (required), "N", "Cs", "Os", "st", "s", "t", user variables
 };
 
 /// Validates the mesh (index ranges, primitive variable sizes) and appends
-/// one surface per convex piece or trimmed face. Throws SceneError at `loc`.
+/// one surface per quad or triangle. Throws SceneError at `loc`.
 void makePolygons(const PolygonMesh& mesh, const M44d& objectToCamera, std::shared_ptr<const Attributes> attrs,
                   bool flipNormals, const FileLoc& loc, Diagnostics& diag,
                   std::vector<std::unique_ptr<Surface>>& out);
+
+/// Triangulates a simple polygon with holes given in 2D (the outline first,
+/// then the holes, any orientation). Returns corner indices into the
+/// concatenated loops, three per triangle, counter-clockwise. Degenerate
+/// input gives fewer triangles, never a crash.
+std::vector<int> triangulate(const std::vector<std::vector<Imath::V2d>>& loops);
 
 }  // namespace spangle

@@ -97,7 +97,9 @@ void Quadric::evalObject(double u, double v, V3d& P, V3d& du, V3d& dv) const {
       break;
     }
     case QuadricKind::Torus: {
-      double R = a[0], r = a[1], dphi = p1_ - p0_, ph = p0_ + v * dphi;
+      // A full turn of the tube closes on itself too.
+      double R = a[0], r = a[1], dphi = p1_ - p0_;
+      double ph = (v >= 1.0 && std::abs(dphi) >= 2 * kPi - 1e-9) ? p0_ : p0_ + v * dphi;
       double cp = std::cos(ph), sp = std::sin(ph), w = R + r * cp;
       P = V3d(w * ct, w * st, r * sp);
       du = V3d(-w * st, w * ct, 0) * tm;
@@ -107,7 +109,7 @@ void Quadric::evalObject(double u, double v, V3d& P, V3d& du, V3d& dv) const {
   }
 }
 
-void Quadric::eval(float u, float v, V3f& P, V3f& dPdu, V3f& dPdv) const {
+void Quadric::eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const {
   V3d p, du, dv, q;
   evalObject(u, v, p, du, dv);
   toCamera_.multVecMatrix(p, q);

@@ -24,7 +24,7 @@ class Quadric final : public Surface {
   Quadric(const QuadricParams& q, const M44d& objectToCamera, std::shared_ptr<const Attributes> attrs,
           bool flipNormals);
   const char* typeName() const override;
-  void eval(float u, float v, V3f& P, V3f& dPdu, V3f& dPdv) const override;
+  void eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const override;
   /// Object-space evaluation (double).
   void evalObject(double u, double v, V3d& P, V3d& dPdu, V3d& dPdv) const;
   const QuadricParams& params() const { return q_; }

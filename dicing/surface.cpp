@@ -2,14 +2,14 @@
 
 namespace spangle {
 
-Box3f Surface::bound(float u0, float u1, float v0, float v1) const {
+Box3f Surface::bound(double u0, double u1, double v0, double v1) const {
   constexpr int K = 8;
   V3f pts[K + 1][K + 1];
   Box3f b;
   for (int j = 0; j <= K; ++j)
     for (int i = 0; i <= K; ++i) {
       V3f du, dv;
-      eval(u0 + (u1 - u0) * float(i) / K, v0 + (v1 - v0) * float(j) / K, pts[j][i], du, dv);
+      eval(i == K ? u1 : u0 + (u1 - u0) * i / K, j == K ? v1 : v0 + (v1 - v0) * j / K, pts[j][i], du, dv);
       b.extendBy(pts[j][i]);
     }
   if (planar()) return b;
@@ -25,18 +25,47 @@ Box3f Surface::bound(float u0, float u1, float v0, float v1) const {
   return b;
 }
 
-V3f Surface::edgePoint(int e, int j, int k) const {
-  V3f a, b;
-  edgeEnds(e, a, b);
-  // Canonical direction: from the lexicographically smaller endpoint.
-  bool swap = b.x < a.x || (b.x == a.x && (b.y < a.y || (b.y == a.y && b.z < a.z)));
-  if (swap) {
-    std::swap(a, b);
-    j = k - j;
+Box3f Surface::boundQuad(const double u[4], const double v[4]) const {
+  constexpr int K = 4;
+  V3f pts[K + 1][K + 1];
+  Box3f b;
+  for (int j = 0; j <= K; ++j)
+    for (int i = 0; i <= K; ++i) {
+      const double x = double(i) / K, y = double(j) / K;
+      const double uu = (u[0] * (1 - x) + u[1] * x) * (1 - y) + (u[2] * (1 - x) + u[3] * x) * y;
+      const double vv = (v[0] * (1 - x) + v[1] * x) * (1 - y) + (v[2] * (1 - x) + v[3] * x) * y;
+      V3f du, dv;
+      eval(uu, vv, pts[j][i], du, dv);
+      b.extendBy(pts[j][i]);
+    }
+  float step2 = 0.f;
+  for (int j = 0; j <= K; ++j)
+    for (int i = 0; i < K; ++i) {
+      step2 = std::max(step2, (pts[j][i + 1] - pts[j][i]).length2());
+      step2 = std::max(step2, (pts[i + 1][j] - pts[i][j]).length2());
+    }
+  float pad = (planar() ? 0.f : 0.25f * std::sqrt(step2)) + 1e-6f * (std::abs(b.max.z) + std::abs(b.min.z));
+  b.min -= V3f(pad);
+  b.max += V3f(pad);
+  return b;
+}
+
+void Surface::sideParam(int s, double t, double& u, double& v) const {
+  double x = sideReversed(s) ? 1.0 - t : t;
+  switch (s) {
+    case 0: u = x, v = 0; break;
+    case 1: u = 1, v = x; break;
+    case 2: u = x, v = 1; break;
+    default: u = 0, v = x; break;
   }
-  if (j <= 0) return a;
-  if (j >= k) return b;
-  return a + (b - a) * (float(j) / float(k));
+}
+
+V3f Surface::sidePoint(int s, double t) const {
+  double u, v;
+  sideParam(s, t, u, v);
+  V3f P, du, dv;
+  eval(u, v, P, du, dv);
+  return P;
 }
 
 void Surface::geometricNormals(Grid& g) const {
@@ -68,7 +97,7 @@ void Surface::geometricNormals(Grid& g) const {
     }
 }
 
-void Surface::fillVars(Grid& g, const float* lu, const float* lv) const {
+void Surface::fillVars(Grid& g) const {
   g.nvars = int(vars_.size());
   if (g.vars.size() < vars_.size()) g.vars.resize(vars_.size());
   const size_t n = size_t(g.verts());
@@ -79,7 +108,7 @@ void Surface::fillVars(Grid& g, const float* lu, const float* lv) const {
     gv.comps = cv.comps;
     gv.data.resize(n * size_t(cv.comps));
     for (size_t i = 0; i < n; ++i) {
-      float u = lu ? lu[i] : g.u[i], v = lv ? lv[i] : g.v[i];
+      float u = g.u[i], v = g.v[i];
       for (int c = 0; c < cv.comps; ++c)
         gv.data[i * size_t(cv.comps) + size_t(c)] =
             (cv.corner[0][c] * (1 - u) + cv.corner[1][c] * u) * (1 - v) + (cv.corner[2][c] * (1 - u) + cv.corner[3][c] * u) * v;

@@ -1,9 +1,17 @@
 #pragma once
 /// \file
 /// The primitive interface: a parametric surface over (u, v) in [0,1]^2, in
-/// camera space. It knows how to evaluate itself and its derivatives, bound a
-/// parametric sub-rectangle, and fill the primitive variables of a grid. The
-/// Dicer does the splitting and dicing on top of this.
+/// camera space. It evaluates itself and its derivatives (parameters in
+/// double, so a piece a millionth of the domain wide still has exact
+/// parameters), bounds a parametric rectangle, and fills the primitive
+/// variables of a grid. The Dicer splits and dices on top of this.
+///
+/// The four sides of the domain (0: v=0, 1: u=1, 2: v=1, 3: u=0) may be
+/// shared with a neighbouring surface (the faces of a polygon mesh, patches
+/// of a patch mesh, separate patches that meet). A side has a canonical
+/// parameter t in [0,1] that both neighbours agree on, and the surface
+/// evaluates a side from the side's own data in that canonical direction, so
+/// both produce the same bits at the same t: no cracks between surfaces.
 
 #include "core/attributes.h"
 #include "core/grid.h"
@@ -19,7 +27,7 @@ namespace spangle {
 /// corners (00, 10, 01, 11), interpolated bilinearly over a grid.
 struct CornerVar {
   std::string name;
-  int comps = 1;        ///< 1 (float) or 3 (color, point, vector, normal)
+  int comps = 1;  ///< 1 (float) or 3 (color, point, vector, normal)
   float corner[4][3] = {};
 };
 
@@ -31,32 +39,46 @@ class Surface {
 
   /// "sphere", "polygon", ...
   virtual const char* typeName() const = 0;
-  /// Camera-space position and derivatives at (u, v).
-  virtual void eval(float u, float v, V3f& P, V3f& dPdu, V3f& dPdv) const = 0;
+  /// Camera-space position and derivatives at (u, v), computed in double.
+  virtual void eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const = 0;
   /// Conservative camera-space bound of the parametric rectangle. The default
   /// samples a 9x9 lattice and pads by a quarter of the largest step, which
   /// covers the sagitta of any arc of up to a full turn sampled 8 times.
-  virtual Box3f bound(float u0, float u1, float v0, float v1) const;
-  /// Given g.u, g.v, g.P, g.dPdu, g.dPdv: fills N, Ng, s, t, Cs, Os. The
-  /// default: geometric normals from the derivatives, s=u, t=v, Cs/Os from the
-  /// attributes.
+  virtual Box3f bound(double u0, double u1, double v0, double v1) const;
+  /// Conservative bound of the quadrilateral of the parameter domain with
+  /// corners (u[k], v[k]), k = 00, 10, 01, 11 (pieces that DiagSplit cuts
+  /// diagonally; the bound of their bounding rectangle would be far too
+  /// large for thin ones). The default samples the quad 5x5 and pads by a
+  /// quarter of the largest step: enough for arcs of a quarter turn a step.
+  virtual Box3f boundQuad(const double u[4], const double v[4]) const;
+  /// Given g.u, g.v, g.P, g.dPdu, g.dPdv: fills N, Ng, s, t, Cs, Os and the
+  /// user variables. The default: geometric normals from the derivatives,
+  /// s=u, t=v, Cs/Os from the attributes.
   virtual void fillVariables(Grid& g) const;
-  /// Per-sample trimming (concave and holed polygons), or null.
-  virtual const Trim* trim() const { return nullptr; }
-  /// Straight-edged (no curvature): bounds from corners are exact.
+  /// Straight-edged (no curvature): the corners of a parametric rectangle
+  /// bound it exactly.
   virtual bool planar() const { return false; }
-  /// True for surfaces whose four parametric edges are shared with
-  /// neighbours (polygon meshes). The dicer then dices each edge at a rate
-  /// that depends on the edge alone and snaps the grid boundary onto it, so
-  /// both sides of a shared edge have bit-identical vertices (no cracks).
-  virtual bool stitchEdges() const { return false; }
-  /// Endpoints of edge e (0: v=0, 1: u=1, 2: v=1, 3: u=0), camera space.
-  virtual void edgeEnds(int e, V3f& a, V3f& b) const {}
-  /// Point j of k along edge e, computed from the edge's endpoints in a
-  /// canonical order so that a neighbour gets the same bits.
-  V3f edgePoint(int e, int j, int k) const;
+
+  // ---- sides of the domain
+  /// True if the canonical parameter of side s runs against the surface's own
+  /// (t = 1 - u on sides 0 and 2, t = 1 - v on sides 1 and 3).
+  virtual bool sideReversed(int s) const { return false; }
+  /// The camera-space point of side s at canonical parameter t, from the
+  /// side's own data. The default evaluates the surface.
+  virtual V3f sidePoint(int s, double t) const;
+  /// True if side s is shared with another surface, so that vertices on it
+  /// must be evaluated by sideVertex, not by eval and fillVariables.
+  virtual bool sharedSide(int s) const { return false; }
+  /// Overwrites vertex k of g with side s at canonical t: P, and every
+  /// variable that the neighbour shares (vertex normals, Cs, Os, s, t, user
+  /// variables), computed from the side's own data in its canonical
+  /// direction. Only called for shared sides.
+  virtual void sideVertex(int s, double t, Grid& g, size_t k) const {}
+  /// The surface parameter (u, v) of side s at canonical t.
+  void sideParam(int s, double t, double& u, double& v) const;
 
   const Attributes& attributes() const { return *attrs_; }
+  std::shared_ptr<const Attributes> sharedAttributes() const { return attrs_; }
   /// User primitive variables (bound to shader parameters by name).
   std::vector<CornerVar>& vars() { return vars_; }
   const std::vector<CornerVar>& vars() const { return vars_; }
@@ -66,9 +88,8 @@ class Surface {
 
  protected:
   void geometricNormals(Grid& g) const;
-  /// Fills g.vars from vars() at each vertex's (u, v), or at (cu, cv) for a
-  /// patch-local parametrisation given per vertex by `local`.
-  void fillVars(Grid& g, const float* lu = nullptr, const float* lv = nullptr) const;
+  /// Fills g.vars from vars() at each vertex's (u, v).
+  void fillVars(Grid& g) const;
 
  private:
   std::vector<CornerVar> vars_;

@@ -12,6 +12,8 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include <fmt/format.h>
+
 #include <atomic>
 #include <chrono>
 #include <ctime>
@@ -146,7 +148,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
           if (t.raster.max.x < sr.min.x || t.raster.min.x > sr.max.x || t.raster.max.y < sr.min.y ||
               t.raster.min.y > sr.max.y)
             continue;
-          if (t.zmin > w.hider.maxOpaqueDepth()) {
+          if (!getenv("NOOCC") && t.zmin > w.hider.maxOpaqueDepth()) {
             ++st.culled_occlusion;
             continue;
           }
@@ -154,7 +156,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
           dicer.dice(t, w.grid);
           w.grid.orthographic = !cam.perspective();
           ++st.grids;
-          st.micropolygons += uint64_t(t.nu()) * uint64_t(t.nv());
+          st.micropolygons += uint64_t(t.nu) * uint64_t(t.nv);
           double c1 = threadCpu();
           const Attributes& a = t.surf->attributes();
           if (a.sides == 1 && !a.displacement && w.hider.allBackFacing(w.grid)) {
@@ -185,6 +187,18 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   });
   if (host->failed()) throw RenderError(host->error());
   for (const Stats& s : bucketStats) res.stats.merge(s);
+  // The split limits are a last resort: say how often they bit.
+  if (res.stats.culled_eye_split_limit)
+    diag.warn("eye split limit", fmt::format("{} pieces of surfaces crossing the eye plane were dropped at the "
+                                             "eye-split limit ({}; Option \"limits\" \"eyesplits\")",
+                                             res.stats.culled_eye_split_limit, opts.limits.eyeSplits));
+  if (res.stats.culled_piece_limit)
+    diag.warn("piece limit", fmt::format("{} pieces were dropped because a surface was split into more than {} "
+                                         "pieces",
+                                         res.stats.culled_piece_limit, opts.limits.maxPieces));
+  if (res.stats.culled_split_limit)
+    diag.warn("split limit", fmt::format("{} pieces were dropped at the split-depth limit ({})",
+                                         res.stats.culled_split_limit, opts.limits.maxSplitDepth));
   res.seconds_buckets = since(t1);
   res.seconds_total = since(t0);
   return res;

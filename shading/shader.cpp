@@ -121,11 +121,14 @@ std::shared_ptr<ShaderInstance> bindShader(const PluginDesc& desc, const ParamLi
     }
     std::vector<float> v(p.nums.begin(), p.nums.end());
     if (n == 3) {
-      V3f x(v[0], v[1], v[2]);
-      if (d.type == PType::Point) x = xformPoint(toCamera, x);
-      else if (d.type == PType::Vector) x = xformVector(toCamera, x);
-      else if (d.type == PType::Normal) x = xformNormal(toCamera.inverse(), x);
-      v = {x.x, x.y, x.z};
+      // From the RIB's doubles: a light's "from" far from the origin keeps
+      // its precision in camera space.
+      const V3d x(p.nums[0], p.nums[1], p.nums[2]);
+      V3f c = toFloat(x);
+      if (d.type == PType::Point) c = toFloat(xformPointD(toCamera, x));
+      else if (d.type == PType::Vector) c = toFloat(xformVectorD(toCamera, x));
+      else if (d.type == PType::Normal) c = xformNormal(toCamera.inverse(), x);
+      v = {c.x, c.y, c.z};
     }
     inst->values[size_t(idx)] = std::move(v);
   }

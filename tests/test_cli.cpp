@@ -172,12 +172,13 @@ namespace {
 
 /// Regression metric: OIIO's compare over RGBA. Pass: RMS <= 0.002 and no
 /// more than 0.1% of pixels differing by more than 0.02.
+/// Regression metric: every pixel and channel within 0.01 of the reference
+/// (a bound per pixel, not an average that one bad region can hide in).
 bool matchesReference(const OIIO::ImageBuf& img, const OIIO::ImageBuf& ref, std::string* why) {
-  auto cmp = OIIO::ImageBufAlgo::compare(img, ref, 0.02f, 1.0f);
-  double frac = double(cmp.nfail) / double(ref.spec().image_pixels());
-  *why = "rms " + std::to_string(cmp.rms_error) + ", max " + std::to_string(cmp.maxerror) + ", over 0.02: " +
-         std::to_string(frac * 100) + "%";
-  return !cmp.error && cmp.rms_error <= 0.002 && frac <= 0.001;
+  auto cmp = OIIO::ImageBufAlgo::compare(img, ref, 0.01f, 0.01f);
+  *why = "max " + std::to_string(cmp.maxerror) + " at (" + std::to_string(cmp.maxx) + ", " + std::to_string(cmp.maxy) +
+         "), " + std::to_string(cmp.nfail) + " pixels over 0.01, rms " + std::to_string(cmp.rms_error);
+  return !cmp.error && cmp.nfail == 0;
 }
 
 OIIO::ImageBuf toBuf(const FrameBuffer& fb) {

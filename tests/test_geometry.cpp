@@ -7,7 +7,10 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
+#include <map>
 #include <random>
+#include <tuple>
 
 using namespace spangle;
 using namespace spangle::test;
@@ -197,7 +200,7 @@ TEST(Quadrics, BoundsContainDenseSamplesOfEverySubrange) {
   }
 }
 
-TEST(Dicer, TilesPartitionTheLatticeAndRespectGridSize) {
+TEST(Dicer, GridsRespectGridSizeAndShadingRate) {
   Options o;
   o.xres = o.yres = 256;
   o.projection = Projection::Perspective;
@@ -212,65 +215,98 @@ TEST(Dicer, TilesPartitionTheLatticeAndRespectGridSize) {
     Stats st;
     dicer.prepare(s, grids, st);
     ASSERT_FALSE(grids.empty()) << s.typeName();
-    long covered = 0;
     for (const GridDesc& t : grids) {
-      EXPECT_LE(t.nu() * t.nv(), 64) << s.typeName();
-      covered += long(t.nu()) * t.nv();
-    }
-    EXPECT_EQ(covered, long(grids[0].NU) * grids[0].NV) << s.typeName();  // one piece, no gaps
-    // Micropolygons are about ShadingRate (1 pixel) in size: check one grid.
-    Grid g;
-    dicer.dice(grids[0], g);
-    EXPECT_EQ(g.verts(), (grids[0].nu() + 1) * (grids[0].nv() + 1));
-    for (size_t k = 0; k < size_t(g.verts()); ++k) {
-      EXPECT_TRUE(isFinite(g.N[k]));
-      EXPECT_NEAR(g.N[k].length(), 1.f, 1e-4f) << s.typeName();
-      EXPECT_TRUE(grids[0].raster.intersects(V2f(cam.toRaster(g.P[k]).x, cam.toRaster(g.P[k]).y)));
+      EXPECT_LE(t.nu * t.nv, 64) << s.typeName();
+      Grid g;
+      dicer.dice(t, g);
+      ASSERT_EQ(g.verts(), (t.nu + 1) * (t.nv + 1));
+      for (size_t k = 0; k < size_t(g.verts()); ++k) {
+        ASSERT_TRUE(isFinite(g.N[k]));
+        EXPECT_NEAR(g.N[k].length(), 1.f, 1e-4f) << s.typeName();
+        V3f r = cam.toRaster(g.P[k]);
+        EXPECT_TRUE(t.raster.intersects(V2f(r.x, r.y))) << s.typeName();
+      }
+      // Micropolygons are at most about ShadingRate (1 pixel) on a side:
+      // the edges of the grid's lattice, in raster space.
+      for (int j = 0; j <= g.nv; ++j)
+        for (int i = 0; i < g.nu; ++i) {
+          V3f a = cam.toRaster(g.P[size_t(g.idx(i, j))]), b = cam.toRaster(g.P[size_t(g.idx(i + 1, j))]);
+          EXPECT_LT(std::hypot(a.x - b.x, a.y - b.y), 2.5f) << s.typeName();
+        }
     }
   }
 }
 
-TEST(Dicer, SharedTileEdgesHaveIdenticalVertices) {
-  // Neighbouring grids of one piece must compute bit-identical boundary
-  // vertices: otherwise there are cracks.
-  Options o;
-  o.xres = o.yres = 512;
-  o.projection = Projection::Perspective;
-  o.limits.gridSize = 16;
-  Camera cam(o);
-  Dicer dicer(cam, o, Box2f(V2f(0, 0), V2f(512, 512)));
-  QuadricParams q;
-  q.kind = QuadricKind::Sphere;
-  q.a[0] = 1, q.a[1] = -1, q.a[2] = 1, q.a[3] = 360;
-  Quadric s(q, M44d().setTranslation(V3d(0.1, 0, 3)), std::make_shared<Attributes>(), false);
-  std::vector<GridDesc> grids;
-  Stats st;
-  dicer.prepare(s, grids, st);
-  ASSERT_GT(grids.size(), 4u);
-  std::map<std::pair<int, int>, V3f> seen;
-  int shared = 0;
+namespace {
+
+/// Every boundary segment of every grid of a closed surface, as exact bits:
+/// crack-free means each appears in exactly two grids (or twice within the
+/// seams of one).
+std::map<std::array<float, 6>, int> boundarySegments(const Dicer& dicer, const std::vector<GridDesc>& grids) {
+  std::map<std::array<float, 6>, int> seg;
   for (const GridDesc& t : grids) {
     Grid g;
     dicer.dice(t, g);
-    for (int j = 0; j <= g.nv; ++j)
-      for (int i = 0; i <= g.nu; ++i) {
-        auto key = std::make_pair(t.i0 + i, t.j0 + j);
-        V3f P = g.P[size_t(g.idx(i, j))];
-        auto it = seen.find(key);
-        if (it == seen.end()) {
-          seen[key] = P;
-        } else {
-          ++shared;
-          EXPECT_EQ(it->second, P);
-        }
-      }
+    std::vector<V3f> ring;
+    for (int i = 0; i < g.nu; ++i) ring.push_back(g.P[size_t(g.idx(i, 0))]);
+    for (int j = 0; j < g.nv; ++j) ring.push_back(g.P[size_t(g.idx(g.nu, j))]);
+    for (int i = g.nu; i > 0; --i) ring.push_back(g.P[size_t(g.idx(i, g.nv))]);
+    for (int j = g.nv; j > 0; --j) ring.push_back(g.P[size_t(g.idx(0, j))]);
+    for (size_t k = 0; k < ring.size(); ++k) {
+      V3f a = ring[k], b = ring[(k + 1) % ring.size()];
+      if ((a - b).length() < 1e-6f) continue;  // collapsed (snapped, or at a pole)
+      if (std::tie(b.x, b.y, b.z) < std::tie(a.x, a.y, a.z)) std::swap(a, b);
+      ++seg[{a.x, a.y, a.z, b.x, b.y, b.z}];
+    }
   }
-  EXPECT_GT(shared, 100);
+  return seg;
+}
+
+}  // namespace
+
+TEST(Dicer, SplitPiecesShareEveryEdgeVertex) {
+  // A sphere close to the camera, split into many pieces of different rates
+  // under strong perspective: every boundary segment of every grid is
+  // shared by exactly two grids, bit for bit. A T-junction or a rounding
+  // difference would leave a segment seen once.
+  for (int gs : {16, 256}) {
+    for (float rate : {0.25f, 4.f, 16.f}) {
+      Options o;
+      o.xres = o.yres = 240;
+      o.projection = Projection::Perspective;
+      o.fov = 70;
+      o.limits.gridSize = gs;
+      Camera cam(o);
+      Dicer dicer(cam, o, Box2f(V2f(-2, -2), V2f(242, 242)));
+      QuadricParams q;
+      q.kind = QuadricKind::Sphere;
+      q.a[0] = 1, q.a[1] = -1, q.a[2] = 1, q.a[3] = 360;
+      auto attrs = std::make_shared<Attributes>();
+      attrs->shadingRate = rate;
+      M44d xf;
+      xf.setAxisAngle(V3d(1, 0.3, 0.2).normalized(), 0.7);
+      xf *= M44d().setTranslation(V3d(0.1, 0.05, 2.1));  // close, but wholly in view (a closed surface)
+      Quadric s(q, xf, attrs, false);
+      std::vector<GridDesc> grids;
+      Stats st;
+      dicer.prepare(s, grids, st);
+      ASSERT_GT(grids.size(), 4u);
+      auto seg = boundarySegments(dicer, grids);
+      int bad = 0;
+      for (auto& [k, n] : seg) {
+        if (n != 2 && bad < 3)
+          ADD_FAILURE() << n << "x segment (" << k[0] << " " << k[1] << " " << k[2] << ") - (" << k[3] << " " << k[4] << " " << k[5] << ")";
+        bad += n != 2;
+      }
+      EXPECT_EQ(bad, 0) << "gridsize " << gs << " rate " << rate << ": " << seg.size() << " segments, " << grids.size()
+                        << " grids";
+    }
+  }
 }
 
 TEST(Dicer, EyeSplitsAndCulling) {
-  // A big disk through the eye plane: split until pieces are in front or
-  // culled, never projected through z <= 0, with a bounded split count.
+  // A big disk through the eye plane: one eye split where it crosses 3/4 of
+  // the near plane, then ordinary splits; never projected through z <= 0.
   Options o;
   o.xres = o.yres = 64;
   o.projection = Projection::Perspective;
@@ -280,17 +316,21 @@ TEST(Dicer, EyeSplitsAndCulling) {
   q.kind = QuadricKind::Disk;
   q.a[0] = 0, q.a[1] = 50, q.a[2] = 360;
   M44d xf;
-  xf.setAxisAngle(V3d(1, 0, 0), radians(-90));  // disk in the y = -1 plane... lying flat
+  xf.setAxisAngle(V3d(1, 0, 0), radians(-90));  // lying flat, 1 below the eye
   xf *= M44d().setTranslation(V3d(0, -1, 0));
   Quadric s(q, xf, std::make_shared<Attributes>(), false);
   std::vector<GridDesc> grids;
   Stats st;
   dicer.prepare(s, grids, st);
   EXPECT_GT(st.eye_splits, 0u);
-  EXPECT_EQ(st.culled_split_limit, 0u);  // every piece ends diced or culled as invisible
+  EXPECT_EQ(st.culled_split_limit + st.culled_eye_split_limit, 0u);  // every piece diced or culled as invisible
   EXPECT_GT(st.culled_behind_eye + st.culled_frustum, 0u);
   EXPECT_FALSE(grids.empty());
-  for (const GridDesc& t : grids) EXPECT_GT(t.zmin, 0.f);
+  for (const GridDesc& t : grids) {
+    Grid g;
+    dicer.dice(t, g);
+    for (auto& P : g.P) EXPECT_GT(P.z, cam.nearClip() * 0.49f);
+  }
   // Behind the camera entirely: culled, no grids.
   Quadric behind(q, M44d().setTranslation(V3d(0, 0, -5)), std::make_shared<Attributes>(), false);
   grids.clear();
@@ -298,7 +338,7 @@ TEST(Dicer, EyeSplitsAndCulling) {
   dicer.prepare(behind, grids, st2);
   EXPECT_TRUE(grids.empty());
   EXPECT_GE(st2.culled_behind_eye, 1u);
-  EXPECT_EQ(st2.culled_split_limit, 0u);
+  EXPECT_EQ(st2.culled_split_limit + st2.culled_eye_split_limit, 0u);
 }
 
 TEST(Polygons, ConcaveAndHoledFillByEvenOdd) {

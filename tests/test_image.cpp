@@ -112,7 +112,9 @@ double matteError(const Rendered& r, const V3d& lightDir, double Kd, int* count)
         }
       if (lo < 0.1 * Kd) continue;
       double expect = sum / 64;
-      worst = std::max(worst, std::abs(r.px(x, y)[0] - expect) / expect);
+      double e = std::abs(r.px(x, y)[0] - expect) / expect;
+      if (e > worst && getenv("SPANGLE_TEST_VERBOSE")) std::printf("  worse at %d %d: %g (expect %g)\n", x, y, e, expect);
+      worst = std::max(worst, e);
       ++n;
     }
   *count = n;

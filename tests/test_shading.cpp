@@ -100,6 +100,51 @@ TEST(Matte, HidesWhatIsBehindAndShowsNothing) {
   EXPECT_EQ(r.px(1, 1)[3], 1.f);  // outside the matte: the back polygon
 }
 
+TEST(Matte, TranslucentMatteHoldsOutByItsOpacity) {
+  // PRMan's matte: a matte object with Opacity 0.5 in front of a red plane
+  // holds out half of it and adds nothing: (0.5, 0, 0, 0.5).
+  for (const char* hider : {"", "Option \"limits\" \"othreshold\" [0.5 0.5 0.5]\n"}) {
+    Rendered r = renderRib(std::string("Format 16 16 1\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n") + hider +
+                           "WorldBegin\nSurface \"constant\"\n"
+                           "AttributeBegin\nMatte 1\nOpacity [0.5 0.5 0.5]\nColor [0 1 0]\nTranslate 0 0 4\n"
+                           "Polygon \"P\" [-2 -2 0  2 -2 0  2 2 0  -2 2 0]\nAttributeEnd\n"
+                           "Color [1 0 0]\nTranslate 0 0 6\nPolygon \"P\" [-2 -2 0  2 -2 0  2 2 0  -2 2 0]\nWorldEnd\n");
+    const float* p = r.px(8, 8);
+    // With othreshold 0.5 the matte is opaque: it holds out everything.
+    const float expect = *hider ? 0.f : 0.5f;
+    EXPECT_NEAR(p[0], expect, 1e-5f) << hider;
+    EXPECT_NEAR(p[1], 0.f, 1e-6f);
+    EXPECT_NEAR(p[3], expect, 1e-5f) << hider;
+  }
+}
+
+TEST(OpacityThreshold, ReachingItMakesASampleOpaqueOnBothPaths) {
+  // Option "limits" "othreshold": a surface of opacity 0.99 is opaque under a
+  // threshold of 0.98 (the z-buffer path, no fragment stored) and not under
+  // the default 0.996.
+  auto scene = [](const char* opt, int layers) {
+    std::string rib = std::string("Format 16 16 1\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n") + opt +
+                      "WorldBegin\nSurface \"constant\"\nOpacity [0.95 0.95 0.95]\n";
+    for (int k = 0; k < layers; ++k)
+      rib += "AttributeBegin\nTranslate 0 0 " + std::to_string(4 + k) +
+             "\nPolygon \"P\" [-2 -2 0  2 -2 0  2 2 0  -2 2 0]\nAttributeEnd\n";
+    return rib + "WorldEnd\n";
+  };
+  Rendered one = renderRib(scene("Option \"limits\" \"othreshold\" [0.9 0.9 0.9]\n", 1));
+  EXPECT_EQ(one.result.stats.fragments, 0u);
+  EXPECT_NEAR(one.px(8, 8)[3], 1.f, 1e-6f);  // opaque
+  Rendered oneDefault = renderRib(scene("", 1));
+  EXPECT_GT(oneDefault.result.stats.fragments, 0u);
+  EXPECT_NEAR(oneDefault.px(8, 8)[3], 0.95f, 1e-5f);
+  // Accumulated: two layers of 0.95 reach 0.9975 >= 0.996, so the sample is
+  // opaque at the second layer and a third layer behind adds nothing: not
+  // composited, and not even stored.
+  Rendered two = renderRib(scene("", 2)), three = renderRib(scene("", 3));
+  EXPECT_EQ(two.result.image.rgba, three.result.image.rgba);
+  EXPECT_NEAR(three.px(8, 8)[3], 0.9975f, 1e-5f);
+  EXPECT_EQ(three.result.stats.fragments, two.result.stats.fragments);
+}
+
 TEST(Color, ShippedConfigConversions) {
   auto cm = ColorManager::fromFile("");
   EXPECT_EQ(cm->workingSpace(), "lin_rec709");

@@ -1,0 +1,171 @@
+// Hard cases where production scenes go: ground planes through the eye
+// plane, geometry far from the origin. The expected images come from an
+// exact ray cast written here from the RIB numbers (its own camera: no code
+// shared with the renderer's camera, dicer or hider).
+
+#include "test_util.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+using namespace spangle;
+using namespace spangle::test;
+
+namespace {
+
+/// Coverage of each pixel by the rectangle |x| <= halfX, z <= zFar of the
+/// plane y = h < 0 (camera space), for a perspective camera at the origin
+/// looking along +z with the given fov (RenderMan: the fov spans the shorter
+/// image side, here the height). Exact in y: along a column of rays through
+/// screen x = sx, the ray (sx, sy, 1) meets the plane at z = h / sy, inside
+/// the rectangle iff sy <= min(h / zFar, |sx| h / halfX); the pixel's covered
+/// fraction is then a length. `sub` columns of rays a pixel.
+std::vector<double> groundCoverage(int w, int hgt, double fovDeg, double h, double halfX, double zFar, int sub) {
+  std::vector<double> cov(size_t(w) * size_t(hgt), 0.0);
+  const double t = std::tan(fovDeg * 3.14159265358979323846 / 360.0);
+  const double aspect = double(w) / double(hgt);
+  for (int x = 0; x < w; ++x)
+    for (int i = 0; i < sub; ++i) {
+      const double sx = (-aspect + 2 * aspect * (x + (i + 0.5) / sub) / w) * t;
+      const double limit = std::min(h / zFar, std::abs(sx) * h / halfX);  // sy at or below this is covered
+      for (int y = 0; y < hgt; ++y) {
+        const double top = (1 - 2.0 * y / hgt) * t, bottom = (1 - 2.0 * (y + 1) / hgt) * t;
+        const double f = std::clamp((limit - bottom) / (top - bottom), 0.0, 1.0);
+        cov[size_t(y) * size_t(w) + size_t(x)] += f / sub;
+      }
+    }
+  return cov;
+}
+
+std::string groundRib(int w, int h, double fov, double size, double height) {
+  char buf[1024];
+  const double s = size / 2;
+  std::snprintf(buf, sizeof buf,
+                "Format %d %d 1\nPixelSamples 8 8\nPixelFilter \"box\" 1 1\nProjection \"perspective\" \"fov\" %.17g\n"
+                "WorldBegin\nSurface \"constant\"\n"
+                "Polygon \"P\" [%.17g %.17g %.17g  %.17g %.17g %.17g  %.17g %.17g %.17g  %.17g %.17g %.17g]\nWorldEnd\n",
+                w, h, fov, -s, height, -s, s, height, -s, s, height, s, -s, height, s);
+  return buf;
+}
+
+struct CoverageError {
+  double total = 0;     // relative error of the summed alpha
+  double worstRow = 0;  // worst row: |rendered - expected| in pixels
+  int worstRowAt = -1;
+  double worstRowExpected = 0;
+  int rowsCovered = 0, rowsExpected = 0;
+};
+
+CoverageError compareCoverage(const Rendered& r, const std::vector<double>& expect) {
+  CoverageError e;
+  double sum = 0, sumE = 0;
+  for (int y = 0; y < r.height(); ++y) {
+    double row = 0, rowE = 0;
+    for (int x = 0; x < r.width(); ++x) {
+      row += r.px(x, y)[3];
+      rowE += expect[size_t(y) * size_t(r.width()) + size_t(x)];
+    }
+    sum += row, sumE += rowE;
+    if (std::abs(row - rowE) > e.worstRow) e.worstRow = std::abs(row - rowE), e.worstRowAt = y, e.worstRowExpected = rowE;
+    e.rowsCovered += row > 0.5;
+    e.rowsExpected += rowE > 0.5;
+  }
+  e.total = sumE > 0 ? std::abs(sum - sumE) / sumE : sum;
+  return e;
+}
+
+}  // namespace
+
+TEST(EyePlane, GroundPlanesOfEverySizeMatchARayCast) {
+  // The case: 160 x 120, fov 60, a square 1.7 below the eye centred
+  // under the camera, from 10 to 10^6 units, and other fields of view.
+  // Metric: summed alpha within 1% of the ray cast, every row within 1% of
+  // its width (plus one pixel for the sampling of the far edge).
+  const int w = 160, h = 120;
+  for (double fov : {60.0, 20.0, 120.0, 170.0})
+    for (double size : {10.0, 200.0, 2000.0, 1e6}) {
+      Diagnostics diag;
+      diag.setLevel(Diagnostics::Level::Quiet);
+      Rendered r = renderRib(groundRib(w, h, fov, size, -1.7), 2, &diag);
+      auto expect = groundCoverage(w, h, fov, -1.7, size / 2, size / 2, 64);
+      CoverageError e = compareCoverage(r, expect);
+      std::printf("ground fov %g size %g: total error %.4f%%, worst row %.2f px (row %d, %.1f px covered), rows %d of %d\n",
+                  fov, size, e.total * 100, e.worstRow, e.worstRowAt, e.worstRowExpected, e.rowsCovered, e.rowsExpected);
+      EXPECT_LT(e.total, 0.01) << "fov " << fov << " size " << size;
+      EXPECT_LT(e.worstRow, 0.01 * w + 1) << "fov " << fov << " size " << size;
+      EXPECT_EQ(e.rowsCovered, e.rowsExpected) << "fov " << fov << " size " << size;
+      EXPECT_EQ(r.result.stats.culled_eye_split_limit, 0u) << "fov " << fov << " size " << size;
+    }
+}
+
+TEST(EyePlane, TheCoverageMetricFailsAWrongImage) {
+  // The same metric on a plane 5% lower than the reference assumes: its far
+  // edge moves by two rows.
+  Rendered r = renderRib(groundRib(160, 120, 60, 10, -1.7 * 1.05));
+  CoverageError e = compareCoverage(r, groundCoverage(160, 120, 60, -1.7, 5, 5, 64));
+  EXPECT_TRUE(e.total > 0.01 || e.worstRow > 0.01 * 160 + 1) << e.total << " " << e.worstRow;
+  // And the old failure, the ground's straddling piece dropped (as when eye
+  // splits ran out): the metric fails it too.
+  std::string rib = groundRib(160, 120, 60, 200, -1.7);
+  rib.insert(rib.find("WorldBegin"), "Option \"limits\" \"eyesplits\" [0]\n");
+  Diagnostics quiet;
+  quiet.setLevel(Diagnostics::Level::Quiet);
+  Rendered dropped = renderRib(rib, 2, &quiet);
+  CoverageError d = compareCoverage(dropped, groundCoverage(160, 120, 60, -1.7, 100, 100, 64));
+  EXPECT_GT(d.total, 0.01);
+  EXPECT_LT(d.rowsCovered, d.rowsExpected);
+}
+
+TEST(EyePlane, TheEyeSplitLimitWarnsWithACount) {
+  // With no eye splits allowed, the plane's straddling piece is dropped: the
+  // stats count it and the warning says how many.
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Quiet);
+  std::string rib = groundRib(80, 60, 60, 200, -1.7);
+  rib.insert(rib.find("WorldBegin"), "Option \"limits\" \"eyesplits\" [0]\n");
+  Rendered r = renderRib(rib, 2, &diag);
+  EXPECT_GT(r.result.stats.culled_eye_split_limit, 0u);
+  bool warned = false;
+  for (auto& m : diag.messages())
+    warned |= m.find("eye-split limit") != std::string::npos &&
+              m.find(std::to_string(r.result.stats.culled_eye_split_limit)) != std::string::npos;
+  EXPECT_TRUE(warned);
+}
+
+TEST(Precision, AQuadAMillionUnitsFromTheOriginKeepsItsArea) {
+  // A 0.52 x 0.52 quad at (10^6, 0, 10^6 + 1) in the world, the camera moved
+  // there: in float object space its corners would snap to 1/16 units.
+  // Expected: the analytic projected area (fov 60 at distance 1).
+  const int res = 200;
+  std::string rib =
+      "Format 200 200 1\nPixelSamples 8 8\nPixelFilter \"box\" 1 1\nProjection \"perspective\" \"fov\" 60\n"
+      "Translate -1000000 0 -1000000\nWorldBegin\nSurface \"constant\"\n"
+      "Polygon \"P\" [999999.74 -0.26 1000001  1000000.26 -0.26 1000001  1000000.26 0.26 1000001  999999.74 0.26 "
+      "1000001]\nWorldEnd\n";
+  Rendered r = renderRib(rib);
+  double sum = 0;
+  for (int y = 0; y < res; ++y)
+    for (int x = 0; x < res; ++x) sum += r.px(x, y)[3];
+  const double side = 0.52 / (2 * std::tan(3.14159265358979323846 / 6)) * res;
+  EXPECT_NEAR(sum, side * side, side * side * 0.005);
+}
+
+TEST(Precision, ShaderPointsFarFromTheOriginAreExactInCameraSpace) {
+  // A point light 10^6 units from the origin, 2 units above a matte quad the
+  // camera looks at from 10^6 away too: lit as if everything were at the
+  // origin (N.L = 1 under the light; intensity / distance^2 = 1/4).
+  std::string rib =
+      "Format 32 32 1\nPixelSamples 2 2\nPixelFilter \"box\" 1 1\nProjection \"perspective\" \"fov\" 30\n"
+      "Translate -1000000 -1000000 -1000000\nWorldBegin\n"
+      "LightSource \"pointlight\" 1 \"intensity\" 1 \"from\" [1000000 1000000 1000001]\n"
+      "Surface \"matte\" \"Ka\" 0 \"Kd\" 1\n"
+      "Polygon \"P\" [999999 999999 1000003  1000001 999999 1000003  1000001 1000001 1000003  999999 1000001 1000003]\n"
+      "WorldEnd\n";
+  Rendered r = renderRib(rib);
+  EXPECT_NEAR(r.px(16, 16)[0], 0.25f, 0.25f * 0.005f);
+}
