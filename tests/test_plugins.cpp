@@ -316,11 +316,12 @@ TEST(StandardShaders, PlasticHighlightPositionAndValue) {
   EXPECT_NEAR(p[0], 0.5f * (0.1f + 0.6f) + 0.3f, 1e-5f);
   EXPECT_NEAR(p[1], 0.25f * (0.1f + 0.6f) + 0.3f, 1e-5f);
   // A sphere lit from the camera: the highlight peaks where N faces the eye
-  // (the centre for an orthographic camera), and it is Ks there.
+  // (the centre for an orthographic camera), and it is Ks there (roughness
+  // 0.4: exponent 20, broad enough for one pixel to average close to 1).
   Rendered s = renderRib(
       "Format 33 33 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\nWorldBegin\n"
       "LightSource \"distantlight\" 2 \"from\" [0 0 0] \"to\" [0 0 1]\nColor [0 0 0]\n"
-      "Surface \"plastic\" \"Ks\" 1 \"roughness\" 0.05\nShadingInterpolation \"smooth\"\nShadingRate 0.25\n"
+      "Surface \"plastic\" \"Ks\" 1 \"roughness\" 0.4\nShadingInterpolation \"smooth\"\nShadingRate 0.25\n"
       "Translate 0 0 5\nSphere 0.9 -0.9 0.9 360\nWorldEnd\n");
   int bx = 0, by = 0;
   float best = -1;
@@ -330,6 +331,74 @@ TEST(StandardShaders, PlasticHighlightPositionAndValue) {
   EXPECT_EQ(bx, 16);
   EXPECT_EQ(by, 16);
   EXPECT_NEAR(best, 1.f, 0.02f);
+}
+
+namespace {
+
+/// plastic on a unit sphere seen by an orthographic camera (a [-1,1] screen
+/// window, res x res): Cs (Ka ambient + Kd N.L) + Ks pow(N.H, exponent),
+/// averaged over sub x sub points of each pixel; -1 near the limb.
+std::vector<double> plasticSphere(int res, int sub, const V3d& L, double Ka, double Kd, double Ks, double exponent,
+                                  double amb, double Cs) {
+  std::vector<double> out(size_t(res) * size_t(res), -1.0);
+  const V3d V(0, 0, -1), H = (L + V).normalized();
+  for (int y = 0; y < res; ++y)
+    for (int x = 0; x < res; ++x) {
+      double sum = 0;
+      bool ok = true;
+      for (int j = 0; j < sub && ok; ++j)
+        for (int i = 0; i < sub; ++i) {
+          double sx = -1 + 2 * (x + (i + 0.5) / sub) / res, sy = 1 - 2 * (y + (j + 0.5) / sub) / res;
+          double r2 = sx * sx + sy * sy;
+          if (r2 > 0.8) {  // near the limb (N.V < 0.45): skip the pixel
+            ok = false;
+            break;
+          }
+          V3d N(sx, sy, -std::sqrt(1 - r2));
+          sum += Cs * (Ka * amb + Kd * std::max(0.0, N.dot(L))) + Ks * std::pow(std::max(0.0, N.dot(H)), exponent);
+        }
+      if (ok) out[size_t(y) * size_t(res) + size_t(x)] = sum / (sub * sub);
+    }
+  return out;
+}
+
+double plasticError(const Rendered& r, const std::vector<double>& expect) {
+  double worst = 0;
+  for (int y = 0; y < r.height(); ++y)
+    for (int x = 0; x < r.width(); ++x) {
+      double e = expect[size_t(y) * size_t(r.width()) + size_t(x)];
+      if (e < 0) continue;
+      worst = std::max(worst, std::abs(r.px(x, y)[0] - e) / std::max(e, 0.05));
+    }
+  return worst;
+}
+
+}  // namespace
+
+TEST(StandardShaders, PlasticSpecularUsesThePrmanExponent) {
+  // specular() is pow(N.H, 8/roughness), as PRMan, BMRT and Aqsis render it.
+  // Metric: max relative error (floor 0.05) over pixels away from the limb
+  // against the formula evaluated here; tolerance 2%. The RISpec text's
+  // 1/roughness fails it.
+  const int res = 64;
+  const double Ka = 0.5, Kd = 0.6, Ks = 0.7, rough = 0.2, amb = 0.1;
+  const V3d L = V3d(-1, 1, -1.5).normalized();  // towards the light
+  char rib[1024];
+  std::snprintf(rib, sizeof rib,
+                "Format %d %d 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\nShadingRate 0.25\n"
+                "Projection \"orthographic\"\nWorldBegin\nLightSource \"ambientlight\" 1 \"intensity\" %g\n"
+                "LightSource \"distantlight\" 2 \"from\" [0 0 0] \"to\" [%.17g %.17g %.17g]\n"
+                "ShadingInterpolation \"smooth\"\nColor [0.4 0.4 0.4]\n"
+                "Surface \"plastic\" \"Ka\" %g \"Kd\" %g \"Ks\" %g \"roughness\" %g\n"
+                "Translate 0 0 5\nSphere 1 -1 1 360\nWorldEnd\n",
+                res, res, amb, -L.x, -L.y, -L.z, Ka, Kd, Ks, rough);
+  Rendered r = renderRib(rib);
+  double err = plasticError(r, plasticSphere(res, 4, L, Ka, Kd, Ks, 8 / rough, amb, 0.4));
+  std::printf("plastic: max relative error %.3f%%\n", err * 100);
+  EXPECT_LT(err, 0.02);
+  double rispec = plasticError(r, plasticSphere(res, 4, L, Ka, Kd, Ks, 1 / rough, amb, 0.4));
+  std::printf("plastic against the 1/roughness formula: %.1f%%\n", rispec * 100);
+  EXPECT_GT(rispec, 0.02);
 }
 
 TEST(StandardShaders, MetalConstantAndSpotlightCone) {

@@ -135,14 +135,26 @@ class Shading {
     illuminance(i, n, float(M_PI / 2), [&](const V3f& Ln, const C3f& cl) { c += cl * std::max(0.f, n.dot(Ln)); });
     return c;
   }
-  /// specular(N, V, roughness), RISpec 3.2: sum Cl * pow(max(0, N.H),
-  /// 1/roughness), H = normalize(L + V).
+  /// The Phong exponent specular() uses for a roughness: 8 / roughness, as
+  /// PRMan, BMRT and Aqsis render it (the scenes were lit on them). The
+  /// RISpec 3.2 text says 1 / roughness, which makes highlights several times
+  /// wider; use specularRispec() for that.
+  static float specularExponent(float roughness) { return 8.f / std::max(roughness, 1e-4f); }
+  /// specular(N, V, roughness) = sum Cl * pow(max(0, N.H), 8 / roughness)
+  /// over the hemisphere around N, H = normalize(L + V).
   C3f specular(int i, const V3f& n, const V3f& view, float roughness) const {
+    return specularWith(i, n, view, specularExponent(roughness));
+  }
+  /// specular() with the RISpec text's exponent 1 / roughness.
+  C3f specularRispec(int i, const V3f& n, const V3f& view, float roughness) const {
+    return specularWith(i, n, view, 1.f / std::max(roughness, 1e-4f));
+  }
+  /// sum Cl * pow(max(0, N.H), exponent).
+  C3f specularWith(int i, const V3f& n, const V3f& view, float exponent) const {
     C3f c(0.f);
-    const float e = 1.f / std::max(roughness, 1e-4f);
     illuminance(i, n, float(M_PI / 2), [&](const V3f& Ln, const C3f& cl) {
       V3f H = unit(Ln + view, n);
-      c += cl * std::pow(std::max(0.f, n.dot(H)), e);
+      c += cl * std::pow(std::max(0.f, n.dot(H)), exponent);
     });
     return c;
   }
