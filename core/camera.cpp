@@ -62,12 +62,15 @@ bool Camera::boxOutside(const Box3f& b, float rx0, float ry0, float rx1, float r
 }
 
 M44d Camera::cameraToScreen() const {
-  M44d m;
+  // Row vectors: [x y z 1] M = [X Y Z W] with screen x, y = X/W, Y/W and
+  // depth Z/W from 0 at the near plane to 1 at the far plane.
+  const double n = near_, f = far_;
   if (persp_) {
-    // Homogeneous perspective: (x*invTan, y*invTan, z, z)
-    m = M44d(invTan_, 0, 0, 0, 0, invTan_, 0, 0, 0, 0, 1, 1, 0, 0, 0, 0);
+    const double t = invTan_, a = f / (f - n);
+    return M44d(t, 0, 0, 0, 0, t, 0, 0, 0, 0, a, 1, 0, 0, -a * n, 0);
   }
-  return m;
+  const double a = 1.0 / (f - n);
+  return M44d(1, 0, 0, 0, 0, 1, 0, 0, 0, 0, a, 0, 0, 0, -a * n, 1);
 }
 
 }  // namespace spangle

@@ -35,8 +35,9 @@ std::string frameFileName(const std::string& pattern, int frame, int frameCount)
 
 namespace {
 
-/// Channels of the frame for a display mode.
-void gather(const FrameBuffer& fb, Channels ch, std::vector<float>& px, std::vector<const char*>& names) {
+/// Channels of the frame's data window [x0,x1) x [y0,y1) for a display mode.
+void gather(const FrameBuffer& fb, Channels ch, int x0, int y0, int x1, int y1, std::vector<float>& px,
+            std::vector<const char*>& names) {
   const bool color = ch != Channels::Z;
   const bool alpha = ch == Channels::RGBA || ch == Channels::RGBAZ;
   const bool z = ch == Channels::RGBAZ || ch == Channels::RGBZ || ch == Channels::Z;
@@ -44,16 +45,17 @@ void gather(const FrameBuffer& fb, Channels ch, std::vector<float>& px, std::vec
   if (color) names = {"R", "G", "B"};
   if (alpha) names.push_back("A");
   if (z) names.push_back("Z");
-  const size_t nch = names.size(), npix = size_t(fb.width) * size_t(fb.height);
-  px.resize(npix * nch);
-  for (size_t i = 0; i < npix; ++i) {
-    float* o = &px[i * nch];
-    size_t k = 0;
-    if (color)
-      for (int c = 0; c < 3; ++c) o[k++] = fb.rgba[i * 4 + size_t(c)];
-    if (alpha) o[k++] = fb.rgba[i * 4 + 3];
-    if (z) o[k++] = fb.z[i];
-  }
+  const size_t nch = names.size();
+  px.resize(size_t(x1 - x0) * size_t(y1 - y0) * nch);
+  float* o = px.data();
+  for (int y = y0; y < y1; ++y)
+    for (int x = x0; x < x1; ++x) {
+      const size_t i = size_t(y) * size_t(fb.width) + size_t(x);
+      if (color)
+        for (int c = 0; c < 3; ++c) *o++ = fb.rgba[i * 4 + size_t(c)];
+      if (alpha) *o++ = fb.rgba[i * 4 + 3];
+      if (z) *o++ = fb.z[i];
+    }
 }
 
 std::string driverFor(const std::string& type) {
@@ -90,7 +92,15 @@ std::vector<std::string> writeFrameImages(const Scene& scene, const FrameResult&
     displays.push_back(d);
   }
   // Metadata every driver receives.
-  M44d w2s = o.worldToCamera * Camera(o).cameraToScreen();
+  const Camera cam(o);
+  M44d w2s = o.worldToCamera * cam.cameraToScreen();
+  float chroma[8];
+  std::string how;
+  const bool hasChroma = host.color().chromaticities(chroma, &how);
+  if (!hasChroma)
+    diag.warn("chromaticities", "cannot tell the chromaticities of the working space \"" + host.color().workingSpace() +
+                                    "\" (not a known space, and the colour config has no linear Rec.709 space to "
+                                    "measure it through); images are written without them");
   float w2c16[16], w2s16[16];
   for (int i = 0; i < 16; ++i) {
     w2c16[i] = float(o.worldToCamera[i / 4][i % 4]);
@@ -126,30 +136,42 @@ std::vector<std::string> writeFrameImages(const Scene& scene, const FrameResult&
     if (d.aov >= 0 && size_t(d.aov) < r.image.aov.size() && driverName != "png") {
       // An output variable: its own channels (name, or name.R/G/B, name.x/y/z).
       const AovSpec& spec = o.aovs[size_t(d.aov)];
-      px = r.image.aov[size_t(d.aov)];
+      const std::vector<float>& src = r.image.aov[size_t(d.aov)];
+      const size_t c = size_t(spec.comps);
+      px.clear();
+      for (int y = cam.cropY0; y < cam.cropY1; ++y)
+        for (int x = cam.cropX0; x < cam.cropX1; ++x) {
+          const size_t i = (size_t(y) * size_t(r.image.width) + size_t(x)) * c;
+          px.insert(px.end(), src.begin() + long(i), src.begin() + long(i + c));
+        }
       names.clear();
       if (spec.comps == 1) {
         aovNames = {spec.name};
       } else {
         const char* sfx = spec.color ? "RGB" : "xyz";
-        for (int c = 0; c < 3; ++c) aovNames.push_back(spec.name + "." + sfx[c]);
+        for (int k = 0; k < 3; ++k) aovNames.push_back(spec.name + "." + sfx[k]);
       }
       for (auto& n : aovNames) names.push_back(n.c_str());
     } else {
-      gather(r.image, driverName == "png" ? Channels::RGBA : channelsFromMode(d.mode), px, names);
+      gather(r.image, driverName == "png" ? Channels::RGBA : channelsFromMode(d.mode), cam.cropX0, cam.cropY0,
+             cam.cropX1, cam.cropY1, px, names);
     }
-    SpImage img{};
-    img.width = r.image.width;
-    img.height = r.image.height;
+    SpImageSpec img{};
+    img.width = cam.cropX1 - cam.cropX0;
+    img.height = cam.cropY1 - cam.cropY0;
+    img.x_origin = cam.cropX0;
+    img.y_origin = cam.cropY0;
+    img.full_width = r.image.width;
+    img.full_height = r.image.height;
     img.nchannels = int(names.size());
     img.channel_names = names.data();
-    img.pixels = px.data();
     img.half_float = d.halfFloat ? 1 : 0;
     img.nattribs = int(std::size(attrNames));
     img.attrib_names = attrNames;
     img.attrib_values = attrValues;
     img.world_to_camera = w2c16;
     img.world_to_screen = w2s16;
+    img.chromaticities = hasChroma ? chroma : nullptr;
     // Driver parameters: the Display's values by name, else the defaults.
     std::vector<SpParamValue> params(drv->params.size());
     std::vector<std::vector<float>> nums(drv->params.size());
@@ -171,9 +193,19 @@ std::vector<std::string> writeFrameImages(const Scene& scene, const FrameResult&
         diag.warn("display param unknown " + p.name, p.loc,
                   "display driver \"" + drv->name + "\" has no parameter \"" + p.name + "\"; ignored");
     writeAtomically(name, [&](const std::string& tmp) {
+      const SpDisplayFns& fn = *drv->abi->display;
       char err[1024] = {0};
-      if (drv->abi->display(host.abi(), &img, tmp.c_str(), params.data(), err, int(sizeof err)) != 0)
-        throw RenderError("cannot write " + name + " (display driver \"" + drv->name + "\"): " + err);
+      auto failed = [&](const char* what) {
+        throw RenderError("cannot write " + name + " (display driver \"" + drv->name + "\", " + what + "): " + err);
+      };
+      void* handle = nullptr;
+      if (fn.open(host.abi(), &img, tmp.c_str(), params.data(), &handle, err, int(sizeof err)) != 0) failed("open");
+      if (fn.write(handle, 0, 0, img.width, img.height, px.data(), err, int(sizeof err)) != 0) {
+        char ignored[16];
+        fn.close(handle, 1, ignored, int(sizeof ignored));
+        failed("write");
+      }
+      if (fn.close(handle, 0, err, int(sizeof err)) != 0) failed("close");
     });
     written.push_back(name);
   }

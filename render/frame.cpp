@@ -164,7 +164,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
             st.t_dice += c1 - c0;
             continue;
           }
-          ShadingSystem::shade(w.grid, a, scene.defaultSurface.get(), abiHost, w.scratch, st, &opts.aovs);
+          ShadingSystem::shade(w.grid, a, scene.defaultSurface.get(), abiHost, w.scratch, st, &opts.aovs, &cam);
           double c2 = threadCpu();
           w.hider.hide(w.grid, a.smoothShading, st);
           double c3 = threadCpu();

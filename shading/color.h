@@ -4,6 +4,7 @@
 /// through here. The working space is the config's scene_linear role
 /// (linear Rec.709 in the shipped config); $OCIO overrides the config.
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -24,6 +25,14 @@ class ColorManager {
   const std::string& source() const { return source_; }
   /// Name of the working (scene_linear) colour space.
   const std::string& workingSpace() const { return working_; }
+
+  /// The working space's primaries and white point as CIE xy (red, green,
+  /// blue, white), for EXR chromaticities. Known spaces by name or alias
+  /// (linear Rec.709/sRGB, ACEScg/AP1, ACES2065-1/AP0, Rec.2020, P3-D65)
+  /// give their published values; another space is measured through a
+  /// linear Rec.709 space of the config (so its white comes out as the
+  /// config's adapted D65). `how` says which; false if neither works.
+  bool chromaticities(float xy[8], std::string* how = nullptr) const;
 
   /// Converts RGB triples of `rgba` (stride 4 floats) in place, between two
   /// colour spaces of the config. Throws RenderError on unknown spaces.

@@ -5,10 +5,15 @@
 
 #include <spangle/plugin.h>
 
+#include <OpenImageIO/imagebuf.h>
+#include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/texture.h>
 
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <functional>
+#include <unistd.h>
 
 namespace spangle {
 
@@ -116,6 +121,18 @@ const ShadingHost::TexInfo& ShadingHost::info(const std::string& name) {
       else if (cs == "Linear" || cs == "linear") cs = cm_->workingSpace();
       else if (cs == "sRGB") cs = "srgb_texture";
       ti.colorSpace = cs;
+      if (cs != cm_->workingSpace() && spec->nchannels >= 3) {
+        // Filter in linear light: look up a working-space copy.
+        std::string why;
+        std::string copy = linearCopy(ti.path, cs, &why);
+        if (!copy.empty()) {
+          ti.path = copy;
+          ti.colorSpace = cm_->workingSpace();
+        } else {
+          diag_.warn("texture cache " + name, "texture \"" + name + "\" is filtered before its conversion from " + cs +
+                                                  " (no linear copy: " + why + ")");
+        }
+      }
     } else {
       searched = ti.path + " (unreadable: " + ts->geterror() + ")";
     }
@@ -130,6 +147,54 @@ const ShadingHost::TexInfo& ShadingHost::info(const std::string& name) {
   }
   if (inserted && !ti.ok) missing(name, searched);
   return *out;
+}
+
+std::string ShadingHost::linearCopy(const std::string& path, const std::string& cs, std::string* why) {
+  std::error_code ec;
+  const fs::path src = fs::absolute(path, ec);
+  const auto size = fs::file_size(src, ec);
+  const auto mtime = fs::last_write_time(src, ec).time_since_epoch().count();
+  // The cache entry's name says everything it depends on.
+  const std::string key = src.string() + "|" + std::to_string(size) + "|" + std::to_string(mtime) + "|" + cs + "|" +
+                          cm_->workingSpace() + "|" + cm_->source() + "|v1";
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016zx", std::hash<std::string>{}(key));
+  fs::path dir = settings_.cacheDir;
+  if (dir.empty()) {
+    if (const char* e = std::getenv("SPANGLE_TEXTURE_CACHE"); e && *e) dir = e;
+    else if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) dir = fs::path(x) / "spangle/textures";
+    else if (const char* h = std::getenv("HOME"); h && *h) dir = fs::path(h) / ".cache/spangle/textures";
+    else dir = fs::temp_directory_path(ec) / "spangle-textures";
+  }
+  const fs::path out = dir / (src.stem().string() + "." + hex + ".exr");
+  std::lock_guard<std::mutex> lock(makeMu_);
+  if (fs::is_regular_file(out, ec)) return out.string();
+  fs::create_directories(dir, ec);
+  OIIO::ImageBuf in(src.string());
+  if (!in.read(0, 0, true, OIIO::TypeDesc::FLOAT)) return *why = in.geterror(), "";
+  OIIO::ImageBuf lin(in.spec());
+  lin.copy_pixels(in);
+  const OIIO::ImageSpec& sp = lin.spec();
+  std::vector<float> px(size_t(sp.width) * size_t(sp.height) * size_t(sp.nchannels));
+  lin.get_pixels(OIIO::ROI::All(), OIIO::TypeDesc::FLOAT, px.data());
+  try {
+    cm_->convertPacked(px.data(), size_t(sp.width) * size_t(sp.height), sp.nchannels, cs, cm_->workingSpace());
+  } catch (const std::exception& e) {
+    return *why = e.what(), "";
+  }
+  lin.set_pixels(OIIO::ROI::All(), OIIO::TypeDesc::FLOAT, px.data());
+  OIIO::ImageSpec config;
+  config.attribute("maketx:fileformatname", "openexr");
+  config.attribute("maketx:filtername", "box");
+  config.format = OIIO::TypeDesc::HALF;
+  config.tile_width = config.tile_height = 64;
+  config.attribute("compression", "zip");
+  const fs::path tmp = dir / ("." + out.filename().string() + "." + std::to_string(getpid()) + ".tmp.exr");
+  if (!OIIO::ImageBufAlgo::make_texture(OIIO::ImageBufAlgo::MakeTxTexture, lin, tmp.string(), config))
+    return *why = OIIO::geterror(), fs::remove(tmp, ec), "";
+  fs::rename(tmp, out, ec);
+  if (ec) return *why = "cannot write " + out.string() + ": " + ec.message(), fs::remove(tmp, ec), "";
+  return out.string();
 }
 
 void ShadingHost::toWorking(const TexInfo& ti, float* out, int n, int nch) const {

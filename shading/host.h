@@ -2,10 +2,17 @@
 /// \file
 /// The services the renderer offers plugins (SpHost): textures and
 /// environment maps through one OpenImageIO TextureSystem shared by all
-/// threads, converted from each texture's colour space to the working space
-/// by OpenColorIO; the display transform; warnings. Safe defaults: a missing
+/// threads; the display transform; warnings. Safe defaults: a missing
 /// texture is an error for the frame, or, by option, a warning and a
 /// magenta fallback.
+///
+/// Textures are filtered in linear light: a texture whose colour space is
+/// not the working space (8-bit sRGB images, say) is converted by
+/// OpenColorIO to the working space once, into a tiled, mip-mapped half
+/// float OpenEXR in the texture cache ($SPANGLE_TEXTURE_CACHE, else
+/// $XDG_CACHE_HOME/spangle/textures, else ~/.cache/spangle/textures),
+/// named by the source file, its size and time, the colour spaces and the
+/// config, so later frames and runs reuse it.
 
 #include "core/math.h"
 
@@ -29,6 +36,7 @@ class ShadingHost {
   struct Settings {
     bool missingTextureIsError = true;
     std::vector<std::string> textureDirs;  ///< searched for relative names, in order
+    std::string cacheDir;                  ///< the texture cache ("" = the default above)
   };
   ShadingHost(std::shared_ptr<const ColorManager> cm, Diagnostics& diag, Settings s);
   ~ShadingHost();
@@ -48,8 +56,11 @@ class ShadingHost {
  private:
   struct TexInfo {
     bool ok = false;
-    std::string path, colorSpace;
+    std::string path, colorSpace;  // the file looked up (perhaps the cached linear copy) and its space
   };
+  /// The linear, mip-mapped copy of `path` (converted from `cs`), made if
+  /// needed; "" and a message in `why` if it cannot be made.
+  std::string linearCopy(const std::string& path, const std::string& cs, std::string* why);
   const TexInfo& info(const std::string& name);
   void toWorking(const TexInfo& ti, float* out, int n, int nch) const;
   void missing(const std::string& name, const std::string& searched);
@@ -68,6 +79,7 @@ class ShadingHost {
   M44d cameraToWorld_;
   void* ts_ = nullptr;  // OIIO::TextureSystem
   mutable std::mutex mu_;
+  std::mutex makeMu_;  // one conversion at a time
   std::map<std::string, TexInfo> infos_;
   std::atomic<bool> failed_{false};
   std::string error_;

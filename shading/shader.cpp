@@ -22,7 +22,7 @@ int PluginDesc::findParam(const std::string& n) const {
   return -1;
 }
 
-std::string descFromAbi(const SpShaderDesc& in, const std::string& source, PluginDesc& out) {
+std::string descFromAbi(const SpPluginDesc& in, const std::string& source, PluginDesc& out) {
   if (!in.name || !*in.name) return "a descriptor has no name";
   out = PluginDesc{};
   out.name = in.name;
@@ -36,7 +36,8 @@ std::string descFromAbi(const SpShaderDesc& in, const std::string& source, Plugi
     case SP_KIND_DISPLAY: out.kind = PluginKind::Display; break;
     default: return "\"" + out.name + "\" has an unknown kind " + std::to_string(in.kind);
   }
-  if (out.kind == PluginKind::Display ? !in.display : !in.shade)
+  if (out.kind == PluginKind::Display ? !(in.display && in.display->open && in.display->write && in.display->close)
+                                      : !in.shade)
     return "\"" + out.name + "\" has no entry point for its kind";
   if (in.nparams < 0 || in.nparams > 1024 || (in.nparams > 0 && !in.params))
     return "\"" + out.name + "\" has a bad parameter table";

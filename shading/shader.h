@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-struct SpShaderDesc;
+struct SpPluginDesc;
 
 namespace spangle {
 
@@ -37,12 +37,12 @@ struct PluginDesc {
   std::string name, description;
   std::string source;  ///< the plugin file, or "built-in"
   std::vector<PluginParamDecl> params;
-  const SpShaderDesc* abi = nullptr;
+  const SpPluginDesc* abi = nullptr;
   int findParam(const std::string& n) const;
 };
 
 /// Converts an ABI descriptor; returns an error message if it is malformed.
-std::string descFromAbi(const SpShaderDesc& in, const std::string& source, PluginDesc& out);
+std::string descFromAbi(const SpPluginDesc& in, const std::string& source, PluginDesc& out);
 
 /// A shader with its parameter values bound (RIB values over defaults),
 /// points/vectors/normals already in camera space. Immutable once built.

@@ -13,7 +13,7 @@ SpVec3* sp(V3f* v) { return reinterpret_cast<SpVec3*>(v); }
 SpVec3* sp(C3f* v) { return reinterpret_cast<SpVec3*>(v); }
 
 /// The standard variables of a grid.
-SpGlobals globals(Grid& g, const SpHost* host) {
+SpGlobals globals(Grid& g, const SpHost* host, const ShadingSystem::Scratch& s) {
   SpGlobals G{};
   G.n = g.verts();
   G.nu = g.nu;
@@ -36,6 +36,8 @@ SpGlobals globals(Grid& g, const SpHost* host) {
   G.Ci = sp(g.Ci.data());
   G.Oi = sp(g.Oi.data());
   G.host = host;
+  G.rx = s.rx.data();
+  G.ry = s.ry.data();
   return G;
 }
 
@@ -99,8 +101,18 @@ void recomputeNormals(Grid& g) {
 }  // namespace
 
 void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fallbackSurface, const SpHost* host,
-                          Scratch& s, Stats& stats, const std::vector<AovSpec>* aovs) {
+                          Scratch& s, Stats& stats, const std::vector<AovSpec>* aovs, const Camera* camera) {
   const size_t n = size_t(g.verts());
+  auto project = [&] {
+    s.rx.resize(n);
+    s.ry.resize(n);
+    for (size_t i = 0; i < n; ++i) {
+      const V3f& P = g.P[i];
+      V3f r = camera && (!camera->perspective() || P.z > 0.f) ? camera->toRaster(P) : P;
+      s.rx[i] = r.x, s.ry[i] = r.y;
+    }
+  };
+  project();
   // The eye is the camera-space origin; an orthographic camera looks along +z.
   auto eyeRays = [&] {
     if (g.orthographic)
@@ -114,7 +126,7 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
   if (a.displacement) {
     const ShaderInstance& d = *a.displacement;
     s.P0.assign(g.P.begin(), g.P.begin() + long(n));
-    SpGlobals G = globals(g, host);
+    SpGlobals G = globals(g, host, s);
     bindParams(d, g, s);
     G.params = s.params.data();
     if (call(d, G, stats)) {
@@ -135,6 +147,7 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
       stats.displaced_points += n;
       recomputeNormals(g);
       eyeRays();
+      project();
     } else {
       std::copy(s.P0.begin(), s.P0.end(), g.P.begin());
     }
@@ -153,7 +166,7 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
     out.L.assign(n, V3f(0.f));
     out.Cl.assign(n, C3f(0.f));
     out.ambient = 0;
-    SpGlobals G = globals(g, host);
+    SpGlobals G = globals(g, host, s);
     bindParams(li, g, s);
     G.params = s.params.data();
     G.L = sp(out.L.data());
@@ -174,7 +187,7 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
 
   // 3. The surface.
   const ShaderInstance* surf = a.surface ? a.surface.get() : fallbackSurface;
-  SpGlobals G = globals(g, host);
+  SpGlobals G = globals(g, host, s);
   bindParams(*surf, g, s);
   G.params = s.params.data();
   G.nlights = int(a.lights.size());

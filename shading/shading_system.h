@@ -32,6 +32,7 @@ class ShadingSystem {
     std::vector<V3f> P0;
     std::vector<std::vector<float>> outputs;
     std::vector<SpParamValue> params;
+    std::vector<float> rx, ry;  // raster positions of the points
     std::vector<const V3f*> lightL;
     std::vector<const C3f*> lightCl;
     std::vector<int> lightAmbient;
@@ -39,8 +40,11 @@ class ShadingSystem {
   /// Shades `g` in place: fills I, Ci, Oi (and displaces P). Returns false
   /// if a shader reported failure (counted in stats).
   /// `aovs`: output variables to fill into g.aov (null or empty: none).
+  /// `camera` projects the points to raster space for the shaders'
+  /// screen-space derivatives (null: camera-space x, y stand in).
   static void shade(Grid& g, const Attributes& a, const ShaderInstance* fallbackSurface, const SpHost* host,
-                    Scratch& s, Stats& stats, const std::vector<AovSpec>* aovs = nullptr);
+                    Scratch& s, Stats& stats, const std::vector<AovSpec>* aovs = nullptr,
+                    const Camera* camera = nullptr);
 };
 
 }  // namespace spangle

@@ -9,7 +9,9 @@ target_compile_definitions(spangle_tests PRIVATE
   SPANGLE_SHARED_SCENES="${PROJECT_SOURCE_DIR}/../shared/scenes"
   SPANGLE_BINARY="$<TARGET_FILE:spangle>")
 add_dependencies(spangle_tests spangle)
-gtest_discover_tests(spangle_tests DISCOVERY_TIMEOUT 60)
+# Linear texture copies go to a cache inside the build tree, not ~/.cache.
+gtest_discover_tests(spangle_tests DISCOVERY_TIMEOUT 60
+                     PROPERTIES ENVIRONMENT "SPANGLE_TEXTURE_CACHE=${CMAKE_CURRENT_BINARY_DIR}/texture-cache")
 
 # Plugins for the loading tests: a good one, one of another ABI version and
 # one without an entry point.

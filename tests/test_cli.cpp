@@ -108,6 +108,124 @@ TEST(Cli, RenderWritesExrWithMetadataPngAndStats) {
   EXPECT_EQ(files, 4);
 }
 
+TEST(OutputMetadata, ChromaticitiesComeFromTheWorkingSpace) {
+  // The shipped config: linear Rec.709. A config whose scene_linear is
+  // ACEScg: AP1's primaries and D60 white. A config whose working space has
+  // a name nobody knows but is ACEScg by its transform: measured through the
+  // config's linear Rec.709 space (AP1 primaries, the config's adapted white).
+  TempDir d;
+  d.write("s.rib", "Format 8 8 1\nWorldBegin\nSphere 1 -1 1 360\nWorldEnd\n");
+  std::string shipped;
+  {
+    std::ifstream in(sourceDir() + "/shading/ocio/config.ocio");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    shipped = ss.str();
+  }
+  int run = 0;
+  auto chroma = [&](const std::string& ocio) {
+    // A new file each time: OIIO's image cache would return the first one.
+    const std::string out = d / ("c" + std::to_string(run++) + ".exr");
+    std::string cmd = (ocio.empty() ? "" : "OCIO=" + ocio + " ") + SPANGLE_BINARY + " render " + d / "s.rib" + " -o " +
+                      out + " -q";
+    EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd;
+    OIIO::ImageBuf exr(out);
+    EXPECT_TRUE(exr.read());
+    std::array<float, 8> c{};
+    const OIIO::ParamValue* p = exr.spec().find_attribute("chromaticities");
+    if (p) std::copy((const float*)p->data(), (const float*)p->data() + 8, c.begin());
+    return c;
+  };
+  auto near = [](const std::array<float, 8>& a, const std::array<float, 8>& b, float tol) {
+    for (int i = 0; i < 8; ++i)
+      if (std::abs(a[i] - b[i]) > tol) return false;
+    return true;
+  };
+  const std::array<float, 8> rec709{0.64f, 0.33f, 0.30f, 0.60f, 0.15f, 0.06f, 0.3127f, 0.3290f};
+  const std::array<float, 8> ap1{0.713f, 0.293f, 0.165f, 0.830f, 0.128f, 0.044f, 0.32168f, 0.33767f};
+  EXPECT_TRUE(near(chroma(""), rec709, 1e-5f));
+  std::string aces = shipped;
+  aces.replace(aces.find("  scene_linear: lin_rec709"), 26, "  scene_linear: acescg");
+  d.write("aces.ocio", aces);
+  EXPECT_TRUE(near(chroma(d / "aces.ocio"), ap1, 1e-5f));
+  std::string renamed = aces;
+  renamed.replace(renamed.find("aliases: [ACEScg, lin_ap1]"), 26, "aliases: [studio_linear]");
+  renamed.replace(renamed.find("name: acescg"), 12, "name: studio");
+  renamed.replace(renamed.find("  scene_linear: acescg"), 22, "  scene_linear: studio");
+  d.write("studio.ocio", renamed);
+  auto measured = chroma(d / "studio.ocio");
+  // The config's ACEScg transform adapts D60 to D65 (Bradford), so the
+  // measured primaries are AP1's adapted ones: computed here from AP1's xy
+  // and the Bradford matrix.
+  std::array<float, 8> ap1d65{};
+  {
+    auto XYZ = [](double x, double y) { return std::array<double, 3>{x / y, 1.0, (1 - x - y) / y}; };
+    const double B[3][3] = {{0.8951, 0.2664, -0.1614}, {-0.7502, 1.7135, 0.0367}, {0.0389, -0.0685, 1.0296}};
+    const double Bi[3][3] = {{0.9869929, -0.1470543, 0.1599627}, {0.4323053, 0.5183603, 0.0492912},
+                             {-0.0085287, 0.0400428, 0.9684867}};
+    auto mul = [](const double M[3][3], const std::array<double, 3>& v) {
+      return std::array<double, 3>{M[0][0] * v[0] + M[0][1] * v[1] + M[0][2] * v[2],
+                                   M[1][0] * v[0] + M[1][1] * v[1] + M[1][2] * v[2],
+                                   M[2][0] * v[0] + M[2][1] * v[1] + M[2][2] * v[2]};
+    };
+    auto ws = mul(B, XYZ(0.32168, 0.33767)), wd = mul(B, XYZ(0.3127, 0.3290));
+    for (int k = 0; k < 3; ++k) {
+      auto c = mul(B, XYZ(ap1[size_t(2 * k)], ap1[size_t(2 * k + 1)]));
+      for (int i = 0; i < 3; ++i) c[size_t(i)] *= wd[size_t(i)] / ws[size_t(i)];
+      auto X = mul(Bi, c);
+      double sum = X[0] + X[1] + X[2];
+      ap1d65[size_t(2 * k)] = float(X[0] / sum), ap1d65[size_t(2 * k + 1)] = float(X[1] / sum);
+    }
+    ap1d65[6] = 0.3127f, ap1d65[7] = 0.3290f;
+  }
+  std::string got;
+  for (float v : measured) got += std::to_string(v) + " ";
+  EXPECT_TRUE(near(measured, ap1d65, 0.003f)) << got;
+  EXPECT_FALSE(near(measured, rec709, 0.003f));
+}
+
+TEST(OutputMetadata, CropIsTheDataWindowAndWorldToScreenProjects) {
+  TempDir d;
+  d.write("s.rib", "Format 40 30 1\nPixelSamples 2 2\nProjection \"perspective\" \"fov\" 40\nTranslate 0 0 4\n"
+                   "WorldBegin\nSurface \"constant\"\nSphere 1 -1 1 360\nWorldEnd\n");
+  CliRun r = runSpangle("render " + d / "s.rib" + " -o " + d / "crop.exr" + " --crop 0.25 0.75 0.5 1 -q");
+  ASSERT_EQ(r.code, 0) << r.err;
+  OIIO::ImageBuf exr(d / "crop.exr");
+  ASSERT_TRUE(exr.read());
+  const OIIO::ImageSpec& spec = exr.spec();
+  // The crop: x 10..30, y 15..30 of the 40 x 30 display window.
+  EXPECT_EQ(spec.x, 10);
+  EXPECT_EQ(spec.y, 15);
+  EXPECT_EQ(spec.width, 20);
+  EXPECT_EQ(spec.height, 15);
+  EXPECT_EQ(spec.full_width, 40);
+  EXPECT_EQ(spec.full_height, 30);
+  float px[4];
+  exr.getpixel(20, 15, px);  // the sphere's centre, in display coordinates
+  EXPECT_GT(px[3], 0.99f);
+  // worldToScreen: a homogeneous projection. The world point (1, 0.5, 0) is
+  // camera (1, 0.5, 4): screen x = 1 / (4 tan 20deg), y = 0.5 / (4 tan 20deg).
+  const OIIO::ParamValue* m = spec.find_attribute("worldToScreen");
+  ASSERT_NE(m, nullptr);
+  const float* M = (const float*)m->data();
+  const double p[4] = {1, 0.5, 0, 1};
+  double q[4] = {0, 0, 0, 0};
+  for (int c = 0; c < 4; ++c)
+    for (int k = 0; k < 4; ++k) q[c] += p[k] * M[k * 4 + c];
+  const double t = std::tan(20 * 3.14159265358979323846 / 180);
+  EXPECT_NEAR(q[0] / q[3], 1 / (4 * t), 1e-5);
+  EXPECT_NEAR(q[1] / q[3], 0.5 / (4 * t), 1e-5);
+  EXPECT_GE(q[2] / q[3], 0.0);
+  EXPECT_LE(q[2] / q[3], 1.0);
+  // A point twice as far projects half as far from the centre: a true
+  // projection, not an affine map.
+  const double p2[4] = {2, 1, 4, 1};
+  double q2[4] = {0, 0, 0, 0};
+  for (int c = 0; c < 4; ++c)
+    for (int k = 0; k < 4; ++k) q2[c] += p2[k] * M[k * 4 + c];
+  EXPECT_NEAR(q2[0] / q2[3], 1 / (4 * t), 1e-5);
+}
+
 TEST(Cli, DisplayParametersReachTheDriver) {
   TempDir d;
   d.write("s.rib", "Display \"" + d / "piz.exr" + "\" \"openexr\" \"rgba\" \"string compression\" \"piz\" "

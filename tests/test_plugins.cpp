@@ -260,6 +260,51 @@ TEST(Textures, FilteredCheckerKeepsItsMeanAtADistance) {
   EXPECT_GT(hi, 0.9f);
 }
 
+TEST(Textures, SrgbCheckerIsFilteredInLinearLight) {
+  // An 8-bit sRGB checker of 0 and 255, minified: its mean in linear light
+  // is 0.5 (filtering the encoded values first would give 0.5 encoded, 0.214
+  // linear). The linear copy is made once, in the texture cache.
+  std::string path = ::testing::TempDir() + "/spangle_srgb_checker.png";
+  OIIO::ImageBuf buf(OIIO::ImageSpec(256, 256, 3, OIIO::TypeDesc::UINT8));
+  float on[3] = {1, 1, 1}, off[3] = {0, 0, 0};
+  OIIO::ImageBufAlgo::checker(buf, 8, 8, 1, on, off);
+  ASSERT_TRUE(buf.write(path));
+  std::string rib = "Format 32 32 1\nPixelSamples 2 2\nPixelFilter \"box\" 1 1\nProjection \"perspective\" \"fov\" 30\n"
+                    "WorldBegin\nLightSource \"ambientlight\" 1\nSurface \"paintedplastic\" \"texturename\" \"" +
+                    path +
+                    "\" \"Ka\" 1 \"Kd\" 0 \"Ks\" 0\nTranslate 0 0 4\n"
+                    "Polygon \"P\" [-1 -1 0  1 -1 0  1 1 0  -1 1 0] \"st\" [0 0  4 0  4 4  0 4]\nWorldEnd\n";
+  Rendered r = renderRib(rib);
+  double sum = 0;
+  int n = 0;
+  for (int y = 10; y < 22; ++y)
+    for (int x = 10; x < 22; ++x) sum += r.px(x, y)[0], ++n;
+  EXPECT_NEAR(sum / n, 0.5, 0.03);
+}
+
+TEST(Textures, FootprintsDoNotChangeWithShadingRate) {
+  // A square filling a 32-pixel orthographic view with s and t running 0..1:
+  // ds/dx = dt/dy = 1/32 a pixel, whatever the size of the micropolygons.
+  // testfootprint shows (|ds/dx| + |ds/dy|) * 10 in red.
+  auto footprint = [&](double rate) {
+    Diagnostics diag;
+    diag.setLevel(Diagnostics::Level::Quiet);
+    PluginRegistry reg({kPlugins});
+    Rendered out;
+    RiBuilder ri(diag, reg, [&](Scene& s) {
+      RenderSettings rs;
+      out.result = renderFrame(s, rs, diag);
+    });
+    RibParser(ri).parseString("Format 32 32 1\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\nShadingRate " +
+                                  std::to_string(rate) +
+                                  "\nWorldBegin\nSurface \"testfootprint\" \"scale\" 10\nTranslate 0 0 5\n"
+                                  "Polygon \"P\" [-1 1 0  1 1 0  1 -1 0  -1 -1 0] \"st\" [0 0  1 0  1 1  0 1]\nWorldEnd\n",
+                              "f.rib");
+    return out.px(16, 16)[0];
+  };
+  for (double rate : {0.25, 1.0, 16.0}) EXPECT_NEAR(footprint(rate), 10.0 / 32, 0.003) << "ShadingRate " << rate;
+}
+
 TEST(Textures, SrgbTexturesAreLinearisedAndMissingOnesAreReported) {
   // An 8-bit texture of value 128 is sRGB: linear 0.2158.
   std::string path = ::testing::TempDir() + "/spangle_grey.png";

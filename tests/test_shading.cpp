@@ -119,8 +119,8 @@ TEST(Matte, TranslucentMatteHoldsOutByItsOpacity) {
 }
 
 TEST(OpacityThreshold, ReachingItMakesASampleOpaqueOnBothPaths) {
-  // Option "limits" "othreshold": a surface of opacity 0.99 is opaque under a
-  // threshold of 0.98 (the z-buffer path, no fragment stored) and not under
+  // Option "limits" "othreshold": a surface of opacity 0.95 is opaque under a
+  // threshold of 0.9 (the z-buffer path, no fragment stored) and not under
   // the default 0.996.
   auto scene = [](const char* opt, int layers) {
     std::string rib = std::string("Format 16 16 1\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n") + opt +

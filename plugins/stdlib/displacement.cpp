@@ -37,6 +37,6 @@ int bumpyShade(SpGlobals* g) {
 SPANGLE_DISPLACEMENT(spBumpy, "bumpy", "Displace along N by Km * texture (or noise)", bumpyParams, bumpyShade)
 
 namespace spangle::stdlib {
-const SpShaderDesc* const displacements[] = {&spBumpy};
+const SpPluginDesc* const displacements[] = {&spBumpy};
 const int ndisplacements = 1;
 }  // namespace spangle::stdlib

@@ -81,6 +81,6 @@ SPANGLE_LIGHT(spPoint, "pointlight", "Point light with inverse-square falloff", 
 SPANGLE_LIGHT(spSpot, "spotlight", "Spot light with a cone and a smooth penumbra", spotParams, spotShade)
 
 namespace spangle::stdlib {
-const SpShaderDesc* const lights[] = {&spAmbient, &spDistant, &spPoint, &spSpot};
+const SpPluginDesc* const lights[] = {&spAmbient, &spDistant, &spPoint, &spSpot};
 const int nlights = int(sizeof(lights) / sizeof(lights[0]));
 }  // namespace spangle::stdlib

@@ -4,8 +4,8 @@
 
 extern "C" const SpPluginInfo* spangle_stdlib_query(void) {
   using namespace spangle::stdlib;
-  static const std::vector<const SpShaderDesc*> all = [] {
-    std::vector<const SpShaderDesc*> v;
+  static const std::vector<const SpPluginDesc*> all = [] {
+    std::vector<const SpPluginDesc*> v;
     for (int i = 0; i < nsurfaces; ++i) v.push_back(surfaces[i]);
     for (int i = 0; i < ndisplacements; ++i) v.push_back(displacements[i]);
     for (int i = 0; i < nlights; ++i) v.push_back(lights[i]);

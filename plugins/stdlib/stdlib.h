@@ -3,13 +3,13 @@
 #include <spangle/plugin.h>
 
 namespace spangle::stdlib {
-extern const SpShaderDesc* const surfaces[];
+extern const SpPluginDesc* const surfaces[];
 extern const int nsurfaces;
-extern const SpShaderDesc* const lights[];
+extern const SpPluginDesc* const lights[];
 extern const int nlights;
-extern const SpShaderDesc* const displacements[];
+extern const SpPluginDesc* const displacements[];
 extern const int ndisplacements;
-extern const SpShaderDesc* const displays[];
+extern const SpPluginDesc* const displays[];
 extern const int ndisplays;
 }  // namespace spangle::stdlib
 

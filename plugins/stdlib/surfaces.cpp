@@ -179,7 +179,7 @@ SPANGLE_SURFACE(spGlass, "glass", "Thin glass: Fresnel reflection, transmission 
                 glassShade)
 
 namespace spangle::stdlib {
-const SpShaderDesc* const surfaces[] = {&spDefaultSurface, &spConstant, &spMatte,  &spPlastic,
+const SpPluginDesc* const surfaces[] = {&spDefaultSurface, &spConstant, &spMatte,  &spPlastic,
                                         &spPainted,        &spMetal,    &spShiny,  &spGlass};
 const int nsurfaces = int(sizeof(surfaces) / sizeof(surfaces[0]));
 }  // namespace spangle::stdlib

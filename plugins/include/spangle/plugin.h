@@ -19,6 +19,12 @@
  *   1  first version: surface, displacement, light, display kinds; uniform and
  *      varying parameters; output parameters; host texture, environment,
  *      display transform and warning services.
+ *   2  SpGlobals gains rx, ry (raster positions of the points, so shaders
+ *      take screen-space derivatives: texture footprints no longer change
+ *      with ShadingRate). Display drivers open, receive pixel rectangles and
+ *      close (SpImageSpec: data window inside the display window, the
+ *      working space's chromaticities), instead of one call with the whole
+ *      frame. SpShaderDesc is SpPluginDesc (the old name stays a typedef).
  */
 #ifndef SPANGLE_PLUGIN_H
 #define SPANGLE_PLUGIN_H
@@ -27,7 +33,7 @@
 extern "C" {
 #endif
 
-#define SPANGLE_ABI_VERSION 1
+#define SPANGLE_ABI_VERSION 2
 
 typedef struct SpVec3 {
   float x, y, z;
@@ -111,43 +117,67 @@ typedef struct SpGlobals {
   /* Parameters, in descriptor order. */
   const SpParamValue* params;
   const SpHost* host;
+  /* Raster position (pixels) of each point, after displacement: with the
+   * grid neighbours they give screen-space derivatives of anything. */
+  const float* rx;
+  const float* ry;
 } SpGlobals;
 
-/* A finished image for a display driver: premultiplied scene-linear floats,
- * `nchannels` per pixel, rows top to bottom. */
-typedef struct SpImage {
-  int width, height, nchannels;
+/* An image a display driver is asked to write: its data window (the crop
+ * window, width x height pixels at x_origin, y_origin) inside the display
+ * window (full_width x full_height, the Format), its channels and metadata.
+ * Pixels are premultiplied scene-linear floats in the working colour space,
+ * whose chromaticities are given when known. */
+typedef struct SpImageSpec {
+  int width, height;
+  int x_origin, y_origin;
+  int full_width, full_height;
+  int nchannels;
   const char* const* channel_names;
-  const float* pixels;
   int half_float;                /* the display asked for half */
   int nattribs;                  /* metadata: string keys, string values */
   const char* const* attrib_names;
   const char* const* attrib_values;
-  const float* world_to_camera;  /* 16 floats, row-major */
-  const float* world_to_screen;  /* 16 floats, row-major */
-} SpImage;
+  const float* world_to_camera;  /* 16 floats, row-major: world point p -> p * M */
+  const float* world_to_screen;  /* 16 floats, row-major, homogeneous: screen x, y = X/W, Y/W */
+  const float* chromaticities;   /* red, green, blue, white xy (8 floats), or NULL if unknown */
+} SpImageSpec;
 
 typedef int (*SpShadeFn)(SpGlobals* g);
-/* Writes `img` to `filename` (the host renames it into place). Returns 0 on
- * success; on failure writes a message into err. */
-typedef int (*SpDisplayFn)(const SpHost* host, const SpImage* img, const char* filename,
-                           const SpParamValue* params, char* err, int errlen);
+/* Display drivers. open() prepares `filename` (the host renames it into
+ * place after close) and returns a handle; write() receives a rectangle
+ * [x0, x1) x [y0, y1) of the data window (coordinates relative to its
+ * origin), rows top to bottom, nchannels floats a pixel, in any order,
+ * every pixel exactly once; close() finishes the file (0: write it, 1:
+ * abandon it). Each returns 0 on success or writes a message into err. */
+typedef int (*SpDisplayOpenFn)(const SpHost* host, const SpImageSpec* spec, const char* filename,
+                               const SpParamValue* params, void** handle, char* err, int errlen);
+typedef int (*SpDisplayWriteFn)(void* handle, int x0, int y0, int x1, int y1, const float* pixels, char* err,
+                                int errlen);
+typedef int (*SpDisplayCloseFn)(void* handle, int abandon, char* err, int errlen);
 
-typedef struct SpShaderDesc {
+typedef struct SpDisplayFns {
+  SpDisplayOpenFn open;
+  SpDisplayWriteFn write;
+  SpDisplayCloseFn close;
+} SpDisplayFns;
+
+typedef struct SpPluginDesc {
   int kind; /* SpKind */
   const char* name;
   const char* description;
   int nparams;
   const SpParamDecl* params;
-  SpShadeFn shade;     /* surface, displacement, light */
-  SpDisplayFn display; /* display drivers */
-} SpShaderDesc;
+  SpShadeFn shade;                /* surface, displacement, light */
+  const SpDisplayFns* display;    /* display drivers */
+} SpPluginDesc;
+typedef SpPluginDesc SpShaderDesc; /* the name in ABI version 1 */
 
 typedef struct SpPluginInfo {
   int abi_version; /* SPANGLE_ABI_VERSION at build time */
   const char* plugin_name;
   int ndescs;
-  const SpShaderDesc* const* descs;
+  const SpPluginDesc* const* descs;
 } SpPluginInfo;
 
 /* What the renderer offers plugins. Every function may be called from any

@@ -159,15 +159,38 @@ class Shading {
     return c;
   }
 
-  /// Screen-space-ish derivatives of s and t at point i from grid neighbours
-  /// (one micropolygon step along u and along v).
-  void stDerivatives(int i, float& dsdu, float& dtdu, float& dsdv, float& dtdv) const {
+  /// Screen-space derivatives (per raster pixel) of a quantity f given per
+  /// point (f[i * stride]) at point i: from its grid neighbours along u and
+  /// v and their raster positions, so they do not depend on how finely the
+  /// surface was diced. Degenerate micropolygons (a collapsed edge, a pole)
+  /// fall back to the other neighbours.
+  void derivatives(const float* f, int stride, int i, float& dfdx, float& dfdy) const {
     const int w = g_->nu + 1, x = i % w, y = i / w;
-    const int iu = x < g_->nu ? i + 1 : i - 1, iv = y < g_->nv ? i + w : i - w;
-    dsdu = std::abs(g_->s[iu] - g_->s[i]), dtdu = std::abs(g_->t[iu] - g_->t[i]);
-    dsdv = std::abs(g_->s[iv] - g_->s[i]), dtdv = std::abs(g_->t[iv] - g_->t[i]);
+    const int us[2] = {x < g_->nu ? i + 1 : i - 1, x > 0 ? i - 1 : i + 1};
+    const int vs[2] = {y < g_->nv ? i + w : i - w, y > 0 ? i - w : i + w};
+    const float fi = f[size_t(i) * size_t(stride)];
+    float best = 0.f;
+    dfdx = dfdy = 0.f;
+    for (int iu : us)
+      for (int iv : vs) {
+        if (iu < 0 || iv < 0 || iu >= g_->n || iv >= g_->n || iu == i || iv == i) continue;
+        const float xu = g_->rx[iu] - g_->rx[i], yu = g_->ry[iu] - g_->ry[i];
+        const float xv = g_->rx[iv] - g_->rx[i], yv = g_->ry[iv] - g_->ry[i];
+        const float det = xu * yv - xv * yu;
+        if (std::abs(det) <= best) continue;
+        const float fu = f[size_t(iu) * size_t(stride)] - fi, fv = f[size_t(iv) * size_t(stride)] - fi;
+        best = std::abs(det);
+        dfdx = (fu * yv - fv * yu) / det;
+        dfdy = (xu * fv - xv * fu) / det;
+      }
   }
-  /// Filtered texture of the whole grid at (s, t), footprints from the grid:
+  /// Screen-space derivatives of s and t at point i.
+  void stDerivatives(int i, float& dsdx, float& dtdx, float& dsdy, float& dtdy) const {
+    derivatives(g_->s, 1, i, dsdx, dsdy);
+    derivatives(g_->t, 1, i, dtdx, dtdy);
+  }
+  /// Filtered texture of the whole grid at (s, t), footprints from the
+  /// screen-space derivatives of s and t (about one pixel, at any ShadingRate):
   /// `out` gets size() * nchannels floats. Returns false if missing.
   bool texture(const char* file, int channel, int nchannels, std::vector<float>& out) const {
     const int n = size();
@@ -217,19 +240,20 @@ inline float noise(float x, float y, float z) {
 #define SPANGLE_OUTPUT_COLOR(name) {name, SP_TYPE_COLOR, SP_STORAGE_VARYING, 1, {0.f, 0.f, 0.f}, nullptr}
 
 #define SPANGLE_DESC_(var, kind, name, doc, params, fn, disp) \
-  static const SpShaderDesc var = {kind, name, doc, int(sizeof(params) / sizeof(params[0])), params, fn, disp};
+  static const SpPluginDesc var = {kind, name, doc, int(sizeof(params) / sizeof(params[0])), params, fn, disp};
 /// A descriptor without parameters needs a placeholder array: use
 /// SPANGLE_NO_PARAMS(var) and pass var##_params.
 #define SPANGLE_SURFACE(var, name, doc, params, fn) SPANGLE_DESC_(var, SP_KIND_SURFACE, name, doc, params, fn, nullptr)
 #define SPANGLE_DISPLACEMENT(var, name, doc, params, fn) \
   SPANGLE_DESC_(var, SP_KIND_DISPLACEMENT, name, doc, params, fn, nullptr)
 #define SPANGLE_LIGHT(var, name, doc, params, fn) SPANGLE_DESC_(var, SP_KIND_LIGHT, name, doc, params, fn, nullptr)
-#define SPANGLE_DISPLAY(var, name, doc, params, fn) SPANGLE_DESC_(var, SP_KIND_DISPLAY, name, doc, params, nullptr, fn)
+/// A display driver: `fns` points at its SpDisplayFns (open, write, close).
+#define SPANGLE_DISPLAY(var, name, doc, params, fns) SPANGLE_DESC_(var, SP_KIND_DISPLAY, name, doc, params, nullptr, fns)
 
 /// The plugin's entry point, listing its descriptors (pointers).
 #define SPANGLE_PLUGIN_NAMED(query, name, ...)                                                   \
   extern "C" __attribute__((visibility("default"))) const SpPluginInfo* query(void) {           \
-    static const SpShaderDesc* const descs[] = {__VA_ARGS__};                                   \
+    static const SpPluginDesc* const descs[] = {__VA_ARGS__};                                   \
     static const SpPluginInfo info = {SPANGLE_ABI_VERSION, name,                                 \
                                       int(sizeof(descs) / sizeof(descs[0])), descs};             \
     return &info;                                                                                \
@@ -238,4 +262,4 @@ inline float noise(float x, float y, float z) {
 
 /// Descriptors without parameters.
 #define SPANGLE_SURFACE0(var, name, doc, fn) \
-  static const SpShaderDesc var = {SP_KIND_SURFACE, name, doc, 0, nullptr, fn, nullptr};
+  static const SpPluginDesc var = {SP_KIND_SURFACE, name, doc, 0, nullptr, fn, nullptr};
