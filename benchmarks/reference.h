@@ -1,10 +1,13 @@
 #pragma once
-// An independent reference renderer for scenes of analytic primitives: exact
-// ray-quadric and ray-polygon hits (no dicing, no micropolygons, no
-// scanline hider), shaded by the same shaders at each hit, thousands of
-// stratified samples per pixel splatted through the same pixel filter, and
-// transparency composited from every hit along a ray.
-#include "render/frame.h"
+// An independent reference renderer for scenes of analytic primitives. It
+// reads the RIB requests itself (its own Ri handler: transforms, camera,
+// attributes, lights), intersects rays exactly with quadrics and polygons,
+// shades each hit with the standard shaders' formulas written here, and
+// splats thousands of stratified samples a pixel through its own pixel
+// filter, compositing every hit along a ray. It shares no camera, dicing,
+// hiding, shading or filter code with the renderer: only the RIB parser and
+// the frame buffer type.
+#include "core/framebuffer.h"
 
 #include <string>
 
@@ -13,11 +16,13 @@ namespace spangle::bench {
 struct ReferenceResult {
   FrameBuffer image;
   bool supported = true;
-  std::string unsupported;  ///< which primitive had no exact intersection
+  std::string unsupported;  ///< what the reference cannot render exactly
   double seconds = 0;
 };
 
-/// `spp`: samples per pixel per axis.
-ReferenceResult renderReference(const Scene& scene, int spp, int threads, Diagnostics& diag);
+/// Ray casts the first frame of `ribPath` with spp x spp samples a pixel;
+/// `width` > 0 overrides the Format width (the height keeps the aspect), as
+/// `spangle render --width` does.
+ReferenceResult renderReference(const std::string& ribPath, int width, int spp, int threads);
 
 }  // namespace spangle::bench

@@ -98,23 +98,6 @@ Metrics compare(const std::string& img, const std::string& ref) {
   return m;
 }
 
-std::unique_ptr<Scene> parseScene(const std::string& path, int width) {
-  Diagnostics diag;
-  diag.setLevel(Diagnostics::Level::Quiet);
-  std::unique_ptr<Scene> out;
-  RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) {
-    out = std::make_unique<Scene>();
-    out->options = s.options;
-    out->surfaces = std::move(s.surfaces);
-    out->defaultSurface = s.defaultSurface;
-  });
-  RibParser(ri).parseFile(path);
-  if (out && width > 0) {
-    out->options.yres = std::max(1, int(std::lround(double(out->options.yres) * width / out->options.xres)));
-    out->options.xres = width;
-  }
-  return out;
-}
 
 void writeExr(const std::string& path, const FrameBuffer& fb) {
   OIIO::ImageBuf b(OIIO::ImageSpec(fb.width, fb.height, 4, OIIO::TypeDesc::FLOAT));
@@ -204,15 +187,12 @@ int runSuite(const SuiteArgs& args) {
     std::string refPath = (out / "images" / ("ref_" + sc.name + ".exr")).string();
     std::string refKind;
     if (sc.sweeps) {
-      auto scene = parseScene(sc.path, width);
-      Diagnostics diag;
-      diag.setLevel(Diagnostics::Level::Quiet);
-      ReferenceResult ref = renderReference(*scene, refSpp, 0, diag);
+      ReferenceResult ref = renderReference(sc.path, width, refSpp, 0);
       if (ref.supported) {
         writeExr(refPath, ref.image);
         // The reference's own noise: against one with a quarter of the
         // samples, whose error is twice as large, so noise ~ RMSE / 2.
-        ReferenceResult half = renderReference(*scene, refSpp / 2, 0, diag);
+        ReferenceResult half = renderReference(sc.path, width, refSpp / 2, 0);
         std::string halfPath = (out / "images" / ("refhalf_" + sc.name + ".exr")).string();
         writeExr(halfPath, half.image);
         Metrics nm = compare(halfPath, refPath);

@@ -60,6 +60,31 @@ inline V3f xformNormal(const M44d& inverse, const V3d& n) {
   return V3f(float(x), float(y), float(z));
 }
 
+/// The largest singular value of the 3x3 (linear) part of m: how much it
+/// can stretch a length. From the largest eigenvalue of A^T A (symmetric,
+/// closed form after Smith, "Eigenvalues of a symmetric 3x3 matrix", 1961).
+inline double maxStretch(const M44d& m) {
+  double a[3][3];
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      a[i][j] = 0;
+      for (int k = 0; k < 3; ++k) a[i][j] += m[i][k] * m[j][k];  // rows are the images of the axes
+    }
+  const double p1 = a[0][1] * a[0][1] + a[0][2] * a[0][2] + a[1][2] * a[1][2];
+  const double q = (a[0][0] + a[1][1] + a[2][2]) / 3;
+  if (p1 <= 1e-300 * (q * q + 1e-300)) return std::sqrt(std::max({a[0][0], a[1][1], a[2][2], 0.0}));
+  const double p2 = (a[0][0] - q) * (a[0][0] - q) + (a[1][1] - q) * (a[1][1] - q) + (a[2][2] - q) * (a[2][2] - q) + 2 * p1;
+  const double p = std::sqrt(p2 / 6);
+  double b[3][3];
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) b[i][j] = (a[i][j] - (i == j ? q : 0)) / p;
+  const double detB = b[0][0] * (b[1][1] * b[2][2] - b[1][2] * b[2][1]) - b[0][1] * (b[1][0] * b[2][2] - b[1][2] * b[2][0]) +
+                      b[0][2] * (b[1][0] * b[2][1] - b[1][1] * b[2][0]);
+  const double r = std::clamp(detB / 2, -1.0, 1.0);
+  const double phi = std::acos(r) / 3;
+  return std::sqrt(std::max(0.0, q + 2 * p * std::cos(phi)));
+}
+
 inline bool isFinite(const V3f& v) {
   return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
 }

@@ -26,9 +26,7 @@ double det3(const M44d& m) {
 
 }  // namespace
 
-RiBuilder::RiBuilder(Diagnostics& diag, const PluginRegistry& shaders, FrameCallback onFrame, RiPolicy policy)
-    : diag_(diag), shaders_(shaders), policy_(policy), onFrame_(std::move(onFrame)) {
-  cur_.attrs = std::make_shared<Attributes>();
+Ri::Ri(Diagnostics& diag) : diag_(diag) {
   static const char* standard[][2] = {
       {"P", "vertex point"},        {"Pw", "vertex hpoint"},      {"Pz", "vertex float"},
       {"N", "varying normal"},      {"Np", "uniform normal"},     {"Cs", "varying color"},
@@ -44,14 +42,21 @@ RiBuilder::RiBuilder(Diagnostics& diag, const PluginRegistry& shaders, FrameCall
   for (auto& d : standard) decls_[d[0]] = parseDeclaration(d[1])->decl;
 }
 
+Ri::~Ri() = default;
+
+RiBuilder::RiBuilder(Diagnostics& diag, const PluginRegistry& shaders, FrameCallback onFrame, RiPolicy policy)
+    : Ri(diag), shaders_(shaders), policy_(policy), onFrame_(std::move(onFrame)) {
+  cur_.attrs = std::make_shared<Attributes>();
+}
+
 RiBuilder::~RiBuilder() = default;
 
-const TypeDecl* RiBuilder::declaration(const std::string& name) const {
+const TypeDecl* Ri::declaration(const std::string& name) const {
   auto it = decls_.find(name);
   return it == decls_.end() ? nullptr : &it->second;
 }
 
-void RiBuilder::Declare(const std::string& name, const std::string& decl) {
+void Ri::Declare(const std::string& name, const std::string& decl) {
   auto d = parseDeclaration(decl);
   if (!d || !d->name.empty()) throw SceneError(loc_, "bad declaration \"" + decl + "\" for \"" + name + "\"");
   decls_[name] = d->decl;
@@ -432,16 +437,26 @@ std::shared_ptr<const Attributes> RiBuilder::sharedAttrs() {
 }
 
 void RiBuilder::Attribute(const std::string& name, const ParamList& params) {
+  // The bound's space: "coordinatesystem" (object, shader, current, world,
+  // camera or a named one), the current space if absent.
+  M44d boundSpace = cur_.xform;
+  if (name == "displacementbound")
+    if (const Param* cs = params.find("coordinatesystem"); cs && !cs->strs.empty()) {
+      const std::string& n = cs->strs[0];
+      if (n == "object" || n == "shader" || n == "current") boundSpace = cur_.xform;
+      else if (n == "world") boundSpace = options_.worldToCamera;
+      else if (n == "camera") boundSpace = M44d();
+      else if (auto it = coordSystems_.find(n); it != coordSystems_.end()) boundSpace = it->second;
+      else throw SceneError(cs->loc, "displacementbound: unknown coordinate system \"" + n + "\"");
+    }
   for (const Param& p : params.items()) {
     bool used = false;
     if (name == "displacementbound" && p.name == "sphere" && !p.nums.empty()) {
-      // In the current space; a uniform scale gives the camera-space size.
-      float s = float(std::cbrt(std::abs(det3(cur_.xform))));
-      mutAttrs().displacementBound = float(std::abs(p.nums[0])) * s;
-      used = true;
-    } else if (name == "displacementbound" && p.name == "coordinatesystem") {
-      used = true;
-    } else if (name == "identifier" && p.name == "name" && !p.strs.empty()) {
+      // A sphere of that radius in its space: in camera space, the largest
+      // stretch of the transform (a non-uniform scale stretches it most along
+      // one axis; the cube root of the determinant would under-bound).
+      mutAttrs().displacementBound = float(std::abs(p.nums[0]) * maxStretch(boundSpace));
+      used = true;    } else if (name == "identifier" && p.name == "name" && !p.strs.empty()) {
       mutAttrs().name = p.strs[0];
       used = true;
     }

@@ -1,9 +1,10 @@
 #pragma once
 /// \file
-/// A small C++ API that mirrors the RenderMan Interface. The RIB reader calls
-/// it; tests and benchmarks can build scenes with it directly. It keeps the
-/// graphics state (attribute and transform stacks, options), makes surfaces
-/// in camera space, binds shaders, and hands each finished frame (at
+/// A small C++ API that mirrors the RenderMan Interface (Ri), and the
+/// RiBuilder that implements it for the renderer. The RIB reader calls it;
+/// tests and benchmarks can build scenes with it directly. The RiBuilder keeps
+/// the graphics state (attribute and transform stacks, options), makes
+/// surfaces in camera space, binds shaders, and hands each finished frame (at
 /// WorldEnd) to a callback.
 
 #include "core/attributes.h"
@@ -30,11 +31,17 @@ struct RiPolicy {
   float forceShadingRate = 0.f;          ///< > 0: every primitive's ShadingRate (benchmark sweeps)
 };
 
-class RiBuilder {
+/// The RenderMan Interface as C++ calls: what the RIB parser drives. Every
+/// request has a default that does nothing, so a handler implements what it
+/// needs (the RiBuilder everything; the benchmark's reference renderer reads
+/// the raw numbers of the requests it can ray cast). Parameter declarations
+/// (Declare and the standard ones) are kept here, for every handler.
+class Ri {
  public:
-  using FrameCallback = std::function<void(Scene&)>;
-  RiBuilder(Diagnostics& diag, const PluginRegistry& shaders, FrameCallback onFrame, RiPolicy policy = {});
-  ~RiBuilder();
+  explicit Ri(Diagnostics& diag);
+  virtual ~Ri();
+  Ri(const Ri&) = delete;
+  Ri& operator=(const Ri&) = delete;
 
   /// Location of the request being executed (for errors and warnings).
   void setLoc(const FileLoc& loc) { loc_ = loc; }
@@ -46,69 +53,144 @@ class RiBuilder {
   void Declare(const std::string& name, const std::string& decl);
 
   // Options
-  void Format(int xres, int yres, float pixelAspect);
-  void FrameAspectRatio(float a);
-  void ScreenWindow(float l, float r, float b, float t);
-  void CropWindow(float x0, float x1, float y0, float y1);
-  void Projection(const std::string& name, const ParamList& params);
-  void Clipping(float nearZ, float farZ);
-  void PixelSamples(float x, float y);
-  void PixelFilter(const std::string& name, float xw, float yw);
-  void Display(const std::string& name, const std::string& type, const std::string& mode,
-               const ParamList& params);
-  void Option(const std::string& name, const ParamList& params);
-  void Hider(const std::string& name, const ParamList& params);
+  virtual void Format(int xres, int yres, float pixelAspect) {}
+  virtual void FrameAspectRatio(float a) {}
+  virtual void ScreenWindow(float l, float r, float b, float t) {}
+  virtual void CropWindow(float x0, float x1, float y0, float y1) {}
+  virtual void Projection(const std::string& name, const ParamList& params) {}
+  virtual void Clipping(float nearZ, float farZ) {}
+  virtual void PixelSamples(float x, float y) {}
+  virtual void PixelFilter(const std::string& name, float xw, float yw) {}
+  virtual void Display(const std::string& name, const std::string& type, const std::string& mode,
+               const ParamList& params) {}
+  virtual void Option(const std::string& name, const ParamList& params) {}
+  virtual void Hider(const std::string& name, const ParamList& params) {}
 
   // Structure
-  void FrameBegin(int frame);
-  void FrameEnd();
-  void WorldBegin();
-  void WorldEnd();
-  void AttributeBegin();
-  void AttributeEnd();
-  void TransformBegin();
-  void TransformEnd();
+  virtual void FrameBegin(int frame) {}
+  virtual void FrameEnd() {}
+  virtual void WorldBegin() {}
+  virtual void WorldEnd() {}
+  virtual void AttributeBegin() {}
+  virtual void AttributeEnd() {}
+  virtual void TransformBegin() {}
+  virtual void TransformEnd() {}
 
   // Transforms (row vectors: a point p maps to p * M)
-  void Identity();
-  void Transform(const double m[16]);
-  void ConcatTransform(const double m[16]);
-  void Translate(double x, double y, double z);
-  void Rotate(double angle, double x, double y, double z);
-  void Scale(double x, double y, double z);
-  void Perspective(double fov);
-  void CoordinateSystem(const std::string& name);
-  void CoordSysTransform(const std::string& name);
+  virtual void Identity() {}
+  virtual void Transform(const double m[16]) {}
+  virtual void ConcatTransform(const double m[16]) {}
+  virtual void Translate(double x, double y, double z) {}
+  virtual void Rotate(double angle, double x, double y, double z) {}
+  virtual void Scale(double x, double y, double z) {}
+  virtual void Perspective(double fov) {}
+  virtual void CoordinateSystem(const std::string& name) {}
+  virtual void CoordSysTransform(const std::string& name) {}
 
   // Attributes
-  void Attribute(const std::string& name, const ParamList& params);
-  void Color(const C3f& c);
-  void Opacity(const C3f& o);
-  void ShadingRate(float r);
-  void ShadingInterpolation(const std::string& type);
-  void Sides(int n);
-  void Orientation(const std::string& o);
-  void ReverseOrientation();
-  void Matte(bool on);
-  void Surface(const std::string& name, const ParamList& params);
-  void Displacement(const std::string& name, const ParamList& params);
-  void LightSource(const std::string& name, const std::string& handle, const ParamList& params);
-  void Illuminate(const std::string& handle, bool on);
+  virtual void Attribute(const std::string& name, const ParamList& params) {}
+  virtual void Color(const C3f& c) {}
+  virtual void Opacity(const C3f& o) {}
+  virtual void ShadingRate(float r) {}
+  virtual void ShadingInterpolation(const std::string& type) {}
+  virtual void Sides(int n) {}
+  virtual void Orientation(const std::string& o) {}
+  virtual void ReverseOrientation() {}
+  virtual void Matte(bool on) {}
+  virtual void Surface(const std::string& name, const ParamList& params) {}
+  virtual void Displacement(const std::string& name, const ParamList& params) {}
+  virtual void LightSource(const std::string& name, const std::string& handle, const ParamList& params) {}
+  virtual void Illuminate(const std::string& handle, bool on) {}
 
   // Geometry
-  void Quadric(const QuadricParams& q, const char* request, const ParamList& params);
-  void Polygon(const ParamList& params);
-  void GeneralPolygon(const std::vector<int>& nverts, const ParamList& params);
-  void PointsPolygons(const std::vector<int>& nverts, const std::vector<int>& verts, const ParamList& params);
+  virtual void Quadric(const QuadricParams& q, const char* request, const ParamList& params) {}
+  virtual void Polygon(const ParamList& params) {}
+  virtual void GeneralPolygon(const std::vector<int>& nverts, const ParamList& params) {}
+  virtual void PointsPolygons(const std::vector<int>& nverts, const std::vector<int>& verts, const ParamList& params) {}
+  virtual void PointsGeneralPolygons(const std::vector<int>& nloops, const std::vector<int>& nverts,
+                             const std::vector<int>& verts, const ParamList& params) {}
+
+  /// Called at the end of the input: checks the blocks are balanced.
+  virtual void finish() {}
+
+ protected:
+  Diagnostics& diag_;
+  FileLoc loc_;
+
+ private:
+  std::map<std::string, TypeDecl> decls_;
+};
+
+class RiBuilder final : public Ri {
+ public:
+  using FrameCallback = std::function<void(Scene&)>;
+  RiBuilder(Diagnostics& diag, const PluginRegistry& shaders, FrameCallback onFrame, RiPolicy policy = {});
+  ~RiBuilder() override;
+
+  // Options
+  void Format(int xres, int yres, float pixelAspect) override;
+  void FrameAspectRatio(float a) override;
+  void ScreenWindow(float l, float r, float b, float t) override;
+  void CropWindow(float x0, float x1, float y0, float y1) override;
+  void Projection(const std::string& name, const ParamList& params) override;
+  void Clipping(float nearZ, float farZ) override;
+  void PixelSamples(float x, float y) override;
+  void PixelFilter(const std::string& name, float xw, float yw) override;
+  void Display(const std::string& name, const std::string& type, const std::string& mode,
+               const ParamList& params) override;
+  void Option(const std::string& name, const ParamList& params) override;
+  void Hider(const std::string& name, const ParamList& params) override;
+
+  // Structure
+  void FrameBegin(int frame) override;
+  void FrameEnd() override;
+  void WorldBegin() override;
+  void WorldEnd() override;
+  void AttributeBegin() override;
+  void AttributeEnd() override;
+  void TransformBegin() override;
+  void TransformEnd() override;
+
+  // Transforms (row vectors: a point p maps to p * M)
+  void Identity() override;
+  void Transform(const double m[16]) override;
+  void ConcatTransform(const double m[16]) override;
+  void Translate(double x, double y, double z) override;
+  void Rotate(double angle, double x, double y, double z) override;
+  void Scale(double x, double y, double z) override;
+  void Perspective(double fov) override;
+  void CoordinateSystem(const std::string& name) override;
+  void CoordSysTransform(const std::string& name) override;
+
+  // Attributes
+  void Attribute(const std::string& name, const ParamList& params) override;
+  void Color(const C3f& c) override;
+  void Opacity(const C3f& o) override;
+  void ShadingRate(float r) override;
+  void ShadingInterpolation(const std::string& type) override;
+  void Sides(int n) override;
+  void Orientation(const std::string& o) override;
+  void ReverseOrientation() override;
+  void Matte(bool on) override;
+  void Surface(const std::string& name, const ParamList& params) override;
+  void Displacement(const std::string& name, const ParamList& params) override;
+  void LightSource(const std::string& name, const std::string& handle, const ParamList& params) override;
+  void Illuminate(const std::string& handle, bool on) override;
+
+  // Geometry
+  void Quadric(const QuadricParams& q, const char* request, const ParamList& params) override;
+  void Polygon(const ParamList& params) override;
+  void GeneralPolygon(const std::vector<int>& nverts, const ParamList& params) override;
+  void PointsPolygons(const std::vector<int>& nverts, const std::vector<int>& verts, const ParamList& params) override;
   void PointsGeneralPolygons(const std::vector<int>& nloops, const std::vector<int>& nverts,
-                             const std::vector<int>& verts, const ParamList& params);
+                             const std::vector<int>& verts, const ParamList& params) override;
 
   /// Frames handed to the callback so far.
   int framesDone() const { return framesDone_; }
   /// True between WorldBegin and WorldEnd.
   bool inWorld() const { return inWorld_; }
   /// Checks the stacks are balanced at end of input.
-  void finish();
+  void finish() override;
 
  private:
   struct State {
@@ -127,17 +209,14 @@ class RiBuilder {
   const PluginDesc* lookup(const std::string& name, PluginKind kind, const char* what);
   void searchPath(const Param& p);
 
-  Diagnostics& diag_;
   const PluginRegistry& shaders_;
   RiPolicy policy_;
   FrameCallback onFrame_;
-  FileLoc loc_;
   Options options_;
   std::vector<Options> savedOptions_;  // FrameBegin/FrameEnd
   std::vector<State> stack_;
   State cur_;
   std::shared_ptr<const Attributes> frozen_;  // shared copy of cur_.attrs, reset on change
-  std::map<std::string, TypeDecl> decls_;
   std::map<std::string, M44d> coordSystems_;
   std::map<std::string, std::shared_ptr<const ShaderInstance>> lightHandles_;
   std::unique_ptr<Scene> scene_;

@@ -36,7 +36,7 @@ struct Request {
   FileLoc loc;
   std::vector<Arg> args;
   size_t pos = 0, sub = 0;  // next argument, and next element within an array
-  const RiBuilder* ri = nullptr;
+  const Ri* ri = nullptr;
 
   [[noreturn]] void fail(const FileLoc& at, const std::string& msg) const { throw SceneError(at, name + ": " + msg); }
   const FileLoc& hereLoc() const { return pos < args.size() ? args[pos].loc : loc; }
@@ -135,7 +135,7 @@ struct Request {
   }
 };
 
-using Handler = std::function<void(Request&, RiBuilder&)>;
+using Handler = std::function<void(Request&, Ri&)>;
 
 QuadricParams quadric(QuadricKind k, Request& r, int n) {
   QuadricParams q;
@@ -146,188 +146,188 @@ QuadricParams quadric(QuadricKind k, Request& r, int n) {
 
 const std::unordered_map<std::string, Handler>& handlers() {
   static const std::unordered_map<std::string, Handler> h = {
-      {"Format", [](Request& r, RiBuilder& ri) {
+      {"Format", [](Request& r, Ri& ri) {
          int x = r.integer(), y = r.integer();
          double a = r.num();
          r.end();
          ri.Format(x, y, float(a));
        }},
-      {"FrameAspectRatio", [](Request& r, RiBuilder& ri) { ri.FrameAspectRatio(float(r.num())); r.end(); }},
-      {"ScreenWindow", [](Request& r, RiBuilder& ri) {
+      {"FrameAspectRatio", [](Request& r, Ri& ri) { ri.FrameAspectRatio(float(r.num())); r.end(); }},
+      {"ScreenWindow", [](Request& r, Ri& ri) {
          double v[4];
          r.nums(v, 4);
          r.end();
          ri.ScreenWindow(float(v[0]), float(v[1]), float(v[2]), float(v[3]));
        }},
-      {"CropWindow", [](Request& r, RiBuilder& ri) {
+      {"CropWindow", [](Request& r, Ri& ri) {
          double v[4];
          r.nums(v, 4);
          r.end();
          ri.CropWindow(float(v[0]), float(v[1]), float(v[2]), float(v[3]));
        }},
-      {"Projection", [](Request& r, RiBuilder& ri) {
+      {"Projection", [](Request& r, Ri& ri) {
          std::string n = r.str();
          ri.Projection(n, r.params());
        }},
-      {"Clipping", [](Request& r, RiBuilder& ri) {
+      {"Clipping", [](Request& r, Ri& ri) {
          double n = r.num(), f = r.num();
          r.end();
          ri.Clipping(float(n), float(std::min(f, 1e30)));
        }},
-      {"PixelSamples", [](Request& r, RiBuilder& ri) {
+      {"PixelSamples", [](Request& r, Ri& ri) {
          double x = r.num(), y = r.num();
          r.end();
          ri.PixelSamples(float(x), float(y));
        }},
-      {"PixelFilter", [](Request& r, RiBuilder& ri) {
+      {"PixelFilter", [](Request& r, Ri& ri) {
          std::string n = r.str();
          double x = r.num(), y = r.num();
          r.end();
          ri.PixelFilter(n, float(x), float(y));
        }},
-      {"Display", [](Request& r, RiBuilder& ri) {
+      {"Display", [](Request& r, Ri& ri) {
          std::string n = r.str(), t = r.str(), m = r.str();
          ri.Display(n, t, m, r.params());
        }},
-      {"Option", [](Request& r, RiBuilder& ri) {
+      {"Option", [](Request& r, Ri& ri) {
          std::string n = r.str();
          ri.Option(n, r.params());
        }},
-      {"Hider", [](Request& r, RiBuilder& ri) {
+      {"Hider", [](Request& r, Ri& ri) {
          std::string n = r.str();
          ri.Hider(n, r.params());
        }},
-      {"FrameBegin", [](Request& r, RiBuilder& ri) { int f = r.integer(); r.end(); ri.FrameBegin(f); }},
-      {"FrameEnd", [](Request& r, RiBuilder& ri) { r.end(); ri.FrameEnd(); }},
-      {"WorldBegin", [](Request& r, RiBuilder& ri) { r.end(); ri.WorldBegin(); }},
-      {"WorldEnd", [](Request& r, RiBuilder& ri) { r.end(); ri.WorldEnd(); }},
-      {"AttributeBegin", [](Request& r, RiBuilder& ri) { r.end(); ri.AttributeBegin(); }},
-      {"AttributeEnd", [](Request& r, RiBuilder& ri) { r.end(); ri.AttributeEnd(); }},
-      {"TransformBegin", [](Request& r, RiBuilder& ri) { r.end(); ri.TransformBegin(); }},
-      {"TransformEnd", [](Request& r, RiBuilder& ri) { r.end(); ri.TransformEnd(); }},
-      {"Identity", [](Request& r, RiBuilder& ri) { r.end(); ri.Identity(); }},
-      {"Transform", [](Request& r, RiBuilder& ri) {
+      {"FrameBegin", [](Request& r, Ri& ri) { int f = r.integer(); r.end(); ri.FrameBegin(f); }},
+      {"FrameEnd", [](Request& r, Ri& ri) { r.end(); ri.FrameEnd(); }},
+      {"WorldBegin", [](Request& r, Ri& ri) { r.end(); ri.WorldBegin(); }},
+      {"WorldEnd", [](Request& r, Ri& ri) { r.end(); ri.WorldEnd(); }},
+      {"AttributeBegin", [](Request& r, Ri& ri) { r.end(); ri.AttributeBegin(); }},
+      {"AttributeEnd", [](Request& r, Ri& ri) { r.end(); ri.AttributeEnd(); }},
+      {"TransformBegin", [](Request& r, Ri& ri) { r.end(); ri.TransformBegin(); }},
+      {"TransformEnd", [](Request& r, Ri& ri) { r.end(); ri.TransformEnd(); }},
+      {"Identity", [](Request& r, Ri& ri) { r.end(); ri.Identity(); }},
+      {"Transform", [](Request& r, Ri& ri) {
          double m[16];
          r.nums(m, 16);
          r.end();
          ri.Transform(m);
        }},
-      {"ConcatTransform", [](Request& r, RiBuilder& ri) {
+      {"ConcatTransform", [](Request& r, Ri& ri) {
          double m[16];
          r.nums(m, 16);
          r.end();
          ri.ConcatTransform(m);
        }},
-      {"Translate", [](Request& r, RiBuilder& ri) {
+      {"Translate", [](Request& r, Ri& ri) {
          double v[3];
          r.nums(v, 3);
          r.end();
          ri.Translate(v[0], v[1], v[2]);
        }},
-      {"Rotate", [](Request& r, RiBuilder& ri) {
+      {"Rotate", [](Request& r, Ri& ri) {
          double v[4];
          r.nums(v, 4);
          r.end();
          ri.Rotate(v[0], v[1], v[2], v[3]);
        }},
-      {"Scale", [](Request& r, RiBuilder& ri) {
+      {"Scale", [](Request& r, Ri& ri) {
          double v[3];
          r.nums(v, 3);
          r.end();
          ri.Scale(v[0], v[1], v[2]);
        }},
-      {"Perspective", [](Request& r, RiBuilder& ri) { double f = r.num(); r.end(); ri.Perspective(f); }},
-      {"CoordinateSystem", [](Request& r, RiBuilder& ri) { std::string n = r.str(); r.end(); ri.CoordinateSystem(n); }},
-      {"CoordSysTransform", [](Request& r, RiBuilder& ri) { std::string n = r.str(); r.end(); ri.CoordSysTransform(n); }},
-      {"Attribute", [](Request& r, RiBuilder& ri) {
+      {"Perspective", [](Request& r, Ri& ri) { double f = r.num(); r.end(); ri.Perspective(f); }},
+      {"CoordinateSystem", [](Request& r, Ri& ri) { std::string n = r.str(); r.end(); ri.CoordinateSystem(n); }},
+      {"CoordSysTransform", [](Request& r, Ri& ri) { std::string n = r.str(); r.end(); ri.CoordSysTransform(n); }},
+      {"Attribute", [](Request& r, Ri& ri) {
          std::string n = r.str();
          ri.Attribute(n, r.params());
        }},
-      {"Color", [](Request& r, RiBuilder& ri) {
+      {"Color", [](Request& r, Ri& ri) {
          double c[3];
          r.nums(c, 3);
          r.end();
          ri.Color(C3f(float(c[0]), float(c[1]), float(c[2])));
        }},
-      {"Opacity", [](Request& r, RiBuilder& ri) {
+      {"Opacity", [](Request& r, Ri& ri) {
          double c[3];
          r.nums(c, 3);
          r.end();
          ri.Opacity(C3f(float(c[0]), float(c[1]), float(c[2])));
        }},
-      {"ShadingRate", [](Request& r, RiBuilder& ri) { double v = r.num(); r.end(); ri.ShadingRate(float(v)); }},
-      {"ShadingInterpolation", [](Request& r, RiBuilder& ri) {
+      {"ShadingRate", [](Request& r, Ri& ri) { double v = r.num(); r.end(); ri.ShadingRate(float(v)); }},
+      {"ShadingInterpolation", [](Request& r, Ri& ri) {
          std::string t = r.str();
          r.end();
          ri.ShadingInterpolation(t);
        }},
-      {"Sides", [](Request& r, RiBuilder& ri) { int n = r.integer(); r.end(); ri.Sides(n); }},
-      {"Orientation", [](Request& r, RiBuilder& ri) { std::string o = r.str(); r.end(); ri.Orientation(o); }},
-      {"ReverseOrientation", [](Request& r, RiBuilder& ri) { r.end(); ri.ReverseOrientation(); }},
-      {"Matte", [](Request& r, RiBuilder& ri) { int m = r.integer(); r.end(); ri.Matte(m != 0); }},
-      {"Surface", [](Request& r, RiBuilder& ri) {
+      {"Sides", [](Request& r, Ri& ri) { int n = r.integer(); r.end(); ri.Sides(n); }},
+      {"Orientation", [](Request& r, Ri& ri) { std::string o = r.str(); r.end(); ri.Orientation(o); }},
+      {"ReverseOrientation", [](Request& r, Ri& ri) { r.end(); ri.ReverseOrientation(); }},
+      {"Matte", [](Request& r, Ri& ri) { int m = r.integer(); r.end(); ri.Matte(m != 0); }},
+      {"Surface", [](Request& r, Ri& ri) {
          std::string n = r.str();
          ri.Surface(n, r.params());
        }},
-      {"Displacement", [](Request& r, RiBuilder& ri) {
+      {"Displacement", [](Request& r, Ri& ri) {
          std::string n = r.str();
          ri.Displacement(n, r.params());
        }},
-      {"LightSource", [](Request& r, RiBuilder& ri) {
+      {"LightSource", [](Request& r, Ri& ri) {
          std::string n = r.str();
          std::string h = r.handle();
          ri.LightSource(n, h, r.params());
        }},
-      {"Illuminate", [](Request& r, RiBuilder& ri) {
+      {"Illuminate", [](Request& r, Ri& ri) {
          std::string h = r.handle();
          int on = r.integer();
          r.end();
          ri.Illuminate(h, on != 0);
        }},
-      {"Declare", [](Request& r, RiBuilder& ri) {
+      {"Declare", [](Request& r, Ri& ri) {
          std::string n = r.str(), d = r.str();
          r.end();
          ri.Declare(n, d);
        }},
-      {"Sphere", [](Request& r, RiBuilder& ri) {
+      {"Sphere", [](Request& r, Ri& ri) {
          auto q = quadric(QuadricKind::Sphere, r, 4);
          ri.Quadric(q, "Sphere", r.params());
        }},
-      {"Cylinder", [](Request& r, RiBuilder& ri) {
+      {"Cylinder", [](Request& r, Ri& ri) {
          auto q = quadric(QuadricKind::Cylinder, r, 4);
          ri.Quadric(q, "Cylinder", r.params());
        }},
-      {"Cone", [](Request& r, RiBuilder& ri) {
+      {"Cone", [](Request& r, Ri& ri) {
          auto q = quadric(QuadricKind::Cone, r, 3);
          ri.Quadric(q, "Cone", r.params());
        }},
-      {"Disk", [](Request& r, RiBuilder& ri) {
+      {"Disk", [](Request& r, Ri& ri) {
          auto q = quadric(QuadricKind::Disk, r, 3);
          ri.Quadric(q, "Disk", r.params());
        }},
-      {"Paraboloid", [](Request& r, RiBuilder& ri) {
+      {"Paraboloid", [](Request& r, Ri& ri) {
          auto q = quadric(QuadricKind::Paraboloid, r, 4);
          ri.Quadric(q, "Paraboloid", r.params());
        }},
-      {"Hyperboloid", [](Request& r, RiBuilder& ri) {
+      {"Hyperboloid", [](Request& r, Ri& ri) {
          auto q = quadric(QuadricKind::Hyperboloid, r, 7);
          ri.Quadric(q, "Hyperboloid", r.params());
        }},
-      {"Torus", [](Request& r, RiBuilder& ri) {
+      {"Torus", [](Request& r, Ri& ri) {
          auto q = quadric(QuadricKind::Torus, r, 5);
          ri.Quadric(q, "Torus", r.params());
        }},
-      {"Polygon", [](Request& r, RiBuilder& ri) { ri.Polygon(r.params()); }},
-      {"GeneralPolygon", [](Request& r, RiBuilder& ri) {
+      {"Polygon", [](Request& r, Ri& ri) { ri.Polygon(r.params()); }},
+      {"GeneralPolygon", [](Request& r, Ri& ri) {
          auto nv = r.intArray();
          ri.GeneralPolygon(nv, r.params());
        }},
-      {"PointsPolygons", [](Request& r, RiBuilder& ri) {
+      {"PointsPolygons", [](Request& r, Ri& ri) {
          auto nv = r.intArray();
          auto v = r.intArray();
          ri.PointsPolygons(nv, v, r.params());
        }},
-      {"PointsGeneralPolygons", [](Request& r, RiBuilder& ri) {
+      {"PointsGeneralPolygons", [](Request& r, Ri& ri) {
          auto nl = r.intArray();
          auto nv = r.intArray();
          auto v = r.intArray();

@@ -1,6 +1,7 @@
 #pragma once
 /// \file
-/// The RIB parser: requests and their arguments, turned into RiBuilder calls.
+/// The RIB parser: requests and their arguments, turned into calls on an Ri
+/// (the RiBuilder, or any other handler).
 /// Malformed input throws SceneError with file:line:column; unknown requests
 /// are warnings (counted, not repeated) and are skipped.
 
@@ -13,7 +14,7 @@ namespace spangle {
 
 class RibParser {
  public:
-  explicit RibParser(RiBuilder& ri) : ri_(ri) {}
+  explicit RibParser(Ri& ri) : ri_(ri) {}
   /// Parses a file (and the archives it reads), then checks the blocks are
   /// closed. Throws SceneError.
   void parseFile(const std::string& path);
@@ -24,7 +25,7 @@ class RibParser {
 
  private:
   void parse(std::string_view src, const std::string& name, int depth);
-  RiBuilder& ri_;
+  Ri& ri_;
 };
 
 }  // namespace spangle

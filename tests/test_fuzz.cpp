@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -74,7 +75,14 @@ TEST(Fuzz, ThousandCorruptedScenesNeverCrash) {
     try {
       RibParser(ri).parseString(rib, "fuzz.rib");
     } catch (const SceneError& e) {
-      ASSERT_TRUE(e.loc().valid() || !e.loc().file.empty()) << e.what();
+      // A real location: the file, a line and a column within it, in the
+      // message as file:line:column.
+      const FileLoc& loc = e.loc();
+      EXPECT_EQ(loc.file, "fuzz.rib") << e.what();
+      EXPECT_GE(loc.line, 1) << e.what();
+      EXPECT_LE(loc.line, int(std::count(rib.begin(), rib.end(), '\n')) + 1) << e.what();
+      EXPECT_GE(loc.column, 1) << e.what();
+      EXPECT_EQ(std::string(e.what()).rfind(loc.str() + ":", 0), 0u) << e.what();
       ++rejected;
     }
   }

@@ -370,6 +370,41 @@ TEST(Polygons, ConcaveAndHoledFillByEvenOdd) {
   EXPECT_NEAR(ls, 3 * 40.0 * 40.0, 3 * 40.0 * 40.0 * 0.002);
 }
 
+TEST(Polygons, ATinyDentKeepsVertexColoursAndSharedEdges) {
+  // Two quads sharing an edge, one with a corner dented inwards by 1e-5 of
+  // its size (concave, so it is triangulated): translucent, every sample
+  // inside sees exactly one layer (no crack along the shared edge), and the
+  // vertex colours interpolate as they do without the dent (nothing averaged).
+  auto rib = [](double dent) {
+    char buf[1024];
+    std::snprintf(buf, sizeof buf,
+                  "Format 64 32 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
+                  "ScreenWindow -2 2 -1 1\nWorldBegin\nSurface \"constant\"\nTranslate 0 0 5\nOpacity [0.5 0.5 0.5]\n"
+                  "PointsPolygons [5 4] [0 1 2 4 3  1 5 6 2] \"P\" [-1.5 -0.8 0  0 -0.8 0  0 0.8 0  -1.5 0.8 0  "
+                  "-0.75 %.17g 0   1.5 -0.8 0  1.5 0.8 0] \"Cs\" [1 0 0  0 1 0  0 0 1  1 1 0  1 0.5 0   0 1 1  1 0 1]\n"
+                  "WorldEnd\n",
+                  0.8 - dent);
+    return std::string(buf);
+  };
+  Rendered r = renderRib(rib(1.6e-5));
+  // The quads span pixels x 8..56, y 3.2..28.8; the shared edge is x = 32.
+  for (int y = 4; y < 28; ++y)
+    for (int x = 9; x < 55; ++x) EXPECT_NEAR(r.px(x, y)[3], 0.5f, 1e-5f) << x << "," << y;
+  // Both sides of the shared edge interpolate its two vertices' colours,
+  // green (bottom) to blue (top), premultiplied by the opacity 0.5.
+  for (int y = 4; y < 28; ++y) {
+    const float t = (28.8f - (y + 0.5f)) / 25.6f;  // 0 at the bottom vertex, 1 at the top one
+    for (int x : {31, 32}) {
+      EXPECT_NEAR(r.px(x, y)[1], 0.5f * (1 - t), 0.05f) << x << "," << y;
+      EXPECT_NEAR(r.px(x, y)[2], 0.5f * t, 0.05f) << x << "," << y;
+    }
+  }
+  // Near the dented face's red corner the colour is red, not the average of
+  // its corners (what the old trimmed path gave: (0.8, 0.5, 0.2) / 2).
+  EXPECT_GT(r.px(9, 27)[0], 0.4f);
+  EXPECT_LT(r.px(9, 27)[1], 0.1f);
+}
+
 TEST(Polygons, MeshSharedEdgesLeaveNoGaps) {
   // A tessellated square made of many triangles and quads (PointsPolygons):
   // full coverage inside, exactly like one big quad.

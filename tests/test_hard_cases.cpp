@@ -169,3 +169,36 @@ TEST(Precision, ShaderPointsFarFromTheOriginAreExactInCameraSpace) {
   Rendered r = renderRib(rib);
   EXPECT_NEAR(r.px(16, 16)[0], 0.25f, 0.25f * 0.005f);
 }
+
+TEST(Depth, InterpolatedAsOneOverZAcrossLargeMicropolygons) {
+  // Two planes crossing at a shallow angle, each diced into one
+  // micropolygon (ShadingRate 10^6) spanning depths 2 to 14 and 11 to 7:
+  // where each sample sees red or green must follow the true surfaces (a ray
+  // cast), which depth interpolated linearly in screen space moves by five
+  // pixels.
+  const int w = 96, h = 16;
+  std::string rib =
+      "Format 96 16 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\nProjection \"perspective\" \"fov\" 60\n"
+      "ShadingRate 1000000\nWorldBegin\nSurface \"constant\"\n"
+      // A: from (-4, y, 2) to (4, y, 14); B: from (-4, y, 11) to (4, y, 7).
+      "Color [1 0 0]\nPolygon \"P\" [-4 -2 2  4 -2 14  4 2 14  -4 2 2]\n"
+      "Color [0 1 0]\nPolygon \"P\" [-4 -2 11  4 -2 7  4 2 7  -4 2 11]\nWorldEnd\n";
+  Rendered r = renderRib(rib);
+  // Ray cast: A is z = 8 + 1.5 x, B is z = 9 - 0.5 x; along the ray x = sx z,
+  // z_A = 8 / (1 - 1.5 sx), z_B = 9 / (1 + 0.5 sx).
+  const double t = std::tan(3.14159265358979323846 / 6), aspect = double(w) / h;
+  int wrong = 0;
+  for (int x = 0; x < w; ++x) {
+    int red = 0;
+    for (int i = 0; i < 16; ++i) {
+      double sx = (-aspect + 2 * aspect * (x + (i + 0.5) / 16) / w) * t;
+      double zA = 8 / (1 - 1.5 * sx), zB = 9 / (1 + 0.5 * sx);
+      bool aOk = zA > 0 && std::abs(sx * zA) <= 4, bOk = zB > 0 && std::abs(sx * zB) <= 4;
+      red += aOk && (!bOk || zA < zB);
+    }
+    const double expectRed = red / 16.0;  // (green columns: 0)
+    const float* p = r.px(x, h / 2);
+    if (std::abs(p[0] - expectRed) > 0.2) ++wrong;
+  }
+  EXPECT_LE(wrong, 1) << "columns where the nearer plane is wrong";
+}

@@ -211,6 +211,28 @@ TEST(Displacement, BoundsAreGrownAndExceedingThemIsCounted) {
   EXPECT_GT(a, b * 1.05);
 }
 
+TEST(Displacement, BoundFollowsTheLargestStretchAndItsCoordinateSystem) {
+  // A bound of 0.1 under Scale 1 10 1 can reach 1.0 along y in camera space
+  // (the cube root of the determinant would say 0.215); in "world" space it
+  // is scaled by the camera transform only; in "camera" space as given.
+  auto bound = [](const std::string& attr) {
+    Diagnostics diag;
+    diag.setLevel(Diagnostics::Level::Quiet);
+    float b = -1;
+    RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) { b = s.surfaces[0]->attributes().displacementBound; });
+    RibParser(ri).parseString("Scale 2 2 2\nWorldBegin\nScale 1 10 1\n" + attr + "\nSphere 1 -1 1 360\nWorldEnd\n", "b.rib");
+    return b;
+  };
+  EXPECT_NEAR(bound("Attribute \"displacementbound\" \"sphere\" 0.1"), 2.0, 1e-5);  // 0.1 * 10 * 2
+  EXPECT_NEAR(bound("Attribute \"displacementbound\" \"sphere\" 0.1 \"coordinatesystem\" \"world\""), 0.2, 1e-5);
+  EXPECT_NEAR(bound("Attribute \"displacementbound\" \"coordinatesystem\" \"camera\" \"sphere\" 0.1"), 0.1, 1e-6);
+  // The largest stretch of a rotation and scale, against its closed form.
+  M44d m;
+  m.setAxisAngle(V3d(1, 2, 3).normalized(), 0.7);
+  m = M44d().setScale(V3d(0.5, 3, 1.5)) * m;
+  EXPECT_NEAR(maxStretch(m), 3.0, 1e-9);
+}
+
 // ------------------------------------------------------------ textures
 
 namespace {
