@@ -23,6 +23,10 @@ struct Attributes {
   bool matte = false;
   float displacementBound = 0.f;   ///< camera-space units
   std::string name;                ///< Attribute "identifier" "name"
+  /// Basis of bicubic patches (RenderMan's matrices) and steps: Bezier.
+  double ubasis[16] = {-1, 3, -3, 1, 3, -6, 3, 0, -3, 3, 0, 0, 1, 0, 0, 0};
+  double vbasis[16] = {-1, 3, -3, 1, 3, -6, 3, 0, -3, 3, 0, 0, 1, 0, 0, 0};
+  int ustep = 3, vstep = 3;
   std::shared_ptr<const ShaderInstance> surface;       ///< null: defaultsurface
   std::shared_ptr<const ShaderInstance> displacement;  ///< may be null
   std::vector<std::shared_ptr<const ShaderInstance>> lights;  ///< lights on

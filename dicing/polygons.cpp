@@ -80,11 +80,19 @@ void BilinearPatch::fillVariables(Grid& g) const {
       g.s[k] = bilerp(c_[0].s, c_[1].s, c_[2].s, c_[3].s, u, v);
       g.t[k] = bilerp(c_[0].t, c_[1].t, c_[2].t, c_[3].t, u, v);
     } else {
-      g.s[k] = u;
-      g.t[k] = v;
+      g.s[k] = float(range_[0] + (range_[1] - range_[0]) * u);
+      g.t[k] = float(range_[2] + (range_[3] - range_[2]) * v);
     }
   }
   fillVars(g);
+  if (hasRange_) {
+    for (size_t k = 0; k < n; ++k) {
+      g.u[k] = float(range_[0] + (range_[1] - range_[0]) * g.u[k]);
+      g.v[k] = float(range_[2] + (range_[3] - range_[2]) * g.v[k]);
+    }
+    g.du *= float(range_[1] - range_[0]);
+    g.dv *= float(range_[3] - range_[2]);
+  }
 }
 
 // ------------------------------------------------------------ building

@@ -42,10 +42,18 @@ class BilinearPatch final : public Surface {
   bool sharedSide(int s) const override { return true; }
   void sideVertex(int s, double t, Grid& g, size_t k) const override;
   const Corner& corner(int i) const { return c_[i]; }
+  /// The patch's part (u0, u1, v0, v1) of its mesh's parameters: what
+  /// shaders see as u and v, and s, t by default (bilinear patch meshes).
+  void setRange(const double r[4]) {
+    for (int k = 0; k < 4; ++k) range_[k] = r[k];
+    hasRange_ = true;
+  }
 
  private:
   Corner c_[4];
   unsigned has_;
+  double range_[4] = {0, 1, 0, 1};
+  bool hasRange_ = false;
   V3f faceNormal_;  // oriented, unit; zero if the face is not planar
   bool reversed_[4];
 };

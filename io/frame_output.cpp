@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <filesystem>
 
 namespace spangle {
@@ -59,7 +60,7 @@ void gather(const FrameBuffer& fb, Channels ch, int x0, int y0, int x1, int y1, 
 }
 
 std::string driverFor(const std::string& type) {
-  if (type == "openexr" || type == "exr" || type == "file" || type == "tiff" || type == "framebuffer" ||
+  if (type == "openexr" || type == "exr" || type == "file" || type == "tiff" ||
       type.empty())
     return "openexr";
   return type;
@@ -83,6 +84,14 @@ std::vector<std::string> writeFrameImages(const Scene& scene, const FrameResult&
     displays[0].name = s.outputOverride;
     std::string ext = fs::path(s.outputOverride).extension().string();
     displays[0].type = (ext == ".png") ? "png" : "openexr";
+  }
+  // Only windows asked for: the image still goes to a file, named after the scene.
+  if (std::all_of(displays.begin(), displays.end(), [](const Display& d) { return d.type == "framebuffer"; })) {
+    Display d = displays[0];
+    d.name = fs::path(s.sceneFile).stem().string() + ".exr";
+    d.type = "openexr";
+    diag.warn("framebuffer only", d.loc, "the scene only displays to a framebuffer: writing \"" + d.name + "\"");
+    displays.insert(displays.begin(), d);
   }
   if (!s.preview.empty()) {
     Display d;
@@ -117,6 +126,11 @@ std::vector<std::string> writeFrameImages(const Scene& scene, const FrameResult&
   std::vector<float> px;
   std::vector<const char*> names;
   for (const Display& d : displays) {
+    if (d.type == "framebuffer") {
+      // A window on the screen: a batch renderer has none (use --preview).
+      diag.warn("framebuffer display", d.loc, "display \"" + d.name + "\" is a framebuffer (a window): not written");
+      continue;
+    }
     std::string name = frameFileName(d.name, o.frame, s.frameCount);
     std::string driverName = driverFor(d.type);
     const PluginDesc* drv = drivers.find(driverName, PluginKind::Display, d.loc);

@@ -663,4 +663,72 @@ void RiBuilder::PointsGeneralPolygons(const std::vector<int>& nloops, const std:
   addSurfaces(std::move(v), "PointsGeneralPolygons");
 }
 
+void RiBuilder::Basis(const PatchBasis& u, int ustep, const PatchBasis& v, int vstep) {
+  if (ustep < 1 || vstep < 1 || ustep > 16 || vstep > 16) throw SceneError(loc_, "Basis steps must be 1..16");
+  Attributes& a = mutAttrs();
+  std::copy(u.m, u.m + 16, a.ubasis);
+  std::copy(v.m, v.m + 16, a.vbasis);
+  a.ustep = ustep;
+  a.vstep = vstep;
+}
+
+namespace {
+PatchBasis basisOf(const double* m, int step) {
+  PatchBasis b;
+  std::copy(m, m + 16, b.m);
+  b.step = step;
+  return b;
+}
+}  // namespace
+
+void RiBuilder::Patch(const std::string& type, const ParamList& params) {
+  requireWorld("Patch");
+  if (type != "bilinear" && type != "bicubic")
+    throw SceneError(loc_, "unknown patch type \"" + type + "\" (bilinear or bicubic)");
+  PatchMeshDesc m;
+  m.bicubic = type == "bicubic";
+  m.nu = m.nv = m.bicubic ? 4 : 2;
+  const Attributes& a = *cur_.attrs;
+  m.ubasis = basisOf(a.ubasis, a.ustep);
+  m.vbasis = basisOf(a.vbasis, a.vstep);
+  m.params = params;
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  makePatchMesh(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
+  addSurfaces(std::move(v), "Patch");
+}
+
+void RiBuilder::PatchMesh(const std::string& type, int nu, const std::string& uwrap, int nv, const std::string& vwrap,
+                          const ParamList& params) {
+  requireWorld("PatchMesh");
+  if (type != "bilinear" && type != "bicubic")
+    throw SceneError(loc_, "unknown patch type \"" + type + "\" (bilinear or bicubic)");
+  auto wrap = [&](const std::string& w) {
+    if (w != "periodic" && w != "nonperiodic")
+      throw SceneError(loc_, "unknown wrap mode \"" + w + "\" (periodic or nonperiodic)");
+    return w == "periodic";
+  };
+  PatchMeshDesc m;
+  m.bicubic = type == "bicubic";
+  m.nu = nu, m.nv = nv;
+  m.uperiodic = wrap(uwrap), m.vperiodic = wrap(vwrap);
+  const Attributes& a = *cur_.attrs;
+  m.ubasis = basisOf(a.ubasis, a.ustep);
+  m.vbasis = basisOf(a.vbasis, a.vstep);
+  m.params = params;
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  makePatchMesh(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
+  addSurfaces(std::move(v), "PatchMesh");
+}
+
+void RiBuilder::NuPatch(const NuPatchDesc& n) {
+  requireWorld("NuPatch");
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  makeNuPatch(n, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
+  addSurfaces(std::move(v), "NuPatch");
+}
+
+void RiBuilder::TrimCurve() {
+  diag_.warn("trim curves", loc_, "TrimCurve is not applied yet: NURBS render untrimmed");
+}
+
 }  // namespace spangle

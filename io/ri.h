@@ -11,6 +11,7 @@
 #include "core/error.h"
 #include "core/params.h"
 #include "io/scene.h"
+#include "dicing/patches.h"
 #include "dicing/quadrics.h"
 #include "shading/shader.h"
 
@@ -109,6 +110,13 @@ class Ri {
   virtual void PointsPolygons(const std::vector<int>& nverts, const std::vector<int>& verts, const ParamList& params) {}
   virtual void PointsGeneralPolygons(const std::vector<int>& nloops, const std::vector<int>& nverts,
                              const std::vector<int>& verts, const ParamList& params) {}
+  /// The basis of later bicubic patches, with the steps between patches.
+  virtual void Basis(const PatchBasis& u, int ustep, const PatchBasis& v, int vstep) {}
+  virtual void Patch(const std::string& type, const ParamList& params) {}
+  virtual void PatchMesh(const std::string& type, int nu, const std::string& uwrap, int nv, const std::string& vwrap,
+                         const ParamList& params) {}
+  virtual void NuPatch(const NuPatchDesc& n) {}
+  virtual void TrimCurve() {}
 
   /// Called at the end of the input: checks the blocks are balanced.
   virtual void finish() {}
@@ -184,6 +192,12 @@ class RiBuilder final : public Ri {
   void PointsPolygons(const std::vector<int>& nverts, const std::vector<int>& verts, const ParamList& params) override;
   void PointsGeneralPolygons(const std::vector<int>& nloops, const std::vector<int>& nverts,
                              const std::vector<int>& verts, const ParamList& params) override;
+  void Basis(const PatchBasis& u, int ustep, const PatchBasis& v, int vstep) override;
+  void Patch(const std::string& type, const ParamList& params) override;
+  void PatchMesh(const std::string& type, int nu, const std::string& uwrap, int nv, const std::string& vwrap,
+                 const ParamList& params) override;
+  void NuPatch(const NuPatchDesc& n) override;
+  void TrimCurve() override;
 
   /// Frames handed to the callback so far.
   int framesDone() const { return framesDone_; }

@@ -100,6 +100,30 @@ struct Request {
     ++pos;
     return out;
   }
+  /// A number array (or a single number).
+  std::vector<double> numArray(size_t maxLen = size_t(1) << 26) {
+    if (pos >= args.size()) fail(loc, "too few arguments: expected a number array");
+    Arg& a = args[pos];
+    if (sub != 0 || (a.kind != Arg::NumArr && a.kind != Arg::Num))
+      fail(a.loc, std::string("expected a number array, got ") + argKindName(a.kind));
+    if (a.nums.size() > maxLen) fail(a.loc, "array too long");
+    ++pos;
+    return a.nums;
+  }
+  /// A basis: a name (bezier, b-spline, ...) or 16 numbers.
+  PatchBasis basis() {
+    PatchBasis b;
+    const FileLoc at = hereLoc();
+    if (pos < args.size() && (args[pos].kind == Arg::Str || args[pos].kind == Arg::StrArr)) {
+      std::string n = str();
+      if (!basisFromName(n, b)) fail(at, "unknown basis \"" + n + "\" (bezier, b-spline, catmull-rom, hermite, power)");
+      return b;
+    }
+    std::vector<double> m = numArray();
+    if (m.size() != 16) fail(at, "a basis matrix needs 16 numbers, got " + std::to_string(m.size()));
+    std::copy(m.begin(), m.end(), b.m);
+    return b;
+  }
   /// The rest: "name" value pairs.
   ParamList params() {
     ParamList pl;
@@ -327,6 +351,47 @@ const std::unordered_map<std::string, Handler>& handlers() {
          auto v = r.intArray();
          ri.PointsPolygons(nv, v, r.params());
        }},
+      {"Basis", [](Request& r, Ri& ri) {
+         PatchBasis u = r.basis();
+         int us = r.integer();
+         PatchBasis v = r.basis();
+         int vs = r.integer();
+         r.end();
+         ri.Basis(u, us, v, vs);
+       }},
+      {"Patch", [](Request& r, Ri& ri) {
+         std::string t = r.str();
+         ri.Patch(t, r.params());
+       }},
+      {"PatchMesh", [](Request& r, Ri& ri) {
+         std::string t = r.str();
+         int nu = r.integer();
+         std::string uw = r.str();
+         int nv = r.integer();
+         std::string vw = r.str();
+         ri.PatchMesh(t, nu, uw, nv, vw, r.params());
+       }},
+      {"NuPatch", [](Request& r, Ri& ri) {
+         NuPatchDesc n;
+         n.nu = r.integer();
+         n.uorder = r.integer();
+         n.uknot = r.numArray();
+         n.umin = r.num();
+         n.umax = r.num();
+         n.nv = r.integer();
+         n.vorder = r.integer();
+         n.vknot = r.numArray();
+         n.vmin = r.num();
+         n.vmax = r.num();
+         n.params = r.params();
+         ri.NuPatch(n);
+       }},
+      {"TrimCurve", [](Request& r, Ri& ri) {
+         // ncurves order knot min max n u v w: read and checked for shape.
+         for (int k = 0; k < 9; ++k) r.numArray();
+         r.end();
+         ri.TrimCurve();
+       }},
       {"PointsGeneralPolygons", [](Request& r, Ri& ri) {
          auto nl = r.intArray();
          auto nv = r.intArray();
@@ -341,7 +406,7 @@ const std::unordered_map<std::string, Handler>& handlers() {
 const std::unordered_set<std::string>& unsupported() {
   static const std::unordered_set<std::string> s = {
       "Exposure", "Quantize", "Imager", "Atmosphere", "Interior", "Exterior", "Shutter", "MotionBegin",
-      "MotionEnd", "Basis", "Patch", "PatchMesh", "NuPatch", "TrimCurve", "SubdivisionMesh", "Points",
+      "MotionEnd", "SubdivisionMesh", "Points",
       "Curves", "Blobby", "Procedural", "ObjectBegin", "ObjectEnd", "ObjectInstance", "SolidBegin",
       "SolidEnd", "MakeTexture", "MakeShadow", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
       "TextureCoordinates", "DetailRange", "Detail", "RelativeDetail", "GeometricApproximation", "Bound",

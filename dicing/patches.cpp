@@ -1,0 +1,743 @@
+#include "dicing/patches.h"
+
+#include "dicing/polygons.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+namespace spangle {
+
+namespace {
+
+constexpr int kMaxOrder = 16;  // NURBS order (degree + 1) at most
+
+/// Bernstein polynomials B_i^n(t), i = 0..n, and their derivatives.
+void bernstein(int n, double t, double* b, double* db) {
+  double lower[kMaxOrder + 1];
+  // B^(n-1) first (for the derivative), then raise once more.
+  auto basis = [&](int m, double* out) {
+    out[0] = 1;
+    const double s = 1 - t;
+    for (int j = 1; j <= m; ++j) {
+      double saved = 0;
+      for (int k = 0; k < j; ++k) {
+        double tmp = out[k];
+        out[k] = saved + s * tmp;
+        saved = t * tmp;
+      }
+      out[j] = saved;
+    }
+  };
+  if (n == 0) {
+    b[0] = 1;
+    if (db) db[0] = 0;
+    return;
+  }
+  basis(n - 1, lower);
+  if (db)
+    for (int i = 0; i <= n; ++i) db[i] = n * ((i > 0 ? lower[i - 1] : 0.0) - (i < n ? lower[i] : 0.0));
+  basis(n, b);
+}
+
+/// de Casteljau on a row of homogeneous points: exact at t = 0 and t = 1.
+V4d casteljau(std::vector<V4d> p, double t) {
+  if (t <= 0) return p.front();
+  if (t >= 1) return p.back();
+  for (size_t n = p.size(); n > 1; --n)
+    for (size_t i = 0; i + 1 < n; ++i) p[i] = p[i] + (p[i + 1] - p[i]) * t;
+  return p[0];
+}
+double casteljau1(std::vector<double> p, double t) {
+  if (t <= 0) return p.front();
+  if (t >= 1) return p.back();
+  for (size_t n = p.size(); n > 1; --n)
+    for (size_t i = 0; i + 1 < n; ++i) p[i] = p[i] + (p[i + 1] - p[i]) * t;
+  return p[0];
+}
+
+/// The part [a, b] of a Bezier curve given by p (in place).
+void subCurve(V4d* p, int n, int stride, double a, double b) {
+  std::vector<V4d> q(size_t(n) + 1);
+  for (int i = 0; i <= n; ++i) q[size_t(i)] = p[i * stride];
+  // Right part of a split at a: the last point of each de Casteljau level.
+  if (a > 0) {
+    std::vector<V4d> r(size_t(n) + 1), lvl = q;
+    r[size_t(n)] = lvl[size_t(n)];
+    for (int k = 1; k <= n; ++k) {
+      for (int i = 0; i <= n - k; ++i) lvl[size_t(i)] = lvl[size_t(i)] + (lvl[size_t(i) + 1] - lvl[size_t(i)]) * a;
+      r[size_t(n - k)] = lvl[size_t(n - k)];
+    }
+    q = r;
+  }
+  if (b < 1) {
+    const double t = a < 1 ? (b - a) / (1 - a) : 0;
+    std::vector<V4d> l(size_t(n) + 1), lvl = q;
+    l[0] = lvl[0];
+    for (int k = 1; k <= n; ++k) {
+      for (int i = 0; i <= n - k; ++i) lvl[size_t(i)] = lvl[size_t(i)] + (lvl[size_t(i) + 1] - lvl[size_t(i)]) * t;
+      l[size_t(k)] = lvl[0];
+    }
+    q = l;
+  }
+  for (int i = 0; i <= n; ++i) p[i * stride] = q[size_t(i)];
+}
+
+V3f project(const V4d& h) { return V3f(float(h.x / h.w), float(h.y / h.w), float(h.z / h.w)); }
+
+constexpr int kSideEnds[4][2] = {{0, 1}, {1, 3}, {2, 3}, {0, 2}};
+
+bool lessPos(const V4d& a, const V4d& b) {
+  return a.x < b.x || (a.x == b.x && (a.y < b.y || (a.y == b.y && (a.z < b.z || (a.z == b.z && a.w < b.w)))));
+}
+
+}  // namespace
+
+BezierPatch::BezierPatch(int degU, int degV, std::vector<V4d> cp, const double range[4],
+                         std::shared_ptr<const Attributes> attrs, bool flipNormals)
+    : Surface(std::move(attrs), flipNormals), degU_(degU), degV_(degV), cp_(std::move(cp)) {
+  for (int k = 0; k < 4; ++k) range_[k] = range[k];
+  for (const V4d& p : cp_) rational_ |= p.w != 1.0;
+  const int nu = degU_ + 1;
+  auto at = [&](int i, int j) { return cp_[size_t(j) * size_t(nu) + size_t(i)]; };
+  // Canonical direction of each side: from the smaller end control point.
+  reversed_[0] = lessPos(at(degU_, 0), at(0, 0));
+  reversed_[1] = lessPos(at(degU_, degV_), at(degU_, 0));
+  reversed_[2] = lessPos(at(degU_, degV_), at(0, degV_));
+  reversed_[3] = lessPos(at(0, degV_), at(0, 0));
+}
+
+void BezierPatch::evalHomogeneous(double u, double v, V4d& S, V4d& Su, V4d& Sv) const {
+  double bu[kMaxOrder + 1], dbu[kMaxOrder + 1], bv[kMaxOrder + 1], dbv[kMaxOrder + 1];
+  bernstein(degU_, u, bu, dbu);
+  bernstein(degV_, v, bv, dbv);
+  S = Su = Sv = V4d(0, 0, 0, 0);
+  const int nu = degU_ + 1;
+  for (int j = 0; j <= degV_; ++j) {
+    V4d row(0, 0, 0, 0), rowU(0, 0, 0, 0);
+    for (int i = 0; i <= degU_; ++i) {
+      const V4d& p = cp_[size_t(j) * size_t(nu) + size_t(i)];
+      row += p * bu[i];
+      rowU += p * dbu[i];
+    }
+    S += row * bv[j];
+    Su += rowU * bv[j];
+    Sv += row * dbv[j];
+  }
+}
+
+void BezierPatch::eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const {
+  V4d S, Su, Sv;
+  evalHomogeneous(u, v, S, Su, Sv);
+  const double w = S.w;
+  const V3d p(S.x / w, S.y / w, S.z / w);
+  P = toFloat(p);
+  dPdu = toFloat((V3d(Su.x, Su.y, Su.z) - p * Su.w) / w);
+  dPdv = toFloat((V3d(Sv.x, Sv.y, Sv.z) - p * Sv.w) / w);
+}
+
+Box3f BezierPatch::bound(double u0, double u1, double v0, double v1) const {
+  // The control points of the sub-patch: its convex hull holds it (for
+  // positive weights).
+  std::vector<V4d> sub = cp_;
+  const int nu = degU_ + 1, nv = degV_ + 1;
+  if (u0 > 0 || u1 < 1)
+    for (int j = 0; j < nv; ++j) subCurve(&sub[size_t(j) * size_t(nu)], degU_, 1, u0, u1);
+  if (v0 > 0 || v1 < 1)
+    for (int i = 0; i < nu; ++i) subCurve(&sub[size_t(i)], degV_, nu, v0, v1);
+  Box3f b;
+  for (const V4d& p : sub) {
+    if (!(p.w > 0)) return Surface::bound(u0, u1, v0, v1);
+    b.extendBy(project(p));
+  }
+  // Float rounding of the projected points.
+  const float pad = 1e-6f * (std::abs(b.max.z) + std::abs(b.min.z) + (b.max - b.min).length());
+  b.min -= V3f(pad);
+  b.max += V3f(pad);
+  return b;
+}
+
+void BezierPatch::sideRow(int s, std::vector<V4d>& row) const {
+  const int nu = degU_ + 1;
+  row.clear();
+  if (s == 0 || s == 2) {
+    const int j = s == 0 ? 0 : degV_;
+    for (int i = 0; i <= degU_; ++i) row.push_back(cp_[size_t(j) * size_t(nu) + size_t(i)]);
+  } else {
+    const int i = s == 3 ? 0 : degU_;
+    for (int j = 0; j <= degV_; ++j) row.push_back(cp_[size_t(j) * size_t(nu) + size_t(i)]);
+  }
+  if (reversed_[s]) std::reverse(row.begin(), row.end());
+}
+
+V3f BezierPatch::sidePoint(int s, double t) const {
+  std::vector<V4d> row;
+  sideRow(s, row);
+  return project(casteljau(std::move(row), t));
+}
+
+double BezierPatch::netValue(const VertexNet& n, int c, double u, double v) const {
+  double bu[kMaxOrder + 1], bv[kMaxOrder + 1];
+  bernstein(degU_, u, bu, nullptr);
+  bernstein(degV_, v, bv, nullptr);
+  const int nu = degU_ + 1;
+  double sum = 0;
+  for (int j = 0; j <= degV_; ++j)
+    for (int i = 0; i <= degU_; ++i)
+      sum += bu[i] * bv[j] * n.values[(size_t(j) * size_t(nu) + size_t(i)) * size_t(n.comps) + size_t(c)];
+  return sum;
+}
+
+double BezierPatch::sideNetValue(const VertexNet& n, int c, int s, double t) const {
+  const int nu = degU_ + 1;
+  std::vector<double> row;
+  auto val = [&](int i, int j) { return n.values[(size_t(j) * size_t(nu) + size_t(i)) * size_t(n.comps) + size_t(c)]; };
+  if (s == 0 || s == 2)
+    for (int i = 0; i <= degU_; ++i) row.push_back(val(i, s == 0 ? 0 : degV_));
+  else
+    for (int j = 0; j <= degV_; ++j) row.push_back(val(s == 3 ? 0 : degU_, j));
+  if (reversed_[s]) std::reverse(row.begin(), row.end());
+  return casteljau1(std::move(row), t);
+}
+
+namespace {
+const CornerVar* findCorner(const std::vector<CornerVar>& v, const char* name) {
+  for (auto& c : v)
+    if (c.name == name) return &c;
+  return nullptr;
+}
+const VertexNet* findNet(const std::vector<VertexNet>& v, const char* name) {
+  for (auto& n : v)
+    if (n.name == name) return &n;
+  return nullptr;
+}
+float bilerpCorner(const CornerVar& c, int k, float u, float v) {
+  return (c.corner[0][k] * (1 - u) + c.corner[1][k] * u) * (1 - v) + (c.corner[2][k] * (1 - u) + c.corner[3][k] * u) * v;
+}
+bool isStd(const std::string& n) { return n == "Cs" || n == "Os" || n == "s" || n == "t"; }
+}  // namespace
+
+void BezierPatch::fillVariables(Grid& g) const {
+  geometricNormals(g);
+  fillVars(g);  // user corner variables
+  const size_t n = size_t(g.verts());
+  const Attributes& at = attributes();
+  const VertexNet *nCs = findNet(nets_, "Cs"), *nOs = findNet(nets_, "Os"), *ns = findNet(nets_, "s"),
+                  *nt = findNet(nets_, "t");
+  const CornerVar *cCs = findCorner(cornerStd_, "Cs"), *cOs = findCorner(cornerStd_, "Os"),
+                  *cs = findCorner(cornerStd_, "s"), *ct = findCorner(cornerStd_, "t");
+  // User vertex nets after the corner variables.
+  std::vector<const VertexNet*> user;
+  for (auto& nn : nets_)
+    if (!isStd(nn.name)) user.push_back(&nn);
+  const int base = g.nvars;
+  g.nvars = base + int(user.size());
+  if (g.vars.size() < size_t(g.nvars)) g.vars.resize(size_t(g.nvars));
+  for (size_t k = 0; k < user.size(); ++k) {
+    GridVar& gv = g.vars[size_t(base) + k];
+    gv.name = user[k]->name;
+    gv.comps = user[k]->comps;
+    gv.data.resize(n * size_t(gv.comps));
+  }
+  for (size_t k = 0; k < n; ++k) {
+    const float u = g.u[k], v = g.v[k];
+    auto color = [&](const VertexNet* net, const CornerVar* c, const C3f& def) {
+      if (net) return C3f(float(netValue(*net, 0, u, v)), float(netValue(*net, 1, u, v)), float(netValue(*net, 2, u, v)));
+      if (c) return C3f(bilerpCorner(*c, 0, u, v), bilerpCorner(*c, 1, u, v), bilerpCorner(*c, 2, u, v));
+      return def;
+    };
+    g.Cs[k] = color(nCs, cCs, at.Cs);
+    g.Os[k] = color(nOs, cOs, at.Os);
+    const float mu = float(range_[0] + (range_[1] - range_[0]) * u), mv = float(range_[2] + (range_[3] - range_[2]) * v);
+    g.s[k] = ns ? float(netValue(*ns, 0, u, v)) : cs ? bilerpCorner(*cs, 0, u, v) : mu;
+    g.t[k] = nt ? float(netValue(*nt, 0, u, v)) : ct ? bilerpCorner(*ct, 0, u, v) : mv;
+    for (size_t q = 0; q < user.size(); ++q)
+      for (int c = 0; c < user[q]->comps; ++c)
+        g.vars[size_t(base) + q].data[k * size_t(user[q]->comps) + size_t(c)] = float(netValue(*user[q], c, u, v));
+  }
+  // Shaders see the mesh's parameters.
+  for (size_t k = 0; k < n; ++k) {
+    g.u[k] = float(range_[0] + (range_[1] - range_[0]) * g.u[k]);
+    g.v[k] = float(range_[2] + (range_[3] - range_[2]) * g.v[k]);
+  }
+  g.du *= float(range_[1] - range_[0]);
+  g.dv *= float(range_[3] - range_[2]);
+}
+
+void BezierPatch::sideVertex(int s, double t, Grid& g, size_t k) const {
+  g.P[k] = sidePoint(s, t);
+  const int ia = kSideEnds[s][reversed_[s] ? 1 : 0], ib = kSideEnds[s][reversed_[s] ? 0 : 1];
+  const float f = float(t);
+  auto cornerAlong = [&](const CornerVar& c, int comp) {
+    return c.corner[ia][comp] + (c.corner[ib][comp] - c.corner[ia][comp]) * f;
+  };
+  auto color = [&](const char* name, C3f& out) {
+    if (const VertexNet* n = findNet(nets_, name))
+      out = C3f(float(sideNetValue(*n, 0, s, t)), float(sideNetValue(*n, 1, s, t)), float(sideNetValue(*n, 2, s, t)));
+    else if (const CornerVar* c = findCorner(cornerStd_, name))
+      out = C3f(cornerAlong(*c, 0), cornerAlong(*c, 1), cornerAlong(*c, 2));
+  };
+  color("Cs", g.Cs[k]);
+  color("Os", g.Os[k]);
+  auto scalar = [&](const char* name, float& out) {
+    if (const VertexNet* n = findNet(nets_, name)) out = float(sideNetValue(*n, 0, s, t));
+    else if (const CornerVar* c = findCorner(cornerStd_, name)) out = cornerAlong(*c, 0);
+  };
+  scalar("s", g.s[k]);
+  scalar("t", g.t[k]);
+  int q = 0;
+  for (const CornerVar& cv : vars()) {
+    GridVar& gv = g.vars[size_t(q++)];
+    for (int c = 0; c < cv.comps; ++c) gv.data[k * size_t(cv.comps) + size_t(c)] = cornerAlong(cv, c);
+  }
+  for (const VertexNet& nn : nets_) {
+    if (isStd(nn.name)) continue;
+    GridVar& gv = g.vars[size_t(q++)];
+    for (int c = 0; c < nn.comps; ++c) gv.data[k * size_t(nn.comps) + size_t(c)] = float(sideNetValue(nn, c, s, t));
+  }
+}
+
+// ------------------------------------------------------------ bases
+
+bool basisFromName(const std::string& name, PatchBasis& out) {
+  static const struct {
+    const char* name;
+    double m[16];
+    int step;
+  } kBases[] = {
+      {"bezier", {-1, 3, -3, 1, 3, -6, 3, 0, -3, 3, 0, 0, 1, 0, 0, 0}, 3},
+      {"b-spline",
+       {-1 / 6., 3 / 6., -3 / 6., 1 / 6., 3 / 6., -6 / 6., 3 / 6., 0, -3 / 6., 0, 3 / 6., 0, 1 / 6., 4 / 6., 1 / 6., 0},
+       1},
+      {"catmull-rom", {-0.5, 1.5, -1.5, 0.5, 1, -2.5, 2, -0.5, -0.5, 0, 0.5, 0, 0, 1, 0, 0}, 1},
+      {"hermite", {2, 1, -2, 1, -3, -2, 3, -1, 0, 1, 0, 0, 1, 0, 0, 0}, 2},
+      {"power", {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1}, 4},
+  };
+  for (auto& b : kBases)
+    if (name == b.name) {
+      std::copy(b.m, b.m + 16, out.m);
+      out.step = b.step;
+      return true;
+    }
+  return false;
+}
+
+namespace {
+
+/// C = Mb^-1 M: from a basis' control values to Bezier control values.
+void toBezier(const PatchBasis& b, double C[4][4]) {
+  static const double mbi[4][4] = {{0, 0, 0, 1}, {0, 0, 1 / 3., 1}, {0, 1 / 3., 2 / 3., 1}, {1, 1, 1, 1}};
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) {
+      C[i][j] = 0;
+      for (int k = 0; k < 4; ++k) C[i][j] += mbi[i][k] * b.m[k * 4 + j];
+    }
+}
+
+/// A primitive variable of a patch mesh with its storage class checked.
+struct MeshVar {
+  const Param* p = nullptr;
+  PClass cls = PClass::Vertex;
+  int comps = 1;
+};
+
+V4d homogeneous(const Param& P, size_t i, int comps, int nu, int nv, const M44d& m) {
+  V4d h;
+  if (comps == 4) h = V4d(P.nums[i * 4], P.nums[i * 4 + 1], P.nums[i * 4 + 2], P.nums[i * 4 + 3]);
+  else if (comps == 1) h = V4d(nu > 1 ? double(i % size_t(nu)) / (nu - 1) : 0, nv > 1 ? double(i / size_t(nu)) / (nv - 1) : 0, P.nums[i], 1);
+  else h = V4d(P.nums[i * 3], P.nums[i * 3 + 1], P.nums[i * 3 + 2], 1);
+  // Row vector times the 4x4 matrix (rational points transform as such).
+  return V4d(h.x * m[0][0] + h.y * m[1][0] + h.z * m[2][0] + h.w * m[3][0],
+             h.x * m[0][1] + h.y * m[1][1] + h.z * m[2][1] + h.w * m[3][1],
+             h.x * m[0][2] + h.y * m[1][2] + h.z * m[2][2] + h.w * m[3][2],
+             h.x * m[0][3] + h.y * m[1][3] + h.z * m[2][3] + h.w * m[3][3]);
+}
+
+/// Which points of the mesh: "P", "Pw" or "Pz", and their component count.
+const Param* positions(const ParamList& pl, int& comps, const FileLoc& loc, const char* what) {
+  if (const Param* p = pl.find("Pw")) return comps = 4, p;
+  if (const Param* p = pl.find("P")) return comps = 3, p;
+  if (const Param* p = pl.find("Pz")) return comps = 1, p;
+  throw SceneError(loc, std::string(what) + " has no \"P\", \"Pw\" or \"Pz\"");
+}
+
+}  // namespace
+
+void makePatchMesh(const PatchMeshDesc& m, const M44d& toCamera, std::shared_ptr<const Attributes> attrs,
+                   bool flip, const FileLoc& loc, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out) {
+  const char* what = m.bicubic ? "bicubic patch" : "bilinear patch";
+  if (m.nu < 1 || m.nv < 1 || m.nu > (1 << 20) || m.nv > (1 << 20) || double(m.nu) * m.nv > 1e8)
+    throw SceneError(loc, std::string(what) + " mesh size " + std::to_string(m.nu) + " x " + std::to_string(m.nv) +
+                              " is out of range");
+  const int su = m.bicubic ? m.ubasis.step : 1, sv = m.bicubic ? m.vbasis.step : 1;
+  auto patches = [&](int n, bool periodic, int step, const char* dir) {
+    if (!m.bicubic) {
+      if (n < (periodic ? 1 : 2)) throw SceneError(loc, std::string("a bilinear patch mesh needs 2 points in ") + dir);
+      return periodic ? n : n - 1;
+    }
+    if (step < 1) throw SceneError(loc, std::string("basis step in ") + dir + " must be positive");
+    if (periodic) {
+      if (n % step != 0 || n < step)
+        throw SceneError(loc, std::string("a periodic bicubic mesh needs a multiple of the basis step (") +
+                                  std::to_string(step) + ") of points in " + dir + ", got " + std::to_string(n));
+      return n / step;
+    }
+    if (n < 4 || (n - 4) % step != 0)
+      throw SceneError(loc, std::string("a bicubic mesh needs 4 + k * ") + std::to_string(step) + " points in " + dir +
+                                ", got " + std::to_string(n));
+    return (n - 4) / step + 1;
+  };
+  const int nup = patches(m.nu, m.uperiodic, su, "u"), nvp = patches(m.nv, m.vperiodic, sv, "v");
+  int pcomps = 3;
+  const Param* P = positions(m.params, pcomps, loc, what);
+  const size_t npts = size_t(m.nu) * size_t(m.nv);
+  if (P->nums.size() != npts * size_t(pcomps))
+    throw SceneError(P->loc, std::string("\"") + P->name + "\" needs " + std::to_string(npts * size_t(pcomps)) +
+                                 " values for " + std::to_string(m.nu) + " x " + std::to_string(m.nv) + " points, got " +
+                                 std::to_string(P->nums.size()));
+  const int nuv = m.uperiodic ? nup : nup + 1, nvv = m.vperiodic ? nvp : nvp + 1;  // varying counts
+
+  // Primitive variables, their classes and sizes checked.
+  std::vector<MeshVar> vars;
+  for (const Param& p : m.params.items()) {
+    if (p.name == "P" || p.name == "Pw" || p.name == "Pz") continue;
+    MeshVar v;
+    v.p = &p;
+    if (p.name == "st") v.cls = p.decl ? p.decl->cls : PClass::Varying, v.comps = 2;
+    else if (p.name == "Cs" || p.name == "Os") v.cls = p.decl ? p.decl->cls : PClass::Varying, v.comps = 3;
+    else if (p.name == "s" || p.name == "t") v.cls = p.decl ? p.decl->cls : PClass::Varying, v.comps = 1;
+    else if (p.name == "N") {
+      diag.warn("patch N", p.loc, "\"N\" on patches is not used: normals come from the surface");
+      continue;
+    } else if (!p.decl || p.decl->isString() || p.decl->arraySize != 1 ||
+               (p.decl->components() != 1 && p.decl->components() != 3)) {
+      diag.warn("primvar undeclared " + p.name, p.loc,
+                "primitive variable \"" + p.name + "\" needs a float, color, point, vector or normal declaration; ignored");
+      continue;
+    } else {
+      v.cls = p.decl->cls, v.comps = p.decl->components();
+    }
+    size_t expect = 0;
+    switch (v.cls) {
+      case PClass::Constant: expect = 1; break;
+      case PClass::Uniform: expect = size_t(nup) * size_t(nvp); break;
+      case PClass::Varying: expect = size_t(nuv) * size_t(nvv); break;
+      case PClass::FaceVarying:
+      case PClass::FaceVertex: expect = size_t(nup) * size_t(nvp) * 4; break;
+      default: expect = npts; break;
+    }
+    if (p.nums.size() != expect * size_t(v.comps)) {
+      diag.warn("primvar size " + p.name, p.loc,
+                "\"" + p.name + "\" (" + className(v.cls) + ") needs " + std::to_string(expect * size_t(v.comps)) +
+                    " values on this patch mesh, got " + std::to_string(p.nums.size()) + "; ignored");
+      continue;
+    }
+    vars.push_back(v);
+  }
+
+  std::vector<V4d> pts(npts);
+  for (size_t i = 0; i < npts; ++i) pts[i] = homogeneous(*P, i, pcomps, m.nu, m.nv, toCamera);
+  auto wrapU = [&](int i) { return m.uperiodic ? i % m.nu : i; };
+  auto wrapV = [&](int j) { return m.vperiodic ? j % m.nv : j; };
+
+  // Corner values of a patch for a non-vertex variable (4 corners 00 10 01 11).
+  auto corners = [&](const MeshVar& v, int iu, int iv, int comp, float c[4]) {
+    const std::vector<double>& x = v.p->nums;
+    for (int k = 0; k < 4; ++k) {
+      size_t idx = 0;
+      switch (v.cls) {
+        case PClass::Constant: idx = 0; break;
+        case PClass::Uniform: idx = size_t(iv) * size_t(nup) + size_t(iu); break;
+        case PClass::FaceVarying:
+        case PClass::FaceVertex: idx = (size_t(iv) * size_t(nup) + size_t(iu)) * 4 + size_t(k); break;
+        default: {  // varying: at the patch corners
+          int cu = (iu + (k & 1)) % nuv, cv = (iv + (k >> 1)) % nvv;
+          if (!m.uperiodic) cu = iu + (k & 1);
+          if (!m.vperiodic) cv = iv + (k >> 1);
+          idx = size_t(cv) * size_t(nuv) + size_t(cu);
+        }
+      }
+      c[k] = float(x[idx * size_t(v.comps) + size_t(comp)]);
+    }
+  };
+
+  if (!m.bicubic) {
+    // Bilinear: each cell a BilinearPatch, its corners the mesh points.
+    for (int iv = 0; iv < nvp; ++iv)
+      for (int iu = 0; iu < nup; ++iu) {
+        Corner c[4];
+        unsigned has = 0;
+        const int ci[4] = {wrapU(iu), wrapU(iu + 1), wrapU(iu), wrapU(iu + 1)};
+        const int cj[4] = {wrapV(iv), wrapV(iv), wrapV(iv + 1), wrapV(iv + 1)};
+        for (int k = 0; k < 4; ++k) {
+          const V4d& h = pts[size_t(cj[k]) * size_t(m.nu) + size_t(ci[k])];
+          c[k].P = V3d(h.x / h.w, h.y / h.w, h.z / h.w);
+          c[k].Cs = attrs->Cs, c[k].Os = attrs->Os;
+        }
+        std::vector<CornerVar> user;
+        for (const MeshVar& v : vars) {
+          float val[3][4];
+          for (int comp = 0; comp < v.comps; ++comp) {
+            if (v.cls == PClass::Vertex) {
+              for (int k = 0; k < 4; ++k)
+                val[comp][k] = float(v.p->nums[(size_t(cj[k]) * size_t(m.nu) + size_t(ci[k])) * size_t(v.comps) + size_t(comp)]);
+            } else {
+              corners(v, iu, iv, comp, val[comp]);
+            }
+          }
+          const std::string& n = v.p->name;
+          if (n == "Cs" || n == "Os") {
+            for (int k = 0; k < 4; ++k) (n == "Cs" ? c[k].Cs : c[k].Os) = C3f(val[0][k], val[1][k], val[2][k]);
+            has |= n == "Cs" ? BilinearPatch::kCs : BilinearPatch::kOs;
+          } else if (n == "st" || n == "s" || n == "t") {
+            for (int k = 0; k < 4; ++k) {
+              if (n == "st") c[k].s = val[0][k], c[k].t = val[1][k];
+              else (n == "s" ? c[k].s : c[k].t) = val[0][k];
+            }
+            has |= BilinearPatch::kST;
+          } else {
+            CornerVar cv;
+            cv.name = n;
+            cv.comps = v.comps;
+            for (int k = 0; k < 4; ++k)
+              for (int comp = 0; comp < v.comps; ++comp) cv.corner[k][comp] = val[comp][k];
+            user.push_back(cv);
+          }
+        }
+        const double range[4] = {double(iu) / nup, double(iu + 1) / nup, double(iv) / nvp, double(iv + 1) / nvp};
+        auto bp = std::make_unique<BilinearPatch>(c, has, V3f(0.f), attrs, flip);
+        bp->setRange(range);
+        for (auto& cv : user) bp->vars().push_back(cv);
+        out.push_back(std::move(bp));
+      }
+    return;
+  }
+
+  // Bicubic: each patch's 4x4 points through its basis to Bezier form.
+  double Cu[4][4], Cv[4][4];
+  toBezier(m.ubasis, Cu);
+  toBezier(m.vbasis, Cv);
+  auto bezierNet = [&](auto get, auto zero, int iu, int iv) {
+    using T = decltype(zero);
+    T G[4][4], tmp[4][4], B[4][4];
+    for (int j = 0; j < 4; ++j)
+      for (int i = 0; i < 4; ++i) G[j][i] = get(wrapU(iu * su + i), wrapV(iv * sv + j));
+    for (int j = 0; j < 4; ++j)  // along u: tmp[j][i] = sum_k Cu[i][k] G[j][k]
+      for (int i = 0; i < 4; ++i) {
+        T acc = zero;
+        for (int k = 0; k < 4; ++k) acc = acc + G[j][k] * Cu[i][k];
+        tmp[j][i] = acc;
+      }
+    for (int j = 0; j < 4; ++j)  // along v
+      for (int i = 0; i < 4; ++i) {
+        T acc = zero;
+        for (int k = 0; k < 4; ++k) acc = acc + tmp[k][i] * Cv[j][k];
+        B[j][i] = acc;
+      }
+    std::vector<T> net(16);
+    for (int j = 0; j < 4; ++j)
+      for (int i = 0; i < 4; ++i) net[size_t(j) * 4 + size_t(i)] = B[j][i];
+    return net;
+  };
+  // Nets of every patch first, then shared boundary rows made bit-identical
+  // (copied from the neighbour before, in u and in v).
+  std::vector<std::vector<V4d>> nets(size_t(nup) * size_t(nvp));
+  std::vector<std::vector<std::vector<double>>> varNets(size_t(nup) * size_t(nvp));
+  for (int iv = 0; iv < nvp; ++iv)
+    for (int iu = 0; iu < nup; ++iu) {
+      auto& net = nets[size_t(iv) * size_t(nup) + size_t(iu)];
+      net = bezierNet([&](int i, int j) { return pts[size_t(j) * size_t(m.nu) + size_t(i)]; }, V4d(0, 0, 0, 0), iu, iv);
+      auto& vn = varNets[size_t(iv) * size_t(nup) + size_t(iu)];
+      for (const MeshVar& v : vars) {
+        std::vector<double> flat(16 * size_t(v.comps));
+        if (v.cls == PClass::Vertex)
+          for (int c = 0; c < v.comps; ++c) {
+            auto one = bezierNet(
+                [&](int i, int j) { return v.p->nums[(size_t(j) * size_t(m.nu) + size_t(i)) * size_t(v.comps) + size_t(c)]; },
+                0.0, iu, iv);
+            for (size_t k = 0; k < 16; ++k) flat[k * size_t(v.comps) + size_t(c)] = one[k];
+          }
+        vn.push_back(std::move(flat));
+      }
+    }
+  auto copyColumn = [&](int from, int fromCol, int to, int toCol) {
+    for (int j = 0; j < 4; ++j) {
+      nets[size_t(to)][size_t(j) * 4 + size_t(toCol)] = nets[size_t(from)][size_t(j) * 4 + size_t(fromCol)];
+      for (size_t q = 0; q < vars.size(); ++q)
+        for (int c = 0; c < vars[q].comps; ++c)
+          varNets[size_t(to)][q][(size_t(j) * 4 + size_t(toCol)) * size_t(vars[q].comps) + size_t(c)] =
+              varNets[size_t(from)][q][(size_t(j) * 4 + size_t(fromCol)) * size_t(vars[q].comps) + size_t(c)];
+    }
+  };
+  auto copyRow = [&](int from, int fromRow, int to, int toRow) {
+    for (int i = 0; i < 4; ++i) {
+      nets[size_t(to)][size_t(toRow) * 4 + size_t(i)] = nets[size_t(from)][size_t(fromRow) * 4 + size_t(i)];
+      for (size_t q = 0; q < vars.size(); ++q)
+        for (int c = 0; c < vars[q].comps; ++c)
+          varNets[size_t(to)][q][(size_t(toRow) * 4 + size_t(i)) * size_t(vars[q].comps) + size_t(c)] =
+              varNets[size_t(from)][q][(size_t(fromRow) * 4 + size_t(i)) * size_t(vars[q].comps) + size_t(c)];
+    }
+  };
+  auto id = [&](int iu, int iv) { return iv * nup + iu; };
+  for (int iv = 0; iv < nvp; ++iv)
+    for (int iu = 0; iu < nup; ++iu) {
+      if (iu > 0) copyColumn(id(iu - 1, iv), 3, id(iu, iv), 0);
+      if (iv > 0) copyRow(id(iu, iv - 1), 3, id(iu, iv), 0);
+    }
+  if (m.uperiodic && nup > 1)
+    for (int iv = 0; iv < nvp; ++iv) copyColumn(id(0, iv), 0, id(nup - 1, iv), 3);
+  if (m.vperiodic && nvp > 1)
+    for (int iu = 0; iu < nup; ++iu) copyRow(id(iu, 0), 0, id(iu, nvp - 1), 3);
+  for (int iv = 0; iv < nvp; ++iv)
+    for (int iu = 0; iu < nup; ++iu) {
+      const int k = id(iu, iv);
+      const double range[4] = {double(iu) / nup, double(iu + 1) / nup, double(iv) / nvp, double(iv + 1) / nvp};
+      auto bp = std::make_unique<BezierPatch>(3, 3, nets[size_t(k)], range, attrs, flip);
+      for (size_t q = 0; q < vars.size(); ++q) {
+        const MeshVar& v = vars[q];
+        const std::string& n = v.p->name;
+        if (v.cls == PClass::Vertex) {
+          if (n == "st") {
+            VertexNet s{"s", 1, {}}, t{"t", 1, {}};
+            for (size_t i = 0; i < 16; ++i) s.values.push_back(varNets[size_t(k)][q][i * 2]), t.values.push_back(varNets[size_t(k)][q][i * 2 + 1]);
+            bp->nets().push_back(std::move(s));
+            bp->nets().push_back(std::move(t));
+          } else {
+            bp->nets().push_back(VertexNet{n, v.comps, varNets[size_t(k)][q]});
+          }
+          continue;
+        }
+        float val[3][4];
+        for (int comp = 0; comp < v.comps; ++comp) corners(v, iu, iv, comp, val[comp]);
+        auto corner = [&](const std::string& name, int comps, int first) {
+          CornerVar cv;
+          cv.name = name;
+          cv.comps = comps;
+          for (int kk = 0; kk < 4; ++kk)
+            for (int c = 0; c < comps; ++c) cv.corner[kk][c] = val[first + c][kk];
+          return cv;
+        };
+        if (n == "st") {
+          bp->cornerStd().push_back(corner("s", 1, 0));
+          bp->cornerStd().push_back(corner("t", 1, 1));
+        } else if (isStd(n)) {
+          bp->cornerStd().push_back(corner(n, v.comps, 0));
+        } else {
+          bp->vars().push_back(corner(n, v.comps, 0));
+        }
+      }
+      out.push_back(std::move(bp));
+    }
+}
+
+// ------------------------------------------------------------ NURBS
+
+namespace {
+
+/// Inserts knot t once into a curve of `order` (Boehm), on rows of
+/// homogeneous points (each row a curve along this direction).
+void insertKnot(std::vector<double>& knots, std::vector<std::vector<V4d>>& rows, int order, double t) {
+  const int p = order - 1;
+  const int n = int(rows[0].size());
+  int k = p;
+  while (k < n && !(t < knots[size_t(k) + 1])) ++k;  // t in [knots[k], knots[k+1])
+  k = std::min(k, n - 1);
+  for (auto& row : rows) {
+    std::vector<V4d> q(size_t(n) + 1);
+    for (int i = 0; i <= n; ++i) {
+      if (i <= k - p) q[size_t(i)] = row[size_t(i)];
+      else if (i > k) q[size_t(i)] = row[size_t(i) - 1];
+      else {
+        double den = knots[size_t(i + p)] - knots[size_t(i)];
+        double a = den > 0 ? (t - knots[size_t(i)]) / den : 0;
+        q[size_t(i)] = row[size_t(i) - 1] * (1 - a) + row[size_t(i)] * a;
+      }
+    }
+    row = std::move(q);
+  }
+  knots.insert(knots.begin() + k + 1, t);
+}
+
+int multiplicity(const std::vector<double>& knots, double t) {
+  return int(std::count(knots.begin(), knots.end(), t));
+}
+
+/// Refines a knot vector until every distinct knot in [lo, hi], and lo and
+/// hi themselves, have multiplicity order-1: the curve is then a chain of
+/// Bezier segments. Returns the segments' first control point indices and
+/// their parameter ranges.
+void bezierSegments(std::vector<double>& knots, std::vector<std::vector<V4d>>& rows, int order, double lo,
+                    double hi, std::vector<int>& first, std::vector<std::pair<double, double>>& spans) {
+  const int p = order - 1;
+  std::vector<double> cuts{lo, hi};
+  for (double k : knots)
+    if (k > lo && k < hi) cuts.push_back(k);
+  std::sort(cuts.begin(), cuts.end());
+  cuts.erase(std::unique(cuts.begin(), cuts.end()), cuts.end());
+  for (double c : cuts)
+    while (multiplicity(knots, c) < p) insertKnot(knots, rows, order, c);
+  // Segment between consecutive cuts: its control points start where the
+  // knot vector reaches the segment's start with full multiplicity.
+  for (size_t s = 0; s + 1 < cuts.size(); ++s) {
+    const double a = cuts[s], b = cuts[s + 1];
+    int idx = -1;
+    for (int i = 0; i + p < int(knots.size()); ++i)
+      if (knots[size_t(i + p)] == a && knots[size_t(i + p) + 1] == b) idx = i, i = int(knots.size());
+    // Control points i..i+p belong to the span [knots[i+p], knots[i+p+1]).
+    if (idx < 0) continue;
+    first.push_back(idx);
+    spans.emplace_back(a, b);
+  }
+}
+
+}  // namespace
+
+void makeNuPatch(const NuPatchDesc& n, const M44d& toCamera, std::shared_ptr<const Attributes> attrs, bool flip,
+                 const FileLoc& loc, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out) {
+  if (n.uorder < 2 || n.vorder < 2 || n.uorder > kMaxOrder || n.vorder > kMaxOrder)
+    throw SceneError(loc, "NuPatch orders must be 2.." + std::to_string(kMaxOrder));
+  if (n.nu < n.uorder || n.nv < n.vorder || double(n.nu) * n.nv > 1e7)
+    throw SceneError(loc, "NuPatch needs at least order control points in each direction");
+  if (n.uknot.size() != size_t(n.nu + n.uorder) || n.vknot.size() != size_t(n.nv + n.vorder))
+    throw SceneError(loc, "NuPatch knot vectors need nu + uorder and nv + vorder values");
+  for (auto* k : {&n.uknot, &n.vknot})
+    for (size_t i = 1; i < k->size(); ++i)
+      if (!((*k)[i] >= (*k)[i - 1])) throw SceneError(loc, "NuPatch knots must not decrease");
+  const double u0 = std::max(n.umin, n.uknot[size_t(n.uorder - 1)]), u1 = std::min(n.umax, n.uknot[size_t(n.nu)]);
+  const double v0 = std::max(n.vmin, n.vknot[size_t(n.vorder - 1)]), v1 = std::min(n.vmax, n.vknot[size_t(n.nv)]);
+  if (!(u1 > u0) || !(v1 > v0)) return;  // nothing in range
+  int pcomps = 3;
+  const Param* P = positions(n.params, pcomps, loc, "NuPatch");
+  const size_t npts = size_t(n.nu) * size_t(n.nv);
+  if (P->nums.size() != npts * size_t(pcomps))
+    throw SceneError(P->loc, std::string("\"") + P->name + "\" needs " + std::to_string(npts * size_t(pcomps)) +
+                                 " values, got " + std::to_string(P->nums.size()));
+  for (const Param& p : n.params.items())
+    if (p.name != "P" && p.name != "Pw" && p.name != "Pz")
+      diag.warn("nupatch primvar " + p.name, p.loc,
+                "primitive variable \"" + p.name + "\" on NuPatch is not interpolated yet; ignored");
+  // Rows along u (one per v index), refined in u; then columns in v.
+  std::vector<std::vector<V4d>> rows(size_t(n.nv), std::vector<V4d>(size_t(n.nu)));
+  for (int j = 0; j < n.nv; ++j)
+    for (int i = 0; i < n.nu; ++i) rows[size_t(j)][size_t(i)] = homogeneous(*P, size_t(j) * size_t(n.nu) + size_t(i), pcomps, n.nu, n.nv, toCamera);
+  std::vector<double> uk = n.uknot, vk = n.vknot;
+  std::vector<int> ufirst, vfirst;
+  std::vector<std::pair<double, double>> uspans, vspans;
+  bezierSegments(uk, rows, n.uorder, u0, u1, ufirst, uspans);
+  const size_t nuRef = rows[0].size();
+  std::vector<std::vector<V4d>> cols(nuRef, std::vector<V4d>(size_t(n.nv)));
+  for (size_t i = 0; i < nuRef; ++i)
+    for (int j = 0; j < n.nv; ++j) cols[i][size_t(j)] = rows[size_t(j)][i];
+  bezierSegments(vk, cols, n.vorder, v0, v1, vfirst, vspans);
+  const int du = n.uorder - 1, dv = n.vorder - 1;
+  for (size_t sv = 0; sv < vfirst.size(); ++sv)
+    for (size_t su = 0; su < ufirst.size(); ++su) {
+      std::vector<V4d> net;
+      for (int j = 0; j <= dv; ++j)
+        for (int i = 0; i <= du; ++i) net.push_back(cols[size_t(ufirst[su] + i)][size_t(vfirst[sv] + j)]);
+      const double range[4] = {uspans[su].first, uspans[su].second, vspans[sv].first, vspans[sv].second};
+      out.push_back(std::make_unique<BezierPatch>(du, dv, std::move(net), range, attrs, flip));
+    }
+}
+
+}  // namespace spangle
