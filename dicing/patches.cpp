@@ -547,6 +547,10 @@ void makePatchMesh(const PatchMeshDesc& m, const M44d& toCamera, std::shared_ptr
     for (int iu = 0; iu < nup; ++iu) {
       auto& net = nets[size_t(iv) * size_t(nup) + size_t(iu)];
       net = bezierNet([&](int i, int j) { return pts[size_t(j) * size_t(m.nu) + size_t(i)]; }, V4d(0, 0, 0, 0), iu, iv);
+      // Non-rational points stay points: bases that are not a partition of
+      // unity (hermite's tangents, power) must not turn w into a weight.
+      if (pcomps != 4)
+        for (V4d& q : net) q.w = 1;
       auto& vn = varNets[size_t(iv) * size_t(nup) + size_t(iu)];
       for (const MeshVar& v : vars) {
         std::vector<double> flat(16 * size_t(v.comps));

@@ -1,0 +1,316 @@
+// Patches and NURBS against their definitions, and the watertight dicer's
+// crack test: closed surfaces, half transparent, must show exactly one or
+// two layers at every interior pixel (a crack lets a sample through one
+// layer, an overlap doubles one) at any shading rate and distance.
+
+#include "dicing/dicer.h"
+#include "dicing/patches.h"
+#include "test_util.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <array>
+#include <functional>
+#include <map>
+#include <tuple>
+#include <random>
+#include <sstream>
+
+using namespace spangle;
+using namespace spangle::test;
+
+namespace {
+
+std::unique_ptr<Scene> capture(const std::string& rib) {
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Quiet);
+  std::unique_ptr<Scene> out;
+  RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) {
+    out = std::make_unique<Scene>();
+    out->options = s.options;
+    out->surfaces = std::move(s.surfaces);
+  });
+  RibParser(ri).parseString(rib, "p.rib");
+  return out;
+}
+
+std::string pts(const std::vector<V3d>& p) {
+  std::ostringstream s;
+  s.precision(17);
+  for (auto& q : p) s << q.x << " " << q.y << " " << q.z << " ";
+  return s.str();
+}
+
+double binom(int n, int k) {
+  double r = 1;
+  for (int i = 1; i <= k; ++i) r = r * (n - k + i) / i;
+  return r;
+}
+
+/// Pixels of an image whose alpha differs from `expect` where an opaque
+/// render of the same scene is fully covered (with its 8 neighbours).
+int offLayers(const Rendered& translucent, const Rendered& opaque, float expect, int* interior) {
+  int bad = 0;
+  *interior = 0;
+  for (int y = 1; y + 1 < opaque.height(); ++y)
+    for (int x = 1; x + 1 < opaque.width(); ++x) {
+      bool inside = true;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) inside &= opaque.px(x + dx, y + dy)[3] == 1.f;
+      if (!inside) continue;
+      ++*interior;
+      if (std::abs(translucent.px(x, y)[3] - expect) > 1e-6f) ++bad;
+    }
+  return bad;
+}
+
+/// The crack test of one closed surface (RIB geometry in `body`, placed at
+/// the origin) at shading rates 0.25 to 16 and two distances, Sides 1 and 2.
+void crackTest(const std::string& name, const std::string& body, double near, double far) {
+  for (double dist : {near, far})
+    for (double rate : {0.25, 1.0, 4.0, 16.0})
+      for (int sides : {2, 1}) {
+        auto rib = [&](bool translucent) {
+          std::ostringstream s;
+          s << "Format 96 96 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\nProjection \"perspective\" \"fov\" 45\n"
+            << "ShadingRate " << rate << "\nTranslate 0 0 " << dist << "\nRotate 27 1 0.4 0.1\nWorldBegin\n"
+            << "Surface \"constant\"\nSides " << sides << "\n"
+            << (translucent ? "Opacity [0.5 0.5 0.5]\n" : "") << body << "WorldEnd\n";
+          return s.str();
+        };
+        Rendered t = renderRib(rib(true)), o = renderRib(rib(false));
+        int interior = 0;
+        const int bad = offLayers(t, o, sides == 2 ? 0.75f : 0.5f, &interior);
+        EXPECT_GT(interior, 100) << name;
+        EXPECT_EQ(bad, 0) << name << ": " << bad << " of " << interior << " interior pixels off their layers at distance "
+                          << dist << ", ShadingRate " << rate << ", Sides " << sides;
+      }
+}
+
+/// A cube of six bicubic Bezier patches with bulging faces: the patches
+/// share their edge rows (the same RIB numbers, in other orders).
+std::string bicubicCube(double bulge) {
+  std::string out;
+  // Face f: origin o, axes a, b (each of length 2): points o + a x + b y.
+  struct Face {
+    V3d o, a, b;
+  };
+  const Face faces[6] = {{V3d(-1, -1, -1), V3d(2, 0, 0), V3d(0, 2, 0)}, {V3d(-1, -1, 1), V3d(0, 2, 0), V3d(2, 0, 0)},
+                         {V3d(-1, -1, -1), V3d(0, 2, 0), V3d(0, 0, 2)}, {V3d(1, -1, -1), V3d(0, 0, 2), V3d(0, 2, 0)},
+                         {V3d(-1, -1, -1), V3d(0, 0, 2), V3d(2, 0, 0)}, {V3d(-1, 1, -1), V3d(2, 0, 0), V3d(0, 0, 2)}};
+  for (Face f : faces) {
+    // Consistently oriented (a x b outward), so neighbours run along their
+    // shared edges in opposite directions.
+    V3d n = f.a.cross(f.b).normalized();
+    const V3d c = f.o + (f.a + f.b) * 0.5;
+    if ((c + n).length() < c.length()) std::swap(f.a, f.b), n = -n;
+    std::vector<V3d> p;
+    for (int j = 0; j < 4; ++j)
+      for (int i = 0; i < 4; ++i) {
+        V3d q = f.o + f.a * (i / 3.0) + f.b * (j / 3.0);
+        if (i > 0 && i < 3 && j > 0 && j < 3) q += n * bulge;  // interior points only: edges stay shared
+        p.push_back(q);
+      }
+    out += "Patch \"bicubic\" \"P\" [" + pts(p) + "]\n";
+  }
+  return out;
+}
+
+std::string bilinearCube() {
+  std::string out;
+  const V3d c[8] = {V3d(-1, -1, -1), V3d(1, -1, -1), V3d(-1, 1, -1), V3d(1, 1, -1),
+                    V3d(-1, -1, 1),  V3d(1, -1, 1),  V3d(-1, 1, 1),  V3d(1, 1, 1)};
+  const int f[6][4] = {{0, 1, 2, 3}, {5, 4, 7, 6}, {4, 0, 6, 2}, {1, 5, 3, 7}, {4, 5, 0, 1}, {2, 3, 6, 7}};
+  for (auto& q : f) out += "Patch \"bilinear\" \"P\" [" + pts({c[q[0]], c[q[1]], c[q[2]], c[q[3]]}) + "]\n";
+  return out;
+}
+
+/// Dices every surface of a closed scene and counts the boundary segments of
+/// all its grids, as exact bits: crack-free means each is in exactly two
+/// grids. Returns the segments seen a number of times other than two.
+int unmatchedSegments(const Scene& sc, int* total) {
+  Options o = sc.options;
+  o.xres = o.yres = 200;
+  o.projection = Projection::Perspective;
+  o.fov = 50;
+  Camera cam(o);
+  Dicer dicer(cam, o, Box2f(V2f(-2, -2), V2f(202, 202)));
+  std::map<std::array<float, 6>, int> seg;
+  for (auto& surf : sc.surfaces) {
+    std::vector<GridDesc> grids;
+    Stats st;
+    dicer.prepare(*surf, grids, st);
+    for (const GridDesc& t : grids) {
+      Grid g;
+      dicer.dice(t, g);
+      std::vector<V3f> ring;
+      for (int i = 0; i < g.nu; ++i) ring.push_back(g.P[size_t(g.idx(i, 0))]);
+      for (int j = 0; j < g.nv; ++j) ring.push_back(g.P[size_t(g.idx(g.nu, j))]);
+      for (int i = g.nu; i > 0; --i) ring.push_back(g.P[size_t(g.idx(i, g.nv))]);
+      for (int j = g.nv; j > 0; --j) ring.push_back(g.P[size_t(g.idx(0, j))]);
+      for (size_t k = 0; k < ring.size(); ++k) {
+        V3f p = ring[k], q = ring[(k + 1) % ring.size()];
+        if ((p - q).length() < 1e-6f) continue;
+        if (std::tie(q.x, q.y, q.z) < std::tie(p.x, p.y, p.z)) std::swap(p, q);
+        ++seg[{p.x, p.y, p.z, q.x, q.y, q.z}];
+      }
+    }
+  }
+  int bad = 0;
+  for (auto& [k, n] : seg) bad += n != 2;
+  *total = int(seg.size());
+  return bad;
+}
+
+}  // namespace
+
+TEST(Crack, SurfacesSharingEdgesShareEveryVertexBitForBit) {
+  // Closed surfaces made of many surfaces: every grid boundary segment is in
+  // exactly two grids, across patches as within them.
+  const std::string place = "Translate 0 0 5\nRotate 27 1 0.4 0.1\nWorldBegin\n";
+  std::vector<V3d> torus;  // a periodic b-spline torus mesh, 12 x 8 points
+  for (int j = 0; j < 8; ++j)
+    for (int i = 0; i < 12; ++i) {
+      double a = 2 * 3.14159265358979 * i / 12, b = 2 * 3.14159265358979 * j / 8, r = 1 + 0.4 * std::cos(b);
+      torus.push_back(V3d(r * std::cos(a), r * std::sin(a), 0.4 * std::sin(b)));
+    }
+  const std::pair<const char*, std::string> cases[] = {
+      {"bicubic cube", place + bicubicCube(0.4) + "WorldEnd\n"},
+      {"bilinear cube", place + bilinearCube() + "WorldEnd\n"},
+      {"b-spline torus", place + "Basis \"b-spline\" 1 \"b-spline\" 1\nPatchMesh \"bicubic\" 12 \"periodic\" 8 "
+                                 "\"periodic\" \"P\" [" + pts(torus) + "]\nWorldEnd\n"},
+      {"catmull-rom torus", place + "Basis \"catmull-rom\" 1 \"catmull-rom\" 1\nPatchMesh \"bicubic\" 12 "
+                                    "\"periodic\" 8 \"periodic\" \"P\" [" + pts(torus) + "]\nWorldEnd\n"},
+  };
+  for (auto& [name, rib] : cases)
+    for (const char* rate : {"0.5", "8"}) {
+      auto sc = capture("ShadingRate " + std::string(rate) + "\n" + rib);
+      ASSERT_TRUE(sc) << name;
+      int total = 0;
+      EXPECT_EQ(unmatchedSegments(*sc, &total), 0) << name << " at ShadingRate " << rate << " (" << total << " segments)";
+      EXPECT_GT(total, 100) << name;
+    }
+}
+
+TEST(Patches, BezierPatchMatchesItsBernsteinDefinition) {
+  // A random bicubic Bezier patch: every diced point against sum_ij
+  // B_i(u) B_j(v) P_ij evaluated here in double.
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> U(-1, 1);
+  std::vector<V3d> cp;
+  for (int j = 0; j < 4; ++j)
+    for (int i = 0; i < 4; ++i) cp.push_back(V3d(i - 1.5 + 0.3 * U(rng), j - 1.5 + 0.3 * U(rng), 0.5 * U(rng)));
+  auto scene = capture("WorldBegin\nTranslate 0 0 10\nPatch \"bicubic\" \"P\" [" + pts(cp) + "]\nWorldEnd\n");
+  ASSERT_EQ(scene->surfaces.size(), 1u);
+  const Surface& s = *scene->surfaces[0];
+  for (int k = 0; k < 50; ++k) {
+    const double u = (k % 7) / 6.0, v = (k % 11) / 10.0;
+    V3d expect(0, 0, 0);
+    for (int j = 0; j < 4; ++j)
+      for (int i = 0; i < 4; ++i)
+        expect += cp[size_t(j) * 4 + size_t(i)] * (binom(3, i) * std::pow(u, i) * std::pow(1 - u, 3 - i) * binom(3, j) *
+                                                   std::pow(v, j) * std::pow(1 - v, 3 - j));
+    expect.z += 10;
+    V3f P, du, dv;
+    s.eval(u, v, P, du, dv);
+    EXPECT_NEAR(P.x, expect.x, 1e-5);
+    EXPECT_NEAR(P.y, expect.y, 1e-5);
+    EXPECT_NEAR(P.z, expect.z, 1e-5);
+    // The derivatives against central differences of the definition.
+    V3f Pa, Pb, d1, d2;
+    s.eval(std::min(u + 1e-4, 1.0), v, Pa, d1, d2);
+    s.eval(std::max(u - 1e-4, 0.0), v, Pb, d1, d2);
+    V3f fd = (Pa - Pb) / float(std::min(u + 1e-4, 1.0) - std::max(u - 1e-4, 0.0));
+    EXPECT_NEAR((fd - du).length(), 0, 2e-3 * (1 + du.length()));
+  }
+}
+
+TEST(Patches, EveryBasisMatchesItsMatrix) {
+  // One patch in each basis, against P(u, v) = U M G M^T V^T evaluated here.
+  const char* names[] = {"bezier", "b-spline", "catmull-rom", "hermite", "power"};
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> U(-1, 1);
+  for (const char* name : names) {
+    PatchBasis b;
+    ASSERT_TRUE(basisFromName(name, b));
+    std::vector<V3d> cp;
+    for (int k = 0; k < 16; ++k) cp.push_back(V3d(U(rng), U(rng), U(rng)));
+    auto scene = capture(std::string("WorldBegin\nBasis \"") + name + "\" 1 \"" + name +
+                         "\" 1\nPatch \"bicubic\" \"P\" [" + pts(cp) + "]\nWorldEnd\n");
+    ASSERT_EQ(scene->surfaces.size(), 1u) << name;
+    for (double u : {0.0, 0.3, 0.71, 1.0})
+      for (double v : {0.0, 0.45, 1.0}) {
+        double U4[4] = {u * u * u, u * u, u, 1}, V4[4] = {v * v * v, v * v, v, 1}, wu[4], wv[4];
+        for (int i = 0; i < 4; ++i) {
+          wu[i] = wv[i] = 0;
+          for (int k = 0; k < 4; ++k) wu[i] += U4[k] * b.m[k * 4 + i], wv[i] += V4[k] * b.m[k * 4 + i];
+        }
+        V3d expect(0, 0, 0);
+        for (int j = 0; j < 4; ++j)
+          for (int i = 0; i < 4; ++i) expect += cp[size_t(j) * 4 + size_t(i)] * (wu[i] * wv[j]);
+        V3f P, du, dv;
+        scene->surfaces[0]->eval(u, v, P, du, dv);
+        EXPECT_NEAR((V3d(P.x, P.y, P.z) - expect).length(), 0, 1e-5) << name << " at " << u << "," << v;
+      }
+  }
+}
+
+TEST(Patches, PatchMeshCountsPeriodicWrapAndVaryingValues) {
+  // A periodic b-spline mesh of 8 x 4 points wrapping in u: 8 patches around
+  // (step 1) by 1 in v; varying Cs has 8 x 2 values, one per patch corner.
+  std::vector<V3d> p;
+  for (int j = 0; j < 4; ++j)
+    for (int i = 0; i < 8; ++i) {
+      double a = 2 * 3.14159265358979 * i / 8;
+      p.push_back(V3d(std::cos(a), std::sin(a), j - 1.5));
+    }
+  std::string cs;
+  for (int k = 0; k < 16; ++k) cs += std::to_string(k / 16.0) + " 0 0 ";
+  auto scene = capture("WorldBegin\nBasis \"b-spline\" 1 \"b-spline\" 1\nPatchMesh \"bicubic\" 8 \"periodic\" 4 "
+                       "\"nonperiodic\" \"P\" [" + pts(p) + "] \"Cs\" [" + cs + "]\nWorldEnd\n");
+  ASSERT_EQ(scene->surfaces.size(), 8u);
+  // Closed in u: the last patch's u = 1 side is the first patch's u = 0 side.
+  V3f a = scene->surfaces[7]->sidePoint(1, 0.5), b = scene->surfaces[0]->sidePoint(3, 0.5);
+  EXPECT_EQ(a, b);
+  // A wrong count is a located error.
+  EXPECT_THROW(capture("WorldBegin\nPatchMesh \"bicubic\" 5 \"nonperiodic\" 4 \"nonperiodic\" \"P\" [" +
+                       pts(std::vector<V3d>(20, V3d(0, 0, 0))) + "]\nWorldEnd\n"),
+               SceneError);
+}
+
+TEST(Patches, RationalNurbsCircleIsExact) {
+  // A NURBS cylinder: the circle as a rational quadratic of 9 points (weights
+  // 1 and sqrt(2)/2, knots 0 0 0 1 1 2 2 3 3 4 4 4) swept along z. Every
+  // point must lie on the unit circle (a polynomial could not).
+  const double w = std::sqrt(0.5);
+  const double cx[9] = {1, 1, 0, -1, -1, -1, 0, 1, 1}, cy[9] = {0, 1, 1, 1, 0, -1, -1, -1, 0};
+  std::ostringstream pw;
+  pw.precision(17);
+  for (int j = 0; j < 2; ++j)
+    for (int i = 0; i < 9; ++i) {
+      double wi = (i % 2) ? w : 1;
+      pw << cx[i] * wi << " " << cy[i] * wi << " " << (j ? 1.0 : -1.0) * wi << " " << wi << " ";
+    }
+  auto scene = capture("WorldBegin\nNuPatch 9 3 [0 0 0 1 1 2 2 3 3 4 4 4] 0 4 2 2 [0 0 1 1] 0 1 \"Pw\" [" + pw.str() +
+                       "]\nWorldEnd\n");
+  ASSERT_EQ(scene->surfaces.size(), 4u);  // four quarter arcs
+  for (auto& s : scene->surfaces)
+    for (double u = 0; u <= 1; u += 0.125) {
+      V3f P, du, dv;
+      s->eval(u, 0.5, P, du, dv);
+      EXPECT_NEAR(std::hypot(P.x, P.y), 1.0, 1e-6);
+      EXPECT_NEAR(P.z, 0.0, 1e-6);
+    }
+  // The quarter arcs meet exactly.
+  EXPECT_EQ(scene->surfaces[0]->sidePoint(1, 0.3), scene->surfaces[1]->sidePoint(3, 0.3));
+}
+
+TEST(Crack, SplitSphereHasOneOrTwoLayersEverywhere) {
+  crackTest("sphere", "Sphere 1 -1 1 360\n", 2.5, 12);
+}
+
+TEST(Crack, CubeOfBicubicPatches) { crackTest("bicubic cube", bicubicCube(0.4), 4, 20); }
+
+TEST(Crack, CubeOfBilinearPatches) { crackTest("bilinear cube", bilinearCube(), 4, 20); }
