@@ -727,6 +727,13 @@ void RiBuilder::NuPatch(const NuPatchDesc& n) {
   addSurfaces(std::move(v), "NuPatch");
 }
 
+void RiBuilder::SubdivisionMesh(const SubdivMeshDesc& m) {
+  requireWorld("SubdivisionMesh");
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  makeSubdivisionMesh(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
+  addSurfaces(std::move(v), "SubdivisionMesh");
+}
+
 void RiBuilder::TrimCurve() {
   diag_.warn("trim curves", loc_, "TrimCurve is not applied yet: NURBS render untrimmed");
 }

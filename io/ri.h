@@ -13,6 +13,7 @@
 #include "io/scene.h"
 #include "dicing/patches.h"
 #include "dicing/quadrics.h"
+#include "dicing/subdivision.h"
 #include "shading/shader.h"
 
 #include <functional>
@@ -117,6 +118,7 @@ class Ri {
                          const ParamList& params) {}
   virtual void NuPatch(const NuPatchDesc& n) {}
   virtual void TrimCurve() {}
+  virtual void SubdivisionMesh(const SubdivMeshDesc& m) {}
 
   /// Called at the end of the input: checks the blocks are balanced.
   virtual void finish() {}
@@ -198,6 +200,7 @@ class RiBuilder final : public Ri {
                  const ParamList& params) override;
   void NuPatch(const NuPatchDesc& n) override;
   void TrimCurve() override;
+  void SubdivisionMesh(const SubdivMeshDesc& m) override;
 
   /// Frames handed to the callback so far.
   int framesDone() const { return framesDone_; }

@@ -110,6 +110,12 @@ struct Request {
     ++pos;
     return a.nums;
   }
+  /// Whether the next argument is an array of strings (not a parameter name).
+  bool nextIsStringArray() const { return pos < args.size() && sub == 0 && args[pos].kind == Arg::StrArr; }
+  std::vector<std::string> strArray() {
+    if (!nextIsStringArray()) fail(hereLoc(), "expected a string array");
+    return args[pos++].strs;
+  }
   /// A basis: a name (bezier, b-spline, ...) or 16 numbers.
   PatchBasis basis() {
     PatchBasis b;
@@ -392,6 +398,22 @@ const std::unordered_map<std::string, Handler>& handlers() {
          r.end();
          ri.TrimCurve();
        }},
+      {"SubdivisionMesh", [](Request& r, Ri& ri) {
+         SubdivMeshDesc m;
+         m.scheme = r.str();
+         m.nverts = r.intArray();
+         m.verts = r.intArray();
+         // The tags and their arguments may be left out (older RIB).
+         if (r.nextIsStringArray()) {
+           m.tags = r.strArray();
+           m.nargs = r.intArray();
+           m.intargs = r.intArray();
+           m.floatargs = r.numArray();
+           if (r.nextIsStringArray()) m.stringargs = r.strArray();
+         }
+         m.params = r.params();
+         ri.SubdivisionMesh(m);
+       }},
       {"PointsGeneralPolygons", [](Request& r, Ri& ri) {
          auto nl = r.intArray();
          auto nv = r.intArray();
@@ -406,7 +428,7 @@ const std::unordered_map<std::string, Handler>& handlers() {
 const std::unordered_set<std::string>& unsupported() {
   static const std::unordered_set<std::string> s = {
       "Exposure", "Quantize", "Imager", "Atmosphere", "Interior", "Exterior", "Shutter", "MotionBegin",
-      "MotionEnd", "SubdivisionMesh", "Points",
+      "MotionEnd", "Points",
       "Curves", "Blobby", "Procedural", "ObjectBegin", "ObjectEnd", "ObjectInstance", "SolidBegin",
       "SolidEnd", "MakeTexture", "MakeShadow", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
       "TextureCoordinates", "DetailRange", "Detail", "RelativeDetail", "GeometricApproximation", "Bound",

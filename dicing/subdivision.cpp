@@ -1,0 +1,573 @@
+#include "dicing/subdivision.h"
+
+#include <opensubdiv/bfr/refinerSurfaceFactory.h>
+#include <opensubdiv/bfr/surface.h>
+#include <opensubdiv/far/primvarRefiner.h>
+#include <opensubdiv/far/topologyDescriptor.h>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <set>
+
+namespace spangle {
+
+namespace Far = OpenSubdiv::Far;
+namespace Bfr = OpenSubdiv::Bfr;
+namespace Sdc = OpenSubdiv::Sdc;
+
+namespace {
+
+/// A primitive variable of the mesh, by storage class.
+struct SubdivVar {
+  std::string name;
+  PClass cls = PClass::Vertex;
+  int comps = 1;
+  std::vector<double> data;  // per vertex / face / face-vertex (welded for facevarying) / one
+  int fvarChannel = -1;
+};
+
+/// The validated topology, ready for Far.
+struct Topology {
+  Sdc::SchemeType scheme = Sdc::SCHEME_CATMARK;
+  Sdc::Options options;
+  int numVerts = 0;
+  std::vector<int> nverts, verts;
+  std::vector<int> creasePairs;
+  std::vector<float> creaseWeights;
+  std::vector<int> corners;
+  std::vector<float> cornerWeights;
+  std::vector<int> holes;
+  std::vector<std::vector<int>> fvarIndices;  // per channel, per face-vertex
+  std::vector<int> fvarValues;                // per channel: number of values
+};
+
+Topology validate(const SubdivMeshDesc& m, int numVerts, const FileLoc& loc, Diagnostics& diag) {
+  Topology t;
+  if (m.scheme == "catmull-clark") t.scheme = Sdc::SCHEME_CATMARK;
+  else if (m.scheme == "loop") t.scheme = Sdc::SCHEME_LOOP;
+  else if (m.scheme == "bilinear") t.scheme = Sdc::SCHEME_BILINEAR;
+  else throw SceneError(loc, "unknown subdivision scheme \"" + m.scheme + "\" (catmull-clark, loop, bilinear)");
+  t.numVerts = numVerts;
+  t.nverts = m.nverts;
+  t.verts = m.verts;
+  size_t total = 0;
+  for (size_t f = 0; f < m.nverts.size(); ++f) {
+    const int n = m.nverts[f];
+    if (n < 3 || n > 1024)
+      throw SceneError(loc, "SubdivisionMesh face " + std::to_string(f) + " has " + std::to_string(n) + " vertices");
+    if (t.scheme == Sdc::SCHEME_LOOP && n != 3)
+      throw SceneError(loc, "the loop scheme needs triangles; face " + std::to_string(f) + " has " + std::to_string(n) +
+                                " vertices");
+    total += size_t(n);
+  }
+  if (total != m.verts.size())
+    throw SceneError(loc, "SubdivisionMesh faces have " + std::to_string(total) + " vertices but " +
+                              std::to_string(m.verts.size()) + " indices are given");
+  // Indices in range, no repeated vertex in a face, every edge used at most
+  // once in each direction and by at most two faces (manifold).
+  std::map<std::pair<int, int>, int> directed;
+  size_t at = 0;
+  for (size_t f = 0; f < m.nverts.size(); ++f) {
+    const int n = m.nverts[f];
+    std::set<int> seen;
+    for (int k = 0; k < n; ++k) {
+      const int v = m.verts[at + size_t(k)];
+      if (v < 0 || v >= numVerts)
+        throw SceneError(loc, "SubdivisionMesh vertex index " + std::to_string(v) + " out of range (" +
+                                  std::to_string(numVerts) + " points)");
+      if (!seen.insert(v).second)
+        throw SceneError(loc, "SubdivisionMesh face " + std::to_string(f) + " uses vertex " + std::to_string(v) + " twice");
+      const int w = m.verts[at + size_t((k + 1) % n)];
+      if (++directed[{v, w}] > 1)
+        throw SceneError(loc, "SubdivisionMesh edge " + std::to_string(v) + "-" + std::to_string(w) +
+                                  " is used twice in the same direction (non-manifold or inconsistently oriented faces)");
+    }
+    at += size_t(n);
+  }
+  // Tags.
+  t.options.SetVtxBoundaryInterpolation(Sdc::Options::VTX_BOUNDARY_NONE);  // RISpec: without interpolateboundary
+  t.options.SetFVarLinearInterpolation(Sdc::Options::FVAR_LINEAR_CORNERS_ONLY);
+  const size_t ntags = m.tags.size();
+  const size_t per = ntags && m.nargs.size() == 3 * ntags ? 3 : 2;
+  if (ntags && m.nargs.size() != per * ntags)
+    throw SceneError(loc, "SubdivisionMesh tags need 2 (or 3) argument counts each: " + std::to_string(ntags) +
+                              " tags, " + std::to_string(m.nargs.size()) + " counts");
+  size_t ia = 0, fa = 0, sa = 0;
+  for (size_t k = 0; k < ntags; ++k) {
+    const int ni = m.nargs[k * per], nf = m.nargs[k * per + 1], ns = per == 3 ? m.nargs[k * per + 2] : 0;
+    if (ni < 0 || nf < 0 || ns < 0 || ia + size_t(ni) > m.intargs.size() || fa + size_t(nf) > m.floatargs.size() ||
+        sa + size_t(ns) > m.stringargs.size())
+      throw SceneError(loc, "SubdivisionMesh tag \"" + m.tags[k] + "\" has more arguments than were given");
+    const int* I = m.intargs.data() + ia;
+    const double* F = m.floatargs.data() + fa;
+    const std::string& tag = m.tags[k];
+    auto vertexOk = [&](int v) {
+      if (v < 0 || v >= numVerts) throw SceneError(loc, "SubdivisionMesh " + tag + " vertex " + std::to_string(v) + " out of range");
+    };
+    if (tag == "interpolateboundary") {
+      const int mode = ni ? I[0] : 1;
+      t.options.SetVtxBoundaryInterpolation(mode == 0   ? Sdc::Options::VTX_BOUNDARY_NONE
+                                            : mode == 2 ? Sdc::Options::VTX_BOUNDARY_EDGE_ONLY
+                                                        : Sdc::Options::VTX_BOUNDARY_EDGE_AND_CORNER);
+    } else if (tag == "facevaryinginterpolateboundary") {
+      const int mode = ni ? I[0] : 1;
+      t.options.SetFVarLinearInterpolation(mode == 0   ? Sdc::Options::FVAR_LINEAR_NONE
+                                           : mode == 2 ? Sdc::Options::FVAR_LINEAR_BOUNDARIES
+                                           : mode == 3 ? Sdc::Options::FVAR_LINEAR_ALL
+                                                       : Sdc::Options::FVAR_LINEAR_CORNERS_ONLY);
+    } else if (tag == "facevaryingpropagatecorners") {
+      if (!ni || I[0]) t.options.SetFVarLinearInterpolation(Sdc::Options::FVAR_LINEAR_CORNERS_PLUS1);
+    } else if (tag == "crease") {
+      if (ni < 2 || nf < 1) throw SceneError(loc, "SubdivisionMesh crease needs a vertex chain and a sharpness");
+      for (int i = 0; i + 1 < ni; ++i) {
+        vertexOk(I[i]), vertexOk(I[i + 1]);
+        t.creasePairs.push_back(I[i]);
+        t.creasePairs.push_back(I[i + 1]);
+        t.creaseWeights.push_back(float(F[std::min(i, nf - 1)]));
+      }
+    } else if (tag == "corner") {
+      if (nf < 1) throw SceneError(loc, "SubdivisionMesh corner needs a sharpness");
+      for (int i = 0; i < ni; ++i) {
+        vertexOk(I[i]);
+        t.corners.push_back(I[i]);
+        t.cornerWeights.push_back(float(F[std::min(i, nf - 1)]));
+      }
+    } else if (tag == "creasemethod") {
+      const std::string method = ns ? m.stringargs[sa] : "";
+      if (method == "chaikin")
+        t.options.SetCreasingMethod(Sdc::Options::CREASE_CHAIKIN);
+      else if (method == "normal" || method == "uniform")
+        t.options.SetCreasingMethod(Sdc::Options::CREASE_UNIFORM);
+      else
+        diag.warn("creasemethod " + method, loc, "SubdivisionMesh creasemethod \"" + method + "\" is unknown; uniform creasing used");
+    } else if (tag == "hole") {
+      for (int i = 0; i < ni; ++i) {
+        if (I[i] < 0 || I[i] >= int(m.nverts.size())) throw SceneError(loc, "SubdivisionMesh hole face out of range");
+        t.holes.push_back(I[i]);
+      }
+    } else {
+      diag.warn("subdivision tag " + tag, loc, "SubdivisionMesh tag \"" + tag + "\" is not supported; ignored");
+    }
+    ia += size_t(ni), fa += size_t(nf), sa += size_t(ns);
+  }
+  return t;
+}
+
+std::unique_ptr<Far::TopologyRefiner> refinerOf(const Topology& t, const FileLoc& loc) {
+  Far::TopologyDescriptor d;
+  d.numVertices = t.numVerts;
+  d.numFaces = int(t.nverts.size());
+  d.numVertsPerFace = t.nverts.data();
+  d.vertIndicesPerFace = t.verts.data();
+  d.numCreases = int(t.creaseWeights.size());
+  d.creaseVertexIndexPairs = t.creasePairs.data();
+  d.creaseWeights = t.creaseWeights.data();
+  d.numCorners = int(t.corners.size());
+  d.cornerVertexIndices = t.corners.data();
+  d.cornerWeights = t.cornerWeights.data();
+  d.numHoles = int(t.holes.size());
+  d.holeIndices = t.holes.data();
+  std::vector<Far::TopologyDescriptor::FVarChannel> ch(t.fvarIndices.size());
+  for (size_t c = 0; c < ch.size(); ++c) {
+    ch[c].numValues = t.fvarValues[c];
+    ch[c].valueIndices = t.fvarIndices[c].data();
+  }
+  d.numFVarChannels = int(ch.size());
+  d.fvarChannels = ch.empty() ? nullptr : ch.data();
+  Far::TopologyRefinerFactory<Far::TopologyDescriptor>::Options o(t.scheme, t.options);
+  std::unique_ptr<Far::TopologyRefiner> r(Far::TopologyRefinerFactory<Far::TopologyDescriptor>::Create(d, o));
+  if (!r) throw SceneError(loc, "OpenSubdiv rejects this SubdivisionMesh's topology");
+  return r;
+}
+
+using PD = Bfr::Surface<double>::PointDescriptor;
+
+}  // namespace
+
+/// The mesh all of its sub-faces share: topology, limit surfaces, variables,
+/// who owns each shared side, and the corners' positions.
+class SubdivMesh {
+ public:
+  struct Face {
+    Bfr::Surface<double> vtx, var;
+    std::vector<Bfr::Surface<double>> fvar;  // per channel
+    std::vector<double> P;                   // patch points of P (camera space)
+    std::vector<std::vector<double>> vars;   // patch points per vertex/varying/facevarying variable
+  };
+  struct Sub {
+    int face = 0, k = 0, n = 0;
+    int corner[4];  // ids of corners 00 10 01 11
+    // The sub-face coordinates -> the face's Bfr (u, v): a bilinear map of
+    // four points, then the sub-face conversion for n-gons.
+    double cu[4], cv[4];
+    int bfrSub = -1;  // Bfr sub-face for n-gons (-1: none)
+    int ownerSub[4], ownerSide[4];
+    bool reversed[4];
+  };
+
+  std::unique_ptr<Far::TopologyRefiner> refiner;
+  std::unique_ptr<Bfr::RefinerSurfaceFactory<>> factory;
+  std::vector<Face> faces;
+  std::vector<Sub> subs;
+  std::vector<SubdivVar> vars;
+  std::vector<V3f> cornerPos;
+  std::vector<char> cornerSet;
+
+  /// (u, v) of sub-face s to the face's Bfr coordinates, with the Jacobian.
+  void toFace(const Sub& s, double u, double v, double uv[2], double J[4]) const {
+    const double a = (1 - u) * (1 - v), b = u * (1 - v), c = (1 - u) * v, d = u * v;
+    double x = s.cu[0] * a + s.cu[1] * b + s.cu[2] * c + s.cu[3] * d;
+    double y = s.cv[0] * a + s.cv[1] * b + s.cv[2] * c + s.cv[3] * d;
+    double xu = (s.cu[1] - s.cu[0]) * (1 - v) + (s.cu[3] - s.cu[2]) * v, xv = (s.cu[2] - s.cu[0]) * (1 - u) + (s.cu[3] - s.cu[1]) * u;
+    double yu = (s.cv[1] - s.cv[0]) * (1 - v) + (s.cv[3] - s.cv[2]) * v, yv = (s.cv[2] - s.cv[0]) * (1 - u) + (s.cv[3] - s.cv[1]) * u;
+    if (s.bfrSub >= 0) {
+      // Normalized sub-face coordinates to the face's: affine.
+      const Bfr::Parameterization p = faces[size_t(s.face)].vtx.GetParameterization();
+      double in[2] = {x, y}, o0[2], o1[2], o2[2], z[2] = {0, 0}, ex[2] = {1, 0}, ey[2] = {0, 1};
+      p.ConvertNormalizedSubFaceToCoord(s.bfrSub, in, uv);
+      p.ConvertNormalizedSubFaceToCoord(s.bfrSub, z, o0);
+      p.ConvertNormalizedSubFaceToCoord(s.bfrSub, ex, o1);
+      p.ConvertNormalizedSubFaceToCoord(s.bfrSub, ey, o2);
+      const double ax = o1[0] - o0[0], ay = o1[1] - o0[1], bx = o2[0] - o0[0], by = o2[1] - o0[1];
+      J[0] = ax * xu + bx * yu, J[1] = ax * xv + bx * yv;
+      J[2] = ay * xu + by * yu, J[3] = ay * xv + by * yv;
+      return;
+    }
+    uv[0] = x, uv[1] = y;
+    J[0] = xu, J[1] = xv, J[2] = yu, J[3] = yv;
+  }
+
+  void eval(int sub, double u, double v, V3f& P, V3f& du, V3f& dv) const {
+    const Sub& s = subs[size_t(sub)];
+    const Face& f = faces[size_t(s.face)];
+    double uv[2], J[4], p[3], pu[3], pv[3];
+    toFace(s, u, v, uv, J);
+    f.vtx.Evaluate(uv, f.P.data(), PD(3), p, pu, pv);
+    P = V3f(float(p[0]), float(p[1]), float(p[2]));
+    du = V3f(float(pu[0] * J[0] + pv[0] * J[2]), float(pu[1] * J[0] + pv[1] * J[2]), float(pu[2] * J[0] + pv[2] * J[2]));
+    dv = V3f(float(pu[0] * J[1] + pv[0] * J[3]), float(pu[1] * J[1] + pv[1] * J[3]), float(pu[2] * J[1] + pv[2] * J[3]));
+  }
+
+  /// Variable q at (u, v) of sub-face `sub`: `out` gets comps values.
+  void evalVar(int sub, size_t q, double u, double v, double* out) const {
+    const Sub& s = subs[size_t(sub)];
+    const SubdivVar& var = vars[q];
+    const Face& f = faces[size_t(s.face)];
+    if (var.cls == PClass::Constant) {
+      for (int c = 0; c < var.comps; ++c) out[c] = var.data[size_t(c)];
+      return;
+    }
+    if (var.cls == PClass::Uniform) {
+      for (int c = 0; c < var.comps; ++c) out[c] = var.data[size_t(s.face) * size_t(var.comps) + size_t(c)];
+      return;
+    }
+    double uv[2], J[4];
+    toFace(s, u, v, uv, J);
+    const Bfr::Surface<double>& surf = var.cls == PClass::Vertex    ? f.vtx
+                                       : var.cls == PClass::Varying ? f.var
+                                                                    : f.fvar[size_t(var.fvarChannel)];
+    surf.Evaluate(uv, f.vars[q].data(), PD(var.comps), out);
+  }
+
+  /// The point of sub-face `sub`'s side `side` at canonical parameter t, as
+  /// its owner evaluates it.
+  V3f sidePoint(int sub, int side, double t) const {
+    const Sub& s = subs[size_t(sub)];
+    static const int ends[4][2] = {{0, 1}, {1, 3}, {2, 3}, {0, 2}};
+    if (t <= 0 || t >= 1) {
+      int a = s.corner[ends[side][0]], b = s.corner[ends[side][1]];
+      int lo = std::min(a, b), hi = std::max(a, b);
+      return cornerPos[size_t(t <= 0 ? lo : hi)];
+    }
+    const int o = s.ownerSub[side], os = s.ownerSide[side];
+    const Sub& own = subs[size_t(o)];
+    double x = own.reversed[os] ? 1 - t : t, u, v;
+    switch (os) {
+      case 0: u = x, v = 0; break;
+      case 1: u = 1, v = x; break;
+      case 2: u = x, v = 1; break;
+      default: u = 0, v = x; break;
+    }
+    V3f P, du, dv;
+    eval(o, u, v, P, du, dv);
+    return P;
+  }
+};
+
+namespace {
+
+class SubdivFace final : public Surface {
+ public:
+  SubdivFace(std::shared_ptr<const SubdivMesh> mesh, int sub, std::shared_ptr<const Attributes> attrs, bool flip)
+      : Surface(std::move(attrs), flip), mesh_(std::move(mesh)), sub_(sub) {}
+  const char* typeName() const override { return "subdivision mesh"; }
+  void eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const override { mesh_->eval(sub_, u, v, P, dPdu, dPdv); }
+  bool sideReversed(int s) const override { return mesh_->subs[size_t(sub_)].reversed[s]; }
+  V3f sidePoint(int s, double t) const override { return mesh_->sidePoint(sub_, s, t); }
+  bool sharedSide(int s) const override { return true; }
+  void sideVertex(int s, double t, Grid& g, size_t k) const override {
+    g.P[k] = sidePoint(s, t);
+    // Continuous variables from the side's owner, at the same parameter.
+    const SubdivMesh::Sub& me = mesh_->subs[size_t(sub_)];
+    const int o = me.ownerSub[s], os = me.ownerSide[s];
+    double x = mesh_->subs[size_t(o)].reversed[os] ? 1 - t : t, u, v;
+    switch (os) {
+      case 0: u = x, v = 0; break;
+      case 1: u = 1, v = x; break;
+      case 2: u = x, v = 1; break;
+      default: u = 0, v = x; break;
+    }
+    fillAt(o, u, v, g, k, /*continuousOnly=*/true);
+  }
+  void fillVariables(Grid& g) const override {
+    geometricNormals(g);
+    const size_t n = size_t(g.verts());
+    const Attributes& a = attributes();
+    // Grid variables: the user ones.
+    int user = 0;
+    for (const SubdivVar& v : mesh_->vars)
+      if (!isStd(v.name)) ++user;
+    g.nvars = user;
+    if (g.vars.size() < size_t(user)) g.vars.resize(size_t(user));
+    int q = 0;
+    for (const SubdivVar& v : mesh_->vars) {
+      if (isStd(v.name)) continue;
+      GridVar& gv = g.vars[size_t(q++)];
+      gv.name = v.name;
+      gv.comps = v.comps;
+      gv.data.resize(n * size_t(v.comps));
+    }
+    for (size_t k = 0; k < n; ++k) {
+      g.Cs[k] = a.Cs, g.Os[k] = a.Os;
+      g.s[k] = g.u[k], g.t[k] = g.v[k];
+      fillAt(sub_, g.u[k], g.v[k], g, k, false);
+    }
+  }
+
+ private:
+  static bool isStd(const std::string& n) { return n == "Cs" || n == "Os" || n == "st" || n == "s" || n == "t"; }
+  /// Writes the variables of sub-face `sub` at (u, v) into vertex k of g.
+  void fillAt(int sub, double u, double v, Grid& g, size_t k, bool continuousOnly) const {
+    double val[16];
+    int q = 0;
+    for (size_t i = 0; i < mesh_->vars.size(); ++i) {
+      const SubdivVar& var = mesh_->vars[i];
+      const bool user = !isStd(var.name);
+      const bool continuous = var.cls == PClass::Vertex || var.cls == PClass::Varying || var.cls == PClass::Constant;
+      if (continuousOnly && !continuous) {
+        q += user;
+        continue;
+      }
+      mesh_->evalVar(sub, i, u, v, val);
+      if (var.name == "Cs") g.Cs[k] = C3f(float(val[0]), float(val[1]), float(val[2]));
+      else if (var.name == "Os") g.Os[k] = C3f(float(val[0]), float(val[1]), float(val[2]));
+      else if (var.name == "st") g.s[k] = float(val[0]), g.t[k] = float(val[1]);
+      else if (var.name == "s") g.s[k] = float(val[0]);
+      else if (var.name == "t") g.t[k] = float(val[0]);
+      else {
+        GridVar& gv = g.vars[size_t(q++)];
+        for (int c = 0; c < var.comps; ++c) gv.data[k * size_t(var.comps) + size_t(c)] = float(val[c]);
+      }
+    }
+  }
+  std::shared_ptr<const SubdivMesh> mesh_;
+  int sub_;
+};
+
+}  // namespace
+
+void makeSubdivisionMesh(const SubdivMeshDesc& m, const M44d& toCamera, std::shared_ptr<const Attributes> attrs,
+                         bool flip, const FileLoc& loc, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out) {
+  const Param* P = m.params.find("P");
+  if (!P) throw SceneError(loc, "SubdivisionMesh has no \"P\"");
+  if (P->nums.size() % 3) throw SceneError(P->loc, "\"P\" needs a multiple of 3 values");
+  const int numVerts = int(P->nums.size() / 3);
+  Topology topo = validate(m, numVerts, loc, diag);
+  const int nfaces = int(m.nverts.size());
+  const size_t nfv = m.verts.size();
+
+  auto mesh = std::make_shared<SubdivMesh>();
+  // Primitive variables (their classes and sizes checked); facevarying ones
+  // become face-varying channels, values welded where a vertex's values agree.
+  for (const Param& p : m.params.items()) {
+    if (p.name == "P") continue;
+    SubdivVar v;
+    v.name = p.name;
+    if (p.name == "st") v.cls = p.decl ? p.decl->cls : PClass::Varying, v.comps = 2;
+    else if (p.name == "Cs" || p.name == "Os") v.cls = p.decl ? p.decl->cls : PClass::Varying, v.comps = 3;
+    else if (p.name == "s" || p.name == "t") v.cls = p.decl ? p.decl->cls : PClass::Varying, v.comps = 1;
+    else if (!p.decl || p.decl->isString() || p.decl->arraySize != 1 || p.decl->components() > 16) {
+      diag.warn("primvar undeclared " + p.name, p.loc,
+                "primitive variable \"" + p.name + "\" needs a numeric declaration; ignored");
+      continue;
+    } else {
+      v.cls = p.decl->cls, v.comps = p.decl->components();
+    }
+    if (p.name == "N") {
+      diag.warn("subdiv N", p.loc, "\"N\" on subdivision meshes is not used: normals come from the limit surface");
+      continue;
+    }
+    size_t expect = 0;
+    switch (v.cls) {
+      case PClass::Constant: expect = 1; break;
+      case PClass::Uniform: expect = size_t(nfaces); break;
+      case PClass::FaceVarying:
+      case PClass::FaceVertex: expect = nfv; break;
+      default: expect = size_t(numVerts); break;
+    }
+    if (p.nums.size() != expect * size_t(v.comps)) {
+      diag.warn("primvar size " + p.name, p.loc,
+                "\"" + p.name + "\" (" + className(v.cls) + ") needs " + std::to_string(expect * size_t(v.comps)) +
+                    " values on this mesh, got " + std::to_string(p.nums.size()) + "; ignored");
+      continue;
+    }
+    if (v.cls == PClass::FaceVertex) v.cls = PClass::FaceVarying;
+    if (v.cls == PClass::FaceVarying) {
+      std::map<std::pair<int, std::vector<double>>, int> weld;
+      std::vector<int> idx(nfv);
+      for (size_t i = 0; i < nfv; ++i) {
+        std::vector<double> val(p.nums.begin() + long(i * size_t(v.comps)), p.nums.begin() + long((i + 1) * size_t(v.comps)));
+        auto key = std::make_pair(m.verts[i], val);
+        auto it = weld.find(key);
+        if (it == weld.end()) {
+          it = weld.emplace(key, int(v.data.size() / size_t(v.comps))).first;
+          v.data.insert(v.data.end(), val.begin(), val.end());
+        }
+        idx[i] = it->second;
+      }
+      v.fvarChannel = int(topo.fvarIndices.size());
+      topo.fvarIndices.push_back(std::move(idx));
+      topo.fvarValues.push_back(int(v.data.size() / size_t(v.comps)));
+    } else {
+      v.data = p.nums;
+    }
+    mesh->vars.push_back(std::move(v));
+  }
+  mesh->refiner = refinerOf(topo, loc);
+  Bfr::RefinerSurfaceFactory<>::Options fo;
+  mesh->factory = std::make_unique<Bfr::RefinerSurfaceFactory<>>(*mesh->refiner, fo);
+
+  // Camera-space points (in double).
+  std::vector<double> Pc(P->nums.size());
+  for (int i = 0; i < numVerts; ++i) {
+    V3d q = xformPointD(toCamera, V3d(P->nums[size_t(i) * 3], P->nums[size_t(i) * 3 + 1], P->nums[size_t(i) * 3 + 2]));
+    Pc[size_t(i) * 3] = q.x, Pc[size_t(i) * 3 + 1] = q.y, Pc[size_t(i) * 3 + 2] = q.z;
+  }
+
+  const Far::TopologyLevel& base = mesh->refiner->GetLevel(0);
+  const int NV = numVerts, NE = base.GetNumEdges();
+  mesh->faces.resize(size_t(nfaces));
+  std::map<std::pair<int, int>, std::pair<int, int>> sideOwner;  // (lo id, hi id) -> (sub, side)
+  static const int ends[4][2] = {{0, 1}, {1, 3}, {2, 3}, {0, 2}};
+  for (int f = 0; f < nfaces; ++f) {
+    SubdivMesh::Face& face = mesh->faces[size_t(f)];
+    if (!mesh->factory->InitVertexSurface(f, &face.vtx)) continue;  // a hole, or no limit surface
+    face.P.resize(size_t(face.vtx.GetNumPatchPoints()) * 3);
+    face.vtx.PreparePatchPoints(Pc.data(), PD(3), face.P.data(), PD(3));
+    bool needVarying = false;
+    for (auto& v : mesh->vars) needVarying |= v.cls == PClass::Varying;
+    if (needVarying) mesh->factory->InitVaryingSurface(f, &face.var);
+    face.fvar.resize(topo.fvarIndices.size());
+    for (size_t c = 0; c < face.fvar.size(); ++c) mesh->factory->InitFaceVaryingSurface(f, &face.fvar[c], int(c));
+    face.vars.resize(mesh->vars.size());
+    for (size_t q = 0; q < mesh->vars.size(); ++q) {
+      const SubdivVar& v = mesh->vars[q];
+      const Bfr::Surface<double>* s = v.cls == PClass::Vertex    ? &face.vtx
+                                      : v.cls == PClass::Varying ? &face.var
+                                      : v.cls == PClass::FaceVarying ? &face.fvar[size_t(v.fvarChannel)]
+                                                                     : nullptr;
+      if (!s || !s->IsValid()) continue;
+      face.vars[q].resize(size_t(s->GetNumPatchPoints()) * size_t(v.comps));
+      s->PreparePatchPoints(v.data.data(), PD(v.comps), face.vars[q].data(), PD(v.comps));
+    }
+    // One sub-face per corner: corner vertex, edge midpoint, centre,
+    // previous edge midpoint, located in the face's parameterization.
+    const Bfr::Parameterization param = face.vtx.GetParameterization();
+    const int n = param.GetFaceSize();
+    auto fverts = base.GetFaceVertices(f);
+    auto fedges = base.GetFaceEdges(f);
+    for (int k = 0; k < n; ++k) {
+      SubdivMesh::Sub s;
+      s.face = f, s.k = k, s.n = n;
+      s.corner[0] = fverts[k];
+      s.corner[1] = NV + fedges[k];
+      s.corner[3] = NV + NE + f;
+      s.corner[2] = NV + fedges[(k + n - 1) % n];
+      double c[4][2];
+      param.GetVertexCoord(k, c[0]);
+      param.GetEdgeCoord(k, 0.5, c[1]);
+      param.GetCenterCoord(c[3]);
+      param.GetEdgeCoord((k + n - 1) % n, 0.5, c[2]);
+      if (param.HasSubFaces()) {
+        // Bfr's sub-face k of an n-gon, normalized (the Ptex convention):
+        // (0,0) vertex k, (1,0) the midpoint of edge k, (0,1) that of edge
+        // k-1, (1,1) the centre: our corners exactly.
+        s.bfrSub = k;
+        const double su[4] = {0, 1, 0, 1}, sv[4] = {0, 0, 1, 1};
+        for (int q = 0; q < 4; ++q) s.cu[q] = su[q], s.cv[q] = sv[q];
+      } else {
+        // A quad (or a Loop triangle): the four features' coordinates.
+        for (int q = 0; q < 4; ++q) s.cu[q] = c[q][0], s.cv[q] = c[q][1];
+      }
+      const int id = int(mesh->subs.size());
+      for (int side = 0; side < 4; ++side) {
+        const int a = s.corner[ends[side][0]], b = s.corner[ends[side][1]];
+        s.reversed[side] = b < a;
+        auto key = std::make_pair(std::min(a, b), std::max(a, b));
+        auto it = sideOwner.find(key);
+        if (it == sideOwner.end()) it = sideOwner.emplace(key, std::make_pair(id, side)).first;
+        s.ownerSub[side] = it->second.first;
+        s.ownerSide[side] = it->second.second;
+      }
+      mesh->subs.push_back(s);
+    }
+  }
+  // Corner positions: from the first sub-face that has each corner.
+  const int nids = NV + NE + nfaces;
+  mesh->cornerPos.assign(size_t(nids), V3f(0.f));
+  mesh->cornerSet.assign(size_t(nids), 0);
+  static const double cornerUV[4][2] = {{0, 0}, {1, 0}, {0, 1}, {1, 1}};
+  for (size_t i = 0; i < mesh->subs.size(); ++i)
+    for (int c = 0; c < 4; ++c) {
+      const int id = mesh->subs[i].corner[c];
+      if (mesh->cornerSet[size_t(id)]) continue;
+      V3f Pp, du, dv;
+      mesh->eval(int(i), cornerUV[c][0], cornerUV[c][1], Pp, du, dv);
+      mesh->cornerPos[size_t(id)] = Pp;
+      mesh->cornerSet[size_t(id)] = 1;
+    }
+  for (size_t i = 0; i < mesh->subs.size(); ++i) out.push_back(std::make_unique<SubdivFace>(mesh, int(i), attrs, flip));
+}
+
+std::vector<V3d> refineUniform(const SubdivMeshDesc& m, int level, const FileLoc& loc) {
+  Diagnostics quiet;
+  quiet.setLevel(Diagnostics::Level::Quiet);
+  const Param* P = m.params.find("P");
+  if (!P) throw SceneError(loc, "no \"P\"");
+  Topology topo = validate(m, int(P->nums.size() / 3), loc, quiet);
+  auto r = refinerOf(topo, loc);
+  r->RefineUniform(Far::TopologyRefiner::UniformOptions(level));
+  struct V {
+    double p[3];
+    void Clear() { p[0] = p[1] = p[2] = 0; }
+    void AddWithWeight(const V& s, double w) {
+      for (int c = 0; c < 3; ++c) p[c] += w * s.p[c];
+    }
+  };
+  std::vector<V> buf(size_t(r->GetNumVerticesTotal()));
+  for (size_t i = 0; i < P->nums.size() / 3; ++i)
+    for (int c = 0; c < 3; ++c) buf[i].p[c] = P->nums[i * 3 + size_t(c)];
+  Far::PrimvarRefinerReal<double> pr(*r);
+  V* src = buf.data();
+  for (int l = 1; l <= level; ++l) {
+    V* dst = src + r->GetLevel(l - 1).GetNumVertices();
+    pr.Interpolate(l, src, dst);
+    src = dst;
+  }
+  std::vector<V3d> outPts;
+  for (int i = 0; i < r->GetLevel(level).GetNumVertices(); ++i) outPts.push_back(V3d(src[i].p[0], src[i].p[1], src[i].p[2]));
+  return outPts;
+}
+
+}  // namespace spangle
