@@ -445,7 +445,14 @@ void makeSubdivisionMesh(const SubdivMeshDesc& m, const M44d& toCamera, std::sha
     mesh->vars.push_back(std::move(v));
   }
   mesh->refiner = refinerOf(topo, loc);
+  // Bfr approximates the regions around extraordinary vertices with
+  // Gregory patches after `smooth` levels of refinement: at its default (2)
+  // the limit is off by up to 0.41% of the object's size and 1.2 degrees in
+  // normal (a creased cube), at 5 by 0.04% and 0.64 degrees, for 23% more
+  // time on an all-irregular mesh (Subdivision.LimitSurfaceMatchesFar-
+  // LimitProjection; a triangulated cow, see README).
   Bfr::RefinerSurfaceFactory<>::Options fo;
+  fo.SetApproxLevelSmooth(5);
   mesh->factory = std::make_unique<Bfr::RefinerSurfaceFactory<>>(*mesh->refiner, fo);
 
   // Camera-space points (in double).

@@ -112,7 +112,13 @@ struct Request {
   }
   /// Whether the next argument is an array of strings (not a parameter name).
   bool nextIsStringArray() const { return pos < args.size() && sub == 0 && args[pos].kind == Arg::StrArr; }
+  /// Whether the next argument is an array (of anything, or empty).
+  bool nextIsArray() const {
+    return pos < args.size() && sub == 0 && (args[pos].kind == Arg::StrArr || args[pos].kind == Arg::NumArr);
+  }
+  /// A string array; an empty [] reads as one.
   std::vector<std::string> strArray() {
+    if (nextIsArray() && args[pos].kind == Arg::NumArr && args[pos].nums.empty()) return ++pos, std::vector<std::string>{};
     if (!nextIsStringArray()) fail(hereLoc(), "expected a string array");
     return args[pos++].strs;
   }
@@ -404,12 +410,12 @@ const std::unordered_map<std::string, Handler>& handlers() {
          m.nverts = r.intArray();
          m.verts = r.intArray();
          // The tags and their arguments may be left out (older RIB).
-         if (r.nextIsStringArray()) {
+         if (r.nextIsArray()) {
            m.tags = r.strArray();
            m.nargs = r.intArray();
            m.intargs = r.intArray();
            m.floatargs = r.numArray();
-           if (r.nextIsStringArray()) m.stringargs = r.strArray();
+           if (r.nextIsArray()) m.stringargs = r.strArray();
          }
          m.params = r.params();
          ri.SubdivisionMesh(m);

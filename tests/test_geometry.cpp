@@ -3,7 +3,7 @@
 #include "dicing/dicer.h"
 #include "dicing/polygons.h"
 #include "dicing/quadrics.h"
-#include "test_util.h"
+#include "surface_util.h"
 
 #include <gtest/gtest.h>
 
@@ -247,17 +247,7 @@ std::map<std::array<float, 6>, int> boundarySegments(const Dicer& dicer, const s
   for (const GridDesc& t : grids) {
     Grid g;
     dicer.dice(t, g);
-    std::vector<V3f> ring;
-    for (int i = 0; i < g.nu; ++i) ring.push_back(g.P[size_t(g.idx(i, 0))]);
-    for (int j = 0; j < g.nv; ++j) ring.push_back(g.P[size_t(g.idx(g.nu, j))]);
-    for (int i = g.nu; i > 0; --i) ring.push_back(g.P[size_t(g.idx(i, g.nv))]);
-    for (int j = g.nv; j > 0; --j) ring.push_back(g.P[size_t(g.idx(0, j))]);
-    for (size_t k = 0; k < ring.size(); ++k) {
-      V3f a = ring[k], b = ring[(k + 1) % ring.size()];
-      if ((a - b).length() < 1e-6f) continue;  // collapsed (snapped, or at a pole)
-      if (std::tie(b.x, b.y, b.z) < std::tie(a.x, a.y, a.z)) std::swap(a, b);
-      ++seg[{a.x, a.y, a.z, b.x, b.y, b.z}];
-    }
+    addBoundarySegments(g, seg);
   }
   return seg;
 }

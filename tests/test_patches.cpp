@@ -5,7 +5,7 @@
 
 #include "dicing/dicer.h"
 #include "dicing/patches.h"
-#include "test_util.h"
+#include "surface_util.h"
 
 #include <gtest/gtest.h>
 
@@ -23,70 +23,10 @@ using namespace spangle::test;
 
 namespace {
 
-std::unique_ptr<Scene> capture(const std::string& rib) {
-  Diagnostics diag;
-  diag.setLevel(Diagnostics::Level::Quiet);
-  std::unique_ptr<Scene> out;
-  RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) {
-    out = std::make_unique<Scene>();
-    out->options = s.options;
-    out->surfaces = std::move(s.surfaces);
-  });
-  RibParser(ri).parseString(rib, "p.rib");
-  return out;
-}
-
-std::string pts(const std::vector<V3d>& p) {
-  std::ostringstream s;
-  s.precision(17);
-  for (auto& q : p) s << q.x << " " << q.y << " " << q.z << " ";
-  return s.str();
-}
-
 double binom(int n, int k) {
   double r = 1;
   for (int i = 1; i <= k; ++i) r = r * (n - k + i) / i;
   return r;
-}
-
-/// Pixels of an image whose alpha differs from `expect` where an opaque
-/// render of the same scene is fully covered (with its 8 neighbours).
-int offLayers(const Rendered& translucent, const Rendered& opaque, float expect, int* interior) {
-  int bad = 0;
-  *interior = 0;
-  for (int y = 1; y + 1 < opaque.height(); ++y)
-    for (int x = 1; x + 1 < opaque.width(); ++x) {
-      bool inside = true;
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) inside &= opaque.px(x + dx, y + dy)[3] == 1.f;
-      if (!inside) continue;
-      ++*interior;
-      if (std::abs(translucent.px(x, y)[3] - expect) > 1e-6f) ++bad;
-    }
-  return bad;
-}
-
-/// The crack test of one closed surface (RIB geometry in `body`, placed at
-/// the origin) at shading rates 0.25 to 16 and two distances, Sides 1 and 2.
-void crackTest(const std::string& name, const std::string& body, double near, double far) {
-  for (double dist : {near, far})
-    for (double rate : {0.25, 1.0, 4.0, 16.0})
-      for (int sides : {2, 1}) {
-        auto rib = [&](bool translucent) {
-          std::ostringstream s;
-          s << "Format 96 96 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\nProjection \"perspective\" \"fov\" 45\n"
-            << "ShadingRate " << rate << "\nTranslate 0 0 " << dist << "\nRotate 27 1 0.4 0.1\nWorldBegin\n"
-            << "Surface \"constant\"\nSides " << sides << "\n"
-            << (translucent ? "Opacity [0.5 0.5 0.5]\n" : "") << body << "WorldEnd\n";
-          return s.str();
-        };
-        Rendered t = renderRib(rib(true)), o = renderRib(rib(false));
-        int interior = 0;
-        const int bad = offLayers(t, o, sides == 2 ? 0.75f : 0.5f, &interior);
-        EXPECT_GT(interior, 100) << name;
-        EXPECT_EQ(bad, 0) << name << ": " << bad << " of " << interior << " interior pixels off their layers at distance "
-                          << dist << ", ShadingRate " << rate << ", Sides " << sides;
-      }
 }
 
 /// A cube of six bicubic Bezier patches with bulging faces: the patches
@@ -127,43 +67,6 @@ std::string bilinearCube() {
   return out;
 }
 
-/// Dices every surface of a closed scene and counts the boundary segments of
-/// all its grids, as exact bits: crack-free means each is in exactly two
-/// grids. Returns the segments seen a number of times other than two.
-int unmatchedSegments(const Scene& sc, int* total) {
-  Options o = sc.options;
-  o.xres = o.yres = 200;
-  o.projection = Projection::Perspective;
-  o.fov = 50;
-  Camera cam(o);
-  Dicer dicer(cam, o, Box2f(V2f(-2, -2), V2f(202, 202)));
-  std::map<std::array<float, 6>, int> seg;
-  for (auto& surf : sc.surfaces) {
-    std::vector<GridDesc> grids;
-    Stats st;
-    dicer.prepare(*surf, grids, st);
-    for (const GridDesc& t : grids) {
-      Grid g;
-      dicer.dice(t, g);
-      std::vector<V3f> ring;
-      for (int i = 0; i < g.nu; ++i) ring.push_back(g.P[size_t(g.idx(i, 0))]);
-      for (int j = 0; j < g.nv; ++j) ring.push_back(g.P[size_t(g.idx(g.nu, j))]);
-      for (int i = g.nu; i > 0; --i) ring.push_back(g.P[size_t(g.idx(i, g.nv))]);
-      for (int j = g.nv; j > 0; --j) ring.push_back(g.P[size_t(g.idx(0, j))]);
-      for (size_t k = 0; k < ring.size(); ++k) {
-        V3f p = ring[k], q = ring[(k + 1) % ring.size()];
-        if ((p - q).length() < 1e-6f) continue;
-        if (std::tie(q.x, q.y, q.z) < std::tie(p.x, p.y, p.z)) std::swap(p, q);
-        ++seg[{p.x, p.y, p.z, q.x, q.y, q.z}];
-      }
-    }
-  }
-  int bad = 0;
-  for (auto& [k, n] : seg) bad += n != 2;
-  *total = int(seg.size());
-  return bad;
-}
-
 }  // namespace
 
 TEST(Crack, SurfacesSharingEdgesShareEveryVertexBitForBit) {
@@ -186,7 +89,7 @@ TEST(Crack, SurfacesSharingEdgesShareEveryVertexBitForBit) {
   };
   for (auto& [name, rib] : cases)
     for (const char* rate : {"0.5", "8"}) {
-      auto sc = capture("ShadingRate " + std::string(rate) + "\n" + rib);
+      auto sc = captureSurfaces("ShadingRate " + std::string(rate) + "\n" + rib);
       ASSERT_TRUE(sc) << name;
       int total = 0;
       EXPECT_EQ(unmatchedSegments(*sc, &total), 0) << name << " at ShadingRate " << rate << " (" << total << " segments)";
@@ -202,7 +105,7 @@ TEST(Patches, BezierPatchMatchesItsBernsteinDefinition) {
   std::vector<V3d> cp;
   for (int j = 0; j < 4; ++j)
     for (int i = 0; i < 4; ++i) cp.push_back(V3d(i - 1.5 + 0.3 * U(rng), j - 1.5 + 0.3 * U(rng), 0.5 * U(rng)));
-  auto scene = capture("WorldBegin\nTranslate 0 0 10\nPatch \"bicubic\" \"P\" [" + pts(cp) + "]\nWorldEnd\n");
+  auto scene = captureSurfaces("WorldBegin\nTranslate 0 0 10\nPatch \"bicubic\" \"P\" [" + pts(cp) + "]\nWorldEnd\n");
   ASSERT_EQ(scene->surfaces.size(), 1u);
   const Surface& s = *scene->surfaces[0];
   for (int k = 0; k < 50; ++k) {
@@ -237,7 +140,7 @@ TEST(Patches, EveryBasisMatchesItsMatrix) {
     ASSERT_TRUE(basisFromName(name, b));
     std::vector<V3d> cp;
     for (int k = 0; k < 16; ++k) cp.push_back(V3d(U(rng), U(rng), U(rng)));
-    auto scene = capture(std::string("WorldBegin\nBasis \"") + name + "\" 1 \"" + name +
+    auto scene = captureSurfaces(std::string("WorldBegin\nBasis \"") + name + "\" 1 \"" + name +
                          "\" 1\nPatch \"bicubic\" \"P\" [" + pts(cp) + "]\nWorldEnd\n");
     ASSERT_EQ(scene->surfaces.size(), 1u) << name;
     for (double u : {0.0, 0.3, 0.71, 1.0})
@@ -268,14 +171,14 @@ TEST(Patches, PatchMeshCountsPeriodicWrapAndVaryingValues) {
     }
   std::string cs;
   for (int k = 0; k < 16; ++k) cs += std::to_string(k / 16.0) + " 0 0 ";
-  auto scene = capture("WorldBegin\nBasis \"b-spline\" 1 \"b-spline\" 1\nPatchMesh \"bicubic\" 8 \"periodic\" 4 "
+  auto scene = captureSurfaces("WorldBegin\nBasis \"b-spline\" 1 \"b-spline\" 1\nPatchMesh \"bicubic\" 8 \"periodic\" 4 "
                        "\"nonperiodic\" \"P\" [" + pts(p) + "] \"Cs\" [" + cs + "]\nWorldEnd\n");
   ASSERT_EQ(scene->surfaces.size(), 8u);
   // Closed in u: the last patch's u = 1 side is the first patch's u = 0 side.
   V3f a = scene->surfaces[7]->sidePoint(1, 0.5), b = scene->surfaces[0]->sidePoint(3, 0.5);
   EXPECT_EQ(a, b);
   // A wrong count is a located error.
-  EXPECT_THROW(capture("WorldBegin\nPatchMesh \"bicubic\" 5 \"nonperiodic\" 4 \"nonperiodic\" \"P\" [" +
+  EXPECT_THROW(captureSurfaces("WorldBegin\nPatchMesh \"bicubic\" 5 \"nonperiodic\" 4 \"nonperiodic\" \"P\" [" +
                        pts(std::vector<V3d>(20, V3d(0, 0, 0))) + "]\nWorldEnd\n"),
                SceneError);
 }
@@ -293,7 +196,7 @@ TEST(Patches, RationalNurbsCircleIsExact) {
       double wi = (i % 2) ? w : 1;
       pw << cx[i] * wi << " " << cy[i] * wi << " " << (j ? 1.0 : -1.0) * wi << " " << wi << " ";
     }
-  auto scene = capture("WorldBegin\nNuPatch 9 3 [0 0 0 1 1 2 2 3 3 4 4 4] 0 4 2 2 [0 0 1 1] 0 1 \"Pw\" [" + pw.str() +
+  auto scene = captureSurfaces("WorldBegin\nNuPatch 9 3 [0 0 0 1 1 2 2 3 3 4 4 4] 0 4 2 2 [0 0 1 1] 0 1 \"Pw\" [" + pw.str() +
                        "]\nWorldEnd\n");
   ASSERT_EQ(scene->surfaces.size(), 4u);  // four quarter arcs
   for (auto& s : scene->surfaces)
