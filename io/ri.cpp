@@ -2,6 +2,7 @@
 
 #include "core/filter.h"
 #include "dicing/polygons.h"
+#include "dicing/teapot.h"
 #include "shading/registry.h"
 
 #include <cmath>
@@ -718,6 +719,30 @@ void RiBuilder::PatchMesh(const std::string& type, int nu, const std::string& uw
   std::vector<std::unique_ptr<spangle::Surface>> v;
   makePatchMesh(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
   addSurfaces(std::move(v), "PatchMesh");
+}
+
+void RiBuilder::Geometry(const std::string& type, const ParamList& params) {
+  requireWorld("Geometry");
+  if (type != "teapot") {
+    diag_.warn("geometry " + type, loc_, "Geometry \"" + type + "\" is not known (teapot is); ignored");
+    return;
+  }
+  for (const Param& p : params.items())
+    diag_.warn("teapot param " + p.name, p.loc, "Geometry \"teapot\" takes no \"" + p.name + "\"; ignored");
+  // Bezier patches whatever the current Basis.
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  for (const auto& patch : newellTeapot()) {
+    PatchMeshDesc m;
+    basisFromName("bezier", m.ubasis);
+    basisFromName("bezier", m.vbasis);
+    Param P;
+    P.name = "P";
+    P.loc = loc_;
+    for (const V3d& q : patch) P.nums.insert(P.nums.end(), {q.x, q.y, q.z});
+    m.params.items().push_back(std::move(P));
+    makePatchMesh(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
+  }
+  addSurfaces(std::move(v), "Geometry");
 }
 
 void RiBuilder::NuPatch(const NuPatchDesc& n) {

@@ -119,6 +119,8 @@ class Ri {
   virtual void NuPatch(const NuPatchDesc& n) {}
   virtual void TrimCurve() {}
   virtual void SubdivisionMesh(const SubdivMeshDesc& m) {}
+  /// Built-in geometry by name ("teapot").
+  virtual void Geometry(const std::string& type, const ParamList& params) {}
 
   /// Called at the end of the input: checks the blocks are balanced.
   virtual void finish() {}
@@ -201,6 +203,7 @@ class RiBuilder final : public Ri {
   void NuPatch(const NuPatchDesc& n) override;
   void TrimCurve() override;
   void SubdivisionMesh(const SubdivMeshDesc& m) override;
+  void Geometry(const std::string& type, const ParamList& params) override;
 
   /// Frames handed to the callback so far.
   int framesDone() const { return framesDone_; }

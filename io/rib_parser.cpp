@@ -420,6 +420,10 @@ const std::unordered_map<std::string, Handler>& handlers() {
          m.params = r.params();
          ri.SubdivisionMesh(m);
        }},
+      {"Geometry", [](Request& r, Ri& ri) {
+         std::string type = r.str();
+         ri.Geometry(type, r.params());
+       }},
       {"PointsGeneralPolygons", [](Request& r, Ri& ri) {
          auto nl = r.intArray();
          auto nv = r.intArray();
@@ -438,7 +442,7 @@ const std::unordered_set<std::string>& unsupported() {
       "Curves", "Blobby", "Procedural", "ObjectBegin", "ObjectEnd", "ObjectInstance", "SolidBegin",
       "SolidEnd", "MakeTexture", "MakeShadow", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
       "TextureCoordinates", "DetailRange", "Detail", "RelativeDetail", "GeometricApproximation", "Bound",
-      "DepthOfField", "ColorSamples", "AreaLightSource", "Deformation", "Geometry", "ArchiveRecord",
+      "DepthOfField", "ColorSamples", "AreaLightSource", "Deformation", "ArchiveRecord",
       "Skew", "Atmosphere", "ShadingModel", "Resource", "ResourceBegin", "ResourceEnd", "IfBegin", "IfEnd",
       "Else", "ElseIf", "DisplayChannel", "Camera", "Volume", "VPAtmosphere", "PixelVariance",
       "PixelFidelity", "Integrator", "Bxdf", "Pattern", "Light", "EditBegin", "EditEnd",

@@ -217,3 +217,43 @@ TEST(Crack, SplitSphereHasOneOrTwoLayersEverywhere) {
 TEST(Crack, CubeOfBicubicPatches) { crackTest("bicubic cube", bicubicCube(0.4), 4, 20); }
 
 TEST(Crack, CubeOfBilinearPatches) { crackTest("bilinear cube", bilinearCube(), 4, 20); }
+
+TEST(Patches, GeometryTeapotIsNewellsTeapotStandingOnZZero) {
+  // 28 bicubic Bezier patches: 20 of revolution (rim, body, lid), 4 handle,
+  // 4 spout. Corners are control points: the lid's knob tops out at z = 3,
+  // the body meets the ground at radius 1.5, its widest ring is radius 2 at
+  // z = 0.75.
+  auto sc = captureSurfaces("WorldBegin\nGeometry \"teapot\"\nWorldEnd\n");
+  ASSERT_TRUE(sc);
+  ASSERT_EQ(sc->surfaces.size(), 28u);
+  double zmin = 1e9, zmax = -1e9, xmin = 1e9, xmax = -1e9;
+  for (size_t k = 0; k < sc->surfaces.size(); ++k)
+    for (double u = 0; u <= 1; u += 0.125)
+      for (double v = 0; v <= 1; v += 0.125) {
+        V3f P, du, dv;
+        sc->surfaces[k]->eval(u, v, P, du, dv);
+        zmin = std::min(zmin, double(P.z)), zmax = std::max(zmax, double(P.z));
+        xmin = std::min(xmin, double(P.x)), xmax = std::max(xmax, double(P.x));
+        // (Newell's quarter arcs use 0.56 for the ideal 0.552: 0.4% bulge.)
+        if (P.z < 1e-9) EXPECT_NEAR(std::hypot(P.x, P.y), 1.5, 0.01) << "patch " << k;
+      }
+  EXPECT_NEAR(zmin, 0.0, 1e-9);
+  EXPECT_NEAR(zmax, 3.0, 1e-9);
+  EXPECT_GT(xmax, 3.3);  // the spout
+  EXPECT_LT(xmin, -2.8);  // the handle
+  // Orientation: dPdu x dPdv mid-patch points out of the pot, up on the
+  // rim's lip (patches 0-3) and the lid's flange (16-19), radially outward
+  // on the body (4-11), as Sides 1 needs.
+  for (int k : {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 16, 17, 18, 19}) {
+    V3f P, du, dv;
+    sc->surfaces[size_t(k)]->eval(0.5, 0.5, P, du, dv);
+    const V3f n = du.cross(dv).normalized();
+    const float out = (k >= 4 && k < 12) ? (n.x * P.x + n.y * P.y) / std::hypot(P.x, P.y) : n.z;
+    EXPECT_GT(out, 0.5f) << "patch " << k;
+  }
+  // A ring at the body's widest point.
+  V3f P, du, dv;
+  sc->surfaces[4]->eval(0, 1, P, du, dv);
+  EXPECT_NEAR(P.x, 2.0, 1e-6);
+  EXPECT_NEAR(P.z, 0.75, 1e-6);
+}
