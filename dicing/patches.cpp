@@ -264,8 +264,30 @@ void BezierPatch::fillVariables(Grid& g) const {
   g.dv *= float(range_[3] - range_[2]);
 }
 
+V3f BezierPatch::unitNormal(double u, double v) const {
+  V3f P, du, dv;
+  eval(u, v, P, du, dv);
+  const V3f n = du.cross(dv);
+  return n.length2() > 1e-30f ? n.normalized() : V3f(0.f);
+}
+
 void BezierPatch::sideVertex(int s, double t, Grid& g, size_t k) const {
   g.P[k] = sidePoint(s, t);
+  // The normal from one patch of the mesh for every patch sharing the
+  // vertex: a corner's owner, else the first of the side's two patches.
+  V3f n(0.f);
+  const int endCorner = t <= 0 ? kSideEnds[s][reversed_[s] ? 1 : 0] : t >= 1 ? kSideEnds[s][reversed_[s] ? 0 : 1] : -1;
+  if (endCorner >= 0 && corner_[endCorner].owner) {
+    n = corner_[endCorner].owner->unitNormal(corner_[endCorner].u, corner_[endCorner].v);
+  } else {
+    const BezierPatch* who = this;
+    int side = s;
+    if (link_[s].other && link_[s].other->order_ < order_) who = link_[s].other, side = link_[s].side;
+    double u, v;
+    who->sideParam(side, t, u, v);
+    n = who->unitNormal(u, v);
+  }
+  if (n.length2() > 0.f) g.N[k] = g.Ng[k] = flipNormals() ? -n : n;
   const int ia = kSideEnds[s][reversed_[s] ? 1 : 0], ib = kSideEnds[s][reversed_[s] ? 0 : 1];
   const float f = float(t);
   auto cornerAlong = [&](const CornerVar& c, int comp) {
@@ -359,6 +381,48 @@ const Param* positions(const ParamList& pl, int& comps, const FileLoc& loc, cons
   if (const Param* p = pl.find("P")) return comps = 3, p;
   if (const Param* p = pl.find("Pz")) return comps = 1, p;
   throw SceneError(loc, std::string(what) + " has no \"P\", \"Pw\" or \"Pz\"");
+}
+
+}  // namespace
+
+namespace {
+
+/// Tells the patches of an nup x nvp mesh (row-major) their neighbours and
+/// the owner of each shared corner (the first patch touching it), wrapping
+/// where the mesh is periodic.
+void linkMesh(const std::vector<BezierPatch*>& p, int nup, int nvp, bool uper, bool vper) {
+  auto at = [&](int iu, int iv) -> BezierPatch* {
+    if (uper) iu = (iu % nup + nup) % nup;
+    if (vper) iv = (iv % nvp + nvp) % nvp;
+    if (iu < 0 || iu >= nup || iv < 0 || iv >= nvp) return nullptr;
+    return p[size_t(iv) * size_t(nup) + size_t(iu)];
+  };
+  for (int iv = 0; iv < nvp; ++iv)
+    for (int iu = 0; iu < nup; ++iu) {
+      BezierPatch* me = at(iu, iv);
+      // Sides: 0 v=0, 1 u=1, 2 v=1, 3 u=0.
+      if (BezierPatch* o = at(iu, iv - 1); o && o != me) me->setNeighbour(0, o, 2);
+      if (BezierPatch* o = at(iu + 1, iv); o && o != me) me->setNeighbour(1, o, 3);
+      if (BezierPatch* o = at(iu, iv + 1); o && o != me) me->setNeighbour(2, o, 0);
+      if (BezierPatch* o = at(iu - 1, iv); o && o != me) me->setNeighbour(3, o, 1);
+      for (int c = 0; c < 4; ++c) {
+        const int a = iu + (c & 1), b = iv + (c >> 1);  // the corner's mesh vertex
+        // The first patch (in mesh order) around it, and the corner there.
+        BezierPatch* owner = nullptr;
+        int best = 1 << 30;
+        double ou = 0, ov = 0;
+        for (int dv = -1; dv <= 0; ++dv)
+          for (int du = -1; du <= 0; ++du) {
+            int qu = a + du, qv = b + dv;
+            if (uper) qu = (qu % nup + nup) % nup;
+            if (vper) qv = (qv % nvp + nvp) % nvp;
+            if (qu < 0 || qu >= nup || qv < 0 || qv >= nvp) continue;
+            const int idx = qv * nup + qu;
+            if (idx < best) best = idx, owner = p[size_t(idx)], ou = double(-du), ov = double(-dv);
+          }
+        if (owner) me->setCornerOwner(c, owner, ou, ov);
+      }
+    }
 }
 
 }  // namespace
@@ -592,11 +656,14 @@ void makePatchMesh(const PatchMeshDesc& m, const M44d& toCamera, std::shared_ptr
     for (int iv = 0; iv < nvp; ++iv) copyColumn(id(0, iv), 0, id(nup - 1, iv), 3);
   if (m.vperiodic && nvp > 1)
     for (int iu = 0; iu < nup; ++iu) copyRow(id(iu, 0), 0, id(iu, nvp - 1), 3);
+  std::vector<BezierPatch*> made(nets.size());
   for (int iv = 0; iv < nvp; ++iv)
     for (int iu = 0; iu < nup; ++iu) {
       const int k = id(iu, iv);
       const double range[4] = {double(iu) / nup, double(iu + 1) / nup, double(iv) / nvp, double(iv + 1) / nvp};
       auto bp = std::make_unique<BezierPatch>(3, 3, nets[size_t(k)], range, attrs, flip);
+      made[size_t(k)] = bp.get();
+      bp->setOrder(k);
       for (size_t q = 0; q < vars.size(); ++q) {
         const MeshVar& v = vars[q];
         const std::string& n = v.p->name;
@@ -632,6 +699,7 @@ void makePatchMesh(const PatchMeshDesc& m, const M44d& toCamera, std::shared_ptr
       }
       out.push_back(std::move(bp));
     }
+  linkMesh(made, nup, nvp, m.uperiodic, m.vperiodic);
 }
 
 // ------------------------------------------------------------ NURBS
@@ -734,14 +802,19 @@ void makeNuPatch(const NuPatchDesc& n, const M44d& toCamera, std::shared_ptr<con
     for (int j = 0; j < n.nv; ++j) cols[i][size_t(j)] = rows[size_t(j)][i];
   bezierSegments(vk, cols, n.vorder, v0, v1, vfirst, vspans);
   const int du = n.uorder - 1, dv = n.vorder - 1;
+  std::vector<BezierPatch*> made;
   for (size_t sv = 0; sv < vfirst.size(); ++sv)
     for (size_t su = 0; su < ufirst.size(); ++su) {
       std::vector<V4d> net;
       for (int j = 0; j <= dv; ++j)
         for (int i = 0; i <= du; ++i) net.push_back(cols[size_t(ufirst[su] + i)][size_t(vfirst[sv] + j)]);
       const double range[4] = {uspans[su].first, uspans[su].second, vspans[sv].first, vspans[sv].second};
-      out.push_back(std::make_unique<BezierPatch>(du, dv, std::move(net), range, attrs, flip));
+      auto bp = std::make_unique<BezierPatch>(du, dv, std::move(net), range, attrs, flip);
+      bp->setOrder(int(made.size()));
+      made.push_back(bp.get());
+      out.push_back(std::move(bp));
     }
+  linkMesh(made, int(ufirst.size()), int(vfirst.size()), false, false);
 }
 
 }  // namespace spangle

@@ -51,6 +51,17 @@ class BezierPatch final : public Surface {
   bool sharedSide(int s) const override { return true; }
   void sideVertex(int s, double t, Grid& g, size_t k) const override;
 
+  /// Neighbours in a mesh, so that shared vertices get one normal (the one
+  /// displacement moves them along): across side s lies `other`'s side
+  /// `otherSide`; the side's normals come from whichever of the two is
+  /// first in the mesh (`order`). Corner c's normal comes from `owner` at
+  /// its (u, v).
+  void setOrder(int k) { order_ = k; }
+  void setNeighbour(int s, const BezierPatch* other, int otherSide) { link_[s] = {other, otherSide}; }
+  void setCornerOwner(int c, const BezierPatch* owner, double u, double v) { corner_[c] = {owner, u, v}; }
+  /// The unit normal at (u, v) (zero where the derivatives degenerate).
+  V3f unitNormal(double u, double v) const;
+
   /// Primitive variables: "vertex" nets (Cs, Os, s, t and user ones by
   /// name) and "varying"/"uniform"/"constant" corner values (user ones go to
   /// vars(); Cs, Os, s, t here).
@@ -74,6 +85,15 @@ class BezierPatch final : public Surface {
   bool rational_ = false;
   std::vector<VertexNet> nets_;
   std::vector<CornerVar> cornerStd_;
+  int order_ = 0;
+  struct Link {
+    const BezierPatch* other = nullptr;
+    int side = -1;
+  } link_[4];
+  struct CornerOwner {
+    const BezierPatch* owner = nullptr;
+    double u = 0, v = 0;
+  } corner_[4];
 };
 
 /// The basis of a bicubic patch: RenderMan's matrix M with P(u) =

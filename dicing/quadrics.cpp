@@ -26,6 +26,10 @@ Quadric::Quadric(const QuadricParams& q, const M44d& objectToCamera, std::shared
       thetamax_ = radians(a[4]);
       break;
   }
+  // Normals transform by the inverse transpose (row vectors: n M^-T).
+  V3d axis;
+  toCamera_.inverse().transposed().multDirMatrix(V3d(0, 0, 1), axis);
+  axisNormal_ = axis.length2() > 0 ? V3f(axis.normalized()) : V3f(0.f);
 }
 
 const char* Quadric::typeName() const {

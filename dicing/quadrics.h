@@ -29,12 +29,14 @@ class Quadric final : public Surface {
   void evalObject(double u, double v, V3d& P, V3d& dPdu, V3d& dPdv) const;
   const QuadricParams& params() const { return q_; }
   const M44d& objectToCamera() const { return toCamera_; }
+  V3f degenerateNormal() const override { return axisNormal_; }
 
  private:
   QuadricParams q_;
   M44d toCamera_;
   double thetamax_;
   double p0_ = 0, p1_ = 0;  // profile range (phi for sphere and torus)
+  V3f axisNormal_;          // the z axis as a camera-space normal
 };
 
 }  // namespace spangle

@@ -211,7 +211,7 @@ class SubdivMesh {
   std::vector<Face> faces;
   std::vector<Sub> subs;
   std::vector<SubdivVar> vars;
-  std::vector<V3f> cornerPos;
+  std::vector<V3f> cornerPos, cornerN;
   std::vector<char> cornerSet;
 
   /// (u, v) of sub-face s to the face's Bfr coordinates, with the Jacobian.
@@ -270,15 +270,17 @@ class SubdivMesh {
     surf.Evaluate(uv, f.vars[q].data(), PD(var.comps), out);
   }
 
-  /// The point of sub-face `sub`'s side `side` at canonical parameter t, as
-  /// its owner evaluates it.
-  V3f sidePoint(int sub, int side, double t) const {
+  /// The point of sub-face `sub`'s side `side` at canonical parameter t, and
+  /// its unit normal (zero where the derivatives are degenerate), as the
+  /// side's owner evaluates them; the ends from the corner tables.
+  V3f sidePoint(int sub, int side, double t, V3f* normal = nullptr) const {
     const Sub& s = subs[size_t(sub)];
     static const int ends[4][2] = {{0, 1}, {1, 3}, {2, 3}, {0, 2}};
     if (t <= 0 || t >= 1) {
       int a = s.corner[ends[side][0]], b = s.corner[ends[side][1]];
-      int lo = std::min(a, b), hi = std::max(a, b);
-      return cornerPos[size_t(t <= 0 ? lo : hi)];
+      const size_t id = size_t(t <= 0 ? std::min(a, b) : std::max(a, b));
+      if (normal) *normal = cornerN[id];
+      return cornerPos[id];
     }
     const int o = s.ownerSub[side], os = s.ownerSide[side];
     const Sub& own = subs[size_t(o)];
@@ -291,7 +293,12 @@ class SubdivMesh {
     }
     V3f P, du, dv;
     eval(o, u, v, P, du, dv);
+    if (normal) *normal = unitNormal(du, dv);
     return P;
+  }
+  static V3f unitNormal(const V3f& du, const V3f& dv) {
+    const V3f n = du.cross(dv);
+    return n.length2() > 1e-30f ? n.normalized() : V3f(0.f);
   }
 };
 
@@ -307,7 +314,11 @@ class SubdivFace final : public Surface {
   V3f sidePoint(int s, double t) const override { return mesh_->sidePoint(sub_, s, t); }
   bool sharedSide(int s) const override { return true; }
   void sideVertex(int s, double t, Grid& g, size_t k) const override {
-    g.P[k] = sidePoint(s, t);
+    // The position and the normal (which displacement moves it along) from
+    // the side's owner, so every grid sharing the vertex has both bit for bit.
+    V3f n;
+    g.P[k] = mesh_->sidePoint(sub_, s, t, &n);
+    if (n.length2() > 0.f) g.N[k] = g.Ng[k] = flipNormals() ? -n : n;
     // Continuous variables from the side's owner, at the same parameter.
     const SubdivMesh::Sub& me = mesh_->subs[size_t(sub_)];
     const int o = me.ownerSub[s], os = me.ownerSide[s];
@@ -533,6 +544,7 @@ void makeSubdivisionMesh(const SubdivMeshDesc& m, const M44d& toCamera, std::sha
   // Corner positions: from the first sub-face that has each corner.
   const int nids = NV + NE + nfaces;
   mesh->cornerPos.assign(size_t(nids), V3f(0.f));
+  mesh->cornerN.assign(size_t(nids), V3f(0.f));
   mesh->cornerSet.assign(size_t(nids), 0);
   static const double cornerUV[4][2] = {{0, 0}, {1, 0}, {0, 1}, {1, 1}};
   for (size_t i = 0; i < mesh->subs.size(); ++i)
@@ -542,6 +554,7 @@ void makeSubdivisionMesh(const SubdivMeshDesc& m, const M44d& toCamera, std::sha
       V3f Pp, du, dv;
       mesh->eval(int(i), cornerUV[c][0], cornerUV[c][1], Pp, du, dv);
       mesh->cornerPos[size_t(id)] = Pp;
+      mesh->cornerN[size_t(id)] = SubdivMesh::unitNormal(du, dv);
       mesh->cornerSet[size_t(id)] = 1;
     }
   for (size_t i = 0; i < mesh->subs.size(); ++i) out.push_back(std::make_unique<SubdivFace>(mesh, int(i), attrs, flip));

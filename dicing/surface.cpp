@@ -73,8 +73,13 @@ void Surface::geometricNormals(Grid& g) const {
   for (int j = 0; j <= nv; ++j)
     for (int i = 0; i <= nu; ++i) {
       size_t k = size_t(g.idx(i, j));
-      V3f n = g.dPdu[k].cross(g.dPdv[k]);
-      if (!(n.length2() > 1e-30f)) {
+      const V3f& du = g.dPdu[k];
+      const V3f& dv = g.dPdv[k];
+      V3f n = du.cross(dv);
+      // Degenerate: no cross product, or one derivative vanishing against
+      // the other (a pole, where its direction is only rounding).
+      const float l2u = du.length2(), l2v = dv.length2();
+      if (!(n.length2() > 1e-30f) || l2u < 1e-10f * l2v || l2v < 1e-10f * l2u) {
         // Degenerate derivatives (poles, collapsed edges): the normal of the
         // neighbouring micropolygon diagonals, then a fixed fallback.
         int i0 = std::max(i - 1, 0), i1 = std::min(i + 1, nu);
@@ -89,6 +94,11 @@ void Surface::geometricNormals(Grid& g) const {
           eval(g.u[k] + eu, g.v[k] + ev, P, du, dv);
           n = du.cross(dv);
         }
+        // A surface that knows its normal there (a quadric's pole or apex:
+        // its axis) gives it, so every grid meeting at the point agrees;
+        // the estimate above only chooses the sign.
+        const V3f axis = degenerateNormal();
+        if (axis.length2() > 0.f) n = n.dot(axis) < 0.f ? -axis : axis;
       }
       n = normalizeOr(n, V3f(0, 0, -1));
       if (flip_) n = -n;

@@ -88,6 +88,9 @@ class Surface {
 
  protected:
   void geometricNormals(Grid& g) const;
+  /// The unit normal, up to sign, where the derivatives degenerate (a
+  /// quadric's poles and apexes lie on its axis); zero if not known.
+  virtual V3f degenerateNormal() const { return V3f(0.f); }
   /// Fills g.vars from vars() at each vertex's (u, v).
   void fillVars(Grid& g) const;
 

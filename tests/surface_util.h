@@ -61,7 +61,10 @@ inline int offLayers(const Rendered& translucent, const Rendered& opaque, float 
 
 /// The crack test of one closed surface (RIB geometry in `body`, placed at
 /// the origin) at shading rates 0.25 to 16 and two distances, Sides 1 and 2.
-inline void crackTest(const std::string& name, const std::string& body, double near, double far) {
+/// `plugins`: where the body's shaders come from (the standard library if
+/// null).
+inline void crackTest(const std::string& name, const std::string& body, double near, double far,
+                      const PluginRegistry* plugins = nullptr) {
   for (double dist : {near, far})
     for (double rate : {0.25, 1.0, 4.0, 16.0})
       for (int sides : {2, 1}) {
@@ -73,7 +76,7 @@ inline void crackTest(const std::string& name, const std::string& body, double n
             << (translucent ? "Opacity [0.5 0.5 0.5]\n" : "") << body << "WorldEnd\n";
           return s.str();
         };
-        Rendered t = renderRib(rib(true)), o = renderRib(rib(false));
+        Rendered t = renderRib(rib(true), 2, nullptr, plugins), o = renderRib(rib(false), 2, nullptr, plugins);
         int interior = 0;
         const int bad = offLayers(t, o, sides == 2 ? 0.75f : 0.5f, &interior);
         EXPECT_GT(interior, 100) << name;
@@ -131,5 +134,35 @@ inline int unmatchedSegments(const Scene& sc, int* total) {
   return bad;
 }
 
+
+/// Dices every surface of a scene and counts the grid vertices whose
+/// position (as bits) some other grid also has, but with another normal:
+/// displacement along N would move them apart. `shared` gets the number of
+/// positions seen in more than one grid.
+inline int disagreeingNormals(const Scene& sc, int* shared) {
+  Options o = sc.options;
+  o.xres = o.yres = 200;
+  o.projection = Projection::Perspective;
+  o.fov = 50;
+  std::map<std::array<float, 3>, std::pair<std::array<float, 3>, int>> seen;  // P -> (N, grids)
+  int bad = 0;
+  forEachGrid(sc, o, [&](const Grid& g) {
+    std::map<std::array<float, 3>, bool> mine;
+    for (int j = 0; j <= g.nv; ++j)
+      for (int i = 0; i <= g.nu; ++i) {
+        if (i > 0 && i < g.nu && j > 0 && j < g.nv) continue;
+        const size_t k = size_t(g.idx(i, j));
+        const std::array<float, 3> p{g.P[k].x, g.P[k].y, g.P[k].z}, n{g.N[k].x, g.N[k].y, g.N[k].z};
+        if (!mine.emplace(p, true).second) continue;  // a collapsed edge: the same point twice
+        auto [it, fresh] = seen.emplace(p, std::make_pair(n, 1));
+        if (fresh) continue;
+        ++it->second.second;
+        if (it->second.first != n) ++bad;
+      }
+  });
+  *shared = 0;
+  for (auto& [p, v] : seen) *shared += v.second > 1;
+  return bad;
+}
 
 }  // namespace spangle::test

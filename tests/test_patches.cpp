@@ -97,6 +97,54 @@ TEST(Crack, SurfacesSharingEdgesShareEveryVertexBitForBit) {
     }
 }
 
+TEST(Crack, PatchMeshNormalsAgreeOnSharedEdges) {
+  // As for subdivision meshes: the patches of one mesh (and the pieces of
+  // one patch) give shared vertices one normal, so displacement keeps them
+  // together.
+  const std::string place = "Translate 0 0 5\nRotate 27 1 0.4 0.1\nWorldBegin\n";
+  std::vector<V3d> torus;
+  for (int j = 0; j < 8; ++j)
+    for (int i = 0; i < 12; ++i) {
+      double a = 2 * 3.14159265358979 * i / 12, b = 2 * 3.14159265358979 * j / 8, r = 1 + 0.4 * std::cos(b);
+      torus.push_back(V3d(r * std::cos(a), r * std::sin(a), 0.4 * std::sin(b)));
+    }
+  for (const char* basis : {"b-spline", "catmull-rom"})
+    for (const char* rate : {"0.5", "8"}) {
+      auto sc = captureSurfaces("ShadingRate " + std::string(rate) + "\n" + place + "Basis \"" + basis + "\" 1 \"" + basis +
+                                "\" 1\nPatchMesh \"bicubic\" 12 \"periodic\" 8 \"periodic\" \"P\" [" + pts(torus) +
+                                "]\nWorldEnd\n");
+      ASSERT_TRUE(sc);
+      int shared = 0;
+      EXPECT_EQ(disagreeingNormals(*sc, &shared), 0) << basis << " torus at ShadingRate " << rate;
+      EXPECT_GT(shared, 50) << basis;
+    }
+  // A NURBS of several spans each way (a bumpy sheet, cubic by cubic).
+  std::vector<V3d> sheet;
+  for (int j = 0; j < 7; ++j)
+    for (int i = 0; i < 7; ++i) sheet.push_back(V3d(i / 3.0 - 1, j / 3.0 - 1, 0.3 * std::sin(i * 1.3 + j * 0.7)));
+  auto sc = captureSurfaces(place + "NuPatch 7 4 [0 0 0 0 1 2 3 4 4 4 4] 0 4 7 4 [0 0 0 0 1 2 3 4 4 4 4] 0 4 \"P\" [" +
+                            pts(sheet) + "]\nWorldEnd\n");
+  ASSERT_TRUE(sc);
+  ASSERT_EQ(sc->surfaces.size(), 16u);
+  int shared = 0;
+  EXPECT_EQ(disagreeingNormals(*sc, &shared), 0) << "NURBS sheet";
+  EXPECT_GT(shared, 50);
+}
+
+TEST(Crack, QuadricNormalsAgreeOnSeamsAndPoles) {
+  // A full quadric's seam (u = 0 and u = 1 are one curve) and its poles are
+  // shared by many grids.
+  const std::string place = "Translate 0 0 5\nRotate 27 1 0.4 0.1\nWorldBegin\n";
+  for (const char* q : {"Sphere 1 -1 1 360", "Torus 1 0.4 0 360 360", "Cylinder 1 -1 1 360", "Cone 1.5 1 360",
+                        "Paraboloid 1 0 1.5 360", "Hyperboloid 1 0 -1 0.5 1 1 360", "Disk 0 1 360"})
+    for (const char* rate : {"0.5", "8"}) {
+      auto sc = captureSurfaces("ShadingRate " + std::string(rate) + "\n" + place + q + "\nWorldEnd\n");
+      ASSERT_TRUE(sc);
+      int shared = 0;
+      EXPECT_EQ(disagreeingNormals(*sc, &shared), 0) << q << " at ShadingRate " << rate;
+    }
+}
+
 TEST(Patches, BezierPatchMatchesItsBernsteinDefinition) {
   // A random bicubic Bezier patch: every diced point against sum_ij
   // B_i(u) B_j(v) P_ij evaluated here in double.

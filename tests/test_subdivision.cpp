@@ -511,8 +511,32 @@ TEST(Crack, SubdivisionMeshesShareEveryVertexBitForBit) {
     }
 }
 
+TEST(Crack, SubdivisionNormalsAgreeOnSharedEdges) {
+  // Displacement moves a vertex along its normal: vertices that grids share
+  // must have the same normal, bit for bit, or displaced grids crack.
+  const std::string place = "Translate 0 0 5\nRotate 27 1 0.4 0.1\nWorldBegin\n";
+  for (const char* name : {"catmark_cube", "catmark_pyramid", "catmark_tent_creases0"})
+    for (const char* rate : {"0.5", "8"}) {
+      auto sc = captureSurfaces("ShadingRate " + std::string(rate) + "\n" + place + ribOf(loadShape(name)) + "WorldEnd\n");
+      ASSERT_TRUE(sc) << name;
+      int shared = 0;
+      EXPECT_EQ(disagreeingNormals(*sc, &shared), 0) << name << " at ShadingRate " << rate;
+      EXPECT_GT(shared, 50) << name;
+    }
+}
+
 TEST(Crack, CreasedSubdivisionCube) {
   crackTest("creased subdivision cube", ribOf(loadShape("catmark_cube_creases0")), 4, 12);
+}
+
+TEST(Crack, DisplacedSubdivisionCube) {
+  // Displacement along N by a function of P: shared edge vertices get the
+  // same normal (from the side's owner) and so move alike.
+  PluginRegistry reg({SPANGLE_TEST_PLUGINS});
+  crackTest("displaced subdivision cube",
+            "Attribute \"displacementbound\" \"sphere\" [0.1]\nDisplacement \"testwave\" \"amp\" 0.05 \"freq\" 2\n" +
+                ribOf(loadShape("catmark_cube_creases0")),
+            4, 12, &reg);
 }
 
 TEST(Crack, SubdivisionPyramidOfTrianglesAndAQuad) {

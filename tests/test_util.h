@@ -22,12 +22,13 @@ struct Rendered {
 };
 
 /// Parses `rib` and renders its (last) frame.
-inline Rendered renderRib(const std::string& rib, int threads = 2, Diagnostics* diag = nullptr) {
+inline Rendered renderRib(const std::string& rib, int threads = 2, Diagnostics* diag = nullptr,
+                          const PluginRegistry* plugins = nullptr) {
   Diagnostics local;
   local.setLevel(Diagnostics::Level::Error);
   Diagnostics& d = diag ? *diag : local;
   Rendered out;
-  RiBuilder ri(d, PluginRegistry::standard(), [&](Scene& s) {
+  RiBuilder ri(d, plugins ? *plugins : PluginRegistry::standard(), [&](Scene& s) {
     RenderSettings rs;
     rs.threads = threads;
     out.result = renderFrame(s, rs, d);

@@ -1,7 +1,10 @@
 // A plugin for the loading tests: a surface "testflat" (Ci = Os * tint),
 // and "testfootprint", which shows the texture footprint the SDK computes:
-// Ci = (|ds/dx| + |ds/dy|, |dt/dx| + |dt/dy|, 0) * scale.
+// Ci = (|ds/dx| + |ds/dy|, |dt/dx| + |dt/dy|, 0) * scale; and a displacement
+// "testwave".
 #include <spangle/sdk.hpp>
+
+#include <cmath>
 
 namespace {
 const SpParamDecl params[] = {SPANGLE_COLOR("tint", 0.25f, 0.5f, 0.75f)};
@@ -25,7 +28,20 @@ int footprint(SpGlobals* g) {
   }
   return 0;
 }
+// Displacement along N by amp * sin(freq * (x + y + z)) of P in the current
+// space: a function of position only, so grids sharing a point displace it
+// alike when they agree on its normal.
+const SpParamDecl waveParams[] = {SPANGLE_FLOAT("amp", 0.1f), SPANGLE_FLOAT("freq", 5.f)};
+int wave(SpGlobals* g) {
+  spangle::sdk::Shading sh(g);
+  for (int i = 0; i < sh.size(); ++i) {
+    const spangle::sdk::V3f p = sh.P(i);
+    sh.P(i) += sh.N(i) * (sh.f(0, i) * std::sin(sh.f(1, i) * (p.x + p.y + p.z)));
+  }
+  return 0;
+}
 }  // namespace
 SPANGLE_SURFACE(flat, "testflat", "flat colour", params, shade)
 SPANGLE_SURFACE(fp, "testfootprint", "the screen-space derivatives of s and t", fpParams, footprint)
-SPANGLE_PLUGIN("test plugin", &flat, &fp)
+SPANGLE_DISPLACEMENT(wv, "testwave", "displace along N by amp * sin(freq * (x + y + z))", waveParams, wave)
+SPANGLE_PLUGIN("test plugin", &flat, &fp, &wv)
