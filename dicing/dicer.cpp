@@ -245,6 +245,18 @@ void Dicer::prepare(const Surface& s, std::vector<GridDesc>& grids, Stats& st, D
   const float db = s.attributes().displacementBound;
   const Limits& lim = opts_.limits;
   const float side = std::sqrt(std::max(s.attributes().shadingRate, 1e-4f));
+  // A cheap bound first: out of view, the surface is never evaluated.
+  if (Box3f q; s.quickBound(q)) {
+    q = grow(q, db);
+    if (q.max.z < cam_.nearClip() || q.min.z > cam_.farClip()) {
+      ++st.culled_behind_eye;
+      return;
+    }
+    if (cam_.boxOutside(q, region_.min.x, region_.min.y, region_.max.x, region_.max.y)) {
+      ++st.culled_frustum;
+      return;
+    }
+  }
   std::vector<Piece> stack(1);
   Piece& root = stack[0];
   root.c[0].u = 0, root.c[0].v = 0;

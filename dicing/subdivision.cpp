@@ -1,14 +1,18 @@
 #include "dicing/subdivision.h"
 
 #include <opensubdiv/bfr/refinerSurfaceFactory.h>
+#include <opensubdiv/bfr/surfaceFactoryCache.h>
 #include <opensubdiv/bfr/surface.h>
 #include <opensubdiv/far/primvarRefiner.h>
 #include <opensubdiv/far/topologyDescriptor.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <map>
+#include <mutex>
 #include <set>
+#include <shared_mutex>
 
 namespace spangle {
 
@@ -185,15 +189,24 @@ using PD = Bfr::Surface<double>::PointDescriptor;
 
 }  // namespace
 
+/// Bfr's factory with a cache shared by the threads that prepare surfaces.
+using SurfaceFactory = Bfr::RefinerSurfaceFactory<Bfr::SurfaceFactoryCacheThreaded<
+    std::shared_mutex, std::shared_lock<std::shared_mutex>, std::unique_lock<std::shared_mutex>>>;
+
 /// The mesh all of its sub-faces share: topology, limit surfaces, variables,
-/// who owns each shared side, and the corners' positions.
+/// who owns each shared side and each corner. A face's limit surface is
+/// made the first time it is evaluated (by whichever thread gets there
+/// first): a mesh out of view costs its topology and bounds only.
 class SubdivMesh {
  public:
   struct Face {
-    Bfr::Surface<double> vtx, var;
-    std::vector<Bfr::Surface<double>> fvar;  // per channel
-    std::vector<double> P;                   // patch points of P (camera space)
-    std::vector<std::vector<double>> vars;   // patch points per vertex/varying/facevarying variable
+    Bfr::Parameterization param;
+    Box3f ring;  ///< the control points the face's limit depends on (it lies in their hull)
+    mutable std::once_flag once;
+    mutable Bfr::Surface<double> vtx, var;
+    mutable std::vector<Bfr::Surface<double>> fvar;  // per channel
+    mutable std::vector<double> P;                   // patch points of P (camera space)
+    mutable std::vector<std::vector<double>> vars;   // patch points per vertex/varying/facevarying variable
   };
   struct Sub {
     int face = 0, k = 0, n = 0;
@@ -207,12 +220,45 @@ class SubdivMesh {
   };
 
   std::unique_ptr<Far::TopologyRefiner> refiner;
-  std::unique_ptr<Bfr::RefinerSurfaceFactory<>> factory;
-  std::vector<Face> faces;
+  std::unique_ptr<SurfaceFactory> factory;
+  std::unique_ptr<Face[]> faces;
   std::vector<Sub> subs;
   std::vector<SubdivVar> vars;
-  std::vector<V3f> cornerPos, cornerN;
-  std::vector<char> cornerSet;
+  std::vector<double> Pc;  // camera-space points (double)
+  bool needVarying = false;
+  int fvarChannels = 0;
+  /// Per corner id: the sub-face that evaluates it and which of its corners.
+  std::vector<std::pair<int, int>> cornerOwner;
+
+  /// Face f with its limit surfaces made.
+  const Face& face(int f) const {
+    const Face& F = faces[size_t(f)];
+    std::call_once(F.once, [&] {
+      prepare(f, F);
+      ++prepared;
+    });
+    return F;
+  }
+  mutable std::atomic<int> prepared{0};  ///< faces whose limit surfaces were made
+  void prepare(int f, const Face& face) const {
+    factory->InitVertexSurface(f, &face.vtx);
+    face.P.resize(size_t(face.vtx.GetNumPatchPoints()) * 3);
+    face.vtx.PreparePatchPoints(Pc.data(), PD(3), face.P.data(), PD(3));
+    if (needVarying) factory->InitVaryingSurface(f, &face.var);
+    face.fvar.resize(size_t(fvarChannels));
+    for (size_t c = 0; c < face.fvar.size(); ++c) factory->InitFaceVaryingSurface(f, &face.fvar[c], int(c));
+    face.vars.resize(vars.size());
+    for (size_t q = 0; q < vars.size(); ++q) {
+      const SubdivVar& v = vars[q];
+      const Bfr::Surface<double>* s = v.cls == PClass::Vertex        ? &face.vtx
+                                      : v.cls == PClass::Varying     ? &face.var
+                                      : v.cls == PClass::FaceVarying ? &face.fvar[size_t(v.fvarChannel)]
+                                                                     : nullptr;
+      if (!s || !s->IsValid()) continue;
+      face.vars[q].resize(size_t(s->GetNumPatchPoints()) * size_t(v.comps));
+      s->PreparePatchPoints(v.data.data(), PD(v.comps), face.vars[q].data(), PD(v.comps));
+    }
+  }
 
   /// (u, v) of sub-face s to the face's Bfr coordinates, with the Jacobian.
   void toFace(const Sub& s, double u, double v, double uv[2], double J[4]) const {
@@ -223,7 +269,7 @@ class SubdivMesh {
     double yu = (s.cv[1] - s.cv[0]) * (1 - v) + (s.cv[3] - s.cv[2]) * v, yv = (s.cv[2] - s.cv[0]) * (1 - u) + (s.cv[3] - s.cv[1]) * u;
     if (s.bfrSub >= 0) {
       // Normalized sub-face coordinates to the face's: affine.
-      const Bfr::Parameterization p = faces[size_t(s.face)].vtx.GetParameterization();
+      const Bfr::Parameterization p = faces[size_t(s.face)].param;
       double in[2] = {x, y}, o0[2], o1[2], o2[2], z[2] = {0, 0}, ex[2] = {1, 0}, ey[2] = {0, 1};
       p.ConvertNormalizedSubFaceToCoord(s.bfrSub, in, uv);
       p.ConvertNormalizedSubFaceToCoord(s.bfrSub, z, o0);
@@ -240,7 +286,7 @@ class SubdivMesh {
 
   void eval(int sub, double u, double v, V3f& P, V3f& du, V3f& dv) const {
     const Sub& s = subs[size_t(sub)];
-    const Face& f = faces[size_t(s.face)];
+    const Face& f = face(s.face);
     double uv[2], J[4], p[3], pu[3], pv[3];
     toFace(s, u, v, uv, J);
     f.vtx.Evaluate(uv, f.P.data(), PD(3), p, pu, pv);
@@ -253,7 +299,7 @@ class SubdivMesh {
   void evalVar(int sub, size_t q, double u, double v, double* out) const {
     const Sub& s = subs[size_t(sub)];
     const SubdivVar& var = vars[q];
-    const Face& f = faces[size_t(s.face)];
+    const Face& f = face(s.face);
     if (var.cls == PClass::Constant) {
       for (int c = 0; c < var.comps; ++c) out[c] = var.data[size_t(c)];
       return;
@@ -277,10 +323,13 @@ class SubdivMesh {
     const Sub& s = subs[size_t(sub)];
     static const int ends[4][2] = {{0, 1}, {1, 3}, {2, 3}, {0, 2}};
     if (t <= 0 || t >= 1) {
+      static const double cornerUV[4][2] = {{0, 0}, {1, 0}, {0, 1}, {1, 1}};
       int a = s.corner[ends[side][0]], b = s.corner[ends[side][1]];
-      const size_t id = size_t(t <= 0 ? std::min(a, b) : std::max(a, b));
-      if (normal) *normal = cornerN[id];
-      return cornerPos[id];
+      const auto [o, c] = cornerOwner[size_t(t <= 0 ? std::min(a, b) : std::max(a, b))];
+      V3f P, du, dv;
+      eval(o, cornerUV[c][0], cornerUV[c][1], P, du, dv);
+      if (normal) *normal = unitNormal(du, dv);
+      return P;
     }
     const int o = s.ownerSub[side], os = s.ownerSide[side];
     const Sub& own = subs[size_t(o)];
@@ -310,6 +359,11 @@ class SubdivFace final : public Surface {
       : Surface(std::move(attrs), flip), mesh_(std::move(mesh)), sub_(sub) {}
   const char* typeName() const override { return "subdivision mesh"; }
   void eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const override { mesh_->eval(sub_, u, v, P, dPdu, dPdv); }
+  const SubdivMesh& mesh() const { return *mesh_; }
+  bool quickBound(Box3f& b) const override {
+    b = mesh_->faces[size_t(mesh_->subs[size_t(sub_)].face)].ring;
+    return true;
+  }
   bool sideReversed(int s) const override { return mesh_->subs[size_t(sub_)].reversed[s]; }
   V3f sidePoint(int s, double t) const override { return mesh_->sidePoint(sub_, s, t); }
   bool sharedSide(int s) const override { return true; }
@@ -462,12 +516,15 @@ void makeSubdivisionMesh(const SubdivMeshDesc& m, const M44d& toCamera, std::sha
   // normal (a creased cube), at 5 by 0.04% and 0.64 degrees, for 23% more
   // time on an all-irregular mesh (Subdivision.LimitSurfaceMatchesFar-
   // LimitProjection; a triangulated cow, see README).
-  Bfr::RefinerSurfaceFactory<>::Options fo;
+  SurfaceFactory::Options fo;
   fo.SetApproxLevelSmooth(5);
-  mesh->factory = std::make_unique<Bfr::RefinerSurfaceFactory<>>(*mesh->refiner, fo);
+  mesh->factory = std::make_unique<SurfaceFactory>(*mesh->refiner, fo);
+  for (auto& v : mesh->vars) mesh->needVarying |= v.cls == PClass::Varying;
+  mesh->fvarChannels = int(topo.fvarIndices.size());
 
   // Camera-space points (in double).
-  std::vector<double> Pc(P->nums.size());
+  std::vector<double>& Pc = mesh->Pc;
+  Pc.resize(P->nums.size());
   for (int i = 0; i < numVerts; ++i) {
     V3d q = xformPointD(toCamera, V3d(P->nums[size_t(i) * 3], P->nums[size_t(i) * 3 + 1], P->nums[size_t(i) * 3 + 2]));
     Pc[size_t(i) * 3] = q.x, Pc[size_t(i) * 3 + 1] = q.y, Pc[size_t(i) * 3 + 2] = q.z;
@@ -475,33 +532,25 @@ void makeSubdivisionMesh(const SubdivMeshDesc& m, const M44d& toCamera, std::sha
 
   const Far::TopologyLevel& base = mesh->refiner->GetLevel(0);
   const int NV = numVerts, NE = base.GetNumEdges();
-  mesh->faces.resize(size_t(nfaces));
+  mesh->faces = std::make_unique<SubdivMesh::Face[]>(size_t(nfaces));
   std::map<std::pair<int, int>, std::pair<int, int>> sideOwner;  // (lo id, hi id) -> (sub, side)
   static const int ends[4][2] = {{0, 1}, {1, 3}, {2, 3}, {0, 2}};
   for (int f = 0; f < nfaces; ++f) {
     SubdivMesh::Face& face = mesh->faces[size_t(f)];
-    if (!mesh->factory->InitVertexSurface(f, &face.vtx)) continue;  // a hole, or no limit surface
-    face.P.resize(size_t(face.vtx.GetNumPatchPoints()) * 3);
-    face.vtx.PreparePatchPoints(Pc.data(), PD(3), face.P.data(), PD(3));
-    bool needVarying = false;
-    for (auto& v : mesh->vars) needVarying |= v.cls == PClass::Varying;
-    if (needVarying) mesh->factory->InitVaryingSurface(f, &face.var);
-    face.fvar.resize(topo.fvarIndices.size());
-    for (size_t c = 0; c < face.fvar.size(); ++c) mesh->factory->InitFaceVaryingSurface(f, &face.fvar[c], int(c));
-    face.vars.resize(mesh->vars.size());
-    for (size_t q = 0; q < mesh->vars.size(); ++q) {
-      const SubdivVar& v = mesh->vars[q];
-      const Bfr::Surface<double>* s = v.cls == PClass::Vertex    ? &face.vtx
-                                      : v.cls == PClass::Varying ? &face.var
-                                      : v.cls == PClass::FaceVarying ? &face.fvar[size_t(v.fvarChannel)]
-                                                                     : nullptr;
-      if (!s || !s->IsValid()) continue;
-      face.vars[q].resize(size_t(s->GetNumPatchPoints()) * size_t(v.comps));
-      s->PreparePatchPoints(v.data.data(), PD(v.comps), face.vars[q].data(), PD(v.comps));
-    }
+    if (!mesh->factory->FaceHasLimitSurface(f)) continue;  // a hole, or a boundary face without a rule
+    face.param = mesh->factory->GetFaceParameterization(f);
+    // Its bound: the points of every face around its corners (every rule
+    // of the schemes is a convex combination of those), padded for Bfr's
+    // approximation of irregular regions.
+    for (int cv : base.GetFaceVertices(f))
+      for (int g : base.GetVertexFaces(cv))
+        for (int w : base.GetFaceVertices(g))
+          face.ring.extendBy(V3f(float(Pc[size_t(w) * 3]), float(Pc[size_t(w) * 3 + 1]), float(Pc[size_t(w) * 3 + 2])));
+    const float pad = 1e-3f * (face.ring.max - face.ring.min).length() + 1e-6f * std::max(std::abs(face.ring.min.z), std::abs(face.ring.max.z));
+    face.ring.min -= V3f(pad), face.ring.max += V3f(pad);
     // One sub-face per corner: corner vertex, edge midpoint, centre,
     // previous edge midpoint, located in the face's parameterization.
-    const Bfr::Parameterization param = face.vtx.GetParameterization();
+    const Bfr::Parameterization param = face.param;
     const int n = param.GetFaceSize();
     auto fverts = base.GetFaceVertices(f);
     auto fedges = base.GetFaceEdges(f);
@@ -541,23 +590,19 @@ void makeSubdivisionMesh(const SubdivMeshDesc& m, const M44d& toCamera, std::sha
       mesh->subs.push_back(s);
     }
   }
-  // Corner positions: from the first sub-face that has each corner.
-  const int nids = NV + NE + nfaces;
-  mesh->cornerPos.assign(size_t(nids), V3f(0.f));
-  mesh->cornerN.assign(size_t(nids), V3f(0.f));
-  mesh->cornerSet.assign(size_t(nids), 0);
-  static const double cornerUV[4][2] = {{0, 0}, {1, 0}, {0, 1}, {1, 1}};
+  // Each corner is evaluated by the first sub-face that has it.
+  mesh->cornerOwner.assign(size_t(NV + NE + nfaces), {-1, 0});
   for (size_t i = 0; i < mesh->subs.size(); ++i)
     for (int c = 0; c < 4; ++c) {
-      const int id = mesh->subs[i].corner[c];
-      if (mesh->cornerSet[size_t(id)]) continue;
-      V3f Pp, du, dv;
-      mesh->eval(int(i), cornerUV[c][0], cornerUV[c][1], Pp, du, dv);
-      mesh->cornerPos[size_t(id)] = Pp;
-      mesh->cornerN[size_t(id)] = SubdivMesh::unitNormal(du, dv);
-      mesh->cornerSet[size_t(id)] = 1;
+      auto& o = mesh->cornerOwner[size_t(mesh->subs[i].corner[c])];
+      if (o.first < 0) o = {int(i), c};
     }
   for (size_t i = 0; i < mesh->subs.size(); ++i) out.push_back(std::make_unique<SubdivFace>(mesh, int(i), attrs, flip));
+}
+
+int limitSurfacesMade(const Surface& s) {
+  const auto* f = dynamic_cast<const SubdivFace*>(&s);
+  return f ? f->mesh().prepared.load() : 0;
 }
 
 std::vector<V3d> refineUniform(const SubdivMeshDesc& m, int level, const FileLoc& loc) {

@@ -42,6 +42,10 @@ void makeSubdivisionMesh(const SubdivMeshDesc& mesh, const M44d& toCamera, std::
                          bool flipNormals, const FileLoc& loc, Diagnostics& diag,
                          std::vector<std::unique_ptr<Surface>>& out);
 
+/// How many faces of the mesh that `s` belongs to have had their limit
+/// surfaces made (they are made when first evaluated); 0 for other surfaces.
+int limitSurfacesMade(const Surface& s);
+
 /// Uniform refinement of the mesh to `level` with OpenSubdiv, positions
 /// only, in object space (tests: against the OpenSubdiv regression
 /// baselines).

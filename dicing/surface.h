@@ -45,6 +45,10 @@ class Surface {
   /// samples a 9x9 lattice and pads by a quarter of the largest step, which
   /// covers the sagitta of any arc of up to a full turn sampled 8 times.
   virtual Box3f bound(double u0, double u1, double v0, double v1) const;
+  /// A conservative bound of the whole surface that costs less than
+  /// evaluating it (false if there is none): what the dicer culls with
+  /// before anything else, so a surface out of view costs only this.
+  virtual bool quickBound(Box3f& b) const { return false; }
   /// Conservative bound of the quadrilateral of the parameter domain with
   /// corners (u[k], v[k]), k = 00, 10, 01, 11 (pieces that DiagSplit cuts
   /// diagonally; the bound of their bounding rectangle would be far too

@@ -13,6 +13,7 @@
 #include <opensubdiv/far/topologyDescriptor.h>
 
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
 
 #include <algorithm>
 #include <cmath>
@@ -543,6 +544,27 @@ TEST(Crack, SubdivisionPyramidOfTrianglesAndAQuad) {
   crackTest("subdivision pyramid", "Translate 0 0 -0.7\n" + ribOf(loadShape("catmark_pyramid")), 5, 10);
 }
 
+TEST(Subdivision, AMeshOutOfViewCostsOnlyItsBound) {
+  // The dicer culls a subdivision face by the hull of the points its limit
+  // depends on before evaluating it: out of view, no limit surface is made.
+  const Shape cube = loadShape("catmark_cube");
+  for (const char* where : {"Translate 30 0 0", "Translate 0 0 -10", "Translate 0 0 0"}) {
+    auto sc = captureSurfaces(std::string("Format 64 64 1\nProjection \"perspective\" \"fov\" 40\nTranslate 0 0 6\n") +
+                              "WorldBegin\n" + where + "\n" + ribOf(cube) + "WorldEnd\n");
+    ASSERT_TRUE(sc);
+    int grids = 0;
+    forEachGrid(*sc, sc->options, [&](const Grid&) { ++grids; });
+    const int made = limitSurfacesMade(*sc->surfaces[0]);
+    if (std::string(where) == "Translate 0 0 0") {
+      EXPECT_EQ(made, 6) << where;
+      EXPECT_GT(grids, 0);
+    } else {
+      EXPECT_EQ(made, 0) << where;
+      EXPECT_EQ(grids, 0) << where;
+    }
+  }
+}
+
 TEST(Subdivision, MalformedTopologyIsALocatedError) {
   const std::pair<const char*, const char*> cases[] = {
       {"SubdivisionMesh \"catmull-clark\" [4] [0 1 2 7] [] [] [] [] \"P\" [0 0 0 1 0 0 1 1 0 0 1 0]", "out of range"},
@@ -572,4 +594,21 @@ TEST(Subdivision, MalformedTopologyIsALocatedError) {
       EXPECT_NE(msg.find(what), std::string::npos) << msg;
     }
   }
+}
+
+TEST(Determinism, SubdivisionAndPatchesAtAnyThreadCount) {
+  // Limit surfaces are made lazily by whichever thread evaluates a face
+  // first: the pixels must not depend on which one that was.
+  const std::string rib = "Format 96 72 1\nPixelSamples 2 2\nProjection \"perspective\" \"fov\" 40\nTranslate 0 -0.5 9\n"
+                          "Rotate -100 1 0 0\nWorldBegin\nLightSource \"distantlight\" 1 \"from\" [1 1 -2]\n"
+                          "Surface \"plastic\"\nAttributeBegin\nTranslate -1.6 0 0\n" +
+                          ribOf(loadShape("catmark_cube_creases1")) + "AttributeEnd\nAttributeBegin\nTranslate 1.2 0 -1\n"
+                          "Scale 0.6 0.6 0.6\nGeometry \"teapot\"\nAttributeEnd\nWorldEnd\n";
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 4);
+  Rendered a = renderRib(rib, 1), b = renderRib(rib, 4);
+  double cover = 0;
+  for (size_t i = 3; i < a.result.image.rgba.size(); i += 4) cover += a.result.image.rgba[i];
+  ASSERT_GT(cover, 500.0);
+  EXPECT_TRUE(a.result.image.rgba == b.result.image.rgba);
+  EXPECT_EQ(a.result.stats.micropolygons, b.result.stats.micropolygons);
 }
