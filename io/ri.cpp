@@ -472,6 +472,20 @@ void RiBuilder::Opacity(const C3f& o) {
   mutAttrs().Os = C3f(std::clamp(o.x, 0.f, 1.f), std::clamp(o.y, 0.f, 1.f), std::clamp(o.z, 0.f, 1.f));
 }
 
+void RiBuilder::GeometricApproximation(const std::string& type, double value) {
+  // "flatness" (the largest distance, in pixels, of the approximation from
+  // the surface): micropolygon edges already stay within 1/128 pixel of the
+  // surface, so any flatness down to that is met. Finer asks are warned.
+  if (type == "flatness") {
+    if (value < 1.0 / 128)
+      diag_.warn("flatness", loc_, "GeometricApproximation \"flatness\" below 1/128 pixel is not met (1/128 is)");
+    return;
+  }
+  diag_.warn("GeometricApproximation " + type, loc_,
+             "GeometricApproximation \"" + type + "\" is not known (flatness is); ignored");
+  (void)value;
+}
+
 void RiBuilder::ShadingRate(float r) {
   constexpr float kMin = 1.f / 64.f;
   if (!(r >= kMin) || !finite(r)) {

@@ -94,6 +94,7 @@ class Ri {
   virtual void Color(const C3f& c) {}
   virtual void Opacity(const C3f& o) {}
   virtual void ShadingRate(float r) {}
+  virtual void GeometricApproximation(const std::string& type, double value) {}
   virtual void ShadingInterpolation(const std::string& type) {}
   virtual void Sides(int n) {}
   virtual void Orientation(const std::string& o) {}
@@ -179,6 +180,7 @@ class RiBuilder final : public Ri {
   void Color(const C3f& c) override;
   void Opacity(const C3f& o) override;
   void ShadingRate(float r) override;
+  void GeometricApproximation(const std::string& type, double value) override;
   void ShadingInterpolation(const std::string& type) override;
   void Sides(int n) override;
   void Orientation(const std::string& o) override;

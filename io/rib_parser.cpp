@@ -292,6 +292,12 @@ const std::unordered_map<std::string, Handler>& handlers() {
          ri.Opacity(C3f(float(c[0]), float(c[1]), float(c[2])));
        }},
       {"ShadingRate", [](Request& r, Ri& ri) { double v = r.num(); r.end(); ri.ShadingRate(float(v)); }},
+      {"GeometricApproximation", [](Request& r, Ri& ri) {
+         std::string t = r.str();
+         double v = r.num();
+         r.end();
+         ri.GeometricApproximation(t, v);
+       }},
       {"ShadingInterpolation", [](Request& r, Ri& ri) {
          std::string t = r.str();
          r.end();
@@ -441,7 +447,7 @@ const std::unordered_set<std::string>& unsupported() {
       "MotionEnd", "Points",
       "Curves", "Blobby", "Procedural", "ObjectBegin", "ObjectEnd", "ObjectInstance", "SolidBegin",
       "SolidEnd", "MakeTexture", "MakeShadow", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
-      "TextureCoordinates", "DetailRange", "Detail", "RelativeDetail", "GeometricApproximation", "Bound",
+      "TextureCoordinates", "DetailRange", "Detail", "RelativeDetail", "Bound",
       "DepthOfField", "ColorSamples", "AreaLightSource", "Deformation", "ArchiveRecord",
       "Skew", "Atmosphere", "ShadingModel", "Resource", "ResourceBegin", "ResourceEnd", "IfBegin", "IfEnd",
       "Else", "ElseIf", "DisplayChannel", "Camera", "Volume", "VPAtmosphere", "PixelVariance",

@@ -143,6 +143,15 @@ TEST(RibParser, UnknownRequestsWarnOnceAndAreSkipped) {
   EXPECT_EQ(p->diag.count("unknown request Foo"), 1);
 }
 
+TEST(RibParser, GeometricApproximationFlatnessIsMetOthersWarn) {
+  auto p = parse("WorldBegin\nGeometricApproximation \"flatness\" 0.5\nGeometricApproximation \"tesselation\" 6\n"
+                 "GeometricApproximation \"flatness\" 0.001\nSphere 1 -1 1 360\nWorldEnd\n");
+  EXPECT_EQ(p->frames.size(), 1u);
+  EXPECT_EQ(p->diag.count("GeometricApproximation tesselation"), 1);
+  EXPECT_EQ(p->diag.count("GeometricApproximation flatness"), 0);
+  EXPECT_EQ(p->diag.count("flatness"), 1);  // below 1/128 pixel
+}
+
 TEST(RibParser, ErrorPathsNameLineAndColumn) {
   struct Case {
     const char* rib;
