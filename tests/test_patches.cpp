@@ -16,6 +16,7 @@
 #include <map>
 #include <tuple>
 #include <random>
+#include <filesystem>
 #include <sstream>
 
 using namespace spangle;
@@ -304,4 +305,46 @@ TEST(Patches, GeometryTeapotIsNewellsTeapotStandingOnZZero) {
   sc->surfaces[4]->eval(0, 1, P, du, dv);
   EXPECT_NEAR(P.x, 2.0, 1e-6);
   EXPECT_NEAR(P.z, 0.75, 1e-6);
+}
+
+TEST(RealScenes, PatchAndSubdivisionScenesRenderWhole) {
+  // The real scenes made of patches, NURBS, subdivision meshes and the
+  // teapot: nothing of their geometry is skipped, no pixel is NaN, and each
+  // shows something. (From ../shared/scenes; rendered at a quarter size.)
+  namespace fs = std::filesystem;
+  const std::string root = sharedScenes() + "/rib/";
+  if (!fs::is_directory(root)) GTEST_SKIP() << "../shared/scenes is not beside this checkout (CI always has it)";
+  for (const char* scene : {"ribtools/Airplane.rib", "ribtools/Bag.rib", "ribtools/Elephant.rib", "ribtools/dragonhead.rib",
+                            "ribtools/uteapot.rib", "aqsis/scenes/tenpatch.rib", "aqsis/subdivision/creases.rib",
+                            "aqsis/vase/vase.rib", "aqsis/microbe/microbe.rib", "aqsis/xpm/teapotgeom.rib"}) {
+    Diagnostics diag;
+    diag.setLevel(Diagnostics::Level::Quiet);
+    RiPolicy lenient;
+    lenient.missingShadersAreErrors = false;  // the scenes' own shaders are Aqsis's
+    size_t surfaces = 0;
+    double sum = 0;
+    int nan = 0;
+    RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) {
+      s.options.xres = std::max(1, s.options.xres / 4);
+      s.options.yres = std::max(1, s.options.yres / 4);
+      surfaces += s.surfaces.size();
+      RenderSettings rs;
+      rs.threads = 2;
+      FrameResult r = renderFrame(s, rs, diag);
+      for (float v : r.image.rgba) {
+        nan += !std::isfinite(v);
+        sum += std::isfinite(v) ? v : 0.0;
+      }
+    }, lenient);
+    ASSERT_NO_THROW(RibParser(ri).parseFile(root + scene)) << scene;
+    for (const char* req : {"Patch", "PatchMesh", "NuPatch", "SubdivisionMesh", "Geometry", "TrimCurve"})
+      EXPECT_EQ(diag.count(std::string("unsupported request ") + req), 0) << scene << ": " << req;
+    for (auto& [key, n] : diag.counts()) {
+      EXPECT_EQ(key.find("not supported"), std::string::npos) << scene << ": " << key;
+      EXPECT_EQ(key.rfind("subdivision tag", 0), std::string::npos) << scene << ": " << key;
+    }
+    EXPECT_GT(surfaces, 0u) << scene;
+    EXPECT_EQ(nan, 0) << scene;
+    EXPECT_GT(sum, 1.0) << scene;
+  }
 }

@@ -306,8 +306,9 @@ TEST(Subdivision, UniformRefinementMatchesOpenSubdivBaselines) {
   // Metric: the symmetric largest nearest-point distance between the points
   // of uniform refinement and the baseline's. Tolerance 2e-5 (the shapes are
   // given to 6 decimals). The baselines' level N is N + 1 refinements of the
-  // shape (their level 0 is already refined once).
-  const std::string base = sharedScenes() + "/subdiv/";
+  // shape (their level 0 is already refined once). The baselines' points
+  // are in tests/data/subdiv/baselines (from ../shared/scenes/subdiv).
+  const std::string base = dataDir() + "baselines/";
   for (const char* name : kShapes) {
     const Shape s = loadShape(name);
     for (int level = 0; level <= 3; ++level) {
@@ -324,7 +325,7 @@ TEST(Subdivision, UniformRefinementMatchesOpenSubdivBaselines) {
 TEST(Subdivision, WrongTagsMissTheBaselines) {
   // The same comparison fails when a tag is dropped: the baseline test can
   // tell a crease, a corner and a boundary rule from their absence.
-  const std::string base = sharedScenes() + "/subdiv/";
+  const std::string base = dataDir() + "baselines/";
   for (const char* name : {"catmark_cube_creases0", "catmark_cube_corner0", "catmark_edgeonly", "catmark_chaikin0"}) {
     Shape s = loadShape(name);
     if (std::string(name) == "catmark_edgeonly") {
@@ -335,7 +336,9 @@ TEST(Subdivision, WrongTagsMissTheBaselines) {
     } else {
       s.tags.erase(s.tags.begin());
     }
-    const double d = setDistance(refineUniform(descOf(s), 2, FileLoc{}), loadPoints(base + name + "_level1.obj"));
+    const std::vector<V3d> ref = loadPoints(base + name + "_level1.obj");
+    ASSERT_FALSE(ref.empty()) << name;
+    const double d = setDistance(refineUniform(descOf(s), 2, FileLoc{}), ref);
     EXPECT_GT(d, 1e-3) << name;
   }
 }
