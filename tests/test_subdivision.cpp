@@ -235,7 +235,9 @@ FarLimit farLimit(const Shape& s, int level, std::vector<int> holes = {}) {
   d.cornerWeights = cornerW.data();
   d.numHoles = int(holes.size());
   d.holeIndices = holes.data();
-  const Sdc::SchemeType scheme = s.scheme == "bilinear" ? Sdc::SCHEME_BILINEAR : Sdc::SCHEME_CATMARK;
+  const Sdc::SchemeType scheme = s.scheme == "bilinear" ? Sdc::SCHEME_BILINEAR
+                                 : s.scheme == "loop"   ? Sdc::SCHEME_LOOP
+                                                        : Sdc::SCHEME_CATMARK;
   FarLimit out;
   out.refiner.reset(Far::TopologyRefinerFactory<Far::TopologyDescriptor>::Create(
       d, Far::TopologyRefinerFactory<Far::TopologyDescriptor>::Options(scheme, o)));
@@ -379,6 +381,40 @@ TEST(Subdivision, LimitSurfaceMatchesFarLimitProjection) {
     }
     EXPECT_LT(worst, 1.0) << name;
     std::printf("%-26s limit distance %.2e, normal %.3f deg (%zu points)\n", name, d, worst, sp.size());
+  }
+}
+
+TEST(Subdivision, LoopLimitMatchesFarAtVerticesAndEdgeMidpoints) {
+  // Loop's triangles are cut into three quads each (corner, edge midpoint,
+  // centre, edge midpoint): the sub-faces' corners other than the centre are
+  // exactly the vertices of one level of Loop refinement, whose limit Far
+  // projects. An octahedron (valence 4) with one vertex creased to a corner.
+  Shape oct;
+  oct.name = "octahedron", oct.scheme = "loop";
+  oct.P = {V3d(1, 0, 0), V3d(-1, 0, 0), V3d(0, 1, 0), V3d(0, -1, 0), V3d(0, 0, 1), V3d(0, 0, -1)};
+  oct.verts = {0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5};
+  oct.nverts.assign(8, 3);
+  for (int sharp = 0; sharp < 2; ++sharp) {
+    Shape s = oct;
+    if (sharp) s.tags.push_back({"corner", {4}, {10.0}, {}});
+    auto sc = sceneOf(s);
+    ASSERT_TRUE(sc);
+    ASSERT_EQ(sc->surfaces.size(), 24u);
+    std::vector<V3d> mine;
+    for (auto& surf : sc->surfaces)
+      for (auto [u, v] : {std::pair{0.0, 0.0}, std::pair{1.0, 0.0}, std::pair{0.0, 1.0}}) {
+        V3f p, du, dv;
+        surf->eval(u, v, p, du, dv);
+        mine.push_back(V3d(p.x, p.y, p.z));
+      }
+    const FarLimit far = farLimit(s, 1);
+    EXPECT_EQ(far.P.size(), 18u);
+    EXPECT_LT(setDistance(mine, far.P), 1e-6) << (sharp ? "with a corner" : "smooth");
+    // Smooth: the apex is pulled in; with the corner it stays at (0, 0, 1).
+    double top = 0;
+    for (auto& p : mine) top = std::max(top, p.z);
+    if (sharp) EXPECT_NEAR(top, 1.0, 1e-6);
+    else EXPECT_LT(top, 0.9);
   }
 }
 
