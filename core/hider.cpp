@@ -67,10 +67,10 @@ void BucketHider::begin(int x0, int y0, int x1, int y1) {
   head_.clear();
   frags_.clear();
   if (aovComps_) aovSamples_.assign(n * size_t(aovComps_), 0.f);
-  maxZDirty_ = true;
-  uncovered_ = n;
-  storesSinceScan_ = 0;
-  maxZ_ = 0.f;
+  tw_ = (rw_ + kTile - 1) / kTile;
+  th_ = (rh_ + kTile - 1) / kTile;
+  tileMax_.assign(size_t(tw_) * size_t(th_), kInf);
+  tileDirty_.assign(size_t(tw_) * size_t(th_), 0);
   const uint32_t seed = opts_.seed * 7919u + uint32_t(opts_.frame);
   size_t s = 0;
   for (int py = ry0_; py < ry0_ + rh_; ++py)
@@ -83,25 +83,41 @@ void BucketHider::begin(int x0, int y0, int x1, int y1) {
           sx_[s] = px * kSub + ox;
           sy_[s] = py * kSub + oy;
         }
+  offx_.resize(n);
+  offy_.resize(n);
+  for (size_t k = 0; k < n; ++k) offx_[k] = float(sx_[k] & (kSub - 1)), offy_[k] = float(sy_[k] & (kSub - 1));
 }
 
 Box2f BucketHider::sampleRegion() const {
   return Box2f(V2f(float(rx0_), float(ry0_)), V2f(float(rx0_ + rw_), float(ry0_ + rh_)));
 }
 
-float BucketHider::maxOpaqueDepth() {
-  // While any sample is uncovered nothing can be culled; once all are, the
-  // farthest depth only decreases, so a stale value is conservative: rescan
-  // only after enough writes (a scan costs one pass over the samples).
-  if (uncovered_ > 0) return std::numeric_limits<float>::infinity();
-  if (maxZDirty_ && (storesSinceScan_ >= z_.size() / 8 || maxZ_ == 0.f)) {
+float BucketHider::tileDepth(int t) {
+  if (tileDirty_[size_t(t)]) {
+    const int tx = t % tw_, ty = t / tw_;
     float m = 0.f;
-    for (float z : occ_) m = std::max(m, z);
-    maxZ_ = m;
-    maxZDirty_ = false;
-    storesSinceScan_ = 0;
+    for (int py = ty * kTile; py < std::min((ty + 1) * kTile, rh_); ++py)
+      for (int px = tx * kTile; px < std::min((tx + 1) * kTile, rw_); ++px) {
+        const float* o = &occ_[size_t((py * rw_ + px) * ns_)];
+        for (int k = 0; k < ns_; ++k) m = std::max(m, o[k]);
+      }
+    tileMax_[size_t(t)] = m;
+    tileDirty_[size_t(t)] = 0;
   }
-  return maxZ_ == 0.f ? std::numeric_limits<float>::infinity() : maxZ_;
+  return tileMax_[size_t(t)];
+}
+
+bool BucketHider::occluded(const Box2f& r, float z) {
+  // Tiles of the sample region that the rectangle touches.
+  const int x0 = std::max(0, int(std::floor(r.min.x)) - rx0_), x1 = std::min(rw_ - 1, int(std::floor(r.max.x)) - rx0_);
+  const int y0 = std::max(0, int(std::floor(r.min.y)) - ry0_), y1 = std::min(rh_ - 1, int(std::floor(r.max.y)) - ry0_);
+  if (x0 > x1 || y0 > y1) return true;  // touches none of the bucket's samples
+  for (int ty = y0 / kTile; ty <= y1 / kTile; ++ty)
+    for (int tx = x0 / kTile; tx <= x1 / kTile; ++tx) {
+      const int t = ty * tw_ + tx;
+      if (!(tileMax_[size_t(t)] < z) && !(tileDepth(t) < z)) return false;
+    }
+  return true;
 }
 
 size_t BucketHider::bytes() const {
@@ -200,16 +216,110 @@ void BucketHider::triangle(const Grid& g, int ia, int ib, int ic, const C3f* fla
     std::swap(ib, ic);
     area = -area;
   }
-  int64_t minX = std::min({A[0], B[0], C[0]}), maxX = std::max({A[0], B[0], C[0]});
-  int64_t minY = std::min({A[1], B[1], C[1]}), maxY = std::max({A[1], B[1], C[1]});
+  const int64_t minX = std::min({A[0], B[0], C[0]}), maxX = std::max({A[0], B[0], C[0]});
+  const int64_t minY = std::min({A[1], B[1], C[1]}), maxY = std::max({A[1], B[1], C[1]});
   const int64_t rX0 = int64_t(rx0_) * kSub, rX1 = int64_t(rx0_ + rw_) * kSub;
   const int64_t rY0 = int64_t(ry0_) * kSub, rY1 = int64_t(ry0_ + rh_) * kSub;
   if (maxX < rX0 || minX >= rX1 || maxY < rY0 || minY >= rY1) return;
+  // The float path is exact while every edge value and partial sum is an
+  // integer below 2^24: with extents E < 6 pixels (1536 units) they stay
+  // under 4E^2 + 2 * 256 E < 2^24. At most 64 samples a pixel (the mask).
+  constexpr int64_t kFast = 6 * kSub;
+  if (maxX - minX >= kFast || maxY - minY >= kFast || ns_ > 64) {
+    triangleWide(g, ia, ib, ic, A, B, C, area, flatC, flatO, st);
+    return;
+  }
+  // Edge functions relative to the bounding box's corner (ox, oy):
+  // w_e(X, Y) = ex_e * (X - ox) + ey_e * (Y - oy) + ec_e, in integers.
+  const int64_t* V[3] = {B, C, A};  // edge e runs V[e] -> V[(e+1)%3]: w0 = edge(B, C), w1 = edge(C, A), w2 = edge(A, B)
+  const int64_t ox = minX, oy = minY;
+  float ex[3], ey[3], ec[3], bias[3];
+  for (int e = 0; e < 3; ++e) {
+    const int64_t *p = V[e], *q = V[(e + 1) % 3];
+    // edge(p, q, X, Y) = (q.x - p.x)(Y - p.y) - (q.y - p.y)(X - p.x)
+    const int64_t dx = q[0] - p[0], dy = q[1] - p[1];
+    ex[e] = float(-dy);
+    ey[e] = float(dx);
+    ec[e] = float(dx * (oy - p[1]) - dy * (ox - p[0]));
+    // Tie rule: a sample exactly on an edge belongs to the triangle that
+    // owns the edge; values are integers, so "> -0.5" is ">= 0".
+    bias[e] = owns(p, q) ? -0.5f : 0.5f;
+  }
+  const float invArea = float(1.0 / double(area));
+  uint64_t tested = 0, hit = 0;
+  const int px0 = int(std::max(minX, rX0) >> kSubBits), px1 = int(std::min(maxX, rX1 - 1) >> kSubBits);
+  const int py0 = int(std::max(minY, rY0) >> kSubBits), py1 = int(std::min(maxY, rY1 - 1) >> kSubBits);
+  const int ns = ns_;
+  alignas(32) float w0s[64], w1s[64];
+  alignas(32) int32_t in[64];
+  const float ex0 = ex[0], ey0 = ey[0], ex1 = ex[1], ey1 = ey[1], ex2 = ex[2], ey2 = ey[2];
+  const float b0 = bias[0], b1 = bias[1], b2 = bias[2];
+  for (int py = py0; py <= py1; ++py) {
+    const float by = float(int64_t(py) * kSub - oy);
+    for (int px = px0; px <= px1; ++px) {
+      const float bx = float(int64_t(px) * kSub - ox);
+      const float c0 = ex0 * bx + ey0 * by + ec[0];
+      const float c1 = ex1 * bx + ey1 * by + ec[1];
+      const float c2 = ex2 * bx + ey2 * by + ec[2];
+      const int base = (((py - ry0_) * rw_) + (px - rx0_)) * ns;
+      const float* __restrict sxo = &offx_[size_t(base)];
+      const float* __restrict syo = &offy_[size_t(base)];
+      // Vectorisable: three edge functions for every sample of the pixel.
+      int32_t any = 0;
+      for (int k = 0; k < ns; ++k) {
+        const float w0 = c0 + ex0 * sxo[k] + ey0 * syo[k];
+        const float w1 = c1 + ex1 * sxo[k] + ey1 * syo[k];
+        const float w2 = c2 + ex2 * sxo[k] + ey2 * syo[k];
+        w0s[k] = w0;
+        w1s[k] = w1;
+        const int32_t inside = (w0 > b0) & (w1 > b1) & (w2 > b2);
+        in[k] = inside;
+        any |= inside;
+      }
+      tested += uint64_t(ns);
+      if (!any) continue;
+      for (int k = 0; k < ns; ++k)
+        if (in[k]) shadeSample(g, base + k, ia, ib, ic, w0s[k] * invArea, w1s[k] * invArea, flatC, flatO, hit, st);
+    }
+  }
+  st.samples_tested += tested;
+  st.samples_hit += hit;
+}
 
+void BucketHider::shadeSample(const Grid& g, int s, int ia, int ib, int ic, float l0, float l1, const C3f* flatC,
+                              const C3f* flatO, uint64_t& hit, Stats& st) {
+  const float l2 = 1.f - l0 - l1;
+  const float zi = rz_[size_t(ia)] * l0 + rz_[size_t(ib)] * l1 + rz_[size_t(ic)] * l2;  // 1/z or z: linear in screen space
+  const float z = cam_.perspective() ? 1.f / zi : zi;
+  if (!(z >= cam_.nearClip() && z <= cam_.farClip())) return;
+  ++hit;
+  bool won;
+  if (flatC) {
+    won = store(s, z, *flatC, *flatO, g.matte, st);
+  } else {
+    C3f c = g.Ci[size_t(ia)] * l0 + g.Ci[size_t(ib)] * l1 + g.Ci[size_t(ic)] * l2;
+    C3f o = g.Oi[size_t(ia)] * l0 + g.Oi[size_t(ib)] * l1 + g.Oi[size_t(ic)] * l2;
+    won = store(s, z, c, o, g.matte, st);
+  }
+  if (won && aovComps_ && g.aov.size() == opts_.aovs.size()) {
+    float* dst = &aovSamples_[size_t(s) * size_t(aovComps_)];
+    for (size_t k = 0; k < g.aov.size(); ++k) {
+      const int c = opts_.aovs[k].comps;
+      const float* src = g.aov[k].data();
+      for (int q = 0; q < c; ++q)
+        *dst++ = src[size_t(ia) * size_t(c) + size_t(q)] * l0 + src[size_t(ib) * size_t(c) + size_t(q)] * l1 +
+                 src[size_t(ic) * size_t(c) + size_t(q)] * l2;
+    }
+  }
+}
+
+void BucketHider::triangleWide(const Grid& g, int ia, int ib, int ic, const int64_t* A, const int64_t* B,
+                               const int64_t* C, int64_t area, const C3f* flatC, const C3f* flatO, Stats& st) {
+  const int64_t minY = std::min({A[1], B[1], C[1]}), maxY = std::max({A[1], B[1], C[1]});
+  const int64_t rX0 = int64_t(rx0_) * kSub, rX1 = int64_t(rx0_ + rw_) * kSub;
+  const int64_t rY0 = int64_t(ry0_) * kSub, rY1 = int64_t(ry0_ + rh_) * kSub;
   const bool ownA = owns(B, C), ownB = owns(C, A), ownC = owns(A, B);  // edge opposite each vertex
   const double invArea = 1.0 / double(area);
-  const float za = rz_[size_t(ia)], zb = rz_[size_t(ib)], zc = rz_[size_t(ic)];
-  const float nearZ = cam_.nearClip(), farZ = cam_.farClip();
   const int64_t* V[3] = {A, B, C};
   // Per-edge slope dx/dy for the span computation (0 for horizontal edges).
   double slope[3];
@@ -219,8 +329,6 @@ void BucketHider::triangle(const Grid& g, int ia, int ib, int ic, const C3f* fla
   }
   // Counters in registers, added to the stats once.
   uint64_t tested = 0, hit = 0;
-  const bool perspective = cam_.perspective();
-
   int py0 = int(std::max(minY, rY0) >> kSubBits), py1 = int(std::min(maxY, rY1 - 1) >> kSubBits);
   for (int py = py0; py <= py1; ++py) {
     for (int j = 0; j < ny_; ++j) {
@@ -263,29 +371,7 @@ void BucketHider::triangle(const Grid& g, int ia, int ib, int ic, const C3f* fla
           if (w1 < 0 || (w1 == 0 && !ownB)) continue;
           int64_t w2 = edge(A, B, X, Y);
           if (w2 < 0 || (w2 == 0 && !ownC)) continue;
-          float l0 = float(double(w0) * invArea), l1 = float(double(w1) * invArea), l2 = 1.f - l0 - l1;
-          float zi = za * l0 + zb * l1 + zc * l2;  // 1/z (perspective) or z: linear in screen space
-          float z = perspective ? 1.f / zi : zi;
-          if (!(z >= nearZ && z <= farZ)) continue;
-          ++hit;
-          bool won;
-          if (flatC) {
-            won = store(s, z, *flatC, *flatO, g.matte, st);
-          } else {
-            C3f c = g.Ci[size_t(ia)] * l0 + g.Ci[size_t(ib)] * l1 + g.Ci[size_t(ic)] * l2;
-            C3f o = g.Oi[size_t(ia)] * l0 + g.Oi[size_t(ib)] * l1 + g.Oi[size_t(ic)] * l2;
-            won = store(s, z, c, o, g.matte, st);
-          }
-          if (won && aovComps_ && g.aov.size() == opts_.aovs.size()) {
-            float* dst = &aovSamples_[size_t(s) * size_t(aovComps_)];
-            for (size_t k = 0; k < g.aov.size(); ++k) {
-              const int c = opts_.aovs[k].comps;
-              const float* src = g.aov[k].data();
-              for (int q = 0; q < c; ++q)
-                *dst++ = src[size_t(ia) * size_t(c) + size_t(q)] * l0 + src[size_t(ib) * size_t(c) + size_t(q)] * l1 +
-                         src[size_t(ic) * size_t(c) + size_t(q)] * l2;
-            }
-          }
+          shadeSample(g, s, ia, ib, ic, float(double(w0) * invArea), float(double(w1) * invArea), flatC, flatO, hit, st);
         }
       }
     }
@@ -294,19 +380,18 @@ void BucketHider::triangle(const Grid& g, int ia, int ib, int ic, const C3f* fla
   st.samples_hit += hit;
 }
 
+
 bool BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, Stats& st) {
   float& occ = occ_[size_t(s)];
   if (!(z < occ)) return false;  // behind what already hides the sample
   const Limits& lim = opts_.limits;
   const float thr = lim.opacityThreshold;
   if (std::min({o.x, o.y, o.z}) >= thr && !lim.forceFragmentLists) {
-    if (occ == kInf) --uncovered_;
-    ++storesSinceScan_;
     z_[size_t(s)] = z;
     occ = z;
     col_[size_t(s)] = c;
     alpha_[size_t(s)] = matte ? 0.f : 1.f;
-    maxZDirty_ = true;
+    markTile(s);
     return true;
   }
   if (head_.empty()) head_.assign(z_.size(), -1);
@@ -339,10 +424,8 @@ bool BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, 
       if (fr.next >= 0 && count >= lim.maxFragments && std::min({acc.x, acc.y, acc.z}) < thr) ++st.fragments_dropped;
       fr.next = -1;
       if (std::min({acc.x, acc.y, acc.z}) >= thr && fr.z < occ) {
-        if (occ == kInf) --uncovered_;
-        ++storesSinceScan_;
         occ = fr.z;
-        maxZDirty_ = true;
+        markTile(s);
       }
       break;
     }

@@ -49,9 +49,14 @@ class BucketHider {
   void begin(int x0, int y0, int x1, int y1);
   /// Raster rectangle holding every sample of the bucket (with filter margin).
   Box2f sampleRegion() const;
-  /// The farthest opaque depth over the bucket's samples; +inf while any
-  /// sample has no opaque fragment. Used for occlusion culling.
-  float maxOpaqueDepth();
+  /// True if everything of the raster rectangle `r` at depths beyond `z`
+  /// is hidden by what the bucket holds: every sample of the bucket inside
+  /// `r` (with its filter margin) is hidden nearer than z. Answered from the
+  /// farthest hiding depth of small tiles of samples (4 x 4 pixels), so a
+  /// grid behind a near object is culled even where the bucket also sees
+  /// sky elsewhere. Conservative: stale tiles are recomputed only when they
+  /// would decide.
+  bool occluded(const Box2f& r, float z);
   /// True if every micropolygon of the (diced, unshaded) grid faces away
   /// from the camera: with Sides 1 the grid need not be shaded at all.
   bool allBackFacing(const Grid& g) const;
@@ -86,6 +91,12 @@ class BucketHider {
     int64_t p[2];  // fixed-point raster x, y
   };
   void triangle(const Grid& g, int a, int b, int c, const C3f* flatC, const C3f* flatO, Stats& st);
+  /// The exact integer path for triangles too large for the float one.
+  void triangleWide(const Grid& g, int a, int b, int c, const int64_t* A, const int64_t* B, const int64_t* C,
+                    int64_t area, const C3f* flatC, const C3f* flatO, Stats& st);
+  /// One covered sample: depth test, colour, store, output variables.
+  void shadeSample(const Grid& g, int s, int ia, int ib, int ic, float l0, float l1, const C3f* flatC,
+                   const C3f* flatO, uint64_t& hit, Stats& st);
   /// Returns true when the sample's opaque depth was replaced.
   bool store(int s, float z, const C3f& c, const C3f& o, bool matte, Stats& st);
 
@@ -96,16 +107,24 @@ class BucketHider {
   int bx0_ = 0, by0_ = 0, bx1_ = 0, by1_ = 0;  // bucket pixels
   int rx0_ = 0, ry0_ = 0, rw_ = 0, rh_ = 0;    // sample region pixels
   std::vector<int32_t> sx_, sy_;              // fixed-point sample positions
+  std::vector<float> offx_, offy_;            // each sample's offset in its pixel (0..kSub-1), per pixel slot
   std::vector<float> z_;
   std::vector<float> occ_;
   std::vector<C3f> col_;
   std::vector<float> alpha_;  // 1, or 0 for an opaque matte
   std::vector<int32_t> head_;  // transparent lists, empty until needed
   std::vector<Frag> frags_;
-  float maxZ_ = 0;
-  bool maxZDirty_ = true;
-  size_t uncovered_ = 0;      // samples without an opaque fragment
-  size_t storesSinceScan_ = 0;  // opaque depth writes since maxZ_ was computed
+  // Occlusion tiles: the farthest hiding depth over each tile's samples
+  // (an upper bound while dirty: depths only decrease).
+  static constexpr int kTile = 4;  // pixels
+  int tw_ = 0, th_ = 0;
+  std::vector<float> tileMax_;
+  std::vector<char> tileDirty_;
+  void markTile(int s) {
+    const int pix = s / ns_, px = pix % rw_, py = pix / rw_;
+    tileDirty_[size_t((py / kTile) * tw_ + px / kTile)] = 1;
+  }
+  float tileDepth(int t);
   // Per-grid scratch: fixed-point raster vertices and depths.
   std::vector<FxVert> fx_;
   std::vector<char> bad_;  // vertex cannot be projected

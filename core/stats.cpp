@@ -9,6 +9,7 @@ void Stats::merge(const Stats& o) {
   SPANGLE_COUNTERS(SPANGLE_ADD)
 #undef SPANGLE_ADD
   peak_bucket_bytes = std::max(peak_bucket_bytes, o.peak_bucket_bytes);
+  peak_grid_bytes = std::max(peak_grid_bytes, o.peak_grid_bytes);
   t_dice += o.t_dice;
   t_shade += o.t_shade;
   t_hide += o.t_hide;

@@ -22,9 +22,11 @@ namespace spangle {
   X(culled_eye_split_limit, "pieces crossing the eye plane dropped at the eye-split limit") \
   X(culled_micropolygons, "micropolygons behind the eye or outside the raster range")    \
   X(culled_occlusion, "grids behind opaque samples of a bucket")                   \
+  X(culled_occlusion_surfaces, "surfaces behind opaque samples of a bucket, not split for it") \
   X(culled_backface_grids, "grids facing away (Sides 1)")                          \
   X(culled_backface_micropolygons, "micropolygons facing away (Sides 1)")          \
-  X(grids, "grids diced and shaded")                                               \
+  X(grids, "grids diced and shaded (each once)")                                   \
+  X(grid_uses, "grids hidden into a bucket")                                       \
   X(micropolygons, "micropolygons diced")                                          \
   X(shaded_points, "grid vertices shaded")                                         \
   X(samples_tested, "sample-in-micropolygon tests")                                \
@@ -42,6 +44,7 @@ struct Stats {
   SPANGLE_COUNTERS(SPANGLE_DECL)
 #undef SPANGLE_DECL
   uint64_t peak_bucket_bytes = 0;
+  uint64_t peak_grid_bytes = 0;  ///< shaded grids alive at once, at most
   /// CPU seconds per stage, summed over threads.
   double t_dice = 0, t_shade = 0, t_hide = 0, t_filter = 0;
   /// Non-finite values replaced, by shader name.

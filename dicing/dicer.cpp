@@ -3,6 +3,7 @@
 #include "core/error.h"
 
 #include <cmath>
+#include <limits>
 
 namespace spangle {
 
@@ -240,6 +241,41 @@ ParamPoint Dicer::cutPoint(const Surface& s, const Edge& e, const ParamPoint& a0
   return lerpPoint(s, a, b, std::clamp(std::isfinite(f) ? f : 0.5, 0.125, 0.875));
 }
 
+Box2f Dicer::rasterOf(const Box3f& b) const {
+  if (cam_.perspective() && b.min.z < zEye_) return Box2f(region_.min - V2f(guard_), region_.max + V2f(guard_));
+  Box2f rb;
+  const float zlo = std::max(b.min.z, zEye_);
+  for (int c = 0; c < 8; ++c) {
+    V3f q((c & 1) ? b.max.x : b.min.x, (c & 2) ? b.max.y : b.min.y, (c & 4) ? b.max.z : zlo);
+    V3f r = cam_.toRaster(q);
+    rb.extendBy(V2f(r.x, r.y));
+  }
+  return rb;
+}
+
+bool Dicer::surfaceBound(const Surface& s, Box2f& raster, float& zmin, Stats& st) const {
+  Box3f b;
+  if (!s.quickBound(b)) b = s.bound(0, 1, 0, 1);
+  b = grow(b, s.attributes().displacementBound);
+  if (!isFinite(b.min) || !isFinite(b.max)) {
+    // Left to prepare(), which warns and counts.
+    raster = Box2f(region_.min, region_.max);
+    zmin = -std::numeric_limits<float>::infinity();
+    return true;
+  }
+  if (b.max.z < cam_.nearClip() || b.min.z > cam_.farClip()) {
+    ++st.culled_behind_eye;
+    return false;
+  }
+  if (cam_.boxOutside(b, region_.min.x, region_.min.y, region_.max.x, region_.max.y)) {
+    ++st.culled_frustum;
+    return false;
+  }
+  raster = rasterOf(b);
+  zmin = b.min.z;
+  return true;
+}
+
 void Dicer::prepare(const Surface& s, std::vector<GridDesc>& grids, Stats& st, Diagnostics* diag) const {
   ++st.primitives;
   const float db = s.attributes().displacementBound;
@@ -336,18 +372,7 @@ void Dicer::prepare(const Surface& s, std::vector<GridDesc>& grids, Stats& st, D
       for (int k = 0; k < 4; ++k) g.c[k] = p.c[k], g.edge[k] = p.e[k].run;
       g.nu = std::min(maxRate_, std::max({1, p.e[0].run.rate(), p.e[2].run.rate(), midU}));
       g.nv = std::min(maxRate_, std::max({1, p.e[1].run.rate(), p.e[3].run.rate(), midV}));
-      float zlo = std::max(b.min.z, zEye_);
-      Box2f rb;
-      if (cam_.perspective() && b.min.z < zEye_) {
-        rb = Box2f(region_.min - V2f(guard_), region_.max + V2f(guard_));
-      } else {
-        for (int c = 0; c < 8; ++c) {
-          V3f q((c & 1) ? b.max.x : b.min.x, (c & 2) ? b.max.y : b.min.y, (c & 4) ? b.max.z : zlo);
-          V3f r = cam_.toRaster(q);
-          rb.extendBy(V2f(r.x, r.y));
-        }
-      }
-      g.raster = rb;
+      g.raster = rasterOf(b);
       g.zmin = b.min.z;
       g.zmax = b.max.z;
       ++st.pieces;

@@ -78,6 +78,11 @@ class Dicer {
   /// seen. Counts splits and culls in `st`; warns through `diag` when a
   /// limit bites.
   void prepare(const Surface& s, std::vector<GridDesc>& grids, Stats& st, Diagnostics* diag = nullptr) const;
+  /// The raster rectangle and nearest depth of the whole surface (its cheap
+  /// bound if it has one, with the displacement bound), for sorting
+  /// surfaces into buckets before any is split. False if it is out of view
+  /// (counted in `st`).
+  bool surfaceBound(const Surface& s, Box2f& raster, float& zmin, Stats& st) const;
   /// Dices one grid: P, dPdu, dPdv, N, Ng, u, v, s, t, Cs, Os; du, dv.
   void dice(const GridDesc& t, Grid& g) const;
 
@@ -89,6 +94,9 @@ class Dicer {
   struct Piece;
   Edge measure(const Surface& s, const ParamPoint& a, const ParamPoint& b, float side) const;
   ParamPoint cutPoint(const Surface& s, const Edge& e, const ParamPoint& a, const ParamPoint& b) const;
+  /// The raster rectangle of a camera-space box (the guard band's if it
+  /// reaches the eye plane).
+  Box2f rasterOf(const Box3f& b) const;
 
   const Camera& cam_;
   const Options& opts_;

@@ -238,6 +238,7 @@ nlohmann::json frameStatsJson(const Scene& scene, const FrameResult& r) {
   r.stats.forEach([&](const char* name, const char* d, uint64_t) { desc[name] = d; });
   j["counter_descriptions"] = desc;
   j["peak_bucket_bytes"] = r.stats.peak_bucket_bytes;
+  j["peak_grid_bytes"] = r.stats.peak_grid_bytes;
   j["buckets"] = r.buckets;
   j["times"] = {{"prepare_wall", r.seconds_prepare},
                 {"buckets_wall", r.seconds_buckets},

@@ -1,9 +1,12 @@
 #pragma once
 /// \file
-/// The frame driver: prepares grids for every surface, sorts them into
-/// buckets, and renders the buckets in parallel on a oneTBB pool. Each
-/// bucket owns its A-buffer; the image is bit-identical for any thread count
-/// and bucket order.
+/// The frame driver: sorts surfaces into buckets by their bounds, and
+/// renders the buckets on a oneTBB pool in raster order. A surface is split
+/// the first time a bucket cannot cull it; a grid is diced and shaded once,
+/// the first time a bucket needs it, hidden into every bucket it touches and
+/// freed when the last is done with it. Each bucket owns its A-buffer and
+/// works front to back, culling surfaces and grids behind what it holds;
+/// the image is bit-identical for any thread count and bucket size.
 
 #include "core/error.h"
 #include "core/hider.h"

@@ -190,3 +190,29 @@ TEST(Determinism, BucketSizeDoesNotChangeThePixels) {
     else EXPECT_TRUE(r.result.image.rgba == first) << "bucket size " << bs;
   }
 }
+
+TEST(ShadeOnce, EveryGridIsShadedOnceWhateverTheBucketSize) {
+  // A grid is diced and shaded once and shared by every bucket it touches:
+  // shaded points hardly change from 8-pixel buckets to 128-pixel ones
+  // (within 5%: occlusion culling sees different bucket boundaries), and
+  // the pixels do not change at all.
+  std::string rib = "Format 200 150 1\nPixelSamples 2 2\nProjection \"perspective\" \"fov\" 40\nTranslate 0 0 12\n"
+                    "Rotate -25 1 0 0\nRotate 35 0 1 0\nWorldBegin\nLightSource \"distantlight\" 1\n"
+                    "Surface \"plastic\"\n";
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j)
+      for (int k = 0; k < 4; ++k)
+        rib += "AttributeBegin\nTranslate " + std::to_string(i * 1.5 - 2.25) + " " + std::to_string(j * 1.5 - 2.25) + " " +
+               std::to_string(k * 1.5 - 2.25) + "\nSphere 0.6 -0.6 0.6 360\nAttributeEnd\n";
+  rib += "WorldEnd\n";
+  Rendered small = renderRib("Option \"limits\" \"bucketsize\" [8 8]\n" + rib);
+  Rendered large = renderRib("Option \"limits\" \"bucketsize\" [128 128]\n" + rib);
+  const double a = double(small.result.stats.shaded_points), b = double(large.result.stats.shaded_points);
+  std::printf("shaded points: %.0f at bucket size 8, %.0f at 128 (%.2f%%); grids hidden %llu vs %llu times\n", a, b,
+              100 * (a / b - 1), (unsigned long long)small.result.stats.grid_uses,
+              (unsigned long long)large.result.stats.grid_uses);
+  EXPECT_GT(b, 10000.0);
+  EXPECT_NEAR(a / b, 1.0, 0.05);
+  EXPECT_GT(small.result.stats.grid_uses, small.result.stats.grids);  // shared by several buckets
+  EXPECT_TRUE(small.result.image.rgba == large.result.image.rgba);
+}

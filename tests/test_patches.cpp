@@ -284,7 +284,9 @@ TEST(Patches, GeometryTeapotIsNewellsTeapotStandingOnZZero) {
         zmin = std::min(zmin, double(P.z)), zmax = std::max(zmax, double(P.z));
         xmin = std::min(xmin, double(P.x)), xmax = std::max(xmax, double(P.x));
         // (Newell's quarter arcs use 0.56 for the ideal 0.552: 0.4% bulge.)
-        if (P.z < 1e-9) EXPECT_NEAR(std::hypot(P.x, P.y), 1.5, 0.01) << "patch " << k;
+        if (P.z < 1e-9) {
+          EXPECT_NEAR(std::hypot(P.x, P.y), 1.5, 0.01) << "patch " << k;
+        }
       }
   EXPECT_NEAR(zmin, 0.0, 1e-9);
   EXPECT_NEAR(zmax, 3.0, 1e-9);
