@@ -10,9 +10,10 @@
 #include "shading/registry.h"
 #include "spangle_version.h"
 
+#include "plugins/oiio/loader.h"
+
 #include <CLI/CLI.hpp>
-#include <OpenImageIO/imagebuf.h>
-#include <OpenImageIO/imagebufalgo.h>
+#include <OpenEXR/ImfRgbaFile.h>
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
@@ -84,25 +85,20 @@ struct Metrics {
 
 Metrics compare(const std::string& img, const std::string& ref) {
   Metrics m;
-  OIIO::ImageBuf a(img), b(ref);
-  if (!a.read(0, 0, true, OIIO::TypeDesc::FLOAT) || !b.read(0, 0, true, OIIO::TypeDesc::FLOAT)) return m;
-  if (a.spec().width != b.spec().width || a.spec().height != b.spec().height) return m;
-  // CompareResults::error only says that some pixel exceeded failthresh.
-  auto r = OIIO::ImageBufAlgo::compare(a, b, 0.01f, 0.01f);
-  if (a.has_error() || b.has_error()) return m;
-  m.ok = true;
-  m.rmse = r.rms_error;
-  m.maxerr = r.maxerror;
-  m.psnr = r.PSNR;
-  m.over = double(r.nfail) / double(a.spec().image_pixels());
+  const SpOiio* oiio = oiioModule();
+  if (!oiio) return m;
+  char err[512];
+  m.ok = oiio->compare(img.c_str(), ref.c_str(), 0.01f, &m.rmse, &m.maxerr, &m.psnr, &m.over, err, int(sizeof err)) == 0;
   return m;
 }
 
-
 void writeExr(const std::string& path, const FrameBuffer& fb) {
-  OIIO::ImageBuf b(OIIO::ImageSpec(fb.width, fb.height, 4, OIIO::TypeDesc::FLOAT));
-  b.set_pixels(OIIO::ROI(0, fb.width, 0, fb.height, 0, 1, 0, 4), OIIO::TypeDesc::FLOAT, fb.rgba.data());
-  b.write(path);
+  std::vector<Imf::Rgba> px(size_t(fb.width) * size_t(fb.height));
+  for (size_t i = 0; i < px.size(); ++i)
+    px[i] = Imf::Rgba(fb.rgba[i * 4], fb.rgba[i * 4 + 1], fb.rgba[i * 4 + 2], fb.rgba[i * 4 + 3]);
+  Imf::RgbaOutputFile out(path.c_str(), fb.width, fb.height, Imf::WRITE_RGBA);
+  out.setFrameBuffer(px.data(), 1, size_t(fb.width));
+  out.writePixels(fb.height);
 }
 
 /// A large scene: many small spheres over a plane (generated, fixed seed).

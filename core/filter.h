@@ -32,6 +32,16 @@ class FilterTable {
   }
   int halfX() const { return hx_; }
   int halfY() const { return hy_; }
+  /// Separable filters: weight(dx, dy) = wx(dx) * wy(dy).
+  bool separable() const { return separable_; }
+  float wx(int dx) const {
+    dx = dx < 0 ? -dx : dx;
+    return dx > hx_ ? 0.f : x_[size_t(dx)];
+  }
+  float wy(int dy) const {
+    dy = dy < 0 ? -dy : dy;
+    return dy > hy_ ? 0.f : y_[size_t(dy)];
+  }
 
  private:
   bool separable_;

@@ -10,7 +10,10 @@
 
 namespace spangle {
 
+/// Pixels [x0, x0 + width) x [y0, y0 + height) of an image: the whole frame,
+/// or one bucket's (a tile) when the frame streams out.
 struct FrameBuffer {
+  int x0 = 0, y0 = 0;
   int width = 0, height = 0;
   std::vector<float> rgba;  ///< premultiplied, scene-linear
   std::vector<float> z;     ///< nearest opaque camera depth, +inf where empty

@@ -53,4 +53,37 @@ struct Grid {
   size_t bytes() const { return size_t(verts()) * (6 * sizeof(V3f) + 4 * sizeof(float) + 4 * sizeof(C3f)); }
 };
 
+/// What the hider needs of a shaded grid, and all a grid keeps while it
+/// waits for the other buckets it touches: positions, colour, opacity and
+/// the output variables a display asked for.
+struct ShadedGrid {
+  int nu = 0, nv = 0;
+  std::vector<V3f> P;
+  std::vector<C3f> Ci, Oi;  ///< Oi is empty when every vertex is opaque (1, 1, 1)
+  std::vector<std::vector<float>> aov;
+  bool flipFacing = false, twoSided = true, matte = false;
+  bool opaque() const { return Oi.empty(); }
+  C3f oi(size_t k) const { return Oi.empty() ? C3f(1.f) : Oi[k]; }
+
+  int verts() const { return (nu + 1) * (nv + 1); }
+  int idx(int i, int j) const { return j * (nu + 1) + i; }
+  /// Takes what the hider needs from a shaded grid (g is left reusable).
+  void take(Grid& g) {
+    nu = g.nu, nv = g.nv;
+    const size_t n = size_t(verts());
+    bool allOpaque = true;
+    for (size_t k = 0; k < n && allOpaque; ++k) allOpaque = g.Oi[k] == C3f(1.f);
+    P.swap(g.P), Ci.swap(g.Ci), aov.swap(g.aov);
+    if (allOpaque) Oi.clear();
+    else Oi.swap(g.Oi);
+    flipFacing = g.flipFacing, twoSided = g.twoSided, matte = g.matte;
+    g.P.resize(n), g.Ci.resize(n), g.Oi.resize(n);  // the grid keeps working arrays
+  }
+  size_t bytes() const {
+    size_t b = P.capacity() * sizeof(V3f) + (Ci.capacity() + Oi.capacity()) * sizeof(C3f);
+    for (auto& a : aov) b += a.capacity() * sizeof(float);
+    return b;
+  }
+};
+
 }  // namespace spangle

@@ -152,7 +152,14 @@ bool BucketHider::allBackFacing(const Grid& g) const {
   return true;
 }
 
-void BucketHider::hide(const Grid& g, bool smooth, Stats& st) {
+void BucketHider::hide(const Grid& grid, bool smooth, Stats& st) {
+  ShadedGrid g;
+  Grid copy = grid;
+  g.take(copy);
+  hide(g, smooth, st);
+}
+
+void BucketHider::hide(const ShadedGrid& g, bool smooth, Stats& st) {
   smooth_ = smooth;
   const size_t n = size_t(g.verts());
   fx_.resize(n);
@@ -190,14 +197,14 @@ void BucketHider::hide(const Grid& g, bool smooth, Stats& st) {
       C3f fc, fo;
       if (!smooth) {
         fc = (g.Ci[size_t(a)] + g.Ci[size_t(b)] + g.Ci[size_t(c)] + g.Ci[size_t(d)]) * 0.25f;
-        fo = (g.Oi[size_t(a)] + g.Oi[size_t(b)] + g.Oi[size_t(c)] + g.Oi[size_t(d)]) * 0.25f;
+        fo = g.opaque() ? C3f(1.f) : (g.Oi[size_t(a)] + g.Oi[size_t(b)] + g.Oi[size_t(c)] + g.Oi[size_t(d)]) * 0.25f;
       }
       triangle(g, a, b, c, smooth ? nullptr : &fc, smooth ? nullptr : &fo, st);
       triangle(g, a, c, d, smooth ? nullptr : &fc, smooth ? nullptr : &fo, st);
     }
 }
 
-void BucketHider::triangle(const Grid& g, int ia, int ib, int ic, const C3f* flatC, const C3f* flatO,
+void BucketHider::triangle(const ShadedGrid& g, int ia, int ib, int ic, const C3f* flatC, const C3f* flatO,
                            Stats& st) {
   const int64_t* A = fx_[size_t(ia)].p;
   const int64_t* B = fx_[size_t(ib)].p;
@@ -286,7 +293,7 @@ void BucketHider::triangle(const Grid& g, int ia, int ib, int ic, const C3f* fla
   st.samples_hit += hit;
 }
 
-void BucketHider::shadeSample(const Grid& g, int s, int ia, int ib, int ic, float l0, float l1, const C3f* flatC,
+void BucketHider::shadeSample(const ShadedGrid& g, int s, int ia, int ib, int ic, float l0, float l1, const C3f* flatC,
                               const C3f* flatO, uint64_t& hit, Stats& st) {
   const float l2 = 1.f - l0 - l1;
   const float zi = rz_[size_t(ia)] * l0 + rz_[size_t(ib)] * l1 + rz_[size_t(ic)] * l2;  // 1/z or z: linear in screen space
@@ -298,7 +305,7 @@ void BucketHider::shadeSample(const Grid& g, int s, int ia, int ib, int ic, floa
     won = store(s, z, *flatC, *flatO, g.matte, st);
   } else {
     C3f c = g.Ci[size_t(ia)] * l0 + g.Ci[size_t(ib)] * l1 + g.Ci[size_t(ic)] * l2;
-    C3f o = g.Oi[size_t(ia)] * l0 + g.Oi[size_t(ib)] * l1 + g.Oi[size_t(ic)] * l2;
+    C3f o = g.opaque() ? C3f(1.f) : g.Oi[size_t(ia)] * l0 + g.Oi[size_t(ib)] * l1 + g.Oi[size_t(ic)] * l2;
     won = store(s, z, c, o, g.matte, st);
   }
   if (won && aovComps_ && g.aov.size() == opts_.aovs.size()) {
@@ -313,7 +320,7 @@ void BucketHider::shadeSample(const Grid& g, int s, int ia, int ib, int ic, floa
   }
 }
 
-void BucketHider::triangleWide(const Grid& g, int ia, int ib, int ic, const int64_t* A, const int64_t* B,
+void BucketHider::triangleWide(const ShadedGrid& g, int ia, int ib, int ic, const int64_t* A, const int64_t* B,
                                const int64_t* C, int64_t area, const C3f* flatC, const C3f* flatO, Stats& st) {
   const int64_t minY = std::min({A[1], B[1], C[1]}), maxY = std::max({A[1], B[1], C[1]});
   const int64_t rX0 = int64_t(rx0_) * kSub, rX1 = int64_t(rx0_ + rw_) * kSub;
@@ -437,6 +444,7 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
   const size_t n = z_.size();
   resolved_.resize(n);
   resolvedA_.resize(n);
+  for (auto& r : res_) r.resize(n);
   const float thr = opts_.limits.opacityThreshold;
   for (size_t s = 0; s < n; ++s) {
     // Front to back: colour and alpha through the transmittance T; a matte
@@ -458,6 +466,49 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
     }
     resolved_[s] = c;
     resolvedA_[s] = (a.x + a.y + a.z) * (1.f / 3.f);
+    res_[0][s] = c.x, res_[1][s] = c.y, res_[2][s] = c.z, res_[3][s] = resolvedA_[s];
+  }
+  if (filter_.separable() && aovComps_ == 0) {
+    // Separable: each sample's weights towards the pixels d = -m..m away,
+    // once; then each pixel sums its neighbours' samples, contiguous.
+    const int nxw = 2 * margin_x_ + 1, nyw = 2 * margin_y_ + 1;
+    wxs_.resize(size_t(nxw) * n);
+    wys_.resize(size_t(nyw) * n);
+    for (size_t s = 0; s < n; ++s) {
+      const int ox = int(offx_[s]) - kSub / 2, oy = int(offy_[s]) - kSub / 2;  // from its own pixel's centre
+      for (int d = -margin_x_; d <= margin_x_; ++d) wxs_[size_t(d + margin_x_) * n + s] = filter_.wx(ox - d * kSub);
+      for (int d = -margin_y_; d <= margin_y_; ++d) wys_[size_t(d + margin_y_) * n + s] = filter_.wy(oy - d * kSub);
+    }
+    const int ns = ns_;
+    for (int py = by0_; py < by1_; ++py)
+      for (int px = bx0_; px < bx1_; ++px) {
+        float acc[4] = {0, 0, 0, 0}, wsum = 0;
+        for (int qy = py - margin_y_; qy <= py + margin_y_; ++qy)
+          for (int qx = px - margin_x_; qx <= px + margin_x_; ++qx) {
+            const size_t base = size_t((((qy - ry0_) * rw_) + (qx - rx0_)) * ns);
+            // Sample in pixel q, target pixel p: p = q + d.
+            const float* __restrict wx = &wxs_[size_t(px - qx + margin_x_) * n + base];
+            const float* __restrict wy = &wys_[size_t(py - qy + margin_y_) * n + base];
+            const float *__restrict r = &res_[0][base], *__restrict gg = &res_[1][base], *__restrict bb = &res_[2][base],
+                        *__restrict aa = &res_[3][base];
+            float s0 = 0, s1 = 0, s2 = 0, s3 = 0, sw = 0;
+            for (int k = 0; k < ns; ++k) {
+              const float w = wx[k] * wy[k];
+              s0 += w * r[k], s1 += w * gg[k], s2 += w * bb[k], s3 += w * aa[k], sw += w;
+            }
+            acc[0] += s0, acc[1] += s1, acc[2] += s2, acc[3] += s3, wsum += sw;
+          }
+        float zmin = kInf;
+        const size_t own = size_t((((py - ry0_) * rw_) + (px - rx0_)) * ns);
+        for (int k = 0; k < ns; ++k) zmin = std::min(zmin, z_[own + size_t(k)]);
+        const size_t pix = size_t(py - fb.y0) * size_t(fb.width) + size_t(px - fb.x0);
+        float* out = &fb.rgba[pix * 4];
+        const float k = wsum != 0 ? 1.f / wsum : 0.f;
+        for (int c = 0; c < 4; ++c) out[c] = acc[c] * k;
+        fb.z[pix] = zmin;
+      }
+    ++st.buckets;
+    return;
   }
   // Pixel filter over the samples around each pixel centre.
   for (int py = by0_; py < by1_; ++py)
@@ -483,11 +534,11 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
             wsum += w;
           }
         }
-      float* out = &fb.rgba[(size_t(py) * size_t(fb.width) + size_t(px)) * 4];
+      const size_t pix = size_t(py - fb.y0) * size_t(fb.width) + size_t(px - fb.x0);
+      float* out = &fb.rgba[pix * 4];
       double k = wsum != 0 ? 1.0 / wsum : 0.0;
       for (int ch = 0; ch < 4; ++ch) out[ch] = float(acc[ch] * k);
-      fb.z[size_t(py) * size_t(fb.width) + size_t(px)] = zmin;
-      const size_t pix = size_t(py) * size_t(fb.width) + size_t(px);
+      fb.z[pix] = zmin;
       for (size_t a = 0, off = 0; a < opts_.aovs.size() && a < fb.aov.size(); ++a) {
         const int c = opts_.aovs[a].comps;
         for (int q = 0; q < c && int(off) + q < na; ++q)

@@ -61,6 +61,8 @@ class BucketHider {
   /// from the camera: with Sides 1 the grid need not be shaded at all.
   bool allBackFacing(const Grid& g) const;
   /// Rasterizes every micropolygon of a shaded grid.
+  void hide(const ShadedGrid& g, bool smooth, Stats& st);
+  /// The same from a whole grid (tests, benchmarks): copies what it needs.
   void hide(const Grid& g, bool smooth, Stats& st);
   /// Resolves samples and filters them into fb's pixels of this bucket.
   void resolve(FrameBuffer& fb, Stats& st);
@@ -90,12 +92,12 @@ class BucketHider {
   struct FxVert {
     int64_t p[2];  // fixed-point raster x, y
   };
-  void triangle(const Grid& g, int a, int b, int c, const C3f* flatC, const C3f* flatO, Stats& st);
+  void triangle(const ShadedGrid& g, int a, int b, int c, const C3f* flatC, const C3f* flatO, Stats& st);
   /// The exact integer path for triangles too large for the float one.
-  void triangleWide(const Grid& g, int a, int b, int c, const int64_t* A, const int64_t* B, const int64_t* C,
+  void triangleWide(const ShadedGrid& g, int a, int b, int c, const int64_t* A, const int64_t* B, const int64_t* C,
                     int64_t area, const C3f* flatC, const C3f* flatO, Stats& st);
   /// One covered sample: depth test, colour, store, output variables.
-  void shadeSample(const Grid& g, int s, int ia, int ib, int ic, float l0, float l1, const C3f* flatC,
+  void shadeSample(const ShadedGrid& g, int s, int ia, int ib, int ic, float l0, float l1, const C3f* flatC,
                    const C3f* flatO, uint64_t& hit, Stats& st);
   /// Returns true when the sample's opaque depth was replaced.
   bool store(int s, float z, const C3f& c, const C3f& o, bool matte, Stats& st);
@@ -130,6 +132,8 @@ class BucketHider {
   std::vector<char> bad_;  // vertex cannot be projected
   std::vector<float> rz_;
   std::vector<C3f> resolved_;
+  std::vector<float> res_[4];   // composited samples, structure of arrays (r, g, b, a)
+  std::vector<float> wxs_, wys_;  // separable filter weights: [d][sample] for each pixel offset d
   int aovComps_ = 0;               // floats per sample for output variables
   std::vector<float> aovSamples_;  // nearest opaque surface's values
   std::vector<float> resolvedA_;

@@ -100,25 +100,6 @@ Box3f grow(Box3f b, float d) {
 }  // namespace
 
 /// What is known of one edge of a piece.
-struct Dicer::Edge {
-  bool known = false;
-  bool uniform = false;
-  EdgeRun run;            // uniform edges
-  bool eye = false;       // some point is nearer than zEye (or not finite)
-  bool crossing = false;  // the endpoints lie on either side of zCut
-  float zA = 0, zB = 0;   // depths of the endpoints, canonical order
-  double length = 0;      // camera-space length of the polyline
-  bool degenerate = false;  // uniform, and shorter than 1e-4 pixel: a pole or collapsed side
-  /// May be cut: at its middle vertex, or anywhere if it is degenerate.
-  bool cuttable() const { return !uniform || run.rate() >= 2 || degenerate; }
-};
-
-struct Dicer::Piece {
-  ParamPoint c[4];  // 00 10 01 11
-  Edge e[4];        // 0: c0-c1, 1: c1-c3, 2: c2-c3, 3: c0-c2
-  int depth = 0, eyeDepth = 0;
-};
-
 namespace {
 constexpr int kEnds[4][2] = {{0, 1}, {1, 3}, {2, 3}, {0, 2}};
 }
@@ -299,8 +280,37 @@ void Dicer::prepare(const Surface& s, std::vector<GridDesc>& grids, Stats& st, D
   root.c[1].u = 1, root.c[1].v = 0;
   root.c[2].u = 0, root.c[2].v = 1;
   root.c[3].u = 1, root.c[3].v = 1;
+  split(s, stack, nullptr, grids, nullptr, st, diag);
+}
+
+void Dicer::prepare(const Surface& s, const Deferred* from, const Box2f& keep, std::vector<GridDesc>& grids,
+                    std::vector<Deferred>& deferred, Stats& st, Diagnostics* diag) const {
+  if (!from) {
+    ++st.primitives;
+    std::vector<Piece> stack(1);
+    Piece& root = stack[0];
+    root.c[0].u = 0, root.c[0].v = 0;
+    root.c[1].u = 1, root.c[1].v = 0;
+    root.c[2].u = 0, root.c[2].v = 1;
+    root.c[3].u = 1, root.c[3].v = 1;
+    split(s, stack, &keep, grids, &deferred, st, diag);
+    return;
+  }
+  std::vector<Piece> stack(1, from->piece);
+  // The piece itself is split now (a bucket it touches needs it).
+  split(s, stack, nullptr, grids, &deferred, st, diag, &keep);
+}
+
+void Dicer::split(const Surface& s, std::vector<Piece>& stack, const Box2f* keep, std::vector<GridDesc>& grids,
+                  std::vector<Deferred>* deferred, Stats& st, Diagnostics* diag, const Box2f* keepAfterFirst) const {
+  const float db = s.attributes().displacementBound;
+  const Limits& lim = opts_.limits;
+  const float side = std::sqrt(std::max(s.attributes().shadingRate, 1e-4f));
   size_t made = 1;  // pieces of this surface so far (bounded: Limits::maxPieces)
+  bool first = true;
   while (!stack.empty()) {
+    if (!first && keepAfterFirst) keep = keepAfterFirst;
+    first = false;
     Piece p = stack.back();
     stack.pop_back();
     double u0 = std::min({p.c[0].u, p.c[1].u, p.c[2].u, p.c[3].u});
@@ -378,6 +388,14 @@ void Dicer::prepare(const Surface& s, std::vector<GridDesc>& grids, Stats& st, D
       ++st.pieces;
       grids.push_back(g);
       continue;
+    }
+    if (keep && deferred) {
+      // Left for later if it cannot touch what the caller needs now.
+      const Box2f rb = rasterOf(b);
+      if (rb.max.x < keep->min.x || rb.min.x > keep->max.x || rb.max.y < keep->min.y || rb.min.y > keep->max.y) {
+        deferred->push_back(Deferred{p, rb, b.min.z});
+        continue;
+      }
     }
     const int ea = dir == 0 ? 0 : 3, eb = dir == 0 ? 2 : 1;  // the two edges cut (ea: 0 or 3, eb: 2 or 1)
     const bool eyeCut = p.e[ea].eye || p.e[eb].eye || (straddles && !cu && !cv && midU <= maxRate_ && midV <= maxRate_);

@@ -70,6 +70,13 @@ struct GridDesc {
 
 class Dicer {
  public:
+  struct Edge;
+  struct Piece;
+  /// A piece whose splitting was left for later: out of the region a
+  /// caller asked for now (see prepare). Splitting it later gives the
+  /// grids splitting it now would have.
+  struct Deferred;
+
   /// `region` is the raster rectangle whose samples matter (the crop window
   /// grown by the filter radius).
   Dicer(const Camera& cam, const Options& opts, const Box2f& region);
@@ -78,6 +85,12 @@ class Dicer {
   /// seen. Counts splits and culls in `st`; warns through `diag` when a
   /// limit bites.
   void prepare(const Surface& s, std::vector<GridDesc>& grids, Stats& st, Diagnostics* diag = nullptr) const;
+  /// The same, from a deferred piece of `s` (or, with `from` null, the whole
+  /// surface), keeping only what may touch `keep` (raster): pieces that still
+  /// need splitting and cannot touch it are deferred, for when a bucket they
+  /// touch needs them. Grids are made whatever they touch.
+  void prepare(const Surface& s, const Deferred* from, const Box2f& keep, std::vector<GridDesc>& grids,
+               std::vector<Deferred>& deferred, Stats& st, Diagnostics* diag = nullptr) const;
   /// The raster rectangle and nearest depth of the whole surface (its cheap
   /// bound if it has one, with the displacement bound), for sorting
   /// surfaces into buckets before any is split. False if it is out of view
@@ -90,8 +103,8 @@ class Dicer {
   int maxRate() const { return maxRate_; }
 
  private:
-  struct Edge;
-  struct Piece;
+  void split(const Surface& s, std::vector<Piece>& stack, const Box2f* keep, std::vector<GridDesc>& grids,
+             std::vector<Deferred>* deferred, Stats& st, Diagnostics* diag, const Box2f* keepAfterFirst = nullptr) const;
   Edge measure(const Surface& s, const ParamPoint& a, const ParamPoint& b, float side) const;
   ParamPoint cutPoint(const Surface& s, const Edge& e, const ParamPoint& a, const ParamPoint& b) const;
   /// The raster rectangle of a camera-space box (the guard band's if it
@@ -105,6 +118,31 @@ class Dicer {
   float zCut_;    ///< where edges crossing the eye plane are cut (3/4 of the near plane)
   float guard_;   ///< raster distance beyond the region that pieces may reach
   int maxRate_;
+};
+
+struct Dicer::Edge {
+  bool known = false;
+  bool uniform = false;
+  EdgeRun run;            // uniform edges
+  bool eye = false;       // some point is nearer than zEye (or not finite)
+  bool crossing = false;  // the endpoints lie on either side of zCut
+  float zA = 0, zB = 0;   // depths of the endpoints, canonical order
+  double length = 0;      // camera-space length of the polyline
+  bool degenerate = false;  // uniform, and shorter than 1e-4 pixel: a pole or collapsed side
+  /// May be cut: at its middle vertex, or anywhere if it is degenerate.
+  bool cuttable() const { return !uniform || run.rate() >= 2 || degenerate; }
+};
+
+struct Dicer::Piece {
+  ParamPoint c[4];  // 00 10 01 11
+  Edge e[4];        // 0: c0-c1, 1: c1-c3, 2: c2-c3, 3: c0-c2
+  int depth = 0, eyeDepth = 0;
+};
+
+struct Dicer::Deferred {
+  Piece piece;
+  Box2f raster;  ///< its raster bound
+  float zmin = 0;
 };
 
 }  // namespace spangle

@@ -33,6 +33,16 @@ void BilinearPatch::eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const
   dPdv = toF((c - a) * (1 - u) + (d - b) * u);
 }
 
+Box3f BilinearPatch::bound(double u0, double u1, double v0, double v1) const {
+  const double u[4] = {u0, u1, u0, u1}, v[4] = {v0, v0, v1, v1};
+  Box3f b;
+  for (int k = 0; k < 4; ++k) b.extendBy(toF(bilerp(c_[0].P, c_[1].P, c_[2].P, c_[3].P, u[k], v[k])));
+  const float pad = 1e-6f * std::max({std::abs(b.min.x), std::abs(b.max.x), std::abs(b.min.y), std::abs(b.max.y),
+                                      std::abs(b.min.z), std::abs(b.max.z)});
+  b.min -= V3f(pad), b.max += V3f(pad);
+  return b;
+}
+
 V3f BilinearPatch::sidePoint(int s, double t) const {
   const V3d& a = c_[kSideEnds[s][reversed_[s] ? 1 : 0]].P;
   const V3d& b = c_[kSideEnds[s][reversed_[s] ? 0 : 1]].P;

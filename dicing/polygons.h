@@ -35,6 +35,9 @@ class BilinearPatch final : public Surface {
                 bool flipNormals);
   const char* typeName() const override { return "polygon"; }
   void eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const override;
+  /// The box of the sub-rectangle's four corners (a bilinear patch over a
+  /// parameter rectangle is bilinear again, in the hull of its corners).
+  Box3f bound(double u0, double u1, double v0, double v1) const override;
   void fillVariables(Grid& g) const override;
   bool planar() const override { return true; }
   bool sideReversed(int s) const override { return reversed_[s]; }

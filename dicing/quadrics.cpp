@@ -113,6 +113,100 @@ void Quadric::evalObject(double u, double v, V3d& P, V3d& du, V3d& dv) const {
   }
 }
 
+namespace {
+
+/// Extremes of cos and sin over the angle interval [a, b].
+void arcRange(double a, double b, double& cmin, double& cmax, double& smin, double& smax) {
+  if (a > b) std::swap(a, b);
+  cmin = std::min(std::cos(a), std::cos(b)), cmax = std::max(std::cos(a), std::cos(b));
+  smin = std::min(std::sin(a), std::sin(b)), smax = std::max(std::sin(a), std::sin(b));
+  if (b - a >= 2 * kPi) {
+    cmin = smin = -1, cmax = smax = 1;
+    return;
+  }
+  // Quarter turns k pi / 2 inside the interval.
+  for (double k = std::ceil(a / (kPi / 2)); k * (kPi / 2) <= b; k += 1) {
+    const int q = ((int(k) % 4) + 4) % 4;
+    if (q == 0) cmax = 1;
+    if (q == 1) smax = 1;
+    if (q == 2) cmin = -1;
+    if (q == 3) smin = -1;
+  }
+}
+
+
+}  // namespace
+
+Box3f Quadric::bound(double u0, double u1, double v0, double v1) const {
+  if (q_.kind == QuadricKind::Hyperboloid) return Surface::bound(u0, u1, v0, v1);
+  const double* a = q_.a;
+  const double th0 = std::min(u0, u1) * thetamax_, th1 = std::max(u0, u1) * thetamax_;
+  const double ta = std::min(th0, th1), tb = std::max(th0, th1);
+  // A camera coordinate is w = A x + B y + C z + D of the object-space
+  // point (rho cos theta, rho sin theta, z), that is rho R cos(theta - alpha)
+  // + C z + D. For each end of the range of cos(theta - alpha) over the
+  // angles, the extremes over the profile are at its ends or where it turns.
+  auto extremes = [&](double A, double B, double C, double D, double& lo, double& hi) {
+    const double R = std::hypot(A, B), al = std::atan2(B, A);
+    double cmin, cmax, smin, smax;
+    arcRange(ta - al, tb - al, cmin, cmax, smin, smax);
+    lo = 1e300, hi = -1e300;
+    auto take = [&](double w) { lo = std::min(lo, w), hi = std::max(hi, w); };
+    for (double cc : {cmin, cmax}) {
+      const double k = R * cc;  // w = rho k + C z + D
+      switch (q_.kind) {
+        case QuadricKind::Sphere:
+        case QuadricKind::Torus: {
+          const bool sphere = q_.kind == QuadricKind::Sphere;
+          const double R0 = sphere ? 0 : a[0], r = sphere ? std::abs(a[0]) : a[1];
+          const double p0 = p0_ + v0 * (p1_ - p0_), p1 = p0_ + v1 * (p1_ - p0_);
+          const double plo = std::min(p0, p1), phi = std::max(p0, p1);
+          // rho = R0 + r cos(phi), z = r sin(phi): w = R0 k + r (k cos + C sin) + D.
+          auto at = [&](double f) { take(R0 * k + r * (k * std::cos(f) + C * std::sin(f)) + D); };
+          at(plo), at(phi);
+          const double beta = std::atan2(C, k);
+          for (double f = beta + kPi * std::ceil((plo - beta) / kPi); f <= phi; f += kPi) at(f);
+          break;
+        }
+        case QuadricKind::Cylinder:
+          for (double v : {v0, v1}) take(a[0] * k + C * (a[1] + v * (a[2] - a[1])) + D);
+          break;
+        case QuadricKind::Cone:
+          for (double v : {v0, v1}) take(a[1] * (1 - v) * k + C * v * a[0] + D);
+          break;
+        case QuadricKind::Disk:
+          for (double v : {v0, v1}) take(a[1] * (1 - v) * k + C * a[0] + D);
+          break;
+        case QuadricKind::Paraboloid: {
+          // rho = m sqrt(z), z linear in v: w = m k sqrt(z) + C z + D.
+          const double zmax = a[2], m = zmax != 0 ? a[0] / std::sqrt(std::abs(zmax)) : 0;
+          auto at = [&](double z) { take(m * k * std::sqrt(std::max(z / (zmax < 0 ? -1 : 1), 0.0)) + C * z + D); };
+          const double z0 = a[1] + v0 * (a[2] - a[1]), z1 = a[1] + v1 * (a[2] - a[1]);
+          at(z0), at(z1);
+          if (C != 0 && zmax > 0) {
+            const double sq = -m * k / (2 * C);
+            if (sq > 0 && sq * sq >= std::min(z0, z1) && sq * sq <= std::max(z0, z1)) at(sq * sq);
+          }
+          break;
+        }
+        case QuadricKind::Hyperboloid: break;
+      }
+    }
+  };
+  // Row-vector convention: camera = object * M.
+  const M44d& M = toCamera_;
+  double lo[3], hi[3];
+  for (int c = 0; c < 3; ++c) extremes(M[0][c], M[1][c], M[2][c], M[3][c], lo[c], hi[c]);
+  Box3f b;
+  b.min = V3f(float(lo[0]), float(lo[1]), float(lo[2]));
+  b.max = V3f(float(hi[0]), float(hi[1]), float(hi[2]));
+  // Float rounding of the points diced later.
+  const float pad = 1e-6f * std::max({std::abs(b.min.x), std::abs(b.max.x), std::abs(b.min.y), std::abs(b.max.y),
+                                      std::abs(b.min.z), std::abs(b.max.z)}) + 1e-7f;
+  b.min -= V3f(pad), b.max += V3f(pad);
+  return b;
+}
+
 void Quadric::eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const {
   V3d p, du, dv, q;
   evalObject(u, v, p, du, dv);

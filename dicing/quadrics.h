@@ -25,6 +25,10 @@ class Quadric final : public Surface {
           bool flipNormals);
   const char* typeName() const override;
   void eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const override;
+  /// Exact extremes of the surface of revolution over the parameter
+  /// rectangle, in object space, then its box in camera space (the
+  /// hyperboloid is sampled).
+  Box3f bound(double u0, double u1, double v0, double v1) const override;
   /// Object-space evaluation (double).
   void evalObject(double u, double v, V3d& P, V3d& dPdu, V3d& dPdv) const;
   const QuadricParams& params() const { return q_; }

@@ -36,27 +36,13 @@ std::string frameFileName(const std::string& pattern, int frame, int frameCount)
 
 namespace {
 
-/// Channels of the frame's data window [x0,x1) x [y0,y1) for a display mode.
-void gather(const FrameBuffer& fb, Channels ch, int x0, int y0, int x1, int y1, std::vector<float>& px,
-            std::vector<const char*>& names) {
-  const bool color = ch != Channels::Z;
-  const bool alpha = ch == Channels::RGBA || ch == Channels::RGBAZ;
-  const bool z = ch == Channels::RGBAZ || ch == Channels::RGBZ || ch == Channels::Z;
-  names.clear();
-  if (color) names = {"R", "G", "B"};
-  if (alpha) names.push_back("A");
-  if (z) names.push_back("Z");
-  const size_t nch = names.size();
-  px.resize(size_t(x1 - x0) * size_t(y1 - y0) * nch);
-  float* o = px.data();
-  for (int y = y0; y < y1; ++y)
-    for (int x = x0; x < x1; ++x) {
-      const size_t i = size_t(y) * size_t(fb.width) + size_t(x);
-      if (color)
-        for (int c = 0; c < 3; ++c) *o++ = fb.rgba[i * 4 + size_t(c)];
-      if (alpha) *o++ = fb.rgba[i * 4 + 3];
-      if (z) *o++ = fb.z[i];
-    }
+/// The channels of a display mode, by name.
+std::vector<std::string> channelNames(Channels ch) {
+  std::vector<std::string> names;
+  if (ch != Channels::Z) names = {"R", "G", "B"};
+  if (ch == Channels::RGBA || ch == Channels::RGBAZ) names.push_back("A");
+  if (ch == Channels::RGBAZ || ch == Channels::RGBZ || ch == Channels::Z) names.push_back("Z");
+  return names;
 }
 
 std::string driverFor(const std::string& type) {
@@ -68,10 +54,20 @@ std::string driverFor(const std::string& type) {
 
 }  // namespace
 
-std::vector<std::string> writeFrameImages(const Scene& scene, const FrameResult& r, const OutputSettings& s,
-                                          const PluginRegistry& drivers, const ShadingHost& host,
-                                          Diagnostics& diag) {
-  const Options& o = scene.options;
+/// One display being written: its driver, its channels and its file.
+struct FrameWriter::Out {
+  std::string name, tmp;
+  const PluginDesc* drv = nullptr;
+  void* handle = nullptr;
+  Channels channels = Channels::RGBA;
+  int aov = -1;  // an output variable's index, or -1 for colour/alpha/depth
+  int nch = 0;
+};
+
+FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const PluginRegistry& drivers,
+                         const ShadingHost& host, Diagnostics& diag)
+    : opts_(scene.options), cam_(scene.options) {
+  const Options& o = opts_;
   std::vector<Display> displays = o.displays;
   if (displays.empty()) {
     Display d;
@@ -101,8 +97,7 @@ std::vector<std::string> writeFrameImages(const Scene& scene, const FrameResult&
     displays.push_back(d);
   }
   // Metadata every driver receives.
-  const Camera cam(o);
-  M44d w2s = o.worldToCamera * cam.cameraToScreen();
+  M44d w2s = o.worldToCamera * cam_.cameraToScreen();
   float chroma[8];
   std::string how;
   const bool hasChroma = host.color().chromaticities(chroma, &how);
@@ -116,114 +111,186 @@ std::vector<std::string> writeFrameImages(const Scene& scene, const FrameResult&
     w2s16[i] = float(w2s[i / 4][i % 4]);
   }
   const std::string software = std::string("spangle ") + kVersion;
-  const std::string seconds = std::to_string(r.seconds_total), frame = std::to_string(o.frame);
-  const char* attrNames[] = {"Software", "spangle:version", "spangle:renderTime", "spangle:frame", "spangle:scene",
-                             "spangle:colorSpace"};
-  const char* attrValues[] = {software.c_str(), kVersion, seconds.c_str(), frame.c_str(), s.sceneFile.c_str(),
+  const std::string frame = std::to_string(o.frame);
+  const char* attrNames[] = {"Software", "spangle:version", "spangle:frame", "spangle:scene", "spangle:colorSpace"};
+  const char* attrValues[] = {software.c_str(), kVersion, frame.c_str(), s.sceneFile.c_str(),
                               host.color().workingSpace().c_str()};
 
-  std::vector<std::string> written;
-  std::vector<float> px;
-  std::vector<const char*> names;
-  for (const Display& d : displays) {
-    if (d.type == "framebuffer") {
-      // A window on the screen: a batch renderer has none (use --preview).
-      diag.warn("framebuffer display", d.loc, "display \"" + d.name + "\" is a framebuffer (a window): not written");
-      continue;
-    }
-    std::string name = frameFileName(d.name, o.frame, s.frameCount);
-    std::string driverName = driverFor(d.type);
-    const PluginDesc* drv = drivers.find(driverName, PluginKind::Display, d.loc);
-    if (!drv) {
-      diag.warn("display type " + d.type, d.loc,
-                "display driver \"" + d.type + "\" not found (searched: " + drivers.searched(driverName) +
-                    "); writing OpenEXR");
-      driverName = "openexr";
-      drv = drivers.find(driverName, PluginKind::Display);
-    }
-    if (driverName == "openexr" && fs::path(name).extension() != ".exr") {
-      std::string fixed = (fs::path(name).parent_path() / (fs::path(name).stem().string() + ".exr")).string();
-      diag.warn("display name not exr", d.loc, "display \"" + name + "\" is written as OpenEXR to \"" + fixed + "\"");
-      name = fixed;
-    }
-    std::vector<std::string> aovNames;
-    if (d.aov >= 0 && size_t(d.aov) < r.image.aov.size() && driverName != "png") {
-      // An output variable: its own channels (name, or name.R/G/B, name.x/y/z).
-      const AovSpec& spec = o.aovs[size_t(d.aov)];
-      const std::vector<float>& src = r.image.aov[size_t(d.aov)];
-      const size_t c = size_t(spec.comps);
-      px.clear();
-      for (int y = cam.cropY0; y < cam.cropY1; ++y)
-        for (int x = cam.cropX0; x < cam.cropX1; ++x) {
-          const size_t i = (size_t(y) * size_t(r.image.width) + size_t(x)) * c;
-          px.insert(px.end(), src.begin() + long(i), src.begin() + long(i + c));
+  try {
+    for (const Display& d : displays) {
+      if (d.type == "framebuffer") {
+        // A window on the screen: a batch renderer has none (use --preview).
+        diag.warn("framebuffer display", d.loc, "display \"" + d.name + "\" is a framebuffer (a window): not written");
+        continue;
+      }
+      auto out = std::make_unique<Out>();
+      out->name = frameFileName(d.name, o.frame, s.frameCount);
+      std::string driverName = driverFor(d.type);
+      out->drv = drivers.find(driverName, PluginKind::Display, d.loc);
+      if (!out->drv) {
+        diag.warn("display type " + d.type, d.loc,
+                  "display driver \"" + d.type + "\" not found (searched: " + drivers.searched(driverName) +
+                      "); writing OpenEXR");
+        driverName = "openexr";
+        out->drv = drivers.find(driverName, PluginKind::Display);
+      }
+      if (driverName == "openexr" && fs::path(out->name).extension() != ".exr") {
+        std::string fixed =
+            (fs::path(out->name).parent_path() / (fs::path(out->name).stem().string() + ".exr")).string();
+        diag.warn("display name not exr", d.loc, "display \"" + out->name + "\" is written as OpenEXR to \"" + fixed + "\"");
+        out->name = fixed;
+      }
+      std::vector<std::string> names;
+      if (d.aov >= 0 && size_t(d.aov) < o.aovs.size() && driverName != "png") {
+        // An output variable: its own channels (name, or name.R/G/B, name.x/y/z).
+        const AovSpec& spec = o.aovs[size_t(d.aov)];
+        out->aov = d.aov;
+        if (spec.comps == 1) {
+          names = {spec.name};
+        } else {
+          const char* sfx = spec.color ? "RGB" : "xyz";
+          for (int k = 0; k < 3; ++k) names.push_back(spec.name + "." + sfx[k]);
         }
-      names.clear();
-      if (spec.comps == 1) {
-        aovNames = {spec.name};
       } else {
-        const char* sfx = spec.color ? "RGB" : "xyz";
-        for (int k = 0; k < 3; ++k) aovNames.push_back(spec.name + "." + sfx[k]);
+        out->channels = driverName == "png" ? Channels::RGBA : channelsFromMode(d.mode);
+        names = channelNames(out->channels);
       }
-      for (auto& n : aovNames) names.push_back(n.c_str());
-    } else {
-      gather(r.image, driverName == "png" ? Channels::RGBA : channelsFromMode(d.mode), cam.cropX0, cam.cropY0,
-             cam.cropX1, cam.cropY1, px, names);
-    }
-    SpImageSpec img{};
-    img.width = cam.cropX1 - cam.cropX0;
-    img.height = cam.cropY1 - cam.cropY0;
-    img.x_origin = cam.cropX0;
-    img.y_origin = cam.cropY0;
-    img.full_width = r.image.width;
-    img.full_height = r.image.height;
-    img.nchannels = int(names.size());
-    img.channel_names = names.data();
-    img.half_float = d.halfFloat ? 1 : 0;
-    img.nattribs = int(std::size(attrNames));
-    img.attrib_names = attrNames;
-    img.attrib_values = attrValues;
-    img.world_to_camera = w2c16;
-    img.world_to_screen = w2s16;
-    img.chromaticities = hasChroma ? chroma : nullptr;
-    // Driver parameters: the Display's values by name, else the defaults.
-    std::vector<SpParamValue> params(drv->params.size());
-    std::vector<std::vector<float>> nums(drv->params.size());
-    for (size_t i = 0; i < params.size(); ++i) {
-      const PluginParamDecl& pd = drv->params[i];
-      params[i].str = pd.defString.c_str();
-      nums[i] = pd.def;
-      if (const Param* p = d.params.find(pd.name)) {
-        if (pd.type == PType::String && p->strs.size() == 1) params[i].str = p->strs[0].c_str();
-        else if (pd.type != PType::String && p->nums.size() == size_t(pd.components()))
-          nums[i].assign(p->nums.begin(), p->nums.end());
-        else
-          diag.warn("display param " + pd.name, p->loc, "display parameter \"" + pd.name + "\" has the wrong type; default used");
+      out->nch = int(names.size());
+      std::vector<const char*> cnames;
+      for (auto& n : names) cnames.push_back(n.c_str());
+      SpImageSpec img{};
+      img.width = cam_.cropX1 - cam_.cropX0;
+      img.height = cam_.cropY1 - cam_.cropY0;
+      img.x_origin = cam_.cropX0;
+      img.y_origin = cam_.cropY0;
+      img.full_width = o.xres;
+      img.full_height = o.yres;
+      img.nchannels = out->nch;
+      img.channel_names = cnames.data();
+      img.half_float = d.halfFloat ? 1 : 0;
+      img.nattribs = int(std::size(attrNames));
+      img.attrib_names = attrNames;
+      img.attrib_values = attrValues;
+      img.world_to_camera = w2c16;
+      img.world_to_screen = w2s16;
+      img.chromaticities = hasChroma ? chroma : nullptr;
+      // Driver parameters: the Display's values by name, else the defaults.
+      const PluginDesc* drv = out->drv;
+      std::vector<SpParamValue> params(drv->params.size());
+      std::vector<std::vector<float>> nums(drv->params.size());
+      for (size_t i = 0; i < params.size(); ++i) {
+        const PluginParamDecl& pd = drv->params[i];
+        params[i].str = pd.defString.c_str();
+        nums[i] = pd.def;
+        if (const Param* p = d.params.find(pd.name)) {
+          if (pd.type == PType::String && p->strs.size() == 1) params[i].str = p->strs[0].c_str();
+          else if (pd.type != PType::String && p->nums.size() == size_t(pd.components()))
+            nums[i].assign(p->nums.begin(), p->nums.end());
+          else
+            diag.warn("display param " + pd.name, p->loc, "display parameter \"" + pd.name + "\" has the wrong type; default used");
+        }
+        params[i].data = nums[i].empty() ? nullptr : nums[i].data();
       }
-      params[i].data = nums[i].empty() ? nullptr : nums[i].data();
-    }
-    for (const Param& p : d.params.items())
-      if (drv->findParam(p.name) < 0 && p.name != "type")
-        diag.warn("display param unknown " + p.name, p.loc,
-                  "display driver \"" + drv->name + "\" has no parameter \"" + p.name + "\"; ignored");
-    writeAtomically(name, [&](const std::string& tmp) {
-      const SpDisplayFns& fn = *drv->abi->display;
+      for (const Param& p : d.params.items())
+        if (drv->findParam(p.name) < 0 && p.name != "type")
+          diag.warn("display param unknown " + p.name, p.loc,
+                    "display driver \"" + drv->name + "\" has no parameter \"" + p.name + "\"; ignored");
+      // A temporary beside the file, renamed onto it when the image is whole.
+      out->tmp = temporaryBeside(out->name);
       char err[1024] = {0};
-      auto failed = [&](const char* what) {
-        throw RenderError("cannot write " + name + " (display driver \"" + drv->name + "\", " + what + "): " + err);
-      };
-      void* handle = nullptr;
-      if (fn.open(host.abi(), &img, tmp.c_str(), params.data(), &handle, err, int(sizeof err)) != 0) failed("open");
-      if (fn.write(handle, 0, 0, img.width, img.height, px.data(), err, int(sizeof err)) != 0) {
-        char ignored[16];
-        fn.close(handle, 1, ignored, int(sizeof ignored));
-        failed("write");
+      if (drv->abi->display->open(host.abi(), &img, out->tmp.c_str(), params.data(), &out->handle, err,
+                                  int(sizeof err)) != 0) {
+        std::error_code ec;
+        fs::remove(out->tmp, ec);
+        throw RenderError("cannot write " + out->name + " (display driver \"" + drv->name + "\", open): " + err);
       }
-      if (fn.close(handle, 0, err, int(sizeof err)) != 0) failed("close");
-    });
-    written.push_back(name);
+      outs_.push_back(std::move(out));
+    }
+  } catch (...) {
+    abandon();
+    throw;
   }
+}
+
+FrameWriter::~FrameWriter() { abandon(); }
+
+void FrameWriter::abandon() {
+  for (auto& o : outs_) {
+    if (o->handle) {
+      char ignored[16];
+      o->drv->abi->display->close(o->handle, 1, ignored, int(sizeof ignored));
+      o->handle = nullptr;
+    }
+    std::error_code ec;
+    fs::remove(o->tmp, ec);
+  }
+  outs_.clear();
+}
+
+void FrameWriter::write(const FrameBuffer& fb) {
+  std::lock_guard<std::mutex> lock(mu_);
+  // The tile's part of the data window (the crop).
+  const int x0 = std::max(fb.x0, cam_.cropX0), x1 = std::min(fb.x0 + fb.width, cam_.cropX1);
+  const int y0 = std::max(fb.y0, cam_.cropY0), y1 = std::min(fb.y0 + fb.height, cam_.cropY1);
+  if (x0 >= x1 || y0 >= y1) return;
+  for (auto& out : outs_) {
+    px_.clear();
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x) {
+        const size_t i = size_t(y - fb.y0) * size_t(fb.width) + size_t(x - fb.x0);
+        if (out->aov >= 0) {
+          const size_t c = size_t(opts_.aovs[size_t(out->aov)].comps);
+          const std::vector<float>& src = fb.aov[size_t(out->aov)];
+          px_.insert(px_.end(), src.begin() + long(i * c), src.begin() + long((i + 1) * c));
+          continue;
+        }
+        const Channels ch = out->channels;
+        if (ch != Channels::Z)
+          for (int c = 0; c < 3; ++c) px_.push_back(fb.rgba[i * 4 + size_t(c)]);
+        if (ch == Channels::RGBA || ch == Channels::RGBAZ) px_.push_back(fb.rgba[i * 4 + 3]);
+        if (ch == Channels::RGBAZ || ch == Channels::RGBZ || ch == Channels::Z) px_.push_back(fb.z[i]);
+      }
+    char err[1024] = {0};
+    if (out->drv->abi->display->write(out->handle, x0 - cam_.cropX0, y0 - cam_.cropY0, x1 - cam_.cropX0,
+                                      y1 - cam_.cropY0, px_.data(), err, int(sizeof err)) != 0) {
+      const std::string msg = "cannot write " + out->name + " (display driver \"" + out->drv->name + "\", write): " + err;
+      abandon();
+      throw RenderError(msg);
+    }
+  }
+}
+
+std::vector<std::string> FrameWriter::finish() {
+  std::lock_guard<std::mutex> lock(mu_);
+  std::vector<std::string> written;
+  for (auto& out : outs_) {
+    char err[1024] = {0};
+    void* h = out->handle;
+    out->handle = nullptr;
+    if (out->drv->abi->display->close(h, 0, err, int(sizeof err)) != 0) {
+      const std::string msg = "cannot write " + out->name + " (display driver \"" + out->drv->name + "\", close): " + err;
+      abandon();
+      throw RenderError(msg);
+    }
+    std::error_code ec;
+    fs::rename(out->tmp, out->name, ec);
+    if (ec) {
+      const std::string msg = "cannot rename " + out->tmp + " to " + out->name + ": " + ec.message();
+      abandon();
+      throw RenderError(msg);
+    }
+    written.push_back(out->name);
+  }
+  outs_.clear();
   return written;
+}
+
+std::vector<std::string> writeFrameImages(const Scene& scene, const FrameResult& r, const OutputSettings& s,
+                                          const PluginRegistry& drivers, const ShadingHost& host,
+                                          Diagnostics& diag) {
+  FrameWriter w(scene, s, drivers, host, diag);
+  w.write(r.image);
+  return w.finish();
 }
 
 nlohmann::json frameStatsJson(const Scene& scene, const FrameResult& r) {

@@ -9,6 +9,8 @@
 
 #include <nlohmann/json_fwd.hpp>
 
+#include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -29,7 +31,33 @@ struct OutputSettings {
 /// extension.
 std::string frameFileName(const std::string& pattern, int frame, int frameCount);
 
-/// Writes the frame's images; returns the paths written. Throws RenderError.
+/// A frame's images, written as its buckets finish: every display is opened
+/// (to a temporary beside its file) at construction, receives each tile as
+/// it comes (thread-safe), and is renamed onto its file at finish(). If it
+/// is destroyed unfinished (an error), the temporaries go and no file is
+/// touched. Throws RenderError.
+class FrameWriter {
+ public:
+  FrameWriter(const Scene& scene, const OutputSettings& s, const PluginRegistry& drivers, const ShadingHost& host,
+              Diagnostics& diag);
+  ~FrameWriter();
+  FrameWriter(const FrameWriter&) = delete;
+  /// Pixels of the frame (any rectangle of it, each pixel once).
+  void write(const FrameBuffer& tile);
+  /// Closes and renames; returns the paths written.
+  std::vector<std::string> finish();
+
+ private:
+  struct Out;
+  void abandon();
+  const Options& opts_;
+  Camera cam_;
+  std::vector<std::unique_ptr<Out>> outs_;
+  std::vector<float> px_;
+  std::mutex mu_;
+};
+
+/// Writes a whole rendered frame's images; returns the paths written.
 std::vector<std::string> writeFrameImages(const Scene& scene, const FrameResult& r, const OutputSettings& s,
                                           const PluginRegistry& drivers, const ShadingHost& host,
                                           Diagnostics& diag);

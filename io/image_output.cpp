@@ -19,13 +19,17 @@ Channels channelsFromMode(const std::string& mode) {
   return Channels::RGBA;
 }
 
-void writeAtomically(const std::string& path, const std::function<void(const std::string&)>& write) {
+std::string temporaryBeside(const std::string& path) {
   static std::atomic<int> counter{0};
   fs::path target(path);
-  fs::path dir = target.parent_path();
   std::string tmpName = "." + target.stem().string() + ".tmp" + std::to_string(getpid()) + "_" +
                         std::to_string(counter++) + target.extension().string();
-  fs::path tmp = dir / tmpName;
+  return (target.parent_path() / tmpName).string();
+}
+
+void writeAtomically(const std::string& path, const std::function<void(const std::string&)>& write) {
+  fs::path target(path);
+  fs::path tmp = temporaryBeside(path);
   try {
     write(tmp.string());
     std::error_code ec;

@@ -13,6 +13,10 @@ enum class Channels { RGB, RGBA, RGBAZ, RGBZ, Z };
 /// "rgb", "rgba", "rgbaz", "rgbz", "z" (unknown: rgba).
 Channels channelsFromMode(const std::string& mode);
 
+/// A fresh temporary name in the directory of `path` (hidden, unique to the
+/// process and call).
+std::string temporaryBeside(const std::string& path);
+
 /// Writes through `write(tmpPath)` then renames onto `path`. Removes the
 /// temporary on failure. Throws what `write` throws, or RenderError.
 void writeAtomically(const std::string& path, const std::function<void(const std::string&)>& write);

@@ -11,6 +11,19 @@ file(STRINGS include/spangle/plugin.h _abi REGEX "^#define SPANGLE_ABI_VERSION")
 string(REGEX MATCH "[0-9]+" _abi_num "${_abi}")
 set(SPANGLE_ABI "${_abi_num}" PARENT_SCOPE)
 
+# OpenImageIO's services in a module loaded on first use (oiio/spangle_oiio.h),
+# and the loader that finds it.
+add_library(spangle_oiio MODULE oiio/module.cpp)
+target_link_libraries(spangle_oiio PRIVATE OpenImageIO::OpenImageIO)
+set_target_properties(spangle_oiio PROPERTIES PREFIX "" CXX_VISIBILITY_PRESET hidden
+                                              LIBRARY_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")
+install(TARGETS spangle_oiio LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}/spangle)
+add_library(spangle_oiio_loader STATIC oiio/loader.cpp)
+target_link_libraries(spangle_oiio_loader PUBLIC spangle_options PRIVATE ${CMAKE_DL_LIBS})
+target_compile_definitions(spangle_oiio_loader PRIVATE
+  SPANGLE_OIIO_BUILD_PATH="$<TARGET_FILE:spangle_oiio>"
+  SPANGLE_OIIO_INSTALL_PATH="${CMAKE_INSTALL_FULL_LIBDIR}/spangle/spangle_oiio.so")
+
 add_library(spangle_stdlib STATIC
   stdlib/surfaces.cpp stdlib/lights.cpp stdlib/displacement.cpp stdlib/displays.cpp stdlib/stdlib.cpp)
-target_link_libraries(spangle_stdlib PUBLIC spangle_sdk PRIVATE spangle_options OpenImageIO::OpenImageIO)
+target_link_libraries(spangle_stdlib PUBLIC spangle_sdk PRIVATE spangle_options spangle_oiio_loader OpenEXR::OpenEXR)

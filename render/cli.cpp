@@ -134,8 +134,12 @@ int doRender(const RenderArgs& a) {
     applyOverrides(a, scene.options);
     progress.frame = scene.options.frame;
     progress.start = std::chrono::steady_clock::now();
-    FrameResult r = renderFrame(scene, rs, diag);
-    auto files = writeFrameImages(scene, r, os, registry, host, diag);
+    // The image streams to its files as buckets finish.
+    FrameWriter writer(scene, os, registry, host, diag);
+    RenderSettings frs = rs;
+    frs.onBucket = [&](const FrameBuffer& tile) { writer.write(tile); };
+    FrameResult r = renderFrame(scene, frs, diag);
+    auto files = writer.finish();
     if (!a.quiet)
       for (auto& f : files) std::fprintf(stderr, "wrote %s (%.2fs)\n", f.c_str(), r.seconds_total);
     if (r.stats.nan_replaced)

@@ -47,44 +47,50 @@ struct BucketRect {
   int index(int bx, int by) const { return (by - by0) * (bx1 - bx0 + 1) + (bx - bx0); }
 };
 
-/// A grid: made when its surface is split, diced and shaded the first time
-/// a bucket needs it, hidden into every bucket it touches, freed when the
-/// last of them is done with it.
+/// A grid: made when its piece of a surface is split, diced and shaded the
+/// first time a bucket needs it, hidden into every bucket it touches, freed
+/// when the last of them is done with it.
 struct GridEntry {
   GridDesc desc;
-  uint32_t seq = 0;  ///< its place among its surface's grids (for a deterministic order)
+  uint32_t seq = 0;  ///< its place among its node's grids
   BucketRect rect;
   std::once_flag shaded;
-  std::unique_ptr<Grid> grid;  ///< shaded; null if culled whole (back-facing) or freed
-  std::atomic<int> refs{0};    ///< buckets that have yet to be done with it
+  std::unique_ptr<ShadedGrid> grid;  ///< shaded; null if culled whole (back-facing) or freed
+  std::atomic<int> refs{0};          ///< buckets that have yet to be done with it
 };
 
-/// A surface of the scene: sorted into buckets by its bound, split the
-/// first time a bucket cannot cull it, its grids released as buckets finish.
-struct Prim {
+/// A surface of the scene, or a piece of one whose splitting was deferred:
+/// sorted into the buckets its bound reaches, split the first time a bucket
+/// cannot cull it (into grids and further deferred pieces, for buckets
+/// further on), released as buckets finish with it.
+struct Node {
+  uint32_t prim = 0;  ///< the surface
+  std::unique_ptr<Dicer::Deferred> piece;  ///< null: the whole surface
+  double key[4] = {-1, -1, -1, -1};        ///< its parameter corners: an order that does not depend on timing
   Box2f raster;
   float zmin = 0;
   BucketRect rect;
   std::once_flag once;
-  std::vector<std::unique_ptr<GridEntry>> grids;
-  std::mutex mu;                // guards done and split
-  std::vector<uint8_t> done;    // per bucket of rect: finished with this surface
+  std::mutex mu;              // guards done, split and the children
+  std::vector<uint8_t> done;  // per bucket of rect: finished with this node
   bool split = false;
-  std::atomic<int> refs{0};     // buckets of rect not yet finished with it
+  std::vector<std::unique_ptr<GridEntry>> grids;
+  std::vector<std::unique_ptr<Node>> nodes;
+  std::atomic<int> refs{0};  // buckets of rect not yet finished with it
 };
 
 /// Shaded grids are recycled: their arrays keep their capacity.
 class GridPool {
  public:
-  std::unique_ptr<Grid> get() {
-    std::unique_ptr<Grid> g;
-    if (!free_.try_pop(g)) g = std::make_unique<Grid>();
+  std::unique_ptr<ShadedGrid> get() {
+    std::unique_ptr<ShadedGrid> g;
+    if (!free_.try_pop(g)) g = std::make_unique<ShadedGrid>();
     return g;
   }
-  void put(std::unique_ptr<Grid> g) { free_.push(std::move(g)); }
+  void put(std::unique_ptr<ShadedGrid> g) { free_.push(std::move(g)); }
 
  private:
-  tbb::concurrent_queue<std::unique_ptr<Grid>> free_;
+  tbb::concurrent_queue<std::unique_ptr<ShadedGrid>> free_;
 };
 
 struct Worker {
@@ -92,20 +98,36 @@ struct Worker {
   BucketHider hider;
   ShadingSystem::Scratch scratch;
   Stats stats;
+  Grid grid;         // the grid being diced and shaded
+  FrameBuffer tile;  // the bucket's pixels, when the frame streams
 };
 
-/// What a bucket works through, nearest first: surfaces to split (or cull)
-/// and the grids they gave.
+/// What a bucket works through, nearest first: nodes to split (or cull)
+/// and the grids they gave. Ties are broken by the surface and the
+/// parameter corners, so the order does not depend on which bucket split
+/// what.
 struct Item {
   float zmin;
   uint32_t prim;
-  int32_t seq;  // -1: the surface itself; else its grid
+  int kind;  // 0: a node, 1: a grid
+  double key[4];
+  Node* node;        // the node, or the grid's node
+  GridEntry* grid;   // the grid (kind 1)
   bool operator>(const Item& o) const {
     if (zmin != o.zmin) return zmin > o.zmin;
     if (prim != o.prim) return prim > o.prim;
-    return seq > o.seq;
+    if (kind != o.kind) return kind > o.kind;
+    for (int k = 0; k < 4; ++k)
+      if (key[k] != o.key[k]) return key[k] > o.key[k];
+    return false;
   }
 };
+
+Item itemOf(Node& n) { return Item{n.zmin, n.prim, 0, {n.key[0], n.key[1], n.key[2], n.key[3]}, &n, nullptr}; }
+Item itemOf(Node& owner, GridEntry& g) {
+  const GridDesc& d = g.desc;
+  return Item{d.zmin, owner.prim, 1, {d.c[0].u, d.c[0].v, d.c[3].u, d.c[3].v}, &owner, &g};
+}
 
 }  // namespace
 
@@ -114,14 +136,8 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   const Options& opts = scene.options;
   const Camera cam(opts);
   FrameResult res;
-  FrameBuffer& fb = res.image;
-  fb.width = opts.xres;
-  fb.height = opts.yres;
-  fb.rgba.assign(size_t(fb.width) * size_t(fb.height) * 4, 0.f);
-  fb.z.assign(size_t(fb.width) * size_t(fb.height), std::numeric_limits<float>::infinity());
-  fb.aov.resize(opts.aovs.size());
-  for (size_t a = 0; a < opts.aovs.size(); ++a)
-    fb.aov[a].assign(size_t(fb.width) * size_t(fb.height) * size_t(opts.aovs[a].comps), 0.f);
+  const bool streaming = bool(settings.onBucket);
+  if (!streaming) allocate(res.image, 0, 0, opts.xres, opts.yres, opts.aovs);
 
   const int mx = filterMargin(opts.filter.xwidth), my = filterMargin(opts.filter.ywidth);
   const Box2f region(V2f(float(cam.cropX0 - mx), float(cam.cropY0 - my)),
@@ -160,13 +176,14 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   // 1. Every surface's bound (in parallel), and which buckets it reaches.
   //    Nothing is split yet.
   const size_t nsurf = scene.surfaces.size();
-  std::vector<Prim> prims(nsurf);
+  std::vector<Node> prims(nsurf);
   tbb::enumerable_thread_specific<Stats> boundStats;
   arena.execute([&] {
     tbb::parallel_for(tbb::blocked_range<size_t>(0, nsurf, 64), [&](const tbb::blocked_range<size_t>& r) {
       Stats& st = boundStats.local();
       for (size_t i = r.begin(); i != r.end(); ++i) {
-        Prim& p = prims[i];
+        Node& p = prims[i];
+        p.prim = uint32_t(i);
         if (!dicer.surfaceBound(*scene.surfaces[i], p.raster, p.zmin, st)) continue;
         p.rect = rectOf(p.raster);
         p.done.assign(size_t(p.rect.count()), 0);
@@ -195,54 +212,101 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   tbb::enumerable_thread_specific<std::unique_ptr<Worker>> workers;
   std::atomic<int> next{0}, done{0};
   std::atomic<int64_t> liveBytes{0}, peakBytes{0};
-  std::mutex progressMu;
+  std::mutex progressMu, outputMu;
+  std::string outputError;  // the first failure of the output, which stops the frame
   GridPool pool;
 
-  auto releaseGrid = [&](GridEntry& g) {
-    if (--g.refs == 0 && g.grid) {
+  // A bucket is done with grid g of node p: the last one frees it (its
+  // shaded grid back to the pool, its entry too, under p's lock: other
+  // buckets may be looking through p's grids).
+  auto releaseGrid = [&](Node& p, GridEntry& g) {
+    if (--g.refs != 0) return;
+    if (g.grid) {
       liveBytes -= int64_t(g.grid->bytes());
       pool.put(std::move(g.grid));
     }
+    std::lock_guard<std::mutex> lock(p.mu);
+    p.grids[g.seq].reset();
   };
-  // Bucket (bx, by) is done with surface p. If it culled p whole, it never
-  // looks at p's grids: release them here (or, before p is split, leave the
-  // bucket out of their counts).
-  auto releasePrim = [&](Prim& p, int bx, int by, bool culledWhole) {
+  // Bucket (bx, by) is done with node p. If it culled p whole, it never
+  // looks at p's children: release them here (or, before p is split, leave
+  // the bucket out of their counts).
+  std::function<void(Node&, int, int, bool)> releaseNode = [&](Node& p, int bx, int by, bool culledWhole) {
+    std::vector<GridEntry*> grids;
+    std::vector<Node*> nodes;
     {
       std::lock_guard<std::mutex> lock(p.mu);
       p.done[size_t(p.rect.index(bx, by))] = 1;
-      if (culledWhole && p.split)
+      if (culledWhole && p.split) {
         for (auto& g : p.grids)
-          if (g->rect.contains(bx, by)) releaseGrid(*g);
+          if (g && g->rect.contains(bx, by)) grids.push_back(g.get());
+        for (auto& n : p.nodes)
+          if (n && n->rect.contains(bx, by)) nodes.push_back(n.get());
+      }
     }
-    if (--p.refs == 0) std::vector<std::unique_ptr<GridEntry>>().swap(p.grids);
+    for (GridEntry* g : grids) releaseGrid(p, *g);
+    for (Node* n : nodes) releaseNode(*n, bx, by, true);
+    if (--p.refs == 0) {
+      std::lock_guard<std::mutex> lock(p.mu);
+      std::vector<std::unique_ptr<GridEntry>>().swap(p.grids);
+      std::vector<std::unique_ptr<Node>>().swap(p.nodes);
+      p.piece.reset();
+    }
   };
-  auto split = [&](Prim& p, size_t index, Stats& st) {
+  // Splits node p, once: its grids, and its deferred pieces as nodes. What
+  // cannot touch the bucket that asks (its sample region `keep`) is left for
+  // the buckets it does touch.
+  auto split = [&](Node& p, const Box2f& keep, Stats& st) {
     std::call_once(p.once, [&] {
       const double c0 = threadCpu();
       std::vector<GridDesc> descs;
-      dicer.prepare(*scene.surfaces[index], descs, st, &diag);
-      std::vector<std::unique_ptr<GridEntry>> made;
-      made.reserve(descs.size());
+      std::vector<Dicer::Deferred> deferred;
+      dicer.prepare(*scene.surfaces[p.prim], p.piece.get(), keep, descs, deferred, st, &diag);
+      auto within = [&](BucketRect r) {
+        // Within the node's own buckets (its bound is conservative).
+        r.bx0 = std::max(r.bx0, p.rect.bx0), r.by0 = std::max(r.by0, p.rect.by0);
+        r.bx1 = std::min(r.bx1, p.rect.bx1), r.by1 = std::min(r.by1, p.rect.by1);
+        return r;
+      };
+      std::vector<std::unique_ptr<GridEntry>> grids;
+      grids.reserve(descs.size());
       for (size_t k = 0; k < descs.size(); ++k) {
         auto g = std::make_unique<GridEntry>();
         g->desc = descs[k];
         g->seq = uint32_t(k);
-        BucketRect r = rectOf(descs[k].raster);
-        // Within the surface's own buckets (its bound is conservative).
-        r.bx0 = std::max(r.bx0, p.rect.bx0), r.by0 = std::max(r.by0, p.rect.by0);
-        r.bx1 = std::min(r.bx1, p.rect.bx1), r.by1 = std::min(r.by1, p.rect.by1);
-        g->rect = r;
-        made.push_back(std::move(g));
+        g->rect = within(rectOf(descs[k].raster));
+        grids.push_back(std::move(g));
+      }
+      std::vector<std::unique_ptr<Node>> nodes;
+      for (Dicer::Deferred& d : deferred) {
+        auto n = std::make_unique<Node>();
+        n->prim = p.prim;
+        const ParamPoint* c = d.piece.c;
+        n->key[0] = c[0].u, n->key[1] = c[0].v, n->key[2] = c[3].u, n->key[3] = c[3].v;
+        n->raster = d.raster;
+        n->zmin = d.zmin;
+        n->rect = within(rectOf(d.raster));
+        n->done.assign(size_t(n->rect.count()), 0);
+        n->piece = std::make_unique<Dicer::Deferred>(std::move(d));
+        nodes.push_back(std::move(n));
       }
       std::lock_guard<std::mutex> lock(p.mu);
-      for (auto& g : made) {
+      auto pending = [&](const BucketRect& r) {
         int refs = 0;
-        for (int by = g->rect.by0; by <= g->rect.by1; ++by)
-          for (int bx = g->rect.bx0; bx <= g->rect.bx1; ++bx) refs += !p.done[size_t(p.rect.index(bx, by))];
-        g->refs = refs;
+        for (int by = r.by0; by <= r.by1; ++by)
+          for (int bx = r.bx0; bx <= r.bx1; ++bx) refs += !p.done[size_t(p.rect.index(bx, by))];
+        return refs;
+      };
+      for (auto& g : grids) g->refs = pending(g->rect);
+      for (auto& n : nodes) {
+        // Buckets already done with p are done with this piece too.
+        for (int by = n->rect.by0; by <= n->rect.by1; ++by)
+          for (int bx = n->rect.bx0; bx <= n->rect.bx1; ++bx)
+            n->done[size_t(n->rect.index(bx, by))] = p.done[size_t(p.rect.index(bx, by))];
+        n->refs = pending(n->rect);
       }
-      p.grids = std::move(made);
+      p.grids = std::move(grids);
+      p.nodes = std::move(nodes);
       p.split = true;
       st.t_dice += threadCpu() - c0;
     });
@@ -251,25 +315,27 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
     std::call_once(g.shaded, [&] {
       Stats& st = w.stats;
       const double c0 = threadCpu();
-      std::unique_ptr<Grid> grid = pool.get();
-      dicer.dice(g.desc, *grid);
-      grid->orthographic = !cam.perspective();
+      Grid& grid = w.grid;
+      dicer.dice(g.desc, grid);
+      grid.orthographic = !cam.perspective();
       ++st.grids;
       st.micropolygons += uint64_t(g.desc.nu) * uint64_t(g.desc.nv);
       const double c1 = threadCpu();
       st.t_dice += c1 - c0;
       const Attributes& a = g.desc.surf->attributes();
-      if (a.sides == 1 && !a.displacement && w.hider.allBackFacing(*grid)) {
+      if (a.sides == 1 && !a.displacement && w.hider.allBackFacing(grid)) {
         ++st.culled_backface_grids;
-        pool.put(std::move(grid));
         return;
       }
-      ShadingSystem::shade(*grid, a, scene.defaultSurface.get(), abiHost, w.scratch, st, &opts.aovs, &cam);
+      ShadingSystem::shade(grid, a, scene.defaultSurface.get(), abiHost, w.scratch, st, &opts.aovs, &cam);
       st.t_shade += threadCpu() - c1;
-      const int64_t live = (liveBytes += int64_t(grid->bytes()));
+      // Only what the hider needs waits for the other buckets.
+      std::unique_ptr<ShadedGrid> shaded = pool.get();
+      shaded->take(grid);
+      const int64_t live = (liveBytes += int64_t(shaded->bytes()));
       for (int64_t peak = peakBytes.load(); live > peak && !peakBytes.compare_exchange_weak(peak, live);) {
       }
-      g.grid = std::move(grid);
+      g.grid = std::move(shaded);
     });
   };
 
@@ -279,44 +345,55 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
       if (!wp) wp = std::make_unique<Worker>(opts, cam);
       Worker& w = *wp;
       std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
-      std::vector<uint32_t> expanded;
+      std::vector<Node*> expanded;
       for (int b = next++; b < nbuckets; b = next++) {
         if (host->failed()) return;  // a fatal shading problem: stop early
+        {
+          std::lock_guard<std::mutex> lock(outputMu);
+          if (!outputError.empty()) return;
+        }
         Stats& st = w.stats;
         const int bx = b % nbx, by = b / nbx;
         const int x0 = cam.cropX0 + bx * bs, y0 = cam.cropY0 + by * bs;
         const int x1 = std::min(x0 + bs, cam.cropX1), y1 = std::min(y0 + bs, cam.cropY1);
         w.hider.begin(x0, y0, x1, y1);
         const Box2f sr = w.hider.sampleRegion();
-        for (uint32_t i : lists[size_t(b)]) queue.push(Item{prims[i].zmin, i, -1});
+        for (uint32_t i : lists[size_t(b)]) queue.push(itemOf(prims[i]));
         std::vector<uint32_t>().swap(lists[size_t(b)]);
         while (!queue.empty()) {
           const Item it = queue.top();
           queue.pop();
-          Prim& p = prims[it.prim];
-          if (it.seq < 0) {
-            // A surface: cull it whole, or split it and queue its grids.
+          if (it.kind == 0) {
+            // A surface or piece: cull it whole, or split it and queue what
+            // it gave that touches this bucket.
+            Node& p = *it.node;
             if (w.hider.occluded(p.raster, p.zmin)) {
               ++st.culled_occlusion_surfaces;
-              releasePrim(p, bx, by, true);
+              releaseNode(p, bx, by, true);
               continue;
             }
-            split(p, it.prim, st);
-            for (auto& g : p.grids)
-              if (g->rect.contains(bx, by)) queue.push(Item{g->desc.zmin, it.prim, int32_t(g->seq)});
-            expanded.push_back(it.prim);  // released when its grids are done here
+            split(p, sr, st);
+            {
+              std::lock_guard<std::mutex> lock(p.mu);
+              for (auto& g : p.grids)
+                if (g && g->rect.contains(bx, by)) queue.push(itemOf(p, *g));
+              for (auto& n : p.nodes)
+                if (n && n->rect.contains(bx, by)) queue.push(itemOf(*n));
+            }
+            expanded.push_back(&p);  // released when its children are done here
             continue;
           }
-          GridEntry& g = *p.grids[size_t(it.seq)];
+          GridEntry& g = *it.grid;
+          Node& p = *it.node;
           const GridDesc& t = g.desc;
           if (t.raster.max.x < sr.min.x || t.raster.min.x > sr.max.x || t.raster.max.y < sr.min.y ||
               t.raster.min.y > sr.max.y) {
-            releaseGrid(g);
+            releaseGrid(p, g);
             continue;
           }
           if (w.hider.occluded(t.raster, t.zmin)) {
             ++st.culled_occlusion;
-            releaseGrid(g);
+            releaseGrid(p, g);
             continue;
           }
           shade(g, w);
@@ -326,13 +403,29 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
             w.hider.hide(*g.grid, t.surf->attributes().smoothShading, st);
             st.t_hide += threadCpu() - c2;
           }
-          releaseGrid(g);
+          releaseGrid(p, g);
         }
-        for (uint32_t i : expanded) releasePrim(prims[i], bx, by, false);
+        // Deepest first: a piece's node before the node that holds it.
+        for (auto e = expanded.rbegin(); e != expanded.rend(); ++e) releaseNode(**e, bx, by, false);
         expanded.clear();
         const double c4 = threadCpu();
-        w.hider.resolve(fb, st);
+        if (streaming) {
+          allocate(w.tile, x0, y0, x1, y1, opts.aovs);
+          w.hider.resolve(w.tile, st);
+        } else {
+          w.hider.resolve(res.image, st);
+        }
         st.t_filter += threadCpu() - c4;
+        if (streaming) {
+          std::lock_guard<std::mutex> lock(outputMu);
+          if (!outputError.empty()) return;
+          try {
+            settings.onBucket(w.tile);
+          } catch (const std::exception& e) {
+            outputError = e.what();
+            return;
+          }
+        }
         st.peak_bucket_bytes = std::max<uint64_t>(st.peak_bucket_bytes, w.hider.bytes());
         int d = ++done;
         if (settings.progress) {
@@ -343,6 +436,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
     });
   });
   if (host->failed()) throw RenderError(host->error());
+  if (!outputError.empty()) throw RenderError(outputError);
   for (auto& w : workers)
     if (w) res.stats.merge(w->stats);
   res.stats.peak_grid_bytes = uint64_t(peakBytes.load());
@@ -362,6 +456,16 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   res.seconds_buckets = since(t1);
   res.seconds_total = since(t0);
   return res;
+}
+
+void allocate(FrameBuffer& fb, int x0, int y0, int x1, int y1, const std::vector<AovSpec>& aovs) {
+  fb.x0 = x0, fb.y0 = y0;
+  fb.width = x1 - x0, fb.height = y1 - y0;
+  const size_t n = size_t(fb.width) * size_t(fb.height);
+  fb.rgba.assign(n * 4, 0.f);
+  fb.z.assign(n, std::numeric_limits<float>::infinity());
+  fb.aov.resize(aovs.size());
+  for (size_t a = 0; a < aovs.size(); ++a) fb.aov[a].assign(n * size_t(aovs[a].comps), 0.f);
 }
 
 }  // namespace spangle

@@ -26,8 +26,15 @@ struct RenderSettings {
   ShadingHost* host = nullptr;
   /// Called (from any thread, serialised) as buckets finish.
   std::function<void(int done, int total)> progress;
+  /// If set, each finished bucket's pixels (a tile, in the frame's
+  /// coordinates) go here, serialised, and the frame's own FrameBuffer
+  /// stays empty: the image streams out and is never held whole.
+  std::function<void(const FrameBuffer& tile)> onBucket;
 };
 
 FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diagnostics& diag);
+
+/// A FrameBuffer for pixels [x0, x1) x [y0, y1) with `aovs` output variables.
+void allocate(FrameBuffer& fb, int x0, int y0, int x1, int y1, const std::vector<AovSpec>& aovs);
 
 }  // namespace spangle

@@ -5,9 +5,7 @@
 
 #include <spangle/plugin.h>
 
-#include <OpenImageIO/imagebuf.h>
-#include <OpenImageIO/imagebufalgo.h>
-#include <OpenImageIO/texture.h>
+#include "plugins/oiio/loader.h"
 
 #include <cstdlib>
 #include <cstring>
@@ -21,7 +19,6 @@ namespace fs = std::filesystem;
 
 namespace {
 ShadingHost& self(const SpHost* h) { return *static_cast<ShadingHost*>(h->impl); }
-OIIO::TextureSystem* tsOf(void* p) { return static_cast<OIIO::TextureSystem*>(p); }
 const float kFallback[3] = {1.f, 0.f, 1.f};  // a visible magenta
 
 void fillFallback(float* out, int n, int nch) {
@@ -39,14 +36,20 @@ ShadingHost::ShadingHost(std::shared_ptr<const ColorManager> cm, Diagnostics& di
   abi_->texture = &ShadingHost::texture;
   abi_->environment = &ShadingHost::environment;
   abi_->to_display = &ShadingHost::toDisplay;
-  OIIO::TextureSystem* ts = OIIO::TextureSystem::create(true);
-  ts->attribute("automip", 1);  // untiled, un-mipmapped images still filter
-  ts_ = ts;
 }
 
 ShadingHost::~ShadingHost() {
-  // The shared TextureSystem lives for the process; release our files.
-  tsOf(ts_)->invalidate_all(true);
+  if (ts_) oiio_->ts_release(ts_);
+}
+
+bool ShadingHost::textures(std::string* why) {
+  // OpenImageIO is loaded for the first texture, not before.
+  std::call_once(tsOnce_, [&] {
+    oiio_ = oiioModule(&tsWhy_);
+    if (oiio_) ts_ = oiio_->ts_create();
+  });
+  if (!ts_ && why) *why = tsWhy_;
+  return ts_ != nullptr;
 }
 
 void ShadingHost::addTextureDirs(const std::vector<std::string>& d) {
@@ -108,20 +111,23 @@ const ShadingHost::TexInfo& ShadingHost::info(const std::string& name) {
   TexInfo ti;
   std::string searched;
   ti.path = resolve(name, &searched);
-  if (!ti.path.empty()) {
-    OIIO::TextureSystem* ts = tsOf(ts_);
-    const OIIO::ImageSpec* spec = ts->imagespec(OIIO::ustring(ti.path));
-    if (spec) {
+  std::string noModule;
+  if (!ti.path.empty() && !textures(&noModule)) {
+    searched = ti.path + " (unreadable: " + noModule + ")";
+  } else if (!ti.path.empty()) {
+    SpOiioTexInfo spec{};
+    char err[512] = {0};
+    if (oiio_->ts_info(ts_, ti.path.c_str(), &spec, err, int(sizeof err)) == 0) {
       ti.ok = true;
       // Declared colour space, else a guess: 8- and 16-bit integer images are
       // sRGB-encoded, float and half ones scene-linear.
-      std::string cs = spec->get_string_attribute("oiio:ColorSpace");
-      bool integer = spec->format.basetype == OIIO::TypeDesc::UINT8 || spec->format.basetype == OIIO::TypeDesc::UINT16;
+      std::string cs = spec.colorspace;
+      const bool integer = spec.integer != 0;
       if (cs.empty()) cs = integer ? "srgb_texture" : cm_->workingSpace();
       else if (cs == "Linear" || cs == "linear") cs = cm_->workingSpace();
       else if (cs == "sRGB") cs = "srgb_texture";
       ti.colorSpace = cs;
-      if (cs != cm_->workingSpace() && spec->nchannels >= 3) {
+      if (cs != cm_->workingSpace() && spec.nchannels >= 3) {
         // Filter in linear light: look up a working-space copy.
         std::string why;
         std::string copy = linearCopy(ti.path, cs, &why);
@@ -134,7 +140,7 @@ const ShadingHost::TexInfo& ShadingHost::info(const std::string& name) {
         }
       }
     } else {
-      searched = ti.path + " (unreadable: " + ts->geterror() + ")";
+      searched = ti.path + " (unreadable: " + err + ")";
     }
   }
   bool inserted;
@@ -170,28 +176,19 @@ std::string ShadingHost::linearCopy(const std::string& path, const std::string& 
   std::lock_guard<std::mutex> lock(makeMu_);
   if (fs::is_regular_file(out, ec)) return out.string();
   fs::create_directories(dir, ec);
-  OIIO::ImageBuf in(src.string());
-  if (!in.read(0, 0, true, OIIO::TypeDesc::FLOAT)) return *why = in.geterror(), "";
-  OIIO::ImageBuf lin(in.spec());
-  lin.copy_pixels(in);
-  const OIIO::ImageSpec& sp = lin.spec();
-  std::vector<float> px(size_t(sp.width) * size_t(sp.height) * size_t(sp.nchannels));
-  lin.get_pixels(OIIO::ROI::All(), OIIO::TypeDesc::FLOAT, px.data());
+  char err[1024] = {0};
+  int w = 0, h = 0, nch = 0;
+  float* raw = nullptr;
+  if (oiio_->read_image(src.c_str(), &w, &h, &nch, &raw, err, int(sizeof err)) != 0) return *why = err, "";
+  std::unique_ptr<float, void (*)(float*)> px(raw, oiio_->free_pixels);
   try {
-    cm_->convertPacked(px.data(), size_t(sp.width) * size_t(sp.height), sp.nchannels, cs, cm_->workingSpace());
+    cm_->convertPacked(px.get(), size_t(w) * size_t(h), nch, cs, cm_->workingSpace());
   } catch (const std::exception& e) {
     return *why = e.what(), "";
   }
-  lin.set_pixels(OIIO::ROI::All(), OIIO::TypeDesc::FLOAT, px.data());
-  OIIO::ImageSpec config;
-  config.attribute("maketx:fileformatname", "openexr");
-  config.attribute("maketx:filtername", "box");
-  config.format = OIIO::TypeDesc::HALF;
-  config.tile_width = config.tile_height = 64;
-  config.attribute("compression", "zip");
   const fs::path tmp = dir / ("." + out.filename().string() + "." + std::to_string(getpid()) + ".tmp.exr");
-  if (!OIIO::ImageBufAlgo::make_texture(OIIO::ImageBufAlgo::MakeTxTexture, lin, tmp.string(), config))
-    return *why = OIIO::geterror(), fs::remove(tmp, ec), "";
+  if (oiio_->make_texture(px.get(), w, h, nch, tmp.c_str(), err, int(sizeof err)) != 0)
+    return *why = err, fs::remove(tmp, ec), "";
   fs::rename(tmp, out, ec);
   if (ec) return *why = "cannot write " + out.string() + ": " + ec.message(), fs::remove(tmp, ec), "";
   return out.string();
@@ -208,15 +205,7 @@ int ShadingHost::texture(const SpHost* h, const char* file, int channel, int nch
   ShadingHost& me = self(h);
   const TexInfo& ti = me.info(file ? file : "");
   if (!ti.ok) return fillFallback(out, n, nch), 0;
-  OIIO::TextureSystem* ts = tsOf(me.ts_);
-  OIIO::TextureOpt opt;
-  opt.firstchannel = channel;
-  opt.swrap = opt.twrap = OIIO::TextureOpt::WrapPeriodic;
-  OIIO::ustring u(ti.path);
-  auto* thread = ts->get_perthread_info();
-  auto* handle = ts->get_texture_handle(u, thread);
-  for (int i = 0; i < n; ++i)
-    ts->texture(handle, thread, opt, s[i], t[i], dsdx[i], dtdx[i], dsdy[i], dtdy[i], nch, out + i * nch);
+  me.oiio_->ts_texture(me.ts_, ti.path.c_str(), channel, nch, n, s, t, dsdx, dtdx, dsdy, dtdy, out);
   me.toWorking(ti, out, n, nch);
   return 1;
 }
@@ -226,18 +215,18 @@ int ShadingHost::environment(const SpHost* h, const char* file, int channel, int
   ShadingHost& me = self(h);
   const TexInfo& ti = me.info(file ? file : "");
   if (!ti.ok) return fillFallback(out, n, nch), 0;
-  OIIO::TextureSystem* ts = tsOf(me.ts_);
-  OIIO::TextureOpt opt;
-  opt.firstchannel = channel;
-  OIIO::ustring u(ti.path);
+  // Camera space to world space directions.
+  std::vector<float> w(size_t(n) * 9);
   for (int i = 0; i < n; ++i) {
-    // Camera space to world space directions.
-    V3f r = xformVector(me.cameraToWorld_, V3f(R[i].x, R[i].y, R[i].z));
-    V3f dx = xformVector(me.cameraToWorld_, V3f(dRdx[i].x, dRdx[i].y, dRdx[i].z));
-    V3f dy = xformVector(me.cameraToWorld_, V3f(dRdy[i].x, dRdy[i].y, dRdy[i].z));
-    ts->environment(u, opt, Imath::V3f(r.x, r.y, r.z), Imath::V3f(dx.x, dx.y, dx.z), Imath::V3f(dy.x, dy.y, dy.z),
-                    nch, out + i * nch);
+    const V3f r = xformVector(me.cameraToWorld_, V3f(R[i].x, R[i].y, R[i].z));
+    const V3f dx = xformVector(me.cameraToWorld_, V3f(dRdx[i].x, dRdx[i].y, dRdx[i].z));
+    const V3f dy = xformVector(me.cameraToWorld_, V3f(dRdy[i].x, dRdy[i].y, dRdy[i].z));
+    const V3f* v[3] = {&r, &dx, &dy};
+    for (int k = 0; k < 3; ++k)
+      for (int c = 0; c < 3; ++c) w[size_t(k) * size_t(n) * 3 + size_t(i) * 3 + size_t(c)] = (*v[k])[c];
   }
+  me.oiio_->ts_environment(me.ts_, ti.path.c_str(), channel, nch, n, w.data(), w.data() + size_t(n) * 3,
+                           w.data() + size_t(n) * 6, out);
   me.toWorking(ti, out, n, nch);
   return 1;
 }

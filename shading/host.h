@@ -2,7 +2,8 @@
 /// \file
 /// The services the renderer offers plugins (SpHost): textures and
 /// environment maps through one OpenImageIO TextureSystem shared by all
-/// threads; the display transform; warnings. Safe defaults: a missing
+/// threads (OIIO is loaded, from spangle_oiio.so, at the first texture a
+/// shader asks for); the display transform; warnings. Safe defaults: a missing
 /// texture is an error for the frame, or, by option, a warning and a
 /// magenta fallback.
 ///
@@ -25,6 +26,7 @@
 
 struct SpHost;
 struct SpVec3;
+struct SpOiio;
 
 namespace spangle {
 
@@ -77,7 +79,13 @@ class ShadingHost {
   Diagnostics& diag_;
   Settings settings_;
   M44d cameraToWorld_;
-  void* ts_ = nullptr;  // OIIO::TextureSystem
+  /// Loads OpenImageIO and makes the texture system, once; false (and why)
+  /// if the module cannot be loaded.
+  bool textures(std::string* why);
+  std::once_flag tsOnce_;
+  const SpOiio* oiio_ = nullptr;
+  void* ts_ = nullptr;  // the module's texture system
+  std::string tsWhy_;
   mutable std::mutex mu_;
   std::mutex makeMu_;  // one conversion at a time
   std::map<std::string, TexInfo> infos_;

@@ -189,13 +189,24 @@ TEST(Quadrics, BoundsContainDenseSamplesOfEverySubrange) {
       float u0 = U(rng), u1 = U(rng), v0 = U(rng), v1 = U(rng);
       if (u0 > u1) std::swap(u0, u1);
       if (v0 > v1) std::swap(v0, v1);
-      Box3f b = s.bound(u0, u1, v0, v1);
+      Box3f b = s.bound(u0, u1, v0, v1), dense;
       for (int j = 0; j <= 40; ++j)
         for (int i = 0; i <= 40; ++i) {
           V3f P, du, dv;
           s.eval(u0 + (u1 - u0) * i / 40.f, v0 + (v1 - v0) * j / 40.f, P, du, dv);
           EXPECT_TRUE(b.intersects(P)) << s.typeName() << " trial " << trial;
+          dense.extendBy(P);
         }
+      // And tight: the extremes themselves (in camera space), not the box
+      // of a rotated object-space box. Within 1% of the size plus what the
+      // 41 x 41 samples miss between them.
+      if (c.q.kind != QuadricKind::Hyperboloid) {
+        const float tol = 0.01f * (dense.max - dense.min).length() + 1e-5f;
+        for (int k = 0; k < 3; ++k) {
+          EXPECT_LT(dense.min[k] - b.min[k], tol) << s.typeName() << " trial " << trial << " axis " << k;
+          EXPECT_LT(b.max[k] - dense.max[k], tol) << s.typeName() << " trial " << trial << " axis " << k;
+        }
+      }
     }
   }
 }

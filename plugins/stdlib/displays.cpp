@@ -1,136 +1,256 @@
 // Standard display drivers: OpenEXR (scene-linear, half or float, with
-// chromaticities and metadata) and PNG (display-referred 8-bit through the
-// host's OCIO view). The host writes to a temporary name and renames.
+// chromaticities and metadata, through the OpenEXR library) and PNG
+// (display-referred 8-bit through the host's OCIO view, through
+// OpenImageIO, loaded when a PNG is first written). Both stream: rectangles
+// arrive as buckets finish, in any order; rows are written as soon as they
+// are complete, so a driver holds the rows in flight, not the image. The
+// host writes to a temporary name and renames.
 #include "stdlib.h"
+
+#include "plugins/oiio/loader.h"
 
 #include <spangle/sdk.hpp>
 
-#include <OpenImageIO/imageio.h>
+#include <Imath/half.h>
+#include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfFrameBuffer.h>
+#include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfMatrixAttribute.h>
+#include <OpenEXR/ImfOutputFile.h>
+#include <OpenEXR/ImfStandardAttributes.h>
+#include <OpenEXR/ImfStringAttribute.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
+#include <deque>
 #include <memory>
 #include <string>
 #include <vector>
 
 namespace {
 
-void fail(char* err, int errlen, const std::string& msg) { std::snprintf(err, size_t(errlen), "%s", msg.c_str()); }
+int fail(char* err, int errlen, const std::string& msg) {
+  std::snprintf(err, size_t(errlen), "%s", msg.c_str());
+  return 1;
+}
 
-/// What a driver keeps between open and close: the spec and the data
-/// window's pixels as they arrive.
-struct Image {
-  const SpHost* host = nullptr;
-  std::string filename, compression;
-  int width = 0, height = 0, x = 0, y = 0, fullWidth = 0, fullHeight = 0, nch = 0;
-  bool half = true;
-  std::vector<std::string> channels;
-  std::vector<std::pair<std::string, std::string>> attribs;
-  bool hasCamera = false, hasScreen = false, hasChroma = false;
-  float worldToCamera[16], worldToScreen[16], chroma[8];
-  std::vector<float> pixels;
+/// Rows of the data window from the first one not yet written: filled by
+/// rectangles in any order, handed on (and dropped) in order once complete.
+class RowBuffer {
+ public:
+  void init(int width, int height, int nch) { width_ = width, height_ = height, nch_ = nch; }
+  /// Copies a rectangle in; false if it is outside or overlaps rows already passed on.
+  bool put(int x0, int y0, int x1, int y1, const float* px) {
+    if (x0 < 0 || y0 < next_ || x1 > width_ || y1 > height_ || x0 > x1 || y0 > y1) return false;
+    while (next_ + int(rows_.size()) < y1) rows_.push_back(Row{std::vector<float>(size_t(width_) * size_t(nch_), 0.f), 0});
+    const size_t rw = size_t(x1 - x0) * size_t(nch_);
+    for (int y = y0; y < y1; ++y) {
+      Row& r = rows_[size_t(y - next_)];
+      std::copy(px + size_t(y - y0) * rw, px + size_t(y - y0 + 1) * rw, r.px.begin() + long(size_t(x0) * size_t(nch_)));
+      r.filled += x1 - x0;
+    }
+    return true;
+  }
+  /// Passes on each complete row at the front: f(y, pixels).
+  template <class F>
+  bool drain(F&& f) {
+    while (!rows_.empty() && rows_.front().filled >= width_) {
+      if (!f(next_, rows_.front().px.data())) return false;
+      rows_.pop_front();
+      ++next_;
+    }
+    return true;
+  }
+  bool complete() const { return next_ == height_; }
+  int width() const { return width_; }
+  int nch() const { return nch_; }
+
+ private:
+  struct Row {
+    std::vector<float> px;
+    int filled;
+  };
+  int width_ = 0, height_ = 0, nch_ = 0, next_ = 0;
+  std::deque<Row> rows_;
 };
 
-Image* openImage(const SpHost* host, const SpImageSpec* spec, const char* filename) {
-  auto* im = new Image;
-  im->host = host;
-  im->filename = filename;
-  im->width = spec->width, im->height = spec->height, im->x = spec->x_origin, im->y = spec->y_origin;
-  im->fullWidth = spec->full_width, im->fullHeight = spec->full_height, im->nch = spec->nchannels;
-  im->half = spec->half_float != 0;
-  for (int c = 0; c < spec->nchannels; ++c) im->channels.push_back(spec->channel_names[c]);
-  for (int a = 0; a < spec->nattribs; ++a) im->attribs.emplace_back(spec->attrib_names[a], spec->attrib_values[a]);
-  if ((im->hasCamera = spec->world_to_camera != nullptr)) std::copy(spec->world_to_camera, spec->world_to_camera + 16, im->worldToCamera);
-  if ((im->hasScreen = spec->world_to_screen != nullptr)) std::copy(spec->world_to_screen, spec->world_to_screen + 16, im->worldToScreen);
-  if ((im->hasChroma = spec->chromaticities != nullptr)) std::copy(spec->chromaticities, spec->chromaticities + 8, im->chroma);
-  im->pixels.assign(size_t(im->width) * size_t(im->height) * size_t(im->nch), 0.f);
-  return im;
+// ------------------------------------------------------------ OpenEXR
+
+Imf::Compression compressionOf(const std::string& name, bool* ok) {
+  *ok = true;
+  if (name == "none") return Imf::NO_COMPRESSION;
+  if (name == "rle") return Imf::RLE_COMPRESSION;
+  if (name == "zips") return Imf::ZIPS_COMPRESSION;
+  if (name == "zip") return Imf::ZIP_COMPRESSION;
+  if (name == "piz") return Imf::PIZ_COMPRESSION;
+  if (name == "pxr24") return Imf::PXR24_COMPRESSION;
+  if (name == "b44") return Imf::B44_COMPRESSION;
+  if (name == "b44a") return Imf::B44A_COMPRESSION;
+  if (name == "dwaa") return Imf::DWAA_COMPRESSION;
+  if (name == "dwab") return Imf::DWAB_COMPRESSION;
+  *ok = false;
+  return Imf::ZIP_COMPRESSION;
 }
 
-int writeRect(void* h, int x0, int y0, int x1, int y1, const float* px, char* err, int errlen) {
-  Image& im = *static_cast<Image*>(h);
-  if (x0 < 0 || y0 < 0 || x1 > im.width || y1 > im.height || x0 > x1 || y0 > y1)
-    return fail(err, errlen, "rectangle outside the data window"), 1;
-  const size_t n = size_t(im.nch), rw = size_t(x1 - x0);
-  for (int y = y0; y < y1; ++y)
-    std::copy(px + size_t(y - y0) * rw * n, px + size_t(y - y0 + 1) * rw * n,
-              im.pixels.begin() + long((size_t(y) * size_t(im.width) + size_t(x0)) * n));
-  return 0;
+Imath::M44f matrixOf(const float* m) {
+  return Imath::M44f(m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8], m[9], m[10], m[11], m[12], m[13], m[14],
+                     m[15]);
 }
+
+struct Exr {
+  std::unique_ptr<Imf::OutputFile> file;
+  std::vector<std::string> channels;  // in the host's order, interleaved in its rectangles
+  std::vector<bool> half;             // stored as half (OpenEXR writes slices of the file's own type)
+  std::vector<std::vector<Imath::half>> halfRow;
+  std::vector<std::vector<float>> floatRow;
+  RowBuffer rows;
+  int x = 0;  // data window origin
+};
 
 const SpParamDecl exrParams[] = {SPANGLE_STRING("compression", "zip")};
-int exrOpen(const SpHost* host, const SpImageSpec* spec, const char* filename, const SpParamValue* params,
-            void** handle, char* err, int errlen) {
-  Image* im = openImage(host, spec, filename);
-  im->compression = params[0].str && *params[0].str ? params[0].str : "zip";
-  *handle = im;
-  return 0;
+
+int exrOpen(const SpHost*, const SpImageSpec* spec, const char* filename, const SpParamValue* params, void** handle,
+            char* err, int errlen) {
+  try {
+    auto exr = std::make_unique<Exr>();
+    // The data window (the crop) inside the display window, as compositors expect.
+    const Imath::Box2i display(Imath::V2i(0, 0), Imath::V2i(spec->full_width - 1, spec->full_height - 1));
+    const Imath::Box2i data(Imath::V2i(spec->x_origin, spec->y_origin),
+                            Imath::V2i(spec->x_origin + spec->width - 1, spec->y_origin + spec->height - 1));
+    Imf::Header h(display, data);
+    bool ok;
+    const std::string comp = params[0].str && *params[0].str ? params[0].str : "zip";
+    h.compression() = compressionOf(comp, &ok);
+    if (!ok) return fail(err, errlen, "unknown compression \"" + comp + "\"");
+    for (int c = 0; c < spec->nchannels; ++c) {
+      const std::string n = spec->channel_names[c];
+      const bool half = spec->half_float && n != "Z";  // depth keeps full precision
+      h.channels().insert(n, Imf::Channel(half ? Imf::HALF : Imf::FLOAT));
+      exr->channels.push_back(n);
+      exr->half.push_back(half);
+    }
+    // The working space's primaries and white, as the host's colour config says.
+    if (const float* c = spec->chromaticities)
+      Imf::addChromaticities(h, Imf::Chromaticities(Imath::V2f(c[0], c[1]), Imath::V2f(c[2], c[3]),
+                                                    Imath::V2f(c[4], c[5]), Imath::V2f(c[6], c[7])));
+    if (spec->world_to_camera) h.insert("worldToCamera", Imf::M44fAttribute(matrixOf(spec->world_to_camera)));
+    if (spec->world_to_screen) h.insert("worldToScreen", Imf::M44fAttribute(matrixOf(spec->world_to_screen)));
+    for (int a = 0; a < spec->nattribs; ++a) {
+      const std::string k = spec->attrib_names[a];
+      h.insert(k, Imf::StringAttribute(spec->attrib_values[a]));
+    }
+    exr->file = std::make_unique<Imf::OutputFile>(filename, h);
+    exr->rows.init(spec->width, spec->height, spec->nchannels);
+    exr->halfRow.resize(size_t(spec->nchannels));
+    exr->floatRow.resize(size_t(spec->nchannels));
+    for (int c = 0; c < spec->nchannels; ++c)
+      (exr->half[size_t(c)] ? exr->halfRow[size_t(c)].resize(size_t(spec->width))
+                            : exr->floatRow[size_t(c)].resize(size_t(spec->width)));
+    exr->x = spec->x_origin;
+    *handle = exr.release();
+    return 0;
+  } catch (const std::exception& e) {
+    return fail(err, errlen, e.what());
+  }
+}
+
+int exrWrite(void* h, int x0, int y0, int x1, int y1, const float* px, char* err, int errlen) {
+  Exr& exr = *static_cast<Exr*>(h);
+  if (!exr.rows.put(x0, y0, x1, y1, px)) return fail(err, errlen, "rectangle outside the data window or written twice");
+  try {
+    const size_t nch = size_t(exr.rows.nch()), w = size_t(exr.rows.width());
+    exr.rows.drain([&](int, const float* row) {
+      // One scanline, a plane per channel in the file's type. OpenEXR
+      // addresses a pixel as base + x * xStride + y * yStride in absolute
+      // coordinates: with yStride 0, base is the plane less the data
+      // window's x origin.
+      Imf::FrameBuffer fb;
+      for (size_t k = 0; k < nch; ++k) {
+        if (exr.half[k]) {
+          Imath::half* p = exr.halfRow[k].data();
+          for (size_t x = 0; x < w; ++x) p[x] = Imath::half(row[x * nch + k]);
+          fb.insert(exr.channels[k], Imf::Slice(Imf::HALF, reinterpret_cast<char*>(p - exr.x), sizeof(Imath::half), 0));
+        } else {
+          float* p = exr.floatRow[k].data();
+          for (size_t x = 0; x < w; ++x) p[x] = row[x * nch + k];
+          fb.insert(exr.channels[k], Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(p - exr.x), sizeof(float), 0));
+        }
+      }
+      exr.file->setFrameBuffer(fb);
+      exr.file->writePixels(1);
+      return true;
+    });
+    return 0;
+  } catch (const std::exception& e) {
+    return fail(err, errlen, e.what());
+  }
 }
 
 int exrClose(void* h, int abandon, char* err, int errlen) {
-  std::unique_ptr<Image> im(static_cast<Image*>(h));
-  if (abandon) return 0;
-  auto out = OIIO::ImageOutput::create("openexr");
-  if (!out) return fail(err, errlen, "no OpenEXR writer: " + OIIO::geterror()), 1;
-  OIIO::ImageSpec spec(im->width, im->height, im->nch, im->half ? OIIO::TypeDesc::HALF : OIIO::TypeDesc::FLOAT);
-  // The data window (the crop) inside the display window, as compositors expect.
-  spec.x = im->x, spec.y = im->y;
-  spec.full_x = 0, spec.full_y = 0, spec.full_width = im->fullWidth, spec.full_height = im->fullHeight;
-  spec.channelnames = im->channels;
-  for (int c = 0; c < im->nch; ++c) {
-    if (im->channels[size_t(c)] == "A") spec.alpha_channel = c;
-    if (im->channels[size_t(c)] == "Z") spec.z_channel = c;
+  std::unique_ptr<Exr> exr(static_cast<Exr*>(h));
+  if (!abandon && !exr->rows.complete()) return fail(err, errlen, "closed before every row was written");
+  try {
+    exr->file.reset();
+  } catch (const std::exception& e) {
+    if (!abandon) return fail(err, errlen, e.what());
   }
-  if (spec.z_channel >= 0 && im->half) {
-    spec.channelformats.assign(size_t(im->nch), OIIO::TypeDesc::HALF);
-    spec.channelformats[size_t(spec.z_channel)] = OIIO::TypeDesc::FLOAT;  // depth keeps full precision
-  }
-  // The working space's primaries and white, as the host's colour config says.
-  if (im->hasChroma) spec.attribute("chromaticities", OIIO::TypeDesc(OIIO::TypeDesc::FLOAT, 8), im->chroma);
-  if (im->hasCamera) spec.attribute("worldToCamera", OIIO::TypeMatrix, im->worldToCamera);
-  if (im->hasScreen) spec.attribute("worldToScreen", OIIO::TypeMatrix, im->worldToScreen);
-  spec.attribute("compression", im->compression);
-  for (auto& [k, v] : im->attribs) spec.attribute(k, v);
-  if (!out->open(im->filename, spec)) return fail(err, errlen, out->geterror()), 1;
-  if (!out->write_image(OIIO::TypeDesc::FLOAT, im->pixels.data())) return fail(err, errlen, out->geterror()), 1;
-  if (!out->close()) return fail(err, errlen, out->geterror()), 1;
   return 0;
 }
-const SpDisplayFns exrFns = {exrOpen, writeRect, exrClose};
+const SpDisplayFns exrFns = {exrOpen, exrWrite, exrClose};
+
+// ------------------------------------------------------------ PNG
+
+struct Png {
+  const SpHost* host = nullptr;
+  const SpOiio* oiio = nullptr;
+  void* out = nullptr;
+  RowBuffer rows;
+  std::vector<float> disp;
+  std::vector<unsigned char> bytes;
+};
 
 int pngOpen(const SpHost* host, const SpImageSpec* spec, const char* filename, const SpParamValue*, void** handle,
             char* err, int errlen) {
-  if (spec->nchannels != 4) return fail(err, errlen, "the png driver needs RGBA"), 1;
-  *handle = openImage(host, spec, filename);
+  if (spec->nchannels != 4) return fail(err, errlen, "the png driver needs RGBA");
+  std::string why;
+  const SpOiio* oiio = spangle::oiioModule(&why);
+  if (!oiio) return fail(err, errlen, why);
+  std::string software;
+  for (int a = 0; a < spec->nattribs; ++a)
+    if (std::string(spec->attrib_names[a]) == "Software") software = spec->attrib_values[a];
+  // PNG has no data window: the image is the crop.
+  void* out = oiio->png_open(filename, spec->width, spec->height, software.c_str(), err, errlen);
+  if (!out) return 1;
+  auto png = std::make_unique<Png>();
+  png->host = host, png->oiio = oiio, png->out = out;
+  png->rows.init(spec->width, spec->height, 4);
+  *handle = png.release();
   return 0;
 }
 
-int pngClose(void* h, int abandon, char* err, int errlen) {
-  std::unique_ptr<Image> im(static_cast<Image*>(h));
-  if (abandon) return 0;
-  const int n = im->width * im->height;
-  std::vector<float> disp(size_t(n) * 4);
-  if (n && !im->host->to_display(im->host, im->pixels.data(), n, disp.data()))
-    return fail(err, errlen, "display transform failed"), 1;
-  std::vector<unsigned char> px(disp.size());
-  for (size_t i = 0; i < disp.size(); ++i) {
-    float x = std::isfinite(disp[i]) ? std::clamp(disp[i], 0.f, 1.f) : 0.f;
-    px[i] = static_cast<unsigned char>(std::lround(x * 255.f));
-  }
-  auto out = OIIO::ImageOutput::create("png");
-  if (!out) return fail(err, errlen, "no PNG writer"), 1;
-  // PNG has no data window: the image is the crop.
-  OIIO::ImageSpec spec(im->width, im->height, 4, OIIO::TypeDesc::UINT8);
-  spec.alpha_channel = 3;
-  spec.attribute("oiio:UnassociatedAlpha", 1);  // already unpremultiplied: OIIO must not do it again
-  for (auto& [k, v] : im->attribs)
-    if (k == "Software") spec.attribute("Software", v);
-  if (!out->open(im->filename, spec)) return fail(err, errlen, out->geterror()), 1;
-  if (!out->write_image(OIIO::TypeDesc::UINT8, px.data())) return fail(err, errlen, out->geterror()), 1;
-  if (!out->close()) return fail(err, errlen, out->geterror()), 1;
-  return 0;
+int pngWrite(void* h, int x0, int y0, int x1, int y1, const float* px, char* err, int errlen) {
+  Png& png = *static_cast<Png*>(h);
+  if (!png.rows.put(x0, y0, x1, y1, px)) return fail(err, errlen, "rectangle outside the image or written twice");
+  const int w = png.rows.width();
+  bool ok = png.rows.drain([&](int y, const float* row) {
+    png.disp.resize(size_t(w) * 4);
+    png.bytes.resize(size_t(w) * 4);
+    if (w && !png.host->to_display(png.host, row, w, png.disp.data())) return fail(err, errlen, "display transform failed"), false;
+    for (size_t i = 0; i < png.disp.size(); ++i) {
+      const float x = std::isfinite(png.disp[i]) ? std::clamp(png.disp[i], 0.f, 1.f) : 0.f;
+      png.bytes[i] = static_cast<unsigned char>(std::lround(x * 255.f));
+    }
+    return png.oiio->png_rows(png.out, y, y + 1, png.bytes.data(), err, errlen) == 0;
+  });
+  return ok ? 0 : 1;
 }
-const SpDisplayFns pngFns = {pngOpen, writeRect, pngClose};
+
+int pngClose(void* h, int abandon, char* err, int errlen) {
+  std::unique_ptr<Png> png(static_cast<Png*>(h));
+  return png->oiio->png_close(png->out, abandon, err, errlen);
+}
+const SpDisplayFns pngFns = {pngOpen, pngWrite, pngClose};
 
 }  // namespace
 

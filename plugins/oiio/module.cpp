@@ -1,0 +1,158 @@
+// spangle_oiio.so: OpenImageIO behind spangle_oiio.h's C interface.
+#include "spangle_oiio.h"
+
+#include <Imath/ImathVec.h>
+#include <OpenImageIO/imagebuf.h>
+#include <OpenImageIO/imagebufalgo.h>
+#include <OpenImageIO/imageio.h>
+#include <OpenImageIO/texture.h>
+
+#include <cstdio>
+#include <cstring>
+#include <memory>
+#include <string>
+
+namespace {
+
+int fail(char* err, int errlen, const std::string& msg) {
+  if (err && errlen > 0) std::snprintf(err, size_t(errlen), "%s", msg.c_str());
+  return 1;
+}
+
+OIIO::TextureSystem* tsOf(void* p) { return static_cast<OIIO::TextureSystem*>(p); }
+
+void* tsCreate() {
+  OIIO::TextureSystem* ts = OIIO::TextureSystem::create(true);
+  ts->attribute("automip", 1);  // untiled, un-mipmapped images still filter
+  return ts;
+}
+
+void tsRelease(void* ts) {
+  // The shared TextureSystem lives for the process; release its files.
+  tsOf(ts)->invalidate_all(true);
+}
+
+int tsInfo(void* ts, const char* path, SpOiioTexInfo* info, char* err, int errlen) {
+  const OIIO::ImageSpec* spec = tsOf(ts)->imagespec(OIIO::ustring(path));
+  if (!spec) return fail(err, errlen, tsOf(ts)->geterror());
+  info->nchannels = spec->nchannels;
+  info->integer = spec->format.basetype == OIIO::TypeDesc::UINT8 || spec->format.basetype == OIIO::TypeDesc::UINT16;
+  std::snprintf(info->colorspace, sizeof info->colorspace, "%s", spec->get_string_attribute("oiio:ColorSpace").c_str());
+  return 0;
+}
+
+int tsTexture(void* tsp, const char* path, int firstchannel, int nch, int n, const float* s, const float* t,
+              const float* dsdx, const float* dtdx, const float* dsdy, const float* dtdy, float* out) {
+  OIIO::TextureSystem* ts = tsOf(tsp);
+  OIIO::TextureOpt opt;
+  opt.firstchannel = firstchannel;
+  opt.swrap = opt.twrap = OIIO::TextureOpt::WrapPeriodic;
+  auto* thread = ts->get_perthread_info();
+  auto* handle = ts->get_texture_handle(OIIO::ustring(path), thread);
+  int ok = 1;
+  for (int i = 0; i < n; ++i)
+    ok &= ts->texture(handle, thread, opt, s[i], t[i], dsdx[i], dtdx[i], dsdy[i], dtdy[i], nch, out + i * nch);
+  return ok ? 0 : 1;
+}
+
+int tsEnvironment(void* tsp, const char* path, int firstchannel, int nch, int n, const float* R, const float* dRdx,
+                  const float* dRdy, float* out) {
+  OIIO::TextureSystem* ts = tsOf(tsp);
+  OIIO::TextureOpt opt;
+  opt.firstchannel = firstchannel;
+  OIIO::ustring u(path);
+  int ok = 1;
+  for (int i = 0; i < n; ++i)
+    ok &= ts->environment(u, opt, Imath::V3f(R[3 * i], R[3 * i + 1], R[3 * i + 2]),
+                          Imath::V3f(dRdx[3 * i], dRdx[3 * i + 1], dRdx[3 * i + 2]),
+                          Imath::V3f(dRdy[3 * i], dRdy[3 * i + 1], dRdy[3 * i + 2]), nch, out + i * nch);
+  return ok ? 0 : 1;
+}
+
+int readImage(const char* path, int* w, int* h, int* nch, float** pixels, char* err, int errlen) {
+  OIIO::ImageBuf in(path);
+  if (!in.read(0, 0, true, OIIO::TypeDesc::FLOAT)) return fail(err, errlen, in.geterror());
+  const OIIO::ImageSpec& sp = in.spec();
+  const size_t n = size_t(sp.width) * size_t(sp.height) * size_t(sp.nchannels);
+  auto* px = static_cast<float*>(std::malloc(n * sizeof(float)));
+  if (!px) return fail(err, errlen, "out of memory");
+  if (!in.get_pixels(OIIO::ROI::All(), OIIO::TypeDesc::FLOAT, px)) {
+    std::free(px);
+    return fail(err, errlen, in.geterror());
+  }
+  *w = sp.width, *h = sp.height, *nch = sp.nchannels, *pixels = px;
+  return 0;
+}
+
+void freePixels(float* p) { std::free(p); }
+
+int makeTexture(const float* px, int w, int h, int nch, const char* path, char* err, int errlen) {
+  OIIO::ImageBuf lin(OIIO::ImageSpec(w, h, nch, OIIO::TypeDesc::FLOAT));
+  lin.set_pixels(OIIO::ROI::All(), OIIO::TypeDesc::FLOAT, px);
+  OIIO::ImageSpec config;
+  config.attribute("maketx:fileformatname", "openexr");
+  config.attribute("maketx:filtername", "box");
+  config.format = OIIO::TypeDesc::HALF;
+  config.tile_width = config.tile_height = 64;
+  config.attribute("compression", "zip");
+  if (!OIIO::ImageBufAlgo::make_texture(OIIO::ImageBufAlgo::MakeTxTexture, lin, path, config))
+    return fail(err, errlen, OIIO::geterror());
+  return 0;
+}
+
+struct Png {
+  std::unique_ptr<OIIO::ImageOutput> out;
+  int width = 0, height = 0, next = 0;
+};
+
+void* pngOpen(const char* path, int w, int h, const char* software, char* err, int errlen) {
+  auto png = std::make_unique<Png>();
+  png->out = OIIO::ImageOutput::create("png");
+  if (!png->out) return fail(err, errlen, "no PNG writer: " + OIIO::geterror()), nullptr;
+  OIIO::ImageSpec spec(w, h, 4, OIIO::TypeDesc::UINT8);
+  spec.alpha_channel = 3;
+  spec.attribute("oiio:UnassociatedAlpha", 1);  // already unpremultiplied: OIIO must not do it again
+  if (software && *software) spec.attribute("Software", software);
+  if (!png->out->open(path, spec)) return fail(err, errlen, png->out->geterror()), nullptr;
+  png->width = w, png->height = h;
+  return png.release();
+}
+
+int pngRows(void* p, int y0, int y1, const unsigned char* rgba, char* err, int errlen) {
+  Png& png = *static_cast<Png*>(p);
+  if (y0 != png.next || y1 < y0 || y1 > png.height) return fail(err, errlen, "PNG rows out of order");
+  for (int y = y0; y < y1; ++y)
+    if (!png.out->write_scanline(y, 0, OIIO::TypeDesc::UINT8, rgba + size_t(y - y0) * size_t(png.width) * 4))
+      return fail(err, errlen, png.out->geterror());
+  png.next = y1;
+  return 0;
+}
+
+int pngClose(void* p, int abandon, char* err, int errlen) {
+  std::unique_ptr<Png> png(static_cast<Png*>(p));
+  if (!abandon && png->next != png->height) return fail(err, errlen, "PNG closed before its last row");
+  if (!png->out->close() && !abandon) return fail(err, errlen, png->out->geterror());
+  return 0;
+}
+
+int compare(const char* a, const char* b, float failthresh, double* rms, double* maxerr, double* psnr, double* frac,
+            char* err, int errlen) {
+  OIIO::ImageBuf A(a), B(b);
+  if (!A.read(0, 0, true, OIIO::TypeDesc::FLOAT)) return fail(err, errlen, A.geterror());
+  if (!B.read(0, 0, true, OIIO::TypeDesc::FLOAT)) return fail(err, errlen, B.geterror());
+  if (A.spec().width != B.spec().width || A.spec().height != B.spec().height)
+    return fail(err, errlen, "images of different sizes");
+  // CompareResults::error only says that some pixel exceeded failthresh.
+  auto r = OIIO::ImageBufAlgo::compare(A, B, failthresh, failthresh);
+  if (A.has_error() || B.has_error()) return fail(err, errlen, A.geterror() + B.geterror());
+  *rms = r.rms_error, *maxerr = r.maxerror, *psnr = r.PSNR;
+  *frac = double(r.nfail) / double(A.spec().image_pixels());
+  return 0;
+}
+
+const SpOiio kModule = {SPANGLE_OIIO_VERSION, tsCreate,  tsRelease, tsInfo,   tsTexture, tsEnvironment, readImage,
+                        freePixels,           makeTexture, pngOpen, pngRows, pngClose, compare};
+
+}  // namespace
+
+extern "C" __attribute__((visibility("default"))) const SpOiio* spangle_oiio(void) { return &kModule; }
