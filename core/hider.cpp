@@ -57,18 +57,27 @@ void BucketHider::begin(int x0, int y0, int x1, int y1) {
   ry0_ = y0 - margin_y_;
   rw_ = (x1 - x0) + 2 * margin_x_;
   rh_ = (y1 - y0) + 2 * margin_y_;
-  size_t n = size_t(rw_) * size_t(rh_) * size_t(ns_);
+  tw_ = (rw_ + kTile - 1) / kTile;
+  th_ = (rh_ + kTile - 1) / kTile;
+  // The samples are made when the first grid arrives: a bucket that sees
+  // nothing costs nothing.
+  ready_ = false;
+}
+
+void BucketHider::ready() {
+  if (ready_) return;
+  ready_ = true;
+  const size_t n = size_t(rw_) * size_t(rh_) * size_t(ns_);
   sx_.resize(n);
   sy_.resize(n);
   z_.assign(n, kInf);
   occ_.assign(n, kInf);
   col_.assign(n, C3f(0.f));
   alpha_.assign(n, 0.f);
+  touched_.assign(size_t(rw_) * size_t(rh_), 0);
   head_.clear();
   frags_.clear();
   if (aovComps_) aovSamples_.assign(n * size_t(aovComps_), 0.f);
-  tw_ = (rw_ + kTile - 1) / kTile;
-  th_ = (rh_ + kTile - 1) / kTile;
   tileMax_.assign(size_t(tw_) * size_t(th_), kInf);
   tileDirty_.assign(size_t(tw_) * size_t(th_), 0);
   const uint32_t seed = opts_.seed * 7919u + uint32_t(opts_.frame);
@@ -108,6 +117,12 @@ float BucketHider::tileDepth(int t) {
 }
 
 bool BucketHider::occluded(const Box2f& r, float z) {
+  if (!ready_) {
+    // Nothing hidden yet: nothing hides; but outside the samples is culled.
+    const int x0 = std::max(0, int(std::floor(r.min.x)) - rx0_), x1 = std::min(rw_ - 1, int(std::floor(r.max.x)) - rx0_);
+    const int y0 = std::max(0, int(std::floor(r.min.y)) - ry0_), y1 = std::min(rh_ - 1, int(std::floor(r.max.y)) - ry0_);
+    return x0 > x1 || y0 > y1;
+  }
   // Tiles of the sample region that the rectangle touches.
   const int x0 = std::max(0, int(std::floor(r.min.x)) - rx0_), x1 = std::min(rw_ - 1, int(std::floor(r.max.x)) - rx0_);
   const int y0 = std::max(0, int(std::floor(r.min.y)) - ry0_), y1 = std::min(rh_ - 1, int(std::floor(r.max.y)) - ry0_);
@@ -160,6 +175,7 @@ void BucketHider::hide(const Grid& grid, bool smooth, Stats& st) {
 }
 
 void BucketHider::hide(const ShadedGrid& g, bool smooth, Stats& st) {
+  ready();
   smooth_ = smooth;
   const size_t n = size_t(g.verts());
   fx_.resize(n);
@@ -391,6 +407,7 @@ void BucketHider::triangleWide(const ShadedGrid& g, int ia, int ib, int ic, cons
 bool BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, Stats& st) {
   float& occ = occ_[size_t(s)];
   if (!(z < occ)) return false;  // behind what already hides the sample
+  touched_[size_t(s / ns_)] = 1;
   const Limits& lim = opts_.limits;
   const float thr = lim.opacityThreshold;
   if (std::min({o.x, o.y, o.z}) >= thr && !lim.forceFragmentLists) {
@@ -441,12 +458,35 @@ bool BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, 
 }
 
 void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
+  if (!ready_) {
+    // Nothing was hidden in this bucket: empty pixels.
+    for (int py = by0_; py < by1_; ++py)
+      for (int px = bx0_; px < bx1_; ++px) {
+        const size_t pix = size_t(py - fb.y0) * size_t(fb.width) + size_t(px - fb.x0);
+        for (int c = 0; c < 4; ++c) fb.rgba[pix * 4 + size_t(c)] = 0.f;
+        fb.z[pix] = kInf;
+        for (size_t a = 0; a < opts_.aovs.size() && a < fb.aov.size(); ++a)
+          for (int q = 0; q < opts_.aovs[a].comps; ++q) fb.aov[a][pix * size_t(opts_.aovs[a].comps) + size_t(q)] = 0.f;
+      }
+    ++st.buckets;
+    return;
+  }
   const size_t n = z_.size();
   resolved_.resize(n);
   resolvedA_.resize(n);
   for (auto& r : res_) r.resize(n);
   const float thr = opts_.limits.opacityThreshold;
   for (size_t s = 0; s < n; ++s) {
+    if (!touched_[s / size_t(ns_)]) {
+      // Nothing stored at this pixel: every sample is empty.
+      const size_t end = (s / size_t(ns_) + 1) * size_t(ns_);
+      for (; s < end; ++s) {
+        resolved_[s] = C3f(0.f), resolvedA_[s] = 0.f;
+        res_[0][s] = res_[1][s] = res_[2][s] = res_[3][s] = 0.f;
+      }
+      --s;
+      continue;
+    }
     // Front to back: colour and alpha through the transmittance T; a matte
     // fragment attenuates what lies behind it and adds neither.
     C3f c(0.f), a(0.f), T(1.f);
@@ -485,7 +525,17 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
         float acc[4] = {0, 0, 0, 0}, wsum = 0;
         for (int qy = py - margin_y_; qy <= py + margin_y_; ++qy)
           for (int qx = px - margin_x_; qx <= px + margin_x_; ++qx) {
-            const size_t base = size_t((((qy - ry0_) * rw_) + (qx - rx0_)) * ns);
+            const size_t qpix = size_t(((qy - ry0_) * rw_) + (qx - rx0_));
+            if (!touched_[qpix]) {
+              // Empty samples add weight only.
+              const float* __restrict wx = &wxs_[size_t(px - qx + margin_x_) * n + qpix * size_t(ns)];
+              const float* __restrict wy = &wys_[size_t(py - qy + margin_y_) * n + qpix * size_t(ns)];
+              float sw = 0;
+              for (int k = 0; k < ns; ++k) sw += wx[k] * wy[k];
+              wsum += sw;
+              continue;
+            }
+            const size_t base = qpix * size_t(ns);
             // Sample in pixel q, target pixel p: p = q + d.
             const float* __restrict wx = &wxs_[size_t(px - qx + margin_x_) * n + base];
             const float* __restrict wy = &wys_[size_t(py - qy + margin_y_) * n + base];

@@ -69,7 +69,7 @@ class BucketHider {
   size_t bytes() const;
 
   // Inspection of the samples (tests, deep output).
-  int sampleCount() const { return int(z_.size()); }
+  int sampleCount() { return ready(), int(z_.size()); }
   /// Fixed-point raster position of sample s (units of 1/kSub pixel).
   V2f samplePosition(int s) const { return V2f(float(sx_[size_t(s)]), float(sy_[size_t(s)])) / float(kSub); }
   int64_t sampleX(int s) const { return sx_[size_t(s)]; }
@@ -110,6 +110,9 @@ class BucketHider {
   int rx0_ = 0, ry0_ = 0, rw_ = 0, rh_ = 0;    // sample region pixels
   std::vector<int32_t> sx_, sy_;              // fixed-point sample positions
   std::vector<float> offx_, offy_;            // each sample's offset in its pixel (0..kSub-1), per pixel slot
+  std::vector<uint8_t> touched_;              // per pixel of the region: some fragment was stored
+  bool ready_ = false;                        // samples made (at the first grid)
+  void ready();
   std::vector<float> z_;
   std::vector<float> occ_;
   std::vector<C3f> col_;
