@@ -3,6 +3,9 @@
 #include "core/filter.h"
 
 #include <cstring>
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
 #include <limits>
 
 namespace spangle {
@@ -26,6 +29,18 @@ inline bool owns(const int64_t* a, const int64_t* b) {
   // of two triangles sharing the edge (in opposite directions) takes it.
   int64_t dy = b[1] - a[1], dx = b[0] - a[0];
   return dy > 0 || (dy == 0 && dx < 0);
+}
+
+/// Bit k set where in[k] is all ones (n <= 64; in is 16-byte aligned).
+inline uint64_t maskOf(const int32_t* in, int n) {
+  uint64_t bits = 0;
+  int k = 0;
+#ifdef __SSE2__
+  for (; k + 4 <= n; k += 4)
+    bits |= uint64_t(_mm_movemask_ps(_mm_castsi128_ps(_mm_load_si128(reinterpret_cast<const __m128i*>(in + k))))) << k;
+#endif
+  for (; k < n; ++k) bits |= uint64_t(in[k] & 1) << k;
+  return bits;
 }
 
 inline int64_t edge(const int64_t* a, const int64_t* b, int64_t px, int64_t py) {
@@ -215,9 +230,141 @@ void BucketHider::hide(const ShadedGrid& g, bool smooth, Stats& st) {
         fc = (g.Ci[size_t(a)] + g.Ci[size_t(b)] + g.Ci[size_t(c)] + g.Ci[size_t(d)]) * 0.25f;
         fo = g.opaque() ? C3f(1.f) : (g.Oi[size_t(a)] + g.Oi[size_t(b)] + g.Oi[size_t(c)] + g.Oi[size_t(d)]) * 0.25f;
       }
-      triangle(g, a, b, c, smooth ? nullptr : &fc, smooth ? nullptr : &fo, st);
-      triangle(g, a, c, d, smooth ? nullptr : &fc, smooth ? nullptr : &fo, st);
+      quad(g, a, b, c, d, smooth ? nullptr : &fc, smooth ? nullptr : &fo, st);
     }
+}
+
+int BucketHider::setup(const ShadedGrid& g, int ia, int ib, int ic, Tri& t, Stats& st) const {
+  const int64_t* A = fx_[size_t(ia)].p;
+  const int64_t* B = fx_[size_t(ib)].p;
+  const int64_t* C = fx_[size_t(ic)].p;
+  int64_t area = edge(A, B, C[0], C[1]);
+  if (area == 0) return 0;  // degenerate: covers no sample
+  // Front-facing micropolygons have positive raster area (y down) unless the
+  // surface's normals are flipped.
+  const bool front = (area > 0) != g.flipFacing;
+  if (!g.twoSided && !front) {
+    ++st.culled_backface_micropolygons;
+    return 0;
+  }
+  if (area < 0) {
+    std::swap(B, C);
+    std::swap(ib, ic);
+    area = -area;
+  }
+  t.ia = ia, t.ib = ib, t.ic = ic, t.area = area;
+  t.minX = std::min({A[0], B[0], C[0]}), t.maxX = std::max({A[0], B[0], C[0]});
+  t.minY = std::min({A[1], B[1], C[1]}), t.maxY = std::max({A[1], B[1], C[1]});
+  const int64_t rX0 = int64_t(rx0_) * kSub, rX1 = int64_t(rx0_ + rw_) * kSub;
+  const int64_t rY0 = int64_t(ry0_) * kSub, rY1 = int64_t(ry0_ + rh_) * kSub;
+  if (t.maxX < rX0 || t.minX >= rX1 || t.maxY < rY0 || t.minY >= rY1) return 0;
+  // The float path is exact while every edge value and partial sum is an
+  // integer below 2^24: with extents E < 6 pixels (1536 units) they stay
+  // under 4E^2 + 2 * 256 E < 2^24.
+  constexpr int64_t kFast = 6 * kSub;
+  return (t.maxX - t.minX >= kFast || t.maxY - t.minY >= kFast || ns_ > 64) ? 2 : 1;
+}
+
+void BucketHider::edges(Tri& t, int64_t ox, int64_t oy) const {
+  // Edge functions relative to (ox, oy): w_e(X, Y) = ex_e (X - ox) + ey_e
+  // (Y - oy) + ec_e, in integers; edge e runs V[e] -> V[e+1]: w0 =
+  // edge(B, C), w1 = edge(C, A), w2 = edge(A, B).
+  const int64_t* V[3] = {fx_[size_t(t.ib)].p, fx_[size_t(t.ic)].p, fx_[size_t(t.ia)].p};
+  for (int e = 0; e < 3; ++e) {
+    const int64_t *p = V[e], *q = V[(e + 1) % 3];
+    // edge(p, q, X, Y) = (q.x - p.x)(Y - p.y) - (q.y - p.y)(X - p.x)
+    const int64_t dx = q[0] - p[0], dy = q[1] - p[1];
+    t.ex[e] = float(-dy);
+    t.ey[e] = float(dx);
+    t.ec[e] = float(dx * (oy - p[1]) - dy * (ox - p[0]));
+    // Tie rule: a sample exactly on an edge belongs to the triangle that
+    // owns the edge; values are integers, so "> -0.5" is ">= 0".
+    t.bias[e] = owns(p, q) ? -0.5f : 0.5f;
+    // The most the edge function gains from a pixel's corner to its samples
+    // (offsets 0..kSub-1).
+    t.reach[e] = float(kSub - 1) * (std::max(t.ex[e], 0.f) + std::max(t.ey[e], 0.f));
+  }
+  t.invArea = float(1.0 / double(t.area));
+}
+
+void BucketHider::quad(const ShadedGrid& g, int a, int b, int c, int d, const C3f* flatC, const C3f* flatO,
+                       Stats& st) {
+  Tri t[2];
+  const int k0 = setup(g, a, b, c, t[0], st), k1 = setup(g, a, c, d, t[1], st);
+  if (k0 == 2 || k1 == 2 || !(k0 && k1)) {
+    // One triangle alone, or one too large for the float path.
+    if (k0) triangle(g, a, b, c, flatC, flatO, st);
+    if (k1) triangle(g, a, c, d, flatC, flatO, st);
+    return;
+  }
+  // Both triangles over their common box, each pixel's samples once.
+  const int64_t minX = std::min(t[0].minX, t[1].minX), maxX = std::max(t[0].maxX, t[1].maxX);
+  const int64_t minY = std::min(t[0].minY, t[1].minY), maxY = std::max(t[0].maxY, t[1].maxY);
+  constexpr int64_t kFast = 6 * kSub;
+  if (maxX - minX >= kFast || maxY - minY >= kFast) {
+    triangle(g, a, b, c, flatC, flatO, st);
+    triangle(g, a, c, d, flatC, flatO, st);
+    return;
+  }
+  edges(t[0], minX, minY), edges(t[1], minX, minY);
+  const int64_t rX0 = int64_t(rx0_) * kSub, rX1 = int64_t(rx0_ + rw_) * kSub;
+  const int64_t rY0 = int64_t(ry0_) * kSub, rY1 = int64_t(ry0_ + rh_) * kSub;
+  const int px0 = int(std::max(minX, rX0) >> kSubBits), px1 = int(std::min(maxX, rX1 - 1) >> kSubBits);
+  const int py0 = int(std::max(minY, rY0) >> kSubBits), py1 = int(std::min(maxY, rY1 - 1) >> kSubBits);
+  const int ns = ns_;
+  uint64_t tested = 0, hit = 0;
+  alignas(32) float w[2][2][64];
+  alignas(32) int32_t in[2][64];
+  for (int py = py0; py <= py1; ++py) {
+    const float by = float(int64_t(py) * kSub - minY);
+    for (int px = px0; px <= px1; ++px) {
+      const float bx = float(int64_t(px) * kSub - minX);
+      const int base = (((py - ry0_) * rw_) + (px - rx0_)) * ns;
+      const float* __restrict sxo = &offx_[size_t(base)];
+      const float* __restrict syo = &offy_[size_t(base)];
+      int32_t any[2] = {0, 0};
+      for (int q = 0; q < 2; ++q) {
+        const Tri& r = t[q];
+        const float c0 = r.ex[0] * bx + r.ey[0] * by + r.ec[0];
+        const float c1 = r.ex[1] * bx + r.ey[1] * by + r.ec[1];
+        const float c2 = r.ex[2] * bx + r.ey[2] * by + r.ec[2];
+        // The pixel wholly outside an edge: none of its samples can be in.
+        if (c0 + r.reach[0] <= r.bias[0] || c1 + r.reach[1] <= r.bias[1] || c2 + r.reach[2] <= r.bias[2]) continue;
+        tested += uint64_t(ns);
+        const float ex0 = r.ex[0], ey0 = r.ey[0], ex1 = r.ex[1], ey1 = r.ey[1], ex2 = r.ex[2], ey2 = r.ey[2];
+        const float b0 = r.bias[0], b1 = r.bias[1], b2 = r.bias[2];
+        float* __restrict w0s = w[q][0];
+        float* __restrict w1s = w[q][1];
+        int32_t* __restrict ins = in[q];
+        int32_t an = 0;
+        // Vectorisable: three edge functions for every sample of the pixel.
+        for (int k = 0; k < ns; ++k) {
+          const float w0 = c0 + ex0 * sxo[k] + ey0 * syo[k];
+          const float w1 = c1 + ex1 * sxo[k] + ey1 * syo[k];
+          const float w2 = c2 + ex2 * sxo[k] + ey2 * syo[k];
+          w0s[k] = w0;
+          w1s[k] = w1;
+          const int32_t inside = -((w0 > b0) & (w1 > b1) & (w2 > b2));  // 0 or all ones
+          ins[k] = inside;
+          an |= inside;
+        }
+        any[q] = an;
+      }
+      for (int q = 0; q < 2; ++q) {
+        if (!any[q]) continue;
+        const Tri& r = t[q];
+        // The hits as a bit mask, visited in sample order without a branch
+        // per sample.
+        for (uint64_t bits = maskOf(in[q], ns); bits; bits &= bits - 1) {
+          const int k = __builtin_ctzll(bits);
+          shadeSample(g, base + k, r.ia, r.ib, r.ic, w[q][0][k] * r.invArea, w[q][1][k] * r.invArea, flatC, flatO, hit,
+                      st);
+        }
+      }
+    }
+  }
+  st.samples_tested += tested;
+  st.samples_hit += hit;
 }
 
 void BucketHider::triangle(const ShadedGrid& g, int ia, int ib, int ic, const C3f* flatC, const C3f* flatO,
@@ -295,14 +442,16 @@ void BucketHider::triangle(const ShadedGrid& g, int ia, int ib, int ic, const C3
         const float w2 = c2 + ex2 * sxo[k] + ey2 * syo[k];
         w0s[k] = w0;
         w1s[k] = w1;
-        const int32_t inside = (w0 > b0) & (w1 > b1) & (w2 > b2);
+        const int32_t inside = -((w0 > b0) & (w1 > b1) & (w2 > b2));
         in[k] = inside;
         any |= inside;
       }
       tested += uint64_t(ns);
       if (!any) continue;
-      for (int k = 0; k < ns; ++k)
-        if (in[k]) shadeSample(g, base + k, ia, ib, ic, w0s[k] * invArea, w1s[k] * invArea, flatC, flatO, hit, st);
+      for (uint64_t bits = maskOf(in, ns); bits; bits &= bits - 1) {
+        const int k = __builtin_ctzll(bits);
+        shadeSample(g, base + k, ia, ib, ic, w0s[k] * invArea, w1s[k] * invArea, flatC, flatO, hit, st);
+      }
     }
   }
   st.samples_tested += tested;

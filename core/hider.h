@@ -92,6 +92,18 @@ class BucketHider {
   struct FxVert {
     int64_t p[2];  // fixed-point raster x, y
   };
+  /// A triangle's setup for the float path.
+  struct Tri {
+    int ia, ib, ic;
+    int64_t area, minX, maxX, minY, maxY;
+    float ex[3], ey[3], ec[3], bias[3], reach[3], invArea;
+  };
+  /// 0: nothing to draw (degenerate, facing away, outside); 1: the float
+  /// path; 2: too large for it.
+  int setup(const ShadedGrid& g, int ia, int ib, int ic, Tri& t, Stats& st) const;
+  void edges(Tri& t, int64_t ox, int64_t oy) const;
+  /// A micropolygon: its two triangles over one pass of their pixels.
+  void quad(const ShadedGrid& g, int a, int b, int c, int d, const C3f* flatC, const C3f* flatO, Stats& st);
   void triangle(const ShadedGrid& g, int a, int b, int c, const C3f* flatC, const C3f* flatO, Stats& st);
   /// The exact integer path for triangles too large for the float one.
   void triangleWide(const ShadedGrid& g, int a, int b, int c, const int64_t* A, const int64_t* B, const int64_t* C,
