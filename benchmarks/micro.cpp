@@ -48,6 +48,8 @@ World& world() {
   return w;
 }
 
+/// Shading every grid of the sphere in turn (the dicer's own grid sizes, up
+/// to the default gridsize), with an ambient, a distant and a point light.
 void Shade(benchmark::State& state, const char* shader) {
   World& w = world();
   Diagnostics diag;
@@ -56,16 +58,21 @@ void Shade(benchmark::State& state, const char* shader) {
   Attributes a = *w.attrs;
   a.surface = inst;
   ShadingHost host(ColorManager::fromFile(""), diag, {});
-  Grid g;
-  w.dicer->dice(w.grids[w.grids.size() / 2], g);
+  std::vector<Grid> grids(w.grids.size());
+  for (size_t k = 0; k < grids.size(); ++k) w.dicer->dice(w.grids[k], grids[k]);
   ShadingSystem::Scratch scratch;
   Stats st;
+  size_t k = 0;
+  int64_t points = 0;
   for (auto _ : state) {
+    Grid& g = grids[k++ % grids.size()];
     ShadingSystem::shade(g, a, inst.get(), host.abi(), scratch, st);
+    points += g.verts();
     benchmark::DoNotOptimize(g.Ci.data());
   }
-  state.SetItemsProcessed(int64_t(state.iterations()) * g.verts());
-  state.counters["points/s"] = benchmark::Counter(double(state.iterations()) * g.verts(), benchmark::Counter::kIsRate);
+  state.SetItemsProcessed(points);
+  state.counters["points/grid"] = double(points) / double(std::max<int64_t>(1, int64_t(state.iterations())));
+  state.counters["points/s"] = benchmark::Counter(double(points), benchmark::Counter::kIsRate);
 }
 BENCHMARK_CAPTURE(Shade, constant, "constant");
 BENCHMARK_CAPTURE(Shade, matte, "matte");

@@ -102,12 +102,13 @@ void ShadingHost::missing(const std::string& name, const std::string& searched) 
   }
 }
 
-const ShadingHost::TexInfo& ShadingHost::info(const std::string& name) {
+const ShadingHost::TexInfo& ShadingHost::info(std::string_view view) {
   {
     std::lock_guard<std::mutex> lock(mu_);
-    auto it = infos_.find(name);
+    auto it = infos_.find(view);
     if (it != infos_.end()) return it->second;
   }
+  const std::string name(view);  // first lookup of this name only
   TexInfo ti;
   std::string searched;
   ti.path = resolve(name, &searched);
@@ -215,8 +216,10 @@ int ShadingHost::environment(const SpHost* h, const char* file, int channel, int
   ShadingHost& me = self(h);
   const TexInfo& ti = me.info(file ? file : "");
   if (!ti.ok) return fillFallback(out, n, nch), 0;
-  // Camera space to world space directions.
-  std::vector<float> w(size_t(n) * 9);
+  // Camera space to world space directions, in a per-thread buffer kept
+  // from grid to grid.
+  thread_local std::vector<float> w;
+  w.resize(size_t(n) * 9);
   for (int i = 0; i < n; ++i) {
     const V3f r = xformVector(me.cameraToWorld_, V3f(R[i].x, R[i].y, R[i].z));
     const V3f dx = xformVector(me.cameraToWorld_, V3f(dRdx[i].x, dRdx[i].y, dRdx[i].z));
@@ -233,7 +236,6 @@ int ShadingHost::environment(const SpHost* h, const char* file, int channel, int
 
 int ShadingHost::toDisplay(const SpHost* h, const float* rgba, int n, float* out) {
   try {
-    std::vector<uint8_t> unused;
     self(h).cm_->toDisplayFloat(rgba, size_t(n), out);
     return 1;
   } catch (const std::exception& e) {

@@ -22,6 +22,7 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <string_view>
 #include <vector>
 
 struct SpHost;
@@ -63,7 +64,7 @@ class ShadingHost {
   /// The linear, mip-mapped copy of `path` (converted from `cs`), made if
   /// needed; "" and a message in `why` if it cannot be made.
   std::string linearCopy(const std::string& path, const std::string& cs, std::string* why);
-  const TexInfo& info(const std::string& name);
+  const TexInfo& info(std::string_view name);
   void toWorking(const TexInfo& ti, float* out, int n, int nch) const;
   void missing(const std::string& name, const std::string& searched);
   static int supports(const SpHost*, const char*);
@@ -88,7 +89,7 @@ class ShadingHost {
   std::string tsWhy_;
   mutable std::mutex mu_;
   std::mutex makeMu_;  // one conversion at a time
-  std::map<std::string, TexInfo> infos_;
+  std::map<std::string, TexInfo, std::less<>> infos_;  // found by a name's view: no string per lookup
   std::atomic<bool> failed_{false};
   std::string error_;
 };

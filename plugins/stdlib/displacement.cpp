@@ -13,13 +13,13 @@ const SpParamDecl bumpyParams[] = {SPANGLE_FLOAT("Km", 1.f), SPANGLE_STRING("tex
                                    SPANGLE_FLOAT("frequency", 4.f)};
 int bumpyShade(SpGlobals* g) {
   Shading sh(g);
-  std::vector<float> tex;
   const char* name = sh.str(1);
+  float* tex = sh.temp<float>(sh.size());
   bool useTex = *name && sh.texture(name, 0, 1, tex);
   for (int i = 0; i < sh.size(); ++i) {
     float amp;
     if (useTex) {
-      amp = tex[size_t(i)];
+      amp = tex[i];
     } else {
       // Noise over the surface parameters: the same on every grid that
       // shares a point, so displaced grids stay crack-free.

@@ -48,13 +48,26 @@ enum { P_KS, P_KD, P_KA, P_ROUGH, P_SPEC, P_TEX };
 const SpParamDecl plasticParams[] = {SPANGLE_FLOAT("Ks", .5f), SPANGLE_FLOAT("Kd", .5f), SPANGLE_FLOAT("Ka", 1.f),
                                      SPANGLE_FLOAT("roughness", .1f), SPANGLE_COLOR("specularcolor", 1, 1, 1)};
 void plasticWith(Shading& sh, const float* tex) {
-  for (int i = 0; i < sh.size(); ++i) {
-    V3f n = sh.Nf(i), v = sh.V(i);
+  // Lit light by light over the whole grid (Shading::lighting), then
+  // combined point by point: the same values as ambient(), diffuse() and
+  // specular() per point.
+  const int n = sh.size();
+  V3f* nf = sh.temp<V3f>(n);
+  V3f* view = sh.temp<V3f>(n);
+  float* e = sh.temp<float>(n);
+  C3f *amb = sh.temp<C3f>(n), *diff = sh.temp<C3f>(n), *spec = sh.temp<C3f>(n);
+  for (int i = 0; i < n; ++i) {
+    nf[i] = sh.Nf(i);
+    view[i] = sh.V(i);
+    e[i] = Shading::specularExponent(sh.f(P_ROUGH, i));
+  }
+  sh.lighting(nf, view, e, 1, amb, diff, spec);
+  for (int i = 0; i < n; ++i) {
     C3f cs = sh.Cs(i);
     if (tex) cs *= C3f(tex[i * 3], tex[i * 3 + 1], tex[i * 3 + 2]);
     sh.Oi(i) = sh.Os(i);
-    sh.Ci(i) = sh.Os(i) * (cs * (sh.f(P_KA, i) * sh.ambient(i) + sh.f(P_KD, i) * sh.diffuse(i, n)) +
-                           sh.c(P_SPEC, i) * sh.f(P_KS, i) * sh.specular(i, n, v, sh.f(P_ROUGH, i)));
+    sh.Ci(i) = sh.Os(i) * (cs * (sh.f(P_KA, i) * amb[i] + sh.f(P_KD, i) * diff[i]) +
+                           sh.c(P_SPEC, i) * sh.f(P_KS, i) * spec[i]);
   }
 }
 int plasticShade(SpGlobals* g) {
@@ -69,11 +82,11 @@ const SpParamDecl paintedParams[] = {SPANGLE_FLOAT("Ks", .5f),        SPANGLE_FL
                                      SPANGLE_COLOR("specularcolor", 1, 1, 1), SPANGLE_STRING("texturename", "")};
 int paintedShade(SpGlobals* g) {
   Shading sh(g);
-  std::vector<float> tex;
   const char* name = sh.str(P_TEX);
   if (*name) {
+    float* tex = sh.temp<float>(sh.size() * 3);
     sh.texture(name, 0, 3, tex);  // a missing texture comes back as the fallback colour
-    plasticWith(sh, tex.data());
+    plasticWith(sh, tex);
   } else {
     plasticWith(sh, nullptr);
   }
@@ -93,18 +106,32 @@ int metalShade(SpGlobals* g) {
 }
 
 /// Reflection directions and their grid derivatives, for environment maps.
-void reflections(Shading& sh, std::vector<SpVec3>& R, std::vector<SpVec3>& dRu, std::vector<SpVec3>& dRv) {
+struct Reflections {
+  SpVec3 *R, *dRu, *dRv;
+};
+Reflections reflections(Shading& sh) {
   const int n = sh.size(), w = sh.nu() + 1;
-  R.resize(size_t(n));
-  dRu.resize(size_t(n));
-  dRv.resize(size_t(n));
-  for (int i = 0; i < n; ++i) as(R[size_t(i)]) = unit(reflect(unit(sh.I(i)), sh.Nf(i)));
+  Reflections r{sh.temp<SpVec3>(n), sh.temp<SpVec3>(n), sh.temp<SpVec3>(n)};
+  for (int i = 0; i < n; ++i) as(r.R[i]) = unit(reflect(unit(sh.I(i)), sh.Nf(i)));
   for (int i = 0; i < n; ++i) {
     int x = i % w, y = i / w;
     int iu = x < sh.nu() ? i + 1 : i - 1, iv = y < sh.nv() ? i + w : i - w;
-    as(dRu[size_t(i)]) = as(R[size_t(iu)]) - as(R[size_t(i)]);
-    as(dRv[size_t(i)]) = as(R[size_t(iv)]) - as(R[size_t(i)]);
+    as(r.dRu[i]) = as(r.R[iu]) - as(r.R[i]);
+    as(r.dRv[i]) = as(r.R[iv]) - as(r.R[i]);
   }
+  return r;
+}
+
+/// An environment lookup into a zeroed temporary (zero where none is named).
+float* environment(Shading& sh, SpGlobals* g, const char* name) {
+  const int n = sh.size();
+  float* env = sh.temp<float>(n * 3);
+  std::fill(env, env + size_t(n) * 3, 0.f);
+  if (*name) {
+    Reflections r = reflections(sh);
+    g->host->environment(g->host, name, 0, 3, n, r.R, r.dRu, r.dRv, env);
+  }
+  return env;
 }
 
 // shinymetal: metal plus Kr * environment(texturename, R).
@@ -113,13 +140,7 @@ const SpParamDecl shinyParams[] = {SPANGLE_FLOAT("Ka", 1.f), SPANGLE_FLOAT("Ks",
 int shinyShade(SpGlobals* g) {
   Shading sh(g);
   const int n = sh.size();
-  std::vector<float> env(size_t(n) * 3, 0.f);
-  const char* name = sh.str(4);
-  if (*name) {
-    std::vector<SpVec3> R, dRu, dRv;
-    reflections(sh, R, dRu, dRv);
-    g->host->environment(g->host, name, 0, 3, n, R.data(), dRu.data(), dRv.data(), env.data());
-  }
+  const float* env = environment(sh, g, sh.str(4));
   for (int i = 0; i < n; ++i) {
     V3f nn = sh.Nf(i), v = sh.V(i);
     C3f e(env[size_t(i) * 3], env[size_t(i) * 3 + 1], env[size_t(i) * 3 + 2]);
@@ -142,12 +163,7 @@ const SpParamDecl glassParams[] = {SPANGLE_FLOAT("Ka", .2f),         SPANGLE_FLO
 int glassShade(SpGlobals* g) {
   Shading sh(g);
   const int n = sh.size();
-  std::vector<float> env(size_t(n) * 3, 0.f);
-  if (*sh.str(G_ENV)) {
-    std::vector<SpVec3> R, dRu, dRv;
-    reflections(sh, R, dRu, dRv);
-    g->host->environment(g->host, sh.str(G_ENV), 0, 3, n, R.data(), dRu.data(), dRv.data(), env.data());
-  }
+  const float* env = environment(sh, g, sh.str(G_ENV));
   for (int i = 0; i < n; ++i) {
     V3f nn = sh.Nf(i), v = sh.V(i);
     float eta = sh.f(G_ETA, i), r0 = (eta - 1) / (eta + 1);

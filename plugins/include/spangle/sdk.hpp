@@ -26,6 +26,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <memory>
 #include <vector>
 
 namespace spangle {
@@ -51,11 +52,52 @@ inline float smoothstep(float a, float b, float x) {
 /// RSL's reflect(I, N) for unit N.
 inline V3f reflect(const V3f& I, const V3f& N) { return I - 2.f * I.dot(N) * N; }
 
+/// Per-thread scratch memory that shaders take per grid and give back when
+/// their Shading goes out of scope: blocks are kept and reused from grid to
+/// grid, so a warm shader allocates nothing. Each take() is its own block,
+/// found again by its place in the call's sequence of takes.
+class Scratch {
+ public:
+  static Scratch& local() {
+    thread_local Scratch s;
+    return s;
+  }
+  void* take(size_t bytes) {
+    if (top_ == blocks_.size()) blocks_.push_back(Block{});
+    Block& b = blocks_[top_++];
+    if (b.bytes < bytes) {
+      b.bytes = std::max(bytes, 2 * b.bytes);
+      b.data.reset(new std::max_align_t[(b.bytes + sizeof(std::max_align_t) - 1) / sizeof(std::max_align_t)]);
+    }
+    return b.data.get();
+  }
+  size_t mark() const { return top_; }
+  void release(size_t mark) { top_ = mark; }
+
+ private:
+  struct Block {
+    std::unique_ptr<std::max_align_t[]> data;
+    size_t bytes = 0;
+  };
+  std::vector<Block> blocks_;
+  size_t top_ = 0;
+};
+
 /// A grid as a shader sees it: the standard variables, parameters and
 /// lights of every point. Index points 0..size()-1.
 class Shading {
  public:
-  explicit Shading(SpGlobals* g) : g_(g) {}
+  explicit Shading(SpGlobals* g) : g_(g), mark_(Scratch::local().mark()) {}
+  ~Shading() { Scratch::local().release(mark_); }
+  Shading(const Shading&) = delete;
+  Shading& operator=(const Shading&) = delete;
+
+  /// n uninitialised values of a trivial type T, valid while this Shading
+  /// lives: per-grid temporaries without a heap allocation per grid.
+  template <class T>
+  T* temp(int n) const {
+    return static_cast<T*>(Scratch::local().take(sizeof(T) * size_t(std::max(n, 1))));
+  }
   SpGlobals* raw() const { return g_; }
   int size() const { return g_->n; }
   int nu() const { return g_->nu; }
@@ -159,6 +201,42 @@ class Shading {
     return c;
   }
 
+  /// The standard lighting of every point at once, light by light (each
+  /// light's values are read once, in one pass over the grid): amb[i] =
+  /// ambient(i), diff[i] = diffuse(i, nf[i]) and, if spec is given,
+  /// spec[i] = specularWith(i, nf[i], view[i], exponent[i * expStride]),
+  /// equal to what those functions give point by point.
+  void lighting(const V3f* nf, const V3f* view, const float* exponent, int expStride, C3f* amb, C3f* diff,
+                C3f* spec) const {
+    const int n = size();
+    for (int i = 0; i < n; ++i) amb[i] = diff[i] = C3f(0.f);
+    if (spec)
+      for (int i = 0; i < n; ++i) spec[i] = C3f(0.f);
+    const float cosA = std::cos(float(M_PI / 2));
+    for (int l = 0; l < g_->nlights; ++l) {
+      const SpVec3* Cl = g_->light_Cl[l];
+      if (g_->light_ambient[l]) {
+        for (int i = 0; i < n; ++i) amb[i] += C3f(as(Cl[i]));
+        continue;
+      }
+      const SpVec3* L = g_->light_L[l];
+      for (int i = 0; i < n; ++i) {
+        const V3f Ln = unit(as(L[i]), V3f(0.f));
+        const V3f& nn = nf[i];
+        const float d = Ln.dot(nn);
+        if (Ln.length2() == 0.f || d < cosA) continue;
+        const C3f cl(as(Cl[i]));
+        diff[i] += cl * std::max(0.f, d);
+        if (spec) {
+          const V3f H = unit(Ln + view[i], nn);
+          const float h = nn.dot(H);
+          // pow(0, e) is 0 for the positive exponents used here.
+          if (h > 0.f) spec[i] += cl * std::pow(h, exponent[size_t(i) * size_t(expStride)]);
+        }
+      }
+    }
+  }
+
   /// Screen-space derivatives (per raster pixel) of a quantity f given per
   /// point (f[i * stride]) at point i: from its grid neighbours along u and
   /// v and their raster positions, so they do not depend on how finely the
@@ -193,18 +271,22 @@ class Shading {
   /// screen-space derivatives of s and t (about one pixel, at any ShadingRate):
   /// `out` gets size() * nchannels floats. Returns false if missing.
   bool texture(const char* file, int channel, int nchannels, std::vector<float>& out) const {
+    out.resize(size_t(size()) * size_t(nchannels));
+    return texture(file, channel, nchannels, out.data());
+  }
+  /// The same into `out` (size() * nchannels floats, e.g. from temp()).
+  bool texture(const char* file, int channel, int nchannels, float* out) const {
     const int n = size();
-    std::vector<float> dsdx(static_cast<size_t>(n)), dtdx(dsdx), dsdy(dsdx), dtdy(dsdx);
-    for (int i = 0; i < n; ++i) stDerivatives(i, dsdx[size_t(i)], dtdx[size_t(i)], dsdy[size_t(i)], dtdy[size_t(i)]);
-    out.resize(size_t(n) * size_t(nchannels));
-    return g_->host->texture(g_->host, file, channel, nchannels, n, g_->s, g_->t, dsdx.data(), dtdx.data(),
-                             dsdy.data(), dtdy.data(), out.data()) != 0;
+    float *dsdx = temp<float>(n), *dtdx = temp<float>(n), *dsdy = temp<float>(n), *dtdy = temp<float>(n);
+    for (int i = 0; i < n; ++i) stDerivatives(i, dsdx[i], dtdx[i], dsdy[i], dtdy[i]);
+    return g_->host->texture(g_->host, file, channel, nchannels, n, g_->s, g_->t, dsdx, dtdx, dsdy, dtdy, out) != 0;
   }
   void warning(const char* msg) const { g_->host->warning(g_->host, msg); }
   bool supports(const char* feature) const { return g_->host->supports(g_->host, feature) != 0; }
 
  private:
   SpGlobals* g_;
+  size_t mark_;
 };
 
 /// A value-noise in [-1, 1] (smooth, deterministic), for procedural shaders.
