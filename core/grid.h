@@ -7,6 +7,7 @@
 #include "core/math.h"
 
 #include <string>
+#include <type_traits>
 #include <vector>
 
 namespace spangle {
@@ -73,11 +74,19 @@ struct ShadedGrid {
     const size_t n = size_t(verts());
     bool allOpaque = true;
     for (size_t k = 0; k < n && allOpaque; ++k) allOpaque = g.Oi[k] == C3f(1.f);
-    P.swap(g.P), Ci.swap(g.Ci), aov.swap(g.aov);
+    // Copied at their own size: the working arrays keep the capacity of
+    // the largest grid, which a waiting grid would otherwise carry.
+    // A recycled grid's arrays are reused unless much larger than needed.
+    auto fit = [n](auto& v) {
+      if (v.capacity() > n + n / 4 + 16) std::decay_t<decltype(v)>().swap(v);
+    };
+    fit(P), fit(Ci), fit(Oi);
+    P.assign(g.P.begin(), g.P.begin() + long(n));
+    Ci.assign(g.Ci.begin(), g.Ci.begin() + long(n));
     if (allOpaque) Oi.clear();
-    else Oi.swap(g.Oi);
+    else Oi.assign(g.Oi.begin(), g.Oi.begin() + long(n));
+    aov.swap(g.aov);
     flipFacing = g.flipFacing, twoSided = g.twoSided, matte = g.matte;
-    g.P.resize(n), g.Ci.resize(n), g.Oi.resize(n);  // the grid keeps working arrays
   }
   size_t bytes() const {
     size_t b = P.capacity() * sizeof(V3f) + (Ci.capacity() + Oi.capacity()) * sizeof(C3f);
