@@ -11,6 +11,8 @@ struct SuiteArgs {
   std::string spangle;      ///< the spangle binary to run for each render
   std::string scenes;       ///< benchmarks/scenes
   int runs = 0;             ///< 0: 1 for --quick, 3 otherwise
+  std::string baseline;     ///< an older spangle binary to time in the same run (e.g. a build of 31992b6)
+  std::string shared;       ///< ../shared/scenes: the sphere grid and the bunny model
 };
 
 /// Runs the suite; returns the process exit code.

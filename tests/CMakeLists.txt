@@ -2,8 +2,12 @@ find_package(GTest CONFIG REQUIRED)
 include(GoogleTest)
 
 add_executable(spangle_tests
-  test_rib.cpp test_hard_cases.cpp test_patches.cpp test_subdivision.cpp test_image.cpp test_raster.cpp test_geometry.cpp test_cli.cpp test_fuzz.cpp test_shading.cpp test_plugins.cpp test_bench.cpp)
-target_link_libraries(spangle_tests PRIVATE spangle_render spangle_bench OpenSubdiv::osdCPU OpenImageIO::OpenImageIO GTest::gtest_main)
+  test_rib.cpp test_hard_cases.cpp test_patches.cpp test_subdivision.cpp test_image.cpp test_raster.cpp test_geometry.cpp test_cli.cpp test_fuzz.cpp test_shading.cpp test_plugins.cpp)
+target_link_libraries(spangle_tests PRIVATE spangle_render OpenSubdiv::osdCPU OpenImageIO::OpenImageIO GTest::gtest_main)
+# The suite's test runs `spangle bench`: only where the benchmarks are built.
+if(TARGET spangle_bench)
+  target_sources(spangle_tests PRIVATE test_bench.cpp)
+endif()
 target_compile_definitions(spangle_tests PRIVATE
   SPANGLE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   SPANGLE_SHARED_SCENES="${PROJECT_SOURCE_DIR}/../shared/scenes"
