@@ -79,3 +79,17 @@ if(SPANGLE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+
+# A ThreadSanitizer build carries its suppressions (tests/tsan.supp: TBB's
+# uninstrumented internals) in its programs, so every run uses them.
+if(SPANGLE_TSAN)
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/tests/tsan.supp")
+  file(READ "${CMAKE_CURRENT_SOURCE_DIR}/tests/tsan.supp" spangle_tsan_supp)
+  file(WRITE "${SPANGLE_GEN}/tsan_suppressions.cpp"
+       "extern \"C\" const char* __tsan_default_suppressions() {\n  return R\"supp(${spangle_tsan_supp})supp\";\n}\n")
+  foreach(t spangle spangle_tests)
+    if(TARGET ${t})
+      target_sources(${t} PRIVATE "${SPANGLE_GEN}/tsan_suppressions.cpp")
+    endif()
+  endforeach()
+endif()

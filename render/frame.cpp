@@ -1,6 +1,7 @@
 #include "render/frame.h"
 
 #include "core/filter.h"
+#include "core/parallel.h"
 #include "dicing/dicer.h"
 #include "shading/color.h"
 #include "shading/host.h"
@@ -179,7 +180,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   std::vector<Node> prims(nsurf);
   tbb::enumerable_thread_specific<Stats> boundStats;
   arena.execute([&] {
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, nsurf, 64), [&](const tbb::blocked_range<size_t>& r) {
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, nsurf, 64), tsanMarked([&](const tbb::blocked_range<size_t>& r) {
       Stats& st = boundStats.local();
       for (size_t i = r.begin(); i != r.end(); ++i) {
         Node& p = prims[i];
@@ -189,8 +190,9 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
         p.done.assign(size_t(p.rect.count()), 0);
         p.refs = p.rect.count();
       }
-    });
+    }));
   });
+  tsanJoined();
   for (const Stats& s : boundStats) res.stats.merge(s);
   std::vector<std::vector<uint32_t>> lists(size_t(std::max(nbuckets, 0)));
   for (size_t i = 0; i < nsurf; ++i) {
@@ -340,7 +342,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   };
 
   arena.execute([&] {
-    tbb::parallel_for(0, threads, [&](int) {
+    tbb::parallel_for(0, threads, tsanMarked([&](int) {
       auto& wp = workers.local();
       if (!wp) wp = std::make_unique<Worker>(opts, cam);
       Worker& w = *wp;
@@ -433,8 +435,9 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
           settings.progress(d, nbuckets);
         }
       }
-    });
+    }));
   });
+  tsanJoined();
   if (host->failed()) throw RenderError(host->error());
   if (!outputError.empty()) throw RenderError(outputError);
   for (auto& w : workers)
