@@ -455,6 +455,7 @@ int runSuite(const SuiteArgs& args) {
                                   {"polygons", args.scenes + "/polygons.rib"},
                                   {"transparent", args.scenes + "/transparent.rib"}};
   scenes.push_back({"large", writeLargeScene(out, quick ? 5000 : 200000), false});
+  if (args.productionOnly) scenes.clear();  // only the production section
 
   std::vector<double> srs = quick ? std::vector<double>{4, 2, 1, 0.5} : std::vector<double>{8, 4, 2, 1, 0.5, 0.25};
   std::vector<int> pss = quick ? std::vector<int>{1, 2, 4} : std::vector<int>{1, 2, 4, 8};
@@ -771,6 +772,8 @@ CliSubcommand benchSubcommand(CLI::App& app) {
   cmd->add_option("--scenes", ba.scenes, "Directory of the benchmark scenes");
   cmd->add_option("--baseline", ba.baseline,
                   "An older spangle binary (e.g. a build of commit 31992b6) timed beside this one on the production scenes");
+  cmd->add_flag("--production-only", ba.productionOnly,
+               "Only the production scenes (sphere grid, bunny) against --baseline: no quality sweeps");
   cmd->add_option("--shared", ba.shared, "The shared scenes directory (the sphere grid and the bunny model)");
   return CliSubcommand{cmd, [] {
                          ba.spangle = fs::read_symlink("/proc/self/exe").string();

@@ -12,6 +12,7 @@ struct SuiteArgs {
   std::string scenes;       ///< benchmarks/scenes
   int runs = 0;             ///< 0: 1 for --quick, 3 otherwise
   std::string baseline;     ///< an older spangle binary to time in the same run (e.g. a build of 31992b6)
+  bool productionOnly = false;  ///< skip the quality sweeps
   std::string shared;       ///< ../shared/scenes: the sphere grid and the bunny model
 };
 
