@@ -353,7 +353,7 @@ TEST(Textures, SrgbTexturesAreLinearisedAndMissingOnesAreReported) {
   // ... or a warning and a visible magenta.
   Diagnostics diag;
   diag.setLevel(Diagnostics::Level::Quiet);
-  ShadingHost host(ColorManager::fromFile(""), diag, ShadingHost::Settings{false, {}});
+  ShadingHost host(ColorManager::fromFile(""), diag, ShadingHost::Settings{false, {}, {}});
   Rendered m;
   RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) {
     RenderSettings rs;
