@@ -41,7 +41,23 @@ set(SPANGLE_PLUGIN_DIR "${CMAKE_INSTALL_FULL_LIBDIR}/spangle/plugins")
 # Options every library of the renderer shares.
 add_library(spangle_options INTERFACE)
 target_include_directories(spangle_options INTERFACE "${CMAKE_CURRENT_SOURCE_DIR}" "${SPANGLE_GEN}")
-target_compile_options(spangle_options INTERFACE -Wall -Wextra -Wno-unused-parameter)
+# -fno-trapping-math: spangle never traps floating-point exceptions; saying
+# so lets the compiler turn selects on floats into vector blends (the SDK's
+# lighting loops). Results are unchanged.
+# -fno-math-errno: nothing reads errno after a math call, so sqrt() is one
+# instruction. Results are unchanged.
+target_compile_options(spangle_options INTERFACE -Wall -Wextra -Wno-unused-parameter -fno-trapping-math -fno-math-errno)
+# The instruction set: x86-64-v2 (SSSE3, SSE4.1/4.2, every x86-64 CPU since
+# 2009) lets the shading loops load three-float vectors. No FMA (v3), so
+# the arithmetic, and the pixels, are those of a plain x86-64 build.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  set(SPANGLE_ARCH "x86-64-v2" CACHE STRING "-march for spangle's own code (empty: the compiler's default)")
+else()
+  set(SPANGLE_ARCH "" CACHE STRING "-march for spangle's own code (empty: the compiler's default)")
+endif()
+if(SPANGLE_ARCH)
+  target_compile_options(spangle_options INTERFACE -march=${SPANGLE_ARCH})
+endif()
 
 # One library per folder, each linking only the ones below it:
 #   core, plugins  <-  dicing, shading  <-  io  <-  render  <-  benchmarks

@@ -47,32 +47,48 @@ int matteShade(SpGlobals* g) {
 enum { P_KS, P_KD, P_KA, P_ROUGH, P_SPEC, P_TEX };
 const SpParamDecl plasticParams[] = {SPANGLE_FLOAT("Ks", .5f), SPANGLE_FLOAT("Kd", .5f), SPANGLE_FLOAT("Ka", 1.f),
                                      SPANGLE_FLOAT("roughness", .1f), SPANGLE_COLOR("specularcolor", 1, 1, 1)};
-void plasticWith(Shading& sh, const float* tex) {
+void plasticWith(Shading& sh, SpGlobals* g, const float* tex) {
   // Lit light by light over the whole grid (Shading::lighting), then
-  // combined point by point: the same values as ambient(), diffuse() and
-  // specular() per point.
+  // combined point by point; every loop vectorises.
   const int n = sh.size();
   V3f* nf = sh.temp<V3f>(n);
   V3f* view = sh.temp<V3f>(n);
   float* e = sh.temp<float>(n);
   C3f *amb = sh.temp<C3f>(n), *diff = sh.temp<C3f>(n), *spec = sh.temp<C3f>(n);
-  for (int i = 0; i < n; ++i) {
-    nf[i] = sh.Nf(i);
-    view[i] = sh.V(i);
-    e[i] = Shading::specularExponent(sh.f(P_ROUGH, i));
+  sh.facing(nf, view);
+  {
+    const float* __restrict r = g->params[P_ROUGH].data;
+    const size_t rs = size_t(g->params[P_ROUGH].stride);
+    for (int i = 0; i < n; ++i) {
+      const float ro = r[size_t(i) * rs];
+      e[i] = 8.f / (ro > 1e-4f ? ro : 1e-4f);  // Shading::specularExponent
+    }
   }
-  sh.lighting(nf, view, e, 1, amb, diff, spec);
+  sh.lighting(nf, view, e, amb, diff, spec);
+  const SpParamValue* P = g->params;
+  const float *__restrict ka = P[P_KA].data, *__restrict kd = P[P_KD].data, *__restrict ks = P[P_KS].data,
+              *__restrict sc = P[P_SPEC].data;
+  const size_t sa = size_t(P[P_KA].stride), sd = size_t(P[P_KD].stride), ss = size_t(P[P_KS].stride),
+               sp = size_t(P[P_SPEC].stride);
+  const SpVec3 *__restrict Cs = g->Cs, *__restrict Os = g->Os;
+  SpVec3 *__restrict Ci = g->Ci, *__restrict Oi = g->Oi;
+  const C3f *__restrict A = amb, *__restrict D = diff, *__restrict S = spec;
   for (int i = 0; i < n; ++i) {
-    C3f cs = sh.Cs(i);
-    if (tex) cs *= C3f(tex[i * 3], tex[i * 3 + 1], tex[i * 3 + 2]);
-    sh.Oi(i) = sh.Os(i);
-    sh.Ci(i) = sh.Os(i) * (cs * (sh.f(P_KA, i) * amb[i] + sh.f(P_KD, i) * diff[i]) +
-                           sh.c(P_SPEC, i) * sh.f(P_KS, i) * spec[i]);
+    const size_t k = size_t(i);
+    float cr = Cs[i].x, cg = Cs[i].y, cb = Cs[i].z;
+    if (tex) cr *= tex[i * 3], cg *= tex[i * 3 + 1], cb *= tex[i * 3 + 2];
+    const float a = ka[k * sa], d = kd[k * sd], s = ks[k * ss];
+    const float* c = sc + k * sp;
+    const float o0 = Os[i].x, o1 = Os[i].y, o2 = Os[i].z;
+    Oi[i].x = o0, Oi[i].y = o1, Oi[i].z = o2;
+    Ci[i].x = o0 * (cr * (a * A[i].x + d * D[i].x) + c[0] * s * S[i].x);
+    Ci[i].y = o1 * (cg * (a * A[i].y + d * D[i].y) + c[1] * s * S[i].y);
+    Ci[i].z = o2 * (cb * (a * A[i].z + d * D[i].z) + c[2] * s * S[i].z);
   }
 }
 int plasticShade(SpGlobals* g) {
   Shading sh(g);
-  plasticWith(sh, nullptr);
+  plasticWith(sh, g, nullptr);
   return 0;
 }
 
@@ -86,9 +102,9 @@ int paintedShade(SpGlobals* g) {
   if (*name) {
     float* tex = sh.temp<float>(sh.size() * 3);
     sh.texture(name, 0, 3, tex);  // a missing texture comes back as the fallback colour
-    plasticWith(sh, tex);
+    plasticWith(sh, g, tex);
   } else {
-    plasticWith(sh, nullptr);
+    plasticWith(sh, g, nullptr);
   }
   return 0;
 }

@@ -26,6 +26,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
+#include <cstring>
 #include <memory>
 #include <vector>
 
@@ -49,6 +51,43 @@ inline float smoothstep(float a, float b, float x) {
   float t = (x - a) / (b - a);
   return t * t * (3.f - 2.f * t);
 }
+/// x^e for x in (0, 1] and e > 0, written so that a loop over points
+/// vectorises (no libm call, no branch; build with -O2 or higher and
+/// -fno-trapping-math): exp2(e * log2(x)) with polynomials, within 2e-6 of
+/// pow() relative to the result for e * log2(x) > -20, 1.2e-5 down to
+/// 2^-100, and 0 below (never a denormal).
+inline float powUnit(float x, float e) {
+  // log2(x) = k + log2(m), m in [sqrt(1/2), sqrt(2)): an atanh series in
+  // t = (m - 1) / (m + 1), |t| < 0.172.
+  uint32_t b;
+  std::memcpy(&b, &x, 4);
+  const int32_t k = int32_t((b + 0x004afb0du) >> 23) - 127;
+  const uint32_t mb = b - (uint32_t(k) << 23);
+  float m;
+  std::memcpy(&m, &mb, 4);
+  const float t = (m - 1.f) / (m + 1.f), t2 = t * t;
+  const float l = float(k) + t * (2.8853900817779268f +
+                                  t2 * (0.9617966939259756f +
+                                        t2 * (0.5770780163555854f + t2 * (0.41219858311113f + t2 * 0.3205988979f))));
+  // 2^y = 2^j * 2^f, j = floor(y), f in [0, 1); 0 below 2^-100, so that
+  // nothing downstream turns denormal (slow on every x86).
+  const float y0 = e * l;
+  const float y = y0 < -100.f ? -100.f : y0;
+  int32_t j = int32_t(y);
+  j -= int32_t(float(j) > y);
+  const float f = y - float(j);
+  const float p =
+      1.f + f * (0.6931471805599453f +
+                 f * (0.2402265069591007f +
+                      f * (0.05550410866482158f +
+                           f * (0.009618129107628477f +
+                                f * (0.0013333558146428443f + f * (0.00015403530393381606f + f * 1.525273380405984e-05f))))));
+  const uint32_t sb = uint32_t(j + 127) << 23;
+  float s;
+  std::memcpy(&s, &sb, 4);
+  return y0 < -100.f ? 0.f : p * s;
+}
+
 /// RSL's reflect(I, N) for unit N.
 inline V3f reflect(const V3f& I, const V3f& N) { return I - 2.f * I.dot(N) * N; }
 
@@ -201,39 +240,57 @@ class Shading {
     return c;
   }
 
+  /// nf[i] = Nf(i) and view[i] = V(i) for every point, in one loop that
+  /// the compiler can vectorise.
+  void facing(V3f* __restrict nf, V3f* __restrict view) const {
+    const int n = size();
+    const SpVec3* __restrict N = g_->N;
+    const SpVec3* __restrict Ng = g_->Ng;
+    const SpVec3* __restrict I = g_->I;
+    for (int i = 0; i < n; ++i) {
+      const float gx = Ng[i].x, gy = Ng[i].y, gz = Ng[i].z;
+      const float g2 = gx * gx + gy * gy + gz * gz;
+      const float okG = ((g2 > 1e-30f) & (g2 <= 3.4e38f)) ? 1.f : 0.f;
+      const float ginv = okG / std::sqrt(g2 * okG + (1.f - okG));
+      // unit(Ng), or (0, 0, 1)
+      const float ugx = gx * ginv, ugy = gy * ginv, ugz = gz * ginv + (1.f - okG);
+      const float ax = N[i].x, ay = N[i].y, az = N[i].z;
+      const float a2 = ax * ax + ay * ay + az * az;
+      const float okN = ((a2 > 1e-30f) & (a2 <= 3.4e38f)) ? 1.f : 0.f;
+      const float ninv = okN / std::sqrt(a2 * okN + (1.f - okN));
+      // unit(N), or unit(Ng)
+      const float ux = ax * ninv + (1.f - okN) * ugx, uy = ay * ninv + (1.f - okN) * ugy,
+                  uz = az * ninv + (1.f - okN) * ugz;
+      const float ix = I[i].x, iy = I[i].y, iz = I[i].z;
+      const float sg = gx * ix + gy * iy + gz * iz, sn = ux * ix + uy * iy + uz * iz;
+      const float sign = ((sg > 0.f) | ((sg == 0.f) & (sn > 0.f))) ? -1.f : 1.f;
+      nf[i].x = ux * sign, nf[i].y = uy * sign, nf[i].z = uz * sign;
+      const float i2 = ix * ix + iy * iy + iz * iz;
+      const float okI = ((i2 > 1e-30f) & (i2 <= 3.4e38f)) ? 1.f : 0.f;
+      const float iinv = okI / std::sqrt(i2 * okI + (1.f - okI));
+      view[i].x = -ix * iinv, view[i].y = -iy * iinv, view[i].z = -(iz * iinv + (1.f - okI));
+    }
+  }
+
   /// The standard lighting of every point at once, light by light (each
-  /// light's values are read once, in one pass over the grid): amb[i] =
-  /// ambient(i), diff[i] = diffuse(i, nf[i]) and, if spec is given,
-  /// spec[i] = specularWith(i, nf[i], view[i], exponent[i * expStride]),
-  /// equal to what those functions give point by point.
-  void lighting(const V3f* nf, const V3f* view, const float* exponent, int expStride, C3f* amb, C3f* diff,
-                C3f* spec) const {
+  /// light's values are read once, in one pass over the grid that the
+  /// compiler can vectorise): amb[i] = ambient(i), diff[i] = diffuse(i, nf[i])
+  /// and, if spec is given, spec[i] = specularWith(i, nf[i], view[i],
+  /// exponent[i]) but with powUnit() for pow(). The same hemisphere test as
+  /// illuminance().
+  void lighting(const V3f* nf, const V3f* view, const float* exponent, C3f* amb, C3f* diff, C3f* spec) const {
     const int n = size();
     for (int i = 0; i < n; ++i) amb[i] = diff[i] = C3f(0.f);
     if (spec)
       for (int i = 0; i < n; ++i) spec[i] = C3f(0.f);
-    const float cosA = std::cos(float(M_PI / 2));
     for (int l = 0; l < g_->nlights; ++l) {
       const SpVec3* Cl = g_->light_Cl[l];
       if (g_->light_ambient[l]) {
         for (int i = 0; i < n; ++i) amb[i] += C3f(as(Cl[i]));
         continue;
       }
-      const SpVec3* L = g_->light_L[l];
-      for (int i = 0; i < n; ++i) {
-        const V3f Ln = unit(as(L[i]), V3f(0.f));
-        const V3f& nn = nf[i];
-        const float d = Ln.dot(nn);
-        if (Ln.length2() == 0.f || d < cosA) continue;
-        const C3f cl(as(Cl[i]));
-        diff[i] += cl * std::max(0.f, d);
-        if (spec) {
-          const V3f H = unit(Ln + view[i], nn);
-          const float h = nn.dot(H);
-          // pow(0, e) is 0 for the positive exponents used here.
-          if (h > 0.f) spec[i] += cl * std::pow(h, exponent[size_t(i) * size_t(expStride)]);
-        }
-      }
+      if (spec) lightPass<true>(n, g_->light_L[l], Cl, nf, view, exponent, diff, spec);
+      else lightPass<false>(n, g_->light_L[l], Cl, nf, view, exponent, diff, spec);
     }
   }
 
@@ -285,6 +342,41 @@ class Shading {
   bool supports(const char* feature) const { return g_->host->supports(g_->host, feature) != 0; }
 
  private:
+  template <bool Spec>
+  static void lightPass(int n, const SpVec3* __restrict L, const SpVec3* __restrict Cl, const V3f* __restrict nf,
+                        const V3f* __restrict view, const float* __restrict exponent, C3f* __restrict diff,
+                        C3f* __restrict spec) {
+    // Branch-free, so that the loop vectorises (with SSSE3 or better for
+    // the three-float loads): the fallbacks of unit() and the hemisphere
+    // test of illuminance() become 0/1 factors.
+    const float cosA = std::cos(float(M_PI / 2));
+    for (int i = 0; i < n; ++i) {
+      const float lx = L[i].x, ly = L[i].y, lz = L[i].z;
+      const float nx = nf[i].x, ny = nf[i].y, nz = nf[i].z;
+      const float cr = Cl[i].x, cg = Cl[i].y, cb = Cl[i].z;
+      // Ln = unit(L), or 0 (then the light is skipped).
+      const float l2 = lx * lx + ly * ly + lz * lz;
+      const float okL = ((l2 > 1e-30f) & (l2 <= 3.4e38f)) ? 1.f : 0.f;
+      const float inv = okL / std::sqrt(l2 * okL + (1.f - okL));
+      const float ux = lx * inv, uy = ly * inv, uz = lz * inv;
+      const float d = ux * nx + uy * ny + uz * nz;
+      const float lit = ((okL > 0.f) & !(d < cosA)) ? 1.f : 0.f;
+      const float kd = lit * (d > 0.f ? d : 0.f);
+      diff[i].x += cr * kd, diff[i].y += cg * kd, diff[i].z += cb * kd;
+      if (Spec) {
+        // H = unit(Ln + V), or N where that is degenerate.
+        const float hx = ux + view[i].x, hy = uy + view[i].y, hz = uz + view[i].z;
+        const float h2 = hx * hx + hy * hy + hz * hz;
+        const float okH = ((h2 > 1e-30f) & (h2 <= 3.4e38f)) ? 1.f : 0.f;
+        const float hinv = 1.f / std::sqrt(h2 * okH + (1.f - okH));
+        const float h = okH * (nx * hx + ny * hy + nz * hz) * hinv + (1.f - okH) * (nx * nx + ny * ny + nz * nz);
+        const float hc = h > 0.f ? (h < 1.f ? h : 1.f) : 1.f;
+        const float ks = lit * (h > 0.f ? 1.f : 0.f) * powUnit(hc, exponent[i]);
+        spec[i].x += cr * ks, spec[i].y += cg * ks, spec[i].z += cb * ks;
+      }
+    }
+  }
+
   SpGlobals* g_;
   size_t mark_;
 };
