@@ -238,6 +238,10 @@ bool Dicer::surfaceBound(const Surface& s, Box2f& raster, float& zmin, Stats& st
   Box3f b;
   if (!s.quickBound(b)) b = s.bound(0, 1, 0, 1);
   b = grow(b, s.attributes().displacementBound);
+  return boxBound(b, raster, zmin, st);
+}
+
+bool Dicer::boxBound(const Box3f& b, Box2f& raster, float& zmin, Stats& st) const {
   if (!isFinite(b.min) || !isFinite(b.max)) {
     // Left to prepare(), which warns and counts.
     raster = Box2f(region_.min, region_.max);

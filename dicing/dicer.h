@@ -96,6 +96,8 @@ class Dicer {
   /// surfaces into buckets before any is split. False if it is out of view
   /// (counted in `st`).
   bool surfaceBound(const Surface& s, Box2f& raster, float& zmin, Stats& st) const;
+  /// The same for a camera-space box (a procedural's bound).
+  bool boxBound(const Box3f& camBox, Box2f& raster, float& zmin, Stats& st) const;
   /// Dices one grid: P, dPdu, dPdv, N, Ng, u, v, s, t, Cs, Os; du, dv.
   void dice(const GridDesc& t, Grid& g) const;
 

@@ -1,5 +1,7 @@
 #include "io/ri.h"
 
+#include "io/rib_parser.h"
+
 #include "core/filter.h"
 #include "dicing/polygons.h"
 #include "dicing/teapot.h"
@@ -51,6 +53,70 @@ RiBuilder::RiBuilder(Diagnostics& diag, const PluginRegistry& shaders, FrameCall
 }
 
 RiBuilder::~RiBuilder() = default;
+
+/// What a delayed archive is read with: the builder's state at its request.
+struct RiBuilder::Seed {
+  const PluginRegistry* shaders = nullptr;
+  RiPolicy policy;
+  Options options;
+  State cur;
+  std::map<std::string, M44d> coordSystems;
+  std::map<std::string, std::shared_ptr<const ShaderInstance>> lightHandles;
+  std::map<std::string, TypeDecl> decls;
+};
+
+RiBuilder::RiBuilder(const Seed& seed, Diagnostics& diag)
+    : Ri(diag), shaders_(*seed.shaders), policy_(seed.policy), options_(seed.options), cur_(seed.cur),
+      coordSystems_(seed.coordSystems), lightHandles_(seed.lightHandles) {
+  setDeclarations(seed.decls);
+  // Inside the world, in a block of its own: the archive's attribute and
+  // transform changes stay in it.
+  inWorld_ = inFrame_ = true;
+  scene_ = std::make_unique<Scene>();
+  stack_.push_back(cur_);
+  stack_.back().barrier = true;
+}
+
+void RiBuilder::DelayedReadArchive(const std::string& path, const double b[6]) {
+  requireWorld("Procedural");
+  auto seed = std::make_shared<Seed>();
+  seed->shaders = &shaders_;
+  seed->policy = policy_;
+  seed->options = options_;
+  seed->cur = cur_;
+  seed->cur.attrs = std::make_shared<Attributes>(*cur_.attrs);  // its own copy: later changes here do not reach it
+  seed->coordSystems = coordSystems_;
+  seed->lightHandles = lightHandles_;
+  seed->decls = declarations();
+  DelayedArchive d;
+  d.path = path;
+  d.loc = loc_;
+  // The object-space bound's corners, to camera space.
+  Box3f cb;
+  for (int k = 0; k < 8; ++k) {
+    const V3d c(b[(k & 1) ? 1 : 0], b[(k & 2) ? 3 : 2], b[(k & 4) ? 5 : 4]);
+    cb.extendBy(V3f(c * cur_.xform));
+  }
+  d.bound = cb;
+  d.state = std::move(seed);
+  scene_->requestCounts["Procedural"] += 1;
+  scene_->delayed.push_back(std::move(d));
+}
+
+RiBuilder::ArchiveContents RiBuilder::readDelayedArchive(const DelayedArchive& a, Diagnostics& diag) {
+  const Seed& seed = *static_cast<const Seed*>(a.state.get());
+  RiBuilder b(seed, diag);
+  RibParser parser(b);
+  parser.parseArchive(a.path);
+  if (b.stack_.size() != 1 || !b.stack_.back().barrier)
+    diag.warn("unbalanced archive " + a.path, a.loc,
+              "archive \"" + a.path + "\" leaves an AttributeBegin or TransformBegin open; closed at its end");
+  ArchiveContents out;
+  out.surfaces = std::move(b.scene_->surfaces);
+  out.delayed = std::move(b.scene_->delayed);
+  out.requestCounts = std::move(b.scene_->requestCounts);
+  return out;
+}
 
 const TypeDecl* Ri::declaration(const std::string& name) const {
   auto it = decls_.find(name);

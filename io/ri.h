@@ -122,6 +122,9 @@ class Ri {
   virtual void SubdivisionMesh(const SubdivMeshDesc& m) {}
   /// Built-in geometry by name ("teapot").
   virtual void Geometry(const std::string& type, const ParamList& params) {}
+  /// Procedural "DelayedReadArchive" [path] [xmin xmax ymin ymax zmin zmax]
+  /// (the parser resolves the path and reads "ReadArchive" itself).
+  virtual void DelayedReadArchive(const std::string& path, const double bound[6]) {}
 
   /// Called at the end of the input: checks the blocks are balanced.
   virtual void finish() {}
@@ -129,6 +132,8 @@ class Ri {
  protected:
   Diagnostics& diag_;
   FileLoc loc_;
+  const std::map<std::string, TypeDecl>& declarations() const { return decls_; }
+  void setDeclarations(const std::map<std::string, TypeDecl>& d) { decls_ = d; }
 
  private:
   std::map<std::string, TypeDecl> decls_;
@@ -206,6 +211,19 @@ class RiBuilder final : public Ri {
   void TrimCurve() override;
   void SubdivisionMesh(const SubdivMeshDesc& m) override;
   void Geometry(const std::string& type, const ParamList& params) override;
+  void DelayedReadArchive(const std::string& path, const double bound[6]) override;
+
+  /// What a delayed archive holds: its surfaces and the delayed archives it
+  /// names in turn.
+  struct ArchiveContents {
+    std::vector<std::unique_ptr<spangle::Surface>> surfaces;
+    std::vector<DelayedArchive> delayed;
+    std::map<std::string, int> requestCounts;
+  };
+  /// Reads a delayed archive with the graphics state of its request (its
+  /// attributes, transform, lights, coordinate systems and declarations):
+  /// thread-safe. Throws SceneError located in the archive.
+  static ArchiveContents readDelayedArchive(const DelayedArchive& a, Diagnostics& diag);
 
   /// Frames handed to the callback so far.
   int framesDone() const { return framesDone_; }
@@ -215,6 +233,8 @@ class RiBuilder final : public Ri {
   void finish() override;
 
  private:
+  struct Seed;
+  RiBuilder(const Seed& seed, Diagnostics& diag);
   struct State {
     std::shared_ptr<Attributes> attrs;  // copy-on-write
     M44d xform;                          // object -> camera (in world) or current (outside)

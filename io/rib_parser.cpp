@@ -2,6 +2,7 @@
 
 #include "io/rib_lexer.h"
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -445,7 +446,7 @@ const std::unordered_set<std::string>& unsupported() {
   static const std::unordered_set<std::string> s = {
       "Exposure", "Quantize", "Imager", "Atmosphere", "Interior", "Exterior", "Shutter", "MotionBegin",
       "MotionEnd", "Points",
-      "Curves", "Blobby", "Procedural", "ObjectBegin", "ObjectEnd", "ObjectInstance", "SolidBegin",
+      "Curves", "Blobby", "ObjectBegin", "ObjectEnd", "ObjectInstance", "SolidBegin",
       "SolidEnd", "MakeTexture", "MakeShadow", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
       "TextureCoordinates", "DetailRange", "Detail", "RelativeDetail", "Bound",
       "DepthOfField", "ColorSamples", "AreaLightSource", "Deformation", "ArchiveRecord",
@@ -468,6 +469,15 @@ void RibParser::parseFile(const std::string& path) {
   ri_.finish();
 }
 
+void RibParser::parseArchive(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw SceneError(FileLoc{path, 0, 0}, "cannot open archive");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string src = ss.str();
+  parse(src, path, 1);
+}
+
 void RibParser::parseString(std::string_view src, const std::string& name) {
   parse(src, name, 0);
   ri_.finish();
@@ -487,7 +497,8 @@ void RibParser::parse(std::string_view src, const std::string& name, int depth) 
     req.loc = tok.loc;
     req.ri = &ri_;
     auto it = handlers().find(req.name);
-    const bool known = it != handlers().end() || req.name == "ReadArchive" || req.name == "version";
+    const bool known =
+        it != handlers().end() || req.name == "ReadArchive" || req.name == "Procedural" || req.name == "version";
     // Arguments up to the next request name.
     tok = lex.next();
     while (tok.kind != Token::Name && tok.kind != Token::End) {
@@ -538,6 +549,49 @@ void RibParser::parse(std::string_view src, const std::string& name, int depth) 
       it->second(req, ri_);
     } else if (req.name == "version") {
       // "version 3.03": accepted.
+    } else if (req.name == "Procedural") {
+      // Procedural "DelayedReadArchive" ["file"] [bound]: read when a bucket
+      // needs it; "ReadArchive": read now, as the request of that name.
+      const std::string kind = req.str();
+      std::vector<std::string> pargs = req.strArray();
+      std::vector<double> b = req.numArray();
+      req.end();
+      if (kind == "DelayedReadArchive" || kind == "ReadArchive") {
+        if (pargs.empty()) throw SceneError(req.loc, "Procedural \"" + kind + "\" needs the archive's name");
+        if (b.size() != 6) throw SceneError(req.loc, "Procedural needs a bound of 6 numbers [xmin xmax ymin ymax zmin zmax]");
+        for (double x : b)
+          if (!std::isfinite(x)) throw SceneError(req.loc, "Procedural bound is not finite");
+        namespace fs = std::filesystem;
+        fs::path p(pargs[0]);
+        std::vector<fs::path> tried;
+        if (p.is_relative()) tried.push_back(fs::path(name).parent_path() / p);
+        tried.push_back(p);
+        std::string found;
+        for (auto& c : tried)
+          if (std::ifstream(c, std::ios::binary)) {
+            found = c.string();
+            break;
+          }
+        if (found.empty()) {
+          std::string where;
+          for (auto& c : tried) where += (where.empty() ? "" : ", ") + c.string();
+          throw SceneError(req.loc, "Procedural \"" + kind + "\": cannot open \"" + pargs[0] + "\" (searched: " + where + ")");
+        }
+        if (kind == "DelayedReadArchive") {
+          ri_.DelayedReadArchive(found, b.data());
+        } else {
+          if (depth + 1 > kMaxArchiveDepth)
+            throw SceneError(req.loc, "ReadArchive nested deeper than " + std::to_string(kMaxArchiveDepth));
+          std::ifstream in(found, std::ios::binary);
+          std::stringstream ss;
+          ss << in.rdbuf();
+          const std::string text = ss.str();
+          parse(text, found, depth + 1);
+        }
+      } else {
+        ri_.diag().warn("unsupported procedural " + kind, req.loc,
+                        "Procedural \"" + kind + "\" is not supported yet; ignored");
+      }
     } else if (req.name == "ReadArchive") {
       std::string file = req.str();
       req.end();

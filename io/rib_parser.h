@@ -20,6 +20,9 @@ class RibParser {
   void parseFile(const std::string& path);
   /// Parses text as if it were a file named `name`.
   void parseString(std::string_view src, const std::string& name);
+  /// Parses an archive read later (a delayed one) into the current state:
+  /// no end-of-input checks. Throws SceneError.
+  void parseArchive(const std::string& path);
 
   static constexpr int kMaxArchiveDepth = 32;
 

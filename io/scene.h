@@ -16,9 +16,21 @@ namespace spangle {
 
 struct ShaderInstance;
 
+/// Procedural "DelayedReadArchive": a RIB file read only when a bucket first
+/// needs its bound, with the graphics state of the request (readDelayedArchive
+/// in io/ri.h).
+struct DelayedArchive {
+  std::string path;   ///< the file, resolved against the including file's folder
+  Box3f bound;        ///< camera space: the request's bound through its transform
+  FileLoc loc;        ///< the Procedural request
+  std::shared_ptr<const void> state;  ///< the builder's state at the request (io's own type)
+};
+
 struct Scene {
   Options options;
   std::vector<std::unique_ptr<Surface>> surfaces;
+  /// Archives to read when a bucket first needs them.
+  std::vector<DelayedArchive> delayed;
   /// The surface shader used where none is set.
   std::shared_ptr<const ShaderInstance> defaultSurface;
   /// RIB primitive requests, counted by name ("Sphere": 3, ...).

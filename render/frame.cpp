@@ -3,6 +3,7 @@
 #include "core/filter.h"
 #include "core/parallel.h"
 #include "dicing/dicer.h"
+#include "io/ri.h"
 #include "shading/color.h"
 #include "shading/host.h"
 #include "shading/shader.h"
@@ -65,7 +66,10 @@ struct GridEntry {
 /// cannot cull it (into grids and further deferred pieces, for buckets
 /// further on), released as buckets finish with it.
 struct Node {
-  uint32_t prim = 0;  ///< the surface
+  uint32_t prim = 0;  ///< the scene's surface or delayed archive it comes from (for the order)
+  uint64_t sub = 0;   ///< its place within what that archive gave (0: the scene's own)
+  const Surface* surf = nullptr;          ///< the surface, or null for a delayed archive
+  const DelayedArchive* proc = nullptr;   ///< the delayed archive (surf null)
   std::unique_ptr<Dicer::Deferred> piece;  ///< null: the whole surface
   double key[4] = {-1, -1, -1, -1};        ///< its parameter corners: an order that does not depend on timing
   Box2f raster;
@@ -78,6 +82,9 @@ struct Node {
   std::vector<std::unique_ptr<GridEntry>> grids;
   std::vector<std::unique_ptr<Node>> nodes;
   std::atomic<int> refs{0};  // buckets of rect not yet finished with it
+  // A delayed archive's contents, once read (its nodes point into them).
+  std::vector<std::unique_ptr<Surface>> owned;
+  std::vector<DelayedArchive> ownedDelayed;
 };
 
 /// Shaded grids are recycled: their arrays keep their capacity.
@@ -110,6 +117,7 @@ struct Worker {
 struct Item {
   float zmin;
   uint32_t prim;
+  uint64_t sub;
   int kind;  // 0: a node, 1: a grid
   double key[4];
   Node* node;        // the node, or the grid's node
@@ -117,6 +125,7 @@ struct Item {
   bool operator>(const Item& o) const {
     if (zmin != o.zmin) return zmin > o.zmin;
     if (prim != o.prim) return prim > o.prim;
+    if (sub != o.sub) return sub > o.sub;
     if (kind != o.kind) return kind > o.kind;
     for (int k = 0; k < 4; ++k)
       if (key[k] != o.key[k]) return key[k] > o.key[k];
@@ -124,10 +133,12 @@ struct Item {
   }
 };
 
-Item itemOf(Node& n) { return Item{n.zmin, n.prim, 0, {n.key[0], n.key[1], n.key[2], n.key[3]}, &n, nullptr}; }
+Item itemOf(Node& n) {
+  return Item{n.zmin, n.prim, n.sub, 0, {n.key[0], n.key[1], n.key[2], n.key[3]}, &n, nullptr};
+}
 Item itemOf(Node& owner, GridEntry& g) {
   const GridDesc& d = g.desc;
-  return Item{d.zmin, owner.prim, 1, {d.c[0].u, d.c[0].v, d.c[3].u, d.c[3].v}, &owner, &g};
+  return Item{d.zmin, owner.prim, owner.sub, 1, {d.c[0].u, d.c[0].v, d.c[3].u, d.c[3].v}, &owner, &g};
 }
 
 }  // namespace
@@ -176,16 +187,22 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
 
   // 1. Every surface's bound (in parallel), and which buckets it reaches.
   //    Nothing is split yet.
-  const size_t nsurf = scene.surfaces.size();
-  std::vector<Node> prims(nsurf);
+  const size_t nsurf = scene.surfaces.size(), nprims = nsurf + scene.delayed.size();
+  std::vector<Node> prims(nprims);
   tbb::enumerable_thread_specific<Stats> boundStats;
   arena.execute([&] {
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, nsurf, 64), tsanMarked([&](const tbb::blocked_range<size_t>& r) {
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, nprims, 64), tsanMarked([&](const tbb::blocked_range<size_t>& r) {
       Stats& st = boundStats.local();
       for (size_t i = r.begin(); i != r.end(); ++i) {
         Node& p = prims[i];
         p.prim = uint32_t(i);
-        if (!dicer.surfaceBound(*scene.surfaces[i], p.raster, p.zmin, st)) continue;
+        if (i < nsurf) {
+          p.surf = scene.surfaces[i].get();
+          if (!dicer.surfaceBound(*p.surf, p.raster, p.zmin, st)) continue;
+        } else {
+          p.proc = &scene.delayed[i - nsurf];
+          if (!dicer.boxBound(p.proc->bound, p.raster, p.zmin, st)) continue;
+        }
         p.rect = rectOf(p.raster);
         p.done.assign(size_t(p.rect.count()), 0);
         p.refs = p.rect.count();
@@ -195,7 +212,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   tsanJoined();
   for (const Stats& s : boundStats) res.stats.merge(s);
   std::vector<std::vector<uint32_t>> lists(size_t(std::max(nbuckets, 0)));
-  for (size_t i = 0; i < nsurf; ++i) {
+  for (size_t i = 0; i < nprims; ++i) {
     const BucketRect& r = prims[i].rect;
     for (int by = r.by0; by <= r.by1; ++by)
       for (int bx = r.bx0; bx <= r.bx1; ++bx) lists[size_t(by * nbx + bx)].push_back(uint32_t(i));
@@ -214,6 +231,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   tbb::enumerable_thread_specific<std::unique_ptr<Worker>> workers;
   std::atomic<int> next{0}, done{0};
   std::atomic<int64_t> liveBytes{0}, peakBytes{0};
+  std::atomic<int64_t> expandedPrims{0};  // surfaces read from delayed archives
   std::mutex progressMu, outputMu;
   std::string outputError;  // the first failure of the output, which stops the frame
   GridPool pool;
@@ -253,6 +271,8 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
       std::vector<std::unique_ptr<GridEntry>>().swap(p.grids);
       std::vector<std::unique_ptr<Node>>().swap(p.nodes);
       p.piece.reset();
+      std::vector<std::unique_ptr<Surface>>().swap(p.owned);
+      std::vector<DelayedArchive>().swap(p.ownedDelayed);
     }
   };
   // Splits node p, once: its grids, and its deferred pieces as nodes. What
@@ -263,13 +283,42 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
       const double c0 = threadCpu();
       std::vector<GridDesc> descs;
       std::vector<Dicer::Deferred> deferred;
-      dicer.prepare(*scene.surfaces[p.prim], p.piece.get(), keep, descs, deferred, st, &diag);
+      std::vector<std::unique_ptr<Node>> nodes;
       auto within = [&](BucketRect r) {
         // Within the node's own buckets (its bound is conservative).
         r.bx0 = std::max(r.bx0, p.rect.bx0), r.by0 = std::max(r.by0, p.rect.by0);
         r.bx1 = std::min(r.bx1, p.rect.bx1), r.by1 = std::min(r.by1, p.rect.by1);
         return r;
       };
+      if (p.proc) {
+        // A delayed archive, read now: a node for each surface (and each
+        // archive it names) that can be seen.
+        RiBuilder::ArchiveContents c = RiBuilder::readDelayedArchive(*p.proc, diag);
+        expandedPrims += int64_t(c.surfaces.size());
+        p.owned = std::move(c.surfaces);
+        p.ownedDelayed = std::move(c.delayed);
+        const size_t ns = p.owned.size();
+        for (size_t k = 0; k < ns + p.ownedDelayed.size(); ++k) {
+          auto n = std::make_unique<Node>();
+          n->prim = p.prim;
+          n->sub = p.sub * 1000003u + uint64_t(k) + 1;  // the archive's own order
+          bool seen;
+          if (k < ns) {
+            n->surf = p.owned[k].get();
+            seen = dicer.surfaceBound(*n->surf, n->raster, n->zmin, st);
+          } else {
+            n->proc = &p.ownedDelayed[k - ns];
+            seen = dicer.boxBound(n->proc->bound, n->raster, n->zmin, st);
+          }
+          if (!seen) continue;
+          n->rect = within(rectOf(n->raster));
+          if (n->rect.empty()) continue;
+          n->done.assign(size_t(n->rect.count()), 0);
+          nodes.push_back(std::move(n));
+        }
+      } else {
+        dicer.prepare(*p.surf, p.piece.get(), keep, descs, deferred, st, &diag);
+      }
       std::vector<std::unique_ptr<GridEntry>> grids;
       grids.reserve(descs.size());
       for (size_t k = 0; k < descs.size(); ++k) {
@@ -279,10 +328,11 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
         g->rect = within(rectOf(descs[k].raster));
         grids.push_back(std::move(g));
       }
-      std::vector<std::unique_ptr<Node>> nodes;
       for (Dicer::Deferred& d : deferred) {
         auto n = std::make_unique<Node>();
         n->prim = p.prim;
+        n->sub = p.sub;
+        n->surf = p.surf;
         const ParamPoint* c = d.piece.c;
         n->key[0] = c[0].u, n->key[1] = c[0].v, n->key[2] = c[3].u, n->key[3] = c[3].v;
         n->raster = d.raster;
@@ -443,7 +493,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   for (auto& w : workers)
     if (w) res.stats.merge(w->stats);
   res.stats.peak_grid_bytes = uint64_t(peakBytes.load());
-  res.stats.primitives = nsurf;  // split or not
+  res.stats.primitives = nsurf + uint64_t(expandedPrims.load());  // split or not
   // The split limits are a last resort: say how often they bit.
   if (res.stats.culled_eye_split_limit)
     diag.warn("eye split limit", fmt::format("{} pieces of surfaces crossing the eye plane were dropped at the "

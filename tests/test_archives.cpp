@@ -1,0 +1,125 @@
+// Procedural "DelayedReadArchive": read only when a bucket first needs its
+// bound, with the graphics state of its request; the same pixels as reading
+// it at once; errors in it located in the archive.
+#include "test_util.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+namespace fs = std::filesystem;
+using namespace spangle;
+using namespace spangle::test;
+
+namespace {
+
+fs::path tempDir(const char* name) {
+  fs::path d = fs::path(::testing::TempDir()) / name;
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+void write(const fs::path& p, const std::string& text) { std::ofstream(p) << text; }
+
+const char* kHeader =
+    "Format 64 48 1\nPixelSamples 2 2\nProjection \"perspective\" \"fov\" [40]\nTranslate 0 0 4\nWorldBegin\n"
+    "LightSource \"distantlight\" 1 \"from\" [1 1 -2]\nSurface \"plastic\"\n";
+
+// Its own attribute block and a transform: the state after it must be the
+// request's, inside it the request's state continued.
+const char* kPart =
+    "AttributeBegin\nColor [1 0 0]\nSurface \"matte\"\nSphere 0.5 -0.5 0.5 360\nAttributeEnd\n"
+    "Translate 1 0 0\nSphere 0.3 -0.3 0.3 360\n";
+
+bool samePixels(const Rendered& a, const Rendered& b) {
+  return a.result.image.rgba == b.result.image.rgba && a.width() == b.width() && a.height() == b.height();
+}
+
+}  // namespace
+
+TEST(DelayedArchive, SamePixelsAsReadingItAtOnceAtAnyThreadCount) {
+  const fs::path d = tempDir("spangle_delayed_same");
+  write(d / "part.rib", kPart);
+  const std::string tail = "Translate -1.2 0 0\nSphere 0.3 -0.3 0.3 360\nWorldEnd\n";
+  // ReadArchive is read in place: what it changes stays changed; a
+  // procedural's changes end with it, so the inline read is in a block.
+  const std::string inl = std::string(kHeader) + "Color [0.5 0.8 0.5]\nAttributeBegin\nReadArchive \"" +
+                          (d / "part.rib").string() + "\"\nAttributeEnd\n" + tail;
+  const std::string delayed = std::string(kHeader) + "Color [0.5 0.8 0.5]\nProcedural \"DelayedReadArchive\" [\"" +
+                              (d / "part.rib").string() + "\"] [-0.5 1.3 -0.5 0.5 -0.5 0.5]\n" + tail;
+  Rendered a = renderRib(inl, 1), b1 = renderRib(delayed, 1), b2 = renderRib(delayed, 2);
+  EXPECT_TRUE(samePixels(a, b1));
+  EXPECT_TRUE(samePixels(b1, b2));
+  EXPECT_EQ(a.result.stats.primitives, b1.result.stats.primitives);
+  // The archive's surfaces are there: red (its own Color, matte) at the
+  // centre, the request's colour on the sphere it translated.
+  const float* c = b1.px(32, 24);
+  EXPECT_GT(c[0], 2 * c[1]);
+  double sum = 0;
+  for (float v : b1.result.image.rgba) sum += v;
+  EXPECT_GT(sum, 0);
+}
+
+TEST(DelayedArchive, NotReadUnlessABucketNeedsIt) {
+  const fs::path d = tempDir("spangle_delayed_lazy");
+  write(d / "broken.rib", "Sphere 1 -1 1 [[[\n");  // malformed: reading it fails
+  // Out of view (far to the side): never read, so the frame renders.
+  const std::string off = std::string(kHeader) + "Procedural \"DelayedReadArchive\" [\"" + (d / "broken.rib").string() +
+                          "\"] [100 101 -1 1 -1 1]\nSphere 0.5 -0.5 0.5 360\nWorldEnd\n";
+  Rendered r = renderRib(off, 2);
+  EXPECT_EQ(r.result.stats.primitives, 1u);
+  // Hidden behind a near opaque wall that covers the view: culled by
+  // occlusion before it is read.
+  const std::string hidden = std::string(kHeader) +
+                             "Polygon \"P\" [-10 -10 -1  10 -10 -1  10 10 -1  -10 10 -1]\n"
+                             "Procedural \"DelayedReadArchive\" [\"" + (d / "broken.rib").string() +
+                             "\"] [-1 1 -1 1 1 2]\nWorldEnd\n";
+  EXPECT_NO_THROW(renderRib(hidden, 1));
+  // In view: read, and its error is located in the archive.
+  const std::string in = std::string(kHeader) + "Procedural \"DelayedReadArchive\" [\"" + (d / "broken.rib").string() +
+                         "\"] [-1 1 -1 1 -1 1]\nWorldEnd\n";
+  try {
+    renderRib(in, 2);
+    ADD_FAILURE() << "a broken archive in view rendered";
+  } catch (const SceneError& e) {
+    EXPECT_NE(std::string(e.what()).find("broken.rib:1:"), std::string::npos) << e.what();
+  }
+}
+
+TEST(DelayedArchive, NestedArchivesAndTheProceduralReadArchive) {
+  const fs::path d = tempDir("spangle_delayed_nested");
+  write(d / "leaf.rib", "Sphere 0.4 -0.4 0.4 360\n");
+  write(d / "mid.rib", "Translate 0.8 0 0\nProcedural \"DelayedReadArchive\" [\"leaf.rib\"] [-0.4 0.4 -0.4 0.4 -0.4 0.4]\n"
+                       "Translate -1.6 0 0\nProcedural \"ReadArchive\" [\"leaf.rib\"] [-0.4 0.4 -0.4 0.4 -0.4 0.4]\n");
+  const std::string nested = std::string(kHeader) + "Procedural \"DelayedReadArchive\" [\"" + (d / "mid.rib").string() +
+                             "\"] [-1.2 1.2 -0.4 0.4 -0.4 0.4]\nWorldEnd\n";
+  const std::string flat = std::string(kHeader) +
+                           "TransformBegin\nTranslate 0.8 0 0\nSphere 0.4 -0.4 0.4 360\nTransformEnd\n"
+                           "TransformBegin\nTranslate -0.8 0 0\nSphere 0.4 -0.4 0.4 360\nTransformEnd\nWorldEnd\n";
+  Rendered a = renderRib(nested, 2), b = renderRib(flat, 2);
+  EXPECT_EQ(a.result.stats.primitives, 2u);
+  // Same spheres, same places: the images agree to float rounding of the
+  // concatenated transforms.
+  ASSERT_EQ(a.result.image.rgba.size(), b.result.image.rgba.size());
+  double maxd = 0;
+  for (size_t i = 0; i < a.result.image.rgba.size(); ++i)
+    maxd = std::max(maxd, double(std::abs(a.result.image.rgba[i] - b.result.image.rgba[i])));
+  EXPECT_LT(maxd, 1e-3);
+  // A missing archive is a located error at the request, naming what was
+  // searched.
+  try {
+    renderRib(std::string(kHeader) + "Procedural \"DelayedReadArchive\" [\"nope.rib\"] [-1 1 -1 1 -1 1]\nWorldEnd\n");
+    ADD_FAILURE() << "a missing archive rendered";
+  } catch (const SceneError& e) {
+    EXPECT_NE(std::string(e.what()).find("searched"), std::string::npos) << e.what();
+  }
+}
+
+TEST(DelayedArchive, RunProgramWarnsAndIsSkipped) {
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Error);
+  renderRib(std::string(kHeader) + "Procedural \"RunProgram\" [\"gen\" \"\"] [-1 1 -1 1 -1 1]\nWorldEnd\n", 1, &diag);
+  EXPECT_EQ(diag.count("unsupported procedural RunProgram"), 1);
+}
