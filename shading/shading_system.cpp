@@ -3,6 +3,7 @@
 #include "shading/shader.h"
 
 #include <spangle/plugin.h>
+#include <cstring>
 
 namespace spangle {
 
@@ -98,6 +99,18 @@ void recomputeNormals(Grid& g) {
     }
 }
 
+/// Whether n floats are all finite: integer tests on the exponent bits, in
+/// a loop that vectorises (the common case then skips the per-point repair).
+bool allFinite(const float* p, size_t n) {
+  uint32_t bad = 0;
+  for (size_t i = 0; i < n; ++i) {
+    uint32_t b;
+    std::memcpy(&b, p + i, 4);
+    bad |= uint32_t((b & 0x7f800000u) == 0x7f800000u);
+  }
+  return bad == 0;
+}
+
 }  // namespace
 
 void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fallbackSurface, const SpHost* host,
@@ -173,7 +186,8 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
     G.Cl = sp(out.Cl.data());
     G.ambient = &out.ambient;
     if (!call(li, G, stats)) std::fill(out.Cl.begin(), out.Cl.end(), C3f(0.f));
-    for (size_t i = 0; i < n; ++i)
+    const bool finite = allFinite(&out.Cl[0].x, n * 3) && allFinite(&out.L[0].x, n * 3);
+    for (size_t i = 0; i < n && !finite; ++i)
       if (!isFinite(out.Cl[i]) || !isFinite(out.L[i])) {
         out.Cl[i] = C3f(0.f);
         out.L[i] = V3f(0.f);
@@ -202,7 +216,8 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
 
   // The shader boundary: non-finite values never reach the image.
   uint64_t bad = 0;
-  for (size_t i = 0; i < n; ++i) {
+  const bool finite = allFinite(&g.Ci[0].x, n * 3) && allFinite(&g.Oi[0].x, n * 3);
+  for (size_t i = 0; i < n && !finite; ++i) {
     if (!isFinite(g.Ci[i])) {
       g.Ci[i] = C3f(0.f);
       ++bad;

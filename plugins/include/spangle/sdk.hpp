@@ -85,7 +85,7 @@ inline float powUnit(float x, float e) {
   const uint32_t sb = uint32_t(j + 127) << 23;
   float s;
   std::memcpy(&s, &sb, 4);
-  return y0 < -100.f ? 0.f : p * s;
+  return p * s * (y0 < -100.f ? 0.f : 1.f);  // a product, not a select: it vectorises
 }
 
 /// RSL's reflect(I, N) for unit N.
@@ -350,10 +350,16 @@ class Shading {
     // the three-float loads): the fallbacks of unit() and the hemisphere
     // test of illuminance() become 0/1 factors.
     const float cosA = std::cos(float(M_PI / 2));
+    const float* __restrict Lf = &L[0].x;
+    const float* __restrict Cf = &Cl[0].x;
+    const float* __restrict Nf = &nf[0].x;
+    const float* __restrict Vf = &view[0].x;
+    float* __restrict Df = &diff[0].x;
+    float* __restrict Sf = Spec ? &spec[0].x : nullptr;
     for (int i = 0; i < n; ++i) {
-      const float lx = L[i].x, ly = L[i].y, lz = L[i].z;
-      const float nx = nf[i].x, ny = nf[i].y, nz = nf[i].z;
-      const float cr = Cl[i].x, cg = Cl[i].y, cb = Cl[i].z;
+      const float lx = Lf[3 * i], ly = Lf[3 * i + 1], lz = Lf[3 * i + 2];
+      const float nx = Nf[3 * i], ny = Nf[3 * i + 1], nz = Nf[3 * i + 2];
+      const float cr = Cf[3 * i], cg = Cf[3 * i + 1], cb = Cf[3 * i + 2];
       // Ln = unit(L), or 0 (then the light is skipped).
       const float l2 = lx * lx + ly * ly + lz * lz;
       const float okL = ((l2 > 1e-30f) & (l2 <= 3.4e38f)) ? 1.f : 0.f;
@@ -362,17 +368,17 @@ class Shading {
       const float d = ux * nx + uy * ny + uz * nz;
       const float lit = ((okL > 0.f) & !(d < cosA)) ? 1.f : 0.f;
       const float kd = lit * (d > 0.f ? d : 0.f);
-      diff[i].x += cr * kd, diff[i].y += cg * kd, diff[i].z += cb * kd;
+      Df[3 * i] += cr * kd, Df[3 * i + 1] += cg * kd, Df[3 * i + 2] += cb * kd;
       if (Spec) {
         // H = unit(Ln + V), or N where that is degenerate.
-        const float hx = ux + view[i].x, hy = uy + view[i].y, hz = uz + view[i].z;
+        const float hx = ux + Vf[3 * i], hy = uy + Vf[3 * i + 1], hz = uz + Vf[3 * i + 2];
         const float h2 = hx * hx + hy * hy + hz * hz;
         const float okH = ((h2 > 1e-30f) & (h2 <= 3.4e38f)) ? 1.f : 0.f;
         const float hinv = 1.f / std::sqrt(h2 * okH + (1.f - okH));
         const float h = okH * (nx * hx + ny * hy + nz * hz) * hinv + (1.f - okH) * (nx * nx + ny * ny + nz * nz);
         const float hc = h > 0.f ? (h < 1.f ? h : 1.f) : 1.f;
         const float ks = lit * (h > 0.f ? 1.f : 0.f) * powUnit(hc, exponent[i]);
-        spec[i].x += cr * ks, spec[i].y += cg * ks, spec[i].z += cb * ks;
+        Sf[3 * i] += cr * ks, Sf[3 * i + 1] += cg * ks, Sf[3 * i + 2] += cb * ks;
       }
     }
   }
