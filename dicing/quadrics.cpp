@@ -1,5 +1,8 @@
 #include "dicing/quadrics.h"
 
+#include <cstring>
+#include <limits>
+
 namespace spangle {
 
 Quadric::Quadric(const QuadricParams& q, const M44d& objectToCamera, std::shared_ptr<const Attributes> attrs,
@@ -45,17 +48,47 @@ const char* Quadric::typeName() const {
   return "quadric";
 }
 
+namespace {
+
+/// cos and sin of an angle, remembered per thread: a grid's rows share their
+/// angles (every row of a quadric's grid has the same u, a row one v), so
+/// most lookups hit and cost a hash instead of a sincos. The values are
+/// those of std::cos/std::sin, bit for bit.
+struct SinCosCache {
+  struct Entry {
+    double a = std::numeric_limits<double>::quiet_NaN(), c = 1, s = 0;
+  };
+  Entry e[128];
+  void get(double a, double& c, double& s) {
+    uint64_t b;
+    std::memcpy(&b, &a, 8);
+    Entry& x = e[(b * 0x9e3779b97f4a7c15ull) >> 57];
+    if (!(x.a == a) || std::signbit(x.a) != std::signbit(a)) x.a = a, x.c = std::cos(a), x.s = std::sin(a);
+    c = x.c, s = x.s;
+  }
+};
+
+SinCosCache& sinCos() {
+  thread_local SinCosCache cache;
+  return cache;
+}
+
+}  // namespace
+
 void Quadric::evalObject(double u, double v, V3d& P, V3d& du, V3d& dv) const {
   const double* a = q_.a;
   // On a full revolution the seam u = 1 is the same curve as u = 0: the same
   // bits, or the seam would leave pinholes.
   double th = (u >= 1.0 && std::abs(thetamax_) >= 2 * kPi - 1e-9) ? 0.0 : u * thetamax_;
-  double ct = std::cos(th), st = std::sin(th);
+  SinCosCache& sc = sinCos();
+  double ct, st;
+  sc.get(th, ct, st);
   double tm = thetamax_;
   switch (q_.kind) {
     case QuadricKind::Sphere: {
       double r = std::abs(a[0]), dphi = p1_ - p0_, ph = p0_ + v * dphi;
-      double cp = std::cos(ph), sp = std::sin(ph);
+      double cp, sp;
+      sc.get(ph, cp, sp);
       P = V3d(r * ct * cp, r * st * cp, r * sp);
       du = V3d(-r * st * cp, r * ct * cp, 0) * tm;
       dv = V3d(-r * ct * sp, -r * st * sp, r * cp) * dphi;
@@ -104,7 +137,9 @@ void Quadric::evalObject(double u, double v, V3d& P, V3d& du, V3d& dv) const {
       // A full turn of the tube closes on itself too.
       double R = a[0], r = a[1], dphi = p1_ - p0_;
       double ph = (v >= 1.0 && std::abs(dphi) >= 2 * kPi - 1e-9) ? p0_ : p0_ + v * dphi;
-      double cp = std::cos(ph), sp = std::sin(ph), w = R + r * cp;
+      double cp, sp;
+      sc.get(ph, cp, sp);
+      const double w = R + r * cp;
       P = V3d(w * ct, w * st, r * sp);
       du = V3d(-w * st, w * ct, 0) * tm;
       dv = V3d(-r * sp * ct, -r * sp * st, r * cp) * dphi;
