@@ -62,6 +62,12 @@ struct ShadedGrid {
   std::vector<V3f> P;
   std::vector<C3f> Ci, Oi;  ///< Oi is empty when every vertex is opaque (1, 1, 1)
   std::vector<std::vector<float>> aov;
+  /// Motion blur: times (fractions of the shutter, increasing; empty if the
+  /// grid does not move) and the positions at times 1.. (P is at times[0]),
+  /// verts() each, one time after another.
+  std::vector<float> mt;
+  std::vector<V3f> Pm;
+  bool moving() const { return !mt.empty(); }
   bool flipFacing = false, twoSided = true, matte = false;
   bool opaque() const { return Oi.empty(); }
   C3f oi(size_t k) const { return Oi.empty() ? C3f(1.f) : Oi[k]; }
@@ -86,10 +92,11 @@ struct ShadedGrid {
     if (allOpaque) Oi.clear();
     else Oi.assign(g.Oi.begin(), g.Oi.begin() + long(n));
     aov.swap(g.aov);
+    mt.clear(), Pm.clear();
     flipFacing = g.flipFacing, twoSided = g.twoSided, matte = g.matte;
   }
   size_t bytes() const {
-    size_t b = P.capacity() * sizeof(V3f) + (Ci.capacity() + Oi.capacity()) * sizeof(C3f);
+    size_t b = (P.capacity() + Pm.capacity()) * sizeof(V3f) + (Ci.capacity() + Oi.capacity()) * sizeof(C3f);
     for (auto& a : aov) b += a.capacity() * sizeof(float);
     return b;
   }

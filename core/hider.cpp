@@ -2,6 +2,8 @@
 
 #include "core/filter.h"
 
+#include <algorithm>
+#include <cmath>
 #include <cstring>
 #ifdef __SSE2__
 #include <emmintrin.h>
@@ -110,6 +112,28 @@ void BucketHider::ready() {
   offx_.resize(n);
   offy_.resize(n);
   for (size_t k = 0; k < n; ++k) offx_[k] = float(sx_[k] & (kSub - 1)), offy_[k] = float(sy_[k] & (kSub - 1));
+  if (opts_.motionBlur()) {
+    // Times: the pixel's samples take the ns strata of the shutter in an
+    // order shuffled per pixel (decorrelated from their positions), each
+    // jittered inside its stratum; a function of the pixel and the seed only.
+    tm_.resize(n);
+    std::vector<int> perm(static_cast<size_t>(ns_));
+    size_t q = 0;
+    for (int py = ry0_; py < ry0_ + rh_; ++py)
+      for (int px = rx0_; px < rx0_ + rw_; ++px, q += size_t(ns_)) {
+        for (int k = 0; k < ns_; ++k) perm[size_t(k)] = k;
+        uint32_t h = mix32(uint32_t(px) * 0x27d4eb2du ^ mix32(uint32_t(py) * 0x165667b1u ^ (seed + 0x51ed270bu)));
+        for (int k = ns_ - 1; k > 0; --k) {  // Fisher-Yates
+          h = mix32(h + 0x9e3779b9u);
+          std::swap(perm[size_t(k)], perm[size_t(h % uint32_t(k + 1))]);
+        }
+        for (int k = 0; k < ns_; ++k) {
+          h = mix32(h + 0x7feb352du);
+          const float j = opts_.jitter ? float(h >> 8) * (1.f / 16777216.f) : 0.5f;
+          tm_[q + size_t(k)] = (float(perm[size_t(k)]) + j) / float(ns_);
+        }
+      }
+  }
 }
 
 Box2f BucketHider::sampleRegion() const {
@@ -191,6 +215,10 @@ void BucketHider::hide(const Grid& grid, bool smooth, Stats& st) {
 
 void BucketHider::hide(const ShadedGrid& g, bool smooth, Stats& st) {
   ready();
+  if (g.moving() && !tm_.empty()) {
+    hideMoving(g, smooth, st);
+    return;
+  }
   smooth_ = smooth;
   const size_t n = size_t(g.verts());
   fx_.resize(n);
@@ -463,7 +491,13 @@ void BucketHider::shadeSample(const ShadedGrid& g, int s, int ia, int ib, int ic
   const float l2 = 1.f - l0 - l1;
   const float zi = rz_[size_t(ia)] * l0 + rz_[size_t(ib)] * l1 + rz_[size_t(ic)] * l2;  // 1/z or z: linear in screen space
   const float z = cam_.perspective() ? 1.f / zi : zi;
+  storeSample(g, s, z, ia, ib, ic, l0, l1, flatC, flatO, hit, st);
+}
+
+void BucketHider::storeSample(const ShadedGrid& g, int s, float z, int ia, int ib, int ic, float l0, float l1,
+                              const C3f* flatC, const C3f* flatO, uint64_t& hit, Stats& st) {
   if (!(z >= cam_.nearClip() && z <= cam_.farClip())) return;
+  const float l2 = 1.f - l0 - l1;
   ++hit;
   bool won;
   if (flatC) {
@@ -604,6 +638,108 @@ bool BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, 
     }
   }
   return false;
+}
+
+void BucketHider::hideMoving(const ShadedGrid& g, bool smooth, Stats& st) {
+  // Every vertex projected at every time of the grid's motion.
+  const size_t n = size_t(g.verts()), nt = g.mt.size();
+  mv_.resize(n * nt);
+  const bool perspective = cam_.perspective();
+  constexpr double lim = double(1 << 20);
+  for (size_t k = 0; k < nt; ++k)
+    for (size_t v = 0; v < n; ++v) {
+      const V3f& P = k == 0 ? g.P[v] : g.Pm[(k - 1) * n + v];
+      MovingVert& m = mv_[k * n + v];
+      m.bad = !isFinite(P) || (perspective && !(P.z > 0.f));
+      const V3f r = m.bad ? V3f(0.f) : cam_.toRaster(P);
+      m.bad = m.bad || !(std::abs(r.x) <= lim && std::abs(r.y) <= lim);
+      m.x = r.x, m.y = r.y;
+      m.rz = m.bad ? 0.0 : perspective ? 1.0 / double(P.z) : double(P.z);
+    }
+  uint64_t tested = 0, hit = 0;
+  for (int j = 0; j < g.nv; ++j)
+    for (int i = 0; i < g.nu; ++i) {
+      const int a = g.idx(i, j), b = g.idx(i + 1, j), c = g.idx(i + 1, j + 1), d = g.idx(i, j + 1);
+      bool bad = false;
+      for (size_t k = 0; k < nt; ++k)
+        bad |= mv_[k * n + size_t(a)].bad || mv_[k * n + size_t(b)].bad || mv_[k * n + size_t(c)].bad ||
+               mv_[k * n + size_t(d)].bad;
+      if (bad) {
+        ++st.culled_micropolygons;
+        continue;
+      }
+      C3f fc, fo;
+      if (!smooth) {
+        fc = (g.Ci[size_t(a)] + g.Ci[size_t(b)] + g.Ci[size_t(c)] + g.Ci[size_t(d)]) * 0.25f;
+        fo = g.opaque() ? C3f(1.f)
+                        : (g.Oi[size_t(a)] + g.Oi[size_t(b)] + g.Oi[size_t(c)] + g.Oi[size_t(d)]) * 0.25f;
+      }
+      movingTriangle(g, a, b, c, smooth ? nullptr : &fc, smooth ? nullptr : &fo, tested, hit, st);
+      movingTriangle(g, a, c, d, smooth ? nullptr : &fc, smooth ? nullptr : &fo, tested, hit, st);
+    }
+  st.samples_tested += tested;
+  st.samples_hit += hit;
+}
+
+void BucketHider::movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, const C3f* flatC, const C3f* flatO,
+                                 uint64_t& tested, uint64_t& hit, Stats& st) {
+  const size_t n = size_t(g.verts()), nt = g.mt.size();
+  // The triangle's raster bound over the shutter.
+  double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+  for (size_t k = 0; k < nt; ++k)
+    for (int v : {ia, ib, ic}) {
+      const MovingVert& m = mv_[k * n + size_t(v)];
+      x0 = std::min(x0, m.x), x1 = std::max(x1, m.x), y0 = std::min(y0, m.y), y1 = std::max(y1, m.y);
+    }
+  const int px0 = std::max(rx0_, int(std::floor(x0))), px1 = std::min(rx0_ + rw_ - 1, int(std::floor(x1)));
+  const int py0 = std::max(ry0_, int(std::floor(y0))), py1 = std::min(ry0_ + rh_ - 1, int(std::floor(y1)));
+  if (px0 > px1 || py0 > py1) return;
+  // Edge functions with their endpoints in vertex order, so that two
+  // triangles sharing an edge compute exactly opposite values; a sample on
+  // an edge goes to the triangle in which the edge runs from the lower
+  // vertex index.
+  auto edgeFn = [](const MovingVert& p, int ip, const MovingVert& q, int iq, double x, double y) {
+    if (ip < iq) return (q.x - p.x) * (y - p.y) - (q.y - p.y) * (x - p.x);
+    return -((p.x - q.x) * (y - q.y) - (p.y - q.y) * (x - q.x));
+  };
+  const std::vector<float>& mt = g.mt;
+  for (int py = py0; py <= py1; ++py)
+    for (int px = px0; px <= px1; ++px) {
+      const int base = (((py - ry0_) * rw_) + (px - rx0_)) * ns_;
+      for (int k = 0; k < ns_; ++k) {
+        const int s = base + k;
+        // The vertices at this sample's time: linear between the motion's
+        // times, held before the first and after the last.
+        const float t = tm_[size_t(s)];
+        size_t seg = 0;
+        while (seg + 2 < nt && t > mt[seg + 1]) ++seg;
+        double f = (double(t) - mt[seg]) / std::max(1e-12, double(mt[seg + 1]) - mt[seg]);
+        f = std::clamp(f, 0.0, 1.0);
+        auto at = [&](int v) {
+          const MovingVert& p = mv_[seg * n + size_t(v)];
+          const MovingVert& q = mv_[(seg + 1) * n + size_t(v)];
+          return MovingVert{p.x + (q.x - p.x) * f, p.y + (q.y - p.y) * f, p.rz + (q.rz - p.rz) * f, false};
+        };
+        const MovingVert A = at(ia), B = at(ib), C = at(ic);
+        const double area = edgeFn(A, ia, B, ib, C.x, C.y);
+        if (area == 0) continue;
+        const bool front = (area > 0) != g.flipFacing;
+        if (!g.twoSided && !front) continue;
+        const double X = double(sx_[size_t(s)]) / kSub, Y = double(sy_[size_t(s)]) / kSub;
+        ++tested;
+        const double sg = area > 0 ? 1.0 : -1.0;
+        const double w0 = edgeFn(B, ib, C, ic, X, Y) * sg, w1 = edgeFn(C, ic, A, ia, X, Y) * sg,
+                     w2 = edgeFn(A, ia, B, ib, X, Y) * sg;
+        // On an edge: inside if this triangle runs it from its lower vertex
+        // (for the orientation it has now).
+        auto ok = [&](double w, int ip, int iq) { return w > 0 || (w == 0 && ((ip < iq) == (area > 0))); };
+        if (!ok(w0, ib, ic) || !ok(w1, ic, ia) || !ok(w2, ia, ib)) continue;
+        const double l0 = w0 * sg / area, l1 = w1 * sg / area, l2 = 1.0 - l0 - l1;
+        const double zi = A.rz * l0 + B.rz * l1 + C.rz * l2;
+        const float z = float(cam_.perspective() ? 1.0 / zi : zi);
+        storeSample(g, s, z, ia, ib, ic, float(l0), float(l1), flatC, flatO, hit, st);
+      }
+    }
 }
 
 void BucketHider::resolve(FrameBuffer& fb, Stats& st) {

@@ -108,6 +108,20 @@ class BucketHider {
   /// The exact integer path for triangles too large for the float one.
   void triangleWide(const ShadedGrid& g, int a, int b, int c, const int64_t* A, const int64_t* B, const int64_t* C,
                     int64_t area, const C3f* flatC, const C3f* flatO, Stats& st);
+  /// A moving grid (motion blur): each sample sees the micropolygons where
+  /// they are at its own time.
+  void hideMoving(const ShadedGrid& g, bool smooth, Stats& st);
+  struct MovingVert {
+    double x, y, rz;  // raster position and 1/z (or z)
+    bool bad;
+  };
+  void movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, const C3f* flatC, const C3f* flatO,
+                      uint64_t& tested, uint64_t& hit, Stats& st);
+  std::vector<MovingVert> mv_;  // per time, per vertex
+  std::vector<float> tm_;       // each sample's time (a fraction of the shutter), when the frame has motion blur
+  /// A covered sample at depth z: colour, store, output variables.
+  void storeSample(const ShadedGrid& g, int s, float z, int ia, int ib, int ic, float l0, float l1,
+                   const C3f* flatC, const C3f* flatO, uint64_t& hit, Stats& st);
   /// One covered sample: depth test, colour, store, output variables.
   void shadeSample(const ShadedGrid& g, int s, int ia, int ib, int ic, float l0, float l1, const C3f* flatC,
                    const C3f* flatO, uint64_t& hit, Stats& st);

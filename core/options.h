@@ -73,6 +73,9 @@ struct Options {
   int frame = 0;           ///< FrameBegin number
   uint32_t seed = 0;       ///< sample jitter seed (mixed with frame)
   bool jitter = true;
+  /// Shutter open and close times; motion blur only where close > open.
+  double shutterOpen = 0, shutterClose = 0;
+  bool motionBlur() const { return shutterClose > shutterOpen; }
   Limits limits;
   M44d worldToCamera;      ///< identity by default
   /// Directories searched for relative texture names (Option "searchpath"

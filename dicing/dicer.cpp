@@ -237,7 +237,7 @@ Box2f Dicer::rasterOf(const Box3f& b) const {
 bool Dicer::surfaceBound(const Surface& s, Box2f& raster, float& zmin, Stats& st) const {
   Box3f b;
   if (!s.quickBound(b)) b = s.bound(0, 1, 0, 1);
-  b = grow(b, s.attributes().displacementBound);
+  b = s.motionBound(grow(b, s.attributes().displacementBound));
   return boxBound(b, raster, zmin, st);
 }
 
@@ -268,7 +268,7 @@ void Dicer::prepare(const Surface& s, std::vector<GridDesc>& grids, Stats& st, D
   const float side = std::sqrt(std::max(s.attributes().shadingRate, 1e-4f));
   // A cheap bound first: out of view, the surface is never evaluated.
   if (Box3f q; s.quickBound(q)) {
-    q = grow(q, db);
+    q = s.motionBound(grow(q, db));
     if (q.max.z < cam_.nearClip() || q.min.z > cam_.farClip()) {
       ++st.culled_behind_eye;
       return;
@@ -326,7 +326,9 @@ void Dicer::split(const Surface& s, std::vector<Piece>& stack, const Box2f* keep
     // of their whole bounding rectangle.
     const bool rect = p.c[0].u == p.c[2].u && p.c[1].u == p.c[3].u && p.c[0].v == p.c[1].v && p.c[2].v == p.c[3].v;
     const double qu[4] = {p.c[0].u, p.c[1].u, p.c[2].u, p.c[3].u}, qv[4] = {p.c[0].v, p.c[1].v, p.c[2].v, p.c[3].v};
-    Box3f b = grow(rect ? s.bound(u0, u1, v0, v1) : s.boundQuad(qu, qv), db);
+    // Over the shutter where the surface moves (diced where it is at the
+    // first time).
+    Box3f b = s.motionBound(grow(rect ? s.bound(u0, u1, v0, v1) : s.boundQuad(qu, qv), db));
     if (!isFinite(b.min) || !isFinite(b.max)) {
       ++st.culled_frustum;
       if (diag)

@@ -31,6 +31,14 @@ struct CornerVar {
   float corner[4][3] = {};
 };
 
+/// Transform motion blur: the camera-space position of a surface point at
+/// times[k] (fractions of the shutter, increasing) is P * deltas[k], P its
+/// position at times[0] (deltas[0] is the identity); linear between.
+struct SurfaceMotion {
+  std::vector<float> times;
+  std::vector<M44d> deltas;
+};
+
 class Surface {
  public:
   Surface(std::shared_ptr<const Attributes> attrs, bool flipNormals)
@@ -81,6 +89,11 @@ class Surface {
   /// The surface parameter (u, v) of side s at canonical t.
   void sideParam(int s, double t, double& u, double& v) const;
 
+  /// Transform motion over the shutter (null: the surface does not move).
+  const SurfaceMotion* motion() const { return motion_.get(); }
+  void setMotion(std::shared_ptr<const SurfaceMotion> m) { motion_ = std::move(m); }
+  /// b and b through every time of the motion: a bound over the shutter.
+  Box3f motionBound(const Box3f& b) const;
   const Attributes& attributes() const { return *attrs_; }
   std::shared_ptr<const Attributes> sharedAttributes() const { return attrs_; }
   /// User primitive variables (bound to shader parameters by name).
@@ -102,6 +115,7 @@ class Surface {
   std::vector<CornerVar> vars_;
   std::shared_ptr<const Attributes> attrs_;
   bool flip_;
+  std::shared_ptr<const SurfaceMotion> motion_;
 };
 
 }  // namespace spangle

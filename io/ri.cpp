@@ -7,6 +7,7 @@
 #include "dicing/teapot.h"
 #include "shading/registry.h"
 
+#include <algorithm>
 #include <cmath>
 #include <numeric>
 #include <sstream>
@@ -433,25 +434,84 @@ void RiBuilder::finish() {
 
 // ------------------------------------------------------------- transforms
 
-void RiBuilder::Identity() { cur_.xform = inWorld_ ? options_.worldToCamera : M44d(); }
+void RiBuilder::transformOp(const std::function<M44d(const M44d&)>& f) {
+  if (inMotion_) {
+    const size_t k = motionX_.size();
+    if (k >= motionTimes_.size())
+      throw SceneError(loc_, "MotionBegin with " + std::to_string(motionTimes_.size()) +
+                                 " times has more transforms than times");
+    const M44d& base =
+        motionBase_.xformT.size() == motionTimes_.size() ? motionBase_.xformT[k] : motionBase_.xform;
+    motionX_.push_back(f(base));
+    cur_.xform = motionX_.front();
+    return;
+  }
+  cur_.xform = f(cur_.xform);
+  for (M44d& m : cur_.xformT) m = f(m);
+}
+
+void RiBuilder::Shutter(double open, double close) {
+  options_.shutterOpen = open;
+  options_.shutterClose = close;
+}
+
+void RiBuilder::MotionBegin(const std::vector<double>& times) {
+  if (inMotion_) throw SceneError(loc_, "MotionBegin inside MotionBegin (missing MotionEnd)");
+  inMotion_ = true;
+  motionTimes_ = times;
+  motionBase_ = cur_;
+  motionX_.clear();
+  motionPrims_ = 0;
+}
+
+void RiBuilder::MotionEnd() {
+  if (!inMotion_) throw SceneError(loc_, "MotionEnd without MotionBegin");
+  inMotion_ = false;
+  if (motionX_.empty()) return;  // primitives only (deformation), or nothing
+  if (motionX_.size() != motionTimes_.size())
+    throw SceneError(loc_, "MotionBegin with " + std::to_string(motionTimes_.size()) + " times has " +
+                               std::to_string(motionX_.size()) + " transforms");
+  cur_.xform = motionX_.front();
+  bool moves = false;
+  for (const M44d& m : motionX_) moves |= m != motionX_.front();
+  if (!inWorld_) {
+    if (moves)
+      diag_.warn("camera motion", loc_, "camera motion blur is not supported yet; the shutter-open camera is used");
+    cur_.xformT.clear();
+    return;
+  }
+  if (moves) {
+    cur_.xformT = motionX_;
+    cur_.timesT = motionTimes_;
+  } else {
+    cur_.xformT.clear();
+  }
+}
+
+void RiBuilder::Identity() {
+  const M44d base = inWorld_ ? options_.worldToCamera : M44d();
+  transformOp([&](const M44d&) { return base; });
+}
 
 void RiBuilder::Transform(const double m[16]) {
   for (int i = 0; i < 16; ++i)
     if (!finite(m[i])) throw SceneError(loc_, "Transform has a non-finite element");
-  cur_.xform = inWorld_ ? matrixFrom(m) * options_.worldToCamera : matrixFrom(m);
+  const M44d t = inWorld_ ? matrixFrom(m) * options_.worldToCamera : matrixFrom(m);
+  transformOp([&](const M44d&) { return t; });
 }
 
 void RiBuilder::ConcatTransform(const double m[16]) {
   for (int i = 0; i < 16; ++i)
     if (!finite(m[i])) throw SceneError(loc_, "ConcatTransform has a non-finite element");
-  cur_.xform = matrixFrom(m) * cur_.xform;
+  const M44d t = matrixFrom(m);
+  transformOp([&](const M44d& x) { return t * x; });
 }
 
 void RiBuilder::Translate(double x, double y, double z) {
   if (!finite(x) || !finite(y) || !finite(z)) throw SceneError(loc_, "Translate needs finite values");
   M44d t;
   t.setTranslation(V3d(x, y, z));
-  cur_.xform = t * cur_.xform;
+  transformOp([&](const M44d& m) { return t * m; });
 }
 
 void RiBuilder::Rotate(double angle, double x, double y, double z) {
@@ -460,14 +520,14 @@ void RiBuilder::Rotate(double angle, double x, double y, double z) {
     throw SceneError(loc_, "Rotate needs a finite angle and a non-zero axis");
   M44d r;
   r.setAxisAngle(axis.normalized(), radians(angle));
-  cur_.xform = r * cur_.xform;
+  transformOp([&](const M44d& m) { return r * m; });
 }
 
 void RiBuilder::Scale(double x, double y, double z) {
   if (!finite(x) || !finite(y) || !finite(z)) throw SceneError(loc_, "Scale needs finite values");
-  M44d s;
-  s.setScale(V3d(x, y, z));
-  cur_.xform = s * cur_.xform;
+  M44d sc;
+  sc.setScale(V3d(x, y, z));
+  transformOp([&](const M44d& m) { return sc * m; });
 }
 
 void RiBuilder::Perspective(double) {
@@ -477,17 +537,17 @@ void RiBuilder::Perspective(double) {
 void RiBuilder::CoordinateSystem(const std::string& name) { coordSystems_[name] = cur_.xform; }
 
 void RiBuilder::CoordSysTransform(const std::string& name) {
+  M44d t;
   if (name == "world") {
-    cur_.xform = options_.worldToCamera;
-    return;
+    t = options_.worldToCamera;
+  } else if (name == "camera") {
+    t = M44d();
+  } else {
+    auto it = coordSystems_.find(name);
+    if (it == coordSystems_.end()) throw SceneError(loc_, "unknown coordinate system \"" + name + "\"");
+    t = it->second;
   }
-  if (name == "camera") {
-    cur_.xform = M44d();
-    return;
-  }
-  auto it = coordSystems_.find(name);
-  if (it == coordSystems_.end()) throw SceneError(loc_, "unknown coordinate system \"" + name + "\"");
-  cur_.xform = it->second;
+  transformOp([&](const M44d&) { return t; });
 }
 
 // ------------------------------------------------------------- attributes
@@ -639,8 +699,31 @@ void RiBuilder::Illuminate(const std::string& handle, bool on) {
 bool RiBuilder::flipNormals() const { return cur_.attrs->orientationInside != (det3(cur_.xform) < 0); }
 
 void RiBuilder::addSurfaces(std::vector<std::unique_ptr<spangle::Surface>>&& s, const char* request) {
+  if (inMotion_ && motionPrims_++ > 0) {
+    // The same primitive at a later time: deformation blur.
+    diag_.warn("deformation motion", loc_,
+               "deformation motion blur (primitives inside MotionBegin) is not supported yet; the first time's "
+               "primitive is drawn, the others are skipped");
+    return;
+  }
   scene_->requestCounts[request] += 1;
-  for (auto& x : s) scene_->surfaces.push_back(std::move(x));
+  std::shared_ptr<const SurfaceMotion> motion;
+  if (!cur_.xformT.empty() && options_.motionBlur()) {
+    // Camera-space positions at each time: P * inverse(X0) * Xk, at times
+    // as fractions of the shutter.
+    auto m = std::make_shared<SurfaceMotion>();
+    const M44d inv0 = cur_.xformT.front().inverse();
+    const double o = options_.shutterOpen, c = options_.shutterClose;
+    for (size_t k = 0; k < cur_.xformT.size(); ++k) {
+      m->times.push_back(float(std::clamp((cur_.timesT[k] - o) / (c - o), -1e6, 1e6)));
+      m->deltas.push_back(inv0 * cur_.xformT[k]);
+    }
+    motion = std::move(m);
+  }
+  for (auto& x : s) {
+    if (motion) x->setMotion(motion);
+    scene_->surfaces.push_back(std::move(x));
+  }
 }
 
 void RiBuilder::Quadric(const QuadricParams& q, const char* request, const ParamList& params) {

@@ -61,6 +61,10 @@ class Ri {
   virtual void CropWindow(float x0, float x1, float y0, float y1) {}
   virtual void Projection(const std::string& name, const ParamList& params) {}
   virtual void Clipping(float nearZ, float farZ) {}
+  virtual void Shutter(double open, double close) {}
+  /// Transforms inside a motion block are the same transform at each time.
+  virtual void MotionBegin(const std::vector<double>& times) {}
+  virtual void MotionEnd() {}
   virtual void PixelSamples(float x, float y) {}
   virtual void PixelFilter(const std::string& name, float xw, float yw) {}
   virtual void Display(const std::string& name, const std::string& type, const std::string& mode,
@@ -152,6 +156,9 @@ class RiBuilder final : public Ri {
   void CropWindow(float x0, float x1, float y0, float y1) override;
   void Projection(const std::string& name, const ParamList& params) override;
   void Clipping(float nearZ, float farZ) override;
+  void Shutter(double open, double close) override;
+  void MotionBegin(const std::vector<double>& times) override;
+  void MotionEnd() override;
   void PixelSamples(float x, float y) override;
   void PixelFilter(const std::string& name, float xw, float yw) override;
   void Display(const std::string& name, const std::string& type, const std::string& mode,
@@ -238,6 +245,10 @@ class RiBuilder final : public Ri {
   struct State {
     std::shared_ptr<Attributes> attrs;  // copy-on-write
     M44d xform;                          // object -> camera (in world) or current (outside)
+    // Transform motion: the transform at each time of the last motion block
+    // (empty: none); every later transform applies to each.
+    std::vector<M44d> xformT;
+    std::vector<double> timesT;
     bool transformOnly = false;
     bool barrier = false;  // pushed by FrameBegin or WorldBegin
   };
@@ -264,6 +275,15 @@ class RiBuilder final : public Ri {
   std::unique_ptr<Scene> scene_;
   bool inFrame_ = false, inWorld_ = false;
   int framesDone_ = 0;
+  // Inside MotionBegin ... MotionEnd.
+  bool inMotion_ = false;
+  std::vector<double> motionTimes_;
+  State motionBase_;
+  std::vector<M44d> motionX_;
+  int motionPrims_ = 0;
+  /// Applies a transform request: to the current transform and every time
+  /// of its motion, or, inside a motion block, as the block's next time.
+  void transformOp(const std::function<M44d(const M44d&)>& f);
   int frameNumber_ = 0;
 };
 

@@ -206,6 +206,26 @@ const std::unordered_map<std::string, Handler>& handlers() {
          std::string n = r.str();
          ri.Projection(n, r.params());
        }},
+      {"Shutter", [](Request& r, Ri& ri) {
+         double o = r.num(), c = r.num();
+         r.end();
+         if (!std::isfinite(o) || !std::isfinite(c) || c < o)
+           throw SceneError(r.loc, "Shutter needs finite times with open <= close");
+         ri.Shutter(o, c);
+       }},
+      {"MotionBegin", [](Request& r, Ri& ri) {
+         std::vector<double> t = r.numArray();
+         r.end();
+         if (t.size() < 1) throw SceneError(r.loc, "MotionBegin needs at least one time");
+         for (size_t k = 0; k < t.size(); ++k)
+           if (!std::isfinite(t[k]) || (k > 0 && !(t[k] > t[k - 1])))
+             throw SceneError(r.loc, "MotionBegin times must be finite and increasing");
+         ri.MotionBegin(t);
+       }},
+      {"MotionEnd", [](Request& r, Ri& ri) {
+         r.end();
+         ri.MotionEnd();
+       }},
       {"Clipping", [](Request& r, Ri& ri) {
          double n = r.num(), f = r.num();
          r.end();
@@ -444,8 +464,7 @@ const std::unordered_map<std::string, Handler>& handlers() {
 /// Requests spangle knows but does not render yet: a warning, then skipped.
 const std::unordered_set<std::string>& unsupported() {
   static const std::unordered_set<std::string> s = {
-      "Exposure", "Quantize", "Imager", "Atmosphere", "Interior", "Exterior", "Shutter", "MotionBegin",
-      "MotionEnd", "Points",
+      "Exposure", "Quantize", "Imager", "Atmosphere", "Interior", "Exterior", "Points",
       "Curves", "Blobby", "ObjectBegin", "ObjectEnd", "ObjectInstance", "SolidBegin",
       "SolidEnd", "MakeTexture", "MakeShadow", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
       "TextureCoordinates", "DetailRange", "Detail", "RelativeDetail", "Bound",

@@ -384,6 +384,16 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
       // Only what the hider needs waits for the other buckets.
       std::unique_ptr<ShadedGrid> shaded = pool.get();
       shaded->take(grid);
+      if (const SurfaceMotion* m = g.desc.surf->motion(); m && opts.motionBlur()) {
+        // Transform motion: the shaded (and displaced) positions moved
+        // rigidly to each later time. Shaded once, where it is at the first.
+        const size_t nv = shaded->P.size();
+        shaded->mt = m->times;
+        shaded->Pm.resize(nv * (m->times.size() - 1));
+        for (size_t k = 1; k < m->times.size(); ++k)
+          for (size_t v = 0; v < nv; ++v)
+            shaded->Pm[(k - 1) * nv + v] = V3f(V3d(shaded->P[v]) * m->deltas[k]);
+      }
       const int64_t live = (liveBytes += int64_t(shaded->bytes()));
       for (int64_t peak = peakBytes.load(); live > peak && !peakBytes.compare_exchange_weak(peak, live);) {
       }

@@ -1,0 +1,151 @@
+// Motion blur: transform motion over the shutter through a hider that gives
+// each sample its own time. References are closed forms, sharing no code
+// with the renderer's camera or hider.
+#include "test_util.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+using namespace spangle;
+using namespace spangle::test;
+
+namespace {
+
+constexpr int kW = 96, kH = 64;
+constexpr double kFov = 40, kDepth = 5, kRadius = 0.5;
+
+std::string movingDisk(int samples, double from, double to, const char* extra = "") {
+  char buf[1024];
+  std::snprintf(buf, sizeof buf,
+                "Format %d %d 1\nPixelSamples %d %d\nPixelFilter \"box\" 1 1\nShutter 0 1\n%s"
+                "Projection \"perspective\" \"fov\" [%g]\nTranslate 0 0 %g\nWorldBegin\n"
+                "LightSource \"ambientlight\" 1 \"intensity\" [1]\nSurface \"constant\"\n"
+                "AttributeBegin\nMotionBegin [0 1]\nTranslate %g 0 0\nTranslate %g 0 0\nMotionEnd\n"
+                "Disk 0 %g 360\nAttributeEnd\nWorldEnd\n",
+                kW, kH, samples, samples, extra, kFov, kDepth, from, to, kRadius);
+  return buf;
+}
+
+/// The fraction of the shutter during which the disk, moving from x = a to
+/// x = b at constant speed, covers the point (X, Y) of its plane.
+double timeCovered(double X, double Y, double a, double b) {
+  const double h2 = kRadius * kRadius - Y * Y;
+  if (h2 <= 0) return 0;
+  const double h = std::sqrt(h2);
+  // Centres c with |X - c| <= h, within the path [a, b].
+  const double lo = std::max(std::min(a, b), X - h), hi = std::min(std::max(a, b), X + h);
+  return hi > lo ? (hi - lo) / std::abs(b - a) : 0;
+}
+
+/// Each pixel's time-averaged coverage: the closed form over a 32x32
+/// lattice of points in the pixel, through the pinhole projection (the
+/// screen window spans [-aspect, aspect] x [-1, 1] at the fov).
+std::vector<double> referenceCoverage(double a, double b) {
+  const double aspect = double(kW) / kH, t = std::tan(kFov * M_PI / 360);
+  std::vector<double> cov(size_t(kW) * kH, 0.0);
+  constexpr int m = 32;
+  for (int py = 0; py < kH; ++py)
+    for (int px = 0; px < kW; ++px) {
+      double sum = 0;
+      for (int j = 0; j < m; ++j)
+        for (int i = 0; i < m; ++i) {
+          const double rx = px + (i + 0.5) / m, ry = py + (j + 0.5) / m;
+          const double sx = (rx / kW) * 2 * aspect - aspect, sy = 1 - (ry / kH) * 2;
+          sum += timeCovered(sx * t * kDepth, sy * t * kDepth, a, b);
+        }
+      cov[size_t(py) * kW + size_t(px)] = sum / (m * m);
+    }
+  return cov;
+}
+
+}  // namespace
+
+TEST(MotionBlur, MovingDiskCoversEachPixelForItsExactFractionOfTheShutter) {
+  const double a = -1, b = 1;
+  Rendered r = renderRib(movingDisk(8, a, b), 2);
+  const std::vector<double> ref = referenceCoverage(a, b);
+  double se = 0, sum = 0, refSum = 0, maxErr = 0;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) {
+      const double got = r.px(x, y)[3], want = ref[size_t(y) * kW + size_t(x)];
+      se += (got - want) * (got - want);
+      maxErr = std::max(maxErr, std::abs(got - want));
+      sum += got, refSum += want;
+    }
+  const double rmse = std::sqrt(se / (kW * kH));
+  std::printf("moving disk, 8x8 samples: RMSE %.4f, max %.3f, coverage %.2f vs %.2f pixels (%.3f%%)\n", rmse, maxErr,
+              sum, refSum, 100 * (sum - refSum) / refSum);
+  EXPECT_LT(rmse, 0.03);
+  EXPECT_NEAR(sum, refSum, 0.01 * refSum);
+  // It is blurred: no pixel is covered for more than the disk's share of
+  // the path (diameter / path length, about half) plus sampling noise.
+  double peak = 0;
+  for (float v : r.result.image.rgba) peak = std::max(peak, double(v));
+  EXPECT_LT(peak, 0.75);
+  EXPECT_GT(peak, 0.35);
+}
+
+TEST(MotionBlur, AWrongPathIsCaught) {
+  // The same comparison fails for a disk that does not move as the
+  // reference says (half the path): the test can fail.
+  Rendered r = renderRib(movingDisk(8, -0.5, 0.5), 1);
+  const std::vector<double> ref = referenceCoverage(-1, 1);
+  double se = 0;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) {
+      const double d = r.px(x, y)[3] - ref[size_t(y) * kW + size_t(x)];
+      se += d * d;
+    }
+  EXPECT_GT(std::sqrt(se / (kW * kH)), 0.03);
+}
+
+TEST(MotionBlur, SameImageAtAnyThreadCountAndStaticScenesUnchanged) {
+  Rendered a = renderRib(movingDisk(4, -1, 1), 1), b = renderRib(movingDisk(4, -1, 1), 2);
+  EXPECT_EQ(a.result.image.rgba, b.result.image.rgba);
+  // A motion block whose transforms are equal is no motion: the image is
+  // the static one, bit for bit, shutter or not.
+  Rendered s0 = renderRib(movingDisk(4, 0.3, 0.3), 2);
+  std::string noShutter = movingDisk(4, 0.3, 0.3);
+  noShutter.replace(noShutter.find("Shutter 0 1\n"), 12, "");
+  Rendered s1 = renderRib(noShutter, 2);
+  EXPECT_EQ(s0.result.image.rgba, s1.result.image.rgba);
+}
+
+TEST(MotionBlur, ConcatenatedMotionAndTransformsAfterTheBlock) {
+  // A rotation after the motion block applies at every time: the disk's
+  // path turns with it (here by 90 degrees: it moves along y).
+  std::string rib = movingDisk(4, -1, 1);
+  rib.replace(rib.find("Disk"), 4, "Rotate 0 0 0 1\nDisk");
+  Rendered plain = renderRib(movingDisk(4, -1, 1), 1), same = renderRib(rib, 1);
+  EXPECT_EQ(plain.result.image.rgba, same.result.image.rgba);
+  std::string turned = "Format 64 96 1\nPixelSamples 4 4\nShutter 0 1\nProjection \"perspective\" \"fov\" [40]\n"
+                       "Translate 0 0 5\nRotate 90 0 0 1\nWorldBegin\nSurface \"constant\"\nAttributeBegin\n"
+                       "MotionBegin [0 1]\nTranslate -1 0 0\nTranslate 1 0 0\nMotionEnd\nDisk 0 0.5 360\n"
+                       "AttributeEnd\nWorldEnd\n";
+  Rendered t = renderRib(turned, 1);
+  // Along the image's long axis (y) the smear spans ~35 pixels; across, 18.
+  auto extent = [&](bool alongY) {
+    int lo = 1 << 30, hi = -1;
+    for (int y = 0; y < t.height(); ++y)
+      for (int x = 0; x < t.width(); ++x)
+        if (t.px(x, y)[3] > 0.02f) {
+          const int c = alongY ? y : x;
+          lo = std::min(lo, c), hi = std::max(hi, c);
+        }
+    return hi - lo + 1;
+  };
+  EXPECT_GT(extent(true), 30);
+  EXPECT_LT(extent(false), 22);
+}
+
+TEST(MotionBlur, DeformationIsDrawnOnceWithAWarning) {
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Error);
+  Rendered r = renderRib("Format 32 32 1\nShutter 0 1\nProjection \"perspective\" \"fov\" [40]\nTranslate 0 0 5\n"
+                         "WorldBegin\nMotionBegin [0 1]\nSphere 1 -1 1 360\nSphere 1.2 -1.2 1.2 360\nMotionEnd\n"
+                         "WorldEnd\n",
+                         1, &diag);
+  EXPECT_EQ(r.result.stats.primitives, 1u);
+  EXPECT_EQ(diag.count("deformation motion"), 1);
+}
