@@ -237,6 +237,9 @@ Box2f Dicer::rasterOf(const Box3f& b) const {
 bool Dicer::surfaceBound(const Surface& s, Box2f& raster, float& zmin, Stats& st) const {
   Box3f b;
   if (!s.quickBound(b)) b = s.bound(0, 1, 0, 1);
+  if (const SurfaceMotion* m = s.motion())
+    for (size_t k = 1; k < m->shapes.size(); ++k)
+      if (Box3f q; m->shapes[k]) b.extendBy(m->shapes[k]->quickBound(q) ? q : m->shapes[k]->bound(0, 1, 0, 1));
   b = s.motionBound(grow(b, s.attributes().displacementBound));
   return boxBound(b, raster, zmin, st);
 }
@@ -267,8 +270,8 @@ void Dicer::prepare(const Surface& s, std::vector<GridDesc>& grids, Stats& st, D
   const Limits& lim = opts_.limits;
   const float side = std::sqrt(std::max(s.attributes().shadingRate, 1e-4f));
   // A cheap bound first: out of view, the surface is never evaluated.
-  if (Box3f q; s.quickBound(q)) {
-    q = s.motionBound(grow(q, db));
+  if (Box3f q; !s.motion() && s.quickBound(q)) {
+    q = grow(q, db);
     if (q.max.z < cam_.nearClip() || q.min.z > cam_.farClip()) {
       ++st.culled_behind_eye;
       return;
@@ -328,7 +331,12 @@ void Dicer::split(const Surface& s, std::vector<Piece>& stack, const Box2f* keep
     const double qu[4] = {p.c[0].u, p.c[1].u, p.c[2].u, p.c[3].u}, qv[4] = {p.c[0].v, p.c[1].v, p.c[2].v, p.c[3].v};
     // Over the shutter where the surface moves (diced where it is at the
     // first time).
-    Box3f b = s.motionBound(grow(rect ? s.bound(u0, u1, v0, v1) : s.boundQuad(qu, qv), db));
+    auto pieceBound = [&](const Surface& x) { return rect ? x.bound(u0, u1, v0, v1) : x.boundQuad(qu, qv); };
+    Box3f b = pieceBound(s);
+    if (const SurfaceMotion* m = s.motion())
+      for (size_t k = 1; k < m->shapes.size(); ++k)
+        if (m->shapes[k]) b.extendBy(pieceBound(*m->shapes[k]));
+    b = s.motionBound(grow(b, db));
     if (!isFinite(b.min) || !isFinite(b.max)) {
       ++st.culled_frustum;
       if (diag)

@@ -34,9 +34,15 @@ struct CornerVar {
 /// Transform motion blur: the camera-space position of a surface point at
 /// times[k] (fractions of the shutter, increasing) is P * deltas[k], P its
 /// position at times[0] (deltas[0] is the identity); linear between.
+/// Deformation: shapes[k] (k >= 1) is the same primitive at times[k], with
+/// the same parameterisation and topology (empty: the surface's own shape at
+/// every time). A point's position at times[k] is shapes[k] at the same
+/// (u, v), then through deltas[k].
+class Surface;
 struct SurfaceMotion {
   std::vector<float> times;
   std::vector<M44d> deltas;
+  std::vector<std::shared_ptr<const Surface>> shapes;
 };
 
 class Surface {

@@ -467,6 +467,30 @@ void RiBuilder::MotionBegin(const std::vector<double>& times) {
 void RiBuilder::MotionEnd() {
   if (!inMotion_) throw SceneError(loc_, "MotionEnd without MotionBegin");
   inMotion_ = false;
+  if (motionPrims_ > 0 && size_t(motionPrims_) != motionTimes_.size())
+    throw SceneError(loc_, "MotionBegin with " + std::to_string(motionTimes_.size()) + " times has " +
+                               std::to_string(motionPrims_) + " primitive" + (motionPrims_ > 1 ? "s" : ""));
+  if (motionPrims_ > 1) {
+    if (size_t(motionPrims_) != motionTimes_.size())
+      throw SceneError(loc_, "MotionBegin with " + std::to_string(motionTimes_.size()) + " times has " +
+                                 std::to_string(motionPrims_) + " primitives");
+    if (options_.motionBlur()) {
+      const double o = options_.shutterOpen, c = options_.shutterClose;
+      for (size_t i = 0; i < motionFirst_.size(); ++i) {
+        auto m = std::make_shared<SurfaceMotion>();
+        const SurfaceMotion* rigid = motionFirst_[i]->motion();  // a transform motion of the block around it
+        for (size_t k = 0; k < motionTimes_.size(); ++k) {
+          m->times.push_back(float(std::clamp((motionTimes_[k] - o) / (c - o), -1e6, 1e6)));
+          m->deltas.push_back(rigid && rigid->deltas.size() == motionTimes_.size() ? rigid->deltas[k] : M44d());
+        }
+        m->shapes.push_back(nullptr);
+        for (auto& sh : motionShapes_[i]) m->shapes.push_back(sh);
+        motionFirst_[i]->setMotion(std::move(m));
+      }
+    }
+  }
+  motionFirst_.clear();
+  motionShapes_.clear();
   if (motionX_.empty()) return;  // primitives only (deformation), or nothing
   if (motionX_.size() != motionTimes_.size())
     throw SceneError(loc_, "MotionBegin with " + std::to_string(motionTimes_.size()) + " times has " +
@@ -700,11 +724,23 @@ bool RiBuilder::flipNormals() const { return cur_.attrs->orientationInside != (d
 
 void RiBuilder::addSurfaces(std::vector<std::unique_ptr<spangle::Surface>>&& s, const char* request) {
   if (inMotion_ && motionPrims_++ > 0) {
-    // The same primitive at a later time: deformation blur.
-    diag_.warn("deformation motion", loc_,
-               "deformation motion blur (primitives inside MotionBegin) is not supported yet; the first time's "
-               "primitive is drawn, the others are skipped");
+    // The same primitive at a later time: its shapes deform the first's.
+    bool same = request == motionRequest_ && s.size() == motionFirst_.size();
+    for (size_t i = 0; same && i < s.size(); ++i)
+      same = std::string(s[i]->typeName()) == motionFirst_[i]->typeName();
+    if (!same)
+      throw SceneError(loc_, std::string("the primitives of a motion block must be one primitive with the same "
+                                         "topology at each time: ") +
+                                 request + " does not match the " + motionRequest_ + " at " + motionLoc_.str());
+    for (size_t i = 0; i < s.size(); ++i) motionShapes_[i].push_back(std::shared_ptr<const spangle::Surface>(std::move(s[i])));
     return;
+  }
+  if (inMotion_) {
+    motionRequest_ = request;
+    motionLoc_ = loc_;
+    motionFirst_.clear();
+    motionShapes_.assign(s.size(), {});
+    for (auto& x : s) motionFirst_.push_back(x.get());
   }
   scene_->requestCounts[request] += 1;
   std::shared_ptr<const SurfaceMotion> motion;

@@ -281,6 +281,12 @@ class RiBuilder final : public Ri {
   State motionBase_;
   std::vector<M44d> motionX_;
   int motionPrims_ = 0;
+  // Deformation: the first time's surfaces (in the scene) and the later
+  // times' shapes of each.
+  std::string motionRequest_;
+  std::vector<spangle::Surface*> motionFirst_;
+  std::vector<std::vector<std::shared_ptr<const spangle::Surface>>> motionShapes_;
+  FileLoc motionLoc_;
   /// Applies a transform request: to the current transform and every time
   /// of its motion, or, inside a motion block, as the block's next time.
   void transformOp(const std::function<M44d(const M44d&)>& f);

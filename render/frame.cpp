@@ -107,6 +107,8 @@ struct Worker {
   ShadingSystem::Scratch scratch;
   Stats stats;
   Grid grid;         // the grid being diced and shaded
+  Grid shapeGrid;    // a deforming grid's lattice at a later time
+  std::vector<V3f> later, undisplaced;  // its positions at the later times; the first's before displacement
   FrameBuffer tile;  // the bucket's pixels, when the frame streams
 };
 
@@ -375,24 +377,49 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
       const double c1 = threadCpu();
       st.t_dice += c1 - c0;
       const Attributes& a = g.desc.surf->attributes();
-      if (a.sides == 1 && !a.displacement && w.hider.allBackFacing(grid)) {
+      const SurfaceMotion* motion = opts.motionBlur() ? g.desc.surf->motion() : nullptr;
+      if (a.sides == 1 && !a.displacement && !motion && w.hider.allBackFacing(grid)) {
         ++st.culled_backface_grids;
         return;
+      }
+      // Deformation: the grid's lattice on the primitive's shape at each
+      // later time (before shading; displacement then moves them as it
+      // moves the first).
+      std::vector<V3f>& later = w.later;
+      later.clear();
+      if (motion && !motion->shapes.empty()) {
+        const size_t nv = grid.P.size();
+        later.resize(nv * (motion->times.size() - 1));
+        for (size_t k = 1; k < motion->times.size(); ++k) {
+          GridDesc d = g.desc;
+          d.surf = motion->shapes[k] ? motion->shapes[k].get() : g.desc.surf;
+          dicer.dice(d, w.shapeGrid);
+          std::copy(w.shapeGrid.P.begin(), w.shapeGrid.P.begin() + long(nv), later.begin() + long((k - 1) * nv));
+        }
+        if (a.displacement) w.undisplaced.assign(grid.P.begin(), grid.P.begin() + long(nv));
       }
       ShadingSystem::shade(grid, a, scene.defaultSurface.get(), abiHost, w.scratch, st, &opts.aovs, &cam);
       st.t_shade += threadCpu() - c1;
       // Only what the hider needs waits for the other buckets.
       std::unique_ptr<ShadedGrid> shaded = pool.get();
       shaded->take(grid);
-      if (const SurfaceMotion* m = g.desc.surf->motion(); m && opts.motionBlur()) {
-        // Transform motion: the shaded (and displaced) positions moved
-        // rigidly to each later time. Shaded once, where it is at the first.
+      if (const SurfaceMotion* m = motion) {
+        // Shaded once, where it is at the first time. Later times: the
+        // deformed shape (with the first time's displacement), or the
+        // shaded positions themselves, then through the transform motion.
         const size_t nv = shaded->P.size();
         shaded->mt = m->times;
         shaded->Pm.resize(nv * (m->times.size() - 1));
+        const bool deformed = !m->shapes.empty();
         for (size_t k = 1; k < m->times.size(); ++k)
-          for (size_t v = 0; v < nv; ++v)
-            shaded->Pm[(k - 1) * nv + v] = V3f(V3d(shaded->P[v]) * m->deltas[k]);
+          for (size_t v = 0; v < nv; ++v) {
+            V3f p = shaded->P[v];
+            if (deformed) {
+              p = later[(k - 1) * nv + v];
+              if (a.displacement) p += shaded->P[v] - w.undisplaced[v];
+            }
+            shaded->Pm[(k - 1) * nv + v] = V3f(V3d(p) * m->deltas[k]);
+          }
       }
       const int64_t live = (liveBytes += int64_t(shaded->bytes()));
       for (int64_t peak = peakBytes.load(); live > peak && !peakBytes.compare_exchange_weak(peak, live);) {

@@ -139,13 +139,44 @@ TEST(MotionBlur, ConcatenatedMotionAndTransformsAfterTheBlock) {
   EXPECT_LT(extent(false), 22);
 }
 
-TEST(MotionBlur, DeformationIsDrawnOnceWithAWarning) {
-  Diagnostics diag;
-  diag.setLevel(Diagnostics::Level::Error);
-  Rendered r = renderRib("Format 32 32 1\nShutter 0 1\nProjection \"perspective\" \"fov\" [40]\nTranslate 0 0 5\n"
-                         "WorldBegin\nMotionBegin [0 1]\nSphere 1 -1 1 360\nSphere 1.2 -1.2 1.2 360\nMotionEnd\n"
-                         "WorldEnd\n",
-                         1, &diag);
-  EXPECT_EQ(r.result.stats.primitives, 1u);
-  EXPECT_EQ(diag.count("deformation motion"), 1);
+TEST(MotionBlur, DeformationMatchesTheSameMotionAsATransform) {
+  // A square whose points move by +2 in x over the shutter, written as two
+  // shapes, against the same square moved by a transform motion.
+  const std::string head = "Format 96 64 1\nPixelSamples 4 4\nShutter 0 1\nProjection \"perspective\" \"fov\" [40]\n"
+                           "Translate 0 0 5\nWorldBegin\nSurface \"constant\"\n";
+  const std::string deform = head +
+                             "MotionBegin [0 1]\nPolygon \"P\" [-1.5 -0.5 0  -0.5 -0.5 0  -0.5 0.5 0  -1.5 0.5 0]\n"
+                             "Polygon \"P\" [0.5 -0.5 0  1.5 -0.5 0  1.5 0.5 0  0.5 0.5 0]\nMotionEnd\nWorldEnd\n";
+  const std::string rigid = head +
+                            "MotionBegin [0 1]\nTranslate 0 0 0\nTranslate 2 0 0\nMotionEnd\n"
+                            "Polygon \"P\" [-1.5 -0.5 0  -0.5 -0.5 0  -0.5 0.5 0  -1.5 0.5 0]\nWorldEnd\n";
+  Rendered a = renderRib(deform, 2), b = renderRib(rigid, 2);
+  EXPECT_EQ(a.result.stats.primitives, 1u);
+  ASSERT_EQ(a.result.image.rgba.size(), b.result.image.rgba.size());
+  double se = 0, sum = 0;
+  for (size_t i = 0; i < a.result.image.rgba.size(); ++i) {
+    const double d = a.result.image.rgba[i] - b.result.image.rgba[i];
+    se += d * d, sum += a.result.image.rgba[i];
+  }
+  EXPECT_LT(std::sqrt(se / double(a.result.image.rgba.size())), 1e-3);
+  EXPECT_GT(sum, 0);
+  // A static render of the first shape differs: it did move.
+  const std::string still = head + "Polygon \"P\" [-1.5 -0.5 0  -0.5 -0.5 0  -0.5 0.5 0  -1.5 0.5 0]\nWorldEnd\n";
+  Rendered c = renderRib(still, 2);
+  double sc = 0;
+  for (size_t i = 0; i < a.result.image.rgba.size(); ++i)
+    sc += std::abs(double(a.result.image.rgba[i]) - c.result.image.rgba[i]);
+  EXPECT_GT(sc, 10);
+}
+
+TEST(MotionBlur, DeformationNeedsTheSamePrimitiveAtEachTime) {
+  const std::string head = "Format 32 32 1\nShutter 0 1\nProjection \"perspective\" \"fov\" [40]\nTranslate 0 0 5\n"
+                           "WorldBegin\nMotionBegin [0 1]\n";
+  EXPECT_THROW(renderRib(head + "Sphere 1 -1 1 360\nCylinder 1 -1 1 360\nMotionEnd\nWorldEnd\n"), SceneError);
+  EXPECT_THROW(renderRib(head + "Sphere 1 -1 1 360\nMotionEnd\nWorldEnd\n").result.stats.primitives, SceneError);
+  try {
+    renderRib(head + "Sphere 1 -1 1 360\nCylinder 1 -1 1 360\nMotionEnd\nWorldEnd\n");
+  } catch (const SceneError& e) {
+    EXPECT_NE(std::string(e.what()).find("test.rib:8:"), std::string::npos) << e.what();
+  }
 }
