@@ -347,6 +347,8 @@ void RiBuilder::Hider(const std::string& name, const ParamList& params) {
     diag_.warn("unknown hider " + name, loc_, "unknown hider \"" + name + "\"; using \"hidden\"");
   options_.hider = name == "null" ? "null" : "hidden";
   if (auto* j = params.find("jitter"); j && !j->nums.empty()) options_.jitter = j->nums[0] != 0;
+  if (auto* sd = params.find("seed"); sd && !sd->nums.empty() && std::isfinite(sd->nums[0]))
+    options_.seed = uint32_t(int64_t(sd->nums[0]) & 0xffffffff);
 }
 
 // -------------------------------------------------------------- structure

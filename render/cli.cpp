@@ -38,6 +38,7 @@ struct RenderArgs {
   float shadingRate = 0;
   int pixelSamples = 0, gridSize = 0, bucketSize = 0, width = 0;
   std::string filter, hider;
+  int64_t seed = -1;  ///< >= 0: the sample pattern's seed
 };
 
 /// Applies the command line's overrides to a parsed frame.
@@ -57,6 +58,7 @@ void applyOverrides(const RenderArgs& a, Options& o) {
     else throw SceneError(FileLoc{}, "--filter: unknown filter \"" + name + "\"");
   }
   if (a.hider == "abuffer") o.limits.forceFragmentLists = true;
+  if (a.seed >= 0) o.seed = uint32_t(a.seed);
 }
 
 RiPolicy policyOf(const RenderArgs& a) {
@@ -308,6 +310,11 @@ int runCli(int argc, char** argv) {
   render->add_flag("--progress", ra.progress, "Print progress even when stderr is not a terminal");
   const char* ov = "Overrides (benchmarks, debugging)";
   render->add_option("--shading-rate", ra.shadingRate, "Force every primitive's ShadingRate")->group(ov);
+  render->add_option("--seed", ra.seed,
+                     "Seed of the sample pattern (positions, times, lens): another noise, the same for every thread "
+                     "count (default: the scene's Hider \"hidden\" \"seed\", else 0)")
+      ->check(CLI::Range(int64_t(0), int64_t(4294967295)))
+      ->group(ov);
   render->add_option("--pixel-samples", ra.pixelSamples, "PixelSamples N N")->check(CLI::Range(1, 32))->group(ov);
   render->add_option("--filter", ra.filter, "Pixel filter NAME[:WIDTH]")->group(ov);
   render->add_option("--gridsize", ra.gridSize, "Micropolygons per grid")->check(CLI::Range(1, 65536))->group(ov);
