@@ -112,6 +112,39 @@ void BucketHider::ready() {
   offx_.resize(n);
   offy_.resize(n);
   for (size_t k = 0; k < n; ++k) offx_[k] = float(sx_[k] & (kSub - 1)), offy_[k] = float(sy_[k] & (kSub - 1));
+  if (opts_.depthOfField()) {
+    // Lens positions: the pixel's samples take the strata of the lens
+    // square in their own shuffled order (apart from position and time),
+    // jittered, mapped onto the lens disk by the concentric map (equal areas
+    // to equal areas, strata stay strata).
+    lx_.resize(n), ly_.resize(n);
+    const float R = float(opts_.lensRadius());
+    std::vector<int> perm(static_cast<size_t>(ns_));
+    size_t q = 0;
+    for (int py = ry0_; py < ry0_ + rh_; ++py)
+      for (int px = rx0_; px < rx0_ + rw_; ++px, q += size_t(ns_)) {
+        for (int k = 0; k < ns_; ++k) perm[size_t(k)] = k;
+        uint32_t h = mix32(uint32_t(px) * 0x1b873593u ^ mix32(uint32_t(py) * 0xcc9e2d51u ^ (seed + 0x2545f491u)));
+        for (int k = ns_ - 1; k > 0; --k) {
+          h = mix32(h + 0x9e3779b9u);
+          std::swap(perm[size_t(k)], perm[size_t(h % uint32_t(k + 1))]);
+        }
+        for (int k = 0; k < ns_; ++k) {
+          const int cell = perm[size_t(k)], ci = cell % nx_, cj = cell / nx_;
+          h = mix32(h + 0x3c6ef372u);
+          const uint32_t h2 = mix32(h ^ 0xa54ff53au);
+          const float ju = opts_.jitter ? float(h >> 8) * (1.f / 16777216.f) : 0.5f;
+          const float jv = opts_.jitter ? float(h2 >> 8) * (1.f / 16777216.f) : 0.5f;
+          const float a = 2.f * (float(ci) + ju) / float(nx_) - 1.f, b = 2.f * (float(cj) + jv) / float(ny_) - 1.f;
+          float r, phi;
+          if (a == 0.f && b == 0.f) r = 0.f, phi = 0.f;
+          else if (std::abs(a) > std::abs(b)) r = a, phi = float(M_PI / 4) * (b / a);
+          else r = b, phi = float(M_PI / 2) - float(M_PI / 4) * (a / b);
+          lx_[q + size_t(k)] = R * r * std::cos(phi);
+          ly_[q + size_t(k)] = R * r * std::sin(phi);
+        }
+      }
+  }
   if (opts_.motionBlur()) {
     // Times: the pixel's samples take the ns strata of the shutter in an
     // order shuffled per pixel (decorrelated from their positions), each
@@ -215,7 +248,7 @@ void BucketHider::hide(const Grid& grid, bool smooth, Stats& st) {
 
 void BucketHider::hide(const ShadedGrid& g, bool smooth, Stats& st) {
   ready();
-  if (g.moving() && !tm_.empty()) {
+  if ((g.moving() && !tm_.empty()) || !lx_.empty()) {
     hideMoving(g, smooth, st);
     return;
   }
@@ -642,7 +675,8 @@ bool BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, 
 
 void BucketHider::hideMoving(const ShadedGrid& g, bool smooth, Stats& st) {
   // Every vertex projected at every time of the grid's motion.
-  const size_t n = size_t(g.verts()), nt = g.mt.size();
+  // (Or a still grid seen through a lens: one time.)
+  const size_t n = size_t(g.verts()), nt = (g.moving() && !tm_.empty()) ? g.mt.size() : 1;
   mv_.resize(n * nt);
   const bool perspective = cam_.perspective();
   constexpr double lim = double(1 << 20);
@@ -683,13 +717,20 @@ void BucketHider::hideMoving(const ShadedGrid& g, bool smooth, Stats& st) {
 
 void BucketHider::movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, const C3f* flatC, const C3f* flatO,
                                  uint64_t& tested, uint64_t& hit, Stats& st) {
-  const size_t n = size_t(g.verts()), nt = g.mt.size();
-  // The triangle's raster bound over the shutter.
+  const size_t n = size_t(g.verts()), nt = mv_.size() / n;
+  const bool lens = !lx_.empty();
+  // Thin lens: a vertex at inverse depth rz seen from lens point (lx, ly)
+  // moves by (lx, ly) (1/focaldistance - rz) in screen units.
+  const double ifd = lens ? 1.0 / opts_.focalDistance : 0.0, ppx = cam_.pixelsPerUnit(), ppy = cam_.pixelsPerUnitY();
+  const double R = opts_.lensRadius();
+  // The triangle's raster bound over the shutter and the lens.
   double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
   for (size_t k = 0; k < nt; ++k)
     for (int v : {ia, ib, ic}) {
       const MovingVert& m = mv_[k * n + size_t(v)];
-      x0 = std::min(x0, m.x), x1 = std::max(x1, m.x), y0 = std::min(y0, m.y), y1 = std::max(y1, m.y);
+      const double c = lens ? R * std::abs(ifd - m.rz) : 0.0;
+      x0 = std::min(x0, m.x - c * ppx), x1 = std::max(x1, m.x + c * ppx);
+      y0 = std::min(y0, m.y - c * ppy), y1 = std::max(y1, m.y + c * ppy);
     }
   const int px0 = std::max(rx0_, int(std::floor(x0))), px1 = std::min(rx0_ + rw_ - 1, int(std::floor(x1)));
   const int py0 = std::max(ry0_, int(std::floor(y0))), py1 = std::min(ry0_ + rh_ - 1, int(std::floor(y1)));
@@ -710,15 +751,20 @@ void BucketHider::movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, co
         const int s = base + k;
         // The vertices at this sample's time: linear between the motion's
         // times, held before the first and after the last.
-        const float t = tm_[size_t(s)];
         size_t seg = 0;
-        while (seg + 2 < nt && t > mt[seg + 1]) ++seg;
-        double f = (double(t) - mt[seg]) / std::max(1e-12, double(mt[seg + 1]) - mt[seg]);
-        f = std::clamp(f, 0.0, 1.0);
+        double f = 0;
+        if (nt > 1) {
+          const float t = tm_[size_t(s)];
+          while (seg + 2 < nt && t > mt[seg + 1]) ++seg;
+          f = (double(t) - mt[seg]) / std::max(1e-12, double(mt[seg + 1]) - mt[seg]);
+          f = std::clamp(f, 0.0, 1.0);
+        }
+        const double lxs = lens ? double(lx_[size_t(s)]) * ppx : 0.0, lys = lens ? -double(ly_[size_t(s)]) * ppy : 0.0;
         auto at = [&](int v) {
           const MovingVert& p = mv_[seg * n + size_t(v)];
-          const MovingVert& q = mv_[(seg + 1) * n + size_t(v)];
-          return MovingVert{p.x + (q.x - p.x) * f, p.y + (q.y - p.y) * f, p.rz + (q.rz - p.rz) * f, false};
+          const MovingVert& q = nt > 1 ? mv_[(seg + 1) * n + size_t(v)] : p;
+          const double rz = p.rz + (q.rz - p.rz) * f, c = lens ? ifd - rz : 0.0;
+          return MovingVert{p.x + (q.x - p.x) * f + lxs * c, p.y + (q.y - p.y) * f + lys * c, rz, false};
         };
         const MovingVert A = at(ia), B = at(ib), C = at(ic);
         const double area = edgeFn(A, ia, B, ib, C.x, C.y);

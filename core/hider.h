@@ -119,6 +119,7 @@ class BucketHider {
                       uint64_t& tested, uint64_t& hit, Stats& st);
   std::vector<MovingVert> mv_;  // per time, per vertex
   std::vector<float> tm_;       // each sample's time (a fraction of the shutter), when the frame has motion blur
+  std::vector<float> lx_, ly_;  // each sample's lens position (camera-space units), with depth of field
   /// A covered sample at depth z: colour, store, output variables.
   void storeSample(const ShadedGrid& g, int s, float z, int ia, int ib, int ic, float l0, float l1,
                    const C3f* flatC, const C3f* flatO, uint64_t& hit, Stats& st);

@@ -6,6 +6,7 @@
 #include "core/math.h"
 #include "core/params.h"
 
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -76,6 +77,14 @@ struct Options {
   /// Shutter open and close times; motion blur only where close > open.
   double shutterOpen = 0, shutterClose = 0;
   bool motionBlur() const { return shutterClose > shutterOpen; }
+  /// DepthOfField fstop focallength focaldistance (fstop infinite: a pinhole).
+  double fstop = std::numeric_limits<double>::infinity(), focalLength = 0, focalDistance = 0;
+  bool depthOfField() const {
+    return projection == Projection::Perspective && fstop > 0 && std::isfinite(fstop) && focalLength > 0 &&
+           focalDistance > 0;
+  }
+  /// The thin lens's radius (camera-space units).
+  double lensRadius() const { return depthOfField() ? focalLength / (2 * fstop) : 0; }
   Limits limits;
   M44d worldToCamera;      ///< identity by default
   /// Directories searched for relative texture names (Option "searchpath"
@@ -115,6 +124,8 @@ class Camera {
   /// Raster pixels per camera-space unit at depth 1 (perspective) or at any
   /// depth (orthographic), horizontally.
   float pixelsPerUnit() const { return persp_ ? sxScale_ * invTan_ : sxScale_; }
+  /// The same vertically (raster y grows down as camera y grows up).
+  float pixelsPerUnitY() const { return persp_ ? syScale_ * invTan_ : syScale_; }
   /// True if the camera-space box cannot touch the raster rectangle
   /// [rx0,rx1] x [ry0,ry1] (expanded by nothing) between the clip planes.
   /// Robust for boxes that cross the eye plane.

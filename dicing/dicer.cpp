@@ -222,6 +222,21 @@ ParamPoint Dicer::cutPoint(const Surface& s, const Edge& e, const ParamPoint& a0
   return lerpPoint(s, a, b, std::clamp(std::isfinite(f) ? f : 0.5, 0.125, 0.875));
 }
 
+V2f Dicer::cocPad(const Box3f& b) const {
+  if (!opts_.depthOfField()) return V2f(0.f);
+  const double fd = opts_.focalDistance, R = opts_.lensRadius();
+  const double zlo = std::max(double(b.min.z), double(zEye_)), zhi = std::max(double(b.max.z), zlo);
+  const double c = R * std::max(std::abs(1 / fd - 1 / zlo), std::abs(1 / fd - 1 / zhi));
+  return V2f(float(c * cam_.pixelsPerUnit()) + 1e-3f, float(c * cam_.pixelsPerUnitY()) + 1e-3f);
+}
+
+bool Dicer::outside(const Box3f& b) const {
+  // Out of the region, and out of it by more than its circle of confusion.
+  const V2f pad = cocPad(b);
+  return cam_.boxOutside(b, region_.min.x - pad.x, region_.min.y - pad.y, region_.max.x + pad.x,
+                         region_.max.y + pad.y);
+}
+
 Box2f Dicer::rasterOf(const Box3f& b) const {
   if (cam_.perspective() && b.min.z < zEye_) return Box2f(region_.min - V2f(guard_), region_.max + V2f(guard_));
   Box2f rb;
@@ -231,6 +246,9 @@ Box2f Dicer::rasterOf(const Box3f& b) const {
     V3f r = cam_.toRaster(q);
     rb.extendBy(V2f(r.x, r.y));
   }
+  // Grown by the largest circle of confusion over the box's depths.
+  const V2f pad = cocPad(b);
+  rb.min -= pad, rb.max += pad;
   return rb;
 }
 
@@ -255,7 +273,7 @@ bool Dicer::boxBound(const Box3f& b, Box2f& raster, float& zmin, Stats& st) cons
     ++st.culled_behind_eye;
     return false;
   }
-  if (cam_.boxOutside(b, region_.min.x, region_.min.y, region_.max.x, region_.max.y)) {
+  if (outside(b)) {
     ++st.culled_frustum;
     return false;
   }
@@ -276,7 +294,7 @@ void Dicer::prepare(const Surface& s, std::vector<GridDesc>& grids, Stats& st, D
       ++st.culled_behind_eye;
       return;
     }
-    if (cam_.boxOutside(q, region_.min.x, region_.min.y, region_.max.x, region_.max.y)) {
+    if (outside(q)) {
       ++st.culled_frustum;
       return;
     }
@@ -348,7 +366,7 @@ void Dicer::split(const Surface& s, std::vector<Piece>& stack, const Box2f* keep
       ++st.culled_behind_eye;
       continue;
     }
-    if (cam_.boxOutside(b, region_.min.x, region_.min.y, region_.max.x, region_.max.y)) {
+    if (outside(b)) {
       ++st.culled_frustum;
       continue;
     }

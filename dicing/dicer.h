@@ -112,6 +112,11 @@ class Dicer {
   /// The raster rectangle of a camera-space box (the guard band's if it
   /// reaches the eye plane).
   Box2f rasterOf(const Box3f& b) const;
+  /// Depth of field: the raster radius of the largest circle of confusion
+  /// over a camera-space box's depths (0 without).
+  V2f cocPad(const Box3f& b) const;
+  /// The box cannot reach the region, even blurred.
+  bool outside(const Box3f& b) const;
 
   const Camera& cam_;
   const Options& opts_;

@@ -457,6 +457,12 @@ void RiBuilder::Shutter(double open, double close) {
   options_.shutterClose = close;
 }
 
+void RiBuilder::DepthOfField(double fstop, double focalLength, double focalDistance) {
+  options_.fstop = fstop;
+  options_.focalLength = focalLength;
+  options_.focalDistance = focalDistance;
+}
+
 void RiBuilder::MotionBegin(const std::vector<double>& times) {
   if (inMotion_) throw SceneError(loc_, "MotionBegin inside MotionBegin (missing MotionEnd)");
   inMotion_ = true;

@@ -62,6 +62,7 @@ class Ri {
   virtual void Projection(const std::string& name, const ParamList& params) {}
   virtual void Clipping(float nearZ, float farZ) {}
   virtual void Shutter(double open, double close) {}
+  virtual void DepthOfField(double fstop, double focalLength, double focalDistance) {}
   /// Transforms inside a motion block are the same transform at each time.
   virtual void MotionBegin(const std::vector<double>& times) {}
   virtual void MotionEnd() {}
@@ -157,6 +158,7 @@ class RiBuilder final : public Ri {
   void Projection(const std::string& name, const ParamList& params) override;
   void Clipping(float nearZ, float farZ) override;
   void Shutter(double open, double close) override;
+  void DepthOfField(double fstop, double focalLength, double focalDistance) override;
   void MotionBegin(const std::vector<double>& times) override;
   void MotionEnd() override;
   void PixelSamples(float x, float y) override;

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <limits>
 #include <sstream>
 #include <unordered_map>
 #include <unordered_set>
@@ -221,6 +222,18 @@ const std::unordered_map<std::string, Handler>& handlers() {
            if (!std::isfinite(t[k]) || (k > 0 && !(t[k] > t[k - 1])))
              throw SceneError(r.loc, "MotionBegin times must be finite and increasing");
          ri.MotionBegin(t);
+       }},
+      {"DepthOfField", [](Request& r, Ri& ri) {
+         // No arguments: a pinhole again.
+         if (r.args.empty()) {
+           ri.DepthOfField(std::numeric_limits<double>::infinity(), 0, 0);
+           return;
+         }
+         double f = r.num(), fl = r.num(), fd = r.num();
+         r.end();
+         if (!(f > 0) || !(fl > 0) || !(fd > 0) || !std::isfinite(fl) || !std::isfinite(fd))
+           throw SceneError(r.loc, "DepthOfField needs fstop > 0, focallength > 0 and focaldistance > 0");
+         ri.DepthOfField(f, fl, fd);
        }},
       {"MotionEnd", [](Request& r, Ri& ri) {
          r.end();
@@ -468,7 +481,7 @@ const std::unordered_set<std::string>& unsupported() {
       "Curves", "Blobby", "ObjectBegin", "ObjectEnd", "ObjectInstance", "SolidBegin",
       "SolidEnd", "MakeTexture", "MakeShadow", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
       "TextureCoordinates", "DetailRange", "Detail", "RelativeDetail", "Bound",
-      "DepthOfField", "ColorSamples", "AreaLightSource", "Deformation", "ArchiveRecord",
+      "ColorSamples", "AreaLightSource", "Deformation", "ArchiveRecord",
       "Skew", "Atmosphere", "ShadingModel", "Resource", "ResourceBegin", "ResourceEnd", "IfBegin", "IfEnd",
       "Else", "ElseIf", "DisplayChannel", "Camera", "Volume", "VPAtmosphere", "PixelVariance",
       "PixelFidelity", "Integrator", "Bxdf", "Pattern", "Light", "EditBegin", "EditEnd",

@@ -180,3 +180,95 @@ TEST(MotionBlur, DeformationNeedsTheSamePrimitiveAtEachTime) {
     EXPECT_NE(std::string(e.what()).find("test.rib:8:"), std::string::npos) << e.what();
   }
 }
+
+namespace {
+
+std::string lensDisk(double fstop, double focal, double focusAt, int samples) {
+  char buf[1024];
+  std::snprintf(buf, sizeof buf,
+                "Format %d %d 1\nPixelSamples %d %d\nPixelFilter \"box\" 1 1\nDepthOfField %g %g %g\n"
+                "Projection \"perspective\" \"fov\" [%g]\nTranslate 0 0 %g\nWorldBegin\nSurface \"constant\"\n"
+                "Disk 0 %g 360\nWorldEnd\n",
+                kW, kH, samples, samples, fstop, focal, focusAt, kFov, kDepth, kRadius);
+  return buf;
+}
+
+/// Each pixel's coverage through a thin lens of radius R focused at fd, by
+/// rays: from a lens point L through the point of the focal plane that the
+/// pixel point sees, to the disk's plane (an 8x8 lattice per pixel, 256
+/// lens points on a polar lattice of equal areas).
+std::vector<double> lensReference(double R, double fd) {
+  const double aspect = double(kW) / kH, t = std::tan(kFov * M_PI / 360);
+  std::vector<std::pair<double, double>> lens;
+  for (int i = 0; i < 16; ++i)
+    for (int j = 0; j < 16; ++j) {
+      const double r = R * std::sqrt((i + 0.5) / 16), phi = 2 * M_PI * (j + 0.5) / 16;
+      lens.push_back({r * std::cos(phi), r * std::sin(phi)});
+    }
+  std::vector<double> cov(size_t(kW) * kH, 0.0);
+  constexpr int m = 8;
+  for (int py = 0; py < kH; ++py)
+    for (int px = 0; px < kW; ++px) {
+      double sum = 0;
+      for (int j = 0; j < m; ++j)
+        for (int i = 0; i < m; ++i) {
+          const double rx = px + (i + 0.5) / m, ry = py + (j + 0.5) / m;
+          const double sx = (rx / kW) * 2 * aspect - aspect, sy = 1 - (ry / kH) * 2;
+          const double fx = sx * t * fd, fy = sy * t * fd;  // on the focal plane z = fd
+          for (auto [lx, ly] : lens) {
+            const double k = kDepth / fd;
+            const double X = lx + (fx - lx) * k, Y = ly + (fy - ly) * k;
+            sum += X * X + Y * Y <= kRadius * kRadius ? 1 : 0;
+          }
+        }
+      cov[size_t(py) * kW + size_t(px)] = sum / (m * m * double(lens.size()));
+    }
+  return cov;
+}
+
+}  // namespace
+
+TEST(DepthOfField, OutOfFocusDiskKeepsItsCoverageAndSpreadsByTheCircleOfConfusion) {
+  const double fstop = 1, focal = 1, fd = 3, R = focal / (2 * fstop);
+  Rendered r = renderRib(lensDisk(fstop, focal, fd, 8), 2);
+  const std::vector<double> ref = lensReference(R, fd);
+  double se = 0, sum = 0, refSum = 0;
+  int lo = kW, hi = -1;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) {
+      const double got = r.px(x, y)[3], want = ref[size_t(y) * kW + size_t(x)];
+      se += (got - want) * (got - want), sum += got, refSum += want;
+      if (y == kH / 2 && got > 0.01) lo = std::min(lo, x), hi = std::max(hi, x);
+    }
+  const double rmse = std::sqrt(se / (kW * kH));
+  // The in-focus disk's area in pixels, and the circle of confusion's
+  // radius: R |1/fd - 1/z| in screen units at the raster scale.
+  const double scale = (kH / 2.0) / std::tan(kFov * M_PI / 360);
+  const double rPix = kRadius / kDepth * scale, coc = R * std::abs(1 / fd - 1 / kDepth) * scale;
+  std::printf("defocused disk: RMSE %.4f against the ray reference; coverage %.2f (reference %.2f, in focus %.2f); "
+              "width %d px (disk %.1f + circle of confusion %.1f each side)\n",
+              rmse, sum, refSum, M_PI * rPix * rPix, hi - lo + 1, 2 * rPix, coc);
+  EXPECT_LT(rmse, 0.03);
+  EXPECT_NEAR(sum, M_PI * rPix * rPix, 0.02 * M_PI * rPix * rPix);
+  // Spread: wider than the sharp disk by most of the circle of confusion
+  // each side (the blur's tails are thin), no wider than all of it.
+  EXPECT_GT(hi - lo + 1, 2 * rPix + 1.2 * coc);
+  EXPECT_LE(hi - lo + 1, 2 * (rPix + coc) + 2);
+  // And the same disk in focus (focal plane at its depth) is sharp: its
+  // width is the disk's.
+  Rendered sharp = renderRib(lensDisk(fstop, focal, kDepth, 8), 1);
+  int slo = kW, shi = -1;
+  for (int x = 0; x < kW; ++x)
+    if (sharp.px(x, kH / 2)[3] > 0.01) slo = std::min(slo, x), shi = std::max(shi, x);
+  EXPECT_LE(shi - slo + 1, 2 * rPix + 2);
+}
+
+TEST(DepthOfField, DeterministicWithMotionAcrossThreadCounts) {
+  std::string rib = movingDisk(4, -1, 1, "DepthOfField 1 1 3\n");
+  Rendered a = renderRib(rib, 1), b = renderRib(rib, 2);
+  EXPECT_EQ(a.result.image.rgba, b.result.image.rgba);
+  double sum = 0;
+  for (size_t i = 3; i < a.result.image.rgba.size(); i += 4) sum += a.result.image.rgba[i];
+  const double scale = (kH / 2.0) / std::tan(kFov * M_PI / 360), rPix = kRadius / kDepth * scale;
+  EXPECT_NEAR(sum, M_PI * rPix * rPix, 0.02 * M_PI * rPix * rPix);  // blurred both ways, the same coverage
+}
