@@ -77,6 +77,11 @@ struct Options {
   /// Shutter open and close times; motion blur only where close > open.
   double shutterOpen = 0, shutterClose = 0;
   bool motionBlur() const { return shutterClose > shutterOpen; }
+  /// Camera motion: the camera transform (world to camera) at each time of a
+  /// motion block before WorldBegin (empty: a still camera; worldToCamera
+  /// is the first).
+  std::vector<M44d> cameraMotion;
+  std::vector<double> cameraTimes;
   /// DepthOfField fstop focallength focaldistance (fstop infinite: a pinhole).
   double fstop = std::numeric_limits<double>::infinity(), focalLength = 0, focalDistance = 0;
   bool depthOfField() const {

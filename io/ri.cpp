@@ -507,9 +507,11 @@ void RiBuilder::MotionEnd() {
   bool moves = false;
   for (const M44d& m : motionX_) moves |= m != motionX_.front();
   if (!inWorld_) {
-    if (moves)
-      diag_.warn("camera motion", loc_, "camera motion blur is not supported yet; the shutter-open camera is used");
+    // Camera motion: the camera transform at each time; the frame uses the
+    // first, and every surface moves by the camera's motion.
     cur_.xformT.clear();
+    if (moves) options_.cameraMotion = motionX_, options_.cameraTimes = motionTimes_;
+    else options_.cameraMotion.clear(), options_.cameraTimes.clear();
     return;
   }
   if (moves) {
@@ -752,15 +754,30 @@ void RiBuilder::addSurfaces(std::vector<std::unique_ptr<spangle::Surface>>&& s, 
   }
   scene_->requestCounts[request] += 1;
   std::shared_ptr<const SurfaceMotion> motion;
-  if (!cur_.xformT.empty() && options_.motionBlur()) {
-    // Camera-space positions at each time: P * inverse(X0) * Xk, at times
-    // as fractions of the shutter.
+  const std::vector<M44d>& camX_ = options_.cameraMotion;
+  const std::vector<double>& camT_ = options_.cameraTimes;
+  if ((!cur_.xformT.empty() || !camX_.empty()) && options_.motionBlur()) {
+    // Camera-space positions at each time: P * inverse(X0) * Xk, Xk the
+    // object's transform at time k (to the world at the first camera) then
+    // the camera's motion; times as fractions of the shutter. Where both
+    // move with different times, the camera's are used and the object's
+    // transform is taken at its first time (said once).
+    const bool cam = !camX_.empty();
+    const std::vector<double>& times = cam ? camT_ : cur_.timesT;
+    if (cam && !cur_.xformT.empty() && cur_.xformT.size() != camT_.size())
+      diag_.warn("motion times differ", loc_,
+                 "object and camera motion have different numbers of times; the object's first transform is used");
+    const M44d camInv0 = cam ? camX_.front().inverse() : M44d();
+    auto X = [&](size_t k) {
+      const M44d obj = cur_.xformT.size() == times.size() ? cur_.xformT[k] : cur_.xform;
+      return cam ? obj * camInv0 * camX_[k] : obj;
+    };
     auto m = std::make_shared<SurfaceMotion>();
-    const M44d inv0 = cur_.xformT.front().inverse();
+    const M44d inv0 = X(0).inverse();
     const double o = options_.shutterOpen, c = options_.shutterClose;
-    for (size_t k = 0; k < cur_.xformT.size(); ++k) {
-      m->times.push_back(float(std::clamp((cur_.timesT[k] - o) / (c - o), -1e6, 1e6)));
-      m->deltas.push_back(inv0 * cur_.xformT[k]);
+    for (size_t k = 0; k < times.size(); ++k) {
+      m->times.push_back(float(std::clamp((times[k] - o) / (c - o), -1e6, 1e6)));
+      m->deltas.push_back(inv0 * X(k));
     }
     motion = std::move(m);
   }

@@ -289,6 +289,7 @@ class RiBuilder final : public Ri {
   std::vector<spangle::Surface*> motionFirst_;
   std::vector<std::vector<std::shared_ptr<const spangle::Surface>>> motionShapes_;
   FileLoc motionLoc_;
+
   /// Applies a transform request: to the current transform and every time
   /// of its motion, or, inside a motion block, as the block's next time.
   void transformOp(const std::function<M44d(const M44d&)>& f);

@@ -272,3 +272,95 @@ TEST(DepthOfField, DeterministicWithMotionAcrossThreadCounts) {
   const double scale = (kH / 2.0) / std::tan(kFov * M_PI / 360), rPix = kRadius / kDepth * scale;
   EXPECT_NEAR(sum, M_PI * rPix * rPix, 0.02 * M_PI * rPix * rPix);  // blurred both ways, the same coverage
 }
+
+TEST(MotionBlur, AMovingCameraBlursLikeTheWorldMovingTheOtherWay) {
+  // The camera slides from x = -1 to x = 1 (the world, seen from it, from +1
+  // to -1): the same image as the disk moving from +1 to -1 past a still
+  // camera, and the closed form of that.
+  const std::string cam = "Format 96 64 1\nPixelSamples 8 8\nPixelFilter \"box\" 1 1\nShutter 0 1\n"
+                          "Projection \"perspective\" \"fov\" [40]\nMotionBegin [0 1]\nTranslate 1 0 5\n"
+                          "Translate -1 0 5\nMotionEnd\nWorldBegin\n"
+                          "LightSource \"ambientlight\" 1 \"intensity\" [1]\nSurface \"constant\"\n"
+                          "Disk 0 0.5 360\nWorldEnd\n";
+  Rendered a = renderRib(cam, 2), b = renderRib(movingDisk(8, 1, -1), 2);
+  ASSERT_EQ(a.result.image.rgba.size(), b.result.image.rgba.size());
+  double maxd = 0;
+  for (size_t i = 0; i < a.result.image.rgba.size(); ++i)
+    maxd = std::max(maxd, double(std::abs(a.result.image.rgba[i] - b.result.image.rgba[i])));
+  EXPECT_LT(maxd, 1e-4);
+  const std::vector<double> ref = referenceCoverage(1, -1);
+  double se = 0;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) {
+      const double d = a.px(x, y)[3] - ref[size_t(y) * kW + size_t(x)];
+      se += d * d;
+    }
+  EXPECT_LT(std::sqrt(se / (kW * kH)), 0.03);
+}
+
+namespace {
+
+/// A square [cx - h, cx + h] x [-h, h] (object space, z = 0, at depth kDepth)
+/// under M(t) = (1 - t) M0 + t M1, a 2x2 linear map: the motion model
+/// (vertices move linearly between the motion's times). Each pixel's
+/// coverage by point-in-square tests over 12x12 points and 48 instants.
+std::vector<double> squareReference(const double M0[4], const double M1[4], double cx, double h) {
+  const double aspect = double(kW) / kH, t = std::tan(kFov * M_PI / 360);
+  std::vector<double> cov(size_t(kW) * kH, 0.0);
+  constexpr int m = 12, nt = 48;
+  for (int k = 0; k < nt; ++k) {
+    const double f = (k + 0.5) / nt;
+    double a[4];
+    for (int i = 0; i < 4; ++i) a[i] = (1 - f) * M0[i] + f * M1[i];
+    // Row vectors: (x, y) -> (x a0 + y a2, x a1 + y a3).
+    const double det = a[0] * a[3] - a[1] * a[2];
+    for (int py = 0; py < kH; ++py)
+      for (int px = 0; px < kW; ++px) {
+        int in = 0;
+        for (int j = 0; j < m; ++j)
+          for (int i = 0; i < m; ++i) {
+            const double rx = px + (i + 0.5) / m, ry = py + (j + 0.5) / m;
+            const double X = ((rx / kW) * 2 * aspect - aspect) * t * kDepth, Y = (1 - (ry / kH) * 2) * t * kDepth;
+            const double x = (X * a[3] - Y * a[2]) / det, y = (Y * a[0] - X * a[1]) / det;
+            in += std::abs(x - cx) <= h && std::abs(y) <= h;
+          }
+        cov[size_t(py) * kW + size_t(px)] += double(in) / (m * m * nt);
+      }
+  }
+  return cov;
+}
+
+double alphaRmse(const Rendered& r, const std::vector<double>& ref) {
+  double se = 0;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) {
+      const double d = r.px(x, y)[3] - ref[size_t(y) * kW + size_t(x)];
+      se += d * d;
+    }
+  return std::sqrt(se / (kW * kH));
+}
+
+std::string movingSquare(const char* m0, const char* m1) {
+  return std::string("Format 96 64 1\nPixelSamples 8 8\nPixelFilter \"box\" 1 1\nShutter 0 1\n"
+                     "Projection \"perspective\" \"fov\" [40]\nTranslate 0 0 5\nWorldBegin\nSurface \"constant\"\n"
+                     "MotionBegin [0 1]\n") +
+         m0 + "\n" + m1 + "\nMotionEnd\nPolygon \"P\" [0.3 -0.3 0  0.9 -0.3 0  0.9 0.3 0  0.3 0.3 0]\nWorldEnd\n";
+}
+
+}  // namespace
+
+TEST(MotionBlur, RotatingAndScalingSquaresAgainstTheirMotionAveragedOverTime) {
+  const double c = std::cos(M_PI / 3), s = std::sin(M_PI / 3);
+  const double I[4] = {1, 0, 0, 1}, Rot[4] = {c, s, -s, c}, Sc[4] = {1.8, 0, 0, 1.8};
+  const double rotErr = alphaRmse(renderRib(movingSquare("Rotate 0 0 0 1", "Rotate 60 0 0 1"), 2),
+                                  squareReference(I, Rot, 0.6, 0.3));
+  const double scaleErr = alphaRmse(renderRib(movingSquare("Scale 1 1 1", "Scale 1.8 1.8 1"), 2),
+                                    squareReference(I, Sc, 0.6, 0.3));
+  std::printf("rotating square RMSE %.4f, scaling square RMSE %.4f\n", rotErr, scaleErr);
+  EXPECT_LT(rotErr, 0.03);
+  EXPECT_LT(scaleErr, 0.03);
+  // Against the other's reference they fail: the comparison can tell them apart.
+  EXPECT_GT(alphaRmse(renderRib(movingSquare("Rotate 0 0 0 1", "Rotate 60 0 0 1"), 1),
+                      squareReference(I, Sc, 0.6, 0.3)),
+            0.03);
+}
