@@ -14,6 +14,7 @@
 
 #include <CLI/CLI.hpp>
 #include <OpenEXR/ImfRgbaFile.h>
+#include <Imath/ImathBox.h>
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
@@ -436,6 +437,122 @@ json production(const SuiteArgs& args, const fs::path& out, bool quick, int runs
   return prod;
 }
 
+/// Reads an EXR's RGBA (OpenEXR) into `px`; false if it cannot.
+bool readRgba(const std::string& path, std::vector<float>& px, int& w, int& h) {
+  try {
+    Imf::RgbaInputFile in(path.c_str());
+    const Imath::Box2i dw = in.dataWindow();
+    w = dw.max.x - dw.min.x + 1, h = dw.max.y - dw.min.y + 1;
+    std::vector<Imf::Rgba> buf(size_t(w) * size_t(h));
+    in.setFrameBuffer(buf.data() - dw.min.x - size_t(dw.min.y) * size_t(w), 1, size_t(w));
+    in.readPixels(dw.min.y, dw.max.y);
+    px.resize(buf.size() * 4);
+    for (size_t i = 0; i < buf.size(); ++i)
+      px[i * 4] = buf[i].r, px[i * 4 + 1] = buf[i].g, px[i * 4 + 2] = buf[i].b, px[i * 4 + 3] = buf[i].a;
+    return true;
+  } catch (...) {
+    return false;
+  }
+}
+
+/// Motion blur and depth of field (issue 10): what they cost against the
+/// same frame still, and the motion-blurred image's error against the
+/// average of many still instants of the same motion.
+json blurSection(const SuiteArgs& args, const fs::path& out, bool quick, int runs, std::string& md) {
+  json sec = json::object();
+  const int w = quick ? 160 : 480, h = w * 9 / 16, instants = quick ? 8 : 32;
+  // Nine spheres, each moving along its own direction (a transform motion).
+  auto scene = [&](const std::string& head, double t0, double t1, bool motion) {
+    std::string r = fmt::format("Format {} {} 1\nPixelSamples 4 4\nShutter 0 1\n{}Projection \"perspective\" \"fov\" [40]\n"
+                                "Translate 0 0 8\nWorldBegin\nLightSource \"ambientlight\" 1 \"intensity\" 0.2\n"
+                                "LightSource \"distantlight\" 2 \"from\" [-1 2 -2] \"to\" [0 0 0]\nSurface \"plastic\"\n",
+                                w, h, head);
+    for (int k = 0; k < 9; ++k) {
+      const double x = (k % 3 - 1) * 2.2, y = (k / 3 - 1) * 1.6, dx = 0.5 * std::cos(k), dy = 0.5 * std::sin(k);
+      r += fmt::format("AttributeBegin\nColor [{:.2f} {:.2f} {:.2f}]\nTranslate {} {} 0\n", 0.3 + 0.07 * k, 0.8 - 0.05 * k,
+                       0.5, x, y);
+      if (motion)
+        r += fmt::format("MotionBegin [0 1]\nTranslate {} {} 0\nTranslate {} {} 0\nMotionEnd\n", dx * t0, dy * t0,
+                         dx * t1, dy * t1);
+      else
+        r += fmt::format("Translate {} {} 0\n", dx * t0, dy * t0);
+      r += "Sphere 0.7 -0.7 0.7 360\nAttributeEnd\n";
+    }
+    return r + "WorldEnd\n";
+  };
+  auto write = [&](const std::string& name, const std::string& text) {
+    const fs::path p = out / name;
+    std::ofstream(p) << text;
+    return p.string();
+  };
+  struct Case {
+    std::string name, rib;
+  };
+  const std::vector<Case> cases = {{"still", write("blur_still.rib", scene("", 0, 0, false))},
+                                   {"motion blur", write("blur_motion.rib", scene("", 0, 1, true))},
+                                   {"depth of field", write("blur_dof.rib", scene("DepthOfField 2 1 6\n", 0, 0, false))},
+                                   {"both", write("blur_both.rib", scene("DepthOfField 2 1 6\n", 0, 1, true))}};
+  md += fmt::format("## Motion blur and depth of field (issue 10)\n\nNine moving plastic spheres at {} x {}, "
+                    "PixelSamples 4 4, 2 threads, {} run(s) each (median):\n\n| frame | render s | x still | peak MB |\n"
+                    "|---|---|---|---|\n",
+                    w, h, runs);
+  json rows = json::array();
+  double still = 0;
+  for (const Case& c : cases) {
+    const std::string img = (out / "images" / ("blur_" + std::to_string(rows.size()) + ".exr")).string();
+    const std::string st = img.substr(0, img.size() - 4) + ".json";
+    std::vector<double> walls;
+    Proc p;
+    for (int r = 0; r < runs; ++r) {
+      p = run({args.spangle, "render", c.rib, "-o", img, "--stats", st, "-q", "--threads", "2"});
+      walls.push_back(statOf(readStats(st), "times", "total_wall"));
+    }
+    const double t = median(walls);
+    if (rows.empty()) still = t;
+    rows.push_back({{"frame", c.name}, {"render_s", t}, {"ratio", still > 0 ? t / still : 0.0}, {"peak_rss_mb", p.rssMB},
+                    {"exit_code", p.code}});
+    md += fmt::format("| {} | {:.3f} | {:.2f} | {:.0f} |\n", c.name, t, still > 0 ? t / still : 0.0, p.rssMB);
+  }
+  sec["frames"] = rows;
+  // The motion-blurred frame against the average of still instants.
+  std::vector<double> acc;
+  int rw = 0, rh = 0;
+  bool ok = true;
+  for (int i = 0; i < instants && ok; ++i) {
+    const double f = (i + 0.5) / instants;
+    const std::string rib = write("blur_instant.rib", scene("", f, f, false));
+    const std::string img = (out / "images" / "blur_instant.exr").string();
+    run({args.spangle, "render", rib, "-o", img, "-q", "--threads", "2", "--pixel-samples", "8"});
+    std::vector<float> px;
+    ok = readRgba(img, px, rw, rh);
+    if (acc.empty()) acc.assign(px.size(), 0.0);
+    for (size_t k = 0; ok && k < px.size(); ++k) acc[k] += px[k] / instants;
+  }
+  auto errorOf = [&](int samples) {
+    const std::string img = (out / "images" / "blur_check.exr").string();
+    run({args.spangle, "render", cases[1].rib, "-o", img, "-q", "--threads", "2", "--pixel-samples",
+         std::to_string(samples)});
+    std::vector<float> px;
+    int iw, ih;
+    if (!ok || !readRgba(img, px, iw, ih) || px.size() != acc.size()) return -1.0;
+    double se = 0;
+    for (size_t k = 0; k < px.size(); ++k) se += (px[k] - acc[k]) * (px[k] - acc[k]);
+    return std::sqrt(se / double(px.size()));
+  };
+  json errs = json::object();
+  md += fmt::format("\nThe motion-blurred frame against the average of {} still instants of the same motion "
+                    "(PixelSamples 8 each), RMSE over RGBA:",
+                    instants);
+  for (int ps : {2, 4, 8}) {
+    const double e = errorOf(ps);
+    errs[std::to_string(ps)] = e;
+    md += fmt::format(" PixelSamples {}: {:.4f};", ps, e);
+  }
+  md += " (the instants' own sampling noise and the finite number of instants are part of it).\n\n";
+  sec["rmse_vs_instants_by_pixel_samples"] = errs;
+  return sec;
+}
+
 int runSuite(const SuiteArgs& args) {
   spawner().start();  // first, while this process is small
   const bool quick = args.quick;
@@ -598,6 +715,7 @@ int runSuite(const SuiteArgs& args) {
   report["runs"] = all;
   std::string prodMd;
   report["production"] = production(args, out, quick, runs, prodMd);
+  report["blur"] = blurSection(args, out, quick, runs, prodMd);
   std::ofstream(out / "report.json") << report.dump(2) << "\n";
 
   // ----------------------------------------------------------- plots

@@ -112,6 +112,32 @@ void BucketHider::ready() {
   offx_.resize(n);
   offy_.resize(n);
   for (size_t k = 0; k < n; ++k) offx_[k] = float(sx_[k] & (kSub - 1)), offy_[k] = float(sy_[k] & (kSub - 1));
+  if (opts_.motionBlur() || opts_.depthOfField()) slotSample_.resize(n);
+  if (opts_.depthOfField() && cellBox_.empty()) {
+    // Each lens cell's bound on the disk: the concentric map of the cell's
+    // outline, sampled, padded by a fifth of a cell.
+    const float R = float(opts_.lensRadius());
+    cellBox_.resize(size_t(ns_) * 4);
+    for (int cell = 0; cell < ns_; ++cell) {
+      const int ci = cell % nx_, cj = cell / nx_;
+      float b[4] = {1e30f, -1e30f, 1e30f, -1e30f};
+      for (int e = 0; e <= 16; ++e)
+        for (int side = 0; side < 4; ++side) {
+          const float fe = float(e) / 16.f;
+          const float u = side < 2 ? fe : float(side - 2), v = side < 2 ? float(side) : fe;
+          const float a = 2.f * (float(ci) + u) / float(nx_) - 1.f, c = 2.f * (float(cj) + v) / float(ny_) - 1.f;
+          float r, phi;
+          if (a == 0.f && c == 0.f) r = 0.f, phi = 0.f;
+          else if (std::abs(a) > std::abs(c)) r = a, phi = float(M_PI / 4) * (c / a);
+          else r = c, phi = float(M_PI / 2) - float(M_PI / 4) * (a / c);
+          const float x = R * r * std::cos(phi), y = R * r * std::sin(phi);
+          b[0] = std::min(b[0], x), b[1] = std::max(b[1], x), b[2] = std::min(b[2], y), b[3] = std::max(b[3], y);
+        }
+      const float pad = 0.4f * R / float(std::min(nx_, ny_));
+      cellBox_[size_t(cell) * 4] = b[0] - pad, cellBox_[size_t(cell) * 4 + 1] = b[1] + pad;
+      cellBox_[size_t(cell) * 4 + 2] = b[2] - pad, cellBox_[size_t(cell) * 4 + 3] = b[3] + pad;
+    }
+  }
   if (opts_.depthOfField()) {
     // Lens positions: the pixel's samples take the strata of the lens
     // square in their own shuffled order (apart from position and time),
@@ -142,6 +168,7 @@ void BucketHider::ready() {
           else r = b, phi = float(M_PI / 2) - float(M_PI / 4) * (a / b);
           lx_[q + size_t(k)] = R * r * std::cos(phi);
           ly_[q + size_t(k)] = R * r * std::sin(phi);
+          if (!opts_.motionBlur()) slotSample_[q + size_t(cell)] = uint16_t(k);
         }
       }
   }
@@ -164,6 +191,7 @@ void BucketHider::ready() {
           h = mix32(h + 0x7feb352du);
           const float j = opts_.jitter ? float(h >> 8) * (1.f / 16777216.f) : 0.5f;
           tm_[q + size_t(k)] = (float(perm[size_t(k)]) + j) / float(ns_);
+          slotSample_[q + size_t(perm[size_t(k)])] = uint16_t(k);
         }
       }
   }
@@ -691,6 +719,8 @@ void BucketHider::hideMoving(const ShadedGrid& g, bool smooth, Stats& st) {
       m.rz = m.bad ? 0.0 : perspective ? 1.0 / double(P.z) : double(P.z);
     }
   uint64_t tested = 0, hit = 0;
+  const double lensPad = lx_.empty() ? 0.0 : opts_.lensRadius(), ifd = lx_.empty() ? 0.0 : 1.0 / opts_.focalDistance;
+  const double ppx = cam_.pixelsPerUnit(), ppy = cam_.pixelsPerUnitY();
   for (int j = 0; j < g.nv; ++j)
     for (int i = 0; i < g.nu; ++i) {
       const int a = g.idx(i, j), b = g.idx(i + 1, j), c = g.idx(i + 1, j + 1), d = g.idx(i, j + 1);
@@ -701,6 +731,19 @@ void BucketHider::hideMoving(const ShadedGrid& g, bool smooth, Stats& st) {
       if (bad) {
         ++st.culled_micropolygons;
         continue;
+      }
+      // Most micropolygons of a grid lie outside a given bucket, blurred
+      // or not: their bound over the shutter and the whole lens first.
+      {
+        double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+        for (size_t k = 0; k < nt; ++k)
+          for (int v : {a, b, c, d}) {
+            const MovingVert& m = mv_[k * n + size_t(v)];
+            const double r = lensPad * std::abs(ifd - m.rz);
+            x0 = std::min(x0, m.x - r * ppx), x1 = std::max(x1, m.x + r * ppx);
+            y0 = std::min(y0, m.y - r * ppy), y1 = std::max(y1, m.y + r * ppy);
+          }
+        if (x1 < rx0_ || x0 >= rx0_ + rw_ || y1 < ry0_ || y0 >= ry0_ + rh_) continue;
       }
       C3f fc, fo;
       if (!smooth) {
@@ -723,18 +766,6 @@ void BucketHider::movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, co
   // moves by (lx, ly) (1/focaldistance - rz) in screen units.
   const double ifd = lens ? 1.0 / opts_.focalDistance : 0.0, ppx = cam_.pixelsPerUnit(), ppy = cam_.pixelsPerUnitY();
   const double R = opts_.lensRadius();
-  // The triangle's raster bound over the shutter and the lens.
-  double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
-  for (size_t k = 0; k < nt; ++k)
-    for (int v : {ia, ib, ic}) {
-      const MovingVert& m = mv_[k * n + size_t(v)];
-      const double c = lens ? R * std::abs(ifd - m.rz) : 0.0;
-      x0 = std::min(x0, m.x - c * ppx), x1 = std::max(x1, m.x + c * ppx);
-      y0 = std::min(y0, m.y - c * ppy), y1 = std::max(y1, m.y + c * ppy);
-    }
-  const int px0 = std::max(rx0_, int(std::floor(x0))), px1 = std::min(rx0_ + rw_ - 1, int(std::floor(x1)));
-  const int py0 = std::max(ry0_, int(std::floor(y0))), py1 = std::min(ry0_ + rh_ - 1, int(std::floor(y1)));
-  if (px0 > px1 || py0 > py1) return;
   // Edge functions with their endpoints in vertex order, so that two
   // triangles sharing an edge compute exactly opposite values; a sample on
   // an edge goes to the triangle in which the edge runs from the lower
@@ -744,48 +775,93 @@ void BucketHider::movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, co
     return -((p.x - q.x) * (y - q.y) - (p.y - q.y) * (x - q.x));
   };
   const std::vector<float>& mt = g.mt;
-  for (int py = py0; py <= py1; ++py)
-    for (int px = px0; px <= px1; ++px) {
-      const int base = (((py - ry0_) * rw_) + (px - rx0_)) * ns_;
-      for (int k = 0; k < ns_; ++k) {
-        const int s = base + k;
-        // The vertices at this sample's time: linear between the motion's
-        // times, held before the first and after the last.
-        size_t seg = 0;
-        double f = 0;
-        if (nt > 1) {
-          const float t = tm_[size_t(s)];
-          while (seg + 2 < nt && t > mt[seg + 1]) ++seg;
-          f = (double(t) - mt[seg]) / std::max(1e-12, double(mt[seg + 1]) - mt[seg]);
-          f = std::clamp(f, 0.0, 1.0);
+  // The vertex v at time f of motion segment seg, seen from the lens point
+  // (raster offsets lxs, lys per unit of 1/focaldistance - rz).
+  auto at = [&](int v, size_t seg, double f, double lxs, double lys) {
+    const MovingVert& p = mv_[seg * n + size_t(v)];
+    const MovingVert& q = nt > 1 ? mv_[(seg + 1) * n + size_t(v)] : p;
+    const double rz = p.rz + (q.rz - p.rz) * f, c = lens ? ifd - rz : 0.0;
+    return MovingVert{p.x + (q.x - p.x) * f + lxs * c, p.y + (q.y - p.y) * f + lys * c, rz, false};
+  };
+  auto segmentOf = [&](double t, size_t& seg, double& f) {
+    seg = 0, f = 0;
+    if (nt < 2) return;
+    while (seg + 2 < nt && t > mt[seg + 1]) ++seg;
+    f = std::clamp((t - mt[seg]) / std::max(1e-12, double(mt[seg + 1]) - mt[seg]), 0.0, 1.0);
+  };
+  auto test = [&](int s) {
+    size_t seg;
+    double f;
+    segmentOf(nt > 1 ? double(tm_[size_t(s)]) : 0.0, seg, f);
+    const double lxs = lens ? double(lx_[size_t(s)]) * ppx : 0.0, lys = lens ? -double(ly_[size_t(s)]) * ppy : 0.0;
+    const MovingVert A = at(ia, seg, f, lxs, lys), B = at(ib, seg, f, lxs, lys), C = at(ic, seg, f, lxs, lys);
+    const double area = edgeFn(A, ia, B, ib, C.x, C.y);
+    if (area == 0) return;
+    const bool front = (area > 0) != g.flipFacing;
+    if (!g.twoSided && !front) return;
+    const double X = double(sx_[size_t(s)]) / kSub, Y = double(sy_[size_t(s)]) / kSub;
+    ++tested;
+    const double sg = area > 0 ? 1.0 : -1.0;
+    const double w0 = edgeFn(B, ib, C, ic, X, Y) * sg, w1 = edgeFn(C, ic, A, ia, X, Y) * sg,
+                 w2 = edgeFn(A, ia, B, ib, X, Y) * sg;
+    // On an edge: inside if this triangle runs it from its lower vertex
+    // (for the orientation it has now).
+    auto ok = [&](double w, int ip, int iq) { return w > 0 || (w == 0 && ((ip < iq) == (area > 0))); };
+    if (!ok(w0, ib, ic) || !ok(w1, ic, ia) || !ok(w2, ia, ib)) return;
+    const double l0 = w0 * sg / area, l1 = w1 * sg / area, l2 = 1.0 - l0 - l1;
+    const double zi = A.rz * l0 + B.rz * l1 + C.rz * l2;
+    const float z = float(cam_.perspective() ? 1.0 / zi : zi);
+    storeSample(g, s, z, ia, ib, ic, float(l0), float(l1), flatC, flatO, hit, st);
+  };
+  // Slot by slot: the triangle's bound over the slot's stretch of the
+  // shutter (or its lens cell), then the slot's one sample in each pixel.
+  const bool byTime = !tm_.empty();
+  for (int slot = 0; slot < ns_; ++slot) {
+    double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+    auto extend = [&](const MovingVert& m, double cx0, double cx1, double cy0, double cy1) {
+      x0 = std::min(x0, m.x + cx0), x1 = std::max(x1, m.x + cx1), y0 = std::min(y0, m.y + cy0), y1 = std::max(y1, m.y + cy1);
+    };
+    for (int v : {ia, ib, ic}) {
+      // Times bounding the slot's stretch (with every motion time inside it).
+      double ts[8];
+      int nts = 0;
+      if (byTime && nt > 1) {
+        const double tA = double(slot) / ns_, tB = double(slot + 1) / ns_;
+        ts[nts++] = tA;
+        for (size_t k = 0; k < nt && nts < 7; ++k)
+          if (mt[k] > tA && mt[k] < tB) ts[nts++] = mt[k];
+        ts[nts++] = tB;
+      } else {
+        ts[nts++] = 0;
+      }
+      for (int q = 0; q < nts; ++q) {
+        size_t seg;
+        double f;
+        segmentOf(ts[q], seg, f);
+        const MovingVert m = at(v, seg, f, 0, 0);
+        if (!lens) {
+          extend(m, 0, 0, 0, 0);
+        } else {
+          const double c = ifd - m.rz;
+          double lx0 = -R, lx1 = R, ly0 = -R, ly1 = R;
+          if (!byTime) {
+            const float* cb = &cellBox_[size_t(slot) * 4];
+            lx0 = cb[0], lx1 = cb[1], ly0 = cb[2], ly1 = cb[3];
+          }
+          // Offsets (lx ppx c, -ly ppy c) over the lens box.
+          const double ax = lx0 * ppx * c, bx = lx1 * ppx * c, ay = -ly0 * ppy * c, by = -ly1 * ppy * c;
+          extend(m, std::min(ax, bx), std::max(ax, bx), std::min(ay, by), std::max(ay, by));
         }
-        const double lxs = lens ? double(lx_[size_t(s)]) * ppx : 0.0, lys = lens ? -double(ly_[size_t(s)]) * ppy : 0.0;
-        auto at = [&](int v) {
-          const MovingVert& p = mv_[seg * n + size_t(v)];
-          const MovingVert& q = nt > 1 ? mv_[(seg + 1) * n + size_t(v)] : p;
-          const double rz = p.rz + (q.rz - p.rz) * f, c = lens ? ifd - rz : 0.0;
-          return MovingVert{p.x + (q.x - p.x) * f + lxs * c, p.y + (q.y - p.y) * f + lys * c, rz, false};
-        };
-        const MovingVert A = at(ia), B = at(ib), C = at(ic);
-        const double area = edgeFn(A, ia, B, ib, C.x, C.y);
-        if (area == 0) continue;
-        const bool front = (area > 0) != g.flipFacing;
-        if (!g.twoSided && !front) continue;
-        const double X = double(sx_[size_t(s)]) / kSub, Y = double(sy_[size_t(s)]) / kSub;
-        ++tested;
-        const double sg = area > 0 ? 1.0 : -1.0;
-        const double w0 = edgeFn(B, ib, C, ic, X, Y) * sg, w1 = edgeFn(C, ic, A, ia, X, Y) * sg,
-                     w2 = edgeFn(A, ia, B, ib, X, Y) * sg;
-        // On an edge: inside if this triangle runs it from its lower vertex
-        // (for the orientation it has now).
-        auto ok = [&](double w, int ip, int iq) { return w > 0 || (w == 0 && ((ip < iq) == (area > 0))); };
-        if (!ok(w0, ib, ic) || !ok(w1, ic, ia) || !ok(w2, ia, ib)) continue;
-        const double l0 = w0 * sg / area, l1 = w1 * sg / area, l2 = 1.0 - l0 - l1;
-        const double zi = A.rz * l0 + B.rz * l1 + C.rz * l2;
-        const float z = float(cam_.perspective() ? 1.0 / zi : zi);
-        storeSample(g, s, z, ia, ib, ic, float(l0), float(l1), flatC, flatO, hit, st);
       }
     }
+    const int px0 = std::max(rx0_, int(std::floor(x0))), px1 = std::min(rx0_ + rw_ - 1, int(std::floor(x1)));
+    const int py0 = std::max(ry0_, int(std::floor(y0))), py1 = std::min(ry0_ + rh_ - 1, int(std::floor(y1)));
+    for (int py = py0; py <= py1; ++py)
+      for (int px = px0; px <= px1; ++px) {
+        const int pix = ((py - ry0_) * rw_) + (px - rx0_);
+        test(pix * ns_ + int(slotSample_[size_t(pix) * size_t(ns_) + size_t(slot)]));
+      }
+  }
 }
 
 void BucketHider::resolve(FrameBuffer& fb, Stats& st) {

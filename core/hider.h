@@ -120,6 +120,12 @@ class BucketHider {
   std::vector<MovingVert> mv_;  // per time, per vertex
   std::vector<float> tm_;       // each sample's time (a fraction of the shutter), when the frame has motion blur
   std::vector<float> lx_, ly_;  // each sample's lens position (camera-space units), with depth of field
+  // Blurred samples by slot: each pixel has one sample per time stratum
+  // (with motion blur) or per lens cell (depth of field alone); a
+  // micropolygon is bounded per slot, so only that slot's samples in the
+  // slot's small bound are tested.
+  std::vector<uint16_t> slotSample_;  // per pixel, per slot: the sample (index in its pixel)
+  std::vector<float> cellBox_;       // per lens cell: lx min, lx max, ly min, ly max
   /// A covered sample at depth z: colour, store, output variables.
   void storeSample(const ShadedGrid& g, int s, float z, int ia, int ib, int ic, float l0, float l1,
                    const C3f* flatC, const C3f* flatO, uint64_t& hit, Stats& st);
