@@ -3,6 +3,7 @@
 #include "io/rib_parser.h"
 
 #include "core/filter.h"
+#include "dicing/curves.h"
 #include "dicing/polygons.h"
 #include "dicing/teapot.h"
 #include "shading/registry.h"
@@ -837,6 +838,108 @@ void RiBuilder::Polygon(const ParamList& params) {
   std::vector<std::unique_ptr<spangle::Surface>> v;
   makePolygons(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
   addSurfaces(std::move(v), "Polygon");
+}
+
+namespace {
+
+PatchBasis basisOf(const double* m, int step);
+
+/// How a transform scales lengths (the cube root of its volume scale): for
+/// widths given in object space.
+double lengthScale(const M44d& m) {
+  const double det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
+                     m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+                     m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+  return std::cbrt(std::abs(det));
+}
+
+/// Per-vertex widths: "width" (varying), else "constantwidth", else 1.
+std::vector<double> widthsOf(const ParamList& params, size_t n, const FileLoc& loc, const char* what) {
+  if (const Param* w = params.find("width")) {
+    if (w->nums.size() != n)
+      throw SceneError(loc, std::string(what) + ": \"width\" has " + std::to_string(w->nums.size()) +
+                                " values for " + std::to_string(n));
+    return w->nums;
+  }
+  if (const Param* c = params.find("constantwidth"); c && !c->nums.empty()) return std::vector<double>(n, c->nums[0]);
+  return std::vector<double>(n, 1.0);
+}
+
+}  // namespace
+
+void RiBuilder::Points(const ParamList& params) {
+  requireWorld("Points");
+  const Param* P = params.find("P");
+  if (!P || P->nums.size() % 3 != 0) throw SceneError(loc_, "Points needs \"P\" (3 numbers a point)");
+  const size_t n = P->nums.size() / 3;
+  const std::vector<double> w = widthsOf(params, n, loc_, "Points");
+  const double scale = lengthScale(cur_.xform);
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  for (size_t i = 0; i < n; ++i) {
+    const V3d c = V3d(P->nums[i * 3], P->nums[i * 3 + 1], P->nums[i * 3 + 2]) * cur_.xform;
+    if (!finite(c.x) || !finite(c.y) || !finite(c.z) || !(w[i] >= 0) || !finite(w[i]))
+      throw SceneError(loc_, "Points: point " + std::to_string(i) + " or its width is not finite");
+    if (w[i] > 0) v.push_back(std::make_unique<PointDisk>(c, 0.5 * w[i] * scale, sharedAttrs(), flipNormals()));
+  }
+  addSurfaces(std::move(v), "Points");
+}
+
+void RiBuilder::Curves(const std::string& type, const std::vector<int>& nvertices, const std::string& wrap,
+                       const ParamList& params) {
+  requireWorld("Curves");
+  if (type != "linear" && type != "cubic") throw SceneError(loc_, "Curves type \"" + type + "\" (linear or cubic)");
+  if (wrap != "periodic" && wrap != "nonperiodic")
+    throw SceneError(loc_, "Curves wrap \"" + wrap + "\" (periodic or nonperiodic)");
+  const bool cubic = type == "cubic", periodic = wrap == "periodic";
+  const Attributes& a = *cur_.attrs;
+  const PatchBasis basis = basisOf(a.vbasis, a.vstep);
+  const Param* P = params.find("P");
+  if (!P || P->nums.size() % 3 != 0) throw SceneError(loc_, "Curves needs \"P\" (3 numbers a point)");
+  size_t total = 0, varying = 0;
+  std::vector<int> segs;
+  for (int n : nvertices) {
+    if (n < (cubic ? 4 : 2) || n > (1 << 24)) throw SceneError(loc_, "Curves: a curve needs at least " +
+                                                                      std::string(cubic ? "4" : "2") + " vertices");
+    if (cubic && !periodic && (n - 4) % basis.step != 0)
+      throw SceneError(loc_, "Curves: a nonperiodic cubic curve of " + std::to_string(n) +
+                                 " vertices does not fit the basis step " + std::to_string(basis.step));
+    const int s = !cubic ? (periodic ? n : n - 1) : (periodic ? n / basis.step : (n - 4) / basis.step + 1);
+    segs.push_back(s);
+    total += size_t(n);
+    varying += size_t(periodic ? s : s + 1);
+  }
+  if (P->nums.size() != total * 3)
+    throw SceneError(loc_, "Curves: \"P\" has " + std::to_string(P->nums.size() / 3) + " points for " +
+                               std::to_string(total) + " vertices");
+  // "width" is varying (one per segment end); "constantwidth" one for all.
+  std::vector<double> w;
+  if (const Param* wp = params.find("width")) {
+    if (wp->nums.size() != varying)
+      throw SceneError(loc_, "Curves: \"width\" has " + std::to_string(wp->nums.size()) + " values for " +
+                                 std::to_string(varying) + " varying points");
+    w = wp->nums;
+  } else {
+    w = widthsOf(params, varying, loc_, "Curves");
+  }
+  const double scale = lengthScale(cur_.xform);
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  size_t at = 0, wat = 0;
+  for (size_t c = 0; c < nvertices.size(); ++c) {
+    std::vector<V3d> cps;
+    for (int k = 0; k < nvertices[c]; ++k, ++at) {
+      const V3d p = V3d(P->nums[at * 3], P->nums[at * 3 + 1], P->nums[at * 3 + 2]) * cur_.xform;
+      if (!finite(p.x) || !finite(p.y) || !finite(p.z)) throw SceneError(loc_, "Curves: a point is not finite");
+      cps.push_back(p);
+    }
+    const size_t nw = size_t(periodic ? segs[c] : segs[c] + 1);
+    std::vector<double> cw(w.begin() + long(wat), w.begin() + long(wat + nw));
+    if (periodic) cw.push_back(cw.front());
+    for (double& x : cw) x *= scale;
+    wat += nw;
+    v.push_back(std::make_unique<CurveRibbon>(std::move(cps), cubic, basis, periodic, std::move(cw), sharedAttrs(),
+                                              flipNormals()));
+  }
+  addSurfaces(std::move(v), "Curves");
 }
 
 void RiBuilder::GeneralPolygon(const std::vector<int>& nverts, const ParamList& params) {

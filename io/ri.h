@@ -127,6 +127,9 @@ class Ri {
   virtual void SubdivisionMesh(const SubdivMeshDesc& m) {}
   /// Built-in geometry by name ("teapot").
   virtual void Geometry(const std::string& type, const ParamList& params) {}
+  virtual void Points(const ParamList& params) {}
+  virtual void Curves(const std::string& type, const std::vector<int>& nvertices, const std::string& wrap,
+                      const ParamList& params) {}
   /// Procedural "DelayedReadArchive" [path] [xmin xmax ymin ymax zmin zmax]
   /// (the parser resolves the path and reads "ReadArchive" itself).
   virtual void DelayedReadArchive(const std::string& path, const double bound[6]) {}
@@ -220,6 +223,9 @@ class RiBuilder final : public Ri {
   void TrimCurve() override;
   void SubdivisionMesh(const SubdivMeshDesc& m) override;
   void Geometry(const std::string& type, const ParamList& params) override;
+  void Points(const ParamList& params) override;
+  void Curves(const std::string& type, const std::vector<int>& nvertices, const std::string& wrap,
+              const ParamList& params) override;
   void DelayedReadArchive(const std::string& path, const double bound[6]) override;
 
   /// What a delayed archive holds: its surfaces and the delayed archives it

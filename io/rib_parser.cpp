@@ -394,6 +394,13 @@ const std::unordered_map<std::string, Handler>& handlers() {
          ri.Quadric(q, "Torus", r.params());
        }},
       {"Polygon", [](Request& r, Ri& ri) { ri.Polygon(r.params()); }},
+      {"Points", [](Request& r, Ri& ri) { ri.Points(r.params()); }},
+      {"Curves", [](Request& r, Ri& ri) {
+         std::string type = r.str();
+         auto nv = r.intArray();
+         std::string wrap = r.str();
+         ri.Curves(type, nv, wrap, r.params());
+       }},
       {"GeneralPolygon", [](Request& r, Ri& ri) {
          auto nv = r.intArray();
          ri.GeneralPolygon(nv, r.params());
@@ -477,8 +484,8 @@ const std::unordered_map<std::string, Handler>& handlers() {
 /// Requests spangle knows but does not render yet: a warning, then skipped.
 const std::unordered_set<std::string>& unsupported() {
   static const std::unordered_set<std::string> s = {
-      "Exposure", "Quantize", "Imager", "Atmosphere", "Interior", "Exterior", "Points",
-      "Curves", "Blobby", "ObjectBegin", "ObjectEnd", "ObjectInstance", "SolidBegin",
+      "Exposure", "Quantize", "Imager", "Atmosphere", "Interior", "Exterior",
+      "Blobby", "ObjectBegin", "ObjectEnd", "ObjectInstance", "SolidBegin",
       "SolidEnd", "MakeTexture", "MakeShadow", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
       "TextureCoordinates", "DetailRange", "Detail", "RelativeDetail", "Bound",
       "ColorSamples", "AreaLightSource", "Deformation", "ArchiveRecord",

@@ -1,0 +1,129 @@
+#include "dicing/curves.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace spangle {
+
+namespace {
+
+/// Two unit vectors perpendicular to the ray from the eye to c (and to each
+/// other): the plane that faces the camera at c.
+void facingFrame(const V3d& c, V3d& e1, V3d& e2) {
+  V3d view = c.length2() > 1e-30 ? c.normalized() : V3d(0, 0, 1);
+  V3d up = std::abs(view.y) < 0.9 ? V3d(0, 1, 0) : V3d(1, 0, 0);
+  e1 = up.cross(view).normalized();
+  e2 = view.cross(e1);
+}
+
+/// Derivatives by central differences (in double; the surfaces are smooth).
+template <class F>
+void diffs(const F& at, double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) {
+  const double h = 1e-5;
+  const V3d p = at(u, v);
+  const double u0 = std::max(0.0, u - h), u1 = std::min(1.0, u + h), v0 = std::max(0.0, v - h), v1 = std::min(1.0, v + h);
+  P = V3f(p);
+  dPdu = V3f((at(u1, v) - at(u0, v)) / (u1 - u0));
+  dPdv = V3f((at(u, v1) - at(u, v0)) / (v1 - v0));
+}
+
+}  // namespace
+
+PointDisk::PointDisk(const V3d& centre, double radius, std::shared_ptr<const Attributes> attrs, bool flip)
+    : Surface(std::move(attrs), flip), c_(centre), r_(radius) {
+  facingFrame(c_, e1_, e2_);
+}
+
+V3d PointDisk::at(double u, double v) const {
+  // Shirley and Chiu's concentric map of [0,1]^2 onto the unit disk.
+  const double a = 2 * u - 1, b = 2 * v - 1;
+  double r, phi;
+  if (a == 0 && b == 0) r = 0, phi = 0;
+  else if (std::abs(a) > std::abs(b)) r = a, phi = M_PI / 4 * (b / a);
+  else r = b, phi = M_PI / 2 - M_PI / 4 * (a / b);
+  return c_ + (e1_ * std::cos(phi) + e2_ * std::sin(phi)) * (r * r_);
+}
+
+void PointDisk::eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const {
+  diffs([&](double x, double y) { return at(x, y); }, u, v, P, dPdu, dPdv);
+}
+
+bool PointDisk::quickBound(Box3f& b) const {
+  b = Box3f(V3f(c_ - V3d(r_)), V3f(c_ + V3d(r_)));
+  return true;
+}
+
+CurveRibbon::CurveRibbon(std::vector<V3d> cps, bool cubic, const PatchBasis& basis, bool periodic,
+                         std::vector<double> widths, std::shared_ptr<const Attributes> attrs, bool flip)
+    : Surface(std::move(attrs), flip), cps_(std::move(cps)), cubic_(cubic), periodic_(periodic), basis_(basis),
+      widths_(std::move(widths)) {
+  const int n = int(cps_.size());
+  if (!cubic_) nseg_ = periodic_ ? n : n - 1;
+  else nseg_ = periodic_ ? n / basis_.step : (n - 4) / basis_.step + 1;
+  nseg_ = std::max(nseg_, 1);
+}
+
+void CurveRibbon::curve(double v, V3d& C, V3d& dC) const {
+  const double x = std::clamp(v, 0.0, 1.0) * nseg_;
+  const int s = std::min(int(x), nseg_ - 1);
+  const double t = x - s;
+  const int n = int(cps_.size());
+  auto cp = [&](int i) { return cps_[size_t(((i % n) + n) % n)]; };
+  if (!cubic_) {
+    const V3d a = cp(s), b = cp(s + 1);
+    C = a + (b - a) * t;
+    dC = (b - a) * double(nseg_);
+    return;
+  }
+  // [t^3 t^2 t 1] M [P0 P1 P2 P3]^T, RenderMan's row convention.
+  const double* m = basis_.m;
+  const double T[4] = {t * t * t, t * t, t, 1}, dT[4] = {3 * t * t, 2 * t, 1, 0};
+  C = V3d(0), dC = V3d(0);
+  for (int j = 0; j < 4; ++j) {
+    double w = 0, dw = 0;
+    for (int i = 0; i < 4; ++i) w += T[i] * m[i * 4 + j], dw += dT[i] * m[i * 4 + j];
+    const V3d p = cp(s * basis_.step + j);
+    C += p * w, dC += p * (dw * nseg_);
+  }
+}
+
+double CurveRibbon::width(double v) const {
+  if (widths_.size() <= 1) return widths_.empty() ? 1.0 : widths_[0];
+  const double x = std::clamp(v, 0.0, 1.0) * double(widths_.size() - 1);
+  const size_t i = std::min(size_t(x), widths_.size() - 2);
+  return widths_[i] + (widths_[i + 1] - widths_[i]) * (x - double(i));
+}
+
+V3d CurveRibbon::at(double u, double v) const {
+  V3d C, dC;
+  curve(v, C, dC);
+  // Across the curve, facing the eye: perpendicular to the tangent and to
+  // the ray to the point.
+  V3d side = dC.cross(C);
+  if (side.length2() < 1e-30) {
+    V3d e2;
+    facingFrame(C, side, e2);
+  } else {
+    side.normalize();
+  }
+  return C + side * ((u - 0.5) * width(v));
+}
+
+void CurveRibbon::eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const {
+  diffs([&](double x, double y) { return at(x, y); }, u, v, P, dPdu, dPdv);
+}
+
+bool CurveRibbon::quickBound(Box3f& b) const {
+  // The control hull (it holds the curve for the standard bases; padded by
+  // a control segment for the others) grown by half the widest width.
+  Imath::Box3d h;
+  for (const V3d& p : cps_) h.extendBy(p);
+  double wmax = 0;
+  for (double w : widths_) wmax = std::max(wmax, w);
+  double pad = 0.5 * wmax;
+  if (cubic_) pad += 0.25 * (h.max - h.min).length();  // catmull-rom and hermite overshoot their hull a little
+  b = Box3f(V3f(h.min - V3d(pad)), V3f(h.max + V3d(pad)));
+  return true;
+}
+
+}  // namespace spangle
