@@ -74,6 +74,9 @@ struct Options {
   int frame = 0;           ///< FrameBegin number
   uint32_t seed = 0;       ///< sample jitter seed (mixed with frame)
   bool jitter = true;
+  /// Option "statistics" "endofframe" [level]: print the frame's statistics
+  /// when it is done (0: not).
+  int statsEndOfFrame = 0;
   /// Shutter open and close times; motion blur only where close > open.
   double shutterOpen = 0, shutterClose = 0;
   bool motionBlur() const { return shutterClose > shutterOpen; }

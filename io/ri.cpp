@@ -305,6 +305,9 @@ void RiBuilder::Option(const std::string& name, const ParamList& params) {
     } else if (name == "hider" && p.name == "jitter" && !p.nums.empty()) {
       options_.jitter = p.nums[0] != 0;
       used = true;
+    } else if (name == "statistics" && p.name == "endofframe" && !p.nums.empty()) {
+      options_.statsEndOfFrame = std::clamp(int(p.nums[0]), 0, 3);
+      used = true;
     }
     if (!used)
       diag_.warn("unknown option " + name + "." + p.name, p.loc,

@@ -157,6 +157,21 @@ int doRender(const RenderArgs& a) {
       diag.warn("fragments dropped", fmt::format("{} transparent fragments dropped at the per-sample limit",
                                                  r.stats.fragments_dropped));
     statsFrames.push_back(frameStatsJson(scene, r));
+    if (scene.options.statsEndOfFrame > 0) {
+      // Option "statistics" "endofframe": the frame's figures on stderr.
+      const Stats& st = r.stats;
+      std::fprintf(stderr,
+                   "statistics, frame %d: %.2fs; %llu surfaces, %llu grids (%llu micropolygons, %llu points "
+                   "shaded), %llu samples tested, %llu hit, %llu fragments; peak grid memory %.1f MB\n",
+                   scene.options.frame, r.seconds_total, (unsigned long long)st.primitives,
+                   (unsigned long long)st.grids, (unsigned long long)st.micropolygons,
+                   (unsigned long long)st.shaded_points, (unsigned long long)st.samples_tested,
+                   (unsigned long long)st.samples_hit, (unsigned long long)st.fragments,
+                   double(st.peak_grid_bytes) / (1 << 20));
+      if (scene.options.statsEndOfFrame > 1)
+        std::fprintf(stderr, "  times (CPU s): dice %.2f, shade %.2f, hide %.2f, filter %.2f\n", st.t_dice,
+                     st.t_shade, st.t_hide, st.t_filter);
+    }
   }, policyOf(a));
   RibParser(ri).parseFile(a.scene);
   if (!a.stats.empty()) {

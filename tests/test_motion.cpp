@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 
 using namespace spangle;
 using namespace spangle::test;
@@ -363,4 +364,35 @@ TEST(MotionBlur, RotatingAndScalingSquaresAgainstTheirMotionAveragedOverTime) {
   EXPECT_GT(alphaRmse(renderRib(movingSquare("Rotate 0 0 0 1", "Rotate 60 0 0 1"), 1),
                       squareReference(I, Sc, 0.6, 0.3)),
             0.03);
+}
+
+TEST(MotionBlur, TheAqsisMotionBlurSceneRendersWhole) {
+  // Every primitive of Aqsis's motionblur/deformation scene (quadrics,
+  // polygons, patches, points, linear and cubic curves, each deforming over
+  // the shutter) is drawn: no request or option of it is skipped.
+  namespace fs = std::filesystem;
+  const std::string scene = sharedScenes() + "/rib/aqsis/motionblur/deformation.rib";
+  if (!fs::exists(scene)) GTEST_SKIP() << "../shared/scenes is not beside this checkout (CI always has it)";
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Quiet);
+  RiPolicy lenient;
+  lenient.missingShadersAreErrors = false;
+  double sum = 0;
+  uint64_t prims = 0;
+  RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) {
+    s.options.xres /= 4, s.options.yres /= 4;
+    RenderSettings rs;
+    rs.threads = 2;
+    FrameResult r = renderFrame(s, rs, diag);
+    prims += r.stats.primitives;
+    for (float v : r.image.rgba) sum += v;
+  }, lenient);
+  ASSERT_NO_THROW(RibParser(ri).parseFile(scene));
+  for (auto& [key, n] : diag.counts()) {
+    EXPECT_EQ(key.rfind("unsupported", 0), std::string::npos) << key;
+    EXPECT_EQ(key.rfind("unknown", 0), std::string::npos) << key;
+    EXPECT_EQ(key.rfind("deformation", 0), std::string::npos) << key;
+  }
+  EXPECT_GE(prims, 20u);
+  EXPECT_GT(sum, 1.0);
 }
