@@ -10,7 +10,9 @@ std::string FileLoc::str() const {
 }
 
 SceneError::SceneError(FileLoc loc, const std::string& msg)
-    : std::runtime_error(loc.str() + ": error: " + msg), loc_(std::move(loc)), msg_(msg) {}
+    : std::runtime_error((loc.file.empty() && !loc.valid() ? std::string("spangle") : loc.str()) + ": error: " + msg),
+      loc_(std::move(loc)),
+      msg_(msg) {}
 
 void Diagnostics::warn(const std::string& key, const FileLoc& loc, const std::string& msg) {
   std::lock_guard<std::mutex> lock(mu_);

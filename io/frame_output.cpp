@@ -11,7 +11,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include <OpenEXR/ImfInputFile.h>
+
 #include <algorithm>
+#include <cctype>
 #include <filesystem>
 
 namespace spangle {
@@ -19,6 +22,18 @@ namespace spangle {
 namespace fs = std::filesystem;
 
 std::string frameFileName(const std::string& pattern, int frame, int frameCount) {
+  // printf style: %d or %0Nd.
+  for (size_t p = pattern.find('%'); p != std::string::npos; p = pattern.find('%', p + 1)) {
+    size_t e = p + 1;
+    int width = 0;
+    bool zero = e < pattern.size() && pattern[e] == '0';
+    while (e < pattern.size() && std::isdigit(static_cast<unsigned char>(pattern[e]))) width = width * 10 + (pattern[e++] - '0');
+    if (e < pattern.size() && pattern[e] == 'd' && width <= 16) {
+      std::string num = std::to_string(frame);
+      while (int(num.size()) < width) num = (zero ? "0" : " ") + num;
+      return pattern.substr(0, p) + num + pattern.substr(e + 1);
+    }
+  }
   auto h = pattern.find('#');
   if (h != std::string::npos) {
     size_t e = h;
@@ -64,10 +79,12 @@ struct FrameWriter::Out {
   int nch = 0;
 };
 
-FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const PluginRegistry& drivers,
-                         const ShadingHost& host, Diagnostics& diag)
-    : opts_(scene.options), cam_(scene.options) {
-  const Options& o = opts_;
+namespace {
+
+/// The displays a frame writes: the scene's, the -o override, a file where
+/// only windows were asked for, the preview. Warns through diag if given.
+std::vector<Display> resolvedDisplays(const Scene& scene, const OutputSettings& s, Diagnostics* diagp) {
+  const Options& o = scene.options;
   std::vector<Display> displays = o.displays;
   if (displays.empty()) {
     Display d;
@@ -86,7 +103,8 @@ FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const Plug
     Display d = displays[0];
     d.name = fs::path(s.sceneFile).stem().string() + ".exr";
     d.type = "openexr";
-    diag.warn("framebuffer only", d.loc, "the scene only displays to a framebuffer: writing \"" + d.name + "\"");
+    if (diagp)
+      diagp->warn("framebuffer only", d.loc, "the scene only displays to a framebuffer: writing \"" + d.name + "\"");
     displays.insert(displays.begin(), d);
   }
   if (!s.preview.empty()) {
@@ -96,6 +114,48 @@ FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const Plug
     d.mode = "rgba";
     displays.push_back(d);
   }
+  return displays;
+}
+
+/// A display's file: its name for the frame, written as .exr where the
+/// OpenEXR driver writes it.
+std::string displayFile(const Display& d, int frame, int frameCount, const std::string& driverName) {
+  std::string name = frameFileName(d.name, frame, frameCount);
+  if (driverName == "openexr" && fs::path(name).extension() != ".exr")
+    name = (fs::path(name).parent_path() / (fs::path(name).stem().string() + ".exr")).string();
+  return name;
+}
+
+}  // namespace
+
+std::vector<std::string> plannedImageFiles(const Scene& scene, const OutputSettings& s, const PluginRegistry& drivers) {
+  std::vector<std::string> files;
+  for (const Display& d : resolvedDisplays(scene, s, nullptr)) {
+    if (d.type == "framebuffer") continue;
+    std::string driverName = driverFor(d.type);
+    if (!drivers.find(driverName, PluginKind::Display)) driverName = "openexr";
+    files.push_back(displayFile(d, scene.options.frame, s.frameCount, driverName));
+  }
+  return files;
+}
+
+bool imageFileComplete(const std::string& path) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec) || fs::file_size(path, ec) == 0) return false;
+  if (fs::path(path).extension() != ".exr") return true;
+  try {
+    Imf::InputFile in(path.c_str());
+    return in.isComplete();
+  } catch (...) {
+    return false;
+  }
+}
+
+FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const PluginRegistry& drivers,
+                         const ShadingHost& host, Diagnostics& diag)
+    : opts_(scene.options), cam_(scene.options) {
+  const Options& o = opts_;
+  const std::vector<Display> displays = resolvedDisplays(scene, s, &diag);
   // Metadata every driver receives.
   M44d w2s = o.worldToCamera * cam_.cameraToScreen();
   float chroma[8];

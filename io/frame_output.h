@@ -26,10 +26,18 @@ struct OutputSettings {
   int frameCount = 1;          ///< frames in the scene file (for naming)
 };
 
-/// The file name for `pattern` at `frame`: runs of '#' become the zero-padded
-/// frame number; with several frames and no '#', ".NNNN" goes before the
-/// extension.
+/// The file name for `pattern` at `frame`: a printf "%d" / "%04d", else runs
+/// of '#', become the (zero-padded) frame number; with several frames and
+/// neither, ".NNNN" goes before the extension.
 std::string frameFileName(const std::string& pattern, int frame, int frameCount);
+
+/// The files a frame's displays will write (after -o, frame numbers and
+/// driver extensions), without opening anything: for --skip-existing.
+std::vector<std::string> plannedImageFiles(const Scene& scene, const OutputSettings& s, const PluginRegistry& drivers);
+
+/// A complete, readable image: an OpenEXR file whose header reads and whose
+/// pixels are all there, or another file that is not empty.
+bool imageFileComplete(const std::string& path);
 
 /// A frame's images, written as its buckets finish: every display is opened
 /// (to a temporary beside its file) at construction, receives each tile as

@@ -3,6 +3,7 @@
 #include "core/error.h"
 #include "core/filter.h"
 #include "render/frame.h"
+#include "render/frames.h"
 #include "io/ri.h"
 #include "shading/color.h"
 #include "io/frame_output.h"
@@ -16,7 +17,10 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include <atomic>
+#include <cctype>
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -25,6 +29,8 @@
 namespace spangle {
 
 namespace {
+
+namespace fs = std::filesystem;
 
 struct RenderArgs {
   std::string scene, output, stats, preview;
@@ -39,7 +45,63 @@ struct RenderArgs {
   int pixelSamples = 0, gridSize = 0, bucketSize = 0, width = 0;
   std::string filter, hider;
   int64_t seed = -1;  ///< >= 0: the sample pattern's seed
+  // Sequences.
+  std::string frames;       ///< --frames: which FrameBegin numbers (or files of a pattern)
+  std::string chunk;        ///< --chunk K/N: this task's share (else SLURM_ARRAY_TASK_*)
+  bool skipExisting = false, keepGoing = false;
 };
+
+// Signals: the frame stops at its next bucket, the sequence after it.
+std::atomic<bool> g_stop{false};
+volatile std::sig_atomic_t g_signal = 0;
+extern "C" void onStopSignal(int sig) {
+  g_signal = sig;
+  g_stop.store(true);
+}
+
+/// Thrown out of the builder's frame callback to end the parse early.
+struct StopSequence {};
+
+/// A scene name with a frame pattern (#### or %04d): one file per frame.
+bool isFilePattern(const std::string& scene) {
+  const std::string name = fs::path(scene).filename().string();
+  if (name.find('#') != std::string::npos) return true;
+  for (size_t p = name.find('%'); p != std::string::npos; p = name.find('%', p + 1)) {
+    size_t e = p + 1;
+    while (e < name.size() && std::isdigit(static_cast<unsigned char>(name[e]))) ++e;
+    if (e < name.size() && name[e] == 'd') return true;
+  }
+  return false;
+}
+
+/// This process's share of the frames: --chunk K/N (K from 1), else a Slurm
+/// job array's task (SLURM_ARRAY_TASK_ID - SLURM_ARRAY_TASK_MIN of
+/// SLURM_ARRAY_TASK_COUNT), else all.
+std::vector<int> myShare(const std::vector<int>& frames, const std::string& chunk, std::string* who) {
+  int task = -1, count = 0;
+  if (!chunk.empty()) {
+    const size_t slash = chunk.find('/');
+    try {
+      if (slash == std::string::npos) throw std::invalid_argument("");
+      task = std::stoi(chunk.substr(0, slash)) - 1, count = std::stoi(chunk.substr(slash + 1));
+    } catch (...) {
+      throw SceneError(FileLoc{}, "--chunk \"" + chunk + "\": expected K/N, 1 <= K <= N");
+    }
+    if (count < 1 || task < 0 || task >= count) throw SceneError(FileLoc{}, "--chunk \"" + chunk + "\": expected K/N, 1 <= K <= N");
+    *who = fmt::format("chunk {}/{}", task + 1, count);
+  } else if (const char* c = std::getenv("SLURM_ARRAY_TASK_COUNT"); c && *c) {
+    const char* id = std::getenv("SLURM_ARRAY_TASK_ID");
+    const char* mn = std::getenv("SLURM_ARRAY_TASK_MIN");
+    count = std::atoi(c);
+    task = (id ? std::atoi(id) : 0) - (mn ? std::atoi(mn) : 0);
+    if (count < 1 || task < 0 || task >= count)
+      throw SceneError(FileLoc{}, fmt::format("SLURM_ARRAY_TASK_ID {} is not within the array of {} tasks", id ? id : "?", count));
+    *who = fmt::format("Slurm array task {} of {}", task, count);
+  } else {
+    return frames;
+  }
+  return chunkOf(frames, task, count);
+}
 
 /// Applies the command line's overrides to a parsed frame.
 void applyOverrides(const RenderArgs& a, Options& o) {
@@ -69,8 +131,6 @@ RiPolicy policyOf(const RenderArgs& a) {
   return p;
 }
 
-namespace fs = std::filesystem;
-
 std::string formatSeconds(double s) {
   if (s < 60) return fmt::format("{:.1f}s", s);
   int m = int(s / 60);
@@ -99,20 +159,45 @@ struct Progress {
 
 /// Parses the whole file once without rendering, so a malformed file fails
 /// before any image is written; returns the number of frames.
-int validate(const RenderArgs& a) {
+std::vector<int> validate(const RenderArgs& a, const std::string& file) {
   Diagnostics quiet;
   quiet.setLevel(Diagnostics::Level::Quiet);
   PluginRegistry registry(PluginRegistry::defaultSearchPath(a.pluginPath));
-  RiBuilder ri(quiet, registry, nullptr, policyOf(a));
-  RibParser(ri).parseFile(a.scene);
-  return ri.framesDone();
+  std::vector<int> frames;
+  RiBuilder ri(quiet, registry, [&](Scene& s) { frames.push_back(s.options.frame); }, policyOf(a));
+  RibParser(ri).parseFile(file);
+  return frames;
 }
 
 int doRender(const RenderArgs& a) {
   Diagnostics diag;
   if (a.quiet) diag.setLevel(Diagnostics::Level::Error);
   auto cm = ColorManager::fromEnvironment();
-  const int frames = validate(a);
+  // The frames: FrameBegin numbers of the file (all of it checked first, so
+  // a malformed file writes nothing), or the files of a pattern.
+  const bool pattern = isFilePattern(a.scene);
+  std::vector<int> all;
+  std::vector<std::string> files;  // per frame for a pattern; one file otherwise
+  if (pattern) {
+    if (a.frames.empty())
+      throw SceneError(FileLoc{a.scene, 0, 0}, "a scene name with a frame pattern needs --frames");
+    for (int f : parseFrameList(a.frames)) {
+      const std::string file = frameFileName(a.scene, f, 2);
+      if (!fs::exists(file)) throw SceneError(FileLoc{file, 0, 0}, fmt::format("frame {}: no such scene file", f));
+      validate(a, file);
+      all.push_back(f);
+      files.push_back(file);
+    }
+  } else {
+    all = validate(a, a.scene);
+    if (all.empty()) all.push_back(0);
+  }
+  std::vector<int> selected = a.frames.empty() || pattern ? all : selectFrames(all, parseFrameList(a.frames));
+  std::string share;
+  selected = myShare(selected, a.chunk, &share);
+  if (!share.empty() && !a.quiet)
+    std::fprintf(stderr, "%s: %zu frame%s\n", share.c_str(), selected.size(), selected.size() == 1 ? "" : "s");
+  const int frames = pattern ? 1 : int(all.size());
   PluginRegistry registry(PluginRegistry::defaultSearchPath(a.pluginPath));
   ShadingHost::Settings hs;
   hs.missingTextureIsError = a.missingTextures != "warn";
@@ -130,12 +215,15 @@ int doRender(const RenderArgs& a) {
   rs.threads = a.threads;
   rs.host = &host;
   rs.progress = [&](int d, int t) { progress(d, t); };
-  RiBuilder ri(diag, registry, [&](Scene& scene) {
+  rs.cancel = &g_stop;
+  // One frame: rendered and streamed to its files.
+  auto renderOne = [&](Scene& scene) {
     if (a.crop.size() == 4)
       for (int i = 0; i < 4; ++i) scene.options.crop[i] = std::clamp(a.crop[size_t(i)], 0.f, 1.f);
     applyOverrides(a, scene.options);
     progress.frame = scene.options.frame;
     progress.start = std::chrono::steady_clock::now();
+    host.beginFrame();
     // The image streams to its files as buckets finish.
     FrameWriter writer(scene, os, registry, host, diag);
     RenderSettings frs = rs;
@@ -172,8 +260,64 @@ int doRender(const RenderArgs& a) {
         std::fprintf(stderr, "  times (CPU s): dice %.2f, shade %.2f, hide %.2f, filter %.2f\n", st.t_dice,
                      st.t_shade, st.t_hide, st.t_filter);
     }
-  }, policyOf(a));
-  RibParser(ri).parseFile(a.scene);
+  };
+  std::vector<int> done, skipped, failed;
+  std::string firstFailure;
+  auto wanted = [&](int f) { return std::find(selected.begin(), selected.end(), f) != selected.end(); };
+  int patternFrame = 0;
+  auto onFrame = [&](Scene& scene) {
+    if (g_stop.load()) throw StopSequence{};
+    if (pattern) scene.options.frame = patternFrame;  // the file's number
+    const int fnum = scene.options.frame;
+    if (!wanted(fnum)) return;
+    if (a.skipExisting) {
+      const auto planned = plannedImageFiles(scene, os, registry);
+      if (!planned.empty() && std::all_of(planned.begin(), planned.end(), imageFileComplete)) {
+        skipped.push_back(fnum);
+        if (!a.quiet) std::fprintf(stderr, "frame %d: skipped (its images exist and are complete)\n", fnum);
+        return;
+      }
+    }
+    try {
+      renderOne(scene);
+      done.push_back(fnum);
+    } catch (const RenderError& e) {
+      if (g_stop.load()) throw StopSequence{};
+      failed.push_back(fnum);
+      if (firstFailure.empty()) firstFailure = e.what();
+      std::fprintf(stderr, "frame %d failed: %s\n", fnum, e.what());
+      if (!a.keepGoing) throw StopSequence{};
+    }
+  };
+  // Signals stop the frame at its next bucket (its temporary files go) and
+  // the sequence after it.
+  struct sigaction sa {}, oldInt {}, oldTerm {};
+  sa.sa_handler = onStopSignal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, &oldInt);
+  sigaction(SIGTERM, &sa, &oldTerm);
+  auto restore = [&] {
+    sigaction(SIGINT, &oldInt, nullptr);
+    sigaction(SIGTERM, &oldTerm, nullptr);
+  };
+  try {
+    if (pattern) {
+      for (size_t i = 0; i < files.size() && !g_stop.load(); ++i) {
+        if (!wanted(all[i])) continue;
+        patternFrame = all[i];
+        RiBuilder one(diag, registry, onFrame, policyOf(a));
+        RibParser(one).parseFile(files[i]);
+      }
+    } else {
+      RiBuilder ri(diag, registry, onFrame, policyOf(a));
+      RibParser(ri).parseFile(a.scene);
+    }
+  } catch (const StopSequence&) {
+  } catch (...) {
+    restore();
+    throw;
+  }
+  restore();
   if (!a.stats.empty()) {
     nlohmann::json j;
     j["spangle"] = kVersion;
@@ -186,6 +330,22 @@ int doRender(const RenderArgs& a) {
     out << j.dump(2) << "\n";
   }
   diag.printSummary();
+  auto list = [](const std::vector<int>& v) {
+    std::string out;
+    for (size_t i = 0; i < v.size(); ++i) out += (i ? "," : "") + std::to_string(v[i]);
+    return out;
+  };
+  if (g_stop.load()) {
+    std::fprintf(stderr, "interrupted (signal %d): %zu frame%s finished%s%s; nothing partial was left\n",
+                 int(g_signal), done.size(), done.size() == 1 ? "" : "s", done.empty() ? "" : ": ",
+                 list(done).c_str());
+    return 128 + (g_signal ? int(g_signal) : SIGINT);
+  }
+  if (!failed.empty()) {
+    std::fprintf(stderr, "%zu frame%s failed: %s (first: %s)\n", failed.size(), failed.size() == 1 ? "" : "s",
+                 list(failed).c_str(), firstFailure.c_str());
+    return kExitRenderFailure;
+  }
   return kExitOk;
 }
 
@@ -323,6 +483,21 @@ int runCli(int argc, char** argv) {
       ->check(CLI::IsMember({"error", "warn"}))
       ->group("Plugins");
   render->add_flag("--progress", ra.progress, "Print progress even when stderr is not a terminal");
+  const char* sq = "Sequences";
+  render->add_option("--frames", ra.frames,
+                     "Frames to render, by FrameBegin number (or of a shot.####.rib / shot.%04d.rib pattern): "
+                     "1-240, 1-240x10, 1,5,9")
+      ->group(sq);
+  render->add_flag("--skip-existing", ra.skipExisting,
+                   "Skip frames whose images all exist and are complete and readable")
+      ->group(sq);
+  render->add_flag("--keep-going", ra.keepGoing,
+                   "Render the other frames when one fails (the exit code still says it failed)")
+      ->group(sq);
+  render->add_option("--chunk", ra.chunk,
+                     "Render only share K of N of the frames (K/N, from 1; default: SLURM_ARRAY_TASK_ID of "
+                     "SLURM_ARRAY_TASK_COUNT when set)")
+      ->group(sq);
   const char* ov = "Overrides (benchmarks, debugging)";
   render->add_option("--shading-rate", ra.shadingRate, "Force every primitive's ShadingRate")->group(ov);
   render->add_option("--seed", ra.seed,

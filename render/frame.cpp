@@ -437,6 +437,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
       std::vector<Node*> expanded;
       for (int b = next++; b < nbuckets; b = next++) {
         if (host->failed()) return;  // a fatal shading problem: stop early
+        if (settings.cancel && settings.cancel->load(std::memory_order_relaxed)) return;
         {
           std::lock_guard<std::mutex> lock(outputMu);
           if (!outputError.empty()) return;
@@ -526,6 +527,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   });
   tsanJoined();
   if (host->failed()) throw RenderError(host->error());
+  if (settings.cancel && settings.cancel->load()) throw RenderError("interrupted");
   if (!outputError.empty()) throw RenderError(outputError);
   for (auto& w : workers)
     if (w) res.stats.merge(w->stats);

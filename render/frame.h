@@ -13,6 +13,7 @@
 #include "io/scene.h"
 #include "core/stats.h"
 
+#include <atomic>
 #include <functional>
 
 namespace spangle {
@@ -30,6 +31,9 @@ struct RenderSettings {
   /// coordinates) go here, serialised, and the frame's own FrameBuffer
   /// stays empty: the image streams out and is never held whole.
   std::function<void(const FrameBuffer& tile)> onBucket;
+  /// If set and true, the frame stops at the next bucket and renderFrame
+  /// throws RenderError("interrupted") (an interrupt, a signal).
+  const std::atomic<bool>* cancel = nullptr;
 };
 
 FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diagnostics& diag);

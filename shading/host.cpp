@@ -92,6 +92,12 @@ std::string ShadingHost::resolve(const std::string& name, std::string* searched)
   return "";
 }
 
+void ShadingHost::beginFrame() {
+  std::lock_guard<std::mutex> lock(mu_);
+  failed_ = false;
+  error_.clear();
+}
+
 void ShadingHost::missing(const std::string& name, const std::string& searched) {
   std::string msg = "texture \"" + name + "\" not found (searched: " + searched + ")";
   if (settings_.missingTextureIsError) {
@@ -106,7 +112,11 @@ const ShadingHost::TexInfo& ShadingHost::info(std::string_view view) {
   {
     std::lock_guard<std::mutex> lock(mu_);
     auto it = infos_.find(view);
-    if (it != infos_.end()) return it->second;
+    if (it != infos_.end()) {
+      if (!it->second.ok && settings_.missingTextureIsError && !failed_.exchange(true))
+        error_ = "texture \"" + it->first + "\" not found (searched: " + it->second.searched + ")";
+      return it->second;
+    }
   }
   const std::string name(view);  // first lookup of this name only
   TexInfo ti;
@@ -144,6 +154,7 @@ const ShadingHost::TexInfo& ShadingHost::info(std::string_view view) {
       searched = ti.path + " (unreadable: " + err + ")";
     }
   }
+  ti.searched = searched;
   bool inserted;
   const TexInfo* out;
   {

@@ -52,6 +52,9 @@ class ShadingHost {
   void addTextureDirs(const std::vector<std::string>& d);
   /// The first fatal problem (a missing texture under the error policy).
   bool failed() const { return failed_.load(); }
+  /// A new frame: an earlier frame's failure (a missing texture) is its
+  /// own; a frame that looks the texture up again fails again.
+  void beginFrame();
   std::string error() const;
   /// Resolves a texture name to a file, or "" (and what was searched).
   std::string resolve(const std::string& name, std::string* searched = nullptr) const;
@@ -60,6 +63,7 @@ class ShadingHost {
   struct TexInfo {
     bool ok = false;
     std::string path, colorSpace;  // the file looked up (perhaps the cached linear copy) and its space
+    std::string searched;          // where a missing one was looked for
   };
   /// The linear, mip-mapped copy of `path` (converted from `cs`), made if
   /// needed; "" and a message in `why` if it cannot be made.
