@@ -48,7 +48,7 @@ struct RenderArgs {
   // Sequences.
   std::string frames;       ///< --frames: which FrameBegin numbers (or files of a pattern)
   std::string chunk;        ///< --chunk K/N: this task's share (else SLURM_ARRAY_TASK_*)
-  bool skipExisting = false, keepGoing = false;
+  bool skipExisting = false, keepGoing = false, listMissing = false;
 };
 
 // Signals: the frame stops at its next bucket, the sequence after it.
@@ -261,7 +261,7 @@ int doRender(const RenderArgs& a) {
                      st.t_shade, st.t_hide, st.t_filter);
     }
   };
-  std::vector<int> done, skipped, failed;
+  std::vector<int> done, skipped, failed, missing;
   std::string firstFailure;
   auto wanted = [&](int f) { return std::find(selected.begin(), selected.end(), f) != selected.end(); };
   int patternFrame = 0;
@@ -270,6 +270,11 @@ int doRender(const RenderArgs& a) {
     if (pattern) scene.options.frame = patternFrame;  // the file's number
     const int fnum = scene.options.frame;
     if (!wanted(fnum)) return;
+    if (a.listMissing) {
+      const auto planned = plannedImageFiles(scene, os, registry);
+      if (planned.empty() || !std::all_of(planned.begin(), planned.end(), imageFileComplete)) missing.push_back(fnum);
+      return;
+    }
     if (a.skipExisting) {
       const auto planned = plannedImageFiles(scene, os, registry);
       if (!planned.empty() && std::all_of(planned.begin(), planned.end(), imageFileComplete)) {
@@ -335,6 +340,10 @@ int doRender(const RenderArgs& a) {
     for (size_t i = 0; i < v.size(); ++i) out += (i ? "," : "") + std::to_string(v[i]);
     return out;
   };
+  if (a.listMissing) {
+    std::printf("%s\n", list(missing).c_str());
+    return kExitOk;
+  }
   if (g_stop.load()) {
     std::fprintf(stderr, "interrupted (signal %d): %zu frame%s finished%s%s; nothing partial was left\n",
                  int(g_signal), done.size(), done.size() == 1 ? "" : "s", done.empty() ? "" : ": ",
@@ -493,6 +502,9 @@ int runCli(int argc, char** argv) {
       ->group(sq);
   render->add_flag("--keep-going", ra.keepGoing,
                    "Render the other frames when one fails (the exit code still says it failed)")
+      ->group(sq);
+  render->add_flag("--list-missing", ra.listMissing,
+                   "Render nothing: print the selected frames whose images are not all there and complete")
       ->group(sq);
   render->add_option("--chunk", ra.chunk,
                      "Render only share K of N of the frames (K/N, from 1; default: SLURM_ARRAY_TASK_ID of "

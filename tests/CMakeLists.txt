@@ -28,6 +28,12 @@ foreach(p testplugin badabi noentry)
 endforeach()
 target_compile_definitions(spangle_tests PRIVATE SPANGLE_TEST_PLUGINS="${CMAKE_CURRENT_BINARY_DIR}/plugins")
 
+# A real single-node Slurm cluster started by the test (skipped, saying
+# why, where it cannot start one: not root, slurm-wlm not installed).
+add_test(NAME Slurm.JobArrayRendersTheSequence
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm_array.sh $<TARGET_FILE:spangle> ${PROJECT_SOURCE_DIR})
+set_tests_properties(Slurm.JobArrayRendersTheSequence PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+
 add_test(NAME ExamplePlugin.OutOfTreeBuildLoadRender
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/example_plugin.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
 
