@@ -24,6 +24,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <sys/resource.h>
 #include <unistd.h>
 
 namespace spangle {
@@ -137,25 +138,46 @@ std::string formatSeconds(double s) {
   return fmt::format("{}m{:02d}s", m, int(s - 60 * m));
 }
 
-/// Progress line on a terminal: buckets done, elapsed, remaining.
+/// Progress on a terminal: a bar for the sequence and the current frame,
+/// with the frame's and the sequence's remaining time.
 struct Progress {
   bool enabled = false;
   std::chrono::steady_clock::time_point start = std::chrono::steady_clock::now();
+  std::chrono::steady_clock::time_point seqStart = std::chrono::steady_clock::now();
   std::chrono::steady_clock::time_point last{};
-  int frame = 0;
+  int frame = 0, index = 0, count = 1;  // the frame, its place in the sequence, the sequence's length
   void operator()(int done, int total) {
     if (!enabled) return;
     auto now = std::chrono::steady_clock::now();
     if (done != total && now - last < std::chrono::milliseconds(100)) return;
     last = now;
-    double el = std::chrono::duration<double>(now - start).count();
-    double eta = done > 0 ? el * double(total - done) / double(done) : 0.0;
-    std::fprintf(stderr, "\rframe %d  [%d/%d buckets] %5.1f%%  elapsed %s  ETA %s   ", frame, done, total,
-                 total ? 100.0 * done / total : 100.0, formatSeconds(el).c_str(), formatSeconds(eta).c_str());
+    const double el = std::chrono::duration<double>(now - start).count();
+    const double f = total ? double(done) / total : 1.0;
+    const double eta = done > 0 ? el * (1 - f) / f : 0.0;
+    // The sequence: frames before this one, and this one's fraction.
+    const double seqEl = std::chrono::duration<double>(now - seqStart).count();
+    const double seqF = (double(index) + f) / std::max(1, count);
+    const double seqEta = seqF > 0 ? seqEl * (1 - seqF) / seqF : 0.0;
+    char bar[21];
+    for (int i = 0; i < 20; ++i) bar[i] = i < int(f * 20) ? '#' : '.';
+    bar[20] = 0;
+    if (count > 1)
+      std::fprintf(stderr, "\rsequence %d/%d (ETA %s)  frame %d [%s] %5.1f%%  ETA %s   ", index + 1, count,
+                   formatSeconds(seqEta).c_str(), frame, bar, 100.0 * f, formatSeconds(eta).c_str());
+    else
+      std::fprintf(stderr, "\rframe %d [%s] %5.1f%%  [%d/%d buckets]  elapsed %s  ETA %s   ", frame, bar, 100.0 * f,
+                   done, total, formatSeconds(el).c_str(), formatSeconds(eta).c_str());
     if (done == total) std::fprintf(stderr, "\n");
     std::fflush(stderr);
   }
 };
+
+/// Peak resident memory of this process so far, MB.
+double peakRssMB() {
+  struct rusage ru {};
+  getrusage(RUSAGE_SELF, &ru);
+  return double(ru.ru_maxrss) / 1024.0;
+}
 
 /// Parses the whole file once without rendering, so a malformed file fails
 /// before any image is written; returns the number of frames.
@@ -230,8 +252,12 @@ int doRender(const RenderArgs& a) {
     frs.onBucket = [&](const FrameBuffer& tile) { writer.write(tile); };
     FrameResult r = renderFrame(scene, frs, diag);
     auto files = writer.finish();
-    if (!a.quiet)
+    if (!a.quiet) {
       for (auto& f : files) std::fprintf(stderr, "wrote %s (%.2fs)\n", f.c_str(), r.seconds_total);
+      if (!progress.enabled)
+        std::fprintf(stderr, "frame %d: %.2fs, %llu micropolygons, peak %.0f MB\n", scene.options.frame,
+                     r.seconds_total, (unsigned long long)r.stats.micropolygons, peakRssMB());
+    }
     if (r.stats.nan_replaced)
       for (auto& [shader, n] : r.stats.nan_by_shader)
         diag.warn("nan " + shader, fmt::format("shader \"{}\" produced {} non-finite values; replaced", shader, n));
@@ -284,7 +310,9 @@ int doRender(const RenderArgs& a) {
       }
     }
     try {
+      progress.count = int(selected.size());
       renderOne(scene);
+      ++progress.index;
       done.push_back(fnum);
     } catch (const RenderError& e) {
       if (g_stop.load()) throw StopSequence{};
@@ -329,6 +357,13 @@ int doRender(const RenderArgs& a) {
     j["scene"] = a.scene;
     j["threads"] = a.threads;
     j["frames"] = statsFrames;
+    j["sequence"] = {{"selected", selected},
+                     {"rendered", done},
+                     {"skipped", skipped},
+                     {"failed", failed},
+                     {"interrupted", g_stop.load()},
+                     {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - progress.seqStart).count()},
+                     {"peak_rss_mb", peakRssMB()}};
     j["warnings"] = diag.counts();
     std::ofstream out(a.stats);
     if (!out) throw RenderError("cannot write stats file " + a.stats);

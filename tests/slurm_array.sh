@@ -103,7 +103,7 @@ cp "$t/seq.rib" "$t/farm/" && cp "$t/seq.rib" "$t/one/"
 chmod -R a+rwX "$t"
 
 # On the farm: 4 array tasks, waited for, then every frame checked.
-(cd "$t/farm" && SPANGLE="$spangle" "$src/farm/spangle-farm" --tasks 4 --wait --frames 1-8 seq.rib shot.####.exr) ||
+(cd "$t/farm" && SPANGLE="$spangle" timeout 180 "$src/farm/spangle-farm" --tasks 4 --wait --frames 1-8 seq.rib shot.####.exr) ||
   { echo "farm run failed; logs:" >&2; tail -n 5 "$t"/farm/logs/* "$t/slurmctld.log" >&2 || true; exit 1; }
 # In one process.
 (cd "$t/one" && "$spangle" render seq.rib --frames 1-8 -q)

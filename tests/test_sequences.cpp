@@ -5,6 +5,7 @@
 #include "test_util.h"
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <OpenImageIO/imagebuf.h>
 
@@ -109,6 +110,15 @@ TEST(Sequences, FramesSkipExistingAndNames) {
   ASSERT_EQ(run("render seq.rib -q --frames 1-8 --skip-existing", d), 0);
   EXPECT_EQ(fs::last_write_time(d / "frame.0003.exr"), t0);
   EXPECT_EQ(exrs(d).size(), 8u);
+  // The stats say what the sequence did.
+  ASSERT_EQ(run("render seq.rib -q --frames 1-8x2 --skip-existing --stats s.json", d), 0);
+  {
+    std::ifstream in(d / "s.json");
+    const nlohmann::json j = nlohmann::json::parse(in);
+    EXPECT_EQ(j["sequence"]["selected"], nlohmann::json({1, 3, 5, 7}));
+    EXPECT_EQ(j["sequence"]["skipped"], nlohmann::json({1, 3, 5, 7}));
+    EXPECT_EQ(j["sequence"]["rendered"], nlohmann::json::array());
+  }
   // A truncated image is not complete: it is rendered again.
   { std::ofstream(d / "frame.0005.exr", std::ios::trunc) << "not an exr"; }
   ASSERT_EQ(run("render seq.rib -q --skip-existing", d), 0);
