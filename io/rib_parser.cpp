@@ -3,6 +3,10 @@
 #include "io/rib_lexer.h"
 
 #include <cmath>
+#include <mutex>
+#include <memory>
+#include <map>
+#include <atomic>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -13,7 +17,7 @@
 
 namespace spangle {
 
-namespace {
+namespace rib_detail {
 
 struct Arg {
   enum Kind { Num, Str, NumArr, StrArr } kind = Num;
@@ -496,7 +500,9 @@ const std::unordered_set<std::string>& unsupported() {
   return s;
 }
 
-}  // namespace
+}  // namespace rib_detail
+
+using namespace rib_detail;
 
 void RibParser::parseFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
@@ -508,21 +514,18 @@ void RibParser::parseFile(const std::string& path) {
   ri_.finish();
 }
 
-void RibParser::parseArchive(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw SceneError(FileLoc{path, 0, 0}, "cannot open archive");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  const std::string src = ss.str();
-  parse(src, path, 1);
-}
+void RibParser::parseArchive(const std::string& path) { parseCached(path, 1); }
 
 void RibParser::parseString(std::string_view src, const std::string& name) {
   parse(src, name, 0);
   ri_.finish();
 }
 
-void RibParser::parse(std::string_view src, const std::string& name, int depth) {
+namespace rib_detail {
+
+/// Lexes a RIB text into its requests, handing each over as it is complete
+/// (arguments up to the next request name).
+void lexRequests(std::string_view src, const std::string& name, Ri* ri, const std::function<void(Request&)>& onRequest) {
   RibLexer lex(src, name);
   Token tok = lex.next();
   while (tok.kind != Token::End) {
@@ -534,7 +537,7 @@ void RibParser::parse(std::string_view src, const std::string& name, int depth) 
     Request req;
     req.name = tok.text;
     req.loc = tok.loc;
-    req.ri = &ri_;
+    req.ri = ri;
     auto it = handlers().find(req.name);
     const bool known =
         it != handlers().end() || req.name == "ReadArchive" || req.name == "Procedural" || req.name == "version";
@@ -583,6 +586,71 @@ void RibParser::parse(std::string_view src, const std::string& name, int depth) 
       req.args.push_back(std::move(a));
       tok = lex.next();
     }
+    onRequest(req);
+  }
+}
+
+/// Archives read once per process: their requests, by path, size and time.
+struct ArchiveCache {
+  std::mutex mu;
+  std::map<std::string, std::shared_ptr<const std::vector<Request>>> byKey;
+  size_t bytes = 0;
+};
+ArchiveCache& archiveCache() {
+  static ArchiveCache c;
+  return c;
+}
+std::atomic<int> g_archivesLexed{0};
+
+}  // namespace rib_detail
+
+using namespace rib_detail;
+
+int RibParser::archivesLexed() { return g_archivesLexed.load(); }
+
+void RibParser::parse(std::string_view src, const std::string& name, int depth) {
+  lexRequests(src, name, &ri_, [&](Request& req) { execute(req, name, depth); });
+}
+
+void RibParser::parseCached(const std::string& path, int depth) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const auto size = fs::file_size(path, ec);
+  const auto mtime = fs::last_write_time(path, ec).time_since_epoch().count();
+  const std::string key = path + "|" + std::to_string(size) + "|" + std::to_string(mtime);
+  std::shared_ptr<const std::vector<Request>> reqs;
+  ArchiveCache& cache = archiveCache();
+  {
+    std::lock_guard<std::mutex> lock(cache.mu);
+    if (auto it = cache.byKey.find(key); it != cache.byKey.end()) reqs = it->second;
+  }
+  if (!reqs) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw SceneError(FileLoc{path, 0, 0}, "cannot open archive");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    const std::string text = ss.str();
+    auto v = std::make_shared<std::vector<Request>>();
+    lexRequests(text, path, &ri_, [&](Request& r) { v->push_back(r); });
+    ++g_archivesLexed;
+    reqs = v;
+    // Kept for the next frame or instance that reads it (up to 256 MB of
+    // archive text in all).
+    std::lock_guard<std::mutex> lock(cache.mu);
+    if (cache.bytes + text.size() <= (size_t(256) << 20) && !cache.byKey.count(key)) {
+      cache.bytes += text.size();
+      cache.byKey[key] = reqs;
+    }
+  }
+  for (const Request& r : *reqs) {
+    Request req = r;
+    req.ri = &ri_;
+    execute(req, path, depth);
+  }
+}
+
+void RibParser::execute(Request& req, const std::string& name, int depth) {
+  auto it = handlers().find(req.name);
     ri_.setLoc(req.loc);
     if (it != handlers().end()) {
       it->second(req, ri_);
@@ -621,11 +689,7 @@ void RibParser::parse(std::string_view src, const std::string& name, int depth) 
         } else {
           if (depth + 1 > kMaxArchiveDepth)
             throw SceneError(req.loc, "ReadArchive nested deeper than " + std::to_string(kMaxArchiveDepth));
-          std::ifstream in(found, std::ios::binary);
-          std::stringstream ss;
-          ss << in.rdbuf();
-          const std::string text = ss.str();
-          parse(text, found, depth + 1);
+          parseCached(found, depth + 1);
         }
       } else {
         ri_.diag().warn("unsupported procedural " + kind, req.loc,
@@ -643,12 +707,8 @@ void RibParser::parse(std::string_view src, const std::string& name, int depth) 
       tried.push_back(p);
       bool done = false;
       for (auto& candidate : tried) {
-        std::ifstream in(candidate, std::ios::binary);
-        if (!in) continue;
-        std::stringstream ss;
-        ss << in.rdbuf();
-        std::string text = ss.str();
-        parse(text, candidate.string(), depth + 1);
+        if (!std::ifstream(candidate, std::ios::binary)) continue;
+        parseCached(candidate.string(), depth + 1);
         done = true;
         break;
       }
@@ -663,7 +723,6 @@ void RibParser::parse(std::string_view src, const std::string& name, int depth) 
     } else {
       ri_.diag().warn("unknown request " + req.name, req.loc, "unknown request \"" + req.name + "\"; skipped");
     }
-  }
 }
 
 }  // namespace spangle

@@ -12,6 +12,10 @@
 
 namespace spangle {
 
+namespace rib_detail {
+struct Request;
+}
+
 class RibParser {
  public:
   explicit RibParser(Ri& ri) : ri_(ri) {}
@@ -25,9 +29,14 @@ class RibParser {
   void parseArchive(const std::string& path);
 
   static constexpr int kMaxArchiveDepth = 32;
+  /// Archive files lexed so far in this process: an archive read again (by
+  /// a later frame, or ReadArchive of the same file) reuses its requests.
+  static int archivesLexed();
 
  private:
   void parse(std::string_view src, const std::string& name, int depth);
+  void parseCached(const std::string& path, int depth);
+  void execute(rib_detail::Request& req, const std::string& name, int depth);
   Ri& ri_;
 };
 

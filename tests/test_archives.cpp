@@ -123,3 +123,21 @@ TEST(DelayedArchive, RunProgramWarnsAndIsSkipped) {
   renderRib(std::string(kHeader) + "Procedural \"RunProgram\" [\"gen\" \"\"] [-1 1 -1 1 -1 1]\nWorldEnd\n", 1, &diag);
   EXPECT_EQ(diag.count("unsupported procedural RunProgram"), 1);
 }
+
+TEST(ReadArchive, AnArchiveReadByEveryFrameIsLexedOnce) {
+  const fs::path d = tempDir("spangle_archive_once");
+  write(d / "geo.rib", "Sphere 0.8 -0.8 0.8 360\n");
+  std::string rib;
+  for (int f = 1; f <= 3; ++f)
+    rib += "FrameBegin " + std::to_string(f) + "\n" + kHeader + "ReadArchive \"" + (d / "geo.rib").string() +
+           "\"\nWorldEnd\nFrameEnd\n";
+  const int before = RibParser::archivesLexed();
+  Rendered r = renderRib(rib, 1);
+  EXPECT_EQ(RibParser::archivesLexed() - before, 1);
+  EXPECT_EQ(r.result.stats.primitives, 1u);
+  // Changed on disk: read again.
+  write(d / "geo.rib", "Sphere 0.5 -0.5 0.5 360\nSphere 0.2 -0.2 0.2 360\n");  // another size
+  Rendered r2 = renderRib(rib, 1);
+  EXPECT_EQ(RibParser::archivesLexed() - before, 2);
+  EXPECT_EQ(r2.result.stats.primitives, 2u);
+}
