@@ -57,7 +57,7 @@ Token RibLexer::next() {
   }
   char c = peek();
   if (static_cast<unsigned char>(c) >= 0x80 || static_cast<unsigned char>(c) < 0x20) {  // NUL included
-    throw SceneError(t.loc, "binary or non-ASCII data (binary RIB is not supported)");
+    throw SceneError(t.loc, "binary or non-ASCII data: binary RIB (the encoded form of RISpec 3.2, appendix C) is not supported; write it as ASCII RIB (catrib, or your exporter's ASCII option)");
   }
   if (c == '[') {
     advance();

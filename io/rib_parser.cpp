@@ -2,7 +2,10 @@
 
 #include "io/rib_lexer.h"
 
+#include <zlib.h>
+
 #include <cmath>
+#include <cstdint>
 #include <mutex>
 #include <memory>
 #include <map>
@@ -504,12 +507,39 @@ const std::unordered_set<std::string>& unsupported() {
 
 using namespace rib_detail;
 
-void RibParser::parseFile(const std::string& path) {
+static std::string readRibFile(const std::string& path, const char* what) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw SceneError(FileLoc{path, 0, 0}, "cannot open scene file");
+  if (!in) throw SceneError(FileLoc{path, 0, 0}, std::string("cannot open ") + what);
   std::stringstream ss;
   ss << in.rdbuf();
   std::string src = ss.str();
+  if (src.size() < 2 || uint8_t(src[0]) != 0x1f || uint8_t(src[1]) != 0x8b) return src;
+  // gzip-compressed RIB (*.rib.gz): inflated whole.
+  z_stream z{};
+  if (inflateInit2(&z, 16 + MAX_WBITS) != Z_OK) throw SceneError(FileLoc{path, 0, 0}, "cannot start zlib");
+  std::string out;
+  out.reserve(src.size() * 4);
+  z.next_in = reinterpret_cast<Bytef*>(src.data());
+  z.avail_in = uInt(src.size());
+  char buf[1 << 16];
+  int rc = Z_OK;
+  while (rc == Z_OK) {
+    z.next_out = reinterpret_cast<Bytef*>(buf);
+    z.avail_out = sizeof buf;
+    rc = inflate(&z, Z_NO_FLUSH);
+    out.append(buf, sizeof buf - z.avail_out);
+    if (rc == Z_STREAM_END && z.avail_in > 0) rc = inflateReset(&z);  // concatenated members
+    if (out.size() > (size_t(4) << 30)) rc = Z_MEM_ERROR;
+  }
+  inflateEnd(&z);
+  if (rc != Z_STREAM_END)
+    throw SceneError(FileLoc{path, 0, 0}, std::string("the gzip-compressed ") + what + " is damaged or truncated" +
+                                              (z.msg ? std::string(" (") + z.msg + ")" : std::string()));
+  return out;
+}
+
+void RibParser::parseFile(const std::string& path) {
+  const std::string src = readRibFile(path, "scene file");
   parse(src, path, 0);
   ri_.finish();
 }
@@ -625,11 +655,7 @@ void RibParser::parseCached(const std::string& path, int depth) {
     if (auto it = cache.byKey.find(key); it != cache.byKey.end()) reqs = it->second;
   }
   if (!reqs) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw SceneError(FileLoc{path, 0, 0}, "cannot open archive");
-    std::stringstream ss;
-    ss << in.rdbuf();
-    const std::string text = ss.str();
+    const std::string text = readRibFile(path, "archive");
     auto v = std::make_shared<std::vector<Request>>();
     lexRequests(text, path, &ri_, [&](Request& r) { v->push_back(r); });
     ++g_archivesLexed;

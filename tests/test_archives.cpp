@@ -141,3 +141,40 @@ TEST(ReadArchive, AnArchiveReadByEveryFrameIsLexedOnce) {
   EXPECT_EQ(RibParser::archivesLexed() - before, 2);
   EXPECT_EQ(r2.result.stats.primitives, 2u);
 }
+
+TEST(ReadArchive, GzipCompressedScenesAndArchives) {
+  const fs::path d = tempDir("spangle_gzip");
+  write(d / "geo.rib", "Sphere 0.8 -0.8 0.8 360\n");
+  const std::string scene = std::string(kHeader) + "ReadArchive \"geo.rib.gz\"\nWorldEnd\n";
+  write(d / "scene.rib", scene);
+  ASSERT_EQ(std::system(("cd '" + d.string() + "' && gzip -k geo.rib && cp scene.rib plain.rib && gzip scene.rib").c_str()), 0);
+  // The gzip'd main file reading a gzip'd archive renders what the plain
+  // text does.
+  const std::string plain = std::string(kHeader) + "ReadArchive \"" + (d / "geo.rib").string() + "\"\nWorldEnd\n";
+  Rendered a = renderRib(plain, 1);
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Error);
+  Rendered b;
+  RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) {
+    RenderSettings rs;
+    rs.threads = 1;
+    b.result = renderFrame(s, rs, diag);
+  });
+  RibParser(ri).parseFile((d / "scene.rib.gz").string());
+  EXPECT_EQ(a.result.image.rgba, b.result.image.rgba);
+  EXPECT_EQ(b.result.stats.primitives, 1u);
+  // A damaged one is an error naming the file, not garbage.
+  {
+    std::ifstream in(d / "geo.rib.gz", std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), {});
+    bytes.resize(bytes.size() / 2);
+    std::ofstream(d / "cut.rib.gz", std::ios::binary) << bytes;
+  }
+  try {
+    renderRib(std::string(kHeader) + "ReadArchive \"" + (d / "cut.rib.gz").string() + "\"\nWorldEnd\n");
+    ADD_FAILURE() << "a truncated archive rendered";
+  } catch (const SceneError& e) {
+    EXPECT_NE(std::string(e.what()).find("cut.rib.gz"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("truncated"), std::string::npos) << e.what();
+  }
+}
