@@ -492,14 +492,14 @@ const std::unordered_map<std::string, Handler>& handlers() {
 const std::unordered_set<std::string>& unsupported() {
   static const std::unordered_set<std::string> s = {
       "Exposure", "Quantize", "Imager", "Atmosphere", "Interior", "Exterior",
-      "Blobby", "ObjectBegin", "ObjectEnd", "ObjectInstance", "SolidBegin",
+      "Blobby", "SolidBegin",
       "SolidEnd", "MakeTexture", "MakeShadow", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
       "TextureCoordinates", "DetailRange", "Detail", "RelativeDetail", "Bound",
       "ColorSamples", "AreaLightSource", "Deformation", "ArchiveRecord",
       "Skew", "Atmosphere", "ShadingModel", "Resource", "ResourceBegin", "ResourceEnd", "IfBegin", "IfEnd",
       "Else", "ElseIf", "DisplayChannel", "Camera", "Volume", "VPAtmosphere", "PixelVariance",
       "PixelFidelity", "Integrator", "Bxdf", "Pattern", "Light", "EditBegin", "EditEnd",
-      "DelayedReadArchive", "ObjectBegin"};
+      "DelayedReadArchive"};
   return s;
 }
 
@@ -541,6 +541,7 @@ static std::string readRibFile(const std::string& path, const char* what) {
 void RibParser::parseFile(const std::string& path) {
   const std::string src = readRibFile(path, "scene file");
   parse(src, path, 0);
+  if (inObject_) throw SceneError(FileLoc{path, 0, 0}, "end of input inside ObjectBegin \"" + recording_ + "\" (missing ObjectEnd)");
   ri_.finish();
 }
 
@@ -570,7 +571,8 @@ void lexRequests(std::string_view src, const std::string& name, Ri* ri, const st
     req.ri = ri;
     auto it = handlers().find(req.name);
     const bool known =
-        it != handlers().end() || req.name == "ReadArchive" || req.name == "Procedural" || req.name == "version";
+        it != handlers().end() || req.name == "ReadArchive" || req.name == "Procedural" || req.name == "version" ||
+        req.name == "ObjectBegin" || req.name == "ObjectEnd" || req.name == "ObjectInstance";
     // Arguments up to the next request name.
     tok = lex.next();
     while (tok.kind != Token::Name && tok.kind != Token::End) {
@@ -675,7 +677,50 @@ void RibParser::parseCached(const std::string& path, int depth) {
   }
 }
 
+RibParser::RibParser(Ri& ri) : ri_(ri) {}
+RibParser::~RibParser() = default;
+
 void RibParser::execute(Request& req, const std::string& name, int depth) {
+  // Object definitions: recorded, replayed by ObjectInstance.
+  if (inObject_ && req.name != "ObjectEnd") {
+    if (req.name == "ObjectBegin") throw SceneError(req.loc, "ObjectBegin inside ObjectBegin (missing ObjectEnd)");
+    if (req.name == "WorldEnd" || req.name == "FrameEnd" || req.name == "WorldBegin" || req.name == "FrameBegin")
+      throw SceneError(req.loc, req.name + " inside ObjectBegin (missing ObjectEnd)");
+    objects_[recording_]->push_back(req);
+    return;
+  }
+  if (req.name == "ObjectBegin") {
+    const std::string h = req.handle();
+    req.end();
+    inObject_ = true;
+    recording_ = h;
+    objects_[h] = std::make_shared<std::vector<Request>>();  // a handle used again is redefined
+    return;
+  }
+  if (req.name == "ObjectEnd") {
+    req.end();
+    if (!inObject_) throw SceneError(req.loc, "ObjectEnd without ObjectBegin");
+    inObject_ = false;
+    return;
+  }
+  if (req.name == "ObjectInstance") {
+    const std::string h = req.handle();
+    req.end();
+    auto it = objects_.find(h);
+    if (it == objects_.end()) throw SceneError(req.loc, "ObjectInstance of \"" + h + "\": no object of that handle");
+    if (depth + 1 > kMaxArchiveDepth) throw SceneError(req.loc, "ObjectInstance nested too deep");
+    // The object in the current state, which its own changes do not outlive.
+    ri_.setLoc(req.loc);
+    ri_.AttributeBegin();
+    for (const Request& r : *it->second) {
+      Request copy = r;
+      copy.ri = &ri_;
+      execute(copy, name, depth + 1);
+    }
+    ri_.setLoc(req.loc);
+    ri_.AttributeEnd();
+    return;
+  }
   auto it = handlers().find(req.name);
     ri_.setLoc(req.loc);
     if (it != handlers().end()) {

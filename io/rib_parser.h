@@ -7,7 +7,10 @@
 
 #include "io/ri.h"
 
+#include <map>
+#include <memory>
 #include <string>
+#include <vector>
 #include <string_view>
 
 namespace spangle {
@@ -18,7 +21,8 @@ struct Request;
 
 class RibParser {
  public:
-  explicit RibParser(Ri& ri) : ri_(ri) {}
+  explicit RibParser(Ri& ri);
+  ~RibParser();
   /// Parses a file (and the archives it reads), then checks the blocks are
   /// closed. Throws SceneError.
   void parseFile(const std::string& path);
@@ -38,6 +42,11 @@ class RibParser {
   void parseCached(const std::string& path, int depth);
   void execute(rib_detail::Request& req, const std::string& name, int depth);
   Ri& ri_;
+  // ObjectBegin ... ObjectEnd: the requests of each object, by handle (a
+  // number or a string), replayed by ObjectInstance.
+  std::map<std::string, std::shared_ptr<std::vector<rib_detail::Request>>> objects_;
+  std::string recording_;  ///< the object being defined ("" outside one)
+  bool inObject_ = false;
 };
 
 }  // namespace spangle

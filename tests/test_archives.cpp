@@ -178,3 +178,46 @@ TEST(ReadArchive, GzipCompressedScenesAndArchives) {
     EXPECT_NE(std::string(e.what()).find("truncated"), std::string::npos) << e.what();
   }
 }
+
+TEST(ObjectInstance, ObjectsAreDrawnWhereverTheyAreInstanced) {
+  const std::string defs = "ObjectBegin 7\nAttributeBegin\nColor [1 0 0]\nSphere 0.3 -0.3 0.3 360\nAttributeEnd\n"
+                           "ObjectEnd\nObjectBegin \"pair\"\nTranslate -0.5 0 0\nObjectInstance 7\nTranslate 1 0 0\n"
+                           "ObjectInstance 7\nObjectEnd\n";
+  // Instances at three places, one of them the nested pair: four spheres,
+  // the same image as the spheres written out.
+  const std::string inst = std::string(kHeader) + defs +
+                           "TransformBegin\nTranslate -1 0.6 0\nObjectInstance 7\nTransformEnd\n"
+                           "TransformBegin\nTranslate 0 -0.6 0\nObjectInstance \"pair\"\nTransformEnd\n"
+                           "Translate 1 0.6 0\nObjectInstance 7\nWorldEnd\n";
+  const std::string sphere = "AttributeBegin\nColor [1 0 0]\nSphere 0.3 -0.3 0.3 360\nAttributeEnd\n";
+  const std::string flat = std::string(kHeader) + "TransformBegin\nTranslate -1 0.6 0\n" + sphere + "TransformEnd\n" +
+                           "TransformBegin\nTranslate -0.5 -0.6 0\n" + sphere + "TransformEnd\n" +
+                           "TransformBegin\nTranslate 0.5 -0.6 0\n" + sphere + "TransformEnd\n" +
+                           "TransformBegin\nTranslate 1 0.6 0\n" + sphere + "TransformEnd\nWorldEnd\n";
+  Rendered a = renderRib(inst, 2), b = renderRib(flat, 2);
+  EXPECT_EQ(a.result.stats.primitives, 4u);
+  EXPECT_EQ(a.result.image.rgba, b.result.image.rgba);
+  // An unknown handle, a definition inside a definition and one never
+  // closed are located errors.
+  EXPECT_THROW(renderRib(std::string(kHeader) + "ObjectInstance 3\nWorldEnd\n"), SceneError);
+  EXPECT_THROW(renderRib(std::string(kHeader) + "ObjectBegin 1\nObjectBegin 2\nObjectEnd\nObjectEnd\nWorldEnd\n"),
+               SceneError);
+  EXPECT_THROW(renderRib(std::string(kHeader) + "ObjectBegin 1\nSphere 1 -1 1 360\nWorldEnd\n"), SceneError);
+}
+
+TEST(ObjectInstance, TheAqsisInstancingSceneDrawsEveryInstance) {
+  const std::string scene = SPANGLE_SHARED_SCENES "/rib/aqsis/objectinstance/singlepolygon.rib";
+  if (!fs::exists(scene)) GTEST_SKIP() << "../shared/scenes is not beside this checkout (CI always has it)";
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Quiet);
+  uint64_t prims = 0;
+  RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) {
+    s.options.xres /= 4, s.options.yres /= 4;
+    RenderSettings rs;
+    rs.threads = 2;
+    prims += renderFrame(s, rs, diag).stats.primitives;
+  });
+  RibParser(ri).parseFile(scene);
+  EXPECT_EQ(prims, 12u);  // Aqsis draws all 12; 1 before instancing
+  for (auto& [key, n] : diag.counts()) EXPECT_EQ(key.rfind("unsupported", 0), std::string::npos) << key;
+}
