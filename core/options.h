@@ -77,6 +77,7 @@ struct Options {
   /// Option "statistics" "endofframe" [level]: print the frame's statistics
   /// when it is done (0: not).
   int statsEndOfFrame = 0;
+  double relativeDetail = 1;  ///< RelativeDetail
   /// Shutter open and close times; motion blur only where close > open.
   double shutterOpen = 0, shutterClose = 0;
   bool motionBlur() const { return shutterClose > shutterOpen; }

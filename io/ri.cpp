@@ -737,6 +737,7 @@ void RiBuilder::Illuminate(const std::string& handle, bool on) {
 bool RiBuilder::flipNormals() const { return cur_.attrs->orientationInside != (det3(cur_.xform) < 0); }
 
 void RiBuilder::addSurfaces(std::vector<std::unique_ptr<spangle::Surface>>&& s, const char* request) {
+  if (cur_.lodWeight <= 0) return;  // outside this level's DetailRange
   if (inMotion_ && motionPrims_++ > 0) {
     // The same primitive at a later time: its shapes deform the first's.
     bool same = request == motionRequest_ && s.size() == motionFirst_.size();
@@ -869,6 +870,43 @@ std::vector<double> widthsOf(const ParamList& params, size_t n, const FileLoc& l
 }
 
 }  // namespace
+
+void RiBuilder::Detail(const double b[6]) {
+  requireWorld("Detail");
+  // The raster area of the bound's projection (as RISpec defines detail).
+  const Camera cam(options_);
+  Imath::Box2d r;
+  bool behind = false;
+  for (int k = 0; k < 8; ++k) {
+    const V3d p = V3d(b[(k & 1) ? 1 : 0], b[(k & 2) ? 3 : 2], b[(k & 4) ? 5 : 4]) * cur_.xform;
+    if (cam.perspective() && !(p.z > 1e-9)) {
+      behind = true;
+      continue;
+    }
+    const V3f q = cam.toRaster(V3f(p));
+    r.extendBy(V2d(q.x, q.y));
+  }
+  const double area = behind ? 1e38 : (r.isEmpty() ? 0.0 : (r.max.x - r.min.x) * (r.max.y - r.min.y));
+  cur_.detail = area * options_.relativeDetail;
+}
+
+void RiBuilder::DetailRange(double minVisible, double lowerTransition, double upperTransition, double maxVisible) {
+  requireWorld("DetailRange");
+  if (cur_.detail < 0) diag_.warn("DetailRange without Detail", loc_, "DetailRange before any Detail: drawn at full weight");
+  const double d = cur_.detail < 0 ? lowerTransition : cur_.detail;
+  double w = 1;
+  if (d < minVisible || d > maxVisible) w = 0;
+  else if (d < lowerTransition) w = (d - minVisible) / (lowerTransition - minVisible);
+  else if (d > upperTransition) w = (maxVisible - d) / (maxVisible - upperTransition);
+  // A new range: the opacity it fades starts again from the one before the
+  // last DetailRange of this block.
+  if (cur_.lodWeight < 1) mutAttrs().Os = cur_.lodBaseOs;
+  cur_.lodBaseOs = cur_.attrs->Os;
+  cur_.lodWeight = std::clamp(w, 0.0, 1.0);
+  if (cur_.lodWeight > 0 && cur_.lodWeight < 1) mutAttrs().Os = cur_.lodBaseOs * float(cur_.lodWeight);
+}
+
+void RiBuilder::RelativeDetail(double relative) { options_.relativeDetail = relative; }
 
 void RiBuilder::Points(const ParamList& params) {
   requireWorld("Points");

@@ -128,6 +128,9 @@ class Ri {
   /// Built-in geometry by name ("teapot").
   virtual void Geometry(const std::string& type, const ParamList& params) {}
   virtual void Points(const ParamList& params) {}
+  virtual void Detail(const double bound[6]) {}
+  virtual void DetailRange(double minVisible, double lowerTransition, double upperTransition, double maxVisible) {}
+  virtual void RelativeDetail(double relative) {}
   virtual void Curves(const std::string& type, const std::vector<int>& nvertices, const std::string& wrap,
                       const ParamList& params) {}
   /// Procedural "DelayedReadArchive" [path] [xmin xmax ymin ymax zmin zmax]
@@ -224,6 +227,9 @@ class RiBuilder final : public Ri {
   void SubdivisionMesh(const SubdivMeshDesc& m) override;
   void Geometry(const std::string& type, const ParamList& params) override;
   void Points(const ParamList& params) override;
+  void Detail(const double bound[6]) override;
+  void DetailRange(double minVisible, double lowerTransition, double upperTransition, double maxVisible) override;
+  void RelativeDetail(double relative) override;
   void Curves(const std::string& type, const std::vector<int>& nvertices, const std::string& wrap,
               const ParamList& params) override;
   void DelayedReadArchive(const std::string& path, const double bound[6]) override;
@@ -257,6 +263,12 @@ class RiBuilder final : public Ri {
     // (empty: none); every later transform applies to each.
     std::vector<M44d> xformT;
     std::vector<double> timesT;
+    // Level of detail: the current Detail (raster area of its bound, times
+    // RelativeDetail), and the weight DetailRange gave it (primitives of
+    // weight 0 are not drawn; between 0 and 1 they fade by opacity).
+    double detail = -1;  // no Detail yet
+    double lodWeight = 1;
+    C3f lodBaseOs = C3f(1.f);
     bool transformOnly = false;
     bool barrier = false;  // pushed by FrameBegin or WorldBegin
   };

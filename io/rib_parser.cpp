@@ -402,6 +402,32 @@ const std::unordered_map<std::string, Handler>& handlers() {
        }},
       {"Polygon", [](Request& r, Ri& ri) { ri.Polygon(r.params()); }},
       {"Points", [](Request& r, Ri& ri) { ri.Points(r.params()); }},
+      {"Detail", [](Request& r, Ri& ri) {
+         std::vector<double> b = r.numArray();
+         r.end();
+         if (b.size() != 6) r.fail(r.loc, "needs a bound of 6 numbers [xmin xmax ymin ymax zmin zmax]");
+         ri.Detail(b.data());
+       }},
+      {"DetailRange", [](Request& r, Ri& ri) {
+         double v[4];
+         if (r.nextIsArray()) {
+           std::vector<double> a = r.numArray();
+           if (a.size() != 4) r.fail(r.loc, "needs 4 numbers");
+           std::copy(a.begin(), a.end(), v);
+         } else {
+           r.nums(v, 4);
+         }
+         r.end();
+         if (!(v[0] <= v[1] && v[1] <= v[2] && v[2] <= v[3]))
+           r.fail(r.loc, "needs minvisible <= lowertransition <= uppertransition <= maxvisible");
+         ri.DetailRange(v[0], v[1], v[2], v[3]);
+       }},
+      {"RelativeDetail", [](Request& r, Ri& ri) {
+         double d = r.num();
+         r.end();
+         if (!(d > 0) || !std::isfinite(d)) r.fail(r.loc, "needs a positive number");
+         ri.RelativeDetail(d);
+       }},
       {"Curves", [](Request& r, Ri& ri) {
          std::string type = r.str();
          auto nv = r.intArray();
@@ -494,7 +520,7 @@ const std::unordered_set<std::string>& unsupported() {
       "Exposure", "Quantize", "Imager", "Atmosphere", "Interior", "Exterior",
       "Blobby", "SolidBegin",
       "SolidEnd", "MakeTexture", "MakeShadow", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
-      "TextureCoordinates", "DetailRange", "Detail", "RelativeDetail", "Bound",
+      "TextureCoordinates", "Bound",
       "ColorSamples", "AreaLightSource", "Deformation", "ArchiveRecord",
       "Skew", "Atmosphere", "ShadingModel", "Resource", "ResourceBegin", "ResourceEnd", "IfBegin", "IfEnd",
       "Else", "ElseIf", "DisplayChannel", "Camera", "Volume", "VPAtmosphere", "PixelVariance",

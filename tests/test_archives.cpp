@@ -221,3 +221,38 @@ TEST(ObjectInstance, TheAqsisInstancingSceneDrawsEveryInstance) {
   EXPECT_EQ(prims, 12u);  // Aqsis draws all 12; 1 before instancing
   for (auto& [key, n] : diag.counts()) EXPECT_EQ(key.rfind("unsupported", 0), std::string::npos) << key;
 }
+
+TEST(LevelOfDetail, DetailRangesChooseAndBlendTheLevels) {
+  // Two levels of a sphere: red below 50 pixels of bound area, green above
+  // 100, blended between. The bound's raster area is (2 k / z)^2 pixels.
+  auto lod = [](double z, const char* extra = "") {
+    return "Format 64 48 1\nPixelSamples 2 2\nProjection \"perspective\" \"fov\" [40]\nTranslate 0 0 " +
+           std::to_string(z) + "\nWorldBegin\nSurface \"constant\"\n" + extra +
+           "AttributeBegin\nDetail [-1 1 -1 1 -1 1]\n"
+           "DetailRange [0 0 50 100]\nColor [1 0 0]\nSphere 1 -1 1 360\n"
+           "DetailRange [50 100 1e38 1e38]\nColor [0 1 0]\nSphere 1 -1 1 360\nAttributeEnd\nWorldEnd\n";
+  };
+  const double k = 24 / std::tan(20 * M_PI / 180);  // pixels per unit at depth 1
+  auto area = [&](double z) { return std::pow(2 * k / z, 2); };
+  ASSERT_GT(area(5), 100);
+  ASSERT_LT(area(20), 50);
+  Rendered nearR = renderRib(lod(5), 1), farR = renderRib(lod(20), 1);
+  EXPECT_EQ(nearR.result.stats.primitives, 1u);
+  EXPECT_EQ(farR.result.stats.primitives, 1u);
+  const float* cn = nearR.px(32, 24);
+  const float* cf = farR.px(32, 24);
+  EXPECT_GT(cn[1], 0.9f);  // green up close
+  EXPECT_LT(cn[0], 0.1f);
+  EXPECT_GT(cf[0], 0.9f);  // red far away
+  EXPECT_LT(cf[1], 0.1f);
+  // Half-way through the transition both are drawn, each faded.
+  const double zMid = 2 * k / std::sqrt(75.0);
+  Rendered mid = renderRib(lod(zMid), 1);
+  EXPECT_EQ(mid.result.stats.primitives, 2u);
+  const float* cm = mid.px(32, 24);
+  EXPECT_GT(cm[0], 0.2f);
+  EXPECT_GT(cm[1], 0.2f);
+  // RelativeDetail scales the detail: 0.05 at the near distance is far.
+  Rendered rel = renderRib(lod(5, "").replace(0, 0, "RelativeDetail 0.05\n"), 1);
+  EXPECT_GT(rel.px(32, 24)[0], 0.9f);
+}
