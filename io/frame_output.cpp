@@ -61,9 +61,8 @@ std::vector<std::string> channelNames(Channels ch) {
 }
 
 std::string driverFor(const std::string& type) {
-  if (type == "openexr" || type == "exr" || type == "file" || type == "tiff" ||
-      type.empty())
-    return "openexr";
+  if (type == "openexr" || type == "exr" || type == "file" || type.empty()) return "openexr";
+  if (type == "tif") return "tiff";
   return type;
 }
 
@@ -96,7 +95,7 @@ std::vector<Display> resolvedDisplays(const Scene& scene, const OutputSettings& 
   if (!s.outputOverride.empty()) {
     displays[0].name = s.outputOverride;
     std::string ext = fs::path(s.outputOverride).extension().string();
-    displays[0].type = (ext == ".png") ? "png" : "openexr";
+    displays[0].type = ext == ".png" ? "png" : (ext == ".tif" || ext == ".tiff") ? "tiff" : "openexr";
   }
   // Only windows asked for: the image still goes to a file, named after the scene.
   if (std::all_of(displays.begin(), displays.end(), [](const Display& d) { return d.type == "framebuffer"; })) {
@@ -121,8 +120,12 @@ std::vector<Display> resolvedDisplays(const Scene& scene, const OutputSettings& 
 /// OpenEXR driver writes it.
 std::string displayFile(const Display& d, int frame, int frameCount, const std::string& driverName) {
   std::string name = frameFileName(d.name, frame, frameCount);
-  if (driverName == "openexr" && fs::path(name).extension() != ".exr")
-    name = (fs::path(name).parent_path() / (fs::path(name).stem().string() + ".exr")).string();
+  const std::string ext = fs::path(name).extension().string();
+  const char* want = driverName == "openexr" ? ".exr"
+                     : driverName == "tiff" ? (ext == ".tiff" ? ".tiff" : ".tif")
+                     : driverName == "png"  ? ".png"
+                                            : nullptr;
+  if (want && ext != want) name = (fs::path(name).parent_path() / (fs::path(name).stem().string() + want)).string();
   return name;
 }
 
@@ -194,14 +197,13 @@ FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const Plug
         driverName = "openexr";
         out->drv = drivers.find(driverName, PluginKind::Display);
       }
-      if (driverName == "openexr" && fs::path(out->name).extension() != ".exr") {
-        std::string fixed =
-            (fs::path(out->name).parent_path() / (fs::path(out->name).stem().string() + ".exr")).string();
-        diag.warn("display name not exr", d.loc, "display \"" + out->name + "\" is written as OpenEXR to \"" + fixed + "\"");
+      if (const std::string fixed = displayFile(d, o.frame, s.frameCount, driverName); fixed != out->name) {
+        diag.warn("display name extension", d.loc,
+                  "display \"" + out->name + "\" is written by the " + driverName + " driver to \"" + fixed + "\"");
         out->name = fixed;
       }
       std::vector<std::string> names;
-      if (d.aov >= 0 && size_t(d.aov) < o.aovs.size() && driverName != "png") {
+      if (d.aov >= 0 && size_t(d.aov) < o.aovs.size() && driverName != "png" && driverName != "tiff") {
         // An output variable: its own channels (name, or name.R/G/B, name.x/y/z).
         const AovSpec& spec = o.aovs[size_t(d.aov)];
         out->aov = d.aov;
@@ -212,7 +214,7 @@ FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const Plug
           for (int k = 0; k < 3; ++k) names.push_back(spec.name + "." + sfx[k]);
         }
       } else {
-        out->channels = driverName == "png" ? Channels::RGBA : channelsFromMode(d.mode);
+        out->channels = (driverName == "png" || driverName == "tiff") ? Channels::RGBA : channelsFromMode(d.mode);
         names = channelNames(out->channels);
       }
       out->nch = int(names.size());

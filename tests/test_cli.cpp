@@ -333,3 +333,26 @@ TEST(RegressionImage, DefaultSceneMatchesReference) {
   Rendered w = renderRib(brighter);
   EXPECT_FALSE(matchesReference(toBuf(w.result.image), ref, &why)) << why;
 }
+
+TEST(Cli, TiffDisplaysAreWrittenAsTiffLikeThePngPreview) {
+  const fs::path d = fs::path(::testing::TempDir()) / "spangle_tiff";
+  fs::remove_all(d);
+  fs::create_directories(d);
+  std::ofstream(d / "t.rib") << "Display \"t.tif\" \"tiff\" \"rgba\"\nFormat 32 24 1\nProjection \"perspective\" \"fov\" [40]\n"
+                                "Translate 0 0 4\nWorldBegin\nSurface \"plastic\"\nSphere 1 -1 1 360\nWorldEnd\n";
+  const std::string cmd = "cd '" + d.string() + "' && " + SPANGLE_BINARY + " render t.rib -q --preview t.png";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  OIIO::ImageBuf tif((d / "t.tif").string()), png((d / "t.png").string());
+  ASSERT_TRUE(tif.read()) << tif.geterror();
+  EXPECT_EQ(tif.file_format_name(), std::string("tiff"));
+  EXPECT_EQ(tif.spec().format, OIIO::TypeDesc::UINT8);
+  EXPECT_EQ(tif.spec().nchannels, 4);
+  // The same 8-bit display-referred pixels as the PNG.
+  std::vector<float> a(32 * 24 * 4), b(a.size());
+  tif.get_pixels(tif.roi(), OIIO::TypeDesc::FLOAT, a.data());
+  png.get_pixels(png.roi(), OIIO::TypeDesc::FLOAT, b.data());
+  EXPECT_EQ(a, b);
+  double sum = 0;
+  for (float v : a) sum += v;
+  EXPECT_GT(sum, 10);
+}

@@ -107,8 +107,9 @@ struct Png {
 
 void* pngOpen(const char* path, int w, int h, const char* software, char* err, int errlen) {
   auto png = std::make_unique<Png>();
-  png->out = OIIO::ImageOutput::create("png");
-  if (!png->out) return fail(err, errlen, "no PNG writer: " + OIIO::geterror()), nullptr;
+  // The format from the file's extension (.png, .tif).
+  png->out = OIIO::ImageOutput::create(path);
+  if (!png->out) return fail(err, errlen, std::string("no image writer for \"") + path + "\": " + OIIO::geterror()), nullptr;
   OIIO::ImageSpec spec(w, h, 4, OIIO::TypeDesc::UINT8);
   spec.alpha_channel = 3;
   spec.attribute("oiio:UnassociatedAlpha", 1);  // already unpremultiplied: OIIO must not do it again

@@ -42,6 +42,8 @@ typedef struct SpOiio {
   int (*make_texture)(const float* pixels, int width, int height, int nch, const char* path, char* err, int errlen);
 
   /* An 8-bit RGBA PNG, written row by row: open, rows in order, close. */
+  /* An 8-bit RGBA image written row by row, its format from the path's
+   * extension (.png, .tif): the png and tiff display drivers. */
   void* (*png_open)(const char* path, int width, int height, const char* software, char* err, int errlen);
   int (*png_rows)(void* png, int y0, int y1, const unsigned char* rgba, char* err, int errlen);
   int (*png_close)(void* png, int abandon, char* err, int errlen);

@@ -212,7 +212,7 @@ struct Png {
 
 int pngOpen(const SpHost* host, const SpImageSpec* spec, const char* filename, const SpParamValue*, void** handle,
             char* err, int errlen) {
-  if (spec->nchannels != 4) return fail(err, errlen, "the png driver needs RGBA");
+  if (spec->nchannels != 4) return fail(err, errlen, "the png and tiff drivers need RGBA");
   std::string why;
   const SpOiio* oiio = spangle::oiioModule(&why);
   if (!oiio) return fail(err, errlen, why);
@@ -258,8 +258,12 @@ SPANGLE_DISPLAY(spExr, "openexr", "Scene-linear OpenEXR, half or float, with chr
 // No parameters: the colour config's default display and view are used.
 static const SpPluginDesc spPng = {SP_KIND_DISPLAY, "png", "8-bit sRGB PNG through the OCIO display view", 0, nullptr,
                                    nullptr, &pngFns};
+// "tiff": the same, as an 8-bit TIFF (the scenes written for PRMan and Aqsis
+// ask for it).
+static const SpPluginDesc spTiff = {SP_KIND_DISPLAY, "tiff", "8-bit TIFF through the OCIO display view", 0, nullptr,
+                                    nullptr, &pngFns};
 
 namespace spangle::stdlib {
-const SpPluginDesc* const displays[] = {&spExr, &spPng};
-const int ndisplays = 2;
+const SpPluginDesc* const displays[] = {&spExr, &spPng, &spTiff};
+const int ndisplays = 3;
 }  // namespace spangle::stdlib
