@@ -78,6 +78,7 @@ struct Options {
   /// when it is done (0: not).
   int statsEndOfFrame = 0;
   double relativeDetail = 1;  ///< RelativeDetail
+  double exposureGain = 1, exposureGamma = 1;  ///< Exposure
   /// Shutter open and close times; motion blur only where close > open.
   double shutterOpen = 0, shutterClose = 0;
   bool motionBlur() const { return shutterClose > shutterOpen; }

@@ -295,6 +295,8 @@ void FrameWriter::write(const FrameBuffer& fb) {
   const int x0 = std::max(fb.x0, cam_.cropX0), x1 = std::min(fb.x0 + fb.width, cam_.cropX1);
   const int y0 = std::max(fb.y0, cam_.cropY0), y1 = std::min(fb.y0 + fb.height, cam_.cropY1);
   if (x0 >= x1 || y0 >= y1) return;
+  const float gain = float(opts_.exposureGain), invGamma = float(1 / opts_.exposureGamma);
+  const bool exposed = gain != 1.f || invGamma != 1.f;
   for (auto& out : outs_) {
     px_.clear();
     for (int y = y0; y < y1; ++y)
@@ -308,7 +310,12 @@ void FrameWriter::write(const FrameBuffer& fb) {
         }
         const Channels ch = out->channels;
         if (ch != Channels::Z)
-          for (int c = 0; c < 3; ++c) px_.push_back(fb.rgba[i * 4 + size_t(c)]);
+          for (int c = 0; c < 3; ++c) {
+            // Exposure gain gamma (RISpec): (gain * value)^(1/gamma).
+            float v = fb.rgba[i * 4 + size_t(c)];
+            if (exposed) v = std::pow(std::max(0.f, gain * v), invGamma);
+            px_.push_back(v);
+          }
         if (ch == Channels::RGBA || ch == Channels::RGBAZ) px_.push_back(fb.rgba[i * 4 + 3]);
         if (ch == Channels::RGBAZ || ch == Channels::RGBZ || ch == Channels::Z) px_.push_back(fb.z[i]);
       }

@@ -178,6 +178,10 @@ void RiBuilder::Projection(const std::string& name, const ParamList& params) {
     options_.fov = float(fov);
   } else if (name == "orthographic") {
     options_.projection = Projection::Orthographic;
+  } else if (name == "fisheye") {
+    // A REYES rasterizer projects straight edges to straight edges; a
+    // fisheye does not, so it would need its own dicing and hider.
+    throw SceneError(loc_, "Projection \"fisheye\" is not supported (perspective or orthographic)");
   } else {
     diag_.warn("unknown projection " + name, loc_, "unknown projection \"" + name + "\"; using orthographic");
     options_.projection = Projection::Orthographic;
@@ -672,9 +676,15 @@ void RiBuilder::Sides(int n) {
 }
 
 void RiBuilder::Orientation(const std::string& o) {
-  if (o == "outside" || o == "lh") mutAttrs().orientationInside = false;
-  else if (o == "inside" || o == "rh") mutAttrs().orientationInside = true;
-  else throw SceneError(loc_, "unknown Orientation \"" + o + "\"");
+  // "outside"/"inside" are relative to the current space's handedness;
+  // "lh"/"rh" are absolute: the current space is left-handed (like camera
+  // space) where its transform keeps orientation.
+  const bool currentLeft = det3(cur_.xform) >= 0;
+  if (o == "outside") mutAttrs().orientationInside = false;
+  else if (o == "inside") mutAttrs().orientationInside = true;
+  else if (o == "lh") mutAttrs().orientationInside = !currentLeft;
+  else if (o == "rh") mutAttrs().orientationInside = currentLeft;
+  else throw SceneError(loc_, "unknown Orientation \"" + o + "\" (outside, inside, lh or rh)");
 }
 
 void RiBuilder::ReverseOrientation() { mutAttrs().orientationInside = !cur_.attrs->orientationInside; }
@@ -907,6 +917,11 @@ void RiBuilder::DetailRange(double minVisible, double lowerTransition, double up
 }
 
 void RiBuilder::RelativeDetail(double relative) { options_.relativeDetail = relative; }
+
+void RiBuilder::Exposure(double gain, double gamma) {
+  options_.exposureGain = gain;
+  options_.exposureGamma = gamma;
+}
 
 void RiBuilder::Points(const ParamList& params) {
   requireWorld("Points");

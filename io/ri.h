@@ -131,6 +131,7 @@ class Ri {
   virtual void Detail(const double bound[6]) {}
   virtual void DetailRange(double minVisible, double lowerTransition, double upperTransition, double maxVisible) {}
   virtual void RelativeDetail(double relative) {}
+  virtual void Exposure(double gain, double gamma) {}
   virtual void Curves(const std::string& type, const std::vector<int>& nvertices, const std::string& wrap,
                       const ParamList& params) {}
   /// Procedural "DelayedReadArchive" [path] [xmin xmax ymin ymax zmin zmax]
@@ -230,6 +231,7 @@ class RiBuilder final : public Ri {
   void Detail(const double bound[6]) override;
   void DetailRange(double minVisible, double lowerTransition, double upperTransition, double maxVisible) override;
   void RelativeDetail(double relative) override;
+  void Exposure(double gain, double gamma) override;
   void Curves(const std::string& type, const std::vector<int>& nvertices, const std::string& wrap,
               const ParamList& params) override;
   void DelayedReadArchive(const std::string& path, const double bound[6]) override;

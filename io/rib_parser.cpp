@@ -402,6 +402,13 @@ const std::unordered_map<std::string, Handler>& handlers() {
        }},
       {"Polygon", [](Request& r, Ri& ri) { ri.Polygon(r.params()); }},
       {"Points", [](Request& r, Ri& ri) { ri.Points(r.params()); }},
+      {"Exposure", [](Request& r, Ri& ri) {
+         double g = r.num(), gm = r.num();
+         r.end();
+         if (!(g >= 0) || !(gm > 0) || !std::isfinite(g) || !std::isfinite(gm))
+           r.fail(r.loc, "needs gain >= 0 and gamma > 0");
+         ri.Exposure(g, gm);
+       }},
       {"Detail", [](Request& r, Ri& ri) {
          std::vector<double> b = r.numArray();
          r.end();
@@ -517,7 +524,7 @@ const std::unordered_map<std::string, Handler>& handlers() {
 /// Requests spangle knows but does not render yet: a warning, then skipped.
 const std::unordered_set<std::string>& unsupported() {
   static const std::unordered_set<std::string> s = {
-      "Exposure", "Quantize", "Imager", "Atmosphere", "Interior", "Exterior",
+      "Quantize", "Imager", "Atmosphere", "Interior", "Exterior",
       "Blobby", "SolidBegin",
       "SolidEnd", "MakeTexture", "MakeShadow", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
       "TextureCoordinates", "Bound",

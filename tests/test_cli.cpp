@@ -356,3 +356,28 @@ TEST(Cli, TiffDisplaysAreWrittenAsTiffLikeThePngPreview) {
   for (float v : a) sum += v;
   EXPECT_GT(sum, 10);
 }
+
+TEST(Cli, ExposureScalesAndCurvesTheColourNotTheAlpha) {
+  const fs::path d = fs::path(::testing::TempDir()) / "spangle_exposure";
+  fs::remove_all(d);
+  fs::create_directories(d);
+  const std::string body = "Format 16 12 1\nProjection \"perspective\" \"fov\" [40]\nTranslate 0 0 4\nWorldBegin\n"
+                           "Surface \"matte\"\nLightSource \"ambientlight\" 1 \"intensity\" [0.3]\nSphere 1 -1 1 360\nWorldEnd\n";
+  std::ofstream(d / "plain.rib") << body;
+  std::ofstream(d / "exposed.rib") << "Exposure 2 2\n" << body;
+  ASSERT_EQ(std::system(("cd '" + d.string() + "' && " + SPANGLE_BINARY + " render plain.rib -q && " + SPANGLE_BINARY +
+                         " render exposed.rib -q").c_str()),
+            0);
+  OIIO::ImageBuf a((d / "plain.exr").string()), b((d / "exposed.exr").string());
+  std::vector<float> pa(16 * 12 * 4), pb(pa.size());
+  a.get_pixels(a.roi(), OIIO::TypeDesc::FLOAT, pa.data());
+  b.get_pixels(b.roi(), OIIO::TypeDesc::FLOAT, pb.data());
+  int checked = 0;
+  for (size_t i = 0; i < pa.size(); ++i) {
+    const bool alpha = i % 4 == 3;
+    const float want = alpha ? pa[i] : std::sqrt(2 * pa[i]);  // (gain v)^(1/gamma)
+    EXPECT_NEAR(pb[i], want, 2e-3f * std::max(1.f, want)) << i;  // half-float files
+    checked += !alpha && pa[i] > 0.05f;
+  }
+  EXPECT_GT(checked, 20);
+}

@@ -262,3 +262,21 @@ TEST(RibLexer, NulByteIsAnErrorNotALoop) {
   lex.next();
   EXPECT_THROW(lex.next(), SceneError);
 }
+
+TEST(RibBuilder, OrientationLhAndRhAreAbsoluteInsideAndOutsideRelative) {
+  // In a mirrored space (Scale -1 1 1: right-handed), "outside" keeps the
+  // normals outside relative to that space, while "lh" is the camera's
+  // handedness: the two differ there, and agree in an unmirrored space.
+  auto facing = [](const char* space, const char* orient) {
+    const std::string rib = std::string("Format 16 16 1\nProjection \"perspective\" \"fov\" [40]\nTranslate 0 0 4\n"
+                                        "WorldBegin\nSides 1\nSurface \"constant\"\n") +
+                            space + "\nOrientation \"" + orient + "\"\nDisk 0 1 360\nWorldEnd\n";
+    spangle::test::Rendered r = spangle::test::renderRib(rib, 1);
+    return r.px(8, 8)[3] > 0.5f;  // Sides 1: a disk is seen only if its normal faces the eye
+  };
+  EXPECT_EQ(facing("", "outside"), facing("", "lh"));
+  EXPECT_NE(facing("", "lh"), facing("", "rh"));
+  EXPECT_NE(facing("Scale -1 1 1", "outside"), facing("Scale -1 1 1", "lh"));
+  EXPECT_EQ(facing("Scale -1 1 1", "outside"), facing("", "outside"));
+  EXPECT_THROW(spangle::test::renderRib("Projection \"fisheye\"\nWorldBegin\nWorldEnd\n"), spangle::SceneError);
+}
