@@ -89,6 +89,10 @@ Imf::Compression compressionOf(const std::string& name, bool* ok) {
   if (name == "b44a") return Imf::B44A_COMPRESSION;
   if (name == "dwaa") return Imf::DWAA_COMPRESSION;
   if (name == "dwab") return Imf::DWAB_COMPRESSION;
+  // TIFF's names, as scenes written for TIFF displays give them: the
+  // lossless EXR equivalents.
+  if (name == "lzw" || name == "deflate" || name == "adobe_deflate") return Imf::ZIP_COMPRESSION;
+  if (name == "packbits") return Imf::RLE_COMPRESSION;
   *ok = false;
   return Imf::ZIP_COMPRESSION;
 }

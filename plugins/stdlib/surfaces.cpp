@@ -20,6 +20,17 @@ int defaultShade(SpGlobals* g) {
   return 0;
 }
 
+// null: shades nothing (RISpec's null shader): the surface is opaque as its
+// Os and black, for depth, matte and shadow passes.
+int nullShade(SpGlobals* g) {
+  Shading sh(g);
+  for (int i = 0; i < sh.size(); ++i) {
+    sh.Oi(i) = sh.Os(i);
+    sh.Ci(i) = V3f(0.f);
+  }
+  return 0;
+}
+
 // constant: Ci = Os * Cs.
 int constantShade(SpGlobals* g) {
   Shading sh(g);
@@ -202,6 +213,7 @@ int glassShade(SpGlobals* g) {
 SPANGLE_SURFACE(spDefaultSurface, "defaultsurface", "Headlight shading: Os*Cs*(Ka + Kd*(I.N)^2)", defaultParams,
                 defaultShade)
 SPANGLE_SURFACE0(spConstant, "constant", "Ci = Os*Cs", constantShade)
+SPANGLE_SURFACE0(spNull, "null", "Shades nothing: black, opaque as Os (depth and matte passes)", nullShade)
 SPANGLE_SURFACE(spMatte, "matte", "Lambertian: Os*Cs*(Ka*ambient + Kd*diffuse)", matteParams, matteShade)
 SPANGLE_SURFACE(spPlastic, "plastic", "Diffuse plus a white specular highlight", plasticParams, plasticShade)
 SPANGLE_SURFACE(spPainted, "paintedplastic", "plastic with Cs multiplied by a texture", paintedParams, paintedShade)
@@ -212,6 +224,6 @@ SPANGLE_SURFACE(spGlass, "glass", "Thin glass: Fresnel reflection, transmission 
 
 namespace spangle::stdlib {
 const SpPluginDesc* const surfaces[] = {&spDefaultSurface, &spConstant, &spMatte,  &spPlastic,
-                                        &spPainted,        &spMetal,    &spShiny,  &spGlass};
+                                        &spPainted,        &spMetal,    &spShiny,  &spGlass, &spNull};
 const int nsurfaces = int(sizeof(surfaces) / sizeof(surfaces[0]));
 }  // namespace spangle::stdlib

@@ -1,0 +1,121 @@
+// Scene conformance: every RIB scene in ../shared/scenes/rib, rendered small
+// by the program as a user would (from a scratch folder, -o to it), must
+// render whole: exit 0, no warning of something skipped, something drawn.
+// The known exceptions are listed here, each with its reason and exactly
+// the warnings it is allowed; a scene that starts to pass must have its
+// exception removed (the test says so).
+#include "test_util.h"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <OpenImageIO/imagebuf.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sys/wait.h>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Exception {
+  const char* reason;
+  std::set<std::string> allowed;  ///< warning keys it may give
+  bool skip = false;              ///< not a scene on its own
+};
+
+const std::map<std::string, Exception>& exceptions() {
+  static const std::map<std::string, Exception> e = {
+      {"aqsis/fisheye/world.rib", {"a model archive (no WorldBegin) that a fisheye scene not shipped here reads", {}, true}},
+      {"aqsis/scenes/statuemodel.rib", {"a model archive (no WorldBegin) read by other scenes", {}, true}},
+      {"aqsis/levelofdetail/detail.rib", {"Attribute \"light\" \"shadows\": shadows are issue 13", {"unknown attribute light.shadows"}}},
+      {"aqsis/xpm/teapotgeom.rib", {"Attribute \"light\" \"shadows\": shadows are issue 13", {"unknown attribute light.shadows"}}},
+      {"aqsis/microbe/microbe.rib",
+       {"Aqsis's example shaders micro_bumps and microscope (issue 13)",
+        {"missing displacement micro_bumps", "missing surface microscope"}}},
+      {"aqsis/scenes/cubescene.rib",
+       {"Aqsis's example shader lumpy_sin and its \"default\" surface (issue 13)",
+        {"missing displacement lumpy_sin", "missing surface default"}}},
+      {"aqsis/solidmodeling/csg.rib",
+       {"CSG is issue 12", {"unsupported request SolidBegin", "unsupported request SolidEnd"}}},
+      {"aqsis/textures/sticky.rib", {"Aqsis's example shader sticky_texture (issue 13)", {"missing surface sticky_texture"}}},
+      {"aqsis/vase/vase.rib",
+       {"shadow maps and Aqsis's dented and shadowspot shaders (issue 13)",
+        {"missing displacement dented", "missing light shadowspot", "unsupported request MakeShadow"}}},
+      {"ribtools/Enterprise_ncc1701d.rib",
+       {"the scene's own light shaders Global_Ambient and Global_Distant (not shipped with it)",
+        {"missing light Global_Ambient", "missing light Global_Distant", "unknown attribute identifier.shadinggroup"}}},
+      {"ribtools/dragonhead.rib",
+       {"GeometricApproximation \"tesselation\" (a renderer-specific knob)", {"GeometricApproximation tesselation"}}},
+      {"ribtools/uteapot.rib",
+       {"the wood2 shader (issue 13) and a request \"set\" of another renderer", {"missing surface wood2", "unknown request set"}}},
+  };
+  return e;
+}
+
+// Notes that are by design, not something skipped.
+const std::set<std::string> kAlwaysAllowed = {"framebuffer display", "scene plugin path", "framebuffer only"};
+
+}  // namespace
+
+TEST(Conformance, EverySharedSceneRendersWholeOrIsAKnownException) {
+  const fs::path root = fs::path(SPANGLE_SHARED_SCENES) / "rib";
+  if (!fs::is_directory(root)) GTEST_SKIP() << "../shared/scenes is not beside this checkout (CI always has it)";
+  const fs::path tmp = fs::path(::testing::TempDir()) / "spangle_conformance";
+  fs::remove_all(tmp);
+  fs::create_directories(tmp);
+  int whole = 0, total = 0;
+  std::vector<fs::path> scenes;
+  for (auto& e : fs::recursive_directory_iterator(root))
+    if (e.path().extension() == ".rib") scenes.push_back(e.path());
+  std::sort(scenes.begin(), scenes.end());
+  ASSERT_GE(scenes.size(), 20u);
+  for (const fs::path& scene : scenes) {
+    const std::string rel = fs::relative(scene, root).generic_string();
+    auto ex = exceptions().find(rel);
+    if (ex != exceptions().end() && ex->second.skip) continue;
+    ++total;
+    const fs::path stats = tmp / "stats.json";
+    for (auto& f : fs::directory_iterator(tmp)) fs::remove(f.path());
+    const std::string cmd = "cd '" + tmp.string() + "' && " + SPANGLE_BINARY + " render '" + scene.string() +
+                            "' -o out.exr --width 64 -q --missing-shaders warn --stats stats.json >/dev/null 2>&1";
+    const int status = std::system(cmd.c_str());
+    ASSERT_TRUE(WIFEXITED(status)) << rel;
+    EXPECT_EQ(WEXITSTATUS(status), 0) << rel;
+    std::set<std::string> keys;
+    try {
+      std::ifstream in(stats);
+      const nlohmann::json j = nlohmann::json::parse(in);
+      for (auto& [k, n] : j["warnings"].items()) keys.insert(k);
+    } catch (...) {
+      ADD_FAILURE() << rel << ": no stats";
+    }
+    std::set<std::string> unexpected;
+    for (const std::string& k : keys)
+      if (!kAlwaysAllowed.count(k) && !(ex != exceptions().end() && ex->second.allowed.count(k))) unexpected.insert(k);
+    for (const std::string& k : unexpected) ADD_FAILURE() << rel << ": warning \"" << k << "\"";
+    // Something drawn (in any frame: several frames write out.NNNN.exr).
+    double alpha = 0;
+    for (auto& f : fs::directory_iterator(tmp)) {
+      if (f.path().extension() != ".exr") continue;
+      OIIO::ImageBuf b(f.path().string());
+      if (!b.read()) continue;
+      std::vector<float> px(size_t(b.spec().width) * size_t(b.spec().height) * size_t(b.spec().nchannels));
+      b.get_pixels(b.roi(), OIIO::TypeDesc::FLOAT, px.data());
+      for (size_t i = size_t(b.spec().nchannels) - 1; i < px.size(); i += size_t(b.spec().nchannels)) alpha += px[i];
+    }
+    EXPECT_GT(alpha, 0.0) << rel << ": nothing drawn";
+    const bool clean = unexpected.empty() && WEXITSTATUS(status) == 0 && alpha > 0;
+    bool anyAllowed = false;
+    if (ex != exceptions().end())
+      for (const std::string& k : keys) anyAllowed |= ex->second.allowed.count(k) > 0;
+    if (clean && !anyAllowed) {
+      ++whole;
+      EXPECT_TRUE(ex == exceptions().end()) << rel << " now renders whole: remove its exception (" << ex->second.reason << ")";
+    }
+  }
+  std::printf("conformance: %d of %d scenes render whole; the others are the listed exceptions\n", whole, total);
+}
