@@ -625,8 +625,14 @@ void RiBuilder::Attribute(const std::string& name, const ParamList& params) {
       // stretch of the transform (a non-uniform scale stretches it most along
       // one axis; the cube root of the determinant would under-bound).
       mutAttrs().displacementBound = float(std::abs(p.nums[0]) * maxStretch(boundSpace));
-      used = true;    } else if (name == "identifier" && p.name == "name" && !p.strs.empty()) {
+      used = true;
+    } else if (name == "identifier" && p.name == "name" && !p.strs.empty()) {
       mutAttrs().name = p.strs[0];
+      used = true;
+    } else if (name == "identifier" || (name == "dice" && p.name == "binary")) {
+      // Ignored on purpose (README): other identifiers are names for other
+      // tools, and spangle's dicer chooses its own rates (binary dicing
+      // would change grid shapes, not the picture).
       used = true;
     }
     if (!used)

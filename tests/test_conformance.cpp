@@ -47,7 +47,7 @@ const std::map<std::string, Exception>& exceptions() {
         {"missing displacement dented", "missing light shadowspot", "unsupported request MakeShadow"}}},
       {"ribtools/Enterprise_ncc1701d.rib",
        {"the scene's own light shaders Global_Ambient and Global_Distant (not shipped with it)",
-        {"missing light Global_Ambient", "missing light Global_Distant", "unknown attribute identifier.shadinggroup"}}},
+        {"missing light Global_Ambient", "missing light Global_Distant"}}},
       {"ribtools/dragonhead.rib",
        {"GeometricApproximation \"tesselation\" (a renderer-specific knob)", {"GeometricApproximation tesselation"}}},
       {"ribtools/uteapot.rib",
