@@ -889,6 +889,10 @@ std::vector<double> widthsOf(const ParamList& params, size_t n, const FileLoc& l
 
 void RiBuilder::Detail(const double b[6]) {
   requireWorld("Detail");
+  cur_.detail = detailOf(b) * options_.relativeDetail;
+}
+
+double RiBuilder::detailOf(const double b[6]) {
   // The raster area of the bound's projection (as RISpec defines detail).
   const Camera cam(options_);
   Imath::Box2d r;
@@ -902,8 +906,7 @@ void RiBuilder::Detail(const double b[6]) {
     const V3f q = cam.toRaster(V3f(p));
     r.extendBy(V2d(q.x, q.y));
   }
-  const double area = behind ? 1e38 : (r.isEmpty() ? 0.0 : (r.max.x - r.min.x) * (r.max.y - r.min.y));
-  cur_.detail = area * options_.relativeDetail;
+  return behind ? 1e38 : (r.isEmpty() ? 0.0 : (r.max.x - r.min.x) * (r.max.y - r.min.y));
 }
 
 void RiBuilder::DetailRange(double minVisible, double lowerTransition, double upperTransition, double maxVisible) {

@@ -31,6 +31,7 @@ struct RiPolicy {
   bool missingShadersAreErrors = true;   ///< else a warning and a fallback
   bool allowScenePluginPaths = false;    ///< Option "searchpath" "shader"
   float forceShadingRate = 0.f;          ///< > 0: every primitive's ShadingRate (benchmark sweeps)
+  bool allowRunProgram = false;          ///< Procedural "RunProgram" runs programs the scene names
 };
 
 /// The RenderMan Interface as C++ calls: what the RIB parser drives. Every
@@ -137,6 +138,11 @@ class Ri {
   /// Procedural "DelayedReadArchive" [path] [xmin xmax ymin ymax zmin zmax]
   /// (the parser resolves the path and reads "ReadArchive" itself).
   virtual void DelayedReadArchive(const std::string& path, const double bound[6]) {}
+  /// Whether Procedural "RunProgram" may run the program a scene names.
+  virtual bool runProgramAllowed() const { return false; }
+  /// The detail (raster area) of a bound in the current space, as a
+  /// procedural is told it (0 where there is no camera yet).
+  virtual double detailOf(const double bound[6]) { return 0; }
 
   /// Called at the end of the input: checks the blocks are balanced.
   virtual void finish() {}
@@ -235,6 +241,8 @@ class RiBuilder final : public Ri {
   void Curves(const std::string& type, const std::vector<int>& nvertices, const std::string& wrap,
               const ParamList& params) override;
   void DelayedReadArchive(const std::string& path, const double bound[6]) override;
+  bool runProgramAllowed() const override { return policy_.allowRunProgram; }
+  double detailOf(const double bound[6]) override;
 
   /// What a delayed archive holds: its surfaces and the delayed archives it
   /// names in turn.

@@ -5,6 +5,9 @@
 #include <zlib.h>
 
 #include <cmath>
+#include <unistd.h>
+#include <sys/wait.h>
+#include <cstring>
 #include <cstdint>
 #include <mutex>
 #include <memory>
@@ -713,6 +716,60 @@ void RibParser::parseCached(const std::string& path, int depth) {
 RibParser::RibParser(Ri& ri) : ri_(ri) {}
 RibParser::~RibParser() = default;
 
+void RibParser::runProgram(const Request& req, const std::vector<std::string>& args, const std::vector<double>& b,
+                           int depth) {
+  // RISpec's protocol: the program reads "detail data" lines on its
+  // standard input and answers each with RIB on its standard output, ended
+  // by a byte 0377. Run only where the user allows it: a scene from
+  // elsewhere must not run programs.
+  if (!ri_.runProgramAllowed()) {
+    ri_.diag().warn("RunProgram not allowed", req.loc,
+                    "Procedural \"RunProgram\" was not run: pass --allow-run-program to let the scene run programs");
+    return;
+  }
+  if (args.empty() || b.size() != 6) throw SceneError(req.loc, "Procedural \"RunProgram\" needs [program data] and a bound");
+  if (depth + 1 > kMaxArchiveDepth) throw SceneError(req.loc, "RunProgram nested too deep");
+  std::vector<std::string> argv;
+  {
+    std::istringstream ss(args[0]);
+    for (std::string w; ss >> w;) argv.push_back(w);
+  }
+  if (argv.empty()) throw SceneError(req.loc, "Procedural \"RunProgram\": no program named");
+  int in[2], out[2];
+  if (pipe(in) != 0 || pipe(out) != 0) throw SceneError(req.loc, "RunProgram: cannot make pipes");
+  const pid_t pid = fork();
+  if (pid == 0) {
+    dup2(in[0], 0), dup2(out[1], 1);
+    close(in[0]), close(in[1]), close(out[0]), close(out[1]);
+    std::vector<char*> a;
+    for (auto& s : argv) a.push_back(const_cast<char*>(s.c_str()));
+    a.push_back(nullptr);
+    execvp(a[0], a.data());
+    _exit(127);
+  }
+  close(in[0]), close(out[1]);
+  char detail[64];
+  std::snprintf(detail, sizeof detail, "%g ", ri_.detailOf(b.data()));
+  const std::string line = detail + (args.size() > 1 ? args[1] : std::string()) + "\n";
+  const bool wrote = ::write(in[1], line.data(), line.size()) == ssize_t(line.size());
+  std::string rib;
+  char buf[65536];
+  for (ssize_t n; (n = ::read(out[0], buf, sizeof buf)) > 0;) {
+    const char* end = static_cast<const char*>(std::memchr(buf, '\377', size_t(n)));
+    rib.append(buf, end ? size_t(end - buf) : size_t(n));
+    if (end) break;
+  }
+  close(in[1]), close(out[0]);  // the program sees the end of its input and exits
+  int status = 0;
+  waitpid(pid, &status, 0);
+  if (!wrote || (rib.empty() && !(WIFEXITED(status) && WEXITSTATUS(status) == 0)))
+    throw SceneError(req.loc, "Procedural \"RunProgram\": \"" + args[0] + "\" failed (exit status " +
+                                  std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status)) + ")");
+  ri_.AttributeBegin();
+  parse(rib, "RunProgram \"" + argv[0] + "\"", depth + 1);
+  ri_.AttributeEnd();
+}
+
 void RibParser::execute(Request& req, const std::string& name, int depth) {
   // Object definitions: recorded, replayed by ObjectInstance.
   if (inObject_ && req.name != "ObjectEnd") {
@@ -795,6 +852,8 @@ void RibParser::execute(Request& req, const std::string& name, int depth) {
             throw SceneError(req.loc, "ReadArchive nested deeper than " + std::to_string(kMaxArchiveDepth));
           parseCached(found, depth + 1);
         }
+      } else if (kind == "RunProgram") {
+        runProgram(req, pargs, b, depth);
       } else {
         ri_.diag().warn("unsupported procedural " + kind, req.loc,
                         "Procedural \"" + kind + "\" is not supported yet; ignored");

@@ -41,6 +41,8 @@ class RibParser {
   void parse(std::string_view src, const std::string& name, int depth);
   void parseCached(const std::string& path, int depth);
   void execute(rib_detail::Request& req, const std::string& name, int depth);
+  void runProgram(const rib_detail::Request& req, const std::vector<std::string>& args, const std::vector<double>& bound,
+                  int depth);
   Ri& ri_;
   // ObjectBegin ... ObjectEnd: the requests of each object, by handle (a
   // number or a string), replayed by ObjectInstance.

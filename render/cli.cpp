@@ -39,7 +39,7 @@ struct RenderArgs {
   bool quiet = false, progress = false;
   std::vector<float> crop;
   std::vector<std::string> pluginPath;
-  bool allowScenePluginPaths = false;
+  bool allowScenePluginPaths = false, allowRunProgram = false;
   std::string missingShaders = "error", missingTextures = "error";
   // Overrides for benchmark sweeps and debugging.
   float shadingRate = 0;
@@ -129,6 +129,7 @@ RiPolicy policyOf(const RenderArgs& a) {
   p.missingShadersAreErrors = a.missingShaders != "warn";
   p.allowScenePluginPaths = a.allowScenePluginPaths;
   p.forceShadingRate = a.shadingRate;
+  p.allowRunProgram = a.allowRunProgram;
   return p;
 }
 
@@ -518,6 +519,9 @@ int runCli(int argc, char** argv) {
   render->add_flag("--allow-scene-plugin-paths", ra.allowScenePluginPaths,
                    "Let Option \"searchpath\" \"shader\" in the scene add plugin directories (loads code named "
                    "by the scene file)")
+      ->group("Plugins");
+  render->add_flag("--allow-run-program", ra.allowRunProgram,
+                   "Let Procedural \"RunProgram\" in the scene run the program it names")
       ->group("Plugins");
   render->add_option("--missing-shaders", ra.missingShaders, "A shader the scene names is not found: error or warn")
       ->check(CLI::IsMember({"error", "warn"}))

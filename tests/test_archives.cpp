@@ -117,11 +117,38 @@ TEST(DelayedArchive, NestedArchivesAndTheProceduralReadArchive) {
   }
 }
 
-TEST(DelayedArchive, RunProgramWarnsAndIsSkipped) {
+TEST(DelayedArchive, RunProgramRunsOnlyWhenAllowed) {
+  const fs::path d = tempDir("spangle_runprogram");
+  // A generator: reads "detail data" lines, answers with RIB ended by 0377.
+  write(d / "gen.sh", "#!/bin/sh\nwhile read detail radius; do printf 'Sphere %s -%s %s 360\\n\\377' \"$radius\" "
+                      "\"$radius\" \"$radius\"; done\n");
+  fs::permissions(d / "gen.sh", fs::perms::owner_all);
+  const std::string rib = std::string(kHeader) + "Procedural \"RunProgram\" [\"" + (d / "gen.sh").string() +
+                          "\" \"0.8\"] [-1 1 -1 1 -1 1]\nWorldEnd\n";
+  // Not allowed (the default): a warning, nothing run.
   Diagnostics diag;
   diag.setLevel(Diagnostics::Level::Error);
-  renderRib(std::string(kHeader) + "Procedural \"RunProgram\" [\"gen\" \"\"] [-1 1 -1 1 -1 1]\nWorldEnd\n", 1, &diag);
-  EXPECT_EQ(diag.count("unsupported procedural RunProgram"), 1);
+  Rendered off = renderRib(rib, 1, &diag);
+  EXPECT_EQ(diag.count("RunProgram not allowed"), 1);
+  EXPECT_EQ(off.result.stats.primitives, 0u);
+  // Allowed: the program's sphere, the same as writing it out.
+  RiPolicy allow;
+  allow.allowRunProgram = true;
+  Rendered on;
+  RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) {
+    RenderSettings rs;
+    rs.threads = 1;
+    on.result = renderFrame(s, rs, diag);
+  }, allow);
+  RibParser(ri).parseString(rib, "test.rib");
+  Rendered plain = renderRib(std::string(kHeader) + "Sphere 0.8 -0.8 0.8 360\nWorldEnd\n", 1);
+  EXPECT_EQ(on.result.stats.primitives, 1u);
+  EXPECT_EQ(on.result.image.rgba, plain.result.image.rgba);
+  // A program that cannot run is a located error.
+  RiBuilder bad(diag, PluginRegistry::standard(), [](Scene&) {}, allow);
+  EXPECT_THROW(RibParser(bad).parseString(std::string(kHeader) + "Procedural \"RunProgram\" [\"/nonexistent/gen\" \"\"] "
+                                          "[-1 1 -1 1 -1 1]\nWorldEnd\n", "test.rib"),
+               SceneError);
 }
 
 TEST(ReadArchive, AnArchiveReadByEveryFrameIsLexedOnce) {
