@@ -559,3 +559,22 @@ TEST(OutputVariables, ShaderOutputsAndStandardVariablesReachDisplays) {
   Rendered plain = renderWith(reg, body, diag);
   EXPECT_TRUE(plain.result.image.aov.empty());
 }
+
+TEST(Displacement, LumpySinMovesPointsByItsSines) {
+  // |0.05 (sin 10x + sin 30y + sin 20z)| <= 0.15: within a 0.15 bound,
+  // beyond a 0.05 one, and on a sphere of radius 1 it reaches well past half
+  // of 0.15 somewhere.
+  std::string base = "Format 32 32 1\nProjection \"perspective\" \"fov\" 40\nWorldBegin\nTranslate 0 0 5\n";
+  auto scene = [&](const char* bound) {
+    return base + "Attribute \"displacementbound\" \"sphere\" " + bound +
+           "\nDisplacement \"lumpy_sin\"\nSphere 1 -1 1 360\nWorldEnd\n";
+  };
+  Diagnostics d;
+  d.setLevel(Diagnostics::Level::Quiet);
+  Rendered ok = renderRib(scene("0.15"), 1, &d);
+  EXPECT_EQ(ok.result.stats.displacement_exceeded, 0u);
+  EXPECT_LE(ok.result.stats.max_displacement_ratio, 1.0);
+  EXPECT_GT(ok.result.stats.max_displacement_ratio, 0.6);
+  Rendered over = renderRib(scene("0.05"), 1, &d);
+  EXPECT_GT(over.result.stats.exceeded_by_shader["lumpy_sin"], 0u);
+}

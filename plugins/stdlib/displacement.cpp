@@ -32,11 +32,27 @@ int bumpyShade(SpGlobals* g) {
   return 0;
 }
 
+// lumpy_sin (Aqsis's example shader, written anew from what it computes):
+// P += Km * 0.05 (sin 10x + sin 30y + sin 20z) * normalize(N), x, y, z the
+// point in the current (camera) space as the scenes that use it expect.
+const SpParamDecl lumpyParams[] = {SPANGLE_FLOAT("Km", 1.f)};
+int lumpySinShade(SpGlobals* g) {
+  Shading sh(g);
+  for (int i = 0; i < sh.size(); ++i) {
+    const V3f p = sh.P(i);
+    const float amp = sh.f(0, i) * 0.05f * (std::sin(10.f * p.x) + std::sin(30.f * p.y) + std::sin(20.f * p.z));
+    sh.P(i) += unit(sh.N(i), unit(sh.Ng(i))) * amp;
+  }
+  return 0;
+}
+
 }  // namespace
 
+SPANGLE_DISPLACEMENT(spLumpySin, "lumpy_sin", "Aqsis's lumps: 0.05 Km (sin 10x + sin 30y + sin 20z) along N",
+                     lumpyParams, lumpySinShade)
 SPANGLE_DISPLACEMENT(spBumpy, "bumpy", "Displace along N by Km * texture (or noise)", bumpyParams, bumpyShade)
 
 namespace spangle::stdlib {
-const SpPluginDesc* const displacements[] = {&spBumpy};
-const int ndisplacements = 1;
+const SpPluginDesc* const displacements[] = {&spBumpy, &spLumpySin};
+const int ndisplacements = 2;
 }  // namespace spangle::stdlib
