@@ -380,22 +380,35 @@ void BucketHider::quad(const ShadedGrid& g, int a, int b, int c, int d, const C3
                        Stats& st) {
   Tri t[2];
   const int k0 = setup(g, a, b, c, t[0], st), k1 = setup(g, a, c, d, t[1], st);
-  if (k0 == 2 || k1 == 2 || !(k0 && k1)) {
-    // One triangle alone, or one too large for the float path.
-    if (k0) triangle(g, a, b, c, flatC, flatO, st);
-    if (k1) triangle(g, a, c, d, flatC, flatO, st);
+  // Both triangles over their common box, each pixel's samples once, where
+  // both are drawn and that box suits the float path.
+  if (k0 == 1 && k1 == 1) {
+    const int64_t minX = std::min(t[0].minX, t[1].minX), maxX = std::max(t[0].maxX, t[1].maxX);
+    const int64_t minY = std::min(t[0].minY, t[1].minY), maxY = std::max(t[0].maxY, t[1].maxY);
+    constexpr int64_t kFast = 6 * kSub;
+    if (maxX - minX < kFast && maxY - minY < kFast) {
+      edges(t[0], minX, minY), edges(t[1], minX, minY);
+      rasterFloat(g, t, 2, minX, maxX, minY, maxY, flatC, flatO, st);
+      return;
+    }
+  }
+  draw(g, t[0], k0, flatC, flatO, st);
+  draw(g, t[1], k1, flatC, flatO, st);
+}
+
+void BucketHider::draw(const ShadedGrid& g, Tri& t, int kind, const C3f* flatC, const C3f* flatO, Stats& st) {
+  if (kind == 0) return;
+  if (kind == 2) {
+    triangleWide(g, t.ia, t.ib, t.ic, fx_[size_t(t.ia)].p, fx_[size_t(t.ib)].p, fx_[size_t(t.ic)].p, t.area, flatC,
+                 flatO, st);
     return;
   }
-  // Both triangles over their common box, each pixel's samples once.
-  const int64_t minX = std::min(t[0].minX, t[1].minX), maxX = std::max(t[0].maxX, t[1].maxX);
-  const int64_t minY = std::min(t[0].minY, t[1].minY), maxY = std::max(t[0].maxY, t[1].maxY);
-  constexpr int64_t kFast = 6 * kSub;
-  if (maxX - minX >= kFast || maxY - minY >= kFast) {
-    triangle(g, a, b, c, flatC, flatO, st);
-    triangle(g, a, c, d, flatC, flatO, st);
-    return;
-  }
-  edges(t[0], minX, minY), edges(t[1], minX, minY);
+  edges(t, t.minX, t.minY);
+  rasterFloat(g, &t, 1, t.minX, t.maxX, t.minY, t.maxY, flatC, flatO, st);
+}
+
+void BucketHider::rasterFloat(const ShadedGrid& g, const Tri* t, int nt, int64_t minX, int64_t maxX, int64_t minY,
+                              int64_t maxY, const C3f* flatC, const C3f* flatO, Stats& st) {
   const int64_t rX0 = int64_t(rx0_) * kSub, rX1 = int64_t(rx0_ + rw_) * kSub;
   const int64_t rY0 = int64_t(ry0_) * kSub, rY1 = int64_t(ry0_ + rh_) * kSub;
   const int px0 = int(std::max(minX, rX0) >> kSubBits), px1 = int(std::min(maxX, rX1 - 1) >> kSubBits);
@@ -412,7 +425,7 @@ void BucketHider::quad(const ShadedGrid& g, int a, int b, int c, int d, const C3
       const float* __restrict sxo = &offx_[size_t(base)];
       const float* __restrict syo = &offy_[size_t(base)];
       int32_t any[2] = {0, 0};
-      for (int q = 0; q < 2; ++q) {
+      for (int q = 0; q < nt; ++q) {
         const Tri& r = t[q];
         const float c0 = r.ex[0] * bx + r.ey[0] * by + r.ec[0];
         const float c1 = r.ex[1] * bx + r.ey[1] * by + r.ec[1];
@@ -439,7 +452,7 @@ void BucketHider::quad(const ShadedGrid& g, int a, int b, int c, int d, const C3
         }
         any[q] = an;
       }
-      for (int q = 0; q < 2; ++q) {
+      for (int q = 0; q < nt; ++q) {
         if (!any[q]) continue;
         const Tri& r = t[q];
         // The hits as a bit mask, visited in sample order without a branch
@@ -449,97 +462,6 @@ void BucketHider::quad(const ShadedGrid& g, int a, int b, int c, int d, const C3
           shadeSample(g, base + k, r.ia, r.ib, r.ic, w[q][0][k] * r.invArea, w[q][1][k] * r.invArea, flatC, flatO, hit,
                       st);
         }
-      }
-    }
-  }
-  st.samples_tested += tested;
-  st.samples_hit += hit;
-}
-
-void BucketHider::triangle(const ShadedGrid& g, int ia, int ib, int ic, const C3f* flatC, const C3f* flatO,
-                           Stats& st) {
-  const int64_t* A = fx_[size_t(ia)].p;
-  const int64_t* B = fx_[size_t(ib)].p;
-  const int64_t* C = fx_[size_t(ic)].p;
-  int64_t area = edge(A, B, C[0], C[1]);
-  if (area == 0) return;  // degenerate: covers no sample
-  // Front-facing micropolygons have positive raster area (y down) unless the
-  // surface's normals are flipped.
-  bool front = (area > 0) != g.flipFacing;
-  if (!g.twoSided && !front) {
-    ++st.culled_backface_micropolygons;
-    return;
-  }
-  if (area < 0) {
-    std::swap(B, C);
-    std::swap(ib, ic);
-    area = -area;
-  }
-  const int64_t minX = std::min({A[0], B[0], C[0]}), maxX = std::max({A[0], B[0], C[0]});
-  const int64_t minY = std::min({A[1], B[1], C[1]}), maxY = std::max({A[1], B[1], C[1]});
-  const int64_t rX0 = int64_t(rx0_) * kSub, rX1 = int64_t(rx0_ + rw_) * kSub;
-  const int64_t rY0 = int64_t(ry0_) * kSub, rY1 = int64_t(ry0_ + rh_) * kSub;
-  if (maxX < rX0 || minX >= rX1 || maxY < rY0 || minY >= rY1) return;
-  // The float path is exact while every edge value and partial sum is an
-  // integer below 2^24: with extents E < 6 pixels (1536 units) they stay
-  // under 4E^2 + 2 * 256 E < 2^24. At most 64 samples a pixel (the mask).
-  constexpr int64_t kFast = 6 * kSub;
-  if (maxX - minX >= kFast || maxY - minY >= kFast || ns_ > 64) {
-    triangleWide(g, ia, ib, ic, A, B, C, area, flatC, flatO, st);
-    return;
-  }
-  // Edge functions relative to the bounding box's corner (ox, oy):
-  // w_e(X, Y) = ex_e * (X - ox) + ey_e * (Y - oy) + ec_e, in integers.
-  const int64_t* V[3] = {B, C, A};  // edge e runs V[e] -> V[(e+1)%3]: w0 = edge(B, C), w1 = edge(C, A), w2 = edge(A, B)
-  const int64_t ox = minX, oy = minY;
-  float ex[3], ey[3], ec[3], bias[3];
-  for (int e = 0; e < 3; ++e) {
-    const int64_t *p = V[e], *q = V[(e + 1) % 3];
-    // edge(p, q, X, Y) = (q.x - p.x)(Y - p.y) - (q.y - p.y)(X - p.x)
-    const int64_t dx = q[0] - p[0], dy = q[1] - p[1];
-    ex[e] = float(-dy);
-    ey[e] = float(dx);
-    ec[e] = float(dx * (oy - p[1]) - dy * (ox - p[0]));
-    // Tie rule: a sample exactly on an edge belongs to the triangle that
-    // owns the edge; values are integers, so "> -0.5" is ">= 0".
-    bias[e] = owns(p, q) ? -0.5f : 0.5f;
-  }
-  const float invArea = float(1.0 / double(area));
-  uint64_t tested = 0, hit = 0;
-  const int px0 = int(std::max(minX, rX0) >> kSubBits), px1 = int(std::min(maxX, rX1 - 1) >> kSubBits);
-  const int py0 = int(std::max(minY, rY0) >> kSubBits), py1 = int(std::min(maxY, rY1 - 1) >> kSubBits);
-  const int ns = ns_;
-  alignas(32) float w0s[64], w1s[64];
-  alignas(32) int32_t in[64];
-  const float ex0 = ex[0], ey0 = ey[0], ex1 = ex[1], ey1 = ey[1], ex2 = ex[2], ey2 = ey[2];
-  const float b0 = bias[0], b1 = bias[1], b2 = bias[2];
-  for (int py = py0; py <= py1; ++py) {
-    const float by = float(int64_t(py) * kSub - oy);
-    for (int px = px0; px <= px1; ++px) {
-      const float bx = float(int64_t(px) * kSub - ox);
-      const float c0 = ex0 * bx + ey0 * by + ec[0];
-      const float c1 = ex1 * bx + ey1 * by + ec[1];
-      const float c2 = ex2 * bx + ey2 * by + ec[2];
-      const int base = (((py - ry0_) * rw_) + (px - rx0_)) * ns;
-      const float* __restrict sxo = &offx_[size_t(base)];
-      const float* __restrict syo = &offy_[size_t(base)];
-      // Vectorisable: three edge functions for every sample of the pixel.
-      int32_t any = 0;
-      for (int k = 0; k < ns; ++k) {
-        const float w0 = c0 + ex0 * sxo[k] + ey0 * syo[k];
-        const float w1 = c1 + ex1 * sxo[k] + ey1 * syo[k];
-        const float w2 = c2 + ex2 * sxo[k] + ey2 * syo[k];
-        w0s[k] = w0;
-        w1s[k] = w1;
-        const int32_t inside = -((w0 > b0) & (w1 > b1) & (w2 > b2));
-        in[k] = inside;
-        any |= inside;
-      }
-      tested += uint64_t(ns);
-      if (!any) continue;
-      for (uint64_t bits = maskOf(in, ns); bits; bits &= bits - 1) {
-        const int k = __builtin_ctzll(bits);
-        shadeSample(g, base + k, ia, ib, ic, w0s[k] * invArea, w1s[k] * invArea, flatC, flatO, hit, st);
       }
     }
   }

@@ -104,7 +104,12 @@ class BucketHider {
   void edges(Tri& t, int64_t ox, int64_t oy) const;
   /// A micropolygon: its two triangles over one pass of their pixels.
   void quad(const ShadedGrid& g, int a, int b, int c, int d, const C3f* flatC, const C3f* flatO, Stats& st);
-  void triangle(const ShadedGrid& g, int a, int b, int c, const C3f* flatC, const C3f* flatO, Stats& st);
+  /// A set-up triangle of that kind (setup's answer) by its own path.
+  void draw(const ShadedGrid& g, Tri& t, int kind, const C3f* flatC, const C3f* flatO, Stats& st);
+  /// The float path: nt (1 or 2) triangles, their edges relative to
+  /// (minX, minY), over the pixels of that box.
+  void rasterFloat(const ShadedGrid& g, const Tri* t, int nt, int64_t minX, int64_t maxX, int64_t minY, int64_t maxY,
+                   const C3f* flatC, const C3f* flatO, Stats& st);
   /// The exact integer path for triangles too large for the float one.
   void triangleWide(const ShadedGrid& g, int a, int b, int c, const int64_t* A, const int64_t* B, const int64_t* C,
                     int64_t area, const C3f* flatC, const C3f* flatO, Stats& st);
