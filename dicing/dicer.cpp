@@ -252,13 +252,28 @@ Box2f Dicer::rasterOf(const Box3f& b) const {
   return rb;
 }
 
-bool Dicer::surfaceBound(const Surface& s, Box2f& raster, float& zmin, Stats& st) const {
-  Box3f b;
-  if (!s.quickBound(b)) b = s.bound(0, 1, 0, 1);
+bool Dicer::wholeBound(const Surface& s, bool cheapOnly, Box3f& b) const {
+  // The surface and, where it deforms, its shape at every later time.
+  auto one = [&](const Surface& x, Box3f& out) {
+    if (x.quickBound(out)) return true;
+    if (cheapOnly) return false;
+    out = x.bound(0, 1, 0, 1);
+    return true;
+  };
+  if (!one(s, b)) return false;
   if (const SurfaceMotion* m = s.motion())
     for (size_t k = 1; k < m->shapes.size(); ++k)
-      if (Box3f q; m->shapes[k]) b.extendBy(m->shapes[k]->quickBound(q) ? q : m->shapes[k]->bound(0, 1, 0, 1));
+      if (Box3f q; m->shapes[k]) {
+        if (!one(*m->shapes[k], q)) return false;
+        b.extendBy(q);
+      }
   b = s.motionBound(grow(b, s.attributes().displacementBound));
+  return true;
+}
+
+bool Dicer::surfaceBound(const Surface& s, Box2f& raster, float& zmin, Stats& st) const {
+  Box3f b;
+  wholeBound(s, false, b);
   return boxBound(b, raster, zmin, st);
 }
 
@@ -284,12 +299,8 @@ bool Dicer::boxBound(const Box3f& b, Box2f& raster, float& zmin, Stats& st) cons
 
 void Dicer::prepare(const Surface& s, std::vector<GridDesc>& grids, Stats& st, Diagnostics* diag) const {
   ++st.primitives;
-  const float db = s.attributes().displacementBound;
-  const Limits& lim = opts_.limits;
-  const float side = std::sqrt(std::max(s.attributes().shadingRate, 1e-4f));
   // A cheap bound first: out of view, the surface is never evaluated.
-  if (Box3f q; !s.motion() && s.quickBound(q)) {
-    q = grow(q, db);
+  if (Box3f q; wholeBound(s, true, q)) {
     if (q.max.z < cam_.nearClip() || q.min.z > cam_.farClip()) {
       ++st.culled_behind_eye;
       return;

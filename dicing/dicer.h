@@ -117,6 +117,10 @@ class Dicer {
   V2f cocPad(const Box3f& b) const;
   /// The box cannot reach the region, even blurred.
   bool outside(const Box3f& b) const;
+  /// The whole surface's camera-space bound over the shutter (every shape
+  /// and time of its motion), grown by its displacement bound; with
+  /// cheapOnly, only from quickBound (false where one has none).
+  bool wholeBound(const Surface& s, bool cheapOnly, Box3f& b) const;
 
   const Camera& cam_;
   const Options& opts_;
