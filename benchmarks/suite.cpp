@@ -138,6 +138,17 @@ Proc run(const std::vector<std::string>& argv) {
   return spawner().running() ? spawner().run(argv) : runHere(argv);
 }
 
+/// Runs argv `runs` times; each wall time goes to `walls`; the last run's
+/// measures are returned.
+Proc runRepeated(const std::vector<std::string>& argv, int runs, std::vector<double>& walls) {
+  Proc last;
+  for (int r = 0; r < runs; ++r) {
+    last = run(argv);
+    walls.push_back(last.wall);
+  }
+  return last;
+}
+
 struct Config {
   std::string sweep, label;
   std::vector<std::string> flags;
@@ -302,11 +313,7 @@ json production(const SuiteArgs& args, const fs::path& out, bool quick, int runs
     std::vector<std::string> argv = {bin, "render", scene, "-o", img, "--stats", st, "-q", "--width", std::to_string(w)};
     argv.insert(argv.end(), extra.begin(), extra.end());
     std::vector<double> walls;
-    Proc last;
-    for (int r = 0; r < runs; ++r) {
-      last = run(argv);
-      walls.push_back(last.wall);
-    }
+    const Proc last = runRepeated(argv, runs, walls);
     json j;
     const json stats = readStats(st);
     j["exit_code"] = last.code;
@@ -660,11 +667,7 @@ int runSuite(const SuiteArgs& args) {
       if (!hasWidth) argv.insert(argv.end(), {"--width", std::to_string(width)});
       argv.insert(argv.end(), c.flags.begin(), c.flags.end());
       std::vector<double> walls;
-      Proc last;
-      for (int r = 0; r < runs; ++r) {
-        last = run(argv);
-        walls.push_back(last.wall);
-      }
+      const Proc last = runRepeated(argv, runs, walls);
       json j;
       j["scene"] = sc.name;
       j["sweep"] = c.sweep;

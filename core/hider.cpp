@@ -33,6 +33,16 @@ inline bool owns(const int64_t* a, const int64_t* b) {
   return dy > 0 || (dy == 0 && dx < 0);
 }
 
+/// Shirley and Chiu's concentric map of the square [-1, 1]^2 onto the disk
+/// of radius R (equal areas to equal areas).
+inline void concentric(float a, float b, float R, float& x, float& y) {
+  float r, phi;
+  if (a == 0.f && b == 0.f) r = 0.f, phi = 0.f;
+  else if (std::abs(a) > std::abs(b)) r = a, phi = float(M_PI / 4) * (b / a);
+  else r = b, phi = float(M_PI / 2) - float(M_PI / 4) * (a / b);
+  x = R * r * std::cos(phi), y = R * r * std::sin(phi);
+}
+
 /// Bit k set where in[k] is all ones (n <= 64; in is 16-byte aligned).
 inline uint64_t maskOf(const int32_t* in, int n) {
   uint64_t bits = 0;
@@ -125,12 +135,8 @@ void BucketHider::ready() {
         for (int side = 0; side < 4; ++side) {
           const float fe = float(e) / 16.f;
           const float u = side < 2 ? fe : float(side - 2), v = side < 2 ? float(side) : fe;
-          const float a = 2.f * (float(ci) + u) / float(nx_) - 1.f, c = 2.f * (float(cj) + v) / float(ny_) - 1.f;
-          float r, phi;
-          if (a == 0.f && c == 0.f) r = 0.f, phi = 0.f;
-          else if (std::abs(a) > std::abs(c)) r = a, phi = float(M_PI / 4) * (c / a);
-          else r = c, phi = float(M_PI / 2) - float(M_PI / 4) * (a / c);
-          const float x = R * r * std::cos(phi), y = R * r * std::sin(phi);
+          float x, y;
+          concentric(2.f * (float(ci) + u) / float(nx_) - 1.f, 2.f * (float(cj) + v) / float(ny_) - 1.f, R, x, y);
           b[0] = std::min(b[0], x), b[1] = std::max(b[1], x), b[2] = std::min(b[2], y), b[3] = std::max(b[3], y);
         }
       const float pad = 0.4f * R / float(std::min(nx_, ny_));
@@ -161,13 +167,8 @@ void BucketHider::ready() {
           const uint32_t h2 = mix32(h ^ 0xa54ff53au);
           const float ju = opts_.jitter ? float(h >> 8) * (1.f / 16777216.f) : 0.5f;
           const float jv = opts_.jitter ? float(h2 >> 8) * (1.f / 16777216.f) : 0.5f;
-          const float a = 2.f * (float(ci) + ju) / float(nx_) - 1.f, b = 2.f * (float(cj) + jv) / float(ny_) - 1.f;
-          float r, phi;
-          if (a == 0.f && b == 0.f) r = 0.f, phi = 0.f;
-          else if (std::abs(a) > std::abs(b)) r = a, phi = float(M_PI / 4) * (b / a);
-          else r = b, phi = float(M_PI / 2) - float(M_PI / 4) * (a / b);
-          lx_[q + size_t(k)] = R * r * std::cos(phi);
-          ly_[q + size_t(k)] = R * r * std::sin(phi);
+          concentric(2.f * (float(ci) + ju) / float(nx_) - 1.f, 2.f * (float(cj) + jv) / float(ny_) - 1.f, R,
+                     lx_[q + size_t(k)], ly_[q + size_t(k)]);
           if (!opts_.motionBlur()) slotSample_[q + size_t(cell)] = uint16_t(k);
         }
       }

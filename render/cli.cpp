@@ -64,15 +64,10 @@ extern "C" void onStopSignal(int sig) {
 struct StopSequence {};
 
 /// A scene name with a frame pattern (#### or %04d): one file per frame.
+/// (The pattern is whatever frameFileName would number.)
 bool isFilePattern(const std::string& scene) {
   const std::string name = fs::path(scene).filename().string();
-  if (name.find('#') != std::string::npos) return true;
-  for (size_t p = name.find('%'); p != std::string::npos; p = name.find('%', p + 1)) {
-    size_t e = p + 1;
-    while (e < name.size() && std::isdigit(static_cast<unsigned char>(name[e]))) ++e;
-    if (e < name.size() && name[e] == 'd') return true;
-  }
-  return false;
+  return frameFileName(name, 0, 1) != name;
 }
 
 /// This process's share of the frames: --chunk K/N (K from 1), else a Slurm

@@ -39,11 +39,20 @@ double timeCovered(double X, double Y, double a, double b) {
   return hi > lo ? (hi - lo) / std::abs(b - a) : 0;
 }
 
+/// Where the ray through point (i + 0.5, j + 0.5) / m of pixel (px, py)
+/// meets the plane at depth z: the pinhole projection, its screen window
+/// [-aspect, aspect] x [-1, 1] at the fov (independent of the renderer's).
+void onPlane(int px, int py, int i, int j, int m, double z, double& X, double& Y) {
+  const double aspect = double(kW) / kH, t = std::tan(kFov * M_PI / 360);
+  const double rx = px + (i + 0.5) / m, ry = py + (j + 0.5) / m;
+  X = ((rx / kW) * 2 * aspect - aspect) * t * z;
+  Y = (1 - (ry / kH) * 2) * t * z;
+}
+
 /// Each pixel's time-averaged coverage: the closed form over a 32x32
 /// lattice of points in the pixel, through the pinhole projection (the
 /// screen window spans [-aspect, aspect] x [-1, 1] at the fov).
 std::vector<double> referenceCoverage(double a, double b) {
-  const double aspect = double(kW) / kH, t = std::tan(kFov * M_PI / 360);
   std::vector<double> cov(size_t(kW) * kH, 0.0);
   constexpr int m = 32;
   for (int py = 0; py < kH; ++py)
@@ -51,9 +60,9 @@ std::vector<double> referenceCoverage(double a, double b) {
       double sum = 0;
       for (int j = 0; j < m; ++j)
         for (int i = 0; i < m; ++i) {
-          const double rx = px + (i + 0.5) / m, ry = py + (j + 0.5) / m;
-          const double sx = (rx / kW) * 2 * aspect - aspect, sy = 1 - (ry / kH) * 2;
-          sum += timeCovered(sx * t * kDepth, sy * t * kDepth, a, b);
+          double X, Y;
+          onPlane(px, py, i, j, m, kDepth, X, Y);
+          sum += timeCovered(X, Y, a, b);
         }
       cov[size_t(py) * kW + size_t(px)] = sum / (m * m);
     }
@@ -199,7 +208,6 @@ std::string lensDisk(double fstop, double focal, double focusAt, int samples) {
 /// pixel point sees, to the disk's plane (an 8x8 lattice per pixel, 256
 /// lens points on a polar lattice of equal areas).
 std::vector<double> lensReference(double R, double fd) {
-  const double aspect = double(kW) / kH, t = std::tan(kFov * M_PI / 360);
   std::vector<std::pair<double, double>> lens;
   for (int i = 0; i < 16; ++i)
     for (int j = 0; j < 16; ++j) {
@@ -213,9 +221,8 @@ std::vector<double> lensReference(double R, double fd) {
       double sum = 0;
       for (int j = 0; j < m; ++j)
         for (int i = 0; i < m; ++i) {
-          const double rx = px + (i + 0.5) / m, ry = py + (j + 0.5) / m;
-          const double sx = (rx / kW) * 2 * aspect - aspect, sy = 1 - (ry / kH) * 2;
-          const double fx = sx * t * fd, fy = sy * t * fd;  // on the focal plane z = fd
+          double fx, fy;  // on the focal plane z = fd
+          onPlane(px, py, i, j, m, fd, fx, fy);
           for (auto [lx, ly] : lens) {
             const double k = kDepth / fd;
             const double X = lx + (fx - lx) * k, Y = ly + (fy - ly) * k;
@@ -306,7 +313,6 @@ namespace {
 /// (vertices move linearly between the motion's times). Each pixel's
 /// coverage by point-in-square tests over 12x12 points and 48 instants.
 std::vector<double> squareReference(const double M0[4], const double M1[4], double cx, double h) {
-  const double aspect = double(kW) / kH, t = std::tan(kFov * M_PI / 360);
   std::vector<double> cov(size_t(kW) * kH, 0.0);
   constexpr int m = 12, nt = 48;
   for (int k = 0; k < nt; ++k) {
@@ -320,8 +326,8 @@ std::vector<double> squareReference(const double M0[4], const double M1[4], doub
         int in = 0;
         for (int j = 0; j < m; ++j)
           for (int i = 0; i < m; ++i) {
-            const double rx = px + (i + 0.5) / m, ry = py + (j + 0.5) / m;
-            const double X = ((rx / kW) * 2 * aspect - aspect) * t * kDepth, Y = (1 - (ry / kH) * 2) * t * kDepth;
+            double X, Y;
+            onPlane(px, py, i, j, m, kDepth, X, Y);
             const double x = (X * a[3] - Y * a[2]) / det, y = (Y * a[0] - X * a[1]) / det;
             in += std::abs(x - cx) <= h && std::abs(y) <= h;
           }
