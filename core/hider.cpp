@@ -16,16 +16,6 @@ namespace {
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
 
-inline uint32_t mix32(uint32_t h) {
-  // A 32-bit finalizer (after Murmur3's fmix32).
-  h ^= h >> 16;
-  h *= 0x85ebca6bu;
-  h ^= h >> 13;
-  h *= 0xc2b2ae35u;
-  h ^= h >> 16;
-  return h;
-}
-
 inline bool owns(const int64_t* a, const int64_t* b) {
   // Tie rule for a sample exactly on edge a->b: antisymmetric, so exactly one
   // of two triangles sharing the edge (in opposite directions) takes it.
@@ -98,6 +88,8 @@ void BucketHider::ready() {
   sx_.resize(n);
   sy_.resize(n);
   z_.assign(n, kInf);
+  if (opts_.depthFilter == Options::DepthFilter::Midpoint) z2_.assign(n, kInf);
+  else z2_.clear();
   occ_.assign(n, kInf);
   col_.assign(n, C3f(0.f));
   alpha_.assign(n, 0.f);
@@ -228,6 +220,7 @@ bool BucketHider::occluded(const Box2f& r, float z) {
   const int x0 = std::max(0, int(std::floor(r.min.x)) - rx0_), x1 = std::min(rw_ - 1, int(std::floor(r.max.x)) - rx0_);
   const int y0 = std::max(0, int(std::floor(r.min.y)) - ry0_), y1 = std::min(rh_ - 1, int(std::floor(r.max.y)) - ry0_);
   if (x0 > x1 || y0 > y1) return true;  // touches none of the bucket's samples
+  if (!z2_.empty()) return false;  // midpoint depth: the second surface counts too
   for (int ty = y0 / kTile; ty <= y1 / kTile; ++ty)
     for (int tx = x0 / kTile; tx <= x1 / kTile; ++tx) {
       const int t = ty * tw_ + tx;
@@ -571,13 +564,43 @@ void BucketHider::triangleWide(const ShadedGrid& g, int ia, int ib, int ic, cons
 }
 
 
+float BucketHider::pixelDepth(size_t own) const {
+  using DF = Options::DepthFilter;
+  const DF f = opts_.depthFilter;
+  float m = f == DF::Max ? -kInf : kInf;
+  double sum = 0;
+  int count = 0;
+  for (int k = 0; k < ns_; ++k) {
+    float z = z_[own + size_t(k)];
+    if (f == DF::Midpoint) {
+      const float z2 = z2_[own + size_t(k)];
+      z = z2 < kInf ? 0.5f * (z + z2) : kInf;
+    }
+    if (f == DF::Max) m = std::max(m, z);
+    else if (f == DF::Average) {
+      if (z < kInf) sum += z, ++count;
+    } else {
+      m = std::min(m, z);
+    }
+  }
+  if (f == DF::Average) return count ? float(sum / count) : kInf;
+  return m;
+}
+
 bool BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, Stats& st) {
   float& occ = occ_[size_t(s)];
-  if (!(z < occ)) return false;  // behind what already hides the sample
-  touched_[size_t(s / ns_)] = 1;
   const Limits& lim = opts_.limits;
   const float thr = lim.opacityThreshold;
-  if (std::min({o.x, o.y, o.z}) >= thr && !lim.forceFragmentLists) {
+  const bool opaque = std::min({o.x, o.y, o.z}) >= thr && !lim.forceFragmentLists;
+  if (opaque && !z2_.empty()) {
+    // Midpoint depth: the second nearest opaque surface too.
+    float& z2 = z2_[size_t(s)];
+    if (z < z_[size_t(s)]) z2 = z_[size_t(s)];
+    else if (z < z2) z2 = z;
+  }
+  if (!(z < occ)) return false;  // behind what already hides the sample
+  touched_[size_t(s / ns_)] = 1;
+  if (opaque) {
     z_[size_t(s)] = z;
     occ = z;
     col_[size_t(s)] = c;
@@ -878,9 +901,7 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
             }
             acc[0] += s0, acc[1] += s1, acc[2] += s2, acc[3] += s3, wsum += sw;
           }
-        float zmin = kInf;
-        const size_t own = size_t((((py - ry0_) * rw_) + (px - rx0_)) * ns);
-        for (int k = 0; k < ns; ++k) zmin = std::min(zmin, z_[own + size_t(k)]);
+        const float zmin = pixelDepth(size_t((((py - ry0_) * rw_) + (px - rx0_)) * ns));
         const size_t pix = size_t(py - fb.y0) * size_t(fb.width) + size_t(px - fb.x0);
         float* out = &fb.rgba[pix * 4];
         const float k = wsum != 0 ? 1.f / wsum : 0.f;
@@ -897,14 +918,13 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
       double acc[4] = {0, 0, 0, 0}, wsum = 0;
       double aacc[64] = {0};  // output variables (at most 64 floats a pixel)
       const int na = std::min(aovComps_, 64);
-      float zmin = kInf;
+      const float zmin = pixelDepth(size_t((((py - ry0_) * rw_) + (px - rx0_)) * ns_));
       for (int qy = py - margin_y_; qy <= py + margin_y_; ++qy)
         for (int qx = px - margin_x_; qx <= px + margin_x_; ++qx) {
           int base = (((qy - ry0_) * rw_) + (qx - rx0_)) * ns_;
           for (int k = 0; k < ns_; ++k) {
             size_t s = size_t(base + k);
             float w = filter_(sx_[s] - cx, sy_[s] - cy);
-            if (qx == px && qy == py) zmin = std::min(zmin, z_[s]);
             if (w == 0.f) continue;
             acc[0] += double(w) * resolved_[s].x;
             acc[1] += double(w) * resolved_[s].y;

@@ -137,6 +137,8 @@ class BucketHider {
   /// One covered sample: depth test, colour, store, output variables.
   void shadeSample(const ShadedGrid& g, int s, int ia, int ib, int ic, float l0, float l1, const C3f* flatC,
                    const C3f* flatO, uint64_t& hit, Stats& st);
+  /// A pixel's depth from its own samples (`own`: its first), by the depth filter.
+  float pixelDepth(size_t own) const;
   /// Returns true when the sample's opaque depth was replaced.
   bool store(int s, float z, const C3f& c, const C3f& o, bool matte, Stats& st);
 
@@ -152,6 +154,7 @@ class BucketHider {
   bool ready_ = false;                        // samples made (at the first grid)
   void ready();
   std::vector<float> z_;
+  std::vector<float> z2_;  // second nearest opaque depth (depthfilter midpoint only)
   std::vector<float> occ_;
   std::vector<C3f> col_;
   std::vector<float> alpha_;  // 1, or 0 for an opaque matte

@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 
 namespace spangle {
 
@@ -98,5 +99,32 @@ inline V3f normalizeOr(const V3f& v, const V3f& fallback) {
   if (!(l2 > 1e-30f) || !std::isfinite(l2)) return fallback;
   return v / std::sqrt(l2);
 }
+
+/// A 32-bit finalizer (after Murmur3's fmix32): the hash behind jitter,
+/// so patterns depend on what they are for, never on timing.
+inline uint32_t mix32(uint32_t h) {
+  h ^= h >> 16;
+  h *= 0x85ebca6bu;
+  h ^= h >> 13;
+  h *= 0xc2b2ae35u;
+  h ^= h >> 16;
+  return h;
+}
+
+/// A coordinate system against camera space, as the plugin ABI hands it to
+/// shaders: 16 floats each way, row-major, a point p maps to p * M.
+struct SpaceXform {
+  float toCamera[16];
+  float fromCamera[16];
+  SpaceXform() : SpaceXform(M44d()) {}
+  explicit SpaceXform(const M44d& toCam) {
+    const M44d from = toCam.inverse();
+    for (int r = 0; r < 4; ++r)
+      for (int c = 0; c < 4; ++c) {
+        toCamera[r * 4 + c] = float(toCam[r][c]);
+        fromCamera[r * 4 + c] = float(from[r][c]);
+      }
+  }
+};
 
 }  // namespace spangle

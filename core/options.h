@@ -7,6 +7,7 @@
 #include "core/params.h"
 
 #include <limits>
+#include <algorithm>
 #include <optional>
 #include <string>
 #include <vector>
@@ -39,6 +40,9 @@ struct Display {
   int aov = -1;           ///< index into Options::aovs when the mode names one
   ParamList params;       ///< passed to the display driver by name
   FileLoc loc;
+  /// A depth map for shadows ("zfile", "shadow"): later frames read it by
+  /// its name, so -o, --preview and size overrides leave it alone.
+  bool depthMap() const { return type == "zfile" || type == "shadow"; }
 };
 
 /// Hard limits that bound input-driven work (DESIGN: Bounded).
@@ -71,6 +75,15 @@ struct Options {
   std::vector<Display> displays;
   std::vector<AovSpec> aovs;  ///< output variables some display asks for (none: no buffers)
   std::string hider = "hidden";
+  /// Hider "hidden" "depthfilter": how a pixel's depth (the "z" output,
+  /// depth maps) is made from its samples' nearest opaque depths: min, max,
+  /// average, or midpoint (each sample halfway between its nearest and
+  /// second nearest opaque surfaces, +inf where there is one: shadow maps
+  /// that do not shadow themselves).
+  enum class DepthFilter { Min, Max, Average, Midpoint } depthFilter = DepthFilter::Min;
+  /// Option "shadow" "bias": shadow() lookups' bias where the shader gives
+  /// none (unset: 0 for midpoint maps, 1% of the light distance otherwise).
+  std::optional<float> shadowBias;
   int frame = 0;           ///< FrameBegin number
   uint32_t seed = 0;       ///< sample jitter seed (mixed with frame)
   bool jitter = true;
@@ -96,6 +109,10 @@ struct Options {
   /// The thin lens's radius (camera-space units).
   double lensRadius() const { return depthOfField() ? focalLength / (2 * fstop) : 0; }
   Limits limits;
+  /// A shadow pass: every display is a depth map.
+  bool depthPass() const {
+    return !displays.empty() && std::all_of(displays.begin(), displays.end(), [](const Display& d) { return d.depthMap(); });
+  }
   M44d worldToCamera;      ///< identity by default
   /// Directories searched for relative texture names (Option "searchpath"
   /// "texture"), after the scene file's own directory.

@@ -36,6 +36,7 @@ namespace spangle {
   X(nan_replaced, "non-finite shader outputs replaced")                            \
   X(displaced_points, "points run through a displacement shader")                  \
   X(displacement_exceeded, "displaced points beyond their displacementbound")      \
+  X(displacement_escaped, "displaced points outside the bound their grid was bucketed by (clipped)") \
   X(shader_failures, "shader calls that returned an error")                        \
   X(buckets, "buckets rendered")
 
@@ -52,6 +53,10 @@ struct Stats {
   /// Points displaced beyond the bound, by shader; and the largest
   /// displacement seen relative to its bound.
   std::map<std::string, uint64_t> exceeded_by_shader;
+  /// Of those, the points that left the raster bound their grid was put in
+  /// buckets by (what buckets clip), by shader.
+  std::map<std::string, uint64_t> escaped_by_shader;
+  double max_escape_px = 0;  ///< the farthest such point outside its bound, in pixels
   double max_displacement_ratio = 0;
 
   void merge(const Stats& o);

@@ -139,6 +139,11 @@ void Surface::fillVariables(Grid& g) const {
   }
 }
 
+const SpaceXform& Surface::objectSpace() const {
+  static const SpaceXform identity;
+  return space_ ? *space_ : identity;
+}
+
 Box3f Surface::motionBound(const Box3f& b) const {
   if (!motion_ || b.isEmpty()) return b;
   Box3f out = b;

@@ -98,6 +98,10 @@ class Surface {
   /// Transform motion over the shutter (null: the surface does not move).
   const SurfaceMotion* motion() const { return motion_.get(); }
   void setMotion(std::shared_ptr<const SurfaceMotion> m) { motion_ = std::move(m); }
+  /// Object space (the primitive's transform to camera space), for
+  /// shaders; the identity (camera space) unless set.
+  const SpaceXform& objectSpace() const;
+  void setObjectSpace(std::shared_ptr<const SpaceXform> s) { space_ = std::move(s); }
   /// b and b through every time of the motion: a bound over the shutter.
   Box3f motionBound(const Box3f& b) const;
   const Attributes& attributes() const { return *attrs_; }
@@ -122,6 +126,7 @@ class Surface {
   std::shared_ptr<const Attributes> attrs_;
   bool flip_;
   std::shared_ptr<const SurfaceMotion> motion_;
+  std::shared_ptr<const SpaceXform> space_;
 };
 
 }  // namespace spangle

@@ -60,6 +60,15 @@ std::vector<std::string> channelNames(Channels ch) {
   return names;
 }
 
+const char* depthFilterName(Options::DepthFilter f) {
+  switch (f) {
+    case Options::DepthFilter::Max: return "max";
+    case Options::DepthFilter::Average: return "average";
+    case Options::DepthFilter::Midpoint: return "midpoint";
+    default: return "min";
+  }
+}
+
 std::string driverFor(const std::string& type) {
   if (type == "openexr" || type == "exr" || type == "file" || type.empty()) return "openexr";
   if (type == "tif") return "tiff";
@@ -92,10 +101,14 @@ std::vector<Display> resolvedDisplays(const Scene& scene, const OutputSettings& 
     d.mode = "rgba";
     displays.push_back(d);
   }
-  if (!s.outputOverride.empty()) {
-    displays[0].name = s.outputOverride;
+  // -o and --preview are the image's: a shadow pass's depth maps keep their
+  // names (later frames read them).
+  const bool depthPass = o.depthPass();
+  auto first = std::find_if(displays.begin(), displays.end(), [](const Display& d) { return !d.depthMap(); });
+  if (!s.outputOverride.empty() && first != displays.end()) {
+    first->name = s.outputOverride;
     std::string ext = fs::path(s.outputOverride).extension().string();
-    displays[0].type = ext == ".png" ? "png" : (ext == ".tif" || ext == ".tiff") ? "tiff" : "openexr";
+    first->type = ext == ".png" ? "png" : (ext == ".tif" || ext == ".tiff") ? "tiff" : "openexr";
   }
   // Only windows asked for: the image still goes to a file, named after the scene.
   if (std::all_of(displays.begin(), displays.end(), [](const Display& d) { return d.type == "framebuffer"; })) {
@@ -106,7 +119,7 @@ std::vector<Display> resolvedDisplays(const Scene& scene, const OutputSettings& 
       diagp->warn("framebuffer only", d.loc, "the scene only displays to a framebuffer: writing \"" + d.name + "\"");
     displays.insert(displays.begin(), d);
   }
-  if (!s.preview.empty()) {
+  if (!s.preview.empty() && !depthPass) {
     Display d;
     d.name = s.preview;
     d.type = "png";
@@ -137,7 +150,7 @@ std::vector<std::string> plannedImageFiles(const Scene& scene, const OutputSetti
     if (d.type == "framebuffer") continue;
     std::string driverName = driverFor(d.type);
     if (!drivers.find(driverName, PluginKind::Display)) driverName = "openexr";
-    files.push_back(displayFile(d, scene.options.frame, s.frameCount, driverName));
+    files.push_back(displayFile(d, scene.options.frame, s.framesWriting(d.name), driverName));
   }
   return files;
 }
@@ -187,7 +200,7 @@ FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const Plug
         continue;
       }
       auto out = std::make_unique<Out>();
-      out->name = frameFileName(d.name, o.frame, s.frameCount);
+      out->name = frameFileName(d.name, o.frame, s.framesWriting(d.name));
       std::string driverName = driverFor(d.type);
       out->drv = drivers.find(driverName, PluginKind::Display, d.loc);
       if (!out->drv) {
@@ -197,7 +210,7 @@ FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const Plug
         driverName = "openexr";
         out->drv = drivers.find(driverName, PluginKind::Display);
       }
-      if (const std::string fixed = displayFile(d, o.frame, s.frameCount, driverName); fixed != out->name) {
+      if (const std::string fixed = displayFile(d, o.frame, s.framesWriting(d.name), driverName); fixed != out->name) {
         diag.warn("display name extension", d.loc,
                   "display \"" + out->name + "\" is written by the " + driverName + " driver to \"" + fixed + "\"");
         out->name = fixed;
@@ -230,11 +243,19 @@ FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const Plug
       img.nchannels = out->nch;
       img.channel_names = cnames.data();
       img.half_float = d.halfFloat ? 1 : 0;
-      img.nattribs = int(std::size(attrNames));
-      img.attrib_names = attrNames;
-      img.attrib_values = attrValues;
+      // Depth: how it was filtered (shadow maps need to know midpoint).
+      std::vector<const char*> an(std::begin(attrNames), std::end(attrNames)), av(std::begin(attrValues), std::end(attrValues));
+      if (std::find(names.begin(), names.end(), "Z") != names.end()) {
+        an.push_back("spangle:depthfilter");
+        av.push_back(depthFilterName(o.depthFilter));
+      }
+      img.nattribs = int(an.size());
+      img.attrib_names = an.data();
+      img.attrib_values = av.data();
       img.world_to_camera = w2c16;
       img.world_to_screen = w2s16;
+      img.screen_window[0] = cam_.left(), img.screen_window[1] = cam_.right();
+      img.screen_window[2] = cam_.bottom(), img.screen_window[3] = cam_.top();
       img.chromaticities = hasChroma ? chroma : nullptr;
       // Driver parameters: the Display's values by name, else the defaults.
       const PluginDesc* drv = out->drv;

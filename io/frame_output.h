@@ -12,6 +12,7 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <map>
 #include <vector>
 
 namespace spangle {
@@ -24,6 +25,15 @@ struct OutputSettings {
   std::string preview;         ///< --preview: a PNG through the default view
   std::string sceneFile;       ///< for metadata and default names
   int frameCount = 1;          ///< frames in the scene file (for naming)
+  /// How many frames of the file display to each name of their own: a name
+  /// only one frame writes (a shadow pass's depth map, which a later frame
+  /// reads by that name) is not numbered. Names not listed (-o, --preview,
+  /// or all when empty) count as shared by every frame.
+  std::map<std::string, int> nameFrames;
+  int framesWriting(const std::string& name) const {
+    auto it = nameFrames.find(name);
+    return it == nameFrames.end() ? frameCount : it->second;
+  }
 };
 
 /// The file name for `pattern` at `frame`: a printf "%d" / "%04d", else runs

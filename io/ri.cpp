@@ -1,5 +1,8 @@
 #include "io/ri.h"
 
+#include "io/image_output.h"
+#include "shading/shadowmap.h"
+
 #include "io/rib_parser.h"
 
 #include "core/filter.h"
@@ -309,6 +312,9 @@ void RiBuilder::Option(const std::string& name, const ParamList& params) {
     } else if (name == "hider" && p.name == "jitter" && !p.nums.empty()) {
       options_.jitter = p.nums[0] != 0;
       used = true;
+    } else if (name == "shadow" && p.name == "bias" && !p.nums.empty() && std::isfinite(p.nums[0])) {
+      options_.shadowBias = float(p.nums[0]);
+      used = true;
     } else if (name == "statistics" && p.name == "endofframe" && !p.nums.empty()) {
       options_.statsEndOfFrame = std::clamp(int(p.nums[0]), 0, 3);
       used = true;
@@ -357,6 +363,17 @@ void RiBuilder::Hider(const std::string& name, const ParamList& params) {
   if (auto* j = params.find("jitter"); j && !j->nums.empty()) options_.jitter = j->nums[0] != 0;
   if (auto* sd = params.find("seed"); sd && !sd->nums.empty() && std::isfinite(sd->nums[0]))
     options_.seed = uint32_t(int64_t(sd->nums[0]) & 0xffffffff);
+  if (auto* df = params.find("depthfilter"); df && !df->strs.empty()) {
+    const std::string& f = df->strs[0];
+    using DF = Options::DepthFilter;
+    if (f == "min") options_.depthFilter = DF::Min;
+    else if (f == "max") options_.depthFilter = DF::Max;
+    else if (f == "average") options_.depthFilter = DF::Average;
+    else if (f == "midpoint") options_.depthFilter = DF::Midpoint;
+    else
+      diag_.warn("depthfilter " + f, df->loc,
+                 "unknown depthfilter \"" + f + "\" (min, max, average or midpoint); using min");
+  }
 }
 
 // -------------------------------------------------------------- structure
@@ -634,6 +651,15 @@ void RiBuilder::Attribute(const std::string& name, const ParamList& params) {
       // tools, and spangle's dicer chooses its own rates (binary dicing
       // would change grid shapes, not the picture).
       used = true;
+    } else if (name == "light" && p.name == "shadows" && !p.strs.empty()) {
+      // BMRT's and Aqsis's ray-traced shadows for the lights that follow.
+      // Off is what spangle does anyway; on asks for ray tracing, which
+      // spangle does not do (shadow maps do: README).
+      if (p.strs[0] == "on")
+        diag_.warn("ray-traced shadows", p.loc,
+                   "Attribute \"light\" \"shadows\" \"on\" asks for ray-traced shadows, which spangle does not "
+                   "trace: the lights cast none (use shadow maps: shadowspot, shadowdistant)");
+      used = true;
     }
     if (!used)
       diag_.warn("unknown attribute " + name + "." + p.name, p.loc,
@@ -802,8 +828,14 @@ void RiBuilder::addSurfaces(std::vector<std::unique_ptr<spangle::Surface>>&& s, 
     }
     motion = std::move(m);
   }
+  // Object space for shaders: one per distinct transform, shared.
+  if (!objectSpace_ || objectSpaceOf_ != cur_.xform) {
+    objectSpace_ = std::make_shared<const SpaceXform>(cur_.xform);
+    objectSpaceOf_ = cur_.xform;
+  }
   for (auto& x : s) {
     if (motion) x->setMotion(motion);
+    x->setObjectSpace(objectSpace_);
     scene_->surfaces.push_back(std::move(x));
   }
 }
@@ -930,6 +962,24 @@ void RiBuilder::RelativeDetail(double relative) { options_.relativeDetail = rela
 void RiBuilder::Exposure(double gain, double gamma) {
   options_.exposureGain = gain;
   options_.exposureGamma = gamma;
+}
+
+void RiBuilder::MakeShadow(const std::string& picture, const std::string& texture, const ParamList& params) {
+  for (const Param& p : params.items())
+    diag_.warn("MakeShadow " + p.name, p.loc, "MakeShadow has no parameter \"" + p.name + "\"; ignored");
+  if (!policy_.makeFiles) return;
+  std::string why;
+  std::shared_ptr<const DepthMap> in = readDepthMap(picture, &why);
+  if (!in)
+    throw SceneError(loc_, "MakeShadow: cannot read the depth image \"" + picture + "\" (" + why +
+                               "; a \"zfile\" or \"shadow\" display of an earlier frame makes it)");
+  DepthMap map = *in;
+  map.kind = "shadow";
+  try {
+    writeAtomically(texture, [&](const std::string& tmp) { writeDepthMap(map, tmp); });
+  } catch (const std::exception& e) {
+    throw SceneError(loc_, "MakeShadow: cannot write \"" + texture + "\": " + e.what());
+  }
 }
 
 void RiBuilder::Points(const ParamList& params) {

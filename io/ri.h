@@ -32,6 +32,7 @@ struct RiPolicy {
   bool allowScenePluginPaths = false;    ///< Option "searchpath" "shader"
   float forceShadingRate = 0.f;          ///< > 0: every primitive's ShadingRate (benchmark sweeps)
   bool allowRunProgram = false;          ///< Procedural "RunProgram" runs programs the scene names
+  bool makeFiles = true;                 ///< MakeShadow writes its file (not when only reading a scene)
 };
 
 /// The RenderMan Interface as C++ calls: what the RIB parser drives. Every
@@ -133,6 +134,8 @@ class Ri {
   virtual void DetailRange(double minVisible, double lowerTransition, double upperTransition, double maxVisible) {}
   virtual void RelativeDetail(double relative) {}
   virtual void Exposure(double gain, double gamma) {}
+  /// MakeShadow picturename texturename: a depth image into a shadow map.
+  virtual void MakeShadow(const std::string& picture, const std::string& texture, const ParamList& params) {}
   virtual void Curves(const std::string& type, const std::vector<int>& nvertices, const std::string& wrap,
                       const ParamList& params) {}
   /// Procedural "DelayedReadArchive" [path] [xmin xmax ymin ymax zmin zmax]
@@ -238,6 +241,7 @@ class RiBuilder final : public Ri {
   void DetailRange(double minVisible, double lowerTransition, double upperTransition, double maxVisible) override;
   void RelativeDetail(double relative) override;
   void Exposure(double gain, double gamma) override;
+  void MakeShadow(const std::string& picture, const std::string& texture, const ParamList& params) override;
   void Curves(const std::string& type, const std::vector<int>& nvertices, const std::string& wrap,
               const ParamList& params) override;
   void DelayedReadArchive(const std::string& path, const double bound[6]) override;
@@ -293,6 +297,8 @@ class RiBuilder final : public Ri {
   void searchPath(const Param& p);
 
   const PluginRegistry& shaders_;
+  std::shared_ptr<const SpaceXform> objectSpace_;  // the last primitives' object space
+  M44d objectSpaceOf_;
   RiPolicy policy_;
   FrameCallback onFrame_;
   Options options_;

@@ -269,6 +269,10 @@ const std::unordered_map<std::string, Handler>& handlers() {
          std::string n = r.str(), t = r.str(), m = r.str();
          ri.Display(n, t, m, r.params());
        }},
+      {"MakeShadow", [](Request& r, Ri& ri) {
+         std::string pic = r.str(), tex = r.str();
+         ri.MakeShadow(pic, tex, r.params());
+       }},
       {"Option", [](Request& r, Ri& ri) {
          std::string n = r.str();
          ri.Option(n, r.params());
@@ -529,7 +533,7 @@ const std::unordered_set<std::string>& unsupported() {
   static const std::unordered_set<std::string> s = {
       "Quantize", "Imager", "Atmosphere", "Interior", "Exterior",
       "Blobby", "SolidBegin",
-      "SolidEnd", "MakeTexture", "MakeShadow", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
+      "SolidEnd", "MakeTexture", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
       "TextureCoordinates", "Bound",
       "ColorSamples", "AreaLightSource", "Deformation", "ArchiveRecord",
       "Skew", "Atmosphere", "ShadingModel", "Resource", "ResourceBegin", "ResourceEnd", "IfBegin", "IfEnd",

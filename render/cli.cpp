@@ -24,6 +24,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <set>
 #include <sys/resource.h>
 #include <unistd.h>
 
@@ -101,9 +103,14 @@ std::vector<int> myShare(const std::vector<int>& frames, const std::string& chun
 
 /// Applies the command line's overrides to a parsed frame.
 void applyOverrides(const RenderArgs& a, Options& o) {
-  if (a.pixelSamples > 0) o.pixelSamplesX = o.pixelSamplesY = a.pixelSamples;
   if (a.gridSize > 0) o.limits.gridSize = a.gridSize;
   if (a.bucketSize > 0) o.limits.bucketSize = a.bucketSize;
+  if (a.hider == "abuffer") o.limits.forceFragmentLists = true;
+  if (a.seed >= 0) o.seed = uint32_t(a.seed);
+  // A shadow pass keeps its own resolution, samples and filter: its map is
+  // looked up by later frames, whatever size the image is rendered at.
+  if (o.depthPass()) return;
+  if (a.pixelSamples > 0) o.pixelSamplesX = o.pixelSamplesY = a.pixelSamples;
   if (a.width > 0) {
     o.yres = std::max(1, int(std::lround(double(o.yres) * a.width / o.xres)));
     o.xres = a.width;
@@ -115,8 +122,6 @@ void applyOverrides(const RenderArgs& a, Options& o) {
     if (auto t = filterFromName(name)) o.filter = FilterSpec{*t, w, w};
     else throw SceneError(FileLoc{}, "--filter: unknown filter \"" + name + "\"");
   }
-  if (a.hider == "abuffer") o.limits.forceFragmentLists = true;
-  if (a.seed >= 0) o.seed = uint32_t(a.seed);
 }
 
 RiPolicy policyOf(const RenderArgs& a) {
@@ -125,6 +130,7 @@ RiPolicy policyOf(const RenderArgs& a) {
   p.allowScenePluginPaths = a.allowScenePluginPaths;
   p.forceShadingRate = a.shadingRate;
   p.allowRunProgram = a.allowRunProgram;
+  p.makeFiles = !a.listMissing;
   return p;
 }
 
@@ -177,12 +183,20 @@ double peakRssMB() {
 
 /// Parses the whole file once without rendering, so a malformed file fails
 /// before any image is written; returns the number of frames.
-std::vector<int> validate(const RenderArgs& a, const std::string& file) {
+std::vector<int> validate(const RenderArgs& a, const std::string& file, std::map<std::string, int>* nameFrames = nullptr) {
   Diagnostics quiet;
   quiet.setLevel(Diagnostics::Level::Quiet);
   PluginRegistry registry(PluginRegistry::defaultSearchPath(a.pluginPath));
   std::vector<int> frames;
-  RiBuilder ri(quiet, registry, [&](Scene& s) { frames.push_back(s.options.frame); }, policyOf(a));
+  RiPolicy policy = policyOf(a);
+  policy.makeFiles = false;  // checking the file writes nothing
+  RiBuilder ri(quiet, registry, [&](Scene& s) {
+    frames.push_back(s.options.frame);
+    if (!nameFrames) return;
+    std::set<std::string> names;
+    for (const Display& d : s.options.displays) names.insert(d.name);
+    for (const std::string& n : names) ++(*nameFrames)[n];
+  }, policy);
   RibParser(ri).parseFile(file);
   return frames;
 }
@@ -195,6 +209,7 @@ int doRender(const RenderArgs& a) {
   // a malformed file writes nothing), or the files of a pattern.
   const bool pattern = isFilePattern(a.scene);
   std::vector<int> all;
+  std::map<std::string, int> nameFrames;  // frames displaying to each name
   std::vector<std::string> files;  // per frame for a pattern; one file otherwise
   if (pattern) {
     if (a.frames.empty())
@@ -207,7 +222,7 @@ int doRender(const RenderArgs& a) {
       files.push_back(file);
     }
   } else {
-    all = validate(a, a.scene);
+    all = validate(a, a.scene, &nameFrames);
     if (all.empty()) all.push_back(0);
   }
   std::vector<int> selected = a.frames.empty() || pattern ? all : selectFrames(all, parseFrameList(a.frames));
@@ -226,6 +241,7 @@ int doRender(const RenderArgs& a) {
   os.preview = a.preview;
   os.sceneFile = a.scene;
   os.frameCount = frames;
+  os.nameFrames = nameFrames;
   nlohmann::json statsFrames = nlohmann::json::array();
   Progress progress;
   progress.enabled = a.progress || (!a.quiet && isatty(STDERR_FILENO));
@@ -236,7 +252,7 @@ int doRender(const RenderArgs& a) {
   rs.cancel = &g_stop;
   // One frame: rendered and streamed to its files.
   auto renderOne = [&](Scene& scene) {
-    if (a.crop.size() == 4)
+    if (a.crop.size() == 4 && !scene.options.depthPass())
       for (int i = 0; i < 4; ++i) scene.options.crop[i] = std::clamp(a.crop[size_t(i)], 0.f, 1.f);
     applyOverrides(a, scene.options);
     progress.frame = scene.options.frame;
@@ -257,12 +273,18 @@ int doRender(const RenderArgs& a) {
     if (r.stats.nan_replaced)
       for (auto& [shader, n] : r.stats.nan_by_shader)
         diag.warn("nan " + shader, fmt::format("shader \"{}\" produced {} non-finite values; replaced", shader, n));
-    for (auto& [shader, n] : r.stats.exceeded_by_shader)
+    // Points beyond their displacementbound are only counted (stats); those
+    // that left the bound their grid was bucketed by were clipped: said.
+    for (auto& [shader, n] : r.stats.escaped_by_shader)
       diag.warn("displacement bound " + shader,
-                fmt::format("displacement shader \"{}\" moved {} points beyond their displacementbound (largest "
-                            "displacement {:.2f}x the bound): raise Attribute \"displacementbound\" or geometry "
-                            "may be clipped at bucket edges",
-                            shader, n, r.stats.max_displacement_ratio));
+                fmt::format("displacement shader \"{}\" moved {} points out of the bound their grid was bucketed "
+                            "by, up to {:.2f} pixels ({}): raise Attribute \"displacementbound\"; those "
+                            "micropolygons are clipped at bucket edges",
+                            shader, n, r.stats.max_escape_px,
+                            r.stats.max_displacement_ratio >= 1e29
+                                ? std::string("the primitives have no displacementbound")
+                                : fmt::format("largest displacement {:.2f}x the displacementbound",
+                                              r.stats.max_displacement_ratio)));
     if (r.stats.fragments_dropped)
       diag.warn("fragments dropped", fmt::format("{} transparent fragments dropped at the per-sample limit",
                                                  r.stats.fragments_dropped));
@@ -396,6 +418,7 @@ int doInfo(const std::string& path, bool json, const std::vector<std::string>& p
   PluginRegistry registry(PluginRegistry::defaultSearchPath(pluginPath));
   RiPolicy policy;
   policy.missingShadersAreErrors = false;  // info lists what a scene names, found or not
+  policy.makeFiles = false;                // and makes nothing
   RiBuilder ri(diag, registry, [&](Scene& s) {
     const Options& o = s.options;
     nlohmann::json f;

@@ -166,6 +166,8 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   }
   host->addTextureDirs(opts.textureSearchPath);
   host->setCameraToWorld(opts.worldToCamera.inverse());
+  host->setShadowBias(opts.shadowBias);
+  const SpaceXform worldSpace(opts.worldToCamera);
   const SpHost* abiHost = host->abi();
 
   int threads = settings.threads > 0 ? settings.threads : tbb::this_task_arena::max_concurrency();
@@ -398,7 +400,24 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
         }
         if (a.displacement) w.undisplaced.assign(grid.P.begin(), grid.P.begin() + long(nv));
       }
+      w.scratch.object = &g.desc.surf->objectSpace();
+      w.scratch.world = &worldSpace;
       ShadingSystem::shade(grid, a, scene.defaultSurface.get(), abiHost, w.scratch, st, &opts.aovs, &cam);
+      if (a.displacement) {
+        // Displaced beyond the bound the grid was put in buckets by, where
+        // it is seen: clipped at bucket edges (said after the frame).
+        const Box2f& rb = g.desc.raster;
+        const float tol = 1e-3f;
+        uint64_t escaped = 0;
+        for (size_t i = 0; i < grid.P.size(); ++i) {
+          if (cam.perspective() && !(grid.P[i].z > 0.f)) continue;
+          const float x = w.scratch.rx[i], y = w.scratch.ry[i];
+          const bool seen = x >= region.min.x && x <= region.max.x && y >= region.min.y && y <= region.max.y;
+          const float out = std::max({rb.min.x - x, x - rb.max.x, rb.min.y - y, y - rb.max.y});
+          if (seen && out > tol) ++escaped, st.max_escape_px = std::max(st.max_escape_px, double(out));
+        }
+        if (escaped) st.displacement_escaped += escaped, st.escaped_by_shader[a.displacement->name()] += escaped;
+      }
       st.t_shade += threadCpu() - c1;
       // Only what the hider needs waits for the other buckets.
       std::unique_ptr<ShadedGrid> shaded = pool.get();

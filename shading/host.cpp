@@ -2,6 +2,7 @@
 
 #include "core/error.h"
 #include "shading/color.h"
+#include "shading/shadowmap.h"
 
 #include <spangle/plugin.h>
 
@@ -36,6 +37,7 @@ ShadingHost::ShadingHost(std::shared_ptr<const ColorManager> cm, Diagnostics& di
   abi_->texture = &ShadingHost::texture;
   abi_->environment = &ShadingHost::environment;
   abi_->to_display = &ShadingHost::toDisplay;
+  abi_->shadow = &ShadingHost::shadow;
 }
 
 ShadingHost::~ShadingHost() {
@@ -63,7 +65,7 @@ std::string ShadingHost::error() const {
 }
 
 int ShadingHost::supports(const SpHost*, const char* f) {
-  static const char* features[] = {"texture", "environment", "to_display", "warning"};
+  static const char* features[] = {"texture", "environment", "to_display", "warning", "shadow", "spaces"};
   for (const char* x : features)
     if (f && std::strcmp(f, x) == 0) return 1;
   return 0;
@@ -88,23 +90,41 @@ std::string ShadingHost::resolve(const std::string& name, std::string* searched)
     if (fs::is_regular_file(t, ec)) return t.string();
     list += (list.empty() ? "" : ", ") + t.string();
   }
+  // A made texture (.tex, .tx: txmake's or teqser's output, which scenes
+  // name and their build makes) that is not there: its source image beside
+  // it, which spangle reads directly (it mip-maps textures itself).
+  const std::string ext = p.extension().string();
+  if (ext == ".tex" || ext == ".tx" || ext == ".txr")
+    for (auto& t : tried)
+      for (const char* src : {".tif", ".tiff", ".exr", ".png"}) {
+        fs::path cand = t;
+        cand.replace_extension(src);
+        std::error_code ec;
+        if (fs::is_regular_file(cand, ec)) {
+          diag_.info("texture \"" + name + "\" not found; reading its source image " + cand.string());
+          return cand.string();
+        }
+        list += ", " + cand.string();
+      }
   if (searched) *searched = list;
   return "";
 }
 
 void ShadingHost::beginFrame() {
   std::lock_guard<std::mutex> lock(mu_);
+  maps_.clear();  // shadow maps are remade between frames (a depth pass, then MakeShadow)
   failed_ = false;
   error_.clear();
 }
 
-void ShadingHost::missing(const std::string& name, const std::string& searched) {
-  std::string msg = "texture \"" + name + "\" not found (searched: " + searched + ")";
+void ShadingHost::missing(const std::string& name, const std::string& searched, bool shadowMap) {
+  const char* what = shadowMap ? "shadow map" : "texture";
+  std::string msg = std::string(what) + " \"" + name + "\" not found (searched: " + searched + ")";
   if (settings_.missingTextureIsError) {
     std::lock_guard<std::mutex> lock(mu_);
     if (!failed_.exchange(true)) error_ = msg;
   } else {
-    diag_.warn("missing texture " + name, msg + "; using magenta");
+    diag_.warn(std::string("missing ") + what + " " + name, msg + (shadowMap ? "; unshadowed" : "; using magenta"));
   }
 }
 
@@ -242,6 +262,43 @@ int ShadingHost::environment(const SpHost* h, const char* file, int channel, int
   me.oiio_->ts_environment(me.ts_, ti.path.c_str(), channel, nch, n, w.data(), w.data() + size_t(n) * 3,
                            w.data() + size_t(n) * 6, out);
   me.toWorking(ti, out, n, nch);
+  return 1;
+}
+
+std::shared_ptr<const DepthMap> ShadingHost::shadowMap(std::string_view name) {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (auto it = maps_.find(name); it != maps_.end()) return it->second;
+  }
+  // Read outside the lock (maps can be large); the first reader's copy wins.
+  std::string searched;
+  const std::string path = resolve(std::string(name), &searched);
+  std::string why;
+  std::shared_ptr<const DepthMap> map = path.empty() ? nullptr : readDepthMap(path, &why);
+  if (!map) missing(std::string(name), path.empty() ? searched : path + ": " + why, true);
+  std::lock_guard<std::mutex> lock(mu_);
+  return maps_.emplace(std::string(name), map).first->second;
+}
+
+int ShadingHost::shadow(const SpHost* h, const char* file, int n, const SpVec3* P, const SpVec3* dPdx,
+                        const SpVec3* dPdy, const SpShadowOptions* options, float* out) {
+  ShadingHost& me = self(h);
+  std::fill(out, out + n, 0.f);
+  const std::shared_ptr<const DepthMap> map = me.shadowMap(file ? file : "");
+  if (!map) return 0;
+  SpShadowOptions o = options ? *options : SpShadowOptions{16.f, 1.f, 0.f, -1.f};
+  if (!(o.bias >= 0) && me.shadowBias_) o.bias = *me.shadowBias_;
+  const M44d& c2w = me.cameraToWorld_;
+  auto world = [&](const SpVec3& v, double w) {
+    const V3d p(v.x, v.y, v.z);
+    return V3d(p.x * c2w[0][0] + p.y * c2w[1][0] + p.z * c2w[2][0] + w * c2w[3][0],
+               p.x * c2w[0][1] + p.y * c2w[1][1] + p.z * c2w[2][1] + w * c2w[3][1],
+               p.x * c2w[0][2] + p.y * c2w[1][2] + p.z * c2w[2][2] + w * c2w[3][2]);
+  };
+  for (int i = 0; i < n; ++i) {
+    const V3d dx = dPdx ? world(dPdx[i], 0) : V3d(0), dy = dPdy ? world(dPdy[i], 0) : V3d(0);
+    out[i] = map->occlusion(world(P[i], 1), dx, dy, o);
+  }
   return 1;
 }
 

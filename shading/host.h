@@ -21,6 +21,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -28,10 +29,12 @@
 struct SpHost;
 struct SpVec3;
 struct SpOiio;
+struct SpShadowOptions;
 
 namespace spangle {
 
 class ColorManager;
+struct DepthMap;
 class Diagnostics;
 
 class ShadingHost {
@@ -49,6 +52,8 @@ class ShadingHost {
   const ColorManager& color() const { return *cm_; }
   /// Camera to world, for environment lookups (maps are in world space).
   void setCameraToWorld(const M44d& m) { cameraToWorld_ = m; }
+  /// Option "shadow" "bias": the bias of shadow() lookups that give none.
+  void setShadowBias(std::optional<float> b) { shadowBias_ = b; }
   void addTextureDirs(const std::vector<std::string>& d);
   /// The first fatal problem (a missing texture under the error policy).
   bool failed() const { return failed_.load(); }
@@ -70,7 +75,7 @@ class ShadingHost {
   std::string linearCopy(const std::string& path, const std::string& cs, std::string* why);
   const TexInfo& info(std::string_view name);
   void toWorking(const TexInfo& ti, float* out, int n, int nch) const;
-  void missing(const std::string& name, const std::string& searched);
+  void missing(const std::string& name, const std::string& searched, bool shadowMap = false);
   static int supports(const SpHost*, const char*);
   static void warning(const SpHost*, const char*);
   static int texture(const SpHost*, const char*, int, int, int, const float*, const float*, const float*,
@@ -78,12 +83,18 @@ class ShadingHost {
   static int environment(const SpHost*, const char*, int, int, int, const ::SpVec3*, const ::SpVec3*,
                          const ::SpVec3*, float*);
   static int toDisplay(const SpHost*, const float*, int, float*);
+  static int shadow(const SpHost*, const char*, int, const ::SpVec3*, const ::SpVec3*, const ::SpVec3*,
+                    const ::SpShadowOptions*, float*);
+  /// A shadow map by name, read once (null if missing: said once).
+  std::shared_ptr<const DepthMap> shadowMap(std::string_view name);
 
   std::unique_ptr<SpHost> abi_;
   std::shared_ptr<const ColorManager> cm_;
   Diagnostics& diag_;
   Settings settings_;
   M44d cameraToWorld_;
+  std::optional<float> shadowBias_;
+  std::map<std::string, std::shared_ptr<const DepthMap>, std::less<>> maps_;
   /// Loads OpenImageIO and makes the texture system, once; false (and why)
   /// if the module cannot be loaded.
   bool textures(std::string* why);

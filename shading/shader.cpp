@@ -71,6 +71,7 @@ std::shared_ptr<ShaderInstance> bindShader(const PluginDesc& desc, const ParamLi
   auto inst = std::make_shared<ShaderInstance>();
   inst->desc = &desc;
   inst->loc = loc;
+  inst->space = SpaceXform(toCamera);
   inst->values.resize(desc.params.size());
   inst->strings.resize(desc.params.size());
   for (size_t i = 0; i < desc.params.size(); ++i) {

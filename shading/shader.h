@@ -51,6 +51,7 @@ struct ShaderInstance {
   std::vector<std::vector<float>> values;  ///< per parameter
   std::vector<std::string> strings;        ///< per parameter (string params)
   FileLoc loc;
+  SpaceXform space;                        ///< shader space (the transform current at the declaration)
   float f(int i) const { return values[size_t(i)][0]; }
   C3f c(int i) const {
     auto& v = values[size_t(i)];

@@ -13,9 +13,19 @@ static_assert(sizeof(V3f) == sizeof(SpVec3) && sizeof(C3f) == sizeof(SpVec3), "l
 SpVec3* sp(V3f* v) { return reinterpret_cast<SpVec3*>(v); }
 SpVec3* sp(C3f* v) { return reinterpret_cast<SpVec3*>(v); }
 
-/// The standard variables of a grid.
-SpGlobals globals(Grid& g, const SpHost* host, const ShadingSystem::Scratch& s) {
+const SpaceXform kCameraSpace;
+
+/// The standard variables of a grid (and the spaces of shader `inst`).
+SpGlobals globals(Grid& g, const SpHost* host, const ShadingSystem::Scratch& s, const ShaderInstance& inst) {
   SpGlobals G{};
+  const SpaceXform& obj = s.object ? *s.object : kCameraSpace;
+  const SpaceXform& world = s.world ? *s.world : kCameraSpace;
+  G.object_to_camera = obj.toCamera;
+  G.camera_to_object = obj.fromCamera;
+  G.shader_to_camera = inst.space.toCamera;
+  G.camera_to_shader = inst.space.fromCamera;
+  G.world_to_camera = world.toCamera;
+  G.camera_to_world = world.fromCamera;
   G.n = g.verts();
   G.nu = g.nu;
   G.nv = g.nv;
@@ -139,7 +149,7 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
   if (a.displacement) {
     const ShaderInstance& d = *a.displacement;
     s.P0.assign(g.P.begin(), g.P.begin() + long(n));
-    SpGlobals G = globals(g, host, s);
+    SpGlobals G = globals(g, host, s, d);
     bindParams(d, g, s);
     G.params = s.params.data();
     if (call(d, G, stats)) {
@@ -179,7 +189,7 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
     out.L.assign(n, V3f(0.f));
     out.Cl.assign(n, C3f(0.f));
     out.ambient = 0;
-    SpGlobals G = globals(g, host, s);
+    SpGlobals G = globals(g, host, s, li);
     bindParams(li, g, s);
     G.params = s.params.data();
     G.L = sp(out.L.data());
@@ -201,7 +211,7 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
 
   // 3. The surface.
   const ShaderInstance* surf = a.surface ? a.surface.get() : fallbackSurface;
-  SpGlobals G = globals(g, host, s);
+  SpGlobals G = globals(g, host, s, *surf);
   bindParams(*surf, g, s);
   G.params = s.params.data();
   G.nlights = int(a.lights.size());

@@ -36,6 +36,10 @@ class ShadingSystem {
     std::vector<const V3f*> lightL;
     std::vector<const C3f*> lightCl;
     std::vector<int> lightAmbient;
+    /// The grid's object space and the frame's world space, set by the
+    /// caller before shade() (null: camera space).
+    const SpaceXform* object = nullptr;
+    const SpaceXform* world = nullptr;
   };
   /// Shades `g` in place: fills I, Ci, Oi (and displaces P). Returns false
   /// if a shader reported failure (counted in stats).

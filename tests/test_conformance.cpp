@@ -1,6 +1,7 @@
 // Scene conformance: every RIB scene in ../shared/scenes/rib, rendered small
 // by the program as a user would (from a scratch folder, -o to it), must
-// render whole: exit 0, no warning of something skipped, something drawn.
+// render whole: exit 0, no warning of something skipped, something drawn
+// (alpha, or a depth pass's depth).
 // The known exceptions are listed here, each with its reason and exactly
 // the warnings it is allowed; a scene that starts to pass must have its
 // exception removed (the test says so).
@@ -11,6 +12,7 @@
 
 #include <OpenImageIO/imagebuf.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -25,32 +27,32 @@ struct Exception {
   const char* reason;
   std::set<std::string> allowed;  ///< warning keys it may give
   bool skip = false;              ///< not a scene on its own
+  /// The allowed warnings do not change the picture (a stray line that is
+  /// not RIB, another renderer's knob): the scene counts as whole, and the
+  /// warning must still be there (else the exception goes).
+  bool harmless = false;
 };
 
 const std::map<std::string, Exception>& exceptions() {
   static const std::map<std::string, Exception> e = {
       {"aqsis/fisheye/world.rib", {"a model archive (no WorldBegin) that a fisheye scene not shipped here reads", {}, true}},
       {"aqsis/scenes/statuemodel.rib", {"a model archive (no WorldBegin) read by other scenes", {}, true}},
-      {"aqsis/levelofdetail/detail.rib", {"Attribute \"light\" \"shadows\": shadows are issue 13", {"unknown attribute light.shadows"}}},
-      {"aqsis/xpm/teapotgeom.rib", {"Attribute \"light\" \"shadows\": shadows are issue 13", {"unknown attribute light.shadows"}}},
       {"aqsis/microbe/microbe.rib",
-       {"Aqsis's example shaders micro_bumps and microscope (issue 13)",
-        {"missing displacement micro_bumps", "missing surface microscope"}}},
-      {"aqsis/scenes/cubescene.rib",
-       {"a surface shader named \"default\" that only Aqsis's installation has (issue 13)", {"missing surface default"}}},
+       {"the scene gives micro_bumps (which moves points in by up to 0.14) no displacementbound: a few points "
+        "leave their grids' bounds and are clipped (warned)",
+        {"displacement bound micro_bumps"}}},
       {"aqsis/solidmodeling/csg.rib",
        {"CSG is issue 12", {"unsupported request SolidBegin", "unsupported request SolidEnd"}}},
-      {"aqsis/textures/sticky.rib", {"Aqsis's example shader sticky_texture (issue 13)", {"missing surface sticky_texture"}}},
-      {"aqsis/vase/vase.rib",
-       {"shadow maps and Aqsis's dented and shadowspot shaders (issue 13)",
-        {"missing displacement dented", "missing light shadowspot", "unsupported request MakeShadow"}}},
       {"ribtools/Enterprise_ncc1701d.rib",
-       {"the scene's own light shaders Global_Ambient and Global_Distant (not shipped with it)",
+       {"the scene names its lights' handles where the shader goes (LightSource \"Global_Distant\" "
+        "\"distantlight\"): no renderer has shaders of those names",
         {"missing light Global_Ambient", "missing light Global_Distant"}}},
       {"ribtools/dragonhead.rib",
-       {"GeometricApproximation \"tesselation\" (a renderer-specific knob)", {"GeometricApproximation tesselation"}}},
+       {"GeometricApproximation \"tesselation\", another renderer's polygon knob: spangle dices by ShadingRate",
+        {"GeometricApproximation tesselation"}, false, true}},
       {"ribtools/uteapot.rib",
-       {"the wood2 shader (issue 13) and a request \"set\" of another renderer", {"missing surface wood2", "unknown request set"}}},
+       {"its first line is a stray shell command (\"set -x\"), not RIB: warned and skipped", {"unknown request set"},
+        false, true}},
   };
   return e;
 }
@@ -96,24 +98,31 @@ TEST(Conformance, EverySharedSceneRendersWholeOrIsAKnownException) {
     for (const std::string& k : keys)
       if (!kAlwaysAllowed.count(k) && !(ex != exceptions().end() && ex->second.allowed.count(k))) unexpected.insert(k);
     for (const std::string& k : unexpected) ADD_FAILURE() << rel << ": warning \"" << k << "\"";
-    // Something drawn (in any frame: several frames write out.NNNN.exr).
+    // Something drawn (in any frame: several frames write out.NNNN.exr):
+    // alpha, or for a depth pass alone its depth maps' finite depths.
     double alpha = 0;
     for (auto& f : fs::directory_iterator(tmp)) {
-      if (f.path().extension() != ".exr") continue;
+      if (!f.is_regular_file() || f.path().filename() == "stats.json") continue;
       OIIO::ImageBuf b(f.path().string());
       if (!b.read()) continue;
-      std::vector<float> px(size_t(b.spec().width) * size_t(b.spec().height) * size_t(b.spec().nchannels));
+      const int nc = b.spec().nchannels;
+      const bool depth = nc == 1 && b.spec().channelnames[0] == "Z";
+      std::vector<float> px(size_t(b.spec().width) * size_t(b.spec().height) * size_t(nc));
       b.get_pixels(b.roi(), OIIO::TypeDesc::FLOAT, px.data());
-      for (size_t i = size_t(b.spec().nchannels) - 1; i < px.size(); i += size_t(b.spec().nchannels)) alpha += px[i];
+      for (size_t i = size_t(nc) - 1; i < px.size(); i += size_t(nc)) alpha += depth ? std::isfinite(px[i]) : px[i];
     }
     EXPECT_GT(alpha, 0.0) << rel << ": nothing drawn";
     const bool clean = unexpected.empty() && WEXITSTATUS(status) == 0 && alpha > 0;
     bool anyAllowed = false;
     if (ex != exceptions().end())
       for (const std::string& k : keys) anyAllowed |= ex->second.allowed.count(k) > 0;
-    if (clean && !anyAllowed) {
+    const bool harmless = ex != exceptions().end() && ex->second.harmless;
+    if (harmless)
+      EXPECT_TRUE(anyAllowed) << rel << " no longer warns: remove its exception (" << ex->second.reason << ")";
+    if (clean && (!anyAllowed || harmless)) {
       ++whole;
-      EXPECT_TRUE(ex == exceptions().end()) << rel << " now renders whole: remove its exception (" << ex->second.reason << ")";
+      EXPECT_TRUE(ex == exceptions().end() || harmless)
+          << rel << " now renders whole: remove its exception (" << ex->second.reason << ")";
     }
   }
   std::printf("conformance: %d of %d scenes render whole; the others are the listed exceptions\n", whole, total);

@@ -6,6 +6,8 @@
 #include "dicing/dicer.h"
 #include "dicing/patches.h"
 #include "surface_util.h"
+#include "shading/color.h"
+#include "shading/host.h"
 
 #include <gtest/gtest.h>
 
@@ -323,6 +325,7 @@ TEST(RealScenes, PatchAndSubdivisionScenesRenderWhole) {
     diag.setLevel(Diagnostics::Level::Quiet);
     RiPolicy lenient;
     lenient.missingShadersAreErrors = false;  // the scenes' own shaders are Aqsis's
+    lenient.makeFiles = false;                // frames render to memory: no depth maps to make shadows of
     size_t surfaces = 0;
     double sum = 0;
     int nan = 0;
@@ -332,6 +335,10 @@ TEST(RealScenes, PatchAndSubdivisionScenesRenderWhole) {
       surfaces += s.surfaces.size();
       RenderSettings rs;
       rs.threads = 2;
+      ShadingHost::Settings hs;
+      hs.missingTextureIsError = false;  // the shadow maps the vase's depth passes would write
+      ShadingHost host(ColorManager::fromFile(""), diag, hs);
+      rs.host = &host;
       FrameResult r = renderFrame(s, rs, diag);
       for (float v : r.image.rgba) {
         nan += !std::isfinite(v);

@@ -18,6 +18,7 @@
 #include <OpenEXR/ImfMatrixAttribute.h>
 #include <OpenEXR/ImfOutputFile.h>
 #include <OpenEXR/ImfStandardAttributes.h>
+#include <OpenEXR/ImfFloatVectorAttribute.h>
 #include <OpenEXR/ImfStringAttribute.h>
 
 #include <algorithm>
@@ -114,8 +115,11 @@ struct Exr {
 
 const SpParamDecl exrParams[] = {SPANGLE_STRING("compression", "zip")};
 
-int exrOpen(const SpHost*, const SpImageSpec* spec, const char* filename, const SpParamValue* params, void** handle,
-            char* err, int errlen) {
+/// Opens an OpenEXR image; `depthKind` non-null makes it a depth map of
+/// that kind ("zfile" or "shadow": one float channel Z, the screen window
+/// and the kind as attributes, see shading/shadowmap.h).
+int openExr(const SpImageSpec* spec, const char* filename, const SpParamValue* params, const char* depthKind,
+            void** handle, char* err, int errlen) {
   try {
     auto exr = std::make_unique<Exr>();
     // The data window (the crop) inside the display window, as compositors expect.
@@ -140,6 +144,14 @@ int exrOpen(const SpHost*, const SpImageSpec* spec, const char* filename, const 
                                                     Imath::V2f(c[4], c[5]), Imath::V2f(c[6], c[7])));
     if (spec->world_to_camera) h.insert("worldToCamera", Imf::M44fAttribute(matrixOf(spec->world_to_camera)));
     if (spec->world_to_screen) h.insert("worldToScreen", Imf::M44fAttribute(matrixOf(spec->world_to_screen)));
+    const float* sw = spec->screen_window;
+    if (sw[1] > sw[0] && sw[3] > sw[2]) {
+      // OpenEXR's description of the screen window: its centre and width.
+      h.screenWindowCenter() = Imath::V2f(0.5f * (sw[0] + sw[1]), 0.5f * (sw[2] + sw[3]));
+      h.screenWindowWidth() = sw[1] - sw[0];
+      if (depthKind) h.insert("spangle:screenWindow", Imf::FloatVectorAttribute(std::vector<float>(sw, sw + 4)));
+    }
+    if (depthKind) h.insert("spangle:depthmap", Imf::StringAttribute(depthKind));
     for (int a = 0; a < spec->nattribs; ++a) {
       const std::string k = spec->attrib_names[a];
       h.insert(k, Imf::StringAttribute(spec->attrib_values[a]));
@@ -157,6 +169,23 @@ int exrOpen(const SpHost*, const SpImageSpec* spec, const char* filename, const 
   } catch (const std::exception& e) {
     return fail(err, errlen, e.what());
   }
+}
+
+int exrOpen(const SpHost*, const SpImageSpec* spec, const char* filename, const SpParamValue* params, void** handle,
+            char* err, int errlen) {
+  return openExr(spec, filename, params, nullptr, handle, err, errlen);
+}
+
+/// "zfile" and "shadow": depth maps from a depth pass (mode "z").
+template <bool Shadow>
+int depthOpen(const SpHost*, const SpImageSpec* spec, const char* filename, const SpParamValue* params, void** handle,
+              char* err, int errlen) {
+  const char* kind = Shadow ? "shadow" : "zfile";
+  if (spec->nchannels != 1 || std::string(spec->channel_names[0]) != "Z")
+    return fail(err, errlen, std::string("the ") + kind + " driver writes depth only: use mode \"z\"");
+  SpImageSpec z = *spec;
+  z.half_float = 0;
+  return openExr(&z, filename, params, kind, handle, err, errlen);
 }
 
 int exrWrite(void* h, int x0, int y0, int x1, int y1, const float* px, char* err, int errlen) {
@@ -202,6 +231,8 @@ int exrClose(void* h, int abandon, char* err, int errlen) {
   return 0;
 }
 const SpDisplayFns exrFns = {exrOpen, exrWrite, exrClose};
+const SpDisplayFns zfileFns = {depthOpen<false>, exrWrite, exrClose};
+const SpDisplayFns shadowFns = {depthOpen<true>, exrWrite, exrClose};
 
 // ------------------------------------------------------------ PNG
 
@@ -267,7 +298,12 @@ static const SpPluginDesc spPng = {SP_KIND_DISPLAY, "png", "8-bit sRGB PNG throu
 static const SpPluginDesc spTiff = {SP_KIND_DISPLAY, "tiff", "8-bit TIFF through the OCIO display view", 0, nullptr,
                                     nullptr, &pngFns};
 
+// Depth maps for shadows: "zfile" (PRMan's depth image, made into a shadow
+// map by MakeShadow) and "shadow" (a shadow map directly).
+SPANGLE_DISPLAY(spZfile, "zfile", "Depth image (mode \"z\") for MakeShadow, as float OpenEXR", exrParams, &zfileFns)
+SPANGLE_DISPLAY(spShadow, "shadow", "Shadow map (mode \"z\") for shadow(), as float OpenEXR", exrParams, &shadowFns)
+
 namespace spangle::stdlib {
-const SpPluginDesc* const displays[] = {&spExr, &spPng, &spTiff};
-const int ndisplays = 3;
+const SpPluginDesc* const displays[] = {&spExr, &spPng, &spTiff, &spZfile, &spShadow};
+const int ndisplays = int(sizeof(displays) / sizeof(displays[0]));
 }  // namespace spangle::stdlib

@@ -73,14 +73,61 @@ int spotShade(SpGlobals* g) {
   return 0;
 }
 
+// The shadow() options every shadowed light takes, after its own
+// parameters: shadowname, samples, width, blur, bias (negative: Option
+// "shadow" "bias", else the renderer's default).
+#define SHADOW_PARAMS                                                                              \
+  SPANGLE_STRING("shadowname", ""), SPANGLE_FLOAT("samples", 16.f), SPANGLE_FLOAT("width", 1.f), \
+      SPANGLE_FLOAT("blur", 0.f), SPANGLE_FLOAT("bias", -1.f)
+
+/// Cl *= 1 - shadow(shadowname, Ps, ...) where the light has a map; `first`
+/// is the index of shadowname.
+void applyShadow(Shading& sh, int first) {
+  const char* map = sh.str(first);
+  if (!*map) return;
+  const int n = sh.size();
+  float* occl = sh.temp<float>(n);
+  const SpShadowOptions o{sh.f(first + 1, 0), sh.f(first + 2, 0), sh.f(first + 3, 0), sh.f(first + 4, 0)};
+  sh.shadow(map, &sh.P(0), o, occl);
+  for (int i = 0; i < n; ++i) sh.Cl(i) *= 1.f - occl[i];
+}
+
+// shadowspot (Aqsis's and PRMan's example light): spotlight, its colour
+// times 1 - shadow(shadowname, Ps).
+const SpParamDecl shadowSpotParams[] = {
+    SPANGLE_FLOAT("intensity", 1.f),       SPANGLE_COLOR("lightcolor", 1, 1, 1),  SPANGLE_POINT("from", 0, 0, 0),
+    SPANGLE_POINT("to", 0, 0, 1),          SPANGLE_FLOAT("coneangle", 0.5235988f), SPANGLE_FLOAT("conedeltaangle", 0.0872665f),
+    SPANGLE_FLOAT("beamdistribution", 2.f), SHADOW_PARAMS};
+int shadowSpotShade(SpGlobals* g) {
+  spotShade(g);
+  Shading sh(g);
+  applyShadow(sh, 7);
+  return 0;
+}
+
+// shadowdistant: distantlight with a shadow map.
+const SpParamDecl shadowDistantParams[] = {SPANGLE_FLOAT("intensity", 1.f), SPANGLE_COLOR("lightcolor", 1, 1, 1),
+                                           SPANGLE_POINT("from", 0, 0, 0), SPANGLE_POINT("to", 0, 0, 1),
+                                           SHADOW_PARAMS};
+int shadowDistantShade(SpGlobals* g) {
+  distantShade(g);
+  Shading sh(g);
+  applyShadow(sh, 4);
+  return 0;
+}
+
 }  // namespace
 
+SPANGLE_LIGHT(spShadowSpot, "shadowspot", "spotlight with a shadow map (shadowname, samples, width, blur, bias)",
+              shadowSpotParams, shadowSpotShade)
+SPANGLE_LIGHT(spShadowDistant, "shadowdistant", "distantlight with a shadow map (shadowname, samples, width, blur, bias)",
+              shadowDistantParams, shadowDistantShade)
 SPANGLE_LIGHT(spAmbient, "ambientlight", "Uniform ambient light", ambientParams, ambientShade)
 SPANGLE_LIGHT(spDistant, "distantlight", "Parallel light from `from` towards `to`", distantParams, distantShade)
 SPANGLE_LIGHT(spPoint, "pointlight", "Point light with inverse-square falloff", pointParams, pointShade)
 SPANGLE_LIGHT(spSpot, "spotlight", "Spot light with a cone and a smooth penumbra", spotParams, spotShade)
 
 namespace spangle::stdlib {
-const SpPluginDesc* const lights[] = {&spAmbient, &spDistant, &spPoint, &spSpot};
+const SpPluginDesc* const lights[] = {&spAmbient, &spDistant, &spPoint, &spSpot, &spShadowSpot, &spShadowDistant};
 const int nlights = int(sizeof(lights) / sizeof(lights[0]));
 }  // namespace spangle::stdlib

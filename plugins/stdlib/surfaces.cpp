@@ -208,8 +208,94 @@ int glassShade(SpGlobals* g) {
   return 0;
 }
 
+// ---- Shaders the example scenes of Aqsis and others name, written anew
+// from what their RSL computes.
+
+// microscope (Aqsis's): an electron-microscope look, bright where the
+// surface turns away: Os * Cs * (Ka + Kd * (1 - (I.N)^2)), I and N unit.
+const SpParamDecl microscopeParams[] = {SPANGLE_FLOAT("Kd", .8f), SPANGLE_FLOAT("Ka", .2f)};
+int microscopeShade(SpGlobals* g) {
+  Shading sh(g);
+  for (int i = 0; i < sh.size(); ++i) {
+    const float d = unit(sh.I(i)).dot(unit(sh.N(i), unit(sh.Ng(i))));
+    sh.Oi(i) = sh.Os(i);
+    sh.Ci(i) = sh.Os(i) * sh.Cs(i) * (sh.f(1, i) + sh.f(0, i) * (1.f - d * d));
+  }
+  return 0;
+}
+
+// sticky_texture (Aqsis's): a texture projected along z in shader space
+// (s, t = the shader-space x, y of Pref if the primitive gives it, else of
+// P), lit like matte: Ct * (Ka * ambient() + Kd * diffuse(Nf)).
+const float kNoPref = -1e5f;
+const SpParamDecl stickyParams[] = {SPANGLE_FLOAT("Ka", 1.f), SPANGLE_FLOAT("Kd", 1.f),
+                                    {"Pref", SP_TYPE_POINT, SP_STORAGE_VARYING, 0, {kNoPref, kNoPref, kNoPref}, nullptr},
+                                    SPANGLE_STRING("texturename", "")};
+int stickyShade(SpGlobals* g) {
+  Shading sh(g);
+  const int n = sh.size();
+  float *ss = sh.temp<float>(n), *tt = sh.temp<float>(n), *tex = sh.temp<float>(3 * n);
+  // Pref only where the primitive gives it (its default is moved into
+  // camera space like every point default, so it is not compared).
+  const bool hasPref = sh.perPoint(2);
+  for (int i = 0; i < n; ++i) {
+    const V3f p = sh.toSpace(Shading::Space::Shader, hasPref ? sh.p3(2, i) : sh.P(i));
+    ss[i] = p.x, tt[i] = p.y;
+  }
+  const char* name = sh.str(3);
+  const bool textured = *name;
+  if (textured) sh.textureAt(name, 0, 3, ss, tt, tex);  // a missing one is the fallback colour
+  for (int i = 0; i < n; ++i) {
+    const C3f ct = textured ? C3f(tex[3 * i], tex[3 * i + 1], tex[3 * i + 2]) : C3f(1.f);
+    sh.Oi(i) = sh.Os(i);
+    sh.Ci(i) = ct * (sh.f(0, i) * sh.ambient(i) + sh.f(1, i) * sh.diffuse(i, sh.Nf(i)));
+  }
+  return 0;
+}
+
+// wood2 (Larry Gritz's, BMRT's examples): solid wood in shader space
+// scaled by txtscale, rings around z perturbed by noise, a fine grain,
+// lit like plastic.
+enum { W_KA, W_KD, W_KS, W_ROUGH, W_SPEC, W_RING, W_SCALE, W_LIGHT, W_DARK, W_GRAIN };
+const SpParamDecl wood2Params[] = {
+    SPANGLE_FLOAT("Ka", 1.f),        SPANGLE_FLOAT("Kd", .75f),       SPANGLE_FLOAT("Ks", .4f),
+    SPANGLE_FLOAT("roughness", .1f), SPANGLE_COLOR("specularcolor", 1, 1, 1), SPANGLE_FLOAT("ringscale", 15.f),
+    SPANGLE_FLOAT("txtscale", 1.f),  SPANGLE_COLOR("lightwood", .69f, .44f, .25f),
+    SPANGLE_COLOR("darkwood", .35f, .22f, .08f), SPANGLE_FLOAT("grainy", 1.f)};
+int wood2Shade(SpGlobals* g) {
+  Shading sh(g);
+  for (int i = 0; i < sh.size(); ++i) {
+    const V3f pp = sh.toSpace(Shading::Space::Shader, sh.P(i)) * sh.f(W_SCALE, i);
+    const float ringscale = sh.f(W_RING, i);
+    float myT = pp.z / ringscale + rslNoise(V3f(pp.x * 8.f, pp.y * 8.f, pp.z)) / 16.f;
+    float r = ringscale * rslNoise(V3f(pp.x, myT, pp.y + 12.93f));
+    r -= std::floor(r);
+    r = 0.2f + 0.8f * smoothstep(0.2f, 0.55f, r) * (1.f - smoothstep(0.75f, 0.8f, r));
+    const float grainy = sh.f(W_GRAIN, i);
+    const float r2 = grainy * (1.3f - rslNoise(V3f(pp.x * 128.f + 5.f, pp.z * 8.f - 3.f, pp.y * 128.f + 1.f))) +
+                     (1.f - grainy);
+    const float k = r * r2 * r2;
+    const C3f ct = sh.c(W_LIGHT, i) * (1.f - k) + sh.c(W_DARK, i) * k;
+    const V3f nf = sh.Nf(i), v = sh.V(i);
+    sh.Oi(i) = sh.Os(i);
+    sh.Ci(i) = sh.Os(i) * (ct * (sh.f(W_KA, i) * sh.ambient(i) + sh.f(W_KD, i) * sh.diffuse(i, nf)) +
+                           sh.c(W_SPEC, i) * sh.f(W_KS, i) * sh.specular(i, nf, v, sh.f(W_ROUGH, i)));
+  }
+  return 0;
+}
+
 }  // namespace
 
+SPANGLE_SURFACE(spMicroscope, "microscope", "Electron-microscope look: Os*Cs*(Ka + Kd*(1 - (I.N)^2))",
+                microscopeParams, microscopeShade)
+SPANGLE_SURFACE(spSticky, "sticky_texture", "A texture projected along shader-space z (or Pref), lit like matte",
+                stickyParams, stickyShade)
+SPANGLE_SURFACE(spWood2, "wood2", "Solid wood rings and grain in shader space, lit like plastic", wood2Params,
+                wood2Shade)
+// Aqsis's example scenes name their headlight surface "default" (with
+// defaultsurface's parameters): the same shader under that name.
+SPANGLE_SURFACE(spDefaultAlias, "default", "defaultsurface under the name Aqsis's scenes use", defaultParams,
+                defaultShade)
 SPANGLE_SURFACE(spDefaultSurface, "defaultsurface", "Headlight shading: Os*Cs*(Ka + Kd*(I.N)^2)", defaultParams,
                 defaultShade)
 SPANGLE_SURFACE0(spConstant, "constant", "Ci = Os*Cs", constantShade)
@@ -224,6 +310,7 @@ SPANGLE_SURFACE(spGlass, "glass", "Thin glass: Fresnel reflection, transmission 
 
 namespace spangle::stdlib {
 const SpPluginDesc* const surfaces[] = {&spDefaultSurface, &spConstant, &spMatte,  &spPlastic,
-                                        &spPainted,        &spMetal,    &spShiny,  &spGlass, &spNull};
+                                        &spPainted,        &spMetal,    &spShiny,  &spGlass, &spNull,
+                                        &spMicroscope,     &spSticky,   &spWood2,  &spDefaultAlias};
 const int nsurfaces = int(sizeof(surfaces) / sizeof(surfaces[0]));
 }  // namespace spangle::stdlib

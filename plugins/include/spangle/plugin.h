@@ -25,6 +25,11 @@
  *      close (SpImageSpec: data window inside the display window, the
  *      working space's chromaticities), instead of one call with the whole
  *      frame. SpShaderDesc is SpPluginDesc (the old name stays a typedef).
+ *   3  SpGlobals gains the coordinate systems (object, shader and world to
+ *      camera and back), so shaders compute in RSL's "object", "shader" and
+ *      "world" spaces. SpHost gains shadow() (shadow maps, percentage-closer
+ *      filtered). SpImageSpec gains the screen window, so depth maps can be
+ *      looked up from their own camera.
  */
 #ifndef SPANGLE_PLUGIN_H
 #define SPANGLE_PLUGIN_H
@@ -33,7 +38,7 @@
 extern "C" {
 #endif
 
-#define SPANGLE_ABI_VERSION 2
+#define SPANGLE_ABI_VERSION 3
 
 typedef struct SpVec3 {
   float x, y, z;
@@ -121,6 +126,17 @@ typedef struct SpGlobals {
    * grid neighbours they give screen-space derivatives of anything. */
   const float* rx;
   const float* ry;
+  /* ABI 3: coordinate systems, 16 floats each, row-major, a point p (a row
+   * vector, w = 1) maps to p * M. Object space is the primitive's (its
+   * transform at the first time of a motion block), shader space the
+   * shader's own (the transform current when it was declared: for a light,
+   * the light's), world space the world at the camera. Never NULL. */
+  const float* object_to_camera;
+  const float* camera_to_object;
+  const float* shader_to_camera;
+  const float* camera_to_shader;
+  const float* world_to_camera;
+  const float* camera_to_world;
 } SpGlobals;
 
 /* An image a display driver is asked to write: its data window (the crop
@@ -141,7 +157,20 @@ typedef struct SpImageSpec {
   const float* world_to_camera;  /* 16 floats, row-major: world point p -> p * M */
   const float* world_to_screen;  /* 16 floats, row-major, homogeneous: screen x, y = X/W, Y/W */
   const float* chromaticities;   /* red, green, blue, white xy (8 floats), or NULL if unknown */
+  /* ABI 3: the screen window (left, right, bottom, top): a screen point
+   * (x, y) is at raster ((x - left) / (right - left) * full_width,
+   * (top - y) / (top - bottom) * full_height). */
+  float screen_window[4];
 } SpImageSpec;
+
+/* Options of a shadow() lookup (RSL's): `samples` jittered samples of the
+ * map over the footprint (its derivatives times `width`, plus `blur` as a
+ * fraction of the map's size); a point is shadowed where it is farther from
+ * the light than the map by more than `bias` (light camera-space units;
+ * negative: the renderer's default, Option "shadow" "bias"). */
+typedef struct SpShadowOptions {
+  float samples, width, blur, bias;
+} SpShadowOptions;
 
 typedef int (*SpShadeFn)(SpGlobals* g);
 /* Display drivers. open() prepares `filename` (the host renames it into
@@ -202,6 +231,13 @@ struct SpHost {
    * RGBA in [0,1] through the colour config's default display and view
    * (for display drivers of 8-bit formats). Returns 0 on failure. */
   int (*to_display)(const SpHost* host, const float* rgba, int npixels, float* out);
+  /* ABI 3: the fraction in [0, 1] of each point P (camera space, with
+   * screen-space derivatives dPdx, dPdy; these may be NULL) that the shadow
+   * map `file` shadows (made by a "shadow" display or MakeShadow; its own
+   * camera is stored in it). Returns 0 if the map is missing or not a
+   * shadow map (out is then 0: unshadowed). */
+  int (*shadow)(const SpHost* host, const char* file, int n, const SpVec3* P, const SpVec3* dPdx,
+                const SpVec3* dPdy, const SpShadowOptions* options, float* out);
 };
 
 typedef const SpPluginInfo* (*SpQueryFn)(void);

@@ -178,6 +178,9 @@ class Shading {
     return V3f(d[0], d[1], d[2]);
   }
   const char* str(int p) const { return g_->params[p].str ? g_->params[p].str : ""; }
+  /// True if parameter p has a value per point (bound to a primitive
+  /// variable), false if it is one value for the grid (RIB or default).
+  bool perPoint(int p) const { return g_->params[p].stride != 0; }
   /// Output parameters: the value to write at point i.
   float* out(int p, int i) { return g_->params[p].data + size_t(i) * size_t(g_->params[p].stride); }
 
@@ -333,11 +336,52 @@ class Shading {
   }
   /// The same into `out` (size() * nchannels floats, e.g. from temp()).
   bool texture(const char* file, int channel, int nchannels, float* out) const {
+    return textureAt(file, channel, nchannels, g_->s, g_->t, out);
+  }
+  /// Filtered texture at coordinates of the shader's own (ss[i], tt[i] per
+  /// point: a projection, a shader-space position), footprints from their
+  /// screen-space derivatives.
+  bool textureAt(const char* file, int channel, int nchannels, const float* ss, const float* tt, float* out) const {
     const int n = size();
     float *dsdx = temp<float>(n), *dtdx = temp<float>(n), *dsdy = temp<float>(n), *dtdy = temp<float>(n);
-    for (int i = 0; i < n; ++i) stDerivatives(i, dsdx[i], dtdx[i], dsdy[i], dtdy[i]);
-    return g_->host->texture(g_->host, file, channel, nchannels, n, g_->s, g_->t, dsdx, dtdx, dsdy, dtdy, out) != 0;
+    for (int i = 0; i < n; ++i) {
+      derivatives(ss, 1, i, dsdx[i], dsdy[i]);
+      derivatives(tt, 1, i, dtdx[i], dtdy[i]);
+    }
+    return g_->host->texture(g_->host, file, channel, nchannels, n, ss, tt, dsdx, dtdx, dsdy, dtdy, out) != 0;
   }
+  /// RSL's coordinate systems: "object" (the primitive's), "shader" (this
+  /// shader's own) and "world".
+  enum class Space { Object, Shader, World };
+  /// transform(space, P): a camera-space point into `space`.
+  V3f toSpace(Space sp, const V3f& p) const { return apply(matrix(sp, false), p, 1.f); }
+  /// A point of `space` back into camera space.
+  V3f fromSpace(Space sp, const V3f& p) const { return apply(matrix(sp, true), p, 1.f); }
+  /// vtransform(space, v): a camera-space vector into `space` (no translation).
+  V3f vectorToSpace(Space sp, const V3f& v) const { return apply(matrix(sp, false), v, 0.f); }
+  V3f vectorFromSpace(Space sp, const V3f& v) const { return apply(matrix(sp, true), v, 0.f); }
+
+  /// shadow(map, P): out[i] = the fraction in [0, 1] of camera-space point
+  /// p[i] that the shadow map shadows, filtered over its screen-space
+  /// footprint (from the grid: p is per point, like P). Returns false (out
+  /// all 0) if the map is missing or the renderer has no shadow maps.
+  bool shadow(const char* map, const V3f* p, const SpShadowOptions& o, float* out) const {
+    const int n = size();
+    const SpHost* h = g_->host;
+    if (!h || h->abi_version < 3 || !h->shadow || !map || !*map) {
+      std::fill(out, out + n, 0.f);
+      return false;
+    }
+    V3f *dx = temp<V3f>(n), *dy = temp<V3f>(n);
+    for (int i = 0; i < n; ++i) {
+      derivatives(&p[0].x, 3, i, dx[i].x, dy[i].x);
+      derivatives(&p[0].y, 3, i, dx[i].y, dy[i].y);
+      derivatives(&p[0].z, 3, i, dx[i].z, dy[i].z);
+    }
+    auto sv = [](const V3f* v) { return reinterpret_cast<const SpVec3*>(v); };
+    return h->shadow(h, map, n, sv(p), sv(dx), sv(dy), &o, out) != 0;
+  }
+
   void warning(const char* msg) const { g_->host->warning(g_->host, msg); }
   bool supports(const char* feature) const { return g_->host->supports(g_->host, feature) != 0; }
 
@@ -383,6 +427,23 @@ class Shading {
     }
   }
 
+  const float* matrix(Space sp, bool toCamera) const {
+    const float* m = nullptr;
+    if (sp == Space::Object) m = toCamera ? g_->object_to_camera : g_->camera_to_object;
+    else if (sp == Space::Shader) m = toCamera ? g_->shader_to_camera : g_->camera_to_shader;
+    else m = toCamera ? g_->world_to_camera : g_->camera_to_world;
+    return m;
+  }
+  static V3f apply(const float* m, const V3f& p, float w) {
+    if (!m) return p;  // a host before ABI 3: camera space
+    const float x = p.x * m[0] + p.y * m[4] + p.z * m[8] + w * m[12];
+    const float y = p.x * m[1] + p.y * m[5] + p.z * m[9] + w * m[13];
+    const float z = p.x * m[2] + p.y * m[6] + p.z * m[10] + w * m[14];
+    if (w == 0.f) return V3f(x, y, z);
+    const float ww = p.x * m[3] + p.y * m[7] + p.z * m[11] + m[15];
+    return ww != 0.f && ww != 1.f ? V3f(x / ww, y / ww, z / ww) : V3f(x, y, z);
+  }
+
   SpGlobals* g_;
   size_t mark_;
 };
@@ -403,6 +464,45 @@ inline float noise(float x, float y, float z) {
   float c01 = lerp(h(xi, yi, zi + 1), h(xi + 1, yi, zi + 1), ux);
   float c11 = lerp(h(xi, yi + 1, zi + 1), h(xi + 1, yi + 1, zi + 1), ux);
   return lerp(lerp(c00, c10, uy), lerp(c01, c11, uy), uz);
+}
+
+/// RSL's noise(point): gradient noise in [0, 1] (0.5 on the integer
+/// lattice, smooth, deterministic), for shaders written against RSL. Each
+/// lattice corner's gradient is one of Perlin's 12 cube-edge directions
+/// (made unit length), chosen by a hash of the corner; the blend is
+/// 6t^5 - 15t^4 + 10t^3.
+inline float rslNoise(const V3f& p) {
+  auto hash = [](int i, int j, int k) {
+    uint32_t h = uint32_t(i) * 0x8da6b343u ^ uint32_t(j) * 0xd8163841u ^ uint32_t(k) * 0xcb1ab31fu;
+    h ^= h >> 16;
+    h *= 0x7feb352du;
+    h ^= h >> 15;
+    h *= 0x846ca68bu;
+    h ^= h >> 16;
+    return h;
+  };
+  auto grad = [](uint32_t h, float x, float y, float z) {
+    // 12 edge directions (and 4 repeated to make 16): +-x+-y, +-x+-z, +-y+-z.
+    const uint32_t c = h & 15u;
+    const float u = c < 8u ? x : y;
+    const float v = c < 4u ? y : (c == 12u || c == 14u) ? x : z;
+    return ((c & 1u) ? -u : u) + ((c & 2u) ? -v : v);
+  };
+  const float fx = std::floor(p.x), fy = std::floor(p.y), fz = std::floor(p.z);
+  const int xi = int(fx), yi = int(fy), zi = int(fz);
+  const float x = p.x - fx, y = p.y - fy, z = p.z - fz;
+  auto fade = [](float t) { return t * t * t * (t * (t * 6.f - 15.f) + 10.f); };
+  const float u = fade(x), v = fade(y), w = fade(z);
+  auto lerp = [](float a, float b, float t) { return a + (b - a) * t; };
+  const float n000 = grad(hash(xi, yi, zi), x, y, z), n100 = grad(hash(xi + 1, yi, zi), x - 1, y, z);
+  const float n010 = grad(hash(xi, yi + 1, zi), x, y - 1, z), n110 = grad(hash(xi + 1, yi + 1, zi), x - 1, y - 1, z);
+  const float n001 = grad(hash(xi, yi, zi + 1), x, y, z - 1), n101 = grad(hash(xi + 1, yi, zi + 1), x - 1, y, z - 1);
+  const float n011 = grad(hash(xi, yi + 1, zi + 1), x, y - 1, z - 1);
+  const float n111 = grad(hash(xi + 1, yi + 1, zi + 1), x - 1, y - 1, z - 1);
+  const float n = lerp(lerp(lerp(n000, n100, u), lerp(n010, n110, u), v), lerp(lerp(n001, n101, u), lerp(n011, n111, u), v), w);
+  // Perlin's edge gradients are sqrt(2) long: unit gradients keep the
+  // value near 0.5 +- 0.25, the range RSL's noise is written for.
+  return std::min(1.f, std::max(0.f, 0.5f + 0.35355339f * n));
 }
 
 }  // namespace v1

@@ -1,0 +1,163 @@
+#include "shading/shadowmap.h"
+
+#include "core/error.h"
+
+#include <spangle/plugin.h>
+
+#include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfFloatVectorAttribute.h>
+#include <OpenEXR/ImfFrameBuffer.h>
+#include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfInputFile.h>
+#include <OpenEXR/ImfMatrixAttribute.h>
+#include <OpenEXR/ImfOutputFile.h>
+#include <OpenEXR/ImfStringAttribute.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <limits>
+
+namespace spangle {
+
+namespace {
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+M44d toD(const Imath::M44f& m) {
+  M44d d;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) d[r][c] = double(m[r][c]);
+  return d;
+}
+
+uint32_t bitsOf(float f) {
+  uint32_t b;
+  std::memcpy(&b, &f, 4);
+  return b;
+}
+
+}  // namespace
+
+float DepthMap::occlusion(const V3d& p, const V3d& dx, const V3d& dy, const SpShadowOptions& o) const {
+  // Raster position in the map of a world point; false behind the light.
+  auto raster = [&](const V3d& w, double& x, double& y) {
+    const double X = w.x * worldToScreen[0][0] + w.y * worldToScreen[1][0] + w.z * worldToScreen[2][0] + worldToScreen[3][0];
+    const double Y = w.x * worldToScreen[0][1] + w.y * worldToScreen[1][1] + w.z * worldToScreen[2][1] + worldToScreen[3][1];
+    const double W = w.x * worldToScreen[0][3] + w.y * worldToScreen[1][3] + w.z * worldToScreen[2][3] + worldToScreen[3][3];
+    if (!(W > 0)) return false;
+    x = (X / W - screen[0]) / double(screen[1] - screen[0]) * width;
+    y = (screen[3] - Y / W) / double(screen[3] - screen[2]) * height;
+    return std::isfinite(x) && std::isfinite(y);
+  };
+  double x, y;
+  if (width <= 0 || height <= 0 || !raster(p, x, y)) return 0.f;
+  const double depth = p.x * worldToCamera[0][2] + p.y * worldToCamera[1][2] + p.z * worldToCamera[2][2] + worldToCamera[3][2];
+  if (!(depth > 0)) return 0.f;
+  // The footprint: the screen derivatives' extents in the map, times width,
+  // plus blur (a fraction of the map) on each side; at least a map pixel.
+  double ex = 0, ey = 0;
+  for (const V3d* d : {&dx, &dy}) {
+    double x1, y1;
+    if (d->length2() > 0 && raster(p + *d, x1, y1)) {
+      ex += 0.5 * std::abs(x1 - x);
+      ey += 0.5 * std::abs(y1 - y);
+    }
+  }
+  const double w = std::isfinite(o.width) && o.width > 0 ? o.width : 1.0;
+  const double blur = std::isfinite(o.blur) && o.blur > 0 ? o.blur : 0.0;
+  ex = std::min(std::max(ex * w + 0.5 * blur * width, 0.5), double(width));
+  ey = std::min(std::max(ey * w + 0.5 * blur * height, 0.5), double(height));
+  const float bias = std::isfinite(o.bias) && o.bias >= 0 ? o.bias
+                     : depthFilter == "midpoint"           ? 0.f
+                                                           : float(0.01 * depth);
+  // Stratified jittered samples over the footprint, each compared with the
+  // map's depth at its pixel (outside the map: not shadowed).
+  const int want = std::isfinite(o.samples) ? std::clamp(int(std::lround(o.samples)), 1, 1024) : 16;
+  const int m = std::max(1, int(std::lround(std::sqrt(double(want)))));
+  const double test = depth - double(bias);
+  const uint32_t seed = mix32(bitsOf(float(x)) ^ mix32(bitsOf(float(y)) ^ mix32(bitsOf(float(depth)))));
+  int shadowed = 0;
+  for (int j = 0; j < m; ++j)
+    for (int i = 0; i < m; ++i) {
+      const uint32_t h = mix32(seed + uint32_t(j * m + i) * 0x9e3779b9u);
+      const double jx = double(h & 0xffffu) / 65536.0, jy = double(h >> 16) / 65536.0;
+      const double sx = x + ex * (2.0 * (i + jx) / m - 1.0), sy = y + ey * (2.0 * (j + jy) / m - 1.0);
+      if (!(sx >= 0 && sy >= 0 && sx < width && sy < height)) continue;
+      const float mz = z[size_t(int(sy)) * size_t(width) + size_t(int(sx))];
+      if (test > double(mz)) ++shadowed;
+    }
+  return float(shadowed) / float(m * m);
+}
+
+std::shared_ptr<const DepthMap> readDepthMap(const std::string& path, std::string* why) {
+  auto fail = [&](const std::string& m) {
+    if (why) *why = m;
+    return std::shared_ptr<const DepthMap>();
+  };
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) return fail("no such file");
+  try {
+    Imf::InputFile in(path.c_str());
+    const Imf::Header& h = in.header();
+    if (!h.channels().findChannel("Z")) return fail("not a depth map: no Z channel");
+    auto* kind = h.findTypedAttribute<Imf::StringAttribute>("spangle:depthmap");
+    auto* w2c = h.findTypedAttribute<Imf::M44fAttribute>("worldToCamera");
+    auto* w2s = h.findTypedAttribute<Imf::M44fAttribute>("worldToScreen");
+    if (!w2c || !w2s) return fail("not a depth map: no worldToCamera and worldToScreen matrices");
+    auto map = std::make_shared<DepthMap>();
+    map->kind = kind ? kind->value() : "zfile";
+    if (auto* df = h.findTypedAttribute<Imf::StringAttribute>("spangle:depthfilter")) map->depthFilter = df->value();
+    map->worldToCamera = toD(w2c->value());
+    map->worldToScreen = toD(w2s->value());
+    if (auto* sw = h.findTypedAttribute<Imf::FloatVectorAttribute>("spangle:screenWindow"); sw && sw->value().size() == 4)
+      for (int k = 0; k < 4; ++k) map->screen[k] = sw->value()[size_t(k)];
+    const Imath::Box2i dw = h.dataWindow(), disp = h.displayWindow();
+    map->width = disp.max.x - disp.min.x + 1;
+    map->height = disp.max.y - disp.min.y + 1;
+    if (map->width <= 0 || map->height <= 0 || size_t(map->width) * size_t(map->height) > (size_t(1) << 28))
+      return fail("bad size");
+    map->z.assign(size_t(map->width) * size_t(map->height), kInf);
+    const int dwW = dw.max.x - dw.min.x + 1, dwH = dw.max.y - dw.min.y + 1;
+    std::vector<float> data(size_t(dwW) * size_t(dwH));
+    Imf::FrameBuffer fb;
+    char* base = reinterpret_cast<char*>(data.data()) -
+                 (ptrdiff_t(dw.min.x) + ptrdiff_t(dw.min.y) * dwW) * ptrdiff_t(sizeof(float));
+    fb.insert("Z", Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * size_t(dwW), 1, 1, kInf));
+    in.setFrameBuffer(fb);
+    in.readPixels(dw.min.y, dw.max.y);
+    for (int yy = 0; yy < dwH; ++yy)
+      for (int xx = 0; xx < dwW; ++xx) {
+        const int X = xx + dw.min.x - disp.min.x, Y = yy + dw.min.y - disp.min.y;
+        if (X < 0 || Y < 0 || X >= map->width || Y >= map->height) continue;
+        const float v = data[size_t(yy) * size_t(dwW) + size_t(xx)];
+        map->z[size_t(Y) * size_t(map->width) + size_t(X)] = std::isnan(v) ? kInf : v;
+      }
+    return map;
+  } catch (const std::exception& e) {
+    return fail(std::string("not a readable OpenEXR depth map: ") + e.what());
+  }
+}
+
+void writeDepthMap(const DepthMap& map, const std::string& path) {
+  Imf::Header h(map.width, map.height);
+  h.compression() = Imf::ZIP_COMPRESSION;
+  h.channels().insert("Z", Imf::Channel(Imf::FLOAT));
+  Imath::M44f w2c, w2s;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) w2c[r][c] = float(map.worldToCamera[r][c]), w2s[r][c] = float(map.worldToScreen[r][c]);
+  h.insert("worldToCamera", Imf::M44fAttribute(w2c));
+  h.insert("worldToScreen", Imf::M44fAttribute(w2s));
+  h.insert("spangle:screenWindow", Imf::FloatVectorAttribute(std::vector<float>(map.screen, map.screen + 4)));
+  h.insert("spangle:depthmap", Imf::StringAttribute(map.kind));
+  if (!map.depthFilter.empty()) h.insert("spangle:depthfilter", Imf::StringAttribute(map.depthFilter));
+  Imf::OutputFile out(path.c_str(), h);
+  Imf::FrameBuffer fb;
+  fb.insert("Z", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(const_cast<float*>(map.z.data())), sizeof(float),
+                            sizeof(float) * size_t(map.width)));
+  out.setFrameBuffer(fb);
+  out.writePixels(map.height);
+}
+
+}  // namespace spangle
