@@ -196,6 +196,9 @@ std::vector<int> validate(const RenderArgs& a, const std::string& file, std::map
     std::set<std::string> names;
     for (const Display& d : s.options.displays) names.insert(d.name);
     for (const std::string& n : names) ++(*nameFrames)[n];
+    // -o and --preview name the image of every frame but the shadow passes.
+    for (const std::string& n : {a.output, a.preview})
+      if (!n.empty() && !names.count(n) && !s.options.depthPass()) ++(*nameFrames)[n];
   }, policy);
   RibParser(ri).parseFile(file);
   return frames;
