@@ -29,6 +29,7 @@ struct Attributes {
   int ustep = 3, vstep = 3;
   std::shared_ptr<const ShaderInstance> surface;       ///< null: defaultsurface
   std::shared_ptr<const ShaderInstance> displacement;  ///< may be null
+  std::shared_ptr<const ShaderInstance> atmosphere;    ///< Atmosphere (a volume shader), may be null
   std::vector<std::shared_ptr<const ShaderInstance>> lights;  ///< lights on
 };
 

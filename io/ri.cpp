@@ -383,6 +383,7 @@ void RiBuilder::FrameBegin(int frame) {
   if (inWorld_) throw SceneError(loc_, "FrameBegin inside WorldBegin/WorldEnd");
   inFrame_ = true;
   savedOptions_.push_back(options_);
+  savedImagers_.push_back(imager_);
   stack_.push_back(cur_);
   stack_.back().barrier = true;
   options_.frame = frame;
@@ -396,6 +397,8 @@ void RiBuilder::FrameEnd() {
   inFrame_ = false;
   options_ = savedOptions_.back();
   savedOptions_.pop_back();
+  imager_ = savedImagers_.back();
+  savedImagers_.pop_back();
   cur_ = stack_.back();
   stack_.pop_back();
 }
@@ -410,6 +413,7 @@ void RiBuilder::WorldBegin() {
   stack_.back().barrier = true;
   ParamList none;
   scene_->defaultSurface = bindShader(*shaders_.find("defaultsurface", PluginKind::Surface), none, M44d(), loc_, diag_);
+  scene_->imager = imager_;
 }
 
 void RiBuilder::WorldEnd() {
@@ -751,6 +755,18 @@ void RiBuilder::Displacement(const std::string& name, const ParamList& params) {
     return;
   }
   mutAttrs().displacement = bindShader(*d, params, cur_.xform, loc_, diag_);
+}
+
+void RiBuilder::Atmosphere(const std::string& name, const ParamList& params) {
+  if (scene_) scene_->shadersNamed.insert("volume " + name);
+  const PluginDesc* d = name.empty() || name == "null" ? nullptr : lookup(name, PluginKind::Volume, "no atmosphere");
+  mutAttrs().atmosphere = d ? bindShader(*d, params, cur_.xform, loc_, diag_) : nullptr;
+}
+
+void RiBuilder::Imager(const std::string& name, const ParamList& params) {
+  requireOutsideWorld("Imager");
+  const PluginDesc* d = name.empty() || name == "null" ? nullptr : lookup(name, PluginKind::Imager, "no imager");
+  imager_ = d ? bindShader(*d, params, cur_.xform, loc_, diag_) : nullptr;
 }
 
 void RiBuilder::LightSource(const std::string& name, const std::string& handle, const ParamList& params) {

@@ -109,6 +109,8 @@ class Ri {
   virtual void Matte(bool on) {}
   virtual void Surface(const std::string& name, const ParamList& params) {}
   virtual void Displacement(const std::string& name, const ParamList& params) {}
+  virtual void Atmosphere(const std::string& name, const ParamList& params) {}
+  virtual void Imager(const std::string& name, const ParamList& params) {}
   virtual void LightSource(const std::string& name, const std::string& handle, const ParamList& params) {}
   virtual void Illuminate(const std::string& handle, bool on) {}
 
@@ -242,6 +244,8 @@ class RiBuilder final : public Ri {
   void RelativeDetail(double relative) override;
   void Exposure(double gain, double gamma) override;
   void MakeShadow(const std::string& picture, const std::string& texture, const ParamList& params) override;
+  void Atmosphere(const std::string& name, const ParamList& params) override;
+  void Imager(const std::string& name, const ParamList& params) override;
   void Curves(const std::string& type, const std::vector<int>& nvertices, const std::string& wrap,
               const ParamList& params) override;
   void DelayedReadArchive(const std::string& path, const double bound[6]) override;
@@ -303,6 +307,8 @@ class RiBuilder final : public Ri {
   FrameCallback onFrame_;
   Options options_;
   std::vector<Options> savedOptions_;  // FrameBegin/FrameEnd
+  std::shared_ptr<const ShaderInstance> imager_;  // an option: saved with them
+  std::vector<std::shared_ptr<const ShaderInstance>> savedImagers_;
   std::vector<State> stack_;
   State cur_;
   std::shared_ptr<const Attributes> frozen_;  // shared copy of cur_.attrs, reset on change

@@ -363,6 +363,14 @@ const std::unordered_map<std::string, Handler>& handlers() {
          std::string n = r.str();
          ri.Displacement(n, r.params());
        }},
+      {"Atmosphere", [](Request& r, Ri& ri) {
+         std::string n = r.str();
+         ri.Atmosphere(n, r.params());
+       }},
+      {"Imager", [](Request& r, Ri& ri) {
+         std::string n = r.str();
+         ri.Imager(n, r.params());
+       }},
       {"LightSource", [](Request& r, Ri& ri) {
          std::string n = r.str();
          std::string h = r.handle();
@@ -531,12 +539,12 @@ const std::unordered_map<std::string, Handler>& handlers() {
 /// Requests spangle knows but does not render yet: a warning, then skipped.
 const std::unordered_set<std::string>& unsupported() {
   static const std::unordered_set<std::string> s = {
-      "Quantize", "Imager", "Atmosphere", "Interior", "Exterior",
+      "Quantize", "Interior", "Exterior",
       "Blobby", "SolidBegin",
       "SolidEnd", "MakeTexture", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
       "TextureCoordinates", "Bound",
       "ColorSamples", "AreaLightSource", "Deformation", "ArchiveRecord",
-      "Skew", "Atmosphere", "ShadingModel", "Resource", "ResourceBegin", "ResourceEnd", "IfBegin", "IfEnd",
+      "Skew", "ShadingModel", "Resource", "ResourceBegin", "ResourceEnd", "IfBegin", "IfEnd",
       "Else", "ElseIf", "DisplayChannel", "Camera", "Volume", "VPAtmosphere", "PixelVariance",
       "PixelFidelity", "Integrator", "Bxdf", "Pattern", "Light", "EditBegin", "EditEnd",
       "DelayedReadArchive"};

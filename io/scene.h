@@ -33,6 +33,7 @@ struct Scene {
   std::vector<DelayedArchive> delayed;
   /// The surface shader used where none is set.
   std::shared_ptr<const ShaderInstance> defaultSurface;
+  std::shared_ptr<const ShaderInstance> imager;  ///< Imager: runs on the final pixels (may be null)
   /// RIB primitive requests, counted by name ("Sphere": 3, ...).
   std::map<std::string, int> requestCounts;
   /// Shaders named by the scene: "surface plastic", "light distantlight", ...

@@ -25,5 +25,5 @@ target_compile_definitions(spangle_oiio_loader PRIVATE
   SPANGLE_OIIO_INSTALL_PATH="${CMAKE_INSTALL_FULL_LIBDIR}/spangle/spangle_oiio.so")
 
 add_library(spangle_stdlib STATIC
-  stdlib/surfaces.cpp stdlib/lights.cpp stdlib/displacement.cpp stdlib/displays.cpp stdlib/stdlib.cpp)
+  stdlib/surfaces.cpp stdlib/lights.cpp stdlib/displacement.cpp stdlib/atmosphere.cpp stdlib/displays.cpp stdlib/stdlib.cpp)
 target_link_libraries(spangle_stdlib PUBLIC spangle_sdk PRIVATE spangle_options spangle_oiio_loader OpenEXR::OpenEXR)

@@ -521,6 +521,8 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
         if (streaming) {
           allocate(w.tile, x0, y0, x1, y1, opts.aovs);
           w.hider.resolve(w.tile, st);
+          if (scene.imager)
+            ShadingSystem::image(*scene.imager, w.tile.rgba.data(), x0, y0, x1 - x0, y1 - y0, abiHost, &cam, st);
         } else {
           w.hider.resolve(res.image, st);
         }
@@ -550,6 +552,9 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   if (!outputError.empty()) throw RenderError(outputError);
   for (auto& w : workers)
     if (w) res.stats.merge(w->stats);
+  if (scene.imager && !streaming)  // the whole frame at once (streaming ran it bucket by bucket)
+    ShadingSystem::image(*scene.imager, res.image.rgba.data(), res.image.x0, res.image.y0, res.image.width,
+                         res.image.height, abiHost, &cam, res.stats);
   res.stats.peak_grid_bytes = uint64_t(peakBytes.load());
   res.stats.primitives = nsurf + uint64_t(expandedPrims.load());  // split or not
   // The split limits are a last resort: say how often they bit.

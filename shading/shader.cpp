@@ -12,6 +12,8 @@ const char* kindName(PluginKind k) {
     case PluginKind::Displacement: return "displacement";
     case PluginKind::Light: return "light";
     case PluginKind::Display: return "display";
+    case PluginKind::Volume: return "volume";
+    case PluginKind::Imager: return "imager";
   }
   return "?";
 }
@@ -34,6 +36,8 @@ std::string descFromAbi(const SpPluginDesc& in, const std::string& source, Plugi
     case SP_KIND_DISPLACEMENT: out.kind = PluginKind::Displacement; break;
     case SP_KIND_LIGHT: out.kind = PluginKind::Light; break;
     case SP_KIND_DISPLAY: out.kind = PluginKind::Display; break;
+    case SP_KIND_VOLUME: out.kind = PluginKind::Volume; break;
+    case SP_KIND_IMAGER: out.kind = PluginKind::Imager; break;
     default: return "\"" + out.name + "\" has an unknown kind " + std::to_string(in.kind);
   }
   if (out.kind == PluginKind::Display ? !(in.display && in.display->open && in.display->write && in.display->close)

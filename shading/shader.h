@@ -19,7 +19,7 @@ namespace spangle {
 
 class Diagnostics;
 
-enum class PluginKind { Surface, Displacement, Light, Display };
+enum class PluginKind { Surface, Displacement, Light, Display, Volume, Imager };
 const char* kindName(PluginKind k);
 
 struct PluginParamDecl {

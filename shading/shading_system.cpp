@@ -26,6 +26,8 @@ SpGlobals globals(Grid& g, const SpHost* host, const ShadingSystem::Scratch& s, 
   G.camera_to_shader = inst.space.fromCamera;
   G.world_to_camera = world.toCamera;
   G.camera_to_world = world.fromCamera;
+  G.clip_near = s.clipNear;
+  G.clip_far = s.clipFar;
   G.n = g.verts();
   G.nu = g.nu;
   G.nv = g.nv;
@@ -126,6 +128,7 @@ bool allFinite(const float* p, size_t n) {
 void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fallbackSurface, const SpHost* host,
                           Scratch& s, Stats& stats, const std::vector<AovSpec>* aovs, const Camera* camera) {
   const size_t n = size_t(g.verts());
+  if (camera) s.clipNear = camera->nearClip(), s.clipFar = camera->farClip();
   auto project = [&] {
     s.rx.resize(n);
     s.ry.resize(n);
@@ -224,6 +227,15 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
   }
   stats.shaded_points += n;
 
+  // 4. The atmosphere, on what the surface left (RISpec: a volume shader
+  // changes Ci and Oi along I from the eye to the surface).
+  if (a.atmosphere) {
+    SpGlobals V = globals(g, host, s, *a.atmosphere);
+    bindParams(*a.atmosphere, g, s);
+    V.params = s.params.data();
+    call(*a.atmosphere, V, stats);
+  }
+
   // The shader boundary: non-finite values never reach the image.
   uint64_t bad = 0;
   const bool finite = allFinite(&g.Ci[0].x, n * 3) && allFinite(&g.Oi[0].x, n * 3);
@@ -281,6 +293,64 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
       if (std3 && spec.comps == 3) std::copy(std3, std3 + n * 3, out.begin());
       else if (std1 && spec.comps == 1) std::copy(std1, std1 + n, out.begin());
     }
+  }
+}
+
+void ShadingSystem::image(const ShaderInstance& imager, float* rgba, int x0, int y0, int w, int h, const SpHost* host,
+                          const Camera* camera, Stats& stats) {
+  if (w <= 0 || h <= 0) return;
+  const size_t n = size_t(w) * size_t(h);
+  std::vector<V3f> P(n);
+  std::vector<C3f> Ci(n);
+  std::vector<float> alpha(n), rx(n), ry(n);
+  for (size_t k = 0; k < n; ++k) {
+    const float x = float(x0 + int(k % size_t(w))) + 0.5f, y = float(y0 + int(k / size_t(w))) + 0.5f;
+    P[k] = V3f(x, y, 0.f);
+    rx[k] = x, ry[k] = y;
+    Ci[k] = C3f(rgba[4 * k], rgba[4 * k + 1], rgba[4 * k + 2]);
+    alpha[k] = rgba[4 * k + 3];
+  }
+  SpGlobals G{};
+  G.n = int(n);
+  G.nu = w - 1;
+  G.nv = h - 1;
+  G.P = sp(P.data());
+  G.Ci = sp(Ci.data());
+  G.alpha = alpha.data();
+  G.rx = rx.data();
+  G.ry = ry.data();
+  G.host = host;
+  const SpaceXform& id = kCameraSpace;
+  G.object_to_camera = G.camera_to_object = id.toCamera;
+  G.shader_to_camera = imager.space.toCamera;
+  G.camera_to_shader = imager.space.fromCamera;
+  G.world_to_camera = G.camera_to_world = id.toCamera;
+  G.clip_near = camera ? camera->nearClip() : 0.f;
+  G.clip_far = camera ? camera->farClip() : 1e30f;
+  // Uniform parameters only: an imager has no primitive variables.
+  std::vector<SpParamValue> params(imager.desc->params.size());
+  std::vector<std::vector<float>> outputs(params.size());
+  for (size_t i = 0; i < params.size(); ++i) {
+    const PluginParamDecl& d = imager.desc->params[i];
+    params[i] = SpParamValue{nullptr, 0, nullptr};
+    if (d.type == PType::String) {
+      params[i].str = imager.strings[i].c_str();
+    } else if (d.output) {
+      outputs[i].assign(n * size_t(d.components()), 0.f);  // written, then dropped
+      params[i].data = outputs[i].data();
+      params[i].stride = d.components();
+    } else {
+      params[i].data = const_cast<float*>(imager.values[i].data());
+    }
+  }
+  G.params = params.data();
+  if (!call(imager, G, stats)) return;
+  for (size_t k = 0; k < n; ++k) {
+    if (!isFinite(Ci[k]) || !std::isfinite(alpha[k])) {
+      ++stats.nan_replaced;
+      continue;
+    }
+    rgba[4 * k] = Ci[k].x, rgba[4 * k + 1] = Ci[k].y, rgba[4 * k + 2] = Ci[k].z, rgba[4 * k + 3] = alpha[k];
   }
 }
 

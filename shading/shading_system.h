@@ -40,6 +40,7 @@ class ShadingSystem {
     /// caller before shade() (null: camera space).
     const SpaceXform* object = nullptr;
     const SpaceXform* world = nullptr;
+    float clipNear = 0.f, clipFar = 1e30f;  ///< from the camera, for depth()
   };
   /// Shades `g` in place: fills I, Ci, Oi (and displaces P). Returns false
   /// if a shader reported failure (counted in stats).
@@ -49,6 +50,10 @@ class ShadingSystem {
   static void shade(Grid& g, const Attributes& a, const ShaderInstance* fallbackSurface, const SpHost* host,
                     Scratch& s, Stats& stats, const std::vector<AovSpec>* aovs = nullptr,
                     const Camera* camera = nullptr);
+  /// Runs an imager on a rectangle of final pixels: rgba (premultiplied,
+  /// 4 floats a pixel, w x h from raster (x0, y0)), changed in place.
+  static void image(const ShaderInstance& imager, float* rgba, int x0, int y0, int w, int h, const SpHost* host,
+                    const Camera* camera, Stats& stats);
 };
 
 }  // namespace spangle

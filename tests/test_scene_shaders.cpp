@@ -199,3 +199,86 @@ TEST(SceneShaders, DefaultIsDefaultsurfaceUnderAqsissName) {
   Shaded y = run("defaultsurface", PluginKind::Surface, motion(), false);
   for (size_t k = 0; k < x.g.Ci.size(); ++k) EXPECT_EQ(x.g.Ci[k], y.g.Ci[k]);
 }
+
+// ---- RISpec's volume and imager shaders, through Atmosphere and Imager.
+
+#include "test_util.h"
+
+#include <OpenImageIO/imageio.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+namespace {
+
+std::string plane(const std::string& options, const std::string& attrs, double z, double half = 4) {
+  const std::string h = std::to_string(half);
+  return "Format 16 16 1\nPixelSamples 2 2\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n" + options +
+         "WorldBegin\n" + attrs + "Surface \"constant\"\nColor [1 0 0]\nTranslate 0 0 " + std::to_string(z) +
+         "\nPolygon \"P\" [-" + h + " -" + h + " 0  " + h + " -" + h + " 0  " + h + " " + h + " 0  -" + h + " " + h +
+         " 0]\nWorldEnd\n";
+}
+
+}  // namespace
+
+TEST(Atmosphere, FogMixesTowardsItsColourByDistance) {
+  // Orthographic: I = (0, 0, z), so every pixel is 5 away; fog distance 5.
+  const spangle::test::Rendered r =
+      spangle::test::renderRib(plane("", "Atmosphere \"fog\" \"distance\" 5 \"background\" [0 0 1]\n", 5));
+  const float d = 1.f - std::exp(-1.f);
+  for (int y = 0; y < 16; y += 5)
+    for (int x = 0; x < 16; x += 5) {
+      const float* p = r.px(x, y);
+      EXPECT_NEAR(p[0], 1.f - d, 1e-5f);
+      EXPECT_NEAR(p[1], 0.f, 1e-6f);
+      EXPECT_NEAR(p[2], d, 1e-5f);
+      EXPECT_NEAR(p[3], 1.f, 1e-6f);
+    }
+  // No Atmosphere: the plane's own colour.
+  EXPECT_NEAR(spangle::test::renderRib(plane("", "", 5)).px(8, 8)[0], 1.f, 1e-6f);
+}
+
+TEST(Atmosphere, DepthcueIsLinearInDepthBetweenTheClippingPlanes) {
+  // depth(P) = (z - near) / (far - near) = (6 - 1) / (11 - 1) = 0.5; cue
+  // from 0.25 to 0.75 of it: half way.
+  const spangle::test::Rendered r = spangle::test::renderRib(plane(
+      "Clipping 1 11\n", "Atmosphere \"depthcue\" \"mindistance\" 0.25 \"maxdistance\" 0.75 \"background\" [0 1 0]\n", 6));
+  const float* p = r.px(8, 8);
+  EXPECT_NEAR(p[0], 0.5f, 1e-4f);
+  EXPECT_NEAR(p[1], 0.5f, 1e-4f);
+  EXPECT_NEAR(p[2], 0.f, 1e-6f);
+}
+
+TEST(Imager, BackgroundFillsWhatTheImageDoesNotCover) {
+  // A red square over the left half of the frame (orthographic, screen
+  // -1..1 is 16 pixels): the right half is empty, so the imager's colour
+  // shows there with alpha 1; the left half keeps its own.
+  const std::string rib = plane("Imager \"background\" \"background\" [0.2 0.4 0.6]\n", "Translate -2 0 0\n", 5, 2);
+  const spangle::test::Rendered r = spangle::test::renderRib(rib);
+  const float* left = r.px(2, 8);
+  const float* right = r.px(13, 8);
+  EXPECT_NEAR(left[0], 1.f, 1e-6f);
+  EXPECT_NEAR(left[2], 0.f, 1e-6f);
+  EXPECT_NEAR(right[0], 0.2f, 1e-6f);
+  EXPECT_NEAR(right[1], 0.4f, 1e-6f);
+  EXPECT_NEAR(right[2], 0.6f, 1e-6f);
+  for (int y = 0; y < 16; ++y)
+    for (int x = 0; x < 16; ++x) EXPECT_NEAR(r.px(x, y)[3], 1.f, 1e-6f);
+  // Without it the right half is empty.
+  EXPECT_EQ(spangle::test::renderRib(plane("", "Translate -2 0 0\n", 5, 2)).px(13, 8)[3], 0.f);
+  // The program streams buckets to the file: the imager runs on each, and
+  // the file is the same image.
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::path(::testing::TempDir()) / "spangle_imager";
+  fs::create_directories(dir);
+  std::ofstream(dir / "bg.rib") << rib;
+  const std::string cmd = "cd '" + dir.string() + "' && " + SPANGLE_BINARY + " render bg.rib -q -o bg.exr";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  auto in = OIIO::ImageInput::open((dir / "bg.exr").string());
+  ASSERT_TRUE(in);
+  std::vector<float> px(16 * 16 * 4);
+  ASSERT_TRUE(in->read_image(0, 0, 0, 4, OIIO::TypeDesc::FLOAT, px.data()));
+  for (size_t i = 0; i < px.size(); ++i)
+    EXPECT_NEAR(px[i], r.result.image.rgba[i], 1e-3f) << i;  // the file is half float
+}

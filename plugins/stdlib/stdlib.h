@@ -9,6 +9,8 @@ extern const SpPluginDesc* const lights[];
 extern const int nlights;
 extern const SpPluginDesc* const displacements[];
 extern const int ndisplacements;
+extern const SpPluginDesc* const atmospheres[];  ///< volume and imager shaders
+extern const int natmospheres;
 extern const SpPluginDesc* const displays[];
 extern const int ndisplays;
 }  // namespace spangle::stdlib

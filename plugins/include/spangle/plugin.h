@@ -29,7 +29,9 @@
  *      camera and back), so shaders compute in RSL's "object", "shader" and
  *      "world" spaces. SpHost gains shadow() (shadow maps, percentage-closer
  *      filtered). SpImageSpec gains the screen window, so depth maps can be
- *      looked up from their own camera.
+ *      looked up from their own camera. Volume (Atmosphere) and imager
+ *      (Imager) shaders; SpGlobals gains the clipping planes (RSL's depth())
+ *      and, for imagers, alpha.
  */
 #ifndef SPANGLE_PLUGIN_H
 #define SPANGLE_PLUGIN_H
@@ -48,7 +50,9 @@ typedef enum SpKind {
   SP_KIND_SURFACE = 1,
   SP_KIND_DISPLACEMENT = 2,
   SP_KIND_LIGHT = 3,
-  SP_KIND_DISPLAY = 4
+  SP_KIND_DISPLAY = 4,
+  SP_KIND_VOLUME = 5, /* Atmosphere: changes a surface's Ci and Oi along I (ABI 3) */
+  SP_KIND_IMAGER = 6  /* Imager: changes the final pixels' Ci and alpha (ABI 3) */
 } SpKind;
 
 typedef enum SpType {
@@ -90,7 +94,10 @@ typedef struct SpHost SpHost;
  * micropolygons ((nu+1) x (nv+1) points, u fastest). Camera space; the eye
  * is at E (the origin). Surface shaders write Ci and Oi; displacement
  * shaders write P (and may write N); light shaders write L (from the surface
- * towards the light) and Cl. */
+ * towards the light) and Cl; volume shaders change the surface's Ci and Oi.
+ * Imager shaders see a rectangle of final pixels as a grid of points (P:
+ * the pixel centres in raster space, Ci: premultiplied colour, alpha) and
+ * change Ci and alpha; the other variables are NULL for them. */
 typedef struct SpGlobals {
   int n, nu, nv;
   float time;
@@ -137,6 +144,11 @@ typedef struct SpGlobals {
   const float* camera_to_shader;
   const float* world_to_camera;
   const float* camera_to_world;
+  /* ABI 3: the clipping planes (camera-space depths), for RSL's depth():
+   * (P.z - clip_near) / (clip_far - clip_near). */
+  float clip_near, clip_far;
+  /* ABI 3, imagers: each pixel's alpha (coverage), writable. */
+  float* alpha;
 } SpGlobals;
 
 /* An image a display driver is asked to write: its data window (the crop

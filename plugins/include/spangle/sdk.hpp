@@ -159,6 +159,13 @@ class Shading {
   C3f Os(int i) const { return C3f(as(g_->Os[i])); }
   V3f& Ci(int i) { return as(g_->Ci[i]); }
   V3f& Oi(int i) { return as(g_->Oi[i]); }
+  /// Imagers: the pixel's alpha.
+  float& alpha(int i) { return g_->alpha[i]; }
+  /// RSL's depth(P): 0 at the near clipping plane, 1 at the far one.
+  float depth(const V3f& p) const {
+    const float range = g_->clip_far - g_->clip_near;
+    return range > 0.f && std::isfinite(range) ? (p.z - g_->clip_near) / range : 0.f;
+  }
   /// Light shaders: the outputs.
   V3f& L(int i) { return as(g_->L[i]); }
   V3f& Cl(int i) { return as(g_->Cl[i]); }
@@ -527,6 +534,9 @@ inline float rslNoise(const V3f& p) {
 #define SPANGLE_DISPLACEMENT(var, name, doc, params, fn) \
   SPANGLE_DESC_(var, SP_KIND_DISPLACEMENT, name, doc, params, fn, nullptr)
 #define SPANGLE_LIGHT(var, name, doc, params, fn) SPANGLE_DESC_(var, SP_KIND_LIGHT, name, doc, params, fn, nullptr)
+/// Atmosphere (volume) and imager shaders (ABI 3).
+#define SPANGLE_VOLUME(var, name, doc, params, fn) SPANGLE_DESC_(var, SP_KIND_VOLUME, name, doc, params, fn, nullptr)
+#define SPANGLE_IMAGER(var, name, doc, params, fn) SPANGLE_DESC_(var, SP_KIND_IMAGER, name, doc, params, fn, nullptr)
 /// A display driver: `fns` points at its SpDisplayFns (open, write, close).
 #define SPANGLE_DISPLAY(var, name, doc, params, fns) SPANGLE_DESC_(var, SP_KIND_DISPLAY, name, doc, params, nullptr, fns)
 
