@@ -216,7 +216,8 @@ FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const Plug
         out->name = fixed;
       }
       std::vector<std::string> names;
-      if (d.aov >= 0 && size_t(d.aov) < o.aovs.size() && driverName != "png" && driverName != "tiff") {
+      if (d.aov >= 0 && size_t(d.aov) < o.aovs.size() && driverName != "png" && driverName != "tiff" &&
+          driverName != "xpm") {
         // An output variable: its own channels (name, or name.R/G/B, name.x/y/z).
         const AovSpec& spec = o.aovs[size_t(d.aov)];
         out->aov = d.aov;
@@ -227,7 +228,8 @@ FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const Plug
           for (int k = 0; k < 3; ++k) names.push_back(spec.name + "." + sfx[k]);
         }
       } else {
-        out->channels = (driverName == "png" || driverName == "tiff") ? Channels::RGBA : channelsFromMode(d.mode);
+        out->channels = (driverName == "png" || driverName == "tiff" || driverName == "xpm") ? Channels::RGBA
+                                                                                                : channelsFromMode(d.mode);
         names = channelNames(out->channels);
       }
       out->nch = int(names.size());

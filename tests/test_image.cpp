@@ -216,3 +216,65 @@ TEST(ShadeOnce, EveryGridIsShadedOnceWhateverTheBucketSize) {
   EXPECT_GT(small.result.stats.grid_uses, small.result.stats.grids);  // shared by several buckets
   EXPECT_TRUE(small.result.image.rgba == large.result.image.rgba);
 }
+
+// The xpm driver: the same 8-bit display-referred pixels as the png driver,
+// read back by a parser of the format written here (nothing on this
+// machine reads XPM), transparent pixels as "None".
+#include <OpenImageIO/imageio.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <map>
+
+TEST(DisplayDrivers, XpmHoldsThePngsPixels) {
+  namespace fs = std::filesystem;
+  const fs::path d = fs::path(::testing::TempDir()) / "spangle_xpm";
+  fs::remove_all(d);
+  fs::create_directories(d);
+  std::ofstream(d / "s.rib") << "Format 24 16 1\nDisplay \"s.xpm\" \"xpm\" \"rgba\"\nDisplay \"+s.png\" \"png\" \"rgba\"\n"
+                                "Projection \"perspective\" \"fov\" 40\nWorldBegin\nLightSource \"distantlight\" 1\n"
+                                "Surface \"matte\"\nColor [0.9 0.5 0.2]\nTranslate 0 0 5\nSphere 1.2 -1.2 1.2 360\n"
+                                "WorldEnd\n";
+  ASSERT_EQ(std::system(("cd '" + d.string() + "' && " + SPANGLE_BINARY + " render s.rib -q").c_str()), 0);
+  // Parse the XPM: "w h ncolors cpp", the colours, then the rows.
+  std::ifstream in(d / "s.xpm");
+  std::vector<std::string> strs;
+  for (std::string line; std::getline(in, line);) {
+    const size_t a = line.find('"'), b = line.rfind('"');
+    if (a != std::string::npos && b > a) strs.push_back(line.substr(a + 1, b - a - 1));
+  }
+  ASSERT_FALSE(strs.empty());
+  int w = 0, h = 0, nc = 0, cpp = 0;
+  ASSERT_EQ(std::sscanf(strs[0].c_str(), "%d %d %d %d", &w, &h, &nc, &cpp), 4);
+  ASSERT_EQ(w, 24);
+  ASSERT_EQ(h, 16);
+  ASSERT_EQ(int(strs.size()), 1 + nc + h);
+  std::map<std::string, int> colour;  // code -> 0xRRGGBB, or -1 for None
+  for (int i = 0; i < nc; ++i) {
+    const std::string& s = strs[size_t(1 + i)];
+    const std::string rest = s.substr(size_t(cpp));
+    colour[s.substr(0, size_t(cpp))] = rest == " c None" ? -1 : int(std::strtol(rest.c_str() + 4, nullptr, 16));
+  }
+  OIIO::ImageSpec config;
+  config.attribute("oiio:UnassociatedAlpha", 1);  // the file's own (unpremultiplied) values
+  auto png = OIIO::ImageInput::open((d / "s.png").string(), &config);
+  ASSERT_TRUE(png);
+  std::vector<unsigned char> px(size_t(w) * size_t(h) * 4);
+  ASSERT_TRUE(png->read_image(0, 0, 0, 4, OIIO::TypeDesc::UINT8, px.data()));
+  int none = 0;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const std::string code = strs[size_t(1 + nc + y)].substr(size_t(x * cpp), size_t(cpp));
+      ASSERT_TRUE(colour.count(code)) << x << "," << y;
+      const unsigned char* p = &px[(size_t(y) * size_t(w) + size_t(x)) * 4];
+      const int c = colour[code];
+      if (c < 0) {
+        ++none;
+        EXPECT_LT(p[3], 128) << x << "," << y;
+        continue;
+      }
+      EXPECT_GE(p[3], 127) << x << "," << y;
+      EXPECT_EQ(c, (p[0] << 16) | (p[1] << 8) | p[2]) << x << "," << y;
+    }
+  EXPECT_GT(none, 20);  // the corners are empty
+}

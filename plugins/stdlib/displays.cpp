@@ -27,6 +27,7 @@
 #include <deque>
 #include <memory>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 namespace {
@@ -287,6 +288,89 @@ int pngClose(void* h, int abandon, char* err, int errlen) {
 }
 const SpDisplayFns pngFns = {pngOpen, pngWrite, pngClose};
 
+// ------------------------------------------------------------ XPM
+
+// X PixMap (XPM3): a C source text of the image through the display view,
+// 8 bits a channel, alpha under one half as "None". The colour table comes
+// before the pixels, so the image is kept (4 bytes a pixel) until close.
+struct Xpm {
+  const SpHost* host = nullptr;
+  std::string path;
+  RowBuffer rows;
+  std::vector<uint32_t> px;  // 0xRRGGBB, or 1 << 24 for a transparent pixel
+  std::vector<float> disp;
+};
+
+int xpmOpen(const SpHost* host, const SpImageSpec* spec, const char* filename, const SpParamValue*, void** handle,
+            char* err, int errlen) {
+  if (spec->nchannels != 4) return fail(err, errlen, "the xpm driver needs RGBA");
+  auto x = std::make_unique<Xpm>();
+  x->host = host, x->path = filename;
+  x->rows.init(spec->width, spec->height, 4);
+  x->px.reserve(size_t(spec->width) * size_t(spec->height));
+  *handle = x.release();
+  return 0;
+}
+
+int xpmWrite(void* h, int x0, int y0, int x1, int y1, const float* px, char* err, int errlen) {
+  Xpm& x = *static_cast<Xpm*>(h);
+  if (!x.rows.put(x0, y0, x1, y1, px)) return fail(err, errlen, "rectangle outside the image or written twice");
+  const int w = x.rows.width();
+  const bool ok = x.rows.drain([&](int, const float* row) {
+    x.disp.resize(size_t(w) * 4);
+    if (w && !x.host->to_display(x.host, row, w, x.disp.data())) return false;
+    for (int i = 0; i < w; ++i) {
+      auto byte = [&](int c) {
+        const float v = x.disp[size_t(i) * 4 + size_t(c)];
+        return uint32_t(std::lround((std::isfinite(v) ? std::clamp(v, 0.f, 1.f) : 0.f) * 255.f));
+      };
+      x.px.push_back(x.disp[size_t(i) * 4 + 3] < 0.5f ? (1u << 24) : (byte(0) << 16 | byte(1) << 8 | byte(2)));
+    }
+    return true;
+  });
+  return ok ? 0 : fail(err, errlen, "display transform failed");
+}
+
+int xpmClose(void* h, int abandon, char* err, int errlen) {
+  std::unique_ptr<Xpm> x(static_cast<Xpm*>(h));
+  if (abandon) return 0;
+  if (!x->rows.complete()) return fail(err, errlen, "closed before every row was written");
+  // Colours in order of first appearance, each named by `cpp` characters.
+  std::vector<uint32_t> colours;
+  std::unordered_map<uint32_t, uint32_t> index;
+  for (uint32_t c : x->px)
+    if (index.emplace(c, uint32_t(colours.size())).second) colours.push_back(c);
+  static const char kChars[] = ".#abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789+@$%&*=-;:>,<1?!~^/()[]{}|'`_ ";
+  const uint32_t base = uint32_t(sizeof(kChars) - 1);
+  int cpp = 1;
+  for (uint64_t cap = base; cap < colours.size(); cap *= base) ++cpp;
+  auto code = [&](uint32_t i) {
+    std::string s(size_t(cpp), ' ');
+    for (int k = cpp - 1; k >= 0; --k, i /= base) s[size_t(k)] = kChars[i % base];
+    return s;
+  };
+  std::FILE* f = std::fopen(x->path.c_str(), "wb");
+  if (!f) return fail(err, errlen, "cannot open " + x->path);
+  const int w = x->rows.width(), hgt = w ? int(x->px.size() / size_t(w)) : 0;
+  std::fprintf(f, "/* XPM */\nstatic char *image[] = {\n\"%d %d %zu %d\",\n", w, hgt, colours.size(), cpp);
+  for (size_t i = 0; i < colours.size(); ++i) {
+    if (colours[i] >> 24) std::fprintf(f, "\"%s c None\",\n", code(uint32_t(i)).c_str());
+    else std::fprintf(f, "\"%s c #%06X\",\n", code(uint32_t(i)).c_str(), colours[i]);
+  }
+  std::string line;
+  for (int y = 0; y < hgt; ++y) {
+    line = "\"";
+    for (int i = 0; i < w; ++i) line += code(index[x->px[size_t(y) * size_t(w) + size_t(i)]]);
+    line += y + 1 < hgt ? "\",\n" : "\"\n";
+    std::fputs(line.c_str(), f);
+  }
+  std::fputs("};\n", f);
+  const bool bad = std::ferror(f) != 0;
+  if (std::fclose(f) != 0 || bad) return fail(err, errlen, "cannot write " + x->path);
+  return 0;
+}
+const SpDisplayFns xpmFns = {xpmOpen, xpmWrite, xpmClose};
+
 }  // namespace
 
 SPANGLE_DISPLAY(spExr, "openexr", "Scene-linear OpenEXR, half or float, with chromaticities", exrParams, &exrFns)
@@ -303,7 +387,10 @@ static const SpPluginDesc spTiff = {SP_KIND_DISPLAY, "tiff", "8-bit TIFF through
 SPANGLE_DISPLAY(spZfile, "zfile", "Depth image (mode \"z\") for MakeShadow, as float OpenEXR", exrParams, &zfileFns)
 SPANGLE_DISPLAY(spShadow, "shadow", "Shadow map (mode \"z\") for shadow(), as float OpenEXR", exrParams, &shadowFns)
 
+static const SpPluginDesc spXpm = {SP_KIND_DISPLAY, "xpm", "X PixMap (XPM3) through the OCIO display view", 0, nullptr,
+                                   nullptr, &xpmFns};
+
 namespace spangle::stdlib {
-const SpPluginDesc* const displays[] = {&spExr, &spPng, &spTiff, &spZfile, &spShadow};
+const SpPluginDesc* const displays[] = {&spExr, &spPng, &spTiff, &spZfile, &spShadow, &spXpm};
 const int ndisplays = int(sizeof(displays) / sizeof(displays[0]));
 }  // namespace spangle::stdlib
