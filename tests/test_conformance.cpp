@@ -45,8 +45,9 @@ const std::map<std::string, Exception>& exceptions() {
        {"CSG is issue 12", {"unsupported request SolidBegin", "unsupported request SolidEnd"}}},
       {"ribtools/Enterprise_ncc1701d.rib",
        {"the scene names its lights' handles where the shader goes (LightSource \"Global_Distant\" "
-        "\"distantlight\"): no renderer has shaders of those names",
-        {"missing light Global_Ambient", "missing light Global_Distant"}}},
+        "\"distantlight\"), shaders no renderer has: an error by default, skipped with --missing-shaders warn; "
+        "its one surface shader, defaultsurface, ignores lights, so the picture is whole",
+        {"missing light Global_Ambient", "missing light Global_Distant"}, false, true}},
       {"ribtools/dragonhead.rib",
        {"GeometricApproximation \"tesselation\", another renderer's polygon knob: spangle dices by ShadingRate",
         {"GeometricApproximation tesselation"}, false, true}},
