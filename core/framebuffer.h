@@ -20,6 +20,13 @@ struct FrameBuffer {
   /// Output variables (Options::aovs), filtered like colour: comps floats
   /// per pixel each. Values come from the nearest opaque surface.
   std::vector<std::vector<float>> aov;
+  /// Deep pixels (tiles of frames with a deep display; empty otherwise):
+  /// per pixel its number of samples, and the samples pixel after pixel,
+  /// kDeepFloats each (premultiplied R, G, B, alpha, Z, ZBack), nearest
+  /// first; composited front to back they give rgba.
+  static constexpr int kDeepFloats = 6;
+  std::vector<int> deepCount;
+  std::vector<float> deepSamples;
 };
 
 struct FrameResult {

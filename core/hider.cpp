@@ -810,7 +810,85 @@ void BucketHider::movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, co
   }
 }
 
+void BucketHider::resolveDeep(FrameBuffer& fb, Stats& st) {
+  struct Entry {
+    float z;
+    float c[3], a;  // weighted contributions to the flat pixel
+  };
+  thread_local std::vector<Entry> entries;
+  const float thr = opts_.limits.opacityThreshold;
+  for (int py = by0_; py < by1_; ++py)
+    for (int px = bx0_; px < bx1_; ++px) {
+      const int cx = px * kSub + kSub / 2, cy = py * kSub + kSub / 2;
+      entries.clear();
+      double wsum = 0;
+      for (int qy = py - margin_y_; qy <= py + margin_y_; ++qy)
+        for (int qx = px - margin_x_; qx <= px + margin_x_; ++qx) {
+          const size_t qpix = size_t(((qy - ry0_) * rw_) + (qx - rx0_));
+          for (int k = 0; k < ns_; ++k) {
+            const size_t s = qpix * size_t(ns_) + size_t(k);
+            const float w = filter_(sx_[s] - cx, sy_[s] - cy);
+            if (w == 0.f) continue;
+            wsum += w;
+            if (!touched_[qpix]) continue;
+            // The sample's fragments front to back, as resolve composites them.
+            C3f T(1.f);
+            auto add = [&](float z, const C3f& c, const C3f& o, bool matte) {
+              const C3f tc = T * c;
+              const float ta = matte ? 0.f : (T.x * o.x + T.y * o.y + T.z * o.z) * (1.f / 3.f);
+              entries.push_back(Entry{z, {w * tc.x, w * tc.y, w * tc.z}, w * ta});
+              T *= C3f(1.f) - o;
+            };
+            bool done = false;
+            if (!head_.empty())
+              for (int32_t f = head_[s]; f >= 0; f = frags_[size_t(f)].next) {
+                const Frag& fr = frags_[size_t(f)];
+                if (!(fr.z < z_[s])) break;
+                add(fr.z, fr.c, fr.o, fr.matte);
+                if (std::max({T.x, T.y, T.z}) <= 1.f - thr) {
+                  done = true;
+                  break;
+                }
+              }
+            if (!done && z_[s] < kInf) add(z_[s], col_[s], C3f(1.f), alpha_[s] == 0.f);
+          }
+        }
+      const size_t pix = size_t(py - fb.y0) * size_t(fb.width) + size_t(px - fb.x0);
+      if (entries.empty() || wsum == 0) continue;
+      std::stable_sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) { return a.z < b.z; });
+      const float k = float(1.0 / wsum);
+      double A = 0;  // alpha so far (flat)
+      int count = 0;
+      for (size_t i = 0; i < entries.size();) {
+        // Fragments within 0.5% of the first's depth: one deep sample.
+        const float zf = entries[i].z;
+        double c[3] = {0, 0, 0}, a = 0;
+        float zb = zf;
+        for (; i < entries.size() && entries[i].z <= zf + 5e-3f * std::abs(zf); ++i) {
+          for (int q = 0; q < 3; ++q) c[q] += double(entries[i].c[q]) * k;
+          a += double(entries[i].a) * k;
+          zb = entries[i].z;
+        }
+        const double rest = 1.0 - A;  // what the samples in front leave
+        if (rest <= 1e-7) {
+          ++st.deep_dropped;
+          continue;
+        }
+        const double alpha = std::clamp(a / rest, 0.0, 1.0);
+        for (int q = 0; q < 3; ++q) fb.deepSamples.push_back(float(c[q] / rest));
+        fb.deepSamples.push_back(float(alpha));
+        fb.deepSamples.push_back(zf);
+        fb.deepSamples.push_back(zb);
+        A += a;
+        ++count;
+      }
+      fb.deepCount[pix] = count;
+      st.deep_samples += uint64_t(count);
+    }
+}
+
 void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
+  if (!fb.deepCount.empty() && ready_) resolveDeep(fb, st);
   if (!ready_) {
     // Nothing was hidden in this bucket: empty pixels.
     for (int py = by0_; py < by1_; ++py)

@@ -64,7 +64,8 @@ class BucketHider {
   void hide(const ShadedGrid& g, bool smooth, Stats& st);
   /// The same from a whole grid (tests, benchmarks): copies what it needs.
   void hide(const Grid& g, bool smooth, Stats& st);
-  /// Resolves samples and filters them into fb's pixels of this bucket.
+  /// Resolves samples and filters them into fb's pixels of this bucket
+  /// (and, where fb has deepCount, its deep pixels: resolveDeep).
   void resolve(FrameBuffer& fb, Stats& st);
   size_t bytes() const;
 
@@ -137,6 +138,12 @@ class BucketHider {
   /// One covered sample: depth test, colour, store, output variables.
   void shadeSample(const ShadedGrid& g, int s, int ia, int ib, int ic, float l0, float l1, const C3f* flatC,
                    const C3f* flatO, uint64_t& hit, Stats& st);
+  /// Deep pixels: each pixel's samples under its filter, their fragments
+  /// (transparent ones and the opaque one) by depth with their weighted
+  /// contributions, those within 0.5% of depth merged (Z to ZBack), then
+  /// each given the alpha that makes front-to-back compositing add up to
+  /// the flat pixel: the flattened deep image is the beauty.
+  void resolveDeep(FrameBuffer& fb, Stats& st);
   /// A pixel's depth from its own samples (`own`: its first), by the depth filter.
   float pixelDepth(size_t own) const;
   /// Returns true when the sample's opaque depth was replaced.

@@ -109,6 +109,11 @@ struct Options {
   /// The thin lens's radius (camera-space units).
   double lensRadius() const { return depthOfField() ? focalLength / (2 * fstop) : 0; }
   Limits limits;
+  /// Some display is deep ("deepexr"): the hider hands on every pixel's
+  /// depth-sorted samples too.
+  bool deepOutput() const {
+    return std::any_of(displays.begin(), displays.end(), [](const Display& d) { return d.type == "deepexr"; });
+  }
   /// A shadow pass: every display is a depth map.
   bool depthPass() const {
     return !displays.empty() && std::all_of(displays.begin(), displays.end(), [](const Display& d) { return d.depthMap(); });

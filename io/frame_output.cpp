@@ -85,6 +85,7 @@ struct FrameWriter::Out {
   Channels channels = Channels::RGBA;
   int aov = -1;  // an output variable's index, or -1 for colour/alpha/depth
   int nch = 0;
+  bool deep = false;  // the driver takes deep pixels (write_deep)
 };
 
 namespace {
@@ -134,7 +135,7 @@ std::vector<Display> resolvedDisplays(const Scene& scene, const OutputSettings& 
 std::string displayFile(const Display& d, int frame, int frameCount, const std::string& driverName) {
   std::string name = frameFileName(d.name, frame, frameCount);
   const std::string ext = fs::path(name).extension().string();
-  const char* want = driverName == "openexr" ? ".exr"
+  const char* want = driverName == "openexr" || driverName == "deepexr" ? ".exr"
                      : driverName == "tiff" ? (ext == ".tiff" ? ".tiff" : ".tif")
                      : driverName == "png"  ? ".png"
                                             : nullptr;
@@ -169,7 +170,7 @@ bool imageFileComplete(const std::string& path) {
 
 FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const PluginRegistry& drivers,
                          const ShadingHost& host, Diagnostics& diag)
-    : opts_(scene.options), cam_(scene.options) {
+    : opts_(scene.options), cam_(scene.options), diag_(diag) {
   const Options& o = opts_;
   const std::vector<Display> displays = resolvedDisplays(scene, s, &diag);
   // Metadata every driver receives.
@@ -216,8 +217,13 @@ FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const Plug
         out->name = fixed;
       }
       std::vector<std::string> names;
-      if (d.aov >= 0 && size_t(d.aov) < o.aovs.size() && driverName != "png" && driverName != "tiff" &&
-          driverName != "xpm") {
+      out->deep = out->drv->abi->display->write_deep != nullptr;
+      if (out->deep) {
+        // Deep: every sample's colour, alpha and depth range (the mode's
+        // channels are always these).
+        names = {"R", "G", "B", "A", "Z", "ZBack"};
+      } else if (d.aov >= 0 && size_t(d.aov) < o.aovs.size() && driverName != "png" && driverName != "tiff" &&
+                 driverName != "xpm") {
         // An output variable: its own channels (name, or name.R/G/B, name.x/y/z).
         const AovSpec& spec = o.aovs[size_t(d.aov)];
         out->aov = d.aov;
@@ -245,6 +251,7 @@ FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const Plug
       img.nchannels = out->nch;
       img.channel_names = cnames.data();
       img.half_float = d.halfFloat ? 1 : 0;
+      img.deep = out->deep ? 1 : 0;
       // Depth: how it was filtered (shadow maps need to know midpoint).
       std::vector<const char*> an(std::begin(attrNames), std::end(attrNames)), av(std::begin(attrValues), std::end(attrValues));
       if (std::find(names.begin(), names.end(), "Z") != names.end()) {
@@ -322,6 +329,10 @@ void FrameWriter::write(const FrameBuffer& fb) {
   const bool exposed = gain != 1.f || invGamma != 1.f;
   for (auto& out : outs_) {
     px_.clear();
+    if (out->deep) {
+      writeDeep(*out, fb, x0, y0, x1, y1);
+      continue;
+    }
     for (int y = y0; y < y1; ++y)
       for (int x = x0; x < x1; ++x) {
         const size_t i = size_t(y - fb.y0) * size_t(fb.width) + size_t(x - fb.x0);
@@ -349,6 +360,41 @@ void FrameWriter::write(const FrameBuffer& fb) {
       abandon();
       throw RenderError(msg);
     }
+  }
+}
+
+void FrameWriter::writeDeep(Out& out, const FrameBuffer& fb, int x0, int y0, int x1, int y1) {
+  // The tile's deep pixels inside the data window: counts and samples.
+  const size_t nf = size_t(FrameBuffer::kDeepFloats);
+  const size_t tilePixels = size_t(fb.width) * size_t(fb.height);
+  std::vector<size_t> first(tilePixels + 1, 0);
+  for (size_t i = 0; i < tilePixels && i < fb.deepCount.size(); ++i) first[i + 1] = first[i] + size_t(fb.deepCount[i]);
+  deepCounts_.clear();
+  px_.clear();
+  const float gain = float(opts_.exposureGain), invGamma = float(1 / opts_.exposureGamma);
+  const bool exposed = gain != 1.f || invGamma != 1.f;
+  if (exposed && !exposureWarned_) {
+    exposureWarned_ = true;
+    // A deep sample's colour is not a pixel's: gamma does not apply to it.
+    if (invGamma != 1.f)
+      diag_.warn("deep exposure", "Exposure's gamma does not apply to deep samples (their gain does)");
+  }
+  for (int y = y0; y < y1; ++y)
+    for (int x = x0; x < x1; ++x) {
+      const size_t i = size_t(y - fb.y0) * size_t(fb.width) + size_t(x - fb.x0);
+      const int n = i < fb.deepCount.size() ? fb.deepCount[i] : 0;
+      deepCounts_.push_back(n);
+      for (size_t k = first[i]; k < first[i] + size_t(n); ++k) {
+        const float* smp = &fb.deepSamples[k * nf];
+        for (size_t c = 0; c < nf; ++c) px_.push_back(c < 3 ? smp[c] * gain : smp[c]);
+      }
+    }
+  char err[1024] = {0};
+  if (out.drv->abi->display->write_deep(out.handle, x0 - cam_.cropX0, y0 - cam_.cropY0, x1 - cam_.cropX0,
+                                        y1 - cam_.cropY0, deepCounts_.data(), px_.data(), err, int(sizeof err)) != 0) {
+    const std::string msg = "cannot write " + out.name + " (display driver \"" + out.drv->name + "\", write): " + err;
+    abandon();
+    throw RenderError(msg);
   }
 }
 

@@ -68,10 +68,14 @@ class FrameWriter {
  private:
   struct Out;
   void abandon();
+  void writeDeep(Out& out, const FrameBuffer& fb, int x0, int y0, int x1, int y1);
   const Options& opts_;
   Camera cam_;
+  Diagnostics& diag_;
   std::vector<std::unique_ptr<Out>> outs_;
   std::vector<float> px_;
+  std::vector<int> deepCounts_;
+  bool exposureWarned_ = false;
   std::mutex mu_;
 };
 

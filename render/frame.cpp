@@ -520,6 +520,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
         const double c4 = threadCpu();
         if (streaming) {
           allocate(w.tile, x0, y0, x1, y1, opts.aovs);
+          if (opts.deepOutput()) w.tile.deepCount.assign(size_t(x1 - x0) * size_t(y1 - y0), 0);
           w.hider.resolve(w.tile, st);
           if (scene.imager)
             ShadingSystem::image(*scene.imager, w.tile.rgba.data(), x0, y0, x1 - x0, y1 - y0, abiHost, &cam, st);
@@ -582,6 +583,8 @@ void allocate(FrameBuffer& fb, int x0, int y0, int x1, int y1, const std::vector
   fb.z.assign(n, std::numeric_limits<float>::infinity());
   fb.aov.resize(aovs.size());
   for (size_t a = 0; a < aovs.size(); ++a) fb.aov[a].assign(n * size_t(aovs[a].comps), 0.f);
+  fb.deepCount.clear();
+  fb.deepSamples.clear();
 }
 
 }  // namespace spangle

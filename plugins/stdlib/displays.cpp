@@ -13,6 +13,9 @@
 
 #include <Imath/half.h>
 #include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfDeepFrameBuffer.h>
+#include <OpenEXR/ImfDeepScanLineOutputFile.h>
+#include <OpenEXR/ImfPartType.h>
 #include <OpenEXR/ImfFrameBuffer.h>
 #include <OpenEXR/ImfHeader.h>
 #include <OpenEXR/ImfMatrixAttribute.h>
@@ -116,6 +119,31 @@ struct Exr {
 
 const SpParamDecl exrParams[] = {SPANGLE_STRING("compression", "zip")};
 
+/// The header every OpenEXR file gets: the data window (the crop) inside the
+/// display window, as compositors expect; the working space's primaries and
+/// white; the camera (matrices and screen window); the host's metadata.
+/// `screenAttr` also keeps the screen window as spangle:screenWindow.
+Imf::Header exrHeader(const SpImageSpec* spec, bool screenAttr) {
+  const Imath::Box2i display(Imath::V2i(0, 0), Imath::V2i(spec->full_width - 1, spec->full_height - 1));
+  const Imath::Box2i data(Imath::V2i(spec->x_origin, spec->y_origin),
+                          Imath::V2i(spec->x_origin + spec->width - 1, spec->y_origin + spec->height - 1));
+  Imf::Header h(display, data);
+  if (const float* c = spec->chromaticities)
+    Imf::addChromaticities(h, Imf::Chromaticities(Imath::V2f(c[0], c[1]), Imath::V2f(c[2], c[3]),
+                                                  Imath::V2f(c[4], c[5]), Imath::V2f(c[6], c[7])));
+  if (spec->world_to_camera) h.insert("worldToCamera", Imf::M44fAttribute(matrixOf(spec->world_to_camera)));
+  if (spec->world_to_screen) h.insert("worldToScreen", Imf::M44fAttribute(matrixOf(spec->world_to_screen)));
+  const float* sw = spec->screen_window;
+  if (sw[1] > sw[0] && sw[3] > sw[2]) {
+    // OpenEXR's description of the screen window: its centre and width.
+    h.screenWindowCenter() = Imath::V2f(0.5f * (sw[0] + sw[1]), 0.5f * (sw[2] + sw[3]));
+    h.screenWindowWidth() = sw[1] - sw[0];
+    if (screenAttr) h.insert("spangle:screenWindow", Imf::FloatVectorAttribute(std::vector<float>(sw, sw + 4)));
+  }
+  for (int a = 0; a < spec->nattribs; ++a) h.insert(spec->attrib_names[a], Imf::StringAttribute(spec->attrib_values[a]));
+  return h;
+}
+
 /// Opens an OpenEXR image; `depthKind` non-null makes it a depth map of
 /// that kind ("zfile" or "shadow": one float channel Z, the screen window
 /// and the kind as attributes, see shading/shadowmap.h).
@@ -123,11 +151,7 @@ int openExr(const SpImageSpec* spec, const char* filename, const SpParamValue* p
             void** handle, char* err, int errlen) {
   try {
     auto exr = std::make_unique<Exr>();
-    // The data window (the crop) inside the display window, as compositors expect.
-    const Imath::Box2i display(Imath::V2i(0, 0), Imath::V2i(spec->full_width - 1, spec->full_height - 1));
-    const Imath::Box2i data(Imath::V2i(spec->x_origin, spec->y_origin),
-                            Imath::V2i(spec->x_origin + spec->width - 1, spec->y_origin + spec->height - 1));
-    Imf::Header h(display, data);
+    Imf::Header h = exrHeader(spec, depthKind != nullptr);
     bool ok;
     const std::string comp = params[0].str && *params[0].str ? params[0].str : "zip";
     h.compression() = compressionOf(comp, &ok);
@@ -139,24 +163,7 @@ int openExr(const SpImageSpec* spec, const char* filename, const SpParamValue* p
       exr->channels.push_back(n);
       exr->half.push_back(half);
     }
-    // The working space's primaries and white, as the host's colour config says.
-    if (const float* c = spec->chromaticities)
-      Imf::addChromaticities(h, Imf::Chromaticities(Imath::V2f(c[0], c[1]), Imath::V2f(c[2], c[3]),
-                                                    Imath::V2f(c[4], c[5]), Imath::V2f(c[6], c[7])));
-    if (spec->world_to_camera) h.insert("worldToCamera", Imf::M44fAttribute(matrixOf(spec->world_to_camera)));
-    if (spec->world_to_screen) h.insert("worldToScreen", Imf::M44fAttribute(matrixOf(spec->world_to_screen)));
-    const float* sw = spec->screen_window;
-    if (sw[1] > sw[0] && sw[3] > sw[2]) {
-      // OpenEXR's description of the screen window: its centre and width.
-      h.screenWindowCenter() = Imath::V2f(0.5f * (sw[0] + sw[1]), 0.5f * (sw[2] + sw[3]));
-      h.screenWindowWidth() = sw[1] - sw[0];
-      if (depthKind) h.insert("spangle:screenWindow", Imf::FloatVectorAttribute(std::vector<float>(sw, sw + 4)));
-    }
     if (depthKind) h.insert("spangle:depthmap", Imf::StringAttribute(depthKind));
-    for (int a = 0; a < spec->nattribs; ++a) {
-      const std::string k = spec->attrib_names[a];
-      h.insert(k, Imf::StringAttribute(spec->attrib_values[a]));
-    }
     exr->file = std::make_unique<Imf::OutputFile>(filename, h);
     exr->rows.init(spec->width, spec->height, spec->nchannels);
     exr->halfRow.resize(size_t(spec->nchannels));
@@ -234,6 +241,111 @@ int exrClose(void* h, int abandon, char* err, int errlen) {
 const SpDisplayFns exrFns = {exrOpen, exrWrite, exrClose};
 const SpDisplayFns zfileFns = {depthOpen<false>, exrWrite, exrClose};
 const SpDisplayFns shadowFns = {depthOpen<true>, exrWrite, exrClose};
+
+// ------------------------------------------------------------ deep OpenEXR
+
+// "deepexr" (PRMan's name): deep scanline OpenEXR of every pixel's samples,
+// float R, G, B, A (premultiplied), Z and ZBack. Rows are written in order
+// as they complete.
+struct DeepExr {
+  std::unique_ptr<Imf::DeepScanLineOutputFile> file;
+  int x = 0, width = 0, height = 0, next = 0;
+  struct Row {
+    std::vector<std::vector<float>> px;  // per pixel: its samples, 6 floats each
+    int filled = 0;
+  };
+  std::deque<Row> rows;
+};
+
+const char* const kDeepChannels[] = {"R", "G", "B", "A", "Z", "ZBack"};
+
+int deepOpen(const SpHost*, const SpImageSpec* spec, const char* filename, const SpParamValue* params, void** handle,
+             char* err, int errlen) {
+  if (!spec->deep || spec->nchannels != 6) return fail(err, errlen, "the deepexr driver needs deep pixels");
+  try {
+    auto d = std::make_unique<DeepExr>();
+    Imf::Header h = exrHeader(spec, false);
+    h.setType(Imf::DEEPSCANLINE);
+    // Deep files take none, rle, zips or zip (one scanline a block).
+    const std::string comp = params[0].str && *params[0].str ? params[0].str : "zips";
+    bool ok;
+    Imf::Compression c = compressionOf(comp, &ok);
+    if (!ok) return fail(err, errlen, "unknown compression \"" + comp + "\"");
+    if (c != Imf::NO_COMPRESSION && c != Imf::RLE_COMPRESSION && c != Imf::ZIPS_COMPRESSION) c = Imf::ZIPS_COMPRESSION;
+    h.compression() = c;
+    for (const char* n : kDeepChannels) h.channels().insert(n, Imf::Channel(Imf::FLOAT));
+    d->file = std::make_unique<Imf::DeepScanLineOutputFile>(filename, h);
+    d->x = spec->x_origin, d->width = spec->width, d->height = spec->height;
+    *handle = d.release();
+    return 0;
+  } catch (const std::exception& e) {
+    return fail(err, errlen, e.what());
+  }
+}
+
+int deepFlatWrite(void*, int, int, int, int, const float*, char* err, int errlen) {
+  return fail(err, errlen, "the deepexr driver takes deep pixels only");
+}
+
+int deepWrite(void* h, int x0, int y0, int x1, int y1, const int* counts, const float* samples, char* err, int errlen) {
+  DeepExr& d = *static_cast<DeepExr*>(h);
+  if (x0 < 0 || y0 < d.next || x1 > d.width || y1 > d.height || x0 > x1 || y0 > y1)
+    return fail(err, errlen, "rectangle outside the data window or written twice");
+  while (d.next + int(d.rows.size()) < y1) {
+    d.rows.emplace_back();
+    d.rows.back().px.resize(size_t(d.width));
+  }
+  const float* p = samples;
+  const int* n = counts;
+  for (int y = y0; y < y1; ++y) {
+    DeepExr::Row& r = d.rows[size_t(y - d.next)];
+    for (int x = x0; x < x1; ++x, ++n) {
+      r.px[size_t(x)].assign(p, p + size_t(*n) * 6);
+      p += size_t(*n) * 6;
+    }
+    r.filled += x1 - x0;
+  }
+  try {
+    std::vector<unsigned> cnt(size_t(d.width));
+    std::vector<float*> ptr[6];
+    float dummy[6] = {0};
+    while (!d.rows.empty() && d.rows.front().filled >= d.width) {
+      DeepExr::Row& r = d.rows.front();
+      for (auto& v : ptr) v.resize(size_t(d.width));
+      for (int x = 0; x < d.width; ++x) {
+        std::vector<float>& px = r.px[size_t(x)];
+        cnt[size_t(x)] = unsigned(px.size() / 6);
+        for (int c = 0; c < 6; ++c) ptr[c][size_t(x)] = px.empty() ? dummy + c : px.data() + c;
+      }
+      // Slices addressed by absolute x with a y stride of 0 (one row).
+      Imf::DeepFrameBuffer fb;
+      fb.insertSampleCountSlice(
+          Imf::Slice(Imf::UINT, reinterpret_cast<char*>(cnt.data() - d.x), sizeof(unsigned), 0));
+      for (int c = 0; c < 6; ++c)
+        fb.insert(kDeepChannels[c], Imf::DeepSlice(Imf::FLOAT, reinterpret_cast<char*>(ptr[c].data() - d.x),
+                                                   sizeof(float*), 0, 6 * sizeof(float)));
+      d.file->setFrameBuffer(fb);
+      d.file->writePixels(1);
+      d.rows.pop_front();
+      ++d.next;
+    }
+    return 0;
+  } catch (const std::exception& e) {
+    return fail(err, errlen, e.what());
+  }
+}
+
+int deepClose(void* h, int abandon, char* err, int errlen) {
+  std::unique_ptr<DeepExr> d(static_cast<DeepExr*>(h));
+  if (!abandon && d->next != d->height) return fail(err, errlen, "closed before every row was written");
+  try {
+    d->file.reset();
+  } catch (const std::exception& e) {
+    if (!abandon) return fail(err, errlen, e.what());
+  }
+  return 0;
+}
+const SpDisplayFns deepFns = {deepOpen, deepFlatWrite, deepClose, deepWrite};
 
 // ------------------------------------------------------------ PNG
 
@@ -384,6 +496,8 @@ static const SpPluginDesc spTiff = {SP_KIND_DISPLAY, "tiff", "8-bit TIFF through
 
 // Depth maps for shadows: "zfile" (PRMan's depth image, made into a shadow
 // map by MakeShadow) and "shadow" (a shadow map directly).
+SPANGLE_DISPLAY(spDeep, "deepexr", "Deep scanline OpenEXR: every pixel's samples (R, G, B, A, Z, ZBack)", exrParams,
+                &deepFns)
 SPANGLE_DISPLAY(spZfile, "zfile", "Depth image (mode \"z\") for MakeShadow, as float OpenEXR", exrParams, &zfileFns)
 SPANGLE_DISPLAY(spShadow, "shadow", "Shadow map (mode \"z\") for shadow(), as float OpenEXR", exrParams, &shadowFns)
 
@@ -391,6 +505,6 @@ static const SpPluginDesc spXpm = {SP_KIND_DISPLAY, "xpm", "X PixMap (XPM3) thro
                                    nullptr, &xpmFns};
 
 namespace spangle::stdlib {
-const SpPluginDesc* const displays[] = {&spExr, &spPng, &spTiff, &spZfile, &spShadow, &spXpm};
+const SpPluginDesc* const displays[] = {&spExr, &spPng, &spTiff, &spZfile, &spShadow, &spXpm, &spDeep};
 const int ndisplays = int(sizeof(displays) / sizeof(displays[0]));
 }  // namespace spangle::stdlib

@@ -31,7 +31,8 @@
  *      filtered). SpImageSpec gains the screen window, so depth maps can be
  *      looked up from their own camera. Volume (Atmosphere) and imager
  *      (Imager) shaders; SpGlobals gains the clipping planes (RSL's depth())
- *      and, for imagers, alpha.
+ *      and, for imagers, alpha. Deep images: SpImageSpec.deep asks a driver
+ *      with write_deep for each pixel's depth-sorted samples.
  */
 #ifndef SPANGLE_PLUGIN_H
 #define SPANGLE_PLUGIN_H
@@ -173,6 +174,8 @@ typedef struct SpImageSpec {
    * (x, y) is at raster ((x - left) / (right - left) * full_width,
    * (top - y) / (top - bottom) * full_height). */
   float screen_window[4];
+  /* ABI 3: 1 when the driver is given deep pixels (write_deep). */
+  int deep;
 } SpImageSpec;
 
 /* Options of a shadow() lookup (RSL's): `samples` jittered samples of the
@@ -196,11 +199,19 @@ typedef int (*SpDisplayOpenFn)(const SpHost* host, const SpImageSpec* spec, cons
 typedef int (*SpDisplayWriteFn)(void* handle, int x0, int y0, int x1, int y1, const float* pixels, char* err,
                                 int errlen);
 typedef int (*SpDisplayCloseFn)(void* handle, int abandon, char* err, int errlen);
+/* ABI 3, deep drivers: a rectangle like write(), each pixel as counts[p]
+ * samples (pixels row by row), the samples one after another in `samples`,
+ * 6 floats each: premultiplied R, G, B, alpha, Z, ZBack, nearest first.
+ * Compositing a pixel's samples front to back ("over") gives its flat
+ * colour and alpha. */
+typedef int (*SpDisplayWriteDeepFn)(void* handle, int x0, int y0, int x1, int y1, const int* counts,
+                                    const float* samples, char* err, int errlen);
 
 typedef struct SpDisplayFns {
   SpDisplayOpenFn open;
   SpDisplayWriteFn write;
   SpDisplayCloseFn close;
+  SpDisplayWriteDeepFn write_deep; /* ABI 3: non-NULL for deep drivers, which receive only this */
 } SpDisplayFns;
 
 typedef struct SpPluginDesc {

@@ -1,0 +1,133 @@
+// Deep output: a "deepexr" display writes deep scanline OpenEXR that
+// OpenImageIO reads as deep, whose samples are depth-sorted, in range, carry
+// opaque surfaces too at their depth, and flatten to the beauty the same
+// frame writes to a flat float display.
+#include <gtest/gtest.h>
+
+#include <OpenImageIO/imagebuf.h>
+#include <OpenImageIO/imagebufalgo.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+// Two transparent layers (a sphere and a polygon) over an opaque sphere, a
+// wide filter (gaussian 2: each pixel takes its neighbours' samples) and 3x3
+// samples.
+std::string scene(bool withPolygon) {
+  std::string rib =
+      "Format 48 32 1\nPixelSamples 3 3\nPixelFilter \"gaussian\" 2 2\n"
+      "Display \"flat.exr\" \"openexr\" \"rgbaz\" \"string type\" \"float\"\n"
+      "Display \"+deep.exr\" \"deepexr\" \"rgba\"\n"
+      "Projection \"perspective\" \"fov\" 40\nWorldBegin\n"
+      "LightSource \"distantlight\" 1 \"from\" [0 0 0] \"to\" [0.3 -0.5 1]\nSurface \"plastic\"\n"
+      "AttributeBegin\nColor [1 0.2 0.1]\nOpacity [0.5 0.5 0.5]\nTranslate -0.4 0 4\nSphere 1 -1 1 360\nAttributeEnd\n"
+      "AttributeBegin\nColor [0.1 0.3 1]\nTranslate 0.5 0.2 6\nSphere 1.3 -1.3 1.3 360\nAttributeEnd\n";
+  if (withPolygon)
+    rib += "AttributeBegin\nColor [0.2 1 0.2]\nOpacity [0.3 0.6 0.3]\nTranslate 0 0 3\n"
+           "Polygon \"P\" [-0.8 -2 0  0.3 -2 0  0.3 0.3 0  -0.8 0.3 0]\nAttributeEnd\n";
+  return rib + "WorldEnd\n";
+}
+
+fs::path render(const char* name, bool withPolygon) {
+  const fs::path d = fs::path(::testing::TempDir()) / name;
+  fs::remove_all(d);
+  fs::create_directories(d);
+  std::ofstream(d / "d.rib") << scene(withPolygon);
+  EXPECT_EQ(std::system(("cd '" + d.string() + "' && " + SPANGLE_BINARY + " render d.rib -q").c_str()), 0);
+  return d;
+}
+
+/// Largest RGBA difference between a flattened deep image and a flat one.
+double maxDiff(const OIIO::ImageBuf& flatDeep, const OIIO::ImageBuf& flat) {
+  double m = 0;
+  for (int y = 0; y < flat.spec().height; ++y)
+    for (int x = 0; x < flat.spec().width; ++x)
+      for (int c = 0; c < 4; ++c)
+        m = std::max(m, double(std::abs(flatDeep.getchannel(x, y, 0, c) - flat.getchannel(x, y, 0, c))));
+  return m;
+}
+
+}  // namespace
+
+TEST(DeepExr, FlattensToTheBeauty) {
+  const fs::path d = render("spangle_deep", true);
+  OIIO::ImageBuf deep((d / "deep.exr").string());
+  ASSERT_TRUE(deep.read(0, 0, true, OIIO::TypeDesc::FLOAT)) << deep.geterror();
+  ASSERT_TRUE(deep.deep());
+  const OIIO::ImageSpec& spec = deep.spec();
+  ASSERT_EQ(spec.width, 48);
+  ASSERT_EQ(spec.nchannels, 6);
+  EXPECT_EQ(spec.channelnames[4], "Z");
+  EXPECT_EQ(spec.channelnames[5], "ZBack");
+  int samples = 0, pixels = 0;
+  for (int y = 0; y < spec.height; ++y)
+    for (int x = 0; x < spec.width; ++x) {
+      const int n = deep.deep_samples(x, y);
+      samples += n;
+      pixels += n > 0;
+      float prev = -1;
+      for (int s = 0; s < n; ++s) {
+        const float z = deep.deep_value(x, y, 0, 4, s), zb = deep.deep_value(x, y, 0, 5, s);
+        const float a = deep.deep_value(x, y, 0, 3, s);
+        EXPECT_GE(z, prev) << x << "," << y;  // nearest first
+        EXPECT_GE(zb, z);
+        EXPECT_GE(a, 0.f);
+        EXPECT_LE(a, 1.f);
+        prev = zb;
+      }
+    }
+  EXPECT_GT(pixels, 500);
+  std::printf("deep: %d samples in %d pixels (%.1f a covered pixel)\n", samples, pixels, double(samples) / pixels);
+
+  OIIO::ImageBuf flat((d / "flat.exr").string());
+  ASSERT_TRUE(flat.read(0, 0, true, OIIO::TypeDesc::FLOAT));
+  const OIIO::ImageBuf flattened = OIIO::ImageBufAlgo::flatten(deep);
+  ASSERT_FALSE(flattened.has_error()) << flattened.geterror();
+  const double diff = maxDiff(flattened, flat);
+  std::printf("deep: flattened against the beauty, largest difference %.2g\n", diff);
+  EXPECT_LT(diff, 1e-5);
+
+  // The comparison sees a wrong picture: the beauty of the scene without
+  // its green layer.
+  const fs::path d2 = render("spangle_deep_other", false);
+  OIIO::ImageBuf other((d2 / "flat.exr").string());
+  ASSERT_TRUE(other.read(0, 0, true, OIIO::TypeDesc::FLOAT));
+  EXPECT_GT(maxDiff(flattened, other), 0.05);
+}
+
+TEST(DeepExr, OpaqueSurfacesAreSamplesAtTheirDepth) {
+  // A pixel that sees only the opaque blue sphere: its last sample is fully
+  // opaque, and its samples lie at the sphere's depth along the pixel's ray
+  // (a ray cast).
+  const fs::path d = render("spangle_deep_opaque", true);
+  OIIO::ImageBuf deep((d / "deep.exr").string());
+  ASSERT_TRUE(deep.read(0, 0, true, OIIO::TypeDesc::FLOAT));
+  const int x = 34, y = 14;  // right of the red sphere, above the polygon
+  const int n = deep.deep_samples(x, y);
+  ASSERT_GE(n, 1);
+  EXPECT_NEAR(deep.deep_value(x, y, 0, 3, n - 1), 1.f, 1e-5f);
+  // The ray through the pixel centre: screen (sx, sy) at depth 1, fov 40 on
+  // the shorter (vertical) side of the 48 x 32 frame.
+  const double t = std::tan(20.0 * M_PI / 180.0), aspect = 48.0 / 32.0;
+  const double sx = ((x + 0.5) / 48 * 2 - 1) * aspect * t, sy = (1 - (y + 0.5) / 32 * 2) * t;
+  // |(sx, sy, 1) z - c|^2 = r^2, c = (0.5, 0.2, 6), r = 1.3: the nearer root.
+  const double a = sx * sx + sy * sy + 1, b = -2 * (sx * 0.5 + sy * 0.2 + 6), c = 0.25 + 0.04 + 36 - 1.69;
+  const double z = (-b - std::sqrt(b * b - 4 * a * c)) / (2 * a);
+  // The pixel's samples span the depths its filter reaches around the
+  // centre's: z lies within, and they are all the sphere (4.6 to 5.3 here).
+  float zmin = 1e30f, zmax = -1e30f;
+  for (int s = 0; s < n; ++s)
+    zmin = std::min(zmin, deep.deep_value(x, y, 0, 4, s)), zmax = std::max(zmax, deep.deep_value(x, y, 0, 5, s));
+  std::printf("deep: pixel (%d, %d): %d samples from %.4f to %.4f; the ray cast's depth %.4f\n", x, y, n, zmin, zmax, z);
+  EXPECT_LE(zmin, z);
+  EXPECT_GE(zmax, z);
+  EXPECT_GT(zmin, z - 0.15);
+  EXPECT_LT(zmax, z + 0.15);
+}
