@@ -23,6 +23,7 @@ struct Attributes {
   bool matte = false;
   float displacementBound = 0.f;   ///< camera-space units
   std::string name;                ///< Attribute "identifier" "name"
+  int solid = -1;                  ///< the CSG primitive solid (Options::csg node) of SolidBegin "primitive", or -1
   /// Basis of bicubic patches (RenderMan's matrices) and steps: Bezier.
   double ubasis[16] = {-1, 3, -3, 1, 3, -6, 3, 0, -3, 3, 0, 0, 1, 0, 0, 0};
   double vbasis[16] = {-1, 3, -3, 1, 3, -6, 3, 0, -3, 3, 0, 0, 1, 0, 0, 0};

@@ -34,6 +34,7 @@ struct Grid {
   bool flipFacing = false;
   bool twoSided = true;
   bool matte = false;
+  int solid = -1;  ///< the CSG primitive solid (a node of Options::csg) the surface bounds, or -1
   bool orthographic = false;  ///< eye rays along +z (I = (0, 0, z)) instead of from the origin
 
   int verts() const { return (nu + 1) * (nv + 1); }
@@ -69,6 +70,7 @@ struct ShadedGrid {
   std::vector<V3f> Pm;
   bool moving() const { return !mt.empty(); }
   bool flipFacing = false, twoSided = true, matte = false;
+  int solid = -1;  ///< CSG primitive solid, or -1
   bool opaque() const { return Oi.empty(); }
   C3f oi(size_t k) const { return Oi.empty() ? C3f(1.f) : Oi[k]; }
 
@@ -93,7 +95,7 @@ struct ShadedGrid {
     else Oi.assign(g.Oi.begin(), g.Oi.begin() + long(n));
     aov.swap(g.aov);
     mt.clear(), Pm.clear();
-    flipFacing = g.flipFacing, twoSided = g.twoSided, matte = g.matte;
+    flipFacing = g.flipFacing, twoSided = g.twoSided, matte = g.matte, solid = g.solid;
   }
   size_t bytes() const {
     size_t b = (P.capacity() + Pm.capacity()) * sizeof(V3f) + (Ci.capacity() + Oi.capacity()) * sizeof(C3f);

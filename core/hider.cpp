@@ -270,6 +270,7 @@ void BucketHider::hide(const Grid& grid, bool smooth, Stats& st) {
 
 void BucketHider::hide(const ShadedGrid& g, bool smooth, Stats& st) {
   ready();
+  solid_ = g.solid;
   if ((g.moving() && !tm_.empty()) || !lx_.empty()) {
     hideMoving(g, smooth, st);
     return;
@@ -335,7 +336,7 @@ int BucketHider::setup(const ShadedGrid& g, int ia, int ib, int ic, Tri& t, Stat
     std::swap(ib, ic);
     area = -area;
   }
-  t.ia = ia, t.ib = ib, t.ic = ic, t.area = area;
+  t.ia = ia, t.ib = ib, t.ic = ic, t.area = area, t.front = front;
   t.minX = std::min({A[0], B[0], C[0]}), t.maxX = std::max({A[0], B[0], C[0]});
   t.minY = std::min({A[1], B[1], C[1]}), t.maxY = std::max({A[1], B[1], C[1]});
   const int64_t rX0 = int64_t(rx0_) * kSub, rX1 = int64_t(rx0_ + rw_) * kSub;
@@ -392,6 +393,7 @@ void BucketHider::quad(const ShadedGrid& g, int a, int b, int c, int d, const C3
 
 void BucketHider::draw(const ShadedGrid& g, Tri& t, int kind, const C3f* flatC, const C3f* flatO, Stats& st) {
   if (kind == 0) return;
+  front_ = t.front;
   if (kind == 2) {
     triangleWide(g, t.ia, t.ib, t.ic, fx_[size_t(t.ia)].p, fx_[size_t(t.ib)].p, fx_[size_t(t.ic)].p, t.area, flatC,
                  flatO, st);
@@ -449,6 +451,7 @@ void BucketHider::rasterFloat(const ShadedGrid& g, const Tri* t, int nt, int64_t
       for (int q = 0; q < nt; ++q) {
         if (!any[q]) continue;
         const Tri& r = t[q];
+        front_ = r.front;
         // The hits as a bit mask, visited in sample order without a branch
         // per sample.
         for (uint64_t bits = maskOf(in[q], ns); bits; bits &= bits - 1) {
@@ -591,7 +594,7 @@ bool BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, 
   float& occ = occ_[size_t(s)];
   const Limits& lim = opts_.limits;
   const float thr = lim.opacityThreshold;
-  const bool opaque = std::min({o.x, o.y, o.z}) >= thr && !lim.forceFragmentLists;
+  const bool opaque = std::min({o.x, o.y, o.z}) >= thr && !lim.forceFragmentLists && solid_ < 0;
   if (opaque && !z2_.empty()) {
     // Midpoint depth: the second nearest opaque surface too.
     float& z2 = z2_[size_t(s)];
@@ -622,7 +625,7 @@ bool BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, 
     ++st.fragments_dropped;
     return false;
   }
-  frags_.push_back(Frag{z, c, o, cur, matte});
+  frags_.push_back(Frag{z, c, o, cur, matte, !front_, solid_});
   const int32_t added = int32_t(frags_.size() - 1);
   if (prev < 0) head_[size_t(s)] = added;
   else frags_[size_t(prev)].next = added;
@@ -633,7 +636,7 @@ bool BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, 
   int count = 0;
   for (int32_t f = head_[size_t(s)]; f >= 0; f = frags_[size_t(f)].next) {
     Frag& fr = frags_[size_t(f)];
-    acc += (C3f(1.f) - acc) * fr.o;
+    if (fr.solid < 0) acc += (C3f(1.f) - acc) * fr.o;  // a solid's may be cut away: it hides nothing yet
     if (++count >= lim.maxFragments || std::min({acc.x, acc.y, acc.z}) >= thr) {
       if (fr.next >= 0 && count >= lim.maxFragments && std::min({acc.x, acc.y, acc.z}) < thr) ++st.fragments_dropped;
       fr.next = -1;
@@ -745,6 +748,7 @@ void BucketHider::movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, co
     if (area == 0) return;
     const bool front = (area > 0) != g.flipFacing;
     if (!g.twoSided && !front) return;
+    front_ = front;
     const double X = double(sx_[size_t(s)]) / kSub, Y = double(sy_[size_t(s)]) / kSub;
     ++tested;
     const double sg = area > 0 ? 1.0 : -1.0;
@@ -810,6 +814,65 @@ void BucketHider::movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, co
   }
 }
 
+bool BucketHider::inside(int n) const {
+  const CsgNode& node = opts_.csg[size_t(n)];
+  switch (node.op) {
+    case CsgNode::Op::Primitive: return csgCount_[size_t(n)] > 0;
+    case CsgNode::Op::Union:
+      for (int k : node.kids)
+        if (inside(k)) return true;
+      return false;
+    case CsgNode::Op::Intersection:
+      for (int k : node.kids)
+        if (!inside(k)) return false;
+      return !node.kids.empty();
+    case CsgNode::Op::Difference:
+      if (node.kids.empty() || !inside(node.kids[0])) return false;
+      for (size_t k = 1; k < node.kids.size(); ++k)
+        if (inside(node.kids[k])) return false;
+      return true;
+  }
+  return false;
+}
+
+template <class F>
+void BucketHider::visible(size_t s, F&& f) {
+  const bool csg = !opts_.csg.empty();
+  if (csg && csgCount_.size() != opts_.csg.size()) csgCount_.assign(opts_.csg.size(), 0);
+  bool stopped = false;
+  if (!head_.empty())
+    for (int32_t i = head_[s]; i >= 0; i = frags_[size_t(i)].next) {
+      const Frag& fr = frags_[size_t(i)];
+      if (!(fr.z < z_[s])) break;
+      if (csg && fr.solid >= 0) {
+        // Seen only where the ray crosses the boundary of its whole solid.
+        const int root = opts_.csg[size_t(fr.solid)].root;
+        const bool before = inside(root);
+        if (csgCount_[size_t(fr.solid)] == 0) csgTouched_.push_back(fr.solid);
+        csgCount_[size_t(fr.solid)] += fr.back ? -1 : 1;
+        if (stopped || inside(root) == before) continue;  // (once stopped: only counting, for open solids)
+      }
+      if (stopped) continue;
+      if (f(fr.z, fr.c, fr.o, fr.matte)) {
+        stopped = true;
+        if (!countCsg_) break;
+      }
+    }
+  if (!stopped && z_[s] < kInf) f(z_[s], col_[s], C3f(1.f), alpha_[s] == 0.f);
+  if (countCsg_ && !csgTouched_.empty()) {
+    // A ray that went all the way through (nothing opaque but solids in
+    // front of their far sides, every fragment kept) leaves every closed
+    // solid it entered: else a solid is open.
+    bool open = false;
+    if (!(z_[s] < kInf))
+      for (int n : csgTouched_) open |= csgCount_[size_t(n)] != 0;
+    ++csgSamples_;
+    csgOpen_ += open;
+  }
+  for (int n : csgTouched_) csgCount_[size_t(n)] = 0;
+  csgTouched_.clear();
+}
+
 void BucketHider::resolveDeep(FrameBuffer& fb, Stats& st) {
   struct Entry {
     float z;
@@ -833,24 +896,13 @@ void BucketHider::resolveDeep(FrameBuffer& fb, Stats& st) {
             if (!touched_[qpix]) continue;
             // The sample's fragments front to back, as resolve composites them.
             C3f T(1.f);
-            auto add = [&](float z, const C3f& c, const C3f& o, bool matte) {
+            visible(s, [&](float z, const C3f& c, const C3f& o, bool matte) {
               const C3f tc = T * c;
               const float ta = matte ? 0.f : (T.x * o.x + T.y * o.y + T.z * o.z) * (1.f / 3.f);
               entries.push_back(Entry{z, {w * tc.x, w * tc.y, w * tc.z}, w * ta});
               T *= C3f(1.f) - o;
-            };
-            bool done = false;
-            if (!head_.empty())
-              for (int32_t f = head_[s]; f >= 0; f = frags_[size_t(f)].next) {
-                const Frag& fr = frags_[size_t(f)];
-                if (!(fr.z < z_[s])) break;
-                add(fr.z, fr.c, fr.o, fr.matte);
-                if (std::max({T.x, T.y, T.z}) <= 1.f - thr) {
-                  done = true;
-                  break;
-                }
-              }
-            if (!done && z_[s] < kInf) add(z_[s], col_[s], C3f(1.f), alpha_[s] == 0.f);
+              return std::max({T.x, T.y, T.z}) <= 1.f - thr;
+            });
           }
         }
       const size_t pix = size_t(py - fb.y0) * size_t(fb.width) + size_t(px - fb.x0);
@@ -921,24 +973,37 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
     // Front to back: colour and alpha through the transmittance T; a matte
     // fragment attenuates what lies behind it and adds neither.
     C3f c(0.f), a(0.f), T(1.f);
-    if (!head_.empty()) {
-      for (int32_t f = head_[s]; f >= 0; f = frags_[size_t(f)].next) {
-        const Frag& fr = frags_[size_t(f)];
-        if (!(fr.z < z_[s])) break;
-        c += T * fr.c;
-        if (!fr.matte) a += T * fr.o;
-        T *= C3f(1.f) - fr.o;
-        if (std::max({T.x, T.y, T.z}) <= 1.f - thr) break;
+    if (!opts_.csg.empty()) {
+      countCsg_ = true;
+      visible(s, [&](float, const C3f& fc, const C3f& fo, bool matte) {
+        c += T * fc;
+        if (!matte) a += T * fo;
+        T *= C3f(1.f) - fo;
+        return std::max({T.x, T.y, T.z}) <= 1.f - thr;
+      });
+      countCsg_ = false;
+    } else {
+      if (!head_.empty()) {
+        for (int32_t f = head_[s]; f >= 0; f = frags_[size_t(f)].next) {
+          const Frag& fr = frags_[size_t(f)];
+          if (!(fr.z < z_[s])) break;
+          c += T * fr.c;
+          if (!fr.matte) a += T * fr.o;
+          T *= C3f(1.f) - fr.o;
+          if (std::max({T.x, T.y, T.z}) <= 1.f - thr) break;
+        }
       }
-    }
-    if (z_[s] < kInf && std::max({T.x, T.y, T.z}) > 1.f - thr) {
-      c += T * col_[s];
-      a += T * alpha_[s];
+      if (z_[s] < kInf && std::max({T.x, T.y, T.z}) > 1.f - thr) {
+        c += T * col_[s];
+        a += T * alpha_[s];
+      }
     }
     resolved_[s] = c;
     resolvedA_[s] = (a.x + a.y + a.z) * (1.f / 3.f);
     res_[0][s] = c.x, res_[1][s] = c.y, res_[2][s] = c.z, res_[3][s] = resolvedA_[s];
   }
+  st.csg_samples += csgSamples_, st.csg_open_samples += csgOpen_;
+  csgSamples_ = csgOpen_ = 0;
   if (filter_.separable() && aovComps_ == 0) {
     // Separable: each sample's weights towards the pixels d = -m..m away,
     // once; then each pixel sums its neighbours' samples, contiguous.

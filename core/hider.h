@@ -89,6 +89,8 @@ class BucketHider {
     C3f c, o;
     int32_t next;
     bool matte;
+    bool back = false;    // a back-facing micropolygon (CSG: where a ray leaves its solid)
+    int32_t solid = -1;   // its CSG primitive solid, or -1
   };
   struct FxVert {
     int64_t p[2];  // fixed-point raster x, y
@@ -96,6 +98,7 @@ class BucketHider {
   /// A triangle's setup for the float path.
   struct Tri {
     int ia, ib, ic;
+    bool front;  // faces the camera
     int64_t area, minX, maxX, minY, maxY;
     float ex[3], ey[3], ec[3], bias[3], reach[3], invArea;
   };
@@ -144,6 +147,22 @@ class BucketHider {
   /// each given the alpha that makes front-to-back compositing add up to
   /// the flat pixel: the flattened deep image is the beauty.
   void resolveDeep(FrameBuffer& fb, Stats& st);
+  /// The fragments of sample s that are seen, nearest first (the
+  /// transparent ones, then the opaque one): f(z, colour, opacity, matte)
+  /// returns true to stop. With solids, a solid's fragment is seen only
+  /// where it changes whether the ray is inside its CSG tree (Patel and
+  /// Hubbold's entries and exits); the others are cut away.
+  template <class F>
+  void visible(size_t s, F&& f);
+  /// Whether node n of the CSG forest holds the ray, given each primitive's
+  /// entries minus exits so far (csgCount_).
+  bool inside(int n) const;
+  std::vector<int> csgCount_;  // per CSG node (primitives only), during visible()
+  std::vector<int> csgTouched_;
+  bool countCsg_ = false;                 // visible() counts open solids (the flat resolve)
+  uint64_t csgSamples_ = 0, csgOpen_ = 0;
+  bool front_ = true;  // the facing of the triangle being rasterized
+  int solid_ = -1;     // the CSG solid of the grid being hidden
   /// A pixel's depth from its own samples (`own`: its first), by the depth filter.
   float pixelDepth(size_t own) const;
   /// Returns true when the sample's opaque depth was replaced.

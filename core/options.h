@@ -61,6 +61,16 @@ struct Limits {
   static constexpr int kMaxPixelSamples = 32;
 };
 
+/// Constructive solid geometry (SolidBegin/SolidEnd): a forest of
+/// operations over primitive solids, each a closed set of surfaces. A ray
+/// is inside a primitive between its front-facing and back-facing surfaces;
+/// inside an operation by its rule over its children.
+struct CsgNode {
+  enum class Op { Primitive, Union, Intersection, Difference } op = Op::Primitive;
+  std::vector<int> kids;  ///< node indices (Difference: the first minus the others)
+  int root = -1;          ///< the top of the tree this node is in
+};
+
 struct Options {
   int xres = 640, yres = 480;
   float pixelAspect = 1.f;
@@ -109,6 +119,7 @@ struct Options {
   /// The thin lens's radius (camera-space units).
   double lensRadius() const { return depthOfField() ? focalLength / (2 * fstop) : 0; }
   Limits limits;
+  std::vector<CsgNode> csg;  ///< empty: no solids (the hider's fast paths)
   /// Some display is deep ("deepexr"): the hider hands on every pixel's
   /// depth-sorted samples too.
   bool deepOutput() const {

@@ -36,6 +36,8 @@ namespace spangle {
   X(nan_replaced, "non-finite shader outputs replaced")                            \
   X(displaced_points, "points run through a displacement shader")                  \
   X(displacement_exceeded, "displaced points beyond their displacementbound")      \
+  X(csg_samples, "samples with CSG solids' fragments")                          \
+  X(csg_open_samples, "of those, rays that end inside a solid (open or inside-out solids)") \
   X(deep_samples, "deep samples written (after merging each pixel's fragments within 0.5% of depth)") \
   X(deep_dropped, "deep samples behind an opaque pixel, not written") \
   X(displacement_escaped, "displaced points outside the bound their grid was bucketed by (clipped)") \

@@ -540,8 +540,11 @@ void Dicer::dice(const GridDesc& t, Grid& g) const {
   }
   const Attributes& a = s.attributes();
   g.flipFacing = s.flipNormals();
-  g.twoSided = a.sides != 1;
+  // A solid's surfaces are seen from both sides whatever Sides says: where
+  // a ray leaves a primitive (its back faces) is where CSG cuts.
+  g.twoSided = a.sides != 1 || a.solid >= 0;
   g.matte = a.matte;
+  g.solid = a.solid;
 }
 
 }  // namespace spangle

@@ -418,12 +418,14 @@ void RiBuilder::WorldBegin() {
 
 void RiBuilder::WorldEnd() {
   if (!inWorld_) throw SceneError(loc_, "WorldEnd without WorldBegin");
+  if (!solids_.empty()) throw SceneError(loc_, "WorldEnd inside the SolidBegin at " + solidLoc_.str());
   if (stack_.empty() || !stack_.back().barrier)
     throw SceneError(loc_, "WorldEnd inside an unclosed AttributeBegin or TransformBegin");
   inWorld_ = false;
   cur_ = stack_.back();
   stack_.pop_back();
   scene_->options = options_;
+  options_.csg.clear();  // solids are the world's
   std::unique_ptr<Scene> s = std::move(scene_);
   ++framesDone_;
   if (onFrame_) onFrame_(*s);
@@ -761,6 +763,39 @@ void RiBuilder::Atmosphere(const std::string& name, const ParamList& params) {
   if (scene_) scene_->shadersNamed.insert("volume " + name);
   const PluginDesc* d = name.empty() || name == "null" ? nullptr : lookup(name, PluginKind::Volume, "no atmosphere");
   mutAttrs().atmosphere = d ? bindShader(*d, params, cur_.xform, loc_, diag_) : nullptr;
+}
+
+void RiBuilder::SolidBegin(const std::string& op) {
+  requireWorld("SolidBegin");
+  using Op = CsgNode::Op;
+  CsgNode n;
+  if (op == "primitive") n.op = Op::Primitive;
+  else if (op == "union") n.op = Op::Union;
+  else if (op == "intersection") n.op = Op::Intersection;
+  else if (op == "difference") n.op = Op::Difference;
+  else throw SceneError(loc_, "SolidBegin \"" + op + "\": not primitive, union, intersection or difference");
+  std::vector<CsgNode>& csg = options_.csg;
+  if (!solids_.empty() && csg[size_t(solids_.back())].op == Op::Primitive)
+    throw SceneError(loc_, "SolidBegin inside a SolidBegin \"primitive\" (a primitive solid holds surfaces only)");
+  const int id = int(csg.size());
+  n.root = solids_.empty() ? id : csg[size_t(solids_.front())].root;
+  csg.push_back(n);
+  if (!solids_.empty()) csg[size_t(solids_.back())].kids.push_back(id);
+  else solidLoc_ = loc_;
+  solids_.push_back(id);
+  // A solid block keeps its attributes and transform to itself.
+  AttributeBegin();
+  mutAttrs().solid = n.op == Op::Primitive ? id : -1;
+}
+
+void RiBuilder::SolidEnd() {
+  if (solids_.empty()) throw SceneError(loc_, "SolidEnd without SolidBegin");
+  AttributeEnd();
+  const int id = solids_.back();
+  solids_.pop_back();
+  const CsgNode& n = options_.csg[size_t(id)];
+  if (n.op != CsgNode::Op::Primitive && n.kids.empty())
+    diag_.warn("empty solid", loc_, "a SolidBegin block with no solids in it: it is empty");
 }
 
 void RiBuilder::Imager(const std::string& name, const ParamList& params) {

@@ -110,6 +110,9 @@ class Ri {
   virtual void Surface(const std::string& name, const ParamList& params) {}
   virtual void Displacement(const std::string& name, const ParamList& params) {}
   virtual void Atmosphere(const std::string& name, const ParamList& params) {}
+  /// SolidBegin "primitive" | "union" | "intersection" | "difference".
+  virtual void SolidBegin(const std::string& op) {}
+  virtual void SolidEnd() {}
   virtual void Imager(const std::string& name, const ParamList& params) {}
   virtual void LightSource(const std::string& name, const std::string& handle, const ParamList& params) {}
   virtual void Illuminate(const std::string& handle, bool on) {}
@@ -245,6 +248,8 @@ class RiBuilder final : public Ri {
   void Exposure(double gain, double gamma) override;
   void MakeShadow(const std::string& picture, const std::string& texture, const ParamList& params) override;
   void Atmosphere(const std::string& name, const ParamList& params) override;
+  void SolidBegin(const std::string& op) override;
+  void SolidEnd() override;
   void Imager(const std::string& name, const ParamList& params) override;
   void Curves(const std::string& type, const std::vector<int>& nvertices, const std::string& wrap,
               const ParamList& params) override;
@@ -308,6 +313,8 @@ class RiBuilder final : public Ri {
   Options options_;
   std::vector<Options> savedOptions_;  // FrameBegin/FrameEnd
   std::shared_ptr<const ShaderInstance> imager_;  // an option: saved with them
+  std::vector<int> solids_;  // the open SolidBegin blocks (nodes of options_.csg), innermost last
+  FileLoc solidLoc_;         // the outermost open one
   std::vector<std::shared_ptr<const ShaderInstance>> savedImagers_;
   std::vector<State> stack_;
   State cur_;

@@ -363,6 +363,15 @@ const std::unordered_map<std::string, Handler>& handlers() {
          std::string n = r.str();
          ri.Displacement(n, r.params());
        }},
+      {"SolidBegin", [](Request& r, Ri& ri) {
+         std::string op = r.str();
+         r.end();
+         ri.SolidBegin(op);
+       }},
+      {"SolidEnd", [](Request& r, Ri& ri) {
+         r.end();
+         ri.SolidEnd();
+       }},
       {"Atmosphere", [](Request& r, Ri& ri) {
          std::string n = r.str();
          ri.Atmosphere(n, r.params());
@@ -540,8 +549,7 @@ const std::unordered_map<std::string, Handler>& handlers() {
 const std::unordered_set<std::string>& unsupported() {
   static const std::unordered_set<std::string> s = {
       "Quantize", "Interior", "Exterior",
-      "Blobby", "SolidBegin",
-      "SolidEnd", "MakeTexture", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
+      "Blobby", "MakeTexture", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
       "TextureCoordinates", "Bound",
       "ColorSamples", "AreaLightSource", "Deformation", "ArchiveRecord",
       "Skew", "ShadingModel", "Resource", "ResourceBegin", "ResourceEnd", "IfBegin", "IfEnd",

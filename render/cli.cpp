@@ -288,6 +288,11 @@ int doRender(const RenderArgs& a) {
                                 ? std::string("the primitives have no displacementbound")
                                 : fmt::format("largest displacement {:.2f}x the displacementbound",
                                               r.stats.max_displacement_ratio)));
+    if (r.stats.csg_open_samples * 100 > r.stats.csg_samples && r.stats.csg_open_samples > 16)
+      diag.warn("open solid",
+                fmt::format("{} of {} samples through CSG solids end inside one: a solid is not closed or its "
+                            "surfaces face inwards (RISpec: each primitive solid a closed, outward-facing surface)",
+                            r.stats.csg_open_samples, r.stats.csg_samples));
     if (r.stats.fragments_dropped)
       diag.warn("fragments dropped", fmt::format("{} transparent fragments dropped at the per-sample limit",
                                                  r.stats.fragments_dropped));

@@ -380,7 +380,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
       st.t_dice += c1 - c0;
       const Attributes& a = g.desc.surf->attributes();
       const SurfaceMotion* motion = opts.motionBlur() ? g.desc.surf->motion() : nullptr;
-      if (a.sides == 1 && !a.displacement && !motion && w.hider.allBackFacing(grid)) {
+      if (a.sides == 1 && a.solid < 0 && !a.displacement && !motion && w.hider.allBackFacing(grid)) {
         ++st.culled_backface_grids;
         return;
       }

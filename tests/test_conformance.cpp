@@ -41,8 +41,6 @@ const std::map<std::string, Exception>& exceptions() {
        {"the scene gives micro_bumps (which moves points in by up to 0.14) no displacementbound: a few points "
         "leave their grids' bounds and are clipped (warned)",
         {"displacement bound micro_bumps"}}},
-      {"aqsis/solidmodeling/csg.rib",
-       {"CSG is issue 12", {"unsupported request SolidBegin", "unsupported request SolidEnd"}}},
       {"ribtools/Enterprise_ncc1701d.rib",
        {"the scene names its lights' handles where the shader goes (LightSource \"Global_Distant\" "
         "\"distantlight\"), shaders no renderer has: an error by default, skipped with --missing-shaders warn; "

@@ -1,0 +1,281 @@
+// CSG (SolidBegin/SolidEnd) against an exact ray cast written here: spheres
+// as depth intervals along each orthographic ray, the CSG tree evaluated at
+// every interval end, the surfaces where the ray crosses the whole solid's
+// boundary composited front to back. Difference and intersection, nesting,
+// transparent solids, and the cut face lit with its normal turned to the
+// viewer.
+#include "test_util.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <functional>
+#include <sstream>
+#include <string>
+#include <vector>
+
+using namespace spangle;
+
+namespace {
+
+struct Ball {
+  double x, y, z, r;
+  float col[3], opacity;
+};
+
+/// A CSG tree over balls: a leaf is a ball's index; an operation "union",
+/// "intersection" or "difference" over subtrees.
+struct Tree {
+  std::string op;  // "primitive", "union", "intersection", "difference"
+  int ball = -1;
+  std::vector<Tree> kids;
+  bool inside(const std::vector<bool>& in) const {
+    if (op == "primitive") return in[size_t(ball)];
+    if (op == "union") return std::any_of(kids.begin(), kids.end(), [&](const Tree& k) { return k.inside(in); });
+    if (op == "intersection") return std::all_of(kids.begin(), kids.end(), [&](const Tree& k) { return k.inside(in); });
+    if (!kids[0].inside(in)) return false;
+    for (size_t k = 1; k < kids.size(); ++k)
+      if (kids[k].inside(in)) return false;
+    return true;
+  }
+  std::string rib(const std::vector<Ball>& balls) const {
+    std::ostringstream o;
+    o << "SolidBegin \"" << op << "\"\n";
+    if (op == "primitive") {
+      const Ball& b = balls[size_t(ball)];
+      o << "AttributeBegin\nColor [" << b.col[0] << " " << b.col[1] << " " << b.col[2] << "]\nOpacity [" << b.opacity
+        << " " << b.opacity << " " << b.opacity << "]\nTranslate " << b.x << " " << b.y << " " << b.z << "\nSphere "
+        << b.r << " " << -b.r << " " << b.r << " 360\nAttributeEnd\n";
+    }
+    for (const Tree& k : kids) o << k.rib(balls);
+    o << "SolidEnd\n";
+    return o.str();
+  }
+};
+
+const int kRes = 64;
+const double kHalf = 1.5;  // the screen window, -1.5..1.5 each way
+
+/// The pixel's colour and alpha by the ray cast: 8 x 8 rays a pixel, each
+/// compositing the solid's boundary crossings front to back (colour from
+/// the ball whose surface it is).
+void reference(const std::vector<Ball>& balls, const Tree& t, int px, int py, float out[4]) {
+  for (int c = 0; c < 4; ++c) out[c] = 0;
+  const int m = 8;
+  for (int j = 0; j < m; ++j)
+    for (int i = 0; i < m; ++i) {
+      const double x = -kHalf + (px + (i + 0.5) / m) * 2 * kHalf / kRes;
+      const double y = kHalf - (py + (j + 0.5) / m) * 2 * kHalf / kRes;
+      struct Event {
+        double z;
+        int ball;
+        bool enter;
+      };
+      std::vector<Event> ev;
+      for (size_t b = 0; b < balls.size(); ++b) {
+        const double dx = x - balls[b].x, dy = y - balls[b].y, h = balls[b].r * balls[b].r - dx * dx - dy * dy;
+        if (h <= 0) continue;
+        ev.push_back({balls[b].z - std::sqrt(h), int(b), true});
+        ev.push_back({balls[b].z + std::sqrt(h), int(b), false});
+      }
+      std::sort(ev.begin(), ev.end(), [](const Event& a, const Event& b) { return a.z < b.z; });
+      std::vector<bool> in(balls.size(), false);
+      double T = 1;
+      float c[3] = {0, 0, 0};
+      for (const Event& e : ev) {
+        const bool before = t.inside(in);
+        in[size_t(e.ball)] = e.enter;
+        if (t.inside(in) == before) continue;
+        const Ball& b = balls[size_t(e.ball)];
+        for (int k = 0; k < 3; ++k) c[k] += float(T * b.opacity * b.col[k]);
+        T *= 1 - b.opacity;
+      }
+      for (int k = 0; k < 3; ++k) out[k] += c[k] / (m * m);
+      out[3] += float((1 - T) / (m * m));
+    }
+}
+
+std::string scene(const std::vector<Ball>& balls, const Tree& t, const std::string& shading = "Surface \"constant\"\n") {
+  std::ostringstream o;
+  o << "Format " << kRes << " " << kRes << " 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
+    << "ScreenWindow " << -kHalf << " " << kHalf << " " << -kHalf << " " << kHalf << "\nWorldBegin\n"
+    << shading << t.rib(balls) << "WorldEnd\n";
+  return o.str();
+}
+
+struct Score {
+  int edge = 0, wrong = 0, covered = 0;
+};
+/// Pixels where the render and the ray cast differ by more than 0.2 in any
+/// channel (4 x 4 jittered samples against 8 x 8 rays: an edge pixel can
+/// differ by 0.1 or so), and how many pixels are edges (the cast's pixel
+/// is neither empty nor one surface alone).
+Score compare(const std::vector<Ball>& balls, const Tree& t, const test::Rendered& r) {
+  Score s;
+  for (int y = 0; y < kRes; ++y)
+    for (int x = 0; x < kRes; ++x) {
+      float ref[4];
+      reference(balls, t, x, y, ref);
+      const float* p = r.px(x, y);
+      float single[4];  // the cast at the pixel centre alone: is the pixel uniform?
+      bool edge = ref[3] > 0.f && ref[3] < 0.999f;
+      for (int c = 0; c < 3 && !edge; ++c) edge = std::abs(ref[c] - std::round(ref[c] * 4) / 4) > 1e-3f;
+      (void)single;
+      s.edge += edge;
+      s.covered += ref[3] > 0.5f;
+      bool bad = false;
+      for (int c = 0; c < 4; ++c) bad |= std::abs(p[c] - ref[c]) > 0.2f;
+      s.wrong += bad;
+    }
+  return s;
+}
+
+const std::vector<Ball> kBalls = {
+    {0.0, 0.0, 5.0, 1.0, {1, 0, 0}, 1.f},   // 0: red
+    {0.6, 0.3, 4.4, 0.7, {0, 1, 0}, 1.f},   // 1: green, poking out of red's front
+    {-0.5, -0.4, 5.6, 0.6, {0, 0, 1}, 1.f}, // 2: blue, out of red's back and side
+};
+Tree leaf(int b) { return Tree{"primitive", b, {}}; }
+
+void check(const char* what, const std::vector<Ball>& balls, const Tree& t) {
+  const test::Rendered r = test::renderRib(scene(balls, t));
+  const Score s = compare(balls, t, r);
+  std::printf("csg %s: %d wrong pixels, %d edge pixels, %d covered\n", what, s.wrong, s.edge, s.covered);
+  EXPECT_GT(s.covered, 200) << what;
+  EXPECT_LE(s.wrong * 100, s.edge) << what;  // within 1% of the edge pixels
+}
+
+}  // namespace
+
+TEST(Csg, DifferenceMatchesTheRayCast) {
+  check("red - green", kBalls, Tree{"difference", -1, {leaf(0), leaf(1)}});
+}
+
+TEST(Csg, IntersectionMatchesTheRayCast) {
+  check("red & green", kBalls, Tree{"intersection", -1, {leaf(0), leaf(1)}});
+}
+
+TEST(Csg, NestedSolidsMatchTheRayCast) {
+  check("red - (green | blue)", kBalls, Tree{"difference", -1, {leaf(0), Tree{"union", -1, {leaf(1), leaf(2)}}}});
+  check("(red & green) | blue", kBalls, Tree{"union", -1, {Tree{"intersection", -1, {leaf(0), leaf(1)}}, leaf(2)}});
+}
+
+TEST(Csg, TransparentSolidsCompositeTheirFacesInDepth) {
+  // Coloured glass with a bite out of it: every face where the ray crosses
+  // the solid's boundary, front and back, composited.
+  std::vector<Ball> glass = kBalls;
+  glass[0].opacity = 0.4f;
+  glass[1].opacity = 0.6f;
+  check("glass red - green", glass, Tree{"difference", -1, {leaf(0), leaf(1)}});
+}
+
+TEST(Csg, TheCheckFailsOnAPlainUnion) {
+  // The same comparison on the scene without its solids (every surface
+  // drawn: what spangle drew before CSG) finds many wrong pixels.
+  const Tree diff{"difference", -1, {leaf(0), leaf(1)}};
+  std::string rib = scene(kBalls, diff);
+  for (const char* k : {"SolidBegin \"difference\"\n", "SolidBegin \"primitive\"\n", "SolidEnd\n"})
+    for (size_t at; (at = rib.find(k)) != std::string::npos;) rib.erase(at, std::string(k).size());
+  const Score s = compare(kBalls, diff, test::renderRib(rib));
+  EXPECT_GT(s.wrong, 100);
+}
+
+TEST(Csg, TheCutFaceIsLitWithItsNormalTowardsTheViewer) {
+  // red - green, matte, lit along the view: where the ray enters the hole
+  // it sees green's far side from inside, its normal turned to the eye, so
+  // its brightness is the cosine between that normal and the light, which
+  // is (z - centre z) / r at the far intersection; unturned it would be
+  // black.
+  const Tree diff{"difference", -1, {leaf(0), leaf(1)}};
+  const test::Rendered r = test::renderRib(scene(
+      kBalls, diff, "LightSource \"distantlight\" 1 \"from\" [0 0 0] \"to\" [0 0 1]\nSurface \"matte\" \"Ka\" 0\n"));
+  const Ball& g = kBalls[1];
+  // Whether the ray at (wx, wy) sees green's far side (red's front inside
+  // green, green's back inside red), and that side's brightness.
+  auto seen = [&](double wx, double wy, double& want) {
+    const double dx = wx - g.x, dy = wy - g.y, h = g.r * g.r - dx * dx - dy * dy;
+    const double hr = 1.0 - wx * wx - wy * wy;  // red: centre (0, 0, 5), radius 1
+    if (h <= 0 || hr <= 0) return false;
+    const double zgNear = g.z - std::sqrt(h), zgFar = g.z + std::sqrt(h);
+    const double zrNear = 5.0 - std::sqrt(hr), zrFar = 5.0 + std::sqrt(hr);
+    want = (zgFar - g.z) / g.r;
+    return zgNear < zrNear && zrNear < zgFar && zgFar < zrFar;
+  };
+  const double px = 2 * kHalf / kRes;
+  int checked = 0;
+  for (int y = 0; y < kRes; ++y)
+    for (int x = 0; x < kRes; ++x) {
+      const double wx = -kHalf + (x + 0.5) * px, wy = kHalf - (y + 0.5) * px;
+      double want, w2;
+      // The whole pixel (its centre and a margin around it) sees it.
+      bool all = seen(wx, wy, want);
+      for (int c = 0; c < 4 && all; ++c) all = seen(wx + ((c & 1) ? 0.75 : -0.75) * px, wy + ((c & 2) ? 0.75 : -0.75) * px, w2);
+      if (!all) continue;
+      ++checked;
+      EXPECT_NEAR(r.px(x, y)[1], want, 0.03) << x << "," << y;
+      EXPECT_NEAR(r.px(x, y)[0], 0.0, 1e-6) << x << "," << y;
+    }
+  EXPECT_GT(checked, 50);
+}
+
+TEST(Csg, OpenSolidsAreCountedAndWarned) {
+  // A hemisphere is not closed: rays through it end inside.
+  const std::string rib = std::string("Format 32 32 1\nProjection \"orthographic\"\nWorldBegin\n") +
+                          "SolidBegin \"difference\"\nSolidBegin \"primitive\"\nTranslate 0 0 5\nSphere 0.8 -0.8 0 360\n"
+                          "SolidEnd\nSolidBegin \"primitive\"\nTranslate 0 0 5\nSphere 0.3 -0.3 0.3 360\nSolidEnd\n"
+                          "SolidEnd\nWorldEnd\n";
+  const test::Rendered r = test::renderRib(rib);
+  EXPECT_GT(r.result.stats.csg_samples, 100u);
+  EXPECT_GT(r.result.stats.csg_open_samples * 10, r.result.stats.csg_samples);
+  // A closed one: none.
+  const test::Rendered c = test::renderRib(scene(kBalls, Tree{"difference", -1, {leaf(0), leaf(1)}}));
+  EXPECT_GT(c.result.stats.csg_samples, 1000u);
+  EXPECT_LT(c.result.stats.csg_open_samples * 1000, c.result.stats.csg_samples);
+}
+
+TEST(Csg, TheAqsisCsgSceneRendersItsSolids) {
+  // Aqsis's example: a cube intersected with a sphere less three cylinders
+  // (with Sides 1, which solids' own surfaces ignore: their back faces are
+  // where rays leave them).
+  const std::string file = test::sharedScenes() + "/rib/aqsis/solidmodeling/csg.rib";
+  if (!std::ifstream(file)) GTEST_SKIP() << "../shared/scenes is not beside this checkout (CI always has it)";
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Error);
+  // The scene's frame at 120 x 90.
+  auto small = [&](FrameResult& out) {
+    return [&out, &diag](Scene& s) {
+      s.options.xres = 120, s.options.yres = 90;
+      RenderSettings rs;
+      rs.threads = 2;
+      out = renderFrame(s, rs, diag);
+    };
+  };
+  FrameResult res;
+  RiBuilder ri(diag, PluginRegistry::standard(), small(res));
+  RibParser(ri).parseFile(file);
+  EXPECT_GT(res.stats.csg_samples, 5000u);
+  EXPECT_EQ(res.stats.csg_open_samples, 0u);
+  EXPECT_EQ(res.stats.fragments_dropped, 0u);
+  EXPECT_EQ(diag.count("unsupported request SolidBegin"), 0);
+  // Not the plain union of its pieces (what the scene drew before): the
+  // same frame with the Solid requests taken out differs over much of the
+  // picture.
+  std::ifstream in(file);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::string plain;
+  for (std::string line; std::getline(ss, line);)
+    if (line.find("Solid") == std::string::npos) plain += line + "\n";
+  FrameResult flat;
+  RiBuilder ri2(diag, PluginRegistry::standard(), small(flat));
+  RibParser(ri2).parseString(plain, "csg-plain.rib");
+  int differ = 0;
+  for (size_t i = 0; i < res.image.rgba.size(); i += 4)
+    differ += std::abs(res.image.rgba[i] - flat.image.rgba[i]) + std::abs(res.image.rgba[i + 1] - flat.image.rgba[i + 1]) +
+                  std::abs(res.image.rgba[i + 2] - flat.image.rgba[i + 2]) >
+              0.1f;
+  std::printf("csg scene: %d of %zu pixels differ from the plain union\n", differ, res.image.rgba.size() / 4);
+  EXPECT_GT(differ, 1000);
+}
