@@ -253,4 +253,41 @@ void Quadric::eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const {
   dPdv = V3f(float(q.x), float(q.y), float(q.z));
 }
 
+std::vector<QuadricPiece> sweptSphere(const V3d& c0, double r0, const V3d& c1, double r1) {
+  r0 = std::abs(r0), r1 = std::abs(r1);
+  const V3d d = c1 - c0;
+  const double L = d.length();
+  auto sphereAt = [](const V3d& c, double r) {
+    QuadricPiece p;
+    p.q.kind = QuadricKind::Sphere;
+    p.q.a[0] = r, p.q.a[1] = -r, p.q.a[2] = r, p.q.a[3] = 360;
+    p.frame.setTranslation(c);
+    return std::vector<QuadricPiece>{p};
+  };
+  if (!(L > 1e-12 * std::max({r0, r1, 1.0})) || std::abs(r1 - r0) >= L)
+    return r0 >= r1 ? sphereAt(c0, r0) : sphereAt(c1, r1);
+  // A right-handed frame with z along the axis.
+  const V3d a = d / L;
+  const V3d helper = std::abs(a.x) < 0.9 ? V3d(1, 0, 0) : V3d(0, 1, 0);
+  const V3d e1 = (helper - a * helper.dot(a)).normalized(), e2 = a.cross(e1);
+  M44d frame(e1.x, e1.y, e1.z, 0, e2.x, e2.y, e2.z, 0, a.x, a.y, a.z, 0, c0.x, c0.y, c0.z, 1);
+  // The cone touches both spheres where their normal makes the angle t with
+  // the axis: cos t = (r0 - r1) / L.
+  const double ct = (r0 - r1) / L, st = std::sqrt(std::max(0.0, 1 - ct * ct));
+  std::vector<QuadricPiece> out(3);
+  out[0].q.kind = QuadricKind::Sphere;
+  out[0].q.a[0] = r0, out[0].q.a[1] = -r0, out[0].q.a[2] = r0 * ct, out[0].q.a[3] = 360;
+  out[0].frame = frame;
+  out[1].q.kind = QuadricKind::Hyperboloid;
+  const double h[7] = {r0 * st, 0, r0 * ct, r1 * st, 0, L + r1 * ct, 360};
+  std::copy(h, h + 7, out[1].q.a);
+  out[1].frame = frame;
+  out[2].q.kind = QuadricKind::Sphere;
+  out[2].q.a[0] = r1, out[2].q.a[1] = r1 * ct, out[2].q.a[2] = r1, out[2].q.a[3] = 360;
+  M44d up;
+  up.setTranslation(V3d(0, 0, L));
+  out[2].frame = up * frame;
+  return out;
+}
+
 }  // namespace spangle

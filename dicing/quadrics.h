@@ -5,6 +5,8 @@
 
 #include "dicing/surface.h"
 
+#include <vector>
+
 namespace spangle {
 
 enum class QuadricKind { Sphere, Cylinder, Cone, Disk, Paraboloid, Hyperboloid, Torus };
@@ -42,5 +44,18 @@ class Quadric final : public Surface {
   double p0_ = 0, p1_ = 0;  // profile range (phi for sphere and torus)
   V3f axisNormal_;          // the z axis as a camera-space normal
 };
+
+/// Patel and Hubbold's swept sphere: a sphere of radius r0 at c0 swept to
+/// radius r1 at c1 (a capsule when r0 = r1), as the quadrics that make it,
+/// each with its object-space frame (a point p of the quadric is at
+/// p * frame): the cap of the first sphere, the cone tangent to both (a
+/// hyperboloid through two circles), the cap of the second. One sphere when
+/// one contains the other. Their circles meet where the cone touches the
+/// spheres, tangent planes continuous.
+struct QuadricPiece {
+  QuadricParams q;
+  M44d frame;
+};
+std::vector<QuadricPiece> sweptSphere(const V3d& c0, double r0, const V3d& c1, double r1);
 
 }  // namespace spangle

@@ -1216,8 +1216,31 @@ void RiBuilder::PatchMesh(const std::string& type, int nu, const std::string& uw
 
 void RiBuilder::Geometry(const std::string& type, const ParamList& params) {
   requireWorld("Geometry");
+  if (type == "sweptsphere") {
+    // spangle's extension (README): Geometry "sweptsphere" "P" [x0 y0 z0
+    // x1 y1 z1] "radius" [r] or [r0 r1]: Patel and Hubbold's swept sphere.
+    const Param* P = params.find("P");
+    const Param* R = params.find("radius");
+    if (!P || P->nums.size() != 6) throw SceneError(loc_, "Geometry \"sweptsphere\" needs \"P\" [x0 y0 z0 x1 y1 z1]");
+    if (!R || R->nums.empty() || R->nums.size() > 2)
+      throw SceneError(loc_, "Geometry \"sweptsphere\" needs \"radius\" [r] or [r0 r1]");
+    for (double x : P->nums)
+      if (!finite(x)) throw SceneError(loc_, "Geometry \"sweptsphere\" needs finite points");
+    const double r0 = R->nums[0], r1 = R->nums.size() == 2 ? R->nums[1] : R->nums[0];
+    if (!finite(r0) || !finite(r1) || !(r0 > 0) || !(r1 > 0))
+      throw SceneError(loc_, "Geometry \"sweptsphere\" needs radii above 0");
+    for (const Param& p : params.items())
+      if (p.name != "P" && p.name != "radius")
+        diag_.warn("sweptsphere param " + p.name, p.loc, "Geometry \"sweptsphere\" takes no \"" + p.name + "\"; ignored");
+    std::vector<std::unique_ptr<spangle::Surface>> v;
+    for (const QuadricPiece& piece : sweptSphere(V3d(P->nums[0], P->nums[1], P->nums[2]), r0,
+                                                 V3d(P->nums[3], P->nums[4], P->nums[5]), r1))
+      v.push_back(std::make_unique<spangle::Quadric>(piece.q, piece.frame * cur_.xform, sharedAttrs(), flipNormals()));
+    addSurfaces(std::move(v), "Geometry");
+    return;
+  }
   if (type != "teapot") {
-    diag_.warn("geometry " + type, loc_, "Geometry \"" + type + "\" is not known (teapot is); ignored");
+    diag_.warn("geometry " + type, loc_, "Geometry \"" + type + "\" is not known (teapot, sweptsphere are); ignored");
     return;
   }
   for (const Param& p : params.items())

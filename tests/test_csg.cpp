@@ -279,3 +279,74 @@ TEST(Csg, TheAqsisCsgSceneRendersItsSolids) {
   std::printf("csg scene: %d of %zu pixels differ from the plain union\n", differ, res.image.rgba.size() / 4);
   EXPECT_GT(differ, 1000);
 }
+
+// ---- Swept spheres (Geometry "sweptsphere"), seen orthographically: the
+// union of the spheres along the segment, whose outline is the union of
+// their discs, a radius varying linearly along the projected segment.
+
+TEST(SweptSphere, CoverageIsItsAnalyticOutline) {
+  const double c0[3] = {-0.8, -0.5, 5.0}, c1[3] = {0.7, 0.6, 5.8}, r0 = 0.35, r1 = 0.2;
+  std::ostringstream rib;
+  rib << "Format " << kRes << " " << kRes << " 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
+      << "ScreenWindow " << -kHalf << " " << kHalf << " " << -kHalf << " " << kHalf << "\nWorldBegin\nSurface \"constant\"\n"
+      << "Geometry \"sweptsphere\" \"P\" [" << c0[0] << " " << c0[1] << " " << c0[2] << " " << c1[0] << " " << c1[1] << " "
+      << c1[2] << "] \"radius\" [" << r0 << " " << r1 << "]\nWorldEnd\n";
+  const test::Rendered r = test::renderRib(rib.str());
+  // Inside the outline: min over t of |q - c(t)| - r(t) <= 0 (convex in t).
+  auto inside = [&](double x, double y) {
+    auto f = [&](double t) {
+      const double cx = c0[0] + t * (c1[0] - c0[0]), cy = c0[1] + t * (c1[1] - c0[1]);
+      return std::hypot(x - cx, y - cy) - (r0 + t * (r1 - r0));
+    };
+    double lo = 0, hi = 1;
+    for (int k = 0; k < 40; ++k) {
+      const double m1 = lo + (hi - lo) / 3, m2 = hi - (hi - lo) / 3;
+      (f(m1) < f(m2) ? hi : lo) = (f(m1) < f(m2) ? m2 : m1);
+    }
+    return f(0.5 * (lo + hi)) <= 0;
+  };
+  double area = 0, refArea = 0;
+  int wrong = 0, edge = 0;
+  const double px = 2 * kHalf / kRes;
+  for (int y = 0; y < kRes; ++y)
+    for (int x = 0; x < kRes; ++x) {
+      double cov = 0;
+      for (int j = 0; j < 8; ++j)
+        for (int i = 0; i < 8; ++i) cov += inside(-kHalf + (x + (i + 0.5) / 8) * px, kHalf - (y + (j + 0.5) / 8) * px);
+      cov /= 64;
+      const float a = r.px(x, y)[3];
+      area += a * px * px, refArea += cov * px * px;
+      edge += cov > 0 && cov < 1;
+      wrong += std::abs(a - cov) > 0.15;
+    }
+  std::printf("swept sphere: area %.5f against %.5f, %d wrong of %d edge pixels\n", area, refArea, wrong, edge);
+  EXPECT_GT(edge, 50);
+  EXPECT_LE(wrong * 100, edge);
+  EXPECT_NEAR(area, refArea, 0.005 * refArea);
+  // Its ends are the spheres: a bad request is a located error.
+  EXPECT_THROW(test::renderRib("WorldBegin\nGeometry \"sweptsphere\" \"P\" [0 0 0 1 1 1] \"radius\" [0]\nWorldEnd\n"),
+               SceneError);
+}
+
+TEST(SweptSphere, TheShippedScenesRenderClean) {
+  // scenes/molecule.rib (ball and stick) and scenes/glass.rib (coloured
+  // glass with holes: CSG over swept spheres), small: no warning, no open
+  // solid, something drawn.
+  for (const char* name : {"molecule.rib", "glass.rib"}) {
+    Diagnostics diag;
+    diag.setLevel(Diagnostics::Level::Quiet);
+    FrameResult res;
+    RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) {
+      s.options.xres = 80, s.options.yres = 60;
+      RenderSettings rs;
+      rs.threads = 2;
+      res = renderFrame(s, rs, diag);
+    });
+    RibParser(ri).parseFile(test::sourceDir() + "/scenes/" + name);
+    EXPECT_TRUE(diag.counts().empty()) << name << ": " << (diag.counts().empty() ? "" : diag.counts().begin()->first);
+    EXPECT_EQ(res.stats.csg_open_samples, 0u) << name;
+    double alpha = 0;
+    for (size_t i = 3; i < res.image.rgba.size(); i += 4) alpha += res.image.rgba[i];
+    EXPECT_GT(alpha, 400.0) << name;
+  }
+}
