@@ -6,6 +6,7 @@
 #include "core/math.h"
 
 #include <memory>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -33,5 +34,16 @@ struct Attributes {
   std::shared_ptr<const ShaderInstance> atmosphere;    ///< Atmosphere (a volume shader), may be null
   std::vector<std::shared_ptr<const ShaderInstance>> lights;  ///< lights on
 };
+
+/// The "id" output variable of a surface named `name` (Attribute
+/// "identifier" "name"): a hash of the name, exact in a float (24 bits),
+/// never 0 (0: unnamed, or nothing).
+inline float objectId(const std::string& name) {
+  if (name.empty()) return 0.f;
+  uint32_t h = 2166136261u;  // FNV-1a
+  for (unsigned char c : name) h = (h ^ c) * 16777619u;
+  h &= 0xffffffu;
+  return float(h ? h : 1u);
+}
 
 }  // namespace spangle

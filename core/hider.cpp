@@ -65,7 +65,10 @@ BucketHider::BucketHider(const Options& o, const Camera& cam)
   ns_ = nx_ * ny_;
   margin_x_ = filterMargin(o.filter.xwidth);
   margin_y_ = filterMargin(o.filter.ywidth);
-  for (const AovSpec& a : o.aovs) aovComps_ += a.comps;
+  for (const AovSpec& a : o.aovs) {
+    aovComps_ += a.comps;
+    for (int q = 0; q < a.comps; ++q) aovComposite_.push_back(a.rule == AovSpec::Rule::Composite ? 1 : 0);
+  }
 }
 
 void BucketHider::begin(int x0, int y0, int x1, int y1) {
@@ -96,6 +99,7 @@ void BucketHider::ready() {
   touched_.assign(size_t(rw_) * size_t(rh_), 0);
   head_.clear();
   frags_.clear();
+  fragAov_.clear();
   if (aovComps_) aovSamples_.assign(n * size_t(aovComps_), 0.f);
   tileMax_.assign(size_t(tw_) * size_t(th_), kInf);
   tileDirty_.assign(size_t(tw_) * size_t(th_), 0);
@@ -487,11 +491,20 @@ void BucketHider::storeSample(const ShadedGrid& g, int s, float z, int ia, int i
     C3f o = g.opaque() ? C3f(1.f) : g.Oi[size_t(ia)] * l0 + g.Oi[size_t(ib)] * l1 + g.Oi[size_t(ic)] * l2;
     won = store(s, z, c, o, g.matte, st);
   }
-  if (won && aovComps_ && g.aov.size() == opts_.aovs.size()) {
-    float* dst = &aovSamples_[size_t(s) * size_t(aovComps_)];
+  const int32_t frag = lastFrag_;
+  lastFrag_ = -1;
+  if ((won || frag >= 0) && aovComps_ && g.aov.size() == opts_.aovs.size()) {
+    // The opaque sample's values, or the new fragment's.
+    if (frag >= 0 && fragAov_.size() < frags_.size() * size_t(aovComps_)) fragAov_.resize(frags_.size() * size_t(aovComps_));
+    float* dst = won ? &aovSamples_[size_t(s) * size_t(aovComps_)] : &fragAov_[size_t(frag) * size_t(aovComps_)];
     for (size_t k = 0; k < g.aov.size(); ++k) {
       const int c = opts_.aovs[k].comps;
       const float* src = g.aov[k].data();
+      if (opts_.aovs[k].rule == AovSpec::Rule::Nearest) {
+        // Not interpolated: an id is one vertex's value, bit for bit.
+        for (int q = 0; q < c; ++q) *dst++ = src[size_t(ia) * size_t(c) + size_t(q)];
+        continue;
+      }
       for (int q = 0; q < c; ++q)
         *dst++ = src[size_t(ia) * size_t(c) + size_t(q)] * l0 + src[size_t(ib) * size_t(c) + size_t(q)] * l1 +
                  src[size_t(ic) * size_t(c) + size_t(q)] * l2;
@@ -627,6 +640,7 @@ bool BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, 
   }
   frags_.push_back(Frag{z, c, o, cur, matte, !front_, solid_});
   const int32_t added = int32_t(frags_.size() - 1);
+  lastFrag_ = added;
   if (prev < 0) head_[size_t(s)] = added;
   else frags_[size_t(prev)].next = added;
   ++st.fragments;
@@ -853,12 +867,12 @@ void BucketHider::visible(size_t s, F&& f) {
         if (stopped || inside(root) == before) continue;  // (once stopped: only counting, for open solids)
       }
       if (stopped) continue;
-      if (f(fr.z, fr.c, fr.o, fr.matte)) {
+      if (f(fr.z, fr.c, fr.o, fr.matte, i)) {
         stopped = true;
         if (!countCsg_) break;
       }
     }
-  if (!stopped && z_[s] < kInf) f(z_[s], col_[s], C3f(1.f), alpha_[s] == 0.f);
+  if (!stopped && z_[s] < kInf) f(z_[s], col_[s], C3f(1.f), alpha_[s] == 0.f, -1);
   if (countCsg_ && !csgTouched_.empty()) {
     // A ray that went all the way through (nothing opaque but solids in
     // front of their far sides, every fragment kept) leaves every closed
@@ -896,7 +910,7 @@ void BucketHider::resolveDeep(FrameBuffer& fb, Stats& st) {
             if (!touched_[qpix]) continue;
             // The sample's fragments front to back, as resolve composites them.
             C3f T(1.f);
-            visible(s, [&](float z, const C3f& c, const C3f& o, bool matte) {
+            visible(s, [&](float z, const C3f& c, const C3f& o, bool matte, int32_t) {
               const C3f tc = T * c;
               const float ta = matte ? 0.f : (T.x * o.x + T.y * o.y + T.z * o.z) * (1.f / 3.f);
               entries.push_back(Entry{z, {w * tc.x, w * tc.y, w * tc.z}, w * ta});
@@ -957,6 +971,7 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
   const size_t n = z_.size();
   resolved_.resize(n);
   resolvedA_.resize(n);
+  if (aovComps_) resolvedAov_.assign(n * size_t(aovComps_), 0.f);
   for (auto& r : res_) r.resize(n);
   const float thr = opts_.limits.opacityThreshold;
   for (size_t s = 0; s < n; ++s) {
@@ -973,9 +988,23 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
     // Front to back: colour and alpha through the transmittance T; a matte
     // fragment attenuates what lies behind it and adds neither.
     C3f c(0.f), a(0.f), T(1.f);
-    if (!opts_.csg.empty()) {
-      countCsg_ = true;
-      visible(s, [&](float, const C3f& fc, const C3f& fo, bool matte) {
+    if (!opts_.csg.empty() || aovComps_) {
+      // Output variables: colour-like ones composite through the
+      // fragments as Ci does (each weighted by its opacity), the others
+      // take the nearest opaque surface's.
+      float* av = aovComps_ ? &resolvedAov_[s * size_t(aovComps_)] : nullptr;
+      if (av) {
+        const float* opaque = &aovSamples_[s * size_t(aovComps_)];
+        for (int q = 0; q < aovComps_; ++q) av[q] = aovComposite_[size_t(q)] ? 0.f : opaque[q];
+      }
+      countCsg_ = !opts_.csg.empty();
+      visible(s, [&](float, const C3f& fc, const C3f& fo, bool matte, int32_t fi) {
+        if (av) {
+          const float w = (T.x * fo.x + T.y * fo.y + T.z * fo.z) * (1.f / 3.f);
+          const float* src = fi >= 0 ? &fragAov_[size_t(fi) * size_t(aovComps_)] : &aovSamples_[s * size_t(aovComps_)];
+          for (int q = 0; q < aovComps_; ++q)
+            if (aovComposite_[size_t(q)]) av[q] += w * src[q];
+        }
         c += T * fc;
         if (!matte) a += T * fo;
         T *= C3f(1.f) - fo;
@@ -1073,7 +1102,7 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
             acc[1] += double(w) * resolved_[s].y;
             acc[2] += double(w) * resolved_[s].z;
             acc[3] += double(w) * resolvedA_[s];
-            for (int q = 0; q < na; ++q) aacc[q] += double(w) * aovSamples_[s * size_t(aovComps_) + size_t(q)];
+            for (int q = 0; q < na; ++q) aacc[q] += double(w) * resolvedAov_[s * size_t(aovComps_) + size_t(q)];
             wsum += w;
           }
         }
@@ -1082,10 +1111,20 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
       double k = wsum != 0 ? 1.0 / wsum : 0.0;
       for (int ch = 0; ch < 4; ++ch) out[ch] = float(acc[ch] * k);
       fb.z[pix] = zmin;
+      // Nearest-rule variables (object ids): the pixel's own sample with
+      // the nearest opaque surface, not a blend of neighbours.
+      size_t nearest = SIZE_MAX;
+      float zn = kInf;
+      const size_t own = size_t((((py - ry0_) * rw_) + (px - rx0_)) * ns_);
+      for (int q = 0; q < ns_; ++q)
+        if (z_[own + size_t(q)] < zn) zn = z_[own + size_t(q)], nearest = own + size_t(q);
       for (size_t a = 0, off = 0; a < opts_.aovs.size() && a < fb.aov.size(); ++a) {
         const int c = opts_.aovs[a].comps;
+        const bool near = opts_.aovs[a].rule == AovSpec::Rule::Nearest;
         for (int q = 0; q < c && int(off) + q < na; ++q)
-          fb.aov[a][pix * size_t(c) + size_t(q)] = float(aacc[off + size_t(q)] * k);
+          fb.aov[a][pix * size_t(c) + size_t(q)] =
+              near ? (nearest == SIZE_MAX ? 0.f : aovSamples_[nearest * size_t(aovComps_) + off + size_t(q)])
+                   : float(aacc[off + size_t(q)] * k);
         off += size_t(c);
       }
     }

@@ -205,7 +205,11 @@ class BucketHider {
   std::vector<float> res_[4];   // composited samples, structure of arrays (r, g, b, a)
   std::vector<float> wxs_, wys_;  // separable filter weights: [d][sample] for each pixel offset d
   int aovComps_ = 0;               // floats per sample for output variables
+  std::vector<char> aovComposite_; // per float: composited through transparency (colour-like)
   std::vector<float> aovSamples_;  // nearest opaque surface's values
+  std::vector<float> fragAov_;     // each transparent fragment's values
+  std::vector<float> resolvedAov_; // per sample, after compositing
+  int32_t lastFrag_ = -1;          // the fragment store() just added
   std::vector<float> resolvedA_;
   bool smooth_ = false;
 };

@@ -29,6 +29,13 @@ struct AovSpec {
   std::string name;
   int comps = 1;       ///< 1 or 3
   bool color = false;  ///< channel suffixes R G B rather than x y z
+  /// How samples make a pixel: Composite (colour-like: through
+  /// transparent layers front to back, weighted by opacity, as Ci, then
+  /// the pixel filter), Opaque (the nearest opaque surface's value at each
+  /// sample, then the filter: normals, positions, floats), Nearest (the
+  /// pixel's own sample with the nearest opaque surface, unfiltered:
+  /// object ids, which must not blend).
+  enum class Rule { Composite, Opaque, Nearest } rule = Rule::Opaque;
 };
 
 /// A Display request: where and how an image is written.

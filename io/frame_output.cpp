@@ -60,6 +60,8 @@ std::vector<std::string> channelNames(Channels ch) {
   return names;
 }
 
+std::string fmtId(float id) { return std::to_string(uint32_t(id)); }
+
 const char* depthFilterName(Options::DepthFilter f) {
   switch (f) {
     case Options::DepthFilter::Max: return "max";
@@ -257,6 +259,17 @@ FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const Plug
       if (std::find(names.begin(), names.end(), "Z") != names.end()) {
         an.push_back("spangle:depthfilter");
         av.push_back(depthFilterName(o.depthFilter));
+      }
+      // Object ids: which name each is ("id=name" pairs, ';' between).
+      if (out->aov >= 0 && o.aovs[size_t(out->aov)].name == "id") {
+        if (idNames_.empty()) {
+          std::map<float, std::string> ids;
+          for (const auto& surf : scene.surfaces)
+            if (!surf->attributes().name.empty()) ids[objectId(surf->attributes().name)] = surf->attributes().name;
+          for (auto& [id, name] : ids) idNames_ += (idNames_.empty() ? "" : ";") + fmtId(id) + "=" + name;
+        }
+        an.push_back("spangle:objectIds");
+        av.push_back(idNames_.c_str());
       }
       img.nattribs = int(an.size());
       img.attrib_names = an.data();

@@ -76,6 +76,7 @@ class FrameWriter {
   std::vector<float> px_;
   std::vector<int> deepCounts_;
   bool exposureWarned_ = false;
+  std::string idNames_;  // the object ids' names, for the metadata
   std::mutex mu_;
 };
 

@@ -242,7 +242,7 @@ void RiBuilder::Display(const std::string& name, const std::string& type, const 
     auto inl = parseDeclaration(mode);
     static const std::pair<const char*, int> builtin[] = {{"N", 3}, {"Ng", 3}, {"P", 3}, {"dPdu", 3}, {"dPdv", 3},
                                                           {"Cs", 3}, {"Os", 3}, {"Ci", 3}, {"Oi", 3}, {"s", 1},
-                                                          {"t", 1}, {"u", 1}, {"v", 1}};
+                                                          {"t", 1}, {"u", 1}, {"v", 1}, {"id", 1}};
     if (inl && !inl->name.empty()) {
       spec.name = inl->name;
       spec.comps = inl->decl.components();
@@ -255,6 +255,11 @@ void RiBuilder::Display(const std::string& name, const std::string& type, const 
       for (auto& [n, c] : builtin)
         if (mode == n) spec.name = n, spec.comps = c, spec.color = mode[0] == 'C' || mode[0] == 'O';
     }
+    // How a pixel is made of it: colours composite like Ci, ids take the
+    // nearest surface, the rest the nearest opaque one, filtered; a
+    // DisplayChannel's "filter" says otherwise.
+    spec.rule = spec.color ? AovSpec::Rule::Composite : spec.name == "id" ? AovSpec::Rule::Nearest : AovSpec::Rule::Opaque;
+    if (auto it = channelRules_.find(spec.name); it != channelRules_.end()) spec.rule = it->second;
     if (spec.name.empty() || (spec.comps != 1 && spec.comps != 3)) {
       diag_.warn("display mode " + mode, loc_,
                  "display mode \"" + mode + "\" is neither rgb(a)(z) nor a declared output variable; using rgba");
@@ -282,6 +287,28 @@ void RiBuilder::Display(const std::string& name, const std::string& type, const 
       disp.aov = int(it - used.begin());
     }
   options_.aovs = used;
+}
+
+void RiBuilder::DisplayChannel(const std::string& channel, const ParamList& params) {
+  // "varying color diffuse": declares the variable (for Display modes that
+  // name it); "filter" "zmin"/"min"/"max" (PRMan's depth filters) takes the
+  // nearest surface's value rather than a blend.
+  auto inl = parseDeclaration(channel);
+  if (!inl || inl->name.empty()) throw SceneError(loc_, "DisplayChannel \"" + channel + "\": not a declaration (\"varying color name\")");
+  Declare(inl->name, channel.substr(0, channel.rfind(inl->name)));
+  for (const Param& p : params.items()) {
+    if (p.name == "filter" && !p.strs.empty()) {
+      const std::string& f = p.strs[0];
+      if (f == "zmin" || f == "min" || f == "max" || f == "zmax")
+        channelRules_[inl->name] = AovSpec::Rule::Nearest;
+      else if (f == "box" || f == "gaussian" || f == "triangle" || f == "catmull-rom" || f == "sinc")
+        channelRules_[inl->name] = inl->decl.type == PType::Color ? AovSpec::Rule::Composite : AovSpec::Rule::Opaque;
+      else
+        diag_.warn("channel filter " + f, p.loc, "DisplayChannel filter \"" + f + "\" is not known; the pixel filter is used");
+      continue;
+    }
+    diag_.warn("DisplayChannel " + p.name, p.loc, "DisplayChannel \"" + p.name + "\" is not supported; ignored");
+  }
 }
 
 void RiBuilder::Option(const std::string& name, const ParamList& params) {

@@ -110,6 +110,7 @@ class Ri {
   virtual void Surface(const std::string& name, const ParamList& params) {}
   virtual void Displacement(const std::string& name, const ParamList& params) {}
   virtual void Atmosphere(const std::string& name, const ParamList& params) {}
+  virtual void DisplayChannel(const std::string& channel, const ParamList& params) {}
   /// SolidBegin "primitive" | "union" | "intersection" | "difference".
   virtual void SolidBegin(const std::string& op) {}
   virtual void SolidEnd() {}
@@ -248,6 +249,7 @@ class RiBuilder final : public Ri {
   void Exposure(double gain, double gamma) override;
   void MakeShadow(const std::string& picture, const std::string& texture, const ParamList& params) override;
   void Atmosphere(const std::string& name, const ParamList& params) override;
+  void DisplayChannel(const std::string& channel, const ParamList& params) override;
   void SolidBegin(const std::string& op) override;
   void SolidEnd() override;
   void Imager(const std::string& name, const ParamList& params) override;
@@ -313,6 +315,7 @@ class RiBuilder final : public Ri {
   Options options_;
   std::vector<Options> savedOptions_;  // FrameBegin/FrameEnd
   std::shared_ptr<const ShaderInstance> imager_;  // an option: saved with them
+  std::map<std::string, AovSpec::Rule> channelRules_;  // DisplayChannel "filter"s
   std::vector<int> solids_;  // the open SolidBegin blocks (nodes of options_.csg), innermost last
   FileLoc solidLoc_;         // the outermost open one
   std::vector<std::shared_ptr<const ShaderInstance>> savedImagers_;

@@ -372,6 +372,10 @@ const std::unordered_map<std::string, Handler>& handlers() {
          r.end();
          ri.SolidEnd();
        }},
+      {"DisplayChannel", [](Request& r, Ri& ri) {
+         std::string c = r.str();
+         ri.DisplayChannel(c, r.params());
+       }},
       {"Atmosphere", [](Request& r, Ri& ri) {
          std::string n = r.str();
          ri.Atmosphere(n, r.params());
@@ -553,7 +557,7 @@ const std::unordered_set<std::string>& unsupported() {
       "TextureCoordinates", "Bound",
       "ColorSamples", "AreaLightSource", "Deformation", "ArchiveRecord",
       "Skew", "ShadingModel", "Resource", "ResourceBegin", "ResourceEnd", "IfBegin", "IfEnd",
-      "Else", "ElseIf", "DisplayChannel", "Camera", "Volume", "VPAtmosphere", "PixelVariance",
+      "Else", "ElseIf", "Camera", "Volume", "VPAtmosphere", "PixelVariance",
       "PixelFidelity", "Integrator", "Bxdf", "Pattern", "Light", "EditBegin", "EditEnd",
       "DelayedReadArchive"};
   return s;

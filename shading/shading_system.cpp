@@ -292,6 +292,7 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
       else if (nm == "v") std1 = g.v.data();
       if (std3 && spec.comps == 3) std::copy(std3, std3 + n * 3, out.begin());
       else if (std1 && spec.comps == 1) std::copy(std1, std1 + n, out.begin());
+      else if (nm == "id" && spec.comps == 1) std::fill(out.begin(), out.end(), objectId(a.name));
     }
   }
 }

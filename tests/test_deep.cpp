@@ -131,3 +131,60 @@ TEST(DeepExr, OpaqueSurfacesAreSamplesAtTheirDepth) {
   EXPECT_GT(zmin, z - 0.15);
   EXPECT_LT(zmax, z + 0.15);
 }
+
+// ---- Output variables through transparency: colour-like variables
+// composite through a translucent layer as Ci does; object ids and z take
+// the nearest opaque surface, never a blend, even under a wide filter.
+
+#include "core/attributes.h"
+#include "test_util.h"
+
+TEST(OutputVariables, ColoursCompositeIdsAndDepthTakeTheNearest) {
+  const std::string rib =
+      "Format 32 16 1\nPixelSamples 3 3\nPixelFilter \"gaussian\" 2 2\nProjection \"orthographic\"\n"
+      "ScreenWindow -2 2 -1 1\nDisplay \"rgba.exr\" \"openexr\" \"rgba\"\n"
+      "DisplayChannel \"varying color Cs\"\nDisplay \"+cs.exr\" \"openexr\" \"Cs\"\n"
+      "Display \"+id.exr\" \"openexr\" \"id\"\nWorldBegin\nSurface \"constant\"\n"
+      // The ball: opaque blue, x from -1 to 2, behind.
+      "AttributeBegin\nAttribute \"identifier\" \"name\" \"ball\"\nColor [0 0 1]\nTranslate 0 0 6\n"
+      "Polygon \"P\" [-1 -1 0  2 -1 0  2 1 0  -1 1 0]\nAttributeEnd\n"
+      // The glass: half-transparent red, x from -2 to 0, in front.
+      "AttributeBegin\nAttribute \"identifier\" \"name\" \"glass\"\nColor [1 0 0]\nOpacity [0.5 0.5 0.5]\n"
+      "Translate 0 0 4\nPolygon \"P\" [-2 -1 0  0 -1 0  0 1 0  -2 1 0]\nAttributeEnd\nWorldEnd\n";
+  const spangle::test::Rendered r = spangle::test::renderRib(rib);
+  const spangle::Options& o = r.options;
+  ASSERT_EQ(o.aovs.size(), 2u);
+  const int cs = o.aovs[0].name == "Cs" ? 0 : 1, id = 1 - cs;
+  ASSERT_EQ(o.aovs[size_t(id)].name, "id");
+  auto aov = [&](int k, int x, int y, int c) {
+    const auto& a = r.result.image.aov[size_t(k)];
+    const int comps = o.aovs[size_t(k)].comps;
+    return a[(size_t(y) * 32 + size_t(x)) * size_t(comps) + size_t(c)];
+  };
+  const float ball = spangle::objectId("ball"), glass = spangle::objectId("glass");
+  ASSERT_NE(ball, glass);
+  // Pixel 8 (x = -1 + 1/16: glass over ball), 2 (glass over nothing), 24 (ball alone).
+  const int y = 8;
+  EXPECT_NEAR(aov(cs, 10, y, 0), 0.5f, 1e-4f);  // 0.5 red over blue
+  EXPECT_NEAR(aov(cs, 10, y, 2), 0.5f, 1e-4f);
+  EXPECT_NEAR(aov(cs, 2, y, 0), 0.5f, 1e-4f);  // 0.5 red over nothing
+  EXPECT_NEAR(aov(cs, 2, y, 2), 0.0f, 1e-4f);
+  EXPECT_NEAR(aov(cs, 24, y, 2), 1.0f, 1e-4f);  // blue
+  // The colour variable composites exactly as Ci (constant: Ci = Os Cs).
+  for (int x = 0; x < 32; ++x)
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(aov(cs, x, y, c), r.px(x, y)[c], 1e-5f) << x;
+  // Ids: the nearest opaque surface's (the ball under the glass), 0 where
+  // there is none; never anything else, even at the edges under the wide
+  // filter.
+  EXPECT_EQ(aov(id, 10, y, 0), ball);
+  EXPECT_EQ(aov(id, 2, y, 0), 0.f);
+  EXPECT_EQ(aov(id, 24, y, 0), ball);
+  for (int yy = 0; yy < 16; ++yy)
+    for (int x = 0; x < 32; ++x) {
+      const float v = aov(id, x, yy, 0);
+      EXPECT_TRUE(v == 0.f || v == ball) << x << "," << yy << ": " << v;
+    }
+  // Depth: the nearest opaque surface, 6 under the glass, +inf where none.
+  EXPECT_FLOAT_EQ(r.result.image.z[size_t(y) * 32 + 10], 6.f);
+  EXPECT_TRUE(std::isinf(r.result.image.z[size_t(y) * 32 + 2]));
+}
