@@ -4,6 +4,7 @@ add_library(spangle_bench STATIC suite.cpp reference.cpp)
 target_link_libraries(spangle_bench PUBLIC spangle_render PRIVATE spangle_oiio_loader OpenEXR::OpenEXR CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_definitions(spangle_bench PRIVATE SPANGLE_BUILD_TYPE="${CMAKE_BUILD_TYPE}"
   SPANGLE_BENCH_SCENES="${CMAKE_CURRENT_SOURCE_DIR}/scenes"
+  SPANGLE_SCENES="${PROJECT_SOURCE_DIR}/scenes"
   SPANGLE_SHARED_SCENES="${PROJECT_SOURCE_DIR}/../shared/scenes")
 
 find_package(benchmark CONFIG REQUIRED)

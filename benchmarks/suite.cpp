@@ -462,6 +462,76 @@ bool readRgba(const std::string& path, std::vector<float>& px, int& w, int& h) {
   }
 }
 
+/// The full A-buffer (issue 12): an opaque scene on the z-buffer fast path
+/// against the same scene forced through fragment lists, as CSG, and with
+/// a deep display; and the glass scene (translucent CSG).
+json abufferSection(const SuiteArgs& args, const fs::path& out, bool quick, int runs, std::string& md) {
+  json sec = json::object();
+  const int w = quick ? 240 : 960, h = w * 3 / 4;
+  std::ifstream in(fs::path(SPANGLE_SCENES) / "glass.rib");
+  if (!in) {
+    md += "## The A-buffer (issue 12)\n\nscenes/glass.rib is not beside this build: skipped.\n\n";
+    return sec;
+  }
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string glass = ss.str();
+  auto edit = [&](bool opaque, bool solids, bool deep) {
+    std::string r;
+    std::stringstream lines(glass);
+    for (std::string l; std::getline(lines, l);) {
+      if (l.rfind("Format", 0) == 0) l = fmt::format("Format {} {} 1", w, h);
+      if (opaque && l.rfind("Opacity", 0) == 0) continue;
+      if (!solids && l.find("Solid") != std::string::npos) continue;
+      r += l + "\n";
+      if (deep && l.rfind("Display", 0) == 0) r += "Display \"+deep.exr\" \"deepexr\" \"rgba\"\n";
+    }
+    return r;
+  };
+  auto write = [&](const std::string& name, const std::string& text) {
+    const fs::path p = out / name;
+    std::ofstream(p) << text;
+    return p.string();
+  };
+  struct Case {
+    std::string name, rib;
+    std::vector<std::string> extra;
+  };
+  const std::string union_ = write("ab_union.rib", edit(true, false, false));
+  const std::vector<Case> cases = {
+      {"opaque union, z-buffer", union_, {}},
+      {"opaque union, every fragment in lists", union_, {"--hider", "abuffer"}},
+      {"opaque CSG difference", write("ab_csg.rib", edit(true, true, false)), {}},
+      {"opaque union + deep display", write("ab_deep.rib", edit(true, false, true)), {}},
+      {"glass: translucent CSG", write("ab_glass.rib", edit(false, true, false)), {}}};
+  md += fmt::format("## The A-buffer: fragment lists, CSG, deep output (issue 12)\n\nscenes/glass.rib's sphere, "
+                    "capsule and cylinder at {} x {}, PixelSamples 4 4, 2 threads, {} run(s) each (median):\n\n"
+                    "| frame | render s | x z-buffer | peak MB | fragments |\n|---|---|---|---|---|\n",
+                    w, h, runs);
+  json rows = json::array();
+  double base = 0;
+  for (const Case& c : cases) {
+    const std::string img = (out / "images" / ("ab_" + std::to_string(rows.size()) + ".exr")).string();
+    const std::string st = img.substr(0, img.size() - 4) + ".json";
+    std::vector<double> walls;
+    Proc p;
+    for (int r = 0; r < runs; ++r) {
+      std::vector<std::string> cmd = {args.spangle, "render", c.rib, "-o", img, "--stats", st, "-q", "--threads", "2"};
+      cmd.insert(cmd.end(), c.extra.begin(), c.extra.end());
+      p = run(cmd);
+      walls.push_back(statOf(readStats(st), "times", "total_wall"));
+    }
+    const double t = median(walls), frags = statOf(readStats(st), "counters", "fragments");
+    if (rows.empty()) base = t;
+    rows.push_back({{"frame", c.name}, {"render_s", t}, {"ratio", base > 0 ? t / base : 0.0}, {"peak_rss_mb", p.rssMB},
+                    {"fragments", frags}, {"exit_code", p.code}});
+    md += fmt::format("| {} | {:.3f} | {:.2f} | {:.0f} | {:.0f} |\n", c.name, t, base > 0 ? t / base : 0.0, p.rssMB, frags);
+  }
+  md += "\n";
+  sec["frames"] = rows;
+  return sec;
+}
+
 /// Motion blur and depth of field (issue 10): what they cost against the
 /// same frame still, and the motion-blurred image's error against the
 /// average of many still instants of the same motion.
@@ -719,6 +789,7 @@ int runSuite(const SuiteArgs& args) {
   std::string prodMd;
   report["production"] = production(args, out, quick, runs, prodMd);
   report["blur"] = blurSection(args, out, quick, runs, prodMd);
+  report["abuffer"] = abufferSection(args, out, quick, runs, prodMd);
   std::ofstream(out / "report.json") << report.dump(2) << "\n";
 
   // ----------------------------------------------------------- plots
