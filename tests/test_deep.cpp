@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
 
 namespace fs = std::filesystem;
@@ -93,6 +94,20 @@ TEST(DeepExr, FlattensToTheBeauty) {
   const double diff = maxDiff(flattened, flat);
   std::printf("deep: flattened against the beauty, largest difference %.2g\n", diff);
   EXPECT_LT(diff, 1e-5);
+
+  // OpenEXR's own tools read it as deep (exrinfo from Debian's openexr,
+  // which .ci/setup installs).
+  if (std::system("command -v exrinfo >/dev/null 2>&1") == 0) {
+    const std::string info = (d / "exrinfo.txt").string();
+    EXPECT_EQ(std::system(("exrinfo -v '" + (d / "deep.exr").string() + "' > '" + info + "' 2>&1").c_str()), 0);
+    std::ifstream in(info);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    EXPECT_NE(ss.str().find("deep"), std::string::npos) << ss.str();
+    EXPECT_NE(ss.str().find("'ZBack': float"), std::string::npos) << ss.str();
+  } else {
+    std::printf("deep: exrinfo not installed (apt install openexr): OpenEXR's own reading not checked\n");
+  }
 
   // The comparison sees a wrong picture: the beauty of the scene without
   // its green layer.
