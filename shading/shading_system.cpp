@@ -58,7 +58,9 @@ SpGlobals globals(Grid& g, const SpHost* host, const ShadingSystem::Scratch& s, 
 /// primitive variables of the same name; outputs get scratch arrays.
 void bindParams(const ShaderInstance& inst, const Grid& g, ShadingSystem::Scratch& s) {
   const auto& decls = inst.desc->params;
-  s.params.resize(decls.size());
+  // Grown, never shrunk: the shaders of a grid take turns with it, and each
+  // reads only its own count.
+  if (s.params.size() < decls.size()) s.params.resize(decls.size());
   if (s.outputs.size() < decls.size()) s.outputs.resize(decls.size());
   for (size_t i = 0; i < decls.size(); ++i) {
     const PluginParamDecl& d = decls[i];
@@ -189,8 +191,10 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
     Scratch::Light& out = s.lights[l];
     // Imath vectors do not initialise themselves: start from zero so a light
     // that leaves an output unset cannot leak another grid's values.
-    out.L.assign(n, V3f(0.f));
-    out.Cl.assign(n, C3f(0.f));
+    out.L.resize(n);
+    out.Cl.resize(n);
+    std::memset(static_cast<void*>(out.L.data()), 0, n * sizeof(V3f));
+    std::memset(static_cast<void*>(out.Cl.data()), 0, n * sizeof(C3f));
     out.ambient = 0;
     SpGlobals G = globals(g, host, s, li);
     bindParams(li, g, s);

@@ -9,13 +9,24 @@ using namespace spangle::sdk;
 namespace {
 
 const SpParamDecl ambientParams[] = {SPANGLE_FLOAT("intensity", 1.f), SPANGLE_COLOR("lightcolor", 1, 1, 1)};
+/// Cl = intensity * lightcolor at every point: once when both are one
+/// value for the grid (the usual case), else per point.
+void uniformColour(Shading& sh, SpVec3* __restrict Cl) {
+  const int n = sh.size();
+  if (!sh.perPoint(0) && !sh.perPoint(1)) {
+    const C3f c = sh.f(0, 0) * sh.c(1, 0);
+    for (int i = 0; i < n; ++i) Cl[i] = SpVec3{c.x, c.y, c.z};
+    return;
+  }
+  for (int i = 0; i < n; ++i) as(Cl[i]) = sh.f(0, i) * sh.c(1, i);
+}
+
 int ambientShade(SpGlobals* g) {
   Shading sh(g);
   sh.setAmbient();
-  for (int i = 0; i < sh.size(); ++i) {
-    sh.L(i) = V3f(0.f);
-    sh.Cl(i) = sh.f(0, i) * sh.c(1, i);
-  }
+  SpVec3* __restrict L = g->L;
+  for (int i = 0; i < sh.size(); ++i) L[i] = SpVec3{0.f, 0.f, 0.f};
+  uniformColour(sh, g->Cl);
   return 0;
 }
 
@@ -24,11 +35,10 @@ const SpParamDecl distantParams[] = {SPANGLE_FLOAT("intensity", 1.f), SPANGLE_CO
                                      SPANGLE_POINT("from", 0, 0, 0), SPANGLE_POINT("to", 0, 0, 1)};
 int distantShade(SpGlobals* g) {
   Shading sh(g);
-  V3f L = sh.p3(2, 0) - sh.p3(3, 0);  // towards the light: from - to
-  for (int i = 0; i < sh.size(); ++i) {
-    sh.L(i) = L;
-    sh.Cl(i) = sh.f(0, i) * sh.c(1, i);
-  }
+  const V3f d = sh.p3(2, 0) - sh.p3(3, 0);  // towards the light: from - to
+  SpVec3* __restrict L = g->L;
+  for (int i = 0; i < sh.size(); ++i) L[i] = SpVec3{d.x, d.y, d.z};
+  uniformColour(sh, g->Cl);
   return 0;
 }
 
@@ -37,11 +47,16 @@ const SpParamDecl pointParams[] = {SPANGLE_FLOAT("intensity", 1.f), SPANGLE_COLO
                                    SPANGLE_POINT("from", 0, 0, 0)};
 int pointShade(SpGlobals* g) {
   Shading sh(g);
-  V3f from = sh.p3(2, 0);
+  const V3f from = sh.p3(2, 0);
+  uniformColour(sh, g->Cl);
+  const SpVec3* __restrict P = g->P;
+  SpVec3* __restrict L = g->L;
+  SpVec3* __restrict Cl = g->Cl;
   for (int i = 0; i < sh.size(); ++i) {
-    V3f L = from - sh.P(i);
-    sh.L(i) = L;
-    sh.Cl(i) = sh.f(0, i) * sh.c(1, i) / std::max(L.length2(), 1e-20f);
+    const float x = from.x - P[i].x, y = from.y - P[i].y, z = from.z - P[i].z;
+    L[i] = SpVec3{x, y, z};
+    const float d2 = x * x + y * y + z * z, m = d2 > 1e-20f ? d2 : 1e-20f;
+    Cl[i] = SpVec3{Cl[i].x / m, Cl[i].y / m, Cl[i].z / m};
   }
   return 0;
 }

@@ -33,10 +33,11 @@ int nullShade(SpGlobals* g) {
 
 // constant: Ci = Os * Cs.
 int constantShade(SpGlobals* g) {
-  Shading sh(g);
-  for (int i = 0; i < sh.size(); ++i) {
-    sh.Oi(i) = sh.Os(i);
-    sh.Ci(i) = sh.Os(i) * sh.Cs(i);
+  const SpVec3 *__restrict Os = g->Os, *__restrict Cs = g->Cs;
+  SpVec3 *__restrict Ci = g->Ci, *__restrict Oi = g->Oi;
+  for (int i = 0; i < g->n; ++i) {
+    Oi[i] = Os[i];
+    Ci[i] = SpVec3{Os[i].x * Cs[i].x, Os[i].y * Cs[i].y, Os[i].z * Cs[i].z};
   }
   return 0;
 }
