@@ -878,6 +878,10 @@ void RiBuilder::addSurfaces(std::vector<std::unique_ptr<spangle::Surface>>&& s, 
     for (auto& x : s) motionFirst_.push_back(x.get());
   }
   scene_->requestCounts[request] += 1;
+  if (!solids_.empty() && cur_.attrs->solid < 0)
+    diag_.warn("geometry outside a primitive solid", loc_,
+               std::string(request) + " inside a SolidBegin operation but outside any SolidBegin \"primitive\" is "
+                                      "no part of the solid: drawn as a plain surface");
   std::shared_ptr<const SurfaceMotion> motion;
   const std::vector<M44d>& camX_ = options_.cameraMotion;
   const std::vector<double>& camT_ = options_.cameraTimes;

@@ -350,3 +350,25 @@ TEST(SweptSphere, TheShippedScenesRenderClean) {
     EXPECT_GT(alpha, 400.0) << name;
   }
 }
+
+TEST(Csg, MalformedSolidsAreLocatedErrors) {
+  auto err = [](const std::string& body) {
+    try {
+      test::renderRib("WorldBegin\n" + body + "WorldEnd\n");
+    } catch (const SceneError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(err("SolidBegin \"xor\"\nSolidEnd\n").find("test.rib:2:"), std::string::npos);
+  EXPECT_NE(err("SolidEnd\n").find("SolidEnd without SolidBegin"), std::string::npos);
+  EXPECT_NE(err("SolidBegin \"union\"\nSphere 1 -1 1 360\n").find("inside the SolidBegin at test.rib:2"),
+            std::string::npos);
+  EXPECT_NE(err("SolidBegin \"primitive\"\nSolidBegin \"union\"\nSolidEnd\nSolidEnd\n").find("primitive"),
+            std::string::npos);
+  // Geometry in an operation but no primitive: drawn, and said.
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Quiet);
+  test::renderRib("WorldBegin\nSolidBegin \"union\"\nSphere 1 -1 1 360\nSolidEnd\nWorldEnd\n", 2, &diag);
+  EXPECT_EQ(diag.count("geometry outside a primitive solid"), 1);
+}
