@@ -16,12 +16,27 @@ SceneError::SceneError(FileLoc loc, const std::string& msg)
 
 void Diagnostics::warn(const std::string& key, const FileLoc& loc, const std::string& msg) {
   std::lock_guard<std::mutex> lock(mu_);
+  if (recordLimit_) {
+    if (recorded_.size() < recordLimit_) recorded_.push_back(Event{key, loc, msg});
+    else recordFull_ = true;
+  }
   int n = ++counts_[key];
   if (n > kMaxRepeats) return;
   std::string text = (loc.valid() || !loc.file.empty() ? loc.str() + ": " : std::string()) +
                      "warning: " + msg;
   if (messages_.size() < 10000) messages_.push_back(text);
   if (level_ >= Level::Warning) std::fprintf(stderr, "%s\n", text.c_str());
+}
+
+bool Diagnostics::replay(Diagnostics& into) const {
+  std::vector<Event> events;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (recordFull_) return false;
+    events = recorded_;
+  }
+  for (const Event& e : events) into.warn(e.key, e.loc, e.msg);
+  return true;
 }
 
 void Diagnostics::info(const std::string& msg) {

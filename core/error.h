@@ -58,6 +58,11 @@ class Diagnostics {
   std::map<std::string, int> counts() const;
   /// Messages retained (for tests).
   std::vector<std::string> messages() const;
+  /// Recording: every warning is also kept (key, place, text), so that it
+  /// can be issued again into another Diagnostics (replay). False once more
+  /// than `limit` were recorded (the record is then incomplete).
+  void record(size_t limit) { recordLimit_ = limit; }
+  bool replay(Diagnostics& into) const;
 
   static constexpr int kMaxRepeats = 3;
 
@@ -65,6 +70,14 @@ class Diagnostics {
   mutable std::mutex mu_;
   std::map<std::string, int> counts_;
   std::vector<std::string> messages_;
+  struct Event {
+    std::string key;
+    FileLoc loc;
+    std::string msg;
+  };
+  size_t recordLimit_ = 0;
+  std::vector<Event> recorded_;
+  bool recordFull_ = false;
   Level level_ = Level::Warning;
 };
 

@@ -1049,7 +1049,10 @@ void RiBuilder::Exposure(double gain, double gamma) {
 void RiBuilder::MakeShadow(const std::string& picture, const std::string& texture, const ParamList& params) {
   for (const Param& p : params.items())
     diag_.warn("MakeShadow " + p.name, p.loc, "MakeShadow has no parameter \"" + p.name + "\"; ignored");
-  if (!policy_.makeFiles) return;
+  if (!policy_.makeFiles) {
+    ++filesNotMade_;
+    return;
+  }
   std::string why;
   std::shared_ptr<const DepthMap> in = readDepthMap(picture, &why);
   if (!in)

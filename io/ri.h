@@ -273,6 +273,8 @@ class RiBuilder final : public Ri {
 
   /// Frames handed to the callback so far.
   int framesDone() const { return framesDone_; }
+  /// MakeShadow requests not carried out (RiPolicy::makeFiles off).
+  int filesNotMade() const { return filesNotMade_; }
   /// True between WorldBegin and WorldEnd.
   bool inWorld() const { return inWorld_; }
   /// Checks the stacks are balanced at end of input.
@@ -309,6 +311,7 @@ class RiBuilder final : public Ri {
 
   const PluginRegistry& shaders_;
   std::shared_ptr<const SpaceXform> objectSpace_;  // the last primitives' object space
+  int filesNotMade_ = 0;
   M44d objectSpaceOf_;
   RiPolicy policy_;
   FrameCallback onFrame_;

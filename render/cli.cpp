@@ -181,26 +181,45 @@ double peakRssMB() {
   return double(ru.ru_maxrss) / 1024.0;
 }
 
+/// A file's one frame as the check built it, to render without parsing the
+/// file again: with the warnings its parse gave, to issue then.
+struct KeptFrame {
+  std::unique_ptr<Scene> scene;
+  Diagnostics warnings;
+};
+
 /// Parses the whole file once without rendering, so a malformed file fails
-/// before any image is written; returns the number of frames.
-std::vector<int> validate(const RenderArgs& a, const std::string& file, std::map<std::string, int>* nameFrames = nullptr) {
-  Diagnostics quiet;
+/// before any image is written; returns the frame numbers. With `keep`, a
+/// file of exactly one frame (that makes no shadow map) keeps its Scene
+/// there, built with `registry`.
+std::vector<int> validate(const RenderArgs& a, const std::string& file, const PluginRegistry& registry,
+                          std::map<std::string, int>* nameFrames = nullptr, KeptFrame* keep = nullptr) {
+  Diagnostics own;
+  Diagnostics& quiet = keep ? keep->warnings : own;  // kept: the warnings are issued when it renders
   quiet.setLevel(Diagnostics::Level::Quiet);
-  PluginRegistry registry(PluginRegistry::defaultSearchPath(a.pluginPath));
+  if (keep) quiet.record(100000);
   std::vector<int> frames;
   RiPolicy policy = policyOf(a);
   policy.makeFiles = false;  // checking the file writes nothing
   RiBuilder ri(quiet, registry, [&](Scene& s) {
     frames.push_back(s.options.frame);
-    if (!nameFrames) return;
-    std::set<std::string> names;
-    for (const Display& d : s.options.displays) names.insert(d.name);
-    for (const std::string& n : names) ++(*nameFrames)[n];
-    // -o and --preview name the image of every frame but the shadow passes.
-    for (const std::string& n : {a.output, a.preview})
-      if (!n.empty() && !names.count(n) && !s.options.depthPass()) ++(*nameFrames)[n];
+    if (nameFrames) {
+      std::set<std::string> names;
+      for (const Display& d : s.options.displays) names.insert(d.name);
+      for (const std::string& n : names) ++(*nameFrames)[n];
+      // -o and --preview name the image of every frame but the shadow passes.
+      for (const std::string& n : {a.output, a.preview})
+        if (!n.empty() && !names.count(n) && !s.options.depthPass()) ++(*nameFrames)[n];
+    }
+    if (keep) {
+      if (frames.size() == 1) keep->scene = std::make_unique<Scene>(std::move(s));
+      else keep->scene.reset();  // several frames: each is parsed again when its turn comes
+    }
   }, policy);
   RibParser(ri).parseFile(file);
+  Diagnostics probe;  // can the record be replayed whole?
+  probe.setLevel(Diagnostics::Level::Quiet);
+  if (keep && keep->scene && (ri.filesNotMade() > 0 || !quiet.replay(probe))) keep->scene.reset();
   return frames;
 }
 
@@ -212,6 +231,8 @@ int doRender(const RenderArgs& a) {
   // a malformed file writes nothing), or the files of a pattern.
   const bool pattern = isFilePattern(a.scene);
   std::vector<int> all;
+  PluginRegistry registry(PluginRegistry::defaultSearchPath(a.pluginPath));
+  KeptFrame kept;                          // a one-frame file's frame, built by the check
   std::map<std::string, int> nameFrames;  // frames displaying to each name
   std::vector<std::string> files;  // per frame for a pattern; one file otherwise
   if (pattern) {
@@ -220,12 +241,12 @@ int doRender(const RenderArgs& a) {
     for (int f : parseFrameList(a.frames)) {
       const std::string file = frameFileName(a.scene, f, 2);
       if (!fs::exists(file)) throw SceneError(FileLoc{file, 0, 0}, fmt::format("frame {}: no such scene file", f));
-      validate(a, file);
+      validate(a, file, registry);
       all.push_back(f);
       files.push_back(file);
     }
   } else {
-    all = validate(a, a.scene, &nameFrames);
+    all = validate(a, a.scene, registry, &nameFrames, &kept);
     if (all.empty()) all.push_back(0);
   }
   std::vector<int> selected = a.frames.empty() || pattern ? all : selectFrames(all, parseFrameList(a.frames));
@@ -234,7 +255,6 @@ int doRender(const RenderArgs& a) {
   if (!share.empty() && !a.quiet)
     std::fprintf(stderr, "%s: %zu frame%s\n", share.c_str(), selected.size(), selected.size() == 1 ? "" : "s");
   const int frames = pattern ? 1 : int(all.size());
-  PluginRegistry registry(PluginRegistry::defaultSearchPath(a.pluginPath));
   ShadingHost::Settings hs;
   hs.missingTextureIsError = a.missingTextures != "warn";
   hs.textureDirs.push_back(fs::path(a.scene).parent_path().string());
@@ -367,6 +387,11 @@ int doRender(const RenderArgs& a) {
         RiBuilder one(diag, registry, onFrame, policyOf(a));
         RibParser(one).parseFile(files[i]);
       }
+    } else if (kept.scene) {
+      // One frame, built by the check: rendered as it is, its parse's
+      // warnings issued now, the file not parsed again.
+      kept.warnings.replay(diag);
+      onFrame(*kept.scene);
     } else {
       RiBuilder ri(diag, registry, onFrame, policyOf(a));
       RibParser(ri).parseFile(a.scene);

@@ -283,3 +283,30 @@ TEST(LevelOfDetail, DetailRangesChooseAndBlendTheLevels) {
   Rendered rel = renderRib(lod(5, "").replace(0, 0, "RelativeDetail 0.05\n"), 1);
   EXPECT_GT(rel.px(32, 24)[0], 0.9f);
 }
+
+TEST(DelayedArchive, AOneFrameFileIsParsedOnce) {
+  // The program checks the whole file before rendering; a file of one
+  // frame is then rendered as the check built it, not parsed again: its
+  // RunProgram generator runs once (it counts its runs in a file), and the
+  // parse's warnings are said once.
+  const fs::path d = tempDir("spangle_parse_once");
+  write(d / "gen.sh", "#!/bin/sh\necho run >> \"$(dirname \"$0\")/runs.txt\"\nwhile read detail radius; do printf "
+                      "'Sphere %s -%s %s 360\\n\\377' \"$radius\" \"$radius\" \"$radius\"; done\n");
+  fs::permissions(d / "gen.sh", fs::perms::owner_all);
+  write(d / "one.rib", "Format 16 16 1\nWorldBegin\nTranslate 0 0 4\nNoSuchRequest 1\nProcedural \"RunProgram\" [\"" +
+                           (d / "gen.sh").string() + "\" \"0.8\"] [-1 1 -1 1 -1 1]\nWorldEnd\n");
+  const std::string cmd = "cd '" + d.string() + "' && " + SPANGLE_BINARY +
+                          " render one.rib -o one.exr --allow-run-program --stats s.json 2> err.txt";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  std::ifstream runs(d / "runs.txt");
+  int n = 0;
+  for (std::string l; std::getline(runs, l);) ++n;
+  EXPECT_EQ(n, 1);
+  std::ifstream err(d / "err.txt");
+  std::stringstream es;
+  es << err.rdbuf();
+  size_t said = 0;
+  for (size_t at = 0; (at = es.str().find("NoSuchRequest", at)) != std::string::npos; ++at) ++said;
+  EXPECT_EQ(said, 1u) << es.str();
+  EXPECT_TRUE(fs::exists(d / "one.exr"));
+}
