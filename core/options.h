@@ -45,6 +45,7 @@ struct Display {
   std::string mode;   ///< "rgb", "rgba", "rgbaz", "z"
   bool halfFloat = true;  ///< EXR pixel type: half unless "float" requested
   int aov = -1;           ///< index into Options::aovs when the mode names one
+  std::vector<int> extraAovs;  ///< more output variables in the same file (a channel list "rgba,diffuse")
   ParamList params;       ///< passed to the display driver by name
   FileLoc loc;
   /// A depth map for shadows ("zfile", "shadow"): later frames read it by

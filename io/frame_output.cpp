@@ -88,6 +88,7 @@ struct FrameWriter::Out {
   int aov = -1;  // an output variable's index, or -1 for colour/alpha/depth
   int nch = 0;
   bool deep = false;  // the driver takes deep pixels (write_deep)
+  std::vector<int> extra;  // more output variables after its own channels (a channel list)
 };
 
 namespace {
@@ -240,6 +241,26 @@ FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const Plug
                                                                                                 : channelsFromMode(d.mode);
         names = channelNames(out->channels);
       }
+      // A channel list's further output variables, layer.channel after the
+      // display's own (OpenEXR only: the 8-bit formats hold colour alone).
+      if (!d.extraAovs.empty() && !out->deep) {
+        if (driverName != "openexr") {
+          diag.warn("display channels " + d.name, d.loc,
+                    "display \"" + d.name + "\" (" + driverName + ") holds colour only: its other channels are left out");
+        } else {
+          for (int k : d.extraAovs) {
+            if (k < 0 || size_t(k) >= o.aovs.size()) continue;
+            const AovSpec& spec = o.aovs[size_t(k)];
+            out->extra.push_back(k);
+            if (spec.comps == 1) {
+              names.push_back(spec.name);
+            } else {
+              const char* sfx = spec.color ? "RGB" : "xyz";
+              for (int c = 0; c < 3; ++c) names.push_back(spec.name + "." + sfx[c]);
+            }
+          }
+        }
+      }
       out->nch = int(names.size());
       std::vector<const char*> cnames;
       for (auto& n : names) cnames.push_back(n.c_str());
@@ -349,10 +370,14 @@ void FrameWriter::write(const FrameBuffer& fb) {
     for (int y = y0; y < y1; ++y)
       for (int x = x0; x < x1; ++x) {
         const size_t i = size_t(y - fb.y0) * size_t(fb.width) + size_t(x - fb.x0);
-        if (out->aov >= 0) {
-          const size_t c = size_t(opts_.aovs[size_t(out->aov)].comps);
-          const std::vector<float>& src = fb.aov[size_t(out->aov)];
+        auto variables = [&](int k) {
+          const size_t c = size_t(opts_.aovs[size_t(k)].comps);
+          const std::vector<float>& src = fb.aov[size_t(k)];
           px_.insert(px_.end(), src.begin() + long(i * c), src.begin() + long((i + 1) * c));
+        };
+        if (out->aov >= 0) {
+          variables(out->aov);
+          for (int k : out->extra) variables(k);
           continue;
         }
         const Channels ch = out->channels;
@@ -365,6 +390,7 @@ void FrameWriter::write(const FrameBuffer& fb) {
           }
         if (ch == Channels::RGBA || ch == Channels::RGBAZ) px_.push_back(fb.rgba[i * 4 + 3]);
         if (ch == Channels::RGBAZ || ch == Channels::RGBZ || ch == Channels::Z) px_.push_back(fb.z[i]);
+        for (int k : out->extra) variables(k);
       }
     char err[1024] = {0};
     if (out->drv->abi->display->write(out->handle, x0 - cam_.cropX0, y0 - cam_.cropY0, x1 - cam_.cropX0,

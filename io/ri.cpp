@@ -222,6 +222,40 @@ void RiBuilder::PixelFilter(const std::string& name, float xw, float yw) {
   options_.filter = FilterSpec{*t, xw, yw};
 }
 
+int RiBuilder::outputVariable(const std::string& mode) {
+  // Declared inline ("varying color diffuse"), by Declare or DisplayChannel,
+  // or one of the standard variables.
+  AovSpec spec;
+  auto inl = parseDeclaration(mode);
+  static const std::pair<const char*, int> builtin[] = {{"N", 3}, {"Ng", 3}, {"P", 3}, {"dPdu", 3}, {"dPdv", 3},
+                                                        {"Cs", 3}, {"Os", 3}, {"Ci", 3}, {"Oi", 3}, {"s", 1},
+                                                        {"t", 1}, {"u", 1}, {"v", 1}, {"id", 1}};
+  if (inl && !inl->name.empty()) {
+    spec.name = inl->name;
+    spec.comps = inl->decl.components();
+    spec.color = inl->decl.type == PType::Color;
+  } else if (const TypeDecl* decl = declaration(mode)) {
+    spec.name = mode;
+    spec.comps = decl->components();
+    spec.color = decl->type == PType::Color;
+  } else {
+    for (auto& [n, c] : builtin)
+      if (mode == n) spec.name = n, spec.comps = c, spec.color = mode[0] == 'C' || mode[0] == 'O';
+  }
+  // How a pixel is made of it: colours composite like Ci, ids take the
+  // nearest surface, the rest the nearest opaque one, filtered; a
+  // DisplayChannel's "filter" says otherwise.
+  spec.rule = spec.color ? AovSpec::Rule::Composite : spec.name == "id" ? AovSpec::Rule::Nearest : AovSpec::Rule::Opaque;
+  if (auto it = channelRules_.find(spec.name); it != channelRules_.end()) spec.rule = it->second;
+  if (spec.name.empty() || (spec.comps != 1 && spec.comps != 3)) return -1;
+  auto it = std::find_if(options_.aovs.begin(), options_.aovs.end(), [&](const AovSpec& a) { return a.name == spec.name; });
+  if (it == options_.aovs.end()) {
+    options_.aovs.push_back(spec);
+    it = options_.aovs.end() - 1;
+  }
+  return int(it - options_.aovs.begin());
+}
+
 void RiBuilder::Display(const std::string& name, const std::string& type, const std::string& mode,
                         const ParamList& params) {
   spangle::Display d;
@@ -234,58 +268,63 @@ void RiBuilder::Display(const std::string& name, const std::string& type, const 
   std::string pt = params.getString("type", "half");
   d.halfFloat = pt != "float";
   static const char* standardModes[] = {"rgb", "rgba", "rgbz", "rgbaz", "z", "a", "rgbza"};
-  bool standard = std::find(std::begin(standardModes), std::end(standardModes), mode) != std::end(standardModes);
-  if (!standard) {
-    // An output variable: declared inline ("varying color diffuse"), by
-    // Declare, or one of the standard variables.
-    AovSpec spec;
-    auto inl = parseDeclaration(mode);
-    static const std::pair<const char*, int> builtin[] = {{"N", 3}, {"Ng", 3}, {"P", 3}, {"dPdu", 3}, {"dPdv", 3},
-                                                          {"Cs", 3}, {"Os", 3}, {"Ci", 3}, {"Oi", 3}, {"s", 1},
-                                                          {"t", 1}, {"u", 1}, {"v", 1}, {"id", 1}};
-    if (inl && !inl->name.empty()) {
-      spec.name = inl->name;
-      spec.comps = inl->decl.components();
-      spec.color = inl->decl.type == PType::Color;
-    } else if (const TypeDecl* decl = declaration(mode)) {
-      spec.name = mode;
-      spec.comps = decl->components();
-      spec.color = decl->type == PType::Color;
-    } else {
-      for (auto& [n, c] : builtin)
-        if (mode == n) spec.name = n, spec.comps = c, spec.color = mode[0] == 'C' || mode[0] == 'O';
+  auto standard = [](const std::string& m) {
+    return std::find(std::begin(standardModes), std::end(standardModes), m) != std::end(standardModes);
+  };
+  auto unknown = [&](const std::string& m) {
+    diag_.warn("display mode " + m, loc_,
+               "display mode \"" + m + "\" is neither rgb(a)(z) nor a declared output variable; " +
+                   (m == mode ? "using rgba" : "left out"));
+  };
+  if (mode.find(',') != std::string::npos) {
+    // PRMan's channel list ("rgba,diffuse,N", "Ci,a,z"): the image's own
+    // channels and output variables in one file.
+    bool rgb = false, a = false, z = false;
+    std::stringstream ss(mode);
+    for (std::string tok; std::getline(ss, tok, ',');) {
+      tok.erase(0, tok.find_first_not_of(' '));
+      tok.erase(tok.find_last_not_of(' ') + 1);
+      if (tok.empty()) continue;
+      if (tok == "Ci" || tok == "rgb") rgb = true;
+      else if (standard(tok)) rgb |= tok.find("rgb") != std::string::npos, a |= tok.find('a') != std::string::npos,
+                              z |= tok.find('z') != std::string::npos;
+      else if (const int k = outputVariable(tok); k >= 0) d.extraAovs.push_back(k);
+      else unknown(tok);
     }
-    // How a pixel is made of it: colours composite like Ci, ids take the
-    // nearest surface, the rest the nearest opaque one, filtered; a
-    // DisplayChannel's "filter" says otherwise.
-    spec.rule = spec.color ? AovSpec::Rule::Composite : spec.name == "id" ? AovSpec::Rule::Nearest : AovSpec::Rule::Opaque;
-    if (auto it = channelRules_.find(spec.name); it != channelRules_.end()) spec.rule = it->second;
-    if (spec.name.empty() || (spec.comps != 1 && spec.comps != 3)) {
-      diag_.warn("display mode " + mode, loc_,
-                 "display mode \"" + mode + "\" is neither rgb(a)(z) nor a declared output variable; using rgba");
-      d.mode = "rgba";
-    } else {
-      auto it = std::find_if(options_.aovs.begin(), options_.aovs.end(),
-                             [&](const AovSpec& a) { return a.name == spec.name; });
-      if (it == options_.aovs.end()) {
-        options_.aovs.push_back(spec);
-        it = options_.aovs.end() - 1;
+    d.mode = std::string(rgb ? "rgb" : "") + (a ? "a" : "") + (z ? "z" : "");
+    if (d.mode.empty() || d.mode == "a") {
+      // No colour: the first variable is the display's own, the rest extra.
+      if (!d.extraAovs.empty()) {
+        d.aov = d.extraAovs.front();
+        d.extraAovs.erase(d.extraAovs.begin());
+        d.mode = options_.aovs[size_t(d.aov)].name;
+      } else {
+        d.mode = "rgba";
       }
-      d.aov = int(it - options_.aovs.begin());
-      d.mode = spec.name;
+    }
+  } else if (!standard(mode)) {
+    if (const int k = outputVariable(mode); k >= 0) {
+      d.aov = k;
+      d.mode = options_.aovs[size_t(k)].name;
+    } else {
+      unknown(mode);
+      d.mode = "rgba";
     }
   }
   if (!add) options_.displays.clear();
   options_.displays.push_back(d);
   // Output variables only for displays that exist.
   std::vector<AovSpec> used;
-  for (auto& disp : options_.displays)
-    if (disp.aov >= 0) {
-      AovSpec a = options_.aovs[size_t(disp.aov)];
-      auto it = std::find_if(used.begin(), used.end(), [&](const AovSpec& x) { return x.name == a.name; });
-      if (it == used.end()) used.push_back(a), it = used.end() - 1;
-      disp.aov = int(it - used.begin());
-    }
+  auto remap = [&](int& k) {
+    AovSpec a = options_.aovs[size_t(k)];
+    auto it = std::find_if(used.begin(), used.end(), [&](const AovSpec& x) { return x.name == a.name; });
+    if (it == used.end()) used.push_back(a), it = used.end() - 1;
+    k = int(it - used.begin());
+  };
+  for (auto& disp : options_.displays) {
+    if (disp.aov >= 0) remap(disp.aov);
+    for (int& k : disp.extraAovs) remap(k);
+  }
   options_.aovs = used;
 }
 

@@ -307,6 +307,8 @@ class RiBuilder final : public Ri {
   void requireOutsideWorld(const char* what);
 
   const PluginDesc* lookup(const std::string& name, PluginKind kind, const char* what);
+  /// The output variable a display mode names (registered in options_.aovs), or -1.
+  int outputVariable(const std::string& mode);
   void searchPath(const Param& p);
 
   const PluginRegistry& shaders_;

@@ -6,6 +6,9 @@
 
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imagebufalgo.h>
+#include <OpenImageIO/imageio.h>
+
+#include <algorithm>
 
 #include <cmath>
 #include <cstdlib>
@@ -202,4 +205,33 @@ TEST(OutputVariables, ColoursCompositeIdsAndDepthTakeTheNearest) {
   // Depth: the nearest opaque surface, 6 under the glass, +inf where none.
   EXPECT_FLOAT_EQ(r.result.image.z[size_t(y) * 32 + 10], 6.f);
   EXPECT_TRUE(std::isinf(r.result.image.z[size_t(y) * 32 + 2]));
+}
+
+TEST(OutputVariables, AChannelListIsOneFileWithLayerChannels) {
+  // PRMan's channel list: the image and output variables in one OpenEXR,
+  // named as compositors read them (Cs.R, Cs.G, Cs.B; id as float).
+  namespace fs = std::filesystem;
+  const fs::path d = fs::path(::testing::TempDir()) / "spangle_channel_list";
+  fs::remove_all(d);
+  fs::create_directories(d);
+  std::ofstream(d / "c.rib") << "Format 16 8 1\nProjection \"orthographic\"\nScreenWindow -2 2 -1 1\n"
+                                "Display \"all.exr\" \"openexr\" \"rgba,Cs,id\"\nWorldBegin\nSurface \"constant\"\n"
+                                "Attribute \"identifier\" \"name\" \"card\"\nColor [0.2 0.4 0.6]\nTranslate 0 0 5\n"
+                                "Polygon \"P\" [-1 -1 0  1 -1 0  1 1 0  -1 1 0]\nWorldEnd\n";
+  ASSERT_EQ(std::system(("cd '" + d.string() + "' && " + SPANGLE_BINARY + " render c.rib -q").c_str()), 0);
+  auto in = OIIO::ImageInput::open((d / "all.exr").string());
+  ASSERT_TRUE(in);
+  const OIIO::ImageSpec& spec = in->spec();
+  const std::vector<std::string> want = {"R", "G", "B", "A", "Cs.R", "Cs.G", "Cs.B", "id"};
+  ASSERT_EQ(spec.nchannels, int(want.size()));
+  for (size_t c = 0; c < want.size(); ++c) EXPECT_NE(std::find(spec.channelnames.begin(), spec.channelnames.end(), want[c]), spec.channelnames.end()) << want[c];
+  std::vector<float> px(size_t(spec.width) * size_t(spec.height) * size_t(spec.nchannels));
+  ASSERT_TRUE(in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, px.data()));
+  auto at = [&](int x, int y, const std::string& ch) {
+    const int c = int(std::find(spec.channelnames.begin(), spec.channelnames.end(), ch) - spec.channelnames.begin());
+    return px[(size_t(y) * size_t(spec.width) + size_t(x)) * size_t(spec.nchannels) + size_t(c)];
+  };
+  EXPECT_NEAR(at(8, 4, "Cs.G"), 0.4f, 1e-3f);
+  EXPECT_EQ(at(8, 4, "id"), spangle::objectId("card"));  // exact: a float channel
+  EXPECT_EQ(at(0, 0, "id"), 0.f);
 }

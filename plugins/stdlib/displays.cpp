@@ -158,7 +158,7 @@ int openExr(const SpImageSpec* spec, const char* filename, const SpParamValue* p
     if (!ok) return fail(err, errlen, "unknown compression \"" + comp + "\"");
     for (int c = 0; c < spec->nchannels; ++c) {
       const std::string n = spec->channel_names[c];
-      const bool half = spec->half_float && n != "Z";  // depth keeps full precision
+      const bool half = spec->half_float && n != "Z" && n != "id";  // depth and object ids keep every bit
       h.channels().insert(n, Imf::Channel(half ? Imf::HALF : Imf::FLOAT));
       exr->channels.push_back(n);
       exr->half.push_back(half);
