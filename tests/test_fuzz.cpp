@@ -91,6 +91,42 @@ TEST(Fuzz, ThousandCorruptedScenesNeverCrash) {
   EXPECT_GT(rejected, 100);
 }
 
+TEST(Fuzz, CorruptedSolidsAndSweptSpheresNeverCrash) {
+  // scenes/glass.rib (CSG over a swept sphere, a cylinder and translucent
+  // glass) corrupted: rendered, or rejected with a location.
+  std::ifstream in(sourceDir() + "/scenes/glass.rib");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string base = ss.str();
+  ASSERT_NE(base.find("SolidBegin"), std::string::npos);
+  std::mt19937 rng(1214);
+  int rendered = 0, rejected = 0;
+  for (int n = 0; n < 300; ++n) {
+    std::string rib = corrupt(base, rng);
+    Diagnostics diag;
+    diag.setLevel(Diagnostics::Level::Quiet);
+    RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) {
+      s.options.xres = std::min(s.options.xres, 48);
+      s.options.yres = std::min(s.options.yres, 32);
+      RenderSettings rs;
+      rs.threads = 2;
+      FrameResult r = renderFrame(s, rs, diag);
+      for (float v : r.image.rgba) ASSERT_TRUE(std::isfinite(v));
+      ++rendered;
+    });
+    try {
+      RibParser(ri).parseString(rib, "fuzz.rib");
+    } catch (const SceneError& e) {
+      EXPECT_EQ(e.loc().file, "fuzz.rib") << e.what();
+      EXPECT_GE(e.loc().line, 1) << e.what();
+      ++rejected;
+    }
+  }
+  std::printf("fuzz (solids): %d rendered, %d rejected with a location\n", rendered, rejected);
+  EXPECT_GT(rendered, 30);
+  EXPECT_GT(rejected, 30);
+}
+
 TEST(Fuzz, CorruptedScenesThroughTheBinary) {
   namespace fs = std::filesystem;
   const std::string base = baseScene();
