@@ -462,6 +462,36 @@ bool readRgba(const std::string& path, std::vector<float>& px, int& w, int& h) {
   }
 }
 
+/// A RIB file written into the report's folder; its path.
+std::string writeScene(const fs::path& out, const std::string& name, const std::string& text) {
+  const fs::path p = out / name;
+  std::ofstream(p) << text;
+  return p.string();
+}
+
+/// `runs` renders of `rib` on 2 threads into `img` (stats beside it): the
+/// median frame wall time, the last run's process and stats.
+struct Timed {
+  double wall = 0;
+  Proc proc;
+  json stats;
+};
+Timed timedRender(const SuiteArgs& args, const std::string& rib, const std::string& img, int runs,
+                  const std::vector<std::string>& extra = {}) {
+  const std::string st = img.substr(0, img.size() - 4) + ".json";
+  std::vector<double> walls;
+  Timed t;
+  for (int r = 0; r < runs; ++r) {
+    std::vector<std::string> cmd = {args.spangle, "render", rib, "-o", img, "--stats", st, "-q", "--threads", "2"};
+    cmd.insert(cmd.end(), extra.begin(), extra.end());
+    t.proc = run(cmd);
+    t.stats = readStats(st);
+    walls.push_back(statOf(t.stats, "times", "total_wall"));
+  }
+  t.wall = median(walls);
+  return t;
+}
+
 /// The full A-buffer (issue 12): an opaque scene on the z-buffer fast path
 /// against the same scene forced through fragment lists, as CSG, and with
 /// a deep display; and the glass scene (translucent CSG).
@@ -488,11 +518,7 @@ json abufferSection(const SuiteArgs& args, const fs::path& out, bool quick, int 
     }
     return r;
   };
-  auto write = [&](const std::string& name, const std::string& text) {
-    const fs::path p = out / name;
-    std::ofstream(p) << text;
-    return p.string();
-  };
+  auto write = [&](const std::string& name, const std::string& text) { return writeScene(out, name, text); };
   struct Case {
     std::string name, rib;
     std::vector<std::string> extra;
@@ -512,16 +538,9 @@ json abufferSection(const SuiteArgs& args, const fs::path& out, bool quick, int 
   double base = 0;
   for (const Case& c : cases) {
     const std::string img = (out / "images" / ("ab_" + std::to_string(rows.size()) + ".exr")).string();
-    const std::string st = img.substr(0, img.size() - 4) + ".json";
-    std::vector<double> walls;
-    Proc p;
-    for (int r = 0; r < runs; ++r) {
-      std::vector<std::string> cmd = {args.spangle, "render", c.rib, "-o", img, "--stats", st, "-q", "--threads", "2"};
-      cmd.insert(cmd.end(), c.extra.begin(), c.extra.end());
-      p = run(cmd);
-      walls.push_back(statOf(readStats(st), "times", "total_wall"));
-    }
-    const double t = median(walls), frags = statOf(readStats(st), "counters", "fragments");
+    const Timed r = timedRender(args, c.rib, img, runs, c.extra);
+    const Proc& p = r.proc;
+    const double t = r.wall, frags = statOf(r.stats, "counters", "fragments");
     if (rows.empty()) base = t;
     rows.push_back({{"frame", c.name}, {"render_s", t}, {"ratio", base > 0 ? t / base : 0.0}, {"peak_rss_mb", p.rssMB},
                     {"fragments", frags}, {"exit_code", p.code}});
@@ -557,11 +576,7 @@ json blurSection(const SuiteArgs& args, const fs::path& out, bool quick, int run
     }
     return r + "WorldEnd\n";
   };
-  auto write = [&](const std::string& name, const std::string& text) {
-    const fs::path p = out / name;
-    std::ofstream(p) << text;
-    return p.string();
-  };
+  auto write = [&](const std::string& name, const std::string& text) { return writeScene(out, name, text); };
   struct Case {
     std::string name, rib;
   };
@@ -577,14 +592,9 @@ json blurSection(const SuiteArgs& args, const fs::path& out, bool quick, int run
   double still = 0;
   for (const Case& c : cases) {
     const std::string img = (out / "images" / ("blur_" + std::to_string(rows.size()) + ".exr")).string();
-    const std::string st = img.substr(0, img.size() - 4) + ".json";
-    std::vector<double> walls;
-    Proc p;
-    for (int r = 0; r < runs; ++r) {
-      p = run({args.spangle, "render", c.rib, "-o", img, "--stats", st, "-q", "--threads", "2"});
-      walls.push_back(statOf(readStats(st), "times", "total_wall"));
-    }
-    const double t = median(walls);
+    const Timed r = timedRender(args, c.rib, img, runs);
+    const Proc& p = r.proc;
+    const double t = r.wall;
     if (rows.empty()) still = t;
     rows.push_back({{"frame", c.name}, {"render_s", t}, {"ratio", still > 0 ? t / still : 0.0}, {"peak_rss_mb", p.rssMB},
                     {"exit_code", p.code}});

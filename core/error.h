@@ -62,6 +62,10 @@ class Diagnostics {
   /// can be issued again into another Diagnostics (replay). False once more
   /// than `limit` were recorded (the record is then incomplete).
   void record(size_t limit) { recordLimit_ = limit; }
+  bool recordComplete() const {
+    std::lock_guard<std::mutex> lock(mu_);
+    return !recordFull_;
+  }
   bool replay(Diagnostics& into) const;
 
   static constexpr int kMaxRepeats = 3;

@@ -988,45 +988,28 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
     // Front to back: colour and alpha through the transmittance T; a matte
     // fragment attenuates what lies behind it and adds neither.
     C3f c(0.f), a(0.f), T(1.f);
-    if (!opts_.csg.empty() || aovComps_) {
-      // Output variables: colour-like ones composite through the
-      // fragments as Ci does (each weighted by its opacity), the others
-      // take the nearest opaque surface's.
-      float* av = aovComps_ ? &resolvedAov_[s * size_t(aovComps_)] : nullptr;
-      if (av) {
-        const float* opaque = &aovSamples_[s * size_t(aovComps_)];
-        for (int q = 0; q < aovComps_; ++q) av[q] = aovComposite_[size_t(q)] ? 0.f : opaque[q];
-      }
-      countCsg_ = !opts_.csg.empty();
-      visible(s, [&](float, const C3f& fc, const C3f& fo, bool matte, int32_t fi) {
-        if (av) {
-          const float w = (T.x * fo.x + T.y * fo.y + T.z * fo.z) * (1.f / 3.f);
-          const float* src = fi >= 0 ? &fragAov_[size_t(fi) * size_t(aovComps_)] : &aovSamples_[s * size_t(aovComps_)];
-          for (int q = 0; q < aovComps_; ++q)
-            if (aovComposite_[size_t(q)]) av[q] += w * src[q];
-        }
-        c += T * fc;
-        if (!matte) a += T * fo;
-        T *= C3f(1.f) - fo;
-        return std::max({T.x, T.y, T.z}) <= 1.f - thr;
-      });
-      countCsg_ = false;
-    } else {
-      if (!head_.empty()) {
-        for (int32_t f = head_[s]; f >= 0; f = frags_[size_t(f)].next) {
-          const Frag& fr = frags_[size_t(f)];
-          if (!(fr.z < z_[s])) break;
-          c += T * fr.c;
-          if (!fr.matte) a += T * fr.o;
-          T *= C3f(1.f) - fr.o;
-          if (std::max({T.x, T.y, T.z}) <= 1.f - thr) break;
-        }
-      }
-      if (z_[s] < kInf && std::max({T.x, T.y, T.z}) > 1.f - thr) {
-        c += T * col_[s];
-        a += T * alpha_[s];
-      }
+    // Output variables: colour-like ones composite through the fragments
+    // as Ci does (each weighted by its opacity), the others take the
+    // nearest opaque surface's.
+    float* av = aovComps_ ? &resolvedAov_[s * size_t(aovComps_)] : nullptr;
+    if (av) {
+      const float* opaque = &aovSamples_[s * size_t(aovComps_)];
+      for (int q = 0; q < aovComps_; ++q) av[q] = aovComposite_[size_t(q)] ? 0.f : opaque[q];
     }
+    countCsg_ = !opts_.csg.empty();
+    visible(s, [&](float, const C3f& fc, const C3f& fo, bool matte, int32_t fi) {
+      if (av) {
+        const float w = (T.x * fo.x + T.y * fo.y + T.z * fo.z) * (1.f / 3.f);
+        const float* src = fi >= 0 ? &fragAov_[size_t(fi) * size_t(aovComps_)] : &aovSamples_[s * size_t(aovComps_)];
+        for (int q = 0; q < aovComps_; ++q)
+          if (aovComposite_[size_t(q)]) av[q] += w * src[q];
+      }
+      c += T * fc;
+      if (!matte) a += T * fo;
+      T *= C3f(1.f) - fo;
+      return std::max({T.x, T.y, T.z}) <= 1.f - thr;
+    });
+    countCsg_ = false;
     resolved_[s] = c;
     resolvedA_[s] = (a.x + a.y + a.z) * (1.f / 3.f);
     res_[0][s] = c.x, res_[1][s] = c.y, res_[2][s] = c.z, res_[3][s] = resolvedA_[s];

@@ -99,6 +99,10 @@ struct Options {
   /// second nearest opaque surfaces, +inf where there is one: shadow maps
   /// that do not shadow themselves).
   enum class DepthFilter { Min, Max, Average, Midpoint } depthFilter = DepthFilter::Min;
+  static const char* depthFilterName(DepthFilter f) {
+    static const char* const names[] = {"min", "max", "average", "midpoint"};
+    return names[int(f)];
+  }
   /// Option "shadow" "bias": shadow() lookups' bias where the shader gives
   /// none (unset: 0 for midpoint maps, 1% of the light distance otherwise).
   std::optional<float> shadowBias;

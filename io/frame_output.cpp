@@ -62,15 +62,6 @@ std::vector<std::string> channelNames(Channels ch) {
 
 std::string fmtId(float id) { return std::to_string(uint32_t(id)); }
 
-const char* depthFilterName(Options::DepthFilter f) {
-  switch (f) {
-    case Options::DepthFilter::Max: return "max";
-    case Options::DepthFilter::Average: return "average";
-    case Options::DepthFilter::Midpoint: return "midpoint";
-    default: return "min";
-  }
-}
-
 std::string driverFor(const std::string& type) {
   if (type == "openexr" || type == "exr" || type == "file" || type.empty()) return "openexr";
   if (type == "tif") return "tiff";
@@ -279,7 +270,7 @@ FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const Plug
       std::vector<const char*> an(std::begin(attrNames), std::end(attrNames)), av(std::begin(attrValues), std::end(attrValues));
       if (std::find(names.begin(), names.end(), "Z") != names.end()) {
         an.push_back("spangle:depthfilter");
-        av.push_back(depthFilterName(o.depthFilter));
+        av.push_back(Options::depthFilterName(o.depthFilter));
       }
       // Object ids: which name each is ("id=name" pairs, ';' between).
       if (out->aov >= 0 && o.aovs[size_t(out->aov)].name == "id") {

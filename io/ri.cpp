@@ -432,11 +432,10 @@ void RiBuilder::Hider(const std::string& name, const ParamList& params) {
   if (auto* df = params.find("depthfilter"); df && !df->strs.empty()) {
     const std::string& f = df->strs[0];
     using DF = Options::DepthFilter;
-    if (f == "min") options_.depthFilter = DF::Min;
-    else if (f == "max") options_.depthFilter = DF::Max;
-    else if (f == "average") options_.depthFilter = DF::Average;
-    else if (f == "midpoint") options_.depthFilter = DF::Midpoint;
-    else
+    bool known = false;
+    for (DF k : {DF::Min, DF::Max, DF::Average, DF::Midpoint})
+      if (f == Options::depthFilterName(k)) options_.depthFilter = k, known = true;
+    if (!known)
       diag_.warn("depthfilter " + f, df->loc,
                  "unknown depthfilter \"" + f + "\" (min, max, average or midpoint); using min");
   }

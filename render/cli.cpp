@@ -217,9 +217,7 @@ std::vector<int> validate(const RenderArgs& a, const std::string& file, const Pl
     }
   }, policy);
   RibParser(ri).parseFile(file);
-  Diagnostics probe;  // can the record be replayed whole?
-  probe.setLevel(Diagnostics::Level::Quiet);
-  if (keep && keep->scene && (ri.filesNotMade() > 0 || !quiet.replay(probe))) keep->scene.reset();
+  if (keep && keep->scene && (ri.filesNotMade() > 0 || !quiet.recordComplete())) keep->scene.reset();
   return frames;
 }
 

@@ -168,6 +168,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   host->setCameraToWorld(opts.worldToCamera.inverse());
   host->setShadowBias(opts.shadowBias);
   const SpaceXform worldSpace(opts.worldToCamera);
+  const bool deep = streaming && opts.deepOutput();  // tiles carry deep pixels
   const SpHost* abiHost = host->abi();
 
   int threads = settings.threads > 0 ? settings.threads : tbb::this_task_arena::max_concurrency();
@@ -519,8 +520,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
         expanded.clear();
         const double c4 = threadCpu();
         if (streaming) {
-          allocate(w.tile, x0, y0, x1, y1, opts.aovs);
-          if (opts.deepOutput()) w.tile.deepCount.assign(size_t(x1 - x0) * size_t(y1 - y0), 0);
+          allocate(w.tile, x0, y0, x1, y1, opts.aovs, deep);
           w.hider.resolve(w.tile, st);
           if (scene.imager)
             ShadingSystem::image(*scene.imager, w.tile.rgba.data(), x0, y0, x1 - x0, y1 - y0, abiHost, &cam, st);
@@ -575,7 +575,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   return res;
 }
 
-void allocate(FrameBuffer& fb, int x0, int y0, int x1, int y1, const std::vector<AovSpec>& aovs) {
+void allocate(FrameBuffer& fb, int x0, int y0, int x1, int y1, const std::vector<AovSpec>& aovs, bool deep) {
   fb.x0 = x0, fb.y0 = y0;
   fb.width = x1 - x0, fb.height = y1 - y0;
   const size_t n = size_t(fb.width) * size_t(fb.height);
@@ -583,7 +583,7 @@ void allocate(FrameBuffer& fb, int x0, int y0, int x1, int y1, const std::vector
   fb.z.assign(n, std::numeric_limits<float>::infinity());
   fb.aov.resize(aovs.size());
   for (size_t a = 0; a < aovs.size(); ++a) fb.aov[a].assign(n * size_t(aovs[a].comps), 0.f);
-  fb.deepCount.clear();
+  fb.deepCount.assign(deep ? n : 0, 0);
   fb.deepSamples.clear();
 }
 

@@ -38,7 +38,8 @@ struct RenderSettings {
 
 FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diagnostics& diag);
 
-/// A FrameBuffer for pixels [x0, x1) x [y0, y1) with `aovs` output variables.
-void allocate(FrameBuffer& fb, int x0, int y0, int x1, int y1, const std::vector<AovSpec>& aovs);
+/// A FrameBuffer for pixels [x0, x1) x [y0, y1) with `aovs` output variables
+/// (and, with `deep`, a zero sample count per pixel for deep output).
+void allocate(FrameBuffer& fb, int x0, int y0, int x1, int y1, const std::vector<AovSpec>& aovs, bool deep = false);
 
 }  // namespace spangle

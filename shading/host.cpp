@@ -289,15 +289,10 @@ int ShadingHost::shadow(const SpHost* h, const char* file, int n, const SpVec3* 
   SpShadowOptions o = options ? *options : SpShadowOptions{16.f, 1.f, 0.f, -1.f};
   if (!(o.bias >= 0) && me.shadowBias_) o.bias = *me.shadowBias_;
   const M44d& c2w = me.cameraToWorld_;
-  auto world = [&](const SpVec3& v, double w) {
-    const V3d p(v.x, v.y, v.z);
-    return V3d(p.x * c2w[0][0] + p.y * c2w[1][0] + p.z * c2w[2][0] + w * c2w[3][0],
-               p.x * c2w[0][1] + p.y * c2w[1][1] + p.z * c2w[2][1] + w * c2w[3][1],
-               p.x * c2w[0][2] + p.y * c2w[1][2] + p.z * c2w[2][2] + w * c2w[3][2]);
-  };
+  auto d = [](const SpVec3& v) { return V3d(v.x, v.y, v.z); };
   for (int i = 0; i < n; ++i) {
-    const V3d dx = dPdx ? world(dPdx[i], 0) : V3d(0), dy = dPdy ? world(dPdy[i], 0) : V3d(0);
-    out[i] = map->occlusion(world(P[i], 1), dx, dy, o);
+    const V3d dx = dPdx ? xformVectorD(c2w, d(dPdx[i])) : V3d(0), dy = dPdy ? xformVectorD(c2w, d(dPdy[i])) : V3d(0);
+    out[i] = map->occlusion(xformPointD(c2w, d(P[i])), dx, dy, o);
   }
   return 1;
 }

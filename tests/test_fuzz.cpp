@@ -53,13 +53,13 @@ std::string corrupt(const std::string& src, std::mt19937& rng) {
   return s;
 }
 
-}  // namespace
-
-TEST(Fuzz, ThousandCorruptedScenesNeverCrash) {
-  const std::string base = baseScene();
-  std::mt19937 rng(20261214);
-  int rendered = 0, rejected = 0;
-  for (int n = 0; n < 1000; ++n) {
+/// `count` corruptions of `base`, each parsed, built and rendered in-process
+/// (resolution capped at 48x32): rendered with finite pixels, or rejected
+/// with a located SceneError. Counts frames rendered and files rejected.
+void fuzzInProcess(const std::string& base, uint32_t seed, int count, int& rendered, int& rejected) {
+  std::mt19937 rng(seed);
+  rendered = rejected = 0;
+  for (int n = 0; n < count; ++n) {
     std::string rib = corrupt(base, rng);
     Diagnostics diag;
     diag.setLevel(Diagnostics::Level::Quiet);
@@ -86,6 +86,13 @@ TEST(Fuzz, ThousandCorruptedScenesNeverCrash) {
       ++rejected;
     }
   }
+}
+
+}  // namespace
+
+TEST(Fuzz, ThousandCorruptedScenesNeverCrash) {
+  int rendered, rejected;
+  fuzzInProcess(baseScene(), 20261214, 1000, rendered, rejected);
   std::printf("fuzz: %d rendered, %d rejected with a location\n", rendered, rejected);
   EXPECT_GT(rendered, 100);
   EXPECT_GT(rejected, 100);
@@ -99,29 +106,8 @@ TEST(Fuzz, CorruptedSolidsAndSweptSpheresNeverCrash) {
   ss << in.rdbuf();
   const std::string base = ss.str();
   ASSERT_NE(base.find("SolidBegin"), std::string::npos);
-  std::mt19937 rng(1214);
-  int rendered = 0, rejected = 0;
-  for (int n = 0; n < 300; ++n) {
-    std::string rib = corrupt(base, rng);
-    Diagnostics diag;
-    diag.setLevel(Diagnostics::Level::Quiet);
-    RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) {
-      s.options.xres = std::min(s.options.xres, 48);
-      s.options.yres = std::min(s.options.yres, 32);
-      RenderSettings rs;
-      rs.threads = 2;
-      FrameResult r = renderFrame(s, rs, diag);
-      for (float v : r.image.rgba) ASSERT_TRUE(std::isfinite(v));
-      ++rendered;
-    });
-    try {
-      RibParser(ri).parseString(rib, "fuzz.rib");
-    } catch (const SceneError& e) {
-      EXPECT_EQ(e.loc().file, "fuzz.rib") << e.what();
-      EXPECT_GE(e.loc().line, 1) << e.what();
-      ++rejected;
-    }
-  }
+  int rendered, rejected;
+  fuzzInProcess(base, 1214, 300, rendered, rejected);
   std::printf("fuzz (solids): %d rendered, %d rejected with a location\n", rendered, rejected);
   EXPECT_GT(rendered, 30);
   EXPECT_GT(rejected, 30);
