@@ -109,7 +109,26 @@ struct Worker {
   Grid grid;         // the grid being diced and shaded
   Grid shapeGrid;    // a deforming grid's lattice at a later time
   std::vector<V3f> later, undisplaced;  // its positions at the later times; the first's before displacement
-  FrameBuffer tile;  // the bucket's pixels, when the frame streams
+  std::unique_ptr<FrameBuffer> tile;  // the bucket's pixels, when the frame streams
+  // Stage times of the bucket in hand, by the monotonic clock (a read
+  // costs ~20 ns; the thread's CPU clock is a system call): turned into
+  // CPU seconds when the bucket ends (endBucket).
+  double wDice = 0, wShade = 0, wHide = 0, wFilter = 0;
+  Clock::time_point bucketWall;
+  double bucketCpu = 0;
+  void beginBucket() {
+    wDice = wShade = wHide = wFilter = 0;
+    bucketWall = Clock::now();
+    bucketCpu = threadCpu();
+  }
+  /// Each stage gets its share of the bucket's CPU time by its share of the
+  /// bucket's wall time (equal when the thread was not preempted or
+  /// waiting).
+  void endBucket() {
+    const double wall = since(bucketWall), cpu = threadCpu() - bucketCpu;
+    const double k = wall > 0 ? std::min(cpu / wall, 1.0) : 1.0;
+    stats.t_dice += wDice * k, stats.t_shade += wShade * k, stats.t_hide += wHide * k, stats.t_filter += wFilter * k;
+  }
 };
 
 /// What a bucket works through, nearest first: nodes to split (or cull)
@@ -239,7 +258,36 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   std::atomic<int64_t> expandedPrims{0};  // surfaces read from delayed archives
   std::mutex progressMu, outputMu;
   std::string outputError;  // the first failure of the output, which stops the frame
+  std::atomic<bool> outputFailed{false};
   GridPool pool;
+  // Finished tiles go to the output through a queue: a worker queues its
+  // tile and delivers the queue if no other worker is delivering, else goes
+  // on to its next bucket (the one delivering takes its tile too). The
+  // output, which compresses and writes whole rows of the image, then does
+  // not hold up the buckets. Bounded: past a row of buckets waiting (empty
+  // buckets are quicker to render than rows are to compress), a worker
+  // waits its turn.
+  tbb::concurrent_queue<std::unique_ptr<FrameBuffer>> finishedTiles, spareTiles;
+  std::atomic<int> queuedTiles{0};
+  auto deliverTiles = [&](bool last) {
+    for (;;) {
+      std::unique_lock<std::mutex> lock(outputMu, std::defer_lock);
+      if (last || queuedTiles.load() > nbx) lock.lock();
+      else if (!lock.try_lock()) return;  // the holder delivers it (or the frame's end does)
+      for (std::unique_ptr<FrameBuffer> t; finishedTiles.try_pop(t); spareTiles.push(std::move(t))) {
+        --queuedTiles;
+        if (!outputError.empty()) continue;
+        try {
+          settings.onBucket(*t);
+        } catch (const std::exception& e) {
+          outputError = e.what();
+          outputFailed = true;
+        }
+      }
+      lock.unlock();
+      if (last || finishedTiles.empty()) return;  // else one came in as this one let go
+    }
+  };
 
   // A bucket is done with grid g of node p: the last one frees it (its
   // shaded grid back to the pool, its entry too, under p's lock: other
@@ -283,9 +331,10 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   // Splits node p, once: its grids, and its deferred pieces as nodes. What
   // cannot touch the bucket that asks (its sample region `keep`) is left for
   // the buckets it does touch.
-  auto split = [&](Node& p, const Box2f& keep, Stats& st) {
+  auto split = [&](Node& p, const Box2f& keep, Worker& w) {
+    Stats& st = w.stats;
     std::call_once(p.once, [&] {
-      const double c0 = threadCpu();
+      const auto c0 = Clock::now();
       std::vector<GridDesc> descs;
       std::vector<Dicer::Deferred> deferred;
       std::vector<std::unique_ptr<Node>> nodes;
@@ -365,20 +414,20 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
       p.grids = std::move(grids);
       p.nodes = std::move(nodes);
       p.split = true;
-      st.t_dice += threadCpu() - c0;
+      w.wDice += since(c0);
     });
   };
   auto shade = [&](GridEntry& g, Worker& w) {
     std::call_once(g.shaded, [&] {
       Stats& st = w.stats;
-      const double c0 = threadCpu();
+      const auto c0 = Clock::now();
       Grid& grid = w.grid;
       dicer.dice(g.desc, grid);
       grid.orthographic = !cam.perspective();
       ++st.grids;
       st.micropolygons += uint64_t(g.desc.nu) * uint64_t(g.desc.nv);
-      const double c1 = threadCpu();
-      st.t_dice += c1 - c0;
+      const auto c1 = Clock::now();
+      w.wDice += std::chrono::duration<double>(c1 - c0).count();
       const Attributes& a = g.desc.surf->attributes();
       const SurfaceMotion* motion = opts.motionBlur() ? g.desc.surf->motion() : nullptr;
       if (a.sides == 1 && a.solid < 0 && !a.displacement && !motion && w.hider.allBackFacing(grid)) {
@@ -419,7 +468,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
         }
         if (escaped) st.displacement_escaped += escaped, st.escaped_by_shader[a.displacement->name()] += escaped;
       }
-      st.t_shade += threadCpu() - c1;
+      w.wShade += since(c1);
       // Only what the hider needs waits for the other buckets.
       std::unique_ptr<ShadedGrid> shaded = pool.get();
       shaded->take(grid);
@@ -458,14 +507,12 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
       for (int b = next++; b < nbuckets; b = next++) {
         if (host->failed()) return;  // a fatal shading problem: stop early
         if (settings.cancel && settings.cancel->load(std::memory_order_relaxed)) return;
-        {
-          std::lock_guard<std::mutex> lock(outputMu);
-          if (!outputError.empty()) return;
-        }
+        if (outputFailed.load(std::memory_order_relaxed)) return;
         Stats& st = w.stats;
         const int bx = b % nbx, by = b / nbx;
         const int x0 = cam.cropX0 + bx * bs, y0 = cam.cropY0 + by * bs;
         const int x1 = std::min(x0 + bs, cam.cropX1), y1 = std::min(y0 + bs, cam.cropY1);
+        w.beginBucket();
         w.hider.begin(x0, y0, x1, y1);
         const Box2f sr = w.hider.sampleRegion();
         for (uint32_t i : lists[size_t(b)]) queue.push(itemOf(prims[i]));
@@ -482,7 +529,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
               releaseNode(p, bx, by, true);
               continue;
             }
-            split(p, sr, st);
+            split(p, sr, w);
             {
               std::lock_guard<std::mutex> lock(p.mu);
               for (auto& g : p.grids)
@@ -508,35 +555,32 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
           }
           shade(g, w);
           if (g.grid) {
-            const double c2 = threadCpu();
+            const auto c2 = Clock::now();
             ++st.grid_uses;
             w.hider.hide(*g.grid, t.surf->attributes().smoothShading, st);
-            st.t_hide += threadCpu() - c2;
+            w.wHide += since(c2);
           }
           releaseGrid(p, g);
         }
         // Deepest first: a piece's node before the node that holds it.
         for (auto e = expanded.rbegin(); e != expanded.rend(); ++e) releaseNode(**e, bx, by, false);
         expanded.clear();
-        const double c4 = threadCpu();
+        const auto c4 = Clock::now();
         if (streaming) {
-          allocate(w.tile, x0, y0, x1, y1, opts.aovs, deep);
-          w.hider.resolve(w.tile, st);
+          if (!w.tile && !spareTiles.try_pop(w.tile)) w.tile = std::make_unique<FrameBuffer>();
+          allocate(*w.tile, x0, y0, x1, y1, opts.aovs, deep);
+          w.hider.resolve(*w.tile, st);
           if (scene.imager)
-            ShadingSystem::image(*scene.imager, w.tile.rgba.data(), x0, y0, x1 - x0, y1 - y0, abiHost, &cam, st);
+            ShadingSystem::image(*scene.imager, w.tile->rgba.data(), x0, y0, x1 - x0, y1 - y0, abiHost, &cam, st);
         } else {
           w.hider.resolve(res.image, st);
         }
-        st.t_filter += threadCpu() - c4;
+        w.wFilter += since(c4);
+        w.endBucket();
         if (streaming) {
-          std::lock_guard<std::mutex> lock(outputMu);
-          if (!outputError.empty()) return;
-          try {
-            settings.onBucket(w.tile);
-          } catch (const std::exception& e) {
-            outputError = e.what();
-            return;
-          }
+          finishedTiles.push(std::move(w.tile));
+          ++queuedTiles;
+          deliverTiles(false);
         }
         st.peak_bucket_bytes = std::max<uint64_t>(st.peak_bucket_bytes, w.hider.bytes());
         int d = ++done;
@@ -548,6 +592,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
     }));
   });
   tsanJoined();
+  deliverTiles(true);  // what a worker queued as another was delivering
   if (host->failed()) throw RenderError(host->error());
   if (settings.cancel && settings.cancel->load()) throw RenderError("interrupted");
   if (!outputError.empty()) throw RenderError(outputError);
