@@ -13,6 +13,8 @@
 #include "shading/shader.h"
 #include "spangle_version.h"
 
+#include <spangle/sdk.hpp>
+
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -405,6 +407,8 @@ int doRender(const RenderArgs& a) {
     j["spangle"] = kVersion;
     j["scene"] = a.scene;
     j["threads"] = a.threads;
+    // Which build of the shaders ran (the SDK's wide<F>: the same bits either way).
+    j["shading_isa"] = sdk::wideShading() ? "avx2" : "baseline";
     j["frames"] = statsFrames;
     j["sequence"] = {{"selected", selected},
                      {"rendered", done},

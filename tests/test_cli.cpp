@@ -9,6 +9,7 @@
 
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imagebufalgo.h>
+#include <nlohmann/json.hpp>
 
 #include <array>
 #include <cstdio>
@@ -380,4 +381,75 @@ TEST(Cli, ExposureScalesAndCurvesTheColourNotTheAlpha) {
     checked += !alpha && pa[i] > 0.05f;
   }
   EXPECT_GT(checked, 20);
+}
+
+TEST(Determinism, WideShadingGivesTheBaselineBits) {
+  // The shaders' AVX2 build (sdk::wide, taken where the CPU has AVX2) and
+  // their baseline build give the same image bit for bit: every standard
+  // light kind, surfaces lit and unlit, a displacement, translucency and an
+  // atmosphere, on both sides of each grid's 8-wide loops (grid sizes not a
+  // multiple of 8).
+  TempDir d;
+  d.write("wide.rib",
+          "Display \"wide.exr\" \"openexr\" \"rgba\"\nFormat 96 72 1\nPixelSamples 2 2\n"
+          "Projection \"perspective\" \"fov\" [40]\nTranslate 0 0 9\nRotate -20 1 0 0\nWorldBegin\n"
+          "LightSource \"ambientlight\" 1 \"intensity\" [0.1]\n"
+          "LightSource \"distantlight\" 2 \"from\" [-1 2 -3] \"to\" [0 0 0]\n"
+          "LightSource \"pointlight\" 3 \"from\" [2 2 -2] \"intensity\" [6]\n"
+          "LightSource \"spotlight\" 4 \"from\" [0 4 -2] \"to\" [0 0 0] \"intensity\" [12]\n"
+          "Atmosphere \"fog\" \"distance\" [30]\n"
+          "AttributeBegin Translate -2.5 1 0 Surface \"plastic\" \"roughness\" [0.07] Sphere 1 -1 1 360 AttributeEnd\n"
+          "AttributeBegin Translate 0 1 0 Color [0.2 0.5 0.9] Surface \"matte\" Sphere 1 -1 1 360 AttributeEnd\n"
+          "AttributeBegin Translate 2.5 1 0 Surface \"metal\" Sphere 1 -1 1 360 AttributeEnd\n"
+          "AttributeBegin Translate -2.5 -1.5 0 Attribute \"displacementbound\" \"sphere\" [0.2] "
+          "Displacement \"dented\" \"Km\" [0.3] Surface \"plastic\" Sphere 1 -1 1 360 AttributeEnd\n"
+          "AttributeBegin Translate 0 -1.5 0 Surface \"wood2\" Sphere 1 -1 1 360 AttributeEnd\n"
+          "AttributeBegin Translate 2.5 -1.5 -1.5 Opacity [0.4 0.5 0.6] Surface \"glass\" Sphere 1 -1 1 360 "
+          "AttributeEnd\n"
+          "AttributeBegin Translate 2.5 -1.5 1 Surface \"microscope\" Cylinder 0.8 -1 1 300 AttributeEnd\n"
+          "WorldEnd\n");
+  auto render = [&](const char* isa, const std::string& out) {
+    const std::string cmd = "cd '" + d.path.string() + "' && SPANGLE_ISA=" + isa + " " + SPANGLE_BINARY +
+                            " render wide.rib -q -o " + out + " --stats " + out + ".json";
+    EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd;
+    std::ifstream in(d / (out + ".json"));
+    return nlohmann::json::parse(in, nullptr, false).value("shading_isa", std::string("?"));
+  };
+  const std::string wideIsa = render("any", "a.exr"), baseIsa = render("baseline", "b.exr");
+  EXPECT_EQ(baseIsa, "baseline");
+  __builtin_cpu_init();
+  const bool avx2 = __builtin_cpu_supports("avx2");
+  if (!avx2) std::printf("this CPU has no AVX2: both renders take the baseline build\n");
+  EXPECT_EQ(wideIsa, avx2 ? "avx2" : "baseline");
+  auto pixels = [&](const std::string& f) {
+    OIIO::ImageBuf b(d / f);
+    std::vector<float> px(size_t(b.spec().width) * size_t(b.spec().height) * size_t(b.spec().nchannels));
+    b.get_pixels(b.roi(), OIIO::TypeDesc::FLOAT, px.data());
+    return px;
+  };
+  const std::vector<float> a = pixels("a.exr"), b = pixels("b.exr");
+  ASSERT_EQ(a.size(), size_t(96 * 72 * 4));
+  ASSERT_EQ(a.size(), b.size());
+  size_t differ = 0, lit = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    differ += std::memcmp(&a[i], &b[i], sizeof(float)) != 0;
+    lit += i % 4 != 3 && a[i] > 0.01f;
+  }
+  EXPECT_EQ(differ, 0u) << "channels that differ between the AVX2 and baseline builds";
+  EXPECT_GT(lit, size_t(96 * 72));  // the objects are there and lit
+  // The same comparison sees one light's change (what a wrong build would be).
+  std::string rib;
+  {
+    std::ifstream in(d / "wide.rib");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    rib = ss.str();
+  }
+  rib.replace(rib.find("[6]"), 3, "[6.05]");
+  d.write("wide.rib", rib);
+  render("baseline", "c.exr");
+  const std::vector<float> c = pixels("c.exr");
+  size_t changed = 0;
+  for (size_t i = 0; i < a.size(); ++i) changed += std::memcmp(&a[i], &c[i], sizeof(float)) != 0;
+  EXPECT_GT(changed, 1000u);
 }

@@ -238,9 +238,9 @@ int exrClose(void* h, int abandon, char* err, int errlen) {
   }
   return 0;
 }
-const SpDisplayFns exrFns = {exrOpen, exrWrite, exrClose};
-const SpDisplayFns zfileFns = {depthOpen<false>, exrWrite, exrClose};
-const SpDisplayFns shadowFns = {depthOpen<true>, exrWrite, exrClose};
+const SpDisplayFns exrFns = {exrOpen, exrWrite, exrClose, nullptr};
+const SpDisplayFns zfileFns = {depthOpen<false>, exrWrite, exrClose, nullptr};
+const SpDisplayFns shadowFns = {depthOpen<true>, exrWrite, exrClose, nullptr};
 
 // ------------------------------------------------------------ deep OpenEXR
 
@@ -398,7 +398,7 @@ int pngClose(void* h, int abandon, char* err, int errlen) {
   std::unique_ptr<Png> png(static_cast<Png*>(h));
   return png->oiio->png_close(png->out, abandon, err, errlen);
 }
-const SpDisplayFns pngFns = {pngOpen, pngWrite, pngClose};
+const SpDisplayFns pngFns = {pngOpen, pngWrite, pngClose, nullptr};
 
 // ------------------------------------------------------------ XPM
 
@@ -481,7 +481,7 @@ int xpmClose(void* h, int abandon, char* err, int errlen) {
   if (std::fclose(f) != 0 || bad) return fail(err, errlen, "cannot write " + x->path);
   return 0;
 }
-const SpDisplayFns xpmFns = {xpmOpen, xpmWrite, xpmClose};
+const SpDisplayFns xpmFns = {xpmOpen, xpmWrite, xpmClose, nullptr};
 
 }  // namespace
 

@@ -27,6 +27,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <memory>
 #include <vector>
@@ -512,6 +513,47 @@ inline float rslNoise(const V3f& p) {
   return std::min(1.f, std::max(0.f, 0.5f + 0.35355339f * n));
 }
 
+/// Whether wide<F> takes the AVX2 build of a shader: the CPU has AVX2 and
+/// the environment does not say SPANGLE_ISA=baseline (for checking that
+/// both give the same image, or for timing the difference).
+inline bool wideShading() {
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+  static const bool w = [] {
+    const char* e = std::getenv("SPANGLE_ISA");
+    if (e && std::strcmp(e, "baseline") == 0) return false;
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx2") != 0;
+  }();
+  return w;
+#else
+  return false;
+#endif
+}
+
+namespace detail {
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+/// F with everything it calls inlined (the SDK's loops included) and
+/// compiled for AVX2: 8 floats a vector instead of 4. Not FMA: every
+/// operation is the same IEEE operation as in the baseline build, so the
+/// two give the same bits.
+template <int (*F)(SpGlobals*)>
+__attribute__((target("avx2"), flatten)) int wideAvx2(SpGlobals* g) {
+  return F(g);
+}
+#endif
+}  // namespace detail
+
+/// Shade function F, dispatched once per grid to its AVX2 build where the
+/// CPU has it (x86-64 with GCC or Clang), else F itself. The descriptor
+/// macros below register every shader through it.
+template <int (*F)(SpGlobals*)>
+int wide(SpGlobals* g) {
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+  if (wideShading()) return detail::wideAvx2<F>(g);
+#endif
+  return F(g);
+}
+
 }  // namespace v1
 }  // namespace sdk
 }  // namespace spangle
@@ -528,15 +570,19 @@ inline float rslNoise(const V3f& p) {
 
 #define SPANGLE_DESC_(var, kind, name, doc, params, fn, disp) \
   static const SpPluginDesc var = {kind, name, doc, int(sizeof(params) / sizeof(params[0])), params, fn, disp};
+/// Shaders are registered through spangle::sdk::wide (their AVX2 build
+/// where the CPU has it).
+#define SPANGLE_SHADER_(var, kind, name, doc, params, fn) \
+  SPANGLE_DESC_(var, kind, name, doc, params, &spangle::sdk::wide<fn>, nullptr)
 /// A descriptor without parameters needs a placeholder array: use
 /// SPANGLE_NO_PARAMS(var) and pass var##_params.
-#define SPANGLE_SURFACE(var, name, doc, params, fn) SPANGLE_DESC_(var, SP_KIND_SURFACE, name, doc, params, fn, nullptr)
+#define SPANGLE_SURFACE(var, name, doc, params, fn) SPANGLE_SHADER_(var, SP_KIND_SURFACE, name, doc, params, fn)
 #define SPANGLE_DISPLACEMENT(var, name, doc, params, fn) \
-  SPANGLE_DESC_(var, SP_KIND_DISPLACEMENT, name, doc, params, fn, nullptr)
-#define SPANGLE_LIGHT(var, name, doc, params, fn) SPANGLE_DESC_(var, SP_KIND_LIGHT, name, doc, params, fn, nullptr)
+  SPANGLE_SHADER_(var, SP_KIND_DISPLACEMENT, name, doc, params, fn)
+#define SPANGLE_LIGHT(var, name, doc, params, fn) SPANGLE_SHADER_(var, SP_KIND_LIGHT, name, doc, params, fn)
 /// Atmosphere (volume) and imager shaders (ABI 3).
-#define SPANGLE_VOLUME(var, name, doc, params, fn) SPANGLE_DESC_(var, SP_KIND_VOLUME, name, doc, params, fn, nullptr)
-#define SPANGLE_IMAGER(var, name, doc, params, fn) SPANGLE_DESC_(var, SP_KIND_IMAGER, name, doc, params, fn, nullptr)
+#define SPANGLE_VOLUME(var, name, doc, params, fn) SPANGLE_SHADER_(var, SP_KIND_VOLUME, name, doc, params, fn)
+#define SPANGLE_IMAGER(var, name, doc, params, fn) SPANGLE_SHADER_(var, SP_KIND_IMAGER, name, doc, params, fn)
 /// A display driver: `fns` points at its SpDisplayFns (open, write, close).
 #define SPANGLE_DISPLAY(var, name, doc, params, fns) SPANGLE_DESC_(var, SP_KIND_DISPLAY, name, doc, params, nullptr, fns)
 
@@ -552,4 +598,4 @@ inline float rslNoise(const V3f& p) {
 
 /// Descriptors without parameters.
 #define SPANGLE_SURFACE0(var, name, doc, fn) \
-  static const SpPluginDesc var = {SP_KIND_SURFACE, name, doc, 0, nullptr, fn, nullptr};
+  static const SpPluginDesc var = {SP_KIND_SURFACE, name, doc, 0, nullptr, &spangle::sdk::wide<fn>, nullptr};
