@@ -9,7 +9,9 @@
 #include "shading/shader.h"
 #include "shading/shading_system.h"
 
+#include <exception>
 #include <tbb/concurrent_queue.h>
+#include <tbb/spin_mutex.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
@@ -61,13 +63,43 @@ struct GridEntry {
   std::atomic<int> refs{0};          ///< buckets that have yet to be done with it
 };
 
+struct Node;
+
+/// What splitting a node gave: its grids and deferred pieces, and a delayed
+/// archive's contents (its nodes point into them).
+struct Children {
+  std::vector<std::unique_ptr<GridEntry>> grids;
+  std::vector<std::unique_ptr<Node>> nodes;
+  std::vector<std::unique_ptr<Surface>> owned;
+  std::vector<DelayedArchive> ownedDelayed;
+};
+
+/// Which buckets of a node's rectangle are done with it: bits, held inline
+/// up to 64 buckets (nearly every surface), else on the heap.
+class DoneSet {
+ public:
+  void reset(int n) {
+    small_ = 0;
+    big_.reset(n > 64 ? new uint64_t[size_t(n + 63) / 64]() : nullptr);
+  }
+  bool test(int i) const { return ((big_ ? big_[i >> 6] : small_) >> (i & 63)) & 1u; }
+  void set(int i) { (big_ ? big_[i >> 6] : small_) |= uint64_t(1) << (i & 63); }
+
+ private:
+  uint64_t small_ = 0;
+  std::unique_ptr<uint64_t[]> big_;
+};
+
 /// A surface of the scene, or a piece of one whose splitting was deferred:
 /// sorted into the buckets its bound reaches, split the first time a bucket
 /// cannot cull it (into grids and further deferred pieces, for buckets
-/// further on), released as buckets finish with it.
+/// further on), released as buckets finish with it. One a primitive (a
+/// 69k-triangle mesh is 69k of them): kept small, what splitting gives
+/// allocated when it happens.
 struct Node {
-  uint32_t prim = 0;  ///< the scene's surface or delayed archive it comes from (for the order)
-  uint64_t sub = 0;   ///< its place within what that archive gave (0: the scene's own)
+  uint32_t prim = 0;         ///< the scene's surface or delayed archive it comes from (for the order)
+  std::atomic<int> refs{0};  ///< buckets of rect not yet finished with it
+  uint64_t sub = 0;          ///< its place within what that archive gave (0: the scene's own)
   const Surface* surf = nullptr;          ///< the surface, or null for a delayed archive
   const DelayedArchive* proc = nullptr;   ///< the delayed archive (surf null)
   std::unique_ptr<Dicer::Deferred> piece;  ///< null: the whole surface
@@ -76,15 +108,10 @@ struct Node {
   float zmin = 0;
   BucketRect rect;
   std::once_flag once;
-  std::mutex mu;              // guards done, split and the children
-  std::vector<uint8_t> done;  // per bucket of rect: finished with this node
+  tbb::spin_mutex mu;  // guards done, split and kids (held for a few steps at a time)
   bool split = false;
-  std::vector<std::unique_ptr<GridEntry>> grids;
-  std::vector<std::unique_ptr<Node>> nodes;
-  std::atomic<int> refs{0};  // buckets of rect not yet finished with it
-  // A delayed archive's contents, once read (its nodes point into them).
-  std::vector<std::unique_ptr<Surface>> owned;
-  std::vector<DelayedArchive> ownedDelayed;
+  DoneSet done;                    // per bucket of rect: finished with this node
+  std::unique_ptr<Children> kids;  // once split
 };
 
 /// Shaded grids are recycled: their arrays keep their capacity.
@@ -228,7 +255,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
           if (!dicer.boxBound(p.proc->bound, p.raster, p.zmin, st)) continue;
         }
         p.rect = rectOf(p.raster);
-        p.done.assign(size_t(p.rect.count()), 0);
+        p.done.reset(p.rect.count());
         p.refs = p.rect.count();
       }
     }));
@@ -298,8 +325,8 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
       liveBytes -= int64_t(g.grid->bytes());
       pool.put(std::move(g.grid));
     }
-    std::lock_guard<std::mutex> lock(p.mu);
-    p.grids[g.seq].reset();
+    tbb::spin_mutex::scoped_lock lock(p.mu);
+    p.kids->grids[g.seq].reset();
   };
   // Bucket (bx, by) is done with node p. If it culled p whole, it never
   // looks at p's children: release them here (or, before p is split, leave
@@ -308,36 +335,57 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
     std::vector<GridEntry*> grids;
     std::vector<Node*> nodes;
     {
-      std::lock_guard<std::mutex> lock(p.mu);
-      p.done[size_t(p.rect.index(bx, by))] = 1;
-      if (culledWhole && p.split) {
-        for (auto& g : p.grids)
+      tbb::spin_mutex::scoped_lock lock(p.mu);
+      p.done.set(p.rect.index(bx, by));
+      if (culledWhole && p.kids) {
+        for (auto& g : p.kids->grids)
           if (g && g->rect.contains(bx, by)) grids.push_back(g.get());
-        for (auto& n : p.nodes)
+        for (auto& n : p.kids->nodes)
           if (n && n->rect.contains(bx, by)) nodes.push_back(n.get());
       }
     }
     for (GridEntry* g : grids) releaseGrid(p, *g);
     for (Node* n : nodes) releaseNode(*n, bx, by, true);
     if (--p.refs == 0) {
-      std::lock_guard<std::mutex> lock(p.mu);
-      std::vector<std::unique_ptr<GridEntry>>().swap(p.grids);
-      std::vector<std::unique_ptr<Node>>().swap(p.nodes);
-      p.piece.reset();
-      std::vector<std::unique_ptr<Surface>>().swap(p.owned);
-      std::vector<DelayedArchive>().swap(p.ownedDelayed);
+      std::unique_ptr<Children> kids;
+      {
+        tbb::spin_mutex::scoped_lock lock(p.mu);
+        kids = std::move(p.kids);
+        p.piece.reset();
+      }
+      kids.reset();  // outside the lock: a tree of nodes and grids
     }
+  };
+  // Work done once for every bucket (splitting a node, shading a grid) must
+  // not leave std::call_once by an exception: over pthread_once the threads
+  // waiting on the flag can hang (they do under ThreadSanitizer). A failure
+  // is kept, the flag counts as done, and the frame stops and throws it
+  // once its workers have returned.
+  std::mutex failMu;
+  std::exception_ptr failure;
+  std::atomic<bool> failed{false};
+  auto once = [&](std::once_flag& flag, auto&& fn) {
+    std::call_once(flag, [&] {
+      try {
+        fn();
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(failMu);
+        if (!failure) failure = std::current_exception();
+        failed = true;
+      }
+    });
   };
   // Splits node p, once: its grids, and its deferred pieces as nodes. What
   // cannot touch the bucket that asks (its sample region `keep`) is left for
   // the buckets it does touch.
   auto split = [&](Node& p, const Box2f& keep, Worker& w) {
     Stats& st = w.stats;
-    std::call_once(p.once, [&] {
+    once(p.once, [&] {
       const auto c0 = Clock::now();
       std::vector<GridDesc> descs;
       std::vector<Dicer::Deferred> deferred;
       std::vector<std::unique_ptr<Node>> nodes;
+      auto kids = std::make_unique<Children>();
       auto within = [&](BucketRect r) {
         // Within the node's own buckets (its bound is conservative).
         r.bx0 = std::max(r.bx0, p.rect.bx0), r.by0 = std::max(r.by0, p.rect.by0);
@@ -349,25 +397,25 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
         // archive it names) that can be seen.
         RiBuilder::ArchiveContents c = RiBuilder::readDelayedArchive(*p.proc, diag);
         expandedPrims += int64_t(c.surfaces.size());
-        p.owned = std::move(c.surfaces);
-        p.ownedDelayed = std::move(c.delayed);
-        const size_t ns = p.owned.size();
-        for (size_t k = 0; k < ns + p.ownedDelayed.size(); ++k) {
+        kids->owned = std::move(c.surfaces);
+        kids->ownedDelayed = std::move(c.delayed);
+        const size_t ns = kids->owned.size();
+        for (size_t k = 0; k < ns + kids->ownedDelayed.size(); ++k) {
           auto n = std::make_unique<Node>();
           n->prim = p.prim;
           n->sub = p.sub * 1000003u + uint64_t(k) + 1;  // the archive's own order
           bool seen;
           if (k < ns) {
-            n->surf = p.owned[k].get();
+            n->surf = kids->owned[k].get();
             seen = dicer.surfaceBound(*n->surf, n->raster, n->zmin, st);
           } else {
-            n->proc = &p.ownedDelayed[k - ns];
+            n->proc = &kids->ownedDelayed[k - ns];
             seen = dicer.boxBound(n->proc->bound, n->raster, n->zmin, st);
           }
           if (!seen) continue;
           n->rect = within(rectOf(n->raster));
           if (n->rect.empty()) continue;
-          n->done.assign(size_t(n->rect.count()), 0);
+          n->done.reset(n->rect.count());
           nodes.push_back(std::move(n));
         }
       } else {
@@ -392,15 +440,15 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
         n->raster = d.raster;
         n->zmin = d.zmin;
         n->rect = within(rectOf(d.raster));
-        n->done.assign(size_t(n->rect.count()), 0);
+        n->done.reset(n->rect.count());
         n->piece = std::make_unique<Dicer::Deferred>(std::move(d));
         nodes.push_back(std::move(n));
       }
-      std::lock_guard<std::mutex> lock(p.mu);
+      tbb::spin_mutex::scoped_lock lock(p.mu);
       auto pending = [&](const BucketRect& r) {
         int refs = 0;
         for (int by = r.by0; by <= r.by1; ++by)
-          for (int bx = r.bx0; bx <= r.bx1; ++bx) refs += !p.done[size_t(p.rect.index(bx, by))];
+          for (int bx = r.bx0; bx <= r.bx1; ++bx) refs += !p.done.test(p.rect.index(bx, by));
         return refs;
       };
       for (auto& g : grids) g->refs = pending(g->rect);
@@ -408,17 +456,18 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
         // Buckets already done with p are done with this piece too.
         for (int by = n->rect.by0; by <= n->rect.by1; ++by)
           for (int bx = n->rect.bx0; bx <= n->rect.bx1; ++bx)
-            n->done[size_t(n->rect.index(bx, by))] = p.done[size_t(p.rect.index(bx, by))];
+            if (p.done.test(p.rect.index(bx, by))) n->done.set(n->rect.index(bx, by));
         n->refs = pending(n->rect);
       }
-      p.grids = std::move(grids);
-      p.nodes = std::move(nodes);
+      kids->grids = std::move(grids);
+      kids->nodes = std::move(nodes);
+      p.kids = std::move(kids);
       p.split = true;
       w.wDice += since(c0);
     });
   };
   auto shade = [&](GridEntry& g, Worker& w) {
-    std::call_once(g.shaded, [&] {
+    once(g.shaded, [&] {
       Stats& st = w.stats;
       const auto c0 = Clock::now();
       Grid& grid = w.grid;
@@ -507,7 +556,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
       for (int b = next++; b < nbuckets; b = next++) {
         if (host->failed()) return;  // a fatal shading problem: stop early
         if (settings.cancel && settings.cancel->load(std::memory_order_relaxed)) return;
-        if (outputFailed.load(std::memory_order_relaxed)) return;
+        if (outputFailed.load(std::memory_order_relaxed) || failed.load(std::memory_order_relaxed)) return;
         Stats& st = w.stats;
         const int bx = b % nbx, by = b / nbx;
         const int x0 = cam.cropX0 + bx * bs, y0 = cam.cropY0 + by * bs;
@@ -531,11 +580,13 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
             }
             split(p, sr, w);
             {
-              std::lock_guard<std::mutex> lock(p.mu);
-              for (auto& g : p.grids)
-                if (g && g->rect.contains(bx, by)) queue.push(itemOf(p, *g));
-              for (auto& n : p.nodes)
-                if (n && n->rect.contains(bx, by)) queue.push(itemOf(*n));
+              tbb::spin_mutex::scoped_lock lock(p.mu);
+              if (p.kids) {
+                for (auto& g : p.kids->grids)
+                  if (g && g->rect.contains(bx, by)) queue.push(itemOf(p, *g));
+                for (auto& n : p.kids->nodes)
+                  if (n && n->rect.contains(bx, by)) queue.push(itemOf(*n));
+              }
             }
             expanded.push_back(&p);  // released when its children are done here
             continue;
@@ -593,6 +644,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   });
   tsanJoined();
   deliverTiles(true);  // what a worker queued as another was delivering
+  if (failure) std::rethrow_exception(failure);
   if (host->failed()) throw RenderError(host->error());
   if (settings.cancel && settings.cancel->load()) throw RenderError("interrupted");
   if (!outputError.empty()) throw RenderError(outputError);

@@ -116,8 +116,9 @@ TEST(Conformance, EverySharedSceneRendersWholeOrIsAKnownException) {
     if (ex != exceptions().end())
       for (const std::string& k : keys) anyAllowed |= ex->second.allowed.count(k) > 0;
     const bool harmless = ex != exceptions().end() && ex->second.harmless;
-    if (harmless)
+    if (harmless) {
       EXPECT_TRUE(anyAllowed) << rel << " no longer warns: remove its exception (" << ex->second.reason << ")";
+    }
     if (clean && (!anyAllowed || harmless)) {
       ++whole;
       EXPECT_TRUE(ex == exceptions().end() || harmless)
