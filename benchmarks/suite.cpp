@@ -278,6 +278,24 @@ double median(std::vector<double> v) {
 
 }  // namespace
 
+/// A copy of RIB `src` in `dir` at w x h, PixelSamples 4 4, ShadingRate 1
+/// (its own Format, PixelSamples and ShadingRate lines dropped): how the
+/// issue's side-by-side table rendered the ribtools scenes.
+std::string writeAtProductionSettings(const fs::path& dir, const std::string& src, const std::string& name, int w,
+                                      int h) {
+  std::ifstream in(src);
+  if (!in) return "";
+  const fs::path dst = dir / (name + ".rib");
+  std::ofstream o(dst);
+  o << "Format " << w << " " << h << " 1\nPixelSamples 4 4\nShadingRate 1\n";
+  for (std::string line; std::getline(in, line);) {
+    const size_t k = line.find_first_not_of(" \t");
+    const std::string word = k == std::string::npos ? "" : line.substr(k, line.find_first_of(" \t", k) - k);
+    if (word != "Format" && word != "PixelSamples" && word != "ShadingRate") o << line << "\n";
+  }
+  return o ? dst.string() : "";
+}
+
 /// The production scenes of issue 9 (the sphere grid and the bunny at 1080p,
 /// full profile), timed against an older build in the same run, with the
 /// shade-once, streaming-memory, start-up and throughput figures. Appends
@@ -294,6 +312,10 @@ json production(const SuiteArgs& args, const fs::path& out, bool quick, int runs
   if (fs::exists(grid)) scenes.push_back({"spheregrid", grid});
   const std::string bunny = writeBunnyScene(out, shared + "/mesh/stanford-bunny.obj", w, h);
   if (!bunny.empty()) scenes.push_back({"bunny", bunny});
+  for (const auto& [name, file] : {std::pair<std::string, std::string>{"spheresspecular", "SpheresSpecular.rib"},
+                                   {"simplemug", "SimpleMug.rib"}})
+    if (std::string p = writeAtProductionSettings(out, shared + "/rib/ribtools/" + file, name, w, h); !p.empty())
+      scenes.push_back({name, p});
   md += "## Production scenes (issue 9)\n\n";
   if (scenes.empty()) {
     md += "Skipped: " + shared + " (the sphere grid and the bunny model) was not found; pass --shared.\n\n";
@@ -371,6 +393,28 @@ json production(const SuiteArgs& args, const fs::path& out, bool quick, int runs
       ratios[sc.name]["memory_baseline_over_spangle"] = mem;
       md += fmt::format("- {}: one thread {:.2f}x faster than the baseline, {:.2f}x less peak memory.\n", sc.name, sp, mem);
     }
+    // Aqsis 1.8.4 (single-threaded, 2010) is not in Debian 12, so it cannot
+    // run here: the issue's side-by-side table timed it beside the baseline
+    // build on a machine of this kind, which makes the baseline, timed in
+    // this run, the bridge.
+    struct AqsisRow {
+      const char* scene;
+      double baselineS, aqsisS, aqsisMB;
+    };
+    static const AqsisRow kAqsis[] = {{"spheregrid", 12.2, 16.7, 59},
+                                      {"bunny", 5.0, 10.2, 65},
+                                      {"spheresspecular", 4.4, 6.0, 38},
+                                      {"simplemug", 3.9, 5.7, 40}};
+    for (const AqsisRow& q : kAqsis)
+      if (sc.name == q.scene && a1 && b1 && (*a1)["wall_s"].get<double>() > 0) {
+        const double est = (*b1)["wall_s"].get<double>() * q.aqsisS / q.baselineS;
+        const double sp = est / (*a1)["wall_s"].get<double>();
+        ratios[sc.name]["estimated_speedup_vs_aqsis_1_thread"] = sp;
+        md += fmt::format("- {} against Aqsis 1.8.4 (estimated: not installable here; the issue's table has Aqsis "
+                          "at {:.2f}x the baseline's time): Aqsis would take about {:.2f} s here, so one thread is "
+                          "{:.2f}x faster; peak memory {:.0f} MB against Aqsis's {:.0f} MB.\n",
+                          sc.name, q.aqsisS / q.baselineS, est, sp, (*a1)["peak_rss_mb"].get<double>(), q.aqsisMB);
+      }
     if (a1) {
       const json& r = *a1;
       const double hide = r["hide_cpu"].get<double>(), shade = r["shade_cpu"].get<double>();
@@ -898,13 +942,17 @@ int runSuite(const SuiteArgs& args) {
 
   // ---------------------------------------------------------- report.md
   std::ofstream md(out / "report.md");
-  md << "# spangle benchmark report (" << (quick ? "quick" : "full") << " profile)\n\n"
+  md << "# spangle benchmark report ("
+     << (args.productionOnly ? "production scenes only" : quick ? "quick profile" : "full profile") << ")\n\n"
      << "spangle " << kVersion << ", " << SPANGLE_BUILD_TYPE << " build, " << machine() << ", " << cores
      << " cores; " << runs << " run(s) per setting (median, min-max). Every render is its own process: wall, CPU "
-     << "and peak resident memory are its own. Errors against the reference over RGBA: RMSE, max abs, PSNR, "
-     << "fraction of pixels differing by more than 0.01. 'render s' is the frame's own wall time from its stats "
-     << "(no process start-up), used for the ratios and plots. Sweeps at " << width << " pixels wide; the default "
-     << "settings are ShadingRate 1, PixelSamples 4, gaussian 2, gridsize 256, bucket 32 (marked *).\n\n";
+     << "and peak resident memory are its own.";
+  if (!args.productionOnly)
+    md << " Errors against the reference over RGBA: RMSE, max abs, PSNR, "
+       << "fraction of pixels differing by more than 0.01. 'render s' is the frame's own wall time from its stats "
+       << "(no process start-up), used for the ratios and plots. Sweeps at " << width << " pixels wide; the default "
+       << "settings are ShadingRate 1, PixelSamples 4, gaussian 2, gridsize 256, bucket 32 (marked *).";
+  md << "\n\n";
   for (const SceneDef& sc : scenes) {
     md << "## " << sc.name << "\n\nReference: " << report["references"][sc.name].get<std::string>() << "\n\n";
     if (plotted && sc.sweeps)
@@ -944,19 +992,21 @@ int runSuite(const SuiteArgs& args) {
     if (t1 > 0 && t2 > 0) md << fmt::format("Threads: 1 -> 2 is a {:.2f}x speed-up.\n", t1 / t2);
     md << "\n";
   }
-  md << "## Memory against resolution (quadrics)\n\n";
-  if (plotted) md << "![memory](plots/memory.png)\n\n";
-  md << "| width | pixels | bucketed peak MB | full-frame peak MB |\n|---|---|---|---|\n";
-  for (const json& r : all)
-    if (r["sweep"] == "resolution-bucketed") {
-      double full = 0;
-      for (const json& q : all)
-        if (q["sweep"] == "resolution-fullframe" && q["setting"] == r["setting"]) full = q["peak_rss_mb"];
-      int w = r["width"];
-      md << fmt::format("| {} | {} | {:.1f} | {:.1f} |\n", w, w * w * 9 / 16, r["peak_rss_mb"].get<double>(), full);
-    }
-  if (plotted) md << "\n![threads](plots/threads.png)\n\n![micropolygons per second](plots/mps.png)\n";
-  else md << "\n(gnuplot not found: no plots; the data are in plots/*.dat)\n";
+  if (!args.productionOnly) {
+    md << "## Memory against resolution (quadrics)\n\n";
+    if (plotted) md << "![memory](plots/memory.png)\n\n";
+    md << "| width | pixels | bucketed peak MB | full-frame peak MB |\n|---|---|---|---|\n";
+    for (const json& r : all)
+      if (r["sweep"] == "resolution-bucketed") {
+        double full = 0;
+        for (const json& q : all)
+          if (q["sweep"] == "resolution-fullframe" && q["setting"] == r["setting"]) full = q["peak_rss_mb"];
+        int w = r["width"];
+        md << fmt::format("| {} | {} | {:.1f} | {:.1f} |\n", w, w * w * 9 / 16, r["peak_rss_mb"].get<double>(), full);
+      }
+    if (plotted) md << "\n![threads](plots/threads.png)\n\n![micropolygons per second](plots/mps.png)\n";
+    else md << "\n(gnuplot not found: no plots; the data are in plots/*.dat)\n";
+  }
   md << "\n" << prodMd;
   std::fprintf(stderr, "bench: wrote %s/report.{json,csv,md}%s\n", out.c_str(), plotted ? " and plots/*.png" : "");
   return 0;
