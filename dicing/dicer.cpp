@@ -184,9 +184,10 @@ Dicer::Edge Dicer::measure(const Surface& s, const ParamPoint& a0, const ParamPo
   }
   T = std::max(T, std::ceil(std::sqrt(16.0 * d / kFlatness)));
   if (!(T <= double(maxRate_))) cut = true;
-  // Strongly foreshortened along its length: cut, so micropolygons keep
-  // about the same size from one end to the other.
-  if (T >= 4 && maxSeg * kSamples > 2.0 * L) cut = true;
+  // Foreshortening along the edge is not a reason to cut: the rate already
+  // follows its largest segment, and cutting where the spacing varies (a
+  // sphere seen down its pole: every meridian) made grids of 2 rows,
+  // 28 micropolygons a grid instead of ~180, for no fewer micropolygons.
   if (cut) return e;
   e.uniform = true;
   e.degenerate = L < 1e-4;

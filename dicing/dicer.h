@@ -8,7 +8,7 @@
 /// edge alone (canonically, so the piece on the other side gets the same
 /// bits): it is either *uniform*, with a dice rate N (its raster length over
 /// the micropolygon size ShadingRate asks for, at most sqrt(gridsize)), or it
-/// must be cut (too long, strongly foreshortened, beyond the guard band, or
+/// must be cut (too long or too curved, beyond the guard band, or
 /// crossing the eye plane). A piece with an edge that must be cut is split
 /// across it: an edge that must be cut is cut at its parametric midpoint,
 /// or, when it crosses the eye plane, where it crosses z = 3/4 near, so the
