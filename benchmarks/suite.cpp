@@ -278,6 +278,74 @@ double median(std::vector<double> v) {
 
 }  // namespace
 
+/// Where a plot's axes sit (fractions of the picture, 900 x 560 pixels) and
+/// the decades they span (log10).
+struct PlotFrame {
+  double left = 0.12, right = 0.97, bottom = 0.11, top = 0.92;
+  double lx0 = 0, lx1 = 1, ly0 = 0, ly1 = 1;
+  static constexpr double kW = 900, kH = 560;
+  /// Picture pixels (y down) of a data point.
+  std::pair<double, double> px(double x, double y) const {
+    const double gx = (std::log10(x) - lx0) / (lx1 - lx0), gy = (std::log10(y) - ly0) / (ly1 - ly0);
+    return {kW * (left + gx * (right - left)), kH * (1 - (bottom + gy * (top - bottom)))};
+  }
+};
+struct PlotLabel {
+  double x, y;
+  std::string text, colour;
+};
+
+/// gnuplot `set label` commands for each label beside its point, at the
+/// first of a ring of places (right, left, above, below, then further out)
+/// where its box overlaps no other label, no point, the default's circle,
+/// the key or the edge of the axes.
+std::string placeLabels(const PlotFrame& fr, const std::vector<PlotLabel>& labels,
+                        const std::vector<std::pair<double, double>>& points, std::pair<double, double> def) {
+  struct Box {
+    double x0, y0, x1, y1;
+    bool hits(const Box& o) const { return x0 < o.x1 && o.x0 < x1 && y0 < o.y1 && o.y0 < y1; }
+  };
+  std::vector<Box> taken;
+  for (const auto& [x, y] : points) {
+    const auto [u, v] = fr.px(x, y);
+    taken.push_back({u - 5, v - 5, u + 5, v + 5});
+  }
+  if (def.first > 0) {
+    const auto [u, v] = fr.px(def.first, def.second);
+    taken.push_back({u - 14, v - 14, u + 14, v + 14});
+  }
+  const double axL = fr.left * PlotFrame::kW, axR = fr.right * PlotFrame::kW;
+  const double axT = (1 - fr.top) * PlotFrame::kH, axB = (1 - fr.bottom) * PlotFrame::kH;
+  taken.push_back({axR - 270, axT, axR, axT + 95});  // the key, top right
+  constexpr double kCharW = 8.0, kCharH = 16.0;       // pngcairo's default font
+  std::string cmds;
+  int n = 0;
+  for (const PlotLabel& l : labels) {
+    const auto [u, v] = fr.px(l.x, l.y);
+    const double w = kCharW * double(l.text.size()), h = kCharH;
+    Box best{u + 8, v - h / 2, u + 8 + w, v + h / 2};
+    bool found = false;
+    for (double d = 8; d <= 64 && !found; d *= 2)
+      for (int side = 0; side < 8 && !found; ++side) {
+        // right, left, above, below, and the four diagonals
+        const double dx[8] = {d, -d - w, -w / 2, -w / 2, d, -d - w, d, -d - w};
+        const double dy[8] = {-h / 2, -h / 2, -d - h, d, -d - h, -d - h, d, d};
+        const Box b{u + dx[side], v + dy[side], u + dx[side] + w, v + dy[side] + h};
+        if (b.x0 < axL + 2 || b.x1 > axR - 2 || b.y0 < axT + 2 || b.y1 > axB - 2) continue;
+        if (std::any_of(taken.begin(), taken.end(), [&](const Box& t) { return t.hits(b); })) continue;
+        best = b;
+        found = true;
+      }
+    taken.push_back(best);
+    // Back to graph coordinates (0..1 over the axes), the label's left end
+    // at its box's left and vertical centre.
+    const double gx = (best.x0 - axL) / (axR - axL), gy = (axB - (best.y0 + best.y1) / 2) / (axB - axT);
+    cmds += fmt::format("set label {} \"{}\" at graph {:.4f}, graph {:.4f} left tc rgb '{}' front\n", ++n, l.text, gx,
+                        gy, l.colour);
+  }
+  return cmds;
+}
+
 /// A copy of RIB `src` in `dir` at w x h, PixelSamples 4 4, ShadingRate 1
 /// (its own Format, PixelSamples and ShadingRate lines dropped): how the
 /// issue's side-by-side table rendered the ribtools scenes.
@@ -857,31 +925,41 @@ int runSuite(const SuiteArgs& args) {
   std::string plotScript;
   for (const SceneDef& sc : scenes) {
     if (!sc.sweeps) continue;
-    // One series per knob, the default once, the Pareto front as a line,
-    // labels placed apart (each series on its own side, alternating).
+    // One series per knob, the default once (its own marker and key entry,
+    // not a label in either series), the Pareto front as a line, labels
+    // placed where they overlap nothing (placeLabels).
     std::vector<const json*> pts;
     for (const json& r : all)
       if (r["scene"] == sc.name && r.contains("error") &&
           (r["sweep"] == "ShadingRate" || r["sweep"] == "PixelSamples" || r["sweep"] == "quality"))
         pts.push_back(&r);
     auto tm = [](const json* r) { return (*r)["render_wall_s"].get<double>(); };
-    auto er = [](const json* r) { return (*r)["error"]["rmse"].get<double>(); };
-    for (const char* knob : {"ShadingRate", "PixelSamples"}) {
-      std::ofstream f(out / "plots" / fmt::format("pareto_{}_{}.dat", sc.name, knob));
-      int k = 0;
-      for (const json* r : pts)
-        if ((*r)["sweep"] == knob) {
-          const bool up = (k++ % 2) == 0;
-          f << fmt::format("{} {} {}={} {}\n", tm(r), er(r), knob[0] == 'S' ? "SR" : "PS",
-                           (*r)["setting"].get<std::string>(), up ? 1 : -1);
-        }
-    }
+    auto er = [](const json* r) { return std::max((*r)["error"]["rmse"].get<double>(), 1e-7); };
+    // The default settings are one point: each sweep renders them, and
+    // both series pass through the first of those measurements.
+    double defT = 0, defE = 0;
     {
       std::ofstream f(out / "plots" / fmt::format("pareto_{}_default.dat", sc.name));
       for (const json* r : pts)
         if ((*r)["default"].get<bool>()) {
+          defT = tm(r), defE = er(r);
           f << fmt::format("{} {}\n", tm(r), er(r));
           break;
+        }
+    }
+    std::vector<PlotLabel> labels;
+    for (const char* knob : {"ShadingRate", "PixelSamples"}) {
+      std::ofstream f(out / "plots" / fmt::format("pareto_{}_{}.dat", sc.name, knob));
+      for (const json* r : pts)
+        if ((*r)["sweep"] == knob) {
+          if ((*r)["default"].get<bool>() && defT > 0) {
+            f << fmt::format("{} {}\n", defT, defE);
+            continue;
+          }
+          f << fmt::format("{} {}\n", tm(r), er(r));
+          labels.push_back({tm(r), er(r),
+                            fmt::format("{}={}", knob[0] == 'S' ? "SR" : "PS", (*r)["setting"].get<std::string>()),
+                            knob[0] == 'S' ? "#1f77b4" : "#d62728"});
         }
     }
     {
@@ -896,27 +974,44 @@ int runSuite(const SuiteArgs& args) {
       std::ofstream f(out / "plots" / fmt::format("pareto_{}_front.dat", sc.name));
       for (const json* r : front) f << fmt::format("{} {}\n", tm(r), er(r));
     }
+    // Whole decades around every point, so that label placement knows where
+    // each point lands.
+    double t0 = 1e30, t1 = 0, e0 = 1e30, e1 = 0;
+    for (const json* r : pts) t0 = std::min(t0, tm(r)), t1 = std::max(t1, tm(r)), e0 = std::min(e0, er(r)), e1 = std::max(e1, er(r));
+    PlotFrame fr;
+    fr.lx0 = std::floor(std::log10(t0)), fr.lx1 = std::max(fr.lx0 + 1, std::ceil(std::log10(t1)));
+    fr.ly0 = std::floor(std::log10(e0)), fr.ly1 = std::max(fr.ly0 + 1, std::ceil(std::log10(e1)));
+    std::vector<std::pair<double, double>> marks;
+    for (const json* r : pts) marks.push_back({tm(r), er(r)});
+    const std::string placed = placeLabels(fr, labels, marks, {defT, defE});
     plotScript += fmt::format(
         "set terminal pngcairo size 900,560\nset output '{0}/plots/pareto_{1}.png'\nset title 'speed against error: {1}'\n"
         "set xlabel 'render time (s, wall, without process start-up)'\nset ylabel 'RMSE against the reference'\n"
-        "set logscale xy\nset grid\nset key top right\n"
+        "set logscale xy\nset grid\nset key top right box opaque\n"
+        "set lmargin at screen {2}\nset rmargin at screen {3}\nset bmargin at screen {4}\nset tmargin at screen {5}\n"
+        "set xrange [1e{6}:1e{7}]\nset yrange [1e{8}:1e{9}]\n{10}"
         "plot '{0}/plots/pareto_{1}_front.dat' using 1:2 with lines lw 2 lc rgb '#999999' title 'Pareto front', "
         "'{0}/plots/pareto_{1}_ShadingRate.dat' using 1:2 with linespoints pt 7 lc rgb '#1f77b4' title 'ShadingRate', "
-        "'' using 1:($2 * ($4 > 0 ? 1.25 : 0.8)):3 with labels left offset 0.8,0 tc rgb '#1f77b4' notitle, "
         "'{0}/plots/pareto_{1}_PixelSamples.dat' using 1:2 with linespoints pt 5 lc rgb '#d62728' title 'PixelSamples', "
-        "'' using 1:($2 * ($4 > 0 ? 0.8 : 1.25)):3 with labels right offset -0.8,0 tc rgb '#d62728' notitle, "
         "'{0}/plots/pareto_{1}_default.dat' using 1:2 with points pt 6 ps 3 lw 2 lc rgb 'black' title 'default (SR 1, PS 4)'\n"
-        "unset logscale xy\n",
-        out.string(), sc.name);
+        "unset label\nunset logscale xy\nunset xrange\nunset yrange\nset key default\n"
+        "unset lmargin\nunset rmargin\nunset bmargin\nunset tmargin\n",
+        out.string(), sc.name, fr.left, fr.right, fr.bottom, fr.top, fr.lx0, fr.lx1, fr.ly0, fr.ly1, placed);
   }
   dat("memory.dat", [](const json& r) { return r["sweep"] == "resolution-bucketed"; },
       [](const json& r) { return fmt::format("{} {}", r["width"].get<int>(), r["peak_rss_mb"].get<double>()); });
   dat("memory_full.dat", [](const json& r) { return r["sweep"] == "resolution-fullframe"; },
       [](const json& r) { return fmt::format("{} {}", r["width"].get<int>(), r["peak_rss_mb"].get<double>()); });
+  // Speed-up against one thread, per scene (their times differ a
+  // hundredfold: as times, the small scenes would lie flat on the axis).
   dat("threads.dat", [](const json& r) { return r["sweep"] == "threads"; },
-      [](const json& r) {
-        return fmt::format("{} {} {}", r["threads"].get<int>(), r["render_wall_s"].get<double>(),
-                           r["scene"].get<std::string>());
+      [&](const json& r) {
+        double one = 0;
+        for (const json& q : all)
+          if (q["sweep"] == "threads" && q["scene"] == r["scene"] && q["threads"].get<int>() == 1)
+            one = q["render_wall_s"].get<double>();
+        const double t = r["render_wall_s"].get<double>();
+        return fmt::format("{} {} {}", r["threads"].get<int>(), t > 0 ? one / t : 0.0, r["scene"].get<std::string>());
       });
   dat("mps.dat", [](const json& r) { return r["default"].get<bool>() && r["sweep"] == "threads"; },
       [](const json& r) {
@@ -924,15 +1019,20 @@ int runSuite(const SuiteArgs& args) {
       });
   plotScript += fmt::format(
       "set terminal pngcairo size 800,500\nset output '{0}/plots/memory.png'\nset title 'peak memory against image width'\n"
-      "set xlabel 'image width (pixels)'\nset ylabel 'peak resident memory (MB)'\nset logscale x 2\nset grid\n"
-      "plot '{0}/plots/memory.dat' using 1:2 with linespoints title 'bucketed (32x32)', "
-      "'{0}/plots/memory_full.dat' using 1:2 with linespoints title 'one full-frame bucket'\nunset logscale x\n"
-      "set output '{0}/plots/threads.png'\nset title 'wall time against threads'\nset xlabel 'threads'\n"
-      "set ylabel 'wall time (s)'\nplot for [s in 'quadrics polygons transparent large'] '{0}/plots/threads.dat' "
-      "using 1:($3 eq s ? $2 : 1/0) with linespoints title s\n"
+      "set xlabel 'image width (pixels)'\nset ylabel 'peak resident memory (MB, log scale)'\nset logscale x 2\n"
+      "set logscale y 10\nset grid\nset key top left\n"
+      "plot '{0}/plots/memory.dat' using 1:2 with linespoints lw 2 title 'bucketed (32x32)', "
+      "'{0}/plots/memory_full.dat' using 1:2 with linespoints lw 2 title 'one full-frame bucket'\n"
+      "unset logscale x\nunset logscale y\nset key default\n"
+      "set output '{0}/plots/threads.png'\nset title 'speed-up against one thread (2 cores)'\nset xlabel 'threads'\n"
+      "set ylabel 'speed-up'\nset xtics 1\nset yrange [0:*]\nset key top left\n"
+      "plot x with lines dt 2 lc rgb '#999999' title 'ideal', "
+      "for [s in 'quadrics polygons transparent large'] '{0}/plots/threads.dat' "
+      "using 1:($3 eq s ? $2 : 1/0) with linespoints lw 2 title s\n"
+      "unset xtics\nset xtics\nset key default\n"
       "set output '{0}/plots/mps.png'\nset title 'micropolygons per second (default settings, 2 threads)'\n"
       "set style data histograms\nset style fill solid\nset ylabel 'millions per second'\nunset xlabel\n"
-      "plot '{0}/plots/mps.dat' using 2:xtic(1) notitle\n",
+      "set yrange [0:*]\nplot '{0}/plots/mps.dat' using 2:xtic(1) notitle\n",
       out.string());
   // gnuplot's `eq` inside using needs strcol; keep it simple and robust.
   std::string fixed = plotScript;

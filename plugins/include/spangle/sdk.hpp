@@ -571,7 +571,8 @@ int wide(SpGlobals* g) {
 #define SPANGLE_DESC_(var, kind, name, doc, params, fn, disp) \
   static const SpPluginDesc var = {kind, name, doc, int(sizeof(params) / sizeof(params[0])), params, fn, disp};
 /// Shaders are registered through spangle::sdk::wide (their AVX2 build
-/// where the CPU has it).
+/// where the CPU has it): `fn` names a function (a template argument, so
+/// not a lambda).
 #define SPANGLE_SHADER_(var, kind, name, doc, params, fn) \
   SPANGLE_DESC_(var, kind, name, doc, params, &spangle::sdk::wide<fn>, nullptr)
 /// A descriptor without parameters needs a placeholder array: use
