@@ -274,7 +274,9 @@ int doRender(const RenderArgs& a) {
   rs.progress = [&](int d, int t) { progress(d, t); };
   rs.cancel = &g_stop;
   // One frame: rendered and streamed to its files.
+  bool imageRendered = false;  // some frame was not a depth pass (-o and --preview are an image's)
   auto renderOne = [&](Scene& scene) {
+    imageRendered |= !scene.options.depthPass();
     if (a.crop.size() == 4 && !scene.options.depthPass())
       for (int i = 0; i < 4; ++i) scene.options.crop[i] = std::clamp(a.crop[size_t(i)], 0.f, 1.f);
     applyOverrides(a, scene.options);
@@ -402,6 +404,13 @@ int doRender(const RenderArgs& a) {
     throw;
   }
   restore();
+  if (!imageRendered && !done.empty())
+    for (const std::string* n : {&a.output, &a.preview})
+      if (!n->empty())
+        diag.warn(n == &a.output ? "unused -o" : "unused --preview",
+                  fmt::format("{} {}: every frame rendered was a depth pass (zfile or shadow displays keep their "
+                              "own names), so nothing was written to {}",
+                              n == &a.output ? "-o" : "--preview", *n, *n));
   if (!a.stats.empty()) {
     nlohmann::json j;
     j["spangle"] = kVersion;

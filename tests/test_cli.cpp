@@ -453,3 +453,27 @@ TEST(Determinism, WideShadingGivesTheBaselineBits) {
   for (size_t i = 0; i < a.size(); ++i) changed += std::memcmp(&a[i], &c[i], sizeof(float)) != 0;
   EXPECT_GT(changed, 1000u);
 }
+
+TEST(Cli, PreviewOfADepthOnlySceneSaysNothingWasWritten) {
+  // A scene whose only display is a depth pass (zfile) keeps its own name:
+  // --preview and -o, which name an image, cannot apply, and the user is
+  // told rather than left looking for a file that never comes.
+  TempDir d;
+  d.write("z.rib", "Display \"" + d / "depth.tif" +
+                       "\" \"zfile\" \"z\"\nFormat 32 24 1\nProjection \"perspective\" \"fov\" [40]\n"
+                       "WorldBegin\nTranslate 0 0 5\nSphere 1 -1 1 360\nWorldEnd\n");
+  CliRun r = runSpangle("render " + d / "z.rib" + " -o " + d / "img.exr" + " --preview " + d / "img.png");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(fs::exists(d / "depth.tif")) << r.err;
+  EXPECT_FALSE(fs::exists(d / "img.png"));
+  EXPECT_NE(r.err.find("--preview " + d / "img.png" + ": every frame rendered was a depth pass"), std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("-o " + d / "img.exr" + ": every frame rendered was a depth pass"), std::string::npos) << r.err;
+  // A scene with an image display takes both, and says nothing of it.
+  d.write("img.rib", "Display \"" + d / "x.exr" + "\" \"openexr\" \"rgba\"\nFormat 32 24 1\nWorldBegin\nTranslate 0 0 5\n"
+                     "Sphere 1 -1 1 360\nWorldEnd\n");
+  CliRun ok = runSpangle("render " + d / "img.rib" + " -o " + d / "img.exr" + " --preview " + d / "img.png");
+  EXPECT_EQ(ok.code, 0) << ok.err;
+  EXPECT_TRUE(fs::exists(d / "img.png"));
+  EXPECT_EQ(ok.err.find("depth pass"), std::string::npos) << ok.err;
+}

@@ -57,7 +57,10 @@ const std::map<std::string, Exception>& exceptions() {
 }
 
 // Notes that are by design, not something skipped.
-const std::set<std::string> kAlwaysAllowed = {"framebuffer display", "scene plugin path", "framebuffer only"};
+// "unused -o": the harness gives every scene -o, and a scene of depth passes
+// only (aqsis/scenes/tenpatch.rib, a zfile) keeps its own names.
+const std::set<std::string> kAlwaysAllowed = {"framebuffer display", "scene plugin path", "framebuffer only",
+                                              "unused -o"};
 
 }  // namespace
 
