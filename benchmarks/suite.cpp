@@ -346,6 +346,12 @@ std::string placeLabels(const PlotFrame& fr, const std::vector<PlotLabel>& label
   return cmds;
 }
 
+std::string writeScene(const fs::path& out, const std::string& name, const std::string& text) {
+  const fs::path p = out / name;
+  std::ofstream(p) << text;
+  return p.string();
+}
+
 /// A copy of RIB `src` in `dir` at w x h, PixelSamples 4 4, ShadingRate 1
 /// (its own Format, PixelSamples and ShadingRate lines dropped): how the
 /// issue's side-by-side table rendered the ribtools scenes.
@@ -353,15 +359,13 @@ std::string writeAtProductionSettings(const fs::path& dir, const std::string& sr
                                       int h) {
   std::ifstream in(src);
   if (!in) return "";
-  const fs::path dst = dir / (name + ".rib");
-  std::ofstream o(dst);
-  o << "Format " << w << " " << h << " 1\nPixelSamples 4 4\nShadingRate 1\n";
+  std::string text = fmt::format("Format {} {} 1\nPixelSamples 4 4\nShadingRate 1\n", w, h);
   for (std::string line; std::getline(in, line);) {
     const size_t k = line.find_first_not_of(" \t");
     const std::string word = k == std::string::npos ? "" : line.substr(k, line.find_first_of(" \t", k) - k);
-    if (word != "Format" && word != "PixelSamples" && word != "ShadingRate") o << line << "\n";
+    if (word != "Format" && word != "PixelSamples" && word != "ShadingRate") text += line + "\n";
   }
-  return o ? dst.string() : "";
+  return writeScene(dir, name + ".rib", text);
 }
 
 /// The production scenes of issue 9 (the sphere grid and the bunny at 1080p,
@@ -575,12 +579,6 @@ bool readRgba(const std::string& path, std::vector<float>& px, int& w, int& h) {
 }
 
 /// A RIB file written into the report's folder; its path.
-std::string writeScene(const fs::path& out, const std::string& name, const std::string& text) {
-  const fs::path p = out / name;
-  std::ofstream(p) << text;
-  return p.string();
-}
-
 /// `runs` renders of `rib` on 2 threads into `img` (stats beside it): the
 /// median frame wall time, the last run's process and stats.
 struct Timed {
@@ -602,6 +600,38 @@ Timed timedRender(const SuiteArgs& args, const std::string& rib, const std::stri
   }
   t.wall = median(walls);
   return t;
+}
+
+/// A frame of a section's table: its name, scene and extra arguments.
+struct TimedCase {
+  std::string name, rib;
+  std::vector<std::string> extra = {};
+};
+/// Each case timed (timedRender, images/PREFIX_N.exr) into a row and a
+/// markdown line: render time, its ratio to the first case's, peak memory,
+/// and the fragments stored where `fragments` says.
+json timeCases(const SuiteArgs& args, const fs::path& out, const std::string& prefix,
+               const std::vector<TimedCase>& cases, int runs, bool fragments, std::string& md) {
+  json rows = json::array();
+  double first = 0;
+  for (const TimedCase& c : cases) {
+    const std::string img = (out / "images" / (prefix + "_" + std::to_string(rows.size()) + ".exr")).string();
+    const Timed r = timedRender(args, c.rib, img, runs, c.extra);
+    const Proc& p = r.proc;
+    const double t = r.wall;
+    if (rows.empty()) first = t;
+    const double ratio = first > 0 ? t / first : 0.0;
+    json row = {{"frame", c.name}, {"render_s", t}, {"ratio", ratio}, {"peak_rss_mb", p.rssMB}, {"exit_code", p.code}};
+    md += fmt::format("| {} | {:.3f} | {:.2f} | {:.0f} |", c.name, t, ratio, p.rssMB);
+    if (fragments) {
+      const double frags = statOf(r.stats, "counters", "fragments");
+      row["fragments"] = frags;
+      md += fmt::format(" {:.0f} |", frags);
+    }
+    md += "\n";
+    rows.push_back(row);
+  }
+  return rows;
 }
 
 /// The full A-buffer (issue 12): an opaque scene on the z-buffer fast path
@@ -631,12 +661,8 @@ json abufferSection(const SuiteArgs& args, const fs::path& out, bool quick, int 
     return r;
   };
   auto write = [&](const std::string& name, const std::string& text) { return writeScene(out, name, text); };
-  struct Case {
-    std::string name, rib;
-    std::vector<std::string> extra;
-  };
   const std::string union_ = write("ab_union.rib", edit(true, false, false));
-  const std::vector<Case> cases = {
+  const std::vector<TimedCase> cases = {
       {"opaque union, z-buffer", union_, {}},
       {"opaque union, every fragment in lists", union_, {"--hider", "abuffer"}},
       {"opaque CSG difference", write("ab_csg.rib", edit(true, true, false)), {}},
@@ -646,20 +672,8 @@ json abufferSection(const SuiteArgs& args, const fs::path& out, bool quick, int 
                     "capsule and cylinder at {} x {}, PixelSamples 4 4, 2 threads, {} run(s) each (median):\n\n"
                     "| frame | render s | x z-buffer | peak MB | fragments |\n|---|---|---|---|---|\n",
                     w, h, runs);
-  json rows = json::array();
-  double base = 0;
-  for (const Case& c : cases) {
-    const std::string img = (out / "images" / ("ab_" + std::to_string(rows.size()) + ".exr")).string();
-    const Timed r = timedRender(args, c.rib, img, runs, c.extra);
-    const Proc& p = r.proc;
-    const double t = r.wall, frags = statOf(r.stats, "counters", "fragments");
-    if (rows.empty()) base = t;
-    rows.push_back({{"frame", c.name}, {"render_s", t}, {"ratio", base > 0 ? t / base : 0.0}, {"peak_rss_mb", p.rssMB},
-                    {"fragments", frags}, {"exit_code", p.code}});
-    md += fmt::format("| {} | {:.3f} | {:.2f} | {:.0f} | {:.0f} |\n", c.name, t, base > 0 ? t / base : 0.0, p.rssMB, frags);
-  }
+  sec["frames"] = timeCases(args, out, "ab", cases, runs, true, md);
   md += "\n";
-  sec["frames"] = rows;
   return sec;
 }
 
@@ -689,10 +703,7 @@ json blurSection(const SuiteArgs& args, const fs::path& out, bool quick, int run
     return r + "WorldEnd\n";
   };
   auto write = [&](const std::string& name, const std::string& text) { return writeScene(out, name, text); };
-  struct Case {
-    std::string name, rib;
-  };
-  const std::vector<Case> cases = {{"still", write("blur_still.rib", scene("", 0, 0, false))},
+  const std::vector<TimedCase> cases = {{"still", write("blur_still.rib", scene("", 0, 0, false))},
                                    {"motion blur", write("blur_motion.rib", scene("", 0, 1, true))},
                                    {"depth of field", write("blur_dof.rib", scene("DepthOfField 2 1 6\n", 0, 0, false))},
                                    {"both", write("blur_both.rib", scene("DepthOfField 2 1 6\n", 0, 1, true))}};
@@ -700,19 +711,7 @@ json blurSection(const SuiteArgs& args, const fs::path& out, bool quick, int run
                     "PixelSamples 4 4, 2 threads, {} run(s) each (median):\n\n| frame | render s | x still | peak MB |\n"
                     "|---|---|---|---|\n",
                     w, h, runs);
-  json rows = json::array();
-  double still = 0;
-  for (const Case& c : cases) {
-    const std::string img = (out / "images" / ("blur_" + std::to_string(rows.size()) + ".exr")).string();
-    const Timed r = timedRender(args, c.rib, img, runs);
-    const Proc& p = r.proc;
-    const double t = r.wall;
-    if (rows.empty()) still = t;
-    rows.push_back({{"frame", c.name}, {"render_s", t}, {"ratio", still > 0 ? t / still : 0.0}, {"peak_rss_mb", p.rssMB},
-                    {"exit_code", p.code}});
-    md += fmt::format("| {} | {:.3f} | {:.2f} | {:.0f} |\n", c.name, t, still > 0 ? t / still : 0.0, p.rssMB);
-  }
-  sec["frames"] = rows;
+  sec["frames"] = timeCases(args, out, "blur", cases, runs, false, md);
   // The motion-blurred frame against the average of still instants.
   std::vector<double> acc;
   int rw = 0, rh = 0;

@@ -228,15 +228,22 @@ int exrWrite(void* h, int x0, int y0, int x1, int y1, const float* px, char* err
   }
 }
 
-int exrClose(void* h, int abandon, char* err, int errlen) {
-  std::unique_ptr<Exr> exr(static_cast<Exr*>(h));
-  if (!abandon && !exr->rows.complete()) return fail(err, errlen, "closed before every row was written");
+/// Closes an OpenEXR file (its destructor writes what is left), its rows
+/// all written or not: a failure is an error unless the image is abandoned.
+template <class File>
+int closeExrFile(std::unique_ptr<File>& file, bool complete, int abandon, char* err, int errlen) {
+  if (!abandon && !complete) return fail(err, errlen, "closed before every row was written");
   try {
-    exr->file.reset();
+    file.reset();
   } catch (const std::exception& e) {
     if (!abandon) return fail(err, errlen, e.what());
   }
   return 0;
+}
+
+int exrClose(void* h, int abandon, char* err, int errlen) {
+  std::unique_ptr<Exr> exr(static_cast<Exr*>(h));
+  return closeExrFile(exr->file, exr->rows.complete(), abandon, err, errlen);
 }
 const SpDisplayFns exrFns = {exrOpen, exrWrite, exrClose, nullptr};
 const SpDisplayFns zfileFns = {depthOpen<false>, exrWrite, exrClose, nullptr};
@@ -337,13 +344,7 @@ int deepWrite(void* h, int x0, int y0, int x1, int y1, const int* counts, const 
 
 int deepClose(void* h, int abandon, char* err, int errlen) {
   std::unique_ptr<DeepExr> d(static_cast<DeepExr*>(h));
-  if (!abandon && d->next != d->height) return fail(err, errlen, "closed before every row was written");
-  try {
-    d->file.reset();
-  } catch (const std::exception& e) {
-    if (!abandon) return fail(err, errlen, e.what());
-  }
-  return 0;
+  return closeExrFile(d->file, d->next == d->height, abandon, err, errlen);
 }
 const SpDisplayFns deepFns = {deepOpen, deepFlatWrite, deepClose, deepWrite};
 
