@@ -31,7 +31,19 @@ struct Exception {
   /// not RIB, another renderer's knob): the scene counts as whole, and the
   /// warning must still be there (else the exception goes).
   bool harmless = false;
+  /// It stops (non-zero exit) or draws nothing today, for the reason given;
+  /// when it renders whole the exception must go.
+  bool fails = false;
 };
+
+/// Not a scene on its own: an archive that other scenes read.
+Exception archive(const char* what) { return Exception{what, {}, true}; }
+/// Renders, but without something the allowed warnings name.
+Exception warns(const char* why, std::set<std::string> allowed) { return Exception{why, std::move(allowed)}; }
+/// Stops or draws nothing today.
+Exception fails(const char* why, std::set<std::string> allowed = {}) {
+  return Exception{why, std::move(allowed), false, false, true};
+}
 
 const std::map<std::string, Exception>& exceptions() {
   static const std::map<std::string, Exception> e = {
@@ -52,6 +64,77 @@ const std::map<std::string, Exception>& exceptions() {
       {"ribtools/uteapot.rib",
        {"its first line is a stray shell command (\"set -x\"), not RIB: warned and skipped", {"unknown request set"},
         false, true}},
+      // The second set (rib/more): what each still needs, by issue.
+      {"more/aq_envmap_scene/world.rib", archive("the envmap scene's world, read by its passes")},
+      {"more/aq_envmap_scene/lights.rib", archive("the envmap scene's lights, read by its passes")},
+      {"more/aq_pbgi_cornell/beautycam.rib", archive("the Cornell box's camera, read by its passes")},
+      {"more/aq_pbgi_cornell/geometry.rib", archive("the Cornell box's geometry, read by its passes")},
+      {"more/aq_pbgi_cornell/lights.rib", archive("the Cornell box's lights, read by its passes")},
+      {"more/aq_pointcloud/world.rib", archive("the point-cloud scene's world, read by its passes")},
+      {"more/aq_occlusion/world.rib", archive("the occlusion scene's world, read by its passes")},
+      {"more/aq_aov/aov.rib",
+       warns("its surface myval exists only as RSL (issue 20); Quantize (issue 25); its .tif displays are written "
+             "as EXR under .exr names (issue 27)",
+             {"missing surface myval", "unsupported request Quantize", "display name extension",
+              "display param unknown quantize"})},
+      {"more/aq_autoshadow/examples/features/shadows/autoshadow.rib",
+       fails("Attribute \"autoshadows\" (Aqsis makes the shadow map itself in a pass of its own) is not made "
+             "(issue 25)",
+             {"unknown attribute autoshadows.res", "unknown attribute autoshadows.shadowmapname",
+              "unknown option Render.multipass"})},
+      {"more/aq_bake/examples/features/bake/bakesphere.rib",
+       warns("its surface expensive (bake) exists only as RSL (issues 20, 25)",
+             {"missing surface expensive", "unknown option user.pass"})},
+      {"more/aq_bake/examples/features/bake/sphere.rib",
+       warns("its surface expensive and imager gradient exist only as RSL (issues 20, 25)",
+             {"missing surface expensive", "missing imager gradient", "unknown option user.pass"})},
+      {"more/aq_blobby_hand/hand.rib",
+       warns("Blobby is not made (issue 25); the background imager's \"color\" parameter (issue 25)",
+             {"unsupported request Blobby", "unknown parameter background.color", "option in world Imager"})},
+      {"more/aq_curves_bezier/bezier.rib",
+       warns("Aqsis's render attributes (visibility, casts_shadows, truedisplacement) and the displacementbound's "
+             "coordinate system are warned about (issue 21)",
+             {"unknown attribute displacementbound.coordinatesystem", "unknown attribute render.casts_shadows",
+              "unknown attribute render.truedisplacement", "unknown attribute render.visibility"})},
+      {"more/aq_envmap_scene/scene.rib",
+       fails("MakeCubeFaceEnvironment is not made, so its environment map is missing (issue 25)",
+             {"unsupported request MakeCubeFaceEnvironment"})},
+      {"more/aq_layered/layered.rib",
+       warns("ShaderLayer / ConnectShaderLayers (issue 25)",
+             {"unknown request ShaderLayer", "unknown request ConnectShaderLayers"})},
+      {"more/aq_menger/menger.rib",
+       fails("a RIB string that spans lines, and Procedural \"DynamicLoad\" (issue 25)")},
+      {"more/aq_occlusion/occlmap.rib",
+       warns("zfile passes appended into one map of many views (issue 25)", {"display param unknown append"})},
+      {"more/aq_occlusion/simple.rib",
+       warns("its light envlight (occlusion) exists only as RSL (issues 20, 25)",
+             {"missing light envlight", "unknown option limits.texturememory"})},
+      {"more/aq_pointcloud/occlmap.rib",
+       warns("zfile passes appended into one map of many views (issue 25)", {"display param unknown append"})},
+      {"more/aq_pointcloud/simple.rib",
+       warns("its light envlight (point-cloud occlusion) exists only as RSL (issues 20, 25)",
+             {"missing light envlight", "unknown option limits.texturememory"})},
+      {"more/aq_pointcloud/simple_texture3d.rib",
+       warns("its light envlight (texture3d) exists only as RSL (issues 20, 25)",
+             {"missing light envlight", "unknown option limits.texturememory"})},
+      {"more/aq_pbgi_cornell/all_passes.rib",
+       warns("its surfaces bake_points and indirect (bake3d, point-based indirect light) exist only as RSL "
+             "(issues 20, 25); PRMan's cull and dice attributes",
+             {"missing surface bake_points", "missing surface indirect", "unknown attribute cull.backfacing",
+              "unknown attribute cull.hidden", "unknown attribute dice.rasterorient", "display name extension"})},
+      {"more/aq_pbgi_cornell/bake_pass.rib",
+       warns("its surface bake_points (bake3d) exists only as RSL (issues 20, 25); PRMan's cull and dice attributes",
+             {"missing surface bake_points", "unknown attribute cull.backfacing", "unknown attribute cull.hidden",
+              "unknown attribute dice.rasterorient"})},
+      {"more/aq_pbgi_cornell/beauty_pass.rib",
+       warns("its surface indirect (point-based indirect light) exists only as RSL (issues 20, 25)",
+             {"missing surface indirect", "display name extension"})},
+      {"more/aq_pbgi_cornell/beauty_pass_ao.rib",
+       warns("its surface ao (point-based occlusion) exists only as RSL (issues 20, 25)",
+             {"missing surface ao", "display name extension"})},
+      {"more/lucille_mosaic/Scene_DEFAULT_Set0.rib",
+       fails("it finds its archives through Option \"searchpath\" \"archive\" (issue 25); its MOSAIC shaders "
+             "exist only as RSL (issue 20)")},
   };
   return e;
 }
@@ -80,6 +163,9 @@ TEST(Conformance, EverySharedSceneRendersWholeOrIsAKnownException) {
     const std::string rel = fs::relative(scene, root).generic_string();
     auto ex = exceptions().find(rel);
     if (ex != exceptions().end() && ex->second.skip) continue;
+    // lucille's Archives/ are the pieces its scene reads, not scenes.
+    if (rel.rfind("more/lucille_mosaic/Archives/", 0) == 0) continue;
+    const bool mayFail = ex != exceptions().end() && ex->second.fails;
     ++total;
     const fs::path stats = tmp / "stats.json";
     for (auto& f : fs::directory_iterator(tmp)) fs::remove(f.path());
@@ -87,14 +173,16 @@ TEST(Conformance, EverySharedSceneRendersWholeOrIsAKnownException) {
                             "' -o out.exr --width 64 -q --missing-shaders warn --stats stats.json >/dev/null 2>&1";
     const int status = std::system(cmd.c_str());
     ASSERT_TRUE(WIFEXITED(status)) << rel;
-    EXPECT_EQ(WEXITSTATUS(status), 0) << rel;
+    if (!mayFail) {
+      EXPECT_EQ(WEXITSTATUS(status), 0) << rel;
+    }
     std::set<std::string> keys;
     try {
       std::ifstream in(stats);
       const nlohmann::json j = nlohmann::json::parse(in);
       for (auto& [k, n] : j["warnings"].items()) keys.insert(k);
     } catch (...) {
-      ADD_FAILURE() << rel << ": no stats";
+      if (!mayFail) ADD_FAILURE() << rel << ": no stats";
     }
     std::set<std::string> unexpected;
     for (const std::string& k : keys)
@@ -113,7 +201,9 @@ TEST(Conformance, EverySharedSceneRendersWholeOrIsAKnownException) {
       b.get_pixels(b.roi(), OIIO::TypeDesc::FLOAT, px.data());
       for (size_t i = size_t(nc) - 1; i < px.size(); i += size_t(nc)) alpha += depth ? std::isfinite(px[i]) : px[i];
     }
-    EXPECT_GT(alpha, 0.0) << rel << ": nothing drawn";
+    if (!mayFail) {
+      EXPECT_GT(alpha, 0.0) << rel << ": nothing drawn";
+    }
     const bool clean = unexpected.empty() && WEXITSTATUS(status) == 0 && alpha > 0;
     bool anyAllowed = false;
     if (ex != exceptions().end())
@@ -121,6 +211,11 @@ TEST(Conformance, EverySharedSceneRendersWholeOrIsAKnownException) {
     const bool harmless = ex != exceptions().end() && ex->second.harmless;
     if (harmless) {
       EXPECT_TRUE(anyAllowed) << rel << " no longer warns: remove its exception (" << ex->second.reason << ")";
+    }
+    if (mayFail) {
+      if (WEXITSTATUS(status) == 0 && alpha > 0)
+        ADD_FAILURE() << rel << " now renders: its exception (" << ex->second.reason << ") must go or be a warns()";
+      continue;
     }
     if (clean && (!anyAllowed || harmless)) {
       ++whole;
