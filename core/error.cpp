@@ -4,13 +4,39 @@
 
 namespace spangle {
 
+namespace {
+/// Escapes control characters; newlines are kept where `keepNewlines` (a
+/// message's own line structure).
+std::string escapeControls(std::string_view s, bool keepNewlines) {
+  std::string out;
+  out.reserve(s.size());
+  for (unsigned char c : s) {
+    if (c >= 0x20 && c != 0x7f) {
+      out += char(c);
+    } else if (c == '\n') {
+      out += keepNewlines ? "\n" : "\\n";
+    } else if (c == '\t') {
+      out += keepNewlines ? "\t" : "\\t";
+    } else {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\x%02x", c);
+      out += buf;
+    }
+  }
+  return out;
+}
+}  // namespace
+
+std::string escapeForMessage(std::string_view s, bool keepNewlines) { return escapeControls(s, keepNewlines); }
+
 std::string FileLoc::str() const {
   if (!valid()) return file.empty() ? std::string("<unknown>") : file;
   return file + ":" + std::to_string(line) + ":" + std::to_string(column);
 }
 
 SceneError::SceneError(FileLoc loc, const std::string& msg)
-    : std::runtime_error((loc.file.empty() && !loc.valid() ? std::string("spangle") : loc.str()) + ": error: " + msg),
+    : std::runtime_error(escapeControls(
+          (loc.file.empty() && !loc.valid() ? std::string("spangle") : loc.str()) + ": error: " + msg, true)),
       loc_(std::move(loc)),
       msg_(msg) {}
 
@@ -22,8 +48,8 @@ void Diagnostics::warn(const std::string& key, const FileLoc& loc, const std::st
   }
   int n = ++counts_[key];
   if (n > kMaxRepeats) return;
-  std::string text = (loc.valid() || !loc.file.empty() ? loc.str() + ": " : std::string()) +
-                     "warning: " + msg;
+  std::string text = escapeControls(
+      (loc.valid() || !loc.file.empty() ? loc.str() + ": " : std::string()) + "warning: " + msg, true);
   if (messages_.size() < 10000) messages_.push_back(text);
   if (level_ >= Level::Warning) std::fprintf(stderr, "%s\n", text.c_str());
 }

@@ -6,9 +6,16 @@
 #include <mutex>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace spangle {
+
+/// `s` with control characters (and DEL) written as \n, \t, \xNN, so
+/// that text from a scene (a name, a path) cannot move the cursor, clear the
+/// terminal or forge lines when it is quoted in a message.
+/// With `keepNewlines` a message's own line breaks and tabs stay.
+std::string escapeForMessage(std::string_view s, bool keepNewlines = false);
 
 /// Where something was written in a scene file.
 struct FileLoc {
@@ -34,7 +41,7 @@ class SceneError : public std::runtime_error {
 /// A failure while rendering (I/O, resources): exit code 1.
 class RenderError : public std::runtime_error {
  public:
-  using std::runtime_error::runtime_error;
+  explicit RenderError(const std::string& msg) : std::runtime_error(escapeForMessage(msg, true)) {}
 };
 
 /// Collects warnings. A warning with the same key is printed a few times, then

@@ -1,5 +1,6 @@
 #include "dicing/quadrics.h"
 
+#include <cmath>
 #include <cstring>
 #include <limits>
 
@@ -23,12 +24,25 @@ Quadric::Quadric(const QuadricParams& q, const M44d& objectToCamera, std::shared
     case QuadricKind::Cone:
     case QuadricKind::Disk: thetamax_ = radians(a[2]); break;
     case QuadricKind::Hyperboloid: thetamax_ = radians(a[6]); break;
-    case QuadricKind::Torus:
-      p0_ = radians(a[2]);
-      p1_ = radians(a[3]);
+    case QuadricKind::Torus: {
+      // The profile circle's arc, moved by whole turns near zero and at
+      // most one turn long (the same surface; an angle of 1e9 degrees
+      // made the bound's search for turning points loop for ever).
+      double lo = radians(a[2]), hi = radians(a[3]);
+      if (!std::isfinite(lo) || !std::isfinite(hi)) lo = 0, hi = 2 * kPi;
+      const double m = std::min(lo, hi);
+      const double shift = std::abs(m) > 4 * kPi ? 2 * kPi * std::floor(m / (2 * kPi)) : 0.0;
+      lo -= shift, hi -= shift;
+      if (std::abs(hi - lo) > 2 * kPi) hi = lo + (hi > lo ? 2 * kPi : -2 * kPi);
+      p0_ = lo, p1_ = hi;
       thetamax_ = radians(a[4]);
       break;
+    }
   }
+  // A sweep of more than a turn is a turn (RISpec's angles are at most 360
+  // degrees either way).
+  if (!std::isfinite(thetamax_)) thetamax_ = 2 * kPi;
+  thetamax_ = std::clamp(thetamax_, -2 * kPi, 2 * kPi);
   // Normals transform by the inverse transpose (row vectors: n M^-T).
   V3d axis;
   toCamera_.inverse().transposed().multDirMatrix(V3d(0, 0, 1), axis);
@@ -155,12 +169,13 @@ void arcRange(double a, double b, double& cmin, double& cmax, double& smin, doub
   if (a > b) std::swap(a, b);
   cmin = std::min(std::cos(a), std::cos(b)), cmax = std::max(std::cos(a), std::cos(b));
   smin = std::min(std::sin(a), std::sin(b)), smax = std::max(std::sin(a), std::sin(b));
-  if (b - a >= 2 * kPi) {
+  if (!(b - a < 2 * kPi)) {
     cmin = smin = -1, cmax = smax = 1;
     return;
   }
-  // Quarter turns k pi / 2 inside the interval.
-  for (double k = std::ceil(a / (kPi / 2)); k * (kPi / 2) <= b; k += 1) {
+  // Quarter turns k pi / 2 inside the interval (at most four).
+  const double k0 = std::ceil(a / (kPi / 2));
+  for (double k = k0; k * (kPi / 2) <= b && k < k0 + 5; k += 1) {
     const int q = ((int(k) % 4) + 4) % 4;
     if (q == 0) cmax = 1;
     if (q == 1) smax = 1;
@@ -200,7 +215,8 @@ Box3f Quadric::bound(double u0, double u1, double v0, double v1) const {
           auto at = [&](double f) { take(R0 * k + r * (k * std::cos(f) + C * std::sin(f)) + D); };
           at(plo), at(phi);
           const double beta = std::atan2(C, k);
-          for (double f = beta + kPi * std::ceil((plo - beta) / kPi); f <= phi; f += kPi) at(f);
+          const double f0 = beta + kPi * std::ceil((plo - beta) / kPi);
+          for (int n = 0; n < 3 && f0 + n * kPi <= phi; ++n) at(f0 + n * kPi);  // the arc is at most a turn
           break;
         }
         case QuadricKind::Cylinder:

@@ -68,11 +68,13 @@ struct RiBuilder::Seed {
   std::map<std::string, M44d> coordSystems;
   std::map<std::string, std::shared_ptr<const ShaderInstance>> lightHandles;
   std::map<std::string, TypeDecl> decls;
+  int depth = 0;  ///< the archive's own depth
 };
 
 RiBuilder::RiBuilder(const Seed& seed, Diagnostics& diag)
     : Ri(diag), shaders_(*seed.shaders), policy_(seed.policy), options_(seed.options), cur_(seed.cur),
       coordSystems_(seed.coordSystems), lightHandles_(seed.lightHandles) {
+  procDepth_ = seed.depth;
   setDeclarations(seed.decls);
   // Inside the world, in a block of its own: the archive's attribute and
   // transform changes stay in it.
@@ -84,7 +86,13 @@ RiBuilder::RiBuilder(const Seed& seed, Diagnostics& diag)
 
 void RiBuilder::DelayedReadArchive(const std::string& path, const double b[6]) {
   requireWorld("Procedural");
+  if (procDepth_ + 1 > policy_.maxProceduralDepth)
+    throw SceneError(loc_, "Procedural \"DelayedReadArchive\" of \"" + path + "\" is nested " +
+                               std::to_string(procDepth_ + 1) + " archives deep, more than the limit of " +
+                               std::to_string(policy_.maxProceduralDepth) +
+                               " (an archive that reads itself for ever?); raise it with --max-procedural-depth");
   auto seed = std::make_shared<Seed>();
+  seed->depth = procDepth_ + 1;
   seed->shaders = &shaders_;
   seed->policy = policy_;
   seed->options = options_;
@@ -96,6 +104,7 @@ void RiBuilder::DelayedReadArchive(const std::string& path, const double b[6]) {
   DelayedArchive d;
   d.path = path;
   d.loc = loc_;
+  d.depth = procDepth_ + 1;
   // The object-space bound's corners, to camera space.
   Box3f cb;
   for (int k = 0; k < 8; ++k) {
@@ -840,6 +849,11 @@ void RiBuilder::SolidBegin(const std::string& op) {
   else if (op == "difference") n.op = Op::Difference;
   else throw SceneError(loc_, "SolidBegin \"" + op + "\": not primitive, union, intersection or difference");
   std::vector<CsgNode>& csg = options_.csg;
+  // The resolve walks the tree per sample: a bound on its depth bounds
+  // that walk (a scene nesting 10^5 levels crashed it).
+  if (solids_.size() >= size_t(kMaxSolidDepth))
+    throw SceneError(loc_, "SolidBegin nested deeper than " + std::to_string(kMaxSolidDepth) + " levels (the first at " +
+                               solidLoc_.str() + ")");
   if (!solids_.empty() && csg[size_t(solids_.back())].op == Op::Primitive)
     throw SceneError(loc_, "SolidBegin inside a SolidBegin \"primitive\" (a primitive solid holds surfaces only)");
   const int id = int(csg.size());

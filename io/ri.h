@@ -33,6 +33,9 @@ struct RiPolicy {
   float forceShadingRate = 0.f;          ///< > 0: every primitive's ShadingRate (benchmark sweeps)
   bool allowRunProgram = false;          ///< Procedural "RunProgram" runs programs the scene names
   bool makeFiles = true;                 ///< MakeShadow writes its file (not when only reading a scene)
+  /// Delayed archives read from delayed archives, at most this deep (a
+  /// fractal calls itself; an archive naming itself must still end).
+  int maxProceduralDepth = 100;
 };
 
 /// The RenderMan Interface as C++ calls: what the RIB parser drives. Every
@@ -321,7 +324,9 @@ class RiBuilder final : public Ri {
   std::vector<Options> savedOptions_;  // FrameBegin/FrameEnd
   std::shared_ptr<const ShaderInstance> imager_;  // an option: saved with them
   std::map<std::string, AovSpec::Rule> channelRules_;  // DisplayChannel "filter"s
+  int procDepth_ = 0;        // how many delayed archives deep this builder reads (0: the scene file)
   std::vector<int> solids_;  // the open SolidBegin blocks (nodes of options_.csg), innermost last
+  static constexpr int kMaxSolidDepth = 256;  ///< SolidBegin blocks open at once
   FileLoc solidLoc_;         // the outermost open one
   std::vector<std::shared_ptr<const ShaderInstance>> savedImagers_;
   std::vector<State> stack_;

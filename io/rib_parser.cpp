@@ -2,9 +2,15 @@
 
 #include "io/rib_lexer.h"
 
+#include "core/checkpoint.h"
+
 #include <zlib.h>
 
 #include <cmath>
+#include <cerrno>
+#include <csignal>
+#include <poll.h>
+#include <pthread.h>
 #include <unistd.h>
 #include <sys/wait.h>
 #include <cstring>
@@ -565,42 +571,15 @@ const std::unordered_set<std::string>& unsupported() {
 
 }  // namespace rib_detail
 
-using namespace rib_detail;
-
-static std::string readRibFile(const std::string& path, const char* what) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw SceneError(FileLoc{path, 0, 0}, std::string("cannot open ") + what);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  std::string src = ss.str();
-  if (src.size() < 2 || uint8_t(src[0]) != 0x1f || uint8_t(src[1]) != 0x8b) return src;
-  // gzip-compressed RIB (*.rib.gz): inflated whole.
-  z_stream z{};
-  if (inflateInit2(&z, 16 + MAX_WBITS) != Z_OK) throw SceneError(FileLoc{path, 0, 0}, "cannot start zlib");
-  std::string out;
-  out.reserve(src.size() * 4);
-  z.next_in = reinterpret_cast<Bytef*>(src.data());
-  z.avail_in = uInt(src.size());
-  char buf[1 << 16];
-  int rc = Z_OK;
-  while (rc == Z_OK) {
-    z.next_out = reinterpret_cast<Bytef*>(buf);
-    z.avail_out = sizeof buf;
-    rc = inflate(&z, Z_NO_FLUSH);
-    out.append(buf, sizeof buf - z.avail_out);
-    if (rc == Z_STREAM_END && z.avail_in > 0) rc = inflateReset(&z);  // concatenated members
-    if (out.size() > (size_t(4) << 30)) rc = Z_MEM_ERROR;
-  }
-  inflateEnd(&z);
-  if (rc != Z_STREAM_END)
-    throw SceneError(FileLoc{path, 0, 0}, std::string("the gzip-compressed ") + what + " is damaged or truncated" +
-                                              (z.msg ? std::string(" (") + z.msg + ")" : std::string()));
-  return out;
+namespace rib_detail {
+void lexRequests(RibInput& src, const std::string& name, Ri* ri, const std::function<void(Request&)>& onRequest);
 }
 
+using namespace rib_detail;
+
 void RibParser::parseFile(const std::string& path) {
-  const std::string src = readRibFile(path, "scene file");
-  parse(src, path, 0);
+  const auto in = openRibFile(path, "scene file");
+  lexRequests(*in, path, &ri_, [&](Request& req) { execute(req, path, 0); });
   if (inObject_) throw SceneError(FileLoc{path, 0, 0}, "end of input inside ObjectBegin \"" + recording_ + "\" (missing ObjectEnd)");
   ri_.finish();
 }
@@ -616,10 +595,11 @@ namespace rib_detail {
 
 /// Lexes a RIB text into its requests, handing each over as it is complete
 /// (arguments up to the next request name).
-void lexRequests(std::string_view src, const std::string& name, Ri* ri, const std::function<void(Request&)>& onRequest) {
+void lexRequests(RibInput& src, const std::string& name, Ri* ri, const std::function<void(Request&)>& onRequest) {
   RibLexer lex(src, name);
   Token tok = lex.next();
   while (tok.kind != Token::End) {
+    checkpoint("reading RIB");
     if (tok.kind != Token::Name) {
       if (tok.kind == Token::Bad)
         throw SceneError(tok.loc, "malformed token \"" + tok.text + "\" where a request was expected");
@@ -647,7 +627,8 @@ void lexRequests(std::string_view src, const std::string& name, Ri* ri, const st
       } else if (tok.kind == Token::LBracket) {
         a.kind = Arg::NumArr;
         bool any = false;
-        for (;;) {
+        for (size_t count = 0;; ++count) {
+          if ((count & 0xffff) == 0xffff) checkpoint("reading RIB");
           Token e = lex.next();
           if (e.kind == Token::RBracket) break;
           if (e.kind == Token::End) throw SceneError(a.loc, "unterminated array");
@@ -688,6 +669,18 @@ struct ArchiveCache {
   std::map<std::string, std::shared_ptr<const std::vector<Request>>> byKey;
   size_t bytes = 0;
 };
+constexpr size_t kArchiveCacheBytes = size_t(256) << 20;
+
+/// About what a request takes in memory.
+size_t requestBytes(const Request& r) {
+  size_t n = sizeof(Request) + r.name.size() + r.loc.file.size();
+  for (const Arg& a : r.args) {
+    n += sizeof(Arg) + a.nums.size() * sizeof(double) + a.loc.file.size();
+    for (const std::string& s : a.strs) n += sizeof(std::string) + s.size();
+  }
+  return n;
+}
+
 ArchiveCache& archiveCache() {
   static ArchiveCache c;
   return c;
@@ -701,7 +694,8 @@ using namespace rib_detail;
 int RibParser::archivesLexed() { return g_archivesLexed.load(); }
 
 void RibParser::parse(std::string_view src, const std::string& name, int depth) {
-  lexRequests(src, name, &ri_, [&](Request& req) { execute(req, name, depth); });
+  const auto in = ribText(src);
+  lexRequests(*in, name, &ri_, [&](Request& req) { execute(req, name, depth); });
 }
 
 void RibParser::parseCached(const std::string& path, int depth) {
@@ -717,20 +711,38 @@ void RibParser::parseCached(const std::string& path, int depth) {
     if (auto it = cache.byKey.find(key); it != cache.byKey.end()) reqs = it->second;
   }
   if (!reqs) {
-    const std::string text = readRibFile(path, "archive");
+    // Read as it is lexed; its requests are kept for the next frame or
+    // instance that reads it while they fit in the cache (256 MB of
+    // requests in all), else dropped as they are executed.
+    const auto in = openRibFile(path, "archive");
     auto v = std::make_shared<std::vector<Request>>();
-    lexRequests(text, path, &ri_, [&](Request& r) { v->push_back(r); });
-    ++g_archivesLexed;
-    reqs = v;
-    // Kept for the next frame or instance that reads it (up to 256 MB of
-    // archive text in all).
-    std::lock_guard<std::mutex> lock(cache.mu);
-    if (cache.bytes + text.size() <= (size_t(256) << 20) && !cache.byKey.count(key)) {
-      cache.bytes += text.size();
-      cache.byKey[key] = reqs;
+    size_t bytes = 0, budget = 0;
+    {
+      std::lock_guard<std::mutex> lock(cache.mu);
+      budget = kArchiveCacheBytes - std::min(cache.bytes, kArchiveCacheBytes);
     }
+    bool keep = budget > 0;
+    lexRequests(*in, path, &ri_, [&](Request& r) {
+      if (keep) {
+        bytes += requestBytes(r);
+        if (bytes > budget) keep = false, std::vector<Request>().swap(*v);
+        else v->push_back(r);
+      }
+      r.ri = &ri_;
+      execute(r, path, depth);
+    });
+    ++g_archivesLexed;
+    if (keep) {
+      std::lock_guard<std::mutex> lock(cache.mu);
+      if (cache.bytes + bytes <= kArchiveCacheBytes && !cache.byKey.count(key)) {
+        cache.bytes += bytes;
+        cache.byKey[key] = v;
+      }
+    }
+    return;
   }
   for (const Request& r : *reqs) {
+    checkpoint("reading an archive");
     Request req = r;
     req.ri = &ri_;
     execute(req, path, depth);
@@ -772,27 +784,109 @@ void RibParser::runProgram(const Request& req, const std::vector<std::string>& a
     _exit(127);
   }
   close(in[0]), close(out[1]);
+  // Whatever the program does (exit without reading, hang, write for
+  // ever), spangle goes on: no SIGPIPE, no endless wait, no endless read.
+  auto stop = [&](int sig) {
+    if (sig) kill(pid, sig);
+    close(in[1]), close(out[0]);
+    int st = 0;
+    waitpid(pid, &st, 0);
+    return st;
+  };
   char detail[64];
   std::snprintf(detail, sizeof detail, "%g ", ri_.detailOf(b.data()));
   const std::string line = detail + (args.size() > 1 ? args[1] : std::string()) + "\n";
-  const bool wrote = ::write(in[1], line.data(), line.size()) == ssize_t(line.size());
+  bool wrote;
+  {
+    sigset_t pipeSig, old;
+    sigemptyset(&pipeSig);
+    sigaddset(&pipeSig, SIGPIPE);
+    pthread_sigmask(SIG_BLOCK, &pipeSig, &old);
+    const ssize_t n = ::write(in[1], line.data(), line.size());
+    wrote = n == ssize_t(line.size());
+    if (n < 0 && errno == EPIPE) {
+      const struct timespec zero {};
+      sigtimedwait(&pipeSig, nullptr, &zero);  // the SIGPIPE it raised, taken here
+    }
+    pthread_sigmask(SIG_SETMASK, &old, nullptr);
+  }
   std::string rib;
+  bool answered = false;  // its answer ended with byte 0377
   char buf[65536];
-  for (ssize_t n; (n = ::read(out[0], buf, sizeof buf)) > 0;) {
+  constexpr size_t kMaxOutput = size_t(1) << 30;
+  for (;;) {
+    struct pollfd pfd {out[0], POLLIN, 0};
+    const int r = poll(&pfd, 1, 100);
+    if (interruptRequested()) {
+      stop(SIGKILL);
+      throw Interrupted();
+    }
+    if (r < 0 && errno == EINTR) continue;
+    if (r <= 0) continue;
+    const ssize_t n = ::read(out[0], buf, sizeof buf);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) break;
     const char* end = static_cast<const char*>(std::memchr(buf, '\377', size_t(n)));
     rib.append(buf, end ? size_t(end - buf) : size_t(n));
-    if (end) break;
+    if (end) {
+      answered = true;
+      break;
+    }
+    if (rib.size() > kMaxOutput) {
+      stop(SIGKILL);
+      throw SceneError(req.loc, "Procedural \"RunProgram\": \"" + args[0] + "\" wrote more than " +
+                                    std::to_string(kMaxOutput >> 20) + " MB without ending its answer (byte 0377)");
+    }
+    checkpoint("reading RunProgram's output");
   }
-  close(in[1]), close(out[0]);  // the program sees the end of its input and exits
+  // The program sees the end of its input and exits; one that does not is
+  // stopped after a second.
+  close(in[1]), close(out[0]);
   int status = 0;
-  waitpid(pid, &status, 0);
-  if (!wrote || (rib.empty() && !(WIFEXITED(status) && WEXITSTATUS(status) == 0)))
-    throw SceneError(req.loc, "Procedural \"RunProgram\": \"" + args[0] + "\" failed (exit status " +
-                                  std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status)) + ")");
+  for (int waited = 0;; waited += 10) {
+    const pid_t w = waitpid(pid, &status, WNOHANG);
+    if (w == pid || (w < 0 && errno != EINTR)) break;
+    if (interruptRequested() || waited >= 1000) {
+      kill(pid, SIGKILL);
+      waitpid(pid, &status, 0);
+      if (interruptRequested()) throw Interrupted();
+      break;
+    }
+    usleep(10000);
+  }
+  const bool succeeded = WIFEXITED(status) && WEXITSTATUS(status) == 0;
+  if (!answered && (!wrote || (rib.empty() && !succeeded)))
+    throw SceneError(req.loc, "Procedural \"RunProgram\": \"" + args[0] + "\" failed (" +
+                                  (!wrote ? std::string("it did not read its input; ") : std::string()) +
+                                  (WIFEXITED(status) ? "exit status " + std::to_string(WEXITSTATUS(status))
+                                                     : "killed by signal " + std::to_string(WTERMSIG(status))) +
+                                  ")");
   ri_.AttributeBegin();
   parse(rib, "RunProgram \"" + argv[0] + "\"", depth + 1);
   ri_.AttributeEnd();
 }
+
+namespace {
+/// The file an archive request names: beside the file that names it, then
+/// as given. A directory is not an archive; a missing one names every
+/// place searched.
+std::string findArchive(const std::string& file, const std::string& from, const FileLoc& loc, const std::string& who) {
+  namespace fs = std::filesystem;
+  std::vector<fs::path> tried;
+  const fs::path p(file);
+  if (p.is_relative()) tried.push_back(fs::path(from).parent_path() / p);
+  if (tried.empty() || tried[0].lexically_normal() != p.lexically_normal()) tried.push_back(p);
+  std::string where;
+  for (const fs::path& c : tried) {
+    std::error_code ec;
+    const fs::file_status st = fs::status(c, ec);
+    if (fs::is_directory(st)) throw SceneError(loc, who + ": \"" + c.string() + "\" is a directory, not a RIB file");
+    if (fs::exists(st)) return c.string();
+    where += (where.empty() ? "" : ", ") + c.string();
+  }
+  throw SceneError(loc, who + ": cannot open \"" + file + "\" (searched: " + where + ")");
+}
+}  // namespace
 
 void RibParser::execute(Request& req, const std::string& name, int depth) {
   // Object definitions: recorded, replayed by ObjectInstance.
@@ -827,6 +921,7 @@ void RibParser::execute(Request& req, const std::string& name, int depth) {
     ri_.setLoc(req.loc);
     ri_.AttributeBegin();
     for (const Request& r : *it->second) {
+      checkpoint("instancing objects");
       Request copy = r;
       copy.ri = &ri_;
       execute(copy, name, depth + 1);
@@ -853,22 +948,7 @@ void RibParser::execute(Request& req, const std::string& name, int depth) {
         if (b.size() != 6) throw SceneError(req.loc, "Procedural needs a bound of 6 numbers [xmin xmax ymin ymax zmin zmax]");
         for (double x : b)
           if (!std::isfinite(x)) throw SceneError(req.loc, "Procedural bound is not finite");
-        namespace fs = std::filesystem;
-        fs::path p(pargs[0]);
-        std::vector<fs::path> tried;
-        if (p.is_relative()) tried.push_back(fs::path(name).parent_path() / p);
-        tried.push_back(p);
-        std::string found;
-        for (auto& c : tried)
-          if (std::ifstream(c, std::ios::binary)) {
-            found = c.string();
-            break;
-          }
-        if (found.empty()) {
-          std::string where;
-          for (auto& c : tried) where += (where.empty() ? "" : ", ") + c.string();
-          throw SceneError(req.loc, "Procedural \"" + kind + "\": cannot open \"" + pargs[0] + "\" (searched: " + where + ")");
-        }
+        const std::string found = findArchive(pargs[0], name, req.loc, "Procedural \"" + kind + "\"");
         if (kind == "DelayedReadArchive") {
           ri_.DelayedReadArchive(found, b.data());
         } else {
@@ -887,23 +967,7 @@ void RibParser::execute(Request& req, const std::string& name, int depth) {
       req.end();
       if (depth + 1 > kMaxArchiveDepth)
         throw SceneError(req.loc, "ReadArchive nested deeper than " + std::to_string(kMaxArchiveDepth));
-      namespace fs = std::filesystem;
-      std::vector<fs::path> tried;
-      fs::path p(file);
-      if (p.is_relative()) tried.push_back(fs::path(name).parent_path() / p);
-      tried.push_back(p);
-      bool done = false;
-      for (auto& candidate : tried) {
-        if (!std::ifstream(candidate, std::ios::binary)) continue;
-        parseCached(candidate.string(), depth + 1);
-        done = true;
-        break;
-      }
-      if (!done) {
-        std::string where;
-        for (auto& c : tried) where += (where.empty() ? "" : ", ") + c.string();
-        throw SceneError(req.loc, "ReadArchive: cannot open \"" + file + "\" (searched: " + where + ")");
-      }
+      parseCached(findArchive(file, name, req.loc, "ReadArchive"), depth + 1);
     } else if (unsupported().count(req.name)) {
       ri_.diag().warn("unsupported request " + req.name, req.loc,
                       req.name + " is not supported yet; ignored");

@@ -23,6 +23,7 @@ struct DelayedArchive {
   std::string path;   ///< the file, resolved against the including file's folder
   Box3f bound;        ///< camera space: the request's bound through its transform
   FileLoc loc;        ///< the Procedural request
+  int depth = 1;      ///< 1 in the scene file, 2 in an archive it reads, ...
   std::shared_ptr<const void> state;  ///< the builder's state at the request (io's own type)
 };
 

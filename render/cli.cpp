@@ -1,5 +1,6 @@
 #include "render/cli.h"
 
+#include "core/checkpoint.h"
 #include "core/error.h"
 #include "core/filter.h"
 #include "render/frame.h"
@@ -24,6 +25,7 @@
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -45,6 +47,9 @@ struct RenderArgs {
   std::vector<std::string> pluginPath;
   bool allowScenePluginPaths = false, allowRunProgram = false;
   std::string missingShaders = "error", missingTextures = "error";
+  int64_t maxTextureMB = 2048;  ///< a texture read whole may take this much as float
+  int64_t maxMemoryMB = 0;      ///< the process's memory limit (0: the default, 90% of the machine's)
+  int maxProceduralDepth = 100;
   // Overrides for benchmark sweeps and debugging.
   float shadingRate = 0;
   int pixelSamples = 0, gridSize = 0, bucketSize = 0, width = 0;
@@ -56,13 +61,25 @@ struct RenderArgs {
   bool skipExisting = false, keepGoing = false, listMissing = false;
 };
 
-// Signals: the frame stops at its next bucket, the sequence after it.
-std::atomic<bool> g_stop{false};
-volatile std::sig_atomic_t g_signal = 0;
-extern "C" void onStopSignal(int sig) {
-  g_signal = sig;
-  g_stop.store(true);
-}
+// Signals: every checkpoint (core/checkpoint.h) throws Interrupted: the
+// parse stops, the frame at its next bucket, the sequence after it.
+extern "C" void onStopSignal(int sig) { requestInterruptBySignal(sig); }
+
+/// SIGINT and SIGTERM interrupt the render for as long as this lives.
+struct StopSignals {
+  struct sigaction oldInt {}, oldTerm {};
+  StopSignals() {
+    struct sigaction sa {};
+    sa.sa_handler = onStopSignal;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, &oldInt);
+    sigaction(SIGTERM, &sa, &oldTerm);
+  }
+  ~StopSignals() {
+    sigaction(SIGINT, &oldInt, nullptr);
+    sigaction(SIGTERM, &oldTerm, nullptr);
+  }
+};
 
 /// Thrown out of the builder's frame callback to end the parse early.
 struct StopSequence {};
@@ -133,6 +150,7 @@ RiPolicy policyOf(const RenderArgs& a) {
   p.forceShadingRate = a.shadingRate;
   p.allowRunProgram = a.allowRunProgram;
   p.makeFiles = !a.listMissing;
+  p.maxProceduralDepth = a.maxProceduralDepth;
   return p;
 }
 
@@ -224,6 +242,8 @@ std::vector<int> validate(const RenderArgs& a, const std::string& file, const Pl
 }
 
 int doRender(const RenderArgs& a) {
+  StopSignals signals;  // from the start: the check of the whole file may be long too
+  if (a.maxMemoryMB > 0) setMemoryLimit(size_t(a.maxMemoryMB) << 20);
   Diagnostics diag;
   if (a.quiet) diag.setLevel(Diagnostics::Level::Error);
   auto cm = ColorManager::fromEnvironment();
@@ -257,6 +277,7 @@ int doRender(const RenderArgs& a) {
   const int frames = pattern ? 1 : int(all.size());
   ShadingHost::Settings hs;
   hs.missingTextureIsError = a.missingTextures != "warn";
+  hs.maxWholeTextureBytes = size_t(a.maxTextureMB) << 20;
   hs.textureDirs.push_back(fs::path(a.scene).parent_path().string());
   ShadingHost host(cm, diag, hs);
   OutputSettings os;
@@ -272,7 +293,7 @@ int doRender(const RenderArgs& a) {
   rs.threads = a.threads;
   rs.host = &host;
   rs.progress = [&](int d, int t) { progress(d, t); };
-  rs.cancel = &g_stop;
+
   // One frame: rendered and streamed to its files.
   bool imageRendered = false;  // some frame was not a depth pass (-o and --preview are an image's)
   auto renderOne = [&](Scene& scene) {
@@ -340,7 +361,7 @@ int doRender(const RenderArgs& a) {
   auto wanted = [&](int f) { return std::find(selected.begin(), selected.end(), f) != selected.end(); };
   int patternFrame = 0;
   auto onFrame = [&](Scene& scene) {
-    if (g_stop.load()) throw StopSequence{};
+    if (interruptRequested()) throw StopSequence{};
     if (pattern) scene.options.frame = patternFrame;  // the file's number
     const int fnum = scene.options.frame;
     if (!wanted(fnum)) return;
@@ -363,7 +384,7 @@ int doRender(const RenderArgs& a) {
       ++progress.index;
       done.push_back(fnum);
     } catch (const RenderError& e) {
-      if (g_stop.load()) throw StopSequence{};
+      if (interruptRequested()) throw StopSequence{};
       failed.push_back(fnum);
       if (firstFailure.empty()) firstFailure = e.what();
       std::fprintf(stderr, "frame %d failed: %s\n", fnum, e.what());
@@ -372,18 +393,9 @@ int doRender(const RenderArgs& a) {
   };
   // Signals stop the frame at its next bucket (its temporary files go) and
   // the sequence after it.
-  struct sigaction sa {}, oldInt {}, oldTerm {};
-  sa.sa_handler = onStopSignal;
-  sigemptyset(&sa.sa_mask);
-  sigaction(SIGINT, &sa, &oldInt);
-  sigaction(SIGTERM, &sa, &oldTerm);
-  auto restore = [&] {
-    sigaction(SIGINT, &oldInt, nullptr);
-    sigaction(SIGTERM, &oldTerm, nullptr);
-  };
   try {
     if (pattern) {
-      for (size_t i = 0; i < files.size() && !g_stop.load(); ++i) {
+      for (size_t i = 0; i < files.size() && !interruptRequested(); ++i) {
         if (!wanted(all[i])) continue;
         patternFrame = all[i];
         RiBuilder one(diag, registry, onFrame, policyOf(a));
@@ -399,11 +411,8 @@ int doRender(const RenderArgs& a) {
       RibParser(ri).parseFile(a.scene);
     }
   } catch (const StopSequence&) {
-  } catch (...) {
-    restore();
-    throw;
+  } catch (const Interrupted&) {  // while a later frame was being read
   }
-  restore();
   if (!imageRendered && !done.empty())
     for (const std::string* n : {&a.output, &a.preview})
       if (!n->empty())
@@ -423,7 +432,7 @@ int doRender(const RenderArgs& a) {
                      {"rendered", done},
                      {"skipped", skipped},
                      {"failed", failed},
-                     {"interrupted", g_stop.load()},
+                     {"interrupted", interruptRequested()},
                      {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - progress.seqStart).count()},
                      {"peak_rss_mb", peakRssMB()}};
     j["warnings"] = diag.counts();
@@ -441,11 +450,11 @@ int doRender(const RenderArgs& a) {
     std::printf("%s\n", list(missing).c_str());
     return kExitOk;
   }
-  if (g_stop.load()) {
+  if (interruptRequested()) {
     std::fprintf(stderr, "interrupted (signal %d): %zu frame%s finished%s%s; nothing partial was left\n",
-                 int(g_signal), done.size(), done.size() == 1 ? "" : "s", done.empty() ? "" : ": ",
+                 interruptSignal(), done.size(), done.size() == 1 ? "" : "s", done.empty() ? "" : ": ",
                  list(done).c_str());
-    return 128 + (g_signal ? int(g_signal) : SIGINT);
+    return 128 + (interruptSignal() ? interruptSignal() : SIGINT);
   }
   if (!failed.empty()) {
     std::fprintf(stderr, "%zu frame%s failed: %s (first: %s)\n", failed.size(), failed.size() == 1 ? "" : "s",
@@ -557,7 +566,23 @@ std::vector<CliSubcommandFactory>& subcommandFactories() {
 
 void registerCliSubcommand(CliSubcommandFactory f) { subcommandFactories().push_back(f); }
 
+namespace {
+/// What a command printed on stdout must have reached it (a closed pipe, a
+/// full disk): else exit 1 with the reason.
+int checkedStdout(int code) {
+  if (std::fflush(stdout) != 0 || std::ferror(stdout)) {
+    std::fprintf(stderr, "error: cannot write to standard output: %s\n", std::strerror(errno));
+    return code == kExitOk ? kExitRenderFailure : code;
+  }
+  return code;
+}
+}  // namespace
+
 int runCli(int argc, char** argv) {
+  // A write to a closed pipe is an error to report, not a signal that kills
+  // the process silently (a RunProgram helper that does not read, a reader
+  // of `spangle info` that stops early).
+  std::signal(SIGPIPE, SIG_IGN);
   CLI::App app{"spangle: a REYES renderer for RIB scenes", "spangle"};
   app.set_version_flag("--version", std::string("spangle ") + kVersion);
   app.require_subcommand(1);
@@ -592,6 +617,21 @@ int runCli(int argc, char** argv) {
                      "A texture is not found: error, or warn and use magenta")
       ->check(CLI::IsMember({"error", "warn"}))
       ->group("Plugins");
+  render->add_option("--max-texture-mb", ra.maxTextureMB,
+                     "A texture read whole (untiled, not mip-mapped, or converted to the working space) may take "
+                     "at most this many MB as float pixels (default 2048); tiled, mip-mapped textures have no limit")
+      ->check(CLI::Range(int64_t(1), int64_t(1) << 24))
+      ->group("Plugins");
+  const char* lim = "Limits (a runaway or hostile scene ends with the reason)";
+  render->add_option("--max-memory-mb", ra.maxMemoryMB,
+                     "Stop with an error when the process needs more memory than this (default: 90% of the "
+                     "machine's, or of its container's limit)")
+      ->check(CLI::Range(int64_t(16), int64_t(1) << 40))
+      ->group(lim);
+  render->add_option("--max-procedural-depth", ra.maxProceduralDepth,
+                     "Delayed archives read from delayed archives at most this deep (default 100)")
+      ->check(CLI::Range(1, 100000))
+      ->group(lim);
   render->add_flag("--progress", ra.progress, "Print progress even when stderr is not a terminal");
   const char* sq = "Sequences";
   render->add_option("--frames", ra.frames,
@@ -651,14 +691,18 @@ int runCli(int argc, char** argv) {
     return code == 0 ? kExitOk : kExitSceneError;
   }
   try {
-    if (*render) return doRender(ra);
-    if (*info) return doInfo(infoScene, infoJson, infoPlugins);
-    if (*plugins) return doPlugins(listPath, listJson);
+    if (*render) return checkedStdout(doRender(ra));
+    if (*info) return checkedStdout(doInfo(infoScene, infoJson, infoPlugins));
+    if (*plugins) return checkedStdout(doPlugins(listPath, listJson));
     for (auto& sub : extra)
-      if (sub.command && *sub.command) return sub.run();
+      if (sub.command && *sub.command) return checkedStdout(sub.run());
   } catch (const SceneError& e) {
     std::fprintf(stderr, "%s\n", e.what());
     return kExitSceneError;
+  } catch (const Interrupted&) {
+    std::fprintf(stderr, "interrupted (signal %d) before any frame was rendered; nothing was written\n",
+                 interruptSignal());
+    return 128 + (interruptSignal() ? interruptSignal() : SIGINT);
   } catch (const RenderError& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return kExitRenderFailure;

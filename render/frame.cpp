@@ -1,5 +1,7 @@
 #include "render/frame.h"
 
+#include "core/checkpoint.h"
+
 #include "core/filter.h"
 #include "core/parallel.h"
 #include "dicing/dicer.h"
@@ -555,7 +557,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
       std::vector<Node*> expanded;
       for (int b = next++; b < nbuckets; b = next++) {
         if (host->failed()) return;  // a fatal shading problem: stop early
-        if (settings.cancel && settings.cancel->load(std::memory_order_relaxed)) return;
+        if (interruptRequested() || (settings.cancel && settings.cancel->load(std::memory_order_relaxed))) return;
         if (outputFailed.load(std::memory_order_relaxed) || failed.load(std::memory_order_relaxed)) return;
         Stats& st = w.stats;
         const int bx = b % nbx, by = b / nbx;
@@ -567,6 +569,17 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
         for (uint32_t i : lists[size_t(b)]) queue.push(itemOf(prims[i]));
         std::vector<uint32_t>().swap(lists[size_t(b)]);
         while (!queue.empty()) {
+          // An interrupt, or the memory limit (a runaway archive), stops the
+          // frame here too: a bucket's queue can be as large as its input.
+          try {
+            checkpoint("rendering the frame");
+          } catch (...) {
+            std::lock_guard<std::mutex> lock(failMu);
+            if (!failure) failure = std::current_exception();
+            failed = true;
+            return;
+          }
+          if (failed.load(std::memory_order_relaxed)) return;
           const Item it = queue.top();
           queue.pop();
           if (it.kind == 0) {
@@ -646,7 +659,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   deliverTiles(true);  // what a worker queued as another was delivering
   if (failure) std::rethrow_exception(failure);
   if (host->failed()) throw RenderError(host->error());
-  if (settings.cancel && settings.cancel->load()) throw RenderError("interrupted");
+  if (interruptRequested() || (settings.cancel && settings.cancel->load())) throw Interrupted();
   if (!outputError.empty()) throw RenderError(outputError);
   for (auto& w : workers)
     if (w) res.stats.merge(w->stats);

@@ -2,6 +2,7 @@
 
 #include "core/error.h"
 #include "shading/color.h"
+#include "shading/exr_check.h"
 #include "shading/shadowmap.h"
 
 #include <spangle/plugin.h>
@@ -12,6 +13,7 @@
 #include <cstring>
 #include <filesystem>
 #include <functional>
+#include <sys/stat.h>
 #include <unistd.h>
 
 namespace spangle {
@@ -78,11 +80,15 @@ void ShadingHost::warning(const SpHost* h, const char* msg) {
 std::string ShadingHost::resolve(const std::string& name, std::string* searched) const {
   std::vector<fs::path> tried;
   fs::path p(name);
+  auto add = [&](const fs::path& c) {
+    const fs::path n = c.lexically_normal();
+    if (std::find(tried.begin(), tried.end(), n) == tried.end()) tried.push_back(n);
+  };
   if (p.is_absolute()) {
-    tried.push_back(p);
+    add(p);
   } else {
-    for (auto& d : settings_.textureDirs) tried.push_back(fs::path(d) / p);
-    tried.push_back(p);
+    for (auto& d : settings_.textureDirs) add(fs::path(d) / p);
+    add(p);
   }
   std::string list;
   for (auto& t : tried) {
@@ -117,9 +123,10 @@ void ShadingHost::beginFrame() {
   error_.clear();
 }
 
-void ShadingHost::missing(const std::string& name, const std::string& searched, bool shadowMap) {
+void ShadingHost::missing(const std::string& name, const std::string& searched, bool shadowMap, bool found) {
   const char* what = shadowMap ? "shadow map" : "texture";
-  std::string msg = std::string(what) + " \"" + name + "\" not found (searched: " + searched + ")";
+  std::string msg = std::string(what) + " \"" + name + "\"" +
+                    (found ? " cannot be read: " + searched : " not found (searched: " + searched + ")");
   if (settings_.missingTextureIsError) {
     std::lock_guard<std::mutex> lock(mu_);
     if (!failed_.exchange(true)) error_ = msg;
@@ -134,7 +141,9 @@ const ShadingHost::TexInfo& ShadingHost::info(std::string_view view) {
     auto it = infos_.find(view);
     if (it != infos_.end()) {
       if (!it->second.ok && settings_.missingTextureIsError && !failed_.exchange(true))
-        error_ = "texture \"" + it->first + "\" not found (searched: " + it->second.searched + ")";
+        error_ = "texture \"" + it->first + "\"" +
+                 (it->second.found ? " cannot be read: " + it->second.searched
+                                   : " not found (searched: " + it->second.searched + ")");
       return it->second;
     }
   }
@@ -142,14 +151,16 @@ const ShadingHost::TexInfo& ShadingHost::info(std::string_view view) {
   TexInfo ti;
   std::string searched;
   ti.path = resolve(name, &searched);
+  ti.found = !ti.path.empty();
   std::string noModule;
   if (!ti.path.empty() && !textures(&noModule)) {
-    searched = ti.path + " (unreadable: " + noModule + ")";
+    searched = ti.path + " (" + noModule + ")";
   } else if (!ti.path.empty()) {
     SpOiioTexInfo spec{};
     char err[512] = {0};
-    if (oiio_->ts_info(ts_, ti.path.c_str(), &spec, err, int(sizeof err)) == 0) {
-      ti.ok = true;
+    if (oiio_->ts_info(ts_, ti.path.c_str(), &spec, err, int(sizeof err)) != 0) {
+      searched = ti.path + " (" + err + ")";
+    } else {
       // Declared colour space, else a guess: 8- and 16-bit integer images are
       // sRGB-encoded, float and half ones scene-linear.
       std::string cs = spec.colorspace;
@@ -157,21 +168,33 @@ const ShadingHost::TexInfo& ShadingHost::info(std::string_view view) {
       if (cs.empty()) cs = integer ? "srgb_texture" : cm_->workingSpace();
       else if (cs == "Linear" || cs == "linear") cs = cm_->workingSpace();
       else if (cs == "sRGB") cs = "srgb_texture";
-      ti.colorSpace = cs;
-      if (cs != cm_->workingSpace() && spec.nchannels >= 3) {
-        // Filter in linear light: look up a working-space copy.
-        std::string why;
-        std::string copy = linearCopy(ti.path, cs, &why);
-        if (!copy.empty()) {
-          ti.path = copy;
-          ti.colorSpace = cm_->workingSpace();
-        } else {
-          diag_.warn("texture cache " + name, "texture \"" + name + "\" is filtered before its conversion from " + cs +
-                                                  " (no linear copy: " + why + ")");
+      const bool convert = cs != cm_->workingSpace() && spec.nchannels >= 3;
+      // Read whole (automip, or the conversion to the working space): the
+      // pixels the file declares must fit in the limit, however small the
+      // file is.
+      const double whole = double(spec.width) * double(spec.height) * double(std::max(1, spec.nchannels)) * 4.0;
+      if ((!spec.tiled || !spec.mipmapped || convert) && whole > double(settings_.maxWholeTextureBytes)) {
+        searched = ti.path + " (" + std::to_string(spec.width) + "x" + std::to_string(spec.height) + " pixels of " +
+                   std::to_string(spec.nchannels) + " channels: " + std::to_string(int64_t(whole / (1 << 20))) +
+                   " MB as float, over the limit of " + std::to_string(settings_.maxWholeTextureBytes >> 20) +
+                   " MB for a texture read whole; make it a tiled, mip-mapped texture in the working space with "
+                   "maketx, or raise --max-texture-mb)";
+      } else {
+        ti.ok = true;
+        ti.colorSpace = cs;
+        if (convert) {
+          // Filter in linear light: look up a working-space copy.
+          std::string why;
+          std::string copy = linearCopy(ti.path, cs, &why);
+          if (!copy.empty()) {
+            ti.path = copy;
+            ti.colorSpace = cm_->workingSpace();
+          } else {
+            diag_.warn("texture cache " + name, "texture \"" + name + "\" is filtered before its conversion from " +
+                                                    cs + " (no linear copy: " + why + ")");
+          }
         }
       }
-    } else {
-      searched = ti.path + " (unreadable: " + err + ")";
     }
   }
   ti.searched = searched;
@@ -183,8 +206,40 @@ const ShadingHost::TexInfo& ShadingHost::info(std::string_view view) {
     inserted = r.second;
     out = &r.first->second;
   }
-  if (inserted && !ti.ok) missing(name, searched);
+  if (inserted && !ti.ok) missing(name, searched, false, ti.found);
   return *out;
+}
+
+namespace {
+/// Whether nobody but this user can change what `p` is: owned by this
+/// user, not writable by group or others, and (lstat) not a symlink.
+bool ownedAndPrivate(const fs::path& p, bool directory, std::string* why) {
+  struct stat st {};
+  if (lstat(p.c_str(), &st) != 0) return *why = p.string() + ": " + std::strerror(errno), false;
+  if (directory ? !S_ISDIR(st.st_mode) : !S_ISREG(st.st_mode))
+    return *why = p.string() + " is not a " + (directory ? "directory" : "regular file"), false;
+  if (st.st_uid != geteuid()) return *why = p.string() + " is owned by another user", false;
+  if (st.st_mode & (S_IWGRP | S_IWOTH)) return *why = p.string() + " is writable by others", false;
+  return true;
+}
+}  // namespace
+
+std::string ShadingHost::cacheDirectory(std::string* why) const {
+  std::error_code ec;
+  fs::path dir = settings_.cacheDir;
+  if (dir.empty()) {
+    if (const char* e = std::getenv("SPANGLE_TEXTURE_CACHE"); e && *e) dir = e;
+    else if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) dir = fs::path(x) / "spangle/textures";
+    else if (const char* h = std::getenv("HOME"); h && *h) dir = fs::path(h) / ".cache/spangle/textures";
+    else dir = fs::temp_directory_path(ec) / ("spangle-textures-" + std::to_string(geteuid()));
+  }
+  if (!fs::exists(dir, ec)) {
+    fs::create_directories(dir, ec);
+    if (ec) return *why = "cannot make the texture cache " + dir.string() + ": " + ec.message(), "";
+    ::chmod(dir.c_str(), 0700);  // new: this user's alone
+  }
+  if (!ownedAndPrivate(dir, true, why)) return *why = "the texture cache is not used: " + *why, "";
+  return dir.string();
 }
 
 std::string ShadingHost::linearCopy(const std::string& path, const std::string& cs, std::string* why) {
@@ -197,17 +252,19 @@ std::string ShadingHost::linearCopy(const std::string& path, const std::string& 
                           cm_->workingSpace() + "|" + cm_->source() + "|v1";
   char hex[17];
   std::snprintf(hex, sizeof hex, "%016zx", std::hash<std::string>{}(key));
-  fs::path dir = settings_.cacheDir;
-  if (dir.empty()) {
-    if (const char* e = std::getenv("SPANGLE_TEXTURE_CACHE"); e && *e) dir = e;
-    else if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) dir = fs::path(x) / "spangle/textures";
-    else if (const char* h = std::getenv("HOME"); h && *h) dir = fs::path(h) / ".cache/spangle/textures";
-    else dir = fs::temp_directory_path(ec) / "spangle-textures";
-  }
+  const std::string dirName = cacheDirectory(why);
+  if (dirName.empty()) return "";
+  const fs::path dir = dirName;
   const fs::path out = dir / (src.stem().string() + "." + hex + ".exr");
   std::lock_guard<std::mutex> lock(makeMu_);
-  if (fs::is_regular_file(out, ec)) return out.string();
-  fs::create_directories(dir, ec);
+  // A cache entry is used only if this user made it, nobody else can
+  // change it and it is whole (a full disk once left a file of 0 bytes).
+  if (fs::exists(fs::symlink_status(out, ec))) {
+    std::string bad;
+    if (ownedAndPrivate(out, false, &bad) && exrFileWhole(out.string(), &bad)) return out.string();
+    diag_.warn("texture cache entry", "texture cache entry " + out.string() + " is not used (" + bad + "); made again");
+    fs::remove(out, ec);
+  }
   char err[1024] = {0};
   int w = 0, h = 0, nch = 0;
   float* raw = nullptr;
@@ -221,6 +278,11 @@ std::string ShadingHost::linearCopy(const std::string& path, const std::string& 
   const fs::path tmp = dir / ("." + out.filename().string() + "." + std::to_string(getpid()) + ".tmp.exr");
   if (oiio_->make_texture(px.get(), w, h, nch, tmp.c_str(), err, int(sizeof err)) != 0)
     return *why = err, fs::remove(tmp, ec), "";
+  // Read back whole before it takes its name: a write that failed part way
+  // (a full disk) must not become a cache entry.
+  if (std::string bad; !exrFileWhole(tmp.string(), &bad))
+    return *why = "cannot write " + tmp.string() + ": " + bad, fs::remove(tmp, ec), "";
+  ::chmod(tmp.c_str(), 0644);
   fs::rename(tmp, out, ec);
   if (ec) return *why = "cannot write " + out.string() + ": " + ec.message(), fs::remove(tmp, ec), "";
   return out.string();

@@ -43,6 +43,12 @@ class ShadingHost {
     bool missingTextureIsError = true;
     std::vector<std::string> textureDirs;  ///< searched for relative names, in order
     std::string cacheDir;                  ///< the texture cache ("" = the default above)
+    /// A texture read whole (untiled, without MIP levels of its own, or
+    /// converted to the working space) may take at most this many bytes
+    /// as float pixels (--max-texture-mb); a larger one is refused with
+    /// the reason (tiled, mip-mapped files are read tile by tile and have
+    /// no such limit).
+    size_t maxWholeTextureBytes = size_t(2048) << 20;
   };
   ShadingHost(std::shared_ptr<const ColorManager> cm, Diagnostics& diag, Settings s);
   ~ShadingHost();
@@ -67,6 +73,7 @@ class ShadingHost {
  private:
   struct TexInfo {
     bool ok = false;
+    bool found = false;            // a file exists (ok false: it cannot be read)
     std::string path, colorSpace;  // the file looked up (perhaps the cached linear copy) and its space
     std::string searched;          // where a missing one was looked for
   };
@@ -75,7 +82,10 @@ class ShadingHost {
   std::string linearCopy(const std::string& path, const std::string& cs, std::string* why);
   const TexInfo& info(std::string_view name);
   void toWorking(const TexInfo& ti, float* out, int n, int nch) const;
-  void missing(const std::string& name, const std::string& searched, bool shadowMap = false);
+  void missing(const std::string& name, const std::string& searched, bool shadowMap = false, bool found = false);
+  /// The texture cache directory, made private to this user if new; "" (and
+  /// why) if it exists but others could change what is in it.
+  std::string cacheDirectory(std::string* why) const;
   static int supports(const SpHost*, const char*);
   static void warning(const SpHost*, const char*);
   static int texture(const SpHost*, const char*, int, int, int, const float*, const float*, const float*,

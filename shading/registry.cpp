@@ -1,5 +1,6 @@
 #include "shading/registry.h"
 
+#include "shading/plugin_index.h"
 #include "plugins/stdlib/stdlib.h"
 
 #include <spangle/plugin.h>
@@ -19,15 +20,33 @@ namespace spangle {
 namespace fs = std::filesystem;
 
 namespace {
-/// The plugin files of a directory, sorted (none if it does not exist).
+/// The plugin files of a directory (regular files named *.so), sorted;
+/// none if it does not exist.
 std::vector<fs::path> pluginFiles(const std::string& dir) {
   std::vector<fs::path> files;
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) return files;
   for (auto& e : fs::directory_iterator(dir, ec))
-    if (e.path().extension() == ".so") files.push_back(e.path());
+    if (e.path().extension() == ".so" && fs::is_regular_file(e.path(), ec)) files.push_back(e.path());
   std::sort(files.begin(), files.end());
   return files;
+}
+
+/// The ABI's SpKind of a kind (the index records SpKind).
+int abiKind(PluginKind k) {
+  switch (k) {
+    case PluginKind::Surface: return SP_KIND_SURFACE;
+    case PluginKind::Displacement: return SP_KIND_DISPLACEMENT;
+    case PluginKind::Light: return SP_KIND_LIGHT;
+    case PluginKind::Display: return SP_KIND_DISPLAY;
+    case PluginKind::Volume: return SP_KIND_VOLUME;
+    case PluginKind::Imager: return SP_KIND_IMAGER;
+  }
+  return 0;
+}
+
+const char* kindWord(PluginKind k) {
+  return k == PluginKind::Display ? "display driver" : "shader";
 }
 }  // namespace
 
@@ -102,6 +121,13 @@ const std::vector<const PluginDesc*>& PluginRegistry::load(const std::string& pa
 }
 
 const PluginDesc* PluginRegistry::find(const std::string& name, PluginKind kind, const FileLoc& loc) const {
+  // A scene names shaders and drivers; it never points at code. A name
+  // with a path in it would be joined onto the plugin directory and
+  // loaded from wherever it leads.
+  if (!isPluginName(name))
+    throw SceneError(loc, std::string(kindWord(kind)) + " \"" + escapeForMessage(name) +
+                              "\" is not a name: a scene names shaders and display drivers, found in the plugin "
+                              "search path; a name may not contain '/', '\\' or '..'");
   std::lock_guard<std::mutex> lock(mu_);
   for (const std::string& dir : dirs_) {
     fs::path p = fs::path(dir) / (name + ".so");
@@ -110,9 +136,16 @@ const PluginDesc* PluginRegistry::find(const std::string& name, PluginKind kind,
     for (const PluginDesc* d : load(p.string(), loc))
       if (d->name == name && d->kind == kind) return d;
   }
-  // Not in a file of its own name: any other plugin of the search path.
+  // Not in a file of its own name: a plugin whose name index (read from
+  // the file, not by loading it) lists it. Files without an index, or whose
+  // index does not list it, are not loaded: their constructors never run.
   for (const std::string& dir : dirs_) {
     for (auto& f : pluginFiles(dir)) {
+      const auto index = readPluginIndex(f.string());
+      if (!index) continue;
+      bool listed = false;
+      for (const PluginIndexEntry& e : *index) listed |= e.name == name && e.kind == abiKind(kind);
+      if (!listed) continue;
       try {
         for (const PluginDesc* d : load(f.string(), loc))
           if (d->name == name && d->kind == kind) return d;
@@ -146,7 +179,7 @@ std::string PluginRegistry::searched(const std::string& name) const {
   std::lock_guard<std::mutex> lock(mu_);
   std::string s;
   for (auto& d : dirs_) s += (fs::path(d) / (name + ".so")).string() + ", ";
-  if (!dirs_.empty()) s += "every other plugin in those directories, ";
+  if (!dirs_.empty()) s += "the name index of every other plugin in those directories, ";
   return s + "the built-in standard library";
 }
 

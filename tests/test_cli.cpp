@@ -4,6 +4,7 @@
 
 #include "spangle_version.h"
 #include "test_util.h"
+#include "cli_util.h"
 
 #include <gtest/gtest.h>
 
@@ -21,42 +22,6 @@
 using namespace spangle;
 using namespace spangle::test;
 namespace fs = std::filesystem;
-
-namespace {
-
-struct CliRun {
-  int code = -1;
-  std::string err;
-};
-
-/// Runs the spangle binary with `args` (stdout discarded), capturing stderr.
-CliRun runSpangle(const std::string& args) {
-  fs::path errFile = fs::temp_directory_path() / ("spangle_cli_err_" + std::to_string(getpid()));
-  std::string cmd = std::string(SPANGLE_BINARY) + " " + args + " >/dev/null 2>" + errFile.string();
-  int status = std::system(cmd.c_str());
-  CliRun r;
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-  std::ifstream in(errFile);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  r.err = ss.str();
-  fs::remove(errFile);
-  return r;
-}
-
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    path = fs::temp_directory_path() / ("spangle_cli_" + std::to_string(getpid()) + "_" +
-                                        std::to_string(std::rand()));
-    fs::create_directories(path);
-  }
-  ~TempDir() { fs::remove_all(path); }
-  std::string operator/(const std::string& f) const { return (path / f).string(); }
-  void write(const std::string& f, const std::string& text) const { std::ofstream(path / f) << text; }
-};
-
-}  // namespace
 
 TEST(Cli, VersionAndUsage) {
   CliRun v = runSpangle("--version");

@@ -81,10 +81,11 @@ TEST(PluginLoading, AbiMismatchAndMissingEntryPointAreErrors) {
   EXPECT_NE(e.find("ABI version " + std::to_string(SPANGLE_ABI_VERSION)), std::string::npos) << e;
   e = errorOf(reg, "WorldBegin\nSurface \"noentry\"\nWorldEnd\n");
   EXPECT_NE(e.find("no spangle_plugin_query"), std::string::npos) << e;
-  // Listing reports the bad files but still lists the good ones.
+  // Listing reports the bad files (badabi, noentry, and evil, which is
+  // not a plugin at all) but still lists the good ones.
   std::vector<std::string> problems;
   auto all = reg.all(&problems);
-  EXPECT_EQ(problems.size(), 2u);
+  EXPECT_EQ(problems.size(), 3u);
   EXPECT_TRUE(std::any_of(all.begin(), all.end(), [](auto* d) { return d->name == "testflat"; }));
 }
 

@@ -11,6 +11,7 @@
 #include <cstring>
 #include <memory>
 #include <string>
+#include <vector>
 
 namespace {
 
@@ -38,6 +39,12 @@ int tsInfo(void* ts, const char* path, SpOiioTexInfo* info, char* err, int errle
   info->nchannels = spec->nchannels;
   info->integer = spec->format.basetype == OIIO::TypeDesc::UINT8 || spec->format.basetype == OIIO::TypeDesc::UINT16;
   std::snprintf(info->colorspace, sizeof info->colorspace, "%s", spec->get_string_attribute("oiio:ColorSpace").c_str());
+  info->width = spec->width;
+  info->height = spec->height;
+  info->tiled = spec->tile_width > 0;
+  int levels = 0;
+  tsOf(ts)->get_texture_info(OIIO::ustring(path), 0, OIIO::ustring("nmiplevels"), OIIO::TypeDesc::INT, &levels);
+  info->mipmapped = levels > 1;
   return 0;
 }
 
@@ -100,6 +107,33 @@ int makeTexture(const float* px, int w, int h, int nch, const char* path, char* 
   return 0;
 }
 
+int verifyImage(const char* path, char* err, int errlen) {
+  auto in = OIIO::ImageInput::open(path);
+  if (!in) return fail(err, errlen, OIIO::geterror());
+  std::vector<char> buf;
+  for (int sub = 0; in->seek_subimage(sub, 0); ++sub) {
+    for (int mip = 0; in->seek_subimage(sub, mip); ++mip) {
+      const OIIO::ImageSpec& sp = in->spec();
+      const size_t px = sp.pixel_bytes(true);
+      if (sp.tile_width > 0) {
+        const int tw = sp.tile_width, th = sp.tile_height, td = std::max(1, sp.tile_depth);
+        buf.resize(size_t(tw) * size_t(th) * size_t(td) * px);
+        for (int z = sp.z; z < sp.z + std::max(1, sp.depth); z += td)
+          for (int y = sp.y; y < sp.y + sp.height; y += th)
+            for (int x = sp.x; x < sp.x + sp.width; x += tw)
+              if (!in->read_tile(x, y, z, sp.format, buf.data()))
+                return fail(err, errlen, in->geterror());
+      } else {
+        buf.resize(size_t(sp.width) * px);
+        for (int y = sp.y; y < sp.y + sp.height; ++y)
+          if (!in->read_scanline(y, 0, sp.format, buf.data())) return fail(err, errlen, in->geterror());
+      }
+    }
+  }
+  if (in->has_error()) return fail(err, errlen, in->geterror());
+  return 0;
+}
+
 struct Png {
   std::unique_ptr<OIIO::ImageOutput> out;
   int width = 0, height = 0, next = 0;
@@ -151,8 +185,9 @@ int compare(const char* a, const char* b, float failthresh, double* rms, double*
   return 0;
 }
 
-const SpOiio kModule = {SPANGLE_OIIO_VERSION, tsCreate,  tsRelease, tsInfo,   tsTexture, tsEnvironment, readImage,
-                        freePixels,           makeTexture, pngOpen, pngRows, pngClose, compare};
+const SpOiio kModule = {SPANGLE_OIIO_VERSION, tsCreate, tsRelease, tsInfo,   tsTexture,   tsEnvironment,
+                        readImage,            freePixels, makeTexture, pngOpen, pngRows, pngClose, verifyImage,
+                        compare};
 
 }  // namespace
 

@@ -13,12 +13,15 @@
 extern "C" {
 #endif
 
-#define SPANGLE_OIIO_VERSION 1
+#define SPANGLE_OIIO_VERSION 2
 
 typedef struct SpOiioTexInfo {
   int nchannels;
   int integer;          /* 8- or 16-bit integer pixels */
   char colorspace[64];  /* oiio:ColorSpace, "" if none */
+  int width, height;    /* of the largest level (version 2) */
+  int tiled;            /* stored in tiles (read tile by tile) */
+  int mipmapped;        /* with MIP levels of its own (no automip) */
 } SpOiioTexInfo;
 
 typedef struct SpOiio {
@@ -47,6 +50,10 @@ typedef struct SpOiio {
   void* (*png_open)(const char* path, int width, int height, const char* software, char* err, int errlen);
   int (*png_rows)(void* png, int y0, int y1, const unsigned char* rgba, char* err, int errlen);
   int (*png_close)(void* png, int abandon, char* err, int errlen);
+
+  /* Reads every subimage, MIP level, scanline and tile of an image file;
+   * 0 if all of it reads (version 2: a file is trusted only when whole). */
+  int (*verify_image)(const char* path, char* err, int errlen);
 
   /* Pixel comparison (ImageBufAlgo::compare) of two image files. */
   int (*compare)(const char* a, const char* b, float failthresh, double* rms, double* maxerr, double* psnr,

@@ -266,6 +266,20 @@ struct SpHost {
 typedef const SpPluginInfo* (*SpQueryFn)(void);
 #define SPANGLE_PLUGIN_QUERY "spangle_plugin_query"
 
+/* The name index (added within ABI 3; older plugins simply lack it). Each
+ * descriptor also leaves one SpIndexRecord in the ELF section
+ * "spangle_names" (the SDK's descriptor macros do this), so the renderer can
+ * tell which file holds a shader by reading the file, without loading it:
+ * looking up a name never runs the constructors of the other libraries on
+ * the search path. A plugin without the index is found only as NAME.so. */
+#define SPANGLE_INDEX_SECTION "spangle_names"
+#define SPANGLE_INDEX_MAGIC 0x4d4e5053u /* "SPNM" */
+typedef struct SpIndexRecord {
+  unsigned int magic; /* SPANGLE_INDEX_MAGIC */
+  int kind;           /* SpKind */
+  char name[120];     /* the descriptor's name, NUL-terminated */
+} SpIndexRecord;
+
 #ifdef __cplusplus
 }
 #endif

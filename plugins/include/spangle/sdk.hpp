@@ -568,15 +568,20 @@ int wide(SpGlobals* g) {
 #define SPANGLE_OUTPUT_FLOAT(name) {name, SP_TYPE_FLOAT, SP_STORAGE_VARYING, 1, {0.f, 0.f, 0.f}, nullptr}
 #define SPANGLE_OUTPUT_COLOR(name) {name, SP_TYPE_COLOR, SP_STORAGE_VARYING, 1, {0.f, 0.f, 0.f}, nullptr}
 
-#define SPANGLE_DESC_(var, kind, name, doc, params, fn, disp) \
+/// Each descriptor's record in the plugin's name index (plugin.h), read by
+/// the renderer from the file without loading it.
+#define SPANGLE_INDEX_(var, kind, name)                                                         \
+  __attribute__((section(SPANGLE_INDEX_SECTION), used, aligned(8))) static const SpIndexRecord \
+      var##_spindex = {SPANGLE_INDEX_MAGIC, kind, name};
+#define SPANGLE_DESC_(var, kind, name, doc, params, fn, disp)                                                 \
+  SPANGLE_INDEX_(var, kind, name)                                                                             \
   static const SpPluginDesc var = {kind, name, doc, int(sizeof(params) / sizeof(params[0])), params, fn, disp};
 /// Shaders are registered through spangle::sdk::wide (their AVX2 build
 /// where the CPU has it): `fn` names a function (a template argument, so
 /// not a lambda).
 #define SPANGLE_SHADER_(var, kind, name, doc, params, fn) \
   SPANGLE_DESC_(var, kind, name, doc, params, &spangle::sdk::wide<fn>, nullptr)
-/// A descriptor without parameters needs a placeholder array: use
-/// SPANGLE_NO_PARAMS(var) and pass var##_params.
+/// A surface without parameters: SPANGLE_SURFACE0 (below).
 #define SPANGLE_SURFACE(var, name, doc, params, fn) SPANGLE_SHADER_(var, SP_KIND_SURFACE, name, doc, params, fn)
 #define SPANGLE_DISPLACEMENT(var, name, doc, params, fn) \
   SPANGLE_SHADER_(var, SP_KIND_DISPLACEMENT, name, doc, params, fn)
@@ -599,4 +604,5 @@ int wide(SpGlobals* g) {
 
 /// Descriptors without parameters.
 #define SPANGLE_SURFACE0(var, name, doc, fn) \
+  SPANGLE_INDEX_(var, SP_KIND_SURFACE, name)  \
   static const SpPluginDesc var = {SP_KIND_SURFACE, name, doc, 0, nullptr, &spangle::sdk::wide<fn>, nullptr};
