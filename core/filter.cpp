@@ -30,6 +30,8 @@ static float blackmanHarris1(float x, float width) {
 float filterWeight(const FilterSpec& f, float dx, float dy) {
   const float hx = f.xwidth * 0.5f, hy = f.ywidth * 0.5f;
   if (std::abs(dx) > hx || std::abs(dy) > hy) return 0.f;
+  // A width too small for a float half (1e-45): a point at the centre.
+  if (!(hx > 0.f) || !(hy > 0.f)) return dx == 0.f && dy == 0.f ? 1.f : 0.f;
   switch (f.type) {
     case FilterType::Box: return 1.f;
     case FilterType::Triangle: return (1.f - std::abs(dx) / hx) * (1.f - std::abs(dy) / hy);

@@ -828,6 +828,18 @@ void BucketHider::movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, co
   }
 }
 
+size_t BucketHider::nearestSample(int px, int py) const {
+  const int cx = px * kSub + kSub / 2, cy = py * kSub + kSub / 2;
+  const size_t base = size_t((((py - ry0_) * rw_) + (px - rx0_)) * ns_);
+  size_t best = base;
+  int64_t bestD = INT64_MAX;
+  for (int k = 0; k < ns_; ++k) {
+    const int64_t dx = sx_[base + size_t(k)] - cx, dy = sy_[base + size_t(k)] - cy;
+    if (dx * dx + dy * dy < bestD) bestD = dx * dx + dy * dy, best = base + size_t(k);
+  }
+  return best;
+}
+
 bool BucketHider::inside(int n) const {
   const CsgNode& node = opts_.csg[size_t(n)];
   switch (node.op) {
@@ -1059,8 +1071,15 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
         const float zmin = pixelDepth(size_t((((py - ry0_) * rw_) + (px - rx0_)) * ns));
         const size_t pix = size_t(py - fb.y0) * size_t(fb.width) + size_t(px - fb.x0);
         float* out = &fb.rgba[pix * 4];
-        const float k = wsum != 0 ? 1.f / wsum : 0.f;
-        for (int c = 0; c < 4; ++c) out[c] = acc[c] * k;
+        if (wsum == 0) {
+          // No sample under a filter narrower than the samples' spacing:
+          // the pixel's sample nearest its centre.
+          const size_t s = nearestSample(px, py);
+          for (int c = 0; c < 4; ++c) out[c] = res_[c][s];
+        } else {
+          const float k = 1.f / wsum;
+          for (int c = 0; c < 4; ++c) out[c] = acc[c] * k;
+        }
         fb.z[pix] = zmin;
       }
     ++st.buckets;
@@ -1092,6 +1111,14 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
       const size_t pix = size_t(py - fb.y0) * size_t(fb.width) + size_t(px - fb.x0);
       float* out = &fb.rgba[pix * 4];
       double k = wsum != 0 ? 1.0 / wsum : 0.0;
+      if (wsum == 0) {
+        // No sample under a filter narrower than the samples' spacing: the
+        // pixel's sample nearest its centre, for the image and its variables.
+        const size_t s = nearestSample(px, py);
+        acc[0] = resolved_[s].x, acc[1] = resolved_[s].y, acc[2] = resolved_[s].z, acc[3] = resolvedA_[s];
+        for (int q = 0; q < na; ++q) aacc[q] = resolvedAov_[s * size_t(aovComps_) + size_t(q)];
+        k = 1.0;
+      }
       for (int ch = 0; ch < 4; ++ch) out[ch] = float(acc[ch] * k);
       fb.z[pix] = zmin;
       // Nearest-rule variables (object ids): the pixel's own sample with

@@ -156,6 +156,9 @@ class BucketHider {
   void visible(size_t s, F&& f);
   /// Whether node n of the CSG forest holds the ray, given each primitive's
   /// entries minus exits so far (csgCount_).
+  /// The sample of pixel (px, py) nearest its centre (a filter with no
+  /// sample under it falls back to it).
+  size_t nearestSample(int px, int py) const;
   bool inside(int n) const;
   std::vector<int> csgCount_;  // per CSG node (primitives only), during visible()
   std::vector<int> csgTouched_;

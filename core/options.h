@@ -85,6 +85,12 @@ struct Options {
   std::optional<float> frameAspect;
   std::optional<Box2f> screenWindow;  ///< min=(left,bottom), max=(right,top)
   float crop[4] = {0.f, 1.f, 0.f, 1.f};  ///< xmin xmax ymin ymax (NDC)
+  FileLoc cropLoc;                        ///< the CropWindow request (none: the command line's --crop)
+  /// Whether the crop window holds no pixel (the camera's rounding).
+  bool croppedEmpty() const {
+    auto at = [](float f, int res) { return std::clamp(int(std::ceil(f * float(res))), 0, res); };
+    return at(crop[0], xres) >= at(crop[1], xres) || at(crop[2], yres) >= at(crop[3], yres);
+  }
   Projection projection = Projection::Orthographic;
   float fov = 90.f;
   float nearClip = 1e-5f, farClip = 1e30f;

@@ -150,17 +150,7 @@ std::vector<std::string> plannedImageFiles(const Scene& scene, const OutputSetti
   return files;
 }
 
-bool imageFileComplete(const std::string& path) {
-  std::error_code ec;
-  if (!fs::is_regular_file(path, ec) || fs::file_size(path, ec) == 0) return false;
-  if (fs::path(path).extension() != ".exr") return true;
-  try {
-    Imf::InputFile in(path.c_str());
-    return in.isComplete();
-  } catch (...) {
-    return false;
-  }
-}
+bool imageFileComplete(const std::string& path) { return imageFileWhole(path); }
 
 FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const PluginRegistry& drivers,
                          const ShadingHost& host, Diagnostics& diag)
@@ -312,6 +302,9 @@ FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const Plug
         if (drv->findParam(p.name) < 0 && p.name != "type")
           diag.warn("display param unknown " + p.name, p.loc,
                     "display driver \"" + drv->name + "\" has no parameter \"" + p.name + "\"; ignored");
+      // Scenes name absolute paths in real pipelines: they may replace an
+      // image, never another kind of file, unless the user says so.
+      checkReplaceable(out->name, s.overwriteAny, d.loc, "display");
       // A temporary beside the file, renamed onto it when the image is whole.
       out->tmp = temporaryBeside(out->name);
       char err[1024] = {0};
@@ -437,6 +430,14 @@ std::vector<std::string> FrameWriter::finish() {
     out->handle = nullptr;
     if (out->drv->abi->display->close(h, 0, err, int(sizeof err)) != 0) {
       const std::string msg = "cannot write " + out->name + " (display driver \"" + out->drv->name + "\", close): " + err;
+      abandon();
+      throw RenderError(msg);
+    }
+    // Read back whole before it takes its name: a driver (or the library
+    // under it) may report success over a write that the disk refused.
+    if (std::string why; !imageFileWhole(out->tmp, &why)) {
+      const std::string msg = "cannot write " + out->name + ": the file written is not whole (" + why +
+                              "; is the disk full?)";
       abandon();
       throw RenderError(msg);
     }

@@ -30,6 +30,8 @@ struct OutputSettings {
   /// reads by that name) is not numbered. Names not listed (-o, --preview,
   /// or all when empty) count as shared by every frame.
   std::map<std::string, int> nameFrames;
+  /// --overwrite-any: displays may replace files that are not images.
+  bool overwriteAny = false;
   int framesWriting(const std::string& name) const {
     auto it = nameFrames.find(name);
     return it == nameFrames.end() ? frameCount : it->second;
@@ -45,8 +47,7 @@ std::string frameFileName(const std::string& pattern, int frame, int frameCount)
 /// driver extensions), without opening anything: for --skip-existing.
 std::vector<std::string> plannedImageFiles(const Scene& scene, const OutputSettings& s, const PluginRegistry& drivers);
 
-/// A complete, readable image: an OpenEXR file whose header reads and whose
-/// pixels are all there, or another file that is not empty.
+/// A complete, readable image (imageFileWhole in io/image_output.h).
 bool imageFileComplete(const std::string& path);
 
 /// A frame's images, written as its buckets finish: every display is opened

@@ -179,6 +179,7 @@ void RiBuilder::ScreenWindow(float l, float r, float b, float t) {
 void RiBuilder::CropWindow(float x0, float x1, float y0, float y1) {
   auto c = [](float v) { return std::clamp(finite(v) ? v : 0.f, 0.f, 1.f); };
   options_.crop[0] = c(x0), options_.crop[1] = c(x1), options_.crop[2] = c(y0), options_.crop[3] = c(y1);
+  options_.cropLoc = loc_;
 }
 
 void RiBuilder::Projection(const std::string& name, const ParamList& params) {
@@ -465,6 +466,7 @@ void RiBuilder::FrameBegin(int frame) {
 
 void RiBuilder::FrameEnd() {
   if (!inFrame_) throw SceneError(loc_, "FrameEnd without FrameBegin");
+  requireNoMotion("FrameEnd");
   if (inWorld_) throw SceneError(loc_, "FrameEnd before WorldEnd");
   if (stack_.empty() || !stack_.back().barrier)
     throw SceneError(loc_, "FrameEnd inside an unclosed AttributeBegin or TransformBegin");
@@ -479,6 +481,7 @@ void RiBuilder::FrameEnd() {
 
 void RiBuilder::WorldBegin() {
   if (inWorld_) throw SceneError(loc_, "WorldBegin inside WorldBegin/WorldEnd");
+  requireNoMotion("WorldBegin");
   inWorld_ = true;
   options_.worldToCamera = cur_.xform;
   scene_ = std::make_unique<Scene>();
@@ -492,6 +495,7 @@ void RiBuilder::WorldBegin() {
 
 void RiBuilder::WorldEnd() {
   if (!inWorld_) throw SceneError(loc_, "WorldEnd without WorldBegin");
+  requireNoMotion("WorldEnd");
   if (!solids_.empty()) throw SceneError(loc_, "WorldEnd inside the SolidBegin at " + solidLoc_.str());
   if (stack_.empty() || !stack_.back().barrier)
     throw SceneError(loc_, "WorldEnd inside an unclosed AttributeBegin or TransformBegin");
@@ -535,6 +539,7 @@ void RiBuilder::TransformEnd() {
 }
 
 void RiBuilder::finish() {
+  requireNoMotion("the end of input");
   if (inWorld_) throw SceneError(loc_, "end of input inside WorldBegin (missing WorldEnd)");
   if (inFrame_) throw SceneError(loc_, "end of input inside FrameBegin (missing FrameEnd)");
 }
@@ -568,9 +573,16 @@ void RiBuilder::DepthOfField(double fstop, double focalLength, double focalDista
   options_.focalDistance = focalDistance;
 }
 
+void RiBuilder::requireNoMotion(const char* request) const {
+  if (inMotion_)
+    throw SceneError(loc_, std::string(request) + " inside the MotionBegin at " + motionBeginLoc_.str() +
+                               " (missing MotionEnd)");
+}
+
 void RiBuilder::MotionBegin(const std::vector<double>& times) {
   if (inMotion_) throw SceneError(loc_, "MotionBegin inside MotionBegin (missing MotionEnd)");
   inMotion_ = true;
+  motionBeginLoc_ = loc_;
   motionTimes_ = times;
   motionBase_ = cur_;
   motionX_.clear();
@@ -1101,6 +1113,7 @@ void RiBuilder::Exposure(double gain, double gamma) {
 void RiBuilder::MakeShadow(const std::string& picture, const std::string& texture, const ParamList& params) {
   for (const Param& p : params.items())
     diag_.warn("MakeShadow " + p.name, p.loc, "MakeShadow has no parameter \"" + p.name + "\"; ignored");
+  checkReplaceable(texture, policy_.overwriteAny, loc_, "MakeShadow");
   if (!policy_.makeFiles) {
     ++filesNotMade_;
     return;
@@ -1113,7 +1126,10 @@ void RiBuilder::MakeShadow(const std::string& picture, const std::string& textur
   DepthMap map = *in;
   map.kind = "shadow";
   try {
-    writeAtomically(texture, [&](const std::string& tmp) { writeDepthMap(map, tmp); });
+    writeAtomically(texture, [&](const std::string& tmp) {
+      writeDepthMap(map, tmp);
+      if (std::string bad; !imageFileWhole(tmp, &bad)) throw RenderError("the file written is not whole (" + bad + ")");
+    });
   } catch (const std::exception& e) {
     throw SceneError(loc_, "MakeShadow: cannot write \"" + texture + "\": " + e.what());
   }

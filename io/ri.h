@@ -36,6 +36,8 @@ struct RiPolicy {
   /// Delayed archives read from delayed archives, at most this deep (a
   /// fractal calls itself; an archive naming itself must still end).
   int maxProceduralDepth = 100;
+  /// MakeShadow may replace a file that is not an image (--overwrite-any).
+  bool overwriteAny = false;
 };
 
 /// The RenderMan Interface as C++ calls: what the RIB parser drives. Every
@@ -349,6 +351,8 @@ class RiBuilder final : public Ri {
   std::vector<spangle::Surface*> motionFirst_;
   std::vector<std::vector<std::shared_ptr<const spangle::Surface>>> motionShapes_;
   FileLoc motionLoc_;
+  FileLoc motionBeginLoc_;  // the open MotionBegin
+  void requireNoMotion(const char* request) const;
 
   /// Applies a transform request: to the current transform and every time
   /// of its motion, or, inside a motion block, as the block's next time.

@@ -8,6 +8,7 @@
 #include "io/ri.h"
 #include "shading/color.h"
 #include "io/frame_output.h"
+#include "io/image_output.h"
 #include "io/rib_parser.h"
 #include "shading/host.h"
 #include "shading/registry.h"
@@ -22,6 +23,7 @@
 
 #include <atomic>
 #include <cctype>
+#include <charconv>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
@@ -50,6 +52,7 @@ struct RenderArgs {
   int64_t maxTextureMB = 2048;  ///< a texture read whole may take this much as float
   int64_t maxMemoryMB = 0;      ///< the process's memory limit (0: the default, 90% of the machine's)
   int maxProceduralDepth = 100;
+  bool overwriteAny = false;  ///< outputs may replace files that are not images
   // Overrides for benchmark sweeps and debugging.
   float shadingRate = 0;
   int pixelSamples = 0, gridSize = 0, bucketSize = 0, width = 0;
@@ -97,14 +100,17 @@ bool isFilePattern(const std::string& scene) {
 std::vector<int> myShare(const std::vector<int>& frames, const std::string& chunk, std::string* who) {
   int task = -1, count = 0;
   if (!chunk.empty()) {
+    // Exactly K/N: two whole numbers and one slash ("1/3/4" is not 1/3).
     const size_t slash = chunk.find('/');
-    try {
-      if (slash == std::string::npos) throw std::invalid_argument("");
-      task = std::stoi(chunk.substr(0, slash)) - 1, count = std::stoi(chunk.substr(slash + 1));
-    } catch (...) {
-      throw SceneError(FileLoc{}, "--chunk \"" + chunk + "\": expected K/N, 1 <= K <= N");
-    }
-    if (count < 1 || task < 0 || task >= count) throw SceneError(FileLoc{}, "--chunk \"" + chunk + "\": expected K/N, 1 <= K <= N");
+    auto whole = [](const std::string& t, int& v) {
+      const auto r = std::from_chars(t.data(), t.data() + t.size(), v);
+      return !t.empty() && r.ec == std::errc() && r.ptr == t.data() + t.size();
+    };
+    if (slash == std::string::npos || !whole(chunk.substr(0, slash), task) || !whole(chunk.substr(slash + 1), count))
+      throw SceneError(FileLoc{}, "--chunk \"" + escapeForMessage(chunk) + "\": expected K/N, 1 <= K <= N");
+    --task;
+    if (count < 1 || task < 0 || task >= count)
+      throw SceneError(FileLoc{}, "--chunk \"" + escapeForMessage(chunk) + "\": expected K/N, 1 <= K <= N");
     *who = fmt::format("chunk {}/{}", task + 1, count);
   } else if (const char* c = std::getenv("SLURM_ARRAY_TASK_COUNT"); c && *c) {
     const char* id = std::getenv("SLURM_ARRAY_TASK_ID");
@@ -120,6 +126,8 @@ std::vector<int> myShare(const std::vector<int>& frames, const std::string& chun
   return chunkOf(frames, task, count);
 }
 
+FilterSpec filterOption(const std::string& arg);
+
 /// Applies the command line's overrides to a parsed frame.
 void applyOverrides(const RenderArgs& a, Options& o) {
   if (a.gridSize > 0) o.limits.gridSize = a.gridSize;
@@ -134,23 +142,35 @@ void applyOverrides(const RenderArgs& a, Options& o) {
     o.yres = std::max(1, int(std::lround(double(o.yres) * a.width / o.xres)));
     o.xres = a.width;
   }
-  if (!a.filter.empty()) {
-    auto colon = a.filter.find(':');
-    std::string name = a.filter.substr(0, colon);
-    float w = colon == std::string::npos ? 2.f : std::stof(a.filter.substr(colon + 1));
-    if (auto t = filterFromName(name)) o.filter = FilterSpec{*t, w, w};
-    else throw SceneError(FileLoc{}, "--filter: unknown filter \"" + name + "\"");
+  if (!a.filter.empty()) o.filter = filterOption(a.filter);
+}
+
+/// --filter NAME[:WIDTH]: a known filter, a width in (0, 16] (PixelFilter's
+/// own bounds).
+FilterSpec filterOption(const std::string& arg) {
+  const auto colon = arg.find(':');
+  const std::string name = arg.substr(0, colon);
+  const auto t = filterFromName(name);
+  if (!t) throw SceneError(FileLoc{}, "--filter: unknown filter \"" + escapeForMessage(name) + "\"");
+  float w = 2.f;
+  if (colon != std::string::npos) {
+    const std::string ws = arg.substr(colon + 1);
+    const auto r = std::from_chars(ws.data(), ws.data() + ws.size(), w);
+    if (ws.empty() || r.ec != std::errc() || r.ptr != ws.data() + ws.size() || !(w > 0.f && w <= 16.f))
+      throw SceneError(FileLoc{}, "--filter " + escapeForMessage(arg) + ": the width must be a number in (0, 16]");
   }
+  return FilterSpec{*t, w, w};
 }
 
 RiPolicy policyOf(const RenderArgs& a) {
   RiPolicy p;
   p.missingShadersAreErrors = a.missingShaders != "warn";
   p.allowScenePluginPaths = a.allowScenePluginPaths;
-  p.forceShadingRate = a.shadingRate;
+  p.forceShadingRate = a.shadingRate > 0 ? std::max(a.shadingRate, 1.f / 64.f) : 0.f;  // ShadingRate's own floor
   p.allowRunProgram = a.allowRunProgram;
   p.makeFiles = !a.listMissing;
   p.maxProceduralDepth = a.maxProceduralDepth;
+  p.overwriteAny = a.overwriteAny;
   return p;
 }
 
@@ -261,13 +281,20 @@ int doRender(const RenderArgs& a) {
     for (int f : parseFrameList(a.frames)) {
       const std::string file = frameFileName(a.scene, f, 2);
       if (!fs::exists(file)) throw SceneError(FileLoc{file, 0, 0}, fmt::format("frame {}: no such scene file", f));
-      validate(a, file, registry);
+      if (validate(a, file, registry).empty())
+        throw SceneError(FileLoc{file, 0, 0}, fmt::format("frame {}: no frame to render: the file has no WorldBegin "
+                                                          "... WorldEnd", f));
       all.push_back(f);
       files.push_back(file);
     }
   } else {
     all = validate(a, a.scene, registry, &nameFrames, &kept);
-    if (all.empty()) all.push_back(0);
+    // Nothing to render is not a success: an empty file, one cut before
+    // its world, or an archive that scenes read.
+    if (all.empty())
+      throw SceneError(FileLoc{a.scene, 0, 0},
+                       "no frame to render: the file has no WorldBegin ... WorldEnd (is it empty, cut short, or an "
+                       "archive that a scene reads with ReadArchive?)");
   }
   std::vector<int> selected = a.frames.empty() || pattern ? all : selectFrames(all, parseFrameList(a.frames));
   std::string share;
@@ -286,6 +313,7 @@ int doRender(const RenderArgs& a) {
   os.sceneFile = a.scene;
   os.frameCount = frames;
   os.nameFrames = nameFrames;
+  os.overwriteAny = a.overwriteAny;
   nlohmann::json statsFrames = nlohmann::json::array();
   Progress progress;
   progress.enabled = a.progress || (!a.quiet && isatty(STDERR_FILENO));
@@ -300,6 +328,11 @@ int doRender(const RenderArgs& a) {
     imageRendered |= !scene.options.depthPass();
     if (a.crop.size() == 4 && !scene.options.depthPass())
       for (int i = 0; i < 4; ++i) scene.options.crop[i] = std::clamp(a.crop[size_t(i)], 0.f, 1.f);
+    if (scene.options.croppedEmpty())
+      throw SceneError(scene.options.cropLoc, "the crop window (" + fmt::format("{} {} {} {}", scene.options.crop[0],
+                                                  scene.options.crop[1], scene.options.crop[2], scene.options.crop[3]) +
+                                                  ") holds no pixel of the " + std::to_string(scene.options.xres) + "x" +
+                                                  std::to_string(scene.options.yres) + " image");
     applyOverrides(a, scene.options);
     progress.frame = scene.options.frame;
     progress.start = std::chrono::steady_clock::now();
@@ -436,9 +469,7 @@ int doRender(const RenderArgs& a) {
                      {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - progress.seqStart).count()},
                      {"peak_rss_mb", peakRssMB()}};
     j["warnings"] = diag.counts();
-    std::ofstream out(a.stats);
-    if (!out) throw RenderError("cannot write stats file " + a.stats);
-    out << j.dump(2) << "\n";
+    writeTextFile(a.stats, j.dump(2) + "\n");
   }
   diag.printSummary();
   auto list = [](const std::vector<int>& v) {
@@ -583,6 +614,7 @@ int runCli(int argc, char** argv) {
   // the process silently (a RunProgram helper that does not read, a reader
   // of `spangle info` that stops early).
   std::signal(SIGPIPE, SIG_IGN);
+  std::signal(SIGXFSZ, SIG_IGN);  // a file past the size limit: a write error to report, like a full disk
   CLI::App app{"spangle: a REYES renderer for RIB scenes", "spangle"};
   app.set_version_flag("--version", std::string("spangle ") + kVersion);
   app.require_subcommand(1);
@@ -631,6 +663,10 @@ int runCli(int argc, char** argv) {
   render->add_option("--max-procedural-depth", ra.maxProceduralDepth,
                      "Delayed archives read from delayed archives at most this deep (default 100)")
       ->check(CLI::Range(1, 100000))
+      ->group(lim);
+  render->add_flag("--overwrite-any", ra.overwriteAny,
+                   "Let the scene's displays and MakeShadow replace files that are not images (by default only "
+                   "OpenEXR, PNG, TIFF and XPM files are replaced)")
       ->group(lim);
   render->add_flag("--progress", ra.progress, "Print progress even when stderr is not a terminal");
   const char* sq = "Sequences";

@@ -28,6 +28,28 @@ bool isPluginName(const std::string& name) {
   return true;
 }
 
+bool wholeSharedLibrary(const std::string& path, std::string* why) {
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
+  if (!in) return *why = "cannot be read", false;
+  const uint64_t size = uint64_t(in.tellg());
+  Elf64_Ehdr eh;
+  if (!readAt(in, size, 0, &eh, sizeof eh) || std::memcmp(eh.e_ident, ELFMAG, SELFMAG) != 0)
+    return *why = "not an ELF file", false;
+  if (eh.e_ident[EI_CLASS] != ELFCLASS64 || eh.e_ident[EI_DATA] != ELFDATA2LSB || eh.e_type != ET_DYN)
+    return *why = "not a 64-bit little-endian shared library", false;
+  if (eh.e_phentsize != sizeof(Elf64_Phdr) || eh.e_phnum == 0) return *why = "no program headers", false;
+  std::vector<Elf64_Phdr> ph(eh.e_phnum);
+  if (!readAt(in, size, eh.e_phoff, ph.data(), uint64_t(eh.e_phnum) * sizeof(Elf64_Phdr)))
+    return *why = "cut short (its program headers are missing)", false;
+  for (const Elf64_Phdr& p : ph)
+    if ((p.p_type == PT_LOAD || p.p_type == PT_DYNAMIC) && (p.p_offset > size || p.p_filesz > size - p.p_offset))
+      return *why = "cut short (a segment ends past the end of the file)", false;
+  if (eh.e_shnum > 0 && (eh.e_shentsize != sizeof(Elf64_Shdr) || eh.e_shoff > size ||
+                         uint64_t(eh.e_shnum) * sizeof(Elf64_Shdr) > size - eh.e_shoff))
+    return *why = "cut short (its section headers are missing)", false;
+  return true;
+}
+
 std::optional<std::vector<PluginIndexEntry>> readPluginIndex(const std::string& path) {
   std::ifstream in(path, std::ios::binary | std::ios::ate);
   if (!in) return std::nullopt;

@@ -24,6 +24,12 @@ struct PluginIndexEntry {
 /// nullopt.
 std::optional<std::vector<PluginIndexEntry>> readPluginIndex(const std::string& path);
 
+/// Whether the file at `path` is a whole 64-bit ELF shared library: every
+/// segment it maps and its tables lie inside the file (the dynamic loader
+/// maps a file cut short and faults on the missing pages). False with the
+/// reason. Checked before a plugin is loaded.
+bool wholeSharedLibrary(const std::string& path, std::string* why);
+
 /// Whether `name` can name a plugin: a non-empty name of printable
 /// characters with no '/' or '\\' and no "..". A scene names shaders and
 /// drivers; it never gives a path to code.

@@ -95,6 +95,8 @@ std::vector<std::string> PluginRegistry::directories() const {
 const std::vector<const PluginDesc*>& PluginRegistry::load(const std::string& path, const FileLoc& loc) const {
   auto it = loaded_.find(path);
   if (it != loaded_.end()) return it->second;
+  if (std::string why; !wholeSharedLibrary(path, &why))
+    throw SceneError(loc, "cannot load plugin " + path + ": " + why);
   void* h = dlopen(path.c_str(), RTLD_NOW | RTLD_LOCAL);
   if (!h) throw SceneError(loc, "cannot load plugin " + path + ": " + dlerror());
   auto query = reinterpret_cast<SpQueryFn>(dlsym(h, SPANGLE_PLUGIN_QUERY));

@@ -7,6 +7,7 @@
 #include "test_util.h"
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imagebufalgo.h>
@@ -327,4 +328,200 @@ TEST(Hostile, InputsThatAreNotRibFiles) {
   r = runSpangle("render bom.rib -o o.exr", d.str(), 30);
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_TRUE(fs::exists(d / "o.exr"));
+}
+
+namespace {
+/// A scene whose image does not compress to nothing (a noise of spheres).
+std::string busyScene(const std::string& display) {
+  std::string world = "Surface \"plastic\"\n";
+  for (int i = 0; i < 40; ++i)
+    world += "AttributeBegin\nColor [" + std::to_string((i * 37 % 100) / 100.0) + " " +
+             std::to_string((i * 61 % 100) / 100.0) + " 0.5]\nTranslate " + std::to_string((i % 8) - 3.5) + " " +
+             std::to_string((i / 8) - 2.0) + " 8\nSphere 0.6 -0.6 0.6 360\nAttributeEnd\n";
+  return "Format 256 256 1\nPixelSamples 2 2\nProjection \"perspective\" \"fov\" 60\n" + display +
+         "\nWorldBegin\nLightSource \"distantlight\" 1\n" + world + "WorldEnd\n";
+}
+}  // namespace
+
+// A full disk: a PNG without its end was reported written (exit 0), stats
+// to /dev/full were an empty file and exit 0. Every write is checked and
+// every image read back whole before it takes its name. (A file-size limit
+// stands in for the full disk: writes past it fail as on a full disk.)
+TEST(Hostile, AFullDiskIsAnErrorAndLeavesNothingBehind) {
+  TempDir d;
+  d.write("s.rib", busyScene("Display \"o.exr\" \"openexr\" \"rgba\""));
+  for (const std::string& out : {std::string("-o o.png"), std::string("--preview p.png"), std::string("-o o.tif"),
+                                 std::string("-o o.exr")}) {
+    const CliRun r = runSpangle("render s.rib " + out, d.str(), 60, "prlimit --fsize=6000");
+    EXPECT_EQ(r.code, 1) << out << "\n" << r.err;
+    EXPECT_NE(r.err.find("cannot write"), std::string::npos) << r.err;
+    EXPECT_EQ(r.err.find("wrote"), std::string::npos) << r.err;
+    for (const fs::path& f : filesIn(d.path)) EXPECT_EQ(f.filename(), "s.rib") << out << " left " << f;
+  }
+  const CliRun s = runSpangle("render s.rib --stats /dev/full", d.str(), 60);
+  EXPECT_EQ(s.code, 1) << s.err;
+  EXPECT_NE(s.err.find("/dev/full"), std::string::npos) << s.err;
+}
+
+// A scene's zfile, shadow or xpm display and MakeShadow's output replaced
+// any file the user could write (a zfile named like a text file overwrote
+// it). Images are replaced; other files only with --overwrite-any.
+TEST(Hostile, OutputsDoNotReplaceFilesThatAreNotImages) {
+  TempDir d;
+  const std::string notes = "my notes, not an image\n";
+  for (const std::string& display : {std::string("Display \"notes.txt\" \"zfile\" \"z\""),
+                                     std::string("Display \"notes.txt\" \"shadow\" \"z\""),
+                                     std::string("Display \"notes.txt\" \"xpm\" \"rgba\"")}) {
+    d.write("notes.txt", notes);
+    d.write("s.rib", frame("Translate 0 0 5\n" + display, "Sphere 1 -1 1 360"));
+    CliRun r = runSpangle("render s.rib", d.str(), 60);
+    EXPECT_EQ(r.code, 2) << display << "\n" << r.err;
+    EXPECT_NE(r.err.find("s.rib:4:1"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("--overwrite-any"), std::string::npos) << r.err;
+    EXPECT_EQ(slurp(d.path / "notes.txt"), notes) << display;
+    r = runSpangle("render s.rib --overwrite-any", d.str(), 60);
+    EXPECT_EQ(r.code, 0) << display << "\n" << r.err;
+    EXPECT_NE(slurp(d.path / "notes.txt"), notes) << display;
+    // What it wrote is an image spangle writes: replaced again freely.
+    r = runSpangle("render s.rib", d.str(), 60);
+    EXPECT_EQ(r.code, 0) << display << "\n" << r.err;
+  }
+  d.write("notes.txt", notes);
+  d.write("s.rib", "FrameBegin 1\n" + frame("Translate 0 0 5\nDisplay \"m.z\" \"zfile\" \"z\"", "Sphere 1 -1 1 360") +
+                       "FrameEnd\nMakeShadow \"m.z\" \"notes.txt\"\n");
+  const CliRun r = runSpangle("render s.rib", d.str(), 60);
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("MakeShadow"), std::string::npos) << r.err;
+  EXPECT_EQ(slurp(d.path / "notes.txt"), notes);
+}
+
+// Temporaries that a kill -9 left were never cleaned: those of processes
+// of this host that no longer run go when the next render writes there.
+TEST(Hostile, StaleTemporariesOfDeadProcessesAreRemoved) {
+  TempDir d;
+  char host[256] = {0};
+  gethostname(host, sizeof host - 1);
+  std::string h = host;
+  for (char& c : h)
+    if (c == '.' || c == '/') c = '_';
+  const std::string dead = ".o.spangle-tmp." + h + ".999999999.0.exr";
+  const std::string alive = ".o.spangle-tmp." + h + "." + std::to_string(getpid()) + ".0.exr";
+  d.write(dead, "left by a killed render");
+  d.write(alive, "a render still running");
+  d.write("s.rib", frame("Translate 0 0 5\nDisplay \"o.exr\" \"openexr\" \"rgba\"", "Sphere 1 -1 1 360"));
+  const CliRun r = runSpangle("render s.rib", d.str(), 60);
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_FALSE(fs::exists(d / dead));
+  EXPECT_TRUE(fs::exists(d / alive));
+}
+
+// Nothing to render is not a success.
+TEST(Hostile, AFileWithNoFrameIsAnError) {
+  TempDir d;
+  for (const std::string& text : {std::string(""), std::string("# only a comment\n"),
+                                  std::string("Format 16 16 1\nProjection \"perspective\"\n")}) {
+    d.write("s.rib", text);
+    CliRun r = runSpangle("render s.rib", d.str(), 30);
+    EXPECT_EQ(r.code, 2) << r.err;
+    EXPECT_NE(r.err.find("no frame to render"), std::string::npos) << r.err;
+    r = runSpangle("render s.rib --list-missing", d.str(), 30);
+    EXPECT_EQ(r.code, 2) << r.err;
+  }
+}
+
+// Messages and options the probe found wanting.
+TEST(Hostile, OptionsAndRequestsThatWereAcceptedOrMisreported) {
+  TempDir d;
+  d.write("s.rib", frame("Translate 0 0 5\nDisplay \"o.exr\" \"openexr\" \"rgba\"", "Sphere 1 -1 1 360"));
+  // The pixel filter's width: a number in (0, 16].
+  for (const char* f : {"gaussian:abc", "box:-1", "box:nan", "gaussian:1e9", "gaussian:0", "box:", "nosuch:2"}) {
+    const CliRun r = runSpangle(std::string("render s.rib --filter ") + f, d.str(), 30);
+    EXPECT_EQ(r.code, 2) << f << "\n" << r.err;
+    EXPECT_NE(r.err.find("--filter"), std::string::npos) << f << "\n" << r.err;
+    EXPECT_EQ(r.err.find("stof"), std::string::npos) << r.err;
+    EXPECT_EQ(r.err.find("_M_default_append"), std::string::npos) << r.err;
+  }
+  // --chunk K/N exactly.
+  for (const char* c : {"1/3/4", "1/", "/3", "0/3", "4/3", "1/3x"}) {
+    const CliRun r = runSpangle(std::string("render s.rib --chunk ") + c, d.str(), 30);
+    EXPECT_EQ(r.code, 2) << c << "\n" << r.err;
+  }
+  // An empty crop: a located error (exit 2), not OpenEXR's message about a
+  // temporary.
+  d.write("crop.rib", frame("Translate 0 0 5\nCropWindow 0.5 0.5 0 1", "Sphere 1 -1 1 360"));
+  CliRun r = runSpangle("render crop.rib -o o.exr", d.str(), 30);
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("crop.rib:4:1"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("tmp"), std::string::npos) << r.err;
+  r = runSpangle("render s.rib --crop 0.5 0.5 0 1", d.str(), 30);
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("crop window"), std::string::npos) << r.err;
+  // An unclosed MotionBegin.
+  d.write("m.rib", frame("", "MotionBegin [0 1]\nTranslate 0 0 5\nTranslate 0 0 6\nSphere 1 -1 1 360"));
+  r = runSpangle("render m.rib -o o.exr", d.str(), 30);
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("MotionBegin at m.rib:5:1"), std::string::npos) << r.err;
+  // Control characters from the scene are escaped in messages.
+  d.write("esc.rib", frame("Translate 0 0 5", "Surface \"\\033[2J\\033[31mred\"\nSphere 1 -1 1 360"));
+  r = runSpangle("render esc.rib -o o.exr", d.str(), 30);
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_EQ(r.err.find('\033'), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("\\x1b[31mred"), std::string::npos) << r.err;
+  // --shading-rate has ShadingRate's floor of 1/64.
+  auto micropolygons = [&](const std::string& rate) {
+    const CliRun s = runSpangle("render s.rib --shading-rate " + rate + " --stats st.json", d.str(), 60);
+    EXPECT_EQ(s.code, 0) << s.err;
+    return nlohmann::json::parse(slurp(d.path / "st.json"))["frames"][0]["counters"]["micropolygons"].get<uint64_t>();
+  };
+  EXPECT_EQ(micropolygons("1e-9"), micropolygons("0.015625"));
+}
+
+// A filter too narrow for any sample (PixelFilter 1e-45, or box 0.5 with
+// one sample a pixel) left pixels black or NaN: each pixel takes its
+// nearest sample, so a uniform field stays uniform.
+TEST(Hostile, AFilterTooNarrowForAnySampleKeepsAUniformFieldUniform) {
+  for (const std::string& filter : {std::string("\"gaussian\" 1e-45 1e-45"), std::string("\"box\" 0.5 0.5"),
+                                    std::string("\"triangle\" 0.1 0.1"), std::string("\"catmull-rom\" 0.2 0.2"),
+                                    std::string("\"blackman-harris\" 0.3 0.3"), std::string("\"sinc\" 0.2 0.2")}) {
+    for (int ps : {1, 2}) {
+      const Rendered r = renderRib("Format 64 64 1\nPixelSamples " + std::to_string(ps) + " " + std::to_string(ps) +
+                                   "\nPixelFilter " + filter +
+                                   "\nProjection \"orthographic\"\nWorldBegin\nSurface \"constant\"\nColor [1 1 1]\n"
+                                   "Translate 0 0 5\nPolygon \"P\" [-9 -9 0  9 -9 0  9 9 0  -9 9 0]\nWorldEnd\n");
+      int off = 0;
+      for (int y = 0; y < 64; ++y)
+        for (int x = 0; x < 64; ++x)
+          for (int c = 0; c < 4; ++c) off += !(std::abs(r.px(x, y)[c] - 1.f) < 1e-5f);
+      EXPECT_EQ(off, 0) << filter << " PixelSamples " << ps;
+    }
+  }
+}
+
+// Small inputs that took unbounded memory: a gzip of spaces (3 MB reached
+// 6.1 GB), and 2^30 instances from a 1 KB file. RIB is read as a stream, so
+// what it does not keep costs nothing; what it keeps is bounded by the
+// memory limit, which says so.
+TEST(Hostile, SmallInputsThatAskForUnboundedMemory) {
+  TempDir d;
+  d.write("frame.rib", frame("Translate 0 0 5\nDisplay \"o.exr\" \"openexr\" \"rgba\"", "Sphere 1 -1 1 360"));
+  ASSERT_EQ(std::system(("cd '" + d.str() +
+                         "' && head -c 400000000 /dev/zero | tr '\\0' ' ' | gzip -1 > bomb.rib.gz && gzip -c frame.rib "
+                         ">> bomb.rib.gz")
+                            .c_str()),
+            0);
+  EXPECT_LT(fs::file_size(d.path / "bomb.rib.gz"), 2000000u);
+  CliRun r = runSpangle("render bomb.rib.gz --stats st.json", d.str(), 120);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_LT(nlohmann::json::parse(slurp(d.path / "st.json"))["sequence"]["peak_rss_mb"].get<double>(), 150.0);
+  // Objects instancing the one before twice, 30 deep: 2^30 spheres.
+  std::string objects = "ObjectBegin 0\nSphere 0.01 -0.01 0.01 360\nObjectEnd\n";
+  for (int i = 1; i <= 30; ++i)
+    objects += "ObjectBegin " + std::to_string(i) + "\nObjectInstance " + std::to_string(i - 1) +
+               "\nTranslate 0.001 0 0\nObjectInstance " + std::to_string(i - 1) + "\nObjectEnd\n";
+  d.write("inst.rib", frame("Translate 0 0 5", objects + "ObjectInstance 30"));
+  const auto t0 = std::chrono::steady_clock::now();
+  r = runSpangle("render inst.rib -o o.exr --max-memory-mb 300", d.str(), 180);
+  EXPECT_EQ(r.code, 1) << r.err;
+  EXPECT_NE(r.err.find("memory limit of 300 MB"), std::string::npos) << r.err;
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 120.0);
 }

@@ -120,9 +120,17 @@ TEST(Sequences, FramesSkipExistingAndNames) {
     EXPECT_EQ(j["sequence"]["rendered"], nlohmann::json::array());
   }
   // A truncated image is not complete: it is rendered again.
-  { std::ofstream(d / "frame.0005.exr", std::ios::trunc) << "not an exr"; }
+  const auto whole = fs::file_size(d / "frame.0005.exr");
+  fs::resize_file(d / "frame.0005.exr", whole * 3 / 4);
   ASSERT_EQ(run("render seq.rib -q --skip-existing", d), 0);
-  EXPECT_GT(fs::file_size(d / "frame.0005.exr"), 100u);
+  EXPECT_EQ(fs::file_size(d / "frame.0005.exr"), whole);
+  // A file of that name that is not an image is not replaced (exit 2,
+  // nothing written), unless the user allows it.
+  { std::ofstream(d / "frame.0005.exr", std::ios::trunc) << "my notes"; }
+  EXPECT_EQ(run("render seq.rib -q --skip-existing", d), 2);
+  EXPECT_EQ(fs::file_size(d / "frame.0005.exr"), 8u);
+  ASSERT_EQ(run("render seq.rib -q --skip-existing --overwrite-any", d), 0);
+  EXPECT_EQ(fs::file_size(d / "frame.0005.exr"), whole);
   // -o with printf-style numbering; a frame the file does not have and a
   // malformed list are errors before anything is written.
   ASSERT_EQ(run("render seq.rib -q --frames 7 -o out.%03d.exr", d), 0);

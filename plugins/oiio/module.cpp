@@ -130,7 +130,7 @@ int verifyImage(const char* path, char* err, int errlen) {
       }
     }
   }
-  if (in->has_error()) return fail(err, errlen, in->geterror());
+  (void)in->geterror();  // the failed seek past the last level or subimage is how the loops end
   return 0;
 }
 
