@@ -57,13 +57,23 @@ std::string descFromAbi(const SpPluginDesc& in, const std::string& source, Plugi
       case SP_TYPE_VECTOR: d.type = PType::Vector; break;
       case SP_TYPE_NORMAL: d.type = PType::Normal; break;
       case SP_TYPE_STRING: d.type = PType::String; break;
+      case SP_TYPE_MATRIX: d.type = PType::Matrix; break;
       default: return "parameter \"" + d.name + "\" of \"" + out.name + "\" has an unknown type";
     }
+    if (p.array_length < 0 || p.array_length > 65536)
+      return "parameter \"" + d.name + "\" of \"" + out.name + "\" has a bad array length";
+    d.arrayLength = p.array_length;
     d.varying = p.storage == SP_STORAGE_VARYING;
     d.output = p.is_output != 0;
-    int n = d.components();
-    d.def.assign(p.def, p.def + n);
+    const int n = d.components();
+    if (p.def_data) d.def.assign(p.def_data, p.def_data + n);
+    else if (d.type == PType::Matrix) d.def = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+    else if (d.arrayLength == 0) d.def.assign(p.def, p.def + n);
+    else d.def.assign(size_t(n), 0.f);
     d.defString = p.def_string ? p.def_string : "";
+    if (d.type == PType::String && d.arrayLength > 0)
+      for (int k = 0; k < d.arrayLength; ++k)
+        d.defStrings.push_back(p.def_strings && p.def_strings[k] ? p.def_strings[k] : "");
     out.params.push_back(std::move(d));
   }
   return "";
@@ -78,10 +88,13 @@ std::shared_ptr<ShaderInstance> bindShader(const PluginDesc& desc, const ParamLi
   inst->space = SpaceXform(toCamera);
   inst->values.resize(desc.params.size());
   inst->strings.resize(desc.params.size());
+  inst->stringArrays.resize(desc.params.size());
+  inst->given.assign(desc.params.size(), 0);
   for (size_t i = 0; i < desc.params.size(); ++i) {
     std::vector<float> d = desc.params[i].def;
     // Default points and vectors are in shader space too.
     const PluginParamDecl& pd = desc.params[i];
+    inst->stringArrays[i] = pd.defStrings;
     if (d.size() == 3 && pd.type == PType::Point) {
       V3f x = xformPoint(toCamera, V3f(d[0], d[1], d[2]));
       d = {x.x, x.y, x.z};
@@ -107,12 +120,16 @@ std::shared_ptr<ShaderInstance> bindShader(const PluginDesc& desc, const ParamLi
       continue;
     }
     if (d.type == PType::String) {
-      if (p.strs.size() != 1) {
+      const size_t want = size_t(d.elements());
+      if (p.strs.size() != want) {
         diag.warn("mistyped parameter " + desc.name + "." + p.name, p.loc,
-                  "parameter \"" + p.name + "\" of \"" + desc.name + "\" expects one string; default used");
+                  "parameter \"" + p.name + "\" of \"" + desc.name + "\" expects " + std::to_string(want) +
+                      " string" + (want == 1 ? "" : "s") + "; default used");
         continue;
       }
       inst->strings[size_t(idx)] = p.strs[0];
+      if (d.arrayLength > 0) inst->stringArrays[size_t(idx)] = p.strs;
+      inst->given[size_t(idx)] = 1;
       continue;
     }
     size_t n = size_t(d.components());
@@ -126,18 +143,36 @@ std::shared_ptr<ShaderInstance> bindShader(const PluginDesc& desc, const ParamLi
       continue;
     }
     std::vector<float> v(p.nums.begin(), p.nums.end());
-    if (n == 3) {
+    if (d.elementComponents() == 3) {
       // From the RIB's doubles: a light's "from" far from the origin keeps
-      // its precision in camera space.
-      const V3d x(p.nums[0], p.nums[1], p.nums[2]);
-      V3f c = toFloat(x);
-      if (d.type == PType::Point) c = toFloat(xformPointD(toCamera, x));
-      else if (d.type == PType::Vector) c = toFloat(xformVectorD(toCamera, x));
-      else if (d.type == PType::Normal) c = xformNormal(toCamera.inverse(), x);
-      v = {c.x, c.y, c.z};
+      // its precision in camera space. Each element of an array alike.
+      for (size_t e = 0; e + 2 < v.size(); e += 3) {
+        const V3d x(p.nums[e], p.nums[e + 1], p.nums[e + 2]);
+        V3f c = toFloat(x);
+        if (d.type == PType::Point) c = toFloat(xformPointD(toCamera, x));
+        else if (d.type == PType::Vector) c = toFloat(xformVectorD(toCamera, x));
+        else if (d.type == PType::Normal) c = xformNormal(toCamera.inverse(), x);
+        v[e] = c.x, v[e + 1] = c.y, v[e + 2] = c.z;
+      }
+    } else if (d.type == PType::Matrix) {
+      // A matrix given in shader space, composed into camera space.
+      for (size_t e = 0; e + 15 < v.size(); e += 16) {
+        M44d m;
+        for (int k = 0; k < 16; ++k) m[k / 4][k % 4] = p.nums[e + size_t(k)];
+        const M44d c = m * toCamera;
+        for (int k = 0; k < 16; ++k) v[e + size_t(k)] = float(c[k / 4][k % 4]);
+      }
     }
     inst->values[size_t(idx)] = std::move(v);
+    inst->given[size_t(idx)] = 1;
   }
+  // PRMan's light conventions, from the parameters of those names.
+  if (int c = desc.findParam("__category"); c >= 0 && desc.params[size_t(c)].type == PType::String)
+    inst->category = inst->strings[size_t(c)];
+  for (const char* nm : {"__nondiffuse", "__nonspecular"})
+    if (int c = desc.findParam(nm); c >= 0 && desc.params[size_t(c)].type == PType::Float &&
+                                    desc.params[size_t(c)].arrayLength == 0)
+      (std::string(nm) == "__nondiffuse" ? inst->nondiffuse : inst->nonspecular) = inst->values[size_t(c)][0];
   return inst;
 }
 

@@ -24,12 +24,20 @@ const char* kindName(PluginKind k);
 
 struct PluginParamDecl {
   std::string name;
-  PType type = PType::Float;  ///< Float, Color, Point, Vector, Normal or String
+  PType type = PType::Float;  ///< Float, Color, Point, Vector, Normal, Matrix or String
   bool varying = false;       ///< may be bound per point to a primitive variable
   bool output = false;        ///< written by the shader
-  std::vector<float> def;     ///< default numbers (1 or 3)
+  int arrayLength = 0;        ///< 0: one value; n: a fixed array of n
+  std::vector<float> def;     ///< default numbers (components() of them)
   std::string defString;      ///< default for strings
-  int components() const { return type == PType::Float ? 1 : type == PType::String ? 0 : 3; }
+  std::vector<std::string> defStrings;  ///< default of a string array
+  /// Floats of one element: 1, 3, or 16 (matrix); 0 for strings.
+  int elementComponents() const {
+    return type == PType::Float ? 1 : type == PType::String ? 0 : type == PType::Matrix ? 16 : 3;
+  }
+  /// Floats of the whole value (elements times their components).
+  int components() const { return elementComponents() * (arrayLength > 0 ? arrayLength : 1); }
+  int elements() const { return arrayLength > 0 ? arrayLength : 1; }
 };
 
 struct PluginDesc {
@@ -50,6 +58,10 @@ struct ShaderInstance {
   const PluginDesc* desc = nullptr;
   std::vector<std::vector<float>> values;  ///< per parameter
   std::vector<std::string> strings;        ///< per parameter (string params)
+  std::vector<std::vector<std::string>> stringArrays;  ///< per parameter (string arrays)
+  std::vector<char> given;                 ///< per parameter: the scene gave it
+  std::string category;                    ///< lights: the "__category" given or declared ("" if none)
+  float nondiffuse = 0, nonspecular = 0;   ///< lights: "__nondiffuse", "__nonspecular"
   FileLoc loc;
   SpaceXform space;                        ///< shader space (the transform current at the declaration)
   float f(int i) const { return values[size_t(i)][0]; }

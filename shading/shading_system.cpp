@@ -51,29 +51,36 @@ SpGlobals globals(Grid& g, const SpHost* host, const ShadingSystem::Scratch& s, 
   G.host = host;
   G.rx = s.rx.data();
   G.ry = s.ry.data();
+  G.userdata = inst.desc->abi->userdata;
   return G;
 }
 
 /// Parameter values of an instance on this grid: varying parameters bind to
 /// primitive variables of the same name; outputs get scratch arrays.
-void bindParams(const ShaderInstance& inst, const Grid& g, ShadingSystem::Scratch& s) {
+void bindParams(const ShaderInstance& inst, const Grid& g, ShadingSystem::Scratch::Bound& b) {
   const auto& decls = inst.desc->params;
   // Grown, never shrunk: the shaders of a grid take turns with it, and each
   // reads only its own count.
-  if (s.params.size() < decls.size()) s.params.resize(decls.size());
-  if (s.outputs.size() < decls.size()) s.outputs.resize(decls.size());
+  if (b.params.size() < decls.size()) b.params.resize(decls.size());
+  if (b.outputs.size() < decls.size()) b.outputs.resize(decls.size());
+  if (b.strs.size() < decls.size()) b.strs.resize(decls.size());
   for (size_t i = 0; i < decls.size(); ++i) {
     const PluginParamDecl& d = decls[i];
-    SpParamValue& v = s.params[i];
-    v = SpParamValue{nullptr, 0, nullptr};
+    SpParamValue& v = b.params[i];
+    v = SpParamValue{nullptr, 0, nullptr, nullptr, inst.given.empty() ? 0 : int(inst.given[i])};
     if (d.type == PType::String) {
       v.str = inst.strings[i].c_str();
+      if (d.arrayLength > 0) {
+        b.strs[i].clear();
+        for (const std::string& x : inst.stringArrays[i]) b.strs[i].push_back(x.c_str());
+        v.strs = b.strs[i].data();
+      }
       continue;
     }
     const int comps = d.components();
     if (d.output) {
-      s.outputs[i].assign(size_t(g.verts()) * size_t(comps), 0.f);
-      v.data = s.outputs[i].data();
+      b.outputs[i].assign(size_t(g.verts()) * size_t(comps), 0.f);
+      v.data = b.outputs[i].data();
       v.stride = comps;
       continue;
     }
@@ -81,6 +88,7 @@ void bindParams(const ShaderInstance& inst, const Grid& g, ShadingSystem::Scratc
       if (const GridVar* gv = g.var(d.name); gv && gv->comps == comps) {
         v.data = const_cast<float*>(gv->data.data());
         v.stride = comps;
+        v.given = 1;
         continue;
       }
     v.data = const_cast<float*>(inst.values[i].data());
@@ -155,8 +163,8 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
     const ShaderInstance& d = *a.displacement;
     s.P0.assign(g.P.begin(), g.P.begin() + long(n));
     SpGlobals G = globals(g, host, s, d);
-    bindParams(d, g, s);
-    G.params = s.params.data();
+    bindParams(d, g, s.bound);
+    G.params = s.bound.params.data();
     if (call(d, G, stats)) {
       const float bound = a.displacementBound;
       uint64_t over = 0, bad = 0;
@@ -197,8 +205,8 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
     std::memset(static_cast<void*>(out.Cl.data()), 0, n * sizeof(C3f));
     out.ambient = 0;
     SpGlobals G = globals(g, host, s, li);
-    bindParams(li, g, s);
-    G.params = s.params.data();
+    bindParams(li, g, out.bound);
+    G.params = out.bound.params.data();
     G.L = sp(out.L.data());
     G.Cl = sp(out.Cl.data());
     G.ambient = &out.ambient;
@@ -215,13 +223,20 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
     s.lightCl[l] = out.Cl.data();
     s.lightAmbient[l] = out.ambient;
   }
+  s.lightInfo.resize(a.lights.size());
+  for (size_t l = 0; l < a.lights.size(); ++l) {
+    const ShaderInstance& li = *a.lights[l];
+    s.lightInfo[l] = SpLightInfo{li.category.c_str(), li.nondiffuse, li.nonspecular, li.desc->abi,
+                                 s.lights[l].bound.params.data()};
+  }
 
   // 3. The surface.
   const ShaderInstance* surf = a.surface ? a.surface.get() : fallbackSurface;
   SpGlobals G = globals(g, host, s, *surf);
-  bindParams(*surf, g, s);
-  G.params = s.params.data();
+  bindParams(*surf, g, s.bound);
+  G.params = s.bound.params.data();
   G.nlights = int(a.lights.size());
+  G.lights = s.lightInfo.data();
   G.light_L = reinterpret_cast<const SpVec3* const*>(s.lightL.data());
   G.light_Cl = reinterpret_cast<const SpVec3* const*>(s.lightCl.data());
   G.light_ambient = s.lightAmbient.data();
@@ -235,8 +250,13 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
   // changes Ci and Oi along I from the eye to the surface).
   if (a.atmosphere) {
     SpGlobals V = globals(g, host, s, *a.atmosphere);
-    bindParams(*a.atmosphere, g, s);
-    V.params = s.params.data();
+    bindParams(*a.atmosphere, g, s.bound);
+    V.params = s.bound.params.data();
+    V.nlights = int(a.lights.size());
+    V.light_L = reinterpret_cast<const SpVec3* const*>(s.lightL.data());
+    V.light_Cl = reinterpret_cast<const SpVec3* const*>(s.lightCl.data());
+    V.light_ambient = s.lightAmbient.data();
+    V.lights = s.lightInfo.data();
     call(*a.atmosphere, V, stats);
   }
 
@@ -270,7 +290,7 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
       int p = surf->desc->findParam(spec.name);
       if (p >= 0 && surf->desc->params[size_t(p)].output &&
           surf->desc->params[size_t(p)].components() == spec.comps) {
-        const std::vector<float>& src = s.outputs[size_t(p)];
+        const std::vector<float>& src = s.bound.outputs[size_t(p)];
         uint64_t badOut = 0;
         for (size_t i = 0; i < out.size(); ++i) {
           out[i] = std::isfinite(src[i]) ? src[i] : (++badOut, 0.f);
@@ -337,7 +357,7 @@ void ShadingSystem::image(const ShaderInstance& imager, float* rgba, int x0, int
   std::vector<std::vector<float>> outputs(params.size());
   for (size_t i = 0; i < params.size(); ++i) {
     const PluginParamDecl& d = imager.desc->params[i];
-    params[i] = SpParamValue{nullptr, 0, nullptr};
+    params[i] = SpParamValue{nullptr, 0, nullptr, nullptr, imager.given.empty() ? 0 : int(imager.given[i])};
     if (d.type == PType::String) {
       params[i].str = imager.strings[i].c_str();
     } else if (d.output) {
@@ -349,6 +369,7 @@ void ShadingSystem::image(const ShaderInstance& imager, float* rgba, int x0, int
     }
   }
   G.params = params.data();
+  G.userdata = imager.desc->abi->userdata;
   if (!call(imager, G, stats)) return;
   for (size_t k = 0; k < n; ++k) {
     if (!isFinite(Ci[k]) || !std::isfinite(alpha[k])) {

@@ -23,15 +23,22 @@ class ShadingSystem {
  public:
   /// Per-thread buffers, reused from grid to grid.
   struct Scratch {
+    /// A shader's parameter values on the grid.
+    struct Bound {
+      std::vector<SpParamValue> params;
+      std::vector<std::vector<float>> outputs;
+      std::vector<std::vector<const char*>> strs;  // string arrays
+    };
     struct Light {
       std::vector<V3f> L;
       std::vector<C3f> Cl;
       int ambient = 0;
+      Bound bound;  // kept until the surface has run (lightsource() reads it)
     };
     std::vector<Light> lights;
     std::vector<V3f> P0;
-    std::vector<std::vector<float>> outputs;
-    std::vector<SpParamValue> params;
+    Bound bound;  // the displacement's, surface's, atmosphere's (in turn)
+    std::vector<SpLightInfo> lightInfo;
     std::vector<float> rx, ry;  // raster positions of the points
     std::vector<const V3f*> lightL;
     std::vector<const C3f*> lightCl;

@@ -489,11 +489,11 @@ const SpDisplayFns xpmFns = {xpmOpen, xpmWrite, xpmClose, nullptr};
 SPANGLE_DISPLAY(spExr, "openexr", "Scene-linear OpenEXR, half or float, with chromaticities", exrParams, &exrFns)
 // No parameters: the colour config's default display and view are used.
 static const SpPluginDesc spPng = {SP_KIND_DISPLAY, "png", "8-bit sRGB PNG through the OCIO display view", 0, nullptr,
-                                   nullptr, &pngFns};
+                                   nullptr, &pngFns, nullptr};
 // "tiff": the same, as an 8-bit TIFF (the scenes written for PRMan and Aqsis
 // ask for it).
 static const SpPluginDesc spTiff = {SP_KIND_DISPLAY, "tiff", "8-bit TIFF through the OCIO display view", 0, nullptr,
-                                    nullptr, &pngFns};
+                                    nullptr, &pngFns, nullptr};
 
 // Depth maps for shadows: "zfile" (PRMan's depth image, made into a shadow
 // map by MakeShadow) and "shadow" (a shadow map directly).
@@ -503,7 +503,7 @@ SPANGLE_DISPLAY(spZfile, "zfile", "Depth image (mode \"z\") for MakeShadow, as f
 SPANGLE_DISPLAY(spShadow, "shadow", "Shadow map (mode \"z\") for shadow(), as float OpenEXR", exrParams, &shadowFns)
 
 static const SpPluginDesc spXpm = {SP_KIND_DISPLAY, "xpm", "X PixMap (XPM3) through the OCIO display view", 0, nullptr,
-                                   nullptr, &xpmFns};
+                                   nullptr, &xpmFns, nullptr};
 
 namespace spangle::stdlib {
 const SpPluginDesc* const displays[] = {&spExr, &spPng, &spTiff, &spZfile, &spShadow, &spXpm, &spDeep};

@@ -230,7 +230,7 @@ int microscopeShade(SpGlobals* g) {
 // P), lit like matte: Ct * (Ka * ambient() + Kd * diffuse(Nf)).
 const float kNoPref = -1e5f;
 const SpParamDecl stickyParams[] = {SPANGLE_FLOAT("Ka", 1.f), SPANGLE_FLOAT("Kd", 1.f),
-                                    {"Pref", SP_TYPE_POINT, SP_STORAGE_VARYING, 0, {kNoPref, kNoPref, kNoPref}, nullptr},
+                                    SPANGLE_PARAM_("Pref", SP_TYPE_POINT, SP_STORAGE_VARYING, 0, kNoPref, kNoPref, kNoPref, nullptr),
                                     SPANGLE_STRING("texturename", "")};
 int stickyShade(SpGlobals* g) {
   Shading sh(g);

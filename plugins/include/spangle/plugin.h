@@ -33,6 +33,17 @@
  *      (Imager) shaders; SpGlobals gains the clipping planes (RSL's depth())
  *      and, for imagers, alpha. Deep images: SpImageSpec.deep asks a driver
  *      with write_deep for each pixel's depth-sorted samples.
+ *   4  For shaders compiled from RSL, and what RSL asks of C++ shaders too:
+ *      parameters may be matrices (SP_TYPE_MATRIX) and fixed arrays
+ *      (SpParamDecl.array_length, with def_data / def_strings for their
+ *      defaults); SpParamValue says whether the scene gave a value (given)
+ *      and holds string arrays (strs). SpPluginDesc.userdata is passed to
+ *      the shader as SpGlobals.userdata (one entry point for many shaders).
+ *      SpGlobals.lights describes each light reaching a surface (its
+ *      __category, __nondiffuse, __nonspecular and parameter values, for
+ *      illuminance categories and lightsource() message passing); the SDK's
+ *      diffuse() and specular() skip lights marked __nondiffuse and
+ *      __nonspecular, as PRMan's do. The name index (below) is new here too.
  */
 #ifndef SPANGLE_PLUGIN_H
 #define SPANGLE_PLUGIN_H
@@ -41,7 +52,7 @@
 extern "C" {
 #endif
 
-#define SPANGLE_ABI_VERSION 3
+#define SPANGLE_ABI_VERSION 4
 
 typedef struct SpVec3 {
   float x, y, z;
@@ -62,7 +73,8 @@ typedef enum SpType {
   SP_TYPE_POINT = 3,
   SP_TYPE_VECTOR = 4,
   SP_TYPE_NORMAL = 5,
-  SP_TYPE_STRING = 6
+  SP_TYPE_STRING = 6,
+  SP_TYPE_MATRIX = 7 /* ABI 4: 16 floats, row-major, a point p maps to p * M */
 } SpType;
 
 /* Storage class of a parameter: uniform parameters have one value per grid;
@@ -77,6 +89,10 @@ typedef struct SpParamDecl {
   int is_output;       /* written by the shader (an output variable, AOV) */
   float def[3];        /* default numbers (1 for float, 3 otherwise) */
   const char* def_string; /* default for strings (may be NULL) */
+  /* ABI 4 */
+  int array_length;    /* 0: one value; n > 0: a fixed array of n values */
+  const float* def_data; /* defaults of matrices and arrays (components x max(1, array_length)), or NULL */
+  const char* const* def_strings; /* defaults of string arrays, or NULL */
 } SpParamDecl;
 
 /* A bound parameter: `data` points at 1 or 3 floats per point; `stride` is
@@ -87,7 +103,18 @@ typedef struct SpParamValue {
   float* data;
   int stride;
   const char* str; /* strings */
+  /* ABI 4 */
+  const char* const* strs; /* string arrays (array_length of them) */
+  int given;               /* 1: the scene gave it (or a primitive variable); 0: the declared default */
 } SpParamValue;
+
+/* ABI 4: a light reaching a surface, as the surface shader sees it. */
+typedef struct SpLightInfo {
+  const char* category;        /* its "__category" parameter ("" if none): comma-separated names */
+  float nondiffuse, nonspecular; /* its "__nondiffuse" / "__nonspecular" (0 if none) */
+  const struct SpPluginDesc* desc;  /* the light shader */
+  const SpParamValue* params;  /* its parameters on this grid, outputs as it wrote them */
+} SpLightInfo;
 
 typedef struct SpHost SpHost;
 
@@ -150,6 +177,10 @@ typedef struct SpGlobals {
   float clip_near, clip_far;
   /* ABI 3, imagers: each pixel's alpha (coverage), writable. */
   float* alpha;
+  /* ABI 4: the descriptor's userdata; per light, what it is (nlights of
+   * them, for surface and volume shaders; else NULL). */
+  const void* userdata;
+  const SpLightInfo* lights;
 } SpGlobals;
 
 /* An image a display driver is asked to write: its data window (the crop
@@ -222,6 +253,7 @@ typedef struct SpPluginDesc {
   const SpParamDecl* params;
   SpShadeFn shade;                /* surface, displacement, light */
   const SpDisplayFns* display;    /* display drivers */
+  const void* userdata;           /* ABI 4: given to shade() as SpGlobals.userdata */
 } SpPluginDesc;
 typedef SpPluginDesc SpShaderDesc; /* the name in ABI version 1 */
 
@@ -266,7 +298,7 @@ struct SpHost {
 typedef const SpPluginInfo* (*SpQueryFn)(void);
 #define SPANGLE_PLUGIN_QUERY "spangle_plugin_query"
 
-/* The name index (added within ABI 3; older plugins simply lack it). Each
+/* The name index (ABI 4; a plugin without it is found by its file name). Each
  * descriptor also leaves one SpIndexRecord in the ELF section
  * "spangle_names" (the SDK's descriptor macros do this), so the renderer can
  * tell which file holds a shader by reading the file, without loading it:

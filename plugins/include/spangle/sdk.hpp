@@ -202,13 +202,19 @@ class Shading {
   /// -normalize(I): towards the viewer.
   V3f V(int i) const { return -unit(I(i)); }
 
+  /// PRMan's light conventions: a light whose "__nondiffuse" (or
+  /// "__nonspecular") is 1 adds nothing to diffuse() (or specular()).
+  bool nondiffuse(int l) const { return g_->lights && g_->lights[l].nondiffuse >= 0.5f; }
+  bool nonspecular(int l) const { return g_->lights && g_->lights[l].nonspecular >= 0.5f; }
+
   /// illuminance(P, axis, angle): calls f(Ln, Cl) for every non-ambient
   /// light whose unit direction Ln is within `angle` radians of `axis`.
+  /// `skip` (nondiffuse, nonspecular) leaves out the lights it marks.
   template <class F>
-  void illuminance(int i, const V3f& axis, float angle, F&& f) const {
+  void illuminance(int i, const V3f& axis, float angle, F&& f, bool (Shading::*skip)(int) const = nullptr) const {
     const float cosA = std::cos(angle);
     for (int l = 0; l < g_->nlights; ++l) {
-      if (g_->light_ambient[l]) continue;
+      if (g_->light_ambient[l] || (skip && (this->*skip)(l))) continue;
       V3f Ln = unit(as(g_->light_L[l][i]), V3f(0.f));
       if (Ln.length2() == 0.f || Ln.dot(axis) < cosA) continue;
       f(Ln, C3f(as(g_->light_Cl[l][i])));
@@ -224,7 +230,8 @@ class Shading {
   /// diffuse(N) = sum Cl * max(0, N.L) over the hemisphere around N.
   C3f diffuse(int i, const V3f& n) const {
     C3f c(0.f);
-    illuminance(i, n, float(M_PI / 2), [&](const V3f& Ln, const C3f& cl) { c += cl * std::max(0.f, n.dot(Ln)); });
+    illuminance(i, n, float(M_PI / 2), [&](const V3f& Ln, const C3f& cl) { c += cl * std::max(0.f, n.dot(Ln)); },
+                &Shading::nondiffuse);
     return c;
   }
   /// The Phong exponent specular() uses for a roughness: 8 / roughness, as
@@ -247,7 +254,7 @@ class Shading {
     illuminance(i, n, float(M_PI / 2), [&](const V3f& Ln, const C3f& cl) {
       V3f H = unit(Ln + view, n);
       c += cl * std::pow(std::max(0.f, n.dot(H)), exponent);
-    });
+    }, &Shading::nonspecular);
     return c;
   }
 
@@ -300,8 +307,9 @@ class Shading {
         for (int i = 0; i < n; ++i) amb[i] += C3f(as(Cl[i]));
         continue;
       }
-      if (spec) lightPass<true>(n, g_->light_L[l], Cl, nf, view, exponent, diff, spec);
-      else lightPass<false>(n, g_->light_L[l], Cl, nf, view, exponent, diff, spec);
+      const float dOn = nondiffuse(l) ? 0.f : 1.f, sOn = nonspecular(l) ? 0.f : 1.f;
+      if (spec) lightPass<true>(n, g_->light_L[l], Cl, nf, view, exponent, diff, spec, dOn, sOn);
+      else lightPass<false>(n, g_->light_L[l], Cl, nf, view, exponent, diff, spec, dOn, sOn);
     }
   }
 
@@ -397,7 +405,7 @@ class Shading {
   template <bool Spec>
   static void lightPass(int n, const SpVec3* __restrict L, const SpVec3* __restrict Cl, const V3f* __restrict nf,
                         const V3f* __restrict view, const float* __restrict exponent, C3f* __restrict diff,
-                        C3f* __restrict spec) {
+                        C3f* __restrict spec, float dOn, float sOn) {
     // Branch-free, so that the loop vectorises (with SSSE3 or better for
     // the three-float loads): the fallbacks of unit() and the hemisphere
     // test of illuminance() become 0/1 factors.
@@ -419,7 +427,7 @@ class Shading {
       const float ux = lx * inv, uy = ly * inv, uz = lz * inv;
       const float d = ux * nx + uy * ny + uz * nz;
       const float lit = ((okL > 0.f) & !(d < cosA)) ? 1.f : 0.f;
-      const float kd = lit * (d > 0.f ? d : 0.f);
+      const float kd = lit * (d > 0.f ? d : 0.f) * dOn;
       Df[3 * i] += cr * kd, Df[3 * i + 1] += cg * kd, Df[3 * i + 2] += cb * kd;
       if (Spec) {
         // H = unit(Ln + V), or N where that is degenerate.
@@ -429,7 +437,7 @@ class Shading {
         const float hinv = 1.f / std::sqrt(h2 * okH + (1.f - okH));
         const float h = okH * (nx * hx + ny * hy + nz * hz) * hinv + (1.f - okH) * (nx * nx + ny * ny + nz * nz);
         const float hc = h > 0.f ? (h < 1.f ? h : 1.f) : 1.f;
-        const float ks = lit * (h > 0.f ? 1.f : 0.f) * powUnit(hc, exponent[i]);
+        const float ks = lit * (h > 0.f ? 1.f : 0.f) * powUnit(hc, exponent[i]) * sOn;
         Sf[3 * i] += cr * ks, Sf[3 * i + 1] += cg * ks, Sf[3 * i + 2] += cb * ks;
       }
     }
@@ -559,14 +567,15 @@ int wide(SpGlobals* g) {
 }  // namespace spangle
 
 // Parameter declarations.
-#define SPANGLE_FLOAT(name, v) {name, SP_TYPE_FLOAT, SP_STORAGE_VARYING, 0, {v, 0.f, 0.f}, nullptr}
-#define SPANGLE_COLOR(name, r, g, b) {name, SP_TYPE_COLOR, SP_STORAGE_VARYING, 0, {r, g, b}, nullptr}
-#define SPANGLE_POINT(name, x, y, z) {name, SP_TYPE_POINT, SP_STORAGE_UNIFORM, 0, {x, y, z}, nullptr}
-#define SPANGLE_VECTOR(name, x, y, z) {name, SP_TYPE_VECTOR, SP_STORAGE_UNIFORM, 0, {x, y, z}, nullptr}
-#define SPANGLE_NORMAL(name, x, y, z) {name, SP_TYPE_NORMAL, SP_STORAGE_UNIFORM, 0, {x, y, z}, nullptr}
-#define SPANGLE_STRING(name, s) {name, SP_TYPE_STRING, SP_STORAGE_UNIFORM, 0, {0.f, 0.f, 0.f}, s}
-#define SPANGLE_OUTPUT_FLOAT(name) {name, SP_TYPE_FLOAT, SP_STORAGE_VARYING, 1, {0.f, 0.f, 0.f}, nullptr}
-#define SPANGLE_OUTPUT_COLOR(name) {name, SP_TYPE_COLOR, SP_STORAGE_VARYING, 1, {0.f, 0.f, 0.f}, nullptr}
+#define SPANGLE_PARAM_(name, type, storage, out, a, b, c, s) {name, type, storage, out, {a, b, c}, s, 0, nullptr, nullptr}
+#define SPANGLE_FLOAT(name, v) SPANGLE_PARAM_(name, SP_TYPE_FLOAT, SP_STORAGE_VARYING, 0, v, 0.f, 0.f, nullptr)
+#define SPANGLE_COLOR(name, r, g, b) SPANGLE_PARAM_(name, SP_TYPE_COLOR, SP_STORAGE_VARYING, 0, r, g, b, nullptr)
+#define SPANGLE_POINT(name, x, y, z) SPANGLE_PARAM_(name, SP_TYPE_POINT, SP_STORAGE_UNIFORM, 0, x, y, z, nullptr)
+#define SPANGLE_VECTOR(name, x, y, z) SPANGLE_PARAM_(name, SP_TYPE_VECTOR, SP_STORAGE_UNIFORM, 0, x, y, z, nullptr)
+#define SPANGLE_NORMAL(name, x, y, z) SPANGLE_PARAM_(name, SP_TYPE_NORMAL, SP_STORAGE_UNIFORM, 0, x, y, z, nullptr)
+#define SPANGLE_STRING(name, s) SPANGLE_PARAM_(name, SP_TYPE_STRING, SP_STORAGE_UNIFORM, 0, 0.f, 0.f, 0.f, s)
+#define SPANGLE_OUTPUT_FLOAT(name) SPANGLE_PARAM_(name, SP_TYPE_FLOAT, SP_STORAGE_VARYING, 1, 0.f, 0.f, 0.f, nullptr)
+#define SPANGLE_OUTPUT_COLOR(name) SPANGLE_PARAM_(name, SP_TYPE_COLOR, SP_STORAGE_VARYING, 1, 0.f, 0.f, 0.f, nullptr)
 
 /// Each descriptor's record in the plugin's name index (plugin.h), read by
 /// the renderer from the file without loading it.
@@ -575,7 +584,7 @@ int wide(SpGlobals* g) {
       var##_spindex = {SPANGLE_INDEX_MAGIC, kind, name};
 #define SPANGLE_DESC_(var, kind, name, doc, params, fn, disp)                                                 \
   SPANGLE_INDEX_(var, kind, name)                                                                             \
-  static const SpPluginDesc var = {kind, name, doc, int(sizeof(params) / sizeof(params[0])), params, fn, disp};
+  static const SpPluginDesc var = {kind, name, doc, int(sizeof(params) / sizeof(params[0])), params, fn, disp, nullptr};
 /// Shaders are registered through spangle::sdk::wide (their AVX2 build
 /// where the CPU has it): `fn` names a function (a template argument, so
 /// not a lambda).
@@ -605,4 +614,4 @@ int wide(SpGlobals* g) {
 /// Descriptors without parameters.
 #define SPANGLE_SURFACE0(var, name, doc, fn) \
   SPANGLE_INDEX_(var, SP_KIND_SURFACE, name)  \
-  static const SpPluginDesc var = {SP_KIND_SURFACE, name, doc, 0, nullptr, &spangle::sdk::wide<fn>, nullptr};
+  static const SpPluginDesc var = {SP_KIND_SURFACE, name, doc, 0, nullptr, &spangle::sdk::wide<fn>, nullptr, nullptr};

@@ -1,0 +1,51 @@
+#pragma once
+/// \file
+/// The grid machine: runs a Program over a grid of points (SpGlobals), each
+/// instruction a loop over the points, under masks where control varies.
+/// Its frames are kept per thread and reused from grid to grid.
+
+#include "rsl/library.h"
+#include "rsl/program.h"
+
+#include <string>
+#include <vector>
+
+struct SpGlobals;
+
+namespace spangle::rsl {
+
+class Machine {
+ public:
+  /// Runs `prog` on the grid `g` (parameters bound in g->params). Returns 0,
+  /// or 1 after a run-time failure (reported through the host's warning).
+  static int run(const Program& prog, SpGlobals* g);
+
+  // For library functions.
+  const std::string& string(float index) const;
+  float addString(std::string s);
+  void warn(const std::string& msg);
+  const Program& program() const { return *prog_; }
+  /// The light being visited by illuminance (-1 outside it).
+  int light() const { return illum_.empty() ? -1 : illum_.back(); }
+
+ private:
+  Machine() = default;
+  int exec(const Program& prog, SpGlobals* g);
+  Val val(int reg) const;
+  float* ptr(int reg) const { return ptrs_[size_t(reg)]; }
+
+  const Program* prog_ = nullptr;
+  SpGlobals* g_ = nullptr;
+  int n_ = 0;
+  std::vector<float> uniform_, varying_;
+  std::vector<float*> ptrs_;
+  std::vector<std::vector<uint8_t>> masks_;
+  size_t top_ = 0;                   // masks_[top_] is the current mask
+  std::vector<size_t> loops_;        // mask index of each open loop's loop mask
+  std::vector<int> illum_;           // illuminance: the light being visited
+  std::vector<std::string> strings_;
+  std::vector<std::string> warned_;
+  friend struct Context;
+};
+
+}  // namespace spangle::rsl
