@@ -60,11 +60,12 @@ if(SPANGLE_ARCH)
 endif()
 
 # One library per folder, each linking only the ones below it:
-#   core, plugins  <-  dicing, shading  <-  io  <-  render  <-  benchmarks
+#   core, plugins  <-  dicing, shading  <-  rsl  <-  io  <-  render  <-  benchmarks
 add_subdirectory(core)
 add_subdirectory(plugins)
 add_subdirectory(dicing)
 add_subdirectory(shading)
+add_subdirectory(rsl)
 add_subdirectory(io)
 add_subdirectory(render)
 

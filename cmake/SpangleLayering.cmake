@@ -2,6 +2,8 @@
 #   core, plugins        the vocabulary and the hider; the plugin SDK and the
 #                        standard library written against it
 #   dicing, shading      surfaces, split and dice; shaders, textures, colour
+#   rsl                  the RenderMan Shading Language compiler and its grid
+#                        machine (emits what shading's plugin layer runs)
 #   io                   RIB reader, RI builder, scene, output
 #   render               frame driver, CLI
 #   benchmarks, tests    on top
@@ -9,11 +11,12 @@ set(SPANGLE_LAYER_core core)
 set(SPANGLE_LAYER_plugins plugins)
 set(SPANGLE_LAYER_dicing core dicing)
 set(SPANGLE_LAYER_shading core plugins shading)
-set(SPANGLE_LAYER_io core plugins dicing shading io)
-set(SPANGLE_LAYER_render core plugins dicing shading io render)
-set(SPANGLE_LAYER_benchmarks core plugins dicing shading io render benchmarks)
-set(SPANGLE_LAYER_tests core plugins dicing shading io render benchmarks tests)
-set(SPANGLE_LAYERS core plugins dicing shading io render benchmarks tests)
+set(SPANGLE_LAYER_rsl core plugins shading rsl)
+set(SPANGLE_LAYER_io core plugins dicing shading rsl io)
+set(SPANGLE_LAYER_render core plugins dicing shading rsl io render)
+set(SPANGLE_LAYER_benchmarks core plugins dicing shading rsl io render benchmarks)
+set(SPANGLE_LAYER_tests core plugins dicing shading rsl io render benchmarks tests)
+set(SPANGLE_LAYERS core plugins dicing shading rsl io render benchmarks tests)
 
 # Fails (FATAL_ERROR at configure time, or a non-zero exit in script mode)
 # if a source file includes a folder its own folder may not depend on.

@@ -1,6 +1,9 @@
 #include "io/ri.h"
 
 #include "io/image_output.h"
+#include "rsl/shaders.h"
+
+#include <filesystem>
 #include "shading/shadowmap.h"
 
 #include "io/rib_parser.h"
@@ -69,12 +72,14 @@ struct RiBuilder::Seed {
   std::map<std::string, std::shared_ptr<const ShaderInstance>> lightHandles;
   std::map<std::string, TypeDecl> decls;
   int depth = 0;  ///< the archive's own depth
+  std::vector<std::string> shaderDirs;  ///< the scene's RSL search path
 };
 
 RiBuilder::RiBuilder(const Seed& seed, Diagnostics& diag)
     : Ri(diag), shaders_(*seed.shaders), policy_(seed.policy), options_(seed.options), cur_(seed.cur),
       coordSystems_(seed.coordSystems), lightHandles_(seed.lightHandles) {
   procDepth_ = seed.depth;
+  sceneShaderDirs_ = seed.shaderDirs;
   setDeclarations(seed.decls);
   // Inside the world, in a block of its own: the archive's attribute and
   // transform changes stay in it.
@@ -93,6 +98,7 @@ void RiBuilder::DelayedReadArchive(const std::string& path, const double b[6]) {
                                " (an archive that reads itself for ever?); raise it with --max-procedural-depth");
   auto seed = std::make_shared<Seed>();
   seed->depth = procDepth_ + 1;
+  seed->shaderDirs = sceneShaderDirs_;
   seed->shaders = &shaders_;
   seed->policy = policy_;
   seed->options = options_;
@@ -419,6 +425,27 @@ void RiBuilder::searchPath(const Param& p) {
     if (!keepOld) options_.textureSearchPath.clear();
     options_.textureSearchPath.insert(options_.textureSearchPath.end(), dirs.begin(), dirs.end());
   } else if (p.name == "shader" || p.name == "display" || p.name == "procedural") {
+    // RSL sources may come from where the scene says: they cannot do what
+    // native code can. Plugins only with the user's leave.
+    if (p.name == "shader") {
+      if (!keepOld) sceneShaderDirs_.clear();
+      for (const std::string& d : dirs) {
+        std::string dir = d;
+        if (dir == "@") continue;  // the default path: always searched
+        namespace fs = std::filesystem;
+        if (fs::path(dir).is_relative() && !loc_.file.empty()) dir = (fs::path(loc_.file).parent_path() / dir).string();
+        sceneShaderDirs_.push_back(dir);
+      }
+    }
+    bool plugins = p.name != "shader";
+    if (!plugins)
+      for (const std::string& d : dirs) {
+        std::error_code ec;
+        for (auto it = std::filesystem::directory_iterator(d, ec); !ec && it != std::filesystem::directory_iterator();
+             it.increment(ec))
+          plugins |= it->path().extension() == ".so";
+      }
+    if (!plugins) return;
     if (!policy_.allowScenePluginPaths) {
       diag_.warn("scene plugin path", p.loc,
                  "Option \"searchpath\" \"" + p.name +
@@ -818,8 +845,17 @@ void RiBuilder::Matte(bool on) { mutAttrs().matte = on; }
 const PluginDesc* RiBuilder::lookup(const std::string& name, PluginKind kind, const char* fallback) {
   const PluginDesc* d = shaders_.find(name, kind, loc_);
   if (d) return d;
+  // Not a plugin: the scene's own RSL, compiled (or taken from the cache).
+  rsl::ShaderSearch search;
+  namespace fs = std::filesystem;
+  if (!loc_.file.empty()) search.dirs.push_back(fs::path(loc_.file).parent_path().string());
+  for (const std::string& dir : policy_.shaderPath) search.dirs.push_back(dir);
+  for (const std::string& dir : sceneShaderDirs_) search.dirs.push_back(dir);
+  search.cache = policy_.shaderCache;
+  std::string rslSearched;
+  if ((d = rsl::findShader(name, kind, search, &rslSearched))) return d;
   std::string msg = std::string(kindName(kind)) + " shader \"" + name + "\" not found (searched: " +
-                    shaders_.searched(name) + ")";
+                    shaders_.searched(name) + (rslSearched.empty() ? "" : ", " + rslSearched) + ")";
   if (policy_.missingShadersAreErrors) throw SceneError(loc_, msg + "; pass --missing-shaders warn to go on without it");
   diag_.warn(std::string("missing ") + kindName(kind) + " " + name, loc_, msg + "; " + fallback);
   return nullptr;

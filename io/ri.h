@@ -38,6 +38,12 @@ struct RiPolicy {
   int maxProceduralDepth = 100;
   /// MakeShadow may replace a file that is not an image (--overwrite-any).
   bool overwriteAny = false;
+  /// Folders searched for RSL shader sources (NAME.sl) and compiled
+  /// shaders (NAME.spsl) after the folder of the file naming the shader and
+  /// before the scene's Option "searchpath" "shader": --shader-path, then
+  /// $SPANGLE_SHADER_PATH. A scene may always add folders of RSL sources.
+  std::vector<std::string> shaderPath;
+  bool shaderCache = true;  ///< compiled RSL kept on disk between runs
 };
 
 /// The RenderMan Interface as C++ calls: what the RIB parser drives. Every
@@ -327,6 +333,7 @@ class RiBuilder final : public Ri {
   std::shared_ptr<const ShaderInstance> imager_;  // an option: saved with them
   std::map<std::string, AovSpec::Rule> channelRules_;  // DisplayChannel "filter"s
   int procDepth_ = 0;        // how many delayed archives deep this builder reads (0: the scene file)
+  std::vector<std::string> sceneShaderDirs_;  // Option "searchpath" "shader": for RSL sources
   std::vector<int> solids_;  // the open SolidBegin blocks (nodes of options_.csg), innermost last
   static constexpr int kMaxSolidDepth = 256;  ///< SolidBegin blocks open at once
   FileLoc solidLoc_;         // the outermost open one

@@ -10,6 +10,8 @@
 #include "io/frame_output.h"
 #include "io/image_output.h"
 #include "io/rib_parser.h"
+#include "rsl/compiler.h"
+#include "rsl/shaders.h"
 #include "shading/host.h"
 #include "shading/registry.h"
 #include "shading/shader.h"
@@ -32,6 +34,7 @@
 #include <fstream>
 #include <map>
 #include <set>
+#include <sstream>
 #include <sys/resource.h>
 #include <unistd.h>
 
@@ -47,6 +50,7 @@ struct RenderArgs {
   bool quiet = false, progress = false;
   std::vector<float> crop;
   std::vector<std::string> pluginPath;
+  std::vector<std::string> shaderPath;  ///< --shader-path: RSL sources and compiled shaders
   bool allowScenePluginPaths = false, allowRunProgram = false;
   std::string missingShaders = "error", missingTextures = "error";
   int64_t maxTextureMB = 2048;  ///< a texture read whole may take this much as float
@@ -162,6 +166,18 @@ FilterSpec filterOption(const std::string& arg) {
   return FilterSpec{*t, w, w};
 }
 
+/// --shader-path (colon lists allowed), then $SPANGLE_SHADER_PATH.
+std::vector<std::string> shaderSearchPath(const std::vector<std::string>& cli) {
+  std::vector<std::string> out;
+  for (const std::string& c : cli) {
+    std::stringstream ss(c);
+    for (std::string d; std::getline(ss, d, ':');)
+      if (!d.empty()) out.push_back(d);
+  }
+  for (const std::string& d : rsl::environmentShaderPath()) out.push_back(d);
+  return out;
+}
+
 RiPolicy policyOf(const RenderArgs& a) {
   RiPolicy p;
   p.missingShadersAreErrors = a.missingShaders != "warn";
@@ -171,6 +187,7 @@ RiPolicy policyOf(const RenderArgs& a) {
   p.makeFiles = !a.listMissing;
   p.maxProceduralDepth = a.maxProceduralDepth;
   p.overwriteAny = a.overwriteAny;
+  p.shaderPath = shaderSearchPath(a.shaderPath);
   return p;
 }
 
@@ -495,7 +512,8 @@ int doRender(const RenderArgs& a) {
   return kExitOk;
 }
 
-int doInfo(const std::string& path, bool json, const std::vector<std::string>& pluginPath) {
+int doInfo(const std::string& path, bool json, const std::vector<std::string>& pluginPath,
+           const std::vector<std::string>& shaderPath) {
   Diagnostics diag;
   diag.setLevel(Diagnostics::Level::Error);
   nlohmann::json frames = nlohmann::json::array();
@@ -503,6 +521,7 @@ int doInfo(const std::string& path, bool json, const std::vector<std::string>& p
   RiPolicy policy;
   policy.missingShadersAreErrors = false;  // info lists what a scene names, found or not
   policy.makeFiles = false;                // and makes nothing
+  policy.shaderPath = shaderSearchPath(shaderPath);
   RiBuilder ri(diag, registry, [&](Scene& s) {
     const Options& o = s.options;
     nlohmann::json f;
@@ -588,6 +607,54 @@ int doPlugins(const std::vector<std::string>& pluginPath, bool json) {
   return kExitOk;
 }
 
+struct ShaderArgs {
+  std::vector<std::string> files, includes, defines;
+  std::string outDir = ".";
+  bool info = false;
+};
+
+/// spangle shader: compile each .sl, write its shaders as NAME.spsl (or
+/// describe them). Compile errors name file.sl:line:column.
+int doShader(const ShaderArgs& a) {
+  rsl::PreprocessOptions pp;
+  pp.includeDirs = a.includes;
+  for (const std::string& d : a.defines) {
+    const size_t eq = d.find('=');
+    pp.defines.emplace_back(d.substr(0, eq), eq == std::string::npos ? "1" : d.substr(eq + 1));
+  }
+  for (const std::string& f : a.files) {
+    std::vector<rsl::Program> programs;
+    double seconds = 0;
+    if (fs::path(f).extension() == ".spsl") {
+      std::ifstream in(f, std::ios::binary);
+      if (!in) throw SceneError(FileLoc{f, 0, 0}, "cannot read " + f);
+      std::stringstream ss;
+      ss << in.rdbuf();
+      rsl::Program p;
+      if (!p.deserialize(ss.str())) throw SceneError(FileLoc{f, 0, 0}, "not a compiled shader of this spangle: " + f);
+      programs.push_back(std::move(p));
+    } else {
+      const auto t0 = std::chrono::steady_clock::now();
+      programs = rsl::compileFile(f, pp).shaders;
+      seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    }
+    for (const rsl::Program& p : programs) {
+      for (const std::string& w : p.warnings) std::fprintf(stderr, "%s: warning: %s\n", f.c_str(), w.c_str());
+      if (a.info) {
+        std::printf("%s", rsl::describe(p).c_str());
+        continue;
+      }
+      std::error_code ec;
+      fs::create_directories(a.outDir, ec);
+      const std::string out = (fs::path(a.outDir) / (p.name + ".spsl")).string();
+      writeTextFile(out, p.serialize());
+      std::fprintf(stderr, "compiled %s %s from %s into %s (%.3fs)\n", rsl::shaderKindName(p.kind), p.name.c_str(),
+                   f.c_str(), out.c_str(), seconds);
+    }
+  }
+  return kExitOk;
+}
+
 std::vector<CliSubcommandFactory>& subcommandFactories() {
   static std::vector<CliSubcommandFactory> f;
   return f;
@@ -634,6 +701,10 @@ int runCli(int argc, char** argv) {
   render->add_option("--plugin-path", ra.pluginPath,
                      "Directories searched for shader and display plugins first (before $SPANGLE_PLUGIN_PATH "
                      "and the install directory); may repeat, or use ':'")
+      ->group("Plugins");
+  render->add_option("--shader-path", ra.shaderPath,
+                     "Directories searched for RSL shader sources (NAME.sl, compiled on demand and cached) and "
+                     "compiled shaders (NAME.spsl), after the scene's own folder; may repeat, or use ':'")
       ->group("Plugins");
   render->add_flag("--allow-scene-plugin-paths", ra.allowScenePluginPaths,
                    "Let Option \"searchpath\" \"shader\" in the scene add plugin directories (loads code named "
@@ -708,14 +779,24 @@ int runCli(int argc, char** argv) {
   auto* info = app.add_subcommand("info", "Summarize a RIB scene: frames, options, primitives, shaders");
   info->add_option("scene", infoScene, "RIB scene file")->required();
   info->add_flag("--json", infoJson, "Print JSON");
-  std::vector<std::string> infoPlugins;
+  std::vector<std::string> infoPlugins, infoShaders;
   info->add_option("--plugin-path", infoPlugins, "Plugin directories searched first");
+  info->add_option("--shader-path", infoShaders, "Directories of RSL shaders (NAME.sl, NAME.spsl)");
 
   std::vector<std::string> listPath;
   bool listJson = false;
   auto* plugins = app.add_subcommand("plugins", "List every shader and display driver found, with parameters");
   plugins->add_option("--plugin-path", listPath, "Plugin directories searched first");
   plugins->add_flag("--json", listJson, "Print JSON");
+
+  ShaderArgs sh;
+  auto* shader = app.add_subcommand("shader", "Compile RenderMan Shading Language (.sl) into compiled shaders (.spsl)");
+  shader->add_option("files", sh.files, "RSL source files (.sl), or compiled shaders (.spsl) with --info")
+      ->required();
+  shader->add_option("-I", sh.includes, "Folder searched by #include (after the source's own); may repeat");
+  shader->add_option("-D", sh.defines, "Define a preprocessor name: NAME or NAME=VALUE; may repeat");
+  shader->add_option("-o,--output", sh.outDir, "Folder for the compiled NAME.spsl files (default: the current one)");
+  shader->add_flag("--info", sh.info, "Print each shader's kind, name and parameters (as sloinfo does); write nothing");
 
   std::vector<CliSubcommand> extra;
   for (CliSubcommandFactory f : subcommandFactories()) extra.push_back(f(app));
@@ -728,7 +809,8 @@ int runCli(int argc, char** argv) {
   }
   try {
     if (*render) return checkedStdout(doRender(ra));
-    if (*info) return checkedStdout(doInfo(infoScene, infoJson, infoPlugins));
+    if (*info) return checkedStdout(doInfo(infoScene, infoJson, infoPlugins, infoShaders));
+    if (*shader) return checkedStdout(doShader(sh));
     if (*plugins) return checkedStdout(doPlugins(listPath, listJson));
     for (auto& sub : extra)
       if (sub.command && *sub.command) return checkedStdout(sub.run());

@@ -1,6 +1,7 @@
 #include "rsl/ast.h"
 #include "rsl/source.h"
 
+#include <cmath>
 #include <set>
 
 namespace spangle::rsl {
@@ -66,6 +67,17 @@ ShaderKind shaderKind(const std::string& s) {
   if (s == "volume" || s == "atmosphere" || s == "interior" || s == "exterior") return ShaderKind::Volume;
   if (s == "imager") return ShaderKind::Imager;
   return ShaderKind::None;
+}
+
+/// A declaration of the same type and qualifiers, without a value.
+VarDecl like(const VarDecl& p) {
+  VarDecl d;
+  d.type = p.type;
+  d.detail = p.detail;
+  d.output = p.output;
+  d.isExtern = p.isExtern;
+  d.loc = p.loc;
+  return d;
 }
 
 class Parser {
@@ -163,7 +175,7 @@ class Parser {
       if (!isTypeWord()) expected("a parameter type (float, string, color, point, vector, normal, matrix)");
       typeName(t_[p_++].text, proto.type.base);
       for (;;) {
-        VarDecl d = proto;
+        VarDecl d = like(proto);
         d.loc = peek().loc;
         d.name = name("a parameter name");
         arraySuffix(d.type, true);
@@ -324,7 +336,7 @@ class Parser {
     typeName(t_[p_++].text, proto.type.base);
     if (proto.type.base == Base::Void) err(proto.loc, "a variable cannot be void");
     for (;;) {
-      VarDecl d = proto;
+      VarDecl d = like(proto);
       d.loc = peek().loc;
       d.name = name("a variable name");
       arraySuffix(d.type, false);

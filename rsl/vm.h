@@ -40,6 +40,7 @@ class Machine {
   std::vector<float> uniform_, varying_;
   std::vector<float*> ptrs_;
   std::vector<std::vector<uint8_t>> masks_;
+  std::vector<uint8_t> active_;      // Break's copy of the points that leave
   size_t top_ = 0;                   // masks_[top_] is the current mask
   std::vector<size_t> loops_;        // mask index of each open loop's loop mask
   std::vector<int> illum_;           // illuminance: the light being visited

@@ -181,6 +181,12 @@ typedef struct SpGlobals {
    * them, for surface and volume shaders; else NULL). */
   const void* userdata;
   const SpLightInfo* lights;
+  /* ABI 4: camera space to screen space and to raster space (homogeneous,
+   * 16 floats, row-major: x, y = X/W, Y/W), and the raster's size (x, y
+   * pixels): RSL's "screen", "raster" and "NDC" spaces. NULL for imagers. */
+  const float* camera_to_screen;
+  const float* camera_to_raster;
+  float raster_size[2];
 } SpGlobals;
 
 /* An image a display driver is asked to write: its data window (the crop
@@ -293,7 +299,33 @@ struct SpHost {
    * shadow map (out is then 0: unshadowed). */
   int (*shadow)(const SpHost* host, const char* file, int n, const SpVec3* P, const SpVec3* dPdx,
                 const SpVec3* dPdy, const SpShadowOptions* options, float* out);
+  /* ABI 4: a coordinate system the scene named (CoordinateSystem): its
+   * matrix to camera space (16 floats, row-major) into to_camera. Returns 0
+   * if there is none of that name. */
+  int (*coordinate_system)(const SpHost* host, const char* name, float* to_camera);
+  /* ABI 4: texture lookups with RSL's options (blur, widths, fill, filter,
+   * wrap): like texture(), `options` may be NULL for the defaults. */
+  int (*texture_opt)(const SpHost* host, const char* file, int channel, int nchannels, int n, const float* s,
+                     const float* t, const float* dsdx, const float* dtdx, const float* dsdy, const float* dtdy,
+                     const struct SpTextureOptions* options, float* out);
+  /* ABI 4: RSL's textureinfo(): the named datum of a texture ("resolution":
+   * 2 floats, "channels": 1, "type": a string, "viewingmatrix" and
+   * "projectionmatrix": 16) into out (count floats) or *str. Returns 0 if
+   * unknown or missing. */
+  int (*texture_info)(const SpHost* host, const char* file, const char* dataname, float* out, int count,
+                      const char** str);
 };
+
+/* ABI 4: RSL's texture() options. Widths scale the footprint from the
+ * derivatives; blur adds a fraction of the texture; fill is the value of a
+ * channel the texture does not have. */
+typedef struct SpTextureOptions {
+  float swidth, twidth;  /* 1: the derivatives' footprint */
+  float sblur, tblur;    /* 0 */
+  float fill;            /* 0 */
+  int wrap_s, wrap_t;    /* 0 periodic, 1 black, 2 clamp */
+  int samples;           /* 0: the texture system's choice */
+} SpTextureOptions;
 
 typedef const SpPluginInfo* (*SpQueryFn)(void);
 #define SPANGLE_PLUGIN_QUERY "spangle_plugin_query"
