@@ -915,8 +915,15 @@ void lenvironment(Context& c, Val& d, const Val* a, int na) {
   mapOptions(c, a, 3, na);
   V3f *R = sh.temp<V3f>(n), *dx = sh.temp<V3f>(n), *dy = sh.temp<V3f>(n);
   for (int i = 0; i < n; ++i) R[i] = v3(a[2].at(i));
-  for (int i = 0; i < n; ++i)
-    for (int k = 0; k < 3; ++k) sh.derivatives(&R[0].x + k, 3, i, dx[i][k], dy[i][k]);
+  // The footprint: the direction's change to the next point of the grid
+  // along u and v (what the standard library's C++ shaders pass).
+  const int w = sh.nu() + 1;
+  for (int i = 0; i < n; ++i) {
+    const int x = i % w, y = i / w;
+    const int iu = x < sh.nu() ? i + 1 : i - 1, iv = y < sh.nv() ? i + w : i - w;
+    dx[i] = iu >= 0 && iu < n ? R[iu] - R[i] : V3f(0.f);
+    dy[i] = iv >= 0 && iv < n ? R[iv] - R[i] : V3f(0.f);
+  }
   const int nch = d.comps;
   float* out = sh.temp<float>(n * nch);
   const SpHost* h = c.g->host;

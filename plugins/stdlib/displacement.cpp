@@ -1,8 +1,10 @@
 // Standard displacement: bumpy (RISpec 3.2): P += Km * amplitude * N, with the
-// amplitude from a texture, or from noise at `frequency` when no texture is
-// named. The host recomputes N from the displaced P afterwards.
+// amplitude from a texture, or from RSL's noise at `frequency` when no
+// texture is named (the same function as rsl/shaders/bumpy.sl's). The host
+// recomputes N from the displaced P afterwards.
 #include "stdlib.h"
 
+#include <spangle/rsl.hpp>
 #include <spangle/sdk.hpp>
 
 using namespace spangle::sdk;
@@ -24,7 +26,7 @@ int bumpyShade(SpGlobals* g) {
       // Noise over the surface parameters: the same on every grid that
       // shares a point, so displaced grids stay crack-free.
       float fr = sh.f(2, i);
-      amp = 0.5f * (noise(sh.s(i) * fr, sh.t(i) * fr, 0.37f) + 1.f);
+      amp = rsl::noise(V3f(sh.s(i) * fr, sh.t(i) * fr, 0.37f));
     }
     V3f n = unit(sh.N(i), unit(sh.Ng(i)));
     sh.P(i) += n * (sh.f(0, i) * amp);

@@ -1,0 +1,6 @@
+/* null: black, opaque as Os (depth, matte and shadow passes). */
+surface null()
+{
+    Oi = Os;
+    Ci = 0;
+}
