@@ -15,6 +15,7 @@ void Stats::merge(const Stats& o) {
   t_hide += o.t_hide;
   t_filter += o.t_filter;
   for (auto& [k, v] : o.nan_by_shader) nan_by_shader[k] += v;
+  for (auto& [k, v] : o.shader_loc) shader_loc.emplace(k, v);
   for (auto& [k, v] : o.exceeded_by_shader) exceeded_by_shader[k] += v;
   for (auto& [k, v] : o.escaped_by_shader) escaped_by_shader[k] += v;
   max_escape_px = std::max(max_escape_px, o.max_escape_px);

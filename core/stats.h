@@ -54,6 +54,9 @@ struct Stats {
   double t_dice = 0, t_shade = 0, t_hide = 0, t_filter = 0;
   /// Non-finite values replaced, by shader name.
   std::map<std::string, uint64_t> nan_by_shader;
+  /// Where the scene bound each shader named above (its first binding), for
+  /// messages: "scene.rib:12:1".
+  std::map<std::string, std::string> shader_loc;
   /// Points displaced beyond the bound, by shader; and the largest
   /// displacement seen relative to its bound.
   std::map<std::string, uint64_t> exceeded_by_shader;

@@ -849,8 +849,9 @@ const PluginDesc* RiBuilder::lookup(const std::string& name, PluginKind kind, co
   rsl::ShaderSearch search;
   namespace fs = std::filesystem;
   if (!loc_.file.empty()) search.dirs.push_back(fs::path(loc_.file).parent_path().string());
-  for (const std::string& dir : policy_.shaderPath) search.dirs.push_back(dir);
-  for (const std::string& dir : sceneShaderDirs_) search.dirs.push_back(dir);
+  search.compiledAllowed.assign(search.dirs.size(), false);
+  for (const std::string& dir : policy_.shaderPath) search.dirs.push_back(dir), search.compiledAllowed.push_back(true);
+  for (const std::string& dir : sceneShaderDirs_) search.dirs.push_back(dir), search.compiledAllowed.push_back(false);
   search.cache = policy_.shaderCache;
   std::string rslSearched;
   if ((d = rsl::findShader(name, kind, search, &rslSearched))) return d;

@@ -367,8 +367,14 @@ int doRender(const RenderArgs& a) {
                      r.seconds_total, (unsigned long long)r.stats.micropolygons, peakRssMB());
     }
     if (r.stats.nan_replaced)
-      for (auto& [shader, n] : r.stats.nan_by_shader)
-        diag.warn("nan " + shader, fmt::format("shader \"{}\" produced {} non-finite values; replaced", shader, n));
+      for (auto& [shader, n] : r.stats.nan_by_shader) {
+        const auto at = r.stats.shader_loc.find(shader);
+        diag.warn("nan " + shader,
+                  fmt::format("shader \"{}\"{} produced {} non-finite values (a division by zero, a square root of a "
+                              "negative number?); replaced",
+                              shader, at == r.stats.shader_loc.end() ? std::string() : " (bound at " + at->second + ")",
+                              n));
+      }
     // Points beyond their displacementbound are only counted (stats); those
     // that left the bound their grid was bucketed by were clipped: said.
     for (auto& [shader, n] : r.stats.escaped_by_shader)
@@ -486,6 +492,8 @@ int doRender(const RenderArgs& a) {
                      {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - progress.seqStart).count()},
                      {"peak_rss_mb", peakRssMB()}};
     j["warnings"] = diag.counts();
+    const rsl::CompileStats cs = rsl::compileStats();
+    j["rsl"] = {{"compiled", cs.compiled}, {"from_cache", cs.cached}, {"compile_seconds", cs.seconds}};
     writeTextFile(a.stats, j.dump(2) + "\n");
   }
   diag.printSummary();

@@ -138,10 +138,7 @@ class Compiler {
       const size_t skip = emit(Op::ParamGiven, reg, -1, -1, -1, p, d.loc);
       if (d.init) {
         if (!constantDefault(d, P_.params[size_t(p)])) P_.params[size_t(p)].computedDefault = true;
-        const V val = convert(expr(*d.init, d.type.base), d.type, d.init->loc);
-        if (val.varying && !varying)
-          err(d.init->loc, "the default of uniform parameter \"" + d.name + "\" varies by point");
-        store(s, val, d.init->loc, false);
+        initialize(s, d, false, !varying);
       } else {
         P_.params[size_t(p)].constDefault.assign(size_t(r.comps * r.elems), 0.f);
       }
@@ -335,6 +332,30 @@ class Compiler {
     emit(r.varying && inVarying() ? Op::MovM : Op::Mov, sym.reg, val.reg, -1, -1, 0, at);
   }
 
+  /// A declaration's value: an expression, or an array's {list}.
+  void initialize(const Sym& sym, const VarDecl& d, bool checkRO = true, bool uniformOnly = false) {
+    if (d.type.array && d.init->kind == Expr::Tuple && d.init->text == "{}") {
+      const Expr& list = *d.init;
+      if (int(list.kids.size()) != d.type.array)
+        err(list.loc, "\"" + d.name + "\" has " + std::to_string(d.type.array) + " elements; the list gives " +
+                          std::to_string(list.kids.size()));
+      for (size_t k = 0; k < list.kids.size(); ++k) {
+        const V v = convert(expr(*list.kids[k], d.type.base), Type{d.type.base, 0}, list.kids[k]->loc);
+        if (uniformOnly && v.varying) err(list.kids[k]->loc, "the default of uniform \"" + d.name + "\" varies by point");
+        Reg& r = P_.regs[size_t(sym.reg)];
+        if (!r.varying && (v.varying || inVarying()) && sym.declared == Detail::Default && !sym.key.empty()) {
+          forced_.insert(sym.key);
+          again_ = true;
+        }
+        emit(r.varying && inVarying() ? Op::StoreM : Op::Store, sym.reg, num(double(k)).reg, -1, v.reg, 0, d.loc);
+      }
+      return;
+    }
+    const V v = convert(expr(*d.init, d.type.base), d.type, d.init->loc);
+    if (uniformOnly && v.varying) err(d.init->loc, "the default of uniform \"" + d.name + "\" varies by point");
+    store(sym, v, d.init->loc, checkRO);
+  }
+
   Sym declare(const VarDecl& d, bool extern_) {
     if (extern_) {
       // extern: a variable of an enclosing function (or a global).
@@ -382,10 +403,7 @@ class Compiler {
             continue;
           }
           scopes_.back()[d.name] = sym;
-          if (d.init) {
-            const V v = convert(expr(*d.init, d.type.base), d.type, d.init->loc);
-            store(sym, v, d.init->loc);
-          }
+          if (d.init) initialize(sym, d);
         }
         break;
       case Stmt::ExprS: expr(*s.exprs[0], Base::Void, true); break;
@@ -958,7 +976,7 @@ class Compiler {
           err(e.loc, "a value that varies by point is assigned to uniform array \"" + target.text + "\"");
         }
       }
-      emit(r.varying && inVarying() ? Op::StoreM : Op::Store, sym.reg, ix.reg, rhs.reg, -1, 0, e.loc);
+      emit(r.varying && inVarying() ? Op::StoreM : Op::Store, sym.reg, ix.reg, -1, rhs.reg, 0, e.loc);
       return rhs;
     }
     rhs = convert(rhs, sym.type, e.loc);
@@ -1346,7 +1364,7 @@ CompileResult compileTokens(const std::vector<Tok>& toks, const SourceLines& lin
     }
   }
   if (out.shaders.empty())
-    throw SceneError(FileLoc{out.files.empty() ? std::string() : out.files[0], 0, 0},
+    throw SceneError(FileLoc{out.files.empty() ? std::string() : out.files[0], 1, 1},
                      "no shader in the file (only functions: define a surface, displacement, light, volume or imager)");
   return out;
 }

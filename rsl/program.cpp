@@ -2,6 +2,7 @@
 
 #include "rsl/library.h"
 
+#include <algorithm>
 #include <cstring>
 
 namespace spangle::rsl {
@@ -58,6 +59,140 @@ struct Reader {
     return s;
   }
 };
+
+/// Whether every instruction's registers have the shapes the machine
+/// assumes of them (components, elements, uniform or varying): a program
+/// read from a file is data, and one that disagrees would read or write
+/// outside its registers.
+bool shapesAgree(const Program& P) {
+  auto R = [&](int r) -> const Reg& { return P.regs[size_t(r)]; };
+  auto size = [&](int r) { return R(r).comps * R(r).elems; };
+  auto fits = [&](int d, int a) { return R(d).varying || !R(a).varying; };  // a varying value needs a varying home
+  const auto& lib = library();
+  for (const Inst& in : P.code) {
+    switch (in.op) {
+      case Op::Mov:
+      case Op::MovM:
+        if (in.a < 0 || in.d < 0 || size(in.d) != size(in.a) || R(in.d).comps != R(in.a).comps || !fits(in.d, in.a))
+          return false;
+        break;
+      case Op::Add: case Op::Sub: case Op::Mul: case Op::Div:
+        if (in.a < 0 || in.b < 0 || in.d < 0 || R(in.a).comps != R(in.b).comps || R(in.d).comps != R(in.a).comps ||
+            R(in.d).elems != 1 || R(in.a).elems != 1 || R(in.b).elems != 1 || !fits(in.d, in.a) || !fits(in.d, in.b))
+          return false;
+        break;
+      case Op::Lt: case Op::Le: case Op::Gt: case Op::Ge: case Op::And: case Op::Or:
+        if (in.a < 0 || in.b < 0 || in.d < 0 || size(in.a) != 1 || size(in.b) != 1 || size(in.d) != 1 ||
+            !fits(in.d, in.a) || !fits(in.d, in.b))
+          return false;
+        break;
+      case Op::Eq: case Op::Ne:
+        if (in.a < 0 || in.b < 0 || in.d < 0 || size(in.a) != size(in.b) || size(in.d) != 1 || !fits(in.d, in.a) ||
+            !fits(in.d, in.b))
+          return false;
+        break;
+      case Op::Neg:
+        if (in.a < 0 || in.d < 0 || size(in.d) != size(in.a) || !fits(in.d, in.a)) return false;
+        break;
+      case Op::Not:
+        if (in.a < 0 || in.d < 0 || size(in.a) != 1 || size(in.d) != 1 || !fits(in.d, in.a)) return false;
+        break;
+      case Op::Promote:
+        if (in.a < 0 || in.d < 0 || size(in.a) != 1 || (size(in.d) != 3 && size(in.d) != 16) || !fits(in.d, in.a))
+          return false;
+        break;
+      case Op::Dot: case Op::Cross:
+        if (in.a < 0 || in.b < 0 || in.d < 0 || size(in.a) != 3 || size(in.b) != 3 ||
+            size(in.d) != (in.op == Op::Dot ? 1 : 3) || !fits(in.d, in.a) || !fits(in.d, in.b))
+          return false;
+        break;
+      case Op::MatMul: case Op::MatDiv:
+        if (in.a < 0 || in.b < 0 || in.d < 0 || size(in.a) != 16 || size(in.b) != 16 || size(in.d) != 16 ||
+            !fits(in.d, in.a) || !fits(in.d, in.b))
+          return false;
+        break;
+      case Op::Select:
+        if (in.a < 0 || in.b < 0 || in.c < 0 || in.d < 0 || size(in.c) != 1 || size(in.a) != size(in.d) ||
+            size(in.b) != size(in.d) || !fits(in.d, in.a) || !fits(in.d, in.b) || !fits(in.d, in.c))
+          return false;
+        break;
+      case Op::Load:
+        if (in.a < 0 || in.b < 0 || in.d < 0 || size(in.b) != 1 || R(in.d).comps != R(in.a).comps ||
+            R(in.d).elems != 1 || !fits(in.d, in.a) || !fits(in.d, in.b))
+          return false;
+        break;
+      case Op::Store:
+      case Op::StoreM:
+        if (in.a < 0 || in.c < 0 || in.d < 0 || size(in.a) != 1 || R(in.c).comps != R(in.d).comps ||
+            R(in.c).elems != 1 || !fits(in.d, in.c) || !fits(in.d, in.a))
+          return false;
+        break;
+      case Op::Tuple:
+        if (in.d < 0 || size(in.d) != in.b) return false;
+        for (int k = 0; k < in.b; ++k) {
+          const int r = P.args[size_t(in.a + k)];
+          if (size(r) != 1 || !fits(in.d, r)) return false;
+        }
+        break;
+      case Op::Call: {
+        const LibFunc& f = lib[size_t(in.x)];
+        if (f.ret != Base::Void && !f.retSameAsTriple && (in.d < 0 || R(in.d).comps != components(f.ret))) return false;
+        if (f.retSameAsTriple && (in.d < 0 || R(in.d).comps != 3)) return false;
+        if (size_t(in.b) < f.args.size() || (!f.variadic && size_t(in.b) != f.args.size())) return false;
+        for (size_t k = 0; k < f.args.size(); ++k) {
+          const Reg& a = R(P.args[size_t(in.a) + k]);
+          const ArgSpec& s = f.args[k];
+          if (s.kind == ArgKind::Exact && a.comps != components(s.base)) return false;
+          if ((s.kind == ArgKind::Triple || s.kind == ArgKind::PointLike) && a.comps != 3) return false;
+          if (s.array != (a.elems > 1) && s.kind != ArgKind::Any && s.array) return false;
+          if (!s.array && s.kind != ArgKind::Any && a.elems != 1) return false;
+        }
+        break;
+      }
+      case Op::JmpF:
+      case Op::IfPush:
+      case Op::Else:
+      case Op::LoopCond:
+        if (in.a >= 0 && size(in.a) != 1) return false;
+        break;
+      case Op::IllumNext:
+        if (in.c == 2 && (size(P.args[size_t(in.b)]) != 3 || size(P.args[size_t(in.b + 1)]) != 1)) return false;
+        break;
+      case Op::Illuminate:
+      case Op::Solar:
+        for (int k = 0; k < in.b; ++k) {
+          const int want = (in.op == Op::Illuminate ? (k == 2 ? 1 : 3) : (k == 1 ? 1 : 3));
+          if (size(P.args[size_t(in.a + k)]) != want) return false;
+        }
+        break;
+      case Op::ParamGiven: {
+        const ParamInfo& pi = P.params[size_t(in.x)];
+        if (in.d != pi.reg) return false;
+        break;
+      }
+      default: break;
+    }
+  }
+  for (const ParamInfo& pi : P.params) {
+    const Reg& r = R(pi.reg);
+    if (r.comps != components(pi.type.base) || r.elems != std::max(1, pi.type.array)) return false;
+  }
+  for (int g = 0; g < int(Global::Count); ++g)
+    if (P.globalReg[g] >= 0 && R(P.globalReg[g]).global != g && R(P.globalReg[g]).global != -10 - g) return false;
+  // A standard variable's register has that variable's shape (the machine
+  // points it at the grid's array).
+  for (const Reg& r : P.regs) {
+    const int g = r.global >= 0 ? r.global : r.global <= -10 ? -10 - r.global : -1;
+    if (g < 0) continue;
+    const Global G = Global(g);
+    const bool one = G == Global::u || G == Global::v || G == Global::s || G == Global::t || G == Global::alpha ||
+                     G == Global::du || G == Global::dv || G == Global::time || G == Global::ncomps || G == Global::dtime;
+    const bool uniform = G == Global::E || G == Global::du || G == Global::dv || G == Global::time ||
+                         G == Global::ncomps || G == Global::dtime;
+    if (r.comps != (one ? 1 : 3) || r.elems != 1 || r.varying == uniform) return false;
+  }
+  return true;
+}
 
 }  // namespace
 
@@ -266,6 +401,7 @@ bool Program::deserialize(const std::string& bytes) {
         if (!reg(in.a, true) || !reg(in.b, true) || !reg(in.c, true)) return false;
     }
   }
+  if (!shapesAgree(P)) return false;
   *this = std::move(P);
   return true;
 }

@@ -63,6 +63,7 @@ int spKind(ShaderKind k) {
 
 struct Registry {
   std::mutex mu;
+  CompileStats stats;
   std::deque<Compiled> all;
   std::map<std::string, Loaded> byKey;  // a source's content key, or a .spsl path and time
 };
@@ -208,6 +209,12 @@ std::string optionsKey(const ShaderSearch& s) {
 
 }  // namespace
 
+CompileStats compileStats() {
+  Registry& r = registry();
+  std::lock_guard<std::mutex> lock(r.mu);
+  return r.stats;
+}
+
 PluginKind pluginKind(ShaderKind k) {
   switch (k) {
     case ShaderKind::Displacement: return PluginKind::Displacement;
@@ -293,6 +300,8 @@ Loaded loadSource(const std::string& pathIn, const ShaderSearch& search) {
   }
   std::lock_guard<std::mutex> lock(reg.mu);
   if (auto it = reg.byKey.find(key); it != reg.byKey.end()) return it->second;  // another thread was first
+  if (out.fromCache) ++reg.stats.cached;
+  else ++reg.stats.compiled, reg.stats.seconds += out.compileSeconds;
   for (Program& p : programs) {
     Compiled& c = publish(std::move(p), path);
     out.descs.push_back(&c.desc);
@@ -327,8 +336,11 @@ Loaded loadCompiled(const std::string& pathIn) {
 const PluginDesc* findShader(const std::string& name, PluginKind kind, const ShaderSearch& search,
                              std::string* searched) {
   std::string list;
-  for (const std::string& d : search.dirs) {
+  for (size_t k = 0; k < search.dirs.size(); ++k) {
+    const std::string& d = search.dirs[k];
+    const bool compiled = k < search.compiledAllowed.size() && search.compiledAllowed[k];
     for (const char* ext : {".sl", ".spsl"}) {
+      if (!compiled && std::string(ext) == ".spsl") continue;
       const fs::path p = fs::path(d.empty() ? "." : d) / (name + ext);
       std::error_code ec;
       list += (list.empty() ? "" : ", ") + p.lexically_normal().string();

@@ -21,6 +21,10 @@ struct ShaderSearch {
   /// command line's --shader-path, $SPANGLE_SHADER_PATH, the scene's
   /// Option "searchpath" "shader".
   std::vector<std::string> dirs;
+  /// Which of `dirs` may hold compiled shaders (NAME.spsl): the user's
+  /// folders, not the scene's (a program file is checked as it is read,
+  /// but only the user's own are taken). Missing entries: not allowed.
+  std::vector<bool> compiledAllowed;
   PreprocessOptions pp;
   /// Where compiled shaders are kept between runs ("" = the default:
   /// $SPANGLE_SHADER_CACHE, else $XDG_CACHE_HOME/spangle/shaders, else
@@ -53,6 +57,14 @@ Loaded loadCompiled(const std::string& path);
 /// What `spangle shader --info` prints of a program: kind, name and every
 /// parameter with its type and default, as sloinfo does.
 std::string describe(const Program& p);
+
+/// What this process did with RSL: sources compiled, taken from the disk
+/// cache, and the seconds compiling took.
+struct CompileStats {
+  int compiled = 0, cached = 0;
+  double seconds = 0;
+};
+CompileStats compileStats();
 
 /// The kind of plugin a shader kind is.
 PluginKind pluginKind(ShaderKind k);

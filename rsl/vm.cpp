@@ -446,7 +446,7 @@ int Machine::exec(const Program& P, SpGlobals* g) {
       case Op::Load:
       case Op::Store:
       case Op::StoreM: {
-        // Load: d = a[b]. Store: d[a] = b... as emitted: Store d=array a=index c=value.
+        // Load: d = a[b]. Store (and StoreM, masked): d[a] = c.
         const bool load = in.op == Op::Load;
         const int arrReg = load ? in.a : in.d, ixReg = load ? in.b : in.a, valReg = load ? in.d : in.c;
         const Reg& rarr = P.regs[size_t(arrReg)];

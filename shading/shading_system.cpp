@@ -178,7 +178,7 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
         if (bound > 0) stats.max_displacement_ratio = std::max(stats.max_displacement_ratio, double(dist / bound));
         else if (dist > 1e-6f) stats.max_displacement_ratio = std::max(stats.max_displacement_ratio, 1e30);
       }
-      if (bad) stats.nan_replaced += bad, stats.nan_by_shader[d.name()] += bad;
+      if (bad) stats.nan_replaced += bad, stats.nan_by_shader[d.name()] += bad, stats.shader_loc.emplace(d.name(), d.loc.str());
       if (over) stats.displacement_exceeded += over, stats.exceeded_by_shader[d.name()] += over;
       stats.displaced_points += n;
       recomputeNormals(g);
@@ -218,6 +218,7 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
         out.L[i] = V3f(0.f);
         ++stats.nan_replaced;
         ++stats.nan_by_shader[li.name()];
+        stats.shader_loc.emplace(li.name(), li.loc.str());
       }
     s.lightL[l] = out.L.data();
     s.lightCl[l] = out.Cl.data();
@@ -276,6 +277,7 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
   if (bad) {
     stats.nan_replaced += bad;
     stats.nan_by_shader[surf->name()] += bad;
+    stats.shader_loc.emplace(surf->name(), surf->loc.str());
   }
   if (g.matte) std::fill(g.Ci.begin(), g.Ci.begin() + long(n), C3f(0.f));
 
@@ -295,7 +297,9 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
         for (size_t i = 0; i < out.size(); ++i) {
           out[i] = std::isfinite(src[i]) ? src[i] : (++badOut, 0.f);
         }
-        if (badOut) stats.nan_replaced += badOut, stats.nan_by_shader[surf->name()] += badOut;
+        if (badOut)
+          stats.nan_replaced += badOut, stats.nan_by_shader[surf->name()] += badOut,
+              stats.shader_loc.emplace(surf->name(), surf->loc.str());
         continue;
       }
       const float* std3 = nullptr;
