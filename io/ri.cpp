@@ -412,29 +412,33 @@ void RiBuilder::searchPath(const Param& p) {
     diag_.warn("searchpath type", p.loc, "Option \"searchpath\" \"" + p.name + "\" expects one string; ignored");
     return;
   }
-  // Colon-separated; "&" stands for the current path.
+  // Colon-separated; "&" stands for the current path, "@" for the default
+  // places (always searched anyway); a relative folder is the file's that
+  // set the option (rendered from anywhere, the scene finds its own).
+  namespace fs = std::filesystem;
   std::vector<std::string> dirs;
   std::string item;
   std::stringstream ss(p.strs[0]);
   bool keepOld = false;
+  const fs::path base = p.loc.file.empty() ? fs::path() : fs::path(p.loc.file).parent_path();
   while (std::getline(ss, item, ':')) {
     if (item == "&") keepOld = true;
-    else if (!item.empty()) dirs.push_back(item);
+    else if (item == "@") continue;
+    else if (!item.empty()) dirs.push_back(fs::path(item).is_relative() ? (base / item).lexically_normal().string() : item);
   }
   if (p.name == "texture") {
     if (!keepOld) options_.textureSearchPath.clear();
     options_.textureSearchPath.insert(options_.textureSearchPath.end(), dirs.begin(), dirs.end());
+  } else if (p.name == "archive") {
+    if (!keepOld) archiveSearchPath_.clear();
+    archiveSearchPath_.insert(archiveSearchPath_.end(), dirs.begin(), dirs.end());
   } else if (p.name == "shader" || p.name == "display" || p.name == "procedural") {
     // RSL sources may come from where the scene says: they cannot do what
     // native code can. Plugins only with the user's leave.
     if (p.name == "shader") {
       if (!keepOld) sceneShaderDirs_.clear();
       for (const std::string& d : dirs) {
-        std::string dir = d;
-        if (dir == "@") continue;  // the default path: always searched
-        namespace fs = std::filesystem;
-        if (fs::path(dir).is_relative() && !loc_.file.empty()) dir = (fs::path(loc_.file).parent_path() / dir).string();
-        sceneShaderDirs_.push_back(dir);
+        sceneShaderDirs_.push_back(d);
       }
     }
     bool plugins = p.name != "shader";

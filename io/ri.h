@@ -160,6 +160,9 @@ class Ri {
   virtual void DelayedReadArchive(const std::string& path, const double bound[6]) {}
   /// Whether Procedural "RunProgram" may run the program a scene names.
   virtual bool runProgramAllowed() const { return false; }
+  /// Option "searchpath" "archive": folders ReadArchive searches after the
+  /// file's own.
+  virtual std::vector<std::string> archiveSearchPath() const { return {}; }
   /// The detail (raster area) of a bound in the current space, as a
   /// procedural is told it (0 where there is no camera yet).
   virtual double detailOf(const double bound[6]) { return 0; }
@@ -268,6 +271,7 @@ class RiBuilder final : public Ri {
               const ParamList& params) override;
   void DelayedReadArchive(const std::string& path, const double bound[6]) override;
   bool runProgramAllowed() const override { return policy_.allowRunProgram; }
+  std::vector<std::string> archiveSearchPath() const override { return archiveSearchPath_; }
   double detailOf(const double bound[6]) override;
 
   /// What a delayed archive holds: its surfaces and the delayed archives it
@@ -334,6 +338,7 @@ class RiBuilder final : public Ri {
   std::map<std::string, AovSpec::Rule> channelRules_;  // DisplayChannel "filter"s
   int procDepth_ = 0;        // how many delayed archives deep this builder reads (0: the scene file)
   std::vector<std::string> sceneShaderDirs_;  // Option "searchpath" "shader": for RSL sources
+  std::vector<std::string> archiveSearchPath_;  // Option "searchpath" "archive"
   std::vector<int> solids_;  // the open SolidBegin blocks (nodes of options_.csg), innermost last
   static constexpr int kMaxSolidDepth = 256;  ///< SolidBegin blocks open at once
   FileLoc solidLoc_;         // the outermost open one

@@ -6,6 +6,7 @@
 
 #include <zlib.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cerrno>
 #include <csignal>
@@ -870,18 +871,26 @@ namespace {
 /// The file an archive request names: beside the file that names it, then
 /// as given. A directory is not an archive; a missing one names every
 /// place searched.
-std::string findArchive(const std::string& file, const std::string& from, const FileLoc& loc, const std::string& who) {
+std::string findArchive(const std::string& file, const std::string& from, const FileLoc& loc, const std::string& who,
+                        const std::vector<std::string>& searchPath) {
   namespace fs = std::filesystem;
   std::vector<fs::path> tried;
   const fs::path p(file);
-  if (p.is_relative()) tried.push_back(fs::path(from).parent_path() / p);
-  if (tried.empty() || tried[0].lexically_normal() != p.lexically_normal()) tried.push_back(p);
+  auto add = [&](const fs::path& c) {
+    if (std::find_if(tried.begin(), tried.end(), [&](const fs::path& t) { return t.lexically_normal() == c.lexically_normal(); }) ==
+        tried.end())
+      tried.push_back(c);
+  };
+  if (p.is_relative()) add(fs::path(from).parent_path() / p);
+  if (p.is_relative())
+    for (const std::string& d : searchPath) add(fs::path(d) / p);
+  add(p);
   std::string where;
   for (const fs::path& c : tried) {
     std::error_code ec;
     const fs::file_status st = fs::status(c, ec);
     if (fs::is_directory(st)) throw SceneError(loc, who + ": \"" + c.string() + "\" is a directory, not a RIB file");
-    if (fs::exists(st)) return c.string();
+    if (fs::exists(st)) return c.lexically_normal().string();
     where += (where.empty() ? "" : ", ") + c.string();
   }
   throw SceneError(loc, who + ": cannot open \"" + file + "\" (searched: " + where + ")");
@@ -948,7 +957,8 @@ void RibParser::execute(Request& req, const std::string& name, int depth) {
         if (b.size() != 6) throw SceneError(req.loc, "Procedural needs a bound of 6 numbers [xmin xmax ymin ymax zmin zmax]");
         for (double x : b)
           if (!std::isfinite(x)) throw SceneError(req.loc, "Procedural bound is not finite");
-        const std::string found = findArchive(pargs[0], name, req.loc, "Procedural \"" + kind + "\"");
+        const std::string found =
+            findArchive(pargs[0], name, req.loc, "Procedural \"" + kind + "\"", ri_.archiveSearchPath());
         if (kind == "DelayedReadArchive") {
           ri_.DelayedReadArchive(found, b.data());
         } else {
@@ -967,7 +977,7 @@ void RibParser::execute(Request& req, const std::string& name, int depth) {
       req.end();
       if (depth + 1 > kMaxArchiveDepth)
         throw SceneError(req.loc, "ReadArchive nested deeper than " + std::to_string(kMaxArchiveDepth));
-      parseCached(findArchive(file, name, req.loc, "ReadArchive"), depth + 1);
+      parseCached(findArchive(file, name, req.loc, "ReadArchive", ri_.archiveSearchPath()), depth + 1);
     } else if (unsupported().count(req.name)) {
       ri_.diag().warn("unsupported request " + req.name, req.loc,
                       req.name + " is not supported yet; ignored");

@@ -351,7 +351,10 @@ class Compiler {
       }
       return;
     }
+    const bool wasUniform = uniformTarget_;
+    uniformTarget_ = !P_.regs[size_t(sym.reg)].varying && sym.declared == Detail::Uniform;
     const V v = convert(expr(*d.init, d.type.base), d.type, d.init->loc);
+    uniformTarget_ = wasUniform;
     if (uniformOnly && v.varying) err(d.init->loc, "the default of uniform \"" + d.name + "\" varies by point");
     store(sym, v, d.init->loc, checkRO);
   }
@@ -756,6 +759,7 @@ class Compiler {
       case Expr::Str: return V{stringConst(e.text), Type{Base::String, 0}, false};
       case Expr::Var: {
         const Sym* s = lookup(e.text);
+        if (!s && e.text == "PI") return num(3.14159265358979323846);  // RSL's constant
         if (!s) {
           std::string hint;
           for (const GlobalInfo& gi : kGlobals)
@@ -923,7 +927,11 @@ class Compiler {
       if (kind_ != ShaderKind::Displacement) P_.regs[size_t(sym.reg)].global = -10 - sym.global;
     }
     const Type elemT{sym.type.base, 0};
+    // random() assigned to a uniform variable is one value for the grid.
+    const bool wasUniform = uniformTarget_;
+    uniformTarget_ = !P_.regs[size_t(sym.reg)].varying && sym.declared == Detail::Uniform;
     V rhs = expr(*e.kids[1], sym.type.base);
+    uniformTarget_ = wasUniform;
     if (e.text != "=") {
       V cur;
       if (lhs.kind == Expr::Index) {
@@ -1136,7 +1144,7 @@ class Compiler {
         break;
       }
     if (triple == Base::Void) triple = isTriple(want) ? want : Base::Point;
-    bool vary = f.alwaysVarying;
+    bool vary = f.alwaysVarying && !(uniformTarget_ && name == "random");
     std::vector<int> regs;
     for (size_t k = 0; k < args.size(); ++k) {
       V a = args[k];
@@ -1337,6 +1345,7 @@ class Compiler {
   std::vector<int> live_;
   std::map<std::pair<int, std::vector<float>>, int> consts_;
   int varyingDepth_ = 0, maskDepth_ = 0;
+  bool uniformTarget_ = false;  ///< compiling a value for a variable declared uniform
   std::vector<LoopCtx> loops_;
   std::vector<FnCtx> fns_;
   std::vector<const Function*> inlining_;
