@@ -134,8 +134,10 @@ const std::map<std::string, Exception>& exceptions() {
        warns("its surface ao (point-based occlusion) exists only as RSL (issues 20, 25)",
              {"missing surface ao", "display name extension"})},
       {"more/lucille_mosaic/Scene_DEFAULT_Set0.rib",
-       fails("it finds its archives through Option \"searchpath\" \"archive\" (issue 25); its MOSAIC shaders "
-             "exist only as RSL (issue 20)")},
+       warns("its MOSAIC shaders are RSL sources lucille ships beside the scene, not in this folder (issue 20: "
+             "versions written here); its .tif display is written as EXR (issue 27); the texture cache's size",
+             {"missing imager MOSAICbackground", "missing surface MOSAICsurface", "missing volume MOSAICfog",
+              "display name extension", "unknown option limits.texturememory"})},
   };
   return e;
 }
