@@ -10,3 +10,4 @@ target_compile_definitions(spangle_bench PRIVATE SPANGLE_BUILD_TYPE="${CMAKE_BUI
 find_package(benchmark CONFIG REQUIRED)
 add_executable(spangle_microbench micro.cpp)
 target_link_libraries(spangle_microbench PRIVATE spangle_render benchmark::benchmark)
+target_compile_definitions(spangle_microbench PRIVATE SPANGLE_RSL_SHADERS="${PROJECT_SOURCE_DIR}/rsl/shaders")

@@ -4,6 +4,8 @@
 #include "core/hider.h"
 #include "dicing/dicer.h"
 #include "dicing/quadrics.h"
+#include "rsl/compiler.h"
+#include "rsl/shaders.h"
 #include "shading/color.h"
 #include "shading/host.h"
 #include "shading/registry.h"
@@ -48,24 +50,47 @@ World& world() {
   return w;
 }
 
+/// The shader `name` of `kind`: the C++ standard library's, or (rsl) the
+/// RSL version of it in rsl/shaders, compiled.
+const PluginDesc* shaderOf(const char* name, PluginKind kind, bool rsl) {
+  if (!rsl) return PluginRegistry::standard().find(name, kind);
+  rsl::ShaderSearch search;
+  search.cache = false;
+  return rsl::loadSource(std::string(SPANGLE_RSL_SHADERS) + "/" + name + ".sl", search).descs.at(0);
+}
+
 /// Shading every grid of the sphere in turn (the dicer's own grid sizes, up
 /// to the default gridsize), with an ambient, a distant and a point light.
-void Shade(benchmark::State& state, const char* shader) {
+/// A displacement runs before plastic (so the two builds differ only in
+/// the displacement).
+void ShadeWith(benchmark::State& state, const char* shader, PluginKind kind, bool rsl) {
   World& w = world();
   Diagnostics diag;
   ParamList none;
-  auto inst = bindShader(*PluginRegistry::standard().find(shader, PluginKind::Surface), none, M44d(), {}, diag);
+  auto inst = bindShader(*shaderOf(shader, kind, rsl), none, M44d(), {}, diag);
   Attributes a = *w.attrs;
+  if (kind == PluginKind::Displacement) {
+    a.displacement = inst;
+    a.displacementBound = 0.5f;
+    inst = bindShader(*PluginRegistry::standard().find("plastic", PluginKind::Surface), none, M44d(), {}, diag);
+  }
   a.surface = inst;
   ShadingHost host(ColorManager::fromFile(""), diag, {});
   std::vector<Grid> grids(w.grids.size());
   for (size_t k = 0; k < grids.size(); ++k) w.dicer->dice(w.grids[k], grids[k]);
+  std::vector<Grid> pristine = grids;
   ShadingSystem::Scratch scratch;
   Stats st;
   size_t k = 0;
   int64_t points = 0;
   for (auto _ : state) {
-    Grid& g = grids[k++ % grids.size()];
+    const size_t at = k++ % grids.size();
+    Grid& g = grids[at];
+    if (kind == PluginKind::Displacement) {
+      state.PauseTiming();
+      g.P = pristine[at].P, g.N = pristine[at].N, g.Ng = pristine[at].Ng;  // displaced from the same surface each time
+      state.ResumeTiming();
+    }
     ShadingSystem::shade(g, a, inst.get(), host.abi(), scratch, st);
     points += g.verts();
     benchmark::DoNotOptimize(g.Ci.data());
@@ -74,6 +99,29 @@ void Shade(benchmark::State& state, const char* shader) {
   state.counters["points/grid"] = double(points) / double(std::max<int64_t>(1, int64_t(state.iterations())));
   state.counters["points/s"] = benchmark::Counter(double(points), benchmark::Counter::kIsRate);
 }
+void Shade(benchmark::State& state, const char* shader) { ShadeWith(state, shader, PluginKind::Surface, false); }
+/// The RSL versions against the C++ ones, on the same grids (issue 20:
+/// within 1.5x of the C++ time).
+void ShadeRsl(benchmark::State& state, const char* shader, bool rsl) { ShadeWith(state, shader, PluginKind::Surface, rsl); }
+void DisplaceRsl(benchmark::State& state, const char* shader, bool rsl) {
+  ShadeWith(state, shader, PluginKind::Displacement, rsl);
+}
+BENCHMARK_CAPTURE(ShadeRsl, plastic_cpp, "plastic", false);
+BENCHMARK_CAPTURE(ShadeRsl, plastic_rsl, "plastic", true);
+BENCHMARK_CAPTURE(ShadeRsl, wood2_cpp, "wood2", false);
+BENCHMARK_CAPTURE(ShadeRsl, wood2_rsl, "wood2", true);
+BENCHMARK_CAPTURE(DisplaceRsl, dented_cpp, "dented", false);
+BENCHMARK_CAPTURE(DisplaceRsl, dented_rsl, "dented", true);
+
+/// Compiling an RSL shader (the cache is off: each iteration compiles).
+void CompileRsl(benchmark::State& state, const char* shader) {
+  const std::string path = std::string(SPANGLE_RSL_SHADERS) + "/" + shader + ".sl";
+  for (auto _ : state) benchmark::DoNotOptimize(rsl::compileFile(path).shaders.size());
+}
+BENCHMARK_CAPTURE(CompileRsl, plastic, "plastic");
+BENCHMARK_CAPTURE(CompileRsl, wood2, "wood2");
+BENCHMARK_CAPTURE(CompileRsl, shadowspot, "shadowspot");
+
 BENCHMARK_CAPTURE(Shade, constant, "constant");
 BENCHMARK_CAPTURE(Shade, matte, "matte");
 BENCHMARK_CAPTURE(Shade, plastic, "plastic");

@@ -152,7 +152,51 @@ class Compiler {
     for (size_t p = 0; p < P_.params.size(); ++p)
       if (P_.params[p].output) emit(Op::ParamOut, -1, P_.params[p].reg, -1, -1, int(p), f.loc);
     layout();
+    pairLighting();
     return std::move(P_);
+  }
+
+  /// diffuse(N) and a later specular(N, V, r) of the same registers in one
+  /// straight run of code (no jump into or out of it, nothing writing N, V
+  /// or r between): the machine lights both in one pass over the lights.
+  void pairLighting() {
+    const auto& lib = library();
+    std::vector<char> target(P_.code.size() + 1, 0);
+    for (const Inst& in : P_.code)
+      if (in.op == Op::Jmp || in.op == Op::JmpF || in.op == Op::JmpNone || in.op == Op::LoopCond ||
+          in.op == Op::IllumNext)
+        if (in.x >= 0 && size_t(in.x) < target.size()) target[size_t(in.x)] = 1;
+    auto writes = [&](const Inst& in, int reg) {
+      if (in.d == reg) return true;
+      if (in.op == Op::Call) {
+        const LibFunc& f = lib[size_t(in.x)];
+        for (size_t k = 0; k < f.args.size(); ++k)
+          if (f.args[k].output && P_.args[size_t(in.a) + k] == reg) return true;
+        if (f.variadic)  // message passing's outputs
+          for (int k = int(f.args.size()); k < in.b; ++k)
+            if (P_.args[size_t(in.a + k)] == reg) return true;
+      }
+      return false;
+    };
+    for (size_t i = 0; i < P_.code.size(); ++i) {
+      Inst& di = P_.code[i];
+      if (di.op != Op::Call || lib[size_t(di.x)].name != "diffuse") continue;
+      const int nreg = P_.args[size_t(di.a)];
+      for (size_t j = i + 1; j < P_.code.size() && j < i + 96; ++j) {
+        if (target[j]) break;
+        const Inst& in = P_.code[j];
+        if (in.op >= Op::Jmp && in.op != Op::Call && in.op != Op::Tuple) break;
+        if (in.op == Op::Call && lib[size_t(in.x)].name == "specular" && P_.args[size_t(in.a)] == nreg) {
+          const int v = P_.args[size_t(in.a + 1)], r = P_.args[size_t(in.a + 2)];
+          bool clean = true;
+          for (size_t k = i; k < j && clean; ++k) clean = !writes(P_.code[k], v) && !writes(P_.code[k], r) &&
+                                                        (k == i || !writes(P_.code[k], nreg));
+          if (clean) di.c = int(j);
+          break;
+        }
+        if (writes(in, nreg)) break;
+      }
+    }
   }
 
  private:

@@ -52,6 +52,24 @@ bool anyVarying(const Val* a, int na) {
 
 // ------------------------------------------------------------ signatures
 
+/// Every function has an AVX2 build (everything it calls inlined, not FMA:
+/// the same IEEE operations, the same bits), taken where the CPU has it,
+/// as the SDK's shaders are (sdk::wide).
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+template <LibFn F>
+__attribute__((target("avx2"), flatten)) void wideAvx2(Context& c, Val& d, const Val* a, int na) {
+  F(c, d, a, na);
+}
+template <LibFn F>
+void wide(Context& c, Val& d, const Val* a, int na) {
+  if (sdk::wideShading()) wideAvx2<F>(c, d, a, na);
+  else F(c, d, a, na);
+}
+#define W(f) (&wide<f>)
+#else
+#define W(f) (f)
+#endif
+
 struct Builder {
   std::vector<LibFunc> fs;
   static Base base(char c) {
@@ -797,10 +815,32 @@ void ldiffuse(Context& c, Val& d, const Val* a, int) {
   const int n = c.n;
   V3f* nf = units(sh, c, a[0]);
   C3f *amb = sh.temp<C3f>(n), *diff = sh.temp<C3f>(n);
-  sh.lighting(nf, nf, nullptr, amb, diff, nullptr);
+  // A specular() of the same normal later in the block (the compiler paired
+  // them): both in one pass over the lights, its result kept for it.
+  const Program& P = c.vm->program();
+  const int later = c.pc >= 0 ? P.code[size_t(c.pc)].c : -1;
+  if (later >= 0) {
+    const Inst& sp = P.code[size_t(later)];
+    const Val V = c.vm->value(P.args[size_t(sp.a + 1)]), rough = c.vm->value(P.args[size_t(sp.a + 2)]);
+    V3f* view = units(sh, c, V);
+    float* e = sh.temp<float>(n);
+    for (int i = 0; i < n; ++i) e[i] = sdk::Shading::specularExponent(rough.at(i)[0]);
+    std::vector<float>& ahead = c.vm->aheadBuffer();
+    ahead.resize(size_t(n) * 3);
+    sh.lighting(nf, view, e, amb, diff, reinterpret_cast<C3f*>(ahead.data()));
+    c.vm->setAheadFor(later);
+  } else {
+    sh.lighting(nf, nf, nullptr, amb, diff, nullptr);
+  }
   for (int i = 0; i < n; ++i) put(d.at(i), diff[i]);
 }
 void lspecular(Context& c, Val& d, const Val* a, int) {
+  if (c.vm->aheadFor() == c.pc && c.pc >= 0) {
+    const float* ahead = c.vm->aheadBuffer().data();
+    for (int i = 0; i < c.n; ++i) d.at(i)[0] = ahead[3 * i], d.at(i)[1] = ahead[3 * i + 1], d.at(i)[2] = ahead[3 * i + 2];
+    c.vm->setAheadFor(-1);
+    return;
+  }
   sdk::Shading sh(c.g);
   const int n = c.n;
   V3f* nf = units(sh, c, a[0]);
@@ -1066,159 +1106,159 @@ const std::vector<LibFunc>& build() {
   static const std::vector<LibFunc> lib = [] {
     Builder b;
     // Math (RISpec 15.1), float and, where RSL has them, triples.
-    b.add("sin", "f(f)", fn1<fsin>);
-    b.add("cos", "f(f)", fn1<fcos>);
-    b.add("tan", "f(f)", fn1<ftan>);
-    b.add("asin", "f(f)", fn1<fasin>);
-    b.add("acos", "f(f)", fn1<facos>);
-    b.add("atan", "f(f)", fn1<fatan>);
-    b.add("atan", "f(f,f)", fn2<fatan2>);
-    b.add("radians", "f(f)", fn1<fradians>);
-    b.add("degrees", "f(f)", fn1<fdegrees>);
-    b.add("sqrt", "f(f)", fn1<fsqrt>);
-    b.add("inversesqrt", "f(f)", fn1<finvsqrt>);
-    b.add("exp", "f(f)", fn1<fexp>);
-    b.add("log", "f(f)", fn1<flog>);
-    b.add("log", "f(f,f)", fn2<flogb>);
-    b.add("pow", "f(f,f)", fn2<fpow>);
-    b.add("abs", "f(f)", fn1<fabs_>);
-    b.add("abs", "T(T)", fn1<fabs_>);
-    b.add("sign", "f(f)", fn1<fsign>);
-    b.add("floor", "f(f)", fn1<ffloor>);
-    b.add("floor", "T(T)", fn1<ffloor>);
-    b.add("ceil", "f(f)", fn1<fceil>);
-    b.add("ceil", "T(T)", fn1<fceil>);
-    b.add("round", "f(f)", fn1<fround>);
-    b.add("mod", "f(f,f)", fn2<fmod_>);
-    b.add("mod", "T(T,f)", fn2<fmod_>);
+    b.add("sin", "f(f)", W(fn1<fsin>));
+    b.add("cos", "f(f)", W(fn1<fcos>));
+    b.add("tan", "f(f)", W(fn1<ftan>));
+    b.add("asin", "f(f)", W(fn1<fasin>));
+    b.add("acos", "f(f)", W(fn1<facos>));
+    b.add("atan", "f(f)", W(fn1<fatan>));
+    b.add("atan", "f(f,f)", W(fn2<fatan2>));
+    b.add("radians", "f(f)", W(fn1<fradians>));
+    b.add("degrees", "f(f)", W(fn1<fdegrees>));
+    b.add("sqrt", "f(f)", W(fn1<fsqrt>));
+    b.add("inversesqrt", "f(f)", W(fn1<finvsqrt>));
+    b.add("exp", "f(f)", W(fn1<fexp>));
+    b.add("log", "f(f)", W(fn1<flog>));
+    b.add("log", "f(f,f)", W(fn2<flogb>));
+    b.add("pow", "f(f,f)", W(fn2<fpow>));
+    b.add("abs", "f(f)", W(fn1<fabs_>));
+    b.add("abs", "T(T)", W(fn1<fabs_>));
+    b.add("sign", "f(f)", W(fn1<fsign>));
+    b.add("floor", "f(f)", W(fn1<ffloor>));
+    b.add("floor", "T(T)", W(fn1<ffloor>));
+    b.add("ceil", "f(f)", W(fn1<fceil>));
+    b.add("ceil", "T(T)", W(fn1<fceil>));
+    b.add("round", "f(f)", W(fn1<fround>));
+    b.add("mod", "f(f,f)", W(fn2<fmod_>));
+    b.add("mod", "T(T,f)", W(fn2<fmod_>));
     for (const char* nm : {"min", "max"}) {
-      const LibFn f = nm[1] == 'i' ? lmin : lmax;
+      const LibFn f = nm[1] == 'i' ? W(lmin) : W(lmax);
       b.add(nm, "f(f,f)", f);
       b.add(nm, "T(T,T)", f);
       b.add(nm, "f(f,f,f)", f);
       b.add(nm, "T(T,T,T)", f);
       b.add(nm, "f(f,f,f,f)", f);
     }
-    b.add("clamp", "f(f,f,f)", fn3<fclamp>);
-    b.add("clamp", "T(T,T,T)", fn3<fclamp>);
-    b.add("mix", "f(f,f,f)", fn3<fmix>);
-    b.add("mix", "T(T,T,f)", fn3<fmix>);
-    b.add("mix", "T(T,T,T)", fn3<fmix>);
-    b.add("step", "f(f,f)", fn2<fstep>);
-    b.add("smoothstep", "f(f,f,f)", fn3<fsmooth>);
-    b.add("filterstep", "f(f,f...)", lfilterstep, "G");
-    b.add("spline", "f(f...)", lspline);
-    b.add("spline", "f(s,f...)", lspline);
-    b.add("spline", "T(f,T...)", lspline);
-    b.add("spline", "T(s,f,T...)", lspline);
-    b.add("spline", "f(f,f[])", lspline);
-    b.add("spline", "f(s,f,f[])", lspline);
-    b.add("spline", "c(f,c[])", lspline);
-    b.add("spline", "c(s,f,c[])", lspline);
-    b.add("spline", "p(f,p[])", lspline);
-    b.add("spline", "p(s,f,p[])", lspline);
+    b.add("clamp", "f(f,f,f)", W(fn3<fclamp>));
+    b.add("clamp", "T(T,T,T)", W(fn3<fclamp>));
+    b.add("mix", "f(f,f,f)", W(fn3<fmix>));
+    b.add("mix", "T(T,T,f)", W(fn3<fmix>));
+    b.add("mix", "T(T,T,T)", W(fn3<fmix>));
+    b.add("step", "f(f,f)", W(fn2<fstep>));
+    b.add("smoothstep", "f(f,f,f)", W(fn3<fsmooth>));
+    b.add("filterstep", "f(f,f...)", W(lfilterstep), "G");
+    b.add("spline", "f(f...)", W(lspline));
+    b.add("spline", "f(s,f...)", W(lspline));
+    b.add("spline", "T(f,T...)", W(lspline));
+    b.add("spline", "T(s,f,T...)", W(lspline));
+    b.add("spline", "f(f,f[])", W(lspline));
+    b.add("spline", "f(s,f,f[])", W(lspline));
+    b.add("spline", "c(f,c[])", W(lspline));
+    b.add("spline", "c(s,f,c[])", W(lspline));
+    b.add("spline", "p(f,p[])", W(lspline));
+    b.add("spline", "p(s,f,p[])", W(lspline));
     // Noise: the result's type chosen by what the call is assigned to.
     for (const char* r : {"f", "c", "p", "v"}) {
       for (const char* nm : {"noise", "cellnoise"}) {
-        const LibFn f = nm[0] == 'n' ? lnoise : lcellnoise;
+        const LibFn f = nm[0] == 'n' ? W(lnoise) : W(lcellnoise);
         b.add(nm, (std::string(r) + "(f)").c_str(), f);
         b.add(nm, (std::string(r) + "(f,f)").c_str(), f);
         b.add(nm, (std::string(r) + "(p)").c_str(), f);
         b.add(nm, (std::string(r) + "(p,f)").c_str(), f);
       }
-      b.add("pnoise", (std::string(r) + "(f,f)").c_str(), lpnoise);
-      b.add("pnoise", (std::string(r) + "(f,f,f,f)").c_str(), lpnoise);
-      b.add("pnoise", (std::string(r) + "(p,p)").c_str(), lpnoise);
-      b.add("pnoise", (std::string(r) + "(p,f,p,f)").c_str(), lpnoise);
-      b.add("random", (std::string(r) + "()").c_str(), lrandom, "V");
+      b.add("pnoise", (std::string(r) + "(f,f)").c_str(), W(lpnoise));
+      b.add("pnoise", (std::string(r) + "(f,f,f,f)").c_str(), W(lpnoise));
+      b.add("pnoise", (std::string(r) + "(p,p)").c_str(), W(lpnoise));
+      b.add("pnoise", (std::string(r) + "(p,f,p,f)").c_str(), W(lpnoise));
+      b.add("random", (std::string(r) + "()").c_str(), W(lrandom), "V");
     }
     // Geometry (15.2).
-    b.add("xcomp", "f(P)", lxcomp);
-    b.add("ycomp", "f(P)", lycomp);
-    b.add("zcomp", "f(P)", lzcomp);
-    b.add("setxcomp", "0(oP,f)", lsetx);
-    b.add("setycomp", "0(oP,f)", lsety);
-    b.add("setzcomp", "0(oP,f)", lsetz);
-    b.add("comp", "f(T,f)", lcomp);
-    b.add("comp", "f(m,f,f)", lcomp);
-    b.add("setcomp", "0(oT,f,f)", lsetcomp);
-    b.add("setcomp", "0(om,f,f,f)", lsetcomp);
-    b.add("length", "f(P)", llength);
-    b.add("distance", "f(P,P)", ldistance);
-    b.add("normalize", "T(P)", lnormalize);
-    b.add("ptlined", "f(P,P,P)", lptlined);
-    b.add("rotate", "T(P,f,P,P)", lrotate);
-    b.add("rotate", "m(m,f,v)", lrotate);
-    b.add("faceforward", "T(P,P)", lfaceforward);
-    b.add("faceforward", "T(P,P,P)", lfaceforward);
-    b.add("reflect", "T(P,P)", lreflect);
-    b.add("refract", "T(P,P,f)", lrefract);
-    b.add("fresnel", "0(v,n,f,of,of)", lfresnel);
-    b.add("fresnel", "0(v,n,f,of,of,ov,ov)", lfresnel);
-    b.add("transform", "p(s,p)", ltransform);
-    b.add("transform", "p(s,s,p)", ltransform);
-    b.add("transform", "p(m,p)", ltransform);
-    b.add("vtransform", "v(s,v)", lvtransform);
-    b.add("vtransform", "v(s,s,v)", lvtransform);
-    b.add("vtransform", "v(m,v)", lvtransform);
-    b.add("ntransform", "n(s,n)", lntransform);
-    b.add("ntransform", "n(s,s,n)", lntransform);
-    b.add("ntransform", "n(m,n)", lntransform);
-    b.add("depth", "f(p)", ldepth);
-    b.add("calculatenormal", "n(p)", lCalcNormal, "G");
-    b.add("area", "f(p)", lArea, "G");
-    b.add("Du", "f(f)", lDu, "G");
-    b.add("Du", "T(T)", lDu, "G");
-    b.add("Dv", "f(f)", lDv, "G");
-    b.add("Dv", "T(T)", lDv, "G");
-    b.add("Deriv", "f(f,f)", lDeriv, "G");
-    b.add("Deriv", "T(T,f)", lDeriv, "G");
+    b.add("xcomp", "f(P)", W(lxcomp));
+    b.add("ycomp", "f(P)", W(lycomp));
+    b.add("zcomp", "f(P)", W(lzcomp));
+    b.add("setxcomp", "0(oP,f)", W(lsetx));
+    b.add("setycomp", "0(oP,f)", W(lsety));
+    b.add("setzcomp", "0(oP,f)", W(lsetz));
+    b.add("comp", "f(T,f)", W(lcomp));
+    b.add("comp", "f(m,f,f)", W(lcomp));
+    b.add("setcomp", "0(oT,f,f)", W(lsetcomp));
+    b.add("setcomp", "0(om,f,f,f)", W(lsetcomp));
+    b.add("length", "f(P)", W(llength));
+    b.add("distance", "f(P,P)", W(ldistance));
+    b.add("normalize", "T(P)", W(lnormalize));
+    b.add("ptlined", "f(P,P,P)", W(lptlined));
+    b.add("rotate", "T(P,f,P,P)", W(lrotate));
+    b.add("rotate", "m(m,f,v)", W(lrotate));
+    b.add("faceforward", "T(P,P)", W(lfaceforward));
+    b.add("faceforward", "T(P,P,P)", W(lfaceforward));
+    b.add("reflect", "T(P,P)", W(lreflect));
+    b.add("refract", "T(P,P,f)", W(lrefract));
+    b.add("fresnel", "0(v,n,f,of,of)", W(lfresnel));
+    b.add("fresnel", "0(v,n,f,of,of,ov,ov)", W(lfresnel));
+    b.add("transform", "p(s,p)", W(ltransform));
+    b.add("transform", "p(s,s,p)", W(ltransform));
+    b.add("transform", "p(m,p)", W(ltransform));
+    b.add("vtransform", "v(s,v)", W(lvtransform));
+    b.add("vtransform", "v(s,s,v)", W(lvtransform));
+    b.add("vtransform", "v(m,v)", W(lvtransform));
+    b.add("ntransform", "n(s,n)", W(lntransform));
+    b.add("ntransform", "n(s,s,n)", W(lntransform));
+    b.add("ntransform", "n(m,n)", W(lntransform));
+    b.add("depth", "f(p)", W(ldepth));
+    b.add("calculatenormal", "n(p)", W(lCalcNormal), "G");
+    b.add("area", "f(p)", W(lArea), "G");
+    b.add("Du", "f(f)", W(lDu), "G");
+    b.add("Du", "T(T)", W(lDu), "G");
+    b.add("Dv", "f(f)", W(lDv), "G");
+    b.add("Dv", "T(T)", W(lDv), "G");
+    b.add("Deriv", "f(f,f)", W(lDeriv), "G");
+    b.add("Deriv", "T(T,f)", W(lDeriv), "G");
     // Colour (15.3) and matrices (15.4).
-    b.add("ctransform", "c(s,c)", lctransform);
-    b.add("ctransform", "c(s,s,c)", lctransform);
-    b.add("determinant", "f(m)", ldeterminant);
-    b.add("translate", "m(m,v)", ltranslate);
-    b.add("scale", "m(m,p)", lscale);
+    b.add("ctransform", "c(s,c)", W(lctransform));
+    b.add("ctransform", "c(s,s,c)", W(lctransform));
+    b.add("determinant", "f(m)", W(ldeterminant));
+    b.add("translate", "m(m,v)", W(ltranslate));
+    b.add("scale", "m(m,p)", W(lscale));
     // Casts with a space: "space" value into current space.
-    b.add("__transform_from", "p(s,p)", lPointFrom);
-    b.add("__vtransform_from", "v(s,v)", lVectorFrom);
-    b.add("__ntransform_from", "n(s,n)", lNormalFrom);
-    b.add("__mtransform_from", "m(s,m)", lMatrixFrom);
-    b.add("__ctransform_from", "c(s,c)", lColorFrom);
+    b.add("__transform_from", "p(s,p)", W(lPointFrom));
+    b.add("__vtransform_from", "v(s,v)", W(lVectorFrom));
+    b.add("__ntransform_from", "n(s,n)", W(lNormalFrom));
+    b.add("__mtransform_from", "m(s,m)", W(lMatrixFrom));
+    b.add("__ctransform_from", "c(s,c)", W(lColorFrom));
     // Strings (15.5).
-    b.add("concat", "s(s...)", lconcat);
-    b.add("printf", "0(s...)", lprintf, "E");
-    b.add("format", "s(s...)", lformat);
-    b.add("match", "f(s,s)", lmatch);
+    b.add("concat", "s(s...)", W(lconcat));
+    b.add("printf", "0(s...)", W(lprintf), "E");
+    b.add("format", "s(s...)", W(lformat));
+    b.add("match", "f(s,s)", W(lmatch));
     // Shading and lighting (15.6).
-    b.add("ambient", "c()", lambient, "L");
-    b.add("diffuse", "c(n)", ldiffuse, "L");
-    b.add("specular", "c(n,v,f)", lspecular, "L");
-    b.add("specularbrdf", "c(v,n,v,f)", lspecularbrdf);
-    b.add("phong", "c(n,v,f)", lphong, "L");
-    b.add("trace", "c(p,v)", lblack, "V");
-    b.add("transmission", "c(p,p...)", lone, "V");
-    b.add("occlusion", "f(p,n,f...)", lblack, "V");
-    b.add("indirectdiffuse", "c(p,n,f...)", lblack, "V");
+    b.add("ambient", "c()", W(lambient), "L");
+    b.add("diffuse", "c(n)", W(ldiffuse), "L");
+    b.add("specular", "c(n,v,f)", W(lspecular), "L");
+    b.add("specularbrdf", "c(v,n,v,f)", W(lspecularbrdf));
+    b.add("phong", "c(n,v,f)", W(lphong), "L");
+    b.add("trace", "c(p,v)", W(lblack), "V");
+    b.add("transmission", "c(p,p...)", W(lone), "V");
+    b.add("occlusion", "f(p,n,f...)", W(lblack), "V");
+    b.add("indirectdiffuse", "c(p,n,f...)", W(lblack), "V");
     // Texture maps (15.7): the channel is the name's [n] (0 by default).
-    b.add("texture", "f(s,f...)", ltexture, "V");
-    b.add("texture", "c(s,f...)", ltexture, "V");
-    b.add("environment", "f(s,f,v...)", lenvironment, "V");
-    b.add("environment", "c(s,f,v...)", lenvironment, "V");
-    b.add("shadow", "f(s,f,p...)", lshadow, "V");
-    b.add("shadow", "c(s,f,p...)", lshadow, "V");
-    b.add("textureinfo", "f(s,f,s,oa)", ltextureinfo);
+    b.add("texture", "f(s,f...)", W(ltexture), "V");
+    b.add("texture", "c(s,f...)", W(ltexture), "V");
+    b.add("environment", "f(s,f,v...)", W(lenvironment), "V");
+    b.add("environment", "c(s,f,v...)", W(lenvironment), "V");
+    b.add("shadow", "f(s,f,p...)", W(lshadow), "V");
+    b.add("shadow", "c(s,f,p...)", W(lshadow), "V");
+    b.add("textureinfo", "f(s,f,s,oa)", W(ltextureinfo));
     // Message passing and information (15.8).
-    b.add("lightsource", "f(s,oa)", llightsource);
-    b.add("surface", "f(s,oa)", lnomessage);
-    b.add("displacement", "f(s,oa)", lnomessage);
-    b.add("atmosphere", "f(s,oa)", lnomessage);
-    b.add("incident", "f(s,oa)", lnomessage);
-    b.add("opposite", "f(s,oa)", lnomessage);
-    b.add("attribute", "f(s,oa)", lattribute);
-    b.add("option", "f(s,oa)", loption);
-    b.add("rendererinfo", "f(s,oa)", lrendererinfo);
-    b.add("arraylength", "f(a)", larraylength);
+    b.add("lightsource", "f(s,oa)", W(llightsource));
+    b.add("surface", "f(s,oa)", W(lnomessage));
+    b.add("displacement", "f(s,oa)", W(lnomessage));
+    b.add("atmosphere", "f(s,oa)", W(lnomessage));
+    b.add("incident", "f(s,oa)", W(lnomessage));
+    b.add("opposite", "f(s,oa)", W(lnomessage));
+    b.add("attribute", "f(s,oa)", W(lattribute));
+    b.add("option", "f(s,oa)", W(loption));
+    b.add("rendererinfo", "f(s,oa)", W(lrendererinfo));
+    b.add("arraylength", "f(a)", W(larraylength));
     return b.fs;
   }();
   return lib;

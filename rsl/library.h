@@ -39,6 +39,7 @@ struct Context {
   SpGlobals* g = nullptr;
   const uint8_t* mask = nullptr;
   Machine* vm = nullptr;
+  int pc = -1;  ///< the Call instruction running
   /// Points a result is computed for: all of them for a varying result,
   /// one for a uniform one.
   int count(const Val& d) const { return d.varying ? n : 1; }

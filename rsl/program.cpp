@@ -368,6 +368,14 @@ bool Program::deserialize(const std::string& bytes) {
       case Op::Tuple:
         if (in.a < 0 || in.b < 0 || size_t(in.a) + size_t(in.b) > P.args.size()) return false;
         if (in.op == Op::Call && (in.x < 0 || in.x >= nlib)) return false;
+        if (in.op == Op::Call && in.c != -1) {
+          // diffuse() paired with a later specular() of the same normal.
+          if (library()[size_t(in.x)].name != "diffuse" || in.c <= 0 || in.c >= int(P.code.size())) return false;
+          const Inst& sp = P.code[size_t(in.c)];
+          if (sp.op != Op::Call || sp.x < 0 || sp.x >= nlib || library()[size_t(sp.x)].name != "specular" || sp.b < 3 ||
+              sp.a < 0 || size_t(sp.a) + 3 > P.args.size())
+            return false;
+        }
         break;
       case Op::Illuminate:
       case Op::Solar:

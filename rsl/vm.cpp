@@ -1,6 +1,7 @@
 #include "rsl/vm.h"
 
 #include <spangle/plugin.h>
+#include <spangle/sdk.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -135,16 +136,19 @@ void Context::warn(const std::string& msg) const { vm->warn(msg); }
 const std::string& Machine::string(float index) const {
   static const std::string empty;
   const long k = long(index);
-  return k >= 0 && size_t(k) < strings_.size() ? strings_[size_t(k)] : empty;
+  const size_t own = prog_->strings.size();
+  if (k >= 0 && size_t(k) < own) return prog_->strings[size_t(k)];
+  return k >= 0 && size_t(k) - own < strings_.size() ? strings_[size_t(k) - own] : empty;
 }
 
 float Machine::addString(std::string s) {
   // Strings made per point would grow without end: reuse equal ones.
-  for (size_t k = prog_->strings.size(); k < strings_.size(); ++k)
-    if (strings_[k] == s) return float(k);
+  const size_t own = prog_->strings.size();
+  for (size_t k = 0; k < strings_.size(); ++k)
+    if (strings_[k] == s) return float(own + k);
   if (strings_.size() > 100000) return 0.f;
   strings_.push_back(std::move(s));
-  return float(strings_.size() - 1);
+  return float(own + strings_.size() - 1);
 }
 
 void Machine::warn(const std::string& msg) {
@@ -169,15 +173,29 @@ Val Machine::val(int reg) const {
 
 int Machine::run(const Program& prog, SpGlobals* g) {
   thread_local Machine m;
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+  if (sdk::wideShading()) return m.execWide(prog, g);
+#endif
   return m.exec(prog, g);
 }
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+/// The machine's AVX2 build: every loop over the grid 8 floats a vector, the
+/// same IEEE operations (not FMA), the same bits (as the SDK's wide<F>).
+__attribute__((target("avx2"), flatten)) int Machine::execWide(const Program& prog, SpGlobals* g) {
+  return exec(prog, g);
+}
+#else
+int Machine::execWide(const Program& prog, SpGlobals* g) { return exec(prog, g); }
+#endif
 
 int Machine::exec(const Program& P, SpGlobals* g) {
   prog_ = &P;
   g_ = g;
   const int n = g->n;
   n_ = n;
-  strings_ = P.strings;
+  strings_.clear();
+  aheadPc_ = -1;
   if (warned_.size() > 256) warned_.clear();
   // The frame: uniform registers, varying ones, and the standard variables
   // bound to the grid's arrays.
@@ -259,7 +277,7 @@ int Machine::exec(const Program& P, SpGlobals* g) {
     return ptrs_[size_t(reg)][r.varying ? i : 0] != 0.f;
   };
 
-  std::vector<Val> args;
+  std::vector<Val>& args = args_;
   const Inst* code = P.code.data();
   const size_t ncode = P.code.size();
   size_t pc = 0;
@@ -494,6 +512,7 @@ int Machine::exec(const Program& P, SpGlobals* g) {
         c.g = g;
         c.mask = masks_[top_].data();
         c.vm = this;
+        c.pc = int(pc - 1);
         f.fn(c, d, args.data(), in.b);
         break;
       }

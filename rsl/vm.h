@@ -27,10 +27,18 @@ class Machine {
   const Program& program() const { return *prog_; }
   /// The light being visited by illuminance (-1 outside it).
   int light() const { return illum_.empty() ? -1 : illum_.back(); }
+  /// A register as a function sees it.
+  Val value(int reg) const { return val(reg); }
+  /// Lighting computed ahead for a later instruction (diffuse() computes
+  /// the specular() of the same normal with it: one pass over the lights).
+  std::vector<float>& aheadBuffer() { return ahead_; }
+  int aheadFor() const { return aheadPc_; }
+  void setAheadFor(int pc) { aheadPc_ = pc; }
 
  private:
   Machine() = default;
   int exec(const Program& prog, SpGlobals* g);
+  int execWide(const Program& prog, SpGlobals* g);
   Val val(int reg) const;
   float* ptr(int reg) const { return ptrs_[size_t(reg)]; }
 
@@ -44,7 +52,10 @@ class Machine {
   size_t top_ = 0;                   // masks_[top_] is the current mask
   std::vector<size_t> loops_;        // mask index of each open loop's loop mask
   std::vector<int> illum_;           // illuminance: the light being visited
-  std::vector<std::string> strings_;
+  std::vector<std::string> strings_;  // made at run time (after the program's own)
+  std::vector<Val> args_;
+  std::vector<float> ahead_;
+  int aheadPc_ = -1;
   std::vector<std::string> warned_;
   friend struct Context;
 };

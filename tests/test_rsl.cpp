@@ -55,7 +55,8 @@ const RslRegistry& standardRsl() {
   static const RslRegistry r({"constant.sl", "matte.sl", "plastic.sl", "paintedplastic.sl", "metal.sl",
                               "shinymetal.sl", "glass.sl", "defaultsurface.sl", "null.sl", "bumpy.sl",
                               "ambientlight.sl", "distantlight.sl", "pointlight.sl", "spotlight.sl",
-                              "shadowspot.sl", "shadowdistant.sl", "fog.sl", "depthcue.sl", "background.sl"});
+                              "shadowspot.sl", "shadowdistant.sl", "fog.sl", "depthcue.sl", "background.sl",
+                              "wood2.sl", "dented.sl"});
   return r;
 }
 
@@ -137,6 +138,11 @@ TEST(Rsl, StandardShadersGiveTheCppPixels) {
              "depthcue");
   expectSame(scene("Imager \"background\" \"background\" [0.1 0.2 0.3]", std::string(kLights) + "Surface \"matte\"\n" + kObjects),
              "background");
+  // Two the example scenes name (the benchmark's too).
+  expectSame(scene("", std::string(kLights) + "Surface \"wood2\" \"txtscale\" 2\n" + kObjects), "wood2");
+  expectSame(scene("", std::string(kLights) + "Surface \"plastic\"\nAttribute \"displacementbound\" \"sphere\" [0.3]\n"
+                                              "Displacement \"dented\" \"Km\" 0.2 \"frequency\" 2\n" + kObjects),
+             "dented");
 }
 
 TEST(Rsl, ShadowedLightsGiveTheCppPixels) {
