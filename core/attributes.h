@@ -13,6 +13,7 @@
 namespace spangle {
 
 struct ShaderInstance;
+class ParamList;
 
 struct Attributes {
   C3f Cs{1.f, 1.f, 1.f};
@@ -33,6 +34,8 @@ struct Attributes {
   std::shared_ptr<const ShaderInstance> displacement;  ///< may be null
   std::shared_ptr<const ShaderInstance> atmosphere;    ///< Atmosphere (a volume shader), may be null
   std::vector<std::shared_ptr<const ShaderInstance>> lights;  ///< lights on
+  /// Attribute "user": values for shaders (RSL's attribute("user:name")).
+  std::shared_ptr<const ParamList> user;
 };
 
 /// The "id" output variable of a surface named `name` (Attribute

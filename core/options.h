@@ -97,6 +97,7 @@ struct Options {
   int pixelSamplesX = 2, pixelSamplesY = 2;
   FilterSpec filter;
   std::vector<Display> displays;
+  ParamList user;  ///< Option "user": values for shaders (RSL's option("user:name"))
   std::vector<AovSpec> aovs;  ///< output variables some display asks for (none: no buffers)
   std::string hider = "hidden";
   /// Hider "hidden" "depthfilter": how a pixel's depth (the "z" output,

@@ -369,7 +369,13 @@ void RiBuilder::DisplayChannel(const std::string& channel, const ParamList& para
 void RiBuilder::Option(const std::string& name, const ParamList& params) {
   for (const Param& p : params.items()) {
     bool used = false;
-    if (name == "limits") {
+    if (name == "user") {
+      auto& items = options_.user.items();
+      items.erase(std::remove_if(items.begin(), items.end(), [&](const Param& q) { return q.name == p.name; }),
+                  items.end());
+      items.push_back(p);
+      used = true;
+    } else if (name == "limits") {
       if (p.name == "gridsize" && !p.nums.empty()) {
         options_.limits.gridSize = std::clamp(int(p.nums[0]), 1, 1 << 16);
         used = true;
@@ -760,7 +766,18 @@ void RiBuilder::Attribute(const std::string& name, const ParamList& params) {
     }
   for (const Param& p : params.items()) {
     bool used = false;
-    if (name == "displacementbound" && p.name == "sphere" && !p.nums.empty()) {
+    if (name == "user") {
+      // Values for shaders: attribute("user:name") reads them.
+      auto user = std::make_shared<ParamList>(cur_.attrs->user ? *cur_.attrs->user : ParamList());
+      auto& items = user->items();
+      items.erase(std::remove_if(items.begin(), items.end(), [&](const Param& q) { return q.name == p.name; }),
+                  items.end());
+      items.push_back(p);
+      mutAttrs().user = std::move(user);
+      used = true;
+    } else if (name == "displacementbound" && p.name == "coordinatesystem") {
+      used = true;  // the space of the bound, read above
+    } else if (name == "displacementbound" && p.name == "sphere" && !p.nums.empty()) {
       // A sphere of that radius in its space: in camera space, the largest
       // stretch of the transform (a non-uniform scale stretches it most along
       // one axis; the cube root of the determinant would under-bound).

@@ -214,6 +214,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   }
   host->addTextureDirs(opts.textureSearchPath);
   host->setCameraToWorld(opts.worldToCamera.inverse());
+  host->setOptions(&opts);
   host->setShadowBias(opts.shadowBias);
   const SpaceXform worldSpace(opts.worldToCamera);
   const bool deep = streaming && opts.deepOutput();  // tiles carry deep pixels

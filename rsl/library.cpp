@@ -1056,22 +1056,37 @@ void lrendererinfo(Context& c, Val& d, const Val* a, int) {
   else if (n == "version" && out.base == Base::Float) out.p[0] = 0, r = 1;
   d.p[0] = r;
 }
-void loption(Context& c, Val& d, const Val* a, int) {
-  // What a shader may ask of the options: the raster's size.
-  const std::string n = c.str(a[0]);
+/// option() and attribute(): the host's value of that name into the output
+/// variable (where the mask is on); 1 if there was one of that type.
+void hostValue(Context& c, Val& d, const Val* a, bool attr) {
+  const SpHost* h = c.g->host;
   const Val& out = a[1];
   float r = 0.f;
-  if (n == "Format" && out.base == Base::Float && out.elems >= 2 && c.g->raster_size[0] > 0) {
-    out.p[0] = c.g->raster_size[0], out.p[1] = c.g->raster_size[1];
-    if (out.elems >= 3) out.p[2] = 1.f;
-    r = 1.f;
+  if (h && h->abi_version >= 4 && (attr ? h->attribute != nullptr : h->option != nullptr)) {
+    const std::string name = c.str(a[0]);
+    const bool isString = out.base == Base::String;
+    const int count = isString ? 0 : out.comps * out.elems;
+    std::vector<float> buf(size_t(std::max(count, 1)), 0.f);
+    const char* str = nullptr;
+    const int ok = attr ? h->attribute(h, c.g, name.c_str(), buf.data(), count, isString ? &str : nullptr)
+                        : h->option(h, name.c_str(), buf.data(), count, isString ? &str : nullptr);
+    if (ok) {
+      r = 1.f;
+      if (isString) {
+        out.p[0] = c.newString(str ? str : "");
+      } else {
+        eachActive(c, out.varying, [&](int i) {
+          for (int e = 0; e < out.elems; ++e)
+            std::memcpy(out.varying ? out.p + (size_t(e) * c.n + i) * out.comps : out.p + e * out.comps,
+                        buf.data() + e * out.comps, sizeof(float) * size_t(out.comps));
+        });
+      }
+    }
   }
   d.p[0] = r;
 }
-void lattribute(Context& c, Val& d, const Val*, int) {
-  (void)c;
-  d.p[0] = 0.f;
-}
+void loption(Context& c, Val& d, const Val* a, int) { hostValue(c, d, a, false); }
+void lattribute(Context& c, Val& d, const Val* a, int) { hostValue(c, d, a, true); }
 
 void larraylength(Context& c, Val& d, const Val* a, int) {
   (void)c;

@@ -1,6 +1,8 @@
 #include "shading/host.h"
 
+#include "core/attributes.h"
 #include "core/error.h"
+#include "core/options.h"
 #include "shading/color.h"
 #include "shading/exr_check.h"
 #include "shading/shadowmap.h"
@@ -40,6 +42,11 @@ ShadingHost::ShadingHost(std::shared_ptr<const ColorManager> cm, Diagnostics& di
   abi_->environment = &ShadingHost::environment;
   abi_->to_display = &ShadingHost::toDisplay;
   abi_->shadow = &ShadingHost::shadow;
+  abi_->coordinate_system = &ShadingHost::coordinateSystem;
+  abi_->texture_opt = &ShadingHost::textureOpt;
+  abi_->texture_info = &ShadingHost::textureInfo;
+  abi_->option = &ShadingHost::option;
+  abi_->attribute = &ShadingHost::attribute;
 }
 
 ShadingHost::~ShadingHost() {
@@ -67,7 +74,8 @@ std::string ShadingHost::error() const {
 }
 
 int ShadingHost::supports(const SpHost*, const char* f) {
-  static const char* features[] = {"texture", "environment", "to_display", "warning", "shadow", "spaces"};
+  static const char* features[] = {"texture", "environment", "to_display", "warning", "shadow", "spaces",
+                                   "option", "attribute", "texture_info", "texture_opt"};
   for (const char* x : features)
     if (f && std::strcmp(f, x) == 0) return 1;
   return 0;
@@ -357,6 +365,89 @@ int ShadingHost::shadow(const SpHost* h, const char* file, int n, const SpVec3* 
     out[i] = map->occlusion(xformPointD(c2w, d(P[i])), dx, dy, o);
   }
   return 1;
+}
+
+namespace {
+/// A user value (Option or Attribute "user") into out or *str.
+int userValue(const ParamList& list, const std::string& name, float* out, int count, const char** str) {
+  const Param* p = list.find(name);
+  if (!p) return 0;
+  if (!p->strs.empty()) {
+    if (!str) return 0;
+    *str = p->strs[0].c_str();
+    return 1;
+  }
+  if (!out || p->nums.empty() || int(p->nums.size()) < count) return 0;
+  for (int k = 0; k < count; ++k) out[k] = float(p->nums[size_t(k)]);
+  return 1;
+}
+int put(float* out, int count, std::initializer_list<float> v) {
+  if (!out || count > int(v.size())) return 0;
+  int k = 0;
+  for (float x : v)
+    if (k < count) out[k++] = x;
+  return 1;
+}
+}  // namespace
+
+int ShadingHost::option(const SpHost* h, const char* name, float* out, int count, const char** str) {
+  const Options* o = self(h).options_;
+  if (!o || !name) return 0;
+  const std::string n = name;
+  if (n.rfind("user:", 0) == 0) return userValue(o->user, n.substr(5), out, count, str);
+  if (n == "Format") return put(out, count, {float(o->xres), float(o->yres), o->pixelAspect});
+  if (n == "FrameAspectRatio") return put(out, count, {o->frameAspect ? *o->frameAspect : float(o->xres) / float(o->yres)});
+  if (n == "CropWindow") return put(out, count, {o->crop[0], o->crop[1], o->crop[2], o->crop[3]});
+  if (n == "Clipping") return put(out, count, {o->nearClip, o->farClip});
+  if (n == "Shutter") return put(out, count, {float(o->shutterOpen), float(o->shutterClose)});
+  return 0;
+}
+
+int ShadingHost::attribute(const SpHost*, const SpGlobals* g, const char* name, float* out, int count, const char** str) {
+  const Attributes* a = g ? static_cast<const Attributes*>(g->attributes) : nullptr;
+  if (!a || !name) return 0;
+  const std::string n = name;
+  if (n.rfind("user:", 0) == 0) return a->user ? userValue(*a->user, n.substr(5), out, count, str) : 0;
+  if (n == "ShadingRate") return put(out, count, {a->shadingRate});
+  if (n == "Sides") return put(out, count, {float(a->sides)});
+  if (n == "Matte") return put(out, count, {a->matte ? 1.f : 0.f});
+  if (n == "displacementbound:sphere") return put(out, count, {a->displacementBound});
+  if (n == "identifier:name") {
+    if (!str) return 0;
+    *str = a->name.c_str();
+    return 1;
+  }
+  return 0;
+}
+
+int ShadingHost::coordinateSystem(const SpHost*, const char*, float*) { return 0; }
+
+int ShadingHost::textureInfo(const SpHost* h, const char* file, const char* dataname, float* out, int count,
+                             const char** str) {
+  ShadingHost& me = self(h);
+  const TexInfo& ti = me.info(file ? file : "");
+  if (!ti.ok || !dataname) return 0;
+  SpOiioTexInfo spec{};
+  char err[256] = {0};
+  if (me.oiio_->ts_info(me.ts_, ti.path.c_str(), &spec, err, int(sizeof err)) != 0) return 0;
+  const std::string d = dataname;
+  if (d == "resolution") return put(out, count, {float(spec.width), float(spec.height)});
+  if (d == "channels") return put(out, count, {float(spec.nchannels)});
+  if (d == "type") {
+    if (!str) return 0;
+    static const char* kTexture = "texture";
+    *str = kTexture;
+    return 1;
+  }
+  return 0;
+}
+
+int ShadingHost::textureOpt(const SpHost* h, const char* file, int channel, int nch, int n, const float* s,
+                            const float* t, const float* dsdx, const float* dtdx, const float* dsdy, const float* dtdy,
+                            const SpTextureOptions*, float* out) {
+  // The options' footprint (widths, blur) is in the derivatives the caller
+  // gives; fill and wrap take the texture system's defaults.
+  return texture(h, file, channel, nch, n, s, t, dsdx, dtdx, dsdy, dtdy, out);
 }
 
 int ShadingHost::toDisplay(const SpHost* h, const float* rgba, int n, float* out) {

@@ -30,10 +30,13 @@ struct SpHost;
 struct SpVec3;
 struct SpOiio;
 struct SpShadowOptions;
+struct SpGlobals;
+struct SpTextureOptions;
 
 namespace spangle {
 
 class ColorManager;
+struct Options;
 struct DepthMap;
 class Diagnostics;
 
@@ -58,6 +61,9 @@ class ShadingHost {
   const ColorManager& color() const { return *cm_; }
   /// Camera to world, for environment lookups (maps are in world space).
   void setCameraToWorld(const M44d& m) { cameraToWorld_ = m; }
+  /// The frame's options, for option() (the host keeps the pointer: the
+  /// options must outlive the frame's shading).
+  void setOptions(const Options* o) { options_ = o; }
   /// Option "shadow" "bias": the bias of shadow() lookups that give none.
   void setShadowBias(std::optional<float> b) { shadowBias_ = b; }
   void addTextureDirs(const std::vector<std::string>& d);
@@ -95,6 +101,13 @@ class ShadingHost {
   static int toDisplay(const SpHost*, const float*, int, float*);
   static int shadow(const SpHost*, const char*, int, const ::SpVec3*, const ::SpVec3*, const ::SpVec3*,
                     const ::SpShadowOptions*, float*);
+  static int option(const SpHost*, const char*, float*, int, const char**);
+  static int attribute(const SpHost*, const ::SpGlobals*, const char*, float*, int, const char**);
+  static int textureInfo(const SpHost*, const char*, const char*, float*, int, const char**);
+  static int textureOpt(const SpHost*, const char*, int, int, int, const float*, const float*, const float*,
+                        const float*, const float*, const float*, const ::SpTextureOptions*, float*);
+  static int coordinateSystem(const SpHost*, const char*, float*);
+  const Options* options_ = nullptr;
   /// A shadow map by name, read once (null if missing: said once).
   std::shared_ptr<const DepthMap> shadowMap(std::string_view name);
 

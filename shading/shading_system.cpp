@@ -18,6 +18,7 @@ const SpaceXform kCameraSpace;
 /// The standard variables of a grid (and the spaces of shader `inst`).
 SpGlobals globals(Grid& g, const SpHost* host, const ShadingSystem::Scratch& s, const ShaderInstance& inst) {
   SpGlobals G{};
+  G.attributes = s.attributes;
   const SpaceXform& obj = s.object ? *s.object : kCameraSpace;
   const SpaceXform& world = s.world ? *s.world : kCameraSpace;
   G.object_to_camera = obj.toCamera;
@@ -52,6 +53,11 @@ SpGlobals globals(Grid& g, const SpHost* host, const ShadingSystem::Scratch& s, 
   G.rx = s.rx.data();
   G.ry = s.ry.data();
   G.userdata = inst.desc->abi->userdata;
+  if (s.rasterSize[0] > 0) {
+    G.camera_to_screen = s.camToScreen;
+    G.camera_to_raster = s.camToRaster;
+    G.raster_size[0] = s.rasterSize[0], G.raster_size[1] = s.rasterSize[1];
+  }
   return G;
 }
 
@@ -138,7 +144,18 @@ bool allFinite(const float* p, size_t n) {
 void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fallbackSurface, const SpHost* host,
                           Scratch& s, Stats& stats, const std::vector<AovSpec>* aovs, const Camera* camera) {
   const size_t n = size_t(g.verts());
-  if (camera) s.clipNear = camera->nearClip(), s.clipFar = camera->farClip();
+  s.attributes = &a;
+  if (camera) {
+    s.clipNear = camera->nearClip(), s.clipFar = camera->farClip();
+    // Screen, and raster from it: x_r = (x_s - left) sx, y_r = (top - y_s) sy.
+    const M44d cs = camera->cameraToScreen();
+    const double sx = camera->xres() / double(camera->right() - camera->left());
+    const double sy = camera->yres() / double(camera->top() - camera->bottom());
+    const M44d sr(sx, 0, 0, 0, 0, -sy, 0, 0, 0, 0, 1, 0, -camera->left() * sx, camera->top() * sy, 0, 1);
+    const M44d cr = cs * sr;
+    for (int k = 0; k < 16; ++k) s.camToScreen[k] = float(cs[k / 4][k % 4]), s.camToRaster[k] = float(cr[k / 4][k % 4]);
+    s.rasterSize[0] = float(camera->xres()), s.rasterSize[1] = float(camera->yres());
+  }
   auto project = [&] {
     s.rx.resize(n);
     s.ry.resize(n);

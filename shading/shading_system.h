@@ -48,6 +48,11 @@ class ShadingSystem {
     const SpaceXform* object = nullptr;
     const SpaceXform* world = nullptr;
     float clipNear = 0.f, clipFar = 1e30f;  ///< from the camera, for depth()
+    /// Camera to screen and to raster (RSL's "screen", "raster", "NDC"),
+    /// from the camera given to shade(); rasterSize[0] 0: none.
+    float camToScreen[16] = {}, camToRaster[16] = {};
+    float rasterSize[2] = {0, 0};
+    const Attributes* attributes = nullptr;  ///< the grid's, for attribute()
   };
   /// Shades `g` in place: fills I, Ci, Oi (and displaces P). Returns false
   /// if a shader reported failure (counted in stats).

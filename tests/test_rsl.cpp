@@ -697,3 +697,29 @@ TEST(RslFuzz, CorruptedSourcesAndProgramsNeverCrash) {
   EXPECT_GT(compiled, 30);
   EXPECT_GT(refused, 100);
 }
+
+// Message passing with the renderer: option(), attribute() (the scene's
+// user values and standard ones) and the raster space.
+TEST(RslScenes, OptionAttributeAndRasterSpace) {
+  TempDir d;
+  d.write("probe.sl",
+          "surface probe() {\n"
+          "  uniform string pass = \"\"; uniform color tint = 0; uniform float fmt[3] = {0, 0, 0};\n"
+          "  uniform string who = \"\";\n"
+          "  float got = option(\"user:pass\", pass) + attribute(\"user:tint\", tint) + option(\"Format\", fmt)\n"
+          "            + attribute(\"identifier:name\", who);\n"
+          "  point r = transform(\"raster\", P);\n"
+          "  Oi = 1;\n"
+          "  Ci = (pass == \"beauty\" && got == 4 && fmt[0] == 32 && who == \"card\" ? 1 : 0) * tint\n"
+          "       * (xcomp(r) < 16 ? 1 : 0.5);\n"
+          "}\n");
+  d.write("s.rib", "Option \"user\" \"string pass\" \"beauty\"\nFormat 32 32 1\nPixelSamples 1 1\nPixelFilter \"box\" 1 1\n"
+                   "Projection \"orthographic\"\nDisplay \"o.exr\" \"openexr\" \"rgba\"\nWorldBegin\n"
+                   "Attribute \"user\" \"color tint\" [0.2 0.4 0.6]\nAttribute \"identifier\" \"name\" \"card\"\n"
+                   "Surface \"probe\"\nTranslate 0 0 5\nPolygon \"P\" [-1 1 0  1 1 0  1 -1 0  -1 -1 0]\nWorldEnd\n");
+  const CliRun r = runSpangle("render s.rib", d.str(), 60, "SPANGLE_SHADER_CACHE='" + (d / "cache") + "'");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err.find("user"), std::string::npos) << r.err;  // no "unknown option user.pass"
+  EXPECT_NEAR(red(d / "o.exr", 4, 16), 0.2f, 2e-3);
+  EXPECT_NEAR(red(d / "o.exr", 28, 16), 0.1f, 2e-3);
+}

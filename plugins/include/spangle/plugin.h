@@ -187,6 +187,9 @@ typedef struct SpGlobals {
   const float* camera_to_screen;
   const float* camera_to_raster;
   float raster_size[2];
+  /* ABI 4: the primitive's attributes, for SpHost::attribute (the host's
+   * own type; shaders pass it on, never read it). */
+  const void* attributes;
 } SpGlobals;
 
 /* An image a display driver is asked to write: its data window (the crop
@@ -314,6 +317,13 @@ struct SpHost {
    * unknown or missing. */
   int (*texture_info)(const SpHost* host, const char* file, const char* dataname, float* out, int count,
                       const char** str);
+  /* ABI 4: RSL's option() and attribute(): the named value ("Format",
+   * "Clipping", "Shutter", "CropWindow", "DepthOfField", "user:NAME";
+   * attributes "ShadingRate", "Sides", "Matte", "identifier:name",
+   * "displacementbound:sphere", "user:NAME") into out (up to count floats)
+   * or *str (strings). Returns 0 if there is none of that name or type. */
+  int (*option)(const SpHost* host, const char* name, float* out, int count, const char** str);
+  int (*attribute)(const SpHost* host, const SpGlobals* g, const char* name, float* out, int count, const char** str);
 };
 
 /* ABI 4: RSL's texture() options. Widths scale the footprint from the
