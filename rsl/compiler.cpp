@@ -1226,7 +1226,7 @@ class Compiler {
     emit(Op::Call, d, argsAt, int(regs.size()), -1, best, at);
     if (name == "trace" || name == "transmission" || name == "occlusion" || name == "indirectdiffuse")
       warnOnce(name + "(): spangle traces no rays yet (" +
-               (name == "transmission" ? std::string("1, nothing in the way") : name == "occlusion" ? "0, unoccluded" : "black") +
+               (name == "transmission" ? std::string("1, nothing in the way") : name == "occlusion" ? "0, unoccluded: no rays and no occlusion maps yet" : "black") +
                ")");
     return V{d, Type{ret, 0}, vary && ret != Base::String};
   }

@@ -1088,6 +1088,13 @@ void hostValue(Context& c, Val& d, const Val* a, bool attr) {
 void loption(Context& c, Val& d, const Val* a, int) { hostValue(c, d, a, false); }
 void lattribute(Context& c, Val& d, const Val* a, int) { hostValue(c, d, a, true); }
 
+/// bake(), bake3d(), texture3d(): point clouds and baked textures are not
+/// made yet (said once); bake3d and texture3d answer 0 (nothing found).
+void lnotyet(Context& c, Val& d, const Val*, int) {
+  c.warn("bake(), bake3d() and texture3d() are not supported yet: nothing is baked or read back");
+  if (d.p) d.p[0] = 0.f;
+}
+
 void larraylength(Context& c, Val& d, const Val* a, int) {
   (void)c;
   d.p[0] = float(a[0].elems);
@@ -1254,6 +1261,7 @@ const std::vector<LibFunc>& build() {
     b.add("trace", "c(p,v)", W(lblack), "V");
     b.add("transmission", "c(p,p...)", W(lone), "V");
     b.add("occlusion", "f(p,n,f...)", W(lblack), "V");
+    b.add("occlusion", "f(s,p,n,f...)", W(lblack), "V");  // Aqsis's: from a map of many views
     b.add("indirectdiffuse", "c(p,n,f...)", W(lblack), "V");
     // Texture maps (15.7): the channel is the name's [n] (0 by default).
     b.add("texture", "f(s,f...)", W(ltexture), "V");
@@ -1274,6 +1282,9 @@ const std::vector<LibFunc>& build() {
     b.add("option", "f(s,oa)", W(loption));
     b.add("rendererinfo", "f(s,oa)", W(lrendererinfo));
     b.add("arraylength", "f(a)", W(larraylength));
+    b.add("bake", "0(s,f,f,a)", W(lnotyet));
+    b.add("bake3d", "f(s,s,p,n...)", W(lnotyet));
+    b.add("texture3d", "f(s,p,n...)", W(lnotyet));
     return b.fs;
   }();
   return lib;
