@@ -73,21 +73,19 @@ const std::map<std::string, Exception>& exceptions() {
       {"more/aq_pointcloud/world.rib", archive("the point-cloud scene's world, read by its passes")},
       {"more/aq_occlusion/world.rib", archive("the occlusion scene's world, read by its passes")},
       {"more/aq_aov/aov.rib",
-       warns("its surface myval exists only as RSL (issue 20); Quantize (issue 25); its .tif displays are written "
-             "as EXR under .exr names (issue 27)",
-             {"missing surface myval", "unsupported request Quantize", "display name extension",
-              "display param unknown quantize"})},
+       warns("Quantize (issue 25); its .tif displays are written as EXR under .exr names (issue 27); its surface "
+             "myval is RSL written here (tests/data/rsl)",
+             {"unsupported request Quantize", "display name extension", "display param unknown quantize"})},
       {"more/aq_autoshadow/examples/features/shadows/autoshadow.rib",
        fails("Attribute \"autoshadows\" (Aqsis makes the shadow map itself in a pass of its own) is not made "
              "(issue 25)",
              {"unknown attribute autoshadows.res", "unknown attribute autoshadows.shadowmapname",
               "unknown option Render.multipass"})},
       {"more/aq_bake/examples/features/bake/bakesphere.rib",
-       warns("its surface expensive (bake) exists only as RSL (issues 20, 25)",
-             {"missing surface expensive", "unknown option user.pass"})},
+       warns("its surface expensive bakes a texture (bake(), issue 25)", {"missing surface expensive"})},
       {"more/aq_bake/examples/features/bake/sphere.rib",
-       warns("its surface expensive and imager gradient exist only as RSL (issues 20, 25)",
-             {"missing surface expensive", "missing imager gradient", "unknown option user.pass"})},
+       warns("its surface expensive bakes a texture (bake(), issue 25); its imager gradient is RSL written here",
+             {"missing surface expensive"})},
       {"more/aq_blobby_hand/hand.rib",
        warns("Blobby is not made (issue 25); the background imager's \"color\" parameter (issue 25)",
              {"unsupported request Blobby", "unknown parameter background.color", "option in world Imager"})},
@@ -134,10 +132,9 @@ const std::map<std::string, Exception>& exceptions() {
        warns("its surface ao (point-based occlusion) exists only as RSL (issues 20, 25)",
              {"missing surface ao", "display name extension"})},
       {"more/lucille_mosaic/Scene_DEFAULT_Set0.rib",
-       warns("its MOSAIC shaders are RSL sources lucille ships beside the scene, not in this folder (issue 20: "
-             "versions written here); its .tif display is written as EXR (issue 27); the texture cache's size",
-             {"missing imager MOSAICbackground", "missing surface MOSAICsurface", "missing volume MOSAICfog",
-              "display name extension", "unknown option limits.texturememory"})},
+       warns("its .tif display is written as EXR (issue 27); the texture cache's size; its MOSAIC shaders are RSL "
+             "written here (tests/data/rsl)",
+             {"display name extension", "unknown option limits.texturememory"})},
   };
   return e;
 }
@@ -147,6 +144,10 @@ const std::map<std::string, Exception>& exceptions() {
 // only (aqsis/scenes/tenpatch.rib, a zfile) keeps its own names.
 const std::set<std::string> kAlwaysAllowed = {"framebuffer display", "scene plugin path", "framebuffer only",
                                               "unused -o"};
+
+/// RSL shaders written here for scenes whose own are not in the folder
+/// (read in their repositories to learn what they compute).
+const std::string kRslShaders = std::string(SPANGLE_SOURCE_DIR) + "/tests/data/rsl";
 
 }  // namespace
 
@@ -173,7 +174,8 @@ TEST(Conformance, EverySharedSceneRendersWholeOrIsAKnownException) {
     const fs::path stats = tmp / "stats.json";
     for (auto& f : fs::directory_iterator(tmp)) fs::remove(f.path());
     const std::string cmd = "cd '" + tmp.string() + "' && " + SPANGLE_BINARY + " render '" + scene.string() +
-                            "' -o out.exr --width 64 -q --missing-shaders warn --stats stats.json >/dev/null 2>&1";
+                            "' -o out.exr --width 64 -q --missing-shaders warn --stats stats.json --shader-path '" + kRslShaders +
+                            "' >/dev/null 2>&1";
     const int status = std::system(cmd.c_str());
     ASSERT_TRUE(WIFEXITED(status)) << rel;
     if (!mayFail) {
