@@ -52,9 +52,12 @@ bool anyVarying(const Val* a, int na) {
 
 // ------------------------------------------------------------ signatures
 
-/// Every function has an AVX2 build (everything it calls inlined, not FMA:
-/// the same IEEE operations, the same bits), taken where the CPU has it,
-/// as the SDK's shaders are (sdk::wide).
+/// Every function that computes (math, noise, geometry, the lighting loops)
+/// has an AVX2 build (everything it calls inlined, not FMA: the same IEEE
+/// operations, the same bits), taken where the CPU has it, as the SDK's
+/// shaders are (sdk::wide). Those whose time is in the host (textures,
+/// message passing, rays, printing) do not: flattening them bought nothing
+/// and cost minutes of compile.
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 template <LibFn F>
 __attribute__((target("avx2"), flatten)) void wideAvx2(Context& c, Val& d, const Val* a, int na) {
@@ -1249,42 +1252,42 @@ const std::vector<LibFunc>& build() {
     b.add("__ctransform_from", "c(s,c)", W(lColorFrom));
     // Strings (15.5).
     b.add("concat", "s(s...)", W(lconcat));
-    b.add("printf", "0(s...)", W(lprintf), "E");
-    b.add("format", "s(s...)", W(lformat));
-    b.add("match", "f(s,s)", W(lmatch));
+    b.add("printf", "0(s...)", lprintf, "E");
+    b.add("format", "s(s...)", lformat);
+    b.add("match", "f(s,s)", lmatch);
     // Shading and lighting (15.6).
     b.add("ambient", "c()", W(lambient), "L");
     b.add("diffuse", "c(n)", W(ldiffuse), "L");
     b.add("specular", "c(n,v,f)", W(lspecular), "L");
     b.add("specularbrdf", "c(v,n,v,f)", W(lspecularbrdf));
     b.add("phong", "c(n,v,f)", W(lphong), "L");
-    b.add("trace", "c(p,v)", W(lblack), "V");
-    b.add("transmission", "c(p,p...)", W(lone), "V");
-    b.add("occlusion", "f(p,n,f...)", W(lblack), "V");
-    b.add("occlusion", "f(s,p,n,f...)", W(lblack), "V");  // Aqsis's: from a map of many views
-    b.add("indirectdiffuse", "c(p,n,f...)", W(lblack), "V");
+    b.add("trace", "c(p,v)", lblack, "V");
+    b.add("transmission", "c(p,p...)", lone, "V");
+    b.add("occlusion", "f(p,n,f...)", lblack, "V");
+    b.add("occlusion", "f(s,p,n,f...)", lblack, "V");  // Aqsis's: from a map of many views
+    b.add("indirectdiffuse", "c(p,n,f...)", lblack, "V");
     // Texture maps (15.7): the channel is the name's [n] (0 by default).
-    b.add("texture", "f(s,f...)", W(ltexture), "V");
-    b.add("texture", "c(s,f...)", W(ltexture), "V");
-    b.add("environment", "f(s,f,v...)", W(lenvironment), "V");
-    b.add("environment", "c(s,f,v...)", W(lenvironment), "V");
-    b.add("shadow", "f(s,f,p...)", W(lshadow), "V");
-    b.add("shadow", "c(s,f,p...)", W(lshadow), "V");
-    b.add("textureinfo", "f(s,f,s,oa)", W(ltextureinfo));
+    b.add("texture", "f(s,f...)", ltexture, "V");
+    b.add("texture", "c(s,f...)", ltexture, "V");
+    b.add("environment", "f(s,f,v...)", lenvironment, "V");
+    b.add("environment", "c(s,f,v...)", lenvironment, "V");
+    b.add("shadow", "f(s,f,p...)", lshadow, "V");
+    b.add("shadow", "c(s,f,p...)", lshadow, "V");
+    b.add("textureinfo", "f(s,f,s,oa)", ltextureinfo);
     // Message passing and information (15.8).
-    b.add("lightsource", "f(s,oa)", W(llightsource));
-    b.add("surface", "f(s,oa)", W(lnomessage));
-    b.add("displacement", "f(s,oa)", W(lnomessage));
-    b.add("atmosphere", "f(s,oa)", W(lnomessage));
-    b.add("incident", "f(s,oa)", W(lnomessage));
-    b.add("opposite", "f(s,oa)", W(lnomessage));
-    b.add("attribute", "f(s,oa)", W(lattribute));
-    b.add("option", "f(s,oa)", W(loption));
-    b.add("rendererinfo", "f(s,oa)", W(lrendererinfo));
-    b.add("arraylength", "f(a)", W(larraylength));
-    b.add("bake", "0(s,f,f,a)", W(lnotyet));
-    b.add("bake3d", "f(s,s,p,n...)", W(lnotyet));
-    b.add("texture3d", "f(s,p,n...)", W(lnotyet));
+    b.add("lightsource", "f(s,oa)", llightsource);
+    b.add("surface", "f(s,oa)", lnomessage);
+    b.add("displacement", "f(s,oa)", lnomessage);
+    b.add("atmosphere", "f(s,oa)", lnomessage);
+    b.add("incident", "f(s,oa)", lnomessage);
+    b.add("opposite", "f(s,oa)", lnomessage);
+    b.add("attribute", "f(s,oa)", lattribute);
+    b.add("option", "f(s,oa)", loption);
+    b.add("rendererinfo", "f(s,oa)", lrendererinfo);
+    b.add("arraylength", "f(a)", larraylength);
+    b.add("bake", "0(s,f,f,a)", lnotyet);
+    b.add("bake3d", "f(s,s,p,n...)", lnotyet);
+    b.add("texture3d", "f(s,p,n...)", lnotyet);
     return b.fs;
   }();
   return lib;
