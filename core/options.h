@@ -113,6 +113,9 @@ struct Options {
   /// Option "shadow" "bias": shadow() lookups' bias where the shader gives
   /// none (unset: 0 for midpoint maps, 1% of the light distance otherwise).
   std::optional<float> shadowBias;
+  /// Option "texture" "colorspace": the colour space of 8- and 16-bit
+  /// textures that declare none, for colour lookups ("": sRGB; "raw": none).
+  std::string textureColorSpace;
   int frame = 0;           ///< FrameBegin number
   uint32_t seed = 0;       ///< sample jitter seed (mixed with frame)
   bool jitter = true;

@@ -394,6 +394,9 @@ void RiBuilder::Option(const std::string& name, const ParamList& params) {
       used = true;
     } else if (name == "texture" && p.name == "missing") {
       used = true;  // handled by the CLI's --missing-textures
+    } else if (name == "texture" && p.name == "colorspace" && p.strs.size() == 1) {
+      options_.textureColorSpace = p.strs[0];
+      used = true;
     } else if (name == "render" && p.name == "seed" && !p.nums.empty()) {
       options_.seed = uint32_t(int64_t(p.nums[0]));
       used = true;

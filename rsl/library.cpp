@@ -887,6 +887,7 @@ void lone(Context& c, Val& d, const Val*, int) {
 
 struct MapOptions {
   float width = 1, swidth = 1, twidth = 1, blur = 0, sblur = 0, tblur = 0, samples = 16, bias = -1, fill = 0;
+  std::string colorspace;  // "": the default for the lookup
 };
 MapOptions mapOptions(Context& c, const Val* a, int from, int na) {
   MapOptions o;
@@ -906,6 +907,7 @@ MapOptions mapOptions(Context& c, const Val* a, int from, int na) {
     else if (n == "samples") o.samples = v;
     else if (n == "bias") o.bias = v;
     else if (n == "fill") o.fill = v;
+    else if (n == "colorspace" && a[k + 1].base == Base::String) o.colorspace = c.str(a[k + 1]);
     else if (n == "filter" || n == "lerp" || n == "label" || n == "expand") {
     } else c.warn("texture option \"" + n + "\" is not known; ignored");
   }
@@ -932,19 +934,12 @@ void ltexture(Context& c, Val& d, const Val* a, int na) {
       tt[i] = 0.25f * (a[3].at(i)[0] + a[5].at(i)[0] + a[7].at(i)[0] + a[9].at(i)[0]);
     }
   }
-  float *dsdx = sh.temp<float>(n), *dtdx = sh.temp<float>(n), *dsdy = sh.temp<float>(n), *dtdy = sh.temp<float>(n);
-  for (int i = 0; i < n; ++i) {
-    sh.derivatives(ss, 1, i, dsdx[i], dsdy[i]);
-    sh.derivatives(tt, 1, i, dtdx[i], dtdy[i]);
-    dsdx[i] *= o.swidth, dsdy[i] *= o.swidth, dtdx[i] *= o.twidth, dtdy[i] *= o.twidth;
-    // Blur widens the footprint by a fraction of the texture.
-    if (o.sblur > 0) dsdx[i] = std::copysign(std::abs(dsdx[i]) + o.sblur, dsdx[i] == 0 ? 1.f : dsdx[i]);
-    if (o.tblur > 0) dtdy[i] = std::copysign(std::abs(dtdy[i]) + o.tblur, dtdy[i] == 0 ? 1.f : dtdy[i]);
-  }
   const int nch = d.comps;
   float* out = sh.temp<float>(n * nch);
-  const SpHost* h = c.g->host;
-  h->texture(h, name.c_str(), chan, nch, n, ss, tt, dsdx, dtdx, dsdy, dtdy, out);
+  SpTextureOptions to{};
+  to.swidth = o.swidth, to.twidth = o.twidth, to.sblur = o.sblur, to.tblur = o.tblur, to.fill = o.fill;
+  to.colorspace = o.colorspace.c_str();
+  sh.textureAt(name.c_str(), chan, nch, ss, tt, out, &to);
   each(c, d, [&](int i) {
     for (int k = 0; k < nch; ++k) d.at(i)[k] = out[i * nch + k];
   });

@@ -30,6 +30,14 @@ void fillFallback(float* out, int n, int nch) {
   for (int i = 0; i < n; ++i)
     for (int c = 0; c < nch; ++c) out[i * nch + c] = kFallback[std::min(c, 2)];
 }
+
+std::string tooLarge(int w, int h, int nch, size_t limit) {
+  const double whole = double(w) * double(h) * double(std::max(1, nch)) * 4.0;
+  return std::to_string(w) + "x" + std::to_string(h) + " pixels of " + std::to_string(nch) +
+         " channels: " + std::to_string(int64_t(whole / (1 << 20))) + " MB as float, over the limit of " +
+         std::to_string(limit >> 20) +
+         " MB for a texture read whole; make it a tiled, mip-mapped texture with maketx, or raise --max-texture-mb";
+}
 }  // namespace
 
 ShadingHost::ShadingHost(std::shared_ptr<const ColorManager> cm, Diagnostics& diag, Settings s)
@@ -169,40 +177,17 @@ const ShadingHost::TexInfo& ShadingHost::info(std::string_view view) {
     if (oiio_->ts_info(ts_, ti.path.c_str(), &spec, err, int(sizeof err)) != 0) {
       searched = ti.path + " (" + err + ")";
     } else {
-      // Declared colour space, else a guess: 8- and 16-bit integer images are
-      // sRGB-encoded, float and half ones scene-linear.
-      std::string cs = spec.colorspace;
-      const bool integer = spec.integer != 0;
-      if (cs.empty()) cs = integer ? "srgb_texture" : cm_->workingSpace();
-      else if (cs == "Linear" || cs == "linear") cs = cm_->workingSpace();
-      else if (cs == "sRGB") cs = "srgb_texture";
-      const bool convert = cs != cm_->workingSpace() && spec.nchannels >= 3;
-      // Read whole (automip, or the conversion to the working space): the
-      // pixels the file declares must fit in the limit, however small the
-      // file is.
-      const double whole = double(spec.width) * double(spec.height) * double(std::max(1, spec.nchannels)) * 4.0;
-      if ((!spec.tiled || !spec.mipmapped || convert) && whole > double(settings_.maxWholeTextureBytes)) {
-        searched = ti.path + " (" + std::to_string(spec.width) + "x" + std::to_string(spec.height) + " pixels of " +
-                   std::to_string(spec.nchannels) + " channels: " + std::to_string(int64_t(whole / (1 << 20))) +
-                   " MB as float, over the limit of " + std::to_string(settings_.maxWholeTextureBytes >> 20) +
-                   " MB for a texture read whole; make it a tiled, mip-mapped texture in the working space with "
-                   "maketx, or raise --max-texture-mb)";
-      } else {
+      ti.declared = spec.colorspace;
+      ti.integer = spec.integer != 0;
+      ti.nchannels = spec.nchannels;
+      ti.wholeBytes = double(spec.width) * double(spec.height) * double(std::max(1, spec.nchannels)) * 4.0;
+      // An untiled image, or one without MIP levels, is read whole (automip):
+      // the pixels the file declares must fit in the limit, however small
+      // the file is.
+      if ((!spec.tiled || !spec.mipmapped) && ti.wholeBytes > double(settings_.maxWholeTextureBytes))
+        searched = ti.path + " (" + tooLarge(spec.width, spec.height, spec.nchannels, settings_.maxWholeTextureBytes) + ")";
+      else
         ti.ok = true;
-        ti.colorSpace = cs;
-        if (convert) {
-          // Filter in linear light: look up a working-space copy.
-          std::string why;
-          std::string copy = linearCopy(ti.path, cs, &why);
-          if (!copy.empty()) {
-            ti.path = copy;
-            ti.colorSpace = cm_->workingSpace();
-          } else {
-            diag_.warn("texture cache " + name, "texture \"" + name + "\" is filtered before its conversion from " +
-                                                    cs + " (no linear copy: " + why + ")");
-          }
-        }
-      }
     }
   }
   ti.searched = searched;
@@ -296,43 +281,99 @@ std::string ShadingHost::linearCopy(const std::string& path, const std::string& 
   return out.string();
 }
 
-void ShadingHost::toWorking(const TexInfo& ti, float* out, int n, int nch) const {
-  if (nch >= 3 && ti.colorSpace != cm_->workingSpace())
-    cm_->convertPacked(out, size_t(n), nch, ti.colorSpace, cm_->workingSpace());
+std::string ShadingHost::sourceSpace(const TexInfo& ti, int nch, const char* requested) const {
+  std::string cs = requested ? requested : "";
+  if (cs.empty() || cs == "auto") {
+    if (nch < 3) return "raw";  // data: heights, masks, weights
+    cs = ti.declared;
+    if (cs.empty()) {
+      const std::string* scene = options_ && !options_->textureColorSpace.empty() ? &options_->textureColorSpace : nullptr;
+      cs = !ti.integer ? cm_->workingSpace() : scene ? *scene : std::string("srgb_texture");
+    }
+  }
+  // The names image files and RIB scenes use for the usual spaces.
+  if (cs == "Linear" || cs == "linear" || cs == "scene_linear" || cs == cm_->workingSpace()) return "raw";
+  if (cs == "raw" || cs == "Raw" || cs == "data" || cs == "Data") return "raw";
+  if (cs == "sRGB" || cs == "srgb") return "srgb_texture";
+  return cs;
+}
+
+const std::string& ShadingHost::lookupFile(const TexInfo& ti, const std::string& cs, std::string* after) {
+  after->clear();
+  if (cs == "raw") return ti.path;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    auto it = ti.copies.find(cs);
+    if (it != ti.copies.end()) {
+      if (it->second.empty()) *after = cs;
+      return it->second.empty() ? ti.path : it->second;
+    }
+  }
+  // First lookup of this file from this space: make (or find) the copy.
+  std::string why, copy;
+  if (ti.wholeBytes > double(settings_.maxWholeTextureBytes)) why = "its " + std::to_string(int64_t(ti.wholeBytes / (1 << 20))) + " MB as float are over --max-texture-mb";
+  else copy = linearCopy(ti.path, cs, &why);
+  std::lock_guard<std::mutex> lock(mu_);
+  auto r = ti.copies.emplace(cs, copy);
+  if (r.second && r.first->second.empty())
+    diag_.warn("texture cache " + ti.path + " " + cs, "texture " + ti.path + " is filtered before its conversion from " +
+                                                          cs + " (no linear copy: " + why + ")");
+  if (r.first->second.empty()) *after = cs;
+  return r.first->second.empty() ? ti.path : r.first->second;
+}
+
+void ShadingHost::toWorking(const std::string& from, float* out, int n, int nch) const {
+  if (from.empty() || nch < 3) return;
+  try {
+    cm_->convertPacked(out, size_t(n), nch, from, cm_->workingSpace());
+  } catch (const std::exception& e) {
+    diag_.warn("texture colour space " + from, "texture values are not converted from " + from + ": " + e.what());
+  }
+}
+
+int ShadingHost::lookup(const char* file, int channel, int nch, int n, const float* s, const float* t,
+                        const float* dsdx, const float* dtdx, const float* dsdy, const float* dtdy, const SpVec3* R,
+                        const SpVec3* dRdx, const SpVec3* dRdy, const SpTextureOptions* opt, float* out) {
+  const TexInfo& ti = info(file ? file : "");
+  if (!ti.ok) return fillFallback(out, n, nch), 0;
+  std::string after;
+  const std::string& path = lookupFile(ti, sourceSpace(ti, nch, opt ? opt->colorspace : nullptr), &after);
+  if (!R) {
+    oiio_->ts_texture(ts_, path.c_str(), channel, nch, n, s, t, dsdx, dtdx, dsdy, dtdy, out);
+  } else {
+    // Camera space to world space directions, in a per-thread buffer kept
+    // from grid to grid.
+    thread_local std::vector<float> w;
+    w.resize(size_t(n) * 9);
+    for (int i = 0; i < n; ++i) {
+      const V3f r = xformVector(cameraToWorld_, V3f(R[i].x, R[i].y, R[i].z));
+      const V3f dx = xformVector(cameraToWorld_, V3f(dRdx[i].x, dRdx[i].y, dRdx[i].z));
+      const V3f dy = xformVector(cameraToWorld_, V3f(dRdy[i].x, dRdy[i].y, dRdy[i].z));
+      const V3f* v[3] = {&r, &dx, &dy};
+      for (int k = 0; k < 3; ++k)
+        for (int c = 0; c < 3; ++c) w[size_t(k) * size_t(n) * 3 + size_t(i) * 3 + size_t(c)] = (*v[k])[c];
+    }
+    oiio_->ts_environment(ts_, path.c_str(), channel, nch, n, w.data(), w.data() + size_t(n) * 3,
+                          w.data() + size_t(n) * 6, out);
+  }
+  toWorking(after, out, n, nch);
+  // Channels the file does not have: the lookup's fill.
+  if (opt && channel + nch > ti.nchannels)
+    for (int i = 0; i < n; ++i)
+      for (int k = std::max(0, ti.nchannels - channel); k < nch; ++k) out[size_t(i) * size_t(nch) + size_t(k)] = opt->fill;
+  return 1;
 }
 
 int ShadingHost::texture(const SpHost* h, const char* file, int channel, int nch, int n, const float* s,
                          const float* t, const float* dsdx, const float* dtdx, const float* dsdy, const float* dtdy,
                          float* out) {
-  ShadingHost& me = self(h);
-  const TexInfo& ti = me.info(file ? file : "");
-  if (!ti.ok) return fillFallback(out, n, nch), 0;
-  me.oiio_->ts_texture(me.ts_, ti.path.c_str(), channel, nch, n, s, t, dsdx, dtdx, dsdy, dtdy, out);
-  me.toWorking(ti, out, n, nch);
-  return 1;
+  return self(h).lookup(file, channel, nch, n, s, t, dsdx, dtdx, dsdy, dtdy, nullptr, nullptr, nullptr, nullptr, out);
 }
 
 int ShadingHost::environment(const SpHost* h, const char* file, int channel, int nch, int n, const SpVec3* R,
                              const SpVec3* dRdx, const SpVec3* dRdy, float* out) {
-  ShadingHost& me = self(h);
-  const TexInfo& ti = me.info(file ? file : "");
-  if (!ti.ok) return fillFallback(out, n, nch), 0;
-  // Camera space to world space directions, in a per-thread buffer kept
-  // from grid to grid.
-  thread_local std::vector<float> w;
-  w.resize(size_t(n) * 9);
-  for (int i = 0; i < n; ++i) {
-    const V3f r = xformVector(me.cameraToWorld_, V3f(R[i].x, R[i].y, R[i].z));
-    const V3f dx = xformVector(me.cameraToWorld_, V3f(dRdx[i].x, dRdx[i].y, dRdx[i].z));
-    const V3f dy = xformVector(me.cameraToWorld_, V3f(dRdy[i].x, dRdy[i].y, dRdy[i].z));
-    const V3f* v[3] = {&r, &dx, &dy};
-    for (int k = 0; k < 3; ++k)
-      for (int c = 0; c < 3; ++c) w[size_t(k) * size_t(n) * 3 + size_t(i) * 3 + size_t(c)] = (*v[k])[c];
-  }
-  me.oiio_->ts_environment(me.ts_, ti.path.c_str(), channel, nch, n, w.data(), w.data() + size_t(n) * 3,
-                           w.data() + size_t(n) * 6, out);
-  me.toWorking(ti, out, n, nch);
-  return 1;
+  return self(h).lookup(file, channel, nch, n, nullptr, nullptr, nullptr, nullptr, nullptr, nullptr, R, dRdx, dRdy,
+                        nullptr, out);
 }
 
 std::shared_ptr<const DepthMap> ShadingHost::shadowMap(std::string_view name) {
@@ -444,10 +485,10 @@ int ShadingHost::textureInfo(const SpHost* h, const char* file, const char* data
 
 int ShadingHost::textureOpt(const SpHost* h, const char* file, int channel, int nch, int n, const float* s,
                             const float* t, const float* dsdx, const float* dtdx, const float* dsdy, const float* dtdy,
-                            const SpTextureOptions*, float* out) {
+                            const SpTextureOptions* opt, float* out) {
   // The options' footprint (widths, blur) is in the derivatives the caller
-  // gives; fill and wrap take the texture system's defaults.
-  return texture(h, file, channel, nch, n, s, t, dsdx, dtdx, dsdy, dtdy, out);
+  // gives; wrap takes the texture system's default.
+  return self(h).lookup(file, channel, nch, n, s, t, dsdx, dtdx, dsdy, dtdy, nullptr, nullptr, nullptr, opt, out);
 }
 
 int ShadingHost::toDisplay(const SpHost* h, const float* rgba, int n, float* out) {

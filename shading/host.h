@@ -7,13 +7,16 @@
 /// texture is an error for the frame, or, by option, a warning and a
 /// magenta fallback.
 ///
-/// Textures are filtered in linear light: a texture whose colour space is
-/// not the working space (8-bit sRGB images, say) is converted by
+/// Colour lookups (three channels or more) are filtered in linear light: a
+/// texture whose colour space is not the working space (8-bit sRGB images,
+/// say) is converted by
 /// OpenColorIO to the working space once, into a tiled, mip-mapped half
 /// float OpenEXR in the texture cache ($SPANGLE_TEXTURE_CACHE, else
 /// $XDG_CACHE_HOME/spangle/textures, else ~/.cache/spangle/textures),
 /// named by the source file, its size and time, the colour spaces and the
-/// config, so later frames and runs reuse it.
+/// config, so later frames and runs reuse it. Data lookups (one or two
+/// channels: heights, masks) read the file's values as they are. A lookup
+/// may name the space itself (RSL's "colorspace" option; "raw": none).
 
 #include "core/math.h"
 
@@ -79,15 +82,37 @@ class ShadingHost {
  private:
   struct TexInfo {
     bool ok = false;
-    bool found = false;            // a file exists (ok false: it cannot be read)
-    std::string path, colorSpace;  // the file looked up (perhaps the cached linear copy) and its space
-    std::string searched;          // where a missing one was looked for
+    bool found = false;    // a file exists (ok false: it cannot be read)
+    bool integer = false;  // 8- or 16-bit integer pixels
+    int nchannels = 0;
+    double wholeBytes = 0;  // its pixels as float: what a converted copy reads
+    std::string path;       // the file
+    std::string declared;   // the colour space its metadata declares ("": none)
+    std::string searched;   // where a missing one was looked for
+    /// Converted copies by source colour space: the working-space copy's
+    /// path, "" if it could not be made (then filtered, then converted).
+    /// Guarded by mu_.
+    mutable std::map<std::string, std::string, std::less<>> copies;
   };
+  /// The colour space a lookup of `nch` channels reads `ti` from ("raw": no
+  /// conversion): `requested` (a lookup's "colorspace"), else data (one or
+  /// two channels) raw and colour as its metadata says, else untagged
+  /// integer images as Option "texture" "colorspace" (sRGB by default) and
+  /// float ones in the working space.
+  std::string sourceSpace(const TexInfo& ti, int nch, const char* requested) const;
+  /// The file a lookup reads (the converted copy for `cs`, made if needed,
+  /// or the file itself); `after` gets the space to convert the filtered
+  /// values from when there is no copy ("" when none).
+  const std::string& lookupFile(const TexInfo& ti, const std::string& cs, std::string* after);
   /// The linear, mip-mapped copy of `path` (converted from `cs`), made if
   /// needed; "" and a message in `why` if it cannot be made.
   std::string linearCopy(const std::string& path, const std::string& cs, std::string* why);
   const TexInfo& info(std::string_view name);
-  void toWorking(const TexInfo& ti, float* out, int n, int nch) const;
+  void toWorking(const std::string& from, float* out, int n, int nch) const;
+  /// texture(), texture_opt() and environment() (R non-null) after the file is known.
+  int lookup(const char* file, int channel, int nch, int n, const float* s, const float* t, const float* dsdx,
+             const float* dtdx, const float* dsdy, const float* dtdy, const ::SpVec3* R, const ::SpVec3* dRdx,
+             const ::SpVec3* dRdy, const ::SpTextureOptions* opt, float* out);
   void missing(const std::string& name, const std::string& searched, bool shadowMap = false, bool found = false);
   /// The texture cache directory, made private to this user if new; "" (and
   /// why) if it exists but others could change what is in it.

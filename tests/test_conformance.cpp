@@ -10,7 +10,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include <OpenImageIO/imagebuf.h>
+#include <OpenImageIO/imageio.h>
 
 #include <cmath>
 #include <filesystem>
@@ -87,7 +87,8 @@ const std::map<std::string, Exception>& exceptions() {
        warns("its surface expensive bakes a texture (bake(), issue 25); its imager gradient is RSL written here",
              {"missing surface expensive"})},
       {"more/aq_blobby_hand/hand.rib",
-       warns("Blobby is not made (issue 25); the background imager's \"color\" parameter (issue 25)",
+       fails("Blobby is not made (issue 25), so nothing is drawn; the background imager's \"color\" parameter "
+             "(issue 25)",
              {"unsupported request Blobby", "unknown parameter background.color", "option in world Imager"})},
       {"more/aq_curves_bezier/bezier.rib",
        warns("Aqsis's render attributes (visibility, casts_shadows, truedisplacement) and the displacementbound's "
@@ -101,7 +102,7 @@ const std::map<std::string, Exception>& exceptions() {
        warns("ShaderLayer / ConnectShaderLayers (issue 25)",
              {"unknown request ShaderLayer", "unknown request ConnectShaderLayers"})},
       {"more/aq_menger/menger.rib",
-       warns("Procedural \"DynamicLoad\" (issue 25): the sponge itself is not drawn",
+       fails("Procedural \"DynamicLoad\" (issue 25): the sponge itself is not drawn",
              {"unsupported procedural DynamicLoad"})},
       {"more/aq_occlusion/occlmap.rib",
        warns("zfile passes appended into one map of many views (issue 25)", {"display param unknown append"})},
@@ -154,9 +155,8 @@ const std::string kRslShaders = std::string(SPANGLE_SOURCE_DIR) + "/tests/data/r
 TEST(Conformance, EverySharedSceneRendersWholeOrIsAKnownException) {
   const fs::path root = fs::path(SPANGLE_SHARED_SCENES) / "rib";
   if (!fs::is_directory(root)) GTEST_SKIP() << "../shared/scenes is not beside this checkout (CI always has it)";
-  const fs::path tmp = fs::path(::testing::TempDir()) / "spangle_conformance";
-  fs::remove_all(tmp);
-  fs::create_directories(tmp);
+  const fs::path top = fs::path(::testing::TempDir()) / "spangle_conformance";
+  fs::remove_all(top);
   int whole = 0, total = 0;
   std::vector<fs::path> scenes;
   for (auto& e : fs::recursive_directory_iterator(root))
@@ -171,11 +171,21 @@ TEST(Conformance, EverySharedSceneRendersWholeOrIsAKnownException) {
     if (rel.rfind("more/lucille_mosaic/Archives/", 0) == 0) continue;
     const bool mayFail = ex != exceptions().end() && ex->second.fails;
     ++total;
-    const fs::path stats = tmp / "stats.json";
-    for (auto& f : fs::directory_iterator(tmp)) fs::remove(f.path());
-    const std::string cmd = "cd '" + tmp.string() + "' && " + SPANGLE_BINARY + " render '" + scene.string() +
-                            "' -o out.exr --width 64 -q --missing-shaders warn --stats stats.json --shader-path '" + kRslShaders +
-                            "' >/dev/null 2>&1";
+    // One working folder per scene folder, as a user runs a scene's passes
+    // one after another (a beauty pass reads the maps its shadow pass
+    // wrote); each scene writes its own output name, and only what it wrote
+    // (new or changed files) is judged, so a scene that writes nothing is
+    // not judged by the scene before.
+    const fs::path tmp = top / fs::relative(scene.parent_path(), root);
+    fs::create_directories(tmp);
+    std::map<fs::path, fs::file_time_type> before;
+    for (auto& f : fs::directory_iterator(tmp))
+      if (f.is_regular_file()) before[f.path()] = f.last_write_time();
+    const std::string out = "out" + std::to_string(total) + ".exr";
+    const fs::path stats = tmp / ("stats" + std::to_string(total) + ".json");
+    const std::string cmd = "cd '" + tmp.string() + "' && " + SPANGLE_BINARY + " render '" + scene.string() + "' -o " +
+                            out + " --width 64 -q --missing-shaders warn --stats " + stats.filename().string() +
+                            " --shader-path '" + kRslShaders + "' >/dev/null 2>&1";
     const int status = std::system(cmd.c_str());
     ASSERT_TRUE(WIFEXITED(status)) << rel;
     if (!mayFail) {
@@ -197,13 +207,18 @@ TEST(Conformance, EverySharedSceneRendersWholeOrIsAKnownException) {
     // alpha, or for a depth pass alone its depth maps' finite depths.
     double alpha = 0;
     for (auto& f : fs::directory_iterator(tmp)) {
-      if (!f.is_regular_file() || f.path().filename() == "stats.json") continue;
-      OIIO::ImageBuf b(f.path().string());
-      if (!b.read()) continue;
-      const int nc = b.spec().nchannels;
-      const bool depth = nc == 1 && b.spec().channelnames[0] == "Z";
-      std::vector<float> px(size_t(b.spec().width) * size_t(b.spec().height) * size_t(nc));
-      b.get_pixels(b.roi(), OIIO::TypeDesc::FLOAT, px.data());
+      if (!f.is_regular_file() || f.path() == stats) continue;
+      auto was = before.find(f.path());
+      if (was != before.end() && was->second == f.last_write_time()) continue;
+      // Read without OpenImageIO's cache: a file of the same name read
+      // before would come back as it was then.
+      auto in = OIIO::ImageInput::open(f.path().string());
+      if (!in) continue;
+      const OIIO::ImageSpec spec = in->spec();
+      const int nc = spec.nchannels;
+      const bool depth = nc == 1 && spec.channelnames[0] == "Z";
+      std::vector<float> px(size_t(spec.width) * size_t(spec.height) * size_t(nc));
+      if (!in->read_image(0, 0, 0, nc, OIIO::TypeDesc::FLOAT, px.data())) continue;
       for (size_t i = size_t(nc) - 1; i < px.size(); i += size_t(nc)) alpha += depth ? std::isfinite(px[i]) : px[i];
     }
     if (!mayFail) {

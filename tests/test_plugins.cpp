@@ -367,6 +367,26 @@ TEST(Textures, SrgbTexturesAreLinearisedAndMissingOnesAreReported) {
   EXPECT_EQ(diag.count("missing texture no_such_texture.tx"), 1);
 }
 
+// Textures as data (issue 21): an 8-bit RGB height map of 128 displaces by
+// 128/255 (its value), not by 0.216 (its value decoded as sRGB colour).
+TEST(Textures, HeightMapsAreReadAsDataNotColour) {
+  std::string path = ::testing::TempDir() + "/spangle_height128.png";
+  OIIO::ImageBuf buf(OIIO::ImageSpec(4, 4, 3, OIIO::TypeDesc::UINT8));
+  float grey[3] = {128 / 255.f, 128 / 255.f, 128 / 255.f};
+  OIIO::ImageBufAlgo::fill(buf, grey);
+  ASSERT_TRUE(buf.write(path));
+  auto depth = [&](const std::string& displacement) {
+    Rendered r = renderRib("Format 8 8 1\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\nWorldBegin\n"
+                           "Attribute \"displacementbound\" \"sphere\" 1\n" + displacement +
+                           "\nTranslate 0 0 5\nPolygon \"P\" [-9 9 0  9 9 0  9 -9 0  -9 -9 0]\nWorldEnd\n");
+    return r.result.image.z[size_t(4) * 8 + 4];
+  };
+  const float flat = depth("");
+  ASSERT_NEAR(flat, 5.f, 1e-4f);
+  const float moved = std::abs(depth("Displacement \"bumpy\" \"Km\" 1 \"texturename\" \"" + path + "\"") - flat);
+  EXPECT_NEAR(moved, 128 / 255.f, 2e-3f);
+}
+
 // ------------------------------------------------- shaders vs formulas
 
 TEST(StandardShaders, PlasticHighlightPositionAndValue) {

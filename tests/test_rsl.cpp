@@ -723,3 +723,48 @@ TEST(RslScenes, OptionAttributeAndRasterSpace) {
   EXPECT_NEAR(red(d / "o.exr", 4, 16), 0.2f, 2e-3);
   EXPECT_NEAR(red(d / "o.exr", 28, 16), 0.1f, 2e-3);
 }
+
+// Textures as data and as colour (issue 21): data lookups (one channel)
+// read the file's values; colour lookups follow the file's metadata, else
+// sRGB for 8-bit images; a lookup's "colorspace" and Option "texture"
+// "colorspace" choose otherwise. 128/255 = 0.50196 raw, 0.21586 from sRGB.
+TEST(RslScenes, TexturesAsDataAndAsColour) {
+  TempDir d;
+  OIIO::ImageBuf buf(OIIO::ImageSpec(4, 4, 3, OIIO::TypeDesc::UINT8));
+  const float grey[3] = {128 / 255.f, 128 / 255.f, 128 / 255.f};
+  OIIO::ImageBufAlgo::fill(buf, grey);
+  ASSERT_TRUE(buf.write(d / "plain.tif"));  // declares no colour space
+  buf.specmod().attribute("oiio:ColorSpace", "Linear");
+  ASSERT_TRUE(buf.write(d / "linear.png"));  // declares linear
+  d.write("look.sl",
+          "surface look(string tex = \"\"; string space = \"\"; float data = 0) {\n"
+          "  if (data == 1) Ci = float texture(tex);\n"
+          "  else if (space != \"\") Ci = color texture(tex, \"colorspace\", space);\n"
+          "  else Ci = color texture(tex);\n"
+          "  Oi = 1;\n"
+          "}\n");
+  const char* cases[][4] = {// file, shader parameters, Option, expected
+                            {"plain.tif", "\"data\" 1", "", "0.50196"},
+                            {"plain.tif", "", "", "0.21586"},
+                            {"plain.tif", "\"space\" \"raw\"", "", "0.50196"},
+                            {"linear.png", "", "", "0.50196"},
+                            {"linear.png", "\"space\" \"srgb_texture\"", "", "0.21586"},
+                            {"plain.tif", "", "Option \"texture\" \"string colorspace\" \"raw\"\n", "0.50196"}};
+  std::string rib;
+  int k = 0;
+  for (auto& c : cases) {
+    rib += std::string("FrameBegin ") + std::to_string(k) + "\n" + c[2] + "Format 8 8 1\nPixelFilter \"box\" 1 1\n" +
+           "Display \"o" + std::to_string(k) + ".exr\" \"openexr\" \"rgba\"\nProjection \"orthographic\"\n" +
+           "WorldBegin\nSurface \"look\" \"tex\" \"" + c[0] + "\" " + c[1] +
+           "\nTranslate 0 0 5\nPolygon \"P\" [-9 9 0  9 9 0  9 -9 0  -9 -9 0]\nWorldEnd\nFrameEnd\n";
+    ++k;
+  }
+  d.write("t.rib", rib);
+  const CliRun r = runSpangle("render t.rib", d.str(), 60,
+                              "SPANGLE_TEXTURE_CACHE='" + (d / "tc") + "' SPANGLE_SHADER_CACHE='" + (d / "cache") + "'");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err.find("warning"), std::string::npos) << r.err;
+  for (int i = 0; i < k; ++i)
+    EXPECT_NEAR(red(d / ("o" + std::to_string(i) + ".exr"), 4, 4), std::stof(cases[i][3]), 2e-3)
+        << cases[i][0] << " " << cases[i][1] << " " << cases[i][2];
+}

@@ -335,6 +335,13 @@ typedef struct SpTextureOptions {
   float fill;            /* 0 */
   int wrap_s, wrap_t;    /* 0 periodic, 1 black, 2 clamp */
   int samples;           /* 0: the texture system's choice */
+  /* The colour space the texture's values are in, converted to the working
+   * space: NULL or "" for the default (colour lookups of 3 channels or more
+   * follow the file's metadata, else sRGB for 8- and 16-bit images and the
+   * working space for float ones; data lookups of 1 or 2 channels read the
+   * values as they are); "raw" for no conversion; or an OpenColorIO colour
+   * space name. */
+  const char* colorspace;
 } SpTextureOptions;
 
 typedef const SpPluginInfo* (*SpQueryFn)(void);

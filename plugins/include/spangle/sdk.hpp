@@ -357,14 +357,26 @@ class Shading {
   /// Filtered texture at coordinates of the shader's own (ss[i], tt[i] per
   /// point: a projection, a shader-space position), footprints from their
   /// screen-space derivatives.
-  bool textureAt(const char* file, int channel, int nchannels, const float* ss, const float* tt, float* out) const {
+  /// `options` (may be null) as RSL's: widths, blur, fill, the colour space.
+  bool textureAt(const char* file, int channel, int nchannels, const float* ss, const float* tt, float* out,
+                 const SpTextureOptions* options = nullptr) const {
     const int n = size();
     float *dsdx = temp<float>(n), *dtdx = temp<float>(n), *dsdy = temp<float>(n), *dtdy = temp<float>(n);
+    const float sw = options ? options->swidth : 1.f, tw = options ? options->twidth : 1.f;
     for (int i = 0; i < n; ++i) {
       derivatives(ss, 1, i, dsdx[i], dsdy[i]);
       derivatives(tt, 1, i, dtdx[i], dtdy[i]);
+      dsdx[i] *= sw, dsdy[i] *= sw, dtdx[i] *= tw, dtdy[i] *= tw;
+      // Blur widens the footprint by a fraction of the texture.
+      if (options && options->sblur > 0)
+        dsdx[i] = std::copysign(std::abs(dsdx[i]) + options->sblur, dsdx[i] == 0 ? 1.f : dsdx[i]);
+      if (options && options->tblur > 0)
+        dtdy[i] = std::copysign(std::abs(dtdy[i]) + options->tblur, dtdy[i] == 0 ? 1.f : dtdy[i]);
     }
-    return g_->host->texture(g_->host, file, channel, nchannels, n, ss, tt, dsdx, dtdx, dsdy, dtdy, out) != 0;
+    const SpHost* h = g_->host;
+    if (options && h->texture_opt)
+      return h->texture_opt(h, file, channel, nchannels, n, ss, tt, dsdx, dtdx, dsdy, dtdy, options, out) != 0;
+    return h->texture(h, file, channel, nchannels, n, ss, tt, dsdx, dtdx, dsdy, dtdy, out) != 0;
   }
   /// RSL's coordinate systems: "object" (the primitive's), "shader" (this
   /// shader's own) and "world".
