@@ -19,6 +19,18 @@ Camera::Camera(const Options& o) : persp_(o.projection == Projection::Perspectiv
   if (persp_) invTan_ = float(1.0 / std::tan(radians(o.fov) * 0.5));
   sxScale_ = float(xres_) / (right_ - left_);
   syScale_ = float(yres_) / (top_ - bottom_);
+  const M44d& m = o.screenTransform;
+  if (m != M44d()) {
+    pre_ = true;
+    pa_ = float(m[0][0]), pb_ = float(m[0][1]), pc_ = float(m[1][0]), pd_ = float(m[1][1]);
+    pe_ = float(m[3][0]), pf_ = float(m[3][1]);
+    // Largest singular value of [a b; c d]: sqrt of the largest eigenvalue
+    // of its Gram matrix.
+    const double p = double(pa_) * pa_ + double(pb_) * pb_, q = double(pc_) * pc_ + double(pd_) * pd_,
+                 r = double(pa_) * pc_ + double(pb_) * pd_;
+    const double mid = 0.5 * (p + q), disc = std::sqrt(std::max(0.0, 0.25 * (p - q) * (p - q) + r * r));
+    stretch_ = float(std::sqrt(mid + disc));
+  }
   near_ = o.nearClip;
   far_ = o.farClip;
   cropX0 = std::clamp(int(std::ceil(o.crop[0] * xres_)), 0, xres_);
@@ -33,6 +45,19 @@ bool Camera::boxOutside(const Box3f& b, float rx0, float ry0, float rx1, float r
   // Raster bounds back to screen coordinates.
   float sx0 = rx0 / sxScale_ + left_, sx1 = rx1 / sxScale_ + left_;
   float sy1 = top_ - ry0 / syScale_, sy0 = top_ - ry1 / syScale_;
+  if (pre_) {
+    // Back through the screen transform: the bound of the rectangle's
+    // preimage (a parallelogram), conservative.
+    const double det = double(pa_) * pd_ - double(pb_) * pc_;
+    if (!(std::abs(det) > 1e-30)) return false;
+    double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+    for (int k = 0; k < 4; ++k) {
+      const double X = ((k & 1) ? sx1 : sx0) - pe_, Y = ((k & 2) ? sy1 : sy0) - pf_;
+      const double x = (pd_ * X - pc_ * Y) / det, y = (-pb_ * X + pa_ * Y) / det;
+      x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+    }
+    sx0 = float(x0), sx1 = float(x1), sy0 = float(y0), sy1 = float(y1);
+  }
   // Half-spaces a*x + b*y + c*z >= 0 for the four side planes.
   float k = persp_ ? 1.f / invTan_ : 0.f;
   float planes[4][4];
@@ -65,12 +90,16 @@ M44d Camera::cameraToScreen() const {
   // Row vectors: [x y z 1] M = [X Y Z W] with screen x, y = X/W, Y/W and
   // depth Z/W from 0 at the near plane to 1 at the far plane.
   const double n = near_, f = far_;
+  M44d proj;
   if (persp_) {
     const double t = invTan_, a = f / (f - n);
-    return M44d(t, 0, 0, 0, 0, t, 0, 0, 0, 0, a, 1, 0, 0, -a * n, 0);
+    proj = M44d(t, 0, 0, 0, 0, t, 0, 0, 0, 0, a, 1, 0, 0, -a * n, 0);
+  } else {
+    const double a = 1.0 / (f - n);
+    proj = M44d(1, 0, 0, 0, 0, 1, 0, 0, 0, 0, a, 0, 0, 0, -a * n, 1);
   }
-  const double a = 1.0 / (f - n);
-  return M44d(1, 0, 0, 0, 0, 1, 0, 0, 0, 0, a, 0, 0, 0, -a * n, 1);
+  if (!pre_) return proj;
+  return proj * M44d(pa_, pb_, 0, 0, pc_, pd_, 0, 0, 0, 0, 1, 0, pe_, pf_, 0, 1);
 }
 
 }  // namespace spangle

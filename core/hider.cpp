@@ -258,8 +258,8 @@ bool BucketHider::allBackFacing(const Grid& g) const {
       float a1 = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
       float a2 = (c.x - a.x) * (d.y - a.y) - (c.y - a.y) * (d.x - a.x);
       // Conservative: anything not clearly back-facing keeps the grid.
-      bool back1 = g.flipFacing ? a1 > 0.f : a1 < 0.f;
-      bool back2 = g.flipFacing ? a2 > 0.f : a2 < 0.f;
+      bool back1 = (g.flipFacing != cam_.mirrored()) ? a1 > 0.f : a1 < 0.f;
+      bool back2 = (g.flipFacing != cam_.mirrored()) ? a2 > 0.f : a2 < 0.f;
       if (!(back1 && back2)) return false;
     }
   return true;
@@ -330,7 +330,7 @@ int BucketHider::setup(const ShadedGrid& g, int ia, int ib, int ic, Tri& t, Stat
   if (area == 0) return 0;  // degenerate: covers no sample
   // Front-facing micropolygons have positive raster area (y down) unless the
   // surface's normals are flipped.
-  const bool front = (area > 0) != g.flipFacing;
+  const bool front = (area > 0) != (g.flipFacing != cam_.mirrored());
   if (!g.twoSided && !front) {
     ++st.culled_backface_micropolygons;
     return 0;
@@ -727,7 +727,7 @@ void BucketHider::movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, co
   const bool lens = !lx_.empty();
   // Thin lens: a vertex at inverse depth rz seen from lens point (lx, ly)
   // moves by (lx, ly) (1/focaldistance - rz) in screen units.
-  const double ifd = lens ? 1.0 / opts_.focalDistance : 0.0, ppx = cam_.pixelsPerUnit(), ppy = cam_.pixelsPerUnitY();
+  const double ifd = lens ? 1.0 / opts_.focalDistance : 0.0;
   const double R = opts_.lensRadius();
   // Edge functions with their endpoints in vertex order, so that two
   // triangles sharing an edge compute exactly opposite values; a sample on
@@ -756,11 +756,12 @@ void BucketHider::movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, co
     size_t seg;
     double f;
     segmentOf(nt > 1 ? double(tm_[size_t(s)]) : 0.0, seg, f);
-    const double lxs = lens ? double(lx_[size_t(s)]) * ppx : 0.0, lys = lens ? -double(ly_[size_t(s)]) * ppy : 0.0;
+    double lxs = 0.0, lys = 0.0;
+    if (lens) cam_.lensRaster(double(lx_[size_t(s)]), double(ly_[size_t(s)]), lxs, lys);
     const MovingVert A = at(ia, seg, f, lxs, lys), B = at(ib, seg, f, lxs, lys), C = at(ic, seg, f, lxs, lys);
     const double area = edgeFn(A, ia, B, ib, C.x, C.y);
     if (area == 0) return;
-    const bool front = (area > 0) != g.flipFacing;
+    const bool front = (area > 0) != (g.flipFacing != cam_.mirrored());
     if (!g.twoSided && !front) return;
     front_ = front;
     const double X = double(sx_[size_t(s)]) / kSub, Y = double(sy_[size_t(s)]) / kSub;
@@ -812,9 +813,17 @@ void BucketHider::movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, co
             const float* cb = &cellBox_[size_t(slot) * 4];
             lx0 = cb[0], lx1 = cb[1], ly0 = cb[2], ly1 = cb[3];
           }
-          // Offsets (lx ppx c, -ly ppy c) over the lens box.
-          const double ax = lx0 * ppx * c, bx = lx1 * ppx * c, ay = -ly0 * ppy * c, by = -ly1 * ppy * c;
-          extend(m, std::min(ax, bx), std::max(ax, bx), std::min(ay, by), std::max(ay, by));
+          // The raster offsets over the lens box: a linear map of it, so
+          // bounded by its corners' (lx ppx c, -ly ppy c without a screen
+          // transform).
+          double cx0 = 1e300, cx1 = -1e300, cy0 = 1e300, cy1 = -1e300;
+          for (int k = 0; k < 4; ++k) {
+            double dx, dy;
+            cam_.lensRaster((k & 1) ? lx1 : lx0, (k & 2) ? ly1 : ly0, dx, dy);
+            cx0 = std::min(cx0, dx * c), cx1 = std::max(cx1, dx * c), cy0 = std::min(cy0, dy * c),
+            cy1 = std::max(cy1, dy * c);
+          }
+          extend(m, cx0, cx1, cy0, cy1);
         }
       }
     }

@@ -152,6 +152,11 @@ struct Options {
     return !displays.empty() && std::all_of(displays.begin(), displays.end(), [](const Display& d) { return d.depthMap(); });
   }
   M44d worldToCamera;      ///< identity by default
+  /// The transformation current at Projection (RISpec: it becomes part of
+  /// camera-to-screen, applied after the projection): its x, y part moves,
+  /// scales, rotates or mirrors the picture in screen space. Identity by
+  /// default.
+  M44d screenTransform;
   /// Directories searched for relative texture names (Option "searchpath"
   /// "texture"), after the scene file's own directory.
   std::vector<std::string> textureSearchPath;
@@ -172,7 +177,27 @@ class Camera {
       sx *= iz * invTan_;
       sy *= iz * invTan_;
     }
+    if (pre_) {
+      const float x = sx;
+      sx = pa_ * x + pc_ * sy + pe_;
+      sy = pb_ * x + pd_ * sy + pf_;
+    }
     return V3f((sx - left_) * sxScale_, (top_ - sy) * syScale_, p.z);
+  }
+  /// A screen transform (Options::screenTransform) is in effect.
+  bool screenTransformed() const { return pre_; }
+  /// The screen transform mirrors the picture: raster orientation is the
+  /// opposite of the surface's.
+  bool mirrored() const { return pre_ && pa_ * pd_ - pb_ * pc_ < 0.f; }
+  /// The raster offset (pixels) of a point for a lens position (lx, ly)
+  /// (camera-space units) per unit of (1/focaldistance - 1/z).
+  void lensRaster(double lx, double ly, double& dx, double& dy) const {
+    const double kx = double(sxScale_) * invTan_, ky = double(syScale_) * invTan_;
+    if (!pre_) {
+      dx = lx * double(pixelsPerUnit()), dy = -ly * double(pixelsPerUnitY());
+      return;
+    }
+    dx = kx * (pa_ * lx + pc_ * ly), dy = -ky * (pb_ * lx + pd_ * ly);
   }
   bool perspective() const { return persp_; }
   float nearClip() const { return near_; }
@@ -188,9 +213,10 @@ class Camera {
   float top() const { return top_; }
   /// Raster pixels per camera-space unit at depth 1 (perspective) or at any
   /// depth (orthographic), horizontally.
-  float pixelsPerUnit() const { return persp_ ? sxScale_ * invTan_ : sxScale_; }
+  /// With a screen transform, the most it stretches any direction.
+  float pixelsPerUnit() const { return (persp_ ? sxScale_ * invTan_ : sxScale_) * stretch_; }
   /// The same vertically (raster y grows down as camera y grows up).
-  float pixelsPerUnitY() const { return persp_ ? syScale_ * invTan_ : syScale_; }
+  float pixelsPerUnitY() const { return (persp_ ? syScale_ * invTan_ : syScale_) * stretch_; }
   /// True if the camera-space box cannot touch the raster rectangle
   /// [rx0,rx1] x [ry0,ry1] (expanded by nothing) between the clip planes.
   /// Robust for boxes that cross the eye plane.
@@ -203,6 +229,10 @@ class Camera {
   float invTan_ = 1.f;
   float left_, right_, bottom_, top_;
   float sxScale_, syScale_;
+  /// Screen transform x' = a x + c y + e, y' = b x + d y + f (row vectors).
+  bool pre_ = false;
+  float pa_ = 1, pb_ = 0, pc_ = 0, pd_ = 1, pe_ = 0, pf_ = 0;
+  float stretch_ = 1;  ///< its largest singular value
   float near_, far_;
   int xres_, yres_;
 };

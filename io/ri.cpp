@@ -205,6 +205,24 @@ void RiBuilder::Projection(const std::string& name, const ParamList& params) {
     diag_.warn("unknown projection " + name, loc_, "unknown projection \"" + name + "\"; using orthographic");
     options_.projection = Projection::Orthographic;
   }
+  // RISpec: the transformation current now becomes part of camera-to-screen
+  // (after the projection): a Scale -1 1 1 mirrors the picture, a Translate
+  // moves it in screen space. Only its screen x, y part means something to
+  // a picture; a depth or perspective part is said and left out.
+  const M44d& m = cur_.xform;
+  const bool flat = m[0][2] == 0 && m[1][2] == 0 && m[2][0] == 0 && m[2][1] == 0 && m[2][2] == 1 && m[3][2] == 0 &&
+                    m[0][3] == 0 && m[1][3] == 0 && m[2][3] == 0 && m[3][3] == 1;
+  if (!flat)
+    diag_.warn("screen transform depth", loc_,
+               "the transformation before Projection changes depth or is a projection itself: only its screen x, y "
+               "part is used");
+  M44d screen;
+  screen[0][0] = m[0][0], screen[0][1] = m[0][1], screen[1][0] = m[1][0], screen[1][1] = m[1][1];
+  screen[3][0] = m[3][0] / (m[3][3] != 0 ? m[3][3] : 1), screen[3][1] = m[3][1] / (m[3][3] != 0 ? m[3][3] : 1);
+  const double det = screen[0][0] * screen[1][1] - screen[0][1] * screen[1][0];
+  if (!(std::abs(det) > 1e-12) || !std::isfinite(det) || !std::isfinite(screen[3][0]) || !std::isfinite(screen[3][1]))
+    throw SceneError(loc_, "the transformation before Projection flattens the screen (its x, y part is singular)");
+  options_.screenTransform = screen;
   cur_.xform = M44d();  // the current transform becomes the camera's from here
 }
 

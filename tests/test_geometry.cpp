@@ -10,6 +10,7 @@
 #include <array>
 #include <map>
 #include <random>
+#include <sstream>
 #include <tuple>
 
 using namespace spangle;
@@ -102,6 +103,59 @@ TEST(Camera, ScreenWindowAndOrthographic) {
   Camera cam(o);
   EXPECT_FLOAT_EQ(cam.toRaster(V3f(1, 1, 7)).x, 32);
   EXPECT_FLOAT_EQ(cam.toRaster(V3f(0, 2, 7)).y, 0);
+}
+
+// RISpec: the transformation current at Projection becomes part of
+// camera-to-screen, after the projection. The reference is the formula: a
+// rectangle whose edges lie on pixel boundaries, moved by the screen
+// transform, covers exactly the pixels whose centres it holds.
+TEST(Camera, TransformBeforeProjectionActsInScreenSpace) {
+  struct Case {
+    const char* name;
+    const char* before;     // transform requests before Projection
+    bool perspective;
+    double x0, x1, y0, y1;  // the rectangle's screen bound after them
+  };
+  const Case cases[] = {
+      {"none", "", false, 0.25, 0.75, 0, 0.5},
+      {"mirror", "Scale -1 1 1\n", false, -0.75, -0.25, 0, 0.5},
+      {"shift", "Translate 0.5 -0.25 0\n", false, 0.75, 1.25, -0.25, 0.25},
+      {"zoom", "Scale 2 2 1\n", false, 0.5, 1.5, 0, 1},
+      {"rotate", "Rotate 90 0 0 1\n", false, -0.5, 0, 0.25, 0.75},
+      {"perspective shift", "Translate 0.5 0 0\n", true, 0.75, 1.25, 0, 0.5},
+      {"perspective mirror", "Scale 1 -1 1\n", true, 0.25, 0.75, -0.5, 0},
+      // In focus (at the focal distance) a lens blurs nothing, whatever the
+      // screen transform does to the lens offsets.
+      {"lens, rotated", "Rotate 90 0 0 1\nDepthOfField 2 1 2\n", true, -0.5, 0, 0.25, 0.75},
+  };
+  for (const Case& c : cases) {
+    // The rectangle [0.25, 0.75] x [0, 0.5] on screen: at depth 2 under a
+    // 90-degree perspective (screen = camera / z), or at any depth ortho.
+    const double k = c.perspective ? 2 : 1;
+    std::ostringstream rib;
+    rib << "Format 32 32 1\nPixelSamples 3 3\nPixelFilter \"box\" 1 1\n" << c.before
+        << (c.perspective ? "Projection \"perspective\" \"fov\" 90\n" : "Projection \"orthographic\"\n")
+        << "WorldBegin\nSides 1\nSurface \"constant\"\nPolygon \"P\" [" << 0.25 * k << " 0 " << k << " "
+        << 0.25 * k << " " << 0.5 * k << " " << k << " " << 0.75 * k << " " << 0.5 * k << " " << k << " " << 0.75 * k
+        << " 0 " << k << "]\nWorldEnd\n";
+    const Rendered r = renderRib(rib.str());
+    ASSERT_EQ(r.width(), 32) << c.name;
+    int wrong = 0, covered = 0, edge = 0;
+    for (int j = 0; j < 32; ++j)
+      for (int i = 0; i < 32; ++i) {
+        const double x = -1 + (i + 0.5) / 16, y = 1 - (j + 0.5) / 16;
+        const bool in = x > c.x0 && x < c.x1 && y > c.y0 && y < c.y1;
+        covered += in;
+        const float e = std::abs(r.px(i, j)[3] - (in ? 1.f : 0.f));
+        // A sample exactly on a pixel boundary (the jitter's grid holds
+        // them) lies on the rectangle's edge: either side is right.
+        wrong += e > 1.f / 9 + 1e-6f;
+        edge += e > 1e-6f;
+      }
+    EXPECT_GT(covered, 0) << c.name;
+    EXPECT_EQ(wrong, 0) << c.name << ": pixels whose coverage is not the formula's";
+    EXPECT_LE(edge, 4) << c.name << ": pixels a sample on an edge went the other way";
+  }
 }
 
 namespace {
