@@ -111,7 +111,7 @@ struct Options {
     return names[int(f)];
   }
   /// Option "shadow" "bias": shadow() lookups' bias where the shader gives
-  /// none (unset: 0 for midpoint maps, 1% of the light distance otherwise).
+  /// none (unset: 0 for midpoint maps, the receiver's plane otherwise).
   std::optional<float> shadowBias;
   /// Option "texture" "colorspace": the colour space of 8- and 16-bit
   /// textures that declare none, for colour lookups ("": sRGB; "raw": none).

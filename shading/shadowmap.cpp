@@ -69,14 +69,71 @@ float DepthMap::occlusion(const V3d& p, const V3d& dx, const V3d& dy, const SpSh
   const double blur = std::isfinite(o.blur) && o.blur > 0 ? o.blur : 0.0;
   ex = std::min(std::max(ex * w + 0.5 * blur * width, 0.5), double(width));
   ey = std::min(std::max(ey * w + 0.5 * blur * height, 0.5), double(height));
-  const float bias = std::isfinite(o.bias) && o.bias >= 0 ? o.bias
-                     : depthFilter == "midpoint"           ? 0.f
-                                                           : float(0.01 * depth);
+  // The bias. Given (the shader's, or Option "shadow" "bias"): every
+  // comparison is with the depth less it, as PRMan's. A midpoint map needs
+  // none. Otherwise the receiver's own plane: each comparison is with the
+  // receiver's depth where that comparison looks in the map (its depth
+  // gradient in the map, from dx and dy), less one map pixel's worth of
+  // that slope (the map holds one depth a pixel, taken anywhere in it) and a
+  // quarter of a map pixel's world size (the map's micropolygons are not
+  // the camera's). Both are of the surface's and the map's scale, not of
+  // the light's distance.
+  const bool given = std::isfinite(o.bias) && o.bias >= 0;
+  const bool midpoint = depthFilter == "midpoint";
+  double gx = 0, gy = 0, margin = given ? double(o.bias) : 0.0;
+  if (!given && !midpoint) {
+    auto depthOf = [&](const V3d& w) {
+      return w.x * worldToCamera[0][2] + w.y * worldToCamera[1][2] + w.z * worldToCamera[2][2] + worldToCamera[3][2];
+    };
+    // World size of a map pixel here: the inverse of the largest raster
+    // motion per unit of world motion along an axis.
+    double tw = 0;
+    {
+      const double h = 1e-4 * std::max(1.0, std::max({std::abs(p.x), std::abs(p.y), std::abs(p.z)}));
+      double most = 0;
+      for (int a = 0; a < 3; ++a) {
+        V3d q = p;
+        q[a] += h;
+        double qx, qy;
+        if (raster(q, qx, qy)) most = std::max(most, std::hypot(qx - x, qy - y) / h);
+      }
+      tw = most > 0 ? 1.0 / most : 0.0;
+    }
+    bool plane = false;
+    double x1, y1, x2, y2;
+    if (dx.length2() > 0 && dy.length2() > 0 && raster(p + dx, x1, y1) && raster(p + dy, x2, y2)) {
+      const double a11 = x1 - x, a12 = y1 - y, a21 = x2 - x, a22 = y2 - y;
+      const double det = a11 * a22 - a12 * a21, e1 = depthOf(p + dx) - depth, e2 = depthOf(p + dy) - depth;
+      const double scale = std::max(std::abs(a11 * a22), std::abs(a12 * a21));
+      if (std::abs(det) > 1e-6 * scale && scale > 0) {
+        gx = (e1 * a22 - a12 * e2) / det, gy = (a11 * e2 - e1 * a21) / det;
+        plane = std::isfinite(gx) && std::isfinite(gy);
+        if (!plane) gx = gy = 0;
+      }
+    }
+    double slope = std::abs(gx) + std::abs(gy);
+    if (!plane) {
+      // No receiver plane (no derivatives, or the receiver edge-on to the
+      // map): the map's own slope around the lookup, at most 8 map pixels'
+      // world size.
+      const int ix = std::clamp(int(x), 0, width - 1), iy = std::clamp(int(y), 0, height - 1);
+      const float c = z[size_t(iy) * size_t(width) + size_t(ix)];
+      slope = 0;
+      for (auto [ox, oy] : {std::pair{1, 0}, {-1, 0}, {0, 1}, {0, -1}}) {
+        const int X = ix + ox, Y = iy + oy;
+        if (X < 0 || Y < 0 || X >= width || Y >= height) continue;
+        const double dz = std::abs(double(z[size_t(Y) * size_t(width) + size_t(X)]) - c);
+        if (std::isfinite(dz)) slope = std::max(slope, dz);
+      }
+      slope = std::min(slope, 8 * tw);
+    }
+    margin = slope + 0.25 * tw;
+  }
   // Stratified jittered samples over the footprint, each compared with the
   // map's depth at its pixel (outside the map: not shadowed).
   const int want = std::isfinite(o.samples) ? std::clamp(int(std::lround(o.samples)), 1, 1024) : 16;
   const int m = std::max(1, int(std::lround(std::sqrt(double(want)))));
-  const double test = depth - double(bias);
+  const double test = depth - margin;
   const uint32_t seed = mix32(bitsOf(float(x)) ^ mix32(bitsOf(float(y)) ^ mix32(bitsOf(float(depth)))));
   int shadowed = 0;
   for (int j = 0; j < m; ++j)
@@ -86,7 +143,7 @@ float DepthMap::occlusion(const V3d& p, const V3d& dx, const V3d& dy, const SpSh
       const double sx = x + ex * (2.0 * (i + jx) / m - 1.0), sy = y + ey * (2.0 * (j + jy) / m - 1.0);
       if (!(sx >= 0 && sy >= 0 && sx < width && sy < height)) continue;
       const float mz = z[size_t(int(sy)) * size_t(width) + size_t(int(sx))];
-      if (test > double(mz)) ++shadowed;
+      if (test + gx * (sx - x) + gy * (sy - y) > double(mz)) ++shadowed;
     }
   return float(shadowed) / float(m * m);
 }

@@ -32,8 +32,8 @@ struct DepthMap {
 
   /// The fraction in [0, 1] of world point p that the map shadows, over the
   /// footprint of its world-space screen derivatives dx, dy (may be zero).
-  /// `bias`: negative for the default (0 for midpoint maps, else 1% of the
-  /// distance from the light).
+  /// `bias`: negative for the default (0 for midpoint maps, else the
+  /// receiver's plane: see the definition).
   float occlusion(const V3d& p, const V3d& dx, const V3d& dy, const SpShadowOptions& o) const;
 };
 

@@ -59,21 +59,26 @@ Cam lookAlong(V f, V eye, V upHint) {
 // at y = 1) casts its shadow on the ground (y = 0) at x in [1.5, 2.5].
 const V kLightDir = unit({2, -1, 0});
 const double kCos = 1.0 / std::sqrt(5.0);  // N.L on the ground
-Cam lightCam() { return lookAlong(kLightDir, kLightDir * -10.0, {0, 1, 0}); }
+/// The light's camera, `dist` units back along the light from the origin.
+Cam lightCam(double dist = 10) { return lookAlong(kLightDir, kLightDir * -dist, {0, 1, 0}); }
 
-std::string scene(const std::string& filter, const std::string& shadowParams, bool sphere = false) {
+/// The occluder square at y = `height`, the light's camera `dist` away.
+std::string scene(const std::string& filter, const std::string& shadowParams, bool sphere = false, double height = 1,
+                  double dist = 10) {
   const std::string ground = "AttributeBegin\nSurface \"matte\" \"Ka\" 0 \"Kd\" 1\n"
                              "Polygon \"P\" [-4 0 -4  4 0 -4  4 0 4  -4 0 4]\nAttributeEnd\n";
   const std::string occluder = sphere ? "AttributeBegin\nSurface \"matte\" \"Ka\" 0 \"Kd\" 1\nTranslate 0 1.5 0\n"
                                         "Sphere 1 -1 1 360\nAttributeEnd\n"
-                                      : "AttributeBegin\nSurface \"constant\"\nColor [0 0 1]\n"
-                                        "Polygon \"P\" [-0.5 1 -0.5  0.5 1 -0.5  0.5 1 0.5  -0.5 1 0.5]\nAttributeEnd\n";
+                                      : "AttributeBegin\nSurface \"constant\"\nColor [0 0 1]\nTranslate 0 " +
+                                            std::to_string(height) +
+                                            " 0\nPolygon \"P\" [-0.5 0 -0.5  0.5 0 -0.5  0.5 0 0.5  -0.5 0 0.5]\n"
+                                            "AttributeEnd\n";
   std::ostringstream o;
   o << "FrameBegin 1\nDisplay \"map.z\" \"zfile\" \"z\"\nHider \"hidden\" \"jitter\" [0] \"depthfilter\" \"" << filter
     << "\"\n"
     << "Format 256 256 1\nPixelSamples 1 1\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
     << "ScreenWindow -4 4 -4 4\n"
-    << lightCam().rib() << "WorldBegin\n" << ground << occluder << "WorldEnd\nFrameEnd\n"
+    << lightCam(dist).rib() << "WorldBegin\n" << ground << occluder << "WorldEnd\nFrameEnd\n"
     << "MakeShadow \"map.z\" \"map.shad\"\n"
     << "FrameBegin 2\nDisplay \"beauty.exr\" \"openexr\" \"rgba\"\nFormat 128 128 1\nPixelSamples 2 2\n"
     << "PixelFilter \"box\" 1 1\nProjection \"orthographic\"\nScreenWindow -4 4 -4 4\n"
@@ -138,13 +143,13 @@ fs::path scratch(const char* name) {
 struct Rect {
   double x0, x1, z0, z1;
 };
-Rect shadowOnGround() {
-  const Cam c = lightCam();
+Rect shadowOnGround(double height = 1, double dist = 10) {
+  const Cam c = lightCam(dist);
   const double n = 256, pxPerUnit = n / 8;
   auto mapX = [&](V p) { return (dot(p - c.eye, c.r) + 4) * pxPerUnit; };
   auto mapY = [&](V p) { return (4 - dot(p - c.eye, c.u)) * pxPerUnit; };
   double lx = 1e9, hx = -1e9, ly = 1e9, hy = -1e9;
-  for (V q : {V{-0.5, 1, -0.5}, V{0.5, 1, -0.5}, V{0.5, 1, 0.5}, V{-0.5, 1, 0.5}}) {
+  for (V q : {V{-0.5, height, -0.5}, V{0.5, height, -0.5}, V{0.5, height, 0.5}, V{-0.5, height, 0.5}}) {
     lx = std::min(lx, mapX(q)), hx = std::max(hx, mapX(q));
     ly = std::min(ly, mapY(q)), hy = std::max(hy, mapY(q));
   }
@@ -220,6 +225,48 @@ TEST(ShadowMaps, ShadowdistantCastsTheOccludersOutline) {
   const Compare bad = compare(read(d / "beauty.exr"), sh);
   EXPECT_GT(bad.wrong, 100);  // the shadow's inside: 12 x 12 pixels and more
   EXPECT_LT(bad.shadowArea, 0.03);
+}
+
+TEST(ShadowMaps, TheDefaultBiasDoesNotDependOnTheLightsDistance) {
+  // An occluder low over the ground (0.3: 0.67 along the light), its
+  // orthographic light 10 and 100 units away: the same map pixels, so the
+  // same shadow, worked out by hand, and no lit pixel shadowed (one
+  // comparison a lookup, nearest depths: where acne shows first). A bias of
+  // 1% of the light's distance left the far light's shadow out.
+  const fs::path d = scratch("spangle_shadow_bias_distance");
+  const double h = 0.3;
+  for (double dist : {10.0, 100.0}) {
+    const CliRun r = run(d, scene("min", "\"samples\" 1", false, h, dist));
+    ASSERT_EQ(r.status, 0) << r.err;
+    const Rect sh = shadowOnGround(h, dist);
+    // What the camera sees of it: the occluder (and its filter footprint,
+    // which compare() leaves out) hides the part under it.
+    const double hidden = 0.5 + 2.0 * 8.0 / 128;
+    const double area = (sh.x1 - std::max(sh.x0, hidden)) * (sh.z1 - sh.z0);
+    const Compare c = compare(read(d / "beauty.exr"), sh);
+    std::printf("light %.0f away: %d of %d ground pixels wrong, seen shadow area %.4f (the map's %.4f)\n", dist, c.wrong,
+                c.checked, c.shadowArea, area);
+    EXPECT_GT(c.checked, 12000);
+    EXPECT_EQ(c.wrong, 0) << "light " << dist << " away";
+    EXPECT_NEAR(c.shadowArea, area, 0.05 * area) << "light " << dist << " away";
+  }
+  // A curved receiver that shadows itself where it turns from the light:
+  // its lit side has no acne under the default bias either.
+  EXPECT_EQ(run(d, scene("min", "\"samples\" 1", true)).status, 0);
+  const Image im = read(d / "beauty.exr");
+  int lit = 0, acne = 0;
+  const double px = 8.0 / im.w;
+  for (int y = 0; y < im.h; ++y)
+    for (int x = 0; x < im.w; ++x) {
+      const double wx = -4 + (x + 0.5) * px, wz = 4 - (y + 0.5) * px, r2 = wx * wx + wz * wz;
+      if (r2 > 0.81) continue;
+      const V n = {wx, std::sqrt(1.0 - r2), wz};
+      if (dot(n, kLightDir * -1.0) < 0.3) continue;
+      ++lit;
+      acne += im.at(x, y, 0) < 0.02f;
+    }
+  EXPECT_GT(lit, 300);
+  EXPECT_EQ(acne, 0) << "lit sphere pixels shadowed by the sphere itself";
 }
 
 TEST(ShadowMaps, DepthImageIsTheLightsRayCastDepth) {
