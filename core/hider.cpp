@@ -234,9 +234,15 @@ bool BucketHider::occluded(const Box2f& r, float z) {
 }
 
 size_t BucketHider::bytes() const {
-  return sx_.capacity() * 8 + z_.capacity() * 4 + occ_.capacity() * 4 + col_.capacity() * sizeof(C3f) + alpha_.capacity() * 4 +
-         head_.capacity() * 4 + frags_.capacity() * sizeof(Frag) + fx_.capacity() * sizeof(FxVert) +
-         rz_.capacity() * 4 + resolved_.capacity() * sizeof(C3f) + resolvedA_.capacity() * 4;
+  // Every array the bucket holds, per sample or not (what a bucket costs).
+  size_t n = 0;
+  auto add = [&n](const auto& v) { n += v.capacity() * sizeof(v[0]); };
+  add(mv_), add(tm_), add(lx_), add(ly_), add(slotSample_), add(cellBox_), add(csgCount_), add(csgTouched_);
+  add(sx_), add(sy_), add(offx_), add(offy_), add(touched_), add(z_), add(z2_), add(occ_), add(col_), add(alpha_);
+  add(head_), add(frags_), add(tileMax_), add(tileDirty_), add(fx_), add(bad_), add(rz_), add(resolved_);
+  for (const auto& r : res_) add(r);
+  add(wxs_), add(wys_), add(aovComposite_), add(aovSamples_), add(fragAov_), add(resolvedAov_), add(resolvedA_);
+  return n;
 }
 
 int BucketHider::fragmentCount(int s) const {

@@ -175,12 +175,28 @@ Dicer::Edge Dicer::measure(const Surface& s, const ParamPoint& a0, const ParamPo
   // silhouette folds back along one line (the extreme lies between
   // samples), while a straight edge seen at a grazing angle (a ground plane)
   // only spaces its points unevenly along its line and needs nothing more.
+  // A fold between samples is another matter: where a curved surface turns
+  // from the eye (a silhouette) its raster curve runs out and back along
+  // one line, and two samples either side of the extreme can be nearly
+  // equal, each on the other's segment, so the segment distance misses the
+  // overshoot (a sphere at ShadingRate 1000 lost 4% of its coverage). The
+  // parabola through three samples, R(t) = R[k] + t ab / 2 + t^2 sd / 2 on
+  // t in [-1, 1], turns back along its chord where its speed along it,
+  // |ab| / 2 + t (sd . ab) / |ab|, vanishes: there the deviation is its
+  // whole second difference, |P''| h^2 = |sd|. A plane's projection never
+  // folds (and its foreshortening would look like one).
+  const bool mayFold = !s.planar();
   double d = 0;
   for (int k = 1; k < kSamples; ++k) {
     V2f ab = R[k + 1] - R[k - 1], ap = R[k] - R[k - 1];
     float l2 = ab.length2();
     float f = l2 > 0.f ? std::clamp(ab.dot(ap) / l2, 0.f, 1.f) : 0.f;
     d = std::max(d, double((ap - ab * f).length()));
+    if (mayFold) {
+      const V2f sd = R[k + 1] - R[k] * 2.f + R[k - 1];
+      const double l = std::sqrt(double(l2)), along = l > 0 ? double(sd.dot(ab)) / l : double(sd.length());
+      if (std::abs(along) >= 0.5 * l) d = std::max(d, 0.5 * double(sd.length()));
+    }
   }
   T = std::max(T, std::ceil(std::sqrt(16.0 * d / kFlatness)));
   if (!(T <= double(maxRate_))) cut = true;

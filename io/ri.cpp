@@ -16,6 +16,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <numeric>
 #include <sstream>
 
@@ -233,17 +234,25 @@ void RiBuilder::Clipping(float n, float f) {
 }
 
 void RiBuilder::PixelSamples(float x, float y) {
+  bool clamped = false;
   auto fix = [&](float v) {
-    int n = finite(v) ? int(std::lround(v)) : 1;
-    if (n < 1 || n > Limits::kMaxPixelSamples) {
-      diag_.warn("PixelSamples range", loc_,
-                 "PixelSamples clamped to 1.." + std::to_string(Limits::kMaxPixelSamples));
-      n = std::clamp(n, 1, Limits::kMaxPixelSamples);
-    }
-    return n;
+    int n = finite(v) ? int(std::lround(std::clamp(v, -1e9f, 1e9f))) : 1;
+    if (n < 1 || n > Limits::kMaxPixelSamples) clamped = true;
+    return std::clamp(n, 1, Limits::kMaxPixelSamples);
   };
   options_.pixelSamplesX = fix(x);
   options_.pixelSamplesY = fix(y);
+  // Said once for the request, with what it became.
+  auto fmtNum = [](float v) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%g", double(v));
+    return std::string(b);
+  };
+  if (clamped)
+    diag_.warn("PixelSamples range", loc_,
+               "PixelSamples " + fmtNum(x) + " " + fmtNum(y) + " clamped to " + std::to_string(options_.pixelSamplesX) +
+                   " " + std::to_string(options_.pixelSamplesY) + " (each 1.." +
+                   std::to_string(Limits::kMaxPixelSamples) + ")");
 }
 
 void RiBuilder::PixelFilter(const std::string& name, float xw, float yw) {

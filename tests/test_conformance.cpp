@@ -91,10 +91,9 @@ const std::map<std::string, Exception>& exceptions() {
              "(issue 25)",
              {"unsupported request Blobby", "unknown parameter background.color", "option in world Imager"})},
       {"more/aq_curves_bezier/bezier.rib",
-       warns("Aqsis's render attributes (visibility, casts_shadows, truedisplacement) and the displacementbound's "
-             "coordinate system are warned about (issue 21)",
-             {"unknown attribute displacementbound.coordinatesystem", "unknown attribute render.casts_shadows",
-              "unknown attribute render.truedisplacement", "unknown attribute render.visibility"})},
+       warns("Aqsis's render attributes (visibility, casts_shadows, truedisplacement) are warned about (issue 25)",
+             {"unknown attribute render.casts_shadows", "unknown attribute render.truedisplacement",
+              "unknown attribute render.visibility"})},
       {"more/aq_envmap_scene/scene.rib",
        fails("MakeCubeFaceEnvironment is not made, so its environment map is missing (issue 25)",
              {"unsupported request MakeCubeFaceEnvironment"})},

@@ -202,3 +202,73 @@ TEST(Depth, InterpolatedAsOneOverZAcrossLargeMicropolygons) {
   }
   EXPECT_LE(wrong, 1) << "columns where the nearer plane is wrong";
 }
+
+// A coarse ShadingRate makes large micropolygons, but the silhouette must
+// still meet the flatness (1/128 pixel): a sphere's coverage against its
+// exact projected disk, in orientations where its silhouette runs along a
+// parametric line (pole towards the eye: a meridian folds back between two
+// samples, which lost 4% at ShadingRate 1000) and across them.
+TEST(Silhouette, CoarseShadingRatesKeepTheSphereOutline) {
+  const double pi = 3.14159265358979323846, d = 5, fov = 40;
+  // The projected disk's radius in screen units (1 = half the image):
+  // tan(asin(r / d)) over tan(fov / 2).
+  const double rho = std::tan(std::asin(1 / d)) / std::tan(fov * pi / 360);
+  const double exact = pi * rho * rho / 4;
+  for (const char* orient : {"", "Rotate 90 1 0 0\n", "Rotate 37 1 1 0\n"})
+    for (const char* rate : {"1", "256", "1000", "100000"}) {
+      const std::string rib = std::string("Format 128 128 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\n") +
+                              "Projection \"perspective\" \"fov\" 40\nTranslate 0 0 5\nWorldBegin\nShadingRate " + rate +
+                              "\nSurface \"constant\"\n" + orient + "Sphere 1 -1 1 360\nWorldEnd\n";
+      const Rendered r = renderRib(rib);
+      ASSERT_EQ(r.width(), 128);
+      double cov = 0;
+      for (int y = 0; y < 128; ++y)
+        for (int x = 0; x < 128; ++x) cov += r.px(x, y)[3];
+      cov /= 128.0 * 128.0;
+      EXPECT_NEAR(cov / exact, 1.0, 0.0015) << "ShadingRate " << rate << " " << orient;
+    }
+}
+
+// PixelSamples beyond the hider's 32 a side is clamped, and said once for
+// the request with what it became (it was said once for each axis).
+TEST(Requests, PixelSamplesClampedIsSaidOnceWithWhatItBecame) {
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Quiet);
+  const Rendered r = renderRib("Format 4 4 1\nPixelSamples 40 0\nWorldBegin\nSphere 1 -1 1 360\nWorldEnd\n", 1, &diag);
+  EXPECT_EQ(r.options.pixelSamplesX, 32);
+  EXPECT_EQ(r.options.pixelSamplesY, 1);
+  int said = 0;
+  for (auto& m : diag.messages())
+    if (m.find("PixelSamples") != std::string::npos) {
+      ++said;
+      EXPECT_NE(m.find("clamped to 32 1"), std::string::npos) << m;
+    }
+  EXPECT_EQ(said, 1);
+}
+
+// peak_bucket_bytes is what a bucket holds: at least, for each of its
+// samples, the fixed-point position (8 bytes), the nearest depth and
+// occlusion (8), colour and alpha (16), and the composited colour and alpha
+// in both of the hider's forms (32): 64 bytes (it used to count 48).
+TEST(Requests, PeakBucketBytesCountsThePerSampleArrays) {
+  const Rendered r = renderRib(
+      "Format 64 64 1\nPixelSamples 4 4\nOption \"limits\" \"bucketsize\" [16 16]\nProjection \"perspective\" \"fov\" 40\n"
+      "Translate 0 0 5\nWorldBegin\nSurface \"constant\"\nSphere 1 -1 1 360\nWorldEnd\n",
+      1);
+  const uint64_t samples = 16 * 16 * 16;
+  EXPECT_GE(r.result.stats.peak_bucket_bytes, samples * 64);
+  EXPECT_LT(r.result.stats.peak_bucket_bytes, samples * 1024);  // and not everything else
+}
+
+// A displacement bound's coordinate system is used (the bound in world
+// units under a scaled object), so it is not said to be ignored.
+TEST(Requests, DisplacementBoundCoordinateSystemIsUsedNotWarned) {
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Quiet);
+  renderRib("Format 8 8 1\nProjection \"perspective\"\nTranslate 0 0 5\nWorldBegin\nScale 2 2 2\n"
+            "Attribute \"displacementbound\" \"sphere\" [0.5] \"coordinatesystem\" [\"world\"]\nSphere 1 -1 1 360\n"
+            "WorldEnd\n",
+            1, &diag);
+  for (auto& m : diag.messages()) EXPECT_EQ(m.find("coordinatesystem"), std::string::npos) << m;
+  EXPECT_TRUE(diag.messages().empty());
+}
