@@ -8,6 +8,7 @@
 
 #include <string>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 namespace spangle {
@@ -29,6 +30,12 @@ struct Grid {
   std::vector<GridVar> vars;  ///< user primitive variables (first `nvars` in use)
   std::vector<std::vector<float>> aov;  ///< output variables a display asked for, per vertex
   int nvars = 0;
+  /// Vertices on a side shared with another surface whose normal there is
+  /// not the face's own (a crease, a C0 join; elsewhere only rounding):
+  /// the side's one normal, which displacement moves the vertex along so
+  /// every grid sharing it moves it alike. N holds the face's own, for
+  /// shading.
+  std::vector<std::pair<uint32_t, V3f>> sharedN;
   float du = 0.f, dv = 0.f;  ///< parametric step between vertices
   /// Front-facing micropolygons have positive raster area when false.
   bool flipFacing = false;

@@ -549,11 +549,22 @@ void Dicer::dice(const GridDesc& t, Grid& g) const {
   g.dv = float((vmax - vmin) / nv);
   s.fillVariables(g);
   // Vertices on shared sides: every shared variable from the side itself.
+  // The side's normal is what displacement moves the vertex along (one
+  // direction for every grid sharing it: no cracks); shading keeps the
+  // face's own, so a crease or a C0 join is not smeared across the edge.
+  g.sharedN.clear();
   for (size_t k = 0; k < params.size(); ++k) {
     const ParamPoint& q = params[k];
     int sd = q.side;
     if (sd < 0 && isDomainCorner(q)) sd = q.v == 0.0 ? 0 : 2;
-    if (sd >= 0 && s.sharedSide(sd)) s.sideVertex(sd, sideT(s, q, sd), g, k);
+    if (sd >= 0 && s.sharedSide(sd)) {
+      const V3f ownN = g.N[k], ownNg = g.Ng[k];
+      s.sideVertex(sd, sideT(s, q, sd), g, k);
+      if (g.N[k] != ownN) {
+        g.sharedN.emplace_back(uint32_t(k), g.N[k]);
+        g.N[k] = ownN, g.Ng[k] = ownNg;
+      }
+    }
   }
   const Attributes& a = s.attributes();
   g.flipFacing = s.flipNormals();

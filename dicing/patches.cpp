@@ -170,6 +170,18 @@ void BezierPatch::sideRow(int s, std::vector<V4d>& row) const {
   if (reversed_[s]) std::reverse(row.begin(), row.end());
 }
 
+bool BezierPatch::sameSide(int s, const BezierPatch& o, int os) const {
+  std::vector<V4d> a, b;
+  sideRow(s, a);
+  o.sideRow(os, b);
+  return a == b;
+}
+
+const V4d& BezierPatch::cornerPoint(int c) const {
+  const int nu = degU_ + 1;
+  return cp_[size_t((c >> 1) * degV_ * nu + (c & 1) * degU_)];
+}
+
 V3f BezierPatch::sidePoint(int s, double t) const {
   std::vector<V4d> row;
   sideRow(s, row);
@@ -400,11 +412,12 @@ void linkMesh(const std::vector<BezierPatch*>& p, int nup, int nvp, bool uper, b
   for (int iv = 0; iv < nvp; ++iv)
     for (int iu = 0; iu < nup; ++iu) {
       BezierPatch* me = at(iu, iv);
-      // Sides: 0 v=0, 1 u=1, 2 v=1, 3 u=0.
-      if (BezierPatch* o = at(iu, iv - 1); o && o != me) me->setNeighbour(0, o, 2);
-      if (BezierPatch* o = at(iu + 1, iv); o && o != me) me->setNeighbour(1, o, 3);
-      if (BezierPatch* o = at(iu, iv + 1); o && o != me) me->setNeighbour(2, o, 0);
-      if (BezierPatch* o = at(iu - 1, iv); o && o != me) me->setNeighbour(3, o, 1);
+      // Sides: 0 v=0, 1 u=1, 2 v=1, 3 u=0. Neighbours only where the sides
+      // are one curve (a knot of full multiplicity leaves a gap).
+      auto link = [&](int s, BezierPatch* o, int os) {
+        if (o && o != me && me->sameSide(s, *o, os)) me->setNeighbour(s, o, os);
+      };
+      link(0, at(iu, iv - 1), 2), link(1, at(iu + 1, iv), 3), link(2, at(iu, iv + 1), 0), link(3, at(iu - 1, iv), 1);
       for (int c = 0; c < 4; ++c) {
         const int a = iu + (c & 1), b = iv + (c >> 1);  // the corner's mesh vertex
         // The first patch (in mesh order) around it, and the corner there.
@@ -418,7 +431,10 @@ void linkMesh(const std::vector<BezierPatch*>& p, int nup, int nvp, bool uper, b
             if (vper) qv = (qv % nvp + nvp) % nvp;
             if (qu < 0 || qu >= nup || qv < 0 || qv >= nvp) continue;
             const int idx = qv * nup + qu;
-            if (idx < best) best = idx, owner = p[size_t(idx)], ou = double(-du), ov = double(-dv);
+            // (the corner there: (-du, -dv); the same point, or not one corner)
+            const int oc = (du == 0 ? 0 : 1) + (dv == 0 ? 0 : 2);
+            if (idx < best && p[size_t(idx)]->cornerPoint(oc) == me->cornerPoint(c))
+              best = idx, owner = p[size_t(idx)], ou = double(-du), ov = double(-dv);
           }
         if (owner) me->setCornerOwner(c, owner, ou, ov);
       }

@@ -59,6 +59,11 @@ class BezierPatch final : public Surface {
   void setOrder(int k) { order_ = k; }
   void setNeighbour(int s, const BezierPatch* other, int otherSide) { link_[s] = {other, otherSide}; }
   void setCornerOwner(int c, const BezierPatch* owner, double u, double v) { corner_[c] = {owner, u, v}; }
+  /// Whether side s and o's side os are one curve (the same control
+  /// points): pieces a knot of full multiplicity disconnects are not.
+  bool sameSide(int s, const BezierPatch& o, int os) const;
+  /// The control point at corner c (00, 10, 01, 11).
+  const V4d& cornerPoint(int c) const;
   /// The unit normal at (u, v) (zero where the derivatives degenerate).
   V3f unitNormal(double u, double v) const;
 

@@ -179,6 +179,8 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
   if (a.displacement) {
     const ShaderInstance& d = *a.displacement;
     s.P0.assign(g.P.begin(), g.P.begin() + long(n));
+    // Shared vertices move along their side's one normal (see Grid::sharedN).
+    for (auto& [k, sn] : g.sharedN) std::swap(g.N[k], sn);
     SpGlobals G = globals(g, host, s, d);
     bindParams(d, g, s.bound);
     G.params = s.bound.params.data();
@@ -203,6 +205,7 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
       project();
     } else {
       std::copy(s.P0.begin(), s.P0.end(), g.P.begin());
+      for (auto& [k, sn] : g.sharedN) std::swap(g.N[k], sn);
     }
   }
 

@@ -136,9 +136,10 @@ inline int unmatchedSegments(const Scene& sc, int* total) {
 
 
 /// Dices every surface of a scene and counts the grid vertices whose
-/// position (as bits) some other grid also has, but with another normal:
-/// displacement along N would move them apart. `shared` gets the number of
-/// positions seen in more than one grid.
+/// position (as bits) some other grid also has, but with another direction
+/// of displacement (the side's normal, Grid::sharedN, where it is not the
+/// face's own N): displacement would move them apart. `shared` gets the
+/// number of positions seen in more than one grid.
 inline int disagreeingNormals(const Scene& sc, int* shared) {
   Options o = sc.options;
   o.xres = o.yres = 200;
@@ -148,11 +149,14 @@ inline int disagreeingNormals(const Scene& sc, int* shared) {
   int bad = 0;
   forEachGrid(sc, o, [&](const Grid& g) {
     std::map<std::array<float, 3>, bool> mine;
+    std::map<size_t, V3f> along;
+    for (const auto& [k, n] : g.sharedN) along[k] = n;
     for (int j = 0; j <= g.nv; ++j)
       for (int i = 0; i <= g.nu; ++i) {
         if (i > 0 && i < g.nu && j > 0 && j < g.nv) continue;
         const size_t k = size_t(g.idx(i, j));
-        const std::array<float, 3> p{g.P[k].x, g.P[k].y, g.P[k].z}, n{g.N[k].x, g.N[k].y, g.N[k].z};
+        const V3f d = along.count(k) ? along[k] : g.N[k];
+        const std::array<float, 3> p{g.P[k].x, g.P[k].y, g.P[k].z}, n{d.x, d.y, d.z};
         if (!mine.emplace(p, true).second) continue;  // a collapsed edge: the same point twice
         auto [it, fresh] = seen.emplace(p, std::make_pair(n, 1));
         if (fresh) continue;

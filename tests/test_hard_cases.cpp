@@ -272,3 +272,99 @@ TEST(Requests, DisplacementBoundCoordinateSystemIsUsedNotWarned) {
   for (auto& m : diag.messages()) EXPECT_EQ(m.find("coordinatesystem"), std::string::npos) << m;
   EXPECT_TRUE(diag.messages().empty());
 }
+
+// ---- shading normals at creases: a surface whose limit normal jumps at an
+// edge (a subdivision cube creased at 10, a C0 bicubic join, a NuPatch knot
+// of multiplicity order - 1, pieces a knot of full multiplicity
+// disconnects) is shaded on each side with that side's own normal. The
+// reference is the same shape as flat polygons (every piece is flat), lit
+// the same way: the pictures agree but for rounding at the silhouettes.
+namespace {
+
+std::string litScene(const std::string& geometry) {
+  return "Format 96 96 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\nProjection \"perspective\" \"fov\" 40\n"
+         "Translate 0 0 6\nRotate -30 1 0 0\nRotate 35 0 1 0\nWorldBegin\n"
+         "LightSource \"distantlight\" 1 \"from\" [2 3 -1] \"to\" [0 0 0] \"intensity\" 1\n"
+         "Surface \"matte\"\n" +
+         geometry + "WorldEnd\n";
+}
+
+/// Pixels where any channel of a and b differs by more than 0.05.
+int pixelsOff(const Rendered& a, const Rendered& b) {
+  int off = 0;
+  for (int y = 0; y < a.height(); ++y)
+    for (int x = 0; x < a.width(); ++x) {
+      bool bad = false;
+      for (int c = 0; c < 4; ++c) bad |= std::abs(a.px(x, y)[c] - b.px(x, y)[c]) > 0.05f;
+      off += bad;
+    }
+  return off;
+}
+
+const char* kCubeP = "\"P\" [-1 -1 -1  1 -1 -1  1 1 -1  -1 1 -1  -1 -1 1  1 -1 1  1 1 1  -1 1 1]\n";
+const char* kCubeFaces = "[0 3 2 1  4 5 6 7  0 1 5 4  1 2 6 5  2 3 7 6  3 0 4 7]";
+
+/// Two flat panels meeting at x = 0 with a fold (z = |x| k): as pieces
+/// of one surface sampled at x0..x6 (the fold at x3), or as two polygons.
+double foldZ(double x) { return std::abs(x) * 0.8; }
+
+}  // namespace
+
+TEST(Creases, ASubdivisionCubeCreasedSharpShadesLikeItsPolygons) {
+  std::string tags, nargs, ints, floats;
+  const int edges[12][2] = {{0, 1}, {1, 2}, {2, 3}, {3, 0}, {4, 5}, {5, 6}, {6, 7}, {7, 4}, {0, 4}, {1, 5}, {2, 6}, {3, 7}};
+  for (auto& e : edges) {
+    tags += "\"crease\" ", nargs += "2 1 ", floats += "10 ";
+    ints += std::to_string(e[0]) + " " + std::to_string(e[1]) + " ";
+  }
+  const Rendered poly = renderRib(litScene(std::string("PointsPolygons [4 4 4 4 4 4] ") + kCubeFaces + " " + kCubeP));
+  const Rendered sub = renderRib(litScene(std::string("SubdivisionMesh \"catmull-clark\" [4 4 4 4 4 4] ") + kCubeFaces +
+                                          " [" + tags + "] [" + nargs + "] [" + ints + "] [" + floats + "] " + kCubeP));
+  double lit = 0;
+  for (int y = 0; y < 96; ++y)
+    for (int x = 0; x < 96; ++x) lit += poly.px(x, y)[0];
+  EXPECT_GT(lit, 300.0);  // the scene shows lit faces
+  EXPECT_LE(pixelsOff(poly, sub), 4);
+}
+
+TEST(Creases, AC0BicubicJoinAndNuPatchKnotsShadeLikeTheirPolygons) {
+  // Seven columns x0..x6 over [-1.2, 1.2] (fold at x3 = 0), two rows in y.
+  auto columnX = [](int i) { return -1.2 + 0.4 * i; };
+  std::string P7x4, P8x4;  // 7 x 4 (bezier, step 3) and 8 x 4 (two disconnected pieces)
+  for (int j = 0; j < 4; ++j) {
+    const double y = -1 + 2.0 * j / 3;
+    for (int i = 0; i < 7; ++i) {
+      const double x = columnX(i);
+      P7x4 += std::to_string(x) + " " + std::to_string(y) + " " + std::to_string(foldZ(x)) + "  ";
+    }
+    // Pieces: [-1.2, -0.1] and [0.1, 1.2], each a flat panel of the fold.
+    for (int i = 0; i < 8; ++i) {
+      const double x = i < 4 ? -1.2 + 1.1 * i / 3 : 0.1 + 1.1 * (i - 4) / 3;
+      P8x4 += std::to_string(x) + " " + std::to_string(y) + " " + std::to_string(foldZ(x)) + "  ";
+    }
+  }
+  auto polygons = [](double a0, double a1, double b0, double b1) {
+    auto corner = [](double x, double y) {
+      return std::to_string(x) + " " + std::to_string(y) + " " + std::to_string(foldZ(x)) + " ";
+    };
+    return "Polygon \"P\" [" + corner(a0, -1) + corner(a1, -1) + corner(a1, 1) + corner(a0, 1) + "]\nPolygon \"P\" [" +
+           corner(b0, -1) + corner(b1, -1) + corner(b1, 1) + corner(b0, 1) + "]\n";
+  };
+  const Rendered joinedRef = renderRib(litScene(polygons(-1.2, 0, 0, 1.2)));
+  const Rendered gapRef = renderRib(litScene(polygons(-1.2, -0.1, 0.1, 1.2)));
+  const Rendered patch =
+      renderRib(litScene("Basis \"bezier\" 3 \"bezier\" 3\nPatchMesh \"bicubic\" 7 \"nonperiodic\" 4 \"nonperiodic\" \"P\" [" +
+                         P7x4 + "]\n"));
+  // Order 4: an interior knot of multiplicity 3 is a C0 join; of 4, a gap.
+  const Rendered nuC0 = renderRib(litScene("NuPatch 7 4 [0 0 0 0 1 1 1 2 2 2 2] 0 2 4 4 [0 0 0 0 1 1 1 1] 0 1 \"P\" [" +
+                                           P7x4 + "]\n"));
+  const Rendered nuGap = renderRib(litScene("NuPatch 8 4 [0 0 0 0 1 1 1 1 2 2 2 2] 0 2 4 4 [0 0 0 0 1 1 1 1] 0 1 \"P\" [" +
+                                            P8x4 + "]\n"));
+  double lit = 0;
+  for (int y = 0; y < 96; ++y)
+    for (int x = 0; x < 96; ++x) lit += joinedRef.px(x, y)[0];
+  EXPECT_GT(lit, 300.0);
+  EXPECT_LE(pixelsOff(joinedRef, patch), 4) << "bicubic mesh, C0 join";
+  EXPECT_LE(pixelsOff(joinedRef, nuC0), 4) << "NuPatch, knot of multiplicity 3";
+  EXPECT_LE(pixelsOff(gapRef, nuGap), 4) << "NuPatch, knot of multiplicity 4";
+}
