@@ -15,6 +15,10 @@ namespace spangle {
 namespace {
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
+/// CSG: crossings of one solid closer in depth than their fragments' own
+/// error bounds (Frag::tie) and this fraction of the depth (float rounding)
+/// are one event: coincident faces.
+constexpr float kCsgTie = 2e-6f;
 
 inline bool owns(const int64_t* a, const int64_t* b) {
   // Tie rule for a sample exactly on edge a->b: antisymmetric, so exactly one
@@ -481,7 +485,21 @@ void BucketHider::shadeSample(const ShadedGrid& g, int s, int ia, int ib, int ic
   const float l2 = 1.f - l0 - l1;
   const float zi = rz_[size_t(ia)] * l0 + rz_[size_t(ib)] * l1 + rz_[size_t(ic)] * l2;  // 1/z or z: linear in screen space
   const float z = cam_.perspective() ? 1.f / zi : zi;
+  if (solid_ >= 0) {
+    // A solid's faces meet others at equal depths (coincident faces), but
+    // its vertices were snapped to the 1/kSub raster grid, which moves the
+    // triangle's plane: by at most half a unit along each axis times the
+    // depth's slope (1/z's, in perspective). What the CSG tie rule allows.
+    const int64_t *A = fx_[size_t(ia)].p, *B = fx_[size_t(ib)].p, *C = fx_[size_t(ic)].p;
+    const double area = double(edge(A, B, C[0], C[1]));
+    const double za = rz_[size_t(ia)], zb = double(rz_[size_t(ib)]) - za, zc = double(rz_[size_t(ic)]) - za;
+    const double gx = (zb * double(C[1] - A[1]) - zc * double(B[1] - A[1])) / area;
+    const double gy = (zc * double(B[0] - A[0]) - zb * double(C[0] - A[0])) / area;
+    const double e = 0.5 * (std::abs(gx) + std::abs(gy));
+    tie_ = float(cam_.perspective() ? e * double(z) * double(z) : e);
+  }
   storeSample(g, s, z, ia, ib, ic, l0, l1, flatC, flatO, hit, st);
+  tie_ = 0.f;
 }
 
 void BucketHider::storeSample(const ShadedGrid& g, int s, float z, int ia, int ib, int ic, float l0, float l1,
@@ -644,7 +662,7 @@ bool BucketHider::store(int s, float z, const C3f& c, const C3f& o, bool matte, 
     ++st.fragments_dropped;
     return false;
   }
-  frags_.push_back(Frag{z, c, o, cur, matte, !front_, solid_});
+  frags_.push_back(Frag{z, c, o, cur, matte, !front_, solid_, tie_});
   const int32_t added = int32_t(frags_.size() - 1);
   lastFrag_ = added;
   if (prev < 0) head_[size_t(s)] = added;
@@ -882,19 +900,49 @@ void BucketHider::visible(size_t s, F&& f) {
   if (csg && csgCount_.size() != opts_.csg.size()) csgCount_.assign(opts_.csg.size(), 0);
   bool stopped = false;
   if (!head_.empty())
-    for (int32_t i = head_[s]; i >= 0; i = frags_[size_t(i)].next) {
+    for (int32_t i = head_[s]; i >= 0;) {
       const Frag& fr = frags_[size_t(i)];
       if (!(fr.z < z_[s])) break;
+      int32_t shown = i, next = fr.next;
       if (csg && fr.solid >= 0) {
         // Seen only where the ray crosses the boundary of its whole solid.
+        // Crossings of one solid at one depth (coincident faces: a cutter's
+        // cap on the solid's face, two boxes sharing a face) are one event,
+        // so the order they are sorted in cannot matter: every count of the
+        // group changes, then the group is seen if the ray crossed the
+        // solid's boundary, as the fragment whose crossing made it so.
         const int root = opts_.csg[size_t(fr.solid)].root;
         const bool before = inside(root);
-        if (csgCount_[size_t(fr.solid)] == 0) csgTouched_.push_back(fr.solid);
-        csgCount_[size_t(fr.solid)] += fr.back ? -1 : 1;
-        if (stopped || inside(root) == before) continue;  // (once stopped: only counting, for open solids)
+        const float tie = fr.z + fr.tie + kCsgTie * std::abs(fr.z);
+        int n = 0;
+        for (int32_t j = i; j >= 0; j = frags_[size_t(j)].next, ++n) {
+          const Frag& g = frags_[size_t(j)];
+          if (g.solid < 0 || !(g.z <= tie + g.tie) || !(g.z < z_[s]) || opts_.csg[size_t(g.solid)].root != root) break;
+          if (csgCount_[size_t(g.solid)] == 0) csgTouched_.push_back(g.solid);
+          csgCount_[size_t(g.solid)] += g.back ? -1 : 1;
+          next = g.next;
+        }
+        if (stopped || inside(root) == before) {  // (once stopped: only counting, for open solids)
+          i = next;
+          continue;
+        }
+        if (n > 1)
+          for (int32_t j = i; j != next; j = frags_[size_t(j)].next) {
+            const Frag& g = frags_[size_t(j)];
+            const int d = g.back ? -1 : 1;
+            csgCount_[size_t(g.solid)] -= d;
+            const bool without = inside(root);
+            csgCount_[size_t(g.solid)] += d;
+            if (without == before) {
+              shown = j;
+              break;
+            }
+          }
       }
+      i = next;
       if (stopped) continue;
-      if (f(fr.z, fr.c, fr.o, fr.matte, i)) {
+      const Frag& sf = frags_[size_t(shown)];
+      if (f(sf.z, sf.c, sf.o, sf.matte, shown)) {
         stopped = true;
         if (!countCsg_) break;
       }

@@ -91,6 +91,7 @@ class BucketHider {
     bool matte;
     bool back = false;    // a back-facing micropolygon (CSG: where a ray leaves its solid)
     int32_t solid = -1;   // its CSG primitive solid, or -1
+    float tie = 0.f;      // CSG: how far its depth may be off (raster snapping)
   };
   struct FxVert {
     int64_t p[2];  // fixed-point raster x, y
@@ -166,6 +167,7 @@ class BucketHider {
   uint64_t csgSamples_ = 0, csgOpen_ = 0;
   bool front_ = true;  // the facing of the triangle being rasterized
   int solid_ = -1;     // the CSG solid of the grid being hidden
+  float tie_ = 0.f;    // CSG: the depth error bound of the sample being stored
   /// A pixel's depth from its own samples (`own`: its first), by the depth filter.
   float pixelDepth(size_t own) const;
   /// Returns true when the sample's opaque depth was replaced.

@@ -14,6 +14,7 @@
 #include <functional>
 #include <sstream>
 #include <string>
+#include <tuple>
 #include <vector>
 
 using namespace spangle;
@@ -371,4 +372,111 @@ TEST(Csg, MalformedSolidsAreLocatedErrors) {
   diag.setLevel(Diagnostics::Level::Quiet);
   test::renderRib("WorldBegin\nSolidBegin \"union\"\nSphere 1 -1 1 360\nSolidEnd\nWorldEnd\n", 2, &diag);
   EXPECT_EQ(diag.count("geometry outside a primitive solid"), 1);
+}
+
+// ---- coincident faces: a slab minus a cylinder whose caps lie exactly on
+// the slab's faces. Where a ray enters (or leaves) both at one depth, the
+// two boundaries are one event: the hole is clean, not speckled by the
+// order the fragments happen to be sorted in. Against a ray cast of the
+// same solid (slab |x|,|y| <= 1.5, |z| <= 0.25; hole x^2 + y^2 <= 0.5^2),
+// seen orthographically straight on and tilted.
+namespace {
+
+std::string slabMinusHole(double tilt, bool withHole) {
+  std::ostringstream o;
+  o << "Format 64 64 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
+    << "ScreenWindow -2 2 -2 2\nWorldBegin\nSurface \"constant\"\nTranslate 0 0 5\nRotate " << tilt << " 1 0 0\n"
+    << "SolidBegin \"difference\"\nSolidBegin \"primitive\"\n";
+  // A face of the box: the square template at distance h on +z, turned
+  // onto each axis (so every face's normal points out).
+  auto face = [&o](const char* turn, double a, double b, double h) {
+    o << "TransformBegin\n" << turn << "Polygon \"P\" [" << -a << " " << -b << " " << h << " " << a << " " << -b << " "
+      << h << " " << a << " " << b << " " << h << " " << -a << " " << b << " " << h << "]\nTransformEnd\n";
+  };
+  face("", 1.5, 1.5, 0.25), face("Rotate 180 1 0 0\n", 1.5, 1.5, 0.25);
+  face("Rotate 90 0 1 0\n", 0.25, 1.5, 1.5), face("Rotate -90 0 1 0\n", 0.25, 1.5, 1.5);
+  face("Rotate -90 1 0 0\n", 1.5, 0.25, 1.5), face("Rotate 90 1 0 0\n", 1.5, 0.25, 1.5);
+  o << "SolidEnd\n";
+  if (withHole)
+    o << "SolidBegin \"primitive\"\nCylinder 0.5 -0.25 0.25 360\nDisk 0.25 0.5 360\n"
+      << "TransformBegin\nRotate 180 1 0 0\nDisk 0.25 0.5 360\nTransformEnd\nSolidEnd\n";
+  o << "SolidEnd\nWorldEnd\n";
+  return o.str();
+}
+
+/// Whether the orthographic ray through screen (x, y) meets the solid.
+bool slabRay(double tilt, bool withHole, double x, double y) {
+  // Camera (x, y, z) -> object: undo the translation, then the rotation
+  // about x (Rotate turns y towards z for a positive angle).
+  const double c = std::cos(tilt * 3.14159265358979323846 / 180), s = std::sin(tilt * 3.14159265358979323846 / 180);
+  // o = R^-1 (x, y, -5), d = R^-1 (0, 0, 1); R^-1 about x: (x, cy + sz, -sy + cz).
+  const double oy = c * y + s * -5, oz = -s * y + c * -5, dy = s, dz = c;
+  double t0 = -1e30, t1 = 1e30;
+  auto clip = [&](double o, double d, double lo, double hi) {
+    if (std::abs(d) < 1e-15) {
+      if (o < lo || o > hi) t0 = 1e30;
+      return;
+    }
+    double a = (lo - o) / d, b = (hi - o) / d;
+    if (a > b) std::swap(a, b);
+    t0 = std::max(t0, a), t1 = std::min(t1, b);
+  };
+  clip(x, 0, -1.5, 1.5), clip(oy, dy, -1.5, 1.5), clip(oz, dz, -0.25, 0.25);
+  if (!(t0 < t1)) return false;
+  if (!withHole) return true;
+  // The hole: x^2 + (oy + t dy)^2 <= r^2 within the slab's z range.
+  double c0 = t0, c1 = t1;
+  const double r2 = 0.25 - x * x;
+  if (r2 < 0) return true;
+  if (std::abs(dy) < 1e-15) {
+    if (oy * oy > r2) return true;
+  } else {
+    const double r = std::sqrt(r2);
+    double a = (-r - oy) / dy, b = (r - oy) / dy;
+    if (a > b) std::swap(a, b);
+    c0 = std::max(c0, a), c1 = std::min(c1, b);
+    if (!(c0 < c1)) return true;
+  }
+  // The slab's interval less the hole's: empty only if the hole covers it.
+  return !(c0 <= t0 && c1 >= t1);
+}
+
+/// Pixels whose neighbourhood (1.5 pixels across) the cast finds uniform,
+/// and of those, how many the render gets wrong (alpha off by > 1e-3).
+std::pair<int, int> slabScore(double tilt, bool withHole) {
+  const test::Rendered r = test::renderRib(slabMinusHole(tilt, withHole));
+  int uniform = 0, wrong = 0, holes = 0;
+  for (int py = 0; py < 64; ++py)
+    for (int px = 0; px < 64; ++px) {
+      int hits = 0;
+      const int m = 6;
+      for (int j = 0; j < m; ++j)
+        for (int i = 0; i < m; ++i) {
+          const double x = -2 + (px - 0.25 + 1.5 * (i + 0.5) / m) * 4 / 64.0;
+          const double y = 2 - (py - 0.25 + 1.5 * (j + 0.5) / m) * 4 / 64.0;
+          hits += slabRay(tilt, withHole, x, y);
+        }
+      if (hits != 0 && hits != m * m) continue;
+      ++uniform;
+      const float want = hits ? 1.f : 0.f;
+      holes += hits == 0;
+      if (std::abs(r.px(px, py)[3] - want) > 1e-3f) ++wrong;
+    }
+  std::printf("slab tilt %g%s: %d uniform pixels (%d empty), %d wrong\n", tilt, withHole ? " minus hole" : "", uniform,
+              holes, wrong);
+  EXPECT_GT(holes, withHole ? 100 : 50);  // the hole (and the corners beyond the slab) are seen
+  return {uniform, wrong};
+}
+
+}  // namespace
+
+TEST(Csg, CoincidentFacesCutACleanHole) {
+  for (double tilt : {0.0, 30.0, 55.0}) {
+    auto [uniform, wrong] = slabScore(tilt, /*withHole=*/false);
+    EXPECT_GT(uniform, 3000);
+    EXPECT_EQ(wrong, 0) << "the slab alone, tilt " << tilt;
+    std::tie(uniform, wrong) = slabScore(tilt, /*withHole=*/true);
+    EXPECT_GT(uniform, 3000);
+    EXPECT_EQ(wrong, 0) << "the slab minus the hole, tilt " << tilt;
+  }
 }
