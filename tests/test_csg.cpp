@@ -382,21 +382,27 @@ TEST(Csg, MalformedSolidsAreLocatedErrors) {
 // seen orthographically straight on and tilted.
 namespace {
 
-std::string slabMinusHole(double tilt, bool withHole) {
+/// A box of half sizes (x, y, z) about the origin as six polygons: the
+/// square template at distance h on +z, turned onto each axis (so every
+/// face's normal points out).
+std::string box(double x, double y, double z) {
   std::ostringstream o;
-  o << "Format 64 64 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
-    << "ScreenWindow -2 2 -2 2\nWorldBegin\nSurface \"constant\"\nTranslate 0 0 5\nRotate " << tilt << " 1 0 0\n"
-    << "SolidBegin \"difference\"\nSolidBegin \"primitive\"\n";
-  // A face of the box: the square template at distance h on +z, turned
-  // onto each axis (so every face's normal points out).
   auto face = [&o](const char* turn, double a, double b, double h) {
     o << "TransformBegin\n" << turn << "Polygon \"P\" [" << -a << " " << -b << " " << h << " " << a << " " << -b << " "
       << h << " " << a << " " << b << " " << h << " " << -a << " " << b << " " << h << "]\nTransformEnd\n";
   };
-  face("", 1.5, 1.5, 0.25), face("Rotate 180 1 0 0\n", 1.5, 1.5, 0.25);
-  face("Rotate 90 0 1 0\n", 0.25, 1.5, 1.5), face("Rotate -90 0 1 0\n", 0.25, 1.5, 1.5);
-  face("Rotate -90 1 0 0\n", 1.5, 0.25, 1.5), face("Rotate 90 1 0 0\n", 1.5, 0.25, 1.5);
-  o << "SolidEnd\n";
+  face("", x, y, z), face("Rotate 180 1 0 0\n", x, y, z);
+  face("Rotate 90 0 1 0\n", z, y, x), face("Rotate -90 0 1 0\n", z, y, x);
+  face("Rotate -90 1 0 0\n", x, z, y), face("Rotate 90 1 0 0\n", x, z, y);
+  return o.str();
+}
+
+std::string slabMinusHole(double tilt, bool withHole) {
+  std::ostringstream o;
+  o << "Format 64 64 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
+    << "ScreenWindow -2 2 -2 2\nWorldBegin\nSurface \"constant\"\nTranslate 0 0 5\nRotate " << tilt << " 1 0 0\n"
+    << "SolidBegin \"difference\"\nSolidBegin \"primitive\"\n"
+    << box(1.5, 1.5, 0.25) << "SolidEnd\n";
   if (withHole)
     o << "SolidBegin \"primitive\"\nCylinder 0.5 -0.25 0.25 360\nDisk 0.25 0.5 360\n"
       << "TransformBegin\nRotate 180 1 0 0\nDisk 0.25 0.5 360\nTransformEnd\nSolidEnd\n";
@@ -478,5 +484,26 @@ TEST(Csg, CoincidentFacesCutACleanHole) {
     std::tie(uniform, wrong) = slabScore(tilt, /*withHole=*/true);
     EXPECT_GT(uniform, 3000);
     EXPECT_EQ(wrong, 0) << "the slab minus the hole, tilt " << tilt;
+  }
+}
+
+// Two translucent boxes sharing a face, as a union: where a ray leaves one
+// and enters the other at the same depth it stays inside the union, so it
+// meets two boundary faces (alpha 1 - 0.5^2), not four.
+TEST(Csg, AUnionsSharedFaceIsNotSeen) {
+  for (double tilt : {0.0, 20.0}) {
+    std::ostringstream o;
+    o << "Format 32 32 1\nPixelSamples 2 2\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
+      << "ScreenWindow -2 2 -2 2\nWorldBegin\nSurface \"constant\"\nOpacity [0.5 0.5 0.5]\nTranslate 0 0 5\nRotate "
+      << tilt << " 0 1 0\nSolidBegin \"union\"\n";
+    for (double z : {-0.5, 0.5})
+      o << "SolidBegin \"primitive\"\nTransformBegin\nTranslate 0 0 " << z << "\n" << box(1, 1, 0.5)
+        << "TransformEnd\nSolidEnd\n";
+    o << "SolidEnd\nWorldEnd\n";
+    const test::Rendered r = test::renderRib(o.str());
+    // The centre 8 x 8 pixels (screen |x|, |y| < 0.5) see through both
+    // boxes whatever the tilt.
+    for (int y = 12; y < 20; ++y)
+      for (int x = 12; x < 20; ++x) EXPECT_NEAR(r.px(x, y)[3], 0.75f, 1e-3f) << x << " " << y << " tilt " << tilt;
   }
 }
