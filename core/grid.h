@@ -36,6 +36,10 @@ struct Grid {
   /// every grid sharing it moves it alike. N holds the face's own, for
   /// shading.
   std::vector<std::pair<uint32_t, V3f>> sharedN;
+  /// Particles: each vertex a disk facing the eye, of this camera-space
+  /// radius (a row of points: nv = 0). Empty for a grid of micropolygons.
+  std::vector<float> radius;
+  bool particles() const { return !radius.empty(); }
   float du = 0.f, dv = 0.f;  ///< parametric step between vertices
   /// Front-facing micropolygons have positive raster area when false.
   bool flipFacing = false;
@@ -78,6 +82,8 @@ struct ShadedGrid {
   bool moving() const { return !mt.empty(); }
   bool flipFacing = false, twoSided = true, matte = false;
   int solid = -1;  ///< CSG primitive solid, or -1
+  std::vector<float> radius;  ///< particles (see Grid::radius), else empty
+  bool particles() const { return !radius.empty(); }
   bool opaque() const { return Oi.empty(); }
   C3f oi(size_t k) const { return Oi.empty() ? C3f(1.f) : Oi[k]; }
 
@@ -101,11 +107,14 @@ struct ShadedGrid {
     if (allOpaque) Oi.clear();
     else Oi.assign(g.Oi.begin(), g.Oi.begin() + long(n));
     aov.swap(g.aov);
+    radius.swap(g.radius);
+    g.radius.clear();
     mt.clear(), Pm.clear();
     flipFacing = g.flipFacing, twoSided = g.twoSided, matte = g.matte, solid = g.solid;
   }
   size_t bytes() const {
-    size_t b = (P.capacity() + Pm.capacity()) * sizeof(V3f) + (Ci.capacity() + Oi.capacity()) * sizeof(C3f);
+    size_t b = (P.capacity() + Pm.capacity()) * sizeof(V3f) + (Ci.capacity() + Oi.capacity()) * sizeof(C3f) +
+               radius.capacity() * sizeof(float);
     for (auto& a : aov) b += a.capacity() * sizeof(float);
     return b;
   }

@@ -127,6 +127,17 @@ class BucketHider {
   };
   void movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, const C3f* flatC, const C3f* flatO,
                       uint64_t& tested, uint64_t& hit, Stats& st);
+  /// Particles (ShadedGrid::radius): each vertex a disk, still or blurred.
+  void hidePoints(const ShadedGrid& g, Stats& st);
+  /// The motion segment and the fraction along it of shutter time t
+  /// (times mt, nt of them).
+  static void motionSegment(const std::vector<float>& mt, size_t nt, double t, size_t& seg, double& f);
+  /// The times that bound a sample slot's stretch of the shutter (and the
+  /// motion times within it); one time (0) if nt < 2. Returns how many.
+  int slotTimes(int slot, const std::vector<float>& mt, size_t nt, double ts[8]) const;
+  /// Depth of field: the raster offsets of a point with 1/focaldistance -
+  /// 1/z = c over the slot's lens cell (the whole lens under motion blur).
+  void lensOffsets(int slot, double c, double& cx0, double& cx1, double& cy0, double& cy1) const;
   std::vector<MovingVert> mv_;  // per time, per vertex
   std::vector<float> tm_;       // each sample's time (a fraction of the shutter), when the frame has motion blur
   std::vector<float> lx_, ly_;  // each sample's lens position (camera-space units), with depth of field

@@ -28,6 +28,7 @@ namespace spangle {
   X(grids, "grids diced and shaded (each once)")                                   \
   X(grid_uses, "grids hidden into a bucket")                                       \
   X(micropolygons, "micropolygons diced")                                          \
+  X(particles, "particles shaded (each once, its disk sampled)")                   \
   X(shaded_points, "grid vertices shaded")                                         \
   X(samples_tested, "sample-in-micropolygon tests")                                \
   X(samples_hit, "samples covered")                                                \

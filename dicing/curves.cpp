@@ -29,28 +29,40 @@ void diffs(const F& at, double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) {
 
 }  // namespace
 
-PointDisk::PointDisk(const V3d& centre, double radius, std::shared_ptr<const Attributes> attrs, bool flip)
-    : Surface(std::move(attrs), flip), c_(centre), r_(radius) {
-  facingFrame(c_, e1_, e2_);
+PointCloud::PointCloud(std::vector<V3f> centres, std::vector<float> radii, std::shared_ptr<const Attributes> attrs,
+                       bool flip)
+    : Surface(std::move(attrs), flip), c_(std::move(centres)), r_(std::move(radii)) {
+  for (size_t k = 0; k < c_.size(); ++k) {
+    box_.extendBy(c_[k] - V3f(r_[k]));
+    box_.extendBy(c_[k] + V3f(r_[k]));
+  }
 }
 
-V3d PointDisk::at(double u, double v) const {
-  // Shirley and Chiu's concentric map of [0,1]^2 onto the unit disk.
-  const double a = 2 * u - 1, b = 2 * v - 1;
-  double r, phi;
-  if (a == 0 && b == 0) r = 0, phi = 0;
-  else if (std::abs(a) > std::abs(b)) r = a, phi = M_PI / 4 * (b / a);
-  else r = b, phi = M_PI / 2 - M_PI / 4 * (a / b);
-  return c_ + (e1_ * std::cos(phi) + e2_ * std::sin(phi)) * (r * r_);
+void PointCloud::eval(double, double, V3f& P, V3f& dPdu, V3f& dPdv) const {
+  P = c_[0];
+  dPdu = V3f(2 * r_[0], 0, 0), dPdv = V3f(0, 2 * r_[0], 0);
 }
 
-void PointDisk::eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const {
-  diffs([&](double x, double y) { return at(x, y); }, u, v, P, dPdu, dPdv);
-}
-
-bool PointDisk::quickBound(Box3f& b) const {
-  b = Box3f(V3f(c_ - V3d(r_)), V3f(c_ + V3d(r_)));
-  return true;
+void PointCloud::fillParticles(Grid& g) const {
+  // One vertex a point, in a row: nu = count - 1, nv = 0. The dicer turns
+  // N to the eye; u, v (and s, t) are the disk's centre, 0.5.
+  const size_t n = c_.size();
+  g.resize(int(n) - 1, 0);
+  g.radius.assign(r_.begin(), r_.end());
+  const Attributes& a = attributes();
+  for (size_t k = 0; k < n; ++k) {
+    V3d e1, e2;
+    facingFrame(V3d(c_[k]), e1, e2);
+    g.P[k] = c_[k];
+    g.dPdu[k] = V3f(e1 * double(2 * r_[k])), g.dPdv[k] = V3f(e2 * double(2 * r_[k]));
+    g.u[k] = g.v[k] = g.s[k] = g.t[k] = 0.5f;
+    g.Cs[k] = a.Cs, g.Os[k] = a.Os;
+  }
+  // No steps between the vertices: they are different points, so every
+  // derivative a shader takes on a particle is zero.
+  g.du = g.dv = 0.f;
+  g.nvars = 0;
+  g.sharedN.clear();
 }
 
 CurveRibbon::CurveRibbon(std::vector<V3d> cps, bool cubic, const PatchBasis& basis, bool periodic,

@@ -11,21 +11,31 @@
 
 namespace spangle {
 
-/// A point of a Points request: a disk of `radius` facing the eye (its
-/// plane perpendicular to the ray to its centre). Parameterised by the
-/// concentric map of the unit square, so no side collapses to a pole.
-class PointDisk final : public Surface {
+/// Points of a Points request, a few dozen of them near one another: each
+/// a disk of its radius facing the eye. Not diced: a particle is shaded
+/// once, at its centre, and the hider samples its disk (as PRMan does), so
+/// a grid of particles has one vertex a point (Grid::radius).
+class PointCloud final : public Surface {
  public:
-  PointDisk(const V3d& centre, double radius, std::shared_ptr<const Attributes> attrs, bool flip);
-  const char* typeName() const override { return "point"; }
+  /// Camera-space centres and radii (the same count, at least one).
+  PointCloud(std::vector<V3f> centres, std::vector<float> radii, std::shared_ptr<const Attributes> attrs, bool flip);
+  const char* typeName() const override { return "points"; }
+  /// Every parameter is the first point's centre (a particle has no extent
+  /// in parameters).
   void eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const override;
-  bool quickBound(Box3f& b) const override;
+  Box3f bound(double, double, double, double) const override { return box_; }
+  bool quickBound(Box3f& b) const override {
+    b = box_;
+    return true;
+  }
   bool planar() const override { return true; }
+  size_t particles() const override { return c_.size(); }
+  void fillParticles(Grid& g) const override;
 
  private:
-  V3d at(double u, double v) const;
-  V3d c_, e1_, e2_;
-  double r_;
+  std::vector<V3f> c_;
+  std::vector<float> r_;
+  Box3f box_;
 };
 
 /// One curve of a Curves request: a ribbon of the given widths facing the

@@ -356,6 +356,27 @@ void Dicer::prepare(const Surface& s, const Deferred* from, const Box2f& keep, s
 
 void Dicer::split(const Surface& s, std::vector<Piece>& stack, const Box2f* keep, std::vector<GridDesc>& grids,
                   std::vector<Deferred>* deferred, Stats& st, Diagnostics* diag, const Box2f* keepAfterFirst) const {
+  if (s.particles()) {
+    // Particles are not split or diced: one grid of them, a vertex a point.
+    stack.clear();
+    Box3f b;
+    if (!wholeBound(s, false, b) || outside(b)) {
+      ++st.culled_frustum;
+      return;
+    }
+    if (b.max.z < cam_.nearClip() || b.min.z > cam_.farClip()) {
+      ++st.culled_behind_eye;
+      return;
+    }
+    GridDesc g;
+    g.surf = &s;
+    g.nu = int(s.particles()) - 1, g.nv = 0;
+    g.raster = rasterOf(b);
+    g.zmin = b.min.z, g.zmax = b.max.z;
+    ++st.pieces;
+    grids.push_back(g);
+    return;
+  }
   const float db = s.attributes().displacementBound;
   const Limits& lim = opts_.limits;
   const float side = std::sqrt(std::max(s.attributes().shadingRate, 1e-4f));
@@ -515,9 +536,22 @@ void Dicer::split(const Surface& s, std::vector<Piece>& stack, const Box2f* keep
 }
 
 void Dicer::dice(const GridDesc& t, Grid& g) const {
+  const Surface& s = *t.surf;
+  const Attributes& a = s.attributes();
+  if (s.particles()) {
+    s.fillParticles(g);
+    // Each disk faces the eye, and so does its normal.
+    for (size_t k = 0; k < g.P.size(); ++k)
+      g.N[k] = g.Ng[k] = cam_.perspective() ? normalizeOr(-g.P[k], V3f(0, 0, -1)) : V3f(0, 0, -1);
+    g.flipFacing = false;
+    g.twoSided = true;
+    g.matte = a.matte;
+    g.solid = a.solid;
+    return;
+  }
   const int nu = t.nu, nv = t.nv;
   g.resize(nu, nv);
-  const Surface& s = *t.surf;
+  g.radius.clear();
   // Lattice index i of n onto run vertex round(i * rate / n).
   auto snap = [](int i, int n, int rate) { return int((int64_t(2) * i * rate + n) / (int64_t(2) * n)); };
   thread_local std::vector<ParamPoint> params;
@@ -566,7 +600,6 @@ void Dicer::dice(const GridDesc& t, Grid& g) const {
       }
     }
   }
-  const Attributes& a = s.attributes();
   g.flipFacing = s.flipNormals();
   // A solid's surfaces are seen from both sides whatever Sides says: where
   // a ray leaves a primitive (its back faces) is where CSG cuts.

@@ -76,6 +76,12 @@ class Surface {
   /// Straight-edged (no curvature): the corners of a parametric rectangle
   /// bound it exactly.
   virtual bool planar() const { return false; }
+  /// Particles (Points): how many, each shaded once and its disk sampled
+  /// by the hider, not diced; 0 for a surface.
+  virtual size_t particles() const { return 0; }
+  /// Fills a grid of particles() vertices (nu = count - 1, nv = 0): P,
+  /// radius, dPdu, dPdv, u, v, s, t, Cs, Os; the dicer sets N.
+  virtual void fillParticles(Grid&) const {}
 
   // ---- sides of the domain
   /// True if the canonical parameter of side s runs against the surface's own

@@ -1230,12 +1230,53 @@ void RiBuilder::Points(const ParamList& params) {
   const size_t n = P->nums.size() / 3;
   const std::vector<double> w = widthsOf(params, n, loc_, "Points");
   const double scale = lengthScale(cur_.xform);
-  std::vector<std::unique_ptr<spangle::Surface>> v;
+  std::vector<V3f> centre(n);
+  std::vector<float> radius(n);
+  Box3f box;
   for (size_t i = 0; i < n; ++i) {
     const V3d c = V3d(P->nums[i * 3], P->nums[i * 3 + 1], P->nums[i * 3 + 2]) * cur_.xform;
     if (!finite(c.x) || !finite(c.y) || !finite(c.z) || !(w[i] >= 0) || !finite(w[i]))
       throw SceneError(loc_, "Points: point " + std::to_string(i) + " or its width is not finite");
-    if (w[i] > 0) v.push_back(std::make_unique<PointDisk>(c, 0.5 * w[i] * scale, sharedAttrs(), flipNormals()));
+    centre[i] = V3f(c);
+    radius[i] = float(0.5 * w[i] * scale);
+    box.extendBy(centre[i]);
+  }
+  // Batches of up to 64 points near one another, so that a batch touches
+  // few buckets: the Morton order of the centres in their bound (10 bits
+  // an axis; ties by index). At later times of a motion block, the first
+  // time's batches (the same points in each).
+  std::vector<uint32_t> order;
+  if (inMotion_ && motionPrims_ > 0 && motionPointOrder_.size() == n) {
+    order = motionPointOrder_;
+  } else {
+    auto spread = [](uint32_t x) {  // 10 bits to every third of 30
+      x &= 0x3ff;
+      x = (x | (x << 16)) & 0x30000ff, x = (x | (x << 8)) & 0x300f00f;
+      x = (x | (x << 4)) & 0x30c30c3, x = (x | (x << 2)) & 0x9249249;
+      return x;
+    };
+    const V3f size = box.size();
+    auto cell = [&](float p, float lo, float extent) {
+      return extent > 0.f ? uint32_t(std::clamp((p - lo) / extent * 1023.f, 0.f, 1023.f)) : 0u;
+    };
+    std::vector<std::pair<uint32_t, uint32_t>> key(n);
+    for (size_t i = 0; i < n; ++i)
+      key[i] = {spread(cell(centre[i].x, box.min.x, size.x)) | (spread(cell(centre[i].y, box.min.y, size.y)) << 1) |
+                    (spread(cell(centre[i].z, box.min.z, size.z)) << 2),
+                uint32_t(i)};
+    std::sort(key.begin(), key.end());
+    order.resize(n);
+    for (size_t i = 0; i < n; ++i) order[i] = key[i].second;
+    if (inMotion_) motionPointOrder_ = order;
+  }
+  constexpr size_t kBatch = 64;
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  for (size_t b = 0; b < n; b += kBatch) {
+    const size_t e = std::min(n, b + kBatch);
+    std::vector<V3f> c;
+    std::vector<float> r;
+    for (size_t k = b; k < e; ++k) c.push_back(centre[order[k]]), r.push_back(radius[order[k]]);
+    v.push_back(std::make_unique<PointCloud>(std::move(c), std::move(r), sharedAttrs(), flipNormals()));
   }
   addSurfaces(std::move(v), "Points");
 }

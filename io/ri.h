@@ -361,6 +361,7 @@ class RiBuilder final : public Ri {
   // times' shapes of each.
   std::string motionRequest_;
   std::vector<spangle::Surface*> motionFirst_;
+  std::vector<uint32_t> motionPointOrder_;  ///< Points in a motion block: the first time's batching
   std::vector<std::vector<std::shared_ptr<const spangle::Surface>>> motionShapes_;
   FileLoc motionLoc_;
   FileLoc motionBeginLoc_;  // the open MotionBegin

@@ -478,11 +478,13 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
       grid.orthographic = !cam.perspective();
       ++st.grids;
       st.micropolygons += uint64_t(g.desc.nu) * uint64_t(g.desc.nv);
+      if (grid.particles()) st.particles += grid.radius.size();
       const auto c1 = Clock::now();
       w.wDice += std::chrono::duration<double>(c1 - c0).count();
       const Attributes& a = g.desc.surf->attributes();
       const SurfaceMotion* motion = opts.motionBlur() ? g.desc.surf->motion() : nullptr;
-      if (a.sides == 1 && a.solid < 0 && !a.displacement && !motion && w.hider.allBackFacing(grid)) {
+      if (a.sides == 1 && a.solid < 0 && !a.displacement && !motion && !grid.particles() &&
+          w.hider.allBackFacing(grid)) {
         ++st.culled_backface_grids;
         return;
       }
@@ -505,7 +507,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
       w.scratch.object = &g.desc.surf->objectSpace();
       w.scratch.world = &worldSpace;
       ShadingSystem::shade(grid, a, scene.defaultSurface.get(), abiHost, w.scratch, st, &opts.aovs, &cam);
-      if (a.displacement) {
+      if (a.displacement && !grid.particles()) {
         // Displaced beyond the bound the grid was put in buckets by, where
         // it is seen: clipped at bucket edges (said after the frame).
         const Box2f& rb = g.desc.raster;

@@ -176,7 +176,7 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
   eyeRays();
 
   // 1. Displacement, then normals from the displaced surface.
-  if (a.displacement) {
+  if (a.displacement && !g.particles()) {  // (particles are not displaced)
     const ShaderInstance& d = *a.displacement;
     s.P0.assign(g.P.begin(), g.P.begin() + long(n));
     // Shared vertices move along their side's one normal (see Grid::sharedN).

@@ -81,3 +81,88 @@ TEST(Curves, MalformedCurvesAreLocatedErrors) {
   EXPECT_THROW(renderRib(scene("Curves \"quadratic\" [2] \"nonperiodic\" \"P\" [0 0 0 1 0 0]\n")), SceneError);
   EXPECT_THROW(renderRib(scene("Points \"P\" [0 0 0 1 1 1] \"width\" [1]\n")), SceneError);
 }
+
+// ---- particles: shaded once each, their disks sampled (as PRMan does), not
+// diced into micropolygons. Orthographic, so a disk of width w covers
+// pi (w/2)^2 (32 pixels a unit)^2 pixels whatever its place.
+namespace {
+
+std::string particles(int n, double width, const std::string& extra = "") {
+  std::string p;
+  for (int i = 0; i < n; ++i) {
+    // A jittered lattice over the screen (-2..2 x -1..1), kept apart.
+    const int cols = int(std::ceil(std::sqrt(2.0 * n)));
+    const double x = -2 + 4.0 * (i % cols + 0.5) / cols, y = -1 + 2.0 * ((i / cols) + 0.5) / std::ceil(double(n) / cols);
+    p += std::to_string(x + 0.01 * std::sin(i * 1.7)) + " " + std::to_string(y + 0.01 * std::cos(i * 2.3)) + " 1  ";
+  }
+  return "Format 128 64 1\nPixelSamples 8 8\nPixelFilter \"box\" 1 1\n" + extra +
+         "Projection \"orthographic\"\nScreenWindow -2 2 -1 1\nWorldBegin\nSurface \"constant\"\nPoints \"P\" [" + p +
+         "] \"constantwidth\" [" + std::to_string(width) + "]\n" + "WorldEnd\n";
+}
+
+}  // namespace
+
+TEST(Particles, EachIsShadedOnceAndItsDiskSampled) {
+  for (double width : {0.05, 0.5}) {  // 1.6 and 16 pixels across
+    const int n = width < 0.1 ? 400 : 12;
+    const Rendered r = renderRib(particles(n, width));
+    const double want = n * M_PI * std::pow(width / 2 * 32, 2);
+    std::printf("%d particles %.2f px wide: %.2f pixels covered, analytic %.2f; %llu shaded, %llu micropolygons\n", n,
+                width * 32, coverage(r), want, (unsigned long long)r.result.stats.shaded_points,
+                (unsigned long long)r.result.stats.micropolygons);
+    EXPECT_NEAR(coverage(r), want, 0.01 * want) << width;
+    EXPECT_EQ(r.result.stats.shaded_points, uint64_t(n));  // once each (a 16-pixel point was 841)
+    EXPECT_EQ(r.result.stats.particles, uint64_t(n));
+    EXPECT_EQ(r.result.stats.micropolygons, 0u);
+  }
+}
+
+TEST(Particles, MotionBlurAndDepthOfFieldSpreadTheDiskKeepingItsArea) {
+  // A point moving 2 units (64 pixels) over the shutter: its coverage is
+  // its area, spread along the path from x = -1 to 1, at y = 0 only.
+  const Rendered m = renderRib(
+      "Format 128 64 1\nPixelSamples 8 8\nPixelFilter \"box\" 1 1\nShutter 0 1\nProjection \"orthographic\"\n"
+      "ScreenWindow -2 2 -1 1\nWorldBegin\nSurface \"constant\"\nMotionBegin [0 1]\nPoints \"P\" [-1 0 1] "
+      "\"constantwidth\" [0.25]\nPoints \"P\" [1 0 1] \"constantwidth\" [0.25]\nMotionEnd\nWorldEnd\n");
+  const double area = M_PI * 4 * 4;  // radius 0.125 units = 4 pixels
+  EXPECT_NEAR(coverage(m), area, 0.02 * area);
+  // Raster x of the path: 32..96 (centre), the disk 4 pixels either side.
+  for (int y = 0; y < 64; ++y)
+    for (int x = 0; x < 128; ++x) {
+      const bool reach = x >= 32 - 5 && x <= 96 + 4 && y >= 32 - 5 && y <= 32 + 4;
+      if (!reach) EXPECT_EQ(m.px(x, y)[3], 0.f) << x << " " << y;
+    }
+  EXPECT_GT(m.px(33, 32)[3], 0.f);
+  EXPECT_GT(m.px(95, 31)[3], 0.f);
+  EXPECT_GT(m.px(64, 32)[3], 0.02f);
+  // Depth of field: a point out of focus covers its area spread over its
+  // circle of confusion; one in focus stays sharp. Thin lens: lens radius
+  // focallength / (2 fstop) = 0.25; a point at depth z seen from lens
+  // offset L moves by L (1/focaldistance - 1/z) on the screen (z = 1), and
+  // a screen unit is (48 / tan 20 deg) pixels.
+  const Rendered d = renderRib(
+      "Format 128 96 1\nPixelSamples 8 8\nPixelFilter \"box\" 1 1\nProjection \"perspective\" \"fov\" [40]\n"
+      "DepthOfField 2 1 3\nWorldBegin\nSurface \"constant\"\nPoints \"P\" [-0.6 0 5  0.6 0 3] \"constantwidth\" [0.2]\n"
+      "WorldEnd\n");
+  const double f = 48 / std::tan(20 * M_PI / 180);
+  const double r5 = 0.1 * f / 5, r3 = 0.1 * f / 3, coc = 0.25 * std::abs(1.0 / 3 - 1.0 / 5) * f;
+  const double areas = M_PI * (r5 * r5 + r3 * r3);
+  EXPECT_NEAR(coverage(d), areas, 0.02 * areas);
+  // The blurred one's footprint: within r5 + coc of its centre, not within
+  // r5 alone; the sharp one: within r3 (and a pixel).
+  const double cx5 = 64 + (-0.6 / 5) * f, cx3 = 64 + (0.6 / 3) * f, cy = 48;
+  double far5 = 0, sharp3 = 0;
+  for (int y = 0; y < 96; ++y)
+    for (int x = 0; x < 128; ++x) {
+      const double a = d.px(x, y)[3], d5 = std::hypot(x + 0.5 - cx5, y + 0.5 - cy), d3 = std::hypot(x + 0.5 - cx3, y + 0.5 - cy);
+      if (d5 < d3) {
+        EXPECT_TRUE(a == 0.f || d5 < r5 + coc + 1) << x << " " << y;
+        if (d5 > r5 + 1) far5 += a;
+      } else {
+        EXPECT_TRUE(a == 0.f || d3 < r3 + 1) << x << " " << y;
+        if (d3 < r3 - 1) sharp3 += a < 0.999f;
+      }
+    }
+  EXPECT_GT(far5, 2.0);       // blurred beyond its own radius
+  EXPECT_EQ(sharp3, 0.0);     // in focus: solid inside
+}
