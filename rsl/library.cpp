@@ -291,9 +291,9 @@ void lcellnoise(Context& c, Val& d, const Val* a, int na) {
 
 void lrandom(Context& c, Val& d, const Val*, int) {
   // Per point, the same for any thread count: a hash of where the point is
-  // and how many random() calls this shader made on this grid before.
-  thread_local uint32_t calls = 0;
-  const uint32_t call = ++calls;
+  // and how many random() calls this run of the shader (on this grid) made
+  // before.
+  const uint32_t call = c.vm->nextRandomCall();
   each(c, d, [&](int i) {
     uint32_t h = 0x9e3779b9u * call;
     const float* P = c.g->P ? &c.g->P[i].x : nullptr;

@@ -196,6 +196,7 @@ int Machine::exec(const Program& P, SpGlobals* g) {
   n_ = n;
   strings_.clear();
   aheadPc_ = -1;
+  randomCalls_ = 0;
   if (warned_.size() > 256) warned_.clear();
   // The frame: uniform registers, varying ones, and the standard variables
   // bound to the grid's arrays.

@@ -33,6 +33,9 @@ class Machine {
   /// the specular() of the same normal with it: one pass over the lights).
   std::vector<float>& aheadBuffer() { return ahead_; }
   int aheadFor() const { return aheadPc_; }
+  /// random(): how many calls this run has made, this one included (so a
+  /// grid's numbers do not depend on what the thread shaded before).
+  uint32_t nextRandomCall() { return ++randomCalls_; }
   void setAheadFor(int pc) { aheadPc_ = pc; }
 
  private:
@@ -44,6 +47,7 @@ class Machine {
 
   const Program* prog_ = nullptr;
   SpGlobals* g_ = nullptr;
+  uint32_t randomCalls_ = 0;
   int n_ = 0;
   std::vector<float> uniform_, varying_;
   std::vector<float*> ptrs_;

@@ -768,3 +768,30 @@ TEST(RslScenes, TexturesAsDataAndAsColour) {
     EXPECT_NEAR(red(d / ("o" + std::to_string(i) + ".exr"), 4, 4), std::stof(cases[i][3]), 2e-3)
         << cases[i][0] << " " << cases[i][1] << " " << cases[i][2];
 }
+
+// random() is a function of the point and of how many calls the shader's
+// run on its grid made before, so the picture does not depend on which
+// thread shaded which grid before (it counted every call a thread made:
+// at 2 threads each run gave another picture).
+TEST(RslScenes, RandomIsTheSameAtAnyThreadCount) {
+  TempDir d;
+  d.write("rnd.sl", "surface rnd() { float a = random(); Ci = color(a, random(), 0); Oi = 1; }\n");
+  d.write("s.rib",
+          "Format 64 32 1\nPixelSamples 1 1\nPixelFilter \"box\" 1 1\nProjection \"perspective\" \"fov\" 40\n"
+          "Option \"limits\" \"bucketsize\" [8 8]\nDisplay \"o.exr\" \"openexr\" \"rgba\"\nWorldBegin\nSurface \"rnd\"\n"
+          "Translate 0 0 5\nSphere 1.4 -1.4 1.4 360\nTranslate 1.8 0 1\nSphere 1 -1 1 360\nWorldEnd\n");
+  const std::string env = "SPANGLE_TEXTURE_CACHE='" + (d / "tc") + "' SPANGLE_SHADER_CACHE='" + (d / "cache") + "'";
+  auto pixels = [&](int threads) {
+    CliRun r = runSpangle("render s.rib --threads " + std::to_string(threads), d.str(), 60, env);
+    EXPECT_EQ(r.code, 0) << r.err;
+    auto in = OIIO::ImageInput::open(d / "o.exr");
+    std::vector<float> px(64 * 32 * 4);
+    if (in) in->read_image(0, 0, 0, 4, OIIO::TypeDesc::FLOAT, px.data());
+    return px;
+  };
+  const std::vector<float> one = pixels(1);
+  double spread = 0;
+  for (size_t i = 0; i + 4 < one.size(); i += 4) spread += std::abs(one[i] - one[i + 4]);
+  EXPECT_GT(spread, 50.0);  // random: neighbours differ
+  for (int run = 0; run < 3; ++run) EXPECT_EQ(pixels(2), one) << "run " << run << " at 2 threads";
+}
