@@ -1,15 +1,19 @@
 #pragma once
 /// \file
-/// The hider: scanline rasterization of a grid's micropolygons at sample
-/// resolution into a bucket's A-buffer, then resolve and pixel filtering.
+/// The hider: rasterization of a grid's micropolygons at sample resolution
+/// into a bucket's A-buffer, then resolve and pixel filtering. Its parts:
+/// the samples (sample_pattern.h), the still rasterizer (hider_still.cpp),
+/// the blurred one and particles (hider_blur.cpp), the sample store
+/// (hider.cpp) and the resolve (hider_resolve.cpp).
 ///
-/// Sample positions are stratified and jittered by a hash of (pixel, sample,
-/// seed) and snapped, like micropolygon vertices, to a fixed-point grid of
-/// 1/256 pixel. Each micropolygon is two triangles sharing the (00, 11)
-/// diagonal; for each sample row (stratum band) a triangle crosses, the span
-/// between its edges is found and walked, and each sample in it gets an exact
-/// integer edge test with a top-left tie rule, so micropolygons that share an
-/// edge cover every sample exactly once (DESIGN: Watertight).
+/// Micropolygon vertices are snapped, like the samples, to a fixed-point
+/// grid of 1/256 pixel. Each micropolygon is two triangles sharing the
+/// (00, 11) diagonal; every sample of every pixel of a triangle's bounding
+/// box gets an exact edge test (integer values, in float where they stay
+/// exact, vectorised over a pixel's samples) with a top-left tie rule, so
+/// micropolygons that share an edge cover every sample exactly once
+/// (DESIGN: Watertight). Blurred triangles are tested per sample slot in
+/// double, with a rule by vertex index.
 ///
 /// Depth is interpolated as 1/z under perspective (what is linear in screen
 /// space), z under orthographic projection. Micropolygons with a vertex that
@@ -29,6 +33,7 @@
 #include "core/framebuffer.h"
 #include "core/grid.h"
 #include "core/options.h"
+#include "core/sample_pattern.h"
 #include "core/stats.h"
 
 #include <cstdint>
@@ -36,13 +41,10 @@
 
 namespace spangle {
 
-/// Jitter in [0,1)^2 of sample (i, j) of pixel (px, py): a pure hash.
-V2f sampleJitter(int px, int py, int i, int j, uint32_t seed);
-
 class BucketHider {
  public:
-  static constexpr int kSubBits = 8;
-  static constexpr int kSub = 1 << kSubBits;
+  static constexpr int kSubBits = SamplePattern::kSubBits;
+  static constexpr int kSub = SamplePattern::kSub;
 
   BucketHider(const Options& o, const Camera& cam);
   /// Starts a bucket covering pixels [x0,x1) x [y0,y1).
@@ -72,9 +74,9 @@ class BucketHider {
   // Inspection of the samples (tests, deep output).
   int sampleCount() { return ready(), int(z_.size()); }
   /// Fixed-point raster position of sample s (units of 1/kSub pixel).
-  V2f samplePosition(int s) const { return V2f(float(sx_[size_t(s)]), float(sy_[size_t(s)])) / float(kSub); }
-  int64_t sampleX(int s) const { return sx_[size_t(s)]; }
-  int64_t sampleY(int s) const { return sy_[size_t(s)]; }
+  V2f samplePosition(int s) const { return V2f(float(pat_.sx[size_t(s)]), float(pat_.sy[size_t(s)])) / float(kSub); }
+  int64_t sampleX(int s) const { return pat_.sx[size_t(s)]; }
+  int64_t sampleY(int s) const { return pat_.sy[size_t(s)]; }
   /// Transparent fragments stored at sample s.
   int fragmentCount(int s) const;
   /// Nearest opaque depth at sample s (+inf if none).
@@ -139,14 +141,6 @@ class BucketHider {
   /// 1/z = c over the slot's lens cell (the whole lens under motion blur).
   void lensOffsets(int slot, double c, double& cx0, double& cx1, double& cy0, double& cy1) const;
   std::vector<MovingVert> mv_;  // per time, per vertex
-  std::vector<float> tm_;       // each sample's time (a fraction of the shutter), when the frame has motion blur
-  std::vector<float> lx_, ly_;  // each sample's lens position (camera-space units), with depth of field
-  // Blurred samples by slot: each pixel has one sample per time stratum
-  // (with motion blur) or per lens cell (depth of field alone); a
-  // micropolygon is bounded per slot, so only that slot's samples in the
-  // slot's small bound are tested.
-  std::vector<uint16_t> slotSample_;  // per pixel, per slot: the sample (index in its pixel)
-  std::vector<float> cellBox_;       // per lens cell: lx min, lx max, ly min, ly max
   /// A covered sample at depth z: colour, store, output variables.
   void storeSample(const ShadedGrid& g, int s, float z, int ia, int ib, int ic, float l0, float l1,
                    const C3f* flatC, const C3f* flatO, uint64_t& hit, Stats& st);
@@ -190,8 +184,7 @@ class BucketHider {
   int nx_, ny_, ns_, margin_x_, margin_y_;
   int bx0_ = 0, by0_ = 0, bx1_ = 0, by1_ = 0;  // bucket pixels
   int rx0_ = 0, ry0_ = 0, rw_ = 0, rh_ = 0;    // sample region pixels
-  std::vector<int32_t> sx_, sy_;              // fixed-point sample positions
-  std::vector<float> offx_, offy_;            // each sample's offset in its pixel (0..kSub-1), per pixel slot
+  SamplePattern pat_;                         // the samples (made at the first grid)
   std::vector<uint8_t> touched_;              // per pixel of the region: some fragment was stored
   bool ready_ = false;                        // samples made (at the first grid)
   void ready();

@@ -130,7 +130,9 @@ TEST(Particles, MotionBlurAndDepthOfFieldSpreadTheDiskKeepingItsArea) {
   for (int y = 0; y < 64; ++y)
     for (int x = 0; x < 128; ++x) {
       const bool reach = x >= 32 - 5 && x <= 96 + 4 && y >= 32 - 5 && y <= 32 + 4;
-      if (!reach) EXPECT_EQ(m.px(x, y)[3], 0.f) << x << " " << y;
+      if (!reach) {
+        EXPECT_EQ(m.px(x, y)[3], 0.f) << x << " " << y;
+      }
     }
   EXPECT_GT(m.px(33, 32)[3], 0.f);
   EXPECT_GT(m.px(95, 31)[3], 0.f);
