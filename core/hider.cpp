@@ -38,12 +38,12 @@ void BucketHider::begin(int x0, int y0, int x1, int y1) {
   th_ = (rh_ + kTile - 1) / kTile;
   // The samples are made when the first grid arrives: a bucket that sees
   // nothing costs nothing.
-  ready_ = false;
+  samplesMade_ = false;
 }
 
-void BucketHider::ready() {
-  if (ready_) return;
-  ready_ = true;
+void BucketHider::makeSamples() {
+  if (samplesMade_) return;
+  samplesMade_ = true;
   const size_t n = size_t(rw_) * size_t(rh_) * size_t(ns_);
   z_.assign(n, kInf);
   if (opts_.depthFilter == Options::DepthFilter::Midpoint) z2_.assign(n, kInf);
@@ -81,7 +81,7 @@ float BucketHider::tileDepth(int t) {
 }
 
 bool BucketHider::occluded(const Box2f& r, float z) {
-  if (!ready_) {
+  if (!samplesMade_) {
     // Nothing hidden yet: nothing hides; but outside the samples is culled.
     const int x0 = std::max(0, int(std::floor(r.min.x)) - rx0_), x1 = std::min(rw_ - 1, int(std::floor(r.max.x)) - rx0_);
     const int y0 = std::max(0, int(std::floor(r.min.y)) - ry0_), y1 = std::min(rh_ - 1, int(std::floor(r.max.y)) - ry0_);

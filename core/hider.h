@@ -72,7 +72,7 @@ class BucketHider {
   size_t bytes() const;
 
   // Inspection of the samples (tests, deep output).
-  int sampleCount() { return ready(), int(z_.size()); }
+  int sampleCount() { return makeSamples(), int(z_.size()); }
   /// Fixed-point raster position of sample s (units of 1/kSub pixel).
   V2f samplePosition(int s) const { return V2f(float(pat_.sx[size_t(s)]), float(pat_.sy[size_t(s)])) / float(kSub); }
   int64_t sampleX(int s) const { return pat_.sx[size_t(s)]; }
@@ -186,8 +186,10 @@ class BucketHider {
   int rx0_ = 0, ry0_ = 0, rw_ = 0, rh_ = 0;    // sample region pixels
   SamplePattern pat_;                         // the samples (made at the first grid)
   std::vector<uint8_t> touched_;              // per pixel of the region: some fragment was stored
-  bool ready_ = false;                        // samples made (at the first grid)
-  void ready();
+  bool samplesMade_ = false;                  // samples made (at the first grid)
+  /// Makes the bucket's samples and clears its store, once a bucket (at the
+  /// first grid: a bucket that sees nothing costs nothing).
+  void makeSamples();
   std::vector<float> z_;
   std::vector<float> z2_;  // second nearest opaque depth (depthfilter midpoint only)
   std::vector<float> occ_;
@@ -220,7 +222,6 @@ class BucketHider {
   std::vector<float> resolvedAov_; // per sample, after compositing
   int32_t lastFrag_ = -1;          // the fragment store() just added
   std::vector<float> resolvedA_;
-  bool smooth_ = false;
 };
 
 }  // namespace spangle

@@ -206,8 +206,8 @@ void BucketHider::resolveDeep(FrameBuffer& fb, Stats& st) {
 }
 
 void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
-  if (!fb.deepCount.empty() && ready_) resolveDeep(fb, st);
-  if (!ready_) {
+  if (!fb.deepCount.empty() && samplesMade_) resolveDeep(fb, st);
+  if (!samplesMade_) {
     // Nothing was hidden in this bucket: empty pixels.
     for (int py = by0_; py < by1_; ++py)
       for (int px = bx0_; px < bx1_; ++px) {

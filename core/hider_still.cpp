@@ -24,7 +24,7 @@ void BucketHider::hide(const Grid& grid, bool smooth, Stats& st) {
 }
 
 void BucketHider::hide(const ShadedGrid& g, bool smooth, Stats& st) {
-  ready();
+  makeSamples();
   solid_ = g.solid;
   if (g.particles()) {
     hidePoints(g, st);
@@ -34,7 +34,6 @@ void BucketHider::hide(const ShadedGrid& g, bool smooth, Stats& st) {
     hideMoving(g, smooth, st);
     return;
   }
-  smooth_ = smooth;
   const size_t n = size_t(g.verts());
   fx_.resize(n);
   rz_.resize(n);

@@ -101,7 +101,7 @@ Box3f grow(Box3f b, float d) {
 
 /// What is known of one edge of a piece.
 namespace {
-constexpr int kEnds[4][2] = {{0, 1}, {1, 3}, {2, 3}, {0, 2}};
+constexpr const int (&kEnds)[4][2] = kSideEnds;
 }
 
 Dicer::Dicer(const Camera& cam, const Options& opts, const Box2f& region)
@@ -372,7 +372,7 @@ void Dicer::split(const Surface& s, std::vector<Piece>& stack, const Box2f* keep
     g.surf = &s;
     g.nu = int(s.particles()) - 1, g.nv = 0;
     g.raster = rasterOf(b);
-    g.zmin = b.min.z, g.zmax = b.max.z;
+    g.zmin = b.min.z;
     ++st.pieces;
     grids.push_back(g);
     return;
@@ -465,7 +465,6 @@ void Dicer::split(const Surface& s, std::vector<Piece>& stack, const Box2f* keep
       g.nv = std::min(maxRate_, std::max({1, p.e[1].run.rate(), p.e[3].run.rate(), midV}));
       g.raster = rasterOf(b);
       g.zmin = b.min.z;
-      g.zmax = b.max.z;
       ++st.pieces;
       grids.push_back(g);
       continue;

@@ -65,7 +65,7 @@ struct GridDesc {
   EdgeRun edge[4];   ///< 0: c00-c10, 1: c10-c11, 2: c01-c11, 3: c00-c01 (each from its first corner)
   int nu = 1, nv = 1;
   Box2f raster;      ///< raster bound (x, y), conservative
-  float zmin = 0, zmax = 0;  ///< camera depth range
+  float zmin = 0;    ///< nearest camera depth
 };
 
 class Dicer {
@@ -100,9 +100,6 @@ class Dicer {
   bool boxBound(const Box3f& camBox, Box2f& raster, float& zmin, Stats& st) const;
   /// Dices one grid: P, dPdu, dPdv, N, Ng, u, v, s, t, Cs, Os; du, dv.
   void dice(const GridDesc& t, Grid& g) const;
-
-  /// The largest dice rate of an edge (micropolygons along it).
-  int maxRate() const { return maxRate_; }
 
  private:
   void split(const Surface& s, std::vector<Piece>& stack, const Box2f* keep, std::vector<GridDesc>& grids,

@@ -85,11 +85,6 @@ void subCurve(V4d* p, int n, int stride, double a, double b) {
 
 V3f project(const V4d& h) { return V3f(float(h.x / h.w), float(h.y / h.w), float(h.z / h.w)); }
 
-constexpr int kSideEnds[4][2] = {{0, 1}, {1, 3}, {2, 3}, {0, 2}};
-
-bool lessPos(const V4d& a, const V4d& b) {
-  return a.x < b.x || (a.x == b.x && (a.y < b.y || (a.y == b.y && (a.z < b.z || (a.z == b.z && a.w < b.w)))));
-}
 
 }  // namespace
 

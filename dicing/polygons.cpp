@@ -8,10 +8,6 @@ namespace spangle {
 // ---------------------------------------------------------------- patches
 
 namespace {
-constexpr int kSideEnds[4][2] = {{0, 1}, {1, 3}, {2, 3}, {0, 2}};  // corners 00 10 01 11
-bool lessPos(const V3d& a, const V3d& b) {
-  return a.x < b.x || (a.x == b.x && (a.y < b.y || (a.y == b.y && a.z < b.z)));
-}
 template <class T>
 T bilerp(const T& a, const T& b, const T& c, const T& d, double u, double v) {
   return (a * (1 - u) + b * u) * (1 - v) + (c * (1 - u) + d * u) * v;

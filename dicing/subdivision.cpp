@@ -321,13 +321,11 @@ class SubdivMesh {
   /// side's owner evaluates them; the ends from the corner tables.
   V3f sidePoint(int sub, int side, double t, V3f* normal = nullptr) const {
     const Sub& s = subs[size_t(sub)];
-    static const int ends[4][2] = {{0, 1}, {1, 3}, {2, 3}, {0, 2}};
     if (t <= 0 || t >= 1) {
-      static const double cornerUV[4][2] = {{0, 0}, {1, 0}, {0, 1}, {1, 1}};
-      int a = s.corner[ends[side][0]], b = s.corner[ends[side][1]];
+      int a = s.corner[kSideEnds[side][0]], b = s.corner[kSideEnds[side][1]];
       const auto [o, c] = cornerOwner[size_t(t <= 0 ? std::min(a, b) : std::max(a, b))];
       V3f P, du, dv;
-      eval(o, cornerUV[c][0], cornerUV[c][1], P, du, dv);
+      eval(o, kCornerUV[c][0], kCornerUV[c][1], P, du, dv);
       if (normal) *normal = unitNormal(du, dv);
       return P;
     }
@@ -534,7 +532,6 @@ void makeSubdivisionMesh(const SubdivMeshDesc& m, const M44d& toCamera, std::sha
   const int NV = numVerts, NE = base.GetNumEdges();
   mesh->faces = std::make_unique<SubdivMesh::Face[]>(size_t(nfaces));
   std::map<std::pair<int, int>, std::pair<int, int>> sideOwner;  // (lo id, hi id) -> (sub, side)
-  static const int ends[4][2] = {{0, 1}, {1, 3}, {2, 3}, {0, 2}};
   for (int f = 0; f < nfaces; ++f) {
     SubdivMesh::Face& face = mesh->faces[size_t(f)];
     if (!mesh->factory->FaceHasLimitSurface(f)) continue;  // a hole, or a boundary face without a rule
@@ -579,7 +576,7 @@ void makeSubdivisionMesh(const SubdivMeshDesc& m, const M44d& toCamera, std::sha
       }
       const int id = int(mesh->subs.size());
       for (int side = 0; side < 4; ++side) {
-        const int a = s.corner[ends[side][0]], b = s.corner[ends[side][1]];
+        const int a = s.corner[kSideEnds[side][0]], b = s.corner[kSideEnds[side][1]];
         s.reversed[side] = b < a;
         auto key = std::make_pair(std::min(a, b), std::max(a, b));
         auto it = sideOwner.find(key);

@@ -23,6 +23,21 @@
 
 namespace spangle {
 
+/// The domain's corners are numbered 00, 10, 01, 11 (0..3) and its sides
+/// 0: v=0, 1: u=1, 2: v=1, 3: u=0; side s runs from corner kSideEnds[s][0]
+/// to kSideEnds[s][1]. Corner c is at (u, v) = kCornerUV[c].
+constexpr int kSideEnds[4][2] = {{0, 1}, {1, 3}, {2, 3}, {0, 2}};
+constexpr double kCornerUV[4][2] = {{0, 0}, {1, 0}, {0, 1}, {1, 1}};
+
+/// Lexicographic order of points (x, then y, then z, then w): which end of
+/// a shared side is its canonical start, the same for both surfaces.
+template <class V>
+bool lessPos(const V& a, const V& b) {
+  for (unsigned k = 0; k < V::dimensions(); ++k)
+    if (a[k] != b[k]) return a[k] < b[k];
+  return false;
+}
+
 /// User primitive variables of a surface, as values at the four parametric
 /// corners (00, 10, 01, 11), interpolated bilinearly over a grid.
 struct CornerVar {

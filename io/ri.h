@@ -345,7 +345,6 @@ class RiBuilder final : public Ri {
   std::vector<std::shared_ptr<const ShaderInstance>> savedImagers_;
   std::vector<State> stack_;
   State cur_;
-  std::shared_ptr<const Attributes> frozen_;  // shared copy of cur_.attrs, reset on change
   std::map<std::string, M44d> coordSystems_;
   std::map<std::string, std::shared_ptr<const ShaderInstance>> lightHandles_;
   std::unique_ptr<Scene> scene_;
@@ -370,7 +369,6 @@ class RiBuilder final : public Ri {
   /// Applies a transform request: to the current transform and every time
   /// of its motion, or, inside a motion block, as the block's next time.
   void transformOp(const std::function<M44d(const M44d&)>& f);
-  int frameNumber_ = 0;
 };
 
 }  // namespace spangle
