@@ -366,35 +366,6 @@ int doRender(const RenderArgs& a) {
         std::fprintf(stderr, "frame %d: %.2fs, %llu micropolygons, peak %.0f MB\n", scene.options.frame,
                      r.seconds_total, (unsigned long long)r.stats.micropolygons, peakRssMB());
     }
-    if (r.stats.nan_replaced)
-      for (auto& [shader, n] : r.stats.nan_by_shader) {
-        const auto at = r.stats.shader_loc.find(shader);
-        diag.warn("nan " + shader,
-                  fmt::format("shader \"{}\"{} produced {} non-finite values (a division by zero, a square root of a "
-                              "negative number?); replaced",
-                              shader, at == r.stats.shader_loc.end() ? std::string() : " (bound at " + at->second + ")",
-                              n));
-      }
-    // Points beyond their displacementbound are only counted (stats); those
-    // that left the bound their grid was bucketed by were clipped: said.
-    for (auto& [shader, n] : r.stats.escaped_by_shader)
-      diag.warn("displacement bound " + shader,
-                fmt::format("displacement shader \"{}\" moved {} points out of the bound their grid was bucketed "
-                            "by, up to {:.2f} pixels ({}): raise Attribute \"displacementbound\"; those "
-                            "micropolygons are clipped at bucket edges",
-                            shader, n, r.stats.max_escape_px,
-                            r.stats.max_displacement_ratio >= 1e29
-                                ? std::string("the primitives have no displacementbound")
-                                : fmt::format("largest displacement {:.2f}x the displacementbound",
-                                              r.stats.max_displacement_ratio)));
-    if (r.stats.csg_open_samples * 100 > r.stats.csg_samples && r.stats.csg_open_samples > 16)
-      diag.warn("open solid",
-                fmt::format("{} of {} samples through CSG solids end inside one: a solid is not closed or its "
-                            "surfaces face inwards (RISpec: each primitive solid a closed, outward-facing surface)",
-                            r.stats.csg_open_samples, r.stats.csg_samples));
-    if (r.stats.fragments_dropped)
-      diag.warn("fragments dropped", fmt::format("{} transparent fragments dropped at the per-sample limit",
-                                                 r.stats.fragments_dropped));
     statsFrames.push_back(frameStatsJson(scene, r));
     if (scene.options.statsEndOfFrame > 0) {
       // Option "statistics" "endofframe": the frame's figures on stderr.

@@ -83,6 +83,40 @@ void warnLimits(const Stats& st, const Options& opts, Diagnostics& diag) {
                                          st.culled_split_limit, opts.limits.maxSplitDepth));
 }
 
+/// What a finished frame lost or repaired, said once (a program using the
+/// library sees it, not only the command line).
+void warnFrame(const Stats& st, Diagnostics& diag) {
+  if (st.nan_replaced)
+    for (auto& [shader, n] : st.nan_by_shader) {
+      const auto at = st.shader_loc.find(shader);
+      diag.warn("nan " + shader,
+                fmt::format("shader \"{}\"{} produced {} non-finite values (a division by zero, a square root of a "
+                            "negative number?); replaced",
+                            shader, at == st.shader_loc.end() ? std::string() : " (bound at " + at->second + ")",
+                            n));
+    }
+  // Points beyond their displacementbound are only counted (stats); those
+  // that left the bound their grid was bucketed by were clipped: said.
+  for (auto& [shader, n] : st.escaped_by_shader)
+    diag.warn("displacement bound " + shader,
+              fmt::format("displacement shader \"{}\" moved {} points out of the bound their grid was bucketed "
+                          "by, up to {:.2f} pixels ({}): raise Attribute \"displacementbound\"; those "
+                          "micropolygons are clipped at bucket edges",
+                          shader, n, st.max_escape_px,
+                          st.max_displacement_ratio >= 1e29
+                              ? std::string("the primitives have no displacementbound")
+                              : fmt::format("largest displacement {:.2f}x the displacementbound",
+                                            st.max_displacement_ratio)));
+  if (st.csg_open_samples * 100 > st.csg_samples && st.csg_open_samples > 16)
+    diag.warn("open solid",
+              fmt::format("{} of {} samples through CSG solids end inside one: a solid is not closed or its "
+                          "surfaces face inwards (RISpec: each primitive solid a closed, outward-facing surface)",
+                          st.csg_open_samples, st.csg_samples));
+  if (st.fragments_dropped)
+    diag.warn("fragments dropped", fmt::format("{} transparent fragments dropped at the per-sample limit",
+                                               st.fragments_dropped));
+}
+
 }  // namespace
 
 FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diagnostics& diag) {
@@ -173,6 +207,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   res.stats.peak_grid_bytes = tree.peakBytes();
   res.stats.primitives = nsurf + tree.expanded();  // split or not
   warnLimits(res.stats, opts, diag);
+  warnFrame(res.stats, diag);
   res.seconds_buckets = since(t1);
   res.seconds_total = since(t0);
   return res;

@@ -227,13 +227,21 @@ TEST(Csg, OpenSolidsAreCountedAndWarned) {
                           "SolidBegin \"difference\"\nSolidBegin \"primitive\"\nTranslate 0 0 5\nSphere 0.8 -0.8 0 360\n"
                           "SolidEnd\nSolidBegin \"primitive\"\nTranslate 0 0 5\nSphere 0.3 -0.3 0.3 360\nSolidEnd\n"
                           "SolidEnd\nWorldEnd\n";
-  const test::Rendered r = test::renderRib(rib);
+  // Said by the library (a program rendering through it sees it, not only
+  // the command line).
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Quiet);
+  const test::Rendered r = test::renderRib(rib, 2, &diag);
   EXPECT_GT(r.result.stats.csg_samples, 100u);
   EXPECT_GT(r.result.stats.csg_open_samples * 10, r.result.stats.csg_samples);
+  EXPECT_EQ(diag.count("open solid"), 1);
   // A closed one: none.
-  const test::Rendered c = test::renderRib(scene(kBalls, Tree{"difference", -1, {leaf(0), leaf(1)}}));
+  Diagnostics quiet;
+  quiet.setLevel(Diagnostics::Level::Quiet);
+  const test::Rendered c = test::renderRib(scene(kBalls, Tree{"difference", -1, {leaf(0), leaf(1)}}), 2, &quiet);
   EXPECT_GT(c.result.stats.csg_samples, 1000u);
   EXPECT_LT(c.result.stats.csg_open_samples * 1000, c.result.stats.csg_samples);
+  EXPECT_EQ(quiet.count("open solid"), 0);
 }
 
 TEST(Csg, TheAqsisCsgSceneRendersItsSolids) {
