@@ -634,6 +634,49 @@ json timeCases(const SuiteArgs& args, const fs::path& out, const std::string& pr
   return rows;
 }
 
+/// Particles (issue 21): N points 1.6 pixels wide against the same N as
+/// quads of the same size in one mesh, plastic, one light. Points are shaded
+/// once each and their disks sampled, so they should cost less than quads.
+json particlesSection(const SuiteArgs& args, const fs::path& out, bool quick, int runs, std::string& md) {
+  json sec = json::object();
+  const int w = quick ? 320 : 1280, h = w * 9 / 16, n = quick ? 10000 : 100000;
+  // Deterministic positions in the view at depth 9..11 (an LCG).
+  uint64_t state = 7;
+  auto next = [&] {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    return double(state >> 11) / double(1ull << 53);
+  };
+  const double px = (h / 2.0) / (std::tan(20 * 3.14159265358979323846 / 180) * 10), width = 1.6 / px;
+  std::string P, quadP, nverts, idx;
+  for (int i = 0; i < n; ++i) {
+    const double x = (next() * 2 - 1) * 5.5 * w / (h * 16.0 / 9.0), y = (next() * 2 - 1) * 3.0, z = next() * 2 - 1;
+    P += fmt::format("{:.5f} {:.5f} {:.5f} ", x, y, z);
+    const double r = width / 2;
+    quadP += fmt::format("{:.5f} {:.5f} {} {:.5f} {:.5f} {} {:.5f} {:.5f} {} {:.5f} {:.5f} {} ", x - r, y - r, z, x + r,
+                         y - r, z, x + r, y + r, z, x - r, y + r, z);
+    nverts += "4 ";
+    idx += fmt::format("{} {} {} {} ", 4 * i, 4 * i + 1, 4 * i + 2, 4 * i + 3);
+  }
+  const std::string head = fmt::format("Format {} {} 1\nPixelSamples 4 4\nProjection \"perspective\" \"fov\" 40\n"
+                                       "Translate 0 0 10\nWorldBegin\nLightSource \"distantlight\" 1 \"from\" [1 2 -3] "
+                                       "\"to\" [0 0 0]\nSurface \"plastic\"\n",
+                                       w, h);
+  auto write = [&](const std::string& name, const std::string& text) { return writeScene(out, name, text); };
+  const std::vector<TimedCase> cases = {
+      {fmt::format("{} quads (one PointsPolygons)", n),
+       write("particles_quads.rib", head + "PointsPolygons [" + nverts + "] [" + idx + "] \"P\" [" + quadP + "]\nWorldEnd\n")},
+      {fmt::format("{} points", n),
+       write("particles_points.rib",
+             head + "Points \"P\" [" + P + "] \"constantwidth\" [" + fmt::format("{:.6f}", width) + "]\nWorldEnd\n")}};
+  md += fmt::format("## Particles (issue 21)\n\n{} points 1.6 pixels wide against as many quads of that size, at {} x {}, "
+                    "PixelSamples 4 4, 2 threads, {} run(s) each (median):\n\n| frame | render s | x quads | peak MB |\n"
+                    "|---|---|---|---|\n",
+                    n, w, h, runs);
+  sec["frames"] = timeCases(args, out, "particles", cases, runs, false, md);
+  md += "\n";
+  return sec;
+}
+
 /// The full A-buffer (issue 12): an opaque scene on the z-buffer fast path
 /// against the same scene forced through fragment lists, as CSG, and with
 /// a deep display; and the glass scene (translucent CSG).
@@ -911,6 +954,7 @@ int runSuite(const SuiteArgs& args) {
   report["production"] = production(args, out, quick, runs, prodMd);
   report["blur"] = blurSection(args, out, quick, runs, prodMd);
   report["abuffer"] = abufferSection(args, out, quick, runs, prodMd);
+  report["particles"] = particlesSection(args, out, quick, runs, prodMd);
   std::ofstream(out / "report.json") << report.dump(2) << "\n";
 
   // ----------------------------------------------------------- plots
