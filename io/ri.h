@@ -318,6 +318,9 @@ class RiBuilder final : public Ri {
   std::shared_ptr<const Attributes> sharedAttrs();
   bool flipNormals() const;
   void addSurfaces(std::vector<std::unique_ptr<spangle::Surface>>&& s, const char* request);
+  /// Patch and PatchMesh: a mesh of nu x nv points.
+  void patchMesh(const char* request, const std::string& type, int nu, bool uperiodic, int nv, bool vperiodic,
+                 const ParamList& params);
   void requireWorld(const char* what);
   void requireOutsideWorld(const char* what);
 

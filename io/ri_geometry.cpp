@@ -1,0 +1,462 @@
+// The RI builder's primitives, built in dicing's vocabulary (surfaces in
+// camera space with their attributes and motion).
+#include "io/ri.h"
+
+#include "io/image_output.h"
+#include "rsl/shaders.h"
+
+#include <filesystem>
+#include "shading/shadowmap.h"
+
+#include "io/rib_parser.h"
+
+#include "core/filter.h"
+#include "dicing/curves.h"
+#include "dicing/polygons.h"
+#include "dicing/teapot.h"
+#include "shading/registry.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <numeric>
+#include <sstream>
+
+#include "io/ri_internal.h"
+
+namespace spangle {
+
+using namespace ri_detail;
+
+bool RiBuilder::flipNormals() const { return cur_.attrs->orientationInside != (det3(cur_.xform) < 0); }
+
+void RiBuilder::addSurfaces(std::vector<std::unique_ptr<spangle::Surface>>&& s, const char* request) {
+  if (cur_.lodWeight <= 0) return;  // outside this level's DetailRange
+  if (inMotion_ && motionPrims_++ > 0) {
+    // The same primitive at a later time: its shapes deform the first's.
+    bool same = request == motionRequest_ && s.size() == motionFirst_.size();
+    for (size_t i = 0; same && i < s.size(); ++i)
+      same = std::string(s[i]->typeName()) == motionFirst_[i]->typeName();
+    if (!same)
+      throw SceneError(loc_, std::string("the primitives of a motion block must be one primitive with the same "
+                                         "topology at each time: ") +
+                                 request + " does not match the " + motionRequest_ + " at " + motionLoc_.str());
+    for (size_t i = 0; i < s.size(); ++i) motionShapes_[i].push_back(std::shared_ptr<const spangle::Surface>(std::move(s[i])));
+    return;
+  }
+  if (inMotion_) {
+    motionRequest_ = request;
+    motionLoc_ = loc_;
+    motionFirst_.clear();
+    motionShapes_.assign(s.size(), {});
+    for (auto& x : s) motionFirst_.push_back(x.get());
+  }
+  scene_->requestCounts[request] += 1;
+  if (!solids_.empty() && cur_.attrs->solid < 0)
+    diag_.warn("geometry outside a primitive solid", loc_,
+               std::string(request) + " inside a SolidBegin operation but outside any SolidBegin \"primitive\" is "
+                                      "no part of the solid: drawn as a plain surface");
+  std::shared_ptr<const SurfaceMotion> motion;
+  const std::vector<M44d>& camX_ = options_.cameraMotion;
+  const std::vector<double>& camT_ = options_.cameraTimes;
+  if ((!cur_.xformT.empty() || !camX_.empty()) && options_.motionBlur()) {
+    // Camera-space positions at each time: P * inverse(X0) * Xk, Xk the
+    // object's transform at time k (to the world at the first camera) then
+    // the camera's motion; times as fractions of the shutter. Where both
+    // move with different times, the camera's are used and the object's
+    // transform is taken at its first time (said once).
+    const bool cam = !camX_.empty();
+    const std::vector<double>& times = cam ? camT_ : cur_.timesT;
+    if (cam && !cur_.xformT.empty() && cur_.xformT.size() != camT_.size())
+      diag_.warn("motion times differ", loc_,
+                 "object and camera motion have different numbers of times; the object's first transform is used");
+    const M44d camInv0 = cam ? camX_.front().inverse() : M44d();
+    auto X = [&](size_t k) {
+      const M44d obj = cur_.xformT.size() == times.size() ? cur_.xformT[k] : cur_.xform;
+      return cam ? obj * camInv0 * camX_[k] : obj;
+    };
+    auto m = std::make_shared<SurfaceMotion>();
+    const M44d inv0 = X(0).inverse();
+    const double o = options_.shutterOpen, c = options_.shutterClose;
+    for (size_t k = 0; k < times.size(); ++k) {
+      m->times.push_back(float(std::clamp((times[k] - o) / (c - o), -1e6, 1e6)));
+      m->deltas.push_back(inv0 * X(k));
+    }
+    motion = std::move(m);
+  }
+  // Object space for shaders: one per distinct transform, shared.
+  if (!objectSpace_ || objectSpaceOf_ != cur_.xform) {
+    objectSpace_ = std::make_shared<const SpaceXform>(cur_.xform);
+    objectSpaceOf_ = cur_.xform;
+  }
+  for (auto& x : s) {
+    if (motion) x->setMotion(motion);
+    x->setObjectSpace(objectSpace_);
+    scene_->surfaces.push_back(std::move(x));
+  }
+}
+
+void RiBuilder::Quadric(const QuadricParams& q, const char* request, const ParamList& params) {
+  requireWorld(request);
+  for (double a : q.a)
+    if (!finite(a)) throw SceneError(loc_, std::string(request) + " needs finite arguments");
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  v.push_back(std::make_unique<spangle::Quadric>(q, cur_.xform, sharedAttrs(), flipNormals()));
+  // Primitive variables: constant/uniform (one value) or varying/vertex
+  // (four, at the parametric corners), bound to shader parameters by name.
+  for (const Param& p : params.items()) {
+    int comps = p.decl ? p.decl->components() : 0;
+    bool ok = p.decl && !p.decl->isString() && p.decl->arraySize == 1 && (comps == 1 || comps == 3);
+    size_t per = (p.decl && (p.decl->cls == PClass::Varying || p.decl->cls == PClass::Vertex ||
+                             p.decl->cls == PClass::FaceVarying))
+                     ? 4
+                     : 1;
+    if (!ok || p.nums.size() != per * size_t(comps)) {
+      diag_.warn(std::string("quadric primvar ") + p.name, p.loc,
+                 std::string("primitive variable \"") + p.name + "\" on " + request +
+                     " needs a float or triple declaration and 1 (uniform) or 4 (varying) values; ignored");
+      continue;
+    }
+    CornerVar cv;
+    cv.name = p.name;
+    cv.comps = comps;
+    for (int k = 0; k < 4; ++k)
+      for (int c = 0; c < comps; ++c) cv.corner[k][c] = float(p.nums[(per == 4 ? size_t(k) * size_t(comps) : 0) + size_t(c)]);
+    if (p.name == "Cs" || p.name == "Os") {
+      diag_.warn(std::string("quadric primvar ") + p.name, p.loc,
+                 "\"" + p.name + "\" on quadrics: use Color/Opacity; ignored");
+      continue;
+    }
+    v.back()->vars().push_back(cv);
+  }
+  addSurfaces(std::move(v), request);
+}
+
+void RiBuilder::Polygon(const ParamList& params) {
+  requireWorld("Polygon");
+  const Param* P = params.find("P");
+  if (!P) throw SceneError(loc_, "Polygon has no \"P\"");
+  PolygonMesh m;
+  int n = int(P->nums.size() / 3);
+  m.loopsPerFace = {1};
+  m.vertsPerLoop = {n};
+  m.indices.resize(size_t(n));
+  std::iota(m.indices.begin(), m.indices.end(), 0);
+  m.params = params;
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  makePolygons(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
+  addSurfaces(std::move(v), "Polygon");
+}
+
+namespace {
+
+PatchBasis basisOf(const double* m, int step);
+
+/// How a transform scales lengths (the cube root of its volume scale): for
+/// widths given in object space.
+double lengthScale(const M44d& m) {
+  const double det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
+                     m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+                     m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+  return std::cbrt(std::abs(det));
+}
+
+/// Per-vertex widths: "width" (varying), else "constantwidth", else 1.
+std::vector<double> widthsOf(const ParamList& params, size_t n, const FileLoc& loc, const char* what) {
+  if (const Param* w = params.find("width")) {
+    if (w->nums.size() != n)
+      throw SceneError(loc, std::string(what) + ": \"width\" has " + std::to_string(w->nums.size()) +
+                                " values for " + std::to_string(n));
+    return w->nums;
+  }
+  if (const Param* c = params.find("constantwidth"); c && !c->nums.empty()) return std::vector<double>(n, c->nums[0]);
+  return std::vector<double>(n, 1.0);
+}
+
+}  // namespace
+
+void RiBuilder::Points(const ParamList& params) {
+  requireWorld("Points");
+  const Param* P = params.find("P");
+  if (!P || P->nums.size() % 3 != 0) throw SceneError(loc_, "Points needs \"P\" (3 numbers a point)");
+  const size_t n = P->nums.size() / 3;
+  const std::vector<double> w = widthsOf(params, n, loc_, "Points");
+  const double scale = lengthScale(cur_.xform);
+  std::vector<V3f> centre(n);
+  std::vector<float> radius(n);
+  Box3f box;
+  for (size_t i = 0; i < n; ++i) {
+    const V3d c = V3d(P->nums[i * 3], P->nums[i * 3 + 1], P->nums[i * 3 + 2]) * cur_.xform;
+    if (!finite(c.x) || !finite(c.y) || !finite(c.z) || !(w[i] >= 0) || !finite(w[i]))
+      throw SceneError(loc_, "Points: point " + std::to_string(i) + " or its width is not finite");
+    centre[i] = V3f(c);
+    radius[i] = float(0.5 * w[i] * scale);
+    box.extendBy(centre[i]);
+  }
+  // Batches of up to 64 points near one another, so that a batch touches
+  // few buckets: the Morton order of the centres in their bound (10 bits
+  // an axis; ties by index). At later times of a motion block, the first
+  // time's batches (the same points in each).
+  std::vector<uint32_t> order;
+  if (inMotion_ && motionPrims_ > 0 && motionPointOrder_.size() == n) {
+    order = motionPointOrder_;
+  } else {
+    auto spread = [](uint32_t x) {  // 10 bits to every third of 30
+      x &= 0x3ff;
+      x = (x | (x << 16)) & 0x30000ff, x = (x | (x << 8)) & 0x300f00f;
+      x = (x | (x << 4)) & 0x30c30c3, x = (x | (x << 2)) & 0x9249249;
+      return x;
+    };
+    const V3f size = box.size();
+    auto cell = [&](float p, float lo, float extent) {
+      return extent > 0.f ? uint32_t(std::clamp((p - lo) / extent * 1023.f, 0.f, 1023.f)) : 0u;
+    };
+    std::vector<std::pair<uint32_t, uint32_t>> key(n);
+    for (size_t i = 0; i < n; ++i)
+      key[i] = {spread(cell(centre[i].x, box.min.x, size.x)) | (spread(cell(centre[i].y, box.min.y, size.y)) << 1) |
+                    (spread(cell(centre[i].z, box.min.z, size.z)) << 2),
+                uint32_t(i)};
+    std::sort(key.begin(), key.end());
+    order.resize(n);
+    for (size_t i = 0; i < n; ++i) order[i] = key[i].second;
+    if (inMotion_) motionPointOrder_ = order;
+  }
+  constexpr size_t kBatch = 64;
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  for (size_t b = 0; b < n; b += kBatch) {
+    const size_t e = std::min(n, b + kBatch);
+    std::vector<V3f> c;
+    std::vector<float> r;
+    for (size_t k = b; k < e; ++k) c.push_back(centre[order[k]]), r.push_back(radius[order[k]]);
+    v.push_back(std::make_unique<PointCloud>(std::move(c), std::move(r), sharedAttrs(), flipNormals()));
+  }
+  addSurfaces(std::move(v), "Points");
+}
+
+void RiBuilder::Curves(const std::string& type, const std::vector<int>& nvertices, const std::string& wrap,
+                       const ParamList& params) {
+  requireWorld("Curves");
+  if (type != "linear" && type != "cubic") throw SceneError(loc_, "Curves type \"" + type + "\" (linear or cubic)");
+  if (wrap != "periodic" && wrap != "nonperiodic")
+    throw SceneError(loc_, "Curves wrap \"" + wrap + "\" (periodic or nonperiodic)");
+  const bool cubic = type == "cubic", periodic = wrap == "periodic";
+  const Attributes& a = *cur_.attrs;
+  const PatchBasis basis = basisOf(a.vbasis, a.vstep);
+  const Param* P = params.find("P");
+  if (!P || P->nums.size() % 3 != 0) throw SceneError(loc_, "Curves needs \"P\" (3 numbers a point)");
+  size_t total = 0, varying = 0;
+  std::vector<int> segs;
+  for (int n : nvertices) {
+    if (n < (cubic ? 4 : 2) || n > (1 << 24)) throw SceneError(loc_, "Curves: a curve needs at least " +
+                                                                      std::string(cubic ? "4" : "2") + " vertices");
+    if (cubic && !periodic && (n - 4) % basis.step != 0)
+      throw SceneError(loc_, "Curves: a nonperiodic cubic curve of " + std::to_string(n) +
+                                 " vertices does not fit the basis step " + std::to_string(basis.step));
+    const int s = !cubic ? (periodic ? n : n - 1) : (periodic ? n / basis.step : (n - 4) / basis.step + 1);
+    segs.push_back(s);
+    total += size_t(n);
+    varying += size_t(periodic ? s : s + 1);
+  }
+  if (P->nums.size() != total * 3)
+    throw SceneError(loc_, "Curves: \"P\" has " + std::to_string(P->nums.size() / 3) + " points for " +
+                               std::to_string(total) + " vertices");
+  // "width" is varying (one per segment end); "constantwidth" one for all.
+  std::vector<double> w;
+  if (const Param* wp = params.find("width")) {
+    if (wp->nums.size() != varying)
+      throw SceneError(loc_, "Curves: \"width\" has " + std::to_string(wp->nums.size()) + " values for " +
+                                 std::to_string(varying) + " varying points");
+    w = wp->nums;
+  } else {
+    w = widthsOf(params, varying, loc_, "Curves");
+  }
+  const double scale = lengthScale(cur_.xform);
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  size_t at = 0, wat = 0;
+  for (size_t c = 0; c < nvertices.size(); ++c) {
+    std::vector<V3d> cps;
+    for (int k = 0; k < nvertices[c]; ++k, ++at) {
+      const V3d p = V3d(P->nums[at * 3], P->nums[at * 3 + 1], P->nums[at * 3 + 2]) * cur_.xform;
+      if (!finite(p.x) || !finite(p.y) || !finite(p.z)) throw SceneError(loc_, "Curves: a point is not finite");
+      cps.push_back(p);
+    }
+    const size_t nw = size_t(periodic ? segs[c] : segs[c] + 1);
+    std::vector<double> cw(w.begin() + long(wat), w.begin() + long(wat + nw));
+    if (periodic) cw.push_back(cw.front());
+    for (double& x : cw) x *= scale;
+    wat += nw;
+    v.push_back(std::make_unique<CurveRibbon>(std::move(cps), cubic, basis, periodic, std::move(cw), sharedAttrs(),
+                                              flipNormals()));
+  }
+  addSurfaces(std::move(v), "Curves");
+}
+
+void RiBuilder::GeneralPolygon(const std::vector<int>& nverts, const ParamList& params) {
+  requireWorld("GeneralPolygon");
+  PolygonMesh m;
+  m.loopsPerFace = {int(nverts.size())};
+  m.vertsPerLoop = nverts;
+  long total = 0;
+  for (int n : nverts) {
+    if (n < 0 || n > (1 << 26)) throw SceneError(loc_, "GeneralPolygon vertex count out of range");
+    total += n;
+  }
+  const Param* P = params.find("P");
+  if (!P) throw SceneError(loc_, "GeneralPolygon has no \"P\"");
+  if (size_t(total) * 3 != P->nums.size())
+    throw SceneError(loc_, "GeneralPolygon loops have " + std::to_string(total) + " vertices but \"P\" has " +
+                               std::to_string(P->nums.size() / 3));
+  m.indices.resize(size_t(total));
+  std::iota(m.indices.begin(), m.indices.end(), 0);
+  m.params = params;
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  makePolygons(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
+  addSurfaces(std::move(v), "GeneralPolygon");
+}
+
+void RiBuilder::PointsPolygons(const std::vector<int>& nverts, const std::vector<int>& verts,
+                               const ParamList& params) {
+  requireWorld("PointsPolygons");
+  PolygonMesh m;
+  m.loopsPerFace.assign(nverts.size(), 1);
+  m.vertsPerLoop = nverts;
+  m.indices = verts;
+  m.params = params;
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  makePolygons(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
+  addSurfaces(std::move(v), "PointsPolygons");
+}
+
+void RiBuilder::PointsGeneralPolygons(const std::vector<int>& nloops, const std::vector<int>& nverts,
+                                      const std::vector<int>& verts, const ParamList& params) {
+  requireWorld("PointsGeneralPolygons");
+  PolygonMesh m;
+  m.loopsPerFace = nloops;
+  m.vertsPerLoop = nverts;
+  m.indices = verts;
+  m.params = params;
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  makePolygons(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
+  addSurfaces(std::move(v), "PointsGeneralPolygons");
+}
+
+void RiBuilder::Basis(const PatchBasis& u, int ustep, const PatchBasis& v, int vstep) {
+  if (ustep < 1 || vstep < 1 || ustep > 16 || vstep > 16) throw SceneError(loc_, "Basis steps must be 1..16");
+  Attributes& a = mutAttrs();
+  std::copy(u.m, u.m + 16, a.ubasis);
+  std::copy(v.m, v.m + 16, a.vbasis);
+  a.ustep = ustep;
+  a.vstep = vstep;
+}
+
+namespace {
+PatchBasis basisOf(const double* m, int step) {
+  PatchBasis b;
+  std::copy(m, m + 16, b.m);
+  b.step = step;
+  return b;
+}
+}  // namespace
+
+void RiBuilder::Patch(const std::string& type, const ParamList& params) {
+  requireWorld("Patch");
+  const int n = type == "bicubic" ? 4 : 2;
+  patchMesh("Patch", type, n, false, n, false, params);
+}
+
+void RiBuilder::PatchMesh(const std::string& type, int nu, const std::string& uwrap, int nv, const std::string& vwrap,
+                          const ParamList& params) {
+  requireWorld("PatchMesh");
+  if (type != "bilinear" && type != "bicubic")
+    throw SceneError(loc_, "unknown patch type \"" + type + "\" (bilinear or bicubic)");
+  auto wrap = [&](const std::string& w) {
+    if (w != "periodic" && w != "nonperiodic")
+      throw SceneError(loc_, "unknown wrap mode \"" + w + "\" (periodic or nonperiodic)");
+    return w == "periodic";
+  };
+  patchMesh("PatchMesh", type, nu, wrap(uwrap), nv, wrap(vwrap), params);
+}
+
+void RiBuilder::patchMesh(const char* request, const std::string& type, int nu, bool uperiodic, int nv, bool vperiodic,
+                          const ParamList& params) {
+  if (type != "bilinear" && type != "bicubic")
+    throw SceneError(loc_, "unknown patch type \"" + type + "\" (bilinear or bicubic)");
+  PatchMeshDesc m;
+  m.bicubic = type == "bicubic";
+  m.nu = nu, m.nv = nv;
+  m.uperiodic = uperiodic, m.vperiodic = vperiodic;
+  const Attributes& a = *cur_.attrs;
+  m.ubasis = basisOf(a.ubasis, a.ustep);
+  m.vbasis = basisOf(a.vbasis, a.vstep);
+  m.params = params;
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  makePatchMesh(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
+  addSurfaces(std::move(v), request);
+}
+
+void RiBuilder::Geometry(const std::string& type, const ParamList& params) {
+  requireWorld("Geometry");
+  if (type == "sweptsphere") {
+    // spangle's extension (README): Geometry "sweptsphere" "P" [x0 y0 z0
+    // x1 y1 z1] "radius" [r] or [r0 r1]: Patel and Hubbold's swept sphere.
+    const Param* P = params.find("P");
+    const Param* R = params.find("radius");
+    if (!P || P->nums.size() != 6) throw SceneError(loc_, "Geometry \"sweptsphere\" needs \"P\" [x0 y0 z0 x1 y1 z1]");
+    if (!R || R->nums.empty() || R->nums.size() > 2)
+      throw SceneError(loc_, "Geometry \"sweptsphere\" needs \"radius\" [r] or [r0 r1]");
+    for (double x : P->nums)
+      if (!finite(x)) throw SceneError(loc_, "Geometry \"sweptsphere\" needs finite points");
+    const double r0 = R->nums[0], r1 = R->nums.size() == 2 ? R->nums[1] : R->nums[0];
+    if (!finite(r0) || !finite(r1) || !(r0 > 0) || !(r1 > 0))
+      throw SceneError(loc_, "Geometry \"sweptsphere\" needs radii above 0");
+    for (const Param& p : params.items())
+      if (p.name != "P" && p.name != "radius")
+        diag_.warn("sweptsphere param " + p.name, p.loc, "Geometry \"sweptsphere\" takes no \"" + p.name + "\"; ignored");
+    std::vector<std::unique_ptr<spangle::Surface>> v;
+    for (const QuadricPiece& piece : sweptSphere(V3d(P->nums[0], P->nums[1], P->nums[2]), r0,
+                                                 V3d(P->nums[3], P->nums[4], P->nums[5]), r1))
+      v.push_back(std::make_unique<spangle::Quadric>(piece.q, piece.frame * cur_.xform, sharedAttrs(), flipNormals()));
+    addSurfaces(std::move(v), "Geometry");
+    return;
+  }
+  if (type != "teapot") {
+    diag_.warn("geometry " + type, loc_, "Geometry \"" + type + "\" is not known (teapot, sweptsphere are); ignored");
+    return;
+  }
+  for (const Param& p : params.items())
+    diag_.warn("teapot param " + p.name, p.loc, "Geometry \"teapot\" takes no \"" + p.name + "\"; ignored");
+  // Bezier patches whatever the current Basis.
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  for (const auto& patch : newellTeapot()) {
+    PatchMeshDesc m;
+    basisFromName("bezier", m.ubasis);
+    basisFromName("bezier", m.vbasis);
+    Param P;
+    P.name = "P";
+    P.loc = loc_;
+    for (const V3d& q : patch) P.nums.insert(P.nums.end(), {q.x, q.y, q.z});
+    m.params.items().push_back(std::move(P));
+    makePatchMesh(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
+  }
+  addSurfaces(std::move(v), "Geometry");
+}
+
+void RiBuilder::NuPatch(const NuPatchDesc& n) {
+  requireWorld("NuPatch");
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  makeNuPatch(n, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
+  addSurfaces(std::move(v), "NuPatch");
+}
+
+void RiBuilder::SubdivisionMesh(const SubdivMeshDesc& m) {
+  requireWorld("SubdivisionMesh");
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  makeSubdivisionMesh(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
+  addSurfaces(std::move(v), "SubdivisionMesh");
+}
+
+void RiBuilder::TrimCurve() {
+  diag_.warn("trim curves", loc_, "TrimCurve is not applied yet: NURBS render untrimmed");
+}
+
+}  // namespace spangle
