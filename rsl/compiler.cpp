@@ -386,12 +386,14 @@ class Compiler {
       for (size_t k = 0; k < list.kids.size(); ++k) {
         const V v = convert(expr(*list.kids[k], d.type.base), Type{d.type.base, 0}, list.kids[k]->loc);
         if (uniformOnly && v.varying) err(list.kids[k]->loc, "the default of uniform \"" + d.name + "\" varies by point");
-        Reg& r = P_.regs[size_t(sym.reg)];
-        if (!r.varying && (v.varying || inVarying()) && sym.declared == Detail::Default && !sym.key.empty()) {
+        // (By value: num() below may add a register, moving P_.regs.)
+        const bool varyingTarget = P_.regs[size_t(sym.reg)].varying;
+        if (!varyingTarget && (v.varying || inVarying()) && sym.declared == Detail::Default && !sym.key.empty()) {
           forced_.insert(sym.key);
           again_ = true;
         }
-        emit(r.varying && inVarying() ? Op::StoreM : Op::Store, sym.reg, num(double(k)).reg, -1, v.reg, 0, d.loc);
+        const int index = num(double(k)).reg;
+        emit(varyingTarget && inVarying() ? Op::StoreM : Op::Store, sym.reg, index, -1, v.reg, 0, d.loc);
       }
       return;
     }
