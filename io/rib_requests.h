@@ -1,0 +1,184 @@
+#pragma once
+/// \file
+/// A RIB request as the parser hands it over (its name, location and
+/// arguments, read positionally), and the table of handlers that turn each
+/// request into a call of the Ri interface. Internal to io/rib_parser.cpp
+/// and io/rib_requests.cpp.
+
+#include "core/error.h"
+#include "io/ri.h"
+
+#include <functional>
+#include <string>
+#include <unordered_map>
+#include <unordered_set>
+#include <vector>
+
+namespace spangle::rib_detail {
+
+struct Arg {
+  enum Kind { Num, Str, NumArr, StrArr } kind = Num;
+  std::vector<double> nums;
+  std::vector<std::string> strs;
+  FileLoc loc;
+};
+
+inline const char* argKindName(Arg::Kind k) {
+  switch (k) {
+    case Arg::Num: return "a number";
+    case Arg::Str: return "a string";
+    case Arg::NumArr: return "a number array";
+    case Arg::StrArr: return "a string array";
+  }
+  return "?";
+}
+
+/// One request with its arguments, read positionally.
+struct Request {
+  std::string name;
+  FileLoc loc;
+  std::vector<Arg> args;
+  size_t pos = 0, sub = 0;  // next argument, and next element within an array
+  const Ri* ri = nullptr;
+
+  [[noreturn]] void fail(const FileLoc& at, const std::string& msg) const { throw SceneError(at, name + ": " + msg); }
+  const FileLoc& hereLoc() const { return pos < args.size() ? args[pos].loc : loc; }
+
+  /// The next number; arrays of numbers are read element by element.
+  double num() {
+    if (pos >= args.size()) fail(loc, "too few arguments");
+    Arg& a = args[pos];
+    if (a.kind == Arg::Num) {
+      ++pos;
+      return a.nums[0];
+    }
+    if (a.kind == Arg::NumArr && sub < a.nums.size()) {
+      double v = a.nums[sub++];
+      if (sub == a.nums.size()) ++pos, sub = 0;
+      return v;
+    }
+    fail(a.loc, std::string("expected a number, got ") + argKindName(a.kind));
+  }
+  int integer() {
+    FileLoc at = hereLoc();
+    double v = num();
+    if (v != std::floor(v) || std::abs(v) > 2e9) fail(at, "expected an integer");
+    return int(v);
+  }
+  void nums(double* out, int n) {
+    for (int i = 0; i < n; ++i) out[i] = num();
+  }
+  std::string str() {
+    if (pos >= args.size()) fail(loc, "too few arguments: expected a string");
+    Arg& a = args[pos];
+    if (sub != 0) fail(a.loc, "expected a string");
+    if (a.kind == Arg::Str || (a.kind == Arg::StrArr && a.strs.size() == 1)) {
+      ++pos;
+      return a.strs[0];
+    }
+    fail(a.loc, std::string("expected a string, got ") + argKindName(a.kind));
+  }
+  /// A light handle: a number or a string.
+  std::string handle() {
+    if (pos < args.size() && (args[pos].kind == Arg::Num) && sub == 0) {
+      double v = num();
+      std::ostringstream s;
+      s << v;
+      return s.str();
+    }
+    return str();
+  }
+  std::vector<int> intArray(size_t maxLen = size_t(1) << 26) {
+    if (pos >= args.size()) fail(loc, "too few arguments: expected an integer array");
+    Arg& a = args[pos];
+    if (sub != 0 || (a.kind != Arg::NumArr && a.kind != Arg::Num))
+      fail(a.loc, std::string("expected an integer array, got ") + argKindName(a.kind));
+    if (a.nums.size() > maxLen) fail(a.loc, "array too long");
+    std::vector<int> out;
+    out.reserve(a.nums.size());
+    for (double v : a.nums) {
+      if (v != std::floor(v) || std::abs(v) > 2e9) fail(a.loc, "expected integers in the array");
+      out.push_back(int(v));
+    }
+    ++pos;
+    return out;
+  }
+  /// A number array (or a single number).
+  std::vector<double> numArray(size_t maxLen = size_t(1) << 26) {
+    if (pos >= args.size()) fail(loc, "too few arguments: expected a number array");
+    Arg& a = args[pos];
+    if (sub != 0 || (a.kind != Arg::NumArr && a.kind != Arg::Num))
+      fail(a.loc, std::string("expected a number array, got ") + argKindName(a.kind));
+    if (a.nums.size() > maxLen) fail(a.loc, "array too long");
+    ++pos;
+    return a.nums;
+  }
+  /// Whether the next argument is an array of strings (not a parameter name).
+  bool nextIsStringArray() const { return pos < args.size() && sub == 0 && args[pos].kind == Arg::StrArr; }
+  /// Whether the next argument is an array (of anything, or empty).
+  bool nextIsArray() const {
+    return pos < args.size() && sub == 0 && (args[pos].kind == Arg::StrArr || args[pos].kind == Arg::NumArr);
+  }
+  /// A string array; an empty [] reads as one.
+  std::vector<std::string> strArray() {
+    if (nextIsArray() && args[pos].kind == Arg::NumArr && args[pos].nums.empty()) return ++pos, std::vector<std::string>{};
+    if (!nextIsStringArray()) fail(hereLoc(), "expected a string array");
+    return args[pos++].strs;
+  }
+  /// A basis: a name (bezier, b-spline, ...) or 16 numbers.
+  PatchBasis basis() {
+    PatchBasis b;
+    const FileLoc at = hereLoc();
+    if (pos < args.size() && (args[pos].kind == Arg::Str || args[pos].kind == Arg::StrArr)) {
+      std::string n = str();
+      if (!basisFromName(n, b)) fail(at, "unknown basis \"" + n + "\" (bezier, b-spline, catmull-rom, hermite, power)");
+      return b;
+    }
+    std::vector<double> m = numArray();
+    if (m.size() != 16) fail(at, "a basis matrix needs 16 numbers, got " + std::to_string(m.size()));
+    std::copy(m.begin(), m.end(), b.m);
+    return b;
+  }
+  /// The rest: "name" value pairs.
+  ParamList params() {
+    ParamList pl;
+    if (sub != 0) fail(args[pos].loc, "unexpected extra numbers");
+    while (pos < args.size()) {
+      Arg& a = args[pos];
+      if (a.kind != Arg::Str) fail(a.loc, std::string("expected a parameter name, got ") + argKindName(a.kind));
+      if (pos + 1 >= args.size()) fail(a.loc, "parameter \"" + a.strs[0] + "\" has no value");
+      Arg& v = args[pos + 1];
+      Param p;
+      p.loc = a.loc;
+      auto inl = parseDeclaration(a.strs[0]);
+      if (inl && !inl->name.empty()) {
+        p.name = inl->name;
+        p.decl = inl->decl;
+      } else {
+        p.name = a.strs[0];
+        if (const TypeDecl* d = ri->declaration(p.name)) p.decl = *d;
+      }
+      bool isStr = v.kind == Arg::Str || v.kind == Arg::StrArr;
+      if (p.decl && p.decl->isString() != isStr)
+        fail(v.loc, "parameter \"" + p.name + "\" is declared " + typeName(p.decl->type) + " but has " +
+                        argKindName(v.kind));
+      if (isStr) p.strs = v.strs;
+      else p.nums = v.nums;
+      pl.items().push_back(std::move(p));
+      pos += 2;
+    }
+    return pl;
+  }
+  void end() {
+    if (pos < args.size()) fail(args[pos].loc, "unexpected extra arguments");
+  }
+};
+
+using Handler = std::function<void(Request&, Ri&)>;
+
+/// Every request spangle renders, by name.
+const std::unordered_map<std::string, Handler>& handlers();
+/// Requests spangle knows but does not render yet: a warning, then skipped.
+const std::unordered_set<std::string>& unsupported();
+
+}  // namespace spangle::rib_detail
