@@ -14,8 +14,14 @@ target_compile_definitions(spangle_tests PRIVATE
   SPANGLE_BINARY="$<TARGET_FILE:spangle>")
 add_dependencies(spangle_tests spangle)
 # Linear texture copies go to a cache inside the build tree, not ~/.cache.
-gtest_discover_tests(spangle_tests DISCOVERY_TIMEOUT 60
-                     PROPERTIES ENVIRONMENT "SPANGLE_TEXTURE_CACHE=${CMAKE_CURRENT_BINARY_DIR}/texture-cache")
+# Under the sanitizers, leaks inside third-party code are suppressed
+# (lsan.supp says which and why); the programs the tests start inherit it.
+set(SPANGLE_TEST_ENV "SPANGLE_TEXTURE_CACHE=${CMAKE_CURRENT_BINARY_DIR}/texture-cache")
+if(SPANGLE_SANITIZE)
+  # (Full stacks for allocations: the fast unwinder stops in libstdc++.)
+  list(APPEND SPANGLE_TEST_ENV "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp:fast_unwind_on_malloc=0")
+endif()
+gtest_discover_tests(spangle_tests DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "${SPANGLE_TEST_ENV}")
 
 # Plugins for the loading tests: a good one, one of another ABI version and
 # one without an entry point.
