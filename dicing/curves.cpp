@@ -29,9 +29,9 @@ void diffs(const F& at, double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) {
 
 }  // namespace
 
-PointCloud::PointCloud(std::vector<V3f> centres, std::vector<float> radii, std::shared_ptr<const Attributes> attrs,
-                       bool flip)
-    : Surface(std::move(attrs), flip), c_(std::move(centres)), r_(std::move(radii)) {
+PointCloud::PointCloud(std::vector<V3f> centres, std::vector<float> radii, std::vector<Var> vars,
+                       std::shared_ptr<const Attributes> attrs, bool flip)
+    : Surface(std::move(attrs), flip), c_(std::move(centres)), r_(std::move(radii)), vars_(std::move(vars)) {
   for (size_t k = 0; k < c_.size(); ++k) {
     box_.extendBy(c_[k] - V3f(r_[k]));
     box_.extendBy(c_[k] + V3f(r_[k]));
@@ -61,7 +61,19 @@ void PointCloud::fillParticles(Grid& g) const {
   // No steps between the vertices: they are different points, so every
   // derivative a shader takes on a particle is zero.
   g.du = g.dv = 0.f;
+  // Cs and Os per point; the others bound to shader parameters by name.
   g.nvars = 0;
+  for (const Var& v : vars_) {
+    if (v.name == "Cs" || v.name == "Os") {
+      std::vector<C3f>& to = v.name == "Cs" ? g.Cs : g.Os;
+      for (size_t k = 0; k < n; ++k) to[k] = C3f(v.values[k * 3], v.values[k * 3 + 1], v.values[k * 3 + 2]);
+      continue;
+    }
+    if (g.vars.size() <= size_t(g.nvars)) g.vars.resize(size_t(g.nvars) + 1);
+    GridVar& gv = g.vars[size_t(g.nvars++)];
+    gv.name = v.name, gv.comps = v.comps;
+    gv.data.assign(v.values.begin(), v.values.end());
+  }
   g.sharedN.clear();
 }
 

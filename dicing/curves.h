@@ -17,8 +17,17 @@ namespace spangle {
 /// a grid of particles has one vertex a point (Grid::radius).
 class PointCloud final : public Surface {
  public:
-  /// Camera-space centres and radii (the same count, at least one).
-  PointCloud(std::vector<V3f> centres, std::vector<float> radii, std::shared_ptr<const Attributes> attrs, bool flip);
+  /// A primitive variable with a value for each point (Cs and Os among
+  /// them): comps (1 or 3) floats a point.
+  struct Var {
+    std::string name;
+    int comps = 1;
+    std::vector<float> values;
+  };
+  /// Camera-space centres and radii (the same count, at least one), and
+  /// the points' variables.
+  PointCloud(std::vector<V3f> centres, std::vector<float> radii, std::vector<Var> vars,
+             std::shared_ptr<const Attributes> attrs, bool flip);
   const char* typeName() const override { return "points"; }
   /// Every parameter is the first point's centre (a particle has no extent
   /// in parameters).
@@ -35,6 +44,7 @@ class PointCloud final : public Surface {
  private:
   std::vector<V3f> c_;
   std::vector<float> r_;
+  std::vector<Var> vars_;
   Box3f box_;
 };
 

@@ -221,14 +221,42 @@ void RiBuilder::Points(const ParamList& params) {
     for (size_t i = 0; i < n; ++i) order[i] = key[i].second;
     if (inMotion_) motionPointOrder_ = order;
   }
+  // Primitive variables: one value a point (vertex, varying) or one for
+  // all (constant, uniform); Cs and Os are colours whatever their
+  // declaration.
+  std::vector<PointCloud::Var> vars;
+  for (const Param& p : params.items()) {
+    if (p.name == "P" || p.name == "width" || p.name == "constantwidth") continue;
+    const bool colour = p.name == "Cs" || p.name == "Os";
+    const int comps = colour ? 3 : p.decl && !p.decl->isString() && p.decl->arraySize == 1 ? p.decl->components() : 0;
+    const size_t per = p.nums.size() == n * size_t(comps) ? 1 : 0;
+    if ((comps != 1 && comps != 3) || (per == 0 && p.nums.size() != size_t(comps))) {
+      diag_.warn("points primvar " + p.name, p.loc,
+                 "primitive variable \"" + p.name + "\" on Points needs a float or triple declaration and one value "
+                 "for each of the " + std::to_string(n) + " points, or one for all; ignored");
+      continue;
+    }
+    PointCloud::Var var{p.name, comps, {}};
+    var.values.resize(n * size_t(comps));
+    for (size_t i = 0; i < n; ++i)
+      for (int c = 0; c < comps; ++c) var.values[i * size_t(comps) + size_t(c)] = float(p.nums[per * i * size_t(comps) + size_t(c)]);
+    vars.push_back(std::move(var));
+  }
   constexpr size_t kBatch = 64;
   std::vector<std::unique_ptr<spangle::Surface>> v;
   for (size_t b = 0; b < n; b += kBatch) {
     const size_t e = std::min(n, b + kBatch);
     std::vector<V3f> c;
     std::vector<float> r;
-    for (size_t k = b; k < e; ++k) c.push_back(centre[order[k]]), r.push_back(radius[order[k]]);
-    v.push_back(std::make_unique<PointCloud>(std::move(c), std::move(r), sharedAttrs(), flipNormals()));
+    std::vector<PointCloud::Var> bv;
+    for (const PointCloud::Var& x : vars) bv.push_back(PointCloud::Var{x.name, x.comps, {}});
+    for (size_t k = b; k < e; ++k) {
+      c.push_back(centre[order[k]]), r.push_back(radius[order[k]]);
+      for (size_t q = 0; q < vars.size(); ++q)
+        for (int j = 0; j < vars[q].comps; ++j)
+          bv[q].values.push_back(vars[q].values[size_t(order[k]) * size_t(vars[q].comps) + size_t(j)]);
+    }
+    v.push_back(std::make_unique<PointCloud>(std::move(c), std::move(r), std::move(bv), sharedAttrs(), flipNormals()));
   }
   addSurfaces(std::move(v), "Points");
 }

@@ -168,3 +168,26 @@ TEST(Particles, MotionBlurAndDepthOfFieldSpreadTheDiskKeepingItsArea) {
   EXPECT_GT(far5, 2.0);       // blurred beyond its own radius
   EXPECT_EQ(sharp3, 0.0);     // in focus: solid inside
 }
+
+// Each particle carries its own primitive variables: Cs per point (it was
+// dropped without a word), one Cs for all, and a malformed one said.
+TEST(Particles, PerPointColoursAreTheirs) {
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Quiet);
+  const Rendered r = renderRib(
+      "Format 64 32 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\nScreenWindow -2 2 -1 1\n"
+      "WorldBegin\nSurface \"constant\"\nTranslate 0 0 5\nPoints \"P\" [-1 0 0  1 0 0] \"Cs\" [1 0 0  0 1 0] "
+      "\"constantwidth\" [0.5]\nPoints \"P\" [0 0.5 0] \"Cs\" [0 0 1] \"constantwidth\" [0.5]\n"
+      "Points \"P\" [0 -0.5 0] \"varying float k\" [1 2 3] \"constantwidth\" [0.2]\nWorldEnd\n",
+      1, &diag);
+  const float* a = r.px(16, 16);  // x = -1
+  const float* b = r.px(48, 16);  // x = 1
+  const float* c = r.px(32, 8);   // y = 0.5
+  EXPECT_NEAR(a[0], 1.f, 1e-4f);
+  EXPECT_NEAR(a[1], 0.f, 1e-4f);
+  EXPECT_NEAR(b[0], 0.f, 1e-4f);
+  EXPECT_NEAR(b[1], 1.f, 1e-4f);
+  EXPECT_NEAR(c[2], 1.f, 1e-4f);
+  EXPECT_NEAR(c[0], 0.f, 1e-4f);
+  EXPECT_EQ(diag.count("points primvar k"), 1);
+}
