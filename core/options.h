@@ -59,7 +59,7 @@ struct Limits {
   int bucketSize = 32;        ///< pixels per bucket side (32 measured faster than 16, same image)
   int eyeSplits = 10;         ///< splits of a piece because it crosses the eye plane (each cuts the straddle up to 8x)
   int maxSplitDepth = 96;     ///< split depth of any piece, both directions (parameters are double)
-  int maxPieces = 1 << 20;    ///< pieces one surface may be split into
+  int maxPieces = 1 << 20;    ///< pieces one split may make (of a surface, or of a piece deferred from it)
   int maxFragments = 64;      ///< transparent fragments kept per sample
   float opacityThreshold = 0.996f;
   /// Every fragment goes through the per-sample lists, opaque ones too: the

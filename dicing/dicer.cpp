@@ -380,7 +380,7 @@ void Dicer::split(const Surface& s, std::vector<Piece>& stack, const Box2f* keep
   const float db = s.attributes().displacementBound;
   const Limits& lim = opts_.limits;
   const float side = std::sqrt(std::max(s.attributes().shadingRate, 1e-4f));
-  size_t made = 1;  // pieces of this surface so far (bounded: Limits::maxPieces)
+  size_t made = 1;  // pieces this split has made so far (bounded: Limits::maxPieces)
   bool first = true;
   while (!stack.empty()) {
     if (!first && keepAfterFirst) keep = keepAfterFirst;

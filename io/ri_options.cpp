@@ -90,7 +90,9 @@ void RiBuilder::Projection(const std::string& name, const ParamList& params) {
   if (!(std::abs(det) > 1e-12) || !std::isfinite(det) || !std::isfinite(screen[3][0]) || !std::isfinite(screen[3][1]))
     throw SceneError(loc_, "the transformation before Projection flattens the screen (its x, y part is singular)");
   options_.screenTransform = screen;
-  cur_.xform = M44d();  // the current transform becomes the camera's from here
+  // What came before is the screen transform (above); the current transform
+  // starts again from the identity and becomes world-to-camera at WorldBegin.
+  cur_.xform = M44d();
 }
 
 void RiBuilder::Clipping(float n, float f) {
