@@ -10,9 +10,6 @@ namespace spangle::frame {
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
-
 /// CPU time of the calling thread, for per-stage times summed over threads.
 double threadCpu() {
   timespec ts;

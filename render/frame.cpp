@@ -29,9 +29,6 @@ using namespace frame;
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
-
 /// Every surface's bound (in parallel), and which buckets it reaches:
 /// nothing is split yet. Returns, per bucket, the surfaces that reach it.
 std::vector<std::vector<uint32_t>> boundSurfaces(const Scene& scene, const Dicer& dicer, const BucketLayout& buckets,

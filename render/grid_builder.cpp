@@ -1,6 +1,7 @@
 #include "render/grid_builder.h"
 
 #include "core/hider.h"
+#include "render/node_tree.h"
 #include "io/scene.h"
 #include "shading/shader.h"
 
@@ -8,11 +9,6 @@
 #include <chrono>
 
 namespace spangle::frame {
-
-namespace {
-using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
-}  // namespace
 
 bool GridBuilder::build(const GridDesc& d, Scratch& s, const BucketHider& hider, ShadedGrid& out, Stats& st,
                         double& diceSeconds, double& shadeSeconds) const {

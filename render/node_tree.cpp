@@ -58,7 +58,7 @@ BucketRect NodeTree::within(const Node& p, BucketRect r) const {
 
 void NodeTree::split(Node& p, const Box2f& keep, Stats& st, double& seconds) {
   failure_.once(p.once, [&] {
-    const auto c0 = std::chrono::steady_clock::now();
+    const auto c0 = Clock::now();
     std::vector<GridDesc> descs;
     std::vector<Dicer::Deferred> deferred;
     std::vector<std::unique_ptr<Node>> nodes;
@@ -134,7 +134,7 @@ void NodeTree::split(Node& p, const Box2f& keep, Stats& st, double& seconds) {
     kids->nodes = std::move(nodes);
     p.kids = std::move(kids);
     p.split = true;
-    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - c0).count();
+    seconds += since(c0);
   });
 }
 

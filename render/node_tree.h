@@ -15,6 +15,7 @@
 #include <tbb/spin_mutex.h>
 
 #include <atomic>
+#include <chrono>
 #include <exception>
 #include <memory>
 #include <mutex>
@@ -25,6 +26,10 @@ class Diagnostics;
 }
 
 namespace spangle::frame {
+
+/// The frame's stage times: by the monotonic clock, in seconds.
+using Clock = std::chrono::steady_clock;
+inline double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
 /// Buckets [bx0, bx1] x [by0, by1] that a raster rectangle's samples reach.
 struct BucketRect {
