@@ -41,7 +41,8 @@ struct World {
     attrs->lights.push_back(bindShader(*reg.find("pointlight", PluginKind::Light), none, M44d(), {}, diag));
     sphere = std::make_unique<Quadric>(q, M44d().setTranslation(V3d(0, 0, 3)), attrs, false);
     Stats st;
-    dicer->prepare(*sphere, grids, st);
+    std::vector<Dicer::Deferred> deferred;  // none: the sphere is wholly in view
+    dicer->split(*sphere, nullptr, dicer->region(), grids, deferred, st);
   }
 };
 

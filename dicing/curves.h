@@ -37,7 +37,7 @@ class PointCloud final : public Surface {
     b = box_;
     return true;
   }
-  bool planar() const override { return true; }
+  bool straightEdged() const override { return true; }
   size_t particles() const override { return c_.size(); }
   void fillParticles(Grid& g) const override;
 

@@ -140,7 +140,7 @@ Dicer::Edge Dicer::measure(const Surface& s, const ParamPoint& a0, const ParamPo
   // still turns; flat surfaces (a ground plane at a grazing angle) do not
   // need it.
   double iso = 0;
-  if (!s.planar()) {
+  if (!s.straightEdged()) {
     const double ppu = cam_.pixelsPerUnit();
     for (int k = 1; k <= kSamples; ++k) {
       double zm = cam_.perspective() ? 0.5 * (double(P[k].z) + P[k - 1].z) : 1.0;
@@ -185,7 +185,7 @@ Dicer::Edge Dicer::measure(const Surface& s, const ParamPoint& a0, const ParamPo
   // |ab| / 2 + t (sd . ab) / |ab|, vanishes: there the deviation is its
   // whole second difference, |P''| h^2 = |sd|. A plane's projection never
   // folds (and its foreshortening would look like one).
-  const bool mayFold = !s.planar();
+  const bool mayFold = !s.straightEdged();
   double d = 0;
   for (int k = 1; k < kSamples; ++k) {
     V2f ab = R[k + 1] - R[k - 1], ap = R[k] - R[k - 1];
@@ -296,7 +296,7 @@ bool Dicer::surfaceBound(const Surface& s, Box2f& raster, float& zmin, Stats& st
 
 bool Dicer::boxBound(const Box3f& b, Box2f& raster, float& zmin, Stats& st) const {
   if (!isFinite(b.min) || !isFinite(b.max)) {
-    // Left to prepare(), which warns and counts.
+    // Left to split(), which warns and counts.
     raster = Box2f(region_.min, region_.max);
     zmin = -std::numeric_limits<float>::infinity();
     return true;
@@ -314,30 +314,8 @@ bool Dicer::boxBound(const Box3f& b, Box2f& raster, float& zmin, Stats& st) cons
   return true;
 }
 
-void Dicer::prepare(const Surface& s, std::vector<GridDesc>& grids, Stats& st, Diagnostics* diag) const {
-  ++st.primitives;
-  // A cheap bound first: out of view, the surface is never evaluated.
-  if (Box3f q; wholeBound(s, true, q)) {
-    if (q.max.z < cam_.nearClip() || q.min.z > cam_.farClip()) {
-      ++st.culled_behind_eye;
-      return;
-    }
-    if (outside(q)) {
-      ++st.culled_frustum;
-      return;
-    }
-  }
-  std::vector<Piece> stack(1);
-  Piece& root = stack[0];
-  root.c[0].u = 0, root.c[0].v = 0;
-  root.c[1].u = 1, root.c[1].v = 0;
-  root.c[2].u = 0, root.c[2].v = 1;
-  root.c[3].u = 1, root.c[3].v = 1;
-  split(s, stack, nullptr, grids, nullptr, st, diag);
-}
-
-void Dicer::prepare(const Surface& s, const Deferred* from, const Box2f& keep, std::vector<GridDesc>& grids,
-                    std::vector<Deferred>& deferred, Stats& st, Diagnostics* diag) const {
+void Dicer::split(const Surface& s, const Deferred* from, const Box2f& keep, std::vector<GridDesc>& grids,
+                  std::vector<Deferred>& deferred, Stats& st, Diagnostics* diag) const {
   if (!from) {
     ++st.primitives;
     std::vector<Piece> stack(1);
@@ -346,16 +324,16 @@ void Dicer::prepare(const Surface& s, const Deferred* from, const Box2f& keep, s
     root.c[1].u = 1, root.c[1].v = 0;
     root.c[2].u = 0, root.c[2].v = 1;
     root.c[3].u = 1, root.c[3].v = 1;
-    split(s, stack, &keep, grids, &deferred, st, diag);
+    splitStack(s, stack, &keep, grids, &deferred, st, diag);
     return;
   }
   std::vector<Piece> stack(1, from->piece);
   // The piece itself is split now (a bucket it touches needs it).
-  split(s, stack, nullptr, grids, &deferred, st, diag, &keep);
+  splitStack(s, stack, nullptr, grids, &deferred, st, diag, &keep);
 }
 
-void Dicer::split(const Surface& s, std::vector<Piece>& stack, const Box2f* keep, std::vector<GridDesc>& grids,
-                  std::vector<Deferred>* deferred, Stats& st, Diagnostics* diag, const Box2f* keepAfterFirst) const {
+void Dicer::splitStack(const Surface& s, std::vector<Piece>& stack, const Box2f* keep, std::vector<GridDesc>& grids,
+                       std::vector<Deferred>* deferred, Stats& st, Diagnostics* diag, const Box2f* keepAfterFirst) const {
   if (s.particles()) {
     // Particles are not split or diced: one grid of them, a vertex a point.
     stack.clear();

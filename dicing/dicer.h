@@ -73,7 +73,7 @@ class Dicer {
   struct Edge;
   struct Piece;
   /// A piece whose splitting was left for later: out of the region a
-  /// caller asked for now (see prepare). Splitting it later gives the
+  /// caller asked for now (see split). Splitting it later gives the
   /// grids splitting it now would have.
   struct Deferred;
 
@@ -81,16 +81,15 @@ class Dicer {
   /// grown by the filter radius).
   Dicer(const Camera& cam, const Options& opts, const Box2f& region);
 
-  /// Splits `s` into pieces and appends a grid for each piece that can be
-  /// seen. Counts splits and culls in `st`; warns through `diag` when a
-  /// limit bites.
-  void prepare(const Surface& s, std::vector<GridDesc>& grids, Stats& st, Diagnostics* diag = nullptr) const;
-  /// The same, from a deferred piece of `s` (or, with `from` null, the whole
-  /// surface), keeping only what may touch `keep` (raster): pieces that still
-  /// need splitting and cannot touch it are deferred, for when a bucket they
-  /// touch needs them. Grids are made whatever they touch.
-  void prepare(const Surface& s, const Deferred* from, const Box2f& keep, std::vector<GridDesc>& grids,
-               std::vector<Deferred>& deferred, Stats& st, Diagnostics* diag = nullptr) const;
+  /// Splits a deferred piece of `s` (or, with `from` null, the whole
+  /// surface) and appends a grid for each piece small enough to dice that
+  /// can be seen, keeping only what may touch `keep` (raster): pieces that
+  /// still need splitting and cannot touch it are deferred, for when a
+  /// bucket they touch needs them. Grids are made whatever they touch.
+  /// Counts splits and culls in `st`; warns through `diag` when a limit
+  /// bites.
+  void split(const Surface& s, const Deferred* from, const Box2f& keep, std::vector<GridDesc>& grids,
+             std::vector<Deferred>& deferred, Stats& st, Diagnostics* diag = nullptr) const;
   /// The raster rectangle and nearest depth of the whole surface (its cheap
   /// bound if it has one, with the displacement bound), for sorting
   /// surfaces into buckets before any is split. False if it is out of view
@@ -98,12 +97,15 @@ class Dicer {
   bool surfaceBound(const Surface& s, Box2f& raster, float& zmin, Stats& st) const;
   /// The same for a camera-space box (a procedural's bound).
   bool boxBound(const Box3f& camBox, Box2f& raster, float& zmin, Stats& st) const;
+  /// The raster rectangle whose samples matter (given at construction).
+  const Box2f& region() const { return region_; }
   /// Dices one grid: P, dPdu, dPdv, N, Ng, u, v, s, t, Cs, Os; du, dv.
   void dice(const GridDesc& t, Grid& g) const;
 
  private:
-  void split(const Surface& s, std::vector<Piece>& stack, const Box2f* keep, std::vector<GridDesc>& grids,
-             std::vector<Deferred>* deferred, Stats& st, Diagnostics* diag, const Box2f* keepAfterFirst = nullptr) const;
+  void splitStack(const Surface& s, std::vector<Piece>& stack, const Box2f* keep, std::vector<GridDesc>& grids,
+                  std::vector<Deferred>* deferred, Stats& st, Diagnostics* diag,
+                  const Box2f* keepAfterFirst = nullptr) const;
   Edge measure(const Surface& s, const ParamPoint& a, const ParamPoint& b, float side) const;
   ParamPoint cutPoint(const Surface& s, const Edge& e, const ParamPoint& a, const ParamPoint& b) const;
   /// The raster rectangle of a camera-space box (the guard band's if it

@@ -39,7 +39,7 @@ class BilinearPatch final : public Surface {
   /// parameter rectangle is bilinear again, in the hull of its corners).
   Box3f bound(double u0, double u1, double v0, double v1) const override;
   void fillVariables(Grid& g) const override;
-  bool planar() const override { return true; }
+  bool straightEdged() const override { return true; }
   bool sideReversed(int s) const override { return reversed_[s]; }
   V3f sidePoint(int s, double t) const override;
   bool sharedSide(int s) const override { return true; }

@@ -12,7 +12,7 @@ Box3f Surface::bound(double u0, double u1, double v0, double v1) const {
       eval(i == K ? u1 : u0 + (u1 - u0) * i / K, j == K ? v1 : v0 + (v1 - v0) * j / K, pts[j][i], du, dv);
       b.extendBy(pts[j][i]);
     }
-  if (planar()) return b;
+  if (straightEdged()) return b;
   float step2 = 0.f;
   for (int j = 0; j <= K; ++j)
     for (int i = 0; i < K; ++i) {
@@ -44,7 +44,7 @@ Box3f Surface::boundQuad(const double u[4], const double v[4]) const {
       step2 = std::max(step2, (pts[j][i + 1] - pts[j][i]).length2());
       step2 = std::max(step2, (pts[i + 1][j] - pts[i][j]).length2());
     }
-  float pad = (planar() ? 0.f : 0.25f * std::sqrt(step2)) + 1e-6f * (std::abs(b.max.z) + std::abs(b.min.z));
+  float pad = (straightEdged() ? 0.f : 0.25f * std::sqrt(step2)) + 1e-6f * (std::abs(b.max.z) + std::abs(b.min.z));
   b.min -= V3f(pad);
   b.max += V3f(pad);
   return b;

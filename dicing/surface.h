@@ -88,9 +88,10 @@ class Surface {
   /// user variables. The default: geometric normals from the derivatives,
   /// s=u, t=v, Cs/Os from the attributes.
   virtual void fillVariables(Grid& g) const;
-  /// Straight-edged (no curvature): the corners of a parametric rectangle
-  /// bound it exactly.
-  virtual bool planar() const { return false; }
+  /// Straight-edged (a bilinear patch, not necessarily planar; or points,
+  /// which have no extent in parameters): the corners of a parametric
+  /// rectangle bound it exactly and no piece of it folds.
+  virtual bool straightEdged() const { return false; }
   /// Particles (Points): how many, each shaded once and its disk sampled
   /// by the hider, not diced; 0 for a surface.
   virtual size_t particles() const { return 0; }

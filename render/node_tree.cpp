@@ -90,7 +90,7 @@ void NodeTree::split(Node& p, const Box2f& keep, Stats& st, double& seconds) {
         nodes.push_back(std::move(n));
       }
     } else {
-      dicer_.prepare(*p.surf, p.piece.get(), keep, descs, deferred, st, &diag_);
+      dicer_.split(*p.surf, p.piece.get(), keep, descs, deferred, st, &diag_);
     }
     std::vector<std::unique_ptr<GridEntry>> grids;
     grids.reserve(descs.size());

@@ -101,7 +101,18 @@ inline void addBoundarySegments(const Grid& g, std::map<std::array<float, 6>, in
   }
 }
 
-/// Prepares and dices every surface of `sc` with options `o` (all of the
+/// The grids of `s` as a frame makes them: culled by its whole bound, then
+/// split keeping the dicer's region. What is deferred cannot touch the
+/// region, so no bucket would ever split it: dropped, as the frame drops it.
+inline void splitForRegion(const Dicer& dicer, const Surface& s, std::vector<GridDesc>& grids, Stats& st) {
+  Box2f raster;
+  float zmin;
+  if (!dicer.surfaceBound(s, raster, zmin, st)) return;
+  std::vector<Dicer::Deferred> deferred;
+  dicer.split(s, nullptr, dicer.region(), grids, deferred, st);
+}
+
+/// Splits and dices every surface of `sc` with options `o` (all of the
 /// raster plus a 2-pixel margin), calling `fn` with each grid.
 inline void forEachGrid(const Scene& sc, const Options& o, const std::function<void(const Grid&)>& fn) {
   Camera cam(o);
@@ -109,7 +120,7 @@ inline void forEachGrid(const Scene& sc, const Options& o, const std::function<v
   for (auto& surf : sc.surfaces) {
     std::vector<GridDesc> grids;
     Stats st;
-    dicer.prepare(*surf, grids, st);
+    splitForRegion(dicer, *surf, grids, st);
     for (const GridDesc& t : grids) {
       Grid g;
       dicer.dice(t, g);

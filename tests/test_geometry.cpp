@@ -278,7 +278,7 @@ TEST(Dicer, GridsRespectGridSizeAndShadingRate) {
     Quadric s(c.q, M44d().setTranslation(V3d(0, 0, 8)), attrs, false);
     std::vector<GridDesc> grids;
     Stats st;
-    dicer.prepare(s, grids, st);
+    splitForRegion(dicer, s, grids, st);
     ASSERT_FALSE(grids.empty()) << s.typeName();
     for (const GridDesc& t : grids) {
       EXPECT_LE(t.nu * t.nv, 64) << s.typeName();
@@ -344,7 +344,7 @@ TEST(Dicer, SplitPiecesShareEveryEdgeVertex) {
       Quadric s(q, xf, attrs, false);
       std::vector<GridDesc> grids;
       Stats st;
-      dicer.prepare(s, grids, st);
+      splitForRegion(dicer, s, grids, st);
       ASSERT_GT(grids.size(), 4u);
       auto seg = boundarySegments(dicer, grids);
       int bad = 0;
@@ -376,7 +376,7 @@ TEST(Dicer, EyeSplitsAndCulling) {
   Quadric s(q, xf, std::make_shared<Attributes>(), false);
   std::vector<GridDesc> grids;
   Stats st;
-  dicer.prepare(s, grids, st);
+  splitForRegion(dicer, s, grids, st);
   EXPECT_GT(st.eye_splits, 0u);
   EXPECT_EQ(st.culled_split_limit + st.culled_eye_split_limit, 0u);  // every piece diced or culled as invisible
   EXPECT_GT(st.culled_behind_eye + st.culled_frustum, 0u);
@@ -390,7 +390,7 @@ TEST(Dicer, EyeSplitsAndCulling) {
   Quadric behind(q, M44d().setTranslation(V3d(0, 0, -5)), std::make_shared<Attributes>(), false);
   grids.clear();
   Stats st2;
-  dicer.prepare(behind, grids, st2);
+  splitForRegion(dicer, behind, grids, st2);
   EXPECT_TRUE(grids.empty());
   EXPECT_GE(st2.culled_behind_eye, 1u);
   EXPECT_EQ(st2.culled_split_limit + st2.culled_eye_split_limit, 0u);
