@@ -1,7 +1,7 @@
 // The RI builder: its construction, delayed archives, the frame, world,
 // attribute and transform blocks, transforms and motion blocks. Options:
 // ri_options.cpp; attributes and shaders: ri_attributes.cpp; primitives:
-// ri_geometry.cpp; files written (MakeShadow): ri_files.cpp.
+// ri_geometry.cpp; files asked for (MakeShadow): ri_files.cpp.
 #include "io/ri.h"
 
 #include "io/image_output.h"
@@ -48,8 +48,9 @@ Ri::Ri(Diagnostics& diag) : diag_(diag) {
 
 Ri::~Ri() = default;
 
-RiBuilder::RiBuilder(Diagnostics& diag, const PluginRegistry& shaders, FrameCallback onFrame, RiPolicy policy)
-    : Ri(diag), shaders_(shaders), policy_(policy), onFrame_(std::move(onFrame)) {
+RiBuilder::RiBuilder(Diagnostics& diag, const PluginRegistry& shaders, FrameCallback onFrame, RiPolicy policy,
+                     FileCallback onFile)
+    : Ri(diag), shaders_(shaders), policy_(policy), onFrame_(std::move(onFrame)), onFile_(std::move(onFile)) {
   cur_.attrs = std::make_shared<Attributes>();
 }
 

@@ -26,13 +26,22 @@ namespace spangle {
 
 class PluginRegistry;
 
+/// A file a scene asks to be made (MakeShadow). The parse only checks it
+/// (the output may be replaced); whoever drives the frames makes it, in
+/// order with them: the depth image it reads is an earlier frame's.
+struct FileRequest {
+  std::string request;  ///< "MakeShadow"
+  std::string input;    ///< the picture read
+  std::string output;   ///< the file written
+  FileLoc loc;          ///< where the scene asks for it
+};
+
 /// What the user allows a scene to do and how strict to be.
 struct RiPolicy {
   bool missingShadersAreErrors = true;   ///< else a warning and a fallback
   bool allowScenePluginPaths = false;    ///< Option "searchpath" "shader"
   float forceShadingRate = 0.f;          ///< > 0: every primitive's ShadingRate (benchmark sweeps)
   bool allowRunProgram = false;          ///< Procedural "RunProgram" runs programs the scene names
-  bool makeFiles = true;                 ///< MakeShadow writes its file (not when only reading a scene)
   /// Delayed archives read from delayed archives, at most this deep (a
   /// fractal calls itself; an archive naming itself must still end).
   int maxProceduralDepth = 100;
@@ -183,7 +192,12 @@ class Ri {
 class RiBuilder final : public Ri {
  public:
   using FrameCallback = std::function<void(Scene&)>;
-  RiBuilder(Diagnostics& diag, const PluginRegistry& shaders, FrameCallback onFrame, RiPolicy policy = {});
+  using FileCallback = std::function<void(const FileRequest&)>;
+  /// Hands each frame to `onFrame` at its end and each file request to
+  /// `onFile` where it stands between them; without `onFile` requests are
+  /// only checked and counted (filesNotMade).
+  RiBuilder(Diagnostics& diag, const PluginRegistry& shaders, FrameCallback onFrame, RiPolicy policy = {},
+            FileCallback onFile = {});
   ~RiBuilder() override;
 
   // Options
@@ -288,7 +302,7 @@ class RiBuilder final : public Ri {
 
   /// Frames handed to the callback so far.
   int framesDone() const { return framesDone_; }
-  /// MakeShadow requests not carried out (RiPolicy::makeFiles off).
+  /// File requests not carried out (no file callback).
   int filesNotMade() const { return filesNotMade_; }
   /// True between WorldBegin and WorldEnd.
   bool inWorld() const { return inWorld_; }
@@ -335,6 +349,7 @@ class RiBuilder final : public Ri {
   M44d objectSpaceOf_;
   RiPolicy policy_;
   FrameCallback onFrame_;
+  FileCallback onFile_;
   Options options_;
   std::vector<Options> savedOptions_;  // FrameBegin/FrameEnd
   std::shared_ptr<const ShaderInstance> imager_;  // an option: saved with them

@@ -5,6 +5,7 @@
 #include "core/filter.h"
 #include "render/frame.h"
 #include "render/frames.h"
+#include "render/make_files.h"
 #include "io/ri.h"
 #include "shading/color.h"
 #include "io/frame_output.h"
@@ -184,7 +185,6 @@ RiPolicy policyOf(const RenderArgs& a) {
   p.allowScenePluginPaths = a.allowScenePluginPaths;
   p.forceShadingRate = a.shadingRate > 0 ? std::max(a.shadingRate, 1.f / 64.f) : 0.f;  // ShadingRate's own floor
   p.allowRunProgram = a.allowRunProgram;
-  p.makeFiles = !a.listMissing;
   p.maxProceduralDepth = a.maxProceduralDepth;
   p.overwriteAny = a.overwriteAny;
   p.shaderPath = shaderSearchPath(a.shaderPath);
@@ -257,7 +257,6 @@ std::vector<int> validate(const RenderArgs& a, const std::string& file, const Pl
   if (keep) quiet.record(100000);
   std::vector<int> frames;
   RiPolicy policy = policyOf(a);
-  policy.makeFiles = false;  // checking the file writes nothing
   RiBuilder ri(quiet, registry, [&](Scene& s) {
     frames.push_back(s.options.frame);
     if (nameFrames) {
@@ -272,7 +271,7 @@ std::vector<int> validate(const RenderArgs& a, const std::string& file, const Pl
       if (frames.size() == 1) keep->scene = std::make_unique<Scene>(std::move(s));
       else keep->scene.reset();  // several frames: each is parsed again when its turn comes
     }
-  }, policy);
+  }, policy);  // no file callback: checking the file writes nothing
   RibParser(ri).parseFile(file);
   if (keep && keep->scene && (ri.filesNotMade() > 0 || !quiet.recordComplete())) keep->scene.reset();
   return frames;
@@ -418,6 +417,9 @@ int doRender(const RenderArgs& a) {
       if (!a.keepGoing) throw StopSequence{};
     }
   };
+  // MakeShadow between frames, in their order (not when only listing).
+  RiBuilder::FileCallback onFile;
+  if (!a.listMissing) onFile = makeFile;
   // Signals stop the frame at its next bucket (its temporary files go) and
   // the sequence after it.
   try {
@@ -425,7 +427,7 @@ int doRender(const RenderArgs& a) {
       for (size_t i = 0; i < files.size() && !interruptRequested(); ++i) {
         if (!wanted(all[i])) continue;
         patternFrame = all[i];
-        RiBuilder one(diag, registry, onFrame, policyOf(a));
+        RiBuilder one(diag, registry, onFrame, policyOf(a), onFile);
         RibParser(one).parseFile(files[i]);
       }
     } else if (kept.scene) {
@@ -434,7 +436,7 @@ int doRender(const RenderArgs& a) {
       kept.warnings.replay(diag);
       onFrame(*kept.scene);
     } else {
-      RiBuilder ri(diag, registry, onFrame, policyOf(a));
+      RiBuilder ri(diag, registry, onFrame, policyOf(a), onFile);
       RibParser(ri).parseFile(a.scene);
     }
   } catch (const StopSequence&) {
@@ -499,7 +501,7 @@ int doInfo(const std::string& path, bool json, const std::vector<std::string>& p
   PluginRegistry registry(PluginRegistry::defaultSearchPath(pluginPath));
   RiPolicy policy;
   policy.missingShadersAreErrors = false;  // info lists what a scene names, found or not
-  policy.makeFiles = false;                // and makes nothing
+  // and makes nothing: no file callback
   policy.shaderPath = shaderSearchPath(shaderPath);
   RiBuilder ri(diag, registry, [&](Scene& s) {
     const Options& o = s.options;

@@ -62,6 +62,26 @@ TEST(DelayedArchive, SamePixelsAsReadingItAtOnceAtAnyThreadCount) {
   EXPECT_GT(sum, 0);
 }
 
+// A delayed archive is read while its frame renders: a file request in it
+// cannot stand between frames, so it is warned and not carried out.
+TEST(DelayedArchive, AFileRequestInItIsWarnedNotMade) {
+  const fs::path d = tempDir("spangle_delayed_makeshadow");
+  write(d / "part.rib", "MakeShadow \"x.z\" \"" + (d / "x.shad").string() + "\"\nSphere 0.5 -0.5 0.5 360\n");
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Error);
+  int requests = 0;
+  RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) {
+    RenderSettings rs;
+    rs.threads = 1;
+    renderFrame(s, rs, diag);
+  }, {}, [&](const FileRequest&) { ++requests; });
+  RibParser(ri).parseString(std::string(kHeader) + "Procedural \"DelayedReadArchive\" [\"" + (d / "part.rib").string() +
+                                "\"] [-1 1 -1 1 -1 1]\nWorldEnd\n", "test.rib");
+  EXPECT_EQ(diag.count("MakeShadow in an archive"), 1);
+  EXPECT_EQ(requests, 0);
+  EXPECT_FALSE(fs::exists(d / "x.shad"));
+}
+
 TEST(DelayedArchive, NotReadUnlessABucketNeedsIt) {
   const fs::path d = tempDir("spangle_delayed_lazy");
   write(d / "broken.rib", "Sphere 1 -1 1 [[[\n");  // malformed: reading it fails

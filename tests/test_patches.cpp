@@ -325,7 +325,7 @@ TEST(RealScenes, PatchAndSubdivisionScenesRenderWhole) {
     diag.setLevel(Diagnostics::Level::Quiet);
     RiPolicy lenient;
     lenient.missingShadersAreErrors = false;  // the scenes' own shaders are Aqsis's
-    lenient.makeFiles = false;                // frames render to memory: no depth maps to make shadows of
+    // No file callback: frames render to memory, no depth maps to make shadows of.
     size_t surfaces = 0;
     double sum = 0;
     int nan = 0;

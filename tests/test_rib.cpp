@@ -230,6 +230,31 @@ TEST(RibParser, ReadArchiveRelativeToIncludingFile) {
   fs::remove_all(dir);
 }
 
+// The parse makes no file: a file request reaches the file callback between
+// the frames it stands between (the depth image it reads is an earlier
+// frame's); without a callback it is only counted, and in a delayed
+// archive (read while a frame renders) it is warned and not carried out.
+TEST(RiBuilder, FileRequestsGoToTheDriverInFrameOrder) {
+  const std::string rib =
+      "FrameBegin 1\nWorldBegin\nWorldEnd\nFrameEnd\n"
+      "MakeShadow \"a.z\" \"spangle_never_written.shad\"\n"
+      "FrameBegin 2\nWorldBegin\nWorldEnd\nFrameEnd\n";
+  Diagnostics diag;
+  std::vector<std::string> events;
+  RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) { events.push_back("frame " + std::to_string(s.options.frame)); },
+               {}, [&](const FileRequest& r) {
+                 events.push_back(r.request + " " + r.input + " " + r.output);
+                 EXPECT_EQ(r.loc.line, 5);
+               });
+  RibParser(ri).parseString(rib, "files.rib");
+  EXPECT_EQ(events, (std::vector<std::string>{"frame 1", "MakeShadow a.z spangle_never_written.shad", "frame 2"}));
+  EXPECT_EQ(ri.filesNotMade(), 0);
+  RiBuilder check(diag, PluginRegistry::standard(), nullptr);
+  RibParser(check).parseString(rib, "files.rib");
+  EXPECT_EQ(check.filesNotMade(), 1);
+  EXPECT_FALSE(std::filesystem::exists("spangle_never_written.shad"));
+}
+
 TEST(RibParser, EverySharedSceneParsesWithoutCrash) {
   namespace fs = std::filesystem;
   if (!fs::is_directory(sharedScenes() + "/rib"))

@@ -1,0 +1,28 @@
+#include "render/make_files.h"
+
+#include "core/error.h"
+#include "io/image_output.h"
+#include "io/ri.h"
+#include "shading/shadowmap.h"
+
+namespace spangle {
+
+void makeFile(const FileRequest& r) {
+  std::string why;
+  std::shared_ptr<const DepthMap> in = readDepthMap(r.input, &why);
+  if (!in)
+    throw SceneError(r.loc, r.request + ": cannot read the depth image \"" + r.input + "\" (" + why +
+                                "; a \"zfile\" or \"shadow\" display of an earlier frame makes it)");
+  DepthMap map = *in;
+  map.kind = "shadow";
+  try {
+    writeAtomically(r.output, [&](const std::string& tmp) {
+      writeDepthMap(map, tmp);
+      if (std::string bad; !imageFileWhole(tmp, &bad)) throw RenderError("the file written is not whole (" + bad + ")");
+    });
+  } catch (const std::exception& e) {
+    throw SceneError(r.loc, r.request + ": cannot write \"" + r.output + "\": " + e.what());
+  }
+}
+
+}  // namespace spangle
