@@ -1,5 +1,6 @@
 #include "dicing/patches.h"
 
+#include "dicing/patches_internal.h"
 #include "dicing/polygons.h"
 
 #include <algorithm>
@@ -7,6 +8,8 @@
 #include <string>
 
 namespace spangle {
+
+using namespace patch_detail;
 
 namespace {
 
@@ -221,8 +224,11 @@ const VertexNet* findNet(const std::vector<VertexNet>& v, const char* name) {
 float bilerpCorner(const CornerVar& c, int k, float u, float v) {
   return (c.corner[0][k] * (1 - u) + c.corner[1][k] * u) * (1 - v) + (c.corner[2][k] * (1 - u) + c.corner[3][k] * u) * v;
 }
-bool isStd(const std::string& n) { return n == "Cs" || n == "Os" || n == "s" || n == "t"; }
 }  // namespace
+
+namespace patch_detail {
+bool isStd(const std::string& n) { return n == "Cs" || n == "Os" || n == "s" || n == "t"; }
+}  // namespace patch_detail
 
 void BezierPatch::fillVariables(Grid& g) const {
   geometricNormals(g);
@@ -351,24 +357,7 @@ bool basisFromName(const std::string& name, PatchBasis& out) {
   return false;
 }
 
-namespace {
-
-/// C = Mb^-1 M: from a basis' control values to Bezier control values.
-void toBezier(const PatchBasis& b, double C[4][4]) {
-  static const double mbi[4][4] = {{0, 0, 0, 1}, {0, 0, 1 / 3., 1}, {0, 1 / 3., 2 / 3., 1}, {1, 1, 1, 1}};
-  for (int i = 0; i < 4; ++i)
-    for (int j = 0; j < 4; ++j) {
-      C[i][j] = 0;
-      for (int k = 0; k < 4; ++k) C[i][j] += mbi[i][k] * b.m[k * 4 + j];
-    }
-}
-
-/// A primitive variable of a patch mesh with its storage class checked.
-struct MeshVar {
-  const Param* p = nullptr;
-  PClass cls = PClass::Vertex;
-  int comps = 1;
-};
+namespace patch_detail {
 
 V4d homogeneous(const Param& P, size_t i, int comps, int nu, int nv, const M44d& m) {
   V4d h;
@@ -382,7 +371,6 @@ V4d homogeneous(const Param& P, size_t i, int comps, int nu, int nv, const M44d&
              h.x * m[0][3] + h.y * m[1][3] + h.z * m[2][3] + h.w * m[3][3]);
 }
 
-/// Which points of the mesh: "P", "Pw" or "Pz", and their component count.
 const Param* positions(const ParamList& pl, int& comps, const FileLoc& loc, const char* what) {
   if (const Param* p = pl.find("Pw")) return comps = 4, p;
   if (const Param* p = pl.find("P")) return comps = 3, p;
@@ -390,13 +378,6 @@ const Param* positions(const ParamList& pl, int& comps, const FileLoc& loc, cons
   throw SceneError(loc, std::string(what) + " has no \"P\", \"Pw\" or \"Pz\"");
 }
 
-}  // namespace
-
-namespace {
-
-/// Tells the patches of an nup x nvp mesh (row-major) their neighbours and
-/// the owner of each shared corner (the first patch touching it), wrapping
-/// where the mesh is periodic.
 void linkMesh(const std::vector<BezierPatch*>& p, int nup, int nvp, bool uper, bool vper) {
   auto at = [&](int iu, int iv) -> BezierPatch* {
     if (uper) iu = (iu % nup + nup) % nup;
@@ -436,282 +417,7 @@ void linkMesh(const std::vector<BezierPatch*>& p, int nup, int nvp, bool uper, b
     }
 }
 
-}  // namespace
-
-void makePatchMesh(const PatchMeshDesc& m, const M44d& toCamera, std::shared_ptr<const Attributes> attrs,
-                   bool flip, const FileLoc& loc, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out) {
-  const char* what = m.bicubic ? "bicubic patch" : "bilinear patch";
-  if (m.nu < 1 || m.nv < 1 || m.nu > (1 << 20) || m.nv > (1 << 20) || double(m.nu) * m.nv > 1e8)
-    throw SceneError(loc, std::string(what) + " mesh size " + std::to_string(m.nu) + " x " + std::to_string(m.nv) +
-                              " is out of range");
-  const int su = m.bicubic ? m.ubasis.step : 1, sv = m.bicubic ? m.vbasis.step : 1;
-  auto patches = [&](int n, bool periodic, int step, const char* dir) {
-    if (!m.bicubic) {
-      if (n < (periodic ? 1 : 2)) throw SceneError(loc, std::string("a bilinear patch mesh needs 2 points in ") + dir);
-      return periodic ? n : n - 1;
-    }
-    if (step < 1) throw SceneError(loc, std::string("basis step in ") + dir + " must be positive");
-    if (periodic) {
-      if (n % step != 0 || n < step)
-        throw SceneError(loc, std::string("a periodic bicubic mesh needs a multiple of the basis step (") +
-                                  std::to_string(step) + ") of points in " + dir + ", got " + std::to_string(n));
-      return n / step;
-    }
-    if (n < 4 || (n - 4) % step != 0)
-      throw SceneError(loc, std::string("a bicubic mesh needs 4 + k * ") + std::to_string(step) + " points in " + dir +
-                                ", got " + std::to_string(n));
-    return (n - 4) / step + 1;
-  };
-  const int nup = patches(m.nu, m.uperiodic, su, "u"), nvp = patches(m.nv, m.vperiodic, sv, "v");
-  int pcomps = 3;
-  const Param* P = positions(m.params, pcomps, loc, what);
-  const size_t npts = size_t(m.nu) * size_t(m.nv);
-  if (P->nums.size() != npts * size_t(pcomps))
-    throw SceneError(P->loc, std::string("\"") + P->name + "\" needs " + std::to_string(npts * size_t(pcomps)) +
-                                 " values for " + std::to_string(m.nu) + " x " + std::to_string(m.nv) + " points, got " +
-                                 std::to_string(P->nums.size()));
-  const int nuv = m.uperiodic ? nup : nup + 1, nvv = m.vperiodic ? nvp : nvp + 1;  // varying counts
-
-  // Primitive variables, their classes and sizes checked.
-  std::vector<MeshVar> vars;
-  for (const Param& p : m.params.items()) {
-    if (p.name == "P" || p.name == "Pw" || p.name == "Pz") continue;
-    MeshVar v;
-    v.p = &p;
-    if (p.name == "st") v.cls = p.decl ? p.decl->cls : PClass::Varying, v.comps = 2;
-    else if (p.name == "Cs" || p.name == "Os") v.cls = p.decl ? p.decl->cls : PClass::Varying, v.comps = 3;
-    else if (p.name == "s" || p.name == "t") v.cls = p.decl ? p.decl->cls : PClass::Varying, v.comps = 1;
-    else if (p.name == "N") {
-      diag.warn("patch N", p.loc, "\"N\" on patches is not used: normals come from the surface");
-      continue;
-    } else if (!p.decl || p.decl->isString() || p.decl->arraySize != 1 ||
-               (p.decl->components() != 1 && p.decl->components() != 3)) {
-      diag.warn("primvar undeclared " + p.name, p.loc,
-                "primitive variable \"" + p.name + "\" needs a float, color, point, vector or normal declaration; ignored");
-      continue;
-    } else {
-      v.cls = p.decl->cls, v.comps = p.decl->components();
-    }
-    size_t expect = 0;
-    switch (v.cls) {
-      case PClass::Constant: expect = 1; break;
-      case PClass::Uniform: expect = size_t(nup) * size_t(nvp); break;
-      case PClass::Varying: expect = size_t(nuv) * size_t(nvv); break;
-      case PClass::FaceVarying:
-      case PClass::FaceVertex: expect = size_t(nup) * size_t(nvp) * 4; break;
-      default: expect = npts; break;
-    }
-    if (p.nums.size() != expect * size_t(v.comps)) {
-      diag.warn("primvar size " + p.name, p.loc,
-                "\"" + p.name + "\" (" + className(v.cls) + ") needs " + std::to_string(expect * size_t(v.comps)) +
-                    " values on this patch mesh, got " + std::to_string(p.nums.size()) + "; ignored");
-      continue;
-    }
-    vars.push_back(v);
-  }
-
-  std::vector<V4d> pts(npts);
-  for (size_t i = 0; i < npts; ++i) pts[i] = homogeneous(*P, i, pcomps, m.nu, m.nv, toCamera);
-  auto wrapU = [&](int i) { return m.uperiodic ? i % m.nu : i; };
-  auto wrapV = [&](int j) { return m.vperiodic ? j % m.nv : j; };
-
-  // Corner values of a patch for a non-vertex variable (4 corners 00 10 01 11).
-  auto corners = [&](const MeshVar& v, int iu, int iv, int comp, float c[4]) {
-    const std::vector<double>& x = v.p->nums;
-    for (int k = 0; k < 4; ++k) {
-      size_t idx = 0;
-      switch (v.cls) {
-        case PClass::Constant: idx = 0; break;
-        case PClass::Uniform: idx = size_t(iv) * size_t(nup) + size_t(iu); break;
-        case PClass::FaceVarying:
-        case PClass::FaceVertex: idx = (size_t(iv) * size_t(nup) + size_t(iu)) * 4 + size_t(k); break;
-        default: {  // varying: at the patch corners
-          int cu = (iu + (k & 1)) % nuv, cv = (iv + (k >> 1)) % nvv;
-          if (!m.uperiodic) cu = iu + (k & 1);
-          if (!m.vperiodic) cv = iv + (k >> 1);
-          idx = size_t(cv) * size_t(nuv) + size_t(cu);
-        }
-      }
-      c[k] = float(x[idx * size_t(v.comps) + size_t(comp)]);
-    }
-  };
-
-  if (!m.bicubic) {
-    // Bilinear: each cell a BilinearPatch, its corners the mesh points.
-    for (int iv = 0; iv < nvp; ++iv)
-      for (int iu = 0; iu < nup; ++iu) {
-        Corner c[4];
-        unsigned has = 0;
-        const int ci[4] = {wrapU(iu), wrapU(iu + 1), wrapU(iu), wrapU(iu + 1)};
-        const int cj[4] = {wrapV(iv), wrapV(iv), wrapV(iv + 1), wrapV(iv + 1)};
-        for (int k = 0; k < 4; ++k) {
-          const V4d& h = pts[size_t(cj[k]) * size_t(m.nu) + size_t(ci[k])];
-          c[k].P = V3d(h.x / h.w, h.y / h.w, h.z / h.w);
-          c[k].Cs = attrs->Cs, c[k].Os = attrs->Os;
-        }
-        std::vector<CornerVar> user;
-        for (const MeshVar& v : vars) {
-          float val[3][4];
-          for (int comp = 0; comp < v.comps; ++comp) {
-            if (v.cls == PClass::Vertex) {
-              for (int k = 0; k < 4; ++k)
-                val[comp][k] = float(v.p->nums[(size_t(cj[k]) * size_t(m.nu) + size_t(ci[k])) * size_t(v.comps) + size_t(comp)]);
-            } else {
-              corners(v, iu, iv, comp, val[comp]);
-            }
-          }
-          const std::string& n = v.p->name;
-          if (n == "Cs" || n == "Os") {
-            for (int k = 0; k < 4; ++k) (n == "Cs" ? c[k].Cs : c[k].Os) = C3f(val[0][k], val[1][k], val[2][k]);
-            has |= n == "Cs" ? BilinearPatch::kCs : BilinearPatch::kOs;
-          } else if (n == "st" || n == "s" || n == "t") {
-            for (int k = 0; k < 4; ++k) {
-              if (n == "st") c[k].s = val[0][k], c[k].t = val[1][k];
-              else (n == "s" ? c[k].s : c[k].t) = val[0][k];
-            }
-            has |= BilinearPatch::kST;
-          } else {
-            CornerVar cv;
-            cv.name = n;
-            cv.comps = v.comps;
-            for (int k = 0; k < 4; ++k)
-              for (int comp = 0; comp < v.comps; ++comp) cv.corner[k][comp] = val[comp][k];
-            user.push_back(cv);
-          }
-        }
-        const double range[4] = {double(iu) / nup, double(iu + 1) / nup, double(iv) / nvp, double(iv + 1) / nvp};
-        auto bp = std::make_unique<BilinearPatch>(c, has, V3f(0.f), attrs, flip);
-        bp->setRange(range);
-        for (auto& cv : user) bp->vars().push_back(cv);
-        out.push_back(std::move(bp));
-      }
-    return;
-  }
-
-  // Bicubic: each patch's 4x4 points through its basis to Bezier form.
-  double Cu[4][4], Cv[4][4];
-  toBezier(m.ubasis, Cu);
-  toBezier(m.vbasis, Cv);
-  auto bezierNet = [&](auto get, auto zero, int iu, int iv) {
-    using T = decltype(zero);
-    T G[4][4], tmp[4][4], B[4][4];
-    for (int j = 0; j < 4; ++j)
-      for (int i = 0; i < 4; ++i) G[j][i] = get(wrapU(iu * su + i), wrapV(iv * sv + j));
-    for (int j = 0; j < 4; ++j)  // along u: tmp[j][i] = sum_k Cu[i][k] G[j][k]
-      for (int i = 0; i < 4; ++i) {
-        T acc = zero;
-        for (int k = 0; k < 4; ++k) acc = acc + G[j][k] * Cu[i][k];
-        tmp[j][i] = acc;
-      }
-    for (int j = 0; j < 4; ++j)  // along v
-      for (int i = 0; i < 4; ++i) {
-        T acc = zero;
-        for (int k = 0; k < 4; ++k) acc = acc + tmp[k][i] * Cv[j][k];
-        B[j][i] = acc;
-      }
-    std::vector<T> net(16);
-    for (int j = 0; j < 4; ++j)
-      for (int i = 0; i < 4; ++i) net[size_t(j) * 4 + size_t(i)] = B[j][i];
-    return net;
-  };
-  // Nets of every patch first, then shared boundary rows made bit-identical
-  // (copied from the neighbour before, in u and in v).
-  std::vector<std::vector<V4d>> nets(size_t(nup) * size_t(nvp));
-  std::vector<std::vector<std::vector<double>>> varNets(size_t(nup) * size_t(nvp));
-  for (int iv = 0; iv < nvp; ++iv)
-    for (int iu = 0; iu < nup; ++iu) {
-      auto& net = nets[size_t(iv) * size_t(nup) + size_t(iu)];
-      net = bezierNet([&](int i, int j) { return pts[size_t(j) * size_t(m.nu) + size_t(i)]; }, V4d(0, 0, 0, 0), iu, iv);
-      // Non-rational points stay points: bases that are not a partition of
-      // unity (hermite's tangents, power) must not turn w into a weight.
-      if (pcomps != 4)
-        for (V4d& q : net) q.w = 1;
-      auto& vn = varNets[size_t(iv) * size_t(nup) + size_t(iu)];
-      for (const MeshVar& v : vars) {
-        std::vector<double> flat(16 * size_t(v.comps));
-        if (v.cls == PClass::Vertex)
-          for (int c = 0; c < v.comps; ++c) {
-            auto one = bezierNet(
-                [&](int i, int j) { return v.p->nums[(size_t(j) * size_t(m.nu) + size_t(i)) * size_t(v.comps) + size_t(c)]; },
-                0.0, iu, iv);
-            for (size_t k = 0; k < 16; ++k) flat[k * size_t(v.comps) + size_t(c)] = one[k];
-          }
-        vn.push_back(std::move(flat));
-      }
-    }
-  auto copyColumn = [&](int from, int fromCol, int to, int toCol) {
-    for (int j = 0; j < 4; ++j) {
-      nets[size_t(to)][size_t(j) * 4 + size_t(toCol)] = nets[size_t(from)][size_t(j) * 4 + size_t(fromCol)];
-      for (size_t q = 0; q < vars.size(); ++q)
-        for (int c = 0; c < vars[q].comps; ++c)
-          varNets[size_t(to)][q][(size_t(j) * 4 + size_t(toCol)) * size_t(vars[q].comps) + size_t(c)] =
-              varNets[size_t(from)][q][(size_t(j) * 4 + size_t(fromCol)) * size_t(vars[q].comps) + size_t(c)];
-    }
-  };
-  auto copyRow = [&](int from, int fromRow, int to, int toRow) {
-    for (int i = 0; i < 4; ++i) {
-      nets[size_t(to)][size_t(toRow) * 4 + size_t(i)] = nets[size_t(from)][size_t(fromRow) * 4 + size_t(i)];
-      for (size_t q = 0; q < vars.size(); ++q)
-        for (int c = 0; c < vars[q].comps; ++c)
-          varNets[size_t(to)][q][(size_t(toRow) * 4 + size_t(i)) * size_t(vars[q].comps) + size_t(c)] =
-              varNets[size_t(from)][q][(size_t(fromRow) * 4 + size_t(i)) * size_t(vars[q].comps) + size_t(c)];
-    }
-  };
-  auto id = [&](int iu, int iv) { return iv * nup + iu; };
-  for (int iv = 0; iv < nvp; ++iv)
-    for (int iu = 0; iu < nup; ++iu) {
-      if (iu > 0) copyColumn(id(iu - 1, iv), 3, id(iu, iv), 0);
-      if (iv > 0) copyRow(id(iu, iv - 1), 3, id(iu, iv), 0);
-    }
-  if (m.uperiodic && nup > 1)
-    for (int iv = 0; iv < nvp; ++iv) copyColumn(id(0, iv), 0, id(nup - 1, iv), 3);
-  if (m.vperiodic && nvp > 1)
-    for (int iu = 0; iu < nup; ++iu) copyRow(id(iu, 0), 0, id(iu, nvp - 1), 3);
-  std::vector<BezierPatch*> made(nets.size());
-  for (int iv = 0; iv < nvp; ++iv)
-    for (int iu = 0; iu < nup; ++iu) {
-      const int k = id(iu, iv);
-      const double range[4] = {double(iu) / nup, double(iu + 1) / nup, double(iv) / nvp, double(iv + 1) / nvp};
-      auto bp = std::make_unique<BezierPatch>(3, 3, nets[size_t(k)], range, attrs, flip);
-      made[size_t(k)] = bp.get();
-      bp->setOrder(k);
-      for (size_t q = 0; q < vars.size(); ++q) {
-        const MeshVar& v = vars[q];
-        const std::string& n = v.p->name;
-        if (v.cls == PClass::Vertex) {
-          if (n == "st") {
-            VertexNet s{"s", 1, {}}, t{"t", 1, {}};
-            for (size_t i = 0; i < 16; ++i) s.values.push_back(varNets[size_t(k)][q][i * 2]), t.values.push_back(varNets[size_t(k)][q][i * 2 + 1]);
-            bp->nets().push_back(std::move(s));
-            bp->nets().push_back(std::move(t));
-          } else {
-            bp->nets().push_back(VertexNet{n, v.comps, varNets[size_t(k)][q]});
-          }
-          continue;
-        }
-        float val[3][4];
-        for (int comp = 0; comp < v.comps; ++comp) corners(v, iu, iv, comp, val[comp]);
-        auto corner = [&](const std::string& name, int comps, int first) {
-          CornerVar cv;
-          cv.name = name;
-          cv.comps = comps;
-          for (int kk = 0; kk < 4; ++kk)
-            for (int c = 0; c < comps; ++c) cv.corner[kk][c] = val[first + c][kk];
-          return cv;
-        };
-        if (n == "st") {
-          bp->cornerStd().push_back(corner("s", 1, 0));
-          bp->cornerStd().push_back(corner("t", 1, 1));
-        } else if (isStd(n)) {
-          bp->cornerStd().push_back(corner(n, v.comps, 0));
-        } else {
-          bp->vars().push_back(corner(n, v.comps, 0));
-        }
-      }
-      out.push_back(std::move(bp));
-    }
-  linkMesh(made, nup, nvp, m.uperiodic, m.vperiodic);
-}
+}  // namespace patch_detail
 
 // ------------------------------------------------------------ NURBS
 
