@@ -1,0 +1,515 @@
+// `spangle render`: a file (or a pattern of files) checked, its frames
+// chosen, rendered and streamed to their files, the sequence reported.
+#include "core/checkpoint.h"
+#include "core/error.h"
+#include "core/filter.h"
+#include "io/frame_output.h"
+#include "io/image_output.h"
+#include "io/ri.h"
+#include "io/rib_parser.h"
+#include "render/cli.h"
+#include "render/cli_internal.h"
+#include "render/frame.h"
+#include "render/frames.h"
+#include "render/make_files.h"
+#include "rsl/compiler.h"
+#include "rsl/shaders.h"
+#include "shading/color.h"
+#include "shading/host.h"
+#include "shading/registry.h"
+#include "spangle_version.h"
+
+#include <spangle/sdk.hpp>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <charconv>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <set>
+#include <sstream>
+#include <sys/resource.h>
+#include <unistd.h>
+
+namespace spangle::cli_detail {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+// Signals: every checkpoint (core/checkpoint.h) throws Interrupted: the
+// parse stops, the frame at its next bucket, the sequence after it.
+extern "C" void onStopSignal(int sig) { requestInterruptBySignal(sig); }
+
+/// SIGINT and SIGTERM interrupt the render for as long as this lives.
+struct StopSignals {
+  struct sigaction oldInt {}, oldTerm {};
+  StopSignals() {
+    struct sigaction sa {};
+    sa.sa_handler = onStopSignal;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, &oldInt);
+    sigaction(SIGTERM, &sa, &oldTerm);
+  }
+  ~StopSignals() {
+    sigaction(SIGINT, &oldInt, nullptr);
+    sigaction(SIGTERM, &oldTerm, nullptr);
+  }
+};
+
+/// Thrown out of the builder's frame callback to end the parse early.
+struct StopSequence {};
+
+/// A scene name with a frame pattern (#### or %04d): one file per frame.
+/// (The pattern is whatever frameFileName would number.)
+bool isFilePattern(const std::string& scene) {
+  const std::string name = fs::path(scene).filename().string();
+  return frameFileName(name, 0, 1) != name;
+}
+
+/// This process's share of the frames: --chunk K/N (K from 1), else a Slurm
+/// job array's task (SLURM_ARRAY_TASK_ID - SLURM_ARRAY_TASK_MIN of
+/// SLURM_ARRAY_TASK_COUNT), else all.
+std::vector<int> myShare(const std::vector<int>& frames, const std::string& chunk, std::string* who) {
+  int task = -1, count = 0;
+  if (!chunk.empty()) {
+    // Exactly K/N: two whole numbers and one slash ("1/3/4" is not 1/3).
+    const size_t slash = chunk.find('/');
+    auto whole = [](const std::string& t, int& v) {
+      const auto r = std::from_chars(t.data(), t.data() + t.size(), v);
+      return !t.empty() && r.ec == std::errc() && r.ptr == t.data() + t.size();
+    };
+    if (slash == std::string::npos || !whole(chunk.substr(0, slash), task) || !whole(chunk.substr(slash + 1), count))
+      throw SceneError(FileLoc{}, "--chunk \"" + escapeForMessage(chunk) + "\": expected K/N, 1 <= K <= N");
+    --task;
+    if (count < 1 || task < 0 || task >= count)
+      throw SceneError(FileLoc{}, "--chunk \"" + escapeForMessage(chunk) + "\": expected K/N, 1 <= K <= N");
+    *who = fmt::format("chunk {}/{}", task + 1, count);
+  } else if (const char* c = std::getenv("SLURM_ARRAY_TASK_COUNT"); c && *c) {
+    const char* id = std::getenv("SLURM_ARRAY_TASK_ID");
+    const char* mn = std::getenv("SLURM_ARRAY_TASK_MIN");
+    count = std::atoi(c);
+    task = (id ? std::atoi(id) : 0) - (mn ? std::atoi(mn) : 0);
+    if (count < 1 || task < 0 || task >= count)
+      throw SceneError(FileLoc{}, fmt::format("SLURM_ARRAY_TASK_ID {} is not within the array of {} tasks", id ? id : "?", count));
+    *who = fmt::format("Slurm array task {} of {}", task, count);
+  } else {
+    return frames;
+  }
+  return chunkOf(frames, task, count);
+}
+
+FilterSpec filterOption(const std::string& arg);
+
+/// Applies the command line's overrides to a parsed frame.
+void applyOverrides(const RenderArgs& a, Options& o) {
+  if (a.gridSize > 0) o.limits.gridSize = a.gridSize;
+  if (a.bucketSize > 0) o.limits.bucketSize = a.bucketSize;
+  if (a.hider == "abuffer") o.limits.forceFragmentLists = true;
+  if (a.seed >= 0) o.seed = uint32_t(a.seed);
+  // A shadow pass keeps its own resolution, samples and filter: its map is
+  // looked up by later frames, whatever size the image is rendered at.
+  if (o.depthPass()) return;
+  if (a.pixelSamples > 0) o.pixelSamplesX = o.pixelSamplesY = a.pixelSamples;
+  if (a.width > 0) {
+    o.yres = std::max(1, int(std::lround(double(o.yres) * a.width / o.xres)));
+    o.xres = a.width;
+  }
+  if (!a.filter.empty()) o.filter = filterOption(a.filter);
+}
+
+/// --filter NAME[:WIDTH]: a known filter, a width in (0, 16] (PixelFilter's
+/// own bounds).
+FilterSpec filterOption(const std::string& arg) {
+  const auto colon = arg.find(':');
+  const std::string name = arg.substr(0, colon);
+  const auto t = filterFromName(name);
+  if (!t) throw SceneError(FileLoc{}, "--filter: unknown filter \"" + escapeForMessage(name) + "\"");
+  float w = 2.f;
+  if (colon != std::string::npos) {
+    const std::string ws = arg.substr(colon + 1);
+    const auto r = std::from_chars(ws.data(), ws.data() + ws.size(), w);
+    if (ws.empty() || r.ec != std::errc() || r.ptr != ws.data() + ws.size() || !(w > 0.f && w <= 16.f))
+      throw SceneError(FileLoc{}, "--filter " + escapeForMessage(arg) + ": the width must be a number in (0, 16]");
+  }
+  return FilterSpec{*t, w, w};
+}
+
+RiPolicy policyOf(const RenderArgs& a) {
+  RiPolicy p;
+  p.missingShadersAreErrors = a.missingShaders != "warn";
+  p.allowScenePluginPaths = a.allowScenePluginPaths;
+  p.forceShadingRate = a.shadingRate > 0 ? std::max(a.shadingRate, 1.f / 64.f) : 0.f;  // ShadingRate's own floor
+  p.allowRunProgram = a.allowRunProgram;
+  p.maxProceduralDepth = a.maxProceduralDepth;
+  p.overwriteAny = a.overwriteAny;
+  p.shaderPath = shaderSearchPath(a.shaderPath);
+  return p;
+}
+
+std::string formatSeconds(double s) {
+  if (s < 60) return fmt::format("{:.1f}s", s);
+  int m = int(s / 60);
+  return fmt::format("{}m{:02d}s", m, int(s - 60 * m));
+}
+
+/// Progress on a terminal: a bar for the sequence and the current frame,
+/// with the frame's and the sequence's remaining time.
+struct Progress {
+  bool enabled = false;
+  std::chrono::steady_clock::time_point start = std::chrono::steady_clock::now();
+  std::chrono::steady_clock::time_point seqStart = std::chrono::steady_clock::now();
+  std::chrono::steady_clock::time_point last{};
+  int frame = 0, index = 0, count = 1;  // the frame, its place in the sequence, the sequence's length
+  void operator()(int done, int total) {
+    if (!enabled) return;
+    auto now = std::chrono::steady_clock::now();
+    if (done != total && now - last < std::chrono::milliseconds(100)) return;
+    last = now;
+    const double el = std::chrono::duration<double>(now - start).count();
+    const double f = total ? double(done) / total : 1.0;
+    const double eta = done > 0 ? el * (1 - f) / f : 0.0;
+    // The sequence: frames before this one, and this one's fraction.
+    const double seqEl = std::chrono::duration<double>(now - seqStart).count();
+    const double seqF = (double(index) + f) / std::max(1, count);
+    const double seqEta = seqF > 0 ? seqEl * (1 - seqF) / seqF : 0.0;
+    char bar[21];
+    for (int i = 0; i < 20; ++i) bar[i] = i < int(f * 20) ? '#' : '.';
+    bar[20] = 0;
+    if (count > 1)
+      std::fprintf(stderr, "\rsequence %d/%d (ETA %s)  frame %d [%s] %5.1f%%  ETA %s   ", index + 1, count,
+                   formatSeconds(seqEta).c_str(), frame, bar, 100.0 * f, formatSeconds(eta).c_str());
+    else
+      std::fprintf(stderr, "\rframe %d [%s] %5.1f%%  [%d/%d buckets]  elapsed %s  ETA %s   ", frame, bar, 100.0 * f,
+                   done, total, formatSeconds(el).c_str(), formatSeconds(eta).c_str());
+    if (done == total) std::fprintf(stderr, "\n");
+    std::fflush(stderr);
+  }
+};
+
+/// Peak resident memory of this process so far, MB.
+double peakRssMB() {
+  struct rusage ru {};
+  getrusage(RUSAGE_SELF, &ru);
+  return double(ru.ru_maxrss) / 1024.0;
+}
+
+/// A file's one frame as the check built it, to render without parsing the
+/// file again: with the warnings its parse gave, to issue then.
+struct KeptFrame {
+  std::unique_ptr<Scene> scene;
+  Diagnostics warnings;
+};
+
+/// Parses the whole file once without rendering, so a malformed file fails
+/// before any image is written; returns the frame numbers. With `keep`, a
+/// file of exactly one frame (that makes no shadow map) keeps its Scene
+/// there, built with `registry`.
+std::vector<int> validate(const RenderArgs& a, const std::string& file, const PluginRegistry& registry,
+                          std::map<std::string, int>* nameFrames = nullptr, KeptFrame* keep = nullptr) {
+  Diagnostics own;
+  Diagnostics& quiet = keep ? keep->warnings : own;  // kept: the warnings are issued when it renders
+  quiet.setLevel(Diagnostics::Level::Quiet);
+  if (keep) quiet.record(100000);
+  std::vector<int> frames;
+  RiPolicy policy = policyOf(a);
+  RiBuilder ri(quiet, registry, [&](Scene& s) {
+    frames.push_back(s.options.frame);
+    if (nameFrames) {
+      std::set<std::string> names;
+      for (const Display& d : s.options.displays) names.insert(d.name);
+      for (const std::string& n : names) ++(*nameFrames)[n];
+      // -o and --preview name the image of every frame but the shadow passes.
+      for (const std::string& n : {a.output, a.preview})
+        if (!n.empty() && !names.count(n) && !s.options.depthPass()) ++(*nameFrames)[n];
+    }
+    if (keep) {
+      if (frames.size() == 1) keep->scene = std::make_unique<Scene>(std::move(s));
+      else keep->scene.reset();  // several frames: each is parsed again when its turn comes
+    }
+  }, policy);  // no file callback: checking the file writes nothing
+  RibParser(ri).parseFile(file);
+  if (keep && keep->scene && (ri.filesNotMade() > 0 || !quiet.recordComplete())) keep->scene.reset();
+  return frames;
+}
+
+/// One `spangle render`: the file checked whole, this process's share of
+/// its frames chosen, each rendered and streamed to its files, the sequence
+/// reported.
+class SequenceRender {
+ public:
+  explicit SequenceRender(const RenderArgs& a)
+      : a_(a), registry_(PluginRegistry::defaultSearchPath(a.pluginPath)), pattern_(isFilePattern(a.scene)) {
+    if (a.quiet) diag_.setLevel(Diagnostics::Level::Error);
+  }
+
+  int run() {
+    auto cm = ColorManager::fromEnvironment();
+    collectFrames();
+    selected_ = a_.frames.empty() || pattern_ ? all_ : selectFrames(all_, parseFrameList(a_.frames));
+    std::string share;
+    selected_ = myShare(selected_, a_.chunk, &share);
+    if (!share.empty() && !a_.quiet)
+      std::fprintf(stderr, "%s: %zu frame%s\n", share.c_str(), selected_.size(), selected_.size() == 1 ? "" : "s");
+    ShadingHost::Settings hs;
+    hs.missingTextureIsError = a_.missingTextures != "warn";
+    hs.maxWholeTextureBytes = size_t(a_.maxTextureMB) << 20;
+    hs.textureDirs.push_back(fs::path(a_.scene).parent_path().string());
+    host_ = std::make_unique<ShadingHost>(cm, diag_, hs);
+    os_.outputOverride = a_.output;
+    os_.preview = a_.preview;
+    os_.sceneFile = a_.scene;
+    os_.frameCount = pattern_ ? 1 : int(all_.size());
+    os_.nameFrames = nameFrames_;
+    os_.overwriteAny = a_.overwriteAny;
+    progress_.enabled = a_.progress || (!a_.quiet && isatty(STDERR_FILENO));
+    renderSequence();
+    warnUnusedOutputs();
+    if (!a_.stats.empty()) writeStats();
+    diag_.printSummary();
+    return report();
+  }
+
+ private:
+  /// The frames: FrameBegin numbers of the file (all of it checked first,
+  /// so a malformed file writes nothing), or the files of a pattern.
+  void collectFrames() {
+    if (pattern_) {
+      if (a_.frames.empty())
+        throw SceneError(FileLoc{a_.scene, 0, 0}, "a scene name with a frame pattern needs --frames");
+      for (int f : parseFrameList(a_.frames)) {
+        const std::string file = frameFileName(a_.scene, f, 2);
+        if (!fs::exists(file)) throw SceneError(FileLoc{file, 0, 0}, fmt::format("frame {}: no such scene file", f));
+        if (validate(a_, file, registry_).empty())
+          throw SceneError(FileLoc{file, 0, 0}, fmt::format("frame {}: no frame to render: the file has no "
+                                                            "WorldBegin ... WorldEnd", f));
+        all_.push_back(f);
+        files_.push_back(file);
+      }
+      return;
+    }
+    all_ = validate(a_, a_.scene, registry_, &nameFrames_, &kept_);
+    // Nothing to render is not a success: an empty file, one cut before
+    // its world, or an archive that scenes read.
+    if (all_.empty())
+      throw SceneError(FileLoc{a_.scene, 0, 0},
+                       "no frame to render: the file has no WorldBegin ... WorldEnd (is it empty, cut short, or an "
+                       "archive that a scene reads with ReadArchive?)");
+  }
+
+  /// The frames parsed again (or the one the check kept), each handed to
+  /// onFrame; MakeShadow between them, in their order (not when only
+  /// listing). Signals stop the frame at its next bucket (its temporary
+  /// files go) and the sequence after it.
+  void renderSequence() {
+    RiBuilder::FileCallback onFile;
+    if (!a_.listMissing) onFile = makeFile;
+    auto frame = [this](Scene& s) { onFrame(s); };
+    try {
+      if (pattern_) {
+        for (size_t i = 0; i < files_.size() && !interruptRequested(); ++i) {
+          if (!wanted(all_[i])) continue;
+          patternFrame_ = all_[i];
+          RiBuilder one(diag_, registry_, frame, policyOf(a_), onFile);
+          RibParser(one).parseFile(files_[i]);
+        }
+      } else if (kept_.scene) {
+        // One frame, built by the check: rendered as it is, its parse's
+        // warnings issued now, the file not parsed again.
+        kept_.warnings.replay(diag_);
+        onFrame(*kept_.scene);
+      } else {
+        RiBuilder ri(diag_, registry_, frame, policyOf(a_), onFile);
+        RibParser(ri).parseFile(a_.scene);
+      }
+    } catch (const StopSequence&) {
+    } catch (const Interrupted&) {  // while a later frame was being read
+    }
+  }
+
+  bool wanted(int f) const { return std::find(selected_.begin(), selected_.end(), f) != selected_.end(); }
+
+  /// A frame the builder finished: listed, skipped or rendered.
+  void onFrame(Scene& scene) {
+    if (interruptRequested()) throw StopSequence{};
+    if (pattern_) scene.options.frame = patternFrame_;  // the file's number
+    const int fnum = scene.options.frame;
+    if (!wanted(fnum)) return;
+    if (a_.listMissing) {
+      const auto planned = plannedImageFiles(scene, os_, registry_);
+      if (planned.empty() || !std::all_of(planned.begin(), planned.end(), imageFileComplete)) missing_.push_back(fnum);
+      return;
+    }
+    if (a_.skipExisting) {
+      const auto planned = plannedImageFiles(scene, os_, registry_);
+      if (!planned.empty() && std::all_of(planned.begin(), planned.end(), imageFileComplete)) {
+        skipped_.push_back(fnum);
+        if (!a_.quiet) std::fprintf(stderr, "frame %d: skipped (its images exist and are complete)\n", fnum);
+        return;
+      }
+    }
+    try {
+      progress_.count = int(selected_.size());
+      renderOne(scene);
+      ++progress_.index;
+      done_.push_back(fnum);
+    } catch (const RenderError& e) {
+      if (interruptRequested()) throw StopSequence{};
+      failed_.push_back(fnum);
+      if (firstFailure_.empty()) firstFailure_ = e.what();
+      std::fprintf(stderr, "frame %d failed: %s\n", fnum, e.what());
+      if (!a_.keepGoing) throw StopSequence{};
+    }
+  }
+
+  /// One frame: rendered and streamed to its files.
+  void renderOne(Scene& scene) {
+    imageRendered_ |= !scene.options.depthPass();
+    if (a_.crop.size() == 4 && !scene.options.depthPass())
+      for (int i = 0; i < 4; ++i) scene.options.crop[i] = std::clamp(a_.crop[size_t(i)], 0.f, 1.f);
+    if (scene.options.croppedEmpty())
+      throw SceneError(scene.options.cropLoc, "the crop window (" + fmt::format("{} {} {} {}", scene.options.crop[0],
+                                                  scene.options.crop[1], scene.options.crop[2], scene.options.crop[3]) +
+                                                  ") holds no pixel of the " + std::to_string(scene.options.xres) + "x" +
+                                                  std::to_string(scene.options.yres) + " image");
+    applyOverrides(a_, scene.options);
+    progress_.frame = scene.options.frame;
+    progress_.start = std::chrono::steady_clock::now();
+    host_->beginFrame();
+    // The image streams to its files as buckets finish.
+    FrameWriter writer(scene, os_, registry_, *host_, diag_);
+    RenderSettings rs;
+    rs.threads = a_.threads;
+    rs.host = host_.get();
+    rs.progress = [&](int d, int t) { progress_(d, t); };
+    rs.onBucket = [&](const FrameBuffer& tile) { writer.write(tile); };
+    FrameResult r = renderFrame(scene, rs, diag_);
+    auto files = writer.finish();
+    if (!a_.quiet) {
+      for (auto& f : files) std::fprintf(stderr, "wrote %s (%.2fs)\n", f.c_str(), r.seconds_total);
+      if (!progress_.enabled)
+        std::fprintf(stderr, "frame %d: %.2fs, %llu micropolygons, peak %.0f MB\n", scene.options.frame,
+                     r.seconds_total, (unsigned long long)r.stats.micropolygons, peakRssMB());
+    }
+    statsFrames_.push_back(frameStatsJson(scene, r));
+    if (scene.options.statsEndOfFrame > 0) printEndOfFrame(scene.options, r);
+  }
+
+  /// Option "statistics" "endofframe": the frame's figures on stderr.
+  static void printEndOfFrame(const Options& o, const FrameResult& r) {
+    const Stats& st = r.stats;
+    std::fprintf(stderr,
+                 "statistics, frame %d: %.2fs; %llu surfaces, %llu grids (%llu micropolygons, %llu points "
+                 "shaded), %llu samples tested, %llu hit, %llu fragments; peak grid memory %.1f MB\n",
+                 o.frame, r.seconds_total, (unsigned long long)st.primitives, (unsigned long long)st.grids,
+                 (unsigned long long)st.micropolygons, (unsigned long long)st.shaded_points,
+                 (unsigned long long)st.samples_tested, (unsigned long long)st.samples_hit,
+                 (unsigned long long)st.fragments, double(st.peak_grid_bytes) / (1 << 20));
+    if (o.statsEndOfFrame > 1)
+      std::fprintf(stderr, "  times (CPU s): dice %.2f, shade %.2f, hide %.2f, filter %.2f\n", st.t_dice, st.t_shade,
+                   st.t_hide, st.t_filter);
+  }
+
+  void warnUnusedOutputs() {
+    if (imageRendered_ || done_.empty()) return;
+    for (const std::string* n : {&a_.output, &a_.preview})
+      if (!n->empty())
+        diag_.warn(n == &a_.output ? "unused -o" : "unused --preview",
+                   fmt::format("{} {}: every frame rendered was a depth pass (zfile or shadow displays keep their "
+                               "own names), so nothing was written to {}",
+                               n == &a_.output ? "-o" : "--preview", *n, *n));
+  }
+
+  void writeStats() {
+    nlohmann::json j;
+    j["spangle"] = kVersion;
+    j["scene"] = a_.scene;
+    j["threads"] = a_.threads;
+    // Which build of the shaders ran (the SDK's wide<F>: the same bits either way).
+    j["shading_isa"] = sdk::wideShading() ? "avx2" : "baseline";
+    j["frames"] = statsFrames_;
+    j["sequence"] = {
+        {"selected", selected_},
+        {"rendered", done_},
+        {"skipped", skipped_},
+        {"failed", failed_},
+        {"interrupted", interruptRequested()},
+        {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - progress_.seqStart).count()},
+        {"peak_rss_mb", peakRssMB()}};
+    j["warnings"] = diag_.counts();
+    const rsl::CompileStats cs = rsl::compileStats();
+    j["rsl"] = {{"compiled", cs.compiled}, {"from_cache", cs.cached}, {"compile_seconds", cs.seconds}};
+    writeTextFile(a_.stats, j.dump(2) + "\n");
+  }
+
+  /// The sequence's end: what was missing, interrupted or failed, as the
+  /// exit code.
+  int report() const {
+    auto list = [](const std::vector<int>& v) {
+      std::string out;
+      for (size_t i = 0; i < v.size(); ++i) out += (i ? "," : "") + std::to_string(v[i]);
+      return out;
+    };
+    if (a_.listMissing) {
+      std::printf("%s\n", list(missing_).c_str());
+      return kExitOk;
+    }
+    if (interruptRequested()) {
+      std::fprintf(stderr, "interrupted (signal %d): %zu frame%s finished%s%s; nothing partial was left\n",
+                   interruptSignal(), done_.size(), done_.size() == 1 ? "" : "s", done_.empty() ? "" : ": ",
+                   list(done_).c_str());
+      return 128 + (interruptSignal() ? interruptSignal() : SIGINT);
+    }
+    if (!failed_.empty()) {
+      std::fprintf(stderr, "%zu frame%s failed: %s (first: %s)\n", failed_.size(), failed_.size() == 1 ? "" : "s",
+                   list(failed_).c_str(), firstFailure_.c_str());
+      return kExitRenderFailure;
+    }
+    return kExitOk;
+  }
+
+  const RenderArgs& a_;
+  Diagnostics diag_;
+  PluginRegistry registry_;
+  const bool pattern_;
+  std::vector<int> all_;                    // the frames of the file, or of the pattern
+  std::vector<std::string> files_;          // per frame for a pattern
+  std::vector<int> selected_;               // this process's share
+  KeptFrame kept_;                          // a one-frame file's frame, built by the check
+  std::map<std::string, int> nameFrames_;  // frames displaying to each name
+  std::unique_ptr<ShadingHost> host_;
+  OutputSettings os_;
+  Progress progress_;
+  nlohmann::json statsFrames_ = nlohmann::json::array();
+  bool imageRendered_ = false;  // some frame was not a depth pass (-o and --preview are an image's)
+  int patternFrame_ = 0;
+  std::vector<int> done_, skipped_, failed_, missing_;
+  std::string firstFailure_;
+};
+
+}  // namespace
+
+/// --shader-path (colon lists allowed), then $SPANGLE_SHADER_PATH.
+std::vector<std::string> shaderSearchPath(const std::vector<std::string>& cli) {
+  std::vector<std::string> out;
+  for (const std::string& c : cli) {
+    std::stringstream ss(c);
+    for (std::string d; std::getline(ss, d, ':');)
+      if (!d.empty()) out.push_back(d);
+  }
+  for (const std::string& d : rsl::environmentShaderPath()) out.push_back(d);
+  return out;
+}
+
+int doRender(const RenderArgs& a) {
+  StopSignals signals;  // from the start: the check of the whole file may be long too
+  if (a.maxMemoryMB > 0) setMemoryLimit(size_t(a.maxMemoryMB) << 20);
+  return SequenceRender(a).run();
+}
+
+}  // namespace spangle::cli_detail
