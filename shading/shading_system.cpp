@@ -139,13 +139,25 @@ bool allFinite(const float* p, size_t n) {
   return bad == 0;
 }
 
-}  // namespace
+/// A shader's non-finite outputs replaced: counted for it.
+void countReplaced(Stats& stats, const ShaderInstance& sh, uint64_t n) {
+  stats.nan_replaced += n;
+  stats.nan_by_shader[sh.name()] += n;
+  stats.shader_loc.emplace(sh.name(), sh.loc.str());
+}
 
-void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fallbackSurface, const SpHost* host,
-                          Scratch& s, Stats& stats, const std::vector<AovSpec>* aovs, const Camera* camera) {
-  const size_t n = size_t(g.verts());
-  s.attributes = &a;
-  if (camera) {
+/// One grid's shading, stage by stage: the grid, the thread's buffers and
+/// the frame's counts.
+struct GridShading {
+  Grid& g;
+  const SpHost* host;
+  ShadingSystem::Scratch& s;
+  Stats& stats;
+  const Camera* camera;
+  size_t n;
+
+  /// The camera's spaces for the shaders (RSL's "screen", "raster", "NDC").
+  void setCamera() {
     s.clipNear = camera->nearClip(), s.clipFar = camera->farClip();
     // Screen, and raster from it: x_r = (x_s - left) sx, y_r = (top - y_s) sy.
     const M44d cs = camera->cameraToScreen();
@@ -156,7 +168,9 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
     for (int k = 0; k < 16; ++k) s.camToScreen[k] = float(cs[k / 4][k % 4]), s.camToRaster[k] = float(cr[k / 4][k % 4]);
     s.rasterSize[0] = float(camera->xres()), s.rasterSize[1] = float(camera->yres());
   }
-  auto project = [&] {
+
+  /// Raster positions of the points (for screen-space derivatives).
+  void project() {
     s.rx.resize(n);
     s.ry.resize(n);
     for (size_t i = 0; i < n; ++i) {
@@ -164,162 +178,135 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
       V3f r = camera && (!camera->perspective() || P.z > 0.f) ? camera->toRaster(P) : P;
       s.rx[i] = r.x, s.ry[i] = r.y;
     }
-  };
-  project();
-  // The eye is the camera-space origin; an orthographic camera looks along +z.
-  auto eyeRays = [&] {
+  }
+
+  /// The eye is the camera-space origin; an orthographic camera looks along +z.
+  void eyeRays() {
     if (g.orthographic)
       for (size_t i = 0; i < n; ++i) g.I[i] = V3f(0.f, 0.f, g.P[i].z);
     else
       for (size_t i = 0; i < n; ++i) g.I[i] = g.P[i];
-  };
-  eyeRays();
+  }
 
-  // 1. Displacement, then normals from the displaced surface.
-  if (a.displacement && !g.particles()) {  // (particles are not displaced)
-    const ShaderInstance& d = *a.displacement;
+  /// Displacement, then normals from the displaced surface; how far points
+  /// moved against the bound is counted.
+  void displace(const ShaderInstance& d, float bound) {
     s.P0.assign(g.P.begin(), g.P.begin() + long(n));
     // Shared vertices move along their side's one normal (see Grid::sharedN).
     for (auto& [k, sn] : g.sharedN) std::swap(g.N[k], sn);
     SpGlobals G = globals(g, host, s, d);
     bindParams(d, g, s.bound);
     G.params = s.bound.params.data();
-    if (call(d, G, stats)) {
-      const float bound = a.displacementBound;
-      uint64_t over = 0, bad = 0;
-      for (size_t i = 0; i < n; ++i) {
-        if (!isFinite(g.P[i])) {
-          g.P[i] = s.P0[i];
-          ++bad;
-        }
-        float dist = (g.P[i] - s.P0[i]).length();
-        if (dist > bound * 1.0001f + 1e-6f) ++over;
-        if (bound > 0) stats.max_displacement_ratio = std::max(stats.max_displacement_ratio, double(dist / bound));
-        else if (dist > 1e-6f) stats.max_displacement_ratio = std::max(stats.max_displacement_ratio, 1e30);
-      }
-      if (bad) stats.nan_replaced += bad, stats.nan_by_shader[d.name()] += bad, stats.shader_loc.emplace(d.name(), d.loc.str());
-      if (over) stats.displacement_exceeded += over, stats.exceeded_by_shader[d.name()] += over;
-      stats.displaced_points += n;
-      recomputeNormals(g);
-      eyeRays();
-      project();
-    } else {
+    if (!call(d, G, stats)) {
       std::copy(s.P0.begin(), s.P0.end(), g.P.begin());
       for (auto& [k, sn] : g.sharedN) std::swap(g.N[k], sn);
+      return;
     }
-  }
-
-  // 2. Lights, each over the whole grid.
-  s.lights.resize(a.lights.size());
-  s.lightL.resize(a.lights.size());
-  s.lightCl.resize(a.lights.size());
-  s.lightAmbient.resize(a.lights.size());
-  for (size_t l = 0; l < a.lights.size(); ++l) {
-    const ShaderInstance& li = *a.lights[l];
-    Scratch::Light& out = s.lights[l];
-    // Imath vectors do not initialise themselves: start from zero so a light
-    // that leaves an output unset cannot leak another grid's values.
-    out.L.resize(n);
-    out.Cl.resize(n);
-    std::memset(static_cast<void*>(out.L.data()), 0, n * sizeof(V3f));
-    std::memset(static_cast<void*>(out.Cl.data()), 0, n * sizeof(C3f));
-    out.ambient = 0;
-    SpGlobals G = globals(g, host, s, li);
-    bindParams(li, g, out.bound);
-    G.params = out.bound.params.data();
-    G.L = sp(out.L.data());
-    G.Cl = sp(out.Cl.data());
-    G.ambient = &out.ambient;
-    if (!call(li, G, stats)) std::fill(out.Cl.begin(), out.Cl.end(), C3f(0.f));
-    const bool finite = allFinite(&out.Cl[0].x, n * 3) && allFinite(&out.L[0].x, n * 3);
-    for (size_t i = 0; i < n && !finite; ++i)
-      if (!isFinite(out.Cl[i]) || !isFinite(out.L[i])) {
-        out.Cl[i] = C3f(0.f);
-        out.L[i] = V3f(0.f);
-        ++stats.nan_replaced;
-        ++stats.nan_by_shader[li.name()];
-        stats.shader_loc.emplace(li.name(), li.loc.str());
+    uint64_t over = 0, bad = 0;
+    for (size_t i = 0; i < n; ++i) {
+      if (!isFinite(g.P[i])) {
+        g.P[i] = s.P0[i];
+        ++bad;
       }
-    s.lightL[l] = out.L.data();
-    s.lightCl[l] = out.Cl.data();
-    s.lightAmbient[l] = out.ambient;
-  }
-  s.lightInfo.resize(a.lights.size());
-  for (size_t l = 0; l < a.lights.size(); ++l) {
-    const ShaderInstance& li = *a.lights[l];
-    s.lightInfo[l] = SpLightInfo{li.category.c_str(), li.nondiffuse, li.nonspecular, li.desc->abi,
-                                 s.lights[l].bound.params.data()};
-  }
-
-  // 3. The surface.
-  const ShaderInstance* surf = a.surface ? a.surface.get() : fallbackSurface;
-  SpGlobals G = globals(g, host, s, *surf);
-  bindParams(*surf, g, s.bound);
-  G.params = s.bound.params.data();
-  G.nlights = int(a.lights.size());
-  G.lights = s.lightInfo.data();
-  G.light_L = reinterpret_cast<const SpVec3* const*>(s.lightL.data());
-  G.light_Cl = reinterpret_cast<const SpVec3* const*>(s.lightCl.data());
-  G.light_ambient = s.lightAmbient.data();
-  if (!call(*surf, G, stats)) {
-    std::fill(g.Ci.begin(), g.Ci.begin() + long(n), C3f(0.f));
-    std::fill(g.Oi.begin(), g.Oi.begin() + long(n), C3f(1.f));
-  }
-  stats.shaded_points += n;
-
-  // 4. The atmosphere, on what the surface left (RISpec: a volume shader
-  // changes Ci and Oi along I from the eye to the surface).
-  if (a.atmosphere) {
-    SpGlobals V = globals(g, host, s, *a.atmosphere);
-    bindParams(*a.atmosphere, g, s.bound);
-    V.params = s.bound.params.data();
-    V.nlights = int(a.lights.size());
-    V.light_L = reinterpret_cast<const SpVec3* const*>(s.lightL.data());
-    V.light_Cl = reinterpret_cast<const SpVec3* const*>(s.lightCl.data());
-    V.light_ambient = s.lightAmbient.data();
-    V.lights = s.lightInfo.data();
-    call(*a.atmosphere, V, stats);
-  }
-
-  // The shader boundary: non-finite values never reach the image.
-  uint64_t bad = 0;
-  const bool finite = allFinite(&g.Ci[0].x, n * 3) && allFinite(&g.Oi[0].x, n * 3);
-  for (size_t i = 0; i < n && !finite; ++i) {
-    if (!isFinite(g.Ci[i])) {
-      g.Ci[i] = C3f(0.f);
-      ++bad;
+      float dist = (g.P[i] - s.P0[i]).length();
+      if (dist > bound * 1.0001f + 1e-6f) ++over;
+      if (bound > 0) stats.max_displacement_ratio = std::max(stats.max_displacement_ratio, double(dist / bound));
+      else if (dist > 1e-6f) stats.max_displacement_ratio = std::max(stats.max_displacement_ratio, 1e30);
     }
-    if (!isFinite(g.Oi[i])) {
-      g.Oi[i] = C3f(1.f);
-      ++bad;
+    if (bad) countReplaced(stats, d, bad);
+    if (over) stats.displacement_exceeded += over, stats.exceeded_by_shader[d.name()] += over;
+    stats.displaced_points += n;
+    recomputeNormals(g);
+    eyeRays();
+    project();
+  }
+
+  /// Each light over the whole grid, its L and Cl kept for the surface.
+  void runLights(const std::vector<std::shared_ptr<const ShaderInstance>>& lights) {
+    s.lights.resize(lights.size());
+    s.lightL.resize(lights.size());
+    s.lightCl.resize(lights.size());
+    s.lightAmbient.resize(lights.size());
+    for (size_t l = 0; l < lights.size(); ++l) {
+      const ShaderInstance& li = *lights[l];
+      ShadingSystem::Scratch::Light& out = s.lights[l];
+      // Imath vectors do not initialise themselves: start from zero so a light
+      // that leaves an output unset cannot leak another grid's values.
+      out.L.resize(n);
+      out.Cl.resize(n);
+      std::memset(static_cast<void*>(out.L.data()), 0, n * sizeof(V3f));
+      std::memset(static_cast<void*>(out.Cl.data()), 0, n * sizeof(C3f));
+      out.ambient = 0;
+      SpGlobals G = globals(g, host, s, li);
+      bindParams(li, g, out.bound);
+      G.params = out.bound.params.data();
+      G.L = sp(out.L.data());
+      G.Cl = sp(out.Cl.data());
+      G.ambient = &out.ambient;
+      if (!call(li, G, stats)) std::fill(out.Cl.begin(), out.Cl.end(), C3f(0.f));
+      const bool finite = allFinite(&out.Cl[0].x, n * 3) && allFinite(&out.L[0].x, n * 3);
+      for (size_t i = 0; i < n && !finite; ++i)
+        if (!isFinite(out.Cl[i]) || !isFinite(out.L[i])) {
+          out.Cl[i] = C3f(0.f);
+          out.L[i] = V3f(0.f);
+          countReplaced(stats, li, 1);
+        }
+      s.lightL[l] = out.L.data();
+      s.lightCl[l] = out.Cl.data();
+      s.lightAmbient[l] = out.ambient;
+    }
+    s.lightInfo.resize(lights.size());
+    for (size_t l = 0; l < lights.size(); ++l) {
+      const ShaderInstance& li = *lights[l];
+      s.lightInfo[l] = SpLightInfo{li.category.c_str(), li.nondiffuse, li.nonspecular, li.desc->abi,
+                                   s.lights[l].bound.params.data()};
     }
   }
-  if (bad) {
-    stats.nan_replaced += bad;
-    stats.nan_by_shader[surf->name()] += bad;
-    stats.shader_loc.emplace(surf->name(), surf->loc.str());
-  }
-  if (g.matte) std::fill(g.Ci.begin(), g.Ci.begin() + long(n), C3f(0.f));
 
-  // Output variables for the displays that asked: the surface shader's
-  // output parameter of that name, else the standard variable, else zero.
-  if (aovs && !aovs->empty()) {
-    g.aov.resize(aovs->size());
-    for (size_t k = 0; k < aovs->size(); ++k) {
-      const AovSpec& spec = (*aovs)[k];
+  /// A surface or volume shader, with the lights' results to integrate.
+  bool runLit(const ShaderInstance& sh, size_t nlights) {
+    SpGlobals G = globals(g, host, s, sh);
+    bindParams(sh, g, s.bound);
+    G.params = s.bound.params.data();
+    G.nlights = int(nlights);
+    G.lights = s.lightInfo.data();
+    G.light_L = reinterpret_cast<const SpVec3* const*>(s.lightL.data());
+    G.light_Cl = reinterpret_cast<const SpVec3* const*>(s.lightCl.data());
+    G.light_ambient = s.lightAmbient.data();
+    return call(sh, G, stats);
+  }
+
+  /// The shader boundary: non-finite colours never reach the image.
+  void guardColours(const ShaderInstance& surf) {
+    uint64_t bad = 0;
+    const bool finite = allFinite(&g.Ci[0].x, n * 3) && allFinite(&g.Oi[0].x, n * 3);
+    for (size_t i = 0; i < n && !finite; ++i) {
+      if (!isFinite(g.Ci[i])) {
+        g.Ci[i] = C3f(0.f);
+        ++bad;
+      }
+      if (!isFinite(g.Oi[i])) {
+        g.Oi[i] = C3f(1.f);
+        ++bad;
+      }
+    }
+    if (bad) countReplaced(stats, surf, bad);
+  }
+
+  /// Output variables for the displays that asked: the surface shader's
+  /// output parameter of that name, else the standard variable, else zero.
+  void outputVariables(const std::vector<AovSpec>& aovs, const ShaderInstance& surf, const Attributes& a) {
+    g.aov.resize(aovs.size());
+    for (size_t k = 0; k < aovs.size(); ++k) {
+      const AovSpec& spec = aovs[k];
       std::vector<float>& out = g.aov[k];
       out.assign(n * size_t(spec.comps), 0.f);
-      int p = surf->desc->findParam(spec.name);
-      if (p >= 0 && surf->desc->params[size_t(p)].output &&
-          surf->desc->params[size_t(p)].components() == spec.comps) {
+      int p = surf.desc->findParam(spec.name);
+      if (p >= 0 && surf.desc->params[size_t(p)].output && surf.desc->params[size_t(p)].components() == spec.comps) {
         const std::vector<float>& src = s.bound.outputs[size_t(p)];
         uint64_t badOut = 0;
-        for (size_t i = 0; i < out.size(); ++i) {
-          out[i] = std::isfinite(src[i]) ? src[i] : (++badOut, 0.f);
-        }
-        if (badOut)
-          stats.nan_replaced += badOut, stats.nan_by_shader[surf->name()] += badOut,
-              stats.shader_loc.emplace(surf->name(), surf->loc.str());
+        for (size_t i = 0; i < out.size(); ++i) out[i] = std::isfinite(src[i]) ? src[i] : (++badOut, 0.f);
+        if (badOut) countReplaced(stats, surf, badOut);
         continue;
       }
       const float* std3 = nullptr;
@@ -343,6 +330,34 @@ void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fa
       else if (nm == "id" && spec.comps == 1) std::fill(out.begin(), out.end(), objectId(a.name));
     }
   }
+};
+
+}  // namespace
+
+void ShadingSystem::shade(Grid& g, const Attributes& a, const ShaderInstance* fallbackSurface, const SpHost* host,
+                          Scratch& s, Stats& stats, const std::vector<AovSpec>* aovs, const Camera* camera) {
+  GridShading sh{g, host, s, stats, camera, size_t(g.verts())};
+  s.attributes = &a;
+  if (camera) sh.setCamera();
+  sh.project();
+  sh.eyeRays();
+  // 1. Displacement (particles are not displaced).
+  if (a.displacement && !g.particles()) sh.displace(*a.displacement, a.displacementBound);
+  // 2. Lights, each over the whole grid.
+  sh.runLights(a.lights);
+  // 3. The surface.
+  const ShaderInstance* surf = a.surface ? a.surface.get() : fallbackSurface;
+  if (!sh.runLit(*surf, a.lights.size())) {
+    std::fill(g.Ci.begin(), g.Ci.begin() + long(sh.n), C3f(0.f));
+    std::fill(g.Oi.begin(), g.Oi.begin() + long(sh.n), C3f(1.f));
+  }
+  stats.shaded_points += sh.n;
+  // 4. The atmosphere, on what the surface left (RISpec: a volume shader
+  // changes Ci and Oi along I from the eye to the surface).
+  if (a.atmosphere) sh.runLit(*a.atmosphere, a.lights.size());
+  sh.guardColours(*surf);
+  if (g.matte) std::fill(g.Ci.begin(), g.Ci.begin() + long(sh.n), C3f(0.f));
+  if (aovs && !aovs->empty()) sh.outputVariables(*aovs, *surf, a);
 }
 
 void ShadingSystem::image(const ShaderInstance& imager, float* rgba, int x0, int y0, int w, int h, const SpHost* host,
