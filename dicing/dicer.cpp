@@ -332,30 +332,143 @@ void Dicer::split(const Surface& s, const Deferred* from, const Box2f& keep, std
   splitStack(s, stack, nullptr, grids, &deferred, st, diag, &keep);
 }
 
+void Dicer::particleGrid(const Surface& s, std::vector<GridDesc>& grids, Stats& st) const {
+  Box3f b;
+  if (!wholeBound(s, false, b) || outside(b)) {
+    ++st.culled_frustum;
+    return;
+  }
+  if (b.max.z < cam_.nearClip() || b.min.z > cam_.farClip()) {
+    ++st.culled_behind_eye;
+    return;
+  }
+  GridDesc g;
+  g.surf = &s;
+  g.nu = int(s.particles()) - 1, g.nv = 0;
+  g.raster = rasterOf(b);
+  g.zmin = b.min.z;
+  ++st.pieces;
+  grids.push_back(g);
+}
+
+bool Dicer::pieceBound(const Surface& s, const Piece& p, Box3f& b, Stats& st, Diagnostics* diag) const {
+  double u0 = std::min({p.c[0].u, p.c[1].u, p.c[2].u, p.c[3].u});
+  double u1 = std::max({p.c[0].u, p.c[1].u, p.c[2].u, p.c[3].u});
+  double v0 = std::min({p.c[0].v, p.c[1].v, p.c[2].v, p.c[3].v});
+  double v1 = std::max({p.c[0].v, p.c[1].v, p.c[2].v, p.c[3].v});
+  // Rectangles (in the parameter domain) have the surface's own bound;
+  // pieces cut diagonally are sampled, or thin ones would keep the bound
+  // of their whole bounding rectangle.
+  const bool rect = p.c[0].u == p.c[2].u && p.c[1].u == p.c[3].u && p.c[0].v == p.c[1].v && p.c[2].v == p.c[3].v;
+  const double qu[4] = {p.c[0].u, p.c[1].u, p.c[2].u, p.c[3].u}, qv[4] = {p.c[0].v, p.c[1].v, p.c[2].v, p.c[3].v};
+  // Over the shutter where the surface moves (diced where it is at the
+  // first time).
+  auto boundOf = [&](const Surface& x) { return rect ? x.bound(u0, u1, v0, v1) : x.boundQuad(qu, qv); };
+  b = boundOf(s);
+  if (const SurfaceMotion* m = s.motion())
+    for (size_t k = 1; k < m->shapes.size(); ++k)
+      if (m->shapes[k]) b.extendBy(boundOf(*m->shapes[k]));
+  b = s.motionBound(grow(b, s.attributes().displacementBound));
+  if (!isFinite(b.min) || !isFinite(b.max)) {
+    ++st.culled_frustum;
+    if (diag)
+      diag->warn("non-finite bound", std::string("a ") + s.typeName() +
+                                         " has a non-finite bound (coordinates overflow float); culled");
+    return false;
+  }
+  if (b.max.z < cam_.nearClip() || b.min.z > cam_.farClip()) {
+    ++st.culled_behind_eye;
+    return false;
+  }
+  if (outside(b)) {
+    ++st.culled_frustum;
+    return false;
+  }
+  return true;
+}
+
+int Dicer::cutDirection(const Surface& s, const Piece& p, float side, bool straddles, int& midU, int& midV) const {
+  // 0 cuts edges 0 and 2 (across u), 1 cuts edges 1 and 3 (across v).
+  auto needs = [&](int e) { return !p.e[e].uniform; };
+  auto crossingPair = [&](int e0, int e1) { return p.e[e0].crossing || p.e[e1].crossing; };
+  auto pairLength = [&](int e0, int e1) { return p.e[e0].length + p.e[e1].length; };
+  const bool cu = needs(0) || needs(2), cv = needs(1) || needs(3);
+  if (cu && cv) {
+    if (crossingPair(0, 2) != crossingPair(1, 3)) return crossingPair(0, 2) ? 0 : 1;
+    return pairLength(0, 2) >= pairLength(1, 3) ? 0 : 1;
+  }
+  if (cu) return 0;
+  if (cv) return 1;
+  // Every edge is uniform. The interior may still be too long (a sphere
+  // whose edges are its poles and seam) or the bound may reach behind the
+  // eye (curvature): measure the midlines, which only this piece sees.
+  auto mid = [&](int e) {
+    ParamPoint q;
+    q.u = 0.5 * (p.c[kEnds[e][0]].u + p.c[kEnds[e][1]].u);
+    q.v = 0.5 * (p.c[kEnds[e][0]].v + p.c[kEnds[e][1]].v);
+    return q;
+  };
+  Edge mu = measure(s, mid(3), mid(1), side), mv = measure(s, mid(0), mid(2), side);
+  midU = mu.uniform ? mu.run.rate() : maxRate_ + 1;
+  midV = mv.uniform ? mv.run.rate() : maxRate_ + 1;
+  const bool wantU = midU > maxRate_ || (straddles && std::max(p.e[0].run.rate(), p.e[2].run.rate()) >= 2);
+  const bool wantV = midV > maxRate_ || (straddles && std::max(p.e[1].run.rate(), p.e[3].run.rate()) >= 2);
+  const bool okU = p.e[0].cuttable() && p.e[2].cuttable(), okV = p.e[1].cuttable() && p.e[3].cuttable();
+  if (wantU && okU && (!(wantV && okV) || midU >= midV)) return 0;
+  if (wantV && okV) return 1;
+  return -1;
+}
+
+void Dicer::cut(const Surface& s, const Piece& p, int dir, bool eyeCut, float side, Piece& c0, Piece& c1) const {
+  const int ea = dir == 0 ? 0 : 3, eb = dir == 0 ? 2 : 1;  // the two edges cut (ea: 0 or 3, eb: 2 or 1)
+  c0 = p, c1 = p;  // c0: the low side (u or v), c1: the high side
+  c0.depth = c1.depth = p.depth + 1;
+  if (eyeCut) c0.eyeDepth = c1.eyeDepth = p.eyeDepth + 1;
+  // Cut points and the halves of each cut edge.
+  ParamPoint m[2];
+  Edge half[2][2];
+  const int cutEdges[2] = {ea, eb};
+  for (int k = 0; k < 2; ++k) {
+    const int e = cutEdges[k];
+    const ParamPoint &a = p.c[kEnds[e][0]], &bb = p.c[kEnds[e][1]];
+    m[k] = cutPoint(s, p.e[e], a, bb);
+    if (p.e[e].uniform && !p.e[e].degenerate) {
+      const EdgeRun& r = p.e[e].run;
+      int lo = std::min(r.k0, r.k1), mid = lo + r.rate() / 2;
+      half[k][0] = half[k][1] = p.e[e];
+      half[k][0].run.k1 = mid;  // from the edge's first corner to the cut
+      half[k][1].run.k0 = mid;  // from the cut to its second corner
+      for (Edge& h : half[k]) h.length = r.rate() ? p.e[e].length * h.run.rate() / r.rate() : 0.0;
+    } else {
+      half[k][0] = half[k][1] = Edge{};  // measured when the child is visited
+    }
+  }
+  // The new edge through both cut points, shared by both children.
+  Edge mid = measure(s, m[0], m[1], side);
+  if (dir == 0) {
+    // Left child {c0, m0, c2, m2}, right child {m0, c1, m2, c3}.
+    c0.c[1] = m[0], c0.c[3] = m[1];
+    c0.e[0] = half[0][0], c0.e[2] = half[1][0], c0.e[1] = mid;
+    c1.c[0] = m[0], c1.c[2] = m[1];
+    c1.e[0] = half[0][1], c1.e[2] = half[1][1], c1.e[3] = mid;
+  } else {
+    // Cut edges 3 (c0-c2, m[0]) and 1 (c1-c3, m[1]): bottom {c0, c1, m3, m1},
+    // top {m3, m1, c2, c3}.
+    c0.c[2] = m[0], c0.c[3] = m[1];
+    c0.e[3] = half[0][0], c0.e[1] = half[1][0], c0.e[2] = mid;
+    c1.c[0] = m[0], c1.c[1] = m[1];
+    c1.e[3] = half[0][1], c1.e[1] = half[1][1], c1.e[0] = mid;
+  }
+}
+
 void Dicer::splitStack(const Surface& s, std::vector<Piece>& stack, const Box2f* keep, std::vector<GridDesc>& grids,
                        std::vector<Deferred>* deferred, Stats& st, Diagnostics* diag, const Box2f* keepAfterFirst) const {
   if (s.particles()) {
     // Particles are not split or diced: one grid of them, a vertex a point.
     stack.clear();
-    Box3f b;
-    if (!wholeBound(s, false, b) || outside(b)) {
-      ++st.culled_frustum;
-      return;
-    }
-    if (b.max.z < cam_.nearClip() || b.min.z > cam_.farClip()) {
-      ++st.culled_behind_eye;
-      return;
-    }
-    GridDesc g;
-    g.surf = &s;
-    g.nu = int(s.particles()) - 1, g.nv = 0;
-    g.raster = rasterOf(b);
-    g.zmin = b.min.z;
-    ++st.pieces;
-    grids.push_back(g);
+    particleGrid(s, grids, st);
     return;
   }
-  const float db = s.attributes().displacementBound;
   const Limits& lim = opts_.limits;
   const float side = std::sqrt(std::max(s.attributes().shadingRate, 1e-4f));
   size_t made = 1;  // pieces this split has made so far (bounded: Limits::maxPieces)
@@ -365,75 +478,13 @@ void Dicer::splitStack(const Surface& s, std::vector<Piece>& stack, const Box2f*
     first = false;
     Piece p = stack.back();
     stack.pop_back();
-    double u0 = std::min({p.c[0].u, p.c[1].u, p.c[2].u, p.c[3].u});
-    double u1 = std::max({p.c[0].u, p.c[1].u, p.c[2].u, p.c[3].u});
-    double v0 = std::min({p.c[0].v, p.c[1].v, p.c[2].v, p.c[3].v});
-    double v1 = std::max({p.c[0].v, p.c[1].v, p.c[2].v, p.c[3].v});
-    // Rectangles (in the parameter domain) have the surface's own bound;
-    // pieces cut diagonally are sampled, or thin ones would keep the bound
-    // of their whole bounding rectangle.
-    const bool rect = p.c[0].u == p.c[2].u && p.c[1].u == p.c[3].u && p.c[0].v == p.c[1].v && p.c[2].v == p.c[3].v;
-    const double qu[4] = {p.c[0].u, p.c[1].u, p.c[2].u, p.c[3].u}, qv[4] = {p.c[0].v, p.c[1].v, p.c[2].v, p.c[3].v};
-    // Over the shutter where the surface moves (diced where it is at the
-    // first time).
-    auto pieceBound = [&](const Surface& x) { return rect ? x.bound(u0, u1, v0, v1) : x.boundQuad(qu, qv); };
-    Box3f b = pieceBound(s);
-    if (const SurfaceMotion* m = s.motion())
-      for (size_t k = 1; k < m->shapes.size(); ++k)
-        if (m->shapes[k]) b.extendBy(pieceBound(*m->shapes[k]));
-    b = s.motionBound(grow(b, db));
-    if (!isFinite(b.min) || !isFinite(b.max)) {
-      ++st.culled_frustum;
-      if (diag)
-        diag->warn("non-finite bound", std::string("a ") + s.typeName() +
-                                           " has a non-finite bound (coordinates overflow float); culled");
-      continue;
-    }
-    if (b.max.z < cam_.nearClip() || b.min.z > cam_.farClip()) {
-      ++st.culled_behind_eye;
-      continue;
-    }
-    if (outside(b)) {
-      ++st.culled_frustum;
-      continue;
-    }
+    Box3f b;
+    if (!pieceBound(s, p, b, st, diag)) continue;
     for (int e = 0; e < 4; ++e)
       if (!p.e[e].known) p.e[e] = measure(s, p.c[kEnds[e][0]], p.c[kEnds[e][1]], side);
     const bool straddles = cam_.perspective() && b.min.z < zEye_;
-    // Which pair of opposite edges to cut: 0 cuts edges 0 and 2 (across u),
-    // 1 cuts edges 1 and 3 (across v); -1: none must be cut.
-    auto needs = [&](int e) { return !p.e[e].uniform; };
-    auto crossingPair = [&](int e0, int e1) { return p.e[e0].crossing || p.e[e1].crossing; };
-    auto pairLength = [&](int e0, int e1) { return p.e[e0].length + p.e[e1].length; };
-    const bool cu = needs(0) || needs(2), cv = needs(1) || needs(3);
-    int dir = -1;
     int midU = 0, midV = 0;  // interior rates (along u at mid v, along v at mid u)
-    if (cu && cv) {
-      if (crossingPair(0, 2) != crossingPair(1, 3)) dir = crossingPair(0, 2) ? 0 : 1;
-      else dir = pairLength(0, 2) >= pairLength(1, 3) ? 0 : 1;
-    } else if (cu) {
-      dir = 0;
-    } else if (cv) {
-      dir = 1;
-    } else {
-      // Every edge is uniform. The interior may still be too long (a sphere
-      // whose edges are its poles and seam) or the bound may reach behind the
-      // eye (curvature): measure the midlines, which only this piece sees.
-      auto mid = [&](int e) {
-        ParamPoint q;
-        q.u = 0.5 * (p.c[kEnds[e][0]].u + p.c[kEnds[e][1]].u);
-        q.v = 0.5 * (p.c[kEnds[e][0]].v + p.c[kEnds[e][1]].v);
-        return q;
-      };
-      Edge mu = measure(s, mid(3), mid(1), side), mv = measure(s, mid(0), mid(2), side);
-      midU = mu.uniform ? mu.run.rate() : maxRate_ + 1;
-      midV = mv.uniform ? mv.run.rate() : maxRate_ + 1;
-      const bool wantU = midU > maxRate_ || (straddles && std::max(p.e[0].run.rate(), p.e[2].run.rate()) >= 2);
-      const bool wantV = midV > maxRate_ || (straddles && std::max(p.e[1].run.rate(), p.e[3].run.rate()) >= 2);
-      const bool okU = p.e[0].cuttable() && p.e[2].cuttable(), okV = p.e[1].cuttable() && p.e[3].cuttable();
-      if (wantU && okU && (!(wantV && okV) || midU >= midV)) dir = 0;
-      else if (wantV && okV) dir = 1;
-    }
+    const int dir = cutDirection(s, p, side, straddles, midU, midV);
     if (dir < 0) {
       // A grid: every edge uniform. Lattice: the larger of opposite rates.
       GridDesc g;
@@ -455,7 +506,8 @@ void Dicer::splitStack(const Surface& s, std::vector<Piece>& stack, const Box2f*
         continue;
       }
     }
-    const int ea = dir == 0 ? 0 : 3, eb = dir == 0 ? 2 : 1;  // the two edges cut (ea: 0 or 3, eb: 2 or 1)
+    const bool cu = !p.e[0].uniform || !p.e[2].uniform, cv = !p.e[1].uniform || !p.e[3].uniform;
+    const int ea = dir == 0 ? 0 : 3, eb = dir == 0 ? 2 : 1;
     const bool eyeCut = p.e[ea].eye || p.e[eb].eye || (straddles && !cu && !cv && midU <= maxRate_ && midV <= maxRate_);
     if (made + 2 > size_t(lim.maxPieces)) {
       ++st.culled_piece_limit;
@@ -466,44 +518,8 @@ void Dicer::splitStack(const Surface& s, std::vector<Piece>& stack, const Box2f*
       else ++st.culled_split_limit;
       continue;
     }
-    // Cut points and the halves of each cut edge.
-    Piece c0 = p, c1 = p;  // c0: the low side (u or v), c1: the high side
-    c0.depth = c1.depth = p.depth + 1;
-    if (eyeCut) c0.eyeDepth = c1.eyeDepth = p.eyeDepth + 1;
-    ParamPoint m[2];
-    Edge half[2][2];
-    const int cutEdges[2] = {ea, eb};
-    for (int k = 0; k < 2; ++k) {
-      const int e = cutEdges[k];
-      const ParamPoint &a = p.c[kEnds[e][0]], &bb = p.c[kEnds[e][1]];
-      m[k] = cutPoint(s, p.e[e], a, bb);
-      if (p.e[e].uniform && !p.e[e].degenerate) {
-        const EdgeRun& r = p.e[e].run;
-        int lo = std::min(r.k0, r.k1), mid = lo + r.rate() / 2;
-        half[k][0] = half[k][1] = p.e[e];
-        half[k][0].run.k1 = mid;  // from the edge's first corner to the cut
-        half[k][1].run.k0 = mid;  // from the cut to its second corner
-        for (Edge& h : half[k]) h.length = r.rate() ? p.e[e].length * h.run.rate() / r.rate() : 0.0;
-      } else {
-        half[k][0] = half[k][1] = Edge{};  // measured when the child is visited
-      }
-    }
-    // The new edge through both cut points, shared by both children.
-    Edge mid = measure(s, m[0], m[1], side);
-    if (dir == 0) {
-      // Left child {c0, m0, c2, m2}, right child {m0, c1, m2, c3}.
-      c0.c[1] = m[0], c0.c[3] = m[1];
-      c0.e[0] = half[0][0], c0.e[2] = half[1][0], c0.e[1] = mid;
-      c1.c[0] = m[0], c1.c[2] = m[1];
-      c1.e[0] = half[0][1], c1.e[2] = half[1][1], c1.e[3] = mid;
-    } else {
-      // Cut edges 3 (c0-c2, m[0]) and 1 (c1-c3, m[1]): bottom {c0, c1, m3, m1},
-      // top {m3, m1, c2, c3}.
-      c0.c[2] = m[0], c0.c[3] = m[1];
-      c0.e[3] = half[0][0], c0.e[1] = half[1][0], c0.e[2] = mid;
-      c1.c[0] = m[0], c1.c[1] = m[1];
-      c1.e[3] = half[0][1], c1.e[1] = half[1][1], c1.e[0] = mid;
-    }
+    Piece c0, c1;
+    cut(s, p, dir, eyeCut, side, c0, c1);
     ++st.splits;
     made += 2;
     if (eyeCut) ++st.eye_splits;

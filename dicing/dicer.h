@@ -106,6 +106,16 @@ class Dicer {
   void splitStack(const Surface& s, std::vector<Piece>& stack, const Box2f* keep, std::vector<GridDesc>& grids,
                   std::vector<Deferred>* deferred, Stats& st, Diagnostics* diag,
                   const Box2f* keepAfterFirst = nullptr) const;
+  /// Particles: one grid of them, unless out of view.
+  void particleGrid(const Surface& s, std::vector<GridDesc>& grids, Stats& st) const;
+  /// A piece's camera-space bound over the shutter, displacement included;
+  /// false (counted, warned if not finite) if it cannot be seen.
+  bool pieceBound(const Surface& s, const Piece& p, Box3f& b, Stats& st, Diagnostics* diag) const;
+  /// Which pair of opposite edges to cut: 0 across u, 1 across v, -1 none
+  /// (a grid). With every edge uniform, the midlines' rates (midU, midV).
+  int cutDirection(const Surface& s, const Piece& p, float side, bool straddles, int& midU, int& midV) const;
+  /// Cuts `p` in direction `dir` into c0 (the low side) and c1.
+  void cut(const Surface& s, const Piece& p, int dir, bool eyeCut, float side, Piece& c0, Piece& c1) const;
   Edge measure(const Surface& s, const ParamPoint& a, const ParamPoint& b, float side) const;
   ParamPoint cutPoint(const Surface& s, const Edge& e, const ParamPoint& a, const ParamPoint& b) const;
   /// The raster rectangle of a camera-space box (the guard band's if it
