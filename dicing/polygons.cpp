@@ -146,15 +146,9 @@ struct Primvar {
   }
 };
 
-}  // namespace
-
-void makePolygons(const PolygonMesh& mesh, const M44d& toCamera, std::shared_ptr<const Attributes> attrs,
-                  bool flip, const FileLoc& loc, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out) {
-  const Param* pp = mesh.params.find("P");
-  if (!pp) throw SceneError(loc, "polygon has no \"P\"");
-  if (pp->nums.size() % 3 != 0) throw SceneError(pp->loc, "\"P\" needs a multiple of 3 values");
-  const int nP = int(pp->nums.size() / 3);
-  const int nFaces = int(mesh.loopsPerFace.size());
+/// The mesh's counts checked: every face has loops, every loop 3 corners,
+/// every index a point. Returns the number of face corners.
+size_t checkTopology(const PolygonMesh& mesh, int nP, const FileLoc& loc) {
   size_t loopsTotal = 0;
   for (int n : mesh.loopsPerFace) {
     if (n < 1) throw SceneError(loc, "a polygon face needs at least one loop");
@@ -175,65 +169,106 @@ void makePolygons(const PolygonMesh& mesh, const M44d& toCamera, std::shared_ptr
     if (i < 0 || i >= nP)
       throw SceneError(loc, "vertex index " + std::to_string(i) + " out of range (" + std::to_string(nP) +
                                 " points)");
+  return cornersTotal;
+}
 
-  // Primitive variables with their storage classes and sizes checked.
-  auto primvar = [&](const char* name, PClass defCls, int comps) {
-    Primvar v;
-    const Param* p = mesh.params.find(name);
-    if (!p) return v;
-    v.cls = p->decl ? p->decl->cls : defCls;
-    v.comps = comps;
-    size_t expect = 0;
-    switch (v.cls) {
-      case PClass::Constant: expect = 1; break;
-      case PClass::Uniform: expect = size_t(nFaces); break;
-      case PClass::FaceVarying:
-      case PClass::FaceVertex: expect = cornersTotal; break;
-      default: expect = size_t(nP); break;
-    }
-    if (p->nums.size() != expect * size_t(comps)) {
-      diag.warn("primvar size " + std::string(name), p->loc,
-                std::string("\"") + name + "\" (" + className(v.cls) + ") needs " +
-                    std::to_string(expect * size_t(comps)) + " values, got " + std::to_string(p->nums.size()) +
-                    "; ignored");
-      return Primvar{};
-    }
-    v.p = p;
-    return v;
-  };
-  Primvar pvN = primvar("N", PClass::Varying, 3), pvCs = primvar("Cs", PClass::Varying, 3),
-          pvOs = primvar("Os", PClass::Varying, 3), pvST = primvar("st", PClass::Varying, 2),
-          pvS = primvar("s", PClass::Varying, 1), pvT = primvar("t", PClass::Varying, 1);
-  unsigned has = (pvN.present() ? BilinearPatch::kN : 0u) | (pvCs.present() ? BilinearPatch::kCs : 0u) |
-                 (pvOs.present() ? BilinearPatch::kOs : 0u) |
-                 (pvST.present() || (pvS.present() && pvT.present()) ? BilinearPatch::kST : 0u);
-  const M44d invT = toCamera.inverse();
-  auto xform = [&](const double* p) {
-    V3d q;
-    toCamera.multVecMatrix(V3d(p[0], p[1], p[2]), q);
-    return q;
-  };
-
-  // User primitive variables: declared floats or triples, bound to shader
-  // parameters of the same name.
-  static const char* standard[] = {"P", "N", "Cs", "Os", "st", "s", "t", "Pw", "Pz", "Np"};
+/// A mesh's primitive variables, their classes and sizes checked (a
+/// malformed one warned and left out): the standard ones and the user's
+/// (declared floats or triples, bound to shader parameters by name).
+struct MeshPrimvars {
+  Primvar N, Cs, Os, st, s, t;
   std::vector<Primvar> user;
   std::vector<std::string> userNames;
-  for (const Param& p : mesh.params.items()) {
-    if (std::find(std::begin(standard), std::end(standard), p.name) != std::end(standard)) continue;
-    if (!p.decl || p.decl->isString() || p.decl->arraySize != 1 ||
-        (p.decl->components() != 1 && p.decl->components() != 3)) {
-      diag.warn("primvar undeclared " + p.name, p.loc,
-                "primitive variable \"" + p.name + "\" needs a float, color, point, vector or normal declaration; ignored");
-      continue;
+  unsigned has = 0;  ///< BilinearPatch::kN, kCs, kOs, kST
+
+  MeshPrimvars(const PolygonMesh& mesh, int nP, size_t nFaces, size_t corners, Diagnostics& diag) {
+    auto primvar = [&](const char* name, PClass defCls, int comps) {
+      Primvar v;
+      const Param* p = mesh.params.find(name);
+      if (!p) return v;
+      v.cls = p->decl ? p->decl->cls : defCls;
+      v.comps = comps;
+      size_t expect = 0;
+      switch (v.cls) {
+        case PClass::Constant: expect = 1; break;
+        case PClass::Uniform: expect = nFaces; break;
+        case PClass::FaceVarying:
+        case PClass::FaceVertex: expect = corners; break;
+        default: expect = size_t(nP); break;
+      }
+      if (p->nums.size() != expect * size_t(comps)) {
+        diag.warn("primvar size " + std::string(name), p->loc,
+                  std::string("\"") + name + "\" (" + className(v.cls) + ") needs " +
+                      std::to_string(expect * size_t(comps)) + " values, got " + std::to_string(p->nums.size()) +
+                      "; ignored");
+        return Primvar{};
+      }
+      v.p = p;
+      return v;
+    };
+    N = primvar("N", PClass::Varying, 3), Cs = primvar("Cs", PClass::Varying, 3);
+    Os = primvar("Os", PClass::Varying, 3), st = primvar("st", PClass::Varying, 2);
+    s = primvar("s", PClass::Varying, 1), t = primvar("t", PClass::Varying, 1);
+    has = (N.present() ? BilinearPatch::kN : 0u) | (Cs.present() ? BilinearPatch::kCs : 0u) |
+          (Os.present() ? BilinearPatch::kOs : 0u) |
+          (st.present() || (s.present() && t.present()) ? BilinearPatch::kST : 0u);
+    static const char* standard[] = {"P", "N", "Cs", "Os", "st", "s", "t", "Pw", "Pz", "Np"};
+    for (const Param& p : mesh.params.items()) {
+      if (std::find(std::begin(standard), std::end(standard), p.name) != std::end(standard)) continue;
+      if (!p.decl || p.decl->isString() || p.decl->arraySize != 1 ||
+          (p.decl->components() != 1 && p.decl->components() != 3)) {
+        diag.warn("primvar undeclared " + p.name, p.loc,
+                  "primitive variable \"" + p.name +
+                      "\" needs a float, color, point, vector or normal declaration; ignored");
+        continue;
+      }
+      Primvar v = primvar(p.name.c_str(), PClass::Varying, p.decl->components());
+      if (!v.present()) continue;
+      user.push_back(v);
+      userNames.push_back(p.name);
     }
-    Primvar v = primvar(p.name.c_str(), PClass::Varying, p.decl->components());
-    if (!v.present()) continue;
-    user.push_back(v);
-    userNames.push_back(p.name);
   }
-  std::vector<std::vector<float>> userVals;  // per corner of the current face (every loop)
-  auto addVars = [&](Surface& surf, const int* idx) {
+
+  /// The standard variables of face corner `fc` (vertex vi of face f) on `c`.
+  void standardAt(int vi, int f, int fc, const M44d& invT, bool flip, const Attributes& attrs, Corner& c) const {
+    if (N.present()) {
+      const double* n = N.at(vi, f, fc);
+      c.N = normalizeOr(xformNormal(invT, V3d(n[0], n[1], n[2])), V3f(0.f));
+      if (flip) c.N = -c.N;
+    }
+    C3f cs0 = attrs.Cs, os0 = attrs.Os;
+    if (Cs.present()) {
+      const double* x = Cs.at(vi, f, fc);
+      cs0 = C3f(float(x[0]), float(x[1]), float(x[2]));
+    }
+    if (Os.present()) {
+      const double* x = Os.at(vi, f, fc);
+      os0 = C3f(float(x[0]), float(x[1]), float(x[2]));
+    }
+    c.Cs = cs0;
+    c.Os = os0;
+    if (st.present()) {
+      const double* x = st.at(vi, f, fc);
+      c.s = float(x[0]), c.t = float(x[1]);
+    } else if (s.present() && t.present()) {
+      c.s = float(s.at(vi, f, fc)[0]);
+      c.t = float(t.at(vi, f, fc)[0]);
+    }
+  }
+
+  /// The user variables of a face corner, flat.
+  std::vector<float> userAt(int vi, int f, int fc) const {
+    std::vector<float> vals;
+    for (const Primvar& u : user) {
+      const double* x = u.at(vi, f, fc);
+      for (int q = 0; q < u.comps; ++q) vals.push_back(float(x[q]));
+    }
+    return vals;
+  }
+
+  /// Gives `surf` the user variables of the face corners idx (userVals:
+  /// the face's corners, flat).
+  void attach(Surface& surf, const int* idx, const std::vector<std::vector<float>>& userVals) const {
     for (size_t u = 0; u < user.size(); ++u) {
       CornerVar cv;
       cv.name = userNames[u];
@@ -244,97 +279,99 @@ void makePolygons(const PolygonMesh& mesh, const M44d& toCamera, std::shared_ptr
         for (int c = 0; c < cv.comps; ++c) cv.corner[k][c] = userVals[size_t(idx[k])][off + size_t(c)];
       surf.vars().push_back(cv);
     }
-  };
+  }
+};
 
-  size_t loopIdx = 0, corner = 0;
-  std::vector<Corner> cs;  // every corner of the face, loops concatenated
+/// One face's corners (loops concatenated), outlines and user values.
+struct Face {
+  std::vector<Corner> cs;
   std::vector<std::vector<V3d>> loops;
+  std::vector<std::vector<float>> userVals;
+};
+
+/// A face as bilinear patches: a convex quadrilateral one, a convex face a
+/// fan of triangles, a concave or holed one triangulated in its plane.
+void faceSurfaces(const Face& face, const MeshPrimvars& pv, const std::shared_ptr<const Attributes>& attrs, bool flip,
+                  std::vector<std::unique_ptr<Surface>>& out) {
+  const auto& loops = face.loops;
+  const auto& cs = face.cs;
+  V3d n = newell(loops[0]);
+  if (!(n.length2() > 0.0) || !std::isfinite(n.length2())) return;  // zero-area face: nothing to see
+  const V3d un = n.normalized();
+  const V3f fn = V3f(float(un.x), float(un.y), float(un.z)) * (flip ? -1.f : 1.f);
+  // Planar: every corner within a tiny distance of the plane.
+  bool planar = true;
+  double scale = 0;
+  for (auto& p : loops[0]) scale = std::max(scale, (p - loops[0][0]).length());
+  for (auto& p : loops[0])
+    if (std::abs((p - loops[0][0]).dot(un)) > 1e-6 * scale) planar = false;
+  auto triangle = [&](int a, int b, int c, const V3f& faceN) {
+    Corner q[4] = {cs[size_t(a)], cs[size_t(b)], cs[size_t(c)], cs[size_t(c)]};
+    out.push_back(std::make_unique<BilinearPatch>(q, pv.has, faceN, attrs, flip));
+    const int idx[4] = {a, b, c, c};
+    pv.attach(*out.back(), idx, face.userVals);
+  };
+  const size_t outline = loops[0].size();
+  if (loops.size() == 1 && convex(loops[0], un)) {
+    if (outline == 4) {
+      Corner q[4] = {cs[0], cs[1], cs[3], cs[2]};
+      out.push_back(std::make_unique<BilinearPatch>(q, pv.has, planar ? fn : V3f(0.f), attrs, flip));
+      const int idx[4] = {0, 1, 3, 2};
+      pv.attach(*out.back(), idx, face.userVals);
+    } else {
+      // A fan of triangles, each a patch whose 01 and 11 corners meet.
+      for (size_t k = 1; k + 1 < outline; ++k) triangle(0, int(k), int(k + 1), planar ? fn : V3f(0.f));
+    }
+    return;
+  }
+  // Concave or holed: triangulate in the plane of the outline, keeping
+  // every corner's data. Triangles keep the loop's orientation.
+  V3d e1 = std::abs(un.x) < 0.9 ? V3d(1, 0, 0) : V3d(0, 1, 0);
+  e1 = (e1 - un * un.dot(e1)).normalized();
+  const V3d e2 = un.cross(e1);
+  std::vector<std::vector<Imath::V2d>> flat;
+  for (auto& loop : loops) {
+    std::vector<Imath::V2d> l;
+    for (auto& p : loop) l.push_back(Imath::V2d((p - loops[0][0]).dot(e1), (p - loops[0][0]).dot(e2)));
+    flat.push_back(std::move(l));
+  }
+  std::vector<int> tris = triangulate(flat);
+  for (size_t k = 0; k + 2 < tris.size(); k += 3) triangle(tris[k], tris[k + 1], tris[k + 2], fn);
+}
+
+}  // namespace
+
+void makePolygons(const PolygonMesh& mesh, const M44d& toCamera, std::shared_ptr<const Attributes> attrs,
+                  bool flip, const FileLoc& loc, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out) {
+  const Param* pp = mesh.params.find("P");
+  if (!pp) throw SceneError(loc, "polygon has no \"P\"");
+  if (pp->nums.size() % 3 != 0) throw SceneError(pp->loc, "\"P\" needs a multiple of 3 values");
+  const int nP = int(pp->nums.size() / 3);
+  const int nFaces = int(mesh.loopsPerFace.size());
+  const size_t corners = checkTopology(mesh, nP, loc);
+  const MeshPrimvars pv(mesh, nP, size_t(nFaces), corners, diag);
+  const M44d invT = toCamera.inverse();
+  size_t loopIdx = 0, corner = 0;
+  Face face;
   for (int f = 0; f < nFaces; ++f) {
-    loops.clear();
-    cs.clear();
-    userVals.clear();
+    face.loops.clear();
+    face.cs.clear();
+    face.userVals.clear();
     for (int l = 0; l < mesh.loopsPerFace[size_t(f)]; ++l, ++loopIdx) {
       std::vector<V3d> loop;
       for (int k = 0; k < mesh.vertsPerLoop[loopIdx]; ++k, ++corner) {
         int vi = mesh.indices[corner];
         Corner c;
-        c.P = xform(&pp->nums[size_t(vi) * 3]);
-        if (pvN.present()) {
-          const double* n = pvN.at(vi, f, int(corner));
-          c.N = normalizeOr(xformNormal(invT, V3d(n[0], n[1], n[2])), V3f(0.f));
-          if (flip) c.N = -c.N;
-        }
-        C3f cs0 = attrs->Cs, os0 = attrs->Os;
-        if (pvCs.present()) {
-          const double* x = pvCs.at(vi, f, int(corner));
-          cs0 = C3f(float(x[0]), float(x[1]), float(x[2]));
-        }
-        if (pvOs.present()) {
-          const double* x = pvOs.at(vi, f, int(corner));
-          os0 = C3f(float(x[0]), float(x[1]), float(x[2]));
-        }
-        c.Cs = cs0;
-        c.Os = os0;
-        if (pvST.present()) {
-          const double* x = pvST.at(vi, f, int(corner));
-          c.s = float(x[0]), c.t = float(x[1]);
-        } else if (pvS.present() && pvT.present()) {
-          c.s = float(pvS.at(vi, f, int(corner))[0]);
-          c.t = float(pvT.at(vi, f, int(corner))[0]);
-        }
+        const double* p = &pp->nums[size_t(vi) * 3];
+        toCamera.multVecMatrix(V3d(p[0], p[1], p[2]), c.P);
+        pv.standardAt(vi, f, int(corner), invT, flip, *attrs, c);
         loop.push_back(c.P);
-        cs.push_back(c);
-        std::vector<float> vals;
-        for (const Primvar& u : user) {
-          const double* x = u.at(vi, f, int(corner));
-          for (int q = 0; q < u.comps; ++q) vals.push_back(float(x[q]));
-        }
-        userVals.push_back(std::move(vals));
+        face.cs.push_back(c);
+        face.userVals.push_back(pv.userAt(vi, f, int(corner)));
       }
-      loops.push_back(std::move(loop));
+      face.loops.push_back(std::move(loop));
     }
-    V3d n = newell(loops[0]);
-    if (!(n.length2() > 0.0) || !std::isfinite(n.length2())) continue;  // zero-area face: nothing to see
-    const V3d un = n.normalized();
-    const V3f fn = V3f(float(un.x), float(un.y), float(un.z)) * (flip ? -1.f : 1.f);
-    // Planar: every corner within a tiny distance of the plane.
-    bool planar = true;
-    double scale = 0;
-    for (auto& p : loops[0]) scale = std::max(scale, (p - loops[0][0]).length());
-    for (auto& p : loops[0])
-      if (std::abs((p - loops[0][0]).dot(un)) > 1e-6 * scale) planar = false;
-    auto triangle = [&](int a, int b, int c, const V3f& faceN) {
-      Corner q[4] = {cs[size_t(a)], cs[size_t(b)], cs[size_t(c)], cs[size_t(c)]};
-      out.push_back(std::make_unique<BilinearPatch>(q, has, faceN, attrs, flip));
-      const int idx[4] = {a, b, c, c};
-      addVars(*out.back(), idx);
-    };
-    const size_t outline = loops[0].size();
-    if (loops.size() == 1 && convex(loops[0], un)) {
-      if (outline == 4) {
-        Corner q[4] = {cs[0], cs[1], cs[3], cs[2]};
-        out.push_back(std::make_unique<BilinearPatch>(q, has, planar ? fn : V3f(0.f), attrs, flip));
-        const int idx[4] = {0, 1, 3, 2};
-        addVars(*out.back(), idx);
-      } else {
-        // A fan of triangles, each a patch whose 01 and 11 corners meet.
-        for (size_t k = 1; k + 1 < outline; ++k) triangle(0, int(k), int(k + 1), planar ? fn : V3f(0.f));
-      }
-      continue;
-    }
-    // Concave or holed: triangulate in the plane of the outline, keeping
-    // every corner's data. Triangles keep the loop's orientation.
-    V3d e1 = std::abs(un.x) < 0.9 ? V3d(1, 0, 0) : V3d(0, 1, 0);
-    e1 = (e1 - un * un.dot(e1)).normalized();
-    const V3d e2 = un.cross(e1);
-    std::vector<std::vector<Imath::V2d>> flat;
-    for (auto& loop : loops) {
-      std::vector<Imath::V2d> l;
-      for (auto& p : loop) l.push_back(Imath::V2d((p - loops[0][0]).dot(e1), (p - loops[0][0]).dot(e2)));
-      flat.push_back(std::move(l));
-    }
-    std::vector<int> tris = triangulate(flat);
-    for (size_t k = 0; k + 2 < tris.size(); k += 3) triangle(tris[k], tris[k + 1], tris[k + 2], fn);
+    faceSurfaces(face, pv, attrs, flip, out);
   }
 }
 
