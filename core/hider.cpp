@@ -107,9 +107,9 @@ size_t BucketHider::bytes() const {
   n += pat_.bytes();
   add(mv_), add(csgCount_), add(csgTouched_);
   add(touched_), add(z_), add(z2_), add(occ_), add(col_), add(alpha_);
-  add(head_), add(frags_), add(tileMax_), add(tileDirty_), add(fx_), add(bad_), add(rz_), add(resolved_);
+  add(head_), add(frags_), add(tileMax_), add(tileDirty_), add(fx_), add(bad_), add(rz_);
   for (const auto& r : res_) add(r);
-  add(wxs_), add(wys_), add(aovComposite_), add(aovSamples_), add(fragAov_), add(resolvedAov_), add(resolvedA_);
+  add(wxs_), add(wys_), add(aovComposite_), add(aovSamples_), add(fragAov_), add(resolvedAov_);
   return n;
 }
 

@@ -153,6 +153,16 @@ class BucketHider {
   /// each given the alpha that makes front-to-back compositing add up to
   /// the flat pixel: the flattened deep image is the beauty.
   void resolveDeep(FrameBuffer& fb, Stats& st);
+  /// A bucket where nothing was hidden: empty pixels.
+  void clearBucket(FrameBuffer& fb) const;
+  /// Each sample's fragments composited front to back into res_ (and its
+  /// output variables into resolvedAov_).
+  void compositeSamples(Stats& st);
+  /// The pixel filter from res_: a separable one, with each sample's
+  /// weights computed once (no output variables) ...
+  void filterSeparable(FrameBuffer& fb);
+  /// ... or any filter, with the output variables.
+  void filterPixels(FrameBuffer& fb);
   /// The fragments of sample s that are seen, nearest first (the
   /// transparent ones, then the opaque one): f(z, colour, opacity, matte)
   /// returns true to stop. With solids, a solid's fragment is seen only
@@ -212,7 +222,6 @@ class BucketHider {
   std::vector<FxVert> fx_;
   std::vector<char> bad_;  // vertex cannot be projected
   std::vector<float> rz_;
-  std::vector<C3f> resolved_;
   std::vector<float> res_[4];   // composited samples, structure of arrays (r, g, b, a)
   std::vector<float> wxs_, wys_;  // separable filter weights: [d][sample] for each pixel offset d
   int aovComps_ = 0;               // floats per sample for output variables
@@ -221,7 +230,6 @@ class BucketHider {
   std::vector<float> fragAov_;     // each transparent fragment's values
   std::vector<float> resolvedAov_; // per sample, after compositing
   int32_t lastFrag_ = -1;          // the fragment store() just added
-  std::vector<float> resolvedA_;
 };
 
 }  // namespace spangle

@@ -207,22 +207,28 @@ void BucketHider::resolveDeep(FrameBuffer& fb, Stats& st) {
 
 void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
   if (!fb.deepCount.empty() && samplesMade_) resolveDeep(fb, st);
-  if (!samplesMade_) {
-    // Nothing was hidden in this bucket: empty pixels.
-    for (int py = by0_; py < by1_; ++py)
-      for (int px = bx0_; px < bx1_; ++px) {
-        const size_t pix = size_t(py - fb.y0) * size_t(fb.width) + size_t(px - fb.x0);
-        for (int c = 0; c < 4; ++c) fb.rgba[pix * 4 + size_t(c)] = 0.f;
-        fb.z[pix] = kInf;
-        for (size_t a = 0; a < opts_.aovs.size() && a < fb.aov.size(); ++a)
-          for (int q = 0; q < opts_.aovs[a].comps; ++q) fb.aov[a][pix * size_t(opts_.aovs[a].comps) + size_t(q)] = 0.f;
-      }
-    ++st.buckets;
-    return;
+  if (!samplesMade_) clearBucket(fb);  // nothing was hidden in this bucket
+  else {
+    compositeSamples(st);
+    if (filter_.separable() && aovComps_ == 0) filterSeparable(fb);
+    else filterPixels(fb);
   }
+  ++st.buckets;
+}
+
+void BucketHider::clearBucket(FrameBuffer& fb) const {
+  for (int py = by0_; py < by1_; ++py)
+    for (int px = bx0_; px < bx1_; ++px) {
+      const size_t pix = size_t(py - fb.y0) * size_t(fb.width) + size_t(px - fb.x0);
+      for (int c = 0; c < 4; ++c) fb.rgba[pix * 4 + size_t(c)] = 0.f;
+      fb.z[pix] = kInf;
+      for (size_t a = 0; a < opts_.aovs.size() && a < fb.aov.size(); ++a)
+        for (int q = 0; q < opts_.aovs[a].comps; ++q) fb.aov[a][pix * size_t(opts_.aovs[a].comps) + size_t(q)] = 0.f;
+    }
+}
+
+void BucketHider::compositeSamples(Stats& st) {
   const size_t n = z_.size();
-  resolved_.resize(n);
-  resolvedA_.resize(n);
   if (aovComps_) resolvedAov_.assign(n * size_t(aovComps_), 0.f);
   for (auto& r : res_) r.resize(n);
   const float thr = opts_.limits.opacityThreshold;
@@ -230,10 +236,7 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
     if (!touched_[s / size_t(ns_)]) {
       // Nothing stored at this pixel: every sample is empty.
       const size_t end = (s / size_t(ns_) + 1) * size_t(ns_);
-      for (; s < end; ++s) {
-        resolved_[s] = C3f(0.f), resolvedA_[s] = 0.f;
-        res_[0][s] = res_[1][s] = res_[2][s] = res_[3][s] = 0.f;
-      }
+      for (; s < end; ++s) res_[0][s] = res_[1][s] = res_[2][s] = res_[3][s] = 0.f;
       --s;
       continue;
     }
@@ -262,69 +265,70 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
       return std::max({T.x, T.y, T.z}) <= 1.f - thr;
     });
     countCsg_ = false;
-    resolved_[s] = c;
-    resolvedA_[s] = (a.x + a.y + a.z) * (1.f / 3.f);
-    res_[0][s] = c.x, res_[1][s] = c.y, res_[2][s] = c.z, res_[3][s] = resolvedA_[s];
+    res_[0][s] = c.x, res_[1][s] = c.y, res_[2][s] = c.z, res_[3][s] = (a.x + a.y + a.z) * (1.f / 3.f);
   }
   st.csg_samples += csgSamples_, st.csg_open_samples += csgOpen_;
   csgSamples_ = csgOpen_ = 0;
-  if (filter_.separable() && aovComps_ == 0) {
-    // Separable: each sample's weights towards the pixels d = -m..m away,
-    // once; then each pixel sums its neighbours' samples, contiguous.
-    const int nxw = 2 * margin_x_ + 1, nyw = 2 * margin_y_ + 1;
-    wxs_.resize(size_t(nxw) * n);
-    wys_.resize(size_t(nyw) * n);
-    for (size_t s = 0; s < n; ++s) {
-      const int ox = int(pat_.offx[s]) - kSub / 2, oy = int(pat_.offy[s]) - kSub / 2;  // from its own pixel's centre
-      for (int d = -margin_x_; d <= margin_x_; ++d) wxs_[size_t(d + margin_x_) * n + s] = filter_.wx(ox - d * kSub);
-      for (int d = -margin_y_; d <= margin_y_; ++d) wys_[size_t(d + margin_y_) * n + s] = filter_.wy(oy - d * kSub);
-    }
-    const int ns = ns_;
-    for (int py = by0_; py < by1_; ++py)
-      for (int px = bx0_; px < bx1_; ++px) {
-        float acc[4] = {0, 0, 0, 0}, wsum = 0;
-        for (int qy = py - margin_y_; qy <= py + margin_y_; ++qy)
-          for (int qx = px - margin_x_; qx <= px + margin_x_; ++qx) {
-            const size_t qpix = size_t(((qy - ry0_) * rw_) + (qx - rx0_));
-            if (!touched_[qpix]) {
-              // Empty samples add weight only.
-              const float* __restrict wx = &wxs_[size_t(px - qx + margin_x_) * n + qpix * size_t(ns)];
-              const float* __restrict wy = &wys_[size_t(py - qy + margin_y_) * n + qpix * size_t(ns)];
-              float sw = 0;
-              for (int k = 0; k < ns; ++k) sw += wx[k] * wy[k];
-              wsum += sw;
-              continue;
-            }
-            const size_t base = qpix * size_t(ns);
-            // Sample in pixel q, target pixel p: p = q + d.
-            const float* __restrict wx = &wxs_[size_t(px - qx + margin_x_) * n + base];
-            const float* __restrict wy = &wys_[size_t(py - qy + margin_y_) * n + base];
-            const float *__restrict r = &res_[0][base], *__restrict gg = &res_[1][base], *__restrict bb = &res_[2][base],
-                        *__restrict aa = &res_[3][base];
-            float s0 = 0, s1 = 0, s2 = 0, s3 = 0, sw = 0;
-            for (int k = 0; k < ns; ++k) {
-              const float w = wx[k] * wy[k];
-              s0 += w * r[k], s1 += w * gg[k], s2 += w * bb[k], s3 += w * aa[k], sw += w;
-            }
-            acc[0] += s0, acc[1] += s1, acc[2] += s2, acc[3] += s3, wsum += sw;
-          }
-        const float zmin = pixelDepth(size_t((((py - ry0_) * rw_) + (px - rx0_)) * ns));
-        const size_t pix = size_t(py - fb.y0) * size_t(fb.width) + size_t(px - fb.x0);
-        float* out = &fb.rgba[pix * 4];
-        if (wsum == 0) {
-          // No sample under a filter narrower than the samples' spacing:
-          // the pixel's sample nearest its centre.
-          const size_t s = nearestSample(px, py);
-          for (int c = 0; c < 4; ++c) out[c] = res_[c][s];
-        } else {
-          const float k = 1.f / wsum;
-          for (int c = 0; c < 4; ++c) out[c] = acc[c] * k;
-        }
-        fb.z[pix] = zmin;
-      }
-    ++st.buckets;
-    return;
+}
+
+void BucketHider::filterSeparable(FrameBuffer& fb) {
+  // Each sample's weights towards the pixels d = -m..m away, once; then
+  // each pixel sums its neighbours' samples, contiguous.
+  const size_t n = z_.size();
+  const int nxw = 2 * margin_x_ + 1, nyw = 2 * margin_y_ + 1;
+  wxs_.resize(size_t(nxw) * n);
+  wys_.resize(size_t(nyw) * n);
+  for (size_t s = 0; s < n; ++s) {
+    const int ox = int(pat_.offx[s]) - kSub / 2, oy = int(pat_.offy[s]) - kSub / 2;  // from its own pixel's centre
+    for (int d = -margin_x_; d <= margin_x_; ++d) wxs_[size_t(d + margin_x_) * n + s] = filter_.wx(ox - d * kSub);
+    for (int d = -margin_y_; d <= margin_y_; ++d) wys_[size_t(d + margin_y_) * n + s] = filter_.wy(oy - d * kSub);
   }
+  const int ns = ns_;
+  for (int py = by0_; py < by1_; ++py)
+    for (int px = bx0_; px < bx1_; ++px) {
+      float acc[4] = {0, 0, 0, 0}, wsum = 0;
+      for (int qy = py - margin_y_; qy <= py + margin_y_; ++qy)
+        for (int qx = px - margin_x_; qx <= px + margin_x_; ++qx) {
+          const size_t qpix = size_t(((qy - ry0_) * rw_) + (qx - rx0_));
+          if (!touched_[qpix]) {
+            // Empty samples add weight only.
+            const float* __restrict wx = &wxs_[size_t(px - qx + margin_x_) * n + qpix * size_t(ns)];
+            const float* __restrict wy = &wys_[size_t(py - qy + margin_y_) * n + qpix * size_t(ns)];
+            float sw = 0;
+            for (int k = 0; k < ns; ++k) sw += wx[k] * wy[k];
+            wsum += sw;
+            continue;
+          }
+          const size_t base = qpix * size_t(ns);
+          // Sample in pixel q, target pixel p: p = q + d.
+          const float* __restrict wx = &wxs_[size_t(px - qx + margin_x_) * n + base];
+          const float* __restrict wy = &wys_[size_t(py - qy + margin_y_) * n + base];
+          const float *__restrict r = &res_[0][base], *__restrict gg = &res_[1][base], *__restrict bb = &res_[2][base],
+                      *__restrict aa = &res_[3][base];
+          float s0 = 0, s1 = 0, s2 = 0, s3 = 0, sw = 0;
+          for (int k = 0; k < ns; ++k) {
+            const float w = wx[k] * wy[k];
+            s0 += w * r[k], s1 += w * gg[k], s2 += w * bb[k], s3 += w * aa[k], sw += w;
+          }
+          acc[0] += s0, acc[1] += s1, acc[2] += s2, acc[3] += s3, wsum += sw;
+        }
+      const float zmin = pixelDepth(size_t((((py - ry0_) * rw_) + (px - rx0_)) * ns));
+      const size_t pix = size_t(py - fb.y0) * size_t(fb.width) + size_t(px - fb.x0);
+      float* out = &fb.rgba[pix * 4];
+      if (wsum == 0) {
+        // No sample under a filter narrower than the samples' spacing:
+        // the pixel's sample nearest its centre.
+        const size_t s = nearestSample(px, py);
+        for (int c = 0; c < 4; ++c) out[c] = res_[c][s];
+      } else {
+        const float k = 1.f / wsum;
+        for (int c = 0; c < 4; ++c) out[c] = acc[c] * k;
+      }
+      fb.z[pix] = zmin;
+    }
+}
+
+void BucketHider::filterPixels(FrameBuffer& fb) {
   // Pixel filter over the samples around each pixel centre.
   for (int py = by0_; py < by1_; ++py)
     for (int px = bx0_; px < bx1_; ++px) {
@@ -340,10 +344,10 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
             size_t s = size_t(base + k);
             float w = filter_(pat_.sx[s] - cx, pat_.sy[s] - cy);
             if (w == 0.f) continue;
-            acc[0] += double(w) * resolved_[s].x;
-            acc[1] += double(w) * resolved_[s].y;
-            acc[2] += double(w) * resolved_[s].z;
-            acc[3] += double(w) * resolvedA_[s];
+            acc[0] += double(w) * res_[0][s];
+            acc[1] += double(w) * res_[1][s];
+            acc[2] += double(w) * res_[2][s];
+            acc[3] += double(w) * res_[3][s];
             for (int q = 0; q < na; ++q) aacc[q] += double(w) * resolvedAov_[s * size_t(aovComps_) + size_t(q)];
             wsum += w;
           }
@@ -355,7 +359,7 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
         // No sample under a filter narrower than the samples' spacing: the
         // pixel's sample nearest its centre, for the image and its variables.
         const size_t s = nearestSample(px, py);
-        acc[0] = resolved_[s].x, acc[1] = resolved_[s].y, acc[2] = resolved_[s].z, acc[3] = resolvedA_[s];
+        for (int c = 0; c < 4; ++c) acc[c] = res_[c][s];
         for (int q = 0; q < na; ++q) aacc[q] = resolvedAov_[s * size_t(aovComps_) + size_t(q)];
         k = 1.0;
       }
@@ -378,7 +382,6 @@ void BucketHider::resolve(FrameBuffer& fb, Stats& st) {
         off += size_t(c);
       }
     }
-  ++st.buckets;
 }
 
 }  // namespace spangle
