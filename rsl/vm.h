@@ -43,12 +43,37 @@ class Machine {
   int exec(const Program& prog, SpGlobals* g);
   int execWide(const Program& prog, SpGlobals* g);
   Val val(int reg) const;
+  /// Binds the registers of a run: uniform and varying frames, constants,
+  /// and the standard variables on the grid's arrays.
+  void bindFrame(const Program& P, SpGlobals* g);
+  /// A new mask on top (its values the caller's to set).
+  uint8_t* pushMask();
+  bool anyOn(const uint8_t* m) const;
+  /// Register reg as a condition at point i.
+  bool truth(int reg, int i) const;
+  // The instructions too long to stand in exec's switch.
+  void opMove(const Inst& in);
+  void opArith(const Inst& in);
+  void opEquals(const Inst& in);
+  void opPromote(const Inst& in);
+  void opDotCross(const Inst& in);
+  void opMatrix(const Inst& in);
+  void opSelect(const Inst& in);
+  void opArray(const Inst& in);
+  void opTuple(const Inst& in);
+  void opCall(const Inst& in, size_t& pc);
+  void opBreak(const Inst& in);
+  void opIllumNext(const Inst& in, size_t& pc);
+  void opIlluminate(const Inst& in);
+  void opLightEnd(const Inst& in);
+  void opParamGiven(const Inst& in, size_t& pc);
   float* ptr(int reg) const { return ptrs_[size_t(reg)]; }
 
   const Program* prog_ = nullptr;
   SpGlobals* g_ = nullptr;
   uint32_t randomCalls_ = 0;
   int n_ = 0;
+  float* scratchL_ = nullptr;  // a light's own L (when the program has no L register)
   std::vector<float> uniform_, varying_;
   std::vector<float*> ptrs_;
   std::vector<std::vector<uint8_t>> masks_;
