@@ -152,31 +152,91 @@ std::vector<std::string> plannedImageFiles(const Scene& scene, const OutputSetti
 
 bool imageFileComplete(const std::string& path) { return imageFileWhole(path); }
 
+/// What every driver of a frame is told besides its pixels: the camera's
+/// matrices and screen window's space, the working space's chromaticities,
+/// the software and scene.
+struct FrameWriter::Metadata {
+  float w2c16[16], w2s16[16];
+  float chroma[8];
+  bool hasChroma = false;
+  std::string software, frame;
+  std::vector<const char*> names, values;
+
+  Metadata(const Options& o, const Camera& cam, const OutputSettings& s, const ShadingHost& host,
+                Diagnostics& diag) {
+    M44d w2s = o.worldToCamera * cam.cameraToScreen();
+    std::string how;
+    hasChroma = host.color().chromaticities(chroma, &how);
+    if (!hasChroma)
+      diag.warn("chromaticities", "cannot tell the chromaticities of the working space \"" +
+                                      host.color().workingSpace() +
+                                      "\" (not a known space, and the colour config has no linear Rec.709 space to "
+                                      "measure it through); images are written without them");
+    for (int i = 0; i < 16; ++i) {
+      w2c16[i] = float(o.worldToCamera[i / 4][i % 4]);
+      w2s16[i] = float(w2s[i / 4][i % 4]);
+    }
+    software = std::string("spangle ") + kVersion;
+    frame = std::to_string(o.frame);
+    names = {"Software", "spangle:version", "spangle:frame", "spangle:scene", "spangle:colorSpace"};
+    values = {software.c_str(), kVersion, frame.c_str(), s.sceneFile.c_str(), host.color().workingSpace().c_str()};
+  }
+  Metadata(const Metadata&) = delete;
+};
+
+namespace {
+
+/// An output variable's channels: its name, or name.R/G/B (colour),
+/// name.x/y/z.
+void addAovChannels(const AovSpec& spec, std::vector<std::string>& names) {
+  if (spec.comps == 1) {
+    names.push_back(spec.name);
+    return;
+  }
+  const char* sfx = spec.color ? "RGB" : "xyz";
+  for (int k = 0; k < 3; ++k) names.push_back(spec.name + "." + sfx[k]);
+}
+
+/// A driver's parameters: the Display's values by name (wrong types and
+/// unknown names warned), else the driver's defaults.
+struct DriverParams {
+  std::vector<SpParamValue> values;
+  std::vector<std::vector<float>> nums;
+
+  DriverParams(const Display& d, const PluginDesc& drv, Diagnostics& diag)
+      : values(drv.params.size()), nums(drv.params.size()) {
+    for (size_t i = 0; i < values.size(); ++i) {
+      const PluginParamDecl& pd = drv.params[i];
+      values[i].str = pd.defString.c_str();
+      nums[i] = pd.def;
+      if (const Param* p = d.params.find(pd.name)) {
+        if (pd.type == PType::String && p->strs.size() == 1) values[i].str = p->strs[0].c_str();
+        else if (pd.type != PType::String && p->nums.size() == size_t(pd.components()))
+          nums[i].assign(p->nums.begin(), p->nums.end());
+        else
+          diag.warn("display param " + pd.name, p->loc,
+                    "display parameter \"" + pd.name + "\" has the wrong type; default used");
+      }
+      values[i].data = nums[i].empty() ? nullptr : nums[i].data();
+    }
+    for (const Param& p : d.params.items())
+      if (drv.findParam(p.name) < 0 && p.name != "type")
+        diag.warn("display param unknown " + p.name, p.loc,
+                  "display driver \"" + drv.name + "\" has no parameter \"" + p.name + "\"; ignored");
+  }
+};
+
+bool eightBit(const std::string& driverName) {
+  return driverName == "png" || driverName == "tiff" || driverName == "xpm";
+}
+
+}  // namespace
+
 FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const PluginRegistry& drivers,
                          const ShadingHost& host, Diagnostics& diag)
     : opts_(scene.options), cam_(scene.options), diag_(diag) {
-  const Options& o = opts_;
   const std::vector<Display> displays = resolvedDisplays(scene, s, &diag);
-  // Metadata every driver receives.
-  M44d w2s = o.worldToCamera * cam_.cameraToScreen();
-  float chroma[8];
-  std::string how;
-  const bool hasChroma = host.color().chromaticities(chroma, &how);
-  if (!hasChroma)
-    diag.warn("chromaticities", "cannot tell the chromaticities of the working space \"" + host.color().workingSpace() +
-                                    "\" (not a known space, and the colour config has no linear Rec.709 space to "
-                                    "measure it through); images are written without them");
-  float w2c16[16], w2s16[16];
-  for (int i = 0; i < 16; ++i) {
-    w2c16[i] = float(o.worldToCamera[i / 4][i % 4]);
-    w2s16[i] = float(w2s[i / 4][i % 4]);
-  }
-  const std::string software = std::string("spangle ") + kVersion;
-  const std::string frame = std::to_string(o.frame);
-  const char* attrNames[] = {"Software", "spangle:version", "spangle:frame", "spangle:scene", "spangle:colorSpace"};
-  const char* attrValues[] = {software.c_str(), kVersion, frame.c_str(), s.sceneFile.c_str(),
-                              host.color().workingSpace().c_str()};
-
+  const Metadata meta(opts_, cam_, s, host, diag);
   try {
     for (const Display& d : displays) {
       if (d.type == "framebuffer") {
@@ -184,142 +244,122 @@ FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const Plug
         diag.warn("framebuffer display", d.loc, "display \"" + d.name + "\" is a framebuffer (a window): not written");
         continue;
       }
-      auto out = std::make_unique<Out>();
-      out->name = frameFileName(d.name, o.frame, s.framesWriting(d.name));
-      std::string driverName = driverFor(d.type);
-      out->drv = drivers.find(driverName, PluginKind::Display, d.loc);
-      if (!out->drv) {
-        diag.warn("display type " + d.type, d.loc,
-                  "display driver \"" + d.type + "\" not found (searched: " + drivers.searched(driverName) +
-                      "); writing OpenEXR");
-        driverName = "openexr";
-        out->drv = drivers.find(driverName, PluginKind::Display);
-      }
-      if (const std::string fixed = displayFile(d, o.frame, s.framesWriting(d.name), driverName); fixed != out->name) {
-        diag.warn("display name extension", d.loc,
-                  "display \"" + out->name + "\" is written by the " + driverName + " driver to \"" + fixed + "\"");
-        out->name = fixed;
-      }
-      std::vector<std::string> names;
-      out->deep = out->drv->abi->display->write_deep != nullptr;
-      if (out->deep) {
-        // Deep: every sample's colour, alpha and depth range (the mode's
-        // channels are always these).
-        names = {"R", "G", "B", "A", "Z", "ZBack"};
-      } else if (d.aov >= 0 && size_t(d.aov) < o.aovs.size() && driverName != "png" && driverName != "tiff" &&
-                 driverName != "xpm") {
-        // An output variable: its own channels (name, or name.R/G/B, name.x/y/z).
-        const AovSpec& spec = o.aovs[size_t(d.aov)];
-        out->aov = d.aov;
-        if (spec.comps == 1) {
-          names = {spec.name};
-        } else {
-          const char* sfx = spec.color ? "RGB" : "xyz";
-          for (int k = 0; k < 3; ++k) names.push_back(spec.name + "." + sfx[k]);
-        }
-      } else {
-        out->channels = (driverName == "png" || driverName == "tiff" || driverName == "xpm") ? Channels::RGBA
-                                                                                                : channelsFromMode(d.mode);
-        names = channelNames(out->channels);
-      }
-      // A channel list's further output variables, layer.channel after the
-      // display's own (OpenEXR only: the 8-bit formats hold colour alone).
-      if (!d.extraAovs.empty() && !out->deep) {
-        if (driverName != "openexr") {
-          diag.warn("display channels " + d.name, d.loc,
-                    "display \"" + d.name + "\" (" + driverName + ") holds colour only: its other channels are left out");
-        } else {
-          for (int k : d.extraAovs) {
-            if (k < 0 || size_t(k) >= o.aovs.size()) continue;
-            const AovSpec& spec = o.aovs[size_t(k)];
-            out->extra.push_back(k);
-            if (spec.comps == 1) {
-              names.push_back(spec.name);
-            } else {
-              const char* sfx = spec.color ? "RGB" : "xyz";
-              for (int c = 0; c < 3; ++c) names.push_back(spec.name + "." + sfx[c]);
-            }
-          }
-        }
-      }
-      out->nch = int(names.size());
-      std::vector<const char*> cnames;
-      for (auto& n : names) cnames.push_back(n.c_str());
-      SpImageSpec img{};
-      img.width = cam_.cropX1 - cam_.cropX0;
-      img.height = cam_.cropY1 - cam_.cropY0;
-      img.x_origin = cam_.cropX0;
-      img.y_origin = cam_.cropY0;
-      img.full_width = o.xres;
-      img.full_height = o.yres;
-      img.nchannels = out->nch;
-      img.channel_names = cnames.data();
-      img.half_float = d.halfFloat ? 1 : 0;
-      img.deep = out->deep ? 1 : 0;
-      // Depth: how it was filtered (shadow maps need to know midpoint).
-      std::vector<const char*> an(std::begin(attrNames), std::end(attrNames)), av(std::begin(attrValues), std::end(attrValues));
-      if (std::find(names.begin(), names.end(), "Z") != names.end()) {
-        an.push_back("spangle:depthfilter");
-        av.push_back(Options::depthFilterName(o.depthFilter));
-      }
-      // Object ids: which name each is ("id=name" pairs, ';' between).
-      if (out->aov >= 0 && o.aovs[size_t(out->aov)].name == "id") {
-        if (idNames_.empty()) {
-          std::map<float, std::string> ids;
-          for (const auto& surf : scene.surfaces)
-            if (!surf->attributes().name.empty()) ids[objectId(surf->attributes().name)] = surf->attributes().name;
-          for (auto& [id, name] : ids) idNames_ += (idNames_.empty() ? "" : ";") + fmtId(id) + "=" + name;
-        }
-        an.push_back("spangle:objectIds");
-        av.push_back(idNames_.c_str());
-      }
-      img.nattribs = int(an.size());
-      img.attrib_names = an.data();
-      img.attrib_values = av.data();
-      img.world_to_camera = w2c16;
-      img.world_to_screen = w2s16;
-      img.screen_window[0] = cam_.left(), img.screen_window[1] = cam_.right();
-      img.screen_window[2] = cam_.bottom(), img.screen_window[3] = cam_.top();
-      img.chromaticities = hasChroma ? chroma : nullptr;
-      // Driver parameters: the Display's values by name, else the defaults.
-      const PluginDesc* drv = out->drv;
-      std::vector<SpParamValue> params(drv->params.size());
-      std::vector<std::vector<float>> nums(drv->params.size());
-      for (size_t i = 0; i < params.size(); ++i) {
-        const PluginParamDecl& pd = drv->params[i];
-        params[i].str = pd.defString.c_str();
-        nums[i] = pd.def;
-        if (const Param* p = d.params.find(pd.name)) {
-          if (pd.type == PType::String && p->strs.size() == 1) params[i].str = p->strs[0].c_str();
-          else if (pd.type != PType::String && p->nums.size() == size_t(pd.components()))
-            nums[i].assign(p->nums.begin(), p->nums.end());
-          else
-            diag.warn("display param " + pd.name, p->loc, "display parameter \"" + pd.name + "\" has the wrong type; default used");
-        }
-        params[i].data = nums[i].empty() ? nullptr : nums[i].data();
-      }
-      for (const Param& p : d.params.items())
-        if (drv->findParam(p.name) < 0 && p.name != "type")
-          diag.warn("display param unknown " + p.name, p.loc,
-                    "display driver \"" + drv->name + "\" has no parameter \"" + p.name + "\"; ignored");
-      // Scenes name absolute paths in real pipelines: they may replace an
-      // image, never another kind of file, unless the user says so.
-      checkReplaceable(out->name, s.overwriteAny, d.loc, "display");
-      // A temporary beside the file, renamed onto it when the image is whole.
-      out->tmp = temporaryBeside(out->name);
-      char err[1024] = {0};
-      if (drv->abi->display->open(host.abi(), &img, out->tmp.c_str(), params.data(), &out->handle, err,
-                                  int(sizeof err)) != 0) {
-        std::error_code ec;
-        fs::remove(out->tmp, ec);
-        throw RenderError("cannot write " + out->name + " (display driver \"" + drv->name + "\", open): " + err);
-      }
-      outs_.push_back(std::move(out));
+      outs_.push_back(open(d, scene, s, drivers, host, meta));
     }
   } catch (...) {
     abandon();
     throw;
   }
+}
+
+std::vector<std::string> FrameWriter::channels(const Display& d, const std::string& driverName, Out& out) const {
+  const Options& o = opts_;
+  std::vector<std::string> names;
+  out.deep = out.drv->abi->display->write_deep != nullptr;
+  if (out.deep) {
+    // Deep: every sample's colour, alpha and depth range (the mode's
+    // channels are always these).
+    names = {"R", "G", "B", "A", "Z", "ZBack"};
+  } else if (d.aov >= 0 && size_t(d.aov) < o.aovs.size() && !eightBit(driverName)) {
+    // An output variable: its own channels.
+    out.aov = d.aov;
+    addAovChannels(o.aovs[size_t(d.aov)], names);
+  } else {
+    out.channels = eightBit(driverName) ? Channels::RGBA : channelsFromMode(d.mode);
+    names = channelNames(out.channels);
+  }
+  // A channel list's further output variables, layer.channel after the
+  // display's own (OpenEXR only: the 8-bit formats hold colour alone).
+  if (!d.extraAovs.empty() && !out.deep) {
+    if (driverName != "openexr") {
+      diag_.warn("display channels " + d.name, d.loc,
+                 "display \"" + d.name + "\" (" + driverName + ") holds colour only: its other channels are left out");
+    } else {
+      for (int k : d.extraAovs) {
+        if (k < 0 || size_t(k) >= o.aovs.size()) continue;
+        out.extra.push_back(k);
+        addAovChannels(o.aovs[size_t(k)], names);
+      }
+    }
+  }
+  return names;
+}
+
+std::unique_ptr<FrameWriter::Out> FrameWriter::open(const Display& d, const Scene& scene, const OutputSettings& s,
+                                                    const PluginRegistry& drivers, const ShadingHost& host,
+                                                    const Metadata& meta) {
+  const Options& o = opts_;
+  auto out = std::make_unique<Out>();
+  out->name = frameFileName(d.name, o.frame, s.framesWriting(d.name));
+  std::string driverName = driverFor(d.type);
+  out->drv = drivers.find(driverName, PluginKind::Display, d.loc);
+  if (!out->drv) {
+    diag_.warn("display type " + d.type, d.loc,
+               "display driver \"" + d.type + "\" not found (searched: " + drivers.searched(driverName) +
+                   "); writing OpenEXR");
+    driverName = "openexr";
+    out->drv = drivers.find(driverName, PluginKind::Display);
+  }
+  if (const std::string fixed = displayFile(d, o.frame, s.framesWriting(d.name), driverName); fixed != out->name) {
+    diag_.warn("display name extension", d.loc,
+               "display \"" + out->name + "\" is written by the " + driverName + " driver to \"" + fixed + "\"");
+    out->name = fixed;
+  }
+  const std::vector<std::string> names = channels(d, driverName, *out);
+  out->nch = int(names.size());
+  std::vector<const char*> cnames;
+  for (auto& n : names) cnames.push_back(n.c_str());
+  SpImageSpec img{};
+  img.width = cam_.cropX1 - cam_.cropX0;
+  img.height = cam_.cropY1 - cam_.cropY0;
+  img.x_origin = cam_.cropX0;
+  img.y_origin = cam_.cropY0;
+  img.full_width = o.xres;
+  img.full_height = o.yres;
+  img.nchannels = out->nch;
+  img.channel_names = cnames.data();
+  img.half_float = d.halfFloat ? 1 : 0;
+  img.deep = out->deep ? 1 : 0;
+  // Depth: how it was filtered (shadow maps need to know midpoint).
+  std::vector<const char*> an = meta.names, av = meta.values;
+  if (std::find(names.begin(), names.end(), "Z") != names.end()) {
+    an.push_back("spangle:depthfilter");
+    av.push_back(Options::depthFilterName(o.depthFilter));
+  }
+  // Object ids: which name each is ("id=name" pairs, ';' between).
+  if (out->aov >= 0 && o.aovs[size_t(out->aov)].name == "id") {
+    if (idNames_.empty()) {
+      std::map<float, std::string> ids;
+      for (const auto& surf : scene.surfaces)
+        if (!surf->attributes().name.empty()) ids[objectId(surf->attributes().name)] = surf->attributes().name;
+      for (auto& [id, name] : ids) idNames_ += (idNames_.empty() ? "" : ";") + fmtId(id) + "=" + name;
+    }
+    an.push_back("spangle:objectIds");
+    av.push_back(idNames_.c_str());
+  }
+  img.nattribs = int(an.size());
+  img.attrib_names = an.data();
+  img.attrib_values = av.data();
+  img.world_to_camera = meta.w2c16;
+  img.world_to_screen = meta.w2s16;
+  img.screen_window[0] = cam_.left(), img.screen_window[1] = cam_.right();
+  img.screen_window[2] = cam_.bottom(), img.screen_window[3] = cam_.top();
+  img.chromaticities = meta.hasChroma ? meta.chroma : nullptr;
+  const PluginDesc* drv = out->drv;
+  DriverParams params(d, *drv, diag_);
+  // Scenes name absolute paths in real pipelines: they may replace an
+  // image, never another kind of file, unless the user says so.
+  checkReplaceable(out->name, s.overwriteAny, d.loc, "display");
+  // A temporary beside the file, renamed onto it when the image is whole.
+  out->tmp = temporaryBeside(out->name);
+  char err[1024] = {0};
+  if (drv->abi->display->open(host.abi(), &img, out->tmp.c_str(), params.values.data(), &out->handle, err,
+                              int(sizeof err)) != 0) {
+    std::error_code ec;
+    fs::remove(out->tmp, ec);
+    throw RenderError("cannot write " + out->name + " (display driver \"" + drv->name + "\", open): " + err);
+  }
+  return out;
 }
 
 FrameWriter::~FrameWriter() { abandon(); }

@@ -68,6 +68,14 @@ class FrameWriter {
 
  private:
   struct Out;
+  struct Metadata;
+  /// Opens display d's driver on its temporary file, with the frame's
+  /// metadata (as every driver gets it).
+  std::unique_ptr<Out> open(const Display& d, const Scene& scene, const OutputSettings& s,
+                            const PluginRegistry& drivers, const ShadingHost& host, const Metadata& meta);
+  /// Display d's channel names for its driver (and out's kind: deep, an
+  /// output variable, colour channels, extra variables).
+  std::vector<std::string> channels(const Display& d, const std::string& driverName, Out& out) const;
   void abandon();
   void writeDeep(Out& out, const FrameBuffer& fb, int x0, int y0, int x1, int y1);
   const Options& opts_;
