@@ -1,19 +1,12 @@
 #pragma once
 /// \file
-/// The hider: rasterization of a grid's micropolygons at sample resolution
-/// into a bucket's A-buffer, then resolve and pixel filtering. Its parts:
-/// the samples (sample_pattern.h), the still rasterizer (hider_still.cpp),
-/// the blurred one and particles (hider_blur.cpp), the sample store
-/// (hider.cpp) and the resolve (hider_resolve.cpp).
-///
-/// Micropolygon vertices are snapped, like the samples, to a fixed-point
-/// grid of 1/256 pixel. Each micropolygon is two triangles sharing the
-/// (00, 11) diagonal; every sample of every pixel of a triangle's bounding
-/// box gets an exact edge test (integer values, in float where they stay
-/// exact, vectorised over a pixel's samples) with a top-left tie rule, so
-/// micropolygons that share an edge cover every sample exactly once
-/// (DESIGN: Watertight). Blurred triangles are tested per sample slot in
-/// double, with a rule by vertex index.
+/// The hider of a bucket, as pbrt-v4 separates Sampler, Filter and Film:
+/// the samples (positions, times, lens positions: sample_pattern.h), the
+/// rasterizers that find what each sample sees (one a kind, each with its
+/// tie rule: rasterizers.h), the sample store they put it in (the A-buffer:
+/// sample_store.h, where rays will plug in too), and the resolve
+/// (hider_resolve.cpp: compositing, CSG, output variables, the pixel filter
+/// of filter.h, deep pixels).
 ///
 /// Depth is interpolated as 1/z under perspective (what is linear in screen
 /// space), z under orthographic projection. Micropolygons with a vertex that
@@ -33,7 +26,9 @@
 #include "core/framebuffer.h"
 #include "core/grid.h"
 #include "core/options.h"
+#include "core/rasterizers.h"
 #include "core/sample_pattern.h"
+#include "core/sample_store.h"
 #include "core/stats.h"
 
 #include <cstdint>
@@ -72,81 +67,20 @@ class BucketHider {
   size_t bytes() const;
 
   // Inspection of the samples (tests, deep output).
-  int sampleCount() { return makeSamples(), int(z_.size()); }
+  int sampleCount() { return makeSamples(), int(store_.opaqueZ.size()); }
   /// Fixed-point raster position of sample s (units of 1/kSub pixel).
   V2f samplePosition(int s) const { return V2f(float(pat_.sx[size_t(s)]), float(pat_.sy[size_t(s)])) / float(kSub); }
   int64_t sampleX(int s) const { return pat_.sx[size_t(s)]; }
   int64_t sampleY(int s) const { return pat_.sy[size_t(s)]; }
   /// Transparent fragments stored at sample s.
-  int fragmentCount(int s) const;
+  int fragmentCount(int s) const { return store_.fragmentCount(s); }
   /// Nearest opaque depth at sample s (+inf if none).
-  float sampleDepth(int s) const { return z_[size_t(s)]; }
+  float sampleDepth(int s) const { return store_.opaqueZ[size_t(s)]; }
   /// Depth from which sample s is hidden: its opaque depth, or where its
   /// fragments' accumulated opacity reaches the threshold (+inf if neither).
-  float occlusionDepth(int s) const { return occ_[size_t(s)]; }
+  float occlusionDepth(int s) const { return store_.hiddenZ[size_t(s)]; }
 
  private:
-  struct Frag {
-    float z;
-    C3f c, o;
-    int32_t next;
-    bool matte;
-    bool back = false;    // a back-facing micropolygon (CSG: where a ray leaves its solid)
-    int32_t solid = -1;   // its CSG primitive solid, or -1
-    float tie = 0.f;      // CSG: how far its depth may be off (raster snapping)
-  };
-  struct FxVert {
-    int64_t p[2];  // fixed-point raster x, y
-  };
-  /// A triangle's setup for the float path.
-  struct Tri {
-    int ia, ib, ic;
-    bool front;  // faces the camera
-    int64_t area, minX, maxX, minY, maxY;
-    float ex[3], ey[3], ec[3], bias[3], reach[3], invArea;
-  };
-  /// 0: nothing to draw (degenerate, facing away, outside); 1: the float
-  /// path; 2: too large for it.
-  int setup(const ShadedGrid& g, int ia, int ib, int ic, Tri& t, Stats& st) const;
-  void edges(Tri& t, int64_t ox, int64_t oy) const;
-  /// A micropolygon: its two triangles over one pass of their pixels.
-  void quad(const ShadedGrid& g, int a, int b, int c, int d, const C3f* flatC, const C3f* flatO, Stats& st);
-  /// A set-up triangle of that kind (setup's answer) by its own path.
-  void draw(const ShadedGrid& g, Tri& t, int kind, const C3f* flatC, const C3f* flatO, Stats& st);
-  /// The float path: nt (1 or 2) triangles, their edges relative to
-  /// (minX, minY), over the pixels of that box.
-  void rasterFloat(const ShadedGrid& g, const Tri* t, int nt, int64_t minX, int64_t maxX, int64_t minY, int64_t maxY,
-                   const C3f* flatC, const C3f* flatO, Stats& st);
-  /// The exact integer path for triangles too large for the float one.
-  void triangleWide(const ShadedGrid& g, int a, int b, int c, const int64_t* A, const int64_t* B, const int64_t* C,
-                    int64_t area, const C3f* flatC, const C3f* flatO, Stats& st);
-  /// A moving grid (motion blur): each sample sees the micropolygons where
-  /// they are at its own time.
-  void hideMoving(const ShadedGrid& g, bool smooth, Stats& st);
-  struct MovingVert {
-    double x, y, rz;  // raster position and 1/z (or z)
-    bool bad;
-  };
-  void movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, const C3f* flatC, const C3f* flatO,
-                      uint64_t& tested, uint64_t& hit, Stats& st);
-  /// Particles (ShadedGrid::radius): each vertex a disk, still or blurred.
-  void hidePoints(const ShadedGrid& g, Stats& st);
-  /// The motion segment and the fraction along it of shutter time t
-  /// (times mt, nt of them).
-  static void motionSegment(const std::vector<float>& mt, size_t nt, double t, size_t& seg, double& f);
-  /// The times that bound a sample slot's stretch of the shutter (and the
-  /// motion times within it); one time (0) if nt < 2. Returns how many.
-  int slotTimes(int slot, const std::vector<float>& mt, size_t nt, double ts[8]) const;
-  /// Depth of field: the raster offsets of a point with 1/focaldistance -
-  /// 1/z = c over the slot's lens cell (the whole lens under motion blur).
-  void lensOffsets(int slot, double c, double& cx0, double& cx1, double& cy0, double& cy1) const;
-  std::vector<MovingVert> mv_;  // per time, per vertex
-  /// A covered sample at depth z: colour, store, output variables.
-  void storeSample(const ShadedGrid& g, int s, float z, int ia, int ib, int ic, float l0, float l1,
-                   const C3f* flatC, const C3f* flatO, uint64_t& hit, Stats& st);
-  /// One covered sample: depth test, colour, store, output variables.
-  void shadeSample(const ShadedGrid& g, int s, int ia, int ib, int ic, float l0, float l1, const C3f* flatC,
-                   const C3f* flatO, uint64_t& hit, Stats& st);
   /// Deep pixels: each pixel's samples under its filter, their fragments
   /// (transparent ones and the opaque one) by depth with their weighted
   /// contributions, those within 0.5% of depth merged (Z to ZBack), then
@@ -170,66 +104,39 @@ class BucketHider {
   /// Hubbold's entries and exits); the others are cut away.
   template <class F>
   void visible(size_t s, F&& f);
-  /// Whether node n of the CSG forest holds the ray, given each primitive's
-  /// entries minus exits so far (csgCount_).
   /// The sample of pixel (px, py) nearest its centre (a filter with no
   /// sample under it falls back to it).
   size_t nearestSample(int px, int py) const;
+  /// Whether node n of the CSG forest holds the ray, given each primitive's
+  /// entries minus exits so far (csgCount_).
   bool inside(int n) const;
   std::vector<int> csgCount_;  // per CSG node (primitives only), during visible()
   std::vector<int> csgTouched_;
   bool countCsg_ = false;                 // visible() counts open solids (the flat resolve)
   uint64_t csgSamples_ = 0, csgOpen_ = 0;
-  bool front_ = true;  // the facing of the triangle being rasterized
-  int solid_ = -1;     // the CSG solid of the grid being hidden
-  float tie_ = 0.f;    // CSG: the depth error bound of the sample being stored
   /// A pixel's depth from its own samples (`own`: its first), by the depth filter.
   float pixelDepth(size_t own) const;
-  /// Returns true when the sample's opaque depth was replaced.
-  bool store(int s, float z, const C3f& c, const C3f& o, bool matte, Stats& st);
 
   const Options& opts_;
   const Camera& cam_;
   FilterTable filter_;
-  int nx_, ny_, ns_, margin_x_, margin_y_;
+  int margin_x_, margin_y_;
   int bx0_ = 0, by0_ = 0, bx1_ = 0, by1_ = 0;  // bucket pixels
-  int rx0_ = 0, ry0_ = 0, rw_ = 0, rh_ = 0;    // sample region pixels
   SamplePattern pat_;                         // the samples (made at the first grid)
-  std::vector<uint8_t> touched_;              // per pixel of the region: some fragment was stored
-  bool samplesMade_ = false;                  // samples made (at the first grid)
+  SampleView view_;                           // them and their region, as the rasterizers see them
+  SampleStore store_;
+  StillRasterizer still_;
+  MotionRasterizer motion_;
+  bool samplesMade_ = false;  // samples made (at the first grid)
   /// Makes the bucket's samples and clears its store, once a bucket (at the
   /// first grid: a bucket that sees nothing costs nothing).
   void makeSamples();
-  std::vector<float> z_;
-  std::vector<float> z2_;  // second nearest opaque depth (depthfilter midpoint only)
-  std::vector<float> occ_;
-  std::vector<C3f> col_;
-  std::vector<float> alpha_;  // 1, or 0 for an opaque matte
-  std::vector<int32_t> head_;  // transparent lists, empty until needed
-  std::vector<Frag> frags_;
-  // Occlusion tiles: the farthest hiding depth over each tile's samples
-  // (an upper bound while dirty: depths only decrease).
-  static constexpr int kTile = 4;  // pixels
-  int tw_ = 0, th_ = 0;
-  std::vector<float> tileMax_;
-  std::vector<char> tileDirty_;
-  void markTile(int s) {
-    const int pix = s / ns_, px = pix % rw_, py = pix / rw_;
-    tileDirty_[size_t((py / kTile) * tw_ + px / kTile)] = 1;
-  }
-  float tileDepth(int t);
-  // Per-grid scratch: fixed-point raster vertices and depths.
-  std::vector<FxVert> fx_;
-  std::vector<char> bad_;  // vertex cannot be projected
-  std::vector<float> rz_;
-  std::vector<float> res_[4];   // composited samples, structure of arrays (r, g, b, a)
-  std::vector<float> wxs_, wys_;  // separable filter weights: [d][sample] for each pixel offset d
+  // The resolve's.
+  std::vector<float> res_[4];      // composited samples, structure of arrays (r, g, b, a)
+  std::vector<float> wxs_, wys_;   // separable filter weights: [d][sample] for each pixel offset d
   int aovComps_ = 0;               // floats per sample for output variables
   std::vector<char> aovComposite_; // per float: composited through transparency (colour-like)
-  std::vector<float> aovSamples_;  // nearest opaque surface's values
-  std::vector<float> fragAov_;     // each transparent fragment's values
   std::vector<float> resolvedAov_; // per sample, after compositing
-  int32_t lastFrag_ = -1;          // the fragment store() just added
 };
 
 }  // namespace spangle

@@ -21,10 +21,10 @@ float BucketHider::pixelDepth(size_t own) const {
   float m = f == DF::Max ? -kInf : kInf;
   double sum = 0;
   int count = 0;
-  for (int k = 0; k < ns_; ++k) {
-    float z = z_[own + size_t(k)];
+  for (int k = 0; k < view_.ns; ++k) {
+    float z = store_.opaqueZ[own + size_t(k)];
     if (f == DF::Midpoint) {
-      const float z2 = z2_[own + size_t(k)];
+      const float z2 = store_.secondZ[own + size_t(k)];
       z = z2 < kInf ? 0.5f * (z + z2) : kInf;
     }
     if (f == DF::Max) m = std::max(m, z);
@@ -40,10 +40,10 @@ float BucketHider::pixelDepth(size_t own) const {
 
 size_t BucketHider::nearestSample(int px, int py) const {
   const int cx = px * kSub + kSub / 2, cy = py * kSub + kSub / 2;
-  const size_t base = size_t((((py - ry0_) * rw_) + (px - rx0_)) * ns_);
+  const size_t base = size_t((((py - view_.ry0) * view_.rw) + (px - view_.rx0)) * view_.ns);
   size_t best = base;
   int64_t bestD = INT64_MAX;
-  for (int k = 0; k < ns_; ++k) {
+  for (int k = 0; k < view_.ns; ++k) {
     const int64_t dx = pat_.sx[base + size_t(k)] - cx, dy = pat_.sy[base + size_t(k)] - cy;
     if (dx * dx + dy * dy < bestD) bestD = dx * dx + dy * dy, best = base + size_t(k);
   }
@@ -76,10 +76,10 @@ void BucketHider::visible(size_t s, F&& f) {
   const bool csg = !opts_.csg.empty();
   if (csg && csgCount_.size() != opts_.csg.size()) csgCount_.assign(opts_.csg.size(), 0);
   bool stopped = false;
-  if (!head_.empty())
-    for (int32_t i = head_[s]; i >= 0;) {
-      const Frag& fr = frags_[size_t(i)];
-      if (!(fr.z < z_[s])) break;
+  if (!store_.head.empty())
+    for (int32_t i = store_.head[s]; i >= 0;) {
+      const SampleStore::Frag& fr = store_.frags[size_t(i)];
+      if (!(fr.z < store_.opaqueZ[s])) break;
       int32_t shown = i, next = fr.next;
       if (csg && fr.solid >= 0) {
         // Seen only where the ray crosses the boundary of its whole solid.
@@ -92,9 +92,9 @@ void BucketHider::visible(size_t s, F&& f) {
         const bool before = inside(root);
         const float tie = fr.z + fr.tie + kCsgTie * std::abs(fr.z);
         int n = 0;
-        for (int32_t j = i; j >= 0; j = frags_[size_t(j)].next, ++n) {
-          const Frag& g = frags_[size_t(j)];
-          if (g.solid < 0 || !(g.z <= tie + g.tie) || !(g.z < z_[s]) || opts_.csg[size_t(g.solid)].root != root) break;
+        for (int32_t j = i; j >= 0; j = store_.frags[size_t(j)].next, ++n) {
+          const SampleStore::Frag& g = store_.frags[size_t(j)];
+          if (g.solid < 0 || !(g.z <= tie + g.tie) || !(g.z < store_.opaqueZ[s]) || opts_.csg[size_t(g.solid)].root != root) break;
           if (csgCount_[size_t(g.solid)] == 0) csgTouched_.push_back(g.solid);
           csgCount_[size_t(g.solid)] += g.back ? -1 : 1;
           next = g.next;
@@ -104,8 +104,8 @@ void BucketHider::visible(size_t s, F&& f) {
           continue;
         }
         if (n > 1)
-          for (int32_t j = i; j != next; j = frags_[size_t(j)].next) {
-            const Frag& g = frags_[size_t(j)];
+          for (int32_t j = i; j != next; j = store_.frags[size_t(j)].next) {
+            const SampleStore::Frag& g = store_.frags[size_t(j)];
             const int d = g.back ? -1 : 1;
             csgCount_[size_t(g.solid)] -= d;
             const bool without = inside(root);
@@ -118,19 +118,19 @@ void BucketHider::visible(size_t s, F&& f) {
       }
       i = next;
       if (stopped) continue;
-      const Frag& sf = frags_[size_t(shown)];
+      const SampleStore::Frag& sf = store_.frags[size_t(shown)];
       if (f(sf.z, sf.c, sf.o, sf.matte, shown)) {
         stopped = true;
         if (!countCsg_) break;
       }
     }
-  if (!stopped && z_[s] < kInf) f(z_[s], col_[s], C3f(1.f), alpha_[s] == 0.f, -1);
+  if (!stopped && store_.opaqueZ[s] < kInf) f(store_.opaqueZ[s], store_.opaqueC[s], C3f(1.f), store_.opaqueA[s] == 0.f, -1);
   if (countCsg_ && !csgTouched_.empty()) {
     // A ray that went all the way through (nothing opaque but solids in
     // front of their far sides, every fragment kept) leaves every closed
     // solid it entered: else a solid is open.
     bool open = false;
-    if (!(z_[s] < kInf))
+    if (!(store_.opaqueZ[s] < kInf))
       for (int n : csgTouched_) open |= csgCount_[size_t(n)] != 0;
     ++csgSamples_;
     csgOpen_ += open;
@@ -153,13 +153,13 @@ void BucketHider::resolveDeep(FrameBuffer& fb, Stats& st) {
       double wsum = 0;
       for (int qy = py - margin_y_; qy <= py + margin_y_; ++qy)
         for (int qx = px - margin_x_; qx <= px + margin_x_; ++qx) {
-          const size_t qpix = size_t(((qy - ry0_) * rw_) + (qx - rx0_));
-          for (int k = 0; k < ns_; ++k) {
-            const size_t s = qpix * size_t(ns_) + size_t(k);
+          const size_t qpix = size_t(((qy - view_.ry0) * view_.rw) + (qx - view_.rx0));
+          for (int k = 0; k < view_.ns; ++k) {
+            const size_t s = qpix * size_t(view_.ns) + size_t(k);
             const float w = filter_(pat_.sx[s] - cx, pat_.sy[s] - cy);
             if (w == 0.f) continue;
             wsum += w;
-            if (!touched_[qpix]) continue;
+            if (!store_.touched[qpix]) continue;
             // The sample's fragments front to back, as resolve composites them.
             C3f T(1.f);
             visible(s, [&](float z, const C3f& c, const C3f& o, bool matte, int32_t) {
@@ -228,14 +228,14 @@ void BucketHider::clearBucket(FrameBuffer& fb) const {
 }
 
 void BucketHider::compositeSamples(Stats& st) {
-  const size_t n = z_.size();
+  const size_t n = store_.opaqueZ.size();
   if (aovComps_) resolvedAov_.assign(n * size_t(aovComps_), 0.f);
   for (auto& r : res_) r.resize(n);
   const float thr = opts_.limits.opacityThreshold;
   for (size_t s = 0; s < n; ++s) {
-    if (!touched_[s / size_t(ns_)]) {
+    if (!store_.touched[s / size_t(view_.ns)]) {
       // Nothing stored at this pixel: every sample is empty.
-      const size_t end = (s / size_t(ns_) + 1) * size_t(ns_);
+      const size_t end = (s / size_t(view_.ns) + 1) * size_t(view_.ns);
       for (; s < end; ++s) res_[0][s] = res_[1][s] = res_[2][s] = res_[3][s] = 0.f;
       --s;
       continue;
@@ -248,14 +248,14 @@ void BucketHider::compositeSamples(Stats& st) {
     // nearest opaque surface's.
     float* av = aovComps_ ? &resolvedAov_[s * size_t(aovComps_)] : nullptr;
     if (av) {
-      const float* opaque = &aovSamples_[s * size_t(aovComps_)];
+      const float* opaque = &store_.aovSamples[s * size_t(aovComps_)];
       for (int q = 0; q < aovComps_; ++q) av[q] = aovComposite_[size_t(q)] ? 0.f : opaque[q];
     }
     countCsg_ = !opts_.csg.empty();
     visible(s, [&](float, const C3f& fc, const C3f& fo, bool matte, int32_t fi) {
       if (av) {
         const float w = (T.x * fo.x + T.y * fo.y + T.z * fo.z) * (1.f / 3.f);
-        const float* src = fi >= 0 ? &fragAov_[size_t(fi) * size_t(aovComps_)] : &aovSamples_[s * size_t(aovComps_)];
+        const float* src = fi >= 0 ? &store_.fragAov[size_t(fi) * size_t(aovComps_)] : &store_.aovSamples[s * size_t(aovComps_)];
         for (int q = 0; q < aovComps_; ++q)
           if (aovComposite_[size_t(q)]) av[q] += w * src[q];
       }
@@ -274,7 +274,7 @@ void BucketHider::compositeSamples(Stats& st) {
 void BucketHider::filterSeparable(FrameBuffer& fb) {
   // Each sample's weights towards the pixels d = -m..m away, once; then
   // each pixel sums its neighbours' samples, contiguous.
-  const size_t n = z_.size();
+  const size_t n = store_.opaqueZ.size();
   const int nxw = 2 * margin_x_ + 1, nyw = 2 * margin_y_ + 1;
   wxs_.resize(size_t(nxw) * n);
   wys_.resize(size_t(nyw) * n);
@@ -283,14 +283,14 @@ void BucketHider::filterSeparable(FrameBuffer& fb) {
     for (int d = -margin_x_; d <= margin_x_; ++d) wxs_[size_t(d + margin_x_) * n + s] = filter_.wx(ox - d * kSub);
     for (int d = -margin_y_; d <= margin_y_; ++d) wys_[size_t(d + margin_y_) * n + s] = filter_.wy(oy - d * kSub);
   }
-  const int ns = ns_;
+  const int ns = view_.ns;
   for (int py = by0_; py < by1_; ++py)
     for (int px = bx0_; px < bx1_; ++px) {
       float acc[4] = {0, 0, 0, 0}, wsum = 0;
       for (int qy = py - margin_y_; qy <= py + margin_y_; ++qy)
         for (int qx = px - margin_x_; qx <= px + margin_x_; ++qx) {
-          const size_t qpix = size_t(((qy - ry0_) * rw_) + (qx - rx0_));
-          if (!touched_[qpix]) {
+          const size_t qpix = size_t(((qy - view_.ry0) * view_.rw) + (qx - view_.rx0));
+          if (!store_.touched[qpix]) {
             // Empty samples add weight only.
             const float* __restrict wx = &wxs_[size_t(px - qx + margin_x_) * n + qpix * size_t(ns)];
             const float* __restrict wy = &wys_[size_t(py - qy + margin_y_) * n + qpix * size_t(ns)];
@@ -312,7 +312,7 @@ void BucketHider::filterSeparable(FrameBuffer& fb) {
           }
           acc[0] += s0, acc[1] += s1, acc[2] += s2, acc[3] += s3, wsum += sw;
         }
-      const float zmin = pixelDepth(size_t((((py - ry0_) * rw_) + (px - rx0_)) * ns));
+      const float zmin = pixelDepth(size_t((((py - view_.ry0) * view_.rw) + (px - view_.rx0)) * ns));
       const size_t pix = size_t(py - fb.y0) * size_t(fb.width) + size_t(px - fb.x0);
       float* out = &fb.rgba[pix * 4];
       if (wsum == 0) {
@@ -336,11 +336,11 @@ void BucketHider::filterPixels(FrameBuffer& fb) {
       double acc[4] = {0, 0, 0, 0}, wsum = 0;
       double aacc[64] = {0};  // output variables (at most 64 floats a pixel)
       const int na = std::min(aovComps_, 64);
-      const float zmin = pixelDepth(size_t((((py - ry0_) * rw_) + (px - rx0_)) * ns_));
+      const float zmin = pixelDepth(size_t((((py - view_.ry0) * view_.rw) + (px - view_.rx0)) * view_.ns));
       for (int qy = py - margin_y_; qy <= py + margin_y_; ++qy)
         for (int qx = px - margin_x_; qx <= px + margin_x_; ++qx) {
-          int base = (((qy - ry0_) * rw_) + (qx - rx0_)) * ns_;
-          for (int k = 0; k < ns_; ++k) {
+          int base = (((qy - view_.ry0) * view_.rw) + (qx - view_.rx0)) * view_.ns;
+          for (int k = 0; k < view_.ns; ++k) {
             size_t s = size_t(base + k);
             float w = filter_(pat_.sx[s] - cx, pat_.sy[s] - cy);
             if (w == 0.f) continue;
@@ -369,15 +369,15 @@ void BucketHider::filterPixels(FrameBuffer& fb) {
       // the nearest opaque surface, not a blend of neighbours.
       size_t nearest = SIZE_MAX;
       float zn = kInf;
-      const size_t own = size_t((((py - ry0_) * rw_) + (px - rx0_)) * ns_);
-      for (int q = 0; q < ns_; ++q)
-        if (z_[own + size_t(q)] < zn) zn = z_[own + size_t(q)], nearest = own + size_t(q);
+      const size_t own = size_t((((py - view_.ry0) * view_.rw) + (px - view_.rx0)) * view_.ns);
+      for (int q = 0; q < view_.ns; ++q)
+        if (store_.opaqueZ[own + size_t(q)] < zn) zn = store_.opaqueZ[own + size_t(q)], nearest = own + size_t(q);
       for (size_t a = 0, off = 0; a < opts_.aovs.size() && a < fb.aov.size(); ++a) {
         const int c = opts_.aovs[a].comps;
         const bool near = opts_.aovs[a].rule == AovSpec::Rule::Nearest;
         for (int q = 0; q < c && int(off) + q < na; ++q)
           fb.aov[a][pix * size_t(c) + size_t(q)] =
-              near ? (nearest == SIZE_MAX ? 0.f : aovSamples_[nearest * size_t(aovComps_) + off + size_t(q)])
+              near ? (nearest == SIZE_MAX ? 0.f : store_.aovSamples[nearest * size_t(aovComps_) + off + size_t(q)])
                    : float(aacc[off + size_t(q)] * k);
         off += size_t(c);
       }

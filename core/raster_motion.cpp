@@ -1,7 +1,7 @@
 // The blurred rasterizer (motion blur, depth of field: each sample sees the
 // micropolygons where they are at its own time and lens position, tested
 // per sample slot), and particles (a disk a vertex, still or blurred).
-#include "core/hider.h"
+#include "core/rasterizers.h"
 
 #include "core/filter.h"
 #include "core/hider_internal.h"
@@ -15,26 +15,27 @@ namespace spangle {
 
 using namespace hider_detail;
 
-void BucketHider::hideMoving(const ShadedGrid& g, bool smooth, Stats& st) {
+void MotionRasterizer::hide(const ShadedGrid& g, bool smooth, Stats& st) {
+  src_.solid = g.solid;
   // Every vertex projected at every time of the grid's motion.
   // (Or a still grid seen through a lens: one time.)
-  const size_t n = size_t(g.verts()), nt = (g.moving() && !pat_.tm.empty()) ? g.mt.size() : 1;
+  const size_t n = size_t(g.verts()), nt = (g.moving() && !v_.pat.tm.empty()) ? g.mt.size() : 1;
   mv_.resize(n * nt);
-  const bool perspective = cam_.perspective();
+  const bool perspective = v_.cam.perspective();
   constexpr double lim = double(1 << 20);
   for (size_t k = 0; k < nt; ++k)
     for (size_t v = 0; v < n; ++v) {
       const V3f& P = k == 0 ? g.P[v] : g.Pm[(k - 1) * n + v];
       MovingVert& m = mv_[k * n + v];
       m.bad = !isFinite(P) || (perspective && !(P.z > 0.f));
-      const V3f r = m.bad ? V3f(0.f) : cam_.toRaster(P);
+      const V3f r = m.bad ? V3f(0.f) : v_.cam.toRaster(P);
       m.bad = m.bad || !(std::abs(r.x) <= lim && std::abs(r.y) <= lim);
       m.x = r.x, m.y = r.y;
       m.rz = m.bad ? 0.0 : perspective ? 1.0 / double(P.z) : double(P.z);
     }
   uint64_t tested = 0, hit = 0;
-  const double lensPad = pat_.lx.empty() ? 0.0 : opts_.lensRadius(), ifd = pat_.lx.empty() ? 0.0 : 1.0 / opts_.focalDistance;
-  const double ppx = cam_.pixelsPerUnit(), ppy = cam_.pixelsPerUnitY();
+  const double lensPad = v_.pat.lx.empty() ? 0.0 : v_.opts.lensRadius(), ifd = v_.pat.lx.empty() ? 0.0 : 1.0 / v_.opts.focalDistance;
+  const double ppx = v_.cam.pixelsPerUnit(), ppy = v_.cam.pixelsPerUnitY();
   for (int j = 0; j < g.nv; ++j)
     for (int i = 0; i < g.nu; ++i) {
       const int a = g.idx(i, j), b = g.idx(i + 1, j), c = g.idx(i + 1, j + 1), d = g.idx(i, j + 1);
@@ -57,7 +58,7 @@ void BucketHider::hideMoving(const ShadedGrid& g, bool smooth, Stats& st) {
             x0 = std::min(x0, m.x - r * ppx), x1 = std::max(x1, m.x + r * ppx);
             y0 = std::min(y0, m.y - r * ppy), y1 = std::max(y1, m.y + r * ppy);
           }
-        if (x1 < rx0_ || x0 >= rx0_ + rw_ || y1 < ry0_ || y0 >= ry0_ + rh_) continue;
+        if (x1 < v_.rx0 || x0 >= v_.rx0 + v_.rw || y1 < v_.ry0 || y0 >= v_.ry0 + v_.rh) continue;
       }
       C3f fc, fo;
       if (!smooth) {
@@ -72,18 +73,18 @@ void BucketHider::hideMoving(const ShadedGrid& g, bool smooth, Stats& st) {
   st.samples_hit += hit;
 }
 
-void BucketHider::motionSegment(const std::vector<float>& mt, size_t nt, double t, size_t& seg, double& f) {
+void MotionRasterizer::motionSegment(const std::vector<float>& mt, size_t nt, double t, size_t& seg, double& f) {
   seg = 0, f = 0;
   if (nt < 2) return;
   while (seg + 2 < nt && t > mt[seg + 1]) ++seg;
   f = std::clamp((t - mt[seg]) / std::max(1e-12, double(mt[seg + 1]) - mt[seg]), 0.0, 1.0);
 }
 
-int BucketHider::slotTimes(int slot, const std::vector<float>& mt, size_t nt, double ts[8]) const {
+int MotionRasterizer::slotTimes(int slot, const std::vector<float>& mt, size_t nt, double ts[8]) const {
   // Times bounding the slot's stretch (with every motion time inside it).
   int nts = 0;
   if (nt > 1) {
-    const double tA = double(slot) / ns_, tB = double(slot + 1) / ns_;
+    const double tA = double(slot) / v_.ns, tB = double(slot + 1) / v_.ns;
     ts[nts++] = tA;
     for (size_t k = 0; k < nt && nts < 7; ++k)
       if (mt[k] > tA && mt[k] < tB) ts[nts++] = mt[k];
@@ -94,11 +95,11 @@ int BucketHider::slotTimes(int slot, const std::vector<float>& mt, size_t nt, do
   return nts;
 }
 
-void BucketHider::lensOffsets(int slot, double c, double& cx0, double& cx1, double& cy0, double& cy1) const {
-  const double R = opts_.lensRadius();
+void MotionRasterizer::lensOffsets(int slot, double c, double& cx0, double& cx1, double& cy0, double& cy1) const {
+  const double R = v_.opts.lensRadius();
   double lx0 = -R, lx1 = R, ly0 = -R, ly1 = R;
-  if (pat_.tm.empty()) {
-    const float* cb = &pat_.cellBox[size_t(slot) * 4];
+  if (v_.pat.tm.empty()) {
+    const float* cb = &v_.pat.cellBox[size_t(slot) * 4];
     lx0 = cb[0], lx1 = cb[1], ly0 = cb[2], ly1 = cb[3];
   }
   // The raster offsets over the lens box: a linear map of it, so bounded by
@@ -106,22 +107,23 @@ void BucketHider::lensOffsets(int slot, double c, double& cx0, double& cx1, doub
   cx0 = 1e300, cx1 = -1e300, cy0 = 1e300, cy1 = -1e300;
   for (int k = 0; k < 4; ++k) {
     double dx, dy;
-    cam_.lensRaster((k & 1) ? lx1 : lx0, (k & 2) ? ly1 : ly0, dx, dy);
+    v_.cam.lensRaster((k & 1) ? lx1 : lx0, (k & 2) ? ly1 : ly0, dx, dy);
     cx0 = std::min(cx0, dx * c), cx1 = std::max(cx1, dx * c), cy0 = std::min(cy0, dy * c), cy1 = std::max(cy1, dy * c);
   }
 }
 
-void BucketHider::hidePoints(const ShadedGrid& g, Stats& st) {
+void MotionRasterizer::hidePoints(const ShadedGrid& g, Stats& st) {
+  src_.solid = g.solid;
   // Each particle a disk facing the eye, shaded once (its vertex): a sample
   // is covered where it lies within the disk's outline on screen, at the
   // sample's time and lens position; its depth is the centre's.
   const size_t n = size_t(g.verts());
-  const bool perspective = cam_.perspective(), lens = !pat_.lx.empty();
-  const size_t nt = (g.moving() && !pat_.tm.empty()) ? g.mt.size() : 1;
-  const double ifd = lens ? 1.0 / opts_.focalDistance : 0.0;
+  const bool perspective = v_.cam.perspective(), lens = !v_.pat.lx.empty();
+  const size_t nt = (g.moving() && !v_.pat.tm.empty()) ? g.mt.size() : 1;
+  const double ifd = lens ? 1.0 / v_.opts.focalDistance : 0.0;
   constexpr double lim = double(1 << 20);
   uint64_t tested = 0, hit = 0;
-  front_ = true;
+  src_.front = true;
   std::vector<MovingVert>& at = mv_;
   at.resize(nt);
   for (size_t v = 0; v < n; ++v) {
@@ -129,7 +131,7 @@ void BucketHider::hidePoints(const ShadedGrid& g, Stats& st) {
     for (size_t k = 0; k < nt; ++k) {
       const V3f& P = k == 0 ? g.P[v] : g.Pm[(k - 1) * n + v];
       const bool b = !isFinite(P) || (perspective && !(P.z > 0.f));
-      const V3f r = b ? V3f(0.f) : cam_.toRaster(P);
+      const V3f r = b ? V3f(0.f) : v_.cam.toRaster(P);
       bad |= b || !(std::abs(r.x) <= lim && std::abs(r.y) <= lim);
       at[k] = MovingVert{r.x, r.y, b ? 0.0 : perspective ? 1.0 / double(P.z) : double(P.z), false};
     }
@@ -152,8 +154,8 @@ void BucketHider::hidePoints(const ShadedGrid& g, Stats& st) {
     // (Half the difference across the disk: the near and far sides of an
     // off-axis disk project unequally.)
     const float rad = g.radius[v];
-    const V3f q1 = cam_.toRaster(P0 + e1 * rad), q2 = cam_.toRaster(P0 + e2 * rad);
-    const V3f q1m = cam_.toRaster(P0 - e1 * rad), q2m = cam_.toRaster(P0 - e2 * rad);
+    const V3f q1 = v_.cam.toRaster(P0 + e1 * rad), q2 = v_.cam.toRaster(P0 + e2 * rad);
+    const V3f q1m = v_.cam.toRaster(P0 - e1 * rad), q2m = v_.cam.toRaster(P0 - e2 * rad);
     const double ax = 0.5 * (double(q1.x) - q1m.x), ay = 0.5 * (double(q1.y) - q1m.y);
     const double bx = 0.5 * (double(q2.x) - q2m.x), by = 0.5 * (double(q2.y) - q2m.y);
     const double det = ax * by - bx * ay;
@@ -164,20 +166,20 @@ void BucketHider::hidePoints(const ShadedGrid& g, Stats& st) {
     const C3f& c = g.Ci[v];
     const C3f o = g.oi(v);
     auto test = [&](int s, const MovingVert& m) {
-      const double X = double(pat_.sx[size_t(s)]) / kSub - m.x, Y = double(pat_.sy[size_t(s)]) / kSub - m.y, k = scaleAt(m.rz);
+      const double X = double(v_.pat.sx[size_t(s)]) / kSub - m.x, Y = double(v_.pat.sy[size_t(s)]) / kSub - m.y, k = scaleAt(m.rz);
       const double u = i00 * X + i01 * Y, w = i10 * X + i11 * Y;
       ++tested;
       if (u * u + w * w >= k * k) return;
-      storeSample(g, s, float(perspective ? 1.0 / m.rz : m.rz), int(v), int(v), int(v), 1.f, 0.f, &c, &o, hit, st);
+      store_.put(g, s, float(perspective ? 1.0 / m.rz : m.rz), int(v), int(v), int(v), 1.f, 0.f, &c, &o, src_, hit, st);
     };
     if (nt == 1 && !lens) {
       const MovingVert& m = at[0];
-      const int px0 = std::max(rx0_, int(std::floor(m.x - hx))), px1 = std::min(rx0_ + rw_ - 1, int(std::floor(m.x + hx)));
-      const int py0 = std::max(ry0_, int(std::floor(m.y - hy))), py1 = std::min(ry0_ + rh_ - 1, int(std::floor(m.y + hy)));
+      const int px0 = std::max(v_.rx0, int(std::floor(m.x - hx))), px1 = std::min(v_.rx0 + v_.rw - 1, int(std::floor(m.x + hx)));
+      const int py0 = std::max(v_.ry0, int(std::floor(m.y - hy))), py1 = std::min(v_.ry0 + v_.rh - 1, int(std::floor(m.y + hy)));
       for (int py = py0; py <= py1; ++py)
         for (int px = px0; px <= px1; ++px) {
-          const int base = (((py - ry0_) * rw_) + (px - rx0_)) * ns_;
-          for (int k = 0; k < ns_; ++k) test(base + k, m);
+          const int base = (((py - v_.ry0) * v_.rw) + (px - v_.rx0)) * v_.ns;
+          for (int k = 0; k < v_.ns; ++k) test(base + k, m);
         }
       continue;
     }
@@ -189,9 +191,9 @@ void BucketHider::hidePoints(const ShadedGrid& g, Stats& st) {
       const double rz = p.rz + (q.rz - p.rz) * f, cc = lens ? ifd - rz : 0.0;
       return MovingVert{p.x + (q.x - p.x) * f + lxs * cc, p.y + (q.y - p.y) * f + lys * cc, rz, false};
     };
-    for (int slot = 0; slot < ns_; ++slot) {
+    for (int slot = 0; slot < v_.ns; ++slot) {
       double ts[8];
-      const int nts = slotTimes(slot, g.mt, pat_.tm.empty() ? 1 : nt, ts);
+      const int nts = slotTimes(slot, g.mt, v_.pat.tm.empty() ? 1 : nt, ts);
       double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
       for (int q = 0; q < nts; ++q) {
         size_t seg;
@@ -204,17 +206,17 @@ void BucketHider::hidePoints(const ShadedGrid& g, Stats& st) {
         x0 = std::min(x0, m.x + cx0 - k * hx), x1 = std::max(x1, m.x + cx1 + k * hx);
         y0 = std::min(y0, m.y + cy0 - k * hy), y1 = std::max(y1, m.y + cy1 + k * hy);
       }
-      const int px0 = std::max(rx0_, int(std::floor(x0))), px1 = std::min(rx0_ + rw_ - 1, int(std::floor(x1)));
-      const int py0 = std::max(ry0_, int(std::floor(y0))), py1 = std::min(ry0_ + rh_ - 1, int(std::floor(y1)));
+      const int px0 = std::max(v_.rx0, int(std::floor(x0))), px1 = std::min(v_.rx0 + v_.rw - 1, int(std::floor(x1)));
+      const int py0 = std::max(v_.ry0, int(std::floor(y0))), py1 = std::min(v_.ry0 + v_.rh - 1, int(std::floor(y1)));
       for (int py = py0; py <= py1; ++py)
         for (int px = px0; px <= px1; ++px) {
-          const int pix = ((py - ry0_) * rw_) + (px - rx0_);
-          const int s = pix * ns_ + int(pat_.slotSample[size_t(pix) * size_t(ns_) + size_t(slot)]);
+          const int pix = ((py - v_.ry0) * v_.rw) + (px - v_.rx0);
+          const int s = pix * v_.ns + int(v_.pat.slotSample[size_t(pix) * size_t(v_.ns) + size_t(slot)]);
           size_t seg;
           double f;
-          motionSegment(g.mt, nt, nt > 1 ? double(pat_.tm[size_t(s)]) : 0.0, seg, f);
+          motionSegment(g.mt, nt, nt > 1 ? double(v_.pat.tm[size_t(s)]) : 0.0, seg, f);
           double lxs = 0.0, lys = 0.0;
-          if (lens) cam_.lensRaster(double(pat_.lx[size_t(s)]), double(pat_.ly[size_t(s)]), lxs, lys);
+          if (lens) v_.cam.lensRaster(double(v_.pat.lx[size_t(s)]), double(v_.pat.ly[size_t(s)]), lxs, lys);
           test(s, centreAt(seg, f, lxs, lys));
         }
     }
@@ -223,13 +225,13 @@ void BucketHider::hidePoints(const ShadedGrid& g, Stats& st) {
   st.samples_hit += hit;
 }
 
-void BucketHider::movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, const C3f* flatC, const C3f* flatO,
+void MotionRasterizer::movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, const C3f* flatC, const C3f* flatO,
                                  uint64_t& tested, uint64_t& hit, Stats& st) {
   const size_t n = size_t(g.verts()), nt = mv_.size() / n;
-  const bool lens = !pat_.lx.empty();
+  const bool lens = !v_.pat.lx.empty();
   // Thin lens: a vertex at inverse depth rz seen from lens point (lx, ly)
   // moves by (lx, ly) (1/focaldistance - rz) in screen units.
-  const double ifd = lens ? 1.0 / opts_.focalDistance : 0.0;
+  const double ifd = lens ? 1.0 / v_.opts.focalDistance : 0.0;
   // Edge functions with their endpoints in vertex order, so that two
   // triangles sharing an edge compute exactly opposite values; a sample on
   // an edge goes to the triangle in which the edge runs from the lower
@@ -251,16 +253,16 @@ void BucketHider::movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, co
   auto test = [&](int s) {
     size_t seg;
     double f;
-    segmentOf(nt > 1 ? double(pat_.tm[size_t(s)]) : 0.0, seg, f);
+    segmentOf(nt > 1 ? double(v_.pat.tm[size_t(s)]) : 0.0, seg, f);
     double lxs = 0.0, lys = 0.0;
-    if (lens) cam_.lensRaster(double(pat_.lx[size_t(s)]), double(pat_.ly[size_t(s)]), lxs, lys);
+    if (lens) v_.cam.lensRaster(double(v_.pat.lx[size_t(s)]), double(v_.pat.ly[size_t(s)]), lxs, lys);
     const MovingVert A = at(ia, seg, f, lxs, lys), B = at(ib, seg, f, lxs, lys), C = at(ic, seg, f, lxs, lys);
     const double area = edgeFn(A, ia, B, ib, C.x, C.y);
     if (area == 0) return;
-    const bool front = (area > 0) != (g.flipFacing != cam_.mirrored());
+    const bool front = (area > 0) != (g.flipFacing != v_.cam.mirrored());
     if (!g.twoSided && !front) return;
-    front_ = front;
-    const double X = double(pat_.sx[size_t(s)]) / kSub, Y = double(pat_.sy[size_t(s)]) / kSub;
+    src_.front = front;
+    const double X = double(v_.pat.sx[size_t(s)]) / kSub, Y = double(v_.pat.sy[size_t(s)]) / kSub;
     ++tested;
     const double sg = area > 0 ? 1.0 : -1.0;
     const double w0 = edgeFn(B, ib, C, ic, X, Y) * sg, w1 = edgeFn(C, ic, A, ia, X, Y) * sg,
@@ -271,13 +273,13 @@ void BucketHider::movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, co
     if (!ok(w0, ib, ic) || !ok(w1, ic, ia) || !ok(w2, ia, ib)) return;
     const double l0 = w0 * sg / area, l1 = w1 * sg / area, l2 = 1.0 - l0 - l1;
     const double zi = A.rz * l0 + B.rz * l1 + C.rz * l2;
-    const float z = float(cam_.perspective() ? 1.0 / zi : zi);
-    storeSample(g, s, z, ia, ib, ic, float(l0), float(l1), flatC, flatO, hit, st);
+    const float z = float(v_.cam.perspective() ? 1.0 / zi : zi);
+    store_.put(g, s, z, ia, ib, ic, float(l0), float(l1), flatC, flatO, src_, hit, st);
   };
   // Slot by slot: the triangle's bound over the slot's stretch of the
   // shutter (or its lens cell), then the slot's one sample in each pixel.
-  const bool byTime = !pat_.tm.empty();
-  for (int slot = 0; slot < ns_; ++slot) {
+  const bool byTime = !v_.pat.tm.empty();
+  for (int slot = 0; slot < v_.ns; ++slot) {
     double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
     auto extend = [&](const MovingVert& m, double cx0, double cx1, double cy0, double cy1) {
       x0 = std::min(x0, m.x + cx0), x1 = std::max(x1, m.x + cx1), y0 = std::min(y0, m.y + cy0), y1 = std::max(y1, m.y + cy1);
@@ -299,12 +301,12 @@ void BucketHider::movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, co
         }
       }
     }
-    const int px0 = std::max(rx0_, int(std::floor(x0))), px1 = std::min(rx0_ + rw_ - 1, int(std::floor(x1)));
-    const int py0 = std::max(ry0_, int(std::floor(y0))), py1 = std::min(ry0_ + rh_ - 1, int(std::floor(y1)));
+    const int px0 = std::max(v_.rx0, int(std::floor(x0))), px1 = std::min(v_.rx0 + v_.rw - 1, int(std::floor(x1)));
+    const int py0 = std::max(v_.ry0, int(std::floor(y0))), py1 = std::min(v_.ry0 + v_.rh - 1, int(std::floor(y1)));
     for (int py = py0; py <= py1; ++py)
       for (int px = px0; px <= px1; ++px) {
-        const int pix = ((py - ry0_) * rw_) + (px - rx0_);
-        test(pix * ns_ + int(pat_.slotSample[size_t(pix) * size_t(ns_) + size_t(slot)]));
+        const int pix = ((py - v_.ry0) * v_.rw) + (px - v_.rx0);
+        test(pix * v_.ns + int(v_.pat.slotSample[size_t(pix) * size_t(v_.ns) + size_t(slot)]));
       }
   }
 }

@@ -1,8 +1,7 @@
 // The still rasterizer: a grid's micropolygons as pairs of triangles on the
 // fixed-point raster, exact integer edge tests (a float path while exact)
-// with the top-left tie rule. Also where hide() sends moving grids and
-// particles to hider_blur.cpp.
-#include "core/hider.h"
+// with the top-left tie rule (core/rasterizers.h).
+#include "core/rasterizers.h"
 
 #include "core/filter.h"
 #include "core/hider_internal.h"
@@ -16,24 +15,8 @@ namespace spangle {
 
 using namespace hider_detail;
 
-void BucketHider::hide(const Grid& grid, bool smooth, Stats& st) {
-  ShadedGrid g;
-  Grid copy = grid;
-  g.take(copy);
-  hide(g, smooth, st);
-}
-
-void BucketHider::hide(const ShadedGrid& g, bool smooth, Stats& st) {
-  makeSamples();
-  solid_ = g.solid;
-  if (g.particles()) {
-    hidePoints(g, st);
-    return;
-  }
-  if ((g.moving() && !pat_.tm.empty()) || !pat_.lx.empty()) {
-    hideMoving(g, smooth, st);
-    return;
-  }
+void StillRasterizer::hide(const ShadedGrid& g, bool smooth, Stats& st) {
+  src_.solid = g.solid;
   const size_t n = size_t(g.verts());
   fx_.resize(n);
   rz_.resize(n);
@@ -41,20 +24,20 @@ void BucketHider::hide(const ShadedGrid& g, bool smooth, Stats& st) {
   // Raster positions beyond +-2^20 pixels (far outside any guard band) would
   // overflow the exact edge functions: such vertices are not projected.
   constexpr float lim = float(1 << 20);
-  const bool perspective = cam_.perspective();
+  const bool perspective = v_.cam.perspective();
   bool anyBad = false;
   for (size_t k = 0; k < n; ++k) {
     const V3f& P = g.P[k];
     bool bad = !isFinite(P) || (perspective && !(P.z > 0.f));
-    V3f r = bad ? V3f(0.f) : cam_.toRaster(P);
+    V3f r = bad ? V3f(0.f) : v_.cam.toRaster(P);
     if (!bad && !(std::abs(r.x) <= lim && std::abs(r.y) <= lim)) bad = true;
     bad_[k] = bad;
     anyBad |= bad;
     fx_[k] = bad ? FxVert{{0, 0}} : FxVert{{int64_t(std::llround(double(r.x) * kSub)), int64_t(std::llround(double(r.y) * kSub))}};
     rz_[k] = bad ? 0.f : perspective ? 1.f / P.z : P.z;
   }
-  const int64_t rX0 = int64_t(rx0_) * kSub, rX1 = int64_t(rx0_ + rw_) * kSub;
-  const int64_t rY0 = int64_t(ry0_) * kSub, rY1 = int64_t(ry0_ + rh_) * kSub;
+  const int64_t rX0 = int64_t(v_.rx0) * kSub, rX1 = int64_t(v_.rx0 + v_.rw) * kSub;
+  const int64_t rY0 = int64_t(v_.ry0) * kSub, rY1 = int64_t(v_.ry0 + v_.rh) * kSub;
   for (int j = 0; j < g.nv; ++j)
     for (int i = 0; i < g.nu; ++i) {
       int a = g.idx(i, j), b = g.idx(i + 1, j), c = g.idx(i + 1, j + 1), d = g.idx(i, j + 1);
@@ -76,7 +59,7 @@ void BucketHider::hide(const ShadedGrid& g, bool smooth, Stats& st) {
     }
 }
 
-int BucketHider::setup(const ShadedGrid& g, int ia, int ib, int ic, Tri& t, Stats& st) const {
+int StillRasterizer::setup(const ShadedGrid& g, int ia, int ib, int ic, Tri& t, Stats& st) const {
   const int64_t* A = fx_[size_t(ia)].p;
   const int64_t* B = fx_[size_t(ib)].p;
   const int64_t* C = fx_[size_t(ic)].p;
@@ -84,7 +67,7 @@ int BucketHider::setup(const ShadedGrid& g, int ia, int ib, int ic, Tri& t, Stat
   if (area == 0) return 0;  // degenerate: covers no sample
   // Front-facing micropolygons have positive raster area (y down) unless the
   // surface's normals are flipped.
-  const bool front = (area > 0) != (g.flipFacing != cam_.mirrored());
+  const bool front = (area > 0) != (g.flipFacing != v_.cam.mirrored());
   if (!g.twoSided && !front) {
     ++st.culled_backface_micropolygons;
     return 0;
@@ -97,17 +80,17 @@ int BucketHider::setup(const ShadedGrid& g, int ia, int ib, int ic, Tri& t, Stat
   t.ia = ia, t.ib = ib, t.ic = ic, t.area = area, t.front = front;
   t.minX = std::min({A[0], B[0], C[0]}), t.maxX = std::max({A[0], B[0], C[0]});
   t.minY = std::min({A[1], B[1], C[1]}), t.maxY = std::max({A[1], B[1], C[1]});
-  const int64_t rX0 = int64_t(rx0_) * kSub, rX1 = int64_t(rx0_ + rw_) * kSub;
-  const int64_t rY0 = int64_t(ry0_) * kSub, rY1 = int64_t(ry0_ + rh_) * kSub;
+  const int64_t rX0 = int64_t(v_.rx0) * kSub, rX1 = int64_t(v_.rx0 + v_.rw) * kSub;
+  const int64_t rY0 = int64_t(v_.ry0) * kSub, rY1 = int64_t(v_.ry0 + v_.rh) * kSub;
   if (t.maxX < rX0 || t.minX >= rX1 || t.maxY < rY0 || t.minY >= rY1) return 0;
   // The float path is exact while every edge value and partial sum is an
   // integer below 2^24: with extents E < 6 pixels (1536 units) they stay
   // under 4E^2 + 2 * 256 E < 2^24.
   constexpr int64_t kFast = 6 * kSub;
-  return (t.maxX - t.minX >= kFast || t.maxY - t.minY >= kFast || ns_ > 64) ? 2 : 1;
+  return (t.maxX - t.minX >= kFast || t.maxY - t.minY >= kFast || v_.ns > 64) ? 2 : 1;
 }
 
-void BucketHider::edges(Tri& t, int64_t ox, int64_t oy) const {
+void StillRasterizer::edges(Tri& t, int64_t ox, int64_t oy) const {
   // Edge functions relative to (ox, oy): w_e(X, Y) = ex_e (X - ox) + ey_e
   // (Y - oy) + ec_e, in integers; edge e runs V[e] -> V[e+1]: w0 =
   // edge(B, C), w1 = edge(C, A), w2 = edge(A, B).
@@ -129,7 +112,7 @@ void BucketHider::edges(Tri& t, int64_t ox, int64_t oy) const {
   t.invArea = float(1.0 / double(t.area));
 }
 
-void BucketHider::quad(const ShadedGrid& g, int a, int b, int c, int d, const C3f* flatC, const C3f* flatO,
+void StillRasterizer::quad(const ShadedGrid& g, int a, int b, int c, int d, const C3f* flatC, const C3f* flatO,
                        Stats& st) {
   Tri t[2];
   const int k0 = setup(g, a, b, c, t[0], st), k1 = setup(g, a, c, d, t[1], st);
@@ -149,9 +132,9 @@ void BucketHider::quad(const ShadedGrid& g, int a, int b, int c, int d, const C3
   draw(g, t[1], k1, flatC, flatO, st);
 }
 
-void BucketHider::draw(const ShadedGrid& g, Tri& t, int kind, const C3f* flatC, const C3f* flatO, Stats& st) {
+void StillRasterizer::draw(const ShadedGrid& g, Tri& t, int kind, const C3f* flatC, const C3f* flatO, Stats& st) {
   if (kind == 0) return;
-  front_ = t.front;
+  src_.front = t.front;
   if (kind == 2) {
     triangleWide(g, t.ia, t.ib, t.ic, fx_[size_t(t.ia)].p, fx_[size_t(t.ib)].p, fx_[size_t(t.ic)].p, t.area, flatC,
                  flatO, st);
@@ -161,13 +144,13 @@ void BucketHider::draw(const ShadedGrid& g, Tri& t, int kind, const C3f* flatC, 
   rasterFloat(g, &t, 1, t.minX, t.maxX, t.minY, t.maxY, flatC, flatO, st);
 }
 
-void BucketHider::rasterFloat(const ShadedGrid& g, const Tri* t, int nt, int64_t minX, int64_t maxX, int64_t minY,
+void StillRasterizer::rasterFloat(const ShadedGrid& g, const Tri* t, int nt, int64_t minX, int64_t maxX, int64_t minY,
                               int64_t maxY, const C3f* flatC, const C3f* flatO, Stats& st) {
-  const int64_t rX0 = int64_t(rx0_) * kSub, rX1 = int64_t(rx0_ + rw_) * kSub;
-  const int64_t rY0 = int64_t(ry0_) * kSub, rY1 = int64_t(ry0_ + rh_) * kSub;
+  const int64_t rX0 = int64_t(v_.rx0) * kSub, rX1 = int64_t(v_.rx0 + v_.rw) * kSub;
+  const int64_t rY0 = int64_t(v_.ry0) * kSub, rY1 = int64_t(v_.ry0 + v_.rh) * kSub;
   const int px0 = int(std::max(minX, rX0) >> kSubBits), px1 = int(std::min(maxX, rX1 - 1) >> kSubBits);
   const int py0 = int(std::max(minY, rY0) >> kSubBits), py1 = int(std::min(maxY, rY1 - 1) >> kSubBits);
-  const int ns = ns_;
+  const int ns = v_.ns;
   uint64_t tested = 0, hit = 0;
   alignas(32) float w[2][2][64];
   alignas(32) int32_t in[2][64];
@@ -175,9 +158,9 @@ void BucketHider::rasterFloat(const ShadedGrid& g, const Tri* t, int nt, int64_t
     const float by = float(int64_t(py) * kSub - minY);
     for (int px = px0; px <= px1; ++px) {
       const float bx = float(int64_t(px) * kSub - minX);
-      const int base = (((py - ry0_) * rw_) + (px - rx0_)) * ns;
-      const float* __restrict sxo = &pat_.offx[size_t(base)];
-      const float* __restrict syo = &pat_.offy[size_t(base)];
+      const int base = (((py - v_.ry0) * v_.rw) + (px - v_.rx0)) * ns;
+      const float* __restrict sxo = &v_.pat.offx[size_t(base)];
+      const float* __restrict syo = &v_.pat.offy[size_t(base)];
       int32_t any[2] = {0, 0};
       for (int q = 0; q < nt; ++q) {
         const Tri& r = t[q];
@@ -209,7 +192,7 @@ void BucketHider::rasterFloat(const ShadedGrid& g, const Tri* t, int nt, int64_t
       for (int q = 0; q < nt; ++q) {
         if (!any[q]) continue;
         const Tri& r = t[q];
-        front_ = r.front;
+        src_.front = r.front;
         // The hits as a bit mask, visited in sample order without a branch
         // per sample.
         for (uint64_t bits = maskOf(in[q], ns); bits; bits &= bits - 1) {
@@ -224,11 +207,11 @@ void BucketHider::rasterFloat(const ShadedGrid& g, const Tri* t, int nt, int64_t
   st.samples_hit += hit;
 }
 
-void BucketHider::triangleWide(const ShadedGrid& g, int ia, int ib, int ic, const int64_t* A, const int64_t* B,
+void StillRasterizer::triangleWide(const ShadedGrid& g, int ia, int ib, int ic, const int64_t* A, const int64_t* B,
                                const int64_t* C, int64_t area, const C3f* flatC, const C3f* flatO, Stats& st) {
   const int64_t minY = std::min({A[1], B[1], C[1]}), maxY = std::max({A[1], B[1], C[1]});
-  const int64_t rX0 = int64_t(rx0_) * kSub, rX1 = int64_t(rx0_ + rw_) * kSub;
-  const int64_t rY0 = int64_t(ry0_) * kSub, rY1 = int64_t(ry0_ + rh_) * kSub;
+  const int64_t rX0 = int64_t(v_.rx0) * kSub, rX1 = int64_t(v_.rx0 + v_.rw) * kSub;
+  const int64_t rY0 = int64_t(v_.ry0) * kSub, rY1 = int64_t(v_.ry0 + v_.rh) * kSub;
   const bool ownA = owns(B, C), ownB = owns(C, A), ownC = owns(A, B);  // edge opposite each vertex
   const double invArea = 1.0 / double(area);
   const int64_t* V[3] = {A, B, C};
@@ -242,10 +225,10 @@ void BucketHider::triangleWide(const ShadedGrid& g, int ia, int ib, int ic, cons
   uint64_t tested = 0, hit = 0;
   int py0 = int(std::max(minY, rY0) >> kSubBits), py1 = int(std::min(maxY, rY1 - 1) >> kSubBits);
   for (int py = py0; py <= py1; ++py) {
-    for (int j = 0; j < ny_; ++j) {
+    for (int j = 0; j < v_.ny; ++j) {
       // Stratum band of this sample row, fixed point [yb0, yb1).
-      int64_t yb0 = int64_t(py) * kSub + (int64_t(j) * kSub) / ny_;
-      int64_t yb1 = int64_t(py) * kSub + (int64_t(j + 1) * kSub) / ny_;
+      int64_t yb0 = int64_t(py) * kSub + (int64_t(j) * kSub) / v_.ny;
+      int64_t yb1 = int64_t(py) * kSub + (int64_t(j + 1) * kSub) / v_.ny;
       if (yb1 <= minY || yb0 > maxY) continue;
       // Span of the triangle within the band: from vertices inside it and
       // edge crossings of its top and bottom.
@@ -270,10 +253,10 @@ void BucketHider::triangleWide(const ShadedGrid& g, int ia, int ib, int ic, cons
       if (sx0 > sx1) continue;
       int px0 = int(sx0 >> kSubBits), px1 = int(sx1 >> kSubBits);
       for (int px = px0; px <= px1; ++px) {
-        int base = (((py - ry0_) * rw_) + (px - rx0_)) * ns_ + j * nx_;
-        for (int i = 0; i < nx_; ++i) {
+        int base = (((py - v_.ry0) * v_.rw) + (px - v_.rx0)) * v_.ns + j * v_.nx;
+        for (int i = 0; i < v_.nx; ++i) {
           int s = base + i;
-          int64_t X = pat_.sx[size_t(s)], Y = pat_.sy[size_t(s)];
+          int64_t X = v_.pat.sx[size_t(s)], Y = v_.pat.sy[size_t(s)];
           if (X < sx0 || X > sx1) continue;
           ++tested;
           int64_t w0 = edge(B, C, X, Y);
@@ -289,6 +272,28 @@ void BucketHider::triangleWide(const ShadedGrid& g, int ia, int ib, int ic, cons
   }
   st.samples_tested += tested;
   st.samples_hit += hit;
+}
+
+void StillRasterizer::shadeSample(const ShadedGrid& g, int s, int ia, int ib, int ic, float l0, float l1, const C3f* flatC,
+                              const C3f* flatO, uint64_t& hit, Stats& st) {
+  const float l2 = 1.f - l0 - l1;
+  const float zi = rz_[size_t(ia)] * l0 + rz_[size_t(ib)] * l1 + rz_[size_t(ic)] * l2;  // 1/z or z: linear in screen space
+  const float z = v_.cam.perspective() ? 1.f / zi : zi;
+  if (src_.solid >= 0) {
+    // A solid's faces meet others at equal depths (coincident faces), but
+    // its vertices were snapped to the 1/kSub raster grid, which moves the
+    // triangle's plane: by at most half a unit along each axis times the
+    // depth's slope (1/z's, in perspective). What the CSG tie rule allows.
+    const int64_t *A = fx_[size_t(ia)].p, *B = fx_[size_t(ib)].p, *C = fx_[size_t(ic)].p;
+    const double area = double(edge(A, B, C[0], C[1]));
+    const double za = rz_[size_t(ia)], zb = double(rz_[size_t(ib)]) - za, zc = double(rz_[size_t(ic)]) - za;
+    const double gx = (zb * double(C[1] - A[1]) - zc * double(B[1] - A[1])) / area;
+    const double gy = (zc * double(B[0] - A[0]) - zb * double(C[0] - A[0])) / area;
+    const double e = 0.5 * (std::abs(gx) + std::abs(gy));
+    src_.tie = float(v_.cam.perspective() ? e * double(z) * double(z) : e);
+  }
+  store_.put(g, s, z, ia, ib, ic, l0, l1, flatC, flatO, src_, hit, st);
+  src_.tie = 0.f;
 }
 
 }  // namespace spangle

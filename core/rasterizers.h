@@ -1,0 +1,130 @@
+#pragma once
+/// \file
+/// The rasterizers: each finds the samples a grid covers and puts what they
+/// see into the bucket's SampleStore. One a kind, each with its own tie
+/// rule for a sample exactly on an edge that two triangles share:
+///
+/// - StillRasterizer (raster_still.cpp): micropolygons as pairs of triangles
+///   on the fixed-point raster (1/256 pixel), exact integer edge tests,
+///   vectorised over a pixel's samples; tie rule: top-left (an edge owns
+///   the samples on it if it runs downwards, or leftwards when level:
+///   hider_detail::owns). Watertight by construction (DESIGN: Watertight).
+/// - MotionRasterizer (raster_motion.cpp): motion blur and depth of field,
+///   each sample seeing the triangles where they are at its own time and
+///   lens position, tested per sample slot in double; tie rule: by vertex
+///   index (an edge owns a sample on it in the triangle where it runs from
+///   its lower vertex index, for that triangle's orientation at that time).
+///   The positions are not on a fixed-point grid, so the rule is stated on
+///   what both triangles compute bit for bit: the same edge function, its
+///   endpoints in vertex order. And particles: a disk a vertex, still or
+///   blurred.
+
+#include "core/grid.h"
+#include "core/options.h"
+#include "core/sample_pattern.h"
+#include "core/sample_store.h"
+#include "core/stats.h"
+
+#include <cstdint>
+#include <vector>
+
+namespace spangle {
+
+/// What a rasterizer sees of its bucket: the options, camera and samples,
+/// and the sample region (pixels [rx0, rx0 + rw) x [ry0, ry0 + rh), ns =
+/// nx x ny samples each).
+struct SampleView {
+  const Options& opts;
+  const Camera& cam;
+  const SamplePattern& pat;
+  int nx = 1, ny = 1, ns = 1;
+  int rx0 = 0, ry0 = 0, rw = 0, rh = 0;
+};
+
+class StillRasterizer {
+ public:
+  static constexpr int kSubBits = SamplePattern::kSubBits;
+  static constexpr int kSub = SamplePattern::kSub;
+  StillRasterizer(const SampleView& view, SampleStore& store) : v_(view), store_(store) {}
+  /// Every micropolygon of a still grid (flat-shaded unless smooth).
+  void hide(const ShadedGrid& g, bool smooth, Stats& st);
+  size_t bytes() const {
+    return fx_.capacity() * sizeof(FxVert) + bad_.capacity() + rz_.capacity() * sizeof(float);
+  }
+
+ private:
+  struct FxVert {
+    int64_t p[2];  // fixed-point raster x, y
+  };
+  /// A triangle's setup for the float path.
+  struct Tri {
+    int ia, ib, ic;
+    bool front;  // faces the camera
+    int64_t area, minX, maxX, minY, maxY;
+    float ex[3], ey[3], ec[3], bias[3], reach[3], invArea;
+  };
+  /// 0: nothing to draw (degenerate, facing away, outside); 1: the float
+  /// path; 2: too large for it.
+  int setup(const ShadedGrid& g, int ia, int ib, int ic, Tri& t, Stats& st) const;
+  void edges(Tri& t, int64_t ox, int64_t oy) const;
+  /// A micropolygon: its two triangles over one pass of their pixels.
+  void quad(const ShadedGrid& g, int a, int b, int c, int d, const C3f* flatC, const C3f* flatO, Stats& st);
+  /// A set-up triangle of that kind (setup's answer) by its own path.
+  void draw(const ShadedGrid& g, Tri& t, int kind, const C3f* flatC, const C3f* flatO, Stats& st);
+  /// The float path: nt (1 or 2) triangles, their edges relative to
+  /// (minX, minY), over the pixels of that box.
+  void rasterFloat(const ShadedGrid& g, const Tri* t, int nt, int64_t minX, int64_t maxX, int64_t minY, int64_t maxY,
+                   const C3f* flatC, const C3f* flatO, Stats& st);
+  /// The exact integer path for triangles too large for the float one.
+  void triangleWide(const ShadedGrid& g, int a, int b, int c, const int64_t* A, const int64_t* B, const int64_t* C,
+                    int64_t area, const C3f* flatC, const C3f* flatO, Stats& st);
+  /// One covered sample: its depth (and, in a solid, the depth's error
+  /// bound), then the store.
+  void shadeSample(const ShadedGrid& g, int s, int ia, int ib, int ic, float l0, float l1, const C3f* flatC,
+                   const C3f* flatO, uint64_t& hit, Stats& st);
+
+  const SampleView& v_;
+  SampleStore& store_;
+  SampleStore::Source src_;  // the grid's solid, the triangle's facing
+  // Per-grid scratch: fixed-point raster vertices and depths.
+  std::vector<FxVert> fx_;
+  std::vector<char> bad_;  // vertex cannot be projected
+  std::vector<float> rz_;
+};
+
+class MotionRasterizer {
+ public:
+  static constexpr int kSub = SamplePattern::kSub;
+  MotionRasterizer(const SampleView& view, SampleStore& store) : v_(view), store_(store) {}
+  /// A moving grid (motion blur), or a still one through a lens: each
+  /// sample sees the micropolygons where they are at its own time and lens
+  /// position.
+  void hide(const ShadedGrid& g, bool smooth, Stats& st);
+  /// Particles (ShadedGrid::radius): each vertex a disk, still or blurred.
+  void hidePoints(const ShadedGrid& g, Stats& st);
+  size_t bytes() const { return mv_.capacity() * sizeof(MovingVert); }
+
+ private:
+  struct MovingVert {
+    double x, y, rz;  // raster position and 1/z (or z)
+    bool bad;
+  };
+  void movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, const C3f* flatC, const C3f* flatO,
+                      uint64_t& tested, uint64_t& hit, Stats& st);
+  /// The motion segment and the fraction along it of shutter time t
+  /// (times mt, nt of them).
+  static void motionSegment(const std::vector<float>& mt, size_t nt, double t, size_t& seg, double& f);
+  /// The times that bound a sample slot's stretch of the shutter (and the
+  /// motion times within it); one time (0) if nt < 2. Returns how many.
+  int slotTimes(int slot, const std::vector<float>& mt, size_t nt, double ts[8]) const;
+  /// Depth of field: the raster offsets of a point with 1/focaldistance -
+  /// 1/z = c over the slot's lens cell (the whole lens under motion blur).
+  void lensOffsets(int slot, double c, double& cx0, double& cx1, double& cy0, double& cy1) const;
+
+  const SampleView& v_;
+  SampleStore& store_;
+  SampleStore::Source src_;
+  std::vector<MovingVert> mv_;  // per time, per vertex
+};
+
+}  // namespace spangle
