@@ -61,6 +61,12 @@ inline V3f xformNormal(const M44d& inverse, const V3d& n) {
   return V3f(float(x), float(y), float(z));
 }
 
+/// A transform's scale, two ways for two jobs: maxStretch bounds how far a
+/// length can grow (a displacement bound must hold in every direction);
+/// meanStretch is the typical growth (the geometric mean of the singular
+/// values, the cube root of the volume scale), for widths given in object
+/// space (points, curves), which have one size whatever the direction.
+///
 /// The largest singular value of the 3x3 (linear) part of m: how much it
 /// can stretch a length. From the largest eigenvalue of A^T A (symmetric,
 /// closed form after Smith, "Eigenvalues of a symmetric 3x3 matrix", 1961).
@@ -84,6 +90,14 @@ inline double maxStretch(const M44d& m) {
   const double r = std::clamp(detB / 2, -1.0, 1.0);
   const double phi = std::acos(r) / 3;
   return std::sqrt(std::max(0.0, q + 2 * p * std::cos(phi)));
+}
+
+/// The cube root of |det| of the 3x3 (linear) part of m (see maxStretch).
+inline double meanStretch(const M44d& m) {
+  const double det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
+                     m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+                     m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+  return std::cbrt(std::abs(det));
 }
 
 inline bool isFinite(const V3f& v) {

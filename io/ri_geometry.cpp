@@ -11,6 +11,7 @@
 #include "io/rib_parser.h"
 
 #include "core/filter.h"
+#include "core/math.h"
 #include "dicing/curves.h"
 #include "dicing/polygons.h"
 #include "dicing/teapot.h"
@@ -152,15 +153,6 @@ namespace {
 
 PatchBasis basisOf(const double* m, int step);
 
-/// How a transform scales lengths (the cube root of its volume scale): for
-/// widths given in object space.
-double lengthScale(const M44d& m) {
-  const double det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
-                     m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
-                     m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
-  return std::cbrt(std::abs(det));
-}
-
 /// Per-vertex widths: "width" (varying), else "constantwidth", else 1.
 std::vector<double> widthsOf(const ParamList& params, size_t n, const FileLoc& loc, const char* what) {
   if (const Param* w = params.find("width")) {
@@ -181,7 +173,7 @@ void RiBuilder::Points(const ParamList& params) {
   if (!P || P->nums.size() % 3 != 0) throw SceneError(loc_, "Points needs \"P\" (3 numbers a point)");
   const size_t n = P->nums.size() / 3;
   const std::vector<double> w = widthsOf(params, n, loc_, "Points");
-  const double scale = lengthScale(cur_.xform);
+  const double scale = meanStretch(cur_.xform);
   std::vector<V3f> centre(n);
   std::vector<float> radius(n);
   Box3f box;
@@ -298,7 +290,7 @@ void RiBuilder::Curves(const std::string& type, const std::vector<int>& nvertice
   } else {
     w = widthsOf(params, varying, loc_, "Curves");
   }
-  const double scale = lengthScale(cur_.xform);
+  const double scale = meanStretch(cur_.xform);
   std::vector<std::unique_ptr<spangle::Surface>> v;
   size_t at = 0, wat = 0;
   for (size_t c = 0; c < nvertices.size(); ++c) {

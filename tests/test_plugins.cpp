@@ -232,6 +232,7 @@ TEST(Displacement, BoundFollowsTheLargestStretchAndItsCoordinateSystem) {
   m.setAxisAngle(V3d(1, 2, 3).normalized(), 0.7);
   m = M44d().setScale(V3d(0.5, 3, 1.5)) * m;
   EXPECT_NEAR(maxStretch(m), 3.0, 1e-9);
+  EXPECT_NEAR(meanStretch(m), std::cbrt(0.5 * 3 * 1.5), 1e-9);  // the typical stretch, for widths
 }
 
 // ------------------------------------------------------------ textures
