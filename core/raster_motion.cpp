@@ -80,19 +80,20 @@ void MotionRasterizer::motionSegment(const std::vector<float>& mt, size_t nt, do
   f = std::clamp((t - mt[seg]) / std::max(1e-12, double(mt[seg + 1]) - mt[seg]), 0.0, 1.0);
 }
 
-int MotionRasterizer::slotTimes(int slot, const std::vector<float>& mt, size_t nt, double ts[8]) const {
-  // Times bounding the slot's stretch (with every motion time inside it).
-  int nts = 0;
+const std::vector<double>& MotionRasterizer::slotTimes(int slot, const std::vector<float>& mt, size_t nt) {
+  // Times bounding the slot's stretch, with every motion time inside it:
+  // motion is linear between motion times, so these bound it all.
+  ts_.clear();
   if (nt > 1) {
     const double tA = double(slot) / v_.ns, tB = double(slot + 1) / v_.ns;
-    ts[nts++] = tA;
-    for (size_t k = 0; k < nt && nts < 7; ++k)
-      if (mt[k] > tA && mt[k] < tB) ts[nts++] = mt[k];
-    ts[nts++] = tB;
+    ts_.push_back(tA);
+    for (size_t k = 0; k < nt; ++k)
+      if (mt[k] > tA && mt[k] < tB) ts_.push_back(mt[k]);
+    ts_.push_back(tB);
   } else {
-    ts[nts++] = 0;
+    ts_.push_back(0);
   }
-  return nts;
+  return ts_;
 }
 
 void MotionRasterizer::lensOffsets(int slot, double c, double& cx0, double& cx1, double& cy0, double& cy1) const {
@@ -192,13 +193,11 @@ void MotionRasterizer::hidePoints(const ShadedGrid& g, Stats& st) {
       return MovingVert{p.x + (q.x - p.x) * f + lxs * cc, p.y + (q.y - p.y) * f + lys * cc, rz, false};
     };
     for (int slot = 0; slot < v_.ns; ++slot) {
-      double ts[8];
-      const int nts = slotTimes(slot, g.mt, v_.pat.tm.empty() ? 1 : nt, ts);
       double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
-      for (int q = 0; q < nts; ++q) {
+      for (const double t : slotTimes(slot, g.mt, v_.pat.tm.empty() ? 1 : nt)) {
         size_t seg;
         double f;
-        motionSegment(g.mt, nt, ts[q], seg, f);
+        motionSegment(g.mt, nt, t, seg, f);
         const MovingVert m = centreAt(seg, f, 0, 0);
         double cx0 = 0, cx1 = 0, cy0 = 0, cy1 = 0;
         if (lens) lensOffsets(slot, ifd - m.rz, cx0, cx1, cy0, cy1);
@@ -284,13 +283,12 @@ void MotionRasterizer::movingTriangle(const ShadedGrid& g, int ia, int ib, int i
     auto extend = [&](const MovingVert& m, double cx0, double cx1, double cy0, double cy1) {
       x0 = std::min(x0, m.x + cx0), x1 = std::max(x1, m.x + cx1), y0 = std::min(y0, m.y + cy0), y1 = std::max(y1, m.y + cy1);
     };
-    double ts[8];
-    const int nts = slotTimes(slot, mt, byTime ? nt : 1, ts);
+    const std::vector<double>& ts = slotTimes(slot, mt, byTime ? nt : 1);
     for (int v : {ia, ib, ic}) {
-      for (int q = 0; q < nts; ++q) {
+      for (const double t : ts) {
         size_t seg;
         double f;
-        segmentOf(ts[q], seg, f);
+        segmentOf(t, seg, f);
         const MovingVert m = at(v, seg, f, 0, 0);
         if (!lens) {
           extend(m, 0, 0, 0, 0);

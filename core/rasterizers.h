@@ -114,9 +114,9 @@ class MotionRasterizer {
   /// The motion segment and the fraction along it of shutter time t
   /// (times mt, nt of them).
   static void motionSegment(const std::vector<float>& mt, size_t nt, double t, size_t& seg, double& f);
-  /// The times that bound a sample slot's stretch of the shutter (and the
-  /// motion times within it); one time (0) if nt < 2. Returns how many.
-  int slotTimes(int slot, const std::vector<float>& mt, size_t nt, double ts[8]) const;
+  /// The times that bound a sample slot's stretch of the shutter: its ends
+  /// and every motion time within it; one time (0) if nt < 2.
+  const std::vector<double>& slotTimes(int slot, const std::vector<float>& mt, size_t nt);
   /// Depth of field: the raster offsets of a point with 1/focaldistance -
   /// 1/z = c over the slot's lens cell (the whole lens under motion blur).
   void lensOffsets(int slot, double c, double& cx0, double& cx1, double& cy0, double& cy1) const;
@@ -125,6 +125,7 @@ class MotionRasterizer {
   SampleStore& store_;
   SampleStore::Source src_;
   std::vector<MovingVert> mv_;  // per time, per vertex
+  std::vector<double> ts_;      // slotTimes'
 };
 
 }  // namespace spangle

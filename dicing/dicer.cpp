@@ -148,13 +148,19 @@ Dicer::Edge Dicer::measure(const Surface& s, const ParamPoint& a0, const ParamPo
     }
   }
   double L = 0, maxSeg = iso;
+  const bool moving = s.motion() != nullptr;
   V2f prev;
   V2f R[kSamples + 1];
   for (int k = 0; k <= kSamples; ++k) {
     V3f r = cam_.toRaster(P[k]);
     R[k] = V2f(r.x, r.y);
-    if (r.x < region_.min.x - guard_ || r.x > region_.max.x + guard_ || r.y < region_.min.y - guard_ ||
-        r.y > region_.max.y + guard_)
+    // Beyond the guard band: cut, so that what is out of view is culled.
+    // Not for a moving surface: it is diced where it is at the first time,
+    // but seen over the whole shutter, so a piece out of view then may not
+    // be later (it would be cut and never culled: one flying into the frame
+    // was split to the depth limit, millions of pieces).
+    if (!moving && (r.x < region_.min.x - guard_ || r.x > region_.max.x + guard_ || r.y < region_.min.y - guard_ ||
+                    r.y > region_.max.y + guard_))
       cut = true;
     V2f q(r.x, r.y);
     if (k) {

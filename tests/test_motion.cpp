@@ -96,6 +96,54 @@ TEST(MotionBlur, MovingDiskCoversEachPixelForItsExactFractionOfTheShutter) {
   EXPECT_GT(peak, 0.35);
 }
 
+// A motion block with many times inside one sample slot (PixelSamples 1 1:
+// the slot is the whole shutter): the slot's bound takes every one of them.
+// A square (half-width 6) waits off screen at x = -12, sweeps to x = 0 at
+// t = 0.8 and back by 0.9, in a screen of x in [-1, 1]: the times it is
+// anywhere near the screen are the 8th and 9th of 11, which a bound keeping
+// at most 6 motion times a slot left out (nothing was drawn). A pixel at x
+// is covered while the square's centre is within 6 of it: (6 - x) / 60 of
+// the shutter, 0.1 on average over the screen.
+TEST(MotionBlur, ASlotWithManyMotionTimesKeepsThemAll) {
+  std::string rib = "Format 64 64 1\nPixelSamples 1 1\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
+                    "ScreenWindow -1 1 -1 1\nShutter 0 1\nWorldBegin\nTranslate 0 0 5\n"
+                    "MotionBegin [0 0.1 0.2 0.3 0.4 0.5 0.6 0.7 0.8 0.9 1]\n";
+  for (int k = 0; k <= 10; ++k) rib += k == 8 ? "Translate 0 0 0\n" : "Translate -12 0 0\n";
+  rib += "MotionEnd\nPolygon \"P\" [-6 -10 0  6 -10 0  6 10 0  -6 10 0]\nWorldEnd\n";
+  Rendered r = renderRib(rib, 2);
+  double sum = 0, left = 0, right = 0;
+  for (int y = 0; y < r.height(); ++y)
+    for (int x = 0; x < r.width(); ++x) {
+      const double a = r.px(x, y)[3];
+      sum += a;
+      (x < r.width() / 2 ? left : right) += a;
+    }
+  const double mean = sum / (r.width() * r.height());
+  // 4096 samples of a Bernoulli(0.1): a standard deviation of 0.005.
+  EXPECT_NEAR(mean, 0.1, 0.025);
+  EXPECT_GT(left, right * 0.9);  // (6 - x) / 60: more on the left
+}
+
+// A surface flying into the frame: out of view at the first time, where it
+// is diced. Its pieces beyond the guard band were cut to be culled, and never
+// were (the shutter's bound holds the screen): split to the depth limit,
+// millions of pieces and minutes for one square. The square (half-width 6)
+// moves from x = -12 to 0 over the shutter, in a screen of x in [-1, 1]: a
+// pixel at x is covered (6 - x) / 12 of the time, 0.5 on average.
+TEST(MotionBlur, ASurfaceFlyingIntoTheFrameIsDicedNotSplitForEver) {
+  const std::string rib = "Format 64 64 1\nPixelSamples 2 2\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
+                          "ScreenWindow -1 1 -1 1\nShutter 0 1\nWorldBegin\nTranslate 0 0 5\n"
+                          "MotionBegin [0 1]\nTranslate -12 0 0\nTranslate 0 0 0\nMotionEnd\n"
+                          "Polygon \"P\" [-6 -10 0  6 -10 0  6 10 0  -6 10 0]\nWorldEnd\n";
+  Rendered r = renderRib(rib, 2);
+  EXPECT_EQ(r.result.stats.culled_split_limit, 0u);
+  EXPECT_LT(r.result.stats.splits, 5000u);
+  double sum = 0;
+  for (int y = 0; y < r.height(); ++y)
+    for (int x = 0; x < r.width(); ++x) sum += r.px(x, y)[3];
+  EXPECT_NEAR(sum / (r.width() * r.height()), 0.5, 0.03);
+}
+
 TEST(MotionBlur, AWrongPathIsCaught) {
   // The same comparison fails for a disk that does not move as the
   // reference says (half the path): the test can fail.
