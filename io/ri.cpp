@@ -4,27 +4,12 @@
 // ri_geometry.cpp; files asked for (MakeShadow): ri_files.cpp.
 #include "io/ri.h"
 
-#include "io/image_output.h"
-#include "rsl/shaders.h"
-
-#include <filesystem>
-#include "shading/shadowmap.h"
-
+#include "io/ri_internal.h"
 #include "io/rib_parser.h"
-
-#include "core/filter.h"
-#include "dicing/curves.h"
-#include "dicing/polygons.h"
-#include "dicing/teapot.h"
 #include "shading/registry.h"
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <numeric>
-#include <sstream>
-
-#include "io/ri_internal.h"
 
 namespace spangle {
 

@@ -2,27 +2,14 @@
 // displacement, atmosphere, lights), CSG solids and level of detail.
 #include "io/ri.h"
 
-#include "io/image_output.h"
+#include "io/ri_internal.h"
 #include "rsl/shaders.h"
-
-#include <filesystem>
-#include "shading/shadowmap.h"
-
-#include "io/rib_parser.h"
-
-#include "core/filter.h"
-#include "dicing/curves.h"
-#include "dicing/polygons.h"
-#include "dicing/teapot.h"
 #include "shading/registry.h"
+#include "shading/shadowmap.h"
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <numeric>
-#include <sstream>
-
-#include "io/ri_internal.h"
+#include <filesystem>
 
 namespace spangle {
 

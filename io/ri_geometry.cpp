@@ -2,28 +2,16 @@
 // camera space with their attributes and motion).
 #include "io/ri.h"
 
-#include "io/image_output.h"
-#include "rsl/shaders.h"
-
-#include <filesystem>
-#include "shading/shadowmap.h"
-
-#include "io/rib_parser.h"
-
-#include "core/filter.h"
 #include "core/math.h"
 #include "dicing/curves.h"
 #include "dicing/polygons.h"
 #include "dicing/teapot.h"
+#include "io/ri_internal.h"
 #include "shading/registry.h"
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <numeric>
-#include <sstream>
-
-#include "io/ri_internal.h"
 
 namespace spangle {
 
