@@ -1,7 +1,7 @@
 #pragma once
 /// \file
-/// What the hider's files share (internal to core/hider*.cpp): constants
-/// and the exact integer edge functions.
+/// What the hider's files share (internal to core/hider*.cpp, raster_*.cpp,
+/// sample_store.cpp): constants and the exact integer edge functions.
 
 #include <cmath>
 #include <cstdint>
