@@ -57,10 +57,9 @@ Box2f BucketHider::sampleRegion() const {
 
 bool BucketHider::occluded(const Box2f& r, float z) {
   // The region's pixels that the rectangle touches.
-  const int x0 = std::max(0, int(std::floor(r.min.x)) - view_.rx0);
-  const int x1 = std::min(view_.rw - 1, int(std::floor(r.max.x)) - view_.rx0);
-  const int y0 = std::max(0, int(std::floor(r.min.y)) - view_.ry0);
-  const int y1 = std::min(view_.rh - 1, int(std::floor(r.max.y)) - view_.ry0);
+  int x0, x1, y0, y1;
+  pixelSpan(double(r.min.x) - view_.rx0, double(r.max.x) - view_.rx0, 0, view_.rw - 1, x0, x1);
+  pixelSpan(double(r.min.y) - view_.ry0, double(r.max.y) - view_.ry0, 0, view_.rh - 1, y0, y1);
   if (x0 > x1 || y0 > y1) return true;  // touches none of the bucket's samples
   // Nothing hidden yet: nothing hides.
   return samplesMade_ && store_.occluded(x0, y0, x1, y1, z);

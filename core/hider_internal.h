@@ -38,6 +38,20 @@ inline uint64_t maskOf(const int32_t* in, int n) {
   return bits;
 }
 
+/// The pixels [p0, p1] of [lo, hi] that the raster interval [x0, x1]
+/// touches (p0 > p1: none). Only values inside [lo, hi] are cast: a bound
+/// may lie far beyond int's range (a point near the eye seen through a
+/// large lens) or be NaN, and such a cast is undefined (on x86 it gave
+/// INT_MIN, and a bound reaching past 2^31 pixels drew nothing).
+inline void pixelSpan(double x0, double x1, int lo, int hi, int& p0, int& p1) {
+  if (!(x0 <= x1) || x1 < lo || x0 >= double(hi) + 1) {
+    p0 = lo, p1 = lo - 1;
+    return;
+  }
+  p0 = x0 >= lo ? int(std::floor(x0)) : lo;
+  p1 = x1 <= hi ? int(std::floor(x1)) : hi;
+}
+
 inline int64_t edge(const int64_t* a, const int64_t* b, int64_t px, int64_t py) {
   return (b[0] - a[0]) * (py - a[1]) - (b[1] - a[1]) * (px - a[0]);
 }

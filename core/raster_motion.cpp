@@ -175,8 +175,9 @@ void MotionRasterizer::hidePoints(const ShadedGrid& g, Stats& st) {
     };
     if (nt == 1 && !lens) {
       const MovingVert& m = at[0];
-      const int px0 = std::max(v_.rx0, int(std::floor(m.x - hx))), px1 = std::min(v_.rx0 + v_.rw - 1, int(std::floor(m.x + hx)));
-      const int py0 = std::max(v_.ry0, int(std::floor(m.y - hy))), py1 = std::min(v_.ry0 + v_.rh - 1, int(std::floor(m.y + hy)));
+      int px0, px1, py0, py1;
+      pixelSpan(m.x - hx, m.x + hx, v_.rx0, v_.rx0 + v_.rw - 1, px0, px1);
+      pixelSpan(m.y - hy, m.y + hy, v_.ry0, v_.ry0 + v_.rh - 1, py0, py1);
       for (int py = py0; py <= py1; ++py)
         for (int px = px0; px <= px1; ++px) {
           const int base = (((py - v_.ry0) * v_.rw) + (px - v_.rx0)) * v_.ns;
@@ -205,8 +206,9 @@ void MotionRasterizer::hidePoints(const ShadedGrid& g, Stats& st) {
         x0 = std::min(x0, m.x + cx0 - k * hx), x1 = std::max(x1, m.x + cx1 + k * hx);
         y0 = std::min(y0, m.y + cy0 - k * hy), y1 = std::max(y1, m.y + cy1 + k * hy);
       }
-      const int px0 = std::max(v_.rx0, int(std::floor(x0))), px1 = std::min(v_.rx0 + v_.rw - 1, int(std::floor(x1)));
-      const int py0 = std::max(v_.ry0, int(std::floor(y0))), py1 = std::min(v_.ry0 + v_.rh - 1, int(std::floor(y1)));
+      int px0, px1, py0, py1;
+      pixelSpan(x0, x1, v_.rx0, v_.rx0 + v_.rw - 1, px0, px1);
+      pixelSpan(y0, y1, v_.ry0, v_.ry0 + v_.rh - 1, py0, py1);
       for (int py = py0; py <= py1; ++py)
         for (int px = px0; px <= px1; ++px) {
           const int pix = ((py - v_.ry0) * v_.rw) + (px - v_.rx0);
@@ -299,8 +301,9 @@ void MotionRasterizer::movingTriangle(const ShadedGrid& g, int ia, int ib, int i
         }
       }
     }
-    const int px0 = std::max(v_.rx0, int(std::floor(x0))), px1 = std::min(v_.rx0 + v_.rw - 1, int(std::floor(x1)));
-    const int py0 = std::max(v_.ry0, int(std::floor(y0))), py1 = std::min(v_.ry0 + v_.rh - 1, int(std::floor(y1)));
+    int px0, px1, py0, py1;
+    pixelSpan(x0, x1, v_.rx0, v_.rx0 + v_.rw - 1, px0, px1);
+    pixelSpan(y0, y1, v_.ry0, v_.ry0 + v_.rh - 1, py0, py1);
     for (int py = py0; py <= py1; ++py)
       for (int px = px0; px <= px1; ++px) {
         const int pix = ((py - v_.ry0) * v_.rw) + (px - v_.rx0);

@@ -3,6 +3,7 @@
 // sample positions and degenerate (zero-area) micropolygons.
 
 #include "core/hider.h"
+#include "core/hider_internal.h"
 #include "core/options.h"
 
 #include <gtest/gtest.h>
@@ -154,4 +155,31 @@ TEST(Raster, SidesOneCullsBackFacingMicropolygons) {
   h2.hide(g, true, st2);
   EXPECT_EQ(culledA + st2.culled_backface_micropolygons, 32u);  // 16 quads, 2 triangles each
   EXPECT_TRUE((hitA == 0) != (st2.samples_hit == 0));
+}
+
+// A bound far beyond int's range (a point near the eye through a large lens)
+// or NaN becomes a span of the region, never a cast out of range: the cast
+// was undefined, and on x86 a bound reaching past 2^31 pixels drew nothing.
+TEST(Raster, PixelSpansOfBoundsBeyondTheIntRange) {
+  using spangle::hider_detail::pixelSpan;
+  int p0, p1;
+  pixelSpan(3.5, 7.2, 0, 31, p0, p1);
+  EXPECT_EQ(p0, 3);
+  EXPECT_EQ(p1, 7);
+  pixelSpan(-1e20, 1e20, 0, 31, p0, p1);  // the whole region
+  EXPECT_EQ(p0, 0);
+  EXPECT_EQ(p1, 31);
+  pixelSpan(-5.0, 3e12, -4, 27, p0, p1);
+  EXPECT_EQ(p0, -4);
+  EXPECT_EQ(p1, 27);
+  pixelSpan(-0.5, 0.5, 0, 31, p0, p1);  // floor, not truncation
+  EXPECT_EQ(p0, 0);
+  EXPECT_EQ(p1, 0);
+  pixelSpan(31.5, 40.0, 0, 31, p0, p1);  // within the last pixel
+  EXPECT_EQ(p0, 31);
+  EXPECT_EQ(p1, 31);
+  for (auto [a, b] : {std::pair{32.0, 50.0}, {-9.0, -1.0}, {std::nan(""), 5.0}, {1.0, std::nan("")}, {5.0, 2.0}}) {
+    pixelSpan(a, b, 0, 31, p0, p1);
+    EXPECT_GT(p0, p1) << a << " " << b;  // none
+  }
 }
