@@ -17,6 +17,7 @@ using namespace hider_detail;
 
 void MotionRasterizer::hide(const ShadedGrid& g, bool smooth, Stats& st) {
   src_.solid = g.solid;
+  lensCorners();
   // Every vertex projected at every time of the grid's motion.
   // (Or a still grid seen through a lens: one time.)
   const size_t n = size_t(g.verts()), nt = (g.moving() && !v_.pat.tm.empty()) ? g.mt.size() : 1;
@@ -96,25 +97,38 @@ const std::vector<double>& MotionRasterizer::slotTimes(int slot, const std::vect
   return ts_;
 }
 
-void MotionRasterizer::lensOffsets(int slot, double c, double& cx0, double& cx1, double& cy0, double& cy1) const {
+void MotionRasterizer::lensCorners() {
+  // Each slot's lens box in raster offsets per unit of 1/focaldistance - 1/z,
+  // at its four corners (the box is the slot's lens cell, or the whole lens
+  // under motion blur): lensOffsets scales them.
+  corners_.resize(size_t(v_.ns) * 8);
+  if (v_.pat.lx.empty()) return;
   const double R = v_.opts.lensRadius();
-  double lx0 = -R, lx1 = R, ly0 = -R, ly1 = R;
-  if (v_.pat.tm.empty()) {
-    const float* cb = &v_.pat.cellBox[size_t(slot) * 4];
-    lx0 = cb[0], lx1 = cb[1], ly0 = cb[2], ly1 = cb[3];
+  for (int slot = 0; slot < v_.ns; ++slot) {
+    double lx0 = -R, lx1 = R, ly0 = -R, ly1 = R;
+    if (v_.pat.tm.empty()) {
+      const float* cb = &v_.pat.cellBox[size_t(slot) * 4];
+      lx0 = cb[0], lx1 = cb[1], ly0 = cb[2], ly1 = cb[3];
+    }
+    double* out = &corners_[size_t(slot) * 8];
+    for (int k = 0; k < 4; ++k) v_.cam.lensRaster((k & 1) ? lx1 : lx0, (k & 2) ? ly1 : ly0, out[2 * k], out[2 * k + 1]);
   }
+}
+
+void MotionRasterizer::lensOffsets(int slot, double c, double& cx0, double& cx1, double& cy0, double& cy1) const {
   // The raster offsets over the lens box: a linear map of it, so bounded by
   // its corners' (lx ppx c, -ly ppy c without a screen transform).
+  const double* d = &corners_[size_t(slot) * 8];
   cx0 = 1e300, cx1 = -1e300, cy0 = 1e300, cy1 = -1e300;
   for (int k = 0; k < 4; ++k) {
-    double dx, dy;
-    v_.cam.lensRaster((k & 1) ? lx1 : lx0, (k & 2) ? ly1 : ly0, dx, dy);
+    const double dx = d[2 * k], dy = d[2 * k + 1];
     cx0 = std::min(cx0, dx * c), cx1 = std::max(cx1, dx * c), cy0 = std::min(cy0, dy * c), cy1 = std::max(cy1, dy * c);
   }
 }
 
 void MotionRasterizer::hidePoints(const ShadedGrid& g, Stats& st) {
   src_.solid = g.solid;
+  lensCorners();
   // Each particle a disk facing the eye, shaded once (its vertex): a sample
   // is covered where it lies within the disk's outline on screen, at the
   // sample's time and lens position; its depth is the centre's.

@@ -120,12 +120,15 @@ class MotionRasterizer {
   /// Depth of field: the raster offsets of a point with 1/focaldistance -
   /// 1/z = c over the slot's lens cell (the whole lens under motion blur).
   void lensOffsets(int slot, double c, double& cx0, double& cx1, double& cy0, double& cy1) const;
+  /// Fills corners_ for this grid's slots (lensOffsets' table).
+  void lensCorners();
 
   const SampleView& v_;
   SampleStore& store_;
   SampleStore::Source src_;
   std::vector<MovingVert> mv_;  // per time, per vertex
   std::vector<double> ts_;      // slotTimes'
+  std::vector<double> corners_;  // per slot: its lens box's corners as raster offsets (dx, dy) x 4
 };
 
 }  // namespace spangle
