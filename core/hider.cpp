@@ -49,6 +49,7 @@ void BucketHider::makeSamples() {
   samplesMade_ = true;
   store_.reset(view_.rw, view_.rh, view_.ns);
   pat_.make(view_.rx0, view_.ry0, view_.rw, view_.rh);
+  motion_.beginBucket();
 }
 
 Box2f BucketHider::sampleRegion() const {

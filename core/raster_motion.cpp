@@ -15,9 +15,20 @@ namespace spangle {
 
 using namespace hider_detail;
 
+template <class F>
+void MotionRasterizer::forSlotSamples(int slot, double x0, double x1, double y0, double y1, F&& f) const {
+  int px0, px1, py0, py1;
+  pixelSpan(x0, x1, v_.rx0, v_.rx0 + v_.rw - 1, px0, px1);
+  pixelSpan(y0, y1, v_.ry0, v_.ry0 + v_.rh - 1, py0, py1);
+  for (int py = py0; py <= py1; ++py)
+    for (int px = px0; px <= px1; ++px) {
+      const int pix = ((py - v_.ry0) * v_.rw) + (px - v_.rx0);
+      f(pix * v_.ns + int(v_.pat.slotSample[size_t(pix) * size_t(v_.ns) + size_t(slot)]));
+    }
+}
+
 void MotionRasterizer::hide(const ShadedGrid& g, bool smooth, Stats& st) {
   src_.solid = g.solid;
-  lensCorners();
   // Every vertex projected at every time of the grid's motion.
   // (Or a still grid seen through a lens: one time.)
   const size_t n = size_t(g.verts()), nt = (g.moving() && !v_.pat.tm.empty()) ? g.mt.size() : 1;
@@ -97,7 +108,7 @@ const std::vector<double>& MotionRasterizer::slotTimes(int slot, const std::vect
   return ts_;
 }
 
-void MotionRasterizer::lensCorners() {
+void MotionRasterizer::beginBucket() {
   // Each slot's lens box in raster offsets per unit of 1/focaldistance - 1/z,
   // at its four corners (the box is the slot's lens cell, or the whole lens
   // under motion blur): lensOffsets scales them.
@@ -128,7 +139,6 @@ void MotionRasterizer::lensOffsets(int slot, double c, double& cx0, double& cx1,
 
 void MotionRasterizer::hidePoints(const ShadedGrid& g, Stats& st) {
   src_.solid = g.solid;
-  lensCorners();
   // Each particle a disk facing the eye, shaded once (its vertex): a sample
   // is covered where it lies within the disk's outline on screen, at the
   // sample's time and lens position; its depth is the centre's.
@@ -220,20 +230,14 @@ void MotionRasterizer::hidePoints(const ShadedGrid& g, Stats& st) {
         x0 = std::min(x0, m.x + cx0 - k * hx), x1 = std::max(x1, m.x + cx1 + k * hx);
         y0 = std::min(y0, m.y + cy0 - k * hy), y1 = std::max(y1, m.y + cy1 + k * hy);
       }
-      int px0, px1, py0, py1;
-      pixelSpan(x0, x1, v_.rx0, v_.rx0 + v_.rw - 1, px0, px1);
-      pixelSpan(y0, y1, v_.ry0, v_.ry0 + v_.rh - 1, py0, py1);
-      for (int py = py0; py <= py1; ++py)
-        for (int px = px0; px <= px1; ++px) {
-          const int pix = ((py - v_.ry0) * v_.rw) + (px - v_.rx0);
-          const int s = pix * v_.ns + int(v_.pat.slotSample[size_t(pix) * size_t(v_.ns) + size_t(slot)]);
-          size_t seg;
-          double f;
-          motionSegment(g.mt, nt, nt > 1 ? double(v_.pat.tm[size_t(s)]) : 0.0, seg, f);
-          double lxs = 0.0, lys = 0.0;
-          if (lens) v_.cam.lensRaster(double(v_.pat.lx[size_t(s)]), double(v_.pat.ly[size_t(s)]), lxs, lys);
-          test(s, centreAt(seg, f, lxs, lys));
-        }
+      forSlotSamples(slot, x0, x1, y0, y1, [&](int s) {
+        size_t seg;
+        double f;
+        motionSegment(g.mt, nt, nt > 1 ? double(v_.pat.tm[size_t(s)]) : 0.0, seg, f);
+        double lxs = 0.0, lys = 0.0;
+        if (lens) v_.cam.lensRaster(double(v_.pat.lx[size_t(s)]), double(v_.pat.ly[size_t(s)]), lxs, lys);
+        test(s, centreAt(seg, f, lxs, lys));
+      });
     }
   }
   st.samples_tested += tested;
@@ -315,14 +319,7 @@ void MotionRasterizer::movingTriangle(const ShadedGrid& g, int ia, int ib, int i
         }
       }
     }
-    int px0, px1, py0, py1;
-    pixelSpan(x0, x1, v_.rx0, v_.rx0 + v_.rw - 1, px0, px1);
-    pixelSpan(y0, y1, v_.ry0, v_.ry0 + v_.rh - 1, py0, py1);
-    for (int py = py0; py <= py1; ++py)
-      for (int px = px0; px <= px1; ++px) {
-        const int pix = ((py - v_.ry0) * v_.rw) + (px - v_.rx0);
-        test(pix * v_.ns + int(v_.pat.slotSample[size_t(pix) * size_t(v_.ns) + size_t(slot)]));
-      }
+    forSlotSamples(slot, x0, x1, y0, y1, test);
   }
 }
 

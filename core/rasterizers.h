@@ -102,7 +102,11 @@ class MotionRasterizer {
   void hide(const ShadedGrid& g, bool smooth, Stats& st);
   /// Particles (ShadedGrid::radius): each vertex a disk, still or blurred.
   void hidePoints(const ShadedGrid& g, Stats& st);
-  size_t bytes() const { return mv_.capacity() * sizeof(MovingVert); }
+  /// The bucket's samples are made: its lens table (lensOffsets').
+  void beginBucket();
+  size_t bytes() const {
+    return mv_.capacity() * sizeof(MovingVert) + ts_.capacity() * sizeof(double) + corners_.capacity() * sizeof(double);
+  }
 
  private:
   struct MovingVert {
@@ -120,8 +124,10 @@ class MotionRasterizer {
   /// Depth of field: the raster offsets of a point with 1/focaldistance -
   /// 1/z = c over the slot's lens cell (the whole lens under motion blur).
   void lensOffsets(int slot, double c, double& cx0, double& cx1, double& cy0, double& cy1) const;
-  /// Fills corners_ for this grid's slots (lensOffsets' table).
-  void lensCorners();
+  /// f(s) for slot's sample s in each pixel of the raster box [x0, x1] x
+  /// [y0, y1] (clipped to the region).
+  template <class F>
+  void forSlotSamples(int slot, double x0, double x1, double y0, double y1, F&& f) const;
 
   const SampleView& v_;
   SampleStore& store_;

@@ -307,6 +307,13 @@ bool Dicer::boxBound(const Box3f& b, Box2f& raster, float& zmin, Stats& st) cons
     zmin = -std::numeric_limits<float>::infinity();
     return true;
   }
+  if (!inView(b, st)) return false;
+  raster = rasterOf(b);
+  zmin = b.min.z;
+  return true;
+}
+
+bool Dicer::inView(const Box3f& b, Stats& st) const {
   if (b.max.z < cam_.nearClip() || b.min.z > cam_.farClip()) {
     ++st.culled_behind_eye;
     return false;
@@ -315,8 +322,6 @@ bool Dicer::boxBound(const Box3f& b, Box2f& raster, float& zmin, Stats& st) cons
     ++st.culled_frustum;
     return false;
   }
-  raster = rasterOf(b);
-  zmin = b.min.z;
   return true;
 }
 
@@ -340,14 +345,11 @@ void Dicer::split(const Surface& s, const Deferred* from, const Box2f& keep, std
 
 void Dicer::particleGrid(const Surface& s, std::vector<GridDesc>& grids, Stats& st) const {
   Box3f b;
-  if (!wholeBound(s, false, b) || outside(b)) {
+  if (!wholeBound(s, false, b)) {
     ++st.culled_frustum;
     return;
   }
-  if (b.max.z < cam_.nearClip() || b.min.z > cam_.farClip()) {
-    ++st.culled_behind_eye;
-    return;
-  }
+  if (!inView(b, st)) return;
   GridDesc g;
   g.surf = &s;
   g.nu = int(s.particles()) - 1, g.nv = 0;
@@ -382,15 +384,7 @@ bool Dicer::pieceBound(const Surface& s, const Piece& p, Box3f& b, Stats& st, Di
                                          " has a non-finite bound (coordinates overflow float); culled");
     return false;
   }
-  if (b.max.z < cam_.nearClip() || b.min.z > cam_.farClip()) {
-    ++st.culled_behind_eye;
-    return false;
-  }
-  if (outside(b)) {
-    ++st.culled_frustum;
-    return false;
-  }
-  return true;
+  return inView(b, st);
 }
 
 int Dicer::cutDirection(const Surface& s, const Piece& p, float side, bool straddles, int& midU, int& midV) const {

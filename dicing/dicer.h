@@ -126,6 +126,9 @@ class Dicer {
   V2f cocPad(const Box3f& b) const;
   /// The box cannot reach the region, even blurred.
   bool outside(const Box3f& b) const;
+  /// The camera-space box can be seen: within the clipping range and not
+  /// outside(); else false, counted (behind the eye or out of the frustum).
+  bool inView(const Box3f& b, Stats& st) const;
   /// The whole surface's camera-space bound over the shutter (every shape
   /// and time of its motion), grown by its displacement bound; with
   /// cheapOnly, only from quickBound (false where one has none).
