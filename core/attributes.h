@@ -19,6 +19,14 @@ struct Attributes {
   C3f Cs{1.f, 1.f, 1.f};
   C3f Os{1.f, 1.f, 1.f};
   float shadingRate = 1.f;      ///< area of a micropolygon, in pixels
+  /// GeometricApproximation "motionfactor" / "focusfactor" (or Attribute
+  /// "dice"): where motion blur or depth of field blurs a surface by b
+  /// pixels (a circle of confusion's diameter; a motion's path along an
+  /// edge), its micropolygons grow to max(1, factor b) times the side
+  /// ShadingRate asks for (0: never). Defaults from the blur benchmark's
+  /// speed-against-error sweep (README: Blur).
+  float motionFactor = 1.f;
+  float focusFactor = 1.f;
   bool smoothShading = false;   ///< ShadingInterpolation "smooth"
   int sides = 2;
   bool orientationInside = false;  ///< Orientation "inside" / ReverseOrientation

@@ -147,6 +147,12 @@ Dicer::Edge Dicer::measure(const Surface& s, const ParamPoint& a0, const ParamPo
       iso = std::max(iso, double((P[k] - P[k - 1]).length()) * ppu / std::max(zm, 1e-30) / kAspect);
     }
   }
+  // Where blur hides detail, larger micropolygons, and a flatness looser
+  // by only the square root of that: chords inside a curved outline lose
+  // coverage, which no blur hides (a disk blurred over 35 pixels lost 3.6%
+  // of it with the flatness as loose as the size, 0.75% with its root).
+  const double coarse = blurCoarsening(s, a, b, P);
+  side = float(side * coarse);
   double L = 0, maxSeg = iso;
   const bool moving = s.motion() != nullptr;
   V2f prev;
@@ -204,7 +210,7 @@ Dicer::Edge Dicer::measure(const Surface& s, const ParamPoint& a0, const ParamPo
       if (std::abs(along) >= 0.5 * l) d = std::max(d, 0.5 * double(sd.length()));
     }
   }
-  T = std::max(T, std::ceil(std::sqrt(16.0 * d / kFlatness)));
+  T = std::max(T, std::ceil(std::sqrt(16.0 * d / (kFlatness * std::sqrt(coarse)))));
   if (!(T <= double(maxRate_))) cut = true;
   // Foreshortening along the edge is not a reason to cut: the rate already
   // follows its largest segment, and cutting where the spacing varies (a
@@ -219,6 +225,52 @@ Dicer::Edge Dicer::measure(const Surface& s, const ParamPoint& a0, const ParamPo
   e.run.k0 = swap ? e.run.n : 0;
   e.run.k1 = swap ? 0 : e.run.n;
   return e;
+}
+
+double Dicer::blurCoarsening(const Surface& s, const ParamPoint& a, const ParamPoint& b, const V3f* P) const {
+  const Attributes& at = s.attributes();
+  const bool dof = opts_.depthOfField() && at.focusFactor > 0.f;
+  const SurfaceMotion* m = opts_.motionBlur() && at.motionFactor > 0.f ? s.motion() : nullptr;
+  if (!dof && !m) return 1.0;
+  // Motion blurs only along the motion: what counts is the path's extent
+  // along the edge (its raster direction at the first time).
+  const V3f r0 = cam_.toRaster(P[0]), r1 = cam_.toRaster(P[kSamples]);
+  V2f dir(r1.x - r0.x, r1.y - r0.y);
+  const float dl = dir.length();
+  if (m && !(dl > 1e-6f)) m = nullptr;
+  if (m) dir /= dl;
+  if (!dof && !m) return 1.0;
+  double coc = 1e300, path = 1e300;
+  for (int k : {0, kSamples / 2, kSamples}) {
+    const V3f& p = P[k];
+    if (dof) {
+      const double z = std::max(double(p.z), double(zEye_));
+      coc = std::min(coc, 2 * opts_.lensRadius() * std::abs(1 / opts_.focalDistance - 1 / z) * cam_.pixelsPerUnit());
+    }
+    if (m) {
+      // The point through every time of the motion, its raster path along
+      // the edge summed.
+      const ParamPoint q = edgeVertex(s, a, b, k, kSamples);
+      double len = 0;
+      V3f prev = cam_.toRaster(p);
+      for (size_t j = 1; j < m->times.size(); ++j) {
+        const V3f base = j < m->shapes.size() && m->shapes[j] ? pointAt(*m->shapes[j], q) : p;
+        const V3f pj(V3d(base) * m->deltas[j]);
+        if (cam_.perspective() && !(pj.z > zEye_)) {
+          len = 0;  // through the eye plane: not coarsened
+          break;
+        }
+        const V3f r = cam_.toRaster(pj);
+        len += std::abs(double(dir.x) * (r.x - prev.x) + double(dir.y) * (r.y - prev.y));
+        prev = r;
+      }
+      path = std::min(path, len);
+    }
+  }
+  double f = 1.0;
+  if (dof) f = std::max(f, double(at.focusFactor) * coc);
+  if (m) f = std::max(f, double(at.motionFactor) * path);
+  return std::isfinite(f) ? std::min(f, 1e4) : 1.0;
 }
 
 ParamPoint Dicer::cutPoint(const Surface& s, const Edge& e, const ParamPoint& a0, const ParamPoint& b0) const {

@@ -117,6 +117,14 @@ class Dicer {
   /// Cuts `p` in direction `dir` into c0 (the low side) and c1.
   void cut(const Surface& s, const Piece& p, int dir, bool eyeCut, float side, Piece& c0, Piece& c1) const;
   Edge measure(const Surface& s, const ParamPoint& a, const ParamPoint& b, float side) const;
+  /// How much larger than ShadingRate asks the micropolygons along the edge
+  /// a..b (canonical order; P its kSamples + 1 points) may be where blur
+  /// hides detail: max(1, focusfactor c, motionfactor m), c the smallest
+  /// circle of confusion (diameter, pixels) and m the shortest raster path
+  /// along the edge over the shutter (motion blurs only along the motion)
+  /// of its first, middle and last points. From the edge alone, so both
+  /// pieces sharing it agree.
+  double blurCoarsening(const Surface& s, const ParamPoint& a, const ParamPoint& b, const V3f* P) const;
   ParamPoint cutPoint(const Surface& s, const Edge& e, const ParamPoint& a, const ParamPoint& b) const;
   /// The raster rectangle of a camera-space box (the guard band's if it
   /// reaches the eye plane).

@@ -329,6 +329,8 @@ class RiBuilder final : public Ri {
     bool barrier = false;  // pushed by FrameBegin or WorldBegin
   };
   Attributes& mutAttrs();
+  /// GeometricApproximation "motionfactor" / "focusfactor" (or Attribute "dice" / "shade"): checked, set.
+  void blurFactor(const std::string& type, double value, const FileLoc& loc);
   std::shared_ptr<const Attributes> sharedAttrs();
   bool flipNormals() const;
   void addSurfaces(std::vector<std::unique_ptr<spangle::Surface>>&& s, const char* request);

@@ -61,6 +61,11 @@ void RiBuilder::Attribute(const std::string& name, const ParamList& params) {
     } else if (name == "identifier" && p.name == "name" && !p.strs.empty()) {
       mutAttrs().name = p.strs[0];
       used = true;
+    } else if ((name == "dice" || name == "shade") && (p.name == "motionfactor" || p.name == "focusfactor") &&
+               !p.nums.empty()) {
+      // PRMan's attribute spellings of GeometricApproximation's.
+      blurFactor(p.name, p.nums[0], p.loc);
+      used = true;
     } else if (name == "identifier" || (name == "dice" && p.name == "binary")) {
       // Ignored on purpose (README): other identifiers are names for other
       // tools, and spangle's dicer chooses its own rates (binary dicing
@@ -96,9 +101,22 @@ void RiBuilder::GeometricApproximation(const std::string& type, double value) {
       diag_.warn("flatness", loc_, "GeometricApproximation \"flatness\" below 1/128 pixel is not met (1/128 is)");
     return;
   }
+  if (type == "motionfactor" || type == "focusfactor") {
+    blurFactor(type, value, loc_);
+    return;
+  }
   diag_.warn("GeometricApproximation " + type, loc_,
-             "GeometricApproximation \"" + type + "\" is not known (flatness is); ignored");
-  (void)value;
+             "GeometricApproximation \"" + type + "\" is not known (flatness, motionfactor and focusfactor are); ignored");
+}
+
+void RiBuilder::blurFactor(const std::string& type, double value, const FileLoc& loc) {
+  // Coarser micropolygons where motion blur or depth of field hides detail
+  // (core/attributes.h); 0 turns it off.
+  if (!(value >= 0) || !std::isfinite(value)) {
+    diag_.warn(type + " range", loc, type + " must be a finite number >= 0; " + type + " ignored");
+    return;
+  }
+  (type == "motionfactor" ? mutAttrs().motionFactor : mutAttrs().focusFactor) = float(std::min(value, 1e6));
 }
 
 void RiBuilder::ShadingRate(float r) {
