@@ -78,8 +78,7 @@ void MotionRasterizer::hide(const ShadedGrid& g, bool smooth, Stats& st) {
         fo = g.opaque() ? C3f(1.f)
                         : (g.Oi[size_t(a)] + g.Oi[size_t(b)] + g.Oi[size_t(c)] + g.Oi[size_t(d)]) * 0.25f;
       }
-      movingTriangle(g, a, b, c, smooth ? nullptr : &fc, smooth ? nullptr : &fo, tested, hit, st);
-      movingTriangle(g, a, c, d, smooth ? nullptr : &fc, smooth ? nullptr : &fo, tested, hit, st);
+      movingQuad(g, {a, b, c, d}, smooth ? nullptr : &fc, smooth ? nullptr : &fo, tested, hit, st);
     }
   st.samples_tested += tested;
   st.samples_hit += hit;
@@ -109,6 +108,27 @@ const std::vector<double>& MotionRasterizer::slotTimes(int slot, const std::vect
 }
 
 void MotionRasterizer::beginBucket() {
+  // The samples slot by slot (for each slot, its sample in each pixel, in
+  // raster order), as floats relative to the bucket's corner: what the
+  // row kernel reads in a line. Positions are exact (1/256 pixel steps);
+  // lens positions are their raster offsets per unit of 1/focaldistance - 1/z.
+  const size_t P = size_t(v_.rw) * size_t(v_.rh), ns = size_t(v_.ns);
+  const bool lens = !v_.pat.lx.empty(), byTime = !v_.pat.tm.empty();
+  if (!v_.pat.slotSample.empty()) {
+    slotX_.resize(P * ns), slotY_.resize(P * ns);
+    slotLx_.resize(lens ? P * ns : 0), slotLy_.resize(lens ? P * ns : 0), slotT_.resize(byTime ? P * ns : 0);
+    for (size_t pix = 0; pix < P; ++pix)
+      for (size_t slot = 0; slot < ns; ++slot) {
+        const size_t s = pix * ns + v_.pat.slotSample[pix * ns + slot], o = slot * P + pix;
+        slotX_[o] = float(double(v_.pat.sx[s]) / kSub - v_.rx0), slotY_[o] = float(double(v_.pat.sy[s]) / kSub - v_.ry0);
+        if (lens) {
+          double dx, dy;
+          v_.cam.lensRaster(double(v_.pat.lx[s]), double(v_.pat.ly[s]), dx, dy);
+          slotLx_[o] = float(dx), slotLy_[o] = float(dy);
+        }
+        if (byTime) slotT_[o] = v_.pat.tm[s];
+      }
+  }
   // Each slot's lens box in raster offsets per unit of 1/focaldistance - 1/z,
   // at its four corners (the box is the slot's lens cell, or the whole lens
   // under motion blur): lensOffsets scales them.
@@ -244,82 +264,170 @@ void MotionRasterizer::hidePoints(const ShadedGrid& g, Stats& st) {
   st.samples_hit += hit;
 }
 
-void MotionRasterizer::movingTriangle(const ShadedGrid& g, int ia, int ib, int ic, const C3f* flatC, const C3f* flatO,
-                                 uint64_t& tested, uint64_t& hit, Stats& st) {
+void MotionRasterizer::movingQuad(const ShadedGrid& g, const int (&q)[4], const C3f* flatC, const C3f* flatO,
+                                  uint64_t& tested, uint64_t& hit, Stats& st) {
   const size_t n = size_t(g.verts()), nt = mv_.size() / n;
-  const bool lens = !v_.pat.lx.empty();
+  const bool lens = !v_.pat.lx.empty(), byTime = !v_.pat.tm.empty() && nt > 1;
   // Thin lens: a vertex at inverse depth rz seen from lens point (lx, ly)
   // moves by (lx, ly) (1/focaldistance - rz) in screen units.
   const double ifd = lens ? 1.0 / v_.opts.focalDistance : 0.0;
-  // Edge functions with their endpoints in vertex order, so that two
-  // triangles sharing an edge compute exactly opposite values; a sample on
-  // an edge goes to the triangle in which the edge runs from the lower
-  // vertex index.
-  auto edgeFn = [](const MovingVert& p, int ip, const MovingVert& q, int iq, double x, double y) {
-    if (ip < iq) return (q.x - p.x) * (y - p.y) - (q.y - p.y) * (x - p.x);
-    return -((p.x - q.x) * (y - q.y) - (p.y - q.y) * (x - q.x));
-  };
+  const float ifdf = float(ifd);
   const std::vector<float>& mt = g.mt;
-  // The vertex v at time f of motion segment seg, seen from the lens point
-  // (raster offsets lxs, lys per unit of 1/focaldistance - rz).
-  auto at = [&](int v, size_t seg, double f, double lxs, double lys) {
+  // The bound's vertex v at time f of motion segment seg, with the lens at
+  // the centre (its offsets are added as the lens box's).
+  auto at = [&](int v, size_t seg, double f) {
     const MovingVert& p = mv_[seg * n + size_t(v)];
-    const MovingVert& q = nt > 1 ? mv_[(seg + 1) * n + size_t(v)] : p;
-    const double rz = p.rz + (q.rz - p.rz) * f, c = lens ? ifd - rz : 0.0;
-    return MovingVert{p.x + (q.x - p.x) * f + lxs * c, p.y + (q.y - p.y) * f + lys * c, rz, false};
+    const MovingVert& r = nt > 1 ? mv_[(seg + 1) * n + size_t(v)] : p;
+    return MovingVert{p.x + (r.x - p.x) * f, p.y + (r.y - p.y) * f, p.rz + (r.rz - p.rz) * f, false};
   };
-  auto segmentOf = [&](double t, size_t& seg, double& f) { motionSegment(mt, nt, t, seg, f); };
-  auto test = [&](int s) {
-    size_t seg;
-    double f;
-    segmentOf(nt > 1 ? double(v_.pat.tm[size_t(s)]) : 0.0, seg, f);
-    double lxs = 0.0, lys = 0.0;
-    if (lens) v_.cam.lensRaster(double(v_.pat.lx[size_t(s)]), double(v_.pat.ly[size_t(s)]), lxs, lys);
-    const MovingVert A = at(ia, seg, f, lxs, lys), B = at(ib, seg, f, lxs, lys), C = at(ic, seg, f, lxs, lys);
-    const double area = edgeFn(A, ia, B, ib, C.x, C.y);
-    if (area == 0) return;
-    const bool front = (area > 0) != (g.flipFacing != v_.cam.mirrored());
-    if (!g.twoSided && !front) return;
-    src_.front = front;
-    const double X = double(v_.pat.sx[size_t(s)]) / kSub, Y = double(v_.pat.sy[size_t(s)]) / kSub;
-    ++tested;
-    const double sg = area > 0 ? 1.0 : -1.0;
-    const double w0 = edgeFn(B, ib, C, ic, X, Y) * sg, w1 = edgeFn(C, ic, A, ia, X, Y) * sg,
-                 w2 = edgeFn(A, ia, B, ib, X, Y) * sg;
-    // On an edge: inside if this triangle runs it from its lower vertex
-    // (for the orientation it has now).
-    auto ok = [&](double w, int ip, int iq) { return w > 0 || (w == 0 && ((ip < iq) == (area > 0))); };
-    if (!ok(w0, ib, ic) || !ok(w1, ic, ia) || !ok(w2, ia, ib)) return;
-    const double l0 = w0 * sg / area, l1 = w1 * sg / area, l2 = 1.0 - l0 - l1;
-    const double zi = A.rz * l0 + B.rz * l1 + C.rz * l2;
-    const float z = float(v_.cam.perspective() ? 1.0 / zi : zi);
-    store_.put(g, s, z, ia, ib, ic, float(l0), float(l1), flatC, flatO, src_, hit, st);
-  };
-  // Slot by slot: the triangle's bound over the slot's stretch of the
-  // shutter (or its lens cell), then the slot's one sample in each pixel.
-  const bool byTime = !v_.pat.tm.empty();
-  for (int slot = 0; slot < v_.ns; ++slot) {
+  struct Box {
     double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
-    auto extend = [&](const MovingVert& m, double cx0, double cx1, double cy0, double cy1) {
-      x0 = std::min(x0, m.x + cx0), x1 = std::max(x1, m.x + cx1), y0 = std::min(y0, m.y + cy0), y1 = std::max(y1, m.y + cy1);
-    };
+    void add(const Box& b) { x0 = std::min(x0, b.x0), x1 = std::max(x1, b.x1), y0 = std::min(y0, b.y0), y1 = std::max(y1, b.y1); }
+  };
+  const int P = v_.rw * v_.rh;
+  for (int slot = 0; slot < v_.ns; ++slot) {
+    // The micropolygon's bound over the slot's stretch of the shutter (or
+    // its lens cell).
+    Box all;
     const std::vector<double>& ts = slotTimes(slot, mt, byTime ? nt : 1);
-    for (int v : {ia, ib, ic}) {
+    for (int k = 0; k < 4; ++k)
       for (const double t : ts) {
         size_t seg;
         double f;
-        segmentOf(t, seg, f);
-        const MovingVert m = at(v, seg, f, 0, 0);
-        if (!lens) {
-          extend(m, 0, 0, 0, 0);
-        } else {
-          double cx0, cx1, cy0, cy1;
-          lensOffsets(slot, ifd - m.rz, cx0, cx1, cy0, cy1);
-          extend(m, cx0, cx1, cy0, cy1);
+        motionSegment(mt, nt, t, seg, f);
+        const MovingVert m = at(q[k], seg, f);
+        double cx0 = 0, cx1 = 0, cy0 = 0, cy1 = 0;
+        if (lens) lensOffsets(slot, ifd - m.rz, cx0, cx1, cy0, cy1);
+        all.add(Box{m.x + cx0, m.x + cx1, m.y + cy0, m.y + cy1});
+      }
+    int px0, px1, py0, py1;
+    pixelSpan(all.x0, all.x1, v_.rx0, v_.rx0 + v_.rw - 1, px0, px1);
+    pixelSpan(all.y0, all.y1, v_.ry0, v_.ry0 + v_.rh - 1, py0, py1);
+    if (px0 > px1 || py0 > py1) continue;
+    // The motion segment the slot's samples fall in: one, unless a motion
+    // time lies inside the slot (then each sample finds its own).
+    size_t seg = 0;
+    double segT0 = 0, segInv = 0;
+    const bool oneSeg = !byTime || ts.size() == 2;
+    if (byTime) {
+      double f;
+      motionSegment(mt, nt, 0.5 * (ts.front() + ts.back()), seg, f);
+      segT0 = mt[seg], segInv = 1.0 / std::max(1e-12, double(mt[seg + 1]) - mt[seg]);
+    }
+    // Each vertex at the segment's start and its change over it, as floats
+    // relative to the bucket's corner.
+    auto vertexOf = [&](size_t sg, float (&x0)[4], float (&y0)[4], float (&z0)[4], float (&dx)[4], float (&dy)[4],
+                        float (&dz)[4]) {
+      for (int k = 0; k < 4; ++k) {
+        const MovingVert& a = mv_[sg * n + size_t(q[k])];
+        const MovingVert& b = nt > 1 ? mv_[(sg + 1) * n + size_t(q[k])] : a;
+        x0[k] = float(a.x - v_.rx0), y0[k] = float(a.y - v_.ry0), z0[k] = float(a.rz);
+        dx[k] = float(b.x - a.x), dy[k] = float(b.y - a.y), dz[k] = float(b.rz - a.rz);
+      }
+    };
+    float X0[4], Y0[4], Z0[4], DX[4], DY[4], DZ[4];
+    vertexOf(seg, X0, Y0, Z0, DX, DY, DZ);
+    const float* SX = &slotX_[size_t(slot) * size_t(P)];
+    const float* SY = &slotY_[size_t(slot) * size_t(P)];
+    const float* LX = lens ? &slotLx_[size_t(slot) * size_t(P)] : nullptr;
+    const float* LY = lens ? &slotLy_[size_t(slot) * size_t(P)] : nullptr;
+    const float* TM = byTime ? &slotT_[size_t(slot) * size_t(P)] : nullptr;
+    for (int py = py0; py <= py1; ++py) {
+      const int row = (py - v_.ry0) * v_.rw;
+      for (int c0 = px0 - v_.rx0; c0 <= px1 - v_.rx0; c0 += kRow) {
+        const int len = std::min(kRow, px1 - v_.rx0 - c0 + 1);
+        const int base = row + c0;
+        if (!oneSeg) {
+          // Samples in different segments: each its own vertices.
+          for (int i = 0; i < len; ++i) {
+            size_t sg;
+            double f;
+            motionSegment(mt, nt, double(TM[base + i]), sg, f);
+            float x0[4], y0[4], z0[4], dx[4], dy[4], dz[4];
+            vertexOf(sg, x0, y0, z0, dx, dy, dz);
+            rowKernel(q, x0, y0, z0, dx, dy, dz, float(f), SX + base + i, SY + base + i, LX ? LX + base + i : nullptr,
+                      LY ? LY + base + i : nullptr, nullptr, 0, 0, ifdf, 1, g, slot, base + i, flatC, flatO, tested, hit,
+                      st);
+          }
+          continue;
         }
+        rowKernel(q, X0, Y0, Z0, DX, DY, DZ, 0.f, SX + base, SY + base, LX ? LX + base : nullptr,
+                  LY ? LY + base : nullptr, TM ? TM + base : nullptr, float(segT0), float(segInv), ifdf, len, g, slot,
+                  base, flatC, flatO, tested, hit, st);
       }
     }
-    forSlotSamples(slot, x0, x1, y0, y1, test);
+  }
+  (void)P;
+}
+
+void MotionRasterizer::rowKernel(const int (&q)[4], const float (&x0)[4], const float (&y0)[4], const float (&z0)[4],
+                                 const float (&dx)[4], const float (&dy)[4], const float (&dz)[4], float fixedF,
+                                 const float* SX, const float* SY, const float* LX, const float* LY, const float* TM,
+                                 float t0, float inv, float ifd, int len, const ShadedGrid& g, int slot, int pix0,
+                                 const C3f* flatC, const C3f* flatO, uint64_t& tested, uint64_t& hit, Stats& st) {
+  // Float, vectorised over the row's samples: each vertex where the
+  // sample sees it (its time, its lens position), relative to the sample,
+  // so the edge functions are cross products of small numbers. Watertight
+  // whatever the rounding: a vertex's position is computed the same way
+  // for every triangle it is in, and an edge's function from its two ends
+  // only (cross(p, q) = -cross(q, p) bit for bit).
+  alignas(16) float w[5][kRow];  // edges ab, bc, ca (tri 1), cd, da (tri 2); ac is -ca
+  alignas(16) float zr[4][kRow];
+  alignas(16) float F[kRow], LXs[kRow], LYs[kRow];
+  alignas(16) int in1[kRow], in2[kRow];
+  const bool flip = g.flipFacing != v_.cam.mirrored(), two = g.twoSided;
+  const int a = q[0], b = q[1], c = q[2], d = q[3];
+  // Tie rule per edge: a sample on edge (i, j) belongs to the triangle in
+  // which the edge runs from its lower index, for that triangle's
+  // orientation (area > 0 with the edge taken i -> j).
+  const int ab = a < b, bc = b < c, ca = c < a, cd = c < d, da = d < a, ac = 1 - ca;
+  const int flipI = flip, twoI = two;
+  for (int i = 0; i < len; ++i) F[i] = fixedF, LXs[i] = 0.f, LYs[i] = 0.f;
+  if (TM)
+    for (int i = 0; i < len; ++i) F[i] = std::min(std::max((TM[i] - t0) * inv, 0.f), 1.f);
+  const float lensOn = LX ? 1.f : 0.f;
+  if (LX)
+    for (int i = 0; i < len; ++i) LXs[i] = LX[i], LYs[i] = LY[i];
+  // A sample on an edge whose function is e, in a triangle of area A (both
+  // taken with the edge's direction in it), low: the edge runs from its
+  // lower vertex index there.
+  auto inside = [](float e, float A, int low) {
+    const int pos = A > 0.f;
+    return ((pos & (e > 0.f)) | ((1 - pos) & (e < 0.f)) | ((e == 0.f) & (low == pos)));
+  };
+  for (int i = 0; i < len; ++i) {
+    const float f = F[i], lx = LXs[i], ly = LYs[i], X = SX[i], Y = SY[i];
+    float px[4], py[4];
+    for (int k = 0; k < 4; ++k) {
+      const float rz = z0[k] + dz[k] * f, cc = (ifd - rz) * lensOn;
+      px[k] = x0[k] + dx[k] * f + lx * cc - X;
+      py[k] = y0[k] + dy[k] * f + ly * cc - Y;
+      zr[k][i] = rz;
+    }
+    const float eab = px[0] * py[1] - py[0] * px[1], ebc = px[1] * py[2] - py[1] * px[2];
+    const float eca = px[2] * py[0] - py[2] * px[0], ecd = px[2] * py[3] - py[2] * px[3];
+    const float eda = px[3] * py[0] - py[3] * px[0];
+    const float A1 = eab + ebc + eca, A2 = ecd + eda - eca;
+    w[0][i] = eab, w[1][i] = ebc, w[2][i] = eca, w[3][i] = ecd, w[4][i] = eda;
+    const int f1 = (A1 > 0.f) != flipI, f2 = (A2 > 0.f) != flipI;
+    in1[i] = (A1 != 0.f) & (twoI | f1) & inside(eab, A1, ab) & inside(ebc, A1, bc) & inside(eca, A1, ca);
+    in2[i] = (A2 != 0.f) & (twoI | f2) & inside(-eca, A2, ac) & inside(ecd, A2, cd) & inside(eda, A2, da);
+  }
+  tested += 2 * uint64_t(len);
+  const bool perspective = v_.cam.perspective();
+  for (int i = 0; i < len; ++i) {
+    if (!(in1[i] | in2[i])) continue;
+    const int pix = pix0 + i;
+    const int s = pix * v_.ns + int(v_.pat.slotSample[size_t(pix) * size_t(v_.ns) + size_t(slot)]);
+    auto put = [&](int ia, int ib, int ic, int ka, int kb, int kc, float wa, float wb, float area) {
+      // Barycentrics: the weight of a vertex is the edge opposite it over the area.
+      const float l0 = wa / area, l1 = wb / area, l2 = 1.f - l0 - l1;
+      const float zi = zr[ka][i] * l0 + zr[kb][i] * l1 + zr[kc][i] * l2;
+      src_.front = (area > 0.f) != flip;
+      store_.put(g, s, perspective ? 1.f / zi : zi, ia, ib, ic, l0, l1, flatC, flatO, src_, hit, st);
+    };
+    if (in1[i]) put(a, b, c, 0, 1, 2, w[1][i], w[2][i], w[0][i] + w[1][i] + w[2][i]);
+    if (in2[i]) put(a, c, d, 0, 2, 3, w[3][i], w[4][i], w[3][i] + w[4][i] - w[2][i]);
   }
 }
 
