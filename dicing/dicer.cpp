@@ -2,6 +2,7 @@
 
 #include "core/error.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -98,6 +99,19 @@ Box3f grow(Box3f b, float d) {
 }
 
 }  // namespace
+
+ParamPoint onShape(const Surface& from, const Surface& to, ParamPoint p) {
+  if (p.side >= 0 && from.sideReversed(p.side) != to.sideReversed(p.side)) p.t = 1.0 - p.t;
+  return p;
+}
+
+GridDesc onShape(const GridDesc& d, const Surface& to) {
+  GridDesc g = d;
+  g.surf = &to;
+  for (ParamPoint& c : g.c) c = onShape(*d.surf, to, c);
+  for (EdgeRun& e : g.edge) e.a = onShape(*d.surf, to, e.a), e.b = onShape(*d.surf, to, e.b);
+  return g;
+}
 
 /// What is known of one edge of a piece.
 namespace {
@@ -254,7 +268,7 @@ double Dicer::blurCoarsening(const Surface& s, const ParamPoint& a, const ParamP
       double len = 0;
       V3f prev = cam_.toRaster(p);
       for (size_t j = 1; j < m->times.size(); ++j) {
-        const V3f base = j < m->shapes.size() && m->shapes[j] ? pointAt(*m->shapes[j], q) : p;
+        const V3f base = j < m->shapes.size() && m->shapes[j] ? pointAt(*m->shapes[j], onShape(s, *m->shapes[j], q)) : p;
         const V3f pj(V3d(base) * m->deltas[j]);
         if (cam_.perspective() && !(pj.z > zEye_)) {
           len = 0;  // through the eye plane: not coarsened

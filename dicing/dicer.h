@@ -68,6 +68,16 @@ struct GridDesc {
   float zmin = 0;    ///< nearest camera depth
 };
 
+/// The same point of the surface on `to`, a later shape of `from` (a
+/// deforming surface: the same primitive, parameterisation and topology):
+/// a side whose canonical direction the shape's corners reverse has its
+/// canonical parameter reversed. Without it a point on such a side moved
+/// to the mirrored point (a triangle with one moving corner lost its swept
+/// outline).
+ParamPoint onShape(const Surface& from, const Surface& to, ParamPoint p);
+/// A grid of `from` as the same grid of its later shape `to`.
+GridDesc onShape(const GridDesc& d, const Surface& to);
+
 class Dicer {
  public:
   struct Edge;

@@ -44,9 +44,7 @@ void GridBuilder::laterShapes(const GridDesc& d, const SurfaceMotion& m, Scratch
   const size_t nv = s.grid.P.size();
   s.later.resize(nv * (m.times.size() - 1));
   for (size_t k = 1; k < m.times.size(); ++k) {
-    GridDesc dk = d;
-    dk.surf = m.shapes[k] ? m.shapes[k].get() : d.surf;
-    dicer_.dice(dk, s.shapeGrid);
+    dicer_.dice(m.shapes[k] ? onShape(d, *m.shapes[k]) : d, s.shapeGrid);
     std::copy(s.shapeGrid.P.begin(), s.shapeGrid.P.begin() + long(nv), s.later.begin() + long((k - 1) * nv));
   }
   if (d.surf->attributes().displacement) s.undisplaced.assign(s.grid.P.begin(), s.grid.P.begin() + long(nv));

@@ -450,3 +450,61 @@ TEST(MotionBlur, TheAqsisMotionBlurSceneRendersWhole) {
   EXPECT_GE(prims, 20u);
   EXPECT_GT(sum, 1.0);
 }
+
+namespace {
+
+/// Whether (x, y) lies in the triangle (a, b, c), either orientation.
+bool inTriangle(double x, double y, const double* a, const double* b, const double* c) {
+  auto e = [&](const double* p, const double* q) { return (q[0] - p[0]) * (y - p[1]) - (q[1] - p[1]) * (x - p[0]); };
+  const double e0 = e(a, b), e1 = e(b, c), e2 = e(c, a);
+  return (e0 >= 0 && e1 >= 0 && e2 >= 0) || (e0 <= 0 && e1 <= 0 && e2 <= 0);
+}
+
+}  // namespace
+
+TEST(MotionBlur, ADeformingSquareSweepsWhereItsCornersMove) {
+  // A square of two triangles sliding right by 0.25 while the corner they
+  // share, (-0.7, -0.7), moves on to (0.25, 0). The later shape's sides
+  // were evaluated by their canonical parameter from the first shape, but
+  // a side whose corners' order the motion reverses runs the other way
+  // there: its points went to the mirrored points (before the fix, the
+  // corner moving alone: a pixel covered 0.2 of the shutter was covered
+  // 0.39, RMSE 0.035). Reference: the time each pixel is covered, by
+  // point-in-triangle tests at 64 times at 8x8 points a pixel
+  // (orthographic: raster to plane is linear); with motionfactor
+  // coarsening off and at its default (the slide coarsens it 8 times).
+  constexpr int W = 64;
+  for (const bool coarse : {false, true}) {
+    const std::string rib = "Format 64 64 1\nPixelSamples 8 8\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
+                            "ScreenWindow -1 1 -1 1\nShutter 0 1\nWorldBegin\nTranslate 0 0 5\nSurface \"constant\"\n" +
+                            std::string(coarse ? "" : "GeometricApproximation \"motionfactor\" 0\n") +
+                            "MotionBegin [0 1]\n"
+                            "PointsPolygons [3 3] [0 1 2 0 2 3] \"P\" [-0.7 -0.7 0  -0.7 0.7 0  0.7 0.7 0  0.7 -0.7 0]\n"
+                            "PointsPolygons [3 3] [0 1 2 0 2 3] \"P\" [0.25 0 0  -0.45 0.7 0  0.95 0.7 0  0.95 -0.7 0]\n"
+                            "MotionEnd\nWorldEnd\n";
+    Rendered r = renderRib(rib, 2);
+    double se = 0, sum = 0, refSum = 0;
+    for (int py = 0; py < W; ++py)
+      for (int px = 0; px < W; ++px) {
+        int in = 0, all = 0;
+        for (int j = 0; j < 8; ++j)
+          for (int i = 0; i < 8; ++i) {
+            const double x = (px + (i + 0.5) / 8) / W * 2 - 1, y = 1 - (py + (j + 0.5) / 8) / W * 2;
+            for (int k = 0; k < 64; ++k, ++all) {
+              const double t = (k + 0.5) / 64, sx = 0.25 * t;
+              const double v0[2] = {-0.7 + 0.95 * t, -0.7 + 0.7 * t}, v1[2] = {-0.7 + sx, 0.7},
+                           v2[2] = {0.7 + sx, 0.7}, v3[2] = {0.7 + sx, -0.7};
+              in += inTriangle(x, y, v0, v1, v2) || inTriangle(x, y, v0, v2, v3);
+            }
+          }
+        const double want = double(in) / all, got = r.px(px, py)[3];
+        se += (got - want) * (got - want), sum += got, refSum += want;
+      }
+    const double rmse = std::sqrt(se / (W * W));
+    std::printf("deforming square, motionfactor %s: RMSE %.4f against the swept reference, coverage %.1f vs %.1f, "
+                "%llu micropolygons\n",
+                coarse ? "1" : "0", rmse, sum, refSum, (unsigned long long)r.result.stats.micropolygons);
+    EXPECT_LT(rmse, 0.02) << coarse;
+    EXPECT_NEAR(sum, refSum, 0.01 * refSum) << coarse;
+  }
+}
