@@ -45,6 +45,7 @@ void MotionRasterizer::hide(const ShadedGrid& g, bool smooth, Stats& st) {
       m.x = r.x, m.y = r.y;
       m.rz = m.bad ? 0.0 : perspective ? 1.0 / double(P.z) : double(P.z);
     }
+  slotTables(g, n, nt);
   uint64_t tested = 0, hit = 0;
   const double lensPad = v_.pat.lx.empty() ? 0.0 : v_.opts.lensRadius(), ifd = v_.pat.lx.empty() ? 0.0 : 1.0 / v_.opts.focalDistance;
   const double ppx = v_.cam.pixelsPerUnit(), ppy = v_.cam.pixelsPerUnitY();
@@ -264,6 +265,37 @@ void MotionRasterizer::hidePoints(const ShadedGrid& g, Stats& st) {
   st.samples_hit += hit;
 }
 
+void MotionRasterizer::slotTables(const ShadedGrid& g, size_t n, size_t nt) {
+  // Per slot: the motion segment its samples fall in (one, unless a motion
+  // time lies inside the slot), and every vertex at each slot boundary
+  // time k / ns: what the slot bounds are made of.
+  const int ns = v_.ns;
+  const bool byTime = !v_.pat.tm.empty() && nt > 1;
+  slots_.assign(size_t(ns), SlotSeg{});
+  bpos_.clear();
+  if (!byTime) return;
+  for (int slot = 0; slot < ns; ++slot) {
+    const std::vector<double>& ts = slotTimes(slot, g.mt, nt);
+    SlotSeg& sl = slots_[size_t(slot)];
+    double f;
+    motionSegment(g.mt, nt, 0.5 * (ts.front() + ts.back()), sl.seg, f);
+    sl.one = ts.size() == 2;
+    sl.t0 = g.mt[sl.seg], sl.inv = 1.0 / std::max(1e-12, double(g.mt[sl.seg + 1]) - g.mt[sl.seg]);
+  }
+  const size_t nb = size_t(ns) + 1;
+  bpos_.resize(n * nb);
+  for (size_t k = 0; k < nb; ++k) {
+    size_t seg;
+    double f;
+    motionSegment(g.mt, nt, double(k) / ns, seg, f);
+    for (size_t v = 0; v < n; ++v) {
+      const MovingVert& p = mv_[seg * n + v];
+      const MovingVert& r = mv_[(seg + 1) * n + v];
+      bpos_[v * nb + k] = MovingVert{p.x + (r.x - p.x) * f, p.y + (r.y - p.y) * f, p.rz + (r.rz - p.rz) * f, false};
+    }
+  }
+}
+
 void MotionRasterizer::movingQuad(const ShadedGrid& g, const int (&q)[4], const C3f* flatC, const C3f* flatO,
                                   uint64_t& tested, uint64_t& hit, Stats& st) {
   const size_t n = size_t(g.verts()), nt = mv_.size() / n;
@@ -286,108 +318,111 @@ void MotionRasterizer::movingQuad(const ShadedGrid& g, const int (&q)[4], const 
   };
   const int P = v_.rw * v_.rh;
   for (int slot = 0; slot < v_.ns; ++slot) {
-    // The micropolygon's bound over the slot's stretch of the shutter (or
-    // its lens cell).
+    // The micropolygon's bound over the slot's stretch of the shutter (its
+    // vertices at the slot's ends and any motion time between) and its
+    // lens cell: the lens box's offsets are linear in 1/focaldistance -
+    // 1/z, so its extremes over the vertices' range of it bound them all.
     Box all;
-    const std::vector<double>& ts = slotTimes(slot, mt, byTime ? nt : 1);
-    for (int k = 0; k < 4; ++k)
-      for (const double t : ts) {
-        size_t seg;
-        double f;
-        motionSegment(mt, nt, t, seg, f);
-        const MovingVert m = at(q[k], seg, f);
-        double cx0 = 0, cx1 = 0, cy0 = 0, cy1 = 0;
-        if (lens) lensOffsets(slot, ifd - m.rz, cx0, cx1, cy0, cy1);
-        all.add(Box{m.x + cx0, m.x + cx1, m.y + cy0, m.y + cy1});
+    double cmin = 1e300, cmax = -1e300;
+    auto add = [&](const MovingVert& m) {
+      all.x0 = std::min(all.x0, m.x), all.x1 = std::max(all.x1, m.x);
+      all.y0 = std::min(all.y0, m.y), all.y1 = std::max(all.y1, m.y);
+      cmin = std::min(cmin, ifd - m.rz), cmax = std::max(cmax, ifd - m.rz);
+    };
+    const SlotSeg& sl = slots_[size_t(slot)];
+    const size_t nb = size_t(v_.ns) + 1;
+    for (int k = 0; k < 4; ++k) {
+      if (!byTime) {
+        add(mv_[size_t(q[k])]);
+        continue;
       }
+      add(bpos_[size_t(q[k]) * nb + size_t(slot)]);
+      add(bpos_[size_t(q[k]) * nb + size_t(slot) + 1]);
+      if (!sl.one)
+        for (const double t : slotTimes(slot, mt, nt)) {
+          size_t sg;
+          double f;
+          motionSegment(mt, nt, t, sg, f);
+          add(at(q[k], sg, f));
+        }
+    }
+    if (lens) {
+      double a0, a1, b0, b1, c0, c1, d0, d1;
+      lensOffsets(slot, cmin, a0, a1, b0, b1);
+      lensOffsets(slot, cmax, c0, c1, d0, d1);
+      all.x0 += std::min(a0, c0), all.x1 += std::max(a1, c1), all.y0 += std::min(b0, d0), all.y1 += std::max(b1, d1);
+    }
     int px0, px1, py0, py1;
     pixelSpan(all.x0, all.x1, v_.rx0, v_.rx0 + v_.rw - 1, px0, px1);
     pixelSpan(all.y0, all.y1, v_.ry0, v_.ry0 + v_.rh - 1, py0, py1);
     if (px0 > px1 || py0 > py1) continue;
-    // The motion segment the slot's samples fall in: one, unless a motion
-    // time lies inside the slot (then each sample finds its own).
-    size_t seg = 0;
-    double segT0 = 0, segInv = 0;
-    const bool oneSeg = !byTime || ts.size() == 2;
-    if (byTime) {
-      double f;
-      motionSegment(mt, nt, 0.5 * (ts.front() + ts.back()), seg, f);
-      segT0 = mt[seg], segInv = 1.0 / std::max(1e-12, double(mt[seg + 1]) - mt[seg]);
-    }
+    const size_t seg = sl.seg;
+    const double segT0 = sl.t0, segInv = sl.inv;
+    const bool oneSeg = !byTime || sl.one;
     // Each vertex at the segment's start and its change over it, as floats
     // relative to the bucket's corner.
-    auto vertexOf = [&](size_t sg, float (&x0)[4], float (&y0)[4], float (&z0)[4], float (&dx)[4], float (&dy)[4],
-                        float (&dz)[4]) {
+    auto vertexOf = [&](size_t sg, QuadVerts& qv) {
       for (int k = 0; k < 4; ++k) {
         const MovingVert& a = mv_[sg * n + size_t(q[k])];
         const MovingVert& b = nt > 1 ? mv_[(sg + 1) * n + size_t(q[k])] : a;
-        x0[k] = float(a.x - v_.rx0), y0[k] = float(a.y - v_.ry0), z0[k] = float(a.rz);
-        dx[k] = float(b.x - a.x), dy[k] = float(b.y - a.y), dz[k] = float(b.rz - a.rz);
+        qv.x0[k] = float(a.x - v_.rx0), qv.y0[k] = float(a.y - v_.ry0), qv.z0[k] = float(a.rz);
+        qv.dx[k] = float(b.x - a.x), qv.dy[k] = float(b.y - a.y), qv.dz[k] = float(b.rz - a.rz);
       }
     };
-    float X0[4], Y0[4], Z0[4], DX[4], DY[4], DZ[4];
-    vertexOf(seg, X0, Y0, Z0, DX, DY, DZ);
-    const float* SX = &slotX_[size_t(slot) * size_t(P)];
-    const float* SY = &slotY_[size_t(slot) * size_t(P)];
-    const float* LX = lens ? &slotLx_[size_t(slot) * size_t(P)] : nullptr;
-    const float* LY = lens ? &slotLy_[size_t(slot) * size_t(P)] : nullptr;
-    const float* TM = byTime ? &slotT_[size_t(slot) * size_t(P)] : nullptr;
-    for (int py = py0; py <= py1; ++py) {
-      const int row = (py - v_.ry0) * v_.rw;
-      for (int c0 = px0 - v_.rx0; c0 <= px1 - v_.rx0; c0 += kRow) {
-        const int len = std::min(kRow, px1 - v_.rx0 - c0 + 1);
-        const int base = row + c0;
+    QuadVerts qv;
+    vertexOf(seg, qv);
+    const size_t o = size_t(slot) * size_t(P);
+    // The slot's samples in the bound, gathered kRow at a time (rows are
+    // short: a micropolygon's bound is a few pixels wide).
+    const float t0 = float(segT0), inv = float(segInv);
+    SampleBatch b;
+    for (int py = py0; py <= py1; ++py)
+      for (int px = px0; px <= px1; ++px) {
+        const int pix = (py - v_.ry0) * v_.rw + (px - v_.rx0);
+        const size_t k = o + size_t(pix);
+        const int i = b.len;
+        b.X[i] = slotX_[k], b.Y[i] = slotY_[k], b.pix[i] = pix;
+        b.LX[i] = lens ? slotLx_[k] : 0.f, b.LY[i] = lens ? slotLy_[k] : 0.f;
         if (!oneSeg) {
-          // Samples in different segments: each its own vertices.
-          for (int i = 0; i < len; ++i) {
-            size_t sg;
-            double f;
-            motionSegment(mt, nt, double(TM[base + i]), sg, f);
-            float x0[4], y0[4], z0[4], dx[4], dy[4], dz[4];
-            vertexOf(sg, x0, y0, z0, dx, dy, dz);
-            rowKernel(q, x0, y0, z0, dx, dy, dz, float(f), SX + base + i, SY + base + i, LX ? LX + base + i : nullptr,
-                      LY ? LY + base + i : nullptr, nullptr, 0, 0, ifdf, 1, g, slot, base + i, flatC, flatO, tested, hit,
-                      st);
-          }
+          // A motion time inside the slot: this sample's own segment.
+          size_t sg;
+          double f;
+          motionSegment(mt, nt, double(slotT_[k]), sg, f);
+          QuadVerts own;
+          vertexOf(sg, own);
+          b.F[i] = float(f), b.len = 1;
+          kernel(q, own, b, lens, ifdf, g, slot, flatC, flatO, tested, hit, st);
+          b.len = 0;
           continue;
         }
-        rowKernel(q, X0, Y0, Z0, DX, DY, DZ, 0.f, SX + base, SY + base, LX ? LX + base : nullptr,
-                  LY ? LY + base : nullptr, TM ? TM + base : nullptr, float(segT0), float(segInv), ifdf, len, g, slot,
-                  base, flatC, flatO, tested, hit, st);
+        b.F[i] = byTime ? std::min(std::max((slotT_[k] - t0) * inv, 0.f), 1.f) : 0.f;
+        if (++b.len == kRow) kernel(q, qv, b, lens, ifdf, g, slot, flatC, flatO, tested, hit, st), b.len = 0;
       }
-    }
+    if (b.len) kernel(q, qv, b, lens, ifdf, g, slot, flatC, flatO, tested, hit, st);
   }
-  (void)P;
 }
 
-void MotionRasterizer::rowKernel(const int (&q)[4], const float (&x0)[4], const float (&y0)[4], const float (&z0)[4],
-                                 const float (&dx)[4], const float (&dy)[4], const float (&dz)[4], float fixedF,
-                                 const float* SX, const float* SY, const float* LX, const float* LY, const float* TM,
-                                 float t0, float inv, float ifd, int len, const ShadedGrid& g, int slot, int pix0,
-                                 const C3f* flatC, const C3f* flatO, uint64_t& tested, uint64_t& hit, Stats& st) {
-  // Float, vectorised over the row's samples: each vertex where the
+void MotionRasterizer::kernel(const int (&q)[4], const QuadVerts& v, const SampleBatch& b, bool lens, float ifd,
+                              const ShadedGrid& g, int slot, const C3f* flatC, const C3f* flatO, uint64_t& tested,
+                              uint64_t& hit, Stats& st) {
+  // Float, vectorised over the batch's samples: each vertex where the
   // sample sees it (its time, its lens position), relative to the sample,
   // so the edge functions are cross products of small numbers. Watertight
   // whatever the rounding: a vertex's position is computed the same way
   // for every triangle it is in, and an edge's function from its two ends
   // only (cross(p, q) = -cross(q, p) bit for bit).
+  const int len = b.len;
   alignas(16) float w[5][kRow];  // edges ab, bc, ca (tri 1), cd, da (tri 2); ac is -ca
   alignas(16) float zr[4][kRow];
-  alignas(16) float F[kRow], LXs[kRow], LYs[kRow];
   alignas(16) int in1[kRow], in2[kRow];
   const bool flip = g.flipFacing != v_.cam.mirrored(), two = g.twoSided;
-  const int a = q[0], b = q[1], c = q[2], d = q[3];
+  const int a = q[0], bb = q[1], c = q[2], d = q[3];
   // Tie rule per edge: a sample on edge (i, j) belongs to the triangle in
   // which the edge runs from its lower index, for that triangle's
   // orientation (area > 0 with the edge taken i -> j).
-  const int ab = a < b, bc = b < c, ca = c < a, cd = c < d, da = d < a, ac = 1 - ca;
+  const int ab = a < bb, bc = bb < c, ca = c < a, cd = c < d, da = d < a, ac = 1 - ca;
   const int flipI = flip, twoI = two;
-  for (int i = 0; i < len; ++i) F[i] = fixedF, LXs[i] = 0.f, LYs[i] = 0.f;
-  if (TM)
-    for (int i = 0; i < len; ++i) F[i] = std::min(std::max((TM[i] - t0) * inv, 0.f), 1.f);
-  const float lensOn = LX ? 1.f : 0.f;
-  if (LX)
-    for (int i = 0; i < len; ++i) LXs[i] = LX[i], LYs[i] = LY[i];
+  const float lensOn = lens ? 1.f : 0.f;
   // A sample on an edge whose function is e, in a triangle of area A (both
   // taken with the edge's direction in it), low: the edge runs from its
   // lower vertex index there.
@@ -396,12 +431,12 @@ void MotionRasterizer::rowKernel(const int (&q)[4], const float (&x0)[4], const 
     return ((pos & (e > 0.f)) | ((1 - pos) & (e < 0.f)) | ((e == 0.f) & (low == pos)));
   };
   for (int i = 0; i < len; ++i) {
-    const float f = F[i], lx = LXs[i], ly = LYs[i], X = SX[i], Y = SY[i];
+    const float f = b.F[i], lx = b.LX[i], ly = b.LY[i], X = b.X[i], Y = b.Y[i];
     float px[4], py[4];
     for (int k = 0; k < 4; ++k) {
-      const float rz = z0[k] + dz[k] * f, cc = (ifd - rz) * lensOn;
-      px[k] = x0[k] + dx[k] * f + lx * cc - X;
-      py[k] = y0[k] + dy[k] * f + ly * cc - Y;
+      const float rz = v.z0[k] + v.dz[k] * f, cc = (ifd - rz) * lensOn;
+      px[k] = v.x0[k] + v.dx[k] * f + lx * cc - X;
+      py[k] = v.y0[k] + v.dy[k] * f + ly * cc - Y;
       zr[k][i] = rz;
     }
     const float eab = px[0] * py[1] - py[0] * px[1], ebc = px[1] * py[2] - py[1] * px[2];
@@ -417,7 +452,7 @@ void MotionRasterizer::rowKernel(const int (&q)[4], const float (&x0)[4], const 
   const bool perspective = v_.cam.perspective();
   for (int i = 0; i < len; ++i) {
     if (!(in1[i] | in2[i])) continue;
-    const int pix = pix0 + i;
+    const int pix = b.pix[i];
     const int s = pix * v_.ns + int(v_.pat.slotSample[size_t(pix) * size_t(v_.ns) + size_t(slot)]);
     auto put = [&](int ia, int ib, int ic, int ka, int kb, int kc, float wa, float wb, float area) {
       // Barycentrics: the weight of a vertex is the edge opposite it over the area.
@@ -426,7 +461,7 @@ void MotionRasterizer::rowKernel(const int (&q)[4], const float (&x0)[4], const 
       src_.front = (area > 0.f) != flip;
       store_.put(g, s, perspective ? 1.f / zi : zi, ia, ib, ic, l0, l1, flatC, flatO, src_, hit, st);
     };
-    if (in1[i]) put(a, b, c, 0, 1, 2, w[1][i], w[2][i], w[0][i] + w[1][i] + w[2][i]);
+    if (in1[i]) put(a, bb, c, 0, 1, 2, w[1][i], w[2][i], w[0][i] + w[1][i] + w[2][i]);
     if (in2[i]) put(a, c, d, 0, 2, 3, w[3][i], w[4][i], w[3][i] + w[4][i] - w[2][i]);
   }
 }

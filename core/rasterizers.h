@@ -105,7 +105,7 @@ class MotionRasterizer {
   /// The bucket's samples are made: its lens table (lensOffsets').
   void beginBucket();
   size_t bytes() const {
-    return mv_.capacity() * sizeof(MovingVert) + ts_.capacity() * sizeof(double) + corners_.capacity() * sizeof(double) +
+    return (mv_.capacity() + bpos_.capacity()) * sizeof(MovingVert) + slots_.capacity() * sizeof(SlotSeg) + ts_.capacity() * sizeof(double) + corners_.capacity() * sizeof(double) +
            (slotX_.capacity() + slotY_.capacity() + slotLx_.capacity() + slotLy_.capacity() + slotT_.capacity()) *
                sizeof(float);
   }
@@ -115,21 +115,27 @@ class MotionRasterizer {
     double x, y, rz;  // raster position and 1/z (or z)
     bool bad;
   };
+  /// The grid's per-slot tables (slots_, bpos_) from mv_: n vertices, nt times.
+  void slotTables(const ShadedGrid& g, size_t n, size_t nt);
   /// A micropolygon (a, b, c, d) as triangles (a, b, c) and (a, c, d).
   void movingQuad(const ShadedGrid& g, const int (&q)[4], const C3f* flatC, const C3f* flatO, uint64_t& tested,
                   uint64_t& hit, Stats& st);
-  static constexpr int kRow = 32;  ///< samples the row kernel takes at once
-  /// One slot's samples in len consecutive pixels of a row (from pixel
-  /// pix0: positions SX, SY, lens offsets LX, LY or null, times TM or
-  /// null) against the micropolygon q: its vertices at the segment's start
-  /// (x0, y0 bucket-relative raster, z0 = 1/z or z) and their change over
-  /// it (dx, dy, dz), each sample at f = clamp((t - t0) inv) (fixedF
-  /// without times). Stores what they see.
-  void rowKernel(const int (&q)[4], const float (&x0)[4], const float (&y0)[4], const float (&z0)[4],
-                 const float (&dx)[4], const float (&dy)[4], const float (&dz)[4], float fixedF, const float* SX,
-                 const float* SY, const float* LX, const float* LY, const float* TM, float t0, float inv, float ifd,
-                 int len, const ShadedGrid& g, int slot, int pix0, const C3f* flatC, const C3f* flatO,
-                 uint64_t& tested, uint64_t& hit, Stats& st);
+  static constexpr int kRow = 32;  ///< samples the kernel takes at once
+  /// A micropolygon's vertices at its motion segment's start (x0, y0
+  /// bucket-relative raster, z0 = 1/z or z) and their change over it.
+  struct QuadVerts {
+    float x0[4], y0[4], z0[4], dx[4], dy[4], dz[4];
+  };
+  /// Up to kRow samples of one slot: positions (bucket-relative), lens
+  /// offsets, fractions along the segment, pixels.
+  struct SampleBatch {
+    alignas(16) float X[kRow], Y[kRow], LX[kRow], LY[kRow], F[kRow];
+    int pix[kRow];
+    int len = 0;
+  };
+  /// The batch's samples against micropolygon q; stores what they see.
+  void kernel(const int (&q)[4], const QuadVerts& v, const SampleBatch& b, bool lens, float ifd, const ShadedGrid& g,
+              int slot, const C3f* flatC, const C3f* flatO, uint64_t& tested, uint64_t& hit, Stats& st);
   /// The motion segment and the fraction along it of shutter time t
   /// (times mt, nt of them).
   static void motionSegment(const std::vector<float>& mt, size_t nt, double t, size_t& seg, double& f);
@@ -150,6 +156,15 @@ class MotionRasterizer {
   std::vector<MovingVert> mv_;  // per time, per vertex
   std::vector<double> ts_;      // slotTimes'
   std::vector<double> corners_;  // per slot: its lens box's corners as raster offsets (dx, dy) x 4
+  /// A slot's motion segment (one = every sample of the slot is in it),
+  /// its start time and 1 / its length.
+  struct SlotSeg {
+    size_t seg = 0;
+    bool one = true;
+    double t0 = 0, inv = 0;
+  };
+  std::vector<SlotSeg> slots_;   // per slot (slotTables)
+  std::vector<MovingVert> bpos_;  // per vertex, per slot boundary time k / ns (with motion)
   // Per slot, per pixel: the slot's sample (beginBucket).
   std::vector<float> slotX_, slotY_, slotLx_, slotLy_, slotT_;
 };
