@@ -317,86 +317,120 @@ void MotionRasterizer::movingQuad(const ShadedGrid& g, const int (&q)[4], const 
     void add(const Box& b) { x0 = std::min(x0, b.x0), x1 = std::max(x1, b.x1), y0 = std::min(y0, b.y0), y1 = std::max(y1, b.y1); }
   };
   const int P = v_.rw * v_.rh;
-  for (int slot = 0; slot < v_.ns; ++slot) {
-    // The micropolygon's bound over the slot's stretch of the shutter (its
-    // vertices at the slot's ends and any motion time between) and its
-    // lens cell: the lens box's offsets are linear in 1/focaldistance -
-    // 1/z, so its extremes over the vertices' range of it bound them all.
-    Box all;
-    double cmin = 1e300, cmax = -1e300;
-    auto add = [&](const MovingVert& m) {
-      all.x0 = std::min(all.x0, m.x), all.x1 = std::max(all.x1, m.x);
-      all.y0 = std::min(all.y0, m.y), all.y1 = std::max(all.y1, m.y);
-      cmin = std::min(cmin, ifd - m.rz), cmax = std::max(cmax, ifd - m.rz);
-    };
-    const SlotSeg& sl = slots_[size_t(slot)];
-    const size_t nb = size_t(v_.ns) + 1;
+  // Each vertex at a motion segment's start and its change over it, as
+  // floats relative to the bucket's corner.
+  auto vertexOf = [&](size_t sg, QuadVerts& qv) {
     for (int k = 0; k < 4; ++k) {
-      if (!byTime) {
-        add(mv_[size_t(q[k])]);
-        continue;
-      }
-      add(bpos_[size_t(q[k]) * nb + size_t(slot)]);
-      add(bpos_[size_t(q[k]) * nb + size_t(slot) + 1]);
-      if (!sl.one)
-        for (const double t : slotTimes(slot, mt, nt)) {
-          size_t sg;
-          double f;
-          motionSegment(mt, nt, t, sg, f);
-          add(at(q[k], sg, f));
-        }
+      const MovingVert& a = mv_[sg * n + size_t(q[k])];
+      const MovingVert& b = nt > 1 ? mv_[(sg + 1) * n + size_t(q[k])] : a;
+      qv.x0[k] = float(a.x - v_.rx0), qv.y0[k] = float(a.y - v_.ry0), qv.z0[k] = float(a.rz);
+      qv.dx[k] = float(b.x - a.x), qv.dy[k] = float(b.y - a.y), qv.dz[k] = float(b.rz - a.rz);
     }
+  };
+  // The micropolygon's bound over a slot's stretch of the shutter (its
+  // vertices at the slot's ends and any motion time between), without the
+  // lens, and its range of 1/focaldistance - 1/z.
+  struct Reach {
+    Box box;
+    double cmin = 1e300, cmax = -1e300;
+    void add(const MovingVert& m, double ifd) {
+      box.x0 = std::min(box.x0, m.x), box.x1 = std::max(box.x1, m.x);
+      box.y0 = std::min(box.y0, m.y), box.y1 = std::max(box.y1, m.y);
+      cmin = std::min(cmin, ifd - m.rz), cmax = std::max(cmax, ifd - m.rz);
+    }
+  };
+  Reach still;  // without motion: the same for every slot
+  QuadVerts qv;
+  if (!byTime) {
+    for (int k = 0; k < 4; ++k) still.add(mv_[size_t(q[k])], ifd);
+    vertexOf(0, qv);
+  }
+  const size_t nb = size_t(v_.ns) + 1;
+  for (int slot = 0; slot < v_.ns; ++slot) {
+    const SlotSeg& sl = slots_[size_t(slot)];
+    Reach r = still;
+    if (byTime)
+      for (int k = 0; k < 4; ++k) {
+        r.add(bpos_[size_t(q[k]) * nb + size_t(slot)], ifd);
+        r.add(bpos_[size_t(q[k]) * nb + size_t(slot) + 1], ifd);
+        if (!sl.one)
+          for (const double t : slotTimes(slot, mt, nt)) {
+            size_t sg;
+            double f;
+            motionSegment(mt, nt, t, sg, f);
+            r.add(at(q[k], sg, f), ifd);
+          }
+      }
+    // The bound without the lens: each sample's own lens offset narrows it
+    // to the micropolygon where that sample sees it (within cmin..cmax).
+    Box all = r.box;
+    const float nx0 = float(all.x0 - v_.rx0) - kPad, nx1 = float(all.x1 - v_.rx0) + kPad;
+    const float ny0 = float(all.y0 - v_.ry0) - kPad, ny1 = float(all.y1 - v_.ry0) + kPad;
+    const float cl = float(r.cmin), ch = float(r.cmax);
     if (lens) {
-      double a0, a1, b0, b1, c0, c1, d0, d1;
-      lensOffsets(slot, cmin, a0, a1, b0, b1);
-      lensOffsets(slot, cmax, c0, c1, d0, d1);
-      all.x0 += std::min(a0, c0), all.x1 += std::max(a1, c1), all.y0 += std::min(b0, d0), all.y1 += std::max(b1, d1);
+      // The slot's lens box: its offsets are linear in 1/focaldistance -
+      // 1/z, so their extremes over the range bound them all.
+      const double* d = &corners_[size_t(slot) * 8];
+      double lx0 = 1e300, lx1 = -1e300, ly0 = 1e300, ly1 = -1e300;
+      for (int k = 0; k < 4; ++k)
+        for (const double c : {r.cmin, r.cmax}) {
+          lx0 = std::min(lx0, d[2 * k] * c), lx1 = std::max(lx1, d[2 * k] * c);
+          ly0 = std::min(ly0, d[2 * k + 1] * c), ly1 = std::max(ly1, d[2 * k + 1] * c);
+        }
+      all.x0 += lx0, all.x1 += lx1, all.y0 += ly0, all.y1 += ly1;
     }
     int px0, px1, py0, py1;
     pixelSpan(all.x0, all.x1, v_.rx0, v_.rx0 + v_.rw - 1, px0, px1);
     pixelSpan(all.y0, all.y1, v_.ry0, v_.ry0 + v_.rh - 1, py0, py1);
     if (px0 > px1 || py0 > py1) continue;
-    const size_t seg = sl.seg;
     const double segT0 = sl.t0, segInv = sl.inv;
     const bool oneSeg = !byTime || sl.one;
-    // Each vertex at the segment's start and its change over it, as floats
-    // relative to the bucket's corner.
-    auto vertexOf = [&](size_t sg, QuadVerts& qv) {
-      for (int k = 0; k < 4; ++k) {
-        const MovingVert& a = mv_[sg * n + size_t(q[k])];
-        const MovingVert& b = nt > 1 ? mv_[(sg + 1) * n + size_t(q[k])] : a;
-        qv.x0[k] = float(a.x - v_.rx0), qv.y0[k] = float(a.y - v_.ry0), qv.z0[k] = float(a.rz);
-        qv.dx[k] = float(b.x - a.x), qv.dy[k] = float(b.y - a.y), qv.dz[k] = float(b.rz - a.rz);
-      }
-    };
-    QuadVerts qv;
-    vertexOf(seg, qv);
+    if (byTime) vertexOf(sl.seg, qv);
     const size_t o = size_t(slot) * size_t(P);
     // The slot's samples in the bound, gathered kRow at a time (rows are
     // short: a micropolygon's bound is a few pixels wide).
     const float t0 = float(segT0), inv = float(segInv);
     SampleBatch b;
+    alignas(16) int keep[kRow];
     for (int py = py0; py <= py1; ++py)
-      for (int px = px0; px <= px1; ++px) {
-        const int pix = (py - v_.ry0) * v_.rw + (px - v_.rx0);
-        const size_t k = o + size_t(pix);
-        const int i = b.len;
-        b.X[i] = slotX_[k], b.Y[i] = slotY_[k], b.pix[i] = pix;
-        b.LX[i] = lens ? slotLx_[k] : 0.f, b.LY[i] = lens ? slotLy_[k] : 0.f;
-        if (!oneSeg) {
-          // A motion time inside the slot: this sample's own segment.
-          size_t sg;
-          double f;
-          motionSegment(mt, nt, double(slotT_[k]), sg, f);
-          QuadVerts own;
-          vertexOf(sg, own);
-          b.F[i] = float(f), b.len = 1;
-          kernel(q, own, b, lens, ifdf, g, slot, flatC, flatO, tested, hit, st);
-          b.len = 0;
-          continue;
+      for (int c0 = px0; c0 <= px1; c0 += kRow) {
+        const int pix0 = (py - v_.ry0) * v_.rw + (c0 - v_.rx0), len = std::min(kRow, px1 - c0 + 1);
+        const float* X = &slotX_[o + size_t(pix0)];
+        const float* Y = &slotY_[o + size_t(pix0)];
+        if (lens) {
+          // Vectorised: which of the row's samples can see the micropolygon
+          // through their own lens position.
+          const float* LX = &slotLx_[o + size_t(pix0)];
+          const float* LY = &slotLy_[o + size_t(pix0)];
+          for (int i = 0; i < len; ++i) {
+            const float ax = LX[i] * cl, bx = LX[i] * ch, ay = LY[i] * cl, by = LY[i] * ch;
+            keep[i] = (X[i] >= nx0 + std::min(ax, bx)) & (X[i] <= nx1 + std::max(ax, bx)) &
+                      (Y[i] >= ny0 + std::min(ay, by)) & (Y[i] <= ny1 + std::max(ay, by));
+          }
+        } else {
+          for (int i = 0; i < len; ++i) keep[i] = 1;
         }
-        b.F[i] = byTime ? std::min(std::max((slotT_[k] - t0) * inv, 0.f), 1.f) : 0.f;
-        if (++b.len == kRow) kernel(q, qv, b, lens, ifdf, g, slot, flatC, flatO, tested, hit, st), b.len = 0;
+        for (int i = 0; i < len; ++i) {
+          if (!keep[i]) continue;
+          const size_t k = o + size_t(pix0 + i);
+          const int j = b.len;
+          b.X[j] = X[i], b.Y[j] = Y[i], b.pix[j] = pix0 + i;
+          b.LX[j] = lens ? slotLx_[k] : 0.f, b.LY[j] = lens ? slotLy_[k] : 0.f;
+          if (!oneSeg) {
+            // A motion time inside the slot: this sample's own segment.
+            size_t sg;
+            double f;
+            motionSegment(mt, nt, double(slotT_[k]), sg, f);
+            QuadVerts own;
+            vertexOf(sg, own);
+            b.F[j] = float(f), b.len = 1;
+            kernel(q, own, b, lens, ifdf, g, slot, flatC, flatO, tested, hit, st);
+            b.len = 0;
+            continue;
+          }
+          b.F[j] = byTime ? std::min(std::max((slotT_[k] - t0) * inv, 0.f), 1.f) : 0.f;
+          if (++b.len == kRow) kernel(q, qv, b, lens, ifdf, g, slot, flatC, flatO, tested, hit, st), b.len = 0;
+        }
       }
     if (b.len) kernel(q, qv, b, lens, ifdf, g, slot, flatC, flatO, tested, hit, st);
   }

@@ -121,6 +121,9 @@ class MotionRasterizer {
   void movingQuad(const ShadedGrid& g, const int (&q)[4], const C3f* flatC, const C3f* flatO, uint64_t& tested,
                   uint64_t& hit, Stats& st);
   static constexpr int kRow = 32;  ///< samples the kernel takes at once
+  /// Raster margin of the per-sample lens bound over float rounding (the
+  /// kernel's positions are floats relative to the bucket).
+  static constexpr float kPad = 1.f / 64;
   /// A micropolygon's vertices at its motion segment's start (x0, y0
   /// bucket-relative raster, z0 = 1/z or z) and their change over it.
   struct QuadVerts {

@@ -62,7 +62,7 @@ void SamplePattern::make(int rx0, int ry0, int rw, int rh) {
   if (opts_.motionBlur() || opts_.depthOfField()) slotSample.resize(n);
   if (opts_.depthOfField() && cellBox.empty()) {
     // Each lens cell's bound on the disk: the concentric map of the cell's
-    // outline, sampled, padded by a fifth of a cell.
+    // outline, sampled, padded by a hundredth of a cell.
     const float R = float(opts_.lensRadius());
     cellBox.resize(size_t(ns_) * 4);
     for (int cell = 0; cell < ns_; ++cell) {
@@ -76,7 +76,9 @@ void SamplePattern::make(int rx0, int ry0, int rw, int rh) {
           concentric(2.f * (float(ci) + u) / float(nx_) - 1.f, 2.f * (float(cj) + v) / float(ny_) - 1.f, R, x, y);
           b[0] = std::min(b[0], x), b[1] = std::max(b[1], x), b[2] = std::min(b[2], y), b[3] = std::max(b[3], y);
         }
-      const float pad = 0.4f * R / float(std::min(nx_, ny_));
+      // (The outline's arcs bulge between 17 samples by under 1e-4 of the
+      // radius; the pad, 1% of a cell, covers that and float rounding.)
+      const float pad = 0.01f * 2.f * R / float(std::min(nx_, ny_));
       cellBox[size_t(cell) * 4] = b[0] - pad, cellBox[size_t(cell) * 4 + 1] = b[1] + pad;
       cellBox[size_t(cell) * 4 + 2] = b[2] - pad, cellBox[size_t(cell) * 4 + 3] = b[3] + pad;
     }
