@@ -15,6 +15,29 @@ namespace spangle {
 
 using namespace hider_detail;
 
+namespace {
+
+/// A raster box.
+struct Box {
+  double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+  void add(double x, double y) { x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y); }
+};
+
+/// Grows b by a slot's lens box (its corners' raster offsets d per unit of
+/// 1/focaldistance - 1/z): the offsets are linear in that, so their
+/// extremes over its range [cmin, cmax] bound them all.
+void addLens(const double* d, double cmin, double cmax, Box& b) {
+  double lx0 = 1e300, lx1 = -1e300, ly0 = 1e300, ly1 = -1e300;
+  for (int k = 0; k < 4; ++k)
+    for (const double c : {cmin, cmax}) {
+      lx0 = std::min(lx0, d[2 * k] * c), lx1 = std::max(lx1, d[2 * k] * c);
+      ly0 = std::min(ly0, d[2 * k + 1] * c), ly1 = std::max(ly1, d[2 * k + 1] * c);
+    }
+  b.x0 += lx0, b.x1 += lx1, b.y0 += ly0, b.y1 += ly1;
+}
+
+}  // namespace
+
 template <class F>
 void MotionRasterizer::forSlotSamples(int slot, double x0, double x1, double y0, double y1, F&& f) const {
   int px0, px1, py0, py1;
@@ -35,15 +58,24 @@ void MotionRasterizer::hide(const ShadedGrid& g, bool smooth, Stats& st) {
   mv_.resize(n * nt);
   const bool perspective = v_.cam.perspective();
   constexpr double lim = double(1 << 20);
+  // A moving vertex nearer than the near plane at some time but not all
+  // (a camera dollying over a ground plane) "crosses": its micropolygons
+  // are drawn at the times all their vertices are in front (clippedQuad);
+  // a vertex not finite at some time drops its micropolygons.
+  cross_.assign(n, 0);
+  const float zNear = v_.cam.nearClip();
   for (size_t k = 0; k < nt; ++k)
     for (size_t v = 0; v < n; ++v) {
       const V3f& P = k == 0 ? g.P[v] : g.Pm[(k - 1) * n + v];
       MovingVert& m = mv_[k * n + v];
-      m.bad = !isFinite(P) || (perspective && !(P.z > 0.f));
-      const V3f r = m.bad ? V3f(0.f) : v_.cam.toRaster(P);
-      m.bad = m.bad || !(std::abs(r.x) <= lim && std::abs(r.y) <= lim);
+      bool near = perspective && !(P.z > (nt > 1 ? zNear : 0.f));
+      m.bad = !isFinite(P) || (near && nt == 1);
+      const V3f r = m.bad || near ? V3f(0.f) : v_.cam.toRaster(P);
+      near = near || !(std::abs(r.x) <= lim && std::abs(r.y) <= lim);
+      if (nt == 1) m.bad = m.bad || near;
+      else if (near) cross_[v] = 1;
       m.x = r.x, m.y = r.y;
-      m.rz = m.bad ? 0.0 : perspective ? 1.0 / double(P.z) : double(P.z);
+      m.rz = m.bad || near ? 0.0 : perspective ? 1.0 / double(P.z) : double(P.z);
     }
   slotTables(g, n, nt);
   uint64_t tested = 0, hit = 0;
@@ -60,9 +92,10 @@ void MotionRasterizer::hide(const ShadedGrid& g, bool smooth, Stats& st) {
         ++st.culled_micropolygons;
         continue;
       }
+      const bool crosses = cross_[size_t(a)] | cross_[size_t(b)] | cross_[size_t(c)] | cross_[size_t(d)];
       // Most micropolygons of a grid lie outside a given bucket, blurred
       // or not: their bound over the shutter and the whole lens first.
-      {
+      if (!crosses) {
         double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
         for (size_t k = 0; k < nt; ++k)
           for (int v : {a, b, c, d}) {
@@ -79,7 +112,8 @@ void MotionRasterizer::hide(const ShadedGrid& g, bool smooth, Stats& st) {
         fo = g.opaque() ? C3f(1.f)
                         : (g.Oi[size_t(a)] + g.Oi[size_t(b)] + g.Oi[size_t(c)] + g.Oi[size_t(d)]) * 0.25f;
       }
-      movingQuad(g, {a, b, c, d}, smooth ? nullptr : &fc, smooth ? nullptr : &fo, tested, hit, st);
+      if (crosses) clippedQuad(g, {a, b, c, d}, smooth ? nullptr : &fc, smooth ? nullptr : &fo, tested, hit, st);
+      else movingQuad(g, {a, b, c, d}, smooth ? nullptr : &fc, smooth ? nullptr : &fo, tested, hit, st);
     }
   st.samples_tested += tested;
   st.samples_hit += hit;
@@ -312,10 +346,6 @@ void MotionRasterizer::movingQuad(const ShadedGrid& g, const int (&q)[4], const 
     const MovingVert& r = nt > 1 ? mv_[(seg + 1) * n + size_t(v)] : p;
     return MovingVert{p.x + (r.x - p.x) * f, p.y + (r.y - p.y) * f, p.rz + (r.rz - p.rz) * f, false};
   };
-  struct Box {
-    double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
-    void add(const Box& b) { x0 = std::min(x0, b.x0), x1 = std::max(x1, b.x1), y0 = std::min(y0, b.y0), y1 = std::max(y1, b.y1); }
-  };
   const int P = v_.rw * v_.rh;
   // Each vertex at a motion segment's start and its change over it, as
   // floats relative to the bucket's corner.
@@ -334,8 +364,7 @@ void MotionRasterizer::movingQuad(const ShadedGrid& g, const int (&q)[4], const 
     Box box;
     double cmin = 1e300, cmax = -1e300;
     void add(const MovingVert& m, double ifd) {
-      box.x0 = std::min(box.x0, m.x), box.x1 = std::max(box.x1, m.x);
-      box.y0 = std::min(box.y0, m.y), box.y1 = std::max(box.y1, m.y);
+      box.add(m.x, m.y);
       cmin = std::min(cmin, ifd - m.rz), cmax = std::max(cmax, ifd - m.rz);
     }
   };
@@ -367,18 +396,7 @@ void MotionRasterizer::movingQuad(const ShadedGrid& g, const int (&q)[4], const 
     const float nx0 = float(all.x0 - v_.rx0) - kPad, nx1 = float(all.x1 - v_.rx0) + kPad;
     const float ny0 = float(all.y0 - v_.ry0) - kPad, ny1 = float(all.y1 - v_.ry0) + kPad;
     const float cl = float(r.cmin), ch = float(r.cmax);
-    if (lens) {
-      // The slot's lens box: its offsets are linear in 1/focaldistance -
-      // 1/z, so their extremes over the range bound them all.
-      const double* d = &corners_[size_t(slot) * 8];
-      double lx0 = 1e300, lx1 = -1e300, ly0 = 1e300, ly1 = -1e300;
-      for (int k = 0; k < 4; ++k)
-        for (const double c : {r.cmin, r.cmax}) {
-          lx0 = std::min(lx0, d[2 * k] * c), lx1 = std::max(lx1, d[2 * k] * c);
-          ly0 = std::min(ly0, d[2 * k + 1] * c), ly1 = std::max(ly1, d[2 * k + 1] * c);
-        }
-      all.x0 += lx0, all.x1 += lx1, all.y0 += ly0, all.y1 += ly1;
-    }
+    if (lens) addLens(&corners_[size_t(slot) * 8], r.cmin, r.cmax, all);
     int px0, px1, py0, py1;
     pixelSpan(all.x0, all.x1, v_.rx0, v_.rx0 + v_.rw - 1, px0, px1);
     pixelSpan(all.y0, all.y1, v_.ry0, v_.ry0 + v_.rh - 1, py0, py1);
@@ -433,6 +451,120 @@ void MotionRasterizer::movingQuad(const ShadedGrid& g, const int (&q)[4], const 
         }
       }
     if (b.len) kernel(q, qv, b, lens, ifdf, g, slot, flatC, flatO, tested, hit, st);
+  }
+}
+
+void MotionRasterizer::clippedQuad(const ShadedGrid& g, const int (&q)[4], const C3f* flatC, const C3f* flatO,
+                                   uint64_t& tested, uint64_t& hit, Stats& st) {
+  // A moving micropolygon with a vertex nearer than the near plane at some
+  // time: drawn at each sample's time where all four are in front. Its
+  // crossing vertices are placed by the camera-space motion projected at
+  // that time (a raster position at a time behind the eye means nothing);
+  // the others as movingQuad places them, bit for bit, so neighbours agree.
+  const size_t n = size_t(g.verts()), nt = mv_.size() / n;
+  const bool lens = !v_.pat.lx.empty(), perspective = v_.cam.perspective();
+  const double ifd = lens ? 1.0 / v_.opts.focalDistance : 0.0, zNear = v_.cam.nearClip();
+  const std::vector<float>& mt = g.mt;
+  auto cameraAt = [&](int v, size_t seg, double f) {
+    const V3f& a = seg == 0 ? g.P[size_t(v)] : g.Pm[(seg - 1) * n + size_t(v)];
+    const V3f& b = g.Pm[seg * n + size_t(v)];
+    return V3d(a) + (V3d(b) - V3d(a)) * f;
+  };
+  // Vertex k at (seg, f): raster position and 1/z; false if behind.
+  auto placed = [&](int k, size_t seg, double f, MovingVert& m) {
+    const int v = q[k];
+    if (!cross_[size_t(v)]) {
+      const MovingVert& a = mv_[seg * n + size_t(v)];
+      const MovingVert& b = mv_[(seg + 1) * n + size_t(v)];
+      m = MovingVert{a.x + (b.x - a.x) * f, a.y + (b.y - a.y) * f, a.rz + (b.rz - a.rz) * f, false};
+      return true;
+    }
+    const V3d P = cameraAt(v, seg, f);
+    if (!(P.z >= zNear)) return false;
+    const V3f r = v_.cam.toRaster(V3f(P));
+    m = MovingVert{r.x, r.y, perspective ? 1.0 / P.z : P.z, false};
+    return std::abs(r.x) <= double(1 << 20) && std::abs(r.y) <= double(1 << 20);
+  };
+  const int P = v_.rw * v_.rh;
+  std::vector<double>& ts = clipTimes_;
+  for (int slot = 0; slot < v_.ns; ++slot) {
+    const SlotSeg& sl = slots_[size_t(slot)];
+    ts = slotTimes(slot, mt, nt);
+    // The bound over the parts of each stretch between motion times where
+    // every crossing vertex is in front: camera-space depth is linear in
+    // time there, and a point moving on a line in front of the eye projects
+    // onto a line, so the ends of each part bound it.
+    Box all;
+    double cmin = 1e300, cmax = -1e300;
+    bool any = false;
+    for (size_t i = 0; i + 1 < ts.size(); ++i) {
+      size_t seg;
+      double fA, fB, f;
+      motionSegment(mt, nt, 0.5 * (ts[i] + ts[i + 1]), seg, f);
+      const double inv = 1.0 / std::max(1e-12, double(mt[seg + 1]) - mt[seg]);
+      fA = std::clamp((ts[i] - mt[seg]) * inv, 0.0, 1.0), fB = std::clamp((ts[i + 1] - mt[seg]) * inv, 0.0, 1.0);
+      double lo = fA, hi = fB;
+      for (int k = 0; k < 4; ++k) {
+        if (!cross_[size_t(q[k])]) continue;
+        const double za = cameraAt(q[k], seg, fA).z, zb = cameraAt(q[k], seg, fB).z;
+        // (A margin of 1e-9 keeps the ends themselves in front.)
+        if (za < zNear && zb < zNear) lo = 2, hi = -1;
+        else if (za < zNear) lo = std::max(lo, fA + (fB - fA) * ((zNear - za) / (zb - za)) + 1e-9);
+        else if (zb < zNear) hi = std::min(hi, fA + (fB - fA) * ((zNear - za) / (zb - za)) - 1e-9);
+      }
+      if (!(lo <= hi)) continue;
+      for (const double ff : {lo, hi})
+        for (int k = 0; k < 4; ++k) {
+          MovingVert m{0, 0, 0, false};
+          if (!placed(k, seg, ff, m)) continue;  // (at the raster range's edge: the test drops it too)
+          any = true;
+          all.add(m.x, m.y);
+          cmin = std::min(cmin, ifd - m.rz), cmax = std::max(cmax, ifd - m.rz);
+        }
+    }
+    if (!any) continue;
+    if (lens) addLens(&corners_[size_t(slot) * 8], cmin, cmax, all);
+    int px0, px1, py0, py1;
+    pixelSpan(all.x0, all.x1, v_.rx0, v_.rx0 + v_.rw - 1, px0, px1);
+    pixelSpan(all.y0, all.y1, v_.ry0, v_.ry0 + v_.rh - 1, py0, py1);
+    const size_t o = size_t(slot) * size_t(P);
+    for (int py = py0; py <= py1; ++py)
+      for (int px = px0; px <= px1; ++px) {
+        const int pix = (py - v_.ry0) * v_.rw + (px - v_.rx0);
+        const size_t k = o + size_t(pix);
+        // The sample's segment and fraction, as movingQuad finds them.
+        size_t seg = sl.seg;
+        double f;
+        float F;
+        if (sl.one) {
+          F = std::min(std::max((slotT_[k] - float(sl.t0)) * float(sl.inv), 0.f), 1.f);
+          f = double(F);
+        } else {
+          motionSegment(mt, nt, double(slotT_[k]), seg, f);
+          F = float(f);
+        }
+        QuadVerts qv;
+        bool ok = true;
+        for (int j = 0; j < 4 && ok; ++j) {
+          const int v = q[j];
+          const MovingVert& a = mv_[seg * n + size_t(v)];
+          const MovingVert& b = mv_[(seg + 1) * n + size_t(v)];
+          if (!cross_[size_t(v)]) {
+            qv.x0[j] = float(a.x - v_.rx0), qv.y0[j] = float(a.y - v_.ry0), qv.z0[j] = float(a.rz);
+            qv.dx[j] = float(b.x - a.x), qv.dy[j] = float(b.y - a.y), qv.dz[j] = float(b.rz - a.rz);
+            continue;
+          }
+          MovingVert m{0, 0, 0, false};
+          ok = placed(j, seg, f, m);
+          qv.x0[j] = float(m.x - v_.rx0), qv.y0[j] = float(m.y - v_.ry0), qv.z0[j] = float(m.rz);
+          qv.dx[j] = qv.dy[j] = qv.dz[j] = 0.f;
+        }
+        if (!ok) continue;  // a vertex behind the eye at this sample's time
+        SampleBatch bt;
+        bt.X[0] = slotX_[k], bt.Y[0] = slotY_[k], bt.pix[0] = pix, bt.F[0] = F, bt.len = 1;
+        bt.LX[0] = lens ? slotLx_[k] : 0.f, bt.LY[0] = lens ? slotLy_[k] : 0.f;
+        kernel(q, qv, bt, lens, float(ifd), g, slot, flatC, flatO, tested, hit, st);
+      }
   }
 }
 

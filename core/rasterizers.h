@@ -136,6 +136,10 @@ class MotionRasterizer {
     int pix[kRow];
     int len = 0;
   };
+  /// A micropolygon with a vertex nearer than the near plane at some time:
+  /// each sample at its own time, where all four vertices are in front.
+  void clippedQuad(const ShadedGrid& g, const int (&q)[4], const C3f* flatC, const C3f* flatO, uint64_t& tested,
+                   uint64_t& hit, Stats& st);
   /// The batch's samples against micropolygon q; stores what they see.
   void kernel(const int (&q)[4], const QuadVerts& v, const SampleBatch& b, bool lens, float ifd, const ShadedGrid& g,
               int slot, const C3f* flatC, const C3f* flatO, uint64_t& tested, uint64_t& hit, Stats& st);
@@ -167,6 +171,8 @@ class MotionRasterizer {
     double t0 = 0, inv = 0;
   };
   std::vector<SlotSeg> slots_;   // per slot (slotTables)
+  std::vector<uint8_t> cross_;   // per vertex: nearer than the near plane at some time, not all (hide)
+  std::vector<double> clipTimes_;  // clippedQuad's copy of a slot's times
   std::vector<MovingVert> bpos_;  // per vertex, per slot boundary time k / ns (with motion)
   // Per slot, per pixel: the slot's sample (beginBucket).
   std::vector<float> slotX_, slotY_, slotLx_, slotLy_, slotT_;

@@ -425,7 +425,7 @@ void Dicer::particleGrid(const Surface& s, std::vector<GridDesc>& grids, Stats& 
   grids.push_back(g);
 }
 
-bool Dicer::pieceBound(const Surface& s, const Piece& p, Box3f& b, Stats& st, Diagnostics* diag) const {
+bool Dicer::pieceBound(const Surface& s, const Piece& p, Box3f& b, float& z0, Stats& st, Diagnostics* diag) const {
   double u0 = std::min({p.c[0].u, p.c[1].u, p.c[2].u, p.c[3].u});
   double u1 = std::max({p.c[0].u, p.c[1].u, p.c[2].u, p.c[3].u});
   double v0 = std::min({p.c[0].v, p.c[1].v, p.c[2].v, p.c[3].v});
@@ -439,6 +439,7 @@ bool Dicer::pieceBound(const Surface& s, const Piece& p, Box3f& b, Stats& st, Di
   // first time).
   auto boundOf = [&](const Surface& x) { return rect ? x.bound(u0, u1, v0, v1) : x.boundQuad(qu, qv); };
   b = boundOf(s);
+  z0 = b.min.z - std::max(s.attributes().displacementBound, 0.f);
   if (const SurfaceMotion* m = s.motion())
     for (size_t k = 1; k < m->shapes.size(); ++k)
       if (m->shapes[k]) b.extendBy(boundOf(*m->shapes[k]));
@@ -545,10 +546,16 @@ void Dicer::splitStack(const Surface& s, std::vector<Piece>& stack, const Box2f*
     Piece p = stack.back();
     stack.pop_back();
     Box3f b;
-    if (!pieceBound(s, p, b, st, diag)) continue;
+    float z0;  // nearest depth at the first time
+    if (!pieceBound(s, p, b, z0, st, diag)) continue;
     for (int e = 0; e < 4; ++e)
       if (!p.e[e].known) p.e[e] = measure(s, p.c[kEnds[e][0]], p.c[kEnds[e][1]], side);
-    const bool straddles = cam_.perspective() && b.min.z < zEye_;
+    // Straddling the eye plane where it is diced, at the first time: a
+    // moving piece in front of the eye then but not later is a grid, and
+    // the hider drops it only at the times a vertex is behind the eye (it
+    // was split towards the eye plane at the first time's positions, which
+    // do not cross it, until the eye-split limit dropped it whole).
+    const bool straddles = cam_.perspective() && z0 < zEye_;
     int midU = 0, midV = 0;  // interior rates (along u at mid v, along v at mid u)
     const int dir = cutDirection(s, p, side, straddles, midU, midV);
     if (dir < 0) {

@@ -508,3 +508,32 @@ TEST(MotionBlur, ADeformingSquareSweepsWhereItsCornersMove) {
     EXPECT_NEAR(sum, refSum, 0.01 * refSum) << coarse;
   }
 }
+
+TEST(MotionBlur, ACameraDollyingOverAGroundPlaneKeepsItsBottomRows) {
+  // The camera moves 3 units forward over a ground plane (y = -1, from 10
+  // units behind it to 100 ahead): every ray below the horizon meets the
+  // plane at every time, so the rows more than a tenth of the screen below
+  // it are covered for the whole shutter. Micropolygons near the bottom
+  // pass behind the eye during the shutter: they were dropped for all of
+  // it (a sixteenth of the samples in some pixels, min alpha 0.9375) and
+  // their pieces split at the eye-split limit; now each sample sees them
+  // where all their vertices are in front at its time.
+  const std::string rib = "Format 96 64 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\nShutter 0 1\n"
+                          "Projection \"perspective\" \"fov\" [60]\nClipping 0.1 1000\n"
+                          "MotionBegin [0 1]\nTranslate 0 0 0\nTranslate 0 0 -3\nMotionEnd\n"
+                          "WorldBegin\nSurface \"constant\"\n"
+                          "Polygon \"P\" [-50 -1 -10  50 -1 -10  50 -1 100  -50 -1 100]\nWorldEnd\n";
+  Rendered r = renderRib(rib, 2);
+  double minBelow = 1;
+  for (int y = 0; y < r.height(); ++y) {
+    const double ndc = 1 - (y + 0.5) / r.height() * 2;  // +1 at the top
+    for (int x = 0; x < r.width(); ++x) {
+      if (ndc < -0.1) minBelow = std::min(minBelow, double(r.px(x, y)[3]));
+      if (ndc > 0.05) {
+        EXPECT_EQ(r.px(x, y)[3], 0.f) << x << " " << y;
+      }
+    }
+  }
+  EXPECT_EQ(minBelow, 1.0);
+  EXPECT_EQ(r.result.stats.culled_eye_split_limit, 0u);
+}
