@@ -409,6 +409,157 @@ json abufferSection(const SuiteArgs& args, const fs::path& out, bool quick, int 
   return sec;
 }
 
+namespace {
+
+/// RIB text `src` with the requests whose first word is in `drop` left out
+/// and `afterWorld` inserted after WorldBegin (an empty string if `src`
+/// cannot be read).
+std::string editRib(const std::string& src, const std::vector<std::string>& drop, const std::string& afterWorld) {
+  std::ifstream in(src);
+  if (!in) return "";
+  std::string text;
+  for (std::string line; std::getline(in, line);) {
+    const size_t k = line.find_first_not_of(" \t");
+    const std::string word = k == std::string::npos ? "" : line.substr(k, line.find_first_of(" \t", k) - k);
+    if (std::find(drop.begin(), drop.end(), word) != drop.end()) continue;
+    text += line + "\n";
+    if (word == "WorldBegin") text += afterWorld;
+  }
+  return text;
+}
+
+/// One render on one thread at width w: its time (the median of `runs`,
+/// from the stats) and its RMSE against `ref` (-1 without).
+struct BlurRun {
+  double wall = 0, rmse = -1, micropolygons = 0, tested = 0;
+};
+BlurRun blurRun(const SuiteArgs& args, const std::string& rib, const std::string& img, int w, int runs,
+                const std::string& ref, std::vector<std::string> extra = {}) {
+  const std::string st = img.substr(0, img.size() - 4) + ".json";
+  std::vector<double> walls;
+  json stats;
+  for (int r = 0; r < runs; ++r) {
+    std::vector<std::string> cmd = {args.spangle, "render", rib, "-o", img, "--stats", st, "-q", "--threads", "1",
+                                    "--width", std::to_string(w)};
+    cmd.insert(cmd.end(), extra.begin(), extra.end());
+    run(cmd);
+    stats = readStats(st);
+    walls.push_back(statOf(stats, "times", "total_wall"));
+  }
+  BlurRun b;
+  b.wall = median(walls);
+  b.micropolygons = statOf(stats, "counters", "micropolygons");
+  b.tested = statOf(stats, "counters", "samples_tested");
+  if (!ref.empty())
+    if (const Metrics m = compare(img, ref); m.ok) b.rmse = m.rmse;
+  return b;
+}
+
+/// Aqsis 1.8.4's seconds for a row of the peers' side-by-side table
+/// (../shared/scenes/bench/peers/aqsis_times.txt), 0 if not there.
+double aqsisSeconds(const std::string& peers, const std::string& rowStart) {
+  std::ifstream in(peers + "/aqsis_times.txt");
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind(rowStart, 0) == 0) {
+      std::istringstream f(line.substr(rowStart.size()));
+      double a = 0;
+      if (f >> a) return a;
+    }
+  return 0;
+}
+
+}  // namespace
+
+/// The peers' blurred scenes (issue 23): deformation (motion blur) and the
+/// microbe (depth of field) on one thread, each against the same frame
+/// still and against Aqsis's time where the table has the same frame; the
+/// error against a high-sample reference with coarsening off; and the
+/// speed-against-error curve of motionfactor and focusfactor.
+json blurPeers(const SuiteArgs& args, const fs::path& out, bool quick, int runs, std::string& md) {
+  json sec = json::object();
+  const std::string shared = args.shared.empty() ? std::string(SPANGLE_SHARED_SCENES) : args.shared;
+  const std::string peers = shared + "/bench/peers";
+  struct Peer {
+    std::string name, src, knob, blurWord;  // blurWord: the request that blurs it
+    int width, refSamples;
+    std::string aqsisRow;  // the table's row for this frame, if it has one
+    int aqsisWidth;
+  };
+  const std::vector<Peer> list = {
+      {"deformation (motion blur)", peers + "/deformation/deformation_640x480.rib", "motionfactor", "Shutter",
+       quick ? 320 : 640, quick ? 8 : 12, "", 0},
+      {"microbe (depth of field)", peers + "/microbe/microbe_640x480.rib", "focusfactor", "DepthOfField",
+       quick ? 160 : 320, quick ? 8 : 12, "microbe/microbe_640x480.rib at 320x240", 320}};
+  const std::vector<double> factors = quick ? std::vector<double>{0, 1} : std::vector<double>{0, 0.25, 0.5, 1, 2, 4};
+  md += fmt::format("## Blur at the speed of stills (issue 23)\n\nThe peers' blurred scenes on one thread, "
+                    "PixelSamples 4 4, {} run(s) each (median). Error: RMSE over RGBA against the same frame at "
+                    "the PixelSamples given with the coarsening off; the budget is 10% above the coarsening-off "
+                    "frame's own.\n\n",
+                    runs);
+  json rows = json::array();
+  for (const Peer& p : list) {
+    const std::string base = editRib(p.src, {}, "");
+    if (base.empty()) {
+      md += "Skipped " + p.name + ": " + p.src + " was not found; pass --shared.\n\n";
+      continue;
+    }
+    auto variant = [&](const std::string& tag, const std::string& text) { return writeScene(out, "peer_" + tag + ".rib", text); };
+    const std::string tag = p.knob;
+    const std::string still = variant(tag + "_still", editRib(p.src, {p.blurWord}, ""));
+    auto withFactor = [&](double f) {
+      return variant(fmt::format("{}_{}", tag, f), editRib(p.src, {}, fmt::format("GeometricApproximation \"{}\" {}\n", p.knob, f)));
+    };
+    const std::string ref = (out / "images" / ("peer_" + tag + "_ref.exr")).string();
+    run({args.spangle, "render", withFactor(0), "-o", ref, "-q", "--threads", "2", "--width", std::to_string(p.width),
+         "--pixel-samples", std::to_string(p.refSamples)});
+    const std::string img = (out / "images" / ("peer_" + tag + ".exr")).string();
+    const BlurRun st = blurRun(args, still, img, p.width, runs, "");
+    json row = {{"scene", p.name}, {"width", p.width}, {"still_s", st.wall}, {"reference_pixel_samples", p.refSamples}};
+    md += fmt::format("{} at {} wide (reference PixelSamples {} {}); still: {:.3f} s, {:.0f} micropolygons\n\n"
+                      "| {} | render s | x still | RMSE | x RMSE at 0 | micropolygons | sample tests |\n"
+                      "|---|---|---|---|---|---|---|\n",
+                      p.name, p.width, p.refSamples, p.refSamples, st.wall, st.micropolygons, p.knob);
+    json curve = json::array();
+    double rmse0 = 0, atDefault = 0;
+    for (double f : factors) {
+      const BlurRun b = blurRun(args, withFactor(f), img, p.width, runs, ref);
+      if (f == 0) rmse0 = b.rmse;
+      if (f == 1) atDefault = b.wall;
+      const double rel = rmse0 > 0 ? b.rmse / rmse0 : 0;
+      curve.push_back({{"factor", f}, {"render_s", b.wall}, {"x_still", st.wall > 0 ? b.wall / st.wall : 0},
+                       {"rmse", b.rmse}, {"rmse_x_off", rel}, {"micropolygons", b.micropolygons},
+                       {"samples_tested", b.tested}});
+      md += fmt::format("| {}{} | {:.3f} | {:.2f} | {:.5f} | {:.3f} | {:.0f} | {:.3g} |\n", f, f == 1 ? " (default)" : "",
+                        b.wall, st.wall > 0 ? b.wall / st.wall : 0, b.rmse, rel, b.micropolygons, b.tested);
+    }
+    row["curve"] = curve;
+    if (!p.aqsisRow.empty() && p.width == p.aqsisWidth)
+      if (const double a = aqsisSeconds(peers, p.aqsisRow); a > 0 && atDefault > 0) {
+        row["aqsis_s"] = a;
+        row["x_aqsis"] = atDefault / a;
+        md += fmt::format("\nAt the default, {:.2f}x the time Aqsis 1.8.4 took for the same frame ({:.2f} s in "
+                          "aqsis_times.txt; a different machine of the same kind, so a ratio to read loosely).\n",
+                          atDefault / a, a);
+      }
+    md += "\n";
+    rows.push_back(row);
+  }
+  if (!quick) {
+    // The table's 1080p motion-blurred frame at its own size.
+    const std::string src = peers + "/deformation/deformation_1920x1080.rib";
+    if (const std::string text = editRib(src, {}, ""); !text.empty()) {
+      const std::string rib = writeScene(out, "peer_deformation_1080.rib", text);
+      const BlurRun b = blurRun(args, rib, (out / "images" / "peer_deformation_1080.exr").string(), 1920, runs, "");
+      const double a = aqsisSeconds(peers, "deformation/deformation_1920x1080.rib");
+      sec["deformation_1080"] = {{"render_s", b.wall}, {"aqsis_s", a}, {"x_aqsis", a > 0 ? b.wall / a : 0}};
+      md += fmt::format("deformation_1920x1080.rib at its own size, one thread: {:.2f} s, {:.2f}x Aqsis's {:.2f} s.\n\n",
+                        b.wall, a > 0 ? b.wall / a : 0, a);
+    }
+  }
+  sec["scenes"] = rows;
+  return sec;
+}
+
 /// Motion blur and depth of field (issue 10): what they cost against the
 /// same frame still, and the motion-blurred image's error against the
 /// average of many still instants of the same motion.
@@ -480,6 +631,31 @@ json blurSection(const SuiteArgs& args, const fs::path& out, bool quick, int run
   }
   md += " (the instants' own sampling noise and the finite number of instants are part of it).\n\n";
   sec["rmse_vs_instants_by_pixel_samples"] = errs;
+  // Each blurred frame against a high-sample reference with the coarsening
+  // off, at the default factors and with them off.
+  const std::string refSamples = quick ? "8" : "12";
+  md += fmt::format("Against the same frame at PixelSamples {0} {0} with motionfactor and focusfactor 0 (RMSE over "
+                    "RGBA):\n\n| frame | RMSE, factors 1 | RMSE, factors 0 | ratio |\n|---|---|---|---|\n",
+                    refSamples);
+  json vsRef = json::array();
+  for (size_t c = 1; c < cases.size(); ++c) {
+    const std::string off = "GeometricApproximation \"motionfactor\" 0\nGeometricApproximation \"focusfactor\" 0\n";
+    const std::string offRib = writeScene(out, "blur_off.rib", editRib(cases[c].rib, {}, off));
+    const std::string ref = (out / "images" / "blur_ref.exr").string();
+    run({args.spangle, "render", offRib, "-o", ref, "-q", "--threads", "2", "--pixel-samples", refSamples});
+    double e[2];
+    for (int k = 0; k < 2; ++k) {
+      const std::string img = (out / "images" / "blur_check.exr").string();
+      run({args.spangle, "render", k ? offRib : cases[c].rib, "-o", img, "-q", "--threads", "2"});
+      const Metrics m = compare(img, ref);
+      e[k] = m.ok ? m.rmse : -1;
+    }
+    vsRef.push_back({{"frame", cases[c].name}, {"rmse_default", e[0]}, {"rmse_off", e[1]}});
+    md += fmt::format("| {} | {:.5f} | {:.5f} | {:.3f} |\n", cases[c].name, e[0], e[1], e[1] > 0 ? e[0] / e[1] : 0);
+  }
+  sec["rmse_vs_reference"] = vsRef;
+  md += "\n";
+  sec["peers"] = blurPeers(args, out, quick, runs, md);
   return sec;
 }
 

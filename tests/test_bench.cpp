@@ -50,5 +50,21 @@ TEST(BenchSuite, QuickProfileWritesReportsAndShowsTheTrends) {
   // The A-buffer run stores fragments; the z-buffer run none.
   EXPECT_GT(find("quadrics", "hider", "abuffer")["fragments"].get<uint64_t>(), 0u);
   EXPECT_EQ(find("quadrics", "hider", "zbuffer")["fragments"].get<uint64_t>(), 0u);
+  // Blur coarsening stays within its error budget (10% above the frame
+  // with it off, against a high-sample reference) and dices fewer
+  // micropolygons.
+  const json& peers = r["blur"]["peers"]["scenes"];
+  ASSERT_EQ(peers.size(), 2u);
+  for (const json& sc : peers) {
+    const json& curve = sc["curve"];
+    ASSERT_EQ(curve.size(), 2u) << sc.dump();
+    EXPECT_GT(curve[0]["rmse"].get<double>(), 0) << sc["scene"];
+    EXPECT_LE(curve[1]["rmse_x_off"].get<double>(), 1.10) << sc["scene"];
+    EXPECT_LT(curve[1]["micropolygons"].get<double>(), curve[0]["micropolygons"].get<double>()) << sc["scene"];
+  }
+  for (const json& f : r["blur"]["rmse_vs_reference"]) {
+    EXPECT_GT(f["rmse_off"].get<double>(), 0) << f["frame"];
+    EXPECT_LE(f["rmse_default"].get<double>(), 1.10 * f["rmse_off"].get<double>()) << f["frame"];
+  }
   fs::remove_all(out);
 }
