@@ -29,6 +29,7 @@ bool GridBuilder::build(const GridDesc& d, Scratch& s, const BucketHider& hider,
   }
   s.later.clear();
   if (motion && !motion->shapes.empty()) laterShapes(d, *motion, s);
+  velocities(motion, s);
   s.shading.object = &d.surf->objectSpace();
   s.shading.world = &world_;
   ShadingSystem::shade(grid, a, scene_.defaultSurface.get(), host_, s.shading, st, &scene_.options.aovs, &cam_);
@@ -48,6 +49,28 @@ void GridBuilder::laterShapes(const GridDesc& d, const SurfaceMotion& m, Scratch
     std::copy(s.shapeGrid.P.begin(), s.shapeGrid.P.begin() + long(nv), s.later.begin() + long((k - 1) * nv));
   }
   if (d.surf->attributes().displacement) s.undisplaced.assign(s.grid.P.begin(), s.grid.P.begin() + long(nv));
+}
+
+void GridBuilder::velocities(const SurfaceMotion* m, Scratch& s) const {
+  // dPdtime where it is shaded (the first time): the first motion
+  // segment's change over its length in time (shutter fractions times the
+  // shutter's length); zero without motion. (Before displacement, which
+  // moves with the surface.)
+  const Options& o = scene_.options;
+  s.shading.time = float(o.shutterOpen);
+  s.shading.dtime = o.motionBlur() ? float(o.shutterClose - o.shutterOpen) : 0.f;
+  s.shading.dPdtime.clear();
+  if (!m || m->times.size() < 2 || !o.motionBlur()) return;
+  const double span = (double(m->times[1]) - m->times[0]) * (o.shutterClose - o.shutterOpen);
+  if (!(span > 0)) return;
+  const Grid& g = s.grid;
+  const size_t nv = g.P.size();
+  s.shading.dPdtime.resize(nv);
+  for (size_t v = 0; v < nv; ++v) {
+    const V3d p0(g.P[v]);
+    const V3d p1 = (m->shapes.empty() ? p0 : V3d(s.later[v])) * m->deltas[1];
+    s.shading.dPdtime[v] = V3f((p1 - p0) / span);
+  }
 }
 
 void GridBuilder::countEscapes(const GridDesc& d, const Scratch& s, Stats& st) const {

@@ -50,6 +50,8 @@ class GridBuilder {
   /// later time (before shading; displacement then moves them as it moves
   /// the first).
   void laterShapes(const GridDesc& d, const SurfaceMotion& m, Scratch& s) const;
+  /// The shaders' dPdtime, time and dtime for the grid in s (m: its motion, or null).
+  void velocities(const SurfaceMotion* m, Scratch& s) const;
   /// Displaced beyond the bound the grid was put in buckets by, where it
   /// is seen: clipped at bucket edges (said after the frame).
   void countEscapes(const GridDesc& d, const Scratch& s, Stats& st) const;

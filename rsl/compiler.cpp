@@ -13,7 +13,7 @@ namespace spangle::rsl {
 const char* globalName(Global g) {
   static const char* names[] = {"P",  "N",  "Ng", "I",  "E",  "dPdu", "dPdv", "u",      "v",     "du",    "dv",
                                 "s",  "t",  "Cs", "Os", "Ci", "Oi",   "L",    "Cl",     "Ps",    "Ns",    "time",
-                                "ncomps", "alpha", "dtime"};
+                                "ncomps", "alpha", "dtime", "dPdtime"};
   return names[int(g)];
 }
 

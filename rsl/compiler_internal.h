@@ -31,7 +31,7 @@ const GlobalInfo kGlobals[] = {
     {Global::Ci, Base::Color, true},     {Global::Oi, Base::Color, true},     {Global::L, Base::Vector, true},
     {Global::Cl, Base::Color, true},     {Global::Ps, Base::Point, true},     {Global::Ns, Base::Normal, true},
     {Global::time, Base::Float, false},  {Global::ncomps, Base::Float, false}, {Global::alpha, Base::Float, true},
-    {Global::dtime, Base::Float, false},
+    {Global::dtime, Base::Float, false},  {Global::dPdtime, Base::Vector, true},
 };
 
 /// The standard variables a kind of shader may write.

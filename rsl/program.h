@@ -21,11 +21,11 @@ namespace spangle::rsl {
 
 /// Bumped whenever the instruction set, the registers or the library's
 /// meaning changes: cached programs of another version are compiled again.
-constexpr int kProgramVersion = 1;
+constexpr int kProgramVersion = 2;  // 2: the dPdtime global
 
 /// The standard variables a shader may see (the order is the registers').
 enum class Global : uint8_t {
-  P, N, Ng, I, E, dPdu, dPdv, u, v, du, dv, s, t, Cs, Os, Ci, Oi, L, Cl, Ps, Ns, time, ncomps, alpha, dtime, Count
+  P, N, Ng, I, E, dPdu, dPdv, u, v, du, dv, s, t, Cs, Os, Ci, Oi, L, Cl, Ps, Ns, time, ncomps, alpha, dtime, dPdtime, Count
 };
 const char* globalName(Global g);
 

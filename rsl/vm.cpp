@@ -243,7 +243,8 @@ void Machine::bindFrame(const Program& P, SpGlobals* g) {
       case Global::dv: src = uniformGlobals + 4, *src = g->dv; break;
       case Global::time: src = uniformGlobals + 5, *src = g->time; break;
       case Global::ncomps: src = uniformGlobals + 6, *src = 3; break;
-      case Global::dtime: src = uniformGlobals + 7, *src = 0; break;
+      case Global::dtime: src = uniformGlobals + 7, *src = g->dtime; break;
+      case Global::dPdtime: src = g->dPdtime ? vec(g->dPdtime) : nullptr; break;
       default: break;
     }
     if (!src) src = zeros3;  // not given to this kind of shader: zeros

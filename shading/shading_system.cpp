@@ -29,6 +29,9 @@ SpGlobals globals(Grid& g, const SpHost* host, const ShadingSystem::Scratch& s, 
   G.camera_to_world = world.fromCamera;
   G.clip_near = s.clipNear;
   G.clip_far = s.clipFar;
+  G.time = s.time;
+  G.dtime = s.dtime;
+  G.dPdtime = s.dPdtime.size() == g.P.size() ? reinterpret_cast<const SpVec3*>(s.dPdtime.data()) : nullptr;
   G.n = g.verts();
   G.nu = g.nu;
   G.nv = g.nv;

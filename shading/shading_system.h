@@ -53,6 +53,10 @@ class ShadingSystem {
     float camToScreen[16] = {}, camToRaster[16] = {};
     float rasterSize[2] = {0, 0};
     const Attributes* attributes = nullptr;  ///< the grid's, for attribute()
+    /// Motion blur, set by the caller: each point's velocity where it is
+    /// shaded (empty: not moving), the shutter's opening time and length.
+    std::vector<V3f> dPdtime;
+    float time = 0.f, dtime = 0.f;
   };
   /// Shades `g` in place: fills I, Ci, Oi (and displaces P). Returns false
   /// if a shader reported failure (counted in stats).

@@ -724,6 +724,44 @@ TEST(RslScenes, OptionAttributeAndRasterSpace) {
   EXPECT_NEAR(red(d / "o.exr", 28, 16), 0.1f, 2e-3);
 }
 
+// Motion blur for shaders: dPdtime is each point's velocity where it is
+// shaded, dtime the shutter's length, time its opening (PRMan's globals).
+// A card moving 2 units along x over the shutter [10, 10.5]: dPdtime is
+// (4, 0, 0) per unit of time, dtime 0.5, time 10; a still card: zero.
+TEST(RslScenes, MotionBlurGlobalsForShaders) {
+  TempDir d;
+  d.write("velocity.sl",
+          "surface velocity() {\n"
+          "  Oi = 1;\n"
+          "  Ci = color(xcomp(dPdtime) + ycomp(dPdtime) + zcomp(dPdtime) * 100, dtime, time);\n"
+          "}\n");
+  auto rib = [](const char* shutter, const char* move) {
+    return std::string("Format 32 32 1\nPixelSamples 2 2\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
+                       "ScreenWindow -4 4 -4 4\nDisplay \"o.exr\" \"openexr\" \"rgba\"\n") +
+           shutter + "\nWorldBegin\nSurface \"velocity\"\nTranslate 0 0 5\n" + move +
+           "\nPolygon \"P\" [-2 2 0  2 2 0  2 -2 0  -2 -2 0]\nWorldEnd\n";
+  };
+  d.write("m.rib", rib("Shutter 10 10.5", "MotionBegin [10 10.5]\nTranslate -1 0 0\nTranslate 1 0 0\nMotionEnd"));
+  CliRun r = runSpangle("render m.rib", d.str(), 60, "SPANGLE_SHADER_CACHE='" + (d / "cache") + "'");
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto px = [&](int x, int y, int c) {
+    auto in = OIIO::ImageInput::open(d / "o.exr");
+    std::vector<float> v(32 * 32 * 4);
+    if (!in || !in->read_image(0, 0, 0, 4, OIIO::TypeDesc::FLOAT, v.data())) return -1.f;
+    return v[(size_t(y) * 32 + size_t(x)) * 4 + size_t(c)];
+  };
+  // The centre is covered for the whole shutter.
+  EXPECT_NEAR(px(16, 16, 3), 1.f, 1e-6f);
+  EXPECT_NEAR(px(16, 16, 0), 4.f, 1e-4f);
+  EXPECT_NEAR(px(16, 16, 1), 0.5f, 1e-6f);
+  EXPECT_NEAR(px(16, 16, 2), 10.f, 1e-5f);
+  d.write("m.rib", rib("Shutter 10 10.5", ""));
+  r = runSpangle("render m.rib", d.str(), 60, "SPANGLE_SHADER_CACHE='" + (d / "cache") + "'");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(px(16, 16, 0), 0.f);
+  EXPECT_NEAR(px(16, 16, 1), 0.5f, 1e-6f);
+}
+
 // Textures as data and as colour (issue 21): data lookups (one channel)
 // read the file's values; colour lookups follow the file's metadata, else
 // sRGB for 8-bit images; a lookup's "colorspace" and Option "texture"

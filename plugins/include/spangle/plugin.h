@@ -44,6 +44,9 @@
  *      illuminance categories and lightsource() message passing); the SDK's
  *      diffuse() and specular() skip lights marked __nondiffuse and
  *      __nonspecular, as PRMan's do. The name index (below) is new here too.
+ *   5  SpGlobals gains dPdtime (each point's velocity over the shutter,
+ *      camera-space units per unit of time; zero where nothing moves) and
+ *      dtime (the shutter's length); time is the shutter's opening time.
  */
 #ifndef SPANGLE_PLUGIN_H
 #define SPANGLE_PLUGIN_H
@@ -52,7 +55,7 @@
 extern "C" {
 #endif
 
-#define SPANGLE_ABI_VERSION 4
+#define SPANGLE_ABI_VERSION 5
 
 typedef struct SpVec3 {
   float x, y, z;
@@ -190,6 +193,11 @@ typedef struct SpGlobals {
   /* ABI 4: the primitive's attributes, for SpHost::attribute (the host's
    * own type; shaders pass it on, never read it). */
   const void* attributes;
+  /* ABI 5: motion blur. Each point's velocity where it is shaded (the
+   * shutter's opening: camera-space units per unit of time, zero where
+   * nothing moves), and the shutter's length (0 without motion blur). */
+  const SpVec3* dPdtime;
+  float dtime;
 } SpGlobals;
 
 /* An image a display driver is asked to write: its data window (the crop
