@@ -431,7 +431,7 @@ std::string editRib(const std::string& src, const std::vector<std::string>& drop
 /// One render on one thread at width w: its time (the median of `runs`,
 /// from the stats) and its RMSE against `ref` (-1 without).
 struct BlurRun {
-  double wall = 0, rmse = -1, micropolygons = 0, tested = 0;
+  double wall = -1, rmse = -1, micropolygons = 0, tested = 0;  // wall -1: the render failed
 };
 BlurRun blurRun(const SuiteArgs& args, const std::string& rib, const std::string& img, int w, int runs,
                 const std::string& ref, std::vector<std::string> extra = {}) {
@@ -442,7 +442,8 @@ BlurRun blurRun(const SuiteArgs& args, const std::string& rib, const std::string
     std::vector<std::string> cmd = {args.spangle, "render", rib, "-o", img, "--stats", st, "-q", "--threads", "1",
                                     "--width", std::to_string(w)};
     cmd.insert(cmd.end(), extra.begin(), extra.end());
-    run(cmd);
+    fs::remove(st);  // (a failed render must not leave the last one's figures)
+    if (run(cmd).code != 0) return BlurRun{};
     stats = readStats(st);
     walls.push_back(statOf(stats, "times", "total_wall"));
   }
