@@ -11,13 +11,20 @@
 ///   hider_detail::owns). Watertight by construction (DESIGN: Watertight).
 /// - MotionRasterizer (raster_motion.cpp): motion blur and depth of field,
 ///   each sample seeing the triangles where they are at its own time and
-///   lens position, tested per sample slot in double; tie rule: by vertex
-///   index (an edge owns a sample on it in the triangle where it runs from
-///   its lower vertex index, for that triangle's orientation at that time).
-///   The positions are not on a fixed-point grid, so the rule is stated on
-///   what both triangles compute bit for bit: the same edge function, its
-///   endpoints in vertex order. And particles: a disk a vertex, still or
-///   blurred.
+///   lens position. Per sample slot (a time stratum, or a lens cell), a
+///   micropolygon's bound over the slot in double; each sample's own lens
+///   offset narrows it; then both triangles in float, vectorised over the
+///   slot's samples, every vertex placed relative to the sample (cross
+///   products of small numbers: float is exact enough there, where raster
+///   coordinates of a few thousand pixels would leave 1/4096 pixel; bounds
+///   stay double, and a vertex beyond 2^20 pixels drops its micropolygon).
+///   Tie rule: by vertex index (an edge owns a sample on it in the
+///   triangle where it runs from its lower vertex index, for that
+///   triangle's orientation at that time). The positions are not on a
+///   fixed-point grid, so the rule is stated on what both triangles compute
+///   bit for bit: the same vertex positions, the same edge function
+///   (cross(p, q) = -cross(q, p) exactly). And particles: a disk a vertex,
+///   still or blurred.
 
 #include "core/grid.h"
 #include "core/options.h"
