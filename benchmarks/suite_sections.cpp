@@ -388,7 +388,10 @@ json abufferSection(const SuiteArgs& args, const fs::path& out, bool quick, int 
       if (opaque && l.rfind("Opacity", 0) == 0) continue;
       if (!solids && l.find("Solid") != std::string::npos) continue;
       r += l + "\n";
-      if (deep && l.rfind("Display", 0) == 0) r += "Display \"+deep.exr\" \"deepexr\" \"rgba\"\n";
+      // (In the output folder: a relative name would land in the folder
+      // the benchmark was started from.)
+      if (deep && l.rfind("Display", 0) == 0)
+        r += "Display \"+" + (out / "images" / "ab_deep_samples.exr").string() + "\" \"deepexr\" \"rgba\"\n";
     }
     return r;
   };
