@@ -127,6 +127,11 @@ struct Options {
   /// Shutter open and close times; motion blur only where close > open.
   double shutterOpen = 0, shutterClose = 0;
   bool motionBlur() const { return shutterClose > shutterOpen; }
+  /// Option "shutter" "opening" [a b] (PRMan's): the shutter opens over the
+  /// first fraction a of its interval, is fully open to b, and closes by
+  /// the end; each time weighs as the shutter is open then. [0 1]: open
+  /// the whole time.
+  double shutterOpening[2] = {0, 1};
   /// Camera motion: the camera transform (world to camera) at each time of a
   /// motion block before WorldBegin (empty: a still camera; worldToCamera
   /// is the first).

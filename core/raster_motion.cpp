@@ -131,7 +131,7 @@ const std::vector<double>& MotionRasterizer::slotTimes(int slot, const std::vect
   // motion is linear between motion times, so these bound it all.
   ts_.clear();
   if (nt > 1) {
-    const double tA = double(slot) / v_.ns, tB = double(slot + 1) / v_.ns;
+    const double tA = v_.pat.slotEdge[size_t(slot)], tB = v_.pat.slotEdge[size_t(slot) + 1];
     ts_.push_back(tA);
     for (size_t k = 0; k < nt; ++k)
       if (mt[k] > tA && mt[k] < tB) ts_.push_back(mt[k]);
@@ -302,7 +302,7 @@ void MotionRasterizer::hidePoints(const ShadedGrid& g, Stats& st) {
 void MotionRasterizer::slotTables(const ShadedGrid& g, size_t n, size_t nt) {
   // Per slot: the motion segment its samples fall in (one, unless a motion
   // time lies inside the slot), and every vertex at each slot boundary
-  // time k / ns: what the slot bounds are made of.
+  // time (SamplePattern::slotEdge): what the slot bounds are made of.
   const int ns = v_.ns;
   const bool byTime = !v_.pat.tm.empty() && nt > 1;
   slots_.assign(size_t(ns), SlotSeg{});
@@ -321,7 +321,7 @@ void MotionRasterizer::slotTables(const ShadedGrid& g, size_t n, size_t nt) {
   for (size_t k = 0; k < nb; ++k) {
     size_t seg;
     double f;
-    motionSegment(g.mt, nt, double(k) / ns, seg, f);
+    motionSegment(g.mt, nt, v_.pat.slotEdge[k], seg, f);
     for (size_t v = 0; v < n; ++v) {
       const MovingVert& p = mv_[seg * n + v];
       const MovingVert& r = mv_[(seg + 1) * n + v];

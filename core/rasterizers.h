@@ -180,7 +180,7 @@ class MotionRasterizer {
   std::vector<SlotSeg> slots_;   // per slot (slotTables)
   std::vector<uint8_t> cross_;   // per vertex: nearer than the near plane at some time, not all (hide)
   std::vector<double> clipTimes_;  // clippedQuad's copy of a slot's times
-  std::vector<MovingVert> bpos_;  // per vertex, per slot boundary time k / ns (with motion)
+  std::vector<MovingVert> bpos_;  // per vertex, per slot boundary time (SamplePattern::slotEdge; with motion)
   // Per slot, per pixel: the slot's sample (beginBucket).
   std::vector<float> slotX_, slotY_, slotLx_, slotLy_, slotT_;
 };

@@ -38,7 +38,21 @@ V2f sampleJitter(int px, int py, int i, int j, uint32_t seed) {
   return V2f(float(h >> 8) * (1.f / 16777216.f), float(h2 >> 8) * (1.f / 16777216.f));
 }
 
-SamplePattern::SamplePattern(const Options& o) : opts_(o), nx_(o.pixelSamplesX), ny_(o.pixelSamplesY), ns_(nx_ * ny_) {}
+SamplePattern::SamplePattern(const Options& o) : opts_(o), nx_(o.pixelSamplesX), ny_(o.pixelSamplesY), ns_(nx_ * ny_) {
+  slotEdge.resize(size_t(ns_) + 1);
+  for (int k = 0; k <= ns_; ++k) slotEdge[size_t(k)] = shutterTime(o, double(k) / ns_);
+}
+
+double SamplePattern::shutterTime(const Options& o, double u) {
+  // The opening's weight: rising linearly to 1 over [0, a], 1 to b, falling
+  // to 0 at 1; its area A = (1 + b - a) / 2. The inverse of its integral.
+  const double a = o.shutterOpening[0], b = o.shutterOpening[1];
+  if (a == 0 && b == 1) return u;
+  const double A = 0.5 * (1 + b - a), U = std::clamp(u, 0.0, 1.0) * A;
+  if (U <= 0.5 * a) return std::sqrt(2 * a * U);
+  if (U <= 0.5 * a + (b - a)) return a + (U - 0.5 * a);
+  return 1 - std::sqrt(std::max(0.0, 2 * (1 - b) * (A - U)));
+}
 
 void SamplePattern::make(int rx0, int ry0, int rw, int rh) {
   const size_t n = size_t(rw) * size_t(rh) * size_t(ns_);
@@ -112,6 +126,7 @@ void SamplePattern::make(int rx0, int ry0, int rw, int rh) {
     // order shuffled per pixel (decorrelated from their positions), each
     // jittered inside its stratum; a function of the pixel and the seed only.
     tm.resize(n);
+    const bool opened = !(opts_.shutterOpening[0] == 0 && opts_.shutterOpening[1] == 1);
     std::vector<int> perm(static_cast<size_t>(ns_));
     size_t q = 0;
     for (int py = ry0; py < ry0 + rh; ++py)
@@ -121,6 +136,7 @@ void SamplePattern::make(int rx0, int ry0, int rw, int rh) {
           h = mix32(h + 0x7feb352du);
           const float j = opts_.jitter ? float(h >> 8) * (1.f / 16777216.f) : 0.5f;
           tm[q + size_t(k)] = (float(perm[size_t(k)]) + j) / float(ns_);
+          if (opened) tm[q + size_t(k)] = float(shutterTime(opts_, double(tm[q + size_t(k)])));
           slotSample[q + size_t(perm[size_t(k)])] = uint16_t(k);
         }
       }

@@ -42,6 +42,13 @@ class SamplePattern {
   /// in its pixel.
   std::vector<uint16_t> slotSample;
   std::vector<float> cellBox;  ///< per lens cell: lx min, lx max, ly min, ly max
+  /// With motion blur: the shutter time (a fraction of it) where each time
+  /// stratum (slot) begins, ns + 1 of them; k / ns unless the shutter has
+  /// an opening (Options::shutterOpening), whose strata are of equal weight.
+  std::vector<double> slotEdge;
+  /// The shutter time (a fraction of it) at fraction u of the shutter's
+  /// weight: u itself when the shutter is open the whole time.
+  static double shutterTime(const Options& o, double u);
 
  private:
   const Options& opts_;

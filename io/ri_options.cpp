@@ -259,6 +259,13 @@ void RiBuilder::Option(const std::string& name, const ParamList& params) {
                   items.end());
       items.push_back(p);
       used = true;
+    } else if (name == "shutter" && p.name == "opening" && p.nums.size() == 2) {
+      const double a = p.nums[0], b = p.nums[1];
+      if (!(a >= 0 && a <= b && b <= 1))
+        throw SceneError(p.loc, "Option \"shutter\" \"opening\" needs two numbers 0 <= a <= b <= 1 (the fractions "
+                                "of the shutter where it is fully open)");
+      options_.shutterOpening[0] = a, options_.shutterOpening[1] = b;
+      used = true;
     } else if (name == "limits") {
       if (p.name == "gridsize" && !p.nums.empty()) {
         options_.limits.gridSize = std::clamp(int(p.nums[0]), 1, 1 << 16);

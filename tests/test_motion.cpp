@@ -537,3 +537,36 @@ TEST(MotionBlur, ACameraDollyingOverAGroundPlaneKeepsItsBottomRows) {
   EXPECT_EQ(minBelow, 1.0);
   EXPECT_EQ(r.result.stats.culled_eye_split_limit, 0u);
 }
+
+TEST(MotionBlur, TheShutterOpeningWeighsTimes) {
+  // Option "shutter" "opening" [a b] (PRMan's): the shutter opens over
+  // [0, a], is fully open to b and closes by 1, each time weighing as the
+  // shutter is open. A thin bar moving from x = -0.6 to 0.6: its blurred
+  // image's mean x is -0.6 + 1.2 E[t], E[t] under that weight, here by a
+  // quadrature of the weight itself.
+  for (const auto& [a, b] : {std::pair<double, double>{0, 1}, {0, 0}, {1, 1}, {0.2, 0.6}}) {
+    char rib[1024];
+    std::snprintf(rib, sizeof rib,
+                  "Format 64 64 1\nPixelSamples 8 8\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
+                  "ScreenWindow -1 1 -1 1\nShutter 0 1\nOption \"shutter\" \"opening\" [%g %g]\nWorldBegin\n"
+                  "Translate 0 0 5\nMotionBegin [0 1]\nTranslate -0.6 0 0\nTranslate 0.6 0 0\nMotionEnd\n"
+                  "Polygon \"P\" [-0.03 0.5 0  0.03 0.5 0  0.03 -0.5 0  -0.03 -0.5 0]\nWorldEnd\n",
+                  a, b);
+    Rendered r = renderRib(rib, 2);
+    double sum = 0, sx = 0;
+    for (int y = 0; y < r.height(); ++y)
+      for (int x = 0; x < r.width(); ++x) {
+        const double al = r.px(x, y)[3], X = (x + 0.5) / r.width() * 2 - 1;
+        sum += al, sx += al * X;
+      }
+    double wsum = 0, wt = 0;
+    for (int k = 0; k < 100000; ++k) {
+      const double t = (k + 0.5) / 100000;
+      const double w = t < a ? t / a : t <= b ? 1.0 : (1 - t) / (1 - b);
+      wsum += w, wt += w * t;
+    }
+    const double want = -0.6 + 1.2 * wt / wsum;
+    EXPECT_NEAR(sx / sum, want, 0.01) << "opening [" << a << " " << b << "]";
+    EXPECT_NEAR(sum, 0.06 * 1.0 * 32 * 32, 0.02 * 0.06 * 32 * 32);  // the bar's area in pixels: no time is lost
+  }
+}
