@@ -113,6 +113,17 @@ GridDesc onShape(const GridDesc& d, const Surface& to) {
   return g;
 }
 
+namespace {
+
+/// Surface point q (at p0 at the first time) at motion time j of m: its
+/// later shape's point if it deforms, through that time's transform.
+V3f atMotionTime(const Surface& s, const SurfaceMotion& m, size_t j, const ParamPoint& q, const V3f& p0) {
+  const V3f base = j < m.shapes.size() && m.shapes[j] ? pointAt(*m.shapes[j], onShape(s, *m.shapes[j], q)) : p0;
+  return V3f(V3d(base) * m.deltas[j]);
+}
+
+}  // namespace
+
 /// What is known of one edge of a piece.
 namespace {
 constexpr const int (&kEnds)[4][2] = kSideEnds;
@@ -143,9 +154,41 @@ Dicer::Edge Dicer::measure(const Surface& s, const ParamPoint& a0, const ParamPo
     if (k) e.length += double((P[k] - P[k - 1]).length());
   }
   if (!std::isfinite(e.length)) e.length = 1e30;
+  // Behind the eye where it is diced (the first time) but moving: measured
+  // where it is at the first motion time at which all of it is in front (a
+  // camera dollying backwards over a ground plane brings into view what was
+  // behind it). The hider draws its micropolygons at the times their
+  // vertices are in front; this only gives them rates.
+  bool later = false;
+  // (Else, if its ends lie either side of the eye plane's cut at a later
+  // time and not at the first, it is cut where they cross then.)
+  float laterA = 0, laterB = 0;
+  bool laterCrossing = false;
+  if (e.eye && opts_.motionBlur() && s.motion() && cam_.perspective()) {
+    const SurfaceMotion& m = *s.motion();
+    V3f Q[kSamples + 1];
+    for (size_t j = 1; j < m.times.size() && !later; ++j) {
+      bool front = true;
+      for (int k = 0; k <= kSamples && front; ++k) {
+        const ParamPoint q = edgeVertex(s, a, b, k, kSamples);
+        Q[k] = atMotionTime(s, m, j, q, P[k]);
+        front = isFinite(Q[k]) && Q[k].z >= zEye_;
+      }
+      if (front) {
+        later = true;
+        e.eye = false;
+        for (int k = 0; k <= kSamples; ++k) P[k] = Q[k];
+      } else if (!laterCrossing) {
+        const ParamPoint qa = edgeVertex(s, a, b, 0, kSamples), qb = edgeVertex(s, a, b, kSamples, kSamples);
+        const V3f A = atMotionTime(s, m, j, qa, P[0]), B = atMotionTime(s, m, j, qb, P[kSamples]);
+        if (isFinite(A) && isFinite(B) && ((A.z < zCut_) != (B.z < zCut_))) laterCrossing = true, laterA = A.z, laterB = B.z;
+      }
+    }
+  }
   if (e.eye) {
     e.crossing = isFinite(P[0]) && isFinite(P[kSamples]) && ((P[0].z < zCut_) != (P[kSamples].z < zCut_));
     e.zA = P[0].z, e.zB = P[kSamples].z;
+    if (!e.crossing && laterCrossing) e.crossing = true, e.zA = laterA, e.zB = laterB;
     return e;
   }
   // A curved surface's micropolygons stay within kAspect:1 in raster space:
@@ -165,7 +208,7 @@ Dicer::Edge Dicer::measure(const Surface& s, const ParamPoint& a0, const ParamPo
   // by only the square root of that: chords inside a curved outline lose
   // coverage, which no blur hides (a disk blurred over 35 pixels lost 3.6%
   // of it with the flatness as loose as the size, 0.75% with its root).
-  const double coarse = blurCoarsening(s, a, b, P);
+  const double coarse = later ? 1.0 : blurCoarsening(s, a, b, P);
   side = float(side * coarse);
   double L = 0, maxSeg = iso;
   const bool moving = s.motion() != nullptr;
@@ -268,8 +311,7 @@ double Dicer::blurCoarsening(const Surface& s, const ParamPoint& a, const ParamP
       double len = 0;
       V3f prev = cam_.toRaster(p);
       for (size_t j = 1; j < m->times.size(); ++j) {
-        const V3f base = j < m->shapes.size() && m->shapes[j] ? pointAt(*m->shapes[j], onShape(s, *m->shapes[j], q)) : p;
-        const V3f pj(V3d(base) * m->deltas[j]);
+        const V3f pj = atMotionTime(s, *m, j, q, p);
         if (cam_.perspective() && !(pj.z > zEye_)) {
           len = 0;  // through the eye plane: not coarsened
           break;
@@ -439,7 +481,19 @@ bool Dicer::pieceBound(const Surface& s, const Piece& p, Box3f& b, float& z0, St
   // first time).
   auto boundOf = [&](const Surface& x) { return rect ? x.bound(u0, u1, v0, v1) : x.boundQuad(qu, qv); };
   b = boundOf(s);
-  z0 = b.min.z - std::max(s.attributes().displacementBound, 0.f);
+  const float pad = std::max(s.attributes().displacementBound, 0.f);
+  z0 = b.min.z - pad;
+  if (const SurfaceMotion* m = opts_.motionBlur() ? s.motion() : nullptr)
+    for (size_t k = 1; k < m->deltas.size(); ++k) {
+      // Its nearest depth at each motion time; z0 the largest of them.
+      const Box3f bk = k < m->shapes.size() && m->shapes[k] ? boundOf(*m->shapes[k]) : b;
+      float zk = 1e30f;
+      for (int c = 0; c < 8; ++c) {
+        const V3d q((c & 1) ? bk.max.x : bk.min.x, (c & 2) ? bk.max.y : bk.min.y, (c & 4) ? bk.max.z : bk.min.z);
+        zk = std::min(zk, float((q * m->deltas[k]).z));
+      }
+      z0 = std::max(z0, zk - pad);
+    }
   if (const SurfaceMotion* m = s.motion())
     for (size_t k = 1; k < m->shapes.size(); ++k)
       if (m->shapes[k]) b.extendBy(boundOf(*m->shapes[k]));
@@ -550,11 +604,12 @@ void Dicer::splitStack(const Surface& s, std::vector<Piece>& stack, const Box2f*
     if (!pieceBound(s, p, b, z0, st, diag)) continue;
     for (int e = 0; e < 4; ++e)
       if (!p.e[e].known) p.e[e] = measure(s, p.c[kEnds[e][0]], p.c[kEnds[e][1]], side);
-    // Straddling the eye plane where it is diced, at the first time: a
-    // moving piece in front of the eye then but not later is a grid, and
-    // the hider drops it only at the times a vertex is behind the eye (it
-    // was split towards the eye plane at the first time's positions, which
-    // do not cross it, until the eye-split limit dropped it whole).
+    // Straddling the eye plane at every motion time (z0: the nearest depth
+    // where it is furthest in front): a moving piece wholly in front at some
+    // time is a grid, and the hider draws it only at the times its vertices
+    // are in front (it was split towards the eye plane at the first time's
+    // positions, which need not cross it, until the eye-split limit dropped
+    // it whole).
     const bool straddles = cam_.perspective() && z0 < zEye_;
     int midU = 0, midV = 0;  // interior rates (along u at mid v, along v at mid u)
     const int dir = cutDirection(s, p, side, straddles, midU, midV);

@@ -119,8 +119,9 @@ class Dicer {
   /// Particles: one grid of them, unless out of view.
   void particleGrid(const Surface& s, std::vector<GridDesc>& grids, Stats& st) const;
   /// A piece's camera-space bound over the shutter, displacement included,
-  /// and its nearest depth at the first time (z0); false (counted, warned
-  /// if not finite) if it cannot be seen.
+  /// and its nearest depth at the motion time where that is largest (z0:
+  /// the first time's without motion); false (counted, warned if not
+  /// finite) if it cannot be seen.
   bool pieceBound(const Surface& s, const Piece& p, Box3f& b, float& z0, Stats& st, Diagnostics* diag) const;
   /// Which pair of opposite edges to cut: 0 across u, 1 across v, -1 none
   /// (a grid). With every edge uniform, the midlines' rates (midU, midV).

@@ -510,32 +510,39 @@ TEST(MotionBlur, ADeformingSquareSweepsWhereItsCornersMove) {
 }
 
 TEST(MotionBlur, ACameraDollyingOverAGroundPlaneKeepsItsBottomRows) {
-  // The camera moves 3 units forward over a ground plane (y = -1, from 10
-  // units behind it to 100 ahead): every ray below the horizon meets the
-  // plane at every time, so the rows more than a tenth of the screen below
-  // it are covered for the whole shutter. Micropolygons near the bottom
-  // pass behind the eye during the shutter: they were dropped for all of
-  // it (a sixteenth of the samples in some pixels, min alpha 0.9375) and
-  // their pieces split at the eye-split limit; now each sample sees them
-  // where all their vertices are in front at its time.
-  const std::string rib = "Format 96 64 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\nShutter 0 1\n"
-                          "Projection \"perspective\" \"fov\" [60]\nClipping 0.1 1000\n"
-                          "MotionBegin [0 1]\nTranslate 0 0 0\nTranslate 0 0 -3\nMotionEnd\n"
-                          "WorldBegin\nSurface \"constant\"\n"
-                          "Polygon \"P\" [-50 -1 -10  50 -1 -10  50 -1 100  -50 -1 100]\nWorldEnd\n";
-  Rendered r = renderRib(rib, 2);
-  double minBelow = 1;
-  for (int y = 0; y < r.height(); ++y) {
-    const double ndc = 1 - (y + 0.5) / r.height() * 2;  // +1 at the top
-    for (int x = 0; x < r.width(); ++x) {
-      if (ndc < -0.1) minBelow = std::min(minBelow, double(r.px(x, y)[3]));
-      if (ndc > 0.05) {
-        EXPECT_EQ(r.px(x, y)[3], 0.f) << x << " " << y;
+  // The camera moves 3 units forward, or backward, over a ground plane
+  // (y = -1, from 10 units behind it to 100 ahead): every ray below the
+  // horizon meets the plane at every time, so the rows more than a tenth
+  // of the screen below it are covered for the whole shutter. Forward,
+  // micropolygons near the bottom pass behind the eye during the shutter:
+  // they were dropped for all of it (a sixteenth of the samples in some
+  // pixels, min alpha 0.9375) and their pieces split at the eye-split
+  // limit. Backward, what comes into view was behind the eye where the
+  // plane is diced (the first time): it was split to the limit and dropped
+  // (min 0.9375 too). Now each edge behind the eye then is measured, or
+  // cut, where it is at a later time, and each sample sees a micropolygon
+  // where all its vertices are in front at its time.
+  for (const char* move : {"-3", "3"}) {
+    const std::string rib = std::string("Format 96 64 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\nShutter 0 1\n"
+                                        "Projection \"perspective\" \"fov\" [60]\nClipping 0.1 1000\n"
+                                        "MotionBegin [0 1]\nTranslate 0 0 0\nTranslate 0 0 ") +
+                            move +
+                            "\nMotionEnd\nWorldBegin\nSurface \"constant\"\n"
+                            "Polygon \"P\" [-50 -1 -10  50 -1 -10  50 -1 100  -50 -1 100]\nWorldEnd\n";
+    Rendered r = renderRib(rib, 2);
+    double minBelow = 1;
+    for (int y = 0; y < r.height(); ++y) {
+      const double ndc = 1 - (y + 0.5) / r.height() * 2;  // +1 at the top
+      for (int x = 0; x < r.width(); ++x) {
+        if (ndc < -0.1) minBelow = std::min(minBelow, double(r.px(x, y)[3]));
+        if (ndc > 0.05) {
+          EXPECT_EQ(r.px(x, y)[3], 0.f) << x << " " << y << " " << move;
+        }
       }
     }
+    EXPECT_EQ(minBelow, 1.0) << move;
+    EXPECT_EQ(r.result.stats.culled_eye_split_limit, 0u) << move;
   }
-  EXPECT_EQ(minBelow, 1.0);
-  EXPECT_EQ(r.result.stats.culled_eye_split_limit, 0u);
 }
 
 TEST(MotionBlur, TheShutterOpeningWeighsTimes) {
