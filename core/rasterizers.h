@@ -109,10 +109,12 @@ class MotionRasterizer {
   void hide(const ShadedGrid& g, bool smooth, Stats& st);
   /// Particles (ShadedGrid::radius): each vertex a disk, still or blurred.
   void hidePoints(const ShadedGrid& g, Stats& st);
-  /// The bucket's samples are made: its lens table (lensOffsets').
+  /// The bucket's samples are made: its samples slot by slot, and its lens
+  /// table (lensOffsets').
   void beginBucket();
   size_t bytes() const {
-    return (mv_.capacity() + bpos_.capacity()) * sizeof(MovingVert) + slots_.capacity() * sizeof(SlotSeg) + ts_.capacity() * sizeof(double) + corners_.capacity() * sizeof(double) +
+    return (mv_.capacity() + bpos_.capacity()) * sizeof(MovingVert) + slots_.capacity() * sizeof(SlotSeg) +
+           (ts_.capacity() + corners_.capacity() + clipTimes_.capacity()) * sizeof(double) + cross_.capacity() +
            (slotX_.capacity() + slotY_.capacity() + slotLx_.capacity() + slotLy_.capacity() + slotT_.capacity()) *
                sizeof(float);
   }
