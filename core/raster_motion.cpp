@@ -23,6 +23,17 @@ struct Box {
   void add(double x, double y) { x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y); }
 };
 
+/// A micropolygon's bound without the lens and its range of
+/// 1/focaldistance - 1/z (cmin, cmax), from its vertices.
+struct Reach {
+  Box box;
+  double cmin = 1e300, cmax = -1e300;
+  void add(double x, double y, double rz, double ifd) {
+    box.add(x, y);
+    cmin = std::min(cmin, ifd - rz), cmax = std::max(cmax, ifd - rz);
+  }
+};
+
 /// Grows b by a slot's lens box (its corners' raster offsets d per unit of
 /// 1/focaldistance - 1/z): the offsets are linear in that, so their
 /// extremes over its range [cmin, cmax] bound them all.
@@ -166,7 +177,7 @@ void MotionRasterizer::beginBucket() {
   }
   // Each slot's lens box in raster offsets per unit of 1/focaldistance - 1/z,
   // at its four corners (the box is the slot's lens cell, or the whole lens
-  // under motion blur): lensOffsets scales them.
+  // under motion blur): addLens scales them.
   corners_.resize(size_t(v_.ns) * 8);
   if (v_.pat.lx.empty()) return;
   const double R = v_.opts.lensRadius();
@@ -178,17 +189,6 @@ void MotionRasterizer::beginBucket() {
     }
     double* out = &corners_[size_t(slot) * 8];
     for (int k = 0; k < 4; ++k) v_.cam.lensRaster((k & 1) ? lx1 : lx0, (k & 2) ? ly1 : ly0, out[2 * k], out[2 * k + 1]);
-  }
-}
-
-void MotionRasterizer::lensOffsets(int slot, double c, double& cx0, double& cx1, double& cy0, double& cy1) const {
-  // The raster offsets over the lens box: a linear map of it, so bounded by
-  // its corners' (lx ppx c, -ly ppy c without a screen transform).
-  const double* d = &corners_[size_t(slot) * 8];
-  cx0 = 1e300, cx1 = -1e300, cy0 = 1e300, cy1 = -1e300;
-  for (int k = 0; k < 4; ++k) {
-    const double dx = d[2 * k], dy = d[2 * k + 1];
-    cx0 = std::min(cx0, dx * c), cx1 = std::max(cx1, dx * c), cy0 = std::min(cy0, dy * c), cy1 = std::max(cy1, dy * c);
   }
 }
 
@@ -279,11 +279,10 @@ void MotionRasterizer::hidePoints(const ShadedGrid& g, Stats& st) {
         double f;
         motionSegment(g.mt, nt, t, seg, f);
         const MovingVert m = centreAt(seg, f, 0, 0);
-        double cx0 = 0, cx1 = 0, cy0 = 0, cy1 = 0;
-        if (lens) lensOffsets(slot, ifd - m.rz, cx0, cx1, cy0, cy1);
         const double k = scaleAt(m.rz);
-        x0 = std::min(x0, m.x + cx0 - k * hx), x1 = std::max(x1, m.x + cx1 + k * hx);
-        y0 = std::min(y0, m.y + cy0 - k * hy), y1 = std::max(y1, m.y + cy1 + k * hy);
+        Box d{m.x - k * hx, m.x + k * hx, m.y - k * hy, m.y + k * hy};
+        if (lens) addLens(&corners_[size_t(slot) * 8], ifd - m.rz, ifd - m.rz, d);
+        x0 = std::min(x0, d.x0), x1 = std::max(x1, d.x1), y0 = std::min(y0, d.y0), y1 = std::max(y1, d.y1);
       }
       forSlotSamples(slot, x0, x1, y0, y1, [&](int s) {
         size_t seg;
@@ -347,31 +346,14 @@ void MotionRasterizer::movingQuad(const ShadedGrid& g, const int (&q)[4], const 
     return MovingVert{p.x + (r.x - p.x) * f, p.y + (r.y - p.y) * f, p.rz + (r.rz - p.rz) * f, false};
   };
   const int P = v_.rw * v_.rh;
-  // Each vertex at a motion segment's start and its change over it, as
-  // floats relative to the bucket's corner.
-  auto vertexOf = [&](size_t sg, QuadVerts& qv) {
-    for (int k = 0; k < 4; ++k) {
-      const MovingVert& a = mv_[sg * n + size_t(q[k])];
-      const MovingVert& b = nt > 1 ? mv_[(sg + 1) * n + size_t(q[k])] : a;
-      qv.x0[k] = float(a.x - v_.rx0), qv.y0[k] = float(a.y - v_.ry0), qv.z0[k] = float(a.rz);
-      qv.dx[k] = float(b.x - a.x), qv.dy[k] = float(b.y - a.y), qv.dz[k] = float(b.rz - a.rz);
-    }
-  };
-  // The micropolygon's bound over a slot's stretch of the shutter (its
-  // vertices at the slot's ends and any motion time between), without the
-  // lens, and its range of 1/focaldistance - 1/z.
-  struct Reach {
-    Box box;
-    double cmin = 1e300, cmax = -1e300;
-    void add(const MovingVert& m, double ifd) {
-      box.add(m.x, m.y);
-      cmin = std::min(cmin, ifd - m.rz), cmax = std::max(cmax, ifd - m.rz);
-    }
-  };
+  auto vertexOf = [&](size_t sg, QuadVerts& qv) { quadVerts(q, sg, n, nt, qv); };
+  // The micropolygon's reach over a slot's stretch of the shutter: its
+  // vertices at the slot's ends and any motion time between.
+  auto add = [&](Reach& r, const MovingVert& m) { r.add(m.x, m.y, m.rz, ifd); };
   Reach still;  // without motion: the same for every slot
   QuadVerts qv;
   if (!byTime) {
-    for (int k = 0; k < 4; ++k) still.add(mv_[size_t(q[k])], ifd);
+    for (int k = 0; k < 4; ++k) add(still, mv_[size_t(q[k])]);
     vertexOf(0, qv);
   }
   const size_t nb = size_t(v_.ns) + 1;
@@ -380,14 +362,14 @@ void MotionRasterizer::movingQuad(const ShadedGrid& g, const int (&q)[4], const 
     Reach r = still;
     if (byTime)
       for (int k = 0; k < 4; ++k) {
-        r.add(bpos_[size_t(q[k]) * nb + size_t(slot)], ifd);
-        r.add(bpos_[size_t(q[k]) * nb + size_t(slot) + 1], ifd);
+        add(r, bpos_[size_t(q[k]) * nb + size_t(slot)]);
+        add(r, bpos_[size_t(q[k]) * nb + size_t(slot) + 1]);
         if (!sl.one)
           for (const double t : slotTimes(slot, mt, nt)) {
             size_t sg;
             double f;
             motionSegment(mt, nt, t, sg, f);
-            r.add(at(q[k], sg, f), ifd);
+            add(r, at(q[k], sg, f));
           }
       }
     // The bound without the lens: each sample's own lens offset narrows it
@@ -454,6 +436,17 @@ void MotionRasterizer::movingQuad(const ShadedGrid& g, const int (&q)[4], const 
   }
 }
 
+void MotionRasterizer::quadVerts(const int (&q)[4], size_t seg, size_t n, size_t nt, QuadVerts& qv) const {
+  // Each vertex at the segment's start and its change over it, as floats
+  // relative to the bucket's corner.
+  for (int k = 0; k < 4; ++k) {
+    const MovingVert& a = mv_[seg * n + size_t(q[k])];
+    const MovingVert& b = nt > 1 ? mv_[(seg + 1) * n + size_t(q[k])] : a;
+    qv.x0[k] = float(a.x - v_.rx0), qv.y0[k] = float(a.y - v_.ry0), qv.z0[k] = float(a.rz);
+    qv.dx[k] = float(b.x - a.x), qv.dy[k] = float(b.y - a.y), qv.dz[k] = float(b.rz - a.rz);
+  }
+}
+
 void MotionRasterizer::clippedQuad(const ShadedGrid& g, const int (&q)[4], const C3f* flatC, const C3f* flatO,
                                    uint64_t& tested, uint64_t& hit, Stats& st) {
   // A moving micropolygon with a vertex nearer than the near plane at some
@@ -494,8 +487,7 @@ void MotionRasterizer::clippedQuad(const ShadedGrid& g, const int (&q)[4], const
     // every crossing vertex is in front: camera-space depth is linear in
     // time there, and a point moving on a line in front of the eye projects
     // onto a line, so the ends of each part bound it.
-    Box all;
-    double cmin = 1e300, cmax = -1e300;
+    Reach r;
     bool any = false;
     for (size_t i = 0; i + 1 < ts.size(); ++i) {
       size_t seg;
@@ -518,12 +510,12 @@ void MotionRasterizer::clippedQuad(const ShadedGrid& g, const int (&q)[4], const
           MovingVert m{0, 0, 0, false};
           if (!placed(k, seg, ff, m)) continue;  // (at the raster range's edge: the test drops it too)
           any = true;
-          all.add(m.x, m.y);
-          cmin = std::min(cmin, ifd - m.rz), cmax = std::max(cmax, ifd - m.rz);
+          r.add(m.x, m.y, m.rz, ifd);
         }
     }
     if (!any) continue;
-    if (lens) addLens(&corners_[size_t(slot) * 8], cmin, cmax, all);
+    Box all = r.box;
+    if (lens) addLens(&corners_[size_t(slot) * 8], r.cmin, r.cmax, all);
     int px0, px1, py0, py1;
     pixelSpan(all.x0, all.x1, v_.rx0, v_.rx0 + v_.rw - 1, px0, px1);
     pixelSpan(all.y0, all.y1, v_.ry0, v_.ry0 + v_.rh - 1, py0, py1);
@@ -544,16 +536,10 @@ void MotionRasterizer::clippedQuad(const ShadedGrid& g, const int (&q)[4], const
           F = float(f);
         }
         QuadVerts qv;
+        quadVerts(q, seg, n, nt, qv);  // the crossing vertices replaced:
         bool ok = true;
         for (int j = 0; j < 4 && ok; ++j) {
-          const int v = q[j];
-          const MovingVert& a = mv_[seg * n + size_t(v)];
-          const MovingVert& b = mv_[(seg + 1) * n + size_t(v)];
-          if (!cross_[size_t(v)]) {
-            qv.x0[j] = float(a.x - v_.rx0), qv.y0[j] = float(a.y - v_.ry0), qv.z0[j] = float(a.rz);
-            qv.dx[j] = float(b.x - a.x), qv.dy[j] = float(b.y - a.y), qv.dz[j] = float(b.rz - a.rz);
-            continue;
-          }
+          if (!cross_[size_t(q[j])]) continue;
           MovingVert m{0, 0, 0, false};
           ok = placed(j, seg, f, m);
           qv.x0[j] = float(m.x - v_.rx0), qv.y0[j] = float(m.y - v_.ry0), qv.z0[j] = float(m.rz);

@@ -110,7 +110,7 @@ class MotionRasterizer {
   /// Particles (ShadedGrid::radius): each vertex a disk, still or blurred.
   void hidePoints(const ShadedGrid& g, Stats& st);
   /// The bucket's samples are made: its samples slot by slot, and its lens
-  /// table (lensOffsets').
+  /// table (each slot's lens box corners).
   void beginBucket();
   size_t bytes() const {
     return (mv_.capacity() + bpos_.capacity()) * sizeof(MovingVert) + slots_.capacity() * sizeof(SlotSeg) +
@@ -138,6 +138,8 @@ class MotionRasterizer {
   struct QuadVerts {
     float x0[4], y0[4], z0[4], dx[4], dy[4], dz[4];
   };
+  /// Micropolygon q's QuadVerts for motion segment seg (mv_: n vertices, nt times).
+  void quadVerts(const int (&q)[4], size_t seg, size_t n, size_t nt, QuadVerts& qv) const;
   /// Up to kRow samples of one slot: positions (bucket-relative), lens
   /// offsets, fractions along the segment, pixels.
   struct SampleBatch {
@@ -158,9 +160,6 @@ class MotionRasterizer {
   /// The times that bound a sample slot's stretch of the shutter: its ends
   /// and every motion time within it; one time (0) if nt < 2.
   const std::vector<double>& slotTimes(int slot, const std::vector<float>& mt, size_t nt);
-  /// Depth of field: the raster offsets of a point with 1/focaldistance -
-  /// 1/z = c over the slot's lens cell (the whole lens under motion blur).
-  void lensOffsets(int slot, double c, double& cx0, double& cx1, double& cy0, double& cy1) const;
   /// f(s) for slot's sample s in each pixel of the raster box [x0, x1] x
   /// [y0, y1] (clipped to the region).
   template <class F>
