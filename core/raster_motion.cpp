@@ -6,6 +6,10 @@
 #include "core/filter.h"
 #include "core/hider_internal.h"
 
+#ifdef __SSSE3__
+#include <tmmintrin.h>
+#endif
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -34,17 +38,79 @@ struct Reach {
   }
 };
 
-/// Grows b by a slot's lens box (its corners' raster offsets d per unit of
-/// 1/focaldistance - 1/z): the offsets are linear in that, so their
-/// extremes over its range [cmin, cmax] bound them all.
+/// Grows b by a slot's lens box: d is its range of raster offsets per unit
+/// of 1/focaldistance - 1/z (x min, x max, y min, y max over the box's
+/// corners). The offsets are linear in that, so their extremes over its
+/// range [cmin, cmax] are among the four products of the ends (rounding is
+/// monotone: the same as the extremes over every corner).
 void addLens(const double* d, double cmin, double cmax, Box& b) {
-  double lx0 = 1e300, lx1 = -1e300, ly0 = 1e300, ly1 = -1e300;
-  for (int k = 0; k < 4; ++k)
-    for (const double c : {cmin, cmax}) {
-      lx0 = std::min(lx0, d[2 * k] * c), lx1 = std::max(lx1, d[2 * k] * c);
-      ly0 = std::min(ly0, d[2 * k + 1] * c), ly1 = std::max(ly1, d[2 * k + 1] * c);
+  const double x0 = d[0] * cmin, x1 = d[0] * cmax, x2 = d[1] * cmin, x3 = d[1] * cmax;
+  const double y0 = d[2] * cmin, y1 = d[2] * cmax, y2 = d[3] * cmin, y3 = d[3] * cmax;
+  b.x0 += std::min(std::min(x0, x1), std::min(x2, x3)), b.x1 += std::max(std::max(x0, x1), std::max(x2, x3));
+  b.y0 += std::min(std::min(y0, y1), std::min(y2, y3)), b.y1 += std::max(std::max(y0, y1), std::max(y2, y3));
+}
+
+/// A micropolygon's bound without the lens (bucket-relative raster, padded)
+/// and its range of 1/focaldistance - 1/z.
+struct LensBound {
+  float x0, x1, y0, y1, cl, ch;
+};
+
+/// Writes to out the pixels (pix0 + i) of the len samples (positions X, Y,
+/// lens offsets LX, LY per unit of 1/focaldistance - 1/z) that can see the
+/// micropolygon bounded by b through their own lens position, and returns
+/// how many; out has room for len rounded up to 4, and the inputs can be
+/// read that far. The same float tests as the scalar loop below, four at a
+/// time: what is kept does not depend on which runs.
+int packSeen(const float* X, const float* Y, const float* LX, const float* LY, int len, const LensBound& b, int pix0,
+             int* out) {
+  int m = 0;
+  int i = 0;
+#ifdef __SSSE3__
+  // Shuffles moving the kept lanes of four to the front, by their mask.
+  static const auto kPack = [] {
+    struct Table {
+      alignas(16) uint8_t c[16][16];
+    } t{};
+    for (int mask = 0; mask < 16; ++mask) {
+      int k = 0;
+      for (int lane = 0; lane < 4; ++lane)
+        if (mask & (1 << lane)) {
+          for (int byte = 0; byte < 4; ++byte) t.c[mask][4 * k + byte] = uint8_t(4 * lane + byte);
+          ++k;
+        }
+      for (; k < 4; ++k)
+        for (int byte = 0; byte < 4; ++byte) t.c[mask][4 * k + byte] = 0x80;
     }
-  b.x0 += lx0, b.x1 += lx1, b.y0 += ly0, b.y1 += ly1;
+    return t;
+  }();
+  const __m128 cl = _mm_set1_ps(b.cl), ch = _mm_set1_ps(b.ch);
+  const __m128 x0 = _mm_set1_ps(b.x0), x1 = _mm_set1_ps(b.x1), y0 = _mm_set1_ps(b.y0), y1 = _mm_set1_ps(b.y1);
+  const __m128i lane = _mm_setr_epi32(0, 1, 2, 3);
+  for (; i < len; i += 4) {
+    const __m128 lx = _mm_loadu_ps(LX + i), ly = _mm_loadu_ps(LY + i);
+    const __m128 x = _mm_loadu_ps(X + i), y = _mm_loadu_ps(Y + i);
+    const __m128 ax = _mm_mul_ps(lx, cl), bx = _mm_mul_ps(lx, ch), ay = _mm_mul_ps(ly, cl), by = _mm_mul_ps(ly, ch);
+    __m128 in = _mm_and_ps(_mm_cmpge_ps(x, _mm_add_ps(x0, _mm_min_ps(ax, bx))),
+                           _mm_cmple_ps(x, _mm_add_ps(x1, _mm_max_ps(ax, bx))));
+    in = _mm_and_ps(in, _mm_and_ps(_mm_cmpge_ps(y, _mm_add_ps(y0, _mm_min_ps(ay, by))),
+                                   _mm_cmple_ps(y, _mm_add_ps(y1, _mm_max_ps(ay, by)))));
+    const __m128i idx = _mm_add_epi32(_mm_set1_epi32(i), lane);
+    in = _mm_and_ps(in, _mm_castsi128_ps(_mm_cmplt_epi32(idx, _mm_set1_epi32(len))));
+    const int mask = _mm_movemask_ps(in);
+    const __m128i pix = _mm_shuffle_epi8(_mm_add_epi32(idx, _mm_set1_epi32(pix0)),
+                                         _mm_load_si128(reinterpret_cast<const __m128i*>(kPack.c[mask])));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + m), pix);
+    m += __builtin_popcount(unsigned(mask));
+  }
+#endif
+  for (; i < len; ++i) {
+    const float ax = LX[i] * b.cl, bx = LX[i] * b.ch, ay = LY[i] * b.cl, by = LY[i] * b.ch;
+    out[m] = pix0 + i;
+    m += (X[i] >= b.x0 + std::min(ax, bx)) & (X[i] <= b.x1 + std::max(ax, bx)) & (Y[i] >= b.y0 + std::min(ay, by)) &
+         (Y[i] <= b.y1 + std::max(ay, by));
+  }
+  return m;
 }
 
 }  // namespace
@@ -161,8 +227,9 @@ void MotionRasterizer::beginBucket() {
   const size_t P = size_t(v_.rw) * size_t(v_.rh), ns = size_t(v_.ns);
   const bool lens = !v_.pat.lx.empty(), byTime = !v_.pat.tm.empty();
   if (!v_.pat.slotSample.empty()) {
-    slotX_.resize(P * ns), slotY_.resize(P * ns);
-    slotLx_.resize(lens ? P * ns : 0), slotLy_.resize(lens ? P * ns : 0), slotT_.resize(byTime ? P * ns : 0);
+    // (Four more than the samples: packSeen reads runs four at a time.)
+    slotX_.resize(P * ns + 4), slotY_.resize(P * ns + 4);
+    slotLx_.resize(lens ? P * ns + 4 : 0), slotLy_.resize(lens ? P * ns + 4 : 0), slotT_.resize(byTime ? P * ns : 0);
     for (size_t pix = 0; pix < P; ++pix)
       for (size_t slot = 0; slot < ns; ++slot) {
         const size_t s = pix * ns + v_.pat.slotSample[pix * ns + slot], o = slot * P + pix;
@@ -175,10 +242,10 @@ void MotionRasterizer::beginBucket() {
         if (byTime) slotT_[o] = v_.pat.tm[s];
       }
   }
-  // Each slot's lens box in raster offsets per unit of 1/focaldistance - 1/z,
-  // at its four corners (the box is the slot's lens cell, or the whole lens
-  // under motion blur): addLens scales them.
-  corners_.resize(size_t(v_.ns) * 8);
+  // Each slot's lens box (its lens cell, or the whole lens under motion
+  // blur) as the range of its corners' raster offsets per unit of
+  // 1/focaldistance - 1/z: addLens scales it.
+  lensRange_.resize(size_t(v_.ns) * 4);
   if (v_.pat.lx.empty()) return;
   const double R = v_.opts.lensRadius();
   for (int slot = 0; slot < v_.ns; ++slot) {
@@ -187,8 +254,14 @@ void MotionRasterizer::beginBucket() {
       const float* cb = &v_.pat.cellBox[size_t(slot) * 4];
       lx0 = cb[0], lx1 = cb[1], ly0 = cb[2], ly1 = cb[3];
     }
-    double* out = &corners_[size_t(slot) * 8];
-    for (int k = 0; k < 4; ++k) v_.cam.lensRaster((k & 1) ? lx1 : lx0, (k & 2) ? ly1 : ly0, out[2 * k], out[2 * k + 1]);
+    double* out = &lensRange_[size_t(slot) * 4];
+    out[0] = out[2] = 1e300, out[1] = out[3] = -1e300;
+    for (int k = 0; k < 4; ++k) {
+      double dx, dy;
+      v_.cam.lensRaster((k & 1) ? lx1 : lx0, (k & 2) ? ly1 : ly0, dx, dy);
+      out[0] = std::min(out[0], dx), out[1] = std::max(out[1], dx);
+      out[2] = std::min(out[2], dy), out[3] = std::max(out[3], dy);
+    }
   }
 }
 
@@ -281,7 +354,7 @@ void MotionRasterizer::hidePoints(const ShadedGrid& g, Stats& st) {
         const MovingVert m = centreAt(seg, f, 0, 0);
         const double k = scaleAt(m.rz);
         Box d{m.x - k * hx, m.x + k * hx, m.y - k * hy, m.y + k * hy};
-        if (lens) addLens(&corners_[size_t(slot) * 8], ifd - m.rz, ifd - m.rz, d);
+        if (lens) addLens(&lensRange_[size_t(slot) * 4], ifd - m.rz, ifd - m.rz, d);
         x0 = std::min(x0, d.x0), x1 = std::max(x1, d.x1), y0 = std::min(y0, d.y0), y1 = std::max(y1, d.y1);
       }
       forSlotSamples(slot, x0, x1, y0, y1, [&](int s) {
@@ -377,8 +450,8 @@ void MotionRasterizer::movingQuad(const ShadedGrid& g, const int (&q)[4], const 
     Box all = r.box;
     const float nx0 = float(all.x0 - v_.rx0) - kPad, nx1 = float(all.x1 - v_.rx0) + kPad;
     const float ny0 = float(all.y0 - v_.ry0) - kPad, ny1 = float(all.y1 - v_.ry0) + kPad;
-    const float cl = float(r.cmin), ch = float(r.cmax);
-    if (lens) addLens(&corners_[size_t(slot) * 8], r.cmin, r.cmax, all);
+    const LensBound lb{nx0, nx1, ny0, ny1, float(r.cmin), float(r.cmax)};
+    if (lens) addLens(&lensRange_[size_t(slot) * 4], r.cmin, r.cmax, all);
     int px0, px1, py0, py1;
     pixelSpan(all.x0, all.x1, v_.rx0, v_.rx0 + v_.rw - 1, px0, px1);
     pixelSpan(all.y0, all.y1, v_.ry0, v_.ry0 + v_.rh - 1, py0, py1);
@@ -391,47 +464,48 @@ void MotionRasterizer::movingQuad(const ShadedGrid& g, const int (&q)[4], const 
     // short: a micropolygon's bound is a few pixels wide).
     const float t0 = float(segT0), inv = float(segInv);
     SampleBatch b;
-    alignas(16) int keep[kRow];
-    for (int py = py0; py <= py1; ++py)
-      for (int c0 = px0; c0 <= px1; c0 += kRow) {
-        const int pix0 = (py - v_.ry0) * v_.rw + (c0 - v_.rx0), len = std::min(kRow, px1 - c0 + 1);
-        const float* X = &slotX_[o + size_t(pix0)];
-        const float* Y = &slotY_[o + size_t(pix0)];
-        if (lens) {
-          // Vectorised: which of the row's samples can see the micropolygon
-          // through their own lens position.
-          const float* LX = &slotLx_[o + size_t(pix0)];
-          const float* LY = &slotLy_[o + size_t(pix0)];
-          for (int i = 0; i < len; ++i) {
-            const float ax = LX[i] * cl, bx = LX[i] * ch, ay = LY[i] * cl, by = LY[i] * ch;
-            keep[i] = (X[i] >= nx0 + std::min(ax, bx)) & (X[i] <= nx1 + std::max(ax, bx)) &
-                      (Y[i] >= ny0 + std::min(ay, by)) & (Y[i] <= ny1 + std::max(ay, by));
-          }
-        } else {
-          for (int i = 0; i < len; ++i) keep[i] = 1;
-        }
-        for (int i = 0; i < len; ++i) {
-          if (!keep[i]) continue;
-          const size_t k = o + size_t(pix0 + i);
-          const int j = b.len;
-          b.X[j] = X[i], b.Y[j] = Y[i], b.pix[j] = pix0 + i;
+    // The run of len (<= kRow) of the slot's samples from pixel pix0: those
+    // that can see the micropolygon into the batch.
+    auto run = [&](int pix0, int len) {
+      const float* X = &slotX_[o + size_t(pix0)];
+      const float* Y = &slotY_[o + size_t(pix0)];
+      const float* LX = lens ? &slotLx_[o + size_t(pix0)] : nullptr;
+      const float* LY = lens ? &slotLy_[o + size_t(pix0)] : nullptr;
+      if (oneSeg) {
+        // The kept samples' pixels packed into the batch.
+        if (b.len + len > kRow) kernel(q, qv, b, lens, ifdf, g, slot, flatC, flatO, tested, hit, st), b.len = 0;
+        const int m = lens ? b.len + packSeen(X, Y, LX, LY, len, lb, pix0, b.pix + b.len) : b.len + len;
+        if (!lens)
+          for (int i = 0; i < len; ++i) b.pix[b.len + i] = pix0 + i;
+        for (int j = b.len; j < m; ++j) {
+          const size_t k = o + size_t(b.pix[j]);
+          b.X[j] = slotX_[k], b.Y[j] = slotY_[k];
           b.LX[j] = lens ? slotLx_[k] : 0.f, b.LY[j] = lens ? slotLy_[k] : 0.f;
-          if (!oneSeg) {
-            // A motion time inside the slot: this sample's own segment.
-            size_t sg;
-            double f;
-            motionSegment(mt, nt, double(slotT_[k]), sg, f);
-            QuadVerts own;
-            vertexOf(sg, own);
-            b.F[j] = float(f), b.len = 1;
-            kernel(q, own, b, lens, ifdf, g, slot, flatC, flatO, tested, hit, st);
-            b.len = 0;
-            continue;
-          }
           b.F[j] = byTime ? std::min(std::max((slotT_[k] - t0) * inv, 0.f), 1.f) : 0.f;
-          if (++b.len == kRow) kernel(q, qv, b, lens, ifdf, g, slot, flatC, flatO, tested, hit, st), b.len = 0;
         }
+        b.len = m;
+        return;
       }
+      int seen[kRow + 4];
+      const int ns = lens ? packSeen(X, Y, LX, LY, len, lb, pix0, seen) : len;
+      for (int i = 0; i < ns; ++i) {
+        // A motion time inside the slot: each sample its own segment.
+        const int pix = lens ? seen[i] : pix0 + i;
+        const size_t k = o + size_t(pix);
+        size_t sg;
+        double f;
+        motionSegment(mt, nt, double(slotT_[k]), sg, f);
+        QuadVerts own;
+        vertexOf(sg, own);
+        b.X[0] = slotX_[k], b.Y[0] = slotY_[k], b.pix[0] = pix, b.F[0] = float(f);
+        b.LX[0] = lens ? slotLx_[k] : 0.f, b.LY[0] = lens ? slotLy_[k] : 0.f, b.len = 1;
+        kernel(q, own, b, lens, ifdf, g, slot, flatC, flatO, tested, hit, st);
+        b.len = 0;
+      }
+    };
+    for (int py = py0; py <= py1; ++py)
+      for (int c0 = px0; c0 <= px1; c0 += kRow)
+        run((py - v_.ry0) * v_.rw + (c0 - v_.rx0), std::min(kRow, px1 - c0 + 1));
     if (b.len) kernel(q, qv, b, lens, ifdf, g, slot, flatC, flatO, tested, hit, st);
   }
 }
@@ -515,7 +589,7 @@ void MotionRasterizer::clippedQuad(const ShadedGrid& g, const int (&q)[4], const
     }
     if (!any) continue;
     Box all = r.box;
-    if (lens) addLens(&corners_[size_t(slot) * 8], r.cmin, r.cmax, all);
+    if (lens) addLens(&lensRange_[size_t(slot) * 4], r.cmin, r.cmax, all);
     int px0, px1, py0, py1;
     pixelSpan(all.x0, all.x1, v_.rx0, v_.rx0 + v_.rw - 1, px0, px1);
     pixelSpan(all.y0, all.y1, v_.ry0, v_.ry0 + v_.rh - 1, py0, py1);
@@ -554,7 +628,7 @@ void MotionRasterizer::clippedQuad(const ShadedGrid& g, const int (&q)[4], const
   }
 }
 
-void MotionRasterizer::kernel(const int (&q)[4], const QuadVerts& v, const SampleBatch& b, bool lens, float ifd,
+void MotionRasterizer::kernel(const int (&q)[4], const QuadVerts& v, SampleBatch& b, bool lens, float ifd,
                               const ShadedGrid& g, int slot, const C3f* flatC, const C3f* flatO, uint64_t& tested,
                               uint64_t& hit, Stats& st) {
   // Float, vectorised over the batch's samples: each vertex where the
@@ -563,10 +637,13 @@ void MotionRasterizer::kernel(const int (&q)[4], const QuadVerts& v, const Sampl
   // whatever the rounding: a vertex's position is computed the same way
   // for every triangle it is in, and an edge's function from its two ends
   // only (cross(p, q) = -cross(q, p) bit for bit).
-  const int len = b.len;
-  alignas(16) float w[5][kRow];  // edges ab, bc, ca (tri 1), cd, da (tri 2); ac is -ca
-  alignas(16) float zr[4][kRow];
-  alignas(16) int in1[kRow], in2[kRow];
+  // (Whole fours of lanes: the lanes past the batch's end hold finite
+  // values, and what they find is not read.)
+  const int len = b.len, len4 = (len + 3) & ~3;
+  for (int k = 0; k < 3; ++k) b.X[len + k] = b.Y[len + k] = b.LX[len + k] = b.LY[len + k] = b.F[len + k] = 0.f;
+  alignas(16) float w[5][kRow + 4];  // edges ab, bc, ca (tri 1), cd, da (tri 2); ac is -ca
+  alignas(16) float zr[4][kRow + 4];
+  alignas(16) int in1[kRow + 4], in2[kRow + 4];
   const bool flip = g.flipFacing != v_.cam.mirrored(), two = g.twoSided;
   const int a = q[0], bb = q[1], c = q[2], d = q[3];
   // Tie rule per edge: a sample on edge (i, j) belongs to the triangle in
@@ -582,7 +659,7 @@ void MotionRasterizer::kernel(const int (&q)[4], const QuadVerts& v, const Sampl
     const int pos = A > 0.f;
     return ((pos & (e > 0.f)) | ((1 - pos) & (e < 0.f)) | ((e == 0.f) & (low == pos)));
   };
-  for (int i = 0; i < len; ++i) {
+  for (int i = 0; i < len4; ++i) {
     const float f = b.F[i], lx = b.LX[i], ly = b.LY[i], X = b.X[i], Y = b.Y[i];
     float px[4], py[4];
     for (int k = 0; k < 4; ++k) {

@@ -114,7 +114,7 @@ class MotionRasterizer {
   void beginBucket();
   size_t bytes() const {
     return (mv_.capacity() + bpos_.capacity()) * sizeof(MovingVert) + slots_.capacity() * sizeof(SlotSeg) +
-           (ts_.capacity() + corners_.capacity() + clipTimes_.capacity()) * sizeof(double) + cross_.capacity() +
+           (ts_.capacity() + lensRange_.capacity() + clipTimes_.capacity()) * sizeof(double) + cross_.capacity() +
            (slotX_.capacity() + slotY_.capacity() + slotLx_.capacity() + slotLy_.capacity() + slotT_.capacity()) *
                sizeof(float);
   }
@@ -143,8 +143,9 @@ class MotionRasterizer {
   /// Up to kRow samples of one slot: positions (bucket-relative), lens
   /// offsets, fractions along the segment, pixels.
   struct SampleBatch {
-    alignas(16) float X[kRow], Y[kRow], LX[kRow], LY[kRow], F[kRow];
-    int pix[kRow];
+    // (Four more: the kernel takes whole fours, packSeen writes them.)
+    alignas(16) float X[kRow + 4], Y[kRow + 4], LX[kRow + 4], LY[kRow + 4], F[kRow + 4];
+    int pix[kRow + 4];
     int len = 0;
   };
   /// A micropolygon with a vertex nearer than the near plane at some time:
@@ -152,7 +153,7 @@ class MotionRasterizer {
   void clippedQuad(const ShadedGrid& g, const int (&q)[4], const C3f* flatC, const C3f* flatO, uint64_t& tested,
                    uint64_t& hit, Stats& st);
   /// The batch's samples against micropolygon q; stores what they see.
-  void kernel(const int (&q)[4], const QuadVerts& v, const SampleBatch& b, bool lens, float ifd, const ShadedGrid& g,
+  void kernel(const int (&q)[4], const QuadVerts& v, SampleBatch& b, bool lens, float ifd, const ShadedGrid& g,
               int slot, const C3f* flatC, const C3f* flatO, uint64_t& tested, uint64_t& hit, Stats& st);
   /// The motion segment and the fraction along it of shutter time t
   /// (times mt, nt of them).
@@ -170,7 +171,7 @@ class MotionRasterizer {
   SampleStore::Source src_;
   std::vector<MovingVert> mv_;  // per time, per vertex
   std::vector<double> ts_;      // slotTimes'
-  std::vector<double> corners_;  // per slot: its lens box's corners as raster offsets (dx, dy) x 4
+  std::vector<double> lensRange_;  // per slot: its lens box's raster offsets (x min, x max, y min, y max)
   /// A slot's motion segment (one = every sample of the slot is in it),
   /// its start time and 1 / its length.
   struct SlotSeg {
