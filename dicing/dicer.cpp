@@ -13,6 +13,11 @@ namespace {
 constexpr int kSamples = 8;  // segments an edge is measured with
 constexpr double kFlatness = 1.0 / 128;  // pixels a micropolygon edge may depart from the surface
 constexpr double kAspect = 1;  // raster elongation a curved surface's micropolygons may have
+/// Blurred edges facing the eye by at least this |N.V| at every sample, with
+/// neighbouring samples' normals within kNormalStep (a cosine: 10 degrees,
+/// so |N.V| moves by under 0.18 between samples), have no outline along
+/// them (Dicer::flatnessLoosening).
+constexpr double kFacing = 0.2, kNormalStep = 0.985;
 
 bool isDomainCorner(const ParamPoint& p) {
   return p.side < 0 && (p.u == 0.0 || p.u == 1.0) && (p.v == 0.0 || p.v == 1.0);
@@ -78,16 +83,26 @@ ParamPoint runVertex(const Surface& surf, const EdgeRun& r, int j) {
 }
 
 /// The camera-space point of a parameter: points on a side come from the
-/// side's canonical evaluation.
-V3f pointAt(const Surface& surf, const ParamPoint& p) {
-  if (p.side >= 0) return surf.sidePoint(p.side, p.t);
+/// side's canonical evaluation. With N, the unit normal there, as every
+/// piece sharing the point computes it (zero where that is not known).
+V3f pointAt(const Surface& surf, const ParamPoint& p, V3f* N = nullptr) {
+  if (p.side >= 0) return surf.sidePoint(p.side, p.t, N);
   if (isDomainCorner(p)) {
     int s = p.v == 0.0 ? 0 : 2;
-    return surf.sidePoint(s, sideT(surf, p, s));
+    return surf.sidePoint(s, sideT(surf, p, s), N);
   }
   V3f P, du, dv;
   surf.eval(p.u, p.v, P, du, dv);
+  if (N) *N = normalizeOr(du.cross(dv), V3f(0.f));
   return P;
+}
+
+/// Whether the edge from a to b runs along a side of the domain that may be
+/// an outline (Surface::sideOpen).
+bool onOpenSide(const Surface& surf, const ParamPoint& a, const ParamPoint& b) {
+  const bool v0 = a.v == 0.0 && b.v == 0.0, u1 = a.u == 1.0 && b.u == 1.0;
+  const bool v1 = a.v == 1.0 && b.v == 1.0, u0 = a.u == 0.0 && b.u == 0.0;
+  return (v0 && surf.sideOpen(0)) || (u1 && surf.sideOpen(1)) || (v1 && surf.sideOpen(2)) || (u0 && surf.sideOpen(3));
 }
 
 Box3f grow(Box3f b, float d) {
@@ -145,8 +160,8 @@ Dicer::Edge Dicer::measure(const Surface& s, const ParamPoint& a0, const ParamPo
   const ParamPoint& b = swap ? a0 : b0;
   Edge e;
   e.known = true;
-  V3f P[kSamples + 1];
-  for (int k = 0; k <= kSamples; ++k) P[k] = pointAt(s, edgeVertex(s, a, b, k, kSamples));
+  V3f P[kSamples + 1], N[kSamples + 1];
+  for (int k = 0; k <= kSamples; ++k) P[k] = pointAt(s, edgeVertex(s, a, b, k, kSamples), &N[k]);
   bool cut = false;
   for (int k = 0; k <= kSamples; ++k) {
     if (!isFinite(P[k])) e.eye = true;
@@ -204,10 +219,8 @@ Dicer::Edge Dicer::measure(const Surface& s, const ParamPoint& a0, const ParamPo
       iso = std::max(iso, double((P[k] - P[k - 1]).length()) * ppu / std::max(zm, 1e-30) / kAspect);
     }
   }
-  // Where blur hides detail, larger micropolygons, and a flatness looser
-  // by only the square root of that: chords inside a curved outline lose
-  // coverage, which no blur hides (a disk blurred over 35 pixels lost 3.6%
-  // of it with the flatness as loose as the size, 0.75% with its root).
+  // Where blur hides detail, larger micropolygons, and a looser flatness
+  // (flatnessLoosening).
   const double coarse = later ? 1.0 : blurCoarsening(s, a, b, P);
   side = float(side * coarse);
   double L = 0, maxSeg = iso;
@@ -267,7 +280,7 @@ Dicer::Edge Dicer::measure(const Surface& s, const ParamPoint& a0, const ParamPo
       if (std::abs(along) >= 0.5 * l) d = std::max(d, 0.5 * double(sd.length()));
     }
   }
-  T = std::max(T, std::ceil(std::sqrt(16.0 * d / (kFlatness * std::sqrt(coarse)))));
+  T = std::max(T, std::ceil(std::sqrt(16.0 * d / (kFlatness * flatnessLoosening(s, a, b, P, N, coarse)))));
   if (!(T <= double(maxRate_))) cut = true;
   // Foreshortening along the edge is not a reason to cut: the rate already
   // follows its largest segment, and cutting where the spacing varies (a
@@ -282,6 +295,31 @@ Dicer::Edge Dicer::measure(const Surface& s, const ParamPoint& a0, const ParamPo
   e.run.k0 = swap ? e.run.n : 0;
   e.run.k1 = swap ? 0 : e.run.n;
   return e;
+}
+
+double Dicer::flatnessLoosening(const Surface& s, const ParamPoint& a, const ParamPoint& b, const V3f* P, const V3f* N,
+                                 double coarse) const {
+  // A chord of an outline cuts off area, which no blur hides: there the
+  // flatness loosens by only the square root of the coarsening (a disk
+  // blurred over 35 pixels lost 3.6% of its coverage with the flatness as
+  // loose as the size, 0.75% with its root). Elsewhere a chord only moves
+  // the surface within the blur, and the flatness loosens as the size does:
+  // where the edge faces the eye at every sample (|N.V| >= kFacing, more by
+  // the lens's angular radius, so no outline seen from any point of the
+  // lens runs along it), its normal turns less than kNormalStep between
+  // samples (so it cannot turn away between them), it lies on no open side
+  // of the domain, and it is still (a moving outline sweeps). From this
+  // edge's points and normals alone, so both pieces sharing it agree.
+  if (!(coarse > 1)) return 1.0;
+  if (s.motion() || onOpenSide(s, a, b)) return std::sqrt(coarse);
+  const double lens = opts_.depthOfField() ? opts_.lensRadius() : 0.0;
+  for (int k = 0; k <= kSamples; ++k) {
+    const V3f V = cam_.perspective() ? normalizeOr(P[k], V3f(0, 0, 1)) : V3f(0, 0, 1);
+    const double facing = std::abs(double(N[k].dot(V))), z = std::max(double(P[k].z), double(zEye_));
+    if (!(facing >= kFacing + lens / z)) return std::sqrt(coarse);
+    if (k && !(double(N[k].dot(N[k - 1])) >= kNormalStep)) return std::sqrt(coarse);
+  }
+  return coarse;
 }
 
 double Dicer::blurCoarsening(const Surface& s, const ParamPoint& a, const ParamPoint& b, const V3f* P) const {

@@ -137,6 +137,11 @@ class Dicer {
   /// of its first, middle and last points. From the edge alone, so both
   /// pieces sharing it agree.
   double blurCoarsening(const Surface& s, const ParamPoint& a, const ParamPoint& b, const V3f* P) const;
+  /// How much looser than kFlatness the edge a..b (points P, unit normals N,
+  /// zero where unknown) may be at that coarsening: all of it where no
+  /// outline can run along it, its square root elsewhere.
+  double flatnessLoosening(const Surface& s, const ParamPoint& a, const ParamPoint& b, const V3f* P, const V3f* N,
+                           double coarse) const;
   ParamPoint cutPoint(const Surface& s, const Edge& e, const ParamPoint& a, const ParamPoint& b) const;
   /// The raster rectangle of a camera-space box (the guard band's if it
   /// reaches the eye plane).

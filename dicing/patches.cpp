@@ -180,7 +180,8 @@ const V4d& BezierPatch::cornerPoint(int c) const {
   return cp_[size_t((c >> 1) * degV_ * nu + (c & 1) * degU_)];
 }
 
-V3f BezierPatch::sidePoint(int s, double t) const {
+V3f BezierPatch::sidePoint(int s, double t, V3f* N) const {
+  if (N) *N = V3f(0.f);  // (the neighbour's normal there depends on its own points)
   std::vector<V4d> row;
   sideRow(s, row);
   return project(casteljau(std::move(row), t));

@@ -47,7 +47,7 @@ class BezierPatch final : public Surface {
   Box3f bound(double u0, double u1, double v0, double v1) const override;
   void fillVariables(Grid& g) const override;
   bool sideReversed(int s) const override { return reversed_[s]; }
-  V3f sidePoint(int s, double t) const override;
+  V3f sidePoint(int s, double t, V3f* N = nullptr) const override;
   bool sharedSide(int s) const override { return true; }
   void sideVertex(int s, double t, Grid& g, size_t k) const override;
 

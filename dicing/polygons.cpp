@@ -39,7 +39,8 @@ Box3f BilinearPatch::bound(double u0, double u1, double v0, double v1) const {
   return b;
 }
 
-V3f BilinearPatch::sidePoint(int s, double t) const {
+V3f BilinearPatch::sidePoint(int s, double t, V3f* N) const {
+  if (N) *N = V3f(0.f);  // (the neighbour's normal there depends on its own corners)
   const V3d& a = c_[kSideEnds[s][reversed_[s] ? 1 : 0]].P;
   const V3d& b = c_[kSideEnds[s][reversed_[s] ? 0 : 1]].P;
   return toF(t <= 0 ? a : t >= 1 ? b : a + (b - a) * t);

@@ -41,7 +41,7 @@ class BilinearPatch final : public Surface {
   void fillVariables(Grid& g) const override;
   bool straightEdged() const override { return true; }
   bool sideReversed(int s) const override { return reversed_[s]; }
-  V3f sidePoint(int s, double t) const override;
+  V3f sidePoint(int s, double t, V3f* N = nullptr) const override;
   bool sharedSide(int s) const override { return true; }
   void sideVertex(int s, double t, Grid& g, size_t k) const override;
   const Corner& corner(int i) const { return c_[i]; }

@@ -217,6 +217,7 @@ class SubdivMesh {
     int bfrSub = -1;  // Bfr sub-face for n-gons (-1: none)
     int ownerSub[4], ownerSide[4];
     bool reversed[4];
+    bool open[4];  // no other sub-face has this side (the mesh's boundary)
   };
 
   std::unique_ptr<Far::TopologyRefiner> refiner;
@@ -363,7 +364,8 @@ class SubdivFace final : public Surface {
     return true;
   }
   bool sideReversed(int s) const override { return mesh_->subs[size_t(sub_)].reversed[s]; }
-  V3f sidePoint(int s, double t) const override { return mesh_->sidePoint(sub_, s, t); }
+  V3f sidePoint(int s, double t, V3f* N = nullptr) const override { return mesh_->sidePoint(sub_, s, t, N); }
+  bool sideOpen(int s) const override { return mesh_->subs[size_t(sub_)].open[s]; }
   bool sharedSide(int s) const override { return true; }
   void sideVertex(int s, double t, Grid& g, size_t k) const override {
     // The position and the normal (which displacement moves it along) from
@@ -586,6 +588,14 @@ void makeSubdivisionMesh(const SubdivMeshDesc& m, const M44d& toCamera, std::sha
       }
       mesh->subs.push_back(s);
     }
+  }
+  // A side whose owner has it alone is on the mesh's boundary.
+  {
+    std::vector<int> uses(mesh->subs.size() * 4, 0);
+    for (const auto& s : mesh->subs)
+      for (int side = 0; side < 4; ++side) ++uses[size_t(s.ownerSub[side]) * 4 + size_t(s.ownerSide[side])];
+    for (auto& s : mesh->subs)
+      for (int side = 0; side < 4; ++side) s.open[side] = uses[size_t(s.ownerSub[side]) * 4 + size_t(s.ownerSide[side])] < 2;
   }
   // Each corner is evaluated by the first sub-face that has it.
   mesh->cornerOwner.assign(size_t(NV + NE + nfaces), {-1, 0});

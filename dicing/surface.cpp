@@ -60,11 +60,12 @@ void Surface::sideParam(int s, double t, double& u, double& v) const {
   }
 }
 
-V3f Surface::sidePoint(int s, double t) const {
+V3f Surface::sidePoint(int s, double t, V3f* N) const {
   double u, v;
   sideParam(s, t, u, v);
   V3f P, du, dv;
   eval(u, v, P, du, dv);
+  if (N) *N = normalizeOr(du.cross(dv), V3f(0.f));
   return P;
 }
 

@@ -104,8 +104,13 @@ class Surface {
   /// (t = 1 - u on sides 0 and 2, t = 1 - v on sides 1 and 3).
   virtual bool sideReversed(int s) const { return false; }
   /// The camera-space point of side s at canonical parameter t, from the
-  /// side's own data. The default evaluates the surface.
-  virtual V3f sidePoint(int s, double t) const;
+  /// side's own data. The default evaluates the surface. With N: the unit
+  /// normal there too, computed as every surface sharing the side would
+  /// (zero where it cannot be: a side evaluated from its own points only).
+  virtual V3f sidePoint(int s, double t, V3f* N = nullptr) const;
+  /// False if side s is joined to another surface's (a mesh's inner edge):
+  /// no outline runs along it. The default: every side may be an outline.
+  virtual bool sideOpen(int s) const { return true; }
   /// True if side s is shared with another surface, so that vertices on it
   /// must be evaluated by sideVertex, not by eval and fillVariables.
   virtual bool sharedSide(int s) const { return false; }

@@ -18,12 +18,13 @@ struct Diced {
   std::vector<float> P;             // every diced position, in order
 };
 
-/// A unit sphere 6 units in front of a 200x200 camera (fov 50, so about 72
-/// pixels across), with `options` before WorldBegin and `attrs` before it.
-Diced diceSphere(const std::string& options, const std::string& attrs, const std::string& motion = "") {
+/// `shape` 6 units in front of a 200x200 camera (fov 50: a unit sphere is
+/// about 72 pixels across), with `options` before WorldBegin and `attrs`
+/// and `motion` before it.
+Diced diceShape(const std::string& shape, const std::string& options, const std::string& attrs,
+                const std::string& motion = "") {
   auto sc = captureSurfaces("Format 200 200 1\nProjection \"perspective\" \"fov\" [50]\n" + options +
-                            "\nWorldBegin\n" + attrs + "\nTranslate 0 0 6\n" + motion +
-                            "\nSphere 1 -1 1 360\nWorldEnd\n");
+                            "\nWorldBegin\n" + attrs + "\nTranslate 0 0 6\n" + motion + "\n" + shape + "\nWorldEnd\n");
   Diced d;
   if (!sc) return d;
   std::map<std::array<float, 6>, int> seg;
@@ -36,6 +37,16 @@ Diced diceSphere(const std::string& options, const std::string& attrs, const std
   d.segments = int(seg.size());
   return d;
 }
+
+Diced diceSphere(const std::string& options, const std::string& attrs, const std::string& motion = "") {
+  return diceShape("Sphere 1 -1 1 360", options, attrs, motion);
+}
+
+/// A Catmull-Clark cube (a closed mesh: every side is shared), turned so
+/// that a corner faces the eye.
+const char* kSubdivCube =
+    "Rotate 30 1 1 0\nSubdivisionMesh \"catmull-clark\" [4 4 4 4 4 4] [0 1 3 2 2 3 5 4 4 5 7 6 6 7 1 0 1 7 5 3 6 0 2 4] "
+    "[\"interpolateboundary\"] [0 0] [] [] \"P\" [-1 -1 1 1 -1 1 -1 1 1 1 1 1 -1 1 -1 1 1 -1 -1 -1 -1 1 -1 -1]";
 
 }  // namespace
 
@@ -56,6 +67,26 @@ TEST(BlurCoarsening, AnOutOfFocusSphereIsDicedCoarserAndStaysCrackFree) {
   EXPECT_LT(off.micropolygons, 64 * on.micropolygons);
   EXPECT_GT(on.micropolygons, more.micropolygons);
   for (const Diced* d : {&off, &on, &more}) {
+    EXPECT_GT(d->segments, 20);
+    EXPECT_EQ(d->unmatched, 0);
+  }
+}
+
+TEST(BlurCoarsening, WhereNoOutlineCanRunTheFlatnessLoosensAsTheSizeDoes) {
+  // Out of focus (circles of confusion 8 to 9 pixels), a closed subdivision
+  // surface's edges that face the eye loosen their flatness by the whole
+  // coarsening, those near its outline by its root. The count falls well
+  // beyond what the root alone gives (measured: 14605 micropolygons without
+  // coarsening, 2511 with the root everywhere, 1818 with this), and the
+  // faces, each judging its shared edges from the side's owner's points and
+  // normals, still meet without a crack.
+  const std::string lens = "DepthOfField 8 1 2";
+  const Diced off = diceShape(kSubdivCube, lens, "GeometricApproximation \"focusfactor\" 0");
+  const Diced on = diceShape(kSubdivCube, lens, "");
+  std::printf("subdivision cube out of focus: %llu micropolygons without coarsening, %llu at focusfactor 1\n",
+              (unsigned long long)off.micropolygons, (unsigned long long)on.micropolygons);
+  EXPECT_GT(off.micropolygons, 7 * on.micropolygons);
+  for (const Diced* d : {&off, &on}) {
     EXPECT_GT(d->segments, 20);
     EXPECT_EQ(d->unmatched, 0);
   }
