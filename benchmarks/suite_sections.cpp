@@ -4,6 +4,7 @@
 #include "benchmarks/suite_internal.h"
 
 #include "benchmarks/reference.h"
+#include "core/attributes.h"
 #include "render/cli.h"
 #include "io/ri.h"
 #include "io/rib_parser.h"
@@ -494,21 +495,33 @@ json blurPeers(const SuiteArgs& args, const fs::path& out, bool quick, int runs,
        quick ? 320 : 640, quick ? 8 : 12, "", 0},
       {"microbe (depth of field)", peers + "/microbe/microbe_640x480.rib", "focusfactor", "DepthOfField",
        quick ? 160 : 320, quick ? 8 : 12, "microbe/microbe_640x480.rib at 320x240", 320}};
-  const std::vector<double> factors = quick ? std::vector<double>{0, 1} : std::vector<double>{0, 0.25, 0.5, 1, 2, 4};
+  // The microbe again at its own size (where the goals are set) in the full run.
+  std::vector<Peer> all = list;
+  if (!quick)
+    all.push_back({"microbe (depth of field)", peers + "/microbe/microbe_640x480.rib", "focusfactor", "DepthOfField",
+                   640, 12, "", 0});
+  const Attributes defaults;
+  auto defaultOf = [&](const Peer& p) {
+    return double(p.knob == "motionfactor" ? defaults.motionFactor : defaults.focusFactor);
+  };
   md += fmt::format("## Blur at the speed of stills (issue 23)\n\nThe peers' blurred scenes on one thread, "
                     "PixelSamples 4 4, {} run(s) each (median). Error: RMSE over RGBA against the same frame at "
                     "the PixelSamples given with the coarsening off; the budget is 10% above the coarsening-off "
                     "frame's own.\n\n",
                     runs);
   json rows = json::array();
-  for (const Peer& p : list) {
+  for (const Peer& p : all) {
     const std::string base = editRib(p.src, {}, "");
+    const double def = defaultOf(p);
+    std::vector<double> factors = quick ? std::vector<double>{0} : std::vector<double>{0, 0.1, 0.25, 0.5, 1, 2};
+    if (std::find(factors.begin(), factors.end(), def) == factors.end()) factors.push_back(def);
+    std::sort(factors.begin(), factors.end());
     if (base.empty()) {
       md += "Skipped " + p.name + ": " + p.src + " was not found; pass --shared.\n\n";
       continue;
     }
     auto variant = [&](const std::string& tag, const std::string& text) { return writeScene(out, "peer_" + tag + ".rib", text); };
-    const std::string tag = p.knob;
+    const std::string tag = fmt::format("{}_{}", p.knob, p.width);
     const std::string still = variant(tag + "_still", editRib(p.src, {p.blurWord}, ""));
     auto withFactor = [&](double f) {
       return variant(fmt::format("{}_{}", tag, f), editRib(p.src, {}, fmt::format("GeometricApproximation \"{}\" {}\n", p.knob, f)));
@@ -528,12 +541,12 @@ json blurPeers(const SuiteArgs& args, const fs::path& out, bool quick, int runs,
     for (double f : factors) {
       const BlurRun b = blurRun(args, withFactor(f), img, p.width, runs, ref);
       if (f == 0) rmse0 = b.rmse;
-      if (f == 1) atDefault = b.wall;
+      if (f == def) atDefault = b.wall;
       const double rel = rmse0 > 0 ? b.rmse / rmse0 : 0;
       curve.push_back({{"factor", f}, {"render_s", b.wall}, {"x_still", st.wall > 0 ? b.wall / st.wall : 0},
                        {"rmse", b.rmse}, {"rmse_x_off", rel}, {"micropolygons", b.micropolygons},
                        {"samples_tested", b.tested}});
-      md += fmt::format("| {}{} | {:.3f} | {:.2f} | {:.5f} | {:.3f} | {:.0f} | {:.3g} |\n", f, f == 1 ? " (default)" : "",
+      md += fmt::format("| {}{} | {:.3f} | {:.2f} | {:.5f} | {:.3f} | {:.0f} | {:.3g} |\n", f, f == def ? " (default)" : "",
                         b.wall, st.wall > 0 ? b.wall / st.wall : 0, b.rmse, rel, b.micropolygons, b.tested);
     }
     row["curve"] = curve;

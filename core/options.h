@@ -127,6 +127,12 @@ struct Options {
   /// Shutter open and close times; motion blur only where close > open.
   double shutterOpen = 0, shutterClose = 0;
   bool motionBlur() const { return shutterClose > shutterOpen; }
+  /// Option "shutter" "offset" [t] (PRMan's): added to both shutter times
+  /// where they meet motion blocks' times (MotionBegin's, and the time
+  /// shaders see); the shutter's length is unchanged.
+  double shutterOffset = 0;
+  double shutterStart() const { return shutterOpen + shutterOffset; }
+  double shutterEnd() const { return shutterClose + shutterOffset; }
   /// Option "shutter" "opening" [a b] (PRMan's): the shutter opens over the
   /// first fraction a of its interval, is fully open to b, and closes by
   /// the end; each time weighs as the shutter is open then. [0 1]: open

@@ -276,7 +276,7 @@ void RiBuilder::MotionEnd() {
       throw SceneError(loc_, "MotionBegin with " + std::to_string(motionTimes_.size()) + " times has " +
                                  std::to_string(motionPrims_) + " primitives");
     if (options_.motionBlur()) {
-      const double o = options_.shutterOpen, c = options_.shutterClose;
+      const double o = options_.shutterStart(), c = options_.shutterEnd();
       for (size_t i = 0; i < motionFirst_.size(); ++i) {
         auto m = std::make_shared<SurfaceMotion>();
         const SurfaceMotion* rigid = motionFirst_[i]->motion();  // a transform motion of the block around it

@@ -66,7 +66,7 @@ void RiBuilder::addSurfaces(std::vector<std::unique_ptr<spangle::Surface>>&& s, 
     };
     auto m = std::make_shared<SurfaceMotion>();
     const M44d inv0 = X(0).inverse();
-    const double o = options_.shutterOpen, c = options_.shutterClose;
+    const double o = options_.shutterStart(), c = options_.shutterEnd();
     for (size_t k = 0; k < times.size(); ++k) {
       m->times.push_back(float(std::clamp((times[k] - o) / (c - o), -1e6, 1e6)));
       m->deltas.push_back(inv0 * X(k));

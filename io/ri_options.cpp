@@ -266,6 +266,10 @@ void RiBuilder::Option(const std::string& name, const ParamList& params) {
                                 "of the shutter where it is fully open)");
       options_.shutterOpening[0] = a, options_.shutterOpening[1] = b;
       used = true;
+    } else if (name == "shutter" && p.name == "offset" && p.nums.size() == 1) {
+      if (!std::isfinite(p.nums[0])) throw SceneError(p.loc, "Option \"shutter\" \"offset\" needs a finite time");
+      options_.shutterOffset = p.nums[0];
+      used = true;
     } else if (name == "limits") {
       if (p.name == "gridsize" && !p.nums.empty()) {
         options_.limits.gridSize = std::clamp(int(p.nums[0]), 1, 1 << 16);

@@ -57,7 +57,7 @@ void GridBuilder::velocities(const SurfaceMotion* m, Scratch& s) const {
   // shutter's length); zero without motion. (Before displacement, which
   // moves with the surface.)
   const Options& o = scene_.options;
-  s.shading.time = float(o.shutterOpen);
+  s.shading.time = float(o.shutterStart());
   s.shading.dtime = o.motionBlur() ? float(o.shutterClose - o.shutterOpen) : 0.f;
   s.shading.dPdtime.clear();
   if (!m || m->times.size() < 2 || !o.motionBlur()) return;

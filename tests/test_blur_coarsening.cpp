@@ -53,13 +53,17 @@ const char* kSubdivCube =
 TEST(BlurCoarsening, AnOutOfFocusSphereIsDicedCoarserAndStaysCrackFree) {
   // Focused at 2 through a lens of radius 1/16: the sphere's circle of
   // confusion is 2 R |1/2 - 1/z| 214.5 pixels across, 8.0 to 8.9 at its
-  // depths, so at focusfactor 1 micropolygons 8 times as wide. Its curved
+  // depths, so at focusfactor 1 micropolygons 8 times as wide (at the
+  // default, 0.25, twice). Its curved
   // outline keeps a flatness that grows only as the root of that, so the
   // count falls by less than 8^2 but by far more than 4.
   const std::string lens = "DepthOfField 8 1 2";
   const Diced off = diceSphere(lens, "GeometricApproximation \"focusfactor\" 0");
-  const Diced on = diceSphere(lens, "");
+  const Diced on = diceSphere(lens, "GeometricApproximation \"focusfactor\" 1");
   const Diced more = diceSphere(lens, "Attribute \"dice\" \"float focusfactor\" [2]");
+  const Diced byDefault = diceSphere(lens, "");
+  EXPECT_GT(byDefault.micropolygons, on.micropolygons);
+  EXPECT_LT(byDefault.micropolygons, off.micropolygons);
   std::printf("out of focus: %llu micropolygons without coarsening, %llu at focusfactor 1, %llu at 2\n",
               (unsigned long long)off.micropolygons, (unsigned long long)on.micropolygons,
               (unsigned long long)more.micropolygons);
@@ -82,7 +86,7 @@ TEST(BlurCoarsening, WhereNoOutlineCanRunTheFlatnessLoosensAsTheSizeDoes) {
   // normals, still meet without a crack.
   const std::string lens = "DepthOfField 8 1 2";
   const Diced off = diceShape(kSubdivCube, lens, "GeometricApproximation \"focusfactor\" 0");
-  const Diced on = diceShape(kSubdivCube, lens, "");
+  const Diced on = diceShape(kSubdivCube, lens, "GeometricApproximation \"focusfactor\" 1");
   std::printf("subdivision cube out of focus: %llu micropolygons without coarsening, %llu at focusfactor 1\n",
               (unsigned long long)off.micropolygons, (unsigned long long)on.micropolygons);
   EXPECT_GT(off.micropolygons, 7 * on.micropolygons);
@@ -137,7 +141,7 @@ TEST(BlurCoarsening, TheFactorsAreReadAndCheckedAsPRManWritesThem) {
                             "f.rib");
   ASSERT_EQ(got.size(), 4u);
   EXPECT_EQ(got[0]->motionFactor, 1.f);
-  EXPECT_EQ(got[0]->focusFactor, 1.f);
+  EXPECT_EQ(got[0]->focusFactor, 0.25f);  // the default: see the benchmark's sweep (README)
   EXPECT_EQ(got[1]->motionFactor, 3.f);
   EXPECT_EQ(got[1]->focusFactor, 0.5f);
   EXPECT_EQ(got[2]->motionFactor, 0.f);

@@ -545,6 +545,35 @@ TEST(MotionBlur, ACameraDollyingOverAGroundPlaneKeepsItsBottomRows) {
   }
 }
 
+TEST(MotionBlur, TheShutterOffsetMovesTheShutterAlongTheMotionsTimes) {
+  // Option "shutter" "offset" [t] (PRMan's) adds t to both shutter times
+  // where they meet the motion blocks' times. A thin bar moving from
+  // x = -0.6 to 0.6 over MotionBegin [1 2]: its blurred image's mean x is
+  // -0.6 + 1.2 (the shutter's middle - 1), clamped to the motion's ends.
+  struct Case {
+    double open, close, offset, meanX;
+  };
+  for (const Case& c : {Case{0, 1, 1, 0.0}, Case{0, 0.5, 1, -0.3}, Case{1, 1.5, 0, -0.3}, Case{0, 1, 0, -0.6},
+                        Case{0.5, 1, 1, 0.3}}) {
+    char rib[1024];
+    std::snprintf(rib, sizeof rib,
+                  "Format 64 64 1\nPixelSamples 8 8\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
+                  "ScreenWindow -1 1 -1 1\nShutter %g %g\nOption \"shutter\" \"float offset\" [%g]\nWorldBegin\n"
+                  "Translate 0 0 5\nMotionBegin [1 2]\nTranslate -0.6 0 0\nTranslate 0.6 0 0\nMotionEnd\n"
+                  "Polygon \"P\" [-0.03 0.5 0  0.03 0.5 0  0.03 -0.5 0  -0.03 -0.5 0]\nWorldEnd\n",
+                  c.open, c.close, c.offset);
+    Rendered r = renderRib(rib, 2);
+    double sum = 0, sx = 0;
+    for (int y = 0; y < r.height(); ++y)
+      for (int x = 0; x < r.width(); ++x) {
+        const double al = r.px(x, y)[3], X = (x + 0.5) / r.width() * 2 - 1;
+        sum += al, sx += al * X;
+      }
+    EXPECT_NEAR(sx / sum, c.meanX, 0.01) << "shutter " << c.open << " " << c.close << " offset " << c.offset;
+    EXPECT_NEAR(sum, 0.06 * 1.0 * 32 * 32, 0.02 * 0.06 * 32 * 32);
+  }
+}
+
 TEST(MotionBlur, TheShutterOpeningWeighsTimes) {
   // Option "shutter" "opening" [a b] (PRMan's): the shutter opens over
   // [0, a], is fully open to b and closes by 1, each time weighing as the
