@@ -545,6 +545,18 @@ TEST(MotionBlur, ACameraDollyingOverAGroundPlaneKeepsItsBottomRows) {
   }
 }
 
+namespace {
+/// An image's alpha summed (sum) and weighted by each pixel's x in [-1, 1] (sx).
+void coverageAndMeanX(const Rendered& r, double& sum, double& sx) {
+  sum = 0, sx = 0;
+  for (int y = 0; y < r.height(); ++y)
+    for (int x = 0; x < r.width(); ++x) {
+      const double al = r.px(x, y)[3], X = (x + 0.5) / r.width() * 2 - 1;
+      sum += al, sx += al * X;
+    }
+}
+}  // namespace
+
 TEST(MotionBlur, TheShutterOffsetMovesTheShutterAlongTheMotionsTimes) {
   // Option "shutter" "offset" [t] (PRMan's) adds t to both shutter times
   // where they meet the motion blocks' times. A thin bar moving from
@@ -564,11 +576,7 @@ TEST(MotionBlur, TheShutterOffsetMovesTheShutterAlongTheMotionsTimes) {
                   c.open, c.close, c.offset);
     Rendered r = renderRib(rib, 2);
     double sum = 0, sx = 0;
-    for (int y = 0; y < r.height(); ++y)
-      for (int x = 0; x < r.width(); ++x) {
-        const double al = r.px(x, y)[3], X = (x + 0.5) / r.width() * 2 - 1;
-        sum += al, sx += al * X;
-      }
+    coverageAndMeanX(r, sum, sx);
     EXPECT_NEAR(sx / sum, c.meanX, 0.01) << "shutter " << c.open << " " << c.close << " offset " << c.offset;
     EXPECT_NEAR(sum, 0.06 * 1.0 * 32 * 32, 0.02 * 0.06 * 32 * 32);
   }
@@ -590,11 +598,7 @@ TEST(MotionBlur, TheShutterOpeningWeighsTimes) {
                   a, b);
     Rendered r = renderRib(rib, 2);
     double sum = 0, sx = 0;
-    for (int y = 0; y < r.height(); ++y)
-      for (int x = 0; x < r.width(); ++x) {
-        const double al = r.px(x, y)[3], X = (x + 0.5) / r.width() * 2 - 1;
-        sum += al, sx += al * X;
-      }
+    coverageAndMeanX(r, sum, sx);
     double wsum = 0, wt = 0;
     for (int k = 0; k < 100000; ++k) {
       const double t = (k + 0.5) / 100000;
