@@ -513,7 +513,7 @@ json blurPeers(const SuiteArgs& args, const fs::path& out, bool quick, int runs,
   for (const Peer& p : all) {
     const std::string base = editRib(p.src, {}, "");
     const double def = defaultOf(p);
-    std::vector<double> factors = quick ? std::vector<double>{0} : std::vector<double>{0, 0.1, 0.25, 0.5, 1, 2};
+    std::vector<double> factors = quick ? std::vector<double>{0} : std::vector<double>{0, 0.25, 0.5, 1, 2, 4};
     if (std::find(factors.begin(), factors.end(), def) == factors.end()) factors.push_back(def);
     std::sort(factors.begin(), factors.end());
     if (base.empty()) {

@@ -23,13 +23,11 @@ struct Attributes {
   /// "dice"): where motion blur or depth of field blurs a surface by b
   /// pixels (a circle of confusion's diameter; a motion's path along an
   /// edge), its micropolygons grow to max(1, factor b) times the side
-  /// ShadingRate asks for (0: never). Defaults from the blur benchmark's
-  /// speed-against-error sweep (README: Benchmarks): the largest within its
-  /// 10% error budget on the peers' scenes at 640x480 (the microbe's
-  /// displaced bumps, whose shading follows their normals, limit focus to
-  /// a quarter).
+  /// ShadingRate asks for (0: never); a displaced surface by a quarter of
+  /// that (Dicer::blurCoarsening). Defaults from the blur benchmark's
+  /// speed-against-error sweep (README: Benchmarks).
   float motionFactor = 1.f;
-  float focusFactor = 0.25f;
+  float focusFactor = 1.f;
   bool smoothShading = false;   ///< ShadingInterpolation "smooth"
   int sides = 2;
   bool orientationInside = false;  ///< Orientation "inside" / ReverseOrientation

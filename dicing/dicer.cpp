@@ -18,6 +18,9 @@ constexpr double kAspect = 1;  // raster elongation a curved surface's micropoly
 /// so |N.V| moves by under 0.18 between samples), have no outline along
 /// them (Dicer::flatnessLoosening).
 constexpr double kFacing = 0.2, kNormalStep = 0.985;
+/// The share of motionfactor and focusfactor a displaced surface coarsens by
+/// (Dicer::blurCoarsening).
+constexpr double kDisplacedBlur = 0.25;
 
 bool isDomainCorner(const ParamPoint& p) {
   return p.side < 0 && (p.u == 0.0 || p.u == 1.0) && (p.v == 0.0 || p.v == 1.0);
@@ -361,9 +364,15 @@ double Dicer::blurCoarsening(const Surface& s, const ParamPoint& a, const ParamP
       path = std::min(path, len);
     }
   }
+  // A displaced surface by a quarter of that: a coarse grid samples its
+  // displacement sparsely, and its shading, which follows the displaced
+  // normals, then differs in its local mean, which no blur hides (the
+  // microbe at 640x480: +23% RMSE at focusfactor 1 displaced, +0.8% with
+  // its displacement removed; a quarter, +8.5%, keeps the 10% budget).
+  const double k = at.displacement ? kDisplacedBlur : 1.0;
   double f = 1.0;
-  if (dof) f = std::max(f, double(at.focusFactor) * coc);
-  if (m) f = std::max(f, double(at.motionFactor) * path);
+  if (dof) f = std::max(f, k * double(at.focusFactor) * coc);
+  if (m) f = std::max(f, k * double(at.motionFactor) * path);
   return std::isfinite(f) ? std::min(f, 1e4) : 1.0;
 }
 

@@ -53,17 +53,20 @@ const char* kSubdivCube =
 TEST(BlurCoarsening, AnOutOfFocusSphereIsDicedCoarserAndStaysCrackFree) {
   // Focused at 2 through a lens of radius 1/16: the sphere's circle of
   // confusion is 2 R |1/2 - 1/z| 214.5 pixels across, 8.0 to 8.9 at its
-  // depths, so at focusfactor 1 micropolygons 8 times as wide (at the
-  // default, 0.25, twice). Its curved
+  // depths, so at focusfactor 1 micropolygons 8 times as wide. Its curved
   // outline keeps a flatness that grows only as the root of that, so the
   // count falls by less than 8^2 but by far more than 4.
   const std::string lens = "DepthOfField 8 1 2";
   const Diced off = diceSphere(lens, "GeometricApproximation \"focusfactor\" 0");
-  const Diced on = diceSphere(lens, "GeometricApproximation \"focusfactor\" 1");
+  const Diced on = diceSphere(lens, "");
   const Diced more = diceSphere(lens, "Attribute \"dice\" \"float focusfactor\" [2]");
-  const Diced byDefault = diceSphere(lens, "");
-  EXPECT_GT(byDefault.micropolygons, on.micropolygons);
-  EXPECT_LT(byDefault.micropolygons, off.micropolygons);
+  // Displaced, by a quarter of the factor: focusfactor 4 dices as 1 does.
+  const std::string bumps = "Displacement \"bumpy\" \"float Km\" [0.01]\nAttribute \"displacementbound\" \"sphere\" [0.01]\n";
+  const Diced displaced = diceSphere(lens, bumps);
+  const Diced displaced4 = diceSphere(lens, bumps + "GeometricApproximation \"focusfactor\" 4");
+  EXPECT_GT(displaced.micropolygons, 2 * on.micropolygons);
+  EXPECT_LT(displaced.micropolygons, off.micropolygons);
+  EXPECT_EQ(displaced4.micropolygons, on.micropolygons);
   std::printf("out of focus: %llu micropolygons without coarsening, %llu at focusfactor 1, %llu at 2\n",
               (unsigned long long)off.micropolygons, (unsigned long long)on.micropolygons,
               (unsigned long long)more.micropolygons);
@@ -86,7 +89,7 @@ TEST(BlurCoarsening, WhereNoOutlineCanRunTheFlatnessLoosensAsTheSizeDoes) {
   // normals, still meet without a crack.
   const std::string lens = "DepthOfField 8 1 2";
   const Diced off = diceShape(kSubdivCube, lens, "GeometricApproximation \"focusfactor\" 0");
-  const Diced on = diceShape(kSubdivCube, lens, "GeometricApproximation \"focusfactor\" 1");
+  const Diced on = diceShape(kSubdivCube, lens, "");
   std::printf("subdivision cube out of focus: %llu micropolygons without coarsening, %llu at focusfactor 1\n",
               (unsigned long long)off.micropolygons, (unsigned long long)on.micropolygons);
   EXPECT_GT(off.micropolygons, 7 * on.micropolygons);
@@ -141,7 +144,7 @@ TEST(BlurCoarsening, TheFactorsAreReadAndCheckedAsPRManWritesThem) {
                             "f.rib");
   ASSERT_EQ(got.size(), 4u);
   EXPECT_EQ(got[0]->motionFactor, 1.f);
-  EXPECT_EQ(got[0]->focusFactor, 0.25f);  // the default: see the benchmark's sweep (README)
+  EXPECT_EQ(got[0]->focusFactor, 1.f);
   EXPECT_EQ(got[1]->motionFactor, 3.f);
   EXPECT_EQ(got[1]->focusFactor, 0.5f);
   EXPECT_EQ(got[2]->motionFactor, 0.f);
