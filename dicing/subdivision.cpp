@@ -68,9 +68,14 @@ Topology validate(const SubdivMeshDesc& m, int numVerts, const FileLoc& loc, Dia
   if (total != m.verts.size())
     throw SceneError(loc, "SubdivisionMesh faces have " + std::to_string(total) + " vertices but " +
                               std::to_string(m.verts.size()) + " indices are given");
-  // Indices in range, no repeated vertex in a face, every edge used at most
-  // once in each direction and by at most two faces (manifold).
-  std::map<std::pair<int, int>, int> directed;
+  // Indices in range, no repeated vertex in a face. An edge used twice in
+  // one direction or by more than two faces (non-manifold, or faces
+  // oriented against each other) renders, as OpenSubdiv allows: its faces
+  // meet along the edge's sharp limit curve (Far makes it a sharp crease,
+  // its vertices non-manifold corners), each face shaded on its own. Said
+  // once, with the first such edge.
+  std::map<std::pair<int, int>, int> directed, undirected;
+  std::string nonManifold;
   size_t at = 0;
   for (size_t f = 0; f < m.nverts.size(); ++f) {
     const int n = m.nverts[f];
@@ -83,12 +88,17 @@ Topology validate(const SubdivMeshDesc& m, int numVerts, const FileLoc& loc, Dia
       if (!seen.insert(v).second)
         throw SceneError(loc, "SubdivisionMesh face " + std::to_string(f) + " uses vertex " + std::to_string(v) + " twice");
       const int w = m.verts[at + size_t((k + 1) % n)];
-      if (++directed[{v, w}] > 1)
-        throw SceneError(loc, "SubdivisionMesh edge " + std::to_string(v) + "-" + std::to_string(w) +
-                                  " is used twice in the same direction (non-manifold or inconsistently oriented faces)");
+      const bool twice = ++directed[{v, w}] > 1, many = ++undirected[{std::min(v, w), std::max(v, w)}] > 2;
+      if ((twice || many) && nonManifold.empty())
+        nonManifold = "edge " + std::to_string(v) + "-" + std::to_string(w) +
+                      (many ? " is shared by more than two faces" : " is used twice in the same direction");
     }
     at += size_t(n);
   }
+  if (!nonManifold.empty())
+    diag.warn("subdivision non-manifold", loc,
+              "SubdivisionMesh " + nonManifold + " (non-manifold or inconsistently oriented faces): rendered as "
+              "OpenSubdiv refines it, the faces meeting along a sharp crease there");
   // Tags.
   t.options.SetVtxBoundaryInterpolation(Sdc::Options::VTX_BOUNDARY_NONE);  // RISpec: without interpolateboundary
   t.options.SetFVarLinearInterpolation(Sdc::Options::FVAR_LINEAR_CORNERS_ONLY);

@@ -22,8 +22,9 @@
 namespace spangle::test {
 
 
-inline std::unique_ptr<Scene> captureSurfaces(const std::string& rib) {
-  Diagnostics diag;
+inline std::unique_ptr<Scene> captureSurfaces(const std::string& rib, Diagnostics* seen = nullptr) {
+  Diagnostics own;
+  Diagnostics& diag = seen ? *seen : own;
   diag.setLevel(Diagnostics::Level::Quiet);
   std::unique_ptr<Scene> out;
   RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) {

@@ -604,12 +604,52 @@ TEST(Subdivision, AMeshOutOfViewCostsOnlyItsBound) {
   }
 }
 
+TEST(Subdivision, NonManifoldMeshesRenderWithAWarning) {
+  // Three faces on one edge (a fin), and two faces oriented against each
+  // other: OpenSubdiv refines both (the edge a sharp crease, its ends
+  // corners), so they render, said once with the edge. The faces meet
+  // along the edge's one limit curve, evaluated by its owner: each segment
+  // of it is in every face's grids (3 and 2 times), and together they run
+  // its whole length (2).
+  struct Case {
+    const char* faces;
+    int meeting;
+    const char* said;
+  };
+  for (const Case& c : {Case{"[4 4 4] [0 1 2 3  0 1 4 5  0 1 6 7]", 3, "more than two faces"},
+                        Case{"[4 4] [0 1 2 3  0 1 4 5]", 2, "twice in the same direction"}}) {
+    Diagnostics diag;
+    auto sc = captureSurfaces(std::string("Format 160 120 1\nProjection \"perspective\" \"fov\" [40]\nTranslate 0 0 5\n"
+                                          "WorldBegin\nSubdivisionMesh \"catmull-clark\" ") +
+                                  c.faces +
+                                  " [\"interpolateboundary\"] [0 0] [] [] \"P\" [-1 0 0  1 0 0  1 1 0  -1 1 0  1 -1 0.5  "
+                                  "-1 -1 0.5  1 -1 -0.5  -1 -1 -0.5]\nWorldEnd\n",
+                              &diag);
+    ASSERT_TRUE(sc) << c.faces;
+    EXPECT_EQ(diag.count("subdivision non-manifold"), 1) << c.faces;
+    std::map<std::array<float, 6>, int> seg;
+    forEachGrid(*sc, sc->options, [&](const Grid& g) { addBoundarySegments(g, seg); });
+    double along = 0;
+    int other = 0;
+    for (const auto& [k, n] : seg) {
+      const bool onEdge = std::abs(k[1]) < 1e-5f && std::abs(k[4]) < 1e-5f && std::abs(k[2] - 5.f) < 1e-5f &&
+                          std::abs(k[5] - 5.f) < 1e-5f;
+      if (onEdge) {
+        EXPECT_EQ(n, c.meeting) << c.faces;
+        along += std::abs(double(k[3]) - k[0]);
+      } else {
+        other += n > 2;
+      }
+    }
+    EXPECT_NEAR(along, 2.0, 1e-4) << c.faces;
+    EXPECT_EQ(other, 0) << c.faces;
+  }
+}
+
 TEST(Subdivision, MalformedTopologyIsALocatedError) {
   const std::pair<const char*, const char*> cases[] = {
       {"SubdivisionMesh \"catmull-clark\" [4] [0 1 2 7] [] [] [] [] \"P\" [0 0 0 1 0 0 1 1 0 0 1 0]", "out of range"},
       {"SubdivisionMesh \"catmull-clark\" [4] [0 1 1 2] [] [] [] [] \"P\" [0 0 0 1 0 0 1 1 0 0 1 0]", "twice"},
-      {"SubdivisionMesh \"catmull-clark\" [4 4] [0 1 2 3 0 1 2 3] [] [] [] [] \"P\" [0 0 0 1 0 0 1 1 0 0 1 0]",
-       "same direction"},
       {"SubdivisionMesh \"catmull-clark\" [4 2] [0 1 2 3 0 1] [] [] [] [] \"P\" [0 0 0 1 0 0 1 1 0 0 1 0]", "vertices"},
       {"SubdivisionMesh \"catmull-clark\" [4] [0 1 2] [] [] [] [] \"P\" [0 0 0 1 0 0 1 1 0 0 1 0]", "indices"},
       {"SubdivisionMesh \"catmull-clark\" [4] [0 1 2 3] [\"crease\"] [2 1] [0 9] [2] \"P\" [0 0 0 1 0 0 1 1 0 0 1 0]",
