@@ -333,6 +333,9 @@ class RiBuilder final : public Ri {
   void blurFactor(const std::string& type, double value, const FileLoc& loc);
   std::shared_ptr<const Attributes> sharedAttrs();
   bool flipNormals() const;
+  /// `given` with its typed primitive variables in camera space (in `own`),
+  /// or `given` itself if it has none.
+  const ParamList& inCamera(const ParamList& given, ParamList& own) const;
   void addSurfaces(std::vector<std::unique_ptr<spangle::Surface>>&& s, const char* request);
   /// Patch and PatchMesh: a mesh of nu x nv points.
   void patchMesh(const char* request, const std::string& type, int nu, bool uperiodic, int nv, bool vperiodic,

@@ -85,7 +85,43 @@ void RiBuilder::addSurfaces(std::vector<std::unique_ptr<spangle::Surface>>&& s, 
   }
 }
 
-void RiBuilder::Quadric(const QuadricParams& q, const char* request, const ParamList& params) {
+const ParamList& RiBuilder::inCamera(const ParamList& given, ParamList& own) const {
+  // Typed primitive variables (point, vector, normal, hpoint) are given in
+  // object space and reach shaders in camera space, as P does (a sticky
+  // texture's Pref stays on its object as the camera moves). P, Pw, Pz and
+  // N are the surfaces' own to transform. Given untouched (no copy) when
+  // there is nothing to transform.
+  auto typed = [](const Param& p) {
+    if (!p.decl || p.name == "P" || p.name == "Pw" || p.name == "Pz" || p.name == "N" || p.name == "Np") return false;
+    const PType t = p.decl->type;
+    return t == PType::Point || t == PType::Vector || t == PType::Normal || t == PType::HPoint;
+  };
+  if (std::none_of(given.items().begin(), given.items().end(), typed)) return given;
+  own = given;
+  const M44d& M = cur_.xform;
+  const M44d inv = M.inverse();
+  for (Param& p : own.items()) {
+    if (!typed(p)) continue;
+    const PType t = p.decl->type;
+    const size_t k = t == PType::HPoint ? 4 : 3;
+    for (size_t i = 0; i + k <= p.nums.size(); i += k) {
+      double* x = &p.nums[i];
+      if (t == PType::HPoint) {
+        const V4d h = V4d(x[0], x[1], x[2], x[3]) * M;  // row vectors, as Imath's matrices transform
+        x[0] = h.x, x[1] = h.y, x[2] = h.z, x[3] = h.w;
+        continue;
+      }
+      const V3d v(x[0], x[1], x[2]);
+      const V3d r = t == PType::Point ? xformPointD(M, v) : t == PType::Vector ? xformVectorD(M, v) : V3d(xformNormal(inv, v));
+      x[0] = r.x, x[1] = r.y, x[2] = r.z;
+    }
+  }
+  return own;
+}
+
+void RiBuilder::Quadric(const QuadricParams& q, const char* request, const ParamList& given) {
+  ParamList own;
+  const ParamList& params = inCamera(given, own);
   requireWorld(request);
   for (double a : q.a)
     if (!finite(a)) throw SceneError(loc_, std::string(request) + " needs finite arguments");
@@ -121,7 +157,9 @@ void RiBuilder::Quadric(const QuadricParams& q, const char* request, const Param
   addSurfaces(std::move(v), request);
 }
 
-void RiBuilder::Polygon(const ParamList& params) {
+void RiBuilder::Polygon(const ParamList& given) {
+  ParamList own;
+  const ParamList& params = inCamera(given, own);
   requireWorld("Polygon");
   const Param* P = params.find("P");
   if (!P) throw SceneError(loc_, "Polygon has no \"P\"");
@@ -155,7 +193,9 @@ std::vector<double> widthsOf(const ParamList& params, size_t n, const FileLoc& l
 
 }  // namespace
 
-void RiBuilder::Points(const ParamList& params) {
+void RiBuilder::Points(const ParamList& given) {
+  ParamList own;
+  const ParamList& params = inCamera(given, own);
   requireWorld("Points");
   const Param* P = params.find("P");
   if (!P || P->nums.size() % 3 != 0) throw SceneError(loc_, "Points needs \"P\" (3 numbers a point)");
@@ -242,7 +282,9 @@ void RiBuilder::Points(const ParamList& params) {
 }
 
 void RiBuilder::Curves(const std::string& type, const std::vector<int>& nvertices, const std::string& wrap,
-                       const ParamList& params) {
+                       const ParamList& given) {
+  ParamList own;
+  const ParamList& params = inCamera(given, own);
   requireWorld("Curves");
   if (type != "linear" && type != "cubic") throw SceneError(loc_, "Curves type \"" + type + "\" (linear or cubic)");
   if (wrap != "periodic" && wrap != "nonperiodic")
@@ -299,7 +341,9 @@ void RiBuilder::Curves(const std::string& type, const std::vector<int>& nvertice
   addSurfaces(std::move(v), "Curves");
 }
 
-void RiBuilder::GeneralPolygon(const std::vector<int>& nverts, const ParamList& params) {
+void RiBuilder::GeneralPolygon(const std::vector<int>& nverts, const ParamList& given) {
+  ParamList own;
+  const ParamList& params = inCamera(given, own);
   requireWorld("GeneralPolygon");
   PolygonMesh m;
   m.loopsPerFace = {int(nverts.size())};
@@ -323,7 +367,9 @@ void RiBuilder::GeneralPolygon(const std::vector<int>& nverts, const ParamList& 
 }
 
 void RiBuilder::PointsPolygons(const std::vector<int>& nverts, const std::vector<int>& verts,
-                               const ParamList& params) {
+                               const ParamList& given) {
+  ParamList own;
+  const ParamList& params = inCamera(given, own);
   requireWorld("PointsPolygons");
   PolygonMesh m;
   m.loopsPerFace.assign(nverts.size(), 1);
@@ -336,7 +382,9 @@ void RiBuilder::PointsPolygons(const std::vector<int>& nverts, const std::vector
 }
 
 void RiBuilder::PointsGeneralPolygons(const std::vector<int>& nloops, const std::vector<int>& nverts,
-                                      const std::vector<int>& verts, const ParamList& params) {
+                                      const std::vector<int>& verts, const ParamList& given) {
+  ParamList own;
+  const ParamList& params = inCamera(given, own);
   requireWorld("PointsGeneralPolygons");
   PolygonMesh m;
   m.loopsPerFace = nloops;
@@ -366,14 +414,18 @@ PatchBasis basisOf(const double* m, int step) {
 }
 }  // namespace
 
-void RiBuilder::Patch(const std::string& type, const ParamList& params) {
+void RiBuilder::Patch(const std::string& type, const ParamList& given) {
+  ParamList own;
+  const ParamList& params = inCamera(given, own);
   requireWorld("Patch");
   const int n = type == "bicubic" ? 4 : 2;
   patchMesh("Patch", type, n, false, n, false, params);
 }
 
 void RiBuilder::PatchMesh(const std::string& type, int nu, const std::string& uwrap, int nv, const std::string& vwrap,
-                          const ParamList& params) {
+                          const ParamList& given) {
+  ParamList own;
+  const ParamList& params = inCamera(given, own);
   requireWorld("PatchMesh");
   if (type != "bilinear" && type != "bicubic")
     throw SceneError(loc_, "unknown patch type \"" + type + "\" (bilinear or bicubic)");
@@ -402,7 +454,9 @@ void RiBuilder::patchMesh(const char* request, const std::string& type, int nu, 
   addSurfaces(std::move(v), request);
 }
 
-void RiBuilder::Geometry(const std::string& type, const ParamList& params) {
+void RiBuilder::Geometry(const std::string& type, const ParamList& given) {
+  ParamList own;
+  const ParamList& params = inCamera(given, own);
   requireWorld("Geometry");
   if (type == "sweptsphere") {
     // spangle's extension (README): Geometry "sweptsphere" "P" [x0 y0 z0
@@ -449,17 +503,25 @@ void RiBuilder::Geometry(const std::string& type, const ParamList& params) {
   addSurfaces(std::move(v), "Geometry");
 }
 
-void RiBuilder::NuPatch(const NuPatchDesc& n) {
+void RiBuilder::NuPatch(const NuPatchDesc& given) {
   requireWorld("NuPatch");
+  NuPatchDesc own;
+  ParamList ownParams;
+  const NuPatchDesc* n = &given;
+  if (&inCamera(given.params, ownParams) != &given.params) own = given, own.params = std::move(ownParams), n = &own;
   std::vector<std::unique_ptr<spangle::Surface>> v;
-  makeNuPatch(n, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
+  makeNuPatch(*n, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
   addSurfaces(std::move(v), "NuPatch");
 }
 
-void RiBuilder::SubdivisionMesh(const SubdivMeshDesc& m) {
+void RiBuilder::SubdivisionMesh(const SubdivMeshDesc& given) {
   requireWorld("SubdivisionMesh");
+  SubdivMeshDesc own;
+  ParamList ownParams;
+  const SubdivMeshDesc* m = &given;
+  if (&inCamera(given.params, ownParams) != &given.params) own = given, own.params = std::move(ownParams), m = &own;
   std::vector<std::unique_ptr<spangle::Surface>> v;
-  makeSubdivisionMesh(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
+  makeSubdivisionMesh(*m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
   addSurfaces(std::move(v), "SubdivisionMesh");
 }
 

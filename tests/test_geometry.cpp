@@ -496,3 +496,51 @@ TEST(Polygons, MeshSharedEdgesLeaveNoGaps) {
     }
   EXPECT_EQ(inside, 48 * 48);
 }
+
+TEST(PrimitiveVariables, TypedPointsReachShadersInCameraSpaceAsPDoes) {
+  // "vertex point Pref" given equal to P in object space equals P in
+  // camera space on every grid (it was left in object space: a sticky
+  // texture slid as the camera moved), whatever the primitive; a vector
+  // turns with the object and a normal as normals do.
+  const char* objects[] = {
+      "Polygon \"P\" [0 0 0 1 0 0 1 1 0 0 1 0] \"vertex point Pref\" [0 0 0 1 0 0 1 1 0 0 1 0]",
+      "PointsPolygons [4] [0 1 2 3] \"P\" [0 0 0 1 0 0 1 1 0 0 1 0] \"vertex point Pref\" [0 0 0 1 0 0 1 1 0 0 1 0]",
+      "Patch \"bilinear\" \"P\" [0 0 0 1 0 0 0 1 0 1 1 0] \"vertex point Pref\" [0 0 0 1 0 0 0 1 0 1 1 0]",
+      "SubdivisionMesh \"catmull-clark\" [4] [0 1 2 3] [\"interpolateboundary\"] [0 0] [] [] \"P\" [0 0 0 1 0 0 1 1 0 0 1 "
+      "0] \"vertex point Pref\" [0 0 0 1 0 0 1 1 0 0 1 0]",
+  };
+  for (const char* obj : objects) {
+    auto sc = test::captureSurfaces(std::string("Format 64 64 1\nProjection \"perspective\" \"fov\" [40]\n"
+                                                "Rotate 20 0 1 0\nTranslate -0.5 -0.5 4\nWorldBegin\nRotate 30 1 0 0\n") +
+                                    obj + "\nWorldEnd\n");
+    ASSERT_TRUE(sc) << obj;
+    int grids = 0;
+    double worst = 0;
+    test::forEachGrid(*sc, sc->options, [&](const Grid& g) {
+      const GridVar* pref = g.var("Pref");
+      ASSERT_TRUE(pref) << obj;
+      ASSERT_EQ(pref->comps, 3);
+      ++grids;
+      for (size_t k = 0; k < g.P.size(); ++k)
+        worst = std::max(worst, double((V3f(pref->data[3 * k], pref->data[3 * k + 1], pref->data[3 * k + 2]) - g.P[k]).length()));
+    });
+    EXPECT_GT(grids, 0) << obj;
+    EXPECT_LT(worst, 1e-4) << obj;
+  }
+  // A vector and a normal: the plane z = 0 turned by 90 degrees about x.
+  auto sc = test::captureSurfaces(
+      "Format 64 64 1\nProjection \"perspective\" \"fov\" [40]\nTranslate 0 0 4\nWorldBegin\nRotate 90 1 0 0\n"
+      "Polygon \"P\" [-1 -1 0 1 -1 0 1 1 0 -1 1 0] \"constant vector dir\" [0 0 1] \"constant normal nrm\" [0 0 2]\n"
+      "WorldEnd\n");
+  ASSERT_TRUE(sc);
+  test::forEachGrid(*sc, sc->options, [&](const Grid& g) {
+    const GridVar* dir = g.var("dir");
+    const GridVar* nrm = g.var("nrm");
+    ASSERT_TRUE(dir && nrm);
+    EXPECT_NEAR(dir->data[0], 0.f, 1e-6f);
+    EXPECT_NEAR(dir->data[1], -1.f, 1e-6f);
+    EXPECT_NEAR(dir->data[2], 0.f, 1e-6f);
+    EXPECT_NEAR(nrm->data[1], -2.f, 1e-5f);
+    EXPECT_NEAR(nrm->data[2], 0.f, 1e-5f);
+  });
+}
