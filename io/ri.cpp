@@ -52,6 +52,7 @@ struct RiBuilder::Seed {
   std::map<std::string, TypeDecl> decls;
   int depth = 0;  ///< the archive's own depth
   std::vector<std::string> shaderDirs;  ///< the scene's RSL search path
+  Ri::ObjectTable objects;              ///< the objects defined before it (shared requests)
 };
 
 RiBuilder::RiBuilder(const Seed& seed, Diagnostics& diag)
@@ -60,6 +61,7 @@ RiBuilder::RiBuilder(const Seed& seed, Diagnostics& diag)
   procDepth_ = seed.depth;
   sceneShaderDirs_ = seed.shaderDirs;
   setDeclarations(seed.decls);
+  objects() = seed.objects;
   // Inside the world, in a block of its own: the archive's attribute and
   // transform changes stay in it.
   inWorld_ = inFrame_ = true;
@@ -86,6 +88,7 @@ void RiBuilder::DelayedReadArchive(const std::string& path, const double b[6]) {
   seed->coordSystems = coordSystems_;
   seed->lightHandles = lightHandles_;
   seed->decls = declarations();
+  seed->objects = objects();  // (the handles' requests are shared, not copied; the archive's own go to its copy)
   DelayedArchive d;
   d.path = path;
   d.loc = loc_;

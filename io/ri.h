@@ -24,6 +24,10 @@
 
 namespace spangle {
 
+namespace rib_detail {
+struct Request;
+}
+
 class PluginRegistry;
 
 /// A file a scene asks to be made (MakeShadow). The parse only checks it
@@ -75,6 +79,12 @@ class Ri {
   /// The type of a parameter name: Declare'd or standard.
   const TypeDecl* declaration(const std::string& name) const;
   void Declare(const std::string& name, const std::string& decl);
+  /// ObjectBegin ... ObjectEnd: the requests of each object by handle (a
+  /// number or a string), replayed by ObjectInstance. The scene's, not one
+  /// parser's: an archive read later (delayed or not) sees the objects
+  /// defined before it.
+  using ObjectTable = std::map<std::string, std::shared_ptr<std::vector<rib_detail::Request>>>;
+  ObjectTable& objects() { return objects_; }
 
   // Options
   virtual void Format(int xres, int yres, float pixelAspect) {}
@@ -187,6 +197,7 @@ class Ri {
 
  private:
   std::map<std::string, TypeDecl> decls_;
+  ObjectTable objects_;
 };
 
 class RiBuilder final : public Ri {

@@ -363,7 +363,7 @@ void RibParser::execute(Request& req, const std::string& name, int depth) {
     if (req.name == "ObjectBegin") throw SceneError(req.loc, "ObjectBegin inside ObjectBegin (missing ObjectEnd)");
     if (req.name == "WorldEnd" || req.name == "FrameEnd" || req.name == "WorldBegin" || req.name == "FrameBegin")
       throw SceneError(req.loc, req.name + " inside ObjectBegin (missing ObjectEnd)");
-    objects_[recording_]->push_back(req);
+    ri_.objects()[recording_]->push_back(req);
     return;
   }
   if (req.name == "ObjectBegin") {
@@ -371,7 +371,7 @@ void RibParser::execute(Request& req, const std::string& name, int depth) {
     req.end();
     inObject_ = true;
     recording_ = h;
-    objects_[h] = std::make_shared<std::vector<Request>>();  // a handle used again is redefined
+    ri_.objects()[h] = std::make_shared<std::vector<Request>>();  // a handle used again is redefined
     return;
   }
   if (req.name == "ObjectEnd") {
@@ -383,8 +383,8 @@ void RibParser::execute(Request& req, const std::string& name, int depth) {
   if (req.name == "ObjectInstance") {
     const std::string h = req.handle();
     req.end();
-    auto it = objects_.find(h);
-    if (it == objects_.end()) throw SceneError(req.loc, "ObjectInstance of \"" + h + "\": no object of that handle");
+    auto it = ri_.objects().find(h);
+    if (it == ri_.objects().end()) throw SceneError(req.loc, "ObjectInstance of \"" + h + "\": no object of that handle");
     if (depth + 1 > kMaxArchiveDepth) throw SceneError(req.loc, "ObjectInstance nested too deep");
     // The object in the current state, which its own changes do not outlive.
     ri_.setLoc(req.loc);

@@ -44,9 +44,6 @@ class RibParser {
   void runProgram(const rib_detail::Request& req, const std::vector<std::string>& args, const std::vector<double>& bound,
                   int depth);
   Ri& ri_;
-  // ObjectBegin ... ObjectEnd: the requests of each object, by handle (a
-  // number or a string), replayed by ObjectInstance.
-  std::map<std::string, std::shared_ptr<std::vector<rib_detail::Request>>> objects_;
   std::string recording_;  ///< the object being defined ("" outside one)
   bool inObject_ = false;
 };

@@ -330,3 +330,28 @@ TEST(DelayedArchive, AOneFrameFileIsParsedOnce) {
   EXPECT_EQ(said, 1u) << es.str();
   EXPECT_TRUE(fs::exists(d / "one.exr"));
 }
+
+TEST(ObjectInstance, ArchivesSeeTheObjectsDefinedBeforeThem) {
+  // Object definitions are the scene's: an archive read later (delayed, on
+  // whichever thread needs it, or at once) instances an object the main
+  // file defined, and draws what instancing it in the main file draws. An
+  // object the archive defines stays the archive's.
+  const fs::path d = tempDir("spangle_object_archive");
+  write(d / "inst.rib", "Translate 0.6 0 0\nObjectInstance \"ball\"\nObjectBegin \"own\"\nSphere 0.2 -0.2 0.2 360\n"
+                        "ObjectEnd\nObjectInstance \"own\"\n");
+  const std::string object = std::string(kHeader) + "ObjectBegin \"ball\"\nSphere 0.4 -0.4 0.4 360\nObjectEnd\n";
+  const std::string direct = object + "AttributeBegin\nTranslate 0.6 0 0\nObjectInstance \"ball\"\n"
+                                      "Sphere 0.2 -0.2 0.2 360\nAttributeEnd\nWorldEnd\n";
+  const std::string delayed = object + "Procedural \"DelayedReadArchive\" [\"" + (d / "inst.rib").string() +
+                              "\"] [0 1.2 -0.6 0.6 -0.6 0.6]\nWorldEnd\n";
+  const std::string atOnce = object + "AttributeBegin\nReadArchive \"" + (d / "inst.rib").string() + "\"\nAttributeEnd\nWorldEnd\n";
+  Rendered a = renderRib(direct, 1), b1 = renderRib(delayed, 1), b2 = renderRib(delayed, 2), c = renderRib(atOnce, 2);
+  EXPECT_GT(a.result.stats.micropolygons, 0u);
+  EXPECT_TRUE(samePixels(a, b1));
+  EXPECT_TRUE(samePixels(b1, b2));
+  EXPECT_TRUE(samePixels(a, c));
+  // "own" was the archive's: the main file cannot instance it after.
+  EXPECT_THROW(renderRib(object + "Procedural \"DelayedReadArchive\" [\"" + (d / "inst.rib").string() +
+                         "\"] [0 1.2 -0.6 0.6 -0.6 0.6]\nObjectInstance \"own\"\nWorldEnd\n"),
+               SceneError);
+}
