@@ -419,7 +419,6 @@ void MotionRasterizer::movingQuad(const ShadedGrid& g, const int (&q)[4], const 
     return MovingVert{p.x + (r.x - p.x) * f, p.y + (r.y - p.y) * f, p.rz + (r.rz - p.rz) * f, false};
   };
   const int P = v_.rw * v_.rh;
-  auto vertexOf = [&](size_t sg, QuadVerts& qv) { quadVerts(q, sg, n, nt, qv); };
   // The micropolygon's reach over a slot's stretch of the shutter: its
   // vertices at the slot's ends and any motion time between.
   auto add = [&](Reach& r, const MovingVert& m) { r.add(m.x, m.y, m.rz, ifd); };
@@ -427,7 +426,7 @@ void MotionRasterizer::movingQuad(const ShadedGrid& g, const int (&q)[4], const 
   QuadVerts qv;
   if (!byTime) {
     for (int k = 0; k < 4; ++k) add(still, mv_[size_t(q[k])]);
-    vertexOf(0, qv);
+    quadVerts(q, 0, n, nt, qv);
   }
   const size_t nb = size_t(v_.ns) + 1;
   for (int slot = 0; slot < v_.ns; ++slot) {
@@ -458,7 +457,7 @@ void MotionRasterizer::movingQuad(const ShadedGrid& g, const int (&q)[4], const 
     if (px0 > px1 || py0 > py1) continue;
     const double segT0 = sl.t0, segInv = sl.inv;
     const bool oneSeg = !byTime || sl.one;
-    if (byTime) vertexOf(sl.seg, qv);
+    if (byTime) quadVerts(q, sl.seg, n, nt, qv);
     const size_t o = size_t(slot) * size_t(P);
     // The slot's samples in the bound, gathered kRow at a time (rows are
     // short: a micropolygon's bound is a few pixels wide).
@@ -479,8 +478,7 @@ void MotionRasterizer::movingQuad(const ShadedGrid& g, const int (&q)[4], const 
           for (int i = 0; i < len; ++i) b.pix[b.len + i] = pix0 + i;
         for (int j = b.len; j < m; ++j) {
           const size_t k = o + size_t(b.pix[j]);
-          b.X[j] = slotX_[k], b.Y[j] = slotY_[k];
-          b.LX[j] = lens ? slotLx_[k] : 0.f, b.LY[j] = lens ? slotLy_[k] : 0.f;
+          takeSample(b, j, k, lens);
           b.F[j] = byTime ? std::min(std::max((slotT_[k] - t0) * inv, 0.f), 1.f) : 0.f;
         }
         b.len = m;
@@ -496,9 +494,9 @@ void MotionRasterizer::movingQuad(const ShadedGrid& g, const int (&q)[4], const 
         double f;
         motionSegment(mt, nt, double(slotT_[k]), sg, f);
         QuadVerts own;
-        vertexOf(sg, own);
-        b.X[0] = slotX_[k], b.Y[0] = slotY_[k], b.pix[0] = pix, b.F[0] = float(f);
-        b.LX[0] = lens ? slotLx_[k] : 0.f, b.LY[0] = lens ? slotLy_[k] : 0.f, b.len = 1;
+        quadVerts(q, sg, n, nt, own);
+        takeSample(b, 0, k, lens);
+        b.pix[0] = pix, b.F[0] = float(f), b.len = 1;
         kernel(q, own, b, lens, ifdf, g, slot, flatC, flatO, tested, hit, st);
         b.len = 0;
       }
@@ -508,6 +506,11 @@ void MotionRasterizer::movingQuad(const ShadedGrid& g, const int (&q)[4], const 
         run((py - v_.ry0) * v_.rw + (c0 - v_.rx0), std::min(kRow, px1 - c0 + 1));
     if (b.len) kernel(q, qv, b, lens, ifdf, g, slot, flatC, flatO, tested, hit, st);
   }
+}
+
+void MotionRasterizer::takeSample(SampleBatch& b, int j, size_t k, bool lens) const {
+  b.X[j] = slotX_[k], b.Y[j] = slotY_[k];
+  b.LX[j] = lens ? slotLx_[k] : 0.f, b.LY[j] = lens ? slotLy_[k] : 0.f;
 }
 
 void MotionRasterizer::quadVerts(const int (&q)[4], size_t seg, size_t n, size_t nt, QuadVerts& qv) const {
@@ -621,8 +624,8 @@ void MotionRasterizer::clippedQuad(const ShadedGrid& g, const int (&q)[4], const
         }
         if (!ok) continue;  // a vertex behind the eye at this sample's time
         SampleBatch bt;
-        bt.X[0] = slotX_[k], bt.Y[0] = slotY_[k], bt.pix[0] = pix, bt.F[0] = F, bt.len = 1;
-        bt.LX[0] = lens ? slotLx_[k] : 0.f, bt.LY[0] = lens ? slotLy_[k] : 0.f;
+        takeSample(bt, 0, k, lens);
+        bt.pix[0] = pix, bt.F[0] = F, bt.len = 1;
         kernel(q, qv, bt, lens, float(ifd), g, slot, flatC, flatO, tested, hit, st);
       }
   }

@@ -110,7 +110,7 @@ class MotionRasterizer {
   /// Particles (ShadedGrid::radius): each vertex a disk, still or blurred.
   void hidePoints(const ShadedGrid& g, Stats& st);
   /// The bucket's samples are made: its samples slot by slot, and its lens
-  /// table (each slot's lens box corners).
+  /// table (each slot's lens box as a range of raster offsets).
   void beginBucket();
   size_t bytes() const {
     return (mv_.capacity() + bpos_.capacity()) * sizeof(MovingVert) + slots_.capacity() * sizeof(SlotSeg) +
@@ -148,6 +148,8 @@ class MotionRasterizer {
     int pix[kRow + 4];
     int len = 0;
   };
+  /// Entry j of b gets slot sample k's position and lens offset (slotX_ ...).
+  void takeSample(SampleBatch& b, int j, size_t k, bool lens) const;
   /// A micropolygon with a vertex nearer than the near plane at some time:
   /// each sample at its own time, where all four vertices are in front.
   void clippedQuad(const ShadedGrid& g, const int (&q)[4], const C3f* flatC, const C3f* flatO, uint64_t& tested,

@@ -163,8 +163,10 @@ Dicer::Edge Dicer::measure(const Surface& s, const ParamPoint& a0, const ParamPo
   const ParamPoint& b = swap ? a0 : b0;
   Edge e;
   e.known = true;
+  // (Normals only where blur may coarsen: flatnessLoosening's.)
+  const bool blurs = opts_.motionBlur() || opts_.depthOfField();
   V3f P[kSamples + 1], N[kSamples + 1];
-  for (int k = 0; k <= kSamples; ++k) P[k] = pointAt(s, edgeVertex(s, a, b, k, kSamples), &N[k]);
+  for (int k = 0; k <= kSamples; ++k) P[k] = pointAt(s, edgeVertex(s, a, b, k, kSamples), blurs ? &N[k] : nullptr);
   bool cut = false;
   for (int k = 0; k <= kSamples; ++k) {
     if (!isFinite(P[k])) e.eye = true;

@@ -74,7 +74,7 @@ Topology validate(const SubdivMeshDesc& m, int numVerts, const FileLoc& loc, Dia
   // meet along the edge's sharp limit curve (Far makes it a sharp crease,
   // its vertices non-manifold corners), each face shaded on its own. Said
   // once, with the first such edge.
-  std::map<std::pair<int, int>, int> directed, undirected;
+  std::map<std::pair<int, int>, int> directed;
   std::string nonManifold;
   size_t at = 0;
   for (size_t f = 0; f < m.nverts.size(); ++f) {
@@ -88,7 +88,9 @@ Topology validate(const SubdivMeshDesc& m, int numVerts, const FileLoc& loc, Dia
       if (!seen.insert(v).second)
         throw SceneError(loc, "SubdivisionMesh face " + std::to_string(f) + " uses vertex " + std::to_string(v) + " twice");
       const int w = m.verts[at + size_t((k + 1) % n)];
-      const bool twice = ++directed[{v, w}] > 1, many = ++undirected[{std::min(v, w), std::max(v, w)}] > 2;
+      const int here = ++directed[{v, w}];
+      const auto back = directed.find({w, v});
+      const bool twice = here > 1, many = here + (back == directed.end() ? 0 : back->second) > 2;
       if ((twice || many) && nonManifold.empty())
         nonManifold = "edge " + std::to_string(v) + "-" + std::to_string(w) +
                       (many ? " is shared by more than two faces" : " is used twice in the same direction");

@@ -347,6 +347,8 @@ class RiBuilder final : public Ri {
   /// `given` with its typed primitive variables in camera space (in `own`),
   /// or `given` itself if it has none.
   const ParamList& inCamera(const ParamList& given, ParamList& own) const;
+  /// Carries params' typed primitive variables into camera space, in place.
+  void typedToCamera(ParamList& params) const;
   void addSurfaces(std::vector<std::unique_ptr<spangle::Surface>>&& s, const char* request);
   /// Patch and PatchMesh: a mesh of nu x nv points.
   void patchMesh(const char* request, const std::string& type, int nu, bool uperiodic, int nv, bool vperiodic,

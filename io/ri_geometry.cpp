@@ -85,23 +85,33 @@ void RiBuilder::addSurfaces(std::vector<std::unique_ptr<spangle::Surface>>&& s, 
   }
 }
 
+namespace {
+/// A typed primitive variable the builder carries into camera space (P, Pw,
+/// Pz and N are the surfaces' own to transform).
+bool typedPrimvar(const Param& p) {
+  if (!p.decl || p.name == "P" || p.name == "Pw" || p.name == "Pz" || p.name == "N" || p.name == "Np") return false;
+  const PType t = p.decl->type;
+  return t == PType::Point || t == PType::Vector || t == PType::Normal || t == PType::HPoint;
+}
+bool hasTypedPrimvars(const ParamList& l) { return std::any_of(l.items().begin(), l.items().end(), typedPrimvar); }
+}  // namespace
+
 const ParamList& RiBuilder::inCamera(const ParamList& given, ParamList& own) const {
+  // Given untouched (no copy) when there is nothing to transform.
+  if (!hasTypedPrimvars(given)) return given;
+  own = given;
+  typedToCamera(own);
+  return own;
+}
+
+void RiBuilder::typedToCamera(ParamList& params) const {
   // Typed primitive variables (point, vector, normal, hpoint) are given in
   // object space and reach shaders in camera space, as P does (a sticky
-  // texture's Pref stays on its object as the camera moves). P, Pw, Pz and
-  // N are the surfaces' own to transform. Given untouched (no copy) when
-  // there is nothing to transform.
-  auto typed = [](const Param& p) {
-    if (!p.decl || p.name == "P" || p.name == "Pw" || p.name == "Pz" || p.name == "N" || p.name == "Np") return false;
-    const PType t = p.decl->type;
-    return t == PType::Point || t == PType::Vector || t == PType::Normal || t == PType::HPoint;
-  };
-  if (std::none_of(given.items().begin(), given.items().end(), typed)) return given;
-  own = given;
+  // texture's Pref stays on its object as the camera moves).
   const M44d& M = cur_.xform;
   const M44d inv = M.inverse();
-  for (Param& p : own.items()) {
-    if (!typed(p)) continue;
+  for (Param& p : params.items()) {
+    if (!typedPrimvar(p)) continue;
     const PType t = p.decl->type;
     const size_t k = t == PType::HPoint ? 4 : 3;
     for (size_t i = 0; i + k <= p.nums.size(); i += k) {
@@ -116,7 +126,6 @@ const ParamList& RiBuilder::inCamera(const ParamList& given, ParamList& own) con
       x[0] = r.x, x[1] = r.y, x[2] = r.z;
     }
   }
-  return own;
 }
 
 void RiBuilder::Quadric(const QuadricParams& q, const char* request, const ParamList& given) {
@@ -506,9 +515,8 @@ void RiBuilder::Geometry(const std::string& type, const ParamList& given) {
 void RiBuilder::NuPatch(const NuPatchDesc& given) {
   requireWorld("NuPatch");
   NuPatchDesc own;
-  ParamList ownParams;
   const NuPatchDesc* n = &given;
-  if (&inCamera(given.params, ownParams) != &given.params) own = given, own.params = std::move(ownParams), n = &own;
+  if (hasTypedPrimvars(given.params)) own = given, typedToCamera(own.params), n = &own;
   std::vector<std::unique_ptr<spangle::Surface>> v;
   makeNuPatch(*n, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
   addSurfaces(std::move(v), "NuPatch");
@@ -517,9 +525,8 @@ void RiBuilder::NuPatch(const NuPatchDesc& given) {
 void RiBuilder::SubdivisionMesh(const SubdivMeshDesc& given) {
   requireWorld("SubdivisionMesh");
   SubdivMeshDesc own;
-  ParamList ownParams;
   const SubdivMeshDesc* m = &given;
-  if (&inCamera(given.params, ownParams) != &given.params) own = given, own.params = std::move(ownParams), m = &own;
+  if (hasTypedPrimvars(given.params)) own = given, typedToCamera(own.params), m = &own;
   std::vector<std::unique_ptr<spangle::Surface>> v;
   makeSubdivisionMesh(*m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
   addSurfaces(std::move(v), "SubdivisionMesh");
