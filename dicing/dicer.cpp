@@ -432,24 +432,7 @@ Box2f Dicer::rasterOf(const Box3f& b) const {
   return rb;
 }
 
-bool Dicer::wholeBound(const Surface& s, bool cheapOnly, Box3f& b) const {
-  // The surface and, where it deforms, its shape at every later time.
-  auto one = [&](const Surface& x, Box3f& out) {
-    if (x.quickBound(out)) return true;
-    if (cheapOnly) return false;
-    out = x.bound(0, 1, 0, 1);
-    return true;
-  };
-  if (!one(s, b)) return false;
-  if (const SurfaceMotion* m = s.motion())
-    for (size_t k = 1; k < m->shapes.size(); ++k)
-      if (Box3f q; m->shapes[k]) {
-        if (!one(*m->shapes[k], q)) return false;
-        b.extendBy(q);
-      }
-  b = s.motionBound(grow(b, s.attributes().displacementBound));
-  return true;
-}
+bool Dicer::wholeBound(const Surface& s, bool cheapOnly, Box3f& b) const { return s.shutterBound(cheapOnly, b); }
 
 bool Dicer::surfaceBound(const Surface& s, Box2f& raster, float& zmin, Stats& st) const {
   Box3f b;

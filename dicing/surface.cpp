@@ -145,6 +145,29 @@ const SpaceXform& Surface::objectSpace() const {
   return space_ ? *space_ : identity;
 }
 
+bool Surface::shutterBound(bool cheapOnly, Box3f& b) const {
+  // The surface and, where it deforms, its shape at every later time.
+  auto one = [&](const Surface& x, Box3f& out) {
+    if (x.quickBound(out)) return true;
+    if (cheapOnly) return false;
+    out = x.bound(0, 1, 0, 1);
+    return true;
+  };
+  if (!one(*this, b)) return false;
+  if (motion_)
+    for (size_t k = 1; k < motion_->shapes.size(); ++k)
+      if (Box3f q; motion_->shapes[k]) {
+        if (!one(*motion_->shapes[k], q)) return false;
+        b.extendBy(q);
+      }
+  if (const float d = attrs_->displacementBound; d > 0.f) {
+    b.min -= V3f(d);
+    b.max += V3f(d);
+  }
+  b = motionBound(b);
+  return true;
+}
+
 Box3f Surface::motionBound(const Box3f& b) const {
   if (!motion_ || b.isEmpty()) return b;
   Box3f out = b;

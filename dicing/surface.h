@@ -129,6 +129,10 @@ class Surface {
   /// shaders; the identity (camera space) unless set.
   const SpaceXform& objectSpace() const;
   void setObjectSpace(std::shared_ptr<const SpaceXform> s) { space_ = std::move(s); }
+  /// The whole surface's camera-space bound over the shutter (every shape
+  /// and time of its motion), grown by its displacement bound; with
+  /// cheapOnly, only from quickBound (false where there is none).
+  bool shutterBound(bool cheapOnly, Box3f& b) const;
   /// b and b through every time of the motion: a bound over the shutter.
   Box3f motionBound(const Box3f& b) const;
   const Attributes& attributes() const { return *attrs_; }

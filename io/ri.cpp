@@ -6,10 +6,12 @@
 
 #include "io/ri_internal.h"
 #include "io/rib_parser.h"
+#include "io/rib_requests.h"
 #include "shading/registry.h"
 
 #include <algorithm>
 #include <cmath>
+#include <mutex>
 
 namespace spangle {
 
@@ -37,37 +39,88 @@ RiBuilder::RiBuilder(Diagnostics& diag, const PluginRegistry& shaders, FrameCall
                      FileCallback onFile)
     : Ri(diag), shaders_(shaders), policy_(policy), onFrame_(std::move(onFrame)), onFile_(std::move(onFile)) {
   cur_.attrs = std::make_shared<Attributes>();
+  instances_ = std::make_shared<InstanceCache>();
 }
 
 RiBuilder::~RiBuilder() = default;
 
-/// What a delayed archive is read with: the builder's state at its request.
-struct RiBuilder::Seed {
+/// What delayed archives and instances are read with but the graphics
+/// state, shared by the many that the same state reads.
+struct RiBuilder::SeedCommon {
   const PluginRegistry* shaders = nullptr;
   RiPolicy policy;
   Options options;
-  State cur;
   std::map<std::string, M44d> coordSystems;
   std::map<std::string, std::shared_ptr<const ShaderInstance>> lightHandles;
   std::map<std::string, TypeDecl> decls;
-  int depth = 0;  ///< the archive's own depth
   std::vector<std::string> shaderDirs;  ///< the scene's RSL search path
   Ri::ObjectTable objects;              ///< the objects defined before it (shared requests)
+  std::shared_ptr<InstanceCache> instances;
+};
+
+/// What a delayed archive or an instance is read with: the builder's state
+/// at its request.
+struct RiBuilder::Seed {
+  std::shared_ptr<const SeedCommon> common;
+  State cur;
+  int depth = 0;       ///< the archive's own depth (delayed archives)
+  int parseDepth = 1;  ///< archives and instances deep (an instance's requests)
+  /// An instance: its object's requests, replayed (else the archive is read).
+  std::shared_ptr<const std::vector<rib_detail::Request>> object;
+};
+
+/// Objects' kinds (RibParser::instanceKind) and the object-space bounds of
+/// those of kind 2, by the patch basis they were made with (all an
+/// attribute changes of their shapes). Shared by the scene's builder and
+/// the builders of its instances and archives, on any thread.
+struct RiBuilder::InstanceCache {
+  struct Shape {
+    double ubasis[16], vbasis[16];
+    int ustep, vstep;
+    Box3f box;
+    std::map<std::string, int> counts;
+  };
+  struct Entry {
+    std::shared_ptr<const std::vector<rib_detail::Request>> object;  // keeps the key's address
+    int kind = 0;
+    std::vector<Shape> shapes;
+  };
+  std::mutex mu;
+  std::map<const void*, Entry> byObject;
+  static bool sameShape(const Shape& s, const Attributes& a) {
+    return s.ustep == a.ustep && s.vstep == a.vstep && std::equal(s.ubasis, s.ubasis + 16, a.ubasis) &&
+           std::equal(s.vbasis, s.vbasis + 16, a.vbasis);
+  }
 };
 
 RiBuilder::RiBuilder(const Seed& seed, Diagnostics& diag)
-    : Ri(diag), shaders_(*seed.shaders), policy_(seed.policy), options_(seed.options), cur_(seed.cur),
-      coordSystems_(seed.coordSystems), lightHandles_(seed.lightHandles) {
+    : Ri(diag), shaders_(*seed.common->shaders), policy_(seed.common->policy), options_(seed.common->options),
+      cur_(seed.cur), coordSystems_(seed.common->coordSystems), lightHandles_(seed.common->lightHandles) {
   procDepth_ = seed.depth;
-  sceneShaderDirs_ = seed.shaderDirs;
-  setDeclarations(seed.decls);
-  objects() = seed.objects;
+  sceneShaderDirs_ = seed.common->shaderDirs;
+  setDeclarations(seed.common->decls);
+  objects() = seed.common->objects;
+  instances_ = seed.common->instances;
   // Inside the world, in a block of its own: the archive's attribute and
   // transform changes stay in it.
   inWorld_ = inFrame_ = true;
   scene_ = std::make_unique<Scene>();
   stack_.push_back(cur_);
   stack_.back().barrier = true;
+}
+
+std::shared_ptr<const RiBuilder::SeedCommon> RiBuilder::makeCommon() const {
+  auto c = std::make_shared<SeedCommon>();
+  c->shaders = &shaders_;
+  c->policy = policy_;
+  c->options = options_;
+  c->coordSystems = coordSystems_;
+  c->lightHandles = lightHandles_;
+  c->decls = declarations();
+  c->shaderDirs = sceneShaderDirs_;
+  c->objects = const_cast<RiBuilder*>(this)->objects();  // (the handles' requests are shared, not copied)
+  c->instances = instances_;
+  return c;
 }
 
 void RiBuilder::DelayedReadArchive(const std::string& path, const double b[6]) {
@@ -79,16 +132,9 @@ void RiBuilder::DelayedReadArchive(const std::string& path, const double b[6]) {
                                " (an archive that reads itself for ever?); raise it with --max-procedural-depth");
   auto seed = std::make_shared<Seed>();
   seed->depth = procDepth_ + 1;
-  seed->shaderDirs = sceneShaderDirs_;
-  seed->shaders = &shaders_;
-  seed->policy = policy_;
-  seed->options = options_;
+  seed->common = makeCommon();
   seed->cur = cur_;
   seed->cur.attrs = std::make_shared<Attributes>(*cur_.attrs);  // its own copy: later changes here do not reach it
-  seed->coordSystems = coordSystems_;
-  seed->lightHandles = lightHandles_;
-  seed->decls = declarations();
-  seed->objects = objects();  // (the handles' requests are shared, not copied; the archive's own go to its copy)
   DelayedArchive d;
   d.path = path;
   d.loc = loc_;
@@ -105,11 +151,117 @@ void RiBuilder::DelayedReadArchive(const std::string& path, const double b[6]) {
   scene_->delayed.push_back(std::move(d));
 }
 
+namespace {
+/// The file an object was read from (what its requests are relative to).
+std::string objectFile(const std::vector<rib_detail::Request>& object) {
+  return object.empty() ? std::string() : object.front().loc.file;
+}
+}  // namespace
+
+Box3f RiBuilder::instanceBound(const Seed& seed, Diagnostics& diag, std::map<std::string, int>& counts) {
+  RiBuilder b(seed, diag);
+  RibParser parser(b);
+  parser.replayObject(*seed.object, objectFile(*seed.object), seed.parseDepth);
+  Box3f box;
+  for (const auto& s : b.scene_->surfaces) {
+    Box3f q;
+    s->shutterBound(false, q);
+    box.extendBy(q);
+  }
+  for (const DelayedArchive& d : b.scene_->delayed) box.extendBy(d.bound);
+  counts = std::move(b.scene_->requestCounts);
+  return box;
+}
+
+bool RiBuilder::deferInstance(const std::string& handle,
+                              const std::shared_ptr<const std::vector<rib_detail::Request>>& object, int depth) {
+  // Deferred where the object can be made later exactly as now: not in a
+  // motion block or a solid (their state is the whole block's).
+  if (!inWorld_ || inMotion_ || !solids_.empty() || !instances_) return false;
+  if (cur_.lodWeight <= 0) return true;  // outside this level's DetailRange: nothing drawn
+  int kind;
+  {
+    std::lock_guard<std::mutex> lock(instances_->mu);
+    auto it = instances_->byObject.find(object.get());
+    kind = it == instances_->byObject.end() ? -1 : it->second.kind;
+  }
+  if (kind < 0) {
+    kind = RibParser::instanceKind(*object, objects());
+    std::lock_guard<std::mutex> lock(instances_->mu);
+    InstanceCache::Entry& e = instances_->byObject[object.get()];
+    e.object = object, e.kind = kind;
+  }
+  if (kind == 0) return false;
+  if (!common_) common_ = makeCommon();
+  auto seed = std::make_shared<Seed>();
+  seed->common = common_;
+  seed->cur = cur_;  // (its attributes shared: copied on write by whichever builder changes them)
+  seed->depth = procDepth_;
+  seed->parseDepth = depth;
+  seed->object = object;
+  const bool moving = options_.motionBlur() && (!cur_.xformT.empty() || !options_.cameraMotion.empty());
+  Box3f bound;
+  std::map<std::string, int> counts;
+  if (kind == 2 && !moving) {
+    // One object-space bound for every instance made with this basis,
+    // through the instance's transform, grown by its displacement bound.
+    bool found = false;
+    {
+      std::lock_guard<std::mutex> lock(instances_->mu);
+      for (const InstanceCache::Shape& sh : instances_->byObject[object.get()].shapes)
+        if (InstanceCache::sameShape(sh, *cur_.attrs)) {
+          bound = sh.box, counts = sh.counts, found = true;
+          break;
+        }
+    }
+    if (!found) {
+      Seed id = *seed;
+      id.cur.xform = M44d();
+      id.cur.xformT.clear(), id.cur.timesT.clear();
+      id.cur.lodWeight = 1;
+      auto a = std::make_shared<Attributes>(*cur_.attrs);
+      a->displacementBound = 0;
+      id.cur.attrs = std::move(a);
+      InstanceCache::Shape sh;
+      sh.box = instanceBound(id, diag_, sh.counts);
+      std::copy(cur_.attrs->ubasis, cur_.attrs->ubasis + 16, sh.ubasis);
+      std::copy(cur_.attrs->vbasis, cur_.attrs->vbasis + 16, sh.vbasis);
+      sh.ustep = cur_.attrs->ustep, sh.vstep = cur_.attrs->vstep;
+      bound = sh.box, counts = sh.counts;
+      std::lock_guard<std::mutex> lock(instances_->mu);
+      instances_->byObject[object.get()].shapes.push_back(std::move(sh));
+    }
+    if (!bound.isEmpty()) {
+      Box3f cb;
+      for (int k = 0; k < 8; ++k) {
+        const V3d c((k & 1) ? bound.max.x : bound.min.x, (k & 2) ? bound.max.y : bound.min.y,
+                    (k & 4) ? bound.max.z : bound.min.z);
+        cb.extendBy(V3f(c * cur_.xform));
+      }
+      const float d = std::max(cur_.attrs->displacementBound, 0.f);
+      bound = Box3f(cb.min - V3f(d), cb.max + V3f(d));
+    }
+  } else {
+    bound = instanceBound(*seed, diag_, counts);
+  }
+  for (const auto& [name, n] : counts) scene_->requestCounts[name] += n;
+  if (bound.isEmpty()) return true;  // it makes nothing
+  DelayedArchive d;
+  d.path = "ObjectInstance \"" + handle + "\"";
+  d.loc = loc_;
+  d.depth = procDepth_;
+  d.bound = bound;
+  d.state = std::move(seed);
+  scene_->delayed.push_back(std::move(d));
+  return true;
+}
+
 RiBuilder::ArchiveContents RiBuilder::readDelayedArchive(const DelayedArchive& a, Diagnostics& diag) {
   const Seed& seed = *static_cast<const Seed*>(a.state.get());
   RiBuilder b(seed, diag);
   RibParser parser(b);
-  parser.parseArchive(a.path);
+  if (seed.object) parser.replayObject(*seed.object, objectFile(*seed.object), seed.parseDepth);
+  else parser.parseArchive(a.path);
   if (b.stack_.size() != 1 || !b.stack_.back().barrier)
     diag.warn("unbalanced archive " + a.path, a.loc,
               "archive \"" + a.path + "\" leaves an AttributeBegin or TransformBegin open; closed at its end");

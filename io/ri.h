@@ -186,6 +186,19 @@ class Ri {
   /// procedural is told it (0 where there is no camera yet).
   virtual double detailOf(const double bound[6]) { return 0; }
 
+  /// ObjectInstance in the current state, deferred: true if the handler
+  /// keeps it, to be made when a bucket first needs it (the parser then
+  /// does not replay it now). `depth`: the archives and instances deep its
+  /// requests are read.
+  virtual bool deferInstance(const std::string& handle,
+                             const std::shared_ptr<const std::vector<rib_detail::Request>>& object, int depth) {
+    return false;
+  }
+  /// The parser calls it after a request that may change more than the
+  /// attributes and transform (a light, a declaration, an object, an
+  /// option): what deferred instances are read with is taken again.
+  virtual void stateChanged() {}
+
   /// Called at the end of the input: checks the blocks are balanced.
   virtual void finish() {}
 
@@ -295,6 +308,9 @@ class RiBuilder final : public Ri {
   void Curves(const std::string& type, const std::vector<int>& nvertices, const std::string& wrap,
               const ParamList& params) override;
   void DelayedReadArchive(const std::string& path, const double bound[6]) override;
+  bool deferInstance(const std::string& handle, const std::shared_ptr<const std::vector<rib_detail::Request>>& object,
+                     int depth) override;
+  void stateChanged() override { common_.reset(); }
   bool runProgramAllowed() const override { return policy_.allowRunProgram; }
   std::vector<std::string> archiveSearchPath() const override { return archiveSearchPath_; }
   double detailOf(const double bound[6]) override;
@@ -322,7 +338,17 @@ class RiBuilder final : public Ri {
 
  private:
   struct Seed;
+  struct SeedCommon;
+  struct InstanceCache;
   RiBuilder(const Seed& seed, Diagnostics& diag);
+  /// What every delayed archive and instance is read with but its graphics
+  /// state: the options, coordinate systems, lights, declarations, objects.
+  std::shared_ptr<const SeedCommon> makeCommon() const;
+  /// Replays an instance's object with `seed` in a builder of its own: the
+  /// camera-space bound of what it makes (its surfaces over the shutter,
+  /// displacement included, and its own deferred instances), and its
+  /// requests counted.
+  static Box3f instanceBound(const Seed& seed, Diagnostics& diag, std::map<std::string, int>& counts);
   struct State {
     std::shared_ptr<Attributes> attrs;  // copy-on-write
     M44d xform;                          // object -> camera (in world) or current (outside)
@@ -384,6 +410,8 @@ class RiBuilder final : public Ri {
   std::map<std::string, M44d> coordSystems_;
   std::map<std::string, std::shared_ptr<const ShaderInstance>> lightHandles_;
   std::unique_ptr<Scene> scene_;
+  std::shared_ptr<const SeedCommon> common_;  // for instances: taken again after stateChanged()
+  std::shared_ptr<InstanceCache> instances_;  // objects' kinds and bounds: shared with the builders of instances
   bool inFrame_ = false, inWorld_ = false;
   int framesDone_ = 0;
   // Inside MotionBegin ... MotionEnd.

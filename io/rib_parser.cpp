@@ -357,6 +357,78 @@ std::string findArchive(const std::string& file, const std::string& from, const 
 }
 }  // namespace
 
+namespace {
+/// Requests that change no more than the graphics state's attributes and
+/// transform, or make geometry: what an object's instance may defer (its
+/// instances read with a snapshot of the rest). 2: also relative to the
+/// current transform only, so an object made of them transforms with its
+/// points (its object-space bound, through an instance's transform, bounds
+/// the instance); 1: not (absolute transforms, widths measured in camera
+/// space, motion, detail); 0: neither (lights, coordinate systems,
+/// declarations, solids, archives, options: eager).
+int requestKind(const std::string& n) {
+  static const std::unordered_map<std::string, int> kinds = [] {
+    std::unordered_map<std::string, int> k;
+    for (const char* r : {"AttributeBegin", "AttributeEnd", "TransformBegin", "TransformEnd", "ConcatTransform",
+                          "Translate", "Rotate", "Scale", "Attribute", "Color", "Opacity", "ShadingRate",
+                          "GeometricApproximation", "ShadingInterpolation", "Sides", "Orientation",
+                          "ReverseOrientation", "Matte", "Surface", "Displacement", "Atmosphere", "Illuminate", "Basis",
+                          "Sphere", "Cylinder", "Cone", "Disk", "Paraboloid", "Hyperboloid", "Torus", "Polygon",
+                          "GeneralPolygon", "PointsPolygons", "PointsGeneralPolygons", "Patch", "PatchMesh", "NuPatch",
+                          "TrimCurve", "SubdivisionMesh", "Geometry", "ObjectInstance"})
+      k[r] = 2;
+    for (const char* r : {"Identity", "Transform", "Perspective", "CoordSysTransform", "Points", "Curves",
+                          "MotionBegin", "MotionEnd", "Detail", "DetailRange", "RelativeDetail"})
+      k[r] = 1;
+    return k;
+  }();
+  auto it = kinds.find(n);
+  return it == kinds.end() ? 0 : it->second;
+}
+}  // namespace
+
+bool RibParser::stateLocal(const std::string& request) {
+  return requestKind(request) > 0 || request == "version" || request == "Procedural" || request == "ReadArchive";
+}
+
+namespace {
+int kindOf(const std::vector<Request>& object, const Ri::ObjectTable& objects, std::map<const void*, int>& memo,
+           int depth) {
+  if (depth > RibParser::kMaxArchiveDepth) return 0;
+  if (auto m = memo.find(&object); m != memo.end()) return m->second;  // (an object instanced twice: once)
+  int kind = 2;
+  for (const Request& r : object) {
+    int k = requestKind(r.name);
+    if (k == 2 && r.name == "Attribute" && !r.args.empty() && r.args[0].kind == Arg::Str &&
+        r.args[0].strs[0] == "displacementbound")
+      k = 1;  // a bound given in some space: not the instance's to transform
+    if (k > 0 && r.name == "ObjectInstance") {
+      Request h = r;
+      auto it = objects.find(h.handle());
+      k = it == objects.end() ? 0 : kindOf(*it->second, objects, memo, depth + 1);
+    }
+    kind = std::min(kind, k);
+    if (kind == 0) break;
+  }
+  memo[&object] = kind;
+  return kind;
+}
+}  // namespace
+
+int RibParser::instanceKind(const std::vector<Request>& object, const Ri::ObjectTable& objects) {
+  std::map<const void*, int> memo;
+  return kindOf(object, objects, memo, 0);
+}
+
+void RibParser::replayObject(const std::vector<Request>& object, const std::string& name, int depth) {
+  for (const Request& r : object) {
+    checkpoint("instancing objects");
+    Request copy = r;
+    copy.ri = &ri_;
+    execute(copy, name, depth);
+  }
+}
+
 void RibParser::execute(Request& req, const std::string& name, int depth) {
   // Object definitions: recorded, replayed by ObjectInstance.
   if (inObject_ && req.name != "ObjectEnd") {
@@ -366,6 +438,7 @@ void RibParser::execute(Request& req, const std::string& name, int depth) {
     ri_.objects()[recording_]->push_back(req);
     return;
   }
+  if (!stateLocal(req.name)) ri_.stateChanged();
   if (req.name == "ObjectBegin") {
     const std::string h = req.handle();
     req.end();
@@ -386,15 +459,11 @@ void RibParser::execute(Request& req, const std::string& name, int depth) {
     auto it = ri_.objects().find(h);
     if (it == ri_.objects().end()) throw SceneError(req.loc, "ObjectInstance of \"" + h + "\": no object of that handle");
     if (depth + 1 > kMaxArchiveDepth) throw SceneError(req.loc, "ObjectInstance nested too deep");
-    // The object in the current state, which its own changes do not outlive.
     ri_.setLoc(req.loc);
+    if (ri_.deferInstance(h, it->second, depth + 1)) return;
+    // The object in the current state, which its own changes do not outlive.
     ri_.AttributeBegin();
-    for (const Request& r : *it->second) {
-      checkpoint("instancing objects");
-      Request copy = r;
-      copy.ri = &ri_;
-      execute(copy, name, depth + 1);
-    }
+    replayObject(*it->second, name, depth + 1);
     ri_.setLoc(req.loc);
     ri_.AttributeEnd();
     return;

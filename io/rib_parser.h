@@ -32,6 +32,21 @@ class RibParser {
   /// no end-of-input checks. Throws SceneError.
   void parseArchive(const std::string& path);
 
+  /// Executes an object's requests (ObjectInstance's replay) as if read
+  /// from file `name`, `depth` archives and instances deep.
+  void replayObject(const std::vector<rib_detail::Request>& object, const std::string& name, int depth);
+  /// How an object's instances may be deferred until a bucket needs them:
+  /// 0 not (it changes more than its own attributes and transform: lights,
+  /// coordinate systems, declarations, solids, archives, ...); 1 with a
+  /// bound from replaying it in the instance's state; 2 with one bound in
+  /// object space for all its instances (relative transforms and shapes
+  /// that transform with their points only).
+  static int instanceKind(const std::vector<rib_detail::Request>& object, const Ri::ObjectTable& objects);
+  /// False for a request that may change what later archives and
+  /// instances are read with beyond the attributes and transform (a light,
+  /// a declaration, an object, ...).
+  static bool stateLocal(const std::string& request);
+
   static constexpr int kMaxArchiveDepth = 32;
   /// Archive files lexed so far in this process: an archive read again (by
   /// a later frame, or ReadArchive of the same file) reuses its requests.

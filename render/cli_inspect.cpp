@@ -50,6 +50,7 @@ int doInfo(const std::string& path, bool json, const std::vector<std::string>& p
     f["displays"] = d;
     f["primitives"] = s.requestCounts;
     f["surfaces"] = s.surfaces.size();
+    f["deferred"] = s.delayed.size();  // instances and delayed archives, made when a bucket needs them
     f["shaders"] = s.shadersNamed;
     frames.push_back(f);
   }, policy);
@@ -71,7 +72,9 @@ int doInfo(const std::string& path, bool json, const std::vector<std::string>& p
                   d["type"].get<std::string>().c_str(), d["mode"].get<std::string>().c_str());
     std::printf("  primitives:");
     for (auto& [k, v] : f["primitives"].items()) std::printf(" %s %d", k.c_str(), v.get<int>());
-    std::printf(" (%zu surfaces)\n  shaders:", f["surfaces"].get<size_t>());
+    std::printf(" (%zu surfaces", f["surfaces"].get<size_t>());
+    if (const size_t n = f["deferred"].get<size_t>()) std::printf(", %zu instances or archives deferred", n);
+    std::printf(")\n  shaders:");
     for (auto& sh : f["shaders"]) std::printf(" %s;", sh.get<std::string>().c_str());
     std::printf("\n");
   }

@@ -355,3 +355,124 @@ TEST(ObjectInstance, ArchivesSeeTheObjectsDefinedBeforeThem) {
                          "\"] [0 1.2 -0.6 0.6 -0.6 0.6]\nObjectInstance \"own\"\nWorldEnd\n"),
                SceneError);
 }
+
+namespace {
+/// The frame a RIB text makes, with how many surfaces and deferred pieces
+/// (delayed archives, instances) it holds before rendering.
+struct Counted {
+  Rendered r;
+  size_t surfaces = 0, deferred = 0;
+};
+Counted renderCounted(const std::string& rib, int threads) {
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Quiet);
+  Counted c;
+  RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) {
+    c.surfaces = s.surfaces.size(), c.deferred = s.delayed.size();
+    RenderSettings rs;
+    rs.threads = threads;
+    c.r.options = s.options;
+    c.r.result = renderFrame(s, rs, diag);
+  });
+  RibParser(ri).parseString(rib, "inline.rib");
+  return c;
+}
+}  // namespace
+
+TEST(ObjectInstance, InstancesAreMadeWhenABucketNeedsThemAndDrawTheirWholeObject) {
+  // Each instance is kept as its object, a transform and attributes, and
+  // made into surfaces only when the first bucket its bound reaches needs
+  // it. Its bound must hold all it makes (what lies outside is lost at
+  // the bucket edges): objects of every kind of surface, turned, sheared
+  // and scaled unevenly, near the edges of 2-pixel buckets, drawn as the
+  // same objects written out draw them. Kind 2 objects (relative
+  // transforms, shapes that transform with their points) share one
+  // object-space bound by basis; the others are bounded in each
+  // instance's state (points, whose widths are measured after the
+  // transform; a displacement bound of their own; motion).
+  const std::string header =
+      "Format 96 64 1\nPixelSamples 2 2\nShutter 0 1\nOption \"limits\" \"bucketsize\" [2]\n"
+      "Projection \"perspective\" \"fov\" [40]\nTranslate 0 0 6\nWorldBegin\n"
+      "LightSource \"distantlight\" 1 \"from\" [1 1 -2]\nSurface \"plastic\"\n";
+  const std::vector<std::string> objects = {
+      // A mesh of two quads, a b-spline patch (the basis is the instance's), a NURBS quarter disk,
+      // a subdivision cube and a torus.
+      "PointsPolygons [4 4] [0 1 4 3 1 2 5 4] \"P\" [-0.5 -0.3 0 0 -0.3 0.2 0.5 -0.3 0 -0.5 0.3 0.1 0 0.3 0.3 0.5 "
+      "0.3 0]\n",
+      "Patch \"bicubic\" \"P\" [-0.6 -0.6 0 -0.2 -0.6 0.4 0.2 -0.6 0.4 0.6 -0.6 0 -0.6 -0.2 0.4 -0.2 -0.2 0.8 0.2 "
+      "-0.2 0.8 0.6 -0.2 0.4 -0.6 0.2 0.4 -0.2 0.2 0.8 0.2 0.2 0.8 0.6 0.2 0.4 -0.6 0.6 0 -0.2 0.6 0.4 0.2 0.6 0.4 "
+      "0.6 0.6 0]\n",
+      "NuPatch 3 3 [0 0 0 1 1 1] 0 1 2 2 [0 0 1 1] 0 1 \"Pw\" [0.5 0 0 1 0.35 0.35 0 0.707 0 0.5 0 1 0.1 0 0 1 0.07 "
+      "0.07 0 0.707 0 0.1 0 1]\n",
+      "SubdivisionMesh \"catmull-clark\" [4 4 4 4 4 4] [0 1 3 2 2 3 5 4 4 5 7 6 6 7 1 0 1 7 5 3 6 0 2 4] [] [] [] [] "
+      "\"P\" [-0.4 -0.4 0.4 0.4 -0.4 0.4 -0.4 0.4 0.4 0.4 0.4 0.4 -0.4 0.4 -0.4 0.4 0.4 -0.4 -0.4 -0.4 -0.4 0.4 "
+      "-0.4 -0.4]\n",
+      "Torus 0.4 0.12 0 360 300\n",
+      // Kind 1: points, wide after an uneven scale; its own displacement bound; an absolute transform.
+      "Points \"P\" [-0.4 0 0 0 0.2 0 0.4 -0.1 0.2] \"constantwidth\" [0.8]\n",
+      "Attribute \"displacementbound\" \"sphere\" [0.25]\nDisplacement \"bumpy\" \"Km\" [0.2] \"frequency\" [3]\n"
+      "Sphere 0.35 -0.35 0.35 360\n",
+  };
+  const std::vector<std::string> places = {
+      "Translate -1.6 0.75 0\nRotate 30 0 0 1\nScale 1.4 0.5 1\n",
+      "Translate -0.35 0.55 0.5\nRotate 70 1 1 0\nScale 0.6 1.5 0.8\n",
+      "Translate 1.05 0.8 -0.3\nConcatTransform [1 0.6 0 0 0 1 0 0 0.3 0 1 0 0 0 0 1]\n",
+      "Translate -1.25 -0.9 0\nRotate -40 0 1 1\n",
+      "Translate 0.45 -0.7 0.2\nRotate 45 1 0 0\nScale 1.2 0.7 1.3\n",
+      "Translate -2.35 -0.2 0\nScale 0.05 3 1\n",
+      "Translate 1.9 0.2 0\nScale 1.5 0.6 1\n",
+  };
+  std::string defs, inst, flat;
+  for (size_t i = 0; i < objects.size(); ++i) {
+    defs += "ObjectBegin " + std::to_string(i) + "\n" + objects[i] + "ObjectEnd\n";
+    const std::string attrs = "Color [" + std::to_string(0.3 + 0.1 * double(i)) + " 0.6 0.4]\n" +
+                              std::string(i == 1 ? "Basis \"b-spline\" 1 \"b-spline\" 1\n" : "");
+    inst += "AttributeBegin\n" + places[i] + attrs + "ObjectInstance " + std::to_string(i) + "\nAttributeEnd\n";
+    flat += "AttributeBegin\n" + places[i] + attrs + "AttributeBegin\n" + objects[i] + "AttributeEnd\nAttributeEnd\n";
+  }
+  // The patch again with the default (Bezier) basis: a shape of its own.
+  inst += "AttributeBegin\nTranslate 0 -1.2 -1\nObjectInstance 1\nAttributeEnd\n";
+  flat += "AttributeBegin\nTranslate 0 -1.2 -1\nAttributeBegin\n" + objects[1] + "AttributeEnd\nAttributeEnd\n";
+  // A moving instance of the mesh, a displaced one (the bound is the
+  // instance's), one in an absolute transform.
+  const std::string moving = "AttributeBegin\nTranslate 0 0.2 1\nMotionBegin [0 1]\nTranslate -0.5 0 0\nTranslate 0.6 "
+                             "0.1 0\nMotionEnd\n";
+  inst += moving + "ObjectInstance 0\nAttributeEnd\n";
+  flat += moving + objects[0] + "AttributeEnd\n";
+  const std::string displaced = "AttributeBegin\nTranslate 0.2 1.3 0\nAttribute \"displacementbound\" \"sphere\" "
+                                "[0.3]\nDisplacement \"bumpy\" \"Km\" [0.3] \"frequency\" [2]\n";
+  inst += displaced + "ObjectInstance 4\nAttributeEnd\n";
+  flat += displaced + objects[4] + "AttributeEnd\n";
+  Counted a = renderCounted(header + defs + inst + "WorldEnd\n", 1);
+  Counted a2 = renderCounted(header + defs + inst + "WorldEnd\n", 2);
+  Counted b = renderCounted(header + flat + "WorldEnd\n", 2);
+  EXPECT_EQ(a.surfaces, 0u);
+  EXPECT_EQ(a.deferred, objects.size() + 3);
+  EXPECT_EQ(a.r.result.stats.primitives, b.r.result.stats.primitives);
+  EXPECT_GT(b.r.result.stats.micropolygons, 1000u);
+  // Every pixel the same: nothing lost at a bucket edge, and the same at
+  // any thread count.
+  EXPECT_TRUE(samePixels(a.r, b.r));
+  EXPECT_TRUE(samePixels(a.r, a2.r));
+  size_t lit = 0;
+  for (size_t k = 3; k < b.r.result.image.rgba.size(); k += 4) lit += b.r.result.image.rgba[k] > 0.f;
+  EXPECT_GT(lit, size_t(96 * 64 / 6));
+  // Points are widened after the transform (their widths by its mean
+  // stretch): squeezed to a sliver in x, their disks are far wider than
+  // the object-space bound through the transform, so they are bounded in
+  // the instance's state.
+  const std::string points = "ObjectBegin \"p\"\nPoints \"P\" [0 -0.3 0 0 0.3 0] \"constantwidth\" [2]\nObjectEnd\n";
+  const std::string squeeze = "Scale 0.05 3 0.05\n";
+  Counted pi = renderCounted(header + points + squeeze + "ObjectInstance \"p\"\nWorldEnd\n", 2);
+  Counted pf =
+      renderCounted(header + squeeze + "Points \"P\" [0 -0.3 0 0 0.3 0] \"constantwidth\" [2]\nWorldEnd\n", 2);
+  EXPECT_EQ(pi.deferred, 1u);
+  EXPECT_GT(pf.r.result.stats.samples_hit, 200u);
+  EXPECT_TRUE(samePixels(pi.r, pf.r));
+  // An object that holds a light is made at once (the light is the scene's).
+  Counted l = renderCounted(header + "ObjectBegin 1\nLightSource \"pointlight\" 2 \"from\" [0 0 -2] \"intensity\" "
+                                     "[4]\nSphere 0.5 -0.5 0.5 360\nObjectEnd\nObjectInstance 1\nWorldEnd\n",
+                            1);
+  EXPECT_EQ(l.surfaces, 1u);
+  EXPECT_EQ(l.deferred, 0u);
+}
