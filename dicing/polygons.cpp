@@ -342,12 +342,45 @@ void faceSurfaces(const Face& face, const MeshPrimvars& pv, const std::shared_pt
 
 }  // namespace
 
-void makePolygons(const PolygonMesh& mesh, const M44d& toCamera, std::shared_ptr<const Attributes> attrs,
-                  bool flip, const FileLoc& loc, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out) {
+namespace {
+/// Face f (its loops from loopIdx, its corners from corner) as makePolygons
+/// makes it.
+void makeFace(const PolygonMesh& mesh, const Param& pp, const MeshPrimvars& pv, const M44d& toCamera,
+              const M44d& invT, const std::shared_ptr<const Attributes>& attrs, bool flip, int f, size_t loopIdx,
+              size_t corner, Face& face, std::vector<std::unique_ptr<Surface>>& out) {
+  // The face's arrays keep their capacity from face to face.
+  face.loops.resize(size_t(mesh.loopsPerFace[size_t(f)]));
+  face.cs.clear();
+  face.userVals.clear();
+  for (int l = 0; l < mesh.loopsPerFace[size_t(f)]; ++l, ++loopIdx) {
+    std::vector<V3d>& loop = face.loops[size_t(l)];
+    loop.clear();
+    for (int k = 0; k < mesh.vertsPerLoop[loopIdx]; ++k, ++corner) {
+      int vi = mesh.indices[corner];
+      Corner c;
+      const double* p = &pp.nums[size_t(vi) * 3];
+      toCamera.multVecMatrix(V3d(p[0], p[1], p[2]), c.P);
+      pv.standardAt(vi, f, int(corner), invT, flip, *attrs, c);
+      loop.push_back(c.P);
+      face.cs.push_back(c);
+      face.userVals.push_back(pv.userAt(vi, f, int(corner)));
+    }
+  }
+  faceSurfaces(face, pv, attrs, flip, out);
+}
+
+const Param& pointsOf(const PolygonMesh& mesh, const FileLoc& loc) {
   const Param* pp = mesh.params.find("P");
   if (!pp) throw SceneError(loc, "polygon has no \"P\"");
   if (pp->nums.size() % 3 != 0) throw SceneError(pp->loc, "\"P\" needs a multiple of 3 values");
-  const int nP = int(pp->nums.size() / 3);
+  return *pp;
+}
+}  // namespace
+
+void makePolygons(const PolygonMesh& mesh, const M44d& toCamera, std::shared_ptr<const Attributes> attrs,
+                  bool flip, const FileLoc& loc, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out) {
+  const Param& pp = pointsOf(mesh, loc);
+  const int nP = int(pp.nums.size() / 3);
   const int nFaces = int(mesh.loopsPerFace.size());
   const size_t corners = checkTopology(mesh, nP, loc);
   const MeshPrimvars pv(mesh, nP, size_t(nFaces), corners, diag);
@@ -355,24 +388,88 @@ void makePolygons(const PolygonMesh& mesh, const M44d& toCamera, std::shared_ptr
   size_t loopIdx = 0, corner = 0;
   Face face;
   for (int f = 0; f < nFaces; ++f) {
-    face.loops.clear();
-    face.cs.clear();
-    face.userVals.clear();
-    for (int l = 0; l < mesh.loopsPerFace[size_t(f)]; ++l, ++loopIdx) {
-      std::vector<V3d> loop;
-      for (int k = 0; k < mesh.vertsPerLoop[loopIdx]; ++k, ++corner) {
-        int vi = mesh.indices[corner];
-        Corner c;
-        const double* p = &pp->nums[size_t(vi) * 3];
-        toCamera.multVecMatrix(V3d(p[0], p[1], p[2]), c.P);
-        pv.standardAt(vi, f, int(corner), invT, flip, *attrs, c);
-        loop.push_back(c.P);
-        face.cs.push_back(c);
-        face.userVals.push_back(pv.userAt(vi, f, int(corner)));
+    makeFace(mesh, pp, pv, toCamera, invT, attrs, flip, f, loopIdx, corner, face, out);
+    for (int l = 0; l < mesh.loopsPerFace[size_t(f)]; ++l) corner += size_t(mesh.vertsPerLoop[loopIdx++]);
+  }
+}
+
+PolygonFaces::PolygonFaces(PolygonMesh mesh, const M44d& toCamera, std::shared_ptr<const Attributes> attrs, bool flip,
+                           const FileLoc& loc, Diagnostics& diag)
+    : mesh_(std::move(mesh)), toCamera_(toCamera), invT_(toCamera.inverse()), attrs_(std::move(attrs)), flip_(flip),
+      loc_(loc) {
+  const Param& pp = pointsOf(mesh_, loc_);
+  nP_ = int(pp.nums.size() / 3);
+  corners_ = checkTopology(mesh_, nP_, loc_);
+  MeshPrimvars(mesh_, nP_, mesh_.loopsPerFace.size(), corners_, diag);  // its warnings, once, now
+  // Each face's first loop and corner, and the faces in the Morton order
+  // of their first corners (10 bits an axis in the points' box; ties by
+  // index): a run of that order is a region of the mesh.
+  const size_t nf = mesh_.loopsPerFace.size();
+  loop0_.resize(nf), corner0_.resize(nf);
+  Imath::Box3d box;
+  for (int i = 0; i < nP_; ++i) box.extendBy(V3d(pp.nums[size_t(i) * 3], pp.nums[size_t(i) * 3 + 1], pp.nums[size_t(i) * 3 + 2]));
+  const V3d size = box.size();
+  auto spread = [](uint64_t x) {  // 10 bits to every third of 30
+    uint64_t r = 0;
+    for (int b = 0; b < 10; ++b) r |= ((x >> b) & 1u) << (3 * b);
+    return r;
+  };
+  auto cell = [](double p, double lo, double extent) {
+    return extent > 0 ? uint64_t(std::clamp((p - lo) / extent * 1023.0, 0.0, 1023.0)) : uint64_t(0);
+  };
+  std::vector<uint64_t> key(nf);
+  size_t loop = 0, corner = 0;
+  for (size_t f = 0; f < nf; ++f) {
+    loop0_[f] = uint32_t(loop), corner0_[f] = uint32_t(corner);
+    const double* p = &pp.nums[size_t(mesh_.indices[corner]) * 3];
+    key[f] = (spread(cell(p[0], box.min.x, size.x)) | spread(cell(p[1], box.min.y, size.y)) << 1 |
+              spread(cell(p[2], box.min.z, size.z)) << 2)
+                 << 32 |
+             f;
+    for (int l = 0; l < mesh_.loopsPerFace[f]; ++l) corner += size_t(mesh_.vertsPerLoop[loop++]);
+  }
+  std::sort(key.begin(), key.end());
+  order_.resize(nf);
+  for (size_t i = 0; i < nf; ++i) order_[i] = uint32_t(key[i] & 0xffffffffu);
+  // The box of each block of kBlock faces of that order.
+  blocks_.resize((nf + kBlock - 1) / kBlock);
+  for (size_t k = 0; k < blocks_.size(); ++k) blocks_[k] = facesBound(k * kBlock, std::min(nf, (k + 1) * kBlock));
+}
+
+Box3f PolygonFaces::facesBound(size_t i0, size_t i1) const {
+  const Param& pp = *mesh_.params.find("P");
+  Box3f b;
+  for (size_t i = i0; i < i1; ++i) {
+    const uint32_t f = order_[i];
+    size_t corner = corner0_[f], loop = loop0_[f];
+    for (int l = 0; l < mesh_.loopsPerFace[f]; ++l, ++loop)
+      for (int k = 0; k < mesh_.vertsPerLoop[loop]; ++k) {
+        const double* p = &pp.nums[size_t(mesh_.indices[corner++]) * 3];
+        V3d c;
+        toCamera_.multVecMatrix(V3d(p[0], p[1], p[2]), c);
+        b.extendBy(V3f(c));
       }
-      face.loops.push_back(std::move(loop));
-    }
-    faceSurfaces(face, pv, attrs, flip, out);
+  }
+  return b;
+}
+
+Box3f PolygonFaces::bound(size_t i0, size_t i1) const {
+  // Whole blocks from their boxes, the ends face by face.
+  Box3f b;
+  size_t i = i0;
+  for (; i < i1 && i % kBlock != 0; ++i) b.extendBy(facesBound(i, i + 1));
+  for (; i + kBlock <= i1; i += kBlock) b.extendBy(blocks_[i / kBlock]);
+  if (i < i1) b.extendBy(facesBound(i, i1));
+  return b;
+}
+
+void PolygonFaces::make(size_t i0, size_t i1, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out) const {
+  const Param& pp = *mesh_.params.find("P");
+  const MeshPrimvars pv(mesh_, nP_, mesh_.loopsPerFace.size(), corners_, diag);
+  Face face;
+  for (size_t i = i0; i < i1; ++i) {
+    const uint32_t f = order_[i];
+    makeFace(mesh_, pp, pv, toCamera_, invT_, attrs_, flip_, int(f), loop0_[f], corner0_[f], face, out);
   }
 }
 

@@ -75,6 +75,37 @@ void makePolygons(const PolygonMesh& mesh, const M44d& objectToCamera, std::shar
                   bool flipNormals, const FileLoc& loc, Diagnostics& diag,
                   std::vector<std::unique_ptr<Surface>>& out);
 
+/// A polygon mesh whose faces are made only where a bucket needs them
+/// (issue 24): the mesh held once and checked as makePolygons checks it,
+/// its faces in the Morton order of their first corners, so that a run of
+/// them is a region of the mesh.
+class PolygonFaces {
+ public:
+  PolygonFaces(PolygonMesh mesh, const M44d& objectToCamera, std::shared_ptr<const Attributes> attrs, bool flipNormals,
+               const FileLoc& loc, Diagnostics& diag);
+  size_t size() const { return order_.size(); }
+  const Attributes& attributes() const { return *attrs_; }
+  /// The camera-space box of the corners of faces [i0, i1) of that order
+  /// (it holds every surface they make): from the boxes of the blocks of
+  /// kBlock faces it covers, the rest face by face.
+  Box3f bound(size_t i0, size_t i1) const;
+  static constexpr size_t kBlock = 64;
+  /// Appends the surfaces of faces [i0, i1), as makePolygons makes them.
+  void make(size_t i0, size_t i1, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out) const;
+
+ private:
+  PolygonMesh mesh_;
+  M44d toCamera_, invT_;
+  std::shared_ptr<const Attributes> attrs_;
+  bool flip_;
+  FileLoc loc_;
+  int nP_ = 0;
+  size_t corners_ = 0;
+  std::vector<uint32_t> order_, loop0_, corner0_;
+  std::vector<Box3f> blocks_;
+  Box3f facesBound(size_t i0, size_t i1) const;
+};
+
 /// Triangulates a simple polygon with holes given in 2D (the outline first,
 /// then the holes, any orientation). Returns corner indices into the
 /// concatenated loops, three per triangle, counter-clockwise. Degenerate

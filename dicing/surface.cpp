@@ -168,13 +168,15 @@ bool Surface::shutterBound(bool cheapOnly, Box3f& b) const {
   return true;
 }
 
-Box3f Surface::motionBound(const Box3f& b) const {
-  if (!motion_ || b.isEmpty()) return b;
+Box3f Surface::motionBound(const Box3f& b) const { return spangle::motionBound(motion_.get(), b); }
+
+Box3f motionBound(const SurfaceMotion* m, const Box3f& b) {
+  if (!m || b.isEmpty()) return b;
   Box3f out = b;
-  for (size_t k = 1; k < motion_->deltas.size(); ++k)
+  for (size_t k = 1; k < m->deltas.size(); ++k)
     for (int c = 0; c < 8; ++c) {
       const V3d p((c & 1) ? b.max.x : b.min.x, (c & 2) ? b.max.y : b.min.y, (c & 4) ? b.max.z : b.min.z);
-      out.extendBy(V3f(p * motion_->deltas[k]));
+      out.extendBy(V3f(p * m->deltas[k]));
     }
   return out;
 }

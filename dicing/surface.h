@@ -60,6 +60,9 @@ struct SurfaceMotion {
   std::vector<std::shared_ptr<const Surface>> shapes;
 };
 
+/// b and b through every time of motion m (null: b).
+Box3f motionBound(const SurfaceMotion* m, const Box3f& b);
+
 class Surface {
  public:
   Surface(std::shared_ptr<const Attributes> attrs, bool flipNormals)

@@ -257,6 +257,7 @@ bool RiBuilder::deferInstance(const std::string& handle,
 }
 
 RiBuilder::ArchiveContents RiBuilder::readDelayedArchive(const DelayedArchive& a, Diagnostics& diag) {
+  if (a.kind == DelayedArchive::Faces) return expandFaces(a, diag);
   const Seed& seed = *static_cast<const Seed*>(a.state.get());
   RiBuilder b(seed, diag);
   RibParser parser(b);

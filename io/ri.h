@@ -29,6 +29,7 @@ struct Request;
 }
 
 class PluginRegistry;
+struct PolygonMesh;
 
 /// A file a scene asks to be made (MakeShadow). The parse only checks it
 /// (the output may be replaced); whoever drives the frames makes it, in
@@ -376,6 +377,16 @@ class RiBuilder final : public Ri {
   /// Carries params' typed primitive variables into camera space, in place.
   void typedToCamera(ParamList& params) const;
   void addSurfaces(std::vector<std::unique_ptr<spangle::Surface>>&& s, const char* request);
+  /// A polygon mesh: its surfaces now, or (a large one, not deforming) its
+  /// faces made where buckets need them.
+  void addPolygons(PolygonMesh&& m, const char* request);
+  /// The current transform's motion over the shutter, and the camera's
+  /// (null: none).
+  std::shared_ptr<const SurfaceMotion> transformMotion();
+  /// The current object space, shared by the primitives that have it.
+  std::shared_ptr<const SpaceXform> objectSpaceShared();
+  /// A run of a polygon mesh's faces: its halves, or its surfaces.
+  static ArchiveContents expandFaces(const DelayedArchive& a, Diagnostics& diag);
   /// Patch and PatchMesh: a mesh of nu x nv points.
   void patchMesh(const char* request, const std::string& type, int nu, bool uperiodic, int nv, bool vperiodic,
                  const ParamList& params);

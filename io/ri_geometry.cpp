@@ -45,44 +45,120 @@ void RiBuilder::addSurfaces(std::vector<std::unique_ptr<spangle::Surface>>&& s, 
     diag_.warn("geometry outside a primitive solid", loc_,
                std::string(request) + " inside a SolidBegin operation but outside any SolidBegin \"primitive\" is "
                                       "no part of the solid: drawn as a plain surface");
-  std::shared_ptr<const SurfaceMotion> motion;
+  std::shared_ptr<const SurfaceMotion> motion = transformMotion();
+  std::shared_ptr<const SpaceXform> space = objectSpaceShared();
+  for (auto& x : s) {
+    if (motion) x->setMotion(motion);
+    x->setObjectSpace(space);
+    scene_->surfaces.push_back(std::move(x));
+  }
+}
+
+std::shared_ptr<const SurfaceMotion> RiBuilder::transformMotion() {
   const std::vector<M44d>& camX_ = options_.cameraMotion;
   const std::vector<double>& camT_ = options_.cameraTimes;
-  if ((!cur_.xformT.empty() || !camX_.empty()) && options_.motionBlur()) {
-    // Camera-space positions at each time: P * inverse(X0) * Xk, Xk the
-    // object's transform at time k (to the world at the first camera) then
-    // the camera's motion; times as fractions of the shutter. Where both
-    // move with different times, the camera's are used and the object's
-    // transform is taken at its first time (said once).
-    const bool cam = !camX_.empty();
-    const std::vector<double>& times = cam ? camT_ : cur_.timesT;
-    if (cam && !cur_.xformT.empty() && cur_.xformT.size() != camT_.size())
-      diag_.warn("motion times differ", loc_,
-                 "object and camera motion have different numbers of times; the object's first transform is used");
-    const M44d camInv0 = cam ? camX_.front().inverse() : M44d();
-    auto X = [&](size_t k) {
-      const M44d obj = cur_.xformT.size() == times.size() ? cur_.xformT[k] : cur_.xform;
-      return cam ? obj * camInv0 * camX_[k] : obj;
-    };
-    auto m = std::make_shared<SurfaceMotion>();
-    const M44d inv0 = X(0).inverse();
-    const double o = options_.shutterStart(), c = options_.shutterEnd();
-    for (size_t k = 0; k < times.size(); ++k) {
-      m->times.push_back(float(std::clamp((times[k] - o) / (c - o), -1e6, 1e6)));
-      m->deltas.push_back(inv0 * X(k));
-    }
-    motion = std::move(m);
+  if ((cur_.xformT.empty() && camX_.empty()) || !options_.motionBlur()) return nullptr;
+  // Camera-space positions at each time: P * inverse(X0) * Xk, Xk the
+  // object's transform at time k (to the world at the first camera) then
+  // the camera's motion; times as fractions of the shutter. Where both
+  // move with different times, the camera's are used and the object's
+  // transform is taken at its first time (said once).
+  const bool cam = !camX_.empty();
+  const std::vector<double>& times = cam ? camT_ : cur_.timesT;
+  if (cam && !cur_.xformT.empty() && cur_.xformT.size() != camT_.size())
+    diag_.warn("motion times differ", loc_,
+               "object and camera motion have different numbers of times; the object's first transform is used");
+  const M44d camInv0 = cam ? camX_.front().inverse() : M44d();
+  auto X = [&](size_t k) {
+    const M44d obj = cur_.xformT.size() == times.size() ? cur_.xformT[k] : cur_.xform;
+    return cam ? obj * camInv0 * camX_[k] : obj;
+  };
+  auto m = std::make_shared<SurfaceMotion>();
+  const M44d inv0 = X(0).inverse();
+  const double o = options_.shutterStart(), c = options_.shutterEnd();
+  for (size_t k = 0; k < times.size(); ++k) {
+    m->times.push_back(float(std::clamp((times[k] - o) / (c - o), -1e6, 1e6)));
+    m->deltas.push_back(inv0 * X(k));
   }
+  return m;
+}
+
+std::shared_ptr<const SpaceXform> RiBuilder::objectSpaceShared() {
   // Object space for shaders: one per distinct transform, shared.
   if (!objectSpace_ || objectSpaceOf_ != cur_.xform) {
     objectSpace_ = std::make_shared<const SpaceXform>(cur_.xform);
     objectSpaceOf_ = cur_.xform;
   }
-  for (auto& x : s) {
-    if (motion) x->setMotion(motion);
-    x->setObjectSpace(objectSpace_);
-    scene_->surfaces.push_back(std::move(x));
+  return objectSpace_;
+}
+
+namespace {
+/// Faces [i0, i1) of a polygon mesh, made when a bucket first needs them:
+/// runs of more than kFacesALeaf faces are halved first (a node each), so
+/// only the regions a bucket reaches are made into surfaces.
+struct FaceRun {
+  std::shared_ptr<const PolygonFaces> faces;
+  size_t i0 = 0, i1 = 0;
+  std::shared_ptr<const SurfaceMotion> motion;
+  std::shared_ptr<const SpaceXform> space;
+};
+constexpr size_t kFacesALeaf = PolygonFaces::kBlock;
+
+DelayedArchive faceRun(FaceRun run, const FileLoc& loc, const std::string& what) {
+  // The run's corners over the shutter, grown by the displacement bound:
+  // what Surface::shutterBound gives for each face it makes.
+  Box3f b = run.faces->bound(run.i0, run.i1);
+  if (const float d = run.faces->attributes().displacementBound; d > 0.f && !b.isEmpty())
+    b = Box3f(b.min - V3f(d), b.max + V3f(d));
+  b = motionBound(run.motion.get(), b);
+  DelayedArchive a;
+  a.kind = DelayedArchive::Faces;
+  a.path = what;
+  a.loc = loc;
+  a.bound = b;
+  a.state = std::make_shared<const FaceRun>(std::move(run));
+  return a;
+}
+}  // namespace
+
+void RiBuilder::addPolygons(PolygonMesh&& m, const char* request) {
+  if (inMotion_ || !solids_.empty() || m.loopsPerFace.size() <= 2 * kFacesALeaf) {
+    std::vector<std::unique_ptr<spangle::Surface>> v;
+    makePolygons(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
+    addSurfaces(std::move(v), request);
+    return;
   }
+  // A large mesh is held once; its faces are made where buckets need them.
+  FaceRun run;
+  run.faces = std::make_shared<const PolygonFaces>(std::move(m), cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_);
+  if (cur_.lodWeight <= 0) return;  // outside this level's DetailRange: checked, not drawn (as makePolygons)
+  run.i1 = run.faces->size();
+  run.motion = transformMotion();
+  run.space = objectSpaceShared();
+  scene_->requestCounts[request] += 1;
+  scene_->delayed.push_back(faceRun(std::move(run), loc_, request));
+}
+
+RiBuilder::ArchiveContents RiBuilder::expandFaces(const DelayedArchive& a, Diagnostics& diag) {
+  const FaceRun& run = *static_cast<const FaceRun*>(a.state.get());
+  ArchiveContents out;
+  if (run.i1 - run.i0 > kFacesALeaf) {
+    // Halved at a block's edge (their boxes are kept).
+    const size_t blocks = (run.i1 - run.i0 + kFacesALeaf - 1) / kFacesALeaf;
+    const size_t mid = run.i0 + (blocks + 1) / 2 * kFacesALeaf;
+    for (int h = 0; h < 2; ++h) {
+      FaceRun half = run;
+      (h ? half.i0 : half.i1) = mid;
+      out.delayed.push_back(faceRun(std::move(half), a.loc, a.path));
+    }
+    return out;
+  }
+  run.faces->make(run.i0, run.i1, diag, out.surfaces);
+  for (auto& x : out.surfaces) {
+    if (run.motion) x->setMotion(run.motion);
+    x->setObjectSpace(run.space);
+  }
+  return out;
 }
 
 namespace {
@@ -179,9 +255,7 @@ void RiBuilder::Polygon(const ParamList& given) {
   m.indices.resize(size_t(n));
   std::iota(m.indices.begin(), m.indices.end(), 0);
   m.params = params;
-  std::vector<std::unique_ptr<spangle::Surface>> v;
-  makePolygons(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
-  addSurfaces(std::move(v), "Polygon");
+  addPolygons(std::move(m), "Polygon");
 }
 
 namespace {
@@ -370,9 +444,7 @@ void RiBuilder::GeneralPolygon(const std::vector<int>& nverts, const ParamList& 
   m.indices.resize(size_t(total));
   std::iota(m.indices.begin(), m.indices.end(), 0);
   m.params = params;
-  std::vector<std::unique_ptr<spangle::Surface>> v;
-  makePolygons(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
-  addSurfaces(std::move(v), "GeneralPolygon");
+  addPolygons(std::move(m), "GeneralPolygon");
 }
 
 void RiBuilder::PointsPolygons(const std::vector<int>& nverts, const std::vector<int>& verts,
@@ -385,9 +457,7 @@ void RiBuilder::PointsPolygons(const std::vector<int>& nverts, const std::vector
   m.vertsPerLoop = nverts;
   m.indices = verts;
   m.params = params;
-  std::vector<std::unique_ptr<spangle::Surface>> v;
-  makePolygons(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
-  addSurfaces(std::move(v), "PointsPolygons");
+  addPolygons(std::move(m), "PointsPolygons");
 }
 
 void RiBuilder::PointsGeneralPolygons(const std::vector<int>& nloops, const std::vector<int>& nverts,
@@ -400,9 +470,7 @@ void RiBuilder::PointsGeneralPolygons(const std::vector<int>& nloops, const std:
   m.vertsPerLoop = nverts;
   m.indices = verts;
   m.params = params;
-  std::vector<std::unique_ptr<spangle::Surface>> v;
-  makePolygons(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
-  addSurfaces(std::move(v), "PointsGeneralPolygons");
+  addPolygons(std::move(m), "PointsGeneralPolygons");
 }
 
 void RiBuilder::Basis(const PatchBasis& u, int ustep, const PatchBasis& v, int vstep) {

@@ -20,7 +20,10 @@ struct ShaderInstance;
 /// needs its bound, with the graphics state of the request (readDelayedArchive
 /// in io/ri.h).
 struct DelayedArchive {
-  std::string path;   ///< the file, resolved against the including file's folder
+  /// What it makes: an archive's or an instance's surfaces (read or
+  /// replayed with the builder's state), or a run of a polygon mesh's faces.
+  enum Kind { Requests, Faces } kind = Requests;
+  std::string path;   ///< the file, resolved against the including file's folder (or what it is)
   Box3f bound;        ///< camera space: the request's bound through its transform
   FileLoc loc;        ///< the Procedural request
   int depth = 1;      ///< 1 in the scene file, 2 in an archive it reads, ...

@@ -68,16 +68,16 @@ void NodeTree::split(Node& p, const Box2f& keep, Stats& st, double& seconds) {
       // archive it names) that can be seen.
       RiBuilder::ArchiveContents c = RiBuilder::readDelayedArchive(*p.proc, diag_);
       expanded_ += int64_t(c.surfaces.size());
-      kids->owned = std::move(c.surfaces);
       kids->ownedDelayed = std::move(c.delayed);
-      const size_t ns = kids->owned.size();
+      const size_t ns = c.surfaces.size();
       for (size_t k = 0; k < ns + kids->ownedDelayed.size(); ++k) {
         auto n = std::make_unique<Node>();
         n->prim = p.prim;
         n->sub = p.sub * 1000003u + uint64_t(k) + 1;  // the archive's own order
         bool seen;
         if (k < ns) {
-          n->surf = kids->owned[k].get();
+          n->own = std::move(c.surfaces[k]);
+          n->surf = n->own.get();
           seen = dicer_.surfaceBound(*n->surf, n->raster, n->zmin, st);
         } else {
           n->proc = &kids->ownedDelayed[k - ns];
@@ -123,7 +123,9 @@ void NodeTree::split(Node& p, const Box2f& keep, Stats& st, double& seconds) {
       return refs;
     };
     for (auto& g : grids) g->refs = pending(g->rect);
-    for (auto& n : nodes) {
+    for (size_t k = 0; k < nodes.size(); ++k) {
+      Node* n = nodes[k].get();
+      n->parent = &p, n->slot = uint32_t(k);
       // Buckets already done with p are done with this piece too.
       for (int by = n->rect.by0; by <= n->rect.by1; ++by)
         for (int bx = n->rect.bx0; bx <= n->rect.bx1; ++bx)
@@ -173,6 +175,19 @@ void NodeTree::releaseNode(Node& p, int bx, int by, bool culledWhole) {
       p.piece.reset();
     }
     kids.reset();  // outside the lock: a tree of nodes and grids
+    // The node itself (and the surface an archive made it for), from its
+    // parent's children, under the parent's lock: other buckets may be
+    // looking through them. Every bucket it reaches is done with it, so
+    // none holds it; its parent outlives it (a parent's buckets release
+    // their pieces first).
+    if (Node* parent = p.parent) {
+      std::unique_ptr<Node> self;
+      {
+        tbb::spin_mutex::scoped_lock lock(parent->mu);
+        if (parent->kids) self = std::move(parent->kids->nodes[p.slot]);
+      }
+      self.reset();
+    }
   }
 }
 

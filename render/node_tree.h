@@ -68,12 +68,13 @@ struct GridEntry {
 
 struct Node;
 
-/// What splitting a node gave: its grids and deferred pieces, and a delayed
-/// archive's contents (its nodes point into them).
+/// What splitting a node gave: its grids and deferred pieces (each freed
+/// when the last bucket it reaches is done with it: the entry is null
+/// after), and the delayed archives an archive or instance names (its
+/// nodes point into them).
 struct Children {
   std::vector<std::unique_ptr<GridEntry>> grids;
   std::vector<std::unique_ptr<Node>> nodes;
-  std::vector<std::unique_ptr<Surface>> owned;
   std::vector<DelayedArchive> ownedDelayed;
 };
 
@@ -104,6 +105,9 @@ struct Node {
   std::atomic<int> refs{0};  ///< buckets of rect not yet finished with it
   uint64_t sub = 0;          ///< its place within what that archive gave (0: the scene's own)
   const Surface* surf = nullptr;          ///< the surface, or null for a delayed archive
+  std::unique_ptr<const Surface> own;     ///< the surface, where an archive or instance made it
+  Node* parent = nullptr;                  ///< the node whose kids->nodes[slot] this is (null: the scene's)
+  uint32_t slot = 0;
   const DelayedArchive* proc = nullptr;   ///< the delayed archive (surf null)
   std::unique_ptr<Dicer::Deferred> piece;  ///< null: the whole surface
   double key[4] = {-1, -1, -1, -1};        ///< its parameter corners: an order that does not depend on timing

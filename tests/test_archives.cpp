@@ -476,3 +476,61 @@ TEST(ObjectInstance, InstancesAreMadeWhenABucketNeedsThemAndDrawTheirWholeObject
   EXPECT_EQ(l.surfaces, 1u);
   EXPECT_EQ(l.deferred, 0u);
 }
+
+TEST(PolygonMesh, ALargeMeshMakesItsFacesWhereBucketsNeedThem) {
+  // A mesh of thousands of faces is held once, its faces in regions (runs
+  // of the Morton order of their corners) made into surfaces only when a
+  // bucket first needs that region, freed after. The same pixels as the
+  // same faces given as many small meshes, made at once: quads and
+  // triangles, vertex colours, a wavy surface turned towards the eye.
+  const int nx = 60, ny = 40;
+  std::string P, Cs;
+  for (int j = 0; j <= ny; ++j)
+    for (int i = 0; i <= nx; ++i) {
+      const double x = 4.0 * i / nx - 2, y = 2.6 * j / ny - 1.3;
+      P += std::to_string(x) + " " + std::to_string(y) + " " + std::to_string(0.2 * std::sin(3 * x) * std::cos(2 * y)) + " ";
+      Cs += std::to_string(double(i) / nx) + " " + std::to_string(double(j) / ny) + " 0.5 ";
+    }
+  std::vector<std::string> faces;  // "nverts|indices"
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      const int a = j * (nx + 1) + i, b = a + 1, c = a + nx + 2, d = a + nx + 1;
+      auto s = [](std::initializer_list<int> v) {
+        std::string r;
+        for (int x : v) r += std::to_string(x) + " ";
+        return r;
+      };
+      if ((i + j) % 7 == 0) {
+        faces.push_back("3|" + s({a, b, c}));
+        faces.push_back("3|" + s({a, c, d}));
+      } else {
+        faces.push_back("4|" + s({a, b, c, d}));
+      }
+    }
+  auto mesh = [&](size_t f0, size_t f1) {
+    std::string nv, idx;
+    for (size_t f = f0; f < f1; ++f) {
+      const size_t bar = faces[f].find('|');
+      nv += faces[f].substr(0, bar) + " ";
+      idx += faces[f].substr(bar + 1);
+    }
+    return "PointsPolygons [" + nv + "] [" + idx + "] \"P\" [" + P + "] \"Cs\" [" + Cs + "]\n";
+  };
+  const std::string header =
+      "Format 96 64 1\nPixelSamples 2 2\nOption \"limits\" \"bucketsize\" [8]\nProjection \"perspective\" \"fov\" "
+      "[40]\nTranslate 0 0 4\nRotate -35 1 0 0\nRotate 20 0 1 0\nWorldBegin\nLightSource \"distantlight\" 1 \"from\" "
+      "[1 1 -2]\nSurface \"plastic\"\n";
+  std::string pieces;
+  for (size_t f = 0; f < faces.size(); f += 100) pieces += mesh(f, std::min(faces.size(), f + 100));
+  Counted lazy = renderCounted(header + mesh(0, faces.size()) + "WorldEnd\n", 1);
+  Counted lazy2 = renderCounted(header + mesh(0, faces.size()) + "WorldEnd\n", 2);
+  Counted eager = renderCounted(header + pieces + "WorldEnd\n", 2);
+  EXPECT_EQ(lazy.surfaces, 0u);
+  EXPECT_EQ(lazy.deferred, 1u);
+  EXPECT_EQ(eager.deferred, 0u);
+  EXPECT_EQ(eager.surfaces, faces.size());
+  EXPECT_EQ(lazy.r.result.stats.primitives, eager.r.result.stats.primitives);
+  EXPECT_GT(eager.r.result.stats.micropolygons, 3000u);
+  EXPECT_TRUE(samePixels(lazy.r, eager.r));
+  EXPECT_TRUE(samePixels(lazy.r, lazy2.r));
+}
