@@ -504,6 +504,7 @@ int runSuite(const SuiteArgs& args) {
   report["blur"] = blurSection(args, out, quick, runs, prodMd);
   report["abuffer"] = abufferSection(args, out, quick, runs, prodMd);
   report["particles"] = particlesSection(args, out, quick, runs, prodMd);
+  report["scale"] = scaleSection(args, out, quick, runs, prodMd);
   std::ofstream(out / "report.json") << report.dump(2) << "\n";
 
   // ----------------------------------------------------------- plots

@@ -367,6 +367,53 @@ json particlesSection(const SuiteArgs& args, const fs::path& out, bool quick, in
   return sec;
 }
 
+/// Geometry at scale (issue 24): one PointsPolygons of N quads (a wavy
+/// sheet seen from above), and K instances of one 1,024-quad object in a
+/// grid, each turned and coloured: time and the process's peak memory.
+json scaleSection(const SuiteArgs& args, const fs::path& out, bool quick, int runs, std::string& md) {
+  json sec = json::object();
+  const int w = quick ? 320 : 1280, h = w * 9 / 16, side = quick ? 200 : 1000, count = quick ? 400 : 10000;
+  const std::string head = fmt::format("Format {} {} 1\nPixelSamples 4 4\nProjection \"perspective\" \"fov\" 40\n", w, h);
+  const std::string light = "WorldBegin\nLightSource \"distantlight\" 1 \"from\" [0 1 -1] \"to\" [0 0 0]\n"
+                            "Surface \"plastic\"\n";
+  // A grid of n x n quads over [-1, 1]^2, z a ripple.
+  auto sheet = [](int n) {
+    std::string nv, idx, P;
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        const int a = j * (n + 1) + i;
+        nv += "4 ";
+        idx += fmt::format("{} {} {} {} ", a, a + 1, a + n + 2, a + n + 1);
+      }
+    for (int j = 0; j <= n; ++j)
+      for (int i = 0; i <= n; ++i) {
+        const double x = 2.0 * i / n - 1, y = 2.0 * j / n - 1;
+        P += fmt::format("{:.5f} {:.5f} {:.5f} ", x, y, 0.05 * std::sin(20 * x) * std::cos(15 * y));
+      }
+    return "PointsPolygons [" + nv + "] [" + idx + "] \"P\" [" + P + "]\n";
+  };
+  const int k = int(std::ceil(std::sqrt(double(count))));
+  std::string inst = head + fmt::format("Translate 0 0 {}\nRotate -30 1 0 0\n", k * 0.72) + light +
+                     "ObjectBegin 1\nScale 0.5 0.5 2\n" + sheet(32) + "ObjectEnd\n";
+  for (int i = 0; i < count; ++i)
+    inst += fmt::format("AttributeBegin\nTranslate {} {} 0\nRotate {} 0 0 1\nColor [{} {} 0.5]\nObjectInstance 1\n"
+                        "AttributeEnd\n",
+                        ((i % k) - k / 2.0) * 1.1 * 0.5, ((i / k) - k / 2.0) * 1.1 * 0.5, (i * 37) % 360,
+                        (i % k % 7) / 7.0, (i / k % 5) / 5.0);
+  const std::vector<TimedCase> cases = {
+      {fmt::format("{} quads (one PointsPolygons)", side * side),
+       writeScene(out, "scale_mesh.rib",
+                  head + "Translate 0 0 2.2\nRotate -40 1 0 0\n" + light + sheet(side) + "WorldEnd\n")},
+      {fmt::format("{} instances of 1,024 quads", count), writeScene(out, "scale_instances.rib", inst + "WorldEnd\n")}};
+  md += fmt::format("## Geometry at scale (issue 24)\n\nOne mesh of {} quads, and {} instances of one 1,024-quad "
+                    "object, at {} x {}, PixelSamples 4 4, 2 threads, {} run(s) each (median):\n\n"
+                    "| frame | render s | x mesh | peak MB |\n|---|---|---|---|\n",
+                    side * side, count, w, h, runs);
+  sec["frames"] = timeCases(args, out, "scale", cases, runs, false, md);
+  md += "\n";
+  return sec;
+}
+
 /// The full A-buffer (issue 12): an opaque scene on the z-buffer fast path
 /// against the same scene forced through fragment lists, as CSG, and with
 /// a deep display; and the glass scene (translucent CSG).
