@@ -100,6 +100,7 @@ struct Request {
       if (v != std::floor(v) || std::abs(v) > 2e9) fail(a.loc, "expected integers in the array");
       out.push_back(int(v));
     }
+    std::vector<double>().swap(a.nums);  // read once: its memory back now (a mesh's indices)
     ++pos;
     return out;
   }
@@ -111,7 +112,7 @@ struct Request {
       fail(a.loc, std::string("expected a number array, got ") + argKindName(a.kind));
     if (a.nums.size() > maxLen) fail(a.loc, "array too long");
     ++pos;
-    return a.nums;
+    return std::move(a.nums);  // read once
   }
   /// Whether the next argument is an array of strings (not a parameter name).
   bool nextIsStringArray() const { return pos < args.size() && sub == 0 && args[pos].kind == Arg::StrArr; }
@@ -139,7 +140,8 @@ struct Request {
     std::copy(m.begin(), m.end(), b.m);
     return b;
   }
-  /// The rest: "name" value pairs.
+  /// The rest: "name" value pairs. Arguments are read once: arrays are
+  /// moved out of the request, not copied.
   ParamList params() {
     ParamList pl;
     if (sub != 0) fail(args[pos].loc, "unexpected extra numbers");
@@ -162,8 +164,9 @@ struct Request {
       if (p.decl && p.decl->isString() != isStr)
         fail(v.loc, "parameter \"" + p.name + "\" is declared " + typeName(p.decl->type) + " but has " +
                         argKindName(v.kind));
-      if (isStr) p.strs = v.strs;
-      else p.nums = v.nums;
+      // Read once: the values move (a mesh's points are not copied).
+      if (isStr) p.strs = std::move(v.strs);
+      else p.nums = std::move(v.nums);
       pl.items().push_back(std::move(p));
       pos += 2;
     }
