@@ -108,14 +108,6 @@ bool onOpenSide(const Surface& surf, const ParamPoint& a, const ParamPoint& b) {
   return (v0 && surf.sideOpen(0)) || (u1 && surf.sideOpen(1)) || (v1 && surf.sideOpen(2)) || (u0 && surf.sideOpen(3));
 }
 
-Box3f grow(Box3f b, float d) {
-  if (d > 0.f) {
-    b.min -= V3f(d);
-    b.max += V3f(d);
-  }
-  return b;
-}
-
 }  // namespace
 
 ParamPoint onShape(const Surface& from, const Surface& to, ParamPoint p) {

@@ -160,15 +160,19 @@ bool Surface::shutterBound(bool cheapOnly, Box3f& b) const {
         if (!one(*motion_->shapes[k], q)) return false;
         b.extendBy(q);
       }
-  if (const float d = attrs_->displacementBound; d > 0.f) {
-    b.min -= V3f(d);
-    b.max += V3f(d);
-  }
-  b = motionBound(b);
+  b = motionBound(grow(b, attrs_->displacementBound));
   return true;
 }
 
 Box3f Surface::motionBound(const Box3f& b) const { return spangle::motionBound(motion_.get(), b); }
+
+Box3f grow(Box3f b, float d) {
+  if (d > 0.f) {
+    b.min -= V3f(d);
+    b.max += V3f(d);
+  }
+  return b;
+}
 
 Box3f motionBound(const SurfaceMotion* m, const Box3f& b) {
   if (!m || b.isEmpty()) return b;

@@ -60,6 +60,8 @@ struct SurfaceMotion {
   std::vector<std::shared_ptr<const Surface>> shapes;
 };
 
+/// b grown by d on every side (a displacement bound; d <= 0: b).
+Box3f grow(Box3f b, float d);
 /// b and b through every time of motion m (null: b).
 Box3f motionBound(const SurfaceMotion* m, const Box3f& b);
 

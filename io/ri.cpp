@@ -123,6 +123,16 @@ std::shared_ptr<const RiBuilder::SeedCommon> RiBuilder::makeCommon() const {
   return c;
 }
 
+namespace {
+/// The camera-space box of the corners of [lo, hi] through m.
+Box3f boxThrough(const V3d& lo, const V3d& hi, const M44d& m) {
+  Box3f cb;
+  for (int k = 0; k < 8; ++k)
+    cb.extendBy(V3f(V3d((k & 1) ? hi.x : lo.x, (k & 2) ? hi.y : lo.y, (k & 4) ? hi.z : lo.z) * m));
+  return cb;
+}
+}  // namespace
+
 void RiBuilder::DelayedReadArchive(const std::string& path, const double b[6]) {
   requireWorld("Procedural");
   if (procDepth_ + 1 > policy_.maxProceduralDepth)
@@ -139,13 +149,7 @@ void RiBuilder::DelayedReadArchive(const std::string& path, const double b[6]) {
   d.path = path;
   d.loc = loc_;
   d.depth = procDepth_ + 1;
-  // The object-space bound's corners, to camera space.
-  Box3f cb;
-  for (int k = 0; k < 8; ++k) {
-    const V3d c(b[(k & 1) ? 1 : 0], b[(k & 2) ? 3 : 2], b[(k & 4) ? 5 : 4]);
-    cb.extendBy(V3f(c * cur_.xform));
-  }
-  d.bound = cb;
+  d.bound = boxThrough(V3d(b[0], b[2], b[4]), V3d(b[1], b[3], b[5]), cur_.xform);  // the bound to camera space
   d.state = std::move(seed);
   scene_->requestCounts["Procedural"] += 1;
   scene_->delayed.push_back(std::move(d));
@@ -177,7 +181,7 @@ bool RiBuilder::deferInstance(const std::string& handle,
                               const std::shared_ptr<const std::vector<rib_detail::Request>>& object, int depth) {
   // Deferred where the object can be made later exactly as now: not in a
   // motion block or a solid (their state is the whole block's).
-  if (!inWorld_ || inMotion_ || !solids_.empty() || !instances_) return false;
+  if (!inWorld_ || inMotion_ || !solids_.empty()) return false;
   if (cur_.lodWeight <= 0) return true;  // outside this level's DetailRange: nothing drawn
   int kind;
   {
@@ -231,16 +235,8 @@ bool RiBuilder::deferInstance(const std::string& handle,
       std::lock_guard<std::mutex> lock(instances_->mu);
       instances_->byObject[object.get()].shapes.push_back(std::move(sh));
     }
-    if (!bound.isEmpty()) {
-      Box3f cb;
-      for (int k = 0; k < 8; ++k) {
-        const V3d c((k & 1) ? bound.max.x : bound.min.x, (k & 2) ? bound.max.y : bound.min.y,
-                    (k & 4) ? bound.max.z : bound.min.z);
-        cb.extendBy(V3f(c * cur_.xform));
-      }
-      const float d = std::max(cur_.attrs->displacementBound, 0.f);
-      bound = Box3f(cb.min - V3f(d), cb.max + V3f(d));
-    }
+    if (!bound.isEmpty())
+      bound = grow(boxThrough(V3d(bound.min), V3d(bound.max), cur_.xform), cur_.attrs->displacementBound);
   } else {
     bound = instanceBound(*seed, diag_, counts);
   }

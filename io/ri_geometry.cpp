@@ -107,10 +107,8 @@ constexpr size_t kFacesALeaf = PolygonFaces::kBlock;
 DelayedArchive faceRun(FaceRun run, const FileLoc& loc, const std::string& what) {
   // The run's corners over the shutter, grown by the displacement bound:
   // what Surface::shutterBound gives for each face it makes.
-  Box3f b = run.faces->bound(run.i0, run.i1);
-  if (const float d = run.faces->attributes().displacementBound; d > 0.f && !b.isEmpty())
-    b = Box3f(b.min - V3f(d), b.max + V3f(d));
-  b = motionBound(run.motion.get(), b);
+  const Box3f b =
+      motionBound(run.motion.get(), grow(run.faces->bound(run.i0, run.i1), run.faces->attributes().displacementBound));
   DelayedArchive a;
   a.kind = DelayedArchive::Faces;
   a.path = what;
