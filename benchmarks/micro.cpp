@@ -1,9 +1,11 @@
 // Micro-benchmarks of the hot loops: grid shading per point for each
-// standard shader, dicing per grid, micropolygon rasterization.
+// standard shader, dicing per grid, micropolygon rasterization, RIB
+// parsing (bytes a second).
 //   build/benchmarks/spangle_microbench --benchmark_filter=Shade
 #include "core/hider.h"
 #include "dicing/dicer.h"
 #include "dicing/quadrics.h"
+#include "io/rib_parser.h"
 #include "rsl/compiler.h"
 #include "rsl/shaders.h"
 #include "shading/color.h"
@@ -208,6 +210,50 @@ void AbufferInsertResolve(benchmark::State& state) {
   state.counters["fragments/s"] = benchmark::Counter(double(st.fragments), benchmark::Counter::kIsRate);
 }
 BENCHMARK(AbufferInsertResolve)->Arg(1)->Arg(4)->Arg(16);
+
+/// RIB parsing through to the Ri calls (a handler that keeps nothing):
+/// range 0 one PointsPolygons of 1000 x 1000 quads (55 MB) (numbers in arrays, as
+/// exporters write meshes), range 1 small requests (attribute blocks,
+/// transforms, colours, spheres, as a set of many objects is written).
+void ParseRib(benchmark::State& state) {
+  std::string text = "WorldBegin\n";
+  char buf[320];
+  if (state.range(0) == 0) {
+    const int n = 1000;
+    text += "PointsPolygons [";
+    for (int k = 0; k < n * n; ++k) text += "4 ";
+    text += "] [";
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        const int a = j * (n + 1) + i;
+        std::snprintf(buf, sizeof buf, "%d %d %d %d ", a, a + 1, a + n + 2, a + n + 1);
+        text += buf;
+      }
+    text += "] \"P\" [";
+    for (int j = 0; j <= n; ++j)
+      for (int i = 0; i <= n; ++i) {
+        std::snprintf(buf, sizeof buf, "%.5f %.5f %.5f ", 2.0 * i / n - 1, 2.0 * j / n - 1, 0.01 * ((i * 7 + j * 3) % 11));
+        text += buf;
+      }
+    text += "]\n";
+  } else {
+    for (int k = 0; k < 20000; ++k) {
+      std::snprintf(buf, sizeof buf,
+                    "AttributeBegin\n  Translate %.4f %.4f %.4f\n  Rotate %d 0 0 1\n  Color [%.3f %.3f 0.5]\n"
+                    "  Surface \"plastic\" \"Kd\" [0.8] # a comment\n  Sphere 0.25 -0.25 0.25 360\nAttributeEnd\n",
+                    0.01 * (k % 97), 0.02 * (k % 89), 1.5 + 0.001 * k, k % 360, (k % 7) / 7.0, (k % 5) / 5.0);
+      text += buf;
+    }
+  }
+  text += "WorldEnd\n";
+  Diagnostics diag;
+  for (auto _ : state) {
+    Ri ri(diag);
+    RibParser(ri).parseString(text, "bench.rib");
+  }
+  state.SetBytesProcessed(int64_t(state.iterations()) * int64_t(text.size()));
+}
+BENCHMARK(ParseRib)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

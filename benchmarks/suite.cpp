@@ -505,6 +505,7 @@ int runSuite(const SuiteArgs& args) {
   report["abuffer"] = abufferSection(args, out, quick, runs, prodMd);
   report["particles"] = particlesSection(args, out, quick, runs, prodMd);
   report["scale"] = scaleSection(args, out, quick, runs, prodMd);
+  report["parser"] = parserSection(out, quick, std::max(runs, 3), prodMd);
   std::ofstream(out / "report.json") << report.dump(2) << "\n";
 
   // ----------------------------------------------------------- plots

@@ -46,6 +46,7 @@ std::string writeScene(const fs::path& out, const std::string& name, const std::
 // its scenes, appends its Markdown to md and returns its JSON.
 json production(const SuiteArgs& args, const fs::path& out, bool quick, int runs, std::string& md);
 json scaleSection(const SuiteArgs& args, const fs::path& out, bool quick, int runs, std::string& md);
+json parserSection(const fs::path& out, bool quick, int runs, std::string& md);
 json particlesSection(const SuiteArgs& args, const fs::path& out, bool quick, int runs, std::string& md);
 json abufferSection(const SuiteArgs& args, const fs::path& out, bool quick, int runs, std::string& md);
 json blurSection(const SuiteArgs& args, const fs::path& out, bool quick, int runs, std::string& md);

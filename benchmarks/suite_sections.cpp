@@ -7,6 +7,7 @@
 #include "core/attributes.h"
 #include "render/cli.h"
 #include "io/ri.h"
+#include "io/rib_lexer.h"
 #include "io/rib_parser.h"
 #include "shading/registry.h"
 #include "spangle_version.h"
@@ -21,6 +22,9 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <cstring>
+#include <map>
 #include <cstdio>
 #include <fcntl.h>
 #include <filesystem>
@@ -410,6 +414,125 @@ json scaleSection(const SuiteArgs& args, const fs::path& out, bool quick, int ru
                     "| frame | render s | x mesh | peak MB |\n|---|---|---|---|\n",
                     side * side, count, w, h, runs);
   sec["frames"] = timeCases(args, out, "scale", cases, runs, false, md);
+  md += "\n";
+  return sec;
+}
+
+namespace {
+
+/// The binary form (RISpec 3.2, appendix C.2) of an ASCII RIB file, token by
+/// token: requests by code, integers that fit in 2 bytes as integers, other
+/// numbers as IEEE singles, number arrays as encoded float arrays, strings
+/// with a length prefix.
+std::string binaryRib(const std::string& asciiPath) {
+  auto in = openRibFile(asciiPath, "scene file");
+  RibLexer lex(*in, asciiPath);
+  std::string out;
+  std::map<std::string, int> codes;
+  auto be = [&](uint64_t v, int n) {
+    for (int k = n - 1; k >= 0; --k) out += char((v >> (8 * k)) & 0xff);
+  };
+  auto f32 = [&](double v) {
+    const float f = float(v);
+    uint32_t u;
+    std::memcpy(&u, &f, 4);
+    be(u, 4);
+  };
+  auto number = [&](double v) {
+    if (v == std::floor(v) && std::abs(v) < 32768) out += '\201', be(uint64_t(int64_t(v)), 2);
+    else out += '\244', f32(v);
+  };
+  auto string = [&](const std::string& t) {
+    if (t.size() < 16) out += char(0220 + t.size());
+    else out += '\243', be(t.size(), 4);
+    out += t;
+  };
+  for (Token t = lex.next(); t.kind != Token::End; t = lex.next()) {
+    if (t.kind == Token::Name) {
+      auto it = codes.find(t.text);
+      if (it == codes.end() && codes.size() < 256) {
+        it = codes.emplace(t.text, int(codes.size())).first;
+        out += '\314', out += char(it->second), string(t.text);
+      }
+      if (it == codes.end()) out += " " + t.text + " ";
+      else out += '\246', out += char(it->second);
+    } else if (t.kind == Token::Number) {
+      number(t.num);
+    } else if (t.kind == Token::String) {
+      string(t.text);
+    } else if (t.kind == Token::LBracket) {
+      std::vector<double> v;
+      lex.numbers(v);
+      Token e = lex.next();
+      if (e.kind == Token::RBracket) {
+        out += '\313', be(v.size(), 4);
+        for (double x : v) f32(x);
+        continue;
+      }
+      out += '[';
+      for (double x : v) number(x);
+      for (; e.kind == Token::String || e.kind == Token::Number; e = lex.next())
+        e.kind == Token::String ? string(e.text) : number(e.num);
+      out += ']';
+    } else if (t.kind == Token::RBracket) {
+      out += ']';
+    }
+  }
+  return out;
+}
+
+/// Seconds to parse `path` through to the Ri calls (a handler that keeps
+/// nothing): the best of `runs`.
+double parseSeconds(const std::string& path, int runs) {
+  double best = 1e30;
+  for (int r = 0; r < runs; ++r) {
+    Diagnostics diag;
+    diag.setLevel(Diagnostics::Level::Quiet);
+    Ri ri(diag);
+    const auto t0 = std::chrono::steady_clock::now();
+    RibParser(ri).parseFile(path);
+    best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  return best;
+}
+
+}  // namespace
+
+/// The parser alone (issue 24, item 4): ASCII RIB of one big mesh and of
+/// many small requests, and the same files in binary, parsed on one core
+/// from the page cache through to the Ri calls, in MB of file a second.
+json parserSection(const fs::path& out, bool quick, int runs, std::string& md) {
+  json sec = json::object();
+  const fs::path mesh = out / "scale_mesh.rib";  // written by the scale section
+  std::string small;
+  const int count = quick ? 20000 : 200000;
+  for (int k = 0; k < count; ++k)
+    small += fmt::format("AttributeBegin\n  Translate {:.4f} {:.4f} {:.4f}\n  Rotate {} 0 0 1\n  Color [{:.3f} {:.3f} 0.5]\n"
+                         "  Surface \"plastic\" \"Kd\" [0.8] # a comment\n  Sphere 0.25 -0.25 0.25 360\nAttributeEnd\n",
+                         0.01 * (k % 97), 0.02 * (k % 89), 1.5 + 0.001 * k, k % 360, (k % 7) / 7.0, (k % 5) / 5.0);
+  const std::string requests = writeScene(out, "parse_requests.rib", "WorldBegin\n" + small + "WorldEnd\n");
+  md += fmt::format("## The RIB parser (issue 24)\n\nParsing alone (to the Ri calls, nothing kept), one core, the file in "
+                    "the page cache, best of {} run(s); the binary files are the same tokens encoded (RISpec appendix "
+                    "C.2: requests by code, float arrays):\n\n| file | MB | seconds | MB/s | time / ASCII |\n|---|---|---|---|---|\n",
+                    runs);
+  std::vector<std::pair<std::string, std::string>> files = {{"mesh (ASCII)", mesh.string()},
+                                                              {"small requests (ASCII)", requests}};
+  for (size_t k = 0; k < 2; ++k) {
+    const std::string bin = (out / (fs::path(files[k].second).stem().string() + "_binary.rib")).string();
+    std::ofstream(bin, std::ios::binary) << binaryRib(files[k].second);
+    files.push_back({k == 0 ? "mesh (binary)" : "small requests (binary)", bin});
+  }
+  std::vector<double> secs;
+  for (const auto& [name, path] : files) {
+    std::error_code ec;
+    const double mb = double(fs::file_size(path, ec)) / 1e6;
+    if (ec) continue;
+    const double sec1 = parseSeconds(path, runs);
+    secs.push_back(sec1);
+    const double vsAscii = secs.size() > 2 ? sec1 / secs[secs.size() - 3] : 1.0;
+    sec[name] = {{"mb", mb}, {"seconds", sec1}, {"mb_per_s", mb / sec1}, {"time_vs_ascii", vsAscii}};
+    md += fmt::format("| {} | {:.1f} | {:.3f} | {:.0f} | {:.2f} |\n", name, mb, sec1, mb / sec1, vsAscii);
+  }
   md += "\n";
   return sec;
 }

@@ -9,18 +9,24 @@
 
 #include "core/error.h"
 
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace spangle {
 
 struct Token {
   enum Kind { Name, Number, String, LBracket, RBracket, Bad, End };
   Kind kind = End;
-  std::string text;  ///< name, string contents, or the raw text of a number/bad token
+  std::string text;  ///< name, string contents, or the raw text of a bad token
   double num = 0;
-  FileLoc loc;
+  /// Where the token starts in the lexer's file (the file is the lexer's:
+  /// a token does not copy its name).
+  struct Pos {
+    int line = 0, column = 0;
+  } loc;
 };
 
 const char* tokenKindName(Token::Kind k);
@@ -42,6 +48,11 @@ std::unique_ptr<RibInput> openRibFile(const std::string& path, const char* what)
 /// Text in memory, one chunk (it must outlive the input).
 std::unique_ptr<RibInput> ribText(std::string_view text);
 
+/// ASCII RIB and RISpec's binary encoding (appendix C.2: bytes with the top
+/// bit set are encoded numbers, strings, float arrays and requests, freely
+/// mixed with ASCII), token by token. Numbers are parsed in place (no
+/// locale, no allocation); a file's bytes are scanned a chunk at a time,
+/// with a token that straddles two chunks carried over whole.
 class RibLexer {
  public:
   /// `src` must outlive the lexer.
@@ -50,25 +61,47 @@ class RibLexer {
   RibLexer(RibInput& in, std::string file);
   ~RibLexer();
   /// The next token. Malformed numbers and stray characters come back as Bad
-  /// (the parser decides whether that is an error); an unterminated string or
-  /// binary-encoded RIB throws SceneError.
+  /// (the parser decides whether that is an error); an unterminated string,
+  /// a control character, a reserved or truncated binary code throws
+  /// SceneError.
   Token next();
+  /// Inside an array: appends the numbers that come next (ASCII or
+  /// encoded) to `out` and stops before anything else, which next() then
+  /// reads. The fast path for a mesh's arrays.
+  void numbers(std::vector<double>& out);
+  const std::string& file() const { return file_; }
+  FileLoc at(const Token::Pos& p) const { return FileLoc{file_, p.line, p.column}; }
 
  private:
-  FileLoc here() const { return FileLoc{file_, line_, col_}; }
-  /// The current byte, '\0' at the end (test atEnd() to tell a NUL apart).
-  char peek() { return pos_ < buf_.size() || refill() ? buf_[pos_] : '\0'; }
-  bool atEnd() { return pos_ >= buf_.size() && !refill(); }
-  bool refill();
-  void advance();
+  Token::Pos here() const { return Token::Pos{line_, int(abs(p_) - lineStart_) + 1}; }
+  uint64_t abs(const char* q) const { return base_ + uint64_t(q - buf_); }
+  /// Makes at least `n` bytes available from p_ unless the input ends
+  /// first; false if none are left.
+  bool ensure(size_t n);
+  void skipSpace();
+  bool fastNumber(double& v);
+  Token word();
+  Token quoted();
+  Token binary();
+  uint32_t bytesBE(int n);
+  std::string encodedString(size_t n);
+  void need(size_t n, const char* what);
 
   std::unique_ptr<RibInput> own_;  // the text input of the string constructor
   RibInput* in_ = nullptr;
-  std::string_view buf_;
   std::string file_;
-  size_t pos_ = 0;
-  int line_ = 1, col_ = 1;
-  bool started_ = false;  // a UTF-8 byte-order mark is skipped at the start
+  std::string carry_;          // the window when a token straddles chunks
+  const char* buf_ = nullptr;  // the window [buf_, end_), p_ the next byte
+  const char* p_ = nullptr;
+  const char* end_ = nullptr;
+  uint64_t base_ = 0;       // the window's offset in the input
+  uint64_t lineStart_ = 0;  // the current line's first byte's offset
+  int line_ = 1;
+  bool eof_ = false, started_ = false;
+  Token::Pos code_;          // where the encoded token being read starts
+  int64_t arrayLeft_ = -1;  // floats left in an encoded array (-1: none)
+  std::vector<std::string> requests_;  // encoded requests, by code
+  std::vector<std::string> strings_;   // encoded strings, by code
 };
 
 }  // namespace spangle

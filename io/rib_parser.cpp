@@ -63,60 +63,64 @@ void lexRequests(RibInput& src, const std::string& name, Ri* ri, const std::func
     checkpoint("reading RIB");
     if (tok.kind != Token::Name) {
       if (tok.kind == Token::Bad)
-        throw SceneError(tok.loc, "malformed token \"" + tok.text + "\" where a request was expected");
-      throw SceneError(tok.loc, std::string("expected a request name, got ") + tokenKindName(tok.kind));
+        throw SceneError(lex.at(tok.loc), "malformed token \"" + tok.text + "\" where a request was expected");
+      throw SceneError(lex.at(tok.loc), std::string("expected a request name, got ") + tokenKindName(tok.kind));
     }
     Request req;
-    req.name = tok.text;
-    req.loc = tok.loc;
+    req.name = std::move(tok.text);
+    req.loc = lex.at(tok.loc);
     req.ri = ri;
-    auto it = handlers().find(req.name);
-    const bool known =
-        it != handlers().end() || req.name == "ReadArchive" || req.name == "Procedural" || req.name == "version" ||
-        req.name == "ObjectBegin" || req.name == "ObjectEnd" || req.name == "ObjectInstance";
+    req.info = requestInfo(req.name);
+    const bool known = req.info && req.info->known;
     // Arguments up to the next request name.
     tok = lex.next();
     while (tok.kind != Token::Name && tok.kind != Token::End) {
       Arg a;
-      a.loc = tok.loc;
+      a.line = tok.loc.line;
+      a.column = tok.loc.column;
       if (tok.kind == Token::Number) {
         a.kind = Arg::Num;
-        a.nums.push_back(tok.num);
+        a.num = tok.num;
       } else if (tok.kind == Token::String) {
         a.kind = Arg::Str;
-        a.strs.push_back(tok.text);
+        a.str = std::move(tok.text);
       } else if (tok.kind == Token::LBracket) {
         a.kind = Arg::NumArr;
         bool any = false;
-        for (size_t count = 0;; ++count) {
-          if ((count & 0xffff) == 0xffff) checkpoint("reading RIB");
+        for (;;) {
+          if (!any || a.kind == Arg::NumArr) {
+            lex.numbers(a.nums);  // a mesh's numbers at once
+            any = any || !a.nums.empty();
+          }
           Token e = lex.next();
           if (e.kind == Token::RBracket) break;
-          if (e.kind == Token::End) throw SceneError(a.loc, "unterminated array");
+          if (e.kind == Token::End) throw SceneError(req.at(a), "unterminated array");
           if (e.kind == Token::Number && (!any || a.kind == Arg::NumArr)) {
             a.nums.push_back(e.num);
           } else if (e.kind == Token::String && (!any || a.kind == Arg::StrArr)) {
             a.kind = Arg::StrArr;
-            a.strs.push_back(e.text);
+            a.strs.push_back(std::move(e.text));
+            if ((a.strs.size() & 0xffff) == 0xffff) checkpoint("reading RIB");
           } else if (e.kind == Token::Bad) {
-            if (known) throw SceneError(e.loc, "malformed number \"" + e.text + "\"");
+            if (known) throw SceneError(lex.at(e.loc), "malformed number \"" + e.text + "\"");
           } else if (e.kind == Token::Number || e.kind == Token::String) {
-            throw SceneError(e.loc, "array mixes numbers and strings");
+            throw SceneError(lex.at(e.loc), "array mixes numbers and strings");
           } else if (e.kind == Token::Name) {
-            throw SceneError(a.loc, "unterminated array: no ']' before request \"" + e.text + "\" at " +
-                                        std::to_string(e.loc.line) + ":" + std::to_string(e.loc.column));
+            throw SceneError(req.at(a), "unterminated array: no ']' before request \"" + e.text + "\" at " +
+                                            std::to_string(e.loc.line) + ":" + std::to_string(e.loc.column));
           } else {
-            throw SceneError(e.loc, std::string("unexpected ") + tokenKindName(e.kind) + " inside an array");
+            throw SceneError(lex.at(e.loc), std::string("unexpected ") + tokenKindName(e.kind) + " inside an array");
           }
           any = true;
         }
       } else if (tok.kind == Token::RBracket) {
-        throw SceneError(tok.loc, "']' without '['");
+        throw SceneError(lex.at(tok.loc), "']' without '['");
       } else if (tok.kind == Token::Bad) {
-        if (known) throw SceneError(tok.loc, "malformed number \"" + tok.text + "\"");
+        if (known) throw SceneError(lex.at(tok.loc), "malformed number \"" + tok.text + "\"");
         tok = lex.next();
         continue;
       }
+      if (req.args.empty()) req.args.reserve(8);
       req.args.push_back(std::move(a));
       tok = lex.next();
     }
@@ -136,7 +140,7 @@ constexpr size_t kArchiveCacheBytes = size_t(256) << 20;
 size_t requestBytes(const Request& r) {
   size_t n = sizeof(Request) + r.name.size() + r.loc.file.size();
   for (const Arg& a : r.args) {
-    n += sizeof(Arg) + a.nums.size() * sizeof(double) + a.loc.file.size();
+    n += sizeof(Arg) + a.nums.size() * sizeof(double) + a.str.size();
     for (const std::string& s : a.strs) n += sizeof(std::string) + s.size();
   }
   return n;
@@ -385,11 +389,63 @@ int requestKind(const std::string& n) {
   auto it = kinds.find(n);
   return it == kinds.end() ? 0 : it->second;
 }
+bool localRequest(const std::string& n) {
+  return requestKind(n) > 0 || n == "version" || n == "Procedural" || n == "ReadArchive";
+}
 }  // namespace
 
-bool RibParser::stateLocal(const std::string& request) {
-  return requestKind(request) > 0 || request == "version" || request == "Procedural" || request == "ReadArchive";
+namespace rib_detail {
+namespace {
+/// Every request name spangle knows, in an open-addressed table (FNV-1a
+/// hash, linear probing): a name read costs one hash and one compare.
+class RequestTable {
+ public:
+  RequestTable() {
+    auto add = [&](const std::string& n, const Handler* h, RequestInfo::Own own, bool known) {
+      RequestInfo i;
+      i.own = own;
+      i.handler = h;
+      i.instanceKind = requestKind(n);
+      i.stateLocal = localRequest(n);
+      i.known = known;
+      size_t k = hash(n) & kMask;
+      while (!slots_[k].first.empty()) k = (k + 1) & kMask;
+      slots_[k] = {n, i};
+    };
+    for (const auto& [n, h] : handlers()) add(n, &h, RequestInfo::None, true);
+    const std::pair<const char*, RequestInfo::Own> own[] = {
+        {"ObjectBegin", RequestInfo::ObjectBegin}, {"ObjectEnd", RequestInfo::ObjectEnd},
+        {"ObjectInstance", RequestInfo::ObjectInstance}, {"ReadArchive", RequestInfo::ReadArchive},
+        {"Procedural", RequestInfo::Procedural}, {"version", RequestInfo::Version}};
+    for (const auto& [n, o] : own) add(n, nullptr, o, true);
+    for (const std::string& n : unsupported())
+      if (!find(n)) add(n, nullptr, RequestInfo::None, false);
+  }
+  const RequestInfo* find(const std::string& n) const {
+    for (size_t k = hash(n) & kMask;; k = (k + 1) & kMask) {
+      if (slots_[k].first.empty()) return nullptr;
+      if (slots_[k].first == n) return &slots_[k].second;
+    }
+  }
+
+ private:
+  static constexpr size_t kMask = 1023;  // far more slots than names: short probes
+  static uint32_t hash(const std::string& n) {
+    uint32_t h = 2166136261u;
+    for (unsigned char c : n) h = (h ^ c) * 16777619u;
+    return h;
+  }
+  std::pair<std::string, RequestInfo> slots_[kMask + 1];
+};
+}  // namespace
+
+const RequestInfo* requestInfo(const std::string& name) {
+  static const RequestTable table;
+  return table.find(name);
 }
+}  // namespace rib_detail
+
+bool RibParser::stateLocal(const std::string& request) { return localRequest(request); }
 
 namespace {
 int kindOf(const std::vector<Request>& object, const Ri::ObjectTable& objects, std::map<const void*, int>& memo,
@@ -398,9 +454,9 @@ int kindOf(const std::vector<Request>& object, const Ri::ObjectTable& objects, s
   if (auto m = memo.find(&object); m != memo.end()) return m->second;  // (an object instanced twice: once)
   int kind = 2;
   for (const Request& r : object) {
-    int k = requestKind(r.name);
+    int k = r.info ? r.info->instanceKind : 0;
     if (k == 2 && r.name == "Attribute" && !r.args.empty() && r.args[0].kind == Arg::Str &&
-        r.args[0].strs[0] == "displacementbound")
+        r.args[0].str == "displacementbound")
       k = 1;  // a bound given in some space: not the instance's to transform
     if (k > 0 && r.name == "ObjectInstance") {
       Request h = r;
@@ -431,15 +487,16 @@ void RibParser::replayObject(const std::vector<Request>& object, const std::stri
 
 void RibParser::execute(Request& req, const std::string& name, int depth) {
   // Object definitions: recorded, replayed by ObjectInstance.
-  if (inObject_ && req.name != "ObjectEnd") {
-    if (req.name == "ObjectBegin") throw SceneError(req.loc, "ObjectBegin inside ObjectBegin (missing ObjectEnd)");
+  if (inObject_ && !(req.info && req.info->own == RequestInfo::ObjectEnd)) {
+    if (req.info && req.info->own == RequestInfo::ObjectBegin) throw SceneError(req.loc, "ObjectBegin inside ObjectBegin (missing ObjectEnd)");
     if (req.name == "WorldEnd" || req.name == "FrameEnd" || req.name == "WorldBegin" || req.name == "FrameBegin")
       throw SceneError(req.loc, req.name + " inside ObjectBegin (missing ObjectEnd)");
     ri_.objects()[recording_]->push_back(req);
     return;
   }
-  if (!stateLocal(req.name)) ri_.stateChanged();
-  if (req.name == "ObjectBegin") {
+  if (!req.info || !req.info->stateLocal) ri_.stateChanged();
+  const RequestInfo::Own own = req.info ? req.info->own : RequestInfo::None;
+  if (own == RequestInfo::ObjectBegin) {
     const std::string h = req.handle();
     req.end();
     inObject_ = true;
@@ -447,13 +504,13 @@ void RibParser::execute(Request& req, const std::string& name, int depth) {
     ri_.objects()[h] = std::make_shared<std::vector<Request>>();  // a handle used again is redefined
     return;
   }
-  if (req.name == "ObjectEnd") {
+  if (own == RequestInfo::ObjectEnd) {
     req.end();
     if (!inObject_) throw SceneError(req.loc, "ObjectEnd without ObjectBegin");
     inObject_ = false;
     return;
   }
-  if (req.name == "ObjectInstance") {
+  if (own == RequestInfo::ObjectInstance) {
     const std::string h = req.handle();
     req.end();
     auto it = ri_.objects().find(h);
@@ -468,13 +525,12 @@ void RibParser::execute(Request& req, const std::string& name, int depth) {
     ri_.AttributeEnd();
     return;
   }
-  auto it = handlers().find(req.name);
-    ri_.setLoc(req.loc);
-    if (it != handlers().end()) {
-      it->second(req, ri_);
-    } else if (req.name == "version") {
+  ri_.setLoc(req.loc);
+    if (req.info && req.info->handler) {
+      (*req.info->handler)(req, ri_);
+    } else if (own == RequestInfo::Version) {
       // "version 3.03": accepted.
-    } else if (req.name == "Procedural") {
+    } else if (own == RequestInfo::Procedural) {
       // Procedural "DelayedReadArchive" ["file"] [bound]: read when a bucket
       // needs it; "ReadArchive": read now, as the request of that name.
       const std::string kind = req.str();
@@ -501,13 +557,13 @@ void RibParser::execute(Request& req, const std::string& name, int depth) {
         ri_.diag().warn("unsupported procedural " + kind, req.loc,
                         "Procedural \"" + kind + "\" is not supported yet; ignored");
       }
-    } else if (req.name == "ReadArchive") {
+    } else if (own == RequestInfo::ReadArchive) {
       std::string file = req.str();
       req.end();
       if (depth + 1 > kMaxArchiveDepth)
         throw SceneError(req.loc, "ReadArchive nested deeper than " + std::to_string(kMaxArchiveDepth));
       parseCached(findArchive(file, name, req.loc, "ReadArchive", ri_.archiveSearchPath()), depth + 1);
-    } else if (unsupported().count(req.name)) {
+    } else if (req.info) {  // known, not supported yet
       ri_.diag().warn("unsupported request " + req.name, req.loc,
                       req.name + " is not supported yet; ignored");
     } else {

@@ -16,11 +16,15 @@
 
 namespace spangle::rib_detail {
 
+struct Request;
+
 struct Arg {
   enum Kind { Num, Str, NumArr, StrArr } kind = Num;
-  std::vector<double> nums;
-  std::vector<std::string> strs;
-  FileLoc loc;
+  double num = 0;                  ///< a Num
+  std::string str;                 ///< a Str
+  std::vector<double> nums;        ///< a NumArr
+  std::vector<std::string> strs;   ///< a StrArr
+  int line = 0, column = 0;  ///< where it starts in its request's file
 };
 
 inline const char* argKindName(Arg::Kind k) {
@@ -33,16 +37,35 @@ inline const char* argKindName(Arg::Kind k) {
   return "?";
 }
 
+using Handler = std::function<void(Request&, Ri&)>;
+
+/// What the parser knows of a request's name, looked up once as it is read.
+struct RequestInfo {
+  /// The requests the parser executes itself.
+  enum Own { None, ObjectBegin, ObjectEnd, ObjectInstance, ReadArchive, Procedural, Version };
+  Own own = None;
+  const Handler* handler = nullptr;  ///< null: the parser's own or unsupported
+  int instanceKind = 0;              ///< see RibParser::instanceKind
+  bool stateLocal = false;           ///< see RibParser::stateLocal
+  bool known = false;                ///< rendered, or the parser's own (not unsupported or unknown)
+};
+/// Null for a name spangle does not know.
+const RequestInfo* requestInfo(const std::string& name);
+
 /// One request with its arguments, read positionally.
 struct Request {
   std::string name;
+  const RequestInfo* info = nullptr;  ///< requestInfo(name)
   FileLoc loc;
   std::vector<Arg> args;
   size_t pos = 0, sub = 0;  // next argument, and next element within an array
   const Ri* ri = nullptr;
 
   [[noreturn]] void fail(const FileLoc& at, const std::string& msg) const { throw SceneError(at, name + ": " + msg); }
-  const FileLoc& hereLoc() const { return pos < args.size() ? args[pos].loc : loc; }
+  /// Where an argument starts (its request's file: an argument does not
+  /// copy the file's name).
+  FileLoc at(const Arg& a) const { return FileLoc{loc.file, a.line, a.column}; }
+  FileLoc hereLoc() const { return pos < args.size() ? at(args[pos]) : loc; }
 
   /// The next number; arrays of numbers are read element by element.
   double num() {
@@ -50,19 +73,19 @@ struct Request {
     Arg& a = args[pos];
     if (a.kind == Arg::Num) {
       ++pos;
-      return a.nums[0];
+      return a.num;
     }
     if (a.kind == Arg::NumArr && sub < a.nums.size()) {
       double v = a.nums[sub++];
       if (sub == a.nums.size()) ++pos, sub = 0;
       return v;
     }
-    fail(a.loc, std::string("expected a number, got ") + argKindName(a.kind));
+    fail(at(a), std::string("expected a number, got ") + argKindName(a.kind));
   }
   int integer() {
-    FileLoc at = hereLoc();
+    const FileLoc where = hereLoc();
     double v = num();
-    if (v != std::floor(v) || std::abs(v) > 2e9) fail(at, "expected an integer");
+    if (v != std::floor(v) || std::abs(v) > 2e9) fail(where, "expected an integer");
     return int(v);
   }
   void nums(double* out, int n) {
@@ -71,12 +94,10 @@ struct Request {
   std::string str() {
     if (pos >= args.size()) fail(loc, "too few arguments: expected a string");
     Arg& a = args[pos];
-    if (sub != 0) fail(a.loc, "expected a string");
-    if (a.kind == Arg::Str || (a.kind == Arg::StrArr && a.strs.size() == 1)) {
-      ++pos;
-      return a.strs[0];
-    }
-    fail(a.loc, std::string("expected a string, got ") + argKindName(a.kind));
+    if (sub != 0) fail(at(a), "expected a string");
+    if (a.kind == Arg::Str) return ++pos, a.str;
+    if (a.kind == Arg::StrArr && a.strs.size() == 1) return ++pos, a.strs[0];
+    fail(at(a), std::string("expected a string, got ") + argKindName(a.kind));
   }
   /// A light handle: a number or a string.
   std::string handle() {
@@ -92,12 +113,13 @@ struct Request {
     if (pos >= args.size()) fail(loc, "too few arguments: expected an integer array");
     Arg& a = args[pos];
     if (sub != 0 || (a.kind != Arg::NumArr && a.kind != Arg::Num))
-      fail(a.loc, std::string("expected an integer array, got ") + argKindName(a.kind));
-    if (a.nums.size() > maxLen) fail(a.loc, "array too long");
+      fail(at(a), std::string("expected an integer array, got ") + argKindName(a.kind));
+    if (a.kind == Arg::Num) a.nums.assign(1, a.num);
+    if (a.nums.size() > maxLen) fail(at(a), "array too long");
     std::vector<int> out;
     out.reserve(a.nums.size());
     for (double v : a.nums) {
-      if (v != std::floor(v) || std::abs(v) > 2e9) fail(a.loc, "expected integers in the array");
+      if (v != std::floor(v) || std::abs(v) > 2e9) fail(at(a), "expected integers in the array");
       out.push_back(int(v));
     }
     std::vector<double>().swap(a.nums);  // read once: its memory back now (a mesh's indices)
@@ -109,8 +131,9 @@ struct Request {
     if (pos >= args.size()) fail(loc, "too few arguments: expected a number array");
     Arg& a = args[pos];
     if (sub != 0 || (a.kind != Arg::NumArr && a.kind != Arg::Num))
-      fail(a.loc, std::string("expected a number array, got ") + argKindName(a.kind));
-    if (a.nums.size() > maxLen) fail(a.loc, "array too long");
+      fail(at(a), std::string("expected a number array, got ") + argKindName(a.kind));
+    if (a.kind == Arg::Num) a.nums.assign(1, a.num);
+    if (a.nums.size() > maxLen) fail(at(a), "array too long");
     ++pos;
     return std::move(a.nums);  // read once
   }
@@ -129,14 +152,14 @@ struct Request {
   /// A basis: a name (bezier, b-spline, ...) or 16 numbers.
   PatchBasis basis() {
     PatchBasis b;
-    const FileLoc at = hereLoc();
+    const FileLoc where = hereLoc();
     if (pos < args.size() && (args[pos].kind == Arg::Str || args[pos].kind == Arg::StrArr)) {
       std::string n = str();
-      if (!basisFromName(n, b)) fail(at, "unknown basis \"" + n + "\" (bezier, b-spline, catmull-rom, hermite, power)");
+      if (!basisFromName(n, b)) fail(where, "unknown basis \"" + n + "\" (bezier, b-spline, catmull-rom, hermite, power)");
       return b;
     }
     std::vector<double> m = numArray();
-    if (m.size() != 16) fail(at, "a basis matrix needs 16 numbers, got " + std::to_string(m.size()));
+    if (m.size() != 16) fail(where, "a basis matrix needs 16 numbers, got " + std::to_string(m.size()));
     std::copy(m.begin(), m.end(), b.m);
     return b;
   }
@@ -144,28 +167,32 @@ struct Request {
   /// moved out of the request, not copied.
   ParamList params() {
     ParamList pl;
-    if (sub != 0) fail(args[pos].loc, "unexpected extra numbers");
+    if (sub != 0) fail(at(args[pos]), "unexpected extra numbers");
     while (pos < args.size()) {
       Arg& a = args[pos];
-      if (a.kind != Arg::Str) fail(a.loc, std::string("expected a parameter name, got ") + argKindName(a.kind));
-      if (pos + 1 >= args.size()) fail(a.loc, "parameter \"" + a.strs[0] + "\" has no value");
+      if (a.kind != Arg::Str) fail(at(a), std::string("expected a parameter name, got ") + argKindName(a.kind));
+      if (pos + 1 >= args.size()) fail(at(a), "parameter \"" + a.str + "\" has no value");
       Arg& v = args[pos + 1];
       Param p;
-      p.loc = a.loc;
-      auto inl = parseDeclaration(a.strs[0]);
+      p.loc = at(a);
+      // An inline declaration ("uniform float Ks") has at least two words.
+      const bool oneWord = a.str.find_first_of(" \t\n\r") == std::string::npos;
+      auto inl = oneWord ? std::nullopt : parseDeclaration(a.str);
       if (inl && !inl->name.empty()) {
         p.name = inl->name;
         p.decl = inl->decl;
       } else {
-        p.name = a.strs[0];
+        p.name = a.str;
         if (const TypeDecl* d = ri->declaration(p.name)) p.decl = *d;
       }
       bool isStr = v.kind == Arg::Str || v.kind == Arg::StrArr;
       if (p.decl && p.decl->isString() != isStr)
-        fail(v.loc, "parameter \"" + p.name + "\" is declared " + typeName(p.decl->type) + " but has " +
+        fail(at(v), "parameter \"" + p.name + "\" is declared " + typeName(p.decl->type) + " but has " +
                         argKindName(v.kind));
       // Read once: the values move (a mesh's points are not copied).
-      if (isStr) p.strs = std::move(v.strs);
+      if (v.kind == Arg::Str) p.strs.push_back(std::move(v.str));
+      else if (v.kind == Arg::Num) p.nums.assign(1, v.num);
+      else if (isStr) p.strs = std::move(v.strs);
       else p.nums = std::move(v.nums);
       pl.items().push_back(std::move(p));
       pos += 2;
@@ -173,11 +200,9 @@ struct Request {
     return pl;
   }
   void end() {
-    if (pos < args.size()) fail(args[pos].loc, "unexpected extra arguments");
+    if (pos < args.size()) fail(at(args[pos]), "unexpected extra arguments");
   }
 };
-
-using Handler = std::function<void(Request&, Ri&)>;
 
 /// Every request spangle renders, by name.
 const std::unordered_map<std::string, Handler>& handlers();
