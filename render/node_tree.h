@@ -7,6 +7,7 @@
 /// Internal to the frame driver (render/frame.cpp).
 
 #include "core/grid.h"
+#include "core/once.h"
 #include "core/options.h"
 #include "dicing/dicer.h"
 #include "io/scene.h"
@@ -61,7 +62,7 @@ struct GridEntry {
   GridDesc desc;
   uint32_t seq = 0;  ///< its place among its node's grids
   BucketRect rect;
-  std::once_flag shaded;
+  OnceFlag shaded;
   std::unique_ptr<ShadedGrid> grid;  ///< shaded; null if culled whole (back-facing) or freed
   std::atomic<int> refs{0};          ///< buckets that have yet to be done with it
 };
@@ -114,7 +115,7 @@ struct Node {
   Box2f raster;
   float zmin = 0;
   BucketRect rect;
-  std::once_flag once;
+  OnceFlag once;
   tbb::spin_mutex mu;  // guards done, split and kids (held for a few steps at a time)
   bool split = false;
   DoneSet done;                    // per bucket of rect: finished with this node
@@ -122,15 +123,14 @@ struct Node {
 };
 
 /// Work done once for every bucket (splitting a node, shading a grid) must
-/// not leave std::call_once by an exception: over pthread_once the threads
-/// waiting on the flag can hang (they do under ThreadSanitizer). A failure
-/// is kept, the flag counts as done, and the frame stops and throws it once
-/// its workers have returned.
+/// not leave the once by an exception (the threads waiting on the flag
+/// would wait for ever). A failure is kept, the flag counts as done, and
+/// the frame stops and throws it once its workers have returned.
 class Failure {
  public:
   template <class F>
-  void once(std::once_flag& flag, F&& fn) {
-    std::call_once(flag, [&] {
+  void once(OnceFlag& flag, F&& fn) {
+    flag.call([&] {
       try {
         fn();
       } catch (...) {

@@ -3,11 +3,15 @@
 // exact ray cast written here from the RIB numbers (its own camera: no code
 // shared with the renderer's camera, dicer or hider).
 
+#include "core/once.h"
 #include "test_util.h"
 
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <thread>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -367,4 +371,30 @@ TEST(Creases, AC0BicubicJoinAndNuPatchKnotsShadeLikeTheirPolygons) {
   EXPECT_LE(pixelsOff(joinedRef, patch), 4) << "bicubic mesh, C0 join";
   EXPECT_LE(pixelsOff(joinedRef, nuC0), 4) << "NuPatch, knot of multiplicity 3";
   EXPECT_LE(pixelsOff(gapRef, nuGap), 4) << "NuPatch, knot of multiplicity 4";
+}
+
+// The frame's once (a node split, a grid shaded) is done by one thread
+// while any other that needs it waits for it, and then sees what it made.
+TEST(OnceFlag, WorkIsDoneOnceAndWaitersSeeItsResult) {
+  constexpr int kFlags = 400;
+  std::vector<OnceFlag> flags(kFlags);
+  std::vector<std::atomic<int>> runs(kFlags);
+  std::vector<int> made(kFlags, -1);
+  std::atomic<int> unseen{0};
+  auto worker = [&](int t) {
+    for (int i = 0; i < kFlags; ++i) {
+      const int k = (i * 7 + t * 13) % kFlags;  // the threads meet on flags in different orders
+      flags[k].call([&] {
+        runs[k]++;
+        if (k % 20 == 0) std::this_thread::sleep_for(std::chrono::milliseconds(2));  // others arrive meanwhile
+        made[k] = k;
+      });
+      if (made[k] != k || !flags[k].done()) unseen++;
+    }
+  };
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t) threads.emplace_back(worker, t);
+  for (auto& th : threads) th.join();
+  for (int k = 0; k < kFlags; ++k) ASSERT_EQ(runs[k].load(), 1) << k;
+  EXPECT_EQ(unseen.load(), 0);
 }
