@@ -229,11 +229,11 @@ class RefScene final : public Ri {
     for (size_t i = 0; i < idx.size(); ++i) idx[i] = int(i);
     faces(nverts, {int(nverts.size())}, idx, params);
   }
-  void PointsPolygons(const std::vector<int>& nverts, const std::vector<int>& verts, const ParamList& params) override {
+  void PointsPolygons(std::vector<int> nverts, std::vector<int> verts, ParamList params) override {
     faces(nverts, std::vector<int>(nverts.size(), 1), verts, params);
   }
-  void PointsGeneralPolygons(const std::vector<int>& nloops, const std::vector<int>& nverts,
-                             const std::vector<int>& verts, const ParamList& params) override {
+  void PointsGeneralPolygons(std::vector<int> nloops, std::vector<int> nverts, std::vector<int> verts,
+                             ParamList params) override {
     faces(nverts, nloops, verts, params);
   }
 

@@ -153,9 +153,11 @@ class Ri {
   virtual void Quadric(const QuadricParams& q, const char* request, const ParamList& params) {}
   virtual void Polygon(const ParamList& params) {}
   virtual void GeneralPolygon(const std::vector<int>& nverts, const ParamList& params) {}
-  virtual void PointsPolygons(const std::vector<int>& nverts, const std::vector<int>& verts, const ParamList& params) {}
-  virtual void PointsGeneralPolygons(const std::vector<int>& nloops, const std::vector<int>& nverts,
-                             const std::vector<int>& verts, const ParamList& params) {}
+  /// Meshes take their arrays by value: the parser's move in (a mesh's
+  /// arrays are not copied on their way to it).
+  virtual void PointsPolygons(std::vector<int> nverts, std::vector<int> verts, ParamList params) {}
+  virtual void PointsGeneralPolygons(std::vector<int> nloops, std::vector<int> nverts, std::vector<int> verts,
+                                     ParamList params) {}
   /// The basis of later bicubic patches, with the steps between patches.
   virtual void Basis(const PatchBasis& u, int ustep, const PatchBasis& v, int vstep) {}
   virtual void Patch(const std::string& type, const ParamList& params) {}
@@ -284,9 +286,9 @@ class RiBuilder final : public Ri {
   void Quadric(const QuadricParams& q, const char* request, const ParamList& params) override;
   void Polygon(const ParamList& params) override;
   void GeneralPolygon(const std::vector<int>& nverts, const ParamList& params) override;
-  void PointsPolygons(const std::vector<int>& nverts, const std::vector<int>& verts, const ParamList& params) override;
-  void PointsGeneralPolygons(const std::vector<int>& nloops, const std::vector<int>& nverts,
-                             const std::vector<int>& verts, const ParamList& params) override;
+  void PointsPolygons(std::vector<int> nverts, std::vector<int> verts, ParamList params) override;
+  void PointsGeneralPolygons(std::vector<int> nloops, std::vector<int> nverts, std::vector<int> verts,
+                             ParamList params) override;
   void Basis(const PatchBasis& u, int ustep, const PatchBasis& v, int vstep) override;
   void Patch(const std::string& type, const ParamList& params) override;
   void PatchMesh(const std::string& type, int nu, const std::string& uwrap, int nv, const std::string& vwrap,

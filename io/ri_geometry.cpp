@@ -445,29 +445,26 @@ void RiBuilder::GeneralPolygon(const std::vector<int>& nverts, const ParamList& 
   addPolygons(std::move(m), "GeneralPolygon");
 }
 
-void RiBuilder::PointsPolygons(const std::vector<int>& nverts, const std::vector<int>& verts,
-                               const ParamList& given) {
-  ParamList own;
-  const ParamList& params = inCamera(given, own);
+void RiBuilder::PointsPolygons(std::vector<int> nverts, std::vector<int> verts, ParamList params) {
   requireWorld("PointsPolygons");
+  typedToCamera(params);
   PolygonMesh m;
   m.loopsPerFace.assign(nverts.size(), 1);
-  m.vertsPerLoop = nverts;
-  m.indices = verts;
-  m.params = params;
+  m.vertsPerLoop = std::move(nverts);
+  m.indices = std::move(verts);
+  m.params = std::move(params);
   addPolygons(std::move(m), "PointsPolygons");
 }
 
-void RiBuilder::PointsGeneralPolygons(const std::vector<int>& nloops, const std::vector<int>& nverts,
-                                      const std::vector<int>& verts, const ParamList& given) {
-  ParamList own;
-  const ParamList& params = inCamera(given, own);
+void RiBuilder::PointsGeneralPolygons(std::vector<int> nloops, std::vector<int> nverts, std::vector<int> verts,
+                                      ParamList params) {
   requireWorld("PointsGeneralPolygons");
+  typedToCamera(params);
   PolygonMesh m;
-  m.loopsPerFace = nloops;
-  m.vertsPerLoop = nverts;
-  m.indices = verts;
-  m.params = params;
+  m.loopsPerFace = std::move(nloops);
+  m.vertsPerLoop = std::move(nverts);
+  m.indices = std::move(verts);
+  m.params = std::move(params);
   addPolygons(std::move(m), "PointsGeneralPolygons");
 }
 

@@ -239,7 +239,7 @@ void RibLexer::skipSpace() {
 
 /// A number at p_ ending at a delimiter, parsed in place: true and p_
 /// past it, or false (p_ unchanged) for anything else (word() reads it).
-bool RibLexer::fastNumber(double& v) {
+bool RibLexer::fastNumber(double& v, bool* integer) {
   const char f = *p_;
   if (!((f >= '0' && f <= '9') || f == '-' || f == '.' || f == '+')) return false;
   const char* q = p_;
@@ -280,12 +280,14 @@ bool RibLexer::fastNumber(double& v) {
                                           1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15};
       const double x = frac > 0 ? double(m) / kPow10[frac] : double(m);
       v = neg ? -x : x;
+      if (integer) *integer = frac < 0 && digits <= 9 && !(neg && m == 0);
       p_ = q;
       return true;
     }
   }
   const auto r = std::from_chars(b, q, v);
   if (r.ec != std::errc() || r.ptr != q || !std::isfinite(v)) return false;
+  if (integer) *integer = false;
   p_ = q;
   return true;
 }
@@ -574,9 +576,15 @@ Token RibLexer::next() {
   return word();
 }
 
-void RibLexer::numbers(std::vector<double>& out) {
+void RibLexer::numbers(std::vector<double>& out, std::vector<int>* ints) {
+  auto toDoubles = [&] {
+    if (!ints || ints->empty()) return;
+    out.assign(ints->begin(), ints->end());
+    std::vector<int>().swap(*ints);
+  };
   for (;;) {
     if (arrayLeft_ > 0) {  // an encoded array: its floats at once
+      toDoubles();
       const size_t n = size_t(arrayLeft_);
       out.reserve(out.size() + std::min(n, size_t(1) << 20));  // (the length is the input's word)
       code_ = here();
@@ -597,18 +605,26 @@ void RibLexer::numbers(std::vector<double>& out) {
       return;
     }
     if (arrayLeft_ == 0) return;
-    if ((out.size() & 0xffff) == 0xffff) checkpoint("reading RIB");
+    if (((out.size() + (ints ? ints->size() : 0)) & 0xffff) == 0xffff) checkpoint("reading RIB");
     skipSpace();
     if (p_ == end_) return;
     const unsigned char c = static_cast<unsigned char>(*p_);
     double v;
+    bool integer = false;
     if (c >= 0x80) {
       if (c > 0217 && c != 0244 && c != 0245) return;
+      integer = c <= 0203;  // (0200-0203: integers of 1-4 bytes)
       v = binary().num;
-    } else if (!fastNumber(v)) {
+      integer = integer && std::abs(v) < 2e9;
+    } else if (!fastNumber(v, &integer)) {
       return;
     }
-    out.push_back(v);
+    if (ints && integer && out.empty()) {
+      ints->push_back(int(v));
+    } else {
+      toDoubles();
+      out.push_back(v);
+    }
   }
 }
 

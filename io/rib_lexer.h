@@ -66,9 +66,13 @@ class RibLexer {
   /// SceneError.
   Token next();
   /// Inside an array: appends the numbers that come next (ASCII or
-  /// encoded) to `out` and stops before anything else, which next() then
-  /// reads. The fast path for a mesh's arrays.
-  void numbers(std::vector<double>& out);
+  /// encoded) and stops before anything else, which next() then reads. The
+  /// fast path for a mesh's arrays. With `ints`, integers (written without
+  /// a point or exponent, 9 digits at most, not -0) go there for as long as
+  /// `out` is empty; the first other number moves them into `out` as
+  /// doubles (the same values) and the rest follows there: a mesh's
+  /// indices are read as the integers they are.
+  void numbers(std::vector<double>& out, std::vector<int>* ints = nullptr);
   const std::string& file() const { return file_; }
   FileLoc at(const Token::Pos& p) const { return FileLoc{file_, p.line, p.column}; }
 
@@ -79,7 +83,7 @@ class RibLexer {
   /// first; false if none are left.
   bool ensure(size_t n);
   void skipSpace();
-  bool fastNumber(double& v);
+  bool fastNumber(double& v, bool* integer = nullptr);
   Token word();
   Token quoted();
   Token binary();

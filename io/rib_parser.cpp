@@ -89,13 +89,14 @@ void lexRequests(RibInput& src, const std::string& name, Ri* ri, const std::func
         bool any = false;
         for (;;) {
           if (!any || a.kind == Arg::NumArr) {
-            lex.numbers(a.nums);  // a mesh's numbers at once
-            any = any || !a.nums.empty();
+            lex.numbers(a.nums, &a.ints);  // a mesh's numbers at once, integers as integers
+            any = any || a.count() > 0;
           }
           Token e = lex.next();
           if (e.kind == Token::RBracket) break;
           if (e.kind == Token::End) throw SceneError(req.at(a), "unterminated array");
           if (e.kind == Token::Number && (!any || a.kind == Arg::NumArr)) {
+            if (!a.ints.empty()) a.nums = a.takeDoubles();
             a.nums.push_back(e.num);
           } else if (e.kind == Token::String && (!any || a.kind == Arg::StrArr)) {
             a.kind = Arg::StrArr;
@@ -140,7 +141,7 @@ constexpr size_t kArchiveCacheBytes = size_t(256) << 20;
 size_t requestBytes(const Request& r) {
   size_t n = sizeof(Request) + r.name.size() + r.loc.file.size();
   for (const Arg& a : r.args) {
-    n += sizeof(Arg) + a.nums.size() * sizeof(double) + a.str.size();
+    n += sizeof(Arg) + a.nums.size() * sizeof(double) + a.ints.size() * sizeof(int) + a.str.size();
     for (const std::string& s : a.strs) n += sizeof(std::string) + s.size();
   }
   return n;

@@ -330,7 +330,7 @@ void addGeometryRequests(Table& h) {
     {"PointsPolygons", [](Request& r, Ri& ri) {
        auto nv = r.intArray();
        auto v = r.intArray();
-       ri.PointsPolygons(nv, v, r.params());
+       ri.PointsPolygons(std::move(nv), std::move(v), r.params());
      }},
     {"Patch", [](Request& r, Ri& ri) {
        std::string t = r.str();
@@ -389,7 +389,7 @@ void addGeometryRequests(Table& h) {
        auto nl = r.intArray();
        auto nv = r.intArray();
        auto v = r.intArray();
-       ri.PointsGeneralPolygons(nl, nv, v, r.params());
+       ri.PointsGeneralPolygons(std::move(nl), std::move(nv), std::move(v), r.params());
      }},
   });
 }

@@ -22,8 +22,18 @@ struct Arg {
   enum Kind { Num, Str, NumArr, StrArr } kind = Num;
   double num = 0;                  ///< a Num
   std::string str;                 ///< a Str
-  std::vector<double> nums;        ///< a NumArr
+  std::vector<double> nums;        ///< a NumArr (or, with ints, what follows them)
+  std::vector<int> ints;           ///< a NumArr of integers only, as read (nums empty then)
   std::vector<std::string> strs;   ///< a StrArr
+  size_t count() const { return ints.empty() ? nums.size() : ints.size(); }
+  double element(size_t i) const { return ints.empty() ? nums[i] : double(ints[i]); }
+  /// The array as doubles (ints converted, the same values).
+  std::vector<double> takeDoubles() {
+    if (ints.empty()) return std::move(nums);
+    std::vector<double> d(ints.begin(), ints.end());
+    std::vector<int>().swap(ints);
+    return d;
+  }
   int line = 0, column = 0;  ///< where it starts in its request's file
 };
 
@@ -75,9 +85,9 @@ struct Request {
       ++pos;
       return a.num;
     }
-    if (a.kind == Arg::NumArr && sub < a.nums.size()) {
-      double v = a.nums[sub++];
-      if (sub == a.nums.size()) ++pos, sub = 0;
+    if (a.kind == Arg::NumArr && sub < a.count()) {
+      double v = a.element(sub++);
+      if (sub == a.count()) ++pos, sub = 0;
       return v;
     }
     fail(at(a), std::string("expected a number, got ") + argKindName(a.kind));
@@ -115,7 +125,8 @@ struct Request {
     if (sub != 0 || (a.kind != Arg::NumArr && a.kind != Arg::Num))
       fail(at(a), std::string("expected an integer array, got ") + argKindName(a.kind));
     if (a.kind == Arg::Num) a.nums.assign(1, a.num);
-    if (a.nums.size() > maxLen) fail(at(a), "array too long");
+    if (a.count() > maxLen) fail(at(a), "array too long");
+    if (!a.ints.empty()) return ++pos, std::move(a.ints);  // read as integers: moved, not converted
     std::vector<int> out;
     out.reserve(a.nums.size());
     for (double v : a.nums) {
@@ -133,9 +144,9 @@ struct Request {
     if (sub != 0 || (a.kind != Arg::NumArr && a.kind != Arg::Num))
       fail(at(a), std::string("expected a number array, got ") + argKindName(a.kind));
     if (a.kind == Arg::Num) a.nums.assign(1, a.num);
-    if (a.nums.size() > maxLen) fail(at(a), "array too long");
+    if (a.count() > maxLen) fail(at(a), "array too long");
     ++pos;
-    return std::move(a.nums);  // read once
+    return a.takeDoubles();  // read once
   }
   /// Whether the next argument is an array of strings (not a parameter name).
   bool nextIsStringArray() const { return pos < args.size() && sub == 0 && args[pos].kind == Arg::StrArr; }
@@ -145,7 +156,7 @@ struct Request {
   }
   /// A string array; an empty [] reads as one.
   std::vector<std::string> strArray() {
-    if (nextIsArray() && args[pos].kind == Arg::NumArr && args[pos].nums.empty()) return ++pos, std::vector<std::string>{};
+    if (nextIsArray() && args[pos].kind == Arg::NumArr && args[pos].count() == 0) return ++pos, std::vector<std::string>{};
     if (!nextIsStringArray()) fail(hereLoc(), "expected a string array");
     return args[pos++].strs;
   }
@@ -193,7 +204,7 @@ struct Request {
       if (v.kind == Arg::Str) p.strs.push_back(std::move(v.str));
       else if (v.kind == Arg::Num) p.nums.assign(1, v.num);
       else if (isStr) p.strs = std::move(v.strs);
-      else p.nums = std::move(v.nums);
+      else p.nums = v.takeDoubles();
       pl.items().push_back(std::move(p));
       pos += 2;
     }

@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 
 #include <charconv>
+#include <cmath>
 #include <map>
 #include <cstring>
 #include <random>
@@ -295,4 +296,39 @@ TEST(BinaryRib, BadEncodingsAreErrorsWithTheirLocation) {
   EXPECT_NE(error(start + "\311\377\377").find("ends inside an encoded float array"), std::string::npos);
   EXPECT_NE(error(std::string("\314\1\223a b")).find("not a request name"), std::string::npos);
   EXPECT_NE(error(start + std::string("\244\177\200\0\0", 5)).find("not finite"), std::string::npos);  // +inf
+}
+
+// A mesh's indices are read as the integers they are (half the memory of
+// doubles, no conversion); the first number that is not one turns the
+// array into doubles of the same values (-0 stays -0).
+TEST(RibLexer, IntegerArraysAreReadAsIntegers) {
+  auto read = [](const std::string& text, std::vector<double>& d, std::vector<int>& i) {
+    RibLexer lex(text, "f");
+    EXPECT_EQ(lex.next().kind, Token::LBracket);
+    lex.numbers(d, &i);
+    EXPECT_EQ(lex.next().kind, Token::RBracket) << text;
+  };
+  std::vector<double> d;
+  std::vector<int> i;
+  read("[0 1 -2 123456789 +7]", d, i);
+  EXPECT_TRUE(d.empty());
+  EXPECT_EQ(i, (std::vector<int>{0, 1, -2, 123456789, 7}));
+  d.clear(), i.clear();
+  read("[0 1 2.5 3]", d, i);
+  EXPECT_TRUE(i.empty());
+  EXPECT_EQ(d, (std::vector<double>{0, 1, 2.5, 3}));
+  d.clear(), i.clear();
+  read("[1 -0 2]", d, i);
+  ASSERT_EQ(d.size(), 3u);
+  EXPECT_TRUE(std::signbit(d[1])) << "-0 read as an integer lost its sign";
+  d.clear(), i.clear();
+  read("[1 1234567890 1e2]", d, i);  // 10 digits: not an int for sure; 1e2: a float
+  EXPECT_EQ(d, (std::vector<double>{1, 1234567890, 100}));
+  Encoder e;  // encoded integers too, and a float array after them
+  e.out = "[";
+  e.fixed(-300, 2, 0), e.fixed(5, 1, 0);
+  e.out += "]";
+  d.clear(), i.clear();
+  read(e.out, d, i);
+  EXPECT_EQ(i, (std::vector<int>{-300, 5}));
 }
