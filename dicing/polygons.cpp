@@ -1,6 +1,7 @@
 #include "dicing/polygons.h"
 
 #include <algorithm>
+#include <atomic>
 #include <string>
 
 namespace spangle {
@@ -393,21 +394,24 @@ void makePolygons(const PolygonMesh& mesh, const M44d& toCamera, std::shared_ptr
   }
 }
 
-PolygonFaces::PolygonFaces(PolygonMesh mesh, const M44d& toCamera, std::shared_ptr<const Attributes> attrs, bool flip,
-                           const FileLoc& loc, Diagnostics& diag)
-    : mesh_(std::move(mesh)), toCamera_(toCamera), invT_(toCamera.inverse()), attrs_(std::move(attrs)), flip_(flip),
-      loc_(loc) {
-  const Param& pp = pointsOf(mesh_, loc_);
-  nP_ = int(pp.nums.size() / 3);
-  corners_ = checkTopology(mesh_, nP_, loc_);
-  MeshPrimvars(mesh_, nP_, mesh_.loopsPerFace.size(), corners_, diag);  // its warnings, once, now
+namespace {
+std::atomic<int64_t> g_shapesMade{0};
+}
+int64_t PolygonShape::made() { return g_shapesMade.load(); }
+
+PolygonShape::PolygonShape(PolygonMesh m, const FileLoc& loc, Diagnostics& diag) : mesh(std::move(m)) {
+  ++g_shapesMade;
+  const Param& pp = pointsOf(mesh, loc);
+  nP = int(pp.nums.size() / 3);
+  corners = checkTopology(mesh, nP, loc);
+  MeshPrimvars(mesh, nP, mesh.loopsPerFace.size(), corners, diag);  // its warnings, once, now
   // Each face's first loop and corner, and the faces in the Morton order
   // of their first corners (10 bits an axis in the points' box; ties by
   // index): a run of that order is a region of the mesh.
-  const size_t nf = mesh_.loopsPerFace.size();
-  loop0_.resize(nf), corner0_.resize(nf);
+  const size_t nf = mesh.loopsPerFace.size();
+  loop0.resize(nf), corner0.resize(nf);
   Imath::Box3d box;
-  for (int i = 0; i < nP_; ++i) box.extendBy(V3d(pp.nums[size_t(i) * 3], pp.nums[size_t(i) * 3 + 1], pp.nums[size_t(i) * 3 + 2]));
+  for (int i = 0; i < nP; ++i) box.extendBy(V3d(pp.nums[size_t(i) * 3], pp.nums[size_t(i) * 3 + 1], pp.nums[size_t(i) * 3 + 2]));
   const V3d size = box.size();
   auto spread = [](uint64_t x) {  // 10 bits to every third of 30
     uint64_t r = 0;
@@ -420,31 +424,40 @@ PolygonFaces::PolygonFaces(PolygonMesh mesh, const M44d& toCamera, std::shared_p
   std::vector<uint64_t> key(nf);
   size_t loop = 0, corner = 0;
   for (size_t f = 0; f < nf; ++f) {
-    loop0_[f] = uint32_t(loop), corner0_[f] = uint32_t(corner);
-    const double* p = &pp.nums[size_t(mesh_.indices[corner]) * 3];
+    loop0[f] = uint32_t(loop), corner0[f] = uint32_t(corner);
+    const double* p = &pp.nums[size_t(mesh.indices[corner]) * 3];
     key[f] = (spread(cell(p[0], box.min.x, size.x)) | spread(cell(p[1], box.min.y, size.y)) << 1 |
               spread(cell(p[2], box.min.z, size.z)) << 2)
                  << 32 |
              f;
-    for (int l = 0; l < mesh_.loopsPerFace[f]; ++l) corner += size_t(mesh_.vertsPerLoop[loop++]);
+    for (int l = 0; l < mesh.loopsPerFace[f]; ++l) corner += size_t(mesh.vertsPerLoop[loop++]);
   }
   std::sort(key.begin(), key.end());
-  order_.resize(nf);
-  for (size_t i = 0; i < nf; ++i) order_[i] = uint32_t(key[i] & 0xffffffffu);
-  // The box of each block of kBlock faces of that order.
+  order.resize(nf);
+  for (size_t i = 0; i < nf; ++i) order[i] = uint32_t(key[i] & 0xffffffffu);
+}
+
+PolygonFaces::PolygonFaces(std::shared_ptr<const PolygonShape> shape, const M44d& toCamera,
+                           std::shared_ptr<const Attributes> attrs, bool flip, const FileLoc& loc)
+    : shape_(std::move(shape)), toCamera_(toCamera), invT_(toCamera.inverse()), attrs_(std::move(attrs)), flip_(flip),
+      loc_(loc) {
+  // The box of each block of kBlock faces of the shape's order, where this
+  // mesh is.
+  const size_t nf = size();
   blocks_.resize((nf + kBlock - 1) / kBlock);
   for (size_t k = 0; k < blocks_.size(); ++k) blocks_[k] = facesBound(k * kBlock, std::min(nf, (k + 1) * kBlock));
 }
 
 Box3f PolygonFaces::facesBound(size_t i0, size_t i1) const {
-  const Param& pp = *mesh_.params.find("P");
+  const PolygonMesh& mesh = shape_->mesh;
+  const Param& pp = *mesh.params.find("P");
   Box3f b;
   for (size_t i = i0; i < i1; ++i) {
-    const uint32_t f = order_[i];
-    size_t corner = corner0_[f], loop = loop0_[f];
-    for (int l = 0; l < mesh_.loopsPerFace[f]; ++l, ++loop)
-      for (int k = 0; k < mesh_.vertsPerLoop[loop]; ++k) {
-        const double* p = &pp.nums[size_t(mesh_.indices[corner++]) * 3];
+    const uint32_t f = shape_->order[i];
+    size_t corner = shape_->corner0[f], loop = shape_->loop0[f];
+    for (int l = 0; l < mesh.loopsPerFace[f]; ++l, ++loop)
+      for (int k = 0; k < mesh.vertsPerLoop[loop]; ++k) {
+        const double* p = &pp.nums[size_t(mesh.indices[corner++]) * 3];
         V3d c;
         toCamera_.multVecMatrix(V3d(p[0], p[1], p[2]), c);
         b.extendBy(V3f(c));
@@ -464,12 +477,13 @@ Box3f PolygonFaces::bound(size_t i0, size_t i1) const {
 }
 
 void PolygonFaces::make(size_t i0, size_t i1, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out) const {
-  const Param& pp = *mesh_.params.find("P");
-  const MeshPrimvars pv(mesh_, nP_, mesh_.loopsPerFace.size(), corners_, diag);
+  const PolygonShape& sh = *shape_;
+  const Param& pp = *sh.mesh.params.find("P");
+  const MeshPrimvars pv(sh.mesh, sh.nP, sh.mesh.loopsPerFace.size(), sh.corners, diag);
   Face face;
   for (size_t i = i0; i < i1; ++i) {
-    const uint32_t f = order_[i];
-    makeFace(mesh_, pp, pv, toCamera_, invT_, attrs_, flip_, int(f), loop0_[f], corner0_[f], face, out);
+    const uint32_t f = sh.order[i];
+    makeFace(sh.mesh, pp, pv, toCamera_, invT_, attrs_, flip_, int(f), sh.loop0[f], sh.corner0[f], face, out);
   }
 }
 

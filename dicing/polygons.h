@@ -75,15 +75,30 @@ void makePolygons(const PolygonMesh& mesh, const M44d& objectToCamera, std::shar
                   bool flipNormals, const FileLoc& loc, Diagnostics& diag,
                   std::vector<std::unique_ptr<Surface>>& out);
 
+/// A polygon mesh in its own space, checked as makePolygons checks it, with
+/// each face's first loop and corner and the faces in the Morton order of
+/// their first corners (a run of that order is a region of the mesh): what
+/// does not depend on where the mesh is drawn, so every instance of an
+/// object shares it.
+struct PolygonShape {
+  PolygonShape(PolygonMesh mesh, const FileLoc& loc, Diagnostics& diag);
+  /// Shapes made so far in this process (instances share one).
+  static int64_t made();
+  PolygonMesh mesh;
+  int nP = 0;
+  size_t corners = 0;
+  std::vector<uint32_t> order, loop0, corner0;
+};
+
 /// A polygon mesh whose faces are made only where a bucket needs them
-/// (issue 24): the mesh held once and checked as makePolygons checks it,
-/// its faces in the Morton order of their first corners, so that a run of
-/// them is a region of the mesh.
+/// (issue 24): its shape held once (and shared by an object's instances),
+/// here with where it is drawn: its transform, attributes and the
+/// camera-space box of every block of its faces.
 class PolygonFaces {
  public:
-  PolygonFaces(PolygonMesh mesh, const M44d& objectToCamera, std::shared_ptr<const Attributes> attrs, bool flipNormals,
-               const FileLoc& loc, Diagnostics& diag);
-  size_t size() const { return order_.size(); }
+  PolygonFaces(std::shared_ptr<const PolygonShape> shape, const M44d& objectToCamera,
+               std::shared_ptr<const Attributes> attrs, bool flipNormals, const FileLoc& loc);
+  size_t size() const { return shape_->order.size(); }
   const Attributes& attributes() const { return *attrs_; }
   /// The camera-space box of the corners of faces [i0, i1) of that order
   /// (it holds every surface they make): from the boxes of the blocks of
@@ -94,14 +109,11 @@ class PolygonFaces {
   void make(size_t i0, size_t i1, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out) const;
 
  private:
-  PolygonMesh mesh_;
+  std::shared_ptr<const PolygonShape> shape_;
   M44d toCamera_, invT_;
   std::shared_ptr<const Attributes> attrs_;
   bool flip_;
   FileLoc loc_;
-  int nP_ = 0;
-  size_t corners_ = 0;
-  std::vector<uint32_t> order_, loop0_, corner0_;
   std::vector<Box3f> blocks_;
   Box3f facesBound(size_t i0, size_t i1) const;
 };

@@ -87,11 +87,25 @@ struct RiBuilder::InstanceCache {
   };
   std::mutex mu;
   std::map<const void*, Entry> byObject;
+  /// Large polygon meshes of deferred instances' objects, by the object's
+  /// request that made them (kept alive by its Entry): one shape for every
+  /// instance.
+  std::map<const void*, std::shared_ptr<const PolygonShape>> polygonShapes;
   static bool sameShape(const Shape& s, const Attributes& a) {
     return s.ustep == a.ustep && s.vstep == a.vstep && std::equal(s.ubasis, s.ubasis + 16, a.ubasis) &&
            std::equal(s.vbasis, s.vbasis + 16, a.vbasis);
   }
 };
+
+std::shared_ptr<const PolygonShape> RiBuilder::sharedShape(const void* key, std::shared_ptr<const PolygonShape> made) {
+  std::lock_guard<std::mutex> lock(instances_->mu);
+  auto& shapes = instances_->polygonShapes;
+  if (!made) {
+    auto it = shapes.find(key);
+    return it == shapes.end() ? nullptr : it->second;
+  }
+  return shapes.emplace(key, std::move(made)).first->second;
+}
 
 RiBuilder::RiBuilder(const Seed& seed, Diagnostics& diag)
     : Ri(diag), shaders_(*seed.common->shaders), policy_(seed.common->policy), options_(seed.common->options),
@@ -101,6 +115,7 @@ RiBuilder::RiBuilder(const Seed& seed, Diagnostics& diag)
   setDeclarations(seed.common->decls);
   objects() = seed.common->objects;
   instances_ = seed.common->instances;
+  if (seed.object) replayBegin_ = seed.object->data(), replayEnd_ = seed.object->data() + seed.object->size();
   // Inside the world, in a block of its own: the archive's attribute and
   // transform changes stay in it.
   inWorld_ = inFrame_ = true;

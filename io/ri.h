@@ -30,6 +30,7 @@ struct Request;
 
 class PluginRegistry;
 struct PolygonMesh;
+struct PolygonShape;
 
 /// A file a scene asks to be made (MakeShadow). The parse only checks it
 /// (the output may be replaced); whoever drives the frames makes it, in
@@ -75,6 +76,11 @@ class Ri {
   /// Location of the request being executed (for errors and warnings).
   void setLoc(const FileLoc& loc) { loc_ = loc; }
   const FileLoc& loc() const { return loc_; }
+  /// The recorded request being executed again (an object's, replayed by
+  /// ObjectInstance), or null: what a builder keys what it shares between
+  /// instances by.
+  void setOrigin(const void* request) { origin_ = request; }
+  const void* origin() const { return origin_; }
   Diagnostics& diag() { return diag_; }
 
   /// The type of a parameter name: Declare'd or standard.
@@ -208,6 +214,7 @@ class Ri {
  protected:
   Diagnostics& diag_;
   FileLoc loc_;
+  const void* origin_ = nullptr;
   const std::map<std::string, TypeDecl>& declarations() const { return decls_; }
   void setDeclarations(const std::map<std::string, TypeDecl>& d) { decls_ = d; }
 
@@ -381,7 +388,12 @@ class RiBuilder final : public Ri {
   void addSurfaces(std::vector<std::unique_ptr<spangle::Surface>>&& s, const char* request);
   /// A polygon mesh: its surfaces now, or (a large one, not deforming) its
   /// faces made where buckets need them.
-  void addPolygons(PolygonMesh&& m, const char* request);
+  /// `shareable`: it has no primitive variables carried into camera space
+  /// (so its shape may be shared by all instances of the object it is in).
+  void addPolygons(PolygonMesh&& m, const char* request, bool shareable = false);
+  /// The shape made at an instance's object's request `key` (null if none
+  /// yet), or, given `made`, the one kept for all instances (the first).
+  std::shared_ptr<const PolygonShape> sharedShape(const void* key, std::shared_ptr<const PolygonShape> made = nullptr);
   /// The current transform's motion over the shutter, and the camera's
   /// (null: none).
   std::shared_ptr<const SurfaceMotion> transformMotion();
@@ -425,6 +437,9 @@ class RiBuilder final : public Ri {
   std::unique_ptr<Scene> scene_;
   std::shared_ptr<const SeedCommon> common_;  // for instances: taken again after stateChanged()
   std::shared_ptr<InstanceCache> instances_;  // objects' kinds and bounds: shared with the builders of instances
+  // An instance's builder: the object it replays (its requests' addresses).
+  const void* replayBegin_ = nullptr;
+  const void* replayEnd_ = nullptr;
   bool inFrame_ = false, inWorld_ = false;
   int framesDone_ = 0;
   // Inside MotionBegin ... MotionEnd.

@@ -119,7 +119,7 @@ DelayedArchive faceRun(FaceRun run, const FileLoc& loc, const std::string& what)
 }
 }  // namespace
 
-void RiBuilder::addPolygons(PolygonMesh&& m, const char* request) {
+void RiBuilder::addPolygons(PolygonMesh&& m, const char* request, bool shareable) {
   if (inMotion_ || !solids_.empty() || m.loopsPerFace.size() <= 2 * kFacesALeaf) {
     std::vector<std::unique_ptr<spangle::Surface>> v;
     makePolygons(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
@@ -127,8 +127,20 @@ void RiBuilder::addPolygons(PolygonMesh&& m, const char* request) {
     return;
   }
   // A large mesh is held once; its faces are made where buckets need them.
+  // An instance's is the object's, one shape for them all (only the
+  // object's own requests: their addresses last as long as its cache entry).
+  std::shared_ptr<const PolygonShape> shape;
+  const void* key = nullptr;
+  if (shareable && origin() && replayBegin_ && std::less_equal<const void*>()(replayBegin_, origin()) &&
+      std::less<const void*>()(origin(), replayEnd_))
+    key = origin();
+  if (key) shape = sharedShape(key);
+  if (!shape) {
+    shape = std::make_shared<const PolygonShape>(std::move(m), loc_, diag_);
+    if (key) shape = sharedShape(key, std::move(shape));  // (another thread's, if it came first)
+  }
   FaceRun run;
-  run.faces = std::make_shared<const PolygonFaces>(std::move(m), cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_);
+  run.faces = std::make_shared<const PolygonFaces>(std::move(shape), cur_.xform, sharedAttrs(), flipNormals(), loc_);
   if (cur_.lodWeight <= 0) return;  // outside this level's DetailRange: checked, not drawn (as makePolygons)
   run.i1 = run.faces->size();
   run.motion = transformMotion();
@@ -447,25 +459,27 @@ void RiBuilder::GeneralPolygon(const std::vector<int>& nverts, const ParamList& 
 
 void RiBuilder::PointsPolygons(std::vector<int> nverts, std::vector<int> verts, ParamList params) {
   requireWorld("PointsPolygons");
+  const bool shareable = !hasTypedPrimvars(params);
   typedToCamera(params);
   PolygonMesh m;
   m.loopsPerFace.assign(nverts.size(), 1);
   m.vertsPerLoop = std::move(nverts);
   m.indices = std::move(verts);
   m.params = std::move(params);
-  addPolygons(std::move(m), "PointsPolygons");
+  addPolygons(std::move(m), "PointsPolygons", shareable);
 }
 
 void RiBuilder::PointsGeneralPolygons(std::vector<int> nloops, std::vector<int> nverts, std::vector<int> verts,
                                       ParamList params) {
   requireWorld("PointsGeneralPolygons");
+  const bool shareable = !hasTypedPrimvars(params);
   typedToCamera(params);
   PolygonMesh m;
   m.loopsPerFace = std::move(nloops);
   m.vertsPerLoop = std::move(nverts);
   m.indices = std::move(verts);
   m.params = std::move(params);
-  addPolygons(std::move(m), "PointsGeneralPolygons");
+  addPolygons(std::move(m), "PointsGeneralPolygons", shareable);
 }
 
 void RiBuilder::Basis(const PatchBasis& u, int ustep, const PatchBasis& v, int vstep) {

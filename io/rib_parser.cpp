@@ -482,6 +482,7 @@ void RibParser::replayObject(const std::vector<Request>& object, const std::stri
     checkpoint("instancing objects");
     Request copy = r;
     copy.ri = &ri_;
+    copy.origin = &r;
     execute(copy, name, depth);
   }
 }
@@ -527,6 +528,7 @@ void RibParser::execute(Request& req, const std::string& name, int depth) {
     return;
   }
   ri_.setLoc(req.loc);
+  ri_.setOrigin(req.origin);
     if (req.info && req.info->handler) {
       (*req.info->handler)(req, ri_);
     } else if (own == RequestInfo::Version) {

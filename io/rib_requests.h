@@ -66,6 +66,7 @@ const RequestInfo* requestInfo(const std::string& name);
 struct Request {
   std::string name;
   const RequestInfo* info = nullptr;  ///< requestInfo(name)
+  const Request* origin = nullptr;    ///< the object's request this is a copy of (replayed), or null
   FileLoc loc;
   std::vector<Arg> args;
   size_t pos = 0, sub = 0;  // next argument, and next element within an array

@@ -1,6 +1,7 @@
 // Procedural "DelayedReadArchive": read only when a bucket first needs its
 // bound, with the graphics state of its request; the same pixels as reading
 // it at once; errors in it located in the archive.
+#include "dicing/polygons.h"
 #include "test_util.h"
 
 #include <gtest/gtest.h>
@@ -533,4 +534,58 @@ TEST(PolygonMesh, ALargeMeshMakesItsFacesWhereBucketsNeedThem) {
   EXPECT_GT(eager.r.result.stats.micropolygons, 3000u);
   EXPECT_TRUE(samePixels(lazy.r, eager.r));
   EXPECT_TRUE(samePixels(lazy.r, lazy2.r));
+}
+
+TEST(ObjectInstance, InstancesOfALargeMeshShareItsShape) {
+  // An object's large mesh is kept once, in its own space: every instance
+  // (turned, scaled, coloured) makes its faces from that one shape, with
+  // its own transform and attributes, and draws exactly what the same mesh
+  // written out at each place draws. A mesh with a primitive variable
+  // carried into camera space (Pref) is the instance's own.
+  const int nx = 24, ny = 14;
+  std::string nv, idx, P, Cs;
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      const int a = j * (nx + 1) + i;
+      nv += "4 ";
+      idx += std::to_string(a) + " " + std::to_string(a + 1) + " " + std::to_string(a + nx + 2) + " " +
+             std::to_string(a + nx + 1) + " ";
+    }
+  for (int j = 0; j <= ny; ++j)
+    for (int i = 0; i <= nx; ++i) {
+      const double x = 1.2 * i / nx - 0.6, y = 0.7 * j / ny - 0.35;
+      P += std::to_string(x) + " " + std::to_string(y) + " " + std::to_string(0.1 * std::sin(9 * x) * std::cos(7 * y)) + " ";
+      Cs += std::to_string(double(i) / nx) + " 0.5 " + std::to_string(double(j) / ny) + " ";
+    }
+  const std::string mesh = "PointsPolygons [" + nv + "] [" + idx + "] \"P\" [" + P + "] \"Cs\" [" + Cs + "]\n";
+  const std::string prefMesh = "PointsPolygons [" + nv + "] [" + idx + "] \"P\" [" + P + "] \"vertex point Pref\" [" + P + "]\n";
+  const std::string header =
+      "Format 96 64 1\nPixelSamples 2 2\nOption \"limits\" \"bucketsize\" [8]\nProjection \"perspective\" \"fov\" "
+      "[45]\nTranslate 0 0 4\nRotate -30 1 0 0\nWorldBegin\nLightSource \"distantlight\" 1 \"from\" [1 1 -2]\n"
+      "Surface \"plastic\"\n";
+  std::string places[9];
+  for (int k = 0; k < 9; ++k)
+    places[k] = "Translate " + std::to_string((k % 3 - 1) * 1.3) + " " + std::to_string((k / 3 - 1) * 0.9) +
+                " 0\nRotate " + std::to_string(k * 40) + " 0 0 1\nScale " + std::to_string(0.7 + 0.1 * k) +
+                " 1 1\nColor [1 " + std::to_string(k / 9.0) + " 0.3]\n";
+  std::string inst = "ObjectBegin \"sheet\"\n" + mesh + "ObjectEnd\nObjectBegin \"pref\"\n" + prefMesh + "ObjectEnd\n";
+  std::string flat;
+  for (int k = 0; k < 9; ++k) {
+    const bool pref = k >= 7;
+    inst += "AttributeBegin\n" + places[k] + "ObjectInstance \"" + (pref ? "pref" : "sheet") + "\"\nAttributeEnd\n";
+    flat += "AttributeBegin\n" + places[k] + (pref ? prefMesh : mesh) + "AttributeEnd\n";
+  }
+  const int64_t s0 = PolygonShape::made();
+  Counted a = renderCounted(header + inst + "WorldEnd\n", 2);
+  const int64_t s1 = PolygonShape::made();
+  Counted b = renderCounted(header + flat + "WorldEnd\n", 2);
+  const int64_t s2 = PolygonShape::made();
+  EXPECT_EQ(a.deferred, 9u);
+  // Seven instances (and the replay that bounds the object) share one
+  // shape; the two with Pref have their own (and the bounding replay one).
+  EXPECT_EQ(s1 - s0, 1 + 3);
+  EXPECT_EQ(s2 - s1, 9);
+  EXPECT_GT(a.r.result.stats.micropolygons, 2000u);
+  EXPECT_EQ(a.r.result.stats.primitives, b.r.result.stats.primitives);
+  EXPECT_TRUE(samePixels(a.r, b.r));
 }
