@@ -34,10 +34,13 @@ void Worker::endBucket() {
 namespace {
 
 /// Grid g of node p, shaded once (by the first bucket to need it).
-void shadeOnce(GridEntry& g, Worker& w, BucketWork& work) {
+void shadeOnce(GridEntry& g, Node& p, Worker& w, BucketWork& work) {
   work.failure.once(g.shaded, [&] {
     std::unique_ptr<ShadedGrid> sg = work.tree.newGrid();
-    if (!work.builder.build(g.desc, w.scratch, w.hider, *sg, w.stats, w.wDice, w.wShade)) {
+    const bool made = work.builder.build(*g.desc, w.scratch, w.hider, *sg, w.stats, w.wDice, w.wShade);
+    g.desc.reset();  // diced and shaded: what waits for the other buckets is the grid
+    NodeTree::shaded(p);
+    if (!made) {
       work.tree.recycle(std::move(sg));
       return;
     }
@@ -72,22 +75,21 @@ void visitNode(Node& p, int bx, int by, const Box2f& sr, Worker& w, BucketWork& 
 /// holds), or shaded (once) and hidden into the bucket.
 void visitGrid(GridEntry& g, Node& p, const Box2f& sr, Worker& w, BucketWork& work) {
   Stats& st = w.stats;
-  const GridDesc& t = g.desc;
-  if (t.raster.max.x < sr.min.x || t.raster.min.x > sr.max.x || t.raster.max.y < sr.min.y ||
-      t.raster.min.y > sr.max.y) {
+  if (g.raster.max.x < sr.min.x || g.raster.min.x > sr.max.x || g.raster.max.y < sr.min.y ||
+      g.raster.min.y > sr.max.y) {
     work.tree.releaseGrid(p, g);
     return;
   }
-  if (w.hider.occluded(t.raster, t.zmin)) {
+  if (w.hider.occluded(g.raster, g.zmin)) {
     ++st.culled_occlusion;
     work.tree.releaseGrid(p, g);
     return;
   }
-  shadeOnce(g, w, work);
+  shadeOnce(g, p, w, work);
   if (g.grid) {
     const auto c2 = Clock::now();
     ++st.grid_uses;
-    w.hider.hide(*g.grid, t.surf->attributes().smoothShading, st);
+    w.hider.hide(*g.grid, g.smoothShading, st);
     w.wHide += since(c2);
   }
   work.tree.releaseGrid(p, g);

@@ -96,7 +96,11 @@ void NodeTree::split(Node& p, const Box2f& keep, Stats& st, double& seconds) {
     grids.reserve(descs.size());
     for (size_t k = 0; k < descs.size(); ++k) {
       auto g = std::make_unique<GridEntry>();
-      g->desc = descs[k];
+      const GridDesc& d = descs[k];
+      g->raster = d.raster, g->zmin = d.zmin;
+      g->key[0] = d.c[0].u, g->key[1] = d.c[0].v, g->key[2] = d.c[3].u, g->key[3] = d.c[3].v;
+      g->smoothShading = d.surf->attributes().smoothShading;
+      g->desc = std::make_unique<GridDesc>(d);
       g->seq = uint32_t(k);
       g->rect = within(p, buckets_.rectOf(descs[k].raster));
       grids.push_back(std::move(g));
@@ -123,6 +127,7 @@ void NodeTree::split(Node& p, const Box2f& keep, Stats& st, double& seconds) {
       return refs;
     };
     for (auto& g : grids) g->refs = pending(g->rect);
+    p.unshaded = int(grids.size());
     for (size_t k = 0; k < nodes.size(); ++k) {
       Node* n = nodes[k].get();
       n->parent = &p, n->slot = uint32_t(k);
@@ -197,6 +202,11 @@ std::unique_ptr<ShadedGrid> NodeTree::newGrid() {
   return g;
 }
 
+void NodeTree::shaded(Node& p) {
+  if (p.unshaded.fetch_sub(1, std::memory_order_acq_rel) == 1 && p.own && p.kids && p.kids->nodes.empty())
+    p.own.reset();
+}
+
 void NodeTree::keep(const ShadedGrid& g) {
   const int64_t live = (live_ += int64_t(g.bytes()));
   for (int64_t peak = peak_.load(); live > peak && !peak_.compare_exchange_weak(peak, live);) {
@@ -208,8 +218,7 @@ Item itemOf(Node& n) {
 }
 
 Item itemOf(Node& owner, GridEntry& g) {
-  const GridDesc& d = g.desc;
-  return Item{d.zmin, owner.prim, owner.sub, 1, {d.c[0].u, d.c[0].v, d.c[3].u, d.c[3].v}, &owner, &g};
+  return Item{g.zmin, owner.prim, owner.sub, 1, {g.key[0], g.key[1], g.key[2], g.key[3]}, &owner, &g};
 }
 
 }  // namespace spangle::frame

@@ -59,7 +59,13 @@ struct BucketLayout {
 /// first time a bucket needs it, hidden into every bucket it touches, freed
 /// when the last of them is done with it.
 struct GridEntry {
-  GridDesc desc;
+  /// How to dice it: kept until it is shaded (a grid waiting for its other
+  /// buckets keeps only what follows).
+  std::unique_ptr<GridDesc> desc;
+  Box2f raster;                  ///< its raster bound (desc's)
+  float zmin = 0;                ///< its nearest depth (desc's)
+  double key[4] = {0, 0, 0, 0};  ///< its corners' parameters: its place in a bucket's order
+  bool smoothShading = false;    ///< its surface's ShadingInterpolation
   uint32_t seq = 0;  ///< its place among its node's grids
   BucketRect rect;
   OnceFlag shaded;
@@ -107,6 +113,9 @@ struct Node {
   uint64_t sub = 0;          ///< its place within what that archive gave (0: the scene's own)
   const Surface* surf = nullptr;          ///< the surface, or null for a delayed archive
   std::unique_ptr<const Surface> own;     ///< the surface, where an archive or instance made it
+  /// Its grids not yet shaded: when the last is, and it gave no deferred
+  /// pieces, the surface it owns is freed (its grids need it no more).
+  std::atomic<int> unshaded{0};
   Node* parent = nullptr;                  ///< the node whose kids->nodes[slot] this is (null: the scene's)
   uint32_t slot = 0;
   const DelayedArchive* proc = nullptr;   ///< the delayed archive (surf null)
@@ -158,6 +167,8 @@ class NodeTree {
   /// cannot touch the bucket that asks (its sample region `keep`) is left
   /// for the buckets it does touch. A delayed archive is read here.
   void split(Node& p, const Box2f& keep, Stats& st, double& seconds);
+  /// One of p's grids is shaded (see Node::unshaded).
+  static void shaded(Node& p);
   /// A bucket is done with grid g of node p: the last one frees it.
   void releaseGrid(Node& p, GridEntry& g);
   /// Bucket (bx, by) is done with node p. If it culled p whole, it never
