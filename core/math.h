@@ -27,6 +27,7 @@ using C3f = Imath::C3f;
 constexpr double kPi = 3.14159265358979323846;
 
 inline double radians(double deg) { return deg * (kPi / 180.0); }
+inline double degrees(double rad) { return rad * (180.0 / kPi); }
 
 /// Point transform (row vectors, as RIB and Imath).
 inline V3f xformPoint(const M44d& m, const V3f& p) {

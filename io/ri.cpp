@@ -517,6 +517,31 @@ void RiBuilder::Rotate(double angle, double x, double y, double z) {
   transformOp([&](const M44d& m) { return r * m; });
 }
 
+void RiBuilder::Skew(double angle, const V3d& d1, const V3d& d2) {
+  if (!finite(angle) || !finite(d1.length2()) || !finite(d2.length2()) || !(d1.length2() > 0) ||
+      !(d2.length2() > 0))
+    throw SceneError(loc_, "Skew needs a finite angle and two non-zero axes");
+  // In the plane of the axes: e2 along d2, e1 across it towards d1. A point
+  // moves along e2 by k times its distance along e1; d1, at phi from d2,
+  // lands at phi - angle from it: k = cot(phi - angle) - cot(phi).
+  const V3d e2 = d2.normalized(), d1n = d1.normalized();
+  const double c = d1n.dot(e2);
+  const V3d across = d1n - e2 * c;
+  const double s = across.length();
+  if (!(s > 1e-9)) throw SceneError(loc_, "Skew's two axes are parallel: no plane to skew in");
+  const V3d e1 = across / s;
+  const double phi = std::atan2(s, c), to = phi - radians(angle);
+  if (!(to > 0) || !(to < kPi))
+    throw SceneError(loc_, "Skew angle " + std::to_string(angle) + " is not within (" +
+                               std::to_string(degrees(phi) - 180) + ", " + std::to_string(degrees(phi)) +
+                               ") degrees, the range the angle between its axes allows");
+  const double k = std::cos(to) / std::sin(to) - c / s;
+  M44d t;  // row vectors: p' = p + k (p . e1) e2
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) t[i][j] += k * e1[i] * e2[j];
+  transformOp([&](const M44d& m) { return t * m; });
+}
+
 void RiBuilder::Scale(double x, double y, double z) {
   if (!finite(x) || !finite(y) || !finite(z)) throw SceneError(loc_, "Scale needs finite values");
   M44d sc;

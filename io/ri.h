@@ -128,6 +128,9 @@ class Ri {
   virtual void ConcatTransform(const double m[16]) {}
   virtual void Translate(double x, double y, double z) {}
   virtual void Rotate(double angle, double x, double y, double z) {}
+  /// A shear along axis d2: points along d1 are moved onto d1 turned by
+  /// `angle` degrees towards d2 (RISpec's RiSkew).
+  virtual void Skew(double angle, const V3d& d1, const V3d& d2) {}
   virtual void Scale(double x, double y, double z) {}
   virtual void Perspective(double fov) {}
   virtual void CoordinateSystem(const std::string& name) {}
@@ -268,6 +271,7 @@ class RiBuilder final : public Ri {
   void ConcatTransform(const double m[16]) override;
   void Translate(double x, double y, double z) override;
   void Rotate(double angle, double x, double y, double z) override;
+  void Skew(double angle, const V3d& d1, const V3d& d2) override;
   void Scale(double x, double y, double z) override;
   void Perspective(double fov) override;
   void CoordinateSystem(const std::string& name) override;

@@ -375,7 +375,7 @@ int requestKind(const std::string& n) {
   static const std::unordered_map<std::string, int> kinds = [] {
     std::unordered_map<std::string, int> k;
     for (const char* r : {"AttributeBegin", "AttributeEnd", "TransformBegin", "TransformEnd", "ConcatTransform",
-                          "Translate", "Rotate", "Scale", "Attribute", "Color", "Opacity", "ShadingRate",
+                          "Translate", "Rotate", "Scale", "Skew", "Attribute", "Color", "Opacity", "ShadingRate",
                           "GeometricApproximation", "ShadingInterpolation", "Sides", "Orientation",
                           "ReverseOrientation", "Matte", "Surface", "Displacement", "Atmosphere", "Illuminate", "Basis",
                           "Sphere", "Cylinder", "Cone", "Disk", "Paraboloid", "Hyperboloid", "Torus", "Polygon",

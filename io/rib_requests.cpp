@@ -149,6 +149,12 @@ void addBlockAndTransformRequests(Table& h) {
        r.end();
        ri.Translate(v[0], v[1], v[2]);
      }},
+    {"Skew", [](Request& r, Ri& ri) {
+       double v[7];
+       r.nums(v, 7);
+       r.end();
+       ri.Skew(v[0], V3d(v[1], v[2], v[3]), V3d(v[4], v[5], v[6]));
+     }},
     {"Rotate", [](Request& r, Ri& ri) {
        double v[4];
        r.nums(v, 4);
@@ -413,7 +419,7 @@ const std::unordered_set<std::string>& unsupported() {
       "Blobby", "MakeTexture", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
       "TextureCoordinates", "Bound",
       "ColorSamples", "AreaLightSource", "Deformation", "ArchiveRecord",
-      "Skew", "ShadingModel", "Resource", "ResourceBegin", "ResourceEnd", "IfBegin", "IfEnd",
+      "ShadingModel", "Resource", "ResourceBegin", "ResourceEnd", "IfBegin", "IfEnd",
       "Else", "ElseIf", "Camera", "Volume", "VPAtmosphere", "PixelVariance",
       "PixelFidelity", "Integrator", "Bxdf", "Pattern", "Light", "EditBegin", "EditEnd",
       "DelayedReadArchive"};

@@ -305,3 +305,45 @@ TEST(RibBuilder, OrientationLhAndRhAreAbsoluteInsideAndOutsideRelative) {
   EXPECT_EQ(facing("Scale -1 1 1", "outside"), facing("", "outside"));
   EXPECT_THROW(spangle::test::renderRib("Projection \"fisheye\"\nWorldBegin\nWorldEnd\n"), spangle::SceneError);
 }
+
+// Skew (RiSkew) shears along its second axis: points along the first turn
+// by the angle towards the second. A unit square skewed in the xy plane is
+// the parallelogram the formula gives (x moves by k y, k = cot(90 - angle)),
+// checked pixel by pixel away from its edges; bad axes and angles are
+// errors at the request.
+TEST(RibBuilder, SkewShearsAlongItsSecondAxis) {
+  auto render = [](const std::string& skew) {
+    return renderRib("Format 64 64 1\nPixelSamples 4 4\nPixelFilter \"box\" 1 1\nProjection \"orthographic\"\n"
+                     "ScreenWindow -2 2 -2 2\nTranslate 0 0 5\nWorldBegin\nSurface \"constant\"\n" + skew +
+                         "\nPolygon \"P\" [0 0 0  1 0 0  1 1 0  0 1 0]\nWorldEnd\n",
+                     1);
+  };
+  for (const double angle : {45.0, 30.0, -30.0}) {
+    const double k = std::tan(angle * M_PI / 180);  // cot(90 - angle)
+    const Rendered r = render("Skew " + std::to_string(angle) + " 0 1 0  1 0 0");
+    int inside = 0, checked = 0;
+    for (int py = 0; py < 64; ++py)
+      for (int px = 0; px < 64; ++px) {
+        const double x = (px + 0.5) / 16.0 - 2, y = 2 - (py + 0.5) / 16.0;  // the pixel's centre in the world
+        // Distance (in world units) inside the parallelogram 0 <= y <= 1,
+        // k y <= x <= k y + 1 (negative: outside); edges measured across.
+        const double across = std::sqrt(1 + k * k);
+        const double d = std::min({y, 1 - y, (x - k * y) / across, (k * y + 1 - x) / across});
+        if (std::abs(d) < 1.5 / 16.0) continue;  // an edge pixel
+        const float a = r.px(px, py)[3];
+        ++checked;
+        if (d > 0) {
+          ++inside;
+          EXPECT_GT(a, 0.99f) << angle << " at " << px << "," << py;
+        } else {
+          EXPECT_LT(a, 0.01f) << angle << " at " << px << "," << py;
+        }
+      }
+    EXPECT_GT(inside, 150) << angle;
+    EXPECT_GT(checked, 3000) << angle;
+  }
+  EXPECT_EQ(errorAt("WorldBegin\nSkew 45 1 0 0  2 0 0\nWorldEnd\n"), "2:1");  // parallel axes
+  EXPECT_EQ(errorAt("WorldBegin\nSkew 90 0 1 0  1 0 0\nWorldEnd\n"), "2:1");  // onto its second axis
+  EXPECT_EQ(errorAt("WorldBegin\nSkew -95 0 1 0  1 0 0\nWorldEnd\n"), "2:1");
+  EXPECT_EQ(errorAt("WorldBegin\nSkew 10 0 0 0  1 0 0\nWorldEnd\n"), "2:1");
+}
