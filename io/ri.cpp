@@ -55,6 +55,7 @@ struct RiBuilder::SeedCommon {
   std::map<std::string, TypeDecl> decls;
   std::vector<std::string> shaderDirs;  ///< the scene's RSL search path
   Ri::ObjectTable objects;              ///< the objects defined before it (shared requests)
+  Ri::ObjectTable archives;             ///< the inline archives defined before it
   std::shared_ptr<InstanceCache> instances;
 };
 
@@ -114,6 +115,7 @@ RiBuilder::RiBuilder(const Seed& seed, Diagnostics& diag)
   sceneShaderDirs_ = seed.common->shaderDirs;
   setDeclarations(seed.common->decls);
   objects() = seed.common->objects;
+  inlineArchives() = seed.common->archives;
   instances_ = seed.common->instances;
   if (seed.object) replayBegin_ = seed.object->data(), replayEnd_ = seed.object->data() + seed.object->size();
   // Inside the world, in a block of its own: the archive's attribute and
@@ -134,6 +136,7 @@ std::shared_ptr<const RiBuilder::SeedCommon> RiBuilder::makeCommon() const {
   c->decls = declarations();
   c->shaderDirs = sceneShaderDirs_;
   c->objects = const_cast<RiBuilder*>(this)->objects();  // (the handles' requests are shared, not copied)
+  c->archives = const_cast<RiBuilder*>(this)->inlineArchives();
   c->instances = instances_;
   return c;
 }

@@ -92,6 +92,9 @@ class Ri {
   /// defined before it.
   using ObjectTable = std::map<std::string, std::shared_ptr<std::vector<rib_detail::Request>>>;
   ObjectTable& objects() { return objects_; }
+  /// ArchiveBegin "name" ... ArchiveEnd: inline archives' requests by name,
+  /// read by ReadArchive of that name before any file (the scene's too).
+  ObjectTable& inlineArchives() { return archives_; }
 
   // Options
   virtual void Format(int xres, int yres, float pixelAspect) {}
@@ -224,6 +227,7 @@ class Ri {
  private:
   std::map<std::string, TypeDecl> decls_;
   ObjectTable objects_;
+  ObjectTable archives_;
 };
 
 class RiBuilder final : public Ri {

@@ -41,7 +41,7 @@ using namespace rib_detail;
 void RibParser::parseFile(const std::string& path) {
   const auto in = openRibFile(path, "scene file");
   lexRequests(*in, path, &ri_, [&](Request& req) { execute(req, path, 0); });
-  if (inObject_) throw SceneError(FileLoc{path, 0, 0}, "end of input inside ObjectBegin \"" + recording_ + "\" (missing ObjectEnd)");
+  checkClosed(path);
   ri_.finish();
 }
 
@@ -49,7 +49,14 @@ void RibParser::parseArchive(const std::string& path) { parseCached(path, 1); }
 
 void RibParser::parseString(std::string_view src, const std::string& name) {
   parse(src, name, 0);
+  checkClosed(name);
   ri_.finish();
+}
+
+void RibParser::checkClosed(const std::string& name) const {
+  if (inObject_) throw SceneError(FileLoc{name, 0, 0}, "end of input inside ObjectBegin \"" + recording_ + "\" (missing ObjectEnd)");
+  if (archiveDepth_ > 0)
+    throw SceneError(FileLoc{name, 0, 0}, "end of input inside ArchiveBegin \"" + archiveName_ + "\" (missing ArchiveEnd)");
 }
 
 namespace rib_detail {
@@ -417,7 +424,8 @@ class RequestTable {
     const std::pair<const char*, RequestInfo::Own> own[] = {
         {"ObjectBegin", RequestInfo::ObjectBegin}, {"ObjectEnd", RequestInfo::ObjectEnd},
         {"ObjectInstance", RequestInfo::ObjectInstance}, {"ReadArchive", RequestInfo::ReadArchive},
-        {"Procedural", RequestInfo::Procedural}, {"version", RequestInfo::Version}};
+        {"Procedural", RequestInfo::Procedural}, {"version", RequestInfo::Version},
+        {"ArchiveBegin", RequestInfo::ArchiveBegin}, {"ArchiveEnd", RequestInfo::ArchiveEnd}};
     for (const auto& [n, o] : own) add(n, nullptr, o, true);
     for (const std::string& n : unsupported())
       if (!find(n)) add(n, nullptr, RequestInfo::None, false);
@@ -487,6 +495,17 @@ void RibParser::replayObject(const std::vector<Request>& object, const std::stri
   }
 }
 
+bool RibParser::readInline(const std::string& archive, const Request& req, int depth) {
+  auto it = ri_.inlineArchives().find(archive);
+  if (it == ri_.inlineArchives().end()) return false;
+  if (depth + 1 > kMaxArchiveDepth)
+    throw SceneError(req.loc, "ReadArchive nested deeper than " + std::to_string(kMaxArchiveDepth));
+  const std::shared_ptr<const std::vector<Request>> keep = it->second;  // (it may redefine itself)
+  replayObject(*keep, "ArchiveBegin \"" + archive + "\"", depth + 1);
+  ri_.setLoc(req.loc);
+  return true;
+}
+
 void RibParser::execute(Request& req, const std::string& name, int depth) {
   // Object definitions: recorded, replayed by ObjectInstance.
   if (inObject_ && !(req.info && req.info->own == RequestInfo::ObjectEnd)) {
@@ -496,6 +515,27 @@ void RibParser::execute(Request& req, const std::string& name, int depth) {
     ri_.objects()[recording_]->push_back(req);
     return;
   }
+  // Inline archives: recorded, replayed by ReadArchive of their name.
+  const RequestInfo::Own own0 = req.info ? req.info->own : RequestInfo::None;
+  if (archiveDepth_ > 0) {
+    if (own0 == RequestInfo::ArchiveBegin) ++archiveDepth_;
+    if (own0 == RequestInfo::ArchiveEnd && --archiveDepth_ == 0) {
+      req.end();
+      ri_.stateChanged();
+      ri_.inlineArchives()[archiveName_] = std::move(archive_);  // a name used again is redefined
+      return;
+    }
+    archive_->push_back(req);
+    return;
+  }
+  if (own0 == RequestInfo::ArchiveBegin) {
+    archiveName_ = req.str();
+    req.params();  // (no parameters it uses)
+    archiveDepth_ = 1;
+    archive_ = std::make_shared<std::vector<Request>>();
+    return;
+  }
+  if (own0 == RequestInfo::ArchiveEnd) throw SceneError(req.loc, "ArchiveEnd without ArchiveBegin");
   if (!req.info || !req.info->stateLocal) ri_.stateChanged();
   const RequestInfo::Own own = req.info ? req.info->own : RequestInfo::None;
   if (own == RequestInfo::ObjectBegin) {
@@ -545,6 +585,14 @@ void RibParser::execute(Request& req, const std::string& name, int depth) {
         if (b.size() != 6) throw SceneError(req.loc, "Procedural needs a bound of 6 numbers [xmin xmax ymin ymax zmin zmax]");
         for (double x : b)
           if (!std::isfinite(x)) throw SceneError(req.loc, "Procedural bound is not finite");
+        if (ri_.inlineArchives().count(pargs[0])) {
+          // An inline archive is in memory already: read now (a delayed one
+          // in a block of its own, as a delayed archive is read).
+          if (kind == "DelayedReadArchive") ri_.AttributeBegin();
+          readInline(pargs[0], req, depth);
+          if (kind == "DelayedReadArchive") ri_.AttributeEnd();
+          return;
+        }
         const std::string found =
             findArchive(pargs[0], name, req.loc, "Procedural \"" + kind + "\"", ri_.archiveSearchPath());
         if (kind == "DelayedReadArchive") {
@@ -565,7 +613,8 @@ void RibParser::execute(Request& req, const std::string& name, int depth) {
       req.end();
       if (depth + 1 > kMaxArchiveDepth)
         throw SceneError(req.loc, "ReadArchive nested deeper than " + std::to_string(kMaxArchiveDepth));
-      parseCached(findArchive(file, name, req.loc, "ReadArchive", ri_.archiveSearchPath()), depth + 1);
+      if (!readInline(file, req, depth))
+        parseCached(findArchive(file, name, req.loc, "ReadArchive", ri_.archiveSearchPath()), depth + 1);
     } else if (req.info) {  // known, not supported yet
       ri_.diag().warn("unsupported request " + req.name, req.loc,
                       req.name + " is not supported yet; ignored");

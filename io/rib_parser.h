@@ -61,6 +61,16 @@ class RibParser {
   Ri& ri_;
   std::string recording_;  ///< the object being defined ("" outside one)
   bool inObject_ = false;
+  /// ArchiveBegin ... ArchiveEnd being recorded (nested pairs inside it are
+  /// part of it): its name, depth and requests.
+  std::string archiveName_;
+  int archiveDepth_ = 0;
+  std::shared_ptr<std::vector<rib_detail::Request>> archive_;
+  /// ReadArchive (and Procedural ReadArchive/DelayedReadArchive) of an
+  /// inline archive's name: its requests replayed here; false if none.
+  bool readInline(const std::string& name, const rib_detail::Request& req, int depth);
+  /// At the end of the main input: no object or inline archive left open.
+  void checkClosed(const std::string& name) const;
 };
 
 }  // namespace spangle

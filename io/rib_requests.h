@@ -52,7 +52,7 @@ using Handler = std::function<void(Request&, Ri&)>;
 /// What the parser knows of a request's name, looked up once as it is read.
 struct RequestInfo {
   /// The requests the parser executes itself.
-  enum Own { None, ObjectBegin, ObjectEnd, ObjectInstance, ReadArchive, Procedural, Version };
+  enum Own { None, ObjectBegin, ObjectEnd, ObjectInstance, ReadArchive, Procedural, Version, ArchiveBegin, ArchiveEnd };
   Own own = None;
   const Handler* handler = nullptr;  ///< null: the parser's own or unsupported
   int instanceKind = 0;              ///< see RibParser::instanceKind

@@ -589,3 +589,51 @@ TEST(ObjectInstance, InstancesOfALargeMeshShareItsShape) {
   EXPECT_EQ(a.r.result.stats.primitives, b.r.result.stats.primitives);
   EXPECT_TRUE(samePixels(a.r, b.r));
 }
+
+TEST(InlineArchive, ReadArchiveOfItsNameReplaysItsRequests) {
+  // ArchiveBegin "name" ... ArchiveEnd keeps its requests; ReadArchive of
+  // the name reads them in place (before any file of that name), as the
+  // same requests written there would be; DelayedReadArchive of it reads
+  // them in a block of their own; an archive read later (a delayed file)
+  // sees the inline archives defined before it.
+  const fs::path d = tempDir("spangle_inline_archive");
+  const std::string name = (d / "part.rib").string();
+  write(name, "Sphere 0.1 -0.1 0.1 360\n");  // a file of the same name: not read
+  write(d / "later.rib", "ReadArchive \"" + name + "\"\n");
+  const std::string def = "ArchiveBegin \"" + name + "\"\n" + std::string(kPart) + "ArchiveEnd\n";
+  const std::string tail = "Translate -1.2 0 0\nSphere 0.3 -0.3 0.3 360\nWorldEnd\n";
+  const std::string header = std::string(kHeader) + "Color [0.5 0.8 0.5]\n";
+  const Rendered written = renderRib(header + kPart + tail, 1);
+  Diagnostics diag;
+  diag.setLevel(Diagnostics::Level::Quiet);
+  const std::string inl = header + def + "ReadArchive \"" + name + "\"\n" + tail;
+  const Rendered read = renderRib(inl, 2);
+  EXPECT_TRUE(samePixels(written, read));
+  EXPECT_EQ(written.result.stats.primitives, read.result.stats.primitives);
+  // Defined, not drawn, until read.
+  const Rendered unread = renderRib(header + def + "WorldEnd\n", 1);
+  EXPECT_EQ(unread.result.stats.primitives, 0u);
+  // DelayedReadArchive of it: its changes end with it.
+  const Rendered blockRef = renderRib(header + "AttributeBegin\n" + kPart + "AttributeEnd\n" + tail, 1);
+  const Rendered delayed =
+      renderRib(header + def + "Procedural \"DelayedReadArchive\" [\"" + name + "\"] [-0.5 1.3 -0.5 0.5 -0.5 0.5]\n" + tail, 2);
+  EXPECT_TRUE(samePixels(blockRef, delayed));
+  EXPECT_FALSE(samePixels(blockRef, written)) << "the comparison could not tell the block from none";
+  // A delayed file archive read on a worker thread reads the inline one.
+  const Rendered viaFile = renderRib(header + def + "AttributeBegin\nProcedural \"DelayedReadArchive\" [\"" +
+                                         (d / "later.rib").string() + "\"] [-0.5 1.3 -0.5 0.5 -0.5 0.5]\nAttributeEnd\n" +
+                                         tail,
+                                     2);
+  EXPECT_TRUE(samePixels(blockRef, viaFile));
+  // Errors at their requests.
+  auto where = [](const std::string& rib) {
+    try {
+      renderRib(rib, 1);
+    } catch (const SceneError& e) {
+      return std::to_string(e.loc().line) + ":" + std::to_string(e.loc().column) + " " + e.message();
+    }
+    return std::string("no error");
+  };
+  EXPECT_EQ(where("WorldBegin\nArchiveEnd\nWorldEnd\n").substr(0, 4), "2:1 ");
+  EXPECT_NE(where("WorldBegin\nArchiveBegin \"x\"\nSphere 1 -1 1 360\n").find("missing ArchiveEnd"), std::string::npos);
+}
