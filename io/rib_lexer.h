@@ -1,7 +1,8 @@
 #pragma once
 /// \file
-/// The RIB lexer: names, numbers, strings, brackets and comments, each token
-/// with its file:line:column. It reads its input as a stream of chunks (a
+/// The RIB lexer: names, numbers, strings, brackets and comments, ASCII or
+/// binary-encoded (RISpec 3.2 appendix C.2), each token with its
+/// file:line:column. It reads its input as a stream of chunks (a
 /// file, a gzip-compressed file, a pipe, or text in memory), so reading a
 /// file never holds more of it than a chunk: white space, comments and a
 /// gzip bomb of either cost nothing, and a file of NUL bytes (/dev/zero)
