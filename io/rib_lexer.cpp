@@ -392,6 +392,14 @@ uint32_t RibLexer::bytesBE(int n) {
   return v;
 }
 
+double RibLexer::floatBE() {
+  const uint32_t u = bytesBE(4);
+  float f;
+  std::memcpy(&f, &u, 4);
+  if (!std::isfinite(f)) throw SceneError(at(code_), "binary RIB: an encoded number is not finite");
+  return f;
+}
+
 std::string RibLexer::encodedString(size_t n) {
   if (n > kMaxString) throw SceneError(at(code_), "binary RIB: a string longer than 64 MB");
   std::string s;
@@ -412,7 +420,6 @@ Token RibLexer::binary() {
     Token t;
     t.loc = code_ = here();
     const unsigned c = static_cast<unsigned char>(*p_);
-    if (c < 0200) return next();  // a definition was followed by ASCII
     ++p_;
     if (c <= 0217) {
       // 0200 + 4d + w: a signed integer of w+1 bytes, most significant
@@ -441,16 +448,13 @@ Token RibLexer::binary() {
       t.kind = Token::Number;
       if (c == 0244) {
         need(4, "an encoded float");
-        const uint32_t u = bytesBE(4);
-        float f;
-        std::memcpy(&f, &u, 4);
-        t.num = f;
-      } else {
-        need(8, "an encoded double");
-        const uint64_t hi = bytesBE(4), lo = bytesBE(4);
-        const uint64_t u = (hi << 32) | lo;
-        std::memcpy(&t.num, &u, 8);
+        t.num = floatBE();
+        return t;
       }
+      need(8, "an encoded double");
+      const uint64_t hi = bytesBE(4), lo = bytesBE(4);
+      const uint64_t u = (hi << 32) | lo;
+      std::memcpy(&t.num, &u, 8);
       if (!std::isfinite(t.num)) throw SceneError(at(t.loc), "binary RIB: an encoded number is not finite");
       return t;
     }
@@ -499,9 +503,8 @@ Token RibLexer::binary() {
         if (strings_.size() <= code) strings_.resize(code + 1);
         strings_[code] = std::move(s.text);
       }
-      skipSpace();
-      if (p_ == end_) return next();
-      if (static_cast<unsigned char>(*p_) < 0200) return next();
+      skipSpace();  // then the next token, encoded or not
+      if (p_ == end_ || static_cast<unsigned char>(*p_) < 0200) return next();
       continue;
     }
     if (c == 0317 || c == 0320) {  // a string by its code
@@ -531,12 +534,8 @@ Token RibLexer::next() {
     }
     need(4, "an encoded float array");
     --arrayLeft_;
-    const uint32_t u = bytesBE(4);
-    float f;
-    std::memcpy(&f, &u, 4);
-    if (!std::isfinite(f)) throw SceneError(at(t.loc), "binary RIB: an encoded number is not finite");
     t.kind = Token::Number;
-    t.num = f;
+    t.num = floatBE();
     return t;
   }
   if (!started_) {
@@ -592,13 +591,7 @@ void RibLexer::numbers(std::vector<double>& out, std::vector<int>* ints) {
         checkpoint("reading RIB");
         need(4, "an encoded float array");
         const size_t m = std::min(n - k, size_t(end_ - p_) / 4);
-        for (size_t i = 0; i < m; ++i) {
-          const uint32_t u = bytesBE(4);
-          float f;
-          std::memcpy(&f, &u, 4);
-          if (!std::isfinite(f)) throw SceneError(at(here()), "binary RIB: an encoded number is not finite");
-          out.push_back(f);
-        }
+        for (size_t i = 0; i < m; ++i) out.push_back(floatBE());
         k += m;
       }
       arrayLeft_ = 0;

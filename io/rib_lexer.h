@@ -89,6 +89,7 @@ class RibLexer {
   Token quoted();
   Token binary();
   uint32_t bytesBE(int n);
+  double floatBE();  ///< an IEEE single, most significant byte first (finite)
   std::string encodedString(size_t n);
   void need(size_t n, const char* what);
 

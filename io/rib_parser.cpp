@@ -454,7 +454,6 @@ const RequestInfo* requestInfo(const std::string& name) {
 }
 }  // namespace rib_detail
 
-bool RibParser::stateLocal(const std::string& request) { return localRequest(request); }
 
 namespace {
 int kindOf(const std::vector<Request>& object, const Ri::ObjectTable& objects, std::map<const void*, int>& memo,

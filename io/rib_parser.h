@@ -42,10 +42,6 @@ class RibParser {
   /// object space for all its instances (relative transforms and shapes
   /// that transform with their points only).
   static int instanceKind(const std::vector<rib_detail::Request>& object, const Ri::ObjectTable& objects);
-  /// False for a request that may change what later archives and
-  /// instances are read with beyond the attributes and transform (a light,
-  /// a declaration, an object, ...).
-  static bool stateLocal(const std::string& request);
 
   static constexpr int kMaxArchiveDepth = 32;
   /// Archive files lexed so far in this process: an archive read again (by

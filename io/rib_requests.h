@@ -56,7 +56,10 @@ struct RequestInfo {
   Own own = None;
   const Handler* handler = nullptr;  ///< null: the parser's own or unsupported
   int instanceKind = 0;              ///< see RibParser::instanceKind
-  bool stateLocal = false;           ///< see RibParser::stateLocal
+  /// False for a request that may change what later archives and instances
+  /// are read with beyond the attributes and transform (a light, a
+  /// declaration, an object, ...): the builder's shared snapshot is retaken.
+  bool stateLocal = false;
   bool known = false;                ///< rendered, or the parser's own (not unsupported or unknown)
 };
 /// Null for a name spangle does not know.
