@@ -79,14 +79,16 @@ if(SPANGLE_BUILD_BENCHMARKS)
 endif()
 
 install(TARGETS spangle RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(PROGRAMS farm/spangle-farm DESTINATION ${CMAKE_INSTALL_BINDIR})  # beside the program, which it runs
 install(TARGETS spangle_sdk EXPORT spangleTargets)
 install(DIRECTORY plugins/include/spangle DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(EXPORT spangleTargets NAMESPACE spangle:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/spangle)
 install(DIRECTORY DESTINATION ${CMAKE_INSTALL_LIBDIR}/spangle/plugins)
 install(DIRECTORY benchmarks/scenes DESTINATION ${CMAKE_INSTALL_DATADIR}/spangle/benchmarks)
 include(CMakePackageConfigHelpers)
+set(SPANGLE_PLUGIN_REL "${CMAKE_INSTALL_LIBDIR}/spangle/plugins")
 configure_package_config_file(cmake/spangleConfig.cmake.in "${CMAKE_CURRENT_BINARY_DIR}/spangleConfig.cmake"
-  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/spangle)
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/spangle PATH_VARS SPANGLE_PLUGIN_REL)
 write_basic_package_version_file("${CMAKE_CURRENT_BINARY_DIR}/spangleConfigVersion.cmake"
   COMPATIBILITY SameMinorVersion)
 install(FILES "${CMAKE_CURRENT_BINARY_DIR}/spangleConfig.cmake" "${CMAKE_CURRENT_BINARY_DIR}/spangleConfigVersion.cmake"

@@ -47,11 +47,26 @@ void Diagnostics::warn(const std::string& key, const FileLoc& loc, const std::st
     else recordFull_ = true;
   }
   int n = ++counts_[key];
+  if (strict_) {
+    if (strictFirst_.msg.empty()) {
+      strictFirst_ = Event{key, loc, msg};
+      return;  // said once, as the error it becomes
+    }
+  }
   if (n > kMaxRepeats) return;
   std::string text = escapeControls(
       (loc.valid() || !loc.file.empty() ? loc.str() + ": " : std::string()) + "warning: " + msg, true);
   if (messages_.size() < 10000) messages_.push_back(text);
   if (level_ >= Level::Warning) std::fprintf(stderr, "%s\n", text.c_str());
+}
+
+void Diagnostics::throwIfStrictFailed() const {
+  Event e;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    e = strictFirst_;
+  }
+  if (!e.msg.empty()) throw SceneError(e.loc, e.msg + " (--strict: a warning is an error)");
 }
 
 bool Diagnostics::replay(Diagnostics& into) const {
@@ -66,7 +81,11 @@ bool Diagnostics::replay(Diagnostics& into) const {
 }
 
 void Diagnostics::info(const std::string& msg) {
-  if (level_ >= Level::Info) std::fprintf(stderr, "%s\n", msg.c_str());
+  if (infoTo_) return infoTo_->info(msg);
+  if (level_ < Level::Info) return;
+  std::lock_guard<std::mutex> lock(mu_);
+  if (!infoSeen_.insert(msg).second) return;
+  std::fprintf(stderr, "%s\n", escapeControls(msg, true).c_str());
 }
 
 int Diagnostics::count(const std::string& key) const {

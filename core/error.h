@@ -4,6 +4,7 @@
 
 #include <map>
 #include <mutex>
+#include <set>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -55,7 +56,24 @@ class Diagnostics {
   /// `key` groups repeats (e.g. "unknown request Patch").
   void warn(const std::string& key, const FileLoc& loc, const std::string& msg);
   void warn(const std::string& key, const std::string& msg) { warn(key, FileLoc{}, msg); }
+  /// A message for -v (which file a texture or shader came from): printed
+  /// at Level::Info, each text once; sent on to `infoTo` where one is set.
   void info(const std::string& msg);
+  /// Where info() goes instead (a quiet check's Diagnostics sends it to the
+  /// run's own, so -v says where things came from once).
+  void forwardInfo(Diagnostics* to) { infoTo_ = to; }
+  /// --strict: every warning is an error. A warning is not thrown where it
+  /// is given (a shader's thread, inside a plugin's call); the first one is
+  /// kept, the parse or frame stops at its next check (strictFailed()) and
+  /// throwIfStrictFailed() makes it the scene error it is.
+  void setStrict(bool on) { strict_ = on; }
+  bool strict() const { return strict_; }
+  bool strictFailed() const {
+    std::lock_guard<std::mutex> lock(mu_);
+    return !strictFirst_.msg.empty();
+  }
+  /// Throws the first warning as a SceneError (at its place), if there was one.
+  void throwIfStrictFailed() const;
   /// Number of warnings ever issued with `key` (including suppressed ones).
   int count(const std::string& key) const;
   int totalWarnings() const;
@@ -88,6 +106,10 @@ class Diagnostics {
   };
   size_t recordLimit_ = 0;
   std::vector<Event> recorded_;
+  std::set<std::string> infoSeen_;
+  bool strict_ = false;
+  Event strictFirst_;
+  Diagnostics* infoTo_ = nullptr;
   bool recordFull_ = false;
   Level level_ = Level::Warning;
 };

@@ -34,6 +34,7 @@ struct FrameResult {
   Stats stats;
   double seconds_prepare = 0, seconds_buckets = 0, seconds_total = 0;
   int buckets = 0;
+  int threads = 0;  ///< the worker threads the frame ran on
 };
 
 }  // namespace spangle

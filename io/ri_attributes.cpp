@@ -157,8 +157,16 @@ void RiBuilder::ReverseOrientation() { mutAttrs().orientationInside = !cur_.attr
 void RiBuilder::Matte(bool on) { mutAttrs().matte = on; }
 
 const PluginDesc* RiBuilder::lookup(const std::string& name, PluginKind kind, const char* fallback) {
+  auto found = [&](const PluginDesc* d) {
+    std::error_code ec;
+    const std::filesystem::path src(d->source);
+    diag_.info(std::string(kindName(kind)) + " shader \"" + name + "\": " +
+               (src.is_relative() && src.has_parent_path() ? std::filesystem::absolute(src, ec).lexically_normal().string()
+                                                           : d->source));
+    return d;
+  };
   const PluginDesc* d = shaders_.find(name, kind, loc_);
-  if (d) return d;
+  if (d) return found(d);
   // Not a plugin: the scene's own RSL, compiled (or taken from the cache).
   rsl::ShaderSearch search;
   namespace fs = std::filesystem;
@@ -168,7 +176,7 @@ const PluginDesc* RiBuilder::lookup(const std::string& name, PluginKind kind, co
   for (const std::string& dir : sceneShaderDirs_) search.dirs.push_back(dir), search.compiledAllowed.push_back(false);
   search.cache = policy_.shaderCache;
   std::string rslSearched;
-  if ((d = rsl::findShader(name, kind, search, &rslSearched))) return d;
+  if ((d = rsl::findShader(name, kind, search, &rslSearched))) return found(d);
   std::string msg = std::string(kindName(kind)) + " shader \"" + name + "\" not found (searched: " +
                     shaders_.searched(name) + (rslSearched.empty() ? "" : ", " + rslSearched) + ")";
   if (policy_.missingShadersAreErrors) throw SceneError(loc_, msg + "; pass --missing-shaders warn to go on without it");

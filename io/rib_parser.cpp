@@ -344,7 +344,7 @@ namespace {
 /// as given. A directory is not an archive; a missing one names every
 /// place searched.
 std::string findArchive(const std::string& file, const std::string& from, const FileLoc& loc, const std::string& who,
-                        const std::vector<std::string>& searchPath) {
+                        const std::vector<std::string>& searchPath, Diagnostics& diag) {
   namespace fs = std::filesystem;
   std::vector<fs::path> tried;
   const fs::path p(file);
@@ -362,7 +362,11 @@ std::string findArchive(const std::string& file, const std::string& from, const 
     std::error_code ec;
     const fs::file_status st = fs::status(c, ec);
     if (fs::is_directory(st)) throw SceneError(loc, who + ": \"" + c.string() + "\" is a directory, not a RIB file");
-    if (fs::exists(st)) return c.lexically_normal().string();
+    if (fs::exists(st)) {
+      std::error_code aec;
+      diag.info("archive \"" + file + "\": " + fs::absolute(c, aec).lexically_normal().string());
+      return c.lexically_normal().string();
+    }
     where += (where.empty() ? "" : ", ") + c.string();
   }
   throw SceneError(loc, who + ": cannot open \"" + file + "\" (searched: " + where + ")");
@@ -593,7 +597,7 @@ void RibParser::execute(Request& req, const std::string& name, int depth) {
           return;
         }
         const std::string found =
-            findArchive(pargs[0], name, req.loc, "Procedural \"" + kind + "\"", ri_.archiveSearchPath());
+            findArchive(pargs[0], name, req.loc, "Procedural \"" + kind + "\"", ri_.archiveSearchPath(), ri_.diag());
         if (kind == "DelayedReadArchive") {
           ri_.DelayedReadArchive(found, b.data());
         } else {
@@ -613,7 +617,7 @@ void RibParser::execute(Request& req, const std::string& name, int depth) {
       if (depth + 1 > kMaxArchiveDepth)
         throw SceneError(req.loc, "ReadArchive nested deeper than " + std::to_string(kMaxArchiveDepth));
       if (!readInline(file, req, depth))
-        parseCached(findArchive(file, name, req.loc, "ReadArchive", ri_.archiveSearchPath()), depth + 1);
+        parseCached(findArchive(file, name, req.loc, "ReadArchive", ri_.archiveSearchPath(), ri_.diag()), depth + 1);
     } else if (req.info) {  // known, not supported yet
       ri_.diag().warn("unsupported request " + req.name, req.loc,
                       req.name + " is not supported yet; ignored");

@@ -7,10 +7,12 @@
 
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
 #include <cerrno>
 #include <csignal>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 
 namespace spangle {
 
@@ -51,6 +53,11 @@ CLI::App* addRenderCommand(CLI::App& app, RenderArgs& ra) {
       ->expected(4)
       ->group("Debugging");
   render->add_flag("-q,--quiet", ra.quiet, "Only errors on stderr");
+  render->add_flag("-v,--verbose", ra.verbose,
+                   "Also say where each shader, texture and archive was found (once each)");
+  render->add_flag("--strict", ra.strict,
+                   "Every warning is an error: the first one (ignored requests, unknown or mistyped shader "
+                   "parameters, a shader's own) stops the render with exit 2 and its place");
   render->add_option("--plugin-path", ra.pluginPath,
                      "Directories searched for shader and display plugins first (before $SPANGLE_PLUGIN_PATH "
                      "and the install directory); may repeat, or use ':'")
@@ -174,6 +181,29 @@ int runCli(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
+    // `spangle scene.rib`: a scene where the command goes. Say how to
+    // render it rather than CLI11's "arguments were not expected".
+    const CLI::App& top = app;
+    const std::vector<const CLI::App*> commands = top.get_subcommands([](const CLI::App*) { return true; });
+    const bool isCommand =
+        argc >= 2 && std::any_of(commands.begin(), commands.end(),
+                                 [&](const CLI::App* c) { return c->get_name() == std::string(argv[1]); });
+    if (argc >= 2 && argv[1][0] != '-' && !isCommand) {
+      std::string names;
+      for (const CLI::App* c : commands) names += (names.empty() ? "" : ", ") + c->get_name();
+      const std::string first = argv[1];
+      std::error_code ec;
+      const bool rib = first.size() > 4 && (first.compare(first.size() - 4, 4, ".rib") == 0 ||
+                                            first.compare(first.size() - 4, 4, ".RIB") == 0);
+      if (rib || std::filesystem::is_regular_file(first, ec)) {
+        std::string rest;
+        for (int i = 1; i < argc; ++i) rest += std::string(" ") + argv[i];
+        std::fprintf(stderr, "spangle: \"%s\" is not a command; to render it: spangle render%s\n"
+                             "(commands: %s; spangle --help)\n",
+                     escapeForMessage(first).c_str(), escapeForMessage(rest).c_str(), names.c_str());
+        return kExitSceneError;
+      }
+    }
     int code = app.exit(e);
     return code == 0 ? kExitOk : kExitSceneError;
   }

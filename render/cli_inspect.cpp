@@ -115,7 +115,10 @@ int doPlugins(const std::vector<std::string>& pluginPath, bool json) {
                              .c_str());
   } else {
     std::printf("search path:");
-    for (auto& d : registry.directories()) std::printf(" %s", d.c_str());
+    for (auto& d : registry.directories()) {
+      std::error_code ec;
+      std::printf(" %s%s", d.c_str(), fs::is_directory(d, ec) ? "" : " (not there)");
+    }
     std::printf("\n\n");
     for (const PluginDesc* d : all) {
       std::printf("%-13s %-16s %s  [%s]\n", kindName(d->kind), d->name.c_str(), d->description.c_str(),
@@ -123,7 +126,11 @@ int doPlugins(const std::vector<std::string>& pluginPath, bool json) {
       for (auto& p : d->params)
         std::printf("    %-18s %-22s %s\n", p.name.c_str(), typeStr(p).c_str(), defaultStr(p).c_str());
     }
-    for (auto& pr : problems) std::fprintf(stderr, "warning: %s\n", pr.c_str());
+    // Every library in the path that is not listed above, with why.
+    if (!problems.empty()) {
+      std::printf("\nnot loaded (%zu):\n", problems.size());
+      for (auto& pr : problems) std::printf("  %s\n", pr.c_str());
+    }
   }
   return kExitOk;
 }

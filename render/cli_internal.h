@@ -14,6 +14,8 @@ struct RenderArgs {
   std::string scene, output, stats, preview;
   int threads = 0;
   bool quiet = false, progress = false;
+  bool verbose = false;  ///< -v: where textures, shaders and archives came from
+  bool strict = false;   ///< --strict: every warning is an error (exit 2)
   std::vector<float> crop;
   std::vector<std::string> pluginPath;
   std::vector<std::string> shaderPath;  ///< --shader-path: RSL sources and compiled shaders

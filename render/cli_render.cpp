@@ -158,37 +158,72 @@ std::string formatSeconds(double s) {
   return fmt::format("{}m{:02d}s", m, int(s - 60 * m));
 }
 
-/// Progress on a terminal: a bar for the sequence and the current frame,
-/// with the frame's and the sequence's remaining time.
+/// Progress: on a terminal, a bar for the sequence and the current frame,
+/// redrawn in place, with the frame's and the sequence's remaining time;
+/// into a file (a farm's log), a whole line at each tenth of the frame and
+/// at least every 30 seconds, never a carriage return.
 struct Progress {
   bool enabled = false;
+  bool terminal = false;  // stderr is a terminal: redraw one line
+  bool lineOpen = false;  // a redrawn line waits for its newline
   std::chrono::steady_clock::time_point start = std::chrono::steady_clock::now();
   std::chrono::steady_clock::time_point seqStart = std::chrono::steady_clock::now();
   std::chrono::steady_clock::time_point last{};
   int frame = 0, index = 0, count = 1;  // the frame, its place in the sequence, the sequence's length
+  int tenth = -1;                       // the last tenth of the frame logged (not a terminal)
+  int lastDone = -1;                    // the last count seen
+  void beginFrame(int f) {
+    frame = f;
+    lastDone = -1;
+    start = std::chrono::steady_clock::now();
+    last = {};
+    tenth = -1;
+  }
   void operator()(int done, int total) {
-    if (!enabled) return;
+    if (!enabled || done == lastDone) return;
+    lastDone = done;
     auto now = std::chrono::steady_clock::now();
-    if (done != total && now - last < std::chrono::milliseconds(100)) return;
+    const double f = total ? double(done) / total : 1.0;
+    if (terminal) {
+      if (done != total && now - last < std::chrono::milliseconds(100)) return;
+    } else {
+      const int t = int(f * 10);
+      if (t == tenth && now - last < std::chrono::seconds(30)) return;
+      tenth = t;
+    }
     last = now;
     const double el = std::chrono::duration<double>(now - start).count();
-    const double f = total ? double(done) / total : 1.0;
     const double eta = done > 0 ? el * (1 - f) / f : 0.0;
     // The sequence: frames before this one, and this one's fraction.
     const double seqEl = std::chrono::duration<double>(now - seqStart).count();
     const double seqF = (double(index) + f) / std::max(1, count);
     const double seqEta = seqF > 0 ? seqEl * (1 - seqF) / seqF : 0.0;
-    char bar[21];
-    for (int i = 0; i < 20; ++i) bar[i] = i < int(f * 20) ? '#' : '.';
-    bar[20] = 0;
-    if (count > 1)
-      std::fprintf(stderr, "\rsequence %d/%d (ETA %s)  frame %d [%s] %5.1f%%  ETA %s   ", index + 1, count,
-                   formatSeconds(seqEta).c_str(), frame, bar, 100.0 * f, formatSeconds(eta).c_str());
-    else
-      std::fprintf(stderr, "\rframe %d [%s] %5.1f%%  [%d/%d buckets]  elapsed %s  ETA %s   ", frame, bar, 100.0 * f,
-                   done, total, formatSeconds(el).c_str(), formatSeconds(eta).c_str());
-    if (done == total) std::fprintf(stderr, "\n");
+    std::string line;
+    if (terminal) {
+      char bar[21];
+      for (int i = 0; i < 20; ++i) bar[i] = i < int(f * 20) ? '#' : '.';
+      bar[20] = 0;
+      line = fmt::format("frame {} [{}] {:5.1f}%", frame, bar, 100.0 * f);
+    } else {
+      line = fmt::format("frame {}: {:5.1f}%", frame, 100.0 * f);
+    }
+    line += fmt::format("  [{}/{} buckets]  elapsed {}  ETA {}", done, total, formatSeconds(el), formatSeconds(eta));
+    if (count > 1) line += fmt::format("  sequence {}/{} ETA {}", index + 1, count, formatSeconds(seqEta));
+    if (terminal) {
+      std::fprintf(stderr, "\r%s   ", line.c_str());
+      lineOpen = done != total;
+      if (!lineOpen) std::fprintf(stderr, "\n");
+    } else {
+      std::fprintf(stderr, "%s\n", line.c_str());
+    }
     std::fflush(stderr);
+  }
+  /// Ends a redrawn line left open (an interrupt, a failure), so that what
+  /// is printed next starts a line of its own.
+  void endLine() {
+    if (!lineOpen) return;
+    std::fprintf(stderr, "\n");
+    lineOpen = false;
   }
 };
 
@@ -211,10 +246,13 @@ struct KeptFrame {
 /// file of exactly one frame (that makes no shadow map) keeps its Scene
 /// there, built with `registry`.
 std::vector<int> validate(const RenderArgs& a, const std::string& file, const PluginRegistry& registry,
-                          std::map<std::string, int>* nameFrames = nullptr, KeptFrame* keep = nullptr) {
+                          Diagnostics& diag, std::map<std::string, int>* nameFrames = nullptr,
+                          KeptFrame* keep = nullptr) {
   Diagnostics own;
   Diagnostics& quiet = keep ? keep->warnings : own;  // kept: the warnings are issued when it renders
   quiet.setLevel(Diagnostics::Level::Quiet);
+  quiet.forwardInfo(&diag);  // -v's "found here" lines are said once, by the check
+  quiet.setStrict(a.strict);
   if (keep) quiet.record(100000);
   std::vector<int> frames;
   RiPolicy policy = policyOf(a);
@@ -234,6 +272,7 @@ std::vector<int> validate(const RenderArgs& a, const std::string& file, const Pl
     }
   }, policy);  // no file callback: checking the file writes nothing
   RibParser(ri).parseFile(file);
+  quiet.throwIfStrictFailed();  // --strict: the first warning of the file, at its place
   if (keep && keep->scene && (ri.filesNotMade() > 0 || !quiet.recordComplete())) keep->scene.reset();
   return frames;
 }
@@ -246,6 +285,8 @@ class SequenceRender {
   explicit SequenceRender(const RenderArgs& a)
       : a_(a), registry_(PluginRegistry::defaultSearchPath(a.pluginPath)), pattern_(isFilePattern(a.scene)) {
     if (a.quiet) diag_.setLevel(Diagnostics::Level::Error);
+    else if (a.verbose) diag_.setLevel(Diagnostics::Level::Info);
+    diag_.setStrict(a.strict);
   }
 
   int run() {
@@ -267,9 +308,11 @@ class SequenceRender {
     os_.frameCount = pattern_ ? 1 : int(all_.size());
     os_.nameFrames = nameFrames_;
     os_.overwriteAny = a_.overwriteAny;
-    progress_.enabled = a_.progress || (!a_.quiet && isatty(STDERR_FILENO));
+    progress_.terminal = isatty(STDERR_FILENO);
+    progress_.enabled = a_.progress || (!a_.quiet && progress_.terminal);
     renderSequence();
     warnUnusedOutputs();
+    diag_.throwIfStrictFailed();
     if (!a_.stats.empty()) writeStats();
     diag_.printSummary();
     return report();
@@ -285,7 +328,7 @@ class SequenceRender {
       for (int f : parseFrameList(a_.frames)) {
         const std::string file = frameFileName(a_.scene, f, 2);
         if (!fs::exists(file)) throw SceneError(FileLoc{file, 0, 0}, fmt::format("frame {}: no such scene file", f));
-        if (validate(a_, file, registry_).empty())
+        if (validate(a_, file, registry_, diag_).empty())
           throw SceneError(FileLoc{file, 0, 0}, fmt::format("frame {}: no frame to render: the file has no "
                                                             "WorldBegin ... WorldEnd", f));
         all_.push_back(f);
@@ -293,7 +336,7 @@ class SequenceRender {
       }
       return;
     }
-    all_ = validate(a_, a_.scene, registry_, &nameFrames_, &kept_);
+    all_ = validate(a_, a_.scene, registry_, diag_, &nameFrames_, &kept_);
     // Nothing to render is not a success: an empty file, one cut before
     // its world, or an archive that scenes read.
     if (all_.empty())
@@ -359,6 +402,7 @@ class SequenceRender {
       ++progress_.index;
       done_.push_back(fnum);
     } catch (const RenderError& e) {
+      progress_.endLine();
       if (interruptRequested()) throw StopSequence{};
       failed_.push_back(fnum);
       if (firstFailure_.empty()) firstFailure_ = e.what();
@@ -378,8 +422,7 @@ class SequenceRender {
                                                   ") holds no pixel of the " + std::to_string(scene.options.xres) + "x" +
                                                   std::to_string(scene.options.yres) + " image");
     applyOverrides(a_, scene.options);
-    progress_.frame = scene.options.frame;
-    progress_.start = std::chrono::steady_clock::now();
+    progress_.beginFrame(scene.options.frame);
     host_->beginFrame();
     // The image streams to its files as buckets finish.
     FrameWriter writer(scene, os_, registry_, *host_, diag_);
@@ -389,12 +432,13 @@ class SequenceRender {
     rs.progress = [&](int d, int t) { progress_(d, t); };
     rs.onBucket = [&](const FrameBuffer& tile) { writer.write(tile); };
     FrameResult r = renderFrame(scene, rs, diag_);
+    diag_.throwIfStrictFailed();  // a warning while rendering (a shader's), under --strict
     auto files = writer.finish();
+    threadsUsed_ = r.threads;
     if (!a_.quiet) {
       for (auto& f : files) std::fprintf(stderr, "wrote %s (%.2fs)\n", f.c_str(), r.seconds_total);
-      if (!progress_.enabled)
-        std::fprintf(stderr, "frame %d: %.2fs, %llu micropolygons, peak %.0f MB\n", scene.options.frame,
-                     r.seconds_total, (unsigned long long)r.stats.micropolygons, peakRssMB());
+      std::fprintf(stderr, "frame %d: %.2fs, %llu micropolygons, peak %.0f MB\n", scene.options.frame,
+                   r.seconds_total, (unsigned long long)r.stats.micropolygons, peakRssMB());
     }
     statsFrames_.push_back(frameStatsJson(scene, r));
     if (scene.options.statsEndOfFrame > 0) printEndOfFrame(scene.options, r);
@@ -429,7 +473,10 @@ class SequenceRender {
     nlohmann::json j;
     j["spangle"] = kVersion;
     j["scene"] = a_.scene;
-    j["threads"] = a_.threads;
+    // The threads the frames ran on (--threads 0 is every core this
+    // process may use), and what was asked.
+    j["threads"] = threadsUsed_ ? threadsUsed_ : a_.threads;
+    j["threads_requested"] = a_.threads;
     // Which build of the shaders ran (the SDK's wide<F>: the same bits either way).
     j["shading_isa"] = sdk::wideShading() ? "avx2" : "baseline";
     j["frames"] = statsFrames_;
@@ -449,16 +496,19 @@ class SequenceRender {
 
   /// The sequence's end: what was missing, interrupted or failed, as the
   /// exit code.
-  int report() const {
+  int report() {
+    progress_.endLine();
     auto list = [](const std::vector<int>& v) {
       std::string out;
       for (size_t i = 0; i < v.size(); ++i) out += (i ? "," : "") + std::to_string(v[i]);
       return out;
     };
     if (a_.listMissing) {
+      // As diff and cmp do: 1 when something is missing, 0 when nothing is.
       std::printf("%s\n", list(missing_).c_str());
-      return kExitOk;
+      return missing_.empty() ? kExitOk : kExitRenderFailure;
     }
+    printSequenceSummary();
     if (interruptRequested()) {
       std::fprintf(stderr, "interrupted (signal %d): %zu frame%s finished%s%s; nothing partial was left\n",
                    interruptSignal(), done_.size(), done_.size() == 1 ? "" : "s", done_.empty() ? "" : ": ",
@@ -471,6 +521,18 @@ class SequenceRender {
       return kExitRenderFailure;
     }
     return kExitOk;
+  }
+
+  /// A sequence of more than one frame ends with what became of each.
+  void printSequenceSummary() const {
+    if (a_.quiet || selected_.size() < 2) return;
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - progress_.seqStart).count();
+    std::string line = fmt::format("sequence: {} of {} frame{} rendered", done_.size(), selected_.size(),
+                                   selected_.size() == 1 ? "" : "s");
+    line += fmt::format(", {} skipped, {} failed", skipped_.size(), failed_.size());
+    const size_t left = selected_.size() - done_.size() - skipped_.size() - failed_.size();
+    if (left) line += fmt::format(", {} not reached", left);
+    std::fprintf(stderr, "%s in %s\n", line.c_str(), formatSeconds(s).c_str());
   }
 
   const RenderArgs& a_;
@@ -486,7 +548,8 @@ class SequenceRender {
   OutputSettings os_;
   Progress progress_;
   nlohmann::json statsFrames_ = nlohmann::json::array();
-  bool imageRendered_ = false;  // some frame was not a depth pass (-o and --preview are an image's)
+  bool imageRendered_ = false;
+  int threadsUsed_ = 0;  // the threads the last frame ran on  // some frame was not a depth pass (-o and --preview are an image's)
   int patternFrame_ = 0;
   std::vector<int> done_, skipped_, failed_, missing_;
   std::string firstFailure_;

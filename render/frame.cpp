@@ -144,6 +144,7 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
   const SpHost* abiHost = host->abi();
 
   int threads = settings.threads > 0 ? settings.threads : tbb::this_task_arena::max_concurrency();
+  res.threads = threads;
   // A task_arena larger than the core count is capped unless lifted.
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, size_t(threads));
   tbb::task_arena arena(threads);
@@ -177,15 +178,17 @@ FrameResult renderFrame(const Scene& scene, const RenderSettings& settings, Diag
       Worker& w = *wp;
       for (int b = next++; b < nbuckets; b = next++) {
         if (host->failed()) return;  // a fatal shading problem: stop early
+        if (diag.strict() && diag.strictFailed()) return;  // --strict: a warning was given
         if (interruptRequested() || (settings.cancel && settings.cancel->load(std::memory_order_relaxed))) return;
         if (sink.failed() || failure.failed()) return;
         std::unique_ptr<FrameBuffer> tile = streaming ? sink.tile() : nullptr;
         if (!renderBucket(b, w, work, tile.get())) return;
         if (streaming) sink.push(std::move(tile));
-        const int d = ++done;
+        ++done;
         if (settings.progress) {
+          // The count as it is now, read under the lock: reports never go back.
           std::lock_guard<std::mutex> lock(progressMu);
-          settings.progress(d, nbuckets);
+          settings.progress(done.load(), nbuckets);
         }
       }
     }));

@@ -1,4 +1,6 @@
 #include "rsl/library.h"
+
+#include "core/names.h"
 #include "rsl/library_internal.h"
 
 #include "rsl/program.h"
@@ -791,27 +793,10 @@ std::vector<int> overloads(const std::string& name) {
 }
 
 std::vector<std::string> similarNames(const std::string& name) {
-  // Edit distance at most 2, or the same name in another case.
-  auto dist = [](const std::string& a, const std::string& b) {
-    std::vector<size_t> prev(b.size() + 1), cur(b.size() + 1);
-    for (size_t j = 0; j <= b.size(); ++j) prev[j] = j;
-    for (size_t i = 1; i <= a.size(); ++i) {
-      cur[0] = i;
-      for (size_t j = 1; j <= b.size(); ++j)
-        cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (std::tolower(a[i - 1]) == std::tolower(b[j - 1]) ? 0 : 1)});
-      std::swap(prev, cur);
-    }
-    return prev[b.size()];
-  };
-  std::vector<std::string> out;
-  for (const LibFunc& f : library()) {
-    if (f.name.rfind("__", 0) == 0) continue;
-    if (dist(name, f.name) <= (name.size() > 4 ? 2u : 1u) &&
-        std::find(out.begin(), out.end(), f.name) == out.end())
-      out.push_back(f.name);
-  }
-  if (out.size() > 5) out.resize(5);
-  return out;
+  std::vector<std::string> names;
+  for (const LibFunc& f : library())
+    if (f.name.rfind("__", 0) != 0) names.push_back(f.name);
+  return spangle::similarNames(name, names);
 }
 
 }  // namespace spangle::rsl

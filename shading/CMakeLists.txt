@@ -7,4 +7,7 @@ add_library(spangle_shading STATIC shader.cpp registry.cpp plugin_index.cpp exr_
 target_link_libraries(spangle_shading PUBLIC spangle_core spangle_sdk
   PRIVATE spangle_stdlib spangle_oiio_loader OpenColorIO::OpenColorIO OpenEXR::OpenEXR ${CMAKE_DL_LIBS})
 add_dependencies(spangle_shading spangle_oiio)
-target_compile_definitions(spangle_shading PRIVATE SPANGLE_PLUGIN_INSTALL_DIR="${SPANGLE_PLUGIN_DIR}")
+# The plugin directory: the configured prefix's, and the one under the
+# prefix the program runs from (an install moved or made with --prefix).
+target_compile_definitions(spangle_shading PRIVATE SPANGLE_PLUGIN_INSTALL_DIR="${SPANGLE_PLUGIN_DIR}"
+  SPANGLE_BIN_REL="${CMAKE_INSTALL_BINDIR}" SPANGLE_PLUGIN_REL="${CMAKE_INSTALL_LIBDIR}/spangle/plugins")

@@ -5,6 +5,7 @@
 #include "core/options.h"
 #include "shading/color.h"
 #include "shading/exr_check.h"
+#include "shading/shader.h"
 #include "shading/shadowmap.h"
 
 #include <spangle/plugin.h>
@@ -89,8 +90,27 @@ int ShadingHost::supports(const SpHost*, const char* f) {
   return 0;
 }
 
+namespace {
+thread_local std::string tlsLastWarning;  // what the running shader said last
+}
+
 void ShadingHost::warning(const SpHost* h, const char* msg) {
-  self(h).diag_.warn(std::string("plugin: ") + (msg ? msg : ""), std::string("plugin: ") + (msg ? msg : ""));
+  // Said on behalf of the shader running on this thread: its name and the
+  // RIB line that bound it (repeats grouped per shader and text).
+  const std::string text = msg ? msg : "";
+  const ShaderInstance* s = runningShader();
+  const std::string who = s ? describeShader(*s, false) : std::string("a plugin");
+  if (s) tlsLastWarning = text;
+  self(h).diag_.warn(who + ": " + text, s ? s->loc : FileLoc{}, who + ": " + text);
+}
+
+void ShadingHost::shaderFailed(const SpHost* h, const ShaderInstance& inst, int rc) {
+  ShadingHost& me = self(h);
+  std::string msg = describeShader(inst) + " failed on a grid (returned " + std::to_string(rc) + ")";
+  if (!tlsLastWarning.empty()) msg += ": " + tlsLastWarning;
+  tlsLastWarning.clear();
+  std::lock_guard<std::mutex> lock(me.mu_);
+  if (!me.failed_.exchange(true)) me.error_ = msg;
 }
 
 std::string ShadingHost::resolve(const std::string& name, std::string* searched) const {
@@ -109,7 +129,10 @@ std::string ShadingHost::resolve(const std::string& name, std::string* searched)
   std::string list;
   for (auto& t : tried) {
     std::error_code ec;
-    if (fs::is_regular_file(t, ec)) return t.string();
+    if (fs::is_regular_file(t, ec)) {
+      diag_.info("texture \"" + name + "\": " + fs::absolute(t, ec).lexically_normal().string());
+      return t.string();
+    }
     list += (list.empty() ? "" : ", ") + t.string();
   }
   // A made texture (.tex, .tx: txmake's or teqser's output, which scenes

@@ -42,6 +42,7 @@ class ColorManager;
 struct Options;
 struct DepthMap;
 class Diagnostics;
+struct ShaderInstance;
 
 class ShadingHost {
  public:
@@ -70,6 +71,10 @@ class ShadingHost {
   /// Option "shadow" "bias": the bias of shadow() lookups that give none.
   void setShadowBias(std::optional<float> b) { shadowBias_ = b; }
   void addTextureDirs(const std::vector<std::string>& d);
+  /// A shader's function returned `rc` != 0 on a grid: the frame's fatal
+  /// problem, naming the shader, the RIB line that bound it and the last
+  /// warning it gave on this thread.
+  static void shaderFailed(const SpHost* h, const ShaderInstance& inst, int rc);
   /// The first fatal problem (a missing texture under the error policy).
   bool failed() const { return failed_.load(); }
   /// A new frame: an earlier frame's failure (a missing texture) is its

@@ -78,6 +78,15 @@ std::vector<std::string> PluginRegistry::defaultSearchPath(const std::vector<std
   std::vector<std::string> dirs;
   for (const std::string& c : cli) splitPath(c, dirs);
   if (const char* env = std::getenv("SPANGLE_PLUGIN_PATH")) splitPath(env, dirs);
+  // An installed program (PREFIX/bin/spangle) looks under its own prefix
+  // first, wherever it was installed or moved to.
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec && exe.parent_path().filename() == fs::path(SPANGLE_BIN_REL).filename()) {
+    const std::string own = (exe.parent_path().parent_path() / SPANGLE_PLUGIN_REL).lexically_normal().string();
+    if (own != fs::path(SPANGLE_PLUGIN_INSTALL_DIR).lexically_normal().string()) dirs.push_back(own);
+  }
   dirs.push_back(SPANGLE_PLUGIN_INSTALL_DIR);
   return dirs;
 }

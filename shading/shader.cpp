@@ -1,5 +1,7 @@
 #include "shading/shader.h"
 
+#include "core/names.h"
+
 #include <spangle/plugin.h>
 
 #include <cmath>
@@ -16,6 +18,29 @@ const char* kindName(PluginKind k) {
     case PluginKind::Imager: return "imager";
   }
   return "?";
+}
+
+namespace {
+thread_local const ShaderInstance* tlsRunning = nullptr;
+
+/// A parameter as RSL declares it: "varying color specularcolor[2]".
+std::string declString(const PluginParamDecl& d) {
+  std::string out = d.output ? "output " : "";
+  if (d.varying) out += "varying ";
+  out += std::string(typeName(d.type)) + " " + d.name;
+  if (d.arrayLength > 0) out += "[" + std::to_string(d.arrayLength) + "]";
+  return out;
+}
+}
+
+const ShaderInstance* runningShader() { return tlsRunning; }
+RunningShader::RunningShader(const ShaderInstance* s) : previous(tlsRunning) { tlsRunning = s; }
+RunningShader::~RunningShader() { tlsRunning = previous; }
+
+std::string describeShader(const ShaderInstance& s, bool withPlace) {
+  std::string out = std::string(kindName(s.desc->kind)) + " shader \"" + s.desc->name + "\"";
+  if (withPlace && s.loc.valid()) out += " (" + s.loc.str() + ")";
+  return out;
 }
 
 int PluginDesc::findParam(const std::string& n) const {
@@ -108,9 +133,16 @@ std::shared_ptr<ShaderInstance> bindShader(const PluginDesc& desc, const ParamLi
   for (const Param& p : params.items()) {
     int idx = desc.findParam(p.name);
     if (idx < 0) {
+      std::vector<std::string> names;
+      std::string list;
+      for (const PluginParamDecl& q : desc.params)
+        if (q.name.rfind("__", 0) != 0 || p.name.rfind("__", 0) == 0) {
+          names.push_back(q.name);
+          list += (list.empty() ? "" : ", ") + declString(q);
+        }
       diag.warn("unknown parameter " + desc.name + "." + p.name, p.loc,
-                std::string(kindName(desc.kind)) + " \"" + desc.name + "\" has no parameter \"" + p.name +
-                    "\"; ignored");
+                std::string(kindName(desc.kind)) + " \"" + desc.name + "\" has no parameter \"" + p.name + "\"" +
+                    didYouMean(p.name, names) + "; ignored. Its parameters: " + (list.empty() ? "none" : list));
       continue;
     }
     const PluginParamDecl& d = desc.params[size_t(idx)];
@@ -124,7 +156,7 @@ std::shared_ptr<ShaderInstance> bindShader(const PluginDesc& desc, const ParamLi
       if (p.strs.size() != want) {
         diag.warn("mistyped parameter " + desc.name + "." + p.name, p.loc,
                   "parameter \"" + p.name + "\" of \"" + desc.name + "\" expects " + std::to_string(want) +
-                      " string" + (want == 1 ? "" : "s") + "; default used");
+                      " string" + (want == 1 ? "" : "s") + " (it is declared " + declString(d) + "); default used");
         continue;
       }
       inst->strings[size_t(idx)] = p.strs[0];
@@ -139,7 +171,8 @@ std::shared_ptr<ShaderInstance> bindShader(const PluginDesc& desc, const ParamLi
       diag.warn("mistyped parameter " + desc.name + "." + p.name, p.loc,
                 "parameter \"" + p.name + "\" of \"" + desc.name + "\" expects " + std::to_string(n) + " " +
                     typeName(d.type) + " value(s), got " + std::to_string(p.nums.size()) +
-                    (p.decl ? std::string(" ") + typeName(p.decl->type) : std::string()) + "; default used");
+                    (p.decl ? std::string(" ") + typeName(p.decl->type) : std::string()) + " (it is declared " +
+                    declString(d) + "); default used");
       continue;
     }
     std::vector<float> v(p.nums.begin(), p.nums.end());

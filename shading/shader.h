@@ -79,4 +79,19 @@ std::shared_ptr<ShaderInstance> bindShader(const PluginDesc& desc, const ParamLi
                                            const M44d& toCamera, const FileLoc& loc,
                                            Diagnostics& diag);
 
+/// The shader instance this thread is running (set around each call of a
+/// shader's function), so that what the host says on its behalf names it
+/// and the RIB line that bound it; nullptr outside a call.
+const ShaderInstance* runningShader();
+struct RunningShader {
+  explicit RunningShader(const ShaderInstance* s);
+  ~RunningShader();
+  RunningShader(const RunningShader&) = delete;
+  RunningShader& operator=(const RunningShader&) = delete;
+  const ShaderInstance* previous;
+};
+/// "surface shader \"plastic\" (scene.rib:12:1)": a shader as messages name it.
+/// (Without `withPlace`: the name alone, for a message that is located already.)
+std::string describeShader(const ShaderInstance& s, bool withPlace = true);
+
 }  // namespace spangle

@@ -1,4 +1,5 @@
 #include "shading/shading_system.h"
+#include "shading/host.h"
 
 #include "shading/shader.h"
 
@@ -105,9 +106,12 @@ void bindParams(const ShaderInstance& inst, const Grid& g, ShadingSystem::Scratc
 }
 
 bool call(const ShaderInstance& inst, SpGlobals& G, Stats& st) {
+  RunningShader running(&inst);
   int rc = inst.desc->abi->shade(&G);
   if (rc != 0) {
     ++st.shader_failures;
+    // The frame is not what the scene asks for: it fails, naming the shader.
+    if (G.host) ShadingHost::shaderFailed(G.host, inst, rc);
     return false;
   }
   return true;

@@ -2,7 +2,7 @@ find_package(GTest CONFIG REQUIRED)
 include(GoogleTest)
 
 add_executable(spangle_tests
-  test_rib.cpp test_rib_binary.cpp test_hard_cases.cpp test_patches.cpp test_subdivision.cpp test_image.cpp test_raster.cpp test_geometry.cpp test_cli.cpp test_fuzz.cpp test_shading.cpp test_plugins.cpp test_archives.cpp test_motion.cpp test_curves.cpp test_sequences.cpp test_conformance.cpp test_shadows.cpp test_scene_shaders.cpp test_deep.cpp test_csg.cpp test_hostile.cpp test_rsl.cpp test_blur_coarsening.cpp)
+  test_rib.cpp test_rib_binary.cpp test_hard_cases.cpp test_patches.cpp test_subdivision.cpp test_image.cpp test_raster.cpp test_geometry.cpp test_cli.cpp test_fuzz.cpp test_shading.cpp test_plugins.cpp test_archives.cpp test_motion.cpp test_curves.cpp test_sequences.cpp test_conformance.cpp test_shadows.cpp test_scene_shaders.cpp test_deep.cpp test_csg.cpp test_hostile.cpp test_rsl.cpp test_blur_coarsening.cpp test_users.cpp)
 target_link_libraries(spangle_tests PRIVATE spangle_render OpenSubdiv::osdCPU OpenImageIO::OpenImageIO GTest::gtest_main)
 # The suite's test runs `spangle bench`: only where the benchmarks are built.
 if(TARGET spangle_bench)
@@ -39,6 +39,10 @@ target_compile_definitions(spangle_tests PRIVATE SPANGLE_TEST_PLUGINS="${CMAKE_C
 add_test(NAME Slurm.JobArrayRendersTheSequence
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm_array.sh $<TARGET_FILE:spangle> ${PROJECT_SOURCE_DIR})
 set_tests_properties(Slurm.JobArrayRendersTheSequence PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+
+# The farm submitter against a stand-in sbatch (no Slurm, no root needed).
+add_test(NAME Farm.SubmitterScript
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/farm_script.sh $<TARGET_FILE:spangle> ${PROJECT_SOURCE_DIR})
 
 add_test(NAME ExamplePlugin.OutOfTreeBuildLoadRender
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/example_plugin.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})

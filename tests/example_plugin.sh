@@ -1,7 +1,11 @@
 #!/usr/bin/env bash
 # Installs spangle into a temporary prefix, builds the out-of-tree example
 # plugin against the installed SDK with find_package(spangle), lists it with
-# `spangle plugins` and renders the example scene with it.
+# `spangle plugins` and renders the example scene with it. The prefix is
+# not /usr/local: the installed program finds plugins under its own prefix,
+# the installed package config says that prefix, a plugin configured with no
+# build type is still optimised, and spangle-farm is installed beside the
+# program.
 set -euo pipefail
 build="$1"; src="$2"
 work="$(mktemp -d)"; trap 'rm -rf "$work"' EXIT
@@ -27,4 +31,20 @@ centre="$(oiiotool "$work/toon.exr" --cut 1x1+80+60 --printstats 2>&1 | grep "St
 echo "centre: $centre"
 # Cs (0.2, 0.6, 1) times the top band (1.0): the centre faces the light.
 echo "$centre" | grep -Eq "Avg: 0\.(19|20)[0-9]* 0\.(59|60)[0-9]* (0\.99|1\.00)" || { echo "unexpected centre colour"; exit 1; }
+# The install: spangle-farm beside the program; the config's plugin folder
+# is under this prefix.
+[[ -x "$work/prefix/bin/spangle-farm" ]] || { echo "spangle-farm is not installed beside the program"; exit 1; }
+grep -q 'SPANGLE_PLUGIN_INSTALL_DIR "${PACKAGE_PREFIX_DIR}/lib' "$work/prefix/lib/cmake/spangle/spangleConfig.cmake" ||
+  { echo "spangleConfig.cmake does not put plugins under its prefix:"; grep PLUGIN_INSTALL "$work/prefix/lib/cmake/spangle/spangleConfig.cmake"; exit 1; }
+# Built exactly as the README shows (no build type): optimised.
+cmake -S "$src/plugins/examples/toon" -B "$work/toon-plain" -Dspangle_DIR="$work/prefix/lib/cmake/spangle" \
+  -DCMAKE_EXPORT_COMPILE_COMMANDS=ON > /dev/null
+grep -q -- "-O2" "$work/toon-plain/compile_commands.json" ||
+  { echo "a plugin configured without a build type is compiled without -O:"; cat "$work/toon-plain/compile_commands.json"; exit 1; }
+# A plugin put in the prefix's plugin folder is found with no --plugin-path.
+cmake --build "$work/toon-plain" > /dev/null
+cp "$work/toon-plain/toon.so" "$work/prefix/lib/spangle/plugins/"
+"$spangle" plugins | grep -E "^surface +toon .*$work/prefix/lib/spangle/plugins/toon.so" > /dev/null ||
+  { echo "the installed program does not search its own prefix:"; "$spangle" plugins | head -3; exit 1; }
+"$spangle" render "$src/plugins/examples/toon/toon.rib" -o "$work/toon2.exr" -q
 echo "example plugin: built, listed, loaded, rendered"

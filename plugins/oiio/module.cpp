@@ -166,6 +166,14 @@ int pngRows(void* p, int y0, int y1, const unsigned char* rgba, char* err, int e
 int pngClose(void* p, int abandon, char* err, int errlen) {
   std::unique_ptr<Png> png(static_cast<Png*>(p));
   if (!abandon && png->next != png->height) return fail(err, errlen, "PNG closed before its last row");
+  if (abandon && png->next != png->height) {
+    // An abandoned file (an interrupt; it is removed) is still closed by
+    // libpng, which reports a file without all its rows on stderr ("No
+    // IDATs written"): the rest are written blank first, silently.
+    const std::vector<unsigned char> blank(size_t(png->width) * 4, 0);
+    for (int y = png->next; y < png->height; ++y)
+      if (!png->out->write_scanline(y, 0, OIIO::TypeDesc::UINT8, blank.data())) break;
+  }
   if (!png->out->close() && !abandon) return fail(err, errlen, png->out->geterror());
   return 0;
 }

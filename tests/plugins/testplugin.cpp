@@ -1,7 +1,7 @@
 // A plugin for the loading tests: a surface "testflat" (Ci = Os * tint),
 // and "testfootprint", which shows the texture footprint the SDK computes:
 // Ci = (|ds/dx| + |ds/dy|, |dt/dx| + |dt/dy|, 0) * scale; and a displacement
-// "testwave".
+// "testwave"; "testfails", which fails.
 #include <spangle/sdk.hpp>
 
 #include <cmath>
@@ -40,8 +40,15 @@ int wave(SpGlobals* g) {
   }
   return 0;
 }
+// A surface that gives up: it warns, then returns an error on every grid
+// (the frame fails, naming it and its RIB line).
+int givesUp(SpGlobals* g) {
+  g->host->warning(g->host, "the moon is not in the right phase");
+  return 3;
+}
 }  // namespace
+SPANGLE_SURFACE0(fails, "testfails", "warns and fails on every grid", givesUp)
 SPANGLE_SURFACE(flat, "testflat", "flat colour", params, shade)
 SPANGLE_SURFACE(fp, "testfootprint", "the screen-space derivatives of s and t", fpParams, footprint)
 SPANGLE_DISPLACEMENT(wv, "testwave", "displace along N by amp * sin(freq * (x + y + z))", waveParams, wave)
-SPANGLE_PLUGIN("test plugin", &flat, &fp, &wv)
+SPANGLE_PLUGIN("test plugin", &flat, &fp, &wv, &fails)

@@ -1,0 +1,275 @@
+// What users trip over (issue 27), each as the user meets it, through the
+// program: its messages, logs, exit codes and files.
+
+#include "cli_util.h"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <csignal>
+#include <fcntl.h>
+#include <filesystem>
+#include <fstream>
+#include <sched.h>
+#include <sys/wait.h>
+#include <thread>
+#include <unistd.h>
+
+using namespace spangle::test;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string sphereFrame(int frame, const std::string& display, int w = 32, int h = 24,
+                        const std::string& surface = "Surface \"plastic\"") {
+  return "FrameBegin " + std::to_string(frame) + "\nDisplay \"" + display + "\" \"openexr\" \"rgba\"\nFormat " +
+         std::to_string(w) + " " + std::to_string(h) +
+         " 1\nProjection \"perspective\" \"fov\" [40]\nTranslate 0 0 4\nWorldBegin\n"
+         "LightSource \"distantlight\" 1\n" +
+         surface + "\nSphere 1 -1 1 360\nWorldEnd\nFrameEnd\n";
+}
+
+size_t countOf(const std::string& s, const std::string& what) {
+  size_t n = 0;
+  for (size_t p = s.find(what); p != std::string::npos; p = s.find(what, p + 1)) ++n;
+  return n;
+}
+
+}  // namespace
+
+// The README's -v: where shaders, textures and archives came from, once each.
+TEST(Users, VerboseSaysWhereThingsCameFromOnce) {
+  TempDir d;
+  d.write("t.rib", sphereFrame(1, "t.exr"));
+  ASSERT_EQ(runSpangle("render t.rib -q -o tex.png", d.str()).code, 0);  // a texture to read
+  d.write("part.rib", "Sphere 1 -1 1 360\n");
+  d.write("s.rib", "Format 32 24 1\nProjection \"perspective\" \"fov\" [40]\nTranslate 0 0 4\nWorldBegin\n"
+                   "Surface \"paintedplastic\" \"texturename\" \"tex.png\"\nReadArchive \"part.rib\"\n"
+                   "Surface \"plastic\"\nReadArchive \"part.rib\"\nSurface \"flat\"\nReadArchive \"part.rib\"\n"
+                   "WorldEnd\n");
+  d.write("flat.sl", "surface flat() { Oi = Os; Ci = Cs * Oi; }\n");
+  CliRun v = runSpangle("render s.rib -v -o out.exr", d.str());
+  ASSERT_EQ(v.code, 0) << v.err;
+  EXPECT_EQ(countOf(v.err, "surface shader \"paintedplastic\": built-in"), 1u) << v.err;
+  EXPECT_EQ(countOf(v.err, "surface shader \"plastic\": built-in"), 1u) << v.err;
+  EXPECT_EQ(countOf(v.err, "surface shader \"flat\": " + (d.path / "flat.sl").string()), 1u) << v.err;
+  EXPECT_EQ(countOf(v.err, "archive \"part.rib\": " + (d.path / "part.rib").string()), 1u) << v.err;
+  EXPECT_EQ(countOf(v.err, "texture \"tex.png\": " + (d.path / "tex.png").string()), 1u) << v.err;
+  CliRun plain = runSpangle("render s.rib -o out.exr", d.str());
+  ASSERT_EQ(plain.code, 0) << plain.err;
+  EXPECT_EQ(plain.err.find("shader \""), std::string::npos) << plain.err;
+  EXPECT_EQ(plain.err.find("archive \""), std::string::npos) << plain.err;
+}
+
+// --progress into a file (a Slurm log): whole lines, never a carriage
+// return, in order; the per-frame summary still there; a sequence ends with
+// what became of its frames.
+TEST(Users, ProgressIntoALogIsLinesAndTheSequenceIsSummed) {
+  TempDir d;
+  std::string rib;
+  for (int i = 1; i <= 3; ++i) rib += sphereFrame(i, "f.####.exr", 160, 120);
+  d.write("seq.rib", rib);
+  CliRun r = runSpangle("render seq.rib --progress --bucket-size 16", d.str());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err.find('\r'), std::string::npos);
+  for (int i = 1; i <= 3; ++i) {
+    const std::string f = "frame " + std::to_string(i) + ": ";
+    EXPECT_NE(r.err.find(f + "100.0%"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(f + "0."), std::string::npos) << "no per-frame summary with --progress:\n" << r.err;
+  }
+  // Each frame's percentages only go up.
+  std::istringstream in(r.err);
+  double last = -1;
+  int frame = 0;
+  for (std::string line; std::getline(in, line);) {
+    int f = 0;
+    double pct = 0;
+    if (std::sscanf(line.c_str(), "frame %d: %lf%%", &f, &pct) == 2 && line.find('%') != std::string::npos) {
+      if (f != frame) frame = f, last = -1;
+      EXPECT_GE(pct, last) << line;
+      last = pct;
+    }
+  }
+  EXPECT_NE(r.err.find("sequence: 3 of 3 frames rendered, 0 skipped, 0 failed in "), std::string::npos) << r.err;
+  // A failed frame and skipped ones are counted too.
+  std::string bad;
+  for (int i = 1; i <= 3; ++i)
+    bad += sphereFrame(i, "f.####.exr", 32, 24,
+                       i == 2 ? "Surface \"paintedplastic\" \"texturename\" \"none.tx\"" : "Surface \"plastic\"");
+  d.write("bad.rib", bad);
+  fs::remove(d.path / "f.0002.exr");
+  fs::remove(d.path / "f.0003.exr");
+  CliRun k = runSpangle("render bad.rib --keep-going --skip-existing", d.str());
+  EXPECT_EQ(k.code, 1);
+  EXPECT_NE(k.err.find("sequence: 1 of 3 frames rendered, 1 skipped, 1 failed in "), std::string::npos) << k.err;
+  EXPECT_EQ(runSpangle("render bad.rib -q --keep-going", d.str()).err.find("sequence:"), std::string::npos);
+}
+
+// An interrupt while a PNG preview has no rows yet: no libpng noise, the
+// message on a line of its own, nothing left behind.
+TEST(Users, AnInterruptIsOneCleanMessage) {
+  TempDir d;
+  d.write("slow.rib", "Format 1280 960 1\nPixelSamples 6 6\nShadingRate 0.25\nProjection \"perspective\" \"fov\" [40]\n"
+                      "Translate 0 0 5\nWorldBegin\nSurface \"plastic\"\nSphere 1.5 -1.5 1.5 360\nWorldEnd\n");
+  const std::string err = d / "err.txt";
+  const pid_t pid = fork();
+  if (pid == 0) {
+    if (chdir(d.str().c_str()) != 0) _exit(126);
+    int fd = open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    dup2(fd, 2);
+    const std::string bin = spangleBinary();
+    execl(bin.c_str(), bin.c_str(), "render", "slow.rib", "-o", "slow.exr", "--preview", "slow.png", "--progress",
+          "--threads", "1", (char*)nullptr);
+    _exit(127);
+  }
+  // At the first progress line (a bucket done, no preview row yet).
+  for (int i = 0; i < 3000 && slurp(err).find("buckets]") == std::string::npos; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  kill(pid, SIGINT);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 130);
+  const std::string text = slurp(err);
+  EXPECT_EQ(text.find("libpng"), std::string::npos) << text;
+  EXPECT_NE(text.find("\ninterrupted (signal 2)"), std::string::npos) << text;
+  for (auto& e : fs::directory_iterator(d.path))
+    EXPECT_TRUE(e.path().filename() == "slow.rib" || e.path().filename() == "err.txt") << e.path();
+}
+
+// --list-missing says by its exit code whether frames are missing, as diff does.
+TEST(Users, ListMissingExitsOneWhenFramesAreMissing) {
+  TempDir d;
+  std::string rib;
+  for (int i = 1; i <= 3; ++i) rib += sphereFrame(i, "f.####.exr");
+  d.write("seq.rib", rib);
+  CliRun none = runSpangle("render seq.rib --list-missing", d.str());
+  EXPECT_EQ(none.code, 1);
+  EXPECT_EQ(none.out, "1,2,3\n");
+  ASSERT_EQ(runSpangle("render seq.rib -q --frames 2", d.str()).code, 0);
+  CliRun some = runSpangle("render seq.rib --list-missing", d.str());
+  EXPECT_EQ(some.code, 1);
+  EXPECT_EQ(some.out, "1,3\n");
+  ASSERT_EQ(runSpangle("render seq.rib -q --skip-existing", d.str()).code, 0);
+  CliRun all = runSpangle("render seq.rib --list-missing", d.str());
+  EXPECT_EQ(all.code, 0);
+  EXPECT_EQ(all.out, "\n");
+  EXPECT_EQ(runSpangle("render nosuch.rib --list-missing", d.str()).code, 2);
+}
+
+// The stats say the threads the frame ran on, not what was asked (0: all).
+TEST(Users, StatsSayTheThreadsUsed) {
+  TempDir d;
+  d.write("s.rib", sphereFrame(1, "s.exr"));
+  auto threadsOf = [&](const std::string& args, const std::string& prefix = "") {
+    CliRun r = runSpangle("render s.rib -q --stats st.json " + args, d.str(), 120, prefix);
+    EXPECT_EQ(r.code, 0) << r.err;
+    std::ifstream in(d / "st.json");
+    const nlohmann::json j = nlohmann::json::parse(in);
+    return std::make_pair(j["threads"].get<int>(), j["threads_requested"].get<int>());
+  };
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  ASSERT_EQ(sched_getaffinity(0, sizeof set, &set), 0);
+  EXPECT_EQ(threadsOf("--threads 0"), std::make_pair(CPU_COUNT(&set), 0));
+  EXPECT_EQ(threadsOf("--threads 3"), std::make_pair(3, 3));
+  // Limited to one CPU (taskset, a container's cpuset): one thread.
+  EXPECT_EQ(threadsOf("--threads 0", "taskset -c 0"), std::make_pair(1, 0));
+}
+
+// `spangle scene.rib` says how to render it.
+TEST(Users, ASceneWhereTheCommandGoesSuggestsRender) {
+  TempDir d;
+  d.write("s.rib", sphereFrame(1, "s.exr"));
+  CliRun r = runSpangle("s.rib -o x.exr", d.str());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("to render it: spangle render s.rib -o x.exr"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(d.path / "x.exr"));
+  // A mistyped command is still CLI11's message.
+  CliRun t = runSpangle("rendr s.rib", d.str());
+  EXPECT_EQ(t.code, 2);
+  EXPECT_EQ(t.err.find("to render it"), std::string::npos) << t.err;
+}
+
+namespace {
+const char* kTwoSpheres =
+    "Format 32 24 1\nProjection \"perspective\" \"fov\" [40]\nTranslate 0 0 4\nWorldBegin\n"
+    "Surface \"plastic\" \"Kdd\" 0.5 \"float roughness\" [0.1 0.2]\nSphere 1 -1 1 360\n"
+    "Surface \"SURFACE\"\nTranslate 0 0 2\nSphere 1 -1 1 360\nWorldEnd\n";
+std::string twoSpheres(const std::string& surface) {
+  std::string s = kTwoSpheres;
+  s.replace(s.find("SURFACE"), 7, surface);
+  return s;
+}
+}  // namespace
+
+// A shader that fails on its grids fails the frame (exit 1, nothing
+// written), and what it said names it and the RIB line that bound it.
+TEST(Users, AFailingShaderIsNamedWithItsRibLine) {
+  TempDir d;
+  d.write("f.rib", twoSpheres("testfails"));
+  CliRun r = runSpangle("render f.rib -o f.exr --plugin-path " SPANGLE_TEST_PLUGINS, d.str());
+  EXPECT_EQ(r.code, 1) << r.err;
+  EXPECT_NE(r.err.find("f.rib:7:1: warning: surface shader \"testfails\": the moon is not in the right phase"),
+            std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("surface shader \"testfails\" (f.rib:7:1) failed on a grid (returned 3): the moon"),
+            std::string::npos)
+      << r.err;
+  EXPECT_EQ(r.err.find("plugin: "), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(d.path / "f.exr"));
+}
+
+// Unknown and mistyped shader parameters say what the shader has.
+TEST(Users, ParameterMistakesSayWhatTheShaderHas) {
+  TempDir d;
+  d.write("p.rib", twoSpheres("matte"));
+  CliRun r = runSpangle("render p.rib -o p.exr", d.str());
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("p.rib:5:19: warning: surface \"plastic\" has no parameter \"Kdd\" (did you mean \"Kd\"?)"),
+            std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("Its parameters: "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("float roughness"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("color specularcolor"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("expects 1 float value(s), got 2 float (it is declared varying float roughness)"),
+            std::string::npos)
+      << r.err;
+}
+
+// --strict: the first warning, at parse or render time, is an error
+// (exit 2, its place, nothing written).
+TEST(Users, StrictMakesTheFirstWarningAnError) {
+  TempDir d;
+  d.write("p.rib", twoSpheres("matte"));
+  CliRun r = runSpangle("render p.rib -o p.exr --strict", d.str());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("p.rib:5:19: error: surface \"plastic\" has no parameter \"Kdd\""), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--strict"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(d.path / "p.exr"));
+  // A warning given while rendering: a texture missing under "warn".
+  d.write("t.rib", "Format 32 24 1\nProjection \"perspective\" \"fov\" [40]\nTranslate 0 0 4\nWorldBegin\n"
+                   "Surface \"paintedplastic\" \"texturename\" \"gone.tx\"\nSphere 1 -1 1 360\nWorldEnd\n");
+  ASSERT_EQ(runSpangle("render t.rib -q -o t.exr --missing-textures warn", d.str()).code, 0);
+  fs::remove(d.path / "t.exr");
+  CliRun t = runSpangle("render t.rib -o t.exr --missing-textures warn --strict", d.str());
+  EXPECT_EQ(t.code, 2) << t.err;
+  EXPECT_NE(t.err.find("texture \"gone.tx\" not found"), std::string::npos) << t.err;
+  EXPECT_FALSE(fs::exists(d.path / "t.exr"));
+  // A clean scene renders as before.
+  d.write("c.rib", sphereFrame(1, "c.exr"));
+  EXPECT_EQ(runSpangle("render c.rib -q --strict", d.str()).code, 0);
+  EXPECT_TRUE(fs::exists(d.path / "c.exr"));
+}
+
+// `spangle plugins` lists what it could not load, with why.
+TEST(Users, PluginsListWhatDidNotLoadAndWhy) {
+  CliRun r = runSpangle("plugins --plugin-path " SPANGLE_TEST_PLUGINS " --plugin-path /no/such/dir");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("/no/such/dir (not there)"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("testfails"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("not loaded (3):"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("badabi.so was built for plugin ABI version 999"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("noentry.so has no spangle_plugin_query() entry point"), std::string::npos) << r.out;
+}
