@@ -2,6 +2,7 @@
 
 #include "core/error.h"
 #include "shading/color.h"
+#include "shading/exr_check.h"
 #include "io/image_output.h"
 #include "shading/host.h"
 #include "shading/registry.h"
@@ -15,7 +16,10 @@
 
 #include <algorithm>
 #include <cctype>
+#include <ctime>
 #include <filesystem>
+#include <fstream>
+#include <unistd.h>
 
 namespace spangle {
 
@@ -159,7 +163,7 @@ struct FrameWriter::Metadata {
   float w2c16[16], w2s16[16];
   float chroma[8];
   bool hasChroma = false;
-  std::string software, frame;
+  std::string software, frame, capDate, utcOffset, host;
   std::vector<const char*> names, values;
 
   Metadata(const Options& o, const Camera& cam, const OutputSettings& s, const ShadingHost& host,
@@ -180,6 +184,30 @@ struct FrameWriter::Metadata {
     frame = std::to_string(o.frame);
     names = {"Software", "spangle:version", "spangle:frame", "spangle:scene", "spangle:colorSpace"};
     values = {software.c_str(), kVersion, frame.c_str(), s.sceneFile.c_str(), host.color().workingSpace().c_str()};
+    provenance(s);
+  }
+
+  /// OpenEXR's capDate ("YYYY:MM:DD hh:mm:ss", local time) and utcOffset
+  /// (UTC minus local, seconds), the host's name.
+  void provenance(const OutputSettings& s) {
+    using P = OutputSettings::Provenance;
+    if (s.provenance == P::None) return;
+    const std::time_t t = s.provenance == P::Date ? std::time_t(s.dateEpoch) : std::time(nullptr);
+    std::tm tm{};
+    if (s.provenance == P::Date) gmtime_r(&t, &tm);
+    else localtime_r(&t, &tm);
+    char buf[32];
+    std::strftime(buf, sizeof buf, "%Y:%m:%d %H:%M:%S", &tm);
+    capDate = buf;
+    utcOffset = std::to_string(s.provenance == P::Date ? 0L : -tm.tm_gmtoff);
+    names.push_back("capDate"), values.push_back(capDate.c_str());
+    names.push_back("utcOffset"), values.push_back(utcOffset.c_str());
+    if (s.provenance != P::Full) return;
+    char hn[256] = {0};
+    if (gethostname(hn, sizeof hn - 1) == 0 && hn[0]) {
+      host = hn;
+      names.push_back("HostComputer"), values.push_back(host.c_str());
+    }
   }
   Metadata(const Metadata&) = delete;
 };
@@ -230,11 +258,19 @@ bool eightBit(const std::string& driverName) {
   return driverName == "png" || driverName == "tiff" || driverName == "xpm";
 }
 
+/// An OpenEXR file by its magic number (what a driver wrote, whatever its name).
+bool isOpenExr(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  unsigned char m[4] = {0, 0, 0, 0};
+  in.read(reinterpret_cast<char*>(m), 4);
+  return in.gcount() == 4 && m[0] == 0x76 && m[1] == 0x2f && m[2] == 0x31 && m[3] == 0x01;
+}
+
 }  // namespace
 
 FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const PluginRegistry& drivers,
                          const ShadingHost& host, Diagnostics& diag)
-    : opts_(scene.options), cam_(scene.options), diag_(diag) {
+    : provenance_(s.provenance), opts_(scene.options), cam_(scene.options), diag_(diag) {
   const std::vector<Display> displays = resolvedDisplays(scene, s, &diag);
   const Metadata meta(opts_, cam_, s, host, diag);
   try {
@@ -461,7 +497,7 @@ void FrameWriter::writeDeep(Out& out, const FrameBuffer& fb, int x0, int y0, int
   }
 }
 
-std::vector<std::string> FrameWriter::finish() {
+std::vector<std::string> FrameWriter::finish(double renderSeconds) {
   std::lock_guard<std::mutex> lock(mu_);
   std::vector<std::string> written;
   for (auto& out : outs_) {
@@ -472,6 +508,19 @@ std::vector<std::string> FrameWriter::finish() {
       const std::string msg = "cannot write " + out->name + " (display driver \"" + out->drv->name + "\", close): " + err;
       abandon();
       throw RenderError(msg);
+    }
+    // The render's time, known only now, into an OpenEXR's header: the file
+    // written again around its chunks as they are (not decoded).
+    if (provenance_ == OutputSettings::Provenance::Full && renderSeconds >= 0 && isOpenExr(out->tmp)) {
+      const std::string stamped = temporaryBeside(out->name);
+      std::string why;
+      std::error_code ec;
+      if (copyExrAddingFloats(out->tmp, stamped, {{"spangle:renderSeconds", float(renderSeconds)}}, &why)) {
+        fs::rename(stamped, out->tmp, ec);
+      } else {
+        fs::remove(stamped, ec);
+        diag_.warn("render time", out->name + ": the render time is not in its header (" + why + ")");
+      }
     }
     // Read back whole before it takes its name: a driver (or the library
     // under it) may report success over a write that the disk refused.

@@ -32,6 +32,13 @@ struct OutputSettings {
   std::map<std::string, int> nameFrames;
   /// --overwrite-any: displays may replace files that are not images.
   bool overwriteAny = false;
+  /// Where and when in OpenEXR headers: Full writes capDate and utcOffset
+  /// (the frame's start, local time: OIIO's DateTime), HostComputer and,
+  /// when the image is done, spangle:renderSeconds; Date writes only the
+  /// date of `dateEpoch` (SOURCE_DATE_EPOCH), in UTC; None (--reproducible)
+  /// none of them, so the same scene gives the same bytes anywhere.
+  enum class Provenance { Full, Date, None } provenance = Provenance::Full;
+  long long dateEpoch = 0;
   int framesWriting(const std::string& name) const {
     auto it = nameFrames.find(name);
     return it == nameFrames.end() ? frameCount : it->second;
@@ -63,8 +70,9 @@ class FrameWriter {
   FrameWriter(const FrameWriter&) = delete;
   /// Pixels of the frame (any rectangle of it, each pixel once).
   void write(const FrameBuffer& tile);
-  /// Closes and renames; returns the paths written.
-  std::vector<std::string> finish();
+  /// Closes and renames; returns the paths written. `renderSeconds` (the
+  /// frame's time) goes into OpenEXR headers under Provenance::Full.
+  std::vector<std::string> finish(double renderSeconds = -1);
 
  private:
   struct Out;
@@ -77,6 +85,7 @@ class FrameWriter {
   /// output variable, colour channels, extra variables).
   std::vector<std::string> channels(const Display& d, const std::string& driverName, Out& out) const;
   void abandon();
+  OutputSettings::Provenance provenance_ = OutputSettings::Provenance::Full;
   void writeDeep(Out& out, const FrameBuffer& fb, int x0, int y0, int x1, int y1);
   const Options& opts_;
   Camera cam_;

@@ -55,6 +55,9 @@ CLI::App* addRenderCommand(CLI::App& app, RenderArgs& ra) {
   render->add_flag("-q,--quiet", ra.quiet, "Only errors on stderr");
   render->add_flag("-v,--verbose", ra.verbose,
                    "Also say where each shader, texture and archive was found (once each)");
+  render->add_flag("--reproducible", ra.reproducible,
+                   "Leave the date, host and render time out of OpenEXR headers, so the same scene gives the same "
+                   "bytes on any machine (SOURCE_DATE_EPOCH: that date, without host or time)");
   render->add_flag("--strict", ra.strict,
                    "Every warning is an error: the first one (ignored requests, unknown or mistyped shader "
                    "parameters, a shader's own) stops the render with exit 2 and its place");

@@ -29,6 +29,7 @@
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <map>
 #include <set>
@@ -308,6 +309,19 @@ class SequenceRender {
     os_.frameCount = pattern_ ? 1 : int(all_.size());
     os_.nameFrames = nameFrames_;
     os_.overwriteAny = a_.overwriteAny;
+    // Provenance in the headers: none with --reproducible; with
+    // SOURCE_DATE_EPOCH (reproducible-builds.org) that date alone.
+    if (a_.reproducible) {
+      os_.provenance = OutputSettings::Provenance::None;
+    } else if (const char* e = std::getenv("SOURCE_DATE_EPOCH"); e && *e) {
+      long long v = 0;
+      const auto r = std::from_chars(e, e + std::strlen(e), v);
+      if (r.ec != std::errc() || *r.ptr != 0 || v < 0)
+        throw SceneError(FileLoc{}, "SOURCE_DATE_EPOCH \"" + escapeForMessage(e) +
+                                        "\": expected seconds since 1970 (a whole number >= 0)");
+      os_.provenance = OutputSettings::Provenance::Date;
+      os_.dateEpoch = v;
+    }
     progress_.terminal = isatty(STDERR_FILENO);
     progress_.enabled = a_.progress || (!a_.quiet && progress_.terminal);
     renderSequence();
@@ -405,7 +419,6 @@ class SequenceRender {
       progress_.endLine();
       if (interruptRequested()) throw StopSequence{};
       failed_.push_back(fnum);
-      if (firstFailure_.empty()) firstFailure_ = e.what();
       std::fprintf(stderr, "frame %d failed: %s\n", fnum, e.what());
       if (!a_.keepGoing) throw StopSequence{};
     }
@@ -433,7 +446,7 @@ class SequenceRender {
     rs.onBucket = [&](const FrameBuffer& tile) { writer.write(tile); };
     FrameResult r = renderFrame(scene, rs, diag_);
     diag_.throwIfStrictFailed();  // a warning while rendering (a shader's), under --strict
-    auto files = writer.finish();
+    auto files = writer.finish(r.seconds_total);
     threadsUsed_ = r.threads;
     if (!a_.quiet) {
       for (auto& f : files) std::fprintf(stderr, "wrote %s (%.2fs)\n", f.c_str(), r.seconds_total);
@@ -516,8 +529,9 @@ class SequenceRender {
       return 128 + (interruptSignal() ? interruptSignal() : SIGINT);
     }
     if (!failed_.empty()) {
-      std::fprintf(stderr, "%zu frame%s failed: %s (first: %s)\n", failed_.size(), failed_.size() == 1 ? "" : "s",
-                   list(failed_).c_str(), firstFailure_.c_str());
+      // Each failure was said when it happened ("frame N failed: why").
+      std::fprintf(stderr, "%zu frame%s failed: %s\n", failed_.size(), failed_.size() == 1 ? "" : "s",
+                   list(failed_).c_str());
       return kExitRenderFailure;
     }
     return kExitOk;
@@ -552,7 +566,6 @@ class SequenceRender {
   int threadsUsed_ = 0;  // the threads the last frame ran on  // some frame was not a depth pass (-o and --preview are an image's)
   int patternFrame_ = 0;
   std::vector<int> done_, skipped_, failed_, missing_;
-  std::string firstFailure_;
 };
 
 }  // namespace

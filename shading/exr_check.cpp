@@ -1,6 +1,13 @@
 #include "shading/exr_check.h"
 
+#include <OpenEXR/ImfDeepScanLineInputFile.h>
 #include <OpenEXR/ImfDeepScanLineInputPart.h>
+#include <OpenEXR/ImfDeepScanLineOutputFile.h>
+#include <OpenEXR/ImfInputFile.h>
+#include <OpenEXR/ImfOutputFile.h>
+#include <OpenEXR/ImfStandardAttributes.h>
+#include <OpenEXR/ImfTiledInputFile.h>
+#include <OpenEXR/ImfTiledOutputFile.h>
 #include <OpenEXR/ImfDeepTiledInputPart.h>
 #include <OpenEXR/ImfHeader.h>
 #include <OpenEXR/ImfInputPart.h>
@@ -95,6 +102,40 @@ bool exrFileWhole(const std::string& path, std::string* why) {
         if (why) *why = "part " + std::to_string(p) + " is of an unknown type \"" + type + "\"";
         return false;
       }
+    }
+    return true;
+  } catch (const std::exception& e) {
+    if (why) *why = e.what();
+    return false;
+  }
+}
+
+bool copyExrAddingFloats(const std::string& from, const std::string& to,
+                         const std::vector<std::pair<std::string, float>>& attributes, std::string* why) {
+  try {
+    Imf::MultiPartInputFile probe(from.c_str());
+    if (probe.parts() != 1) {
+      if (why) *why = "a multi-part file";
+      return false;
+    }
+    Imf::Header h = probe.header(0);
+    for (const auto& [name, value] : attributes) h.insert(name, Imf::FloatAttribute(value));
+    const std::string type = h.hasType() ? h.type() : (h.hasTileDescription() ? Imf::TILEDIMAGE : Imf::SCANLINEIMAGE);
+    if (type == Imf::DEEPSCANLINE) {
+      Imf::DeepScanLineInputFile in(from.c_str());
+      Imf::DeepScanLineOutputFile out(to.c_str(), h);
+      out.copyPixels(in);
+    } else if (type == Imf::TILEDIMAGE) {
+      Imf::TiledInputFile in(from.c_str());
+      Imf::TiledOutputFile out(to.c_str(), h);
+      out.copyPixels(in);
+    } else if (type == Imf::SCANLINEIMAGE) {
+      Imf::InputFile in(from.c_str());
+      Imf::OutputFile out(to.c_str(), h);
+      out.copyPixels(in);
+    } else {
+      if (why) *why = "a " + type + " part";
+      return false;
     }
     return true;
   } catch (const std::exception& e) {

@@ -12,10 +12,12 @@
 
 #include "plugins/oiio/loader.h"
 
+#include <algorithm>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <functional>
+#include <iterator>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -114,10 +116,13 @@ void ShadingHost::shaderFailed(const SpHost* h, const ShaderInstance& inst, int 
 }
 
 std::string ShadingHost::resolve(const std::string& name, std::string* searched) const {
+  // Each place once, absolute: the scene's texture folders, then the
+  // working folder (a name that is absolute: itself).
   std::vector<fs::path> tried;
-  fs::path p(name);
+  const fs::path p(name);
   auto add = [&](const fs::path& c) {
-    const fs::path n = c.lexically_normal();
+    std::error_code ec;
+    const fs::path n = fs::absolute(c, ec).lexically_normal();
     if (std::find(tried.begin(), tried.end(), n) == tried.end()) tried.push_back(n);
   };
   if (p.is_absolute()) {
@@ -126,22 +131,22 @@ std::string ShadingHost::resolve(const std::string& name, std::string* searched)
     for (auto& d : settings_.textureDirs) add(fs::path(d) / p);
     add(p);
   }
-  std::string list;
   for (auto& t : tried) {
     std::error_code ec;
     if (fs::is_regular_file(t, ec)) {
-      diag_.info("texture \"" + name + "\": " + fs::absolute(t, ec).lexically_normal().string());
+      diag_.info("texture \"" + name + "\": " + t.string());
       return t.string();
     }
-    list += (list.empty() ? "" : ", ") + t.string();
   }
   // A made texture (.tex, .tx: txmake's or teqser's output, which scenes
   // name and their build makes) that is not there: its source image beside
   // it, which spangle reads directly (it mip-maps textures itself).
   const std::string ext = p.extension().string();
-  if (ext == ".tex" || ext == ".tx" || ext == ".txr")
+  const bool made = ext == ".tex" || ext == ".tx" || ext == ".txr";
+  static const char* const kSources[] = {".tif", ".tiff", ".exr", ".png"};
+  if (made)
     for (auto& t : tried)
-      for (const char* src : {".tif", ".tiff", ".exr", ".png"}) {
+      for (const char* src : kSources) {
         fs::path cand = t;
         cand.replace_extension(src);
         std::error_code ec;
@@ -149,9 +154,20 @@ std::string ShadingHost::resolve(const std::string& name, std::string* searched)
           diag_.info("texture \"" + name + "\" not found; reading its source image " + cand.string());
           return cand.string();
         }
-        list += ", " + cand.string();
       }
-  if (searched) *searched = list;
+  if (searched) {
+    // "none.tx (or its source image none.tif, .tiff, .exr, .png) in /a/maps, /b/maps"
+    std::string list = p.filename().string();
+    if (made) {
+      fs::path stem = p.filename();
+      list += " (or its source image " + stem.replace_extension(kSources[0]).string();
+      for (size_t k = 1; k < std::size(kSources); ++k) list += std::string(", ") + kSources[k];
+      list += ")";
+    }
+    list += " in ";
+    for (size_t k = 0; k < tried.size(); ++k) list += (k ? ", " : "") + tried[k].parent_path().string();
+    *searched = list;
+  }
   return "";
 }
 
@@ -165,7 +181,7 @@ void ShadingHost::beginFrame() {
 void ShadingHost::missing(const std::string& name, const std::string& searched, bool shadowMap, bool found) {
   const char* what = shadowMap ? "shadow map" : "texture";
   std::string msg = std::string(what) + " \"" + name + "\"" +
-                    (found ? " cannot be read: " + searched : " not found (searched: " + searched + ")");
+                    (found ? " cannot be read: " + searched : " not found (searched for " + searched + ")");
   if (settings_.missingTextureIsError) {
     std::lock_guard<std::mutex> lock(mu_);
     if (!failed_.exchange(true)) error_ = msg;
@@ -182,7 +198,7 @@ const ShadingHost::TexInfo& ShadingHost::info(std::string_view view) {
       if (!it->second.ok && settings_.missingTextureIsError && !failed_.exchange(true))
         error_ = "texture \"" + it->first + "\"" +
                  (it->second.found ? " cannot be read: " + it->second.searched
-                                   : " not found (searched: " + it->second.searched + ")");
+                                   : " not found (searched for " + it->second.searched + ")");
       return it->second;
     }
   }

@@ -90,8 +90,9 @@ set -e
 echo "$out" | grep -q "frames missing after the array: 2,4" || fail "the missing frames not named: $out"
 grep -q "^frame 1: " "$t/shot/logs/task-0.log" || fail "no per-frame line in the task's log: $(cat "$t/shot/logs/task-0.log")"
 grep -q "2 threads" "$t/shot/logs/task-0.log" || fail "the task's threads not logged: $(cat "$t/shot/logs/task-0.log")"
-out="$(cd "$t/shot" && PATH="$t/bin:$PATH" SPANGLE="$spangle" FAKE_CPUS=2 "$src/farm/spangle-farm" --tasks 2 --cpus 2 --wait seq.rib 'shot.####.exr' 2>&1)" ||
+out="$(cd "$t/shot" && PATH="$t/bin:$PATH" SPANGLE="$spangle" FAKE_CPUS=2 "$src/farm/spangle-farm" --tasks 2 --cpus 2 --wait seq.rib 'shot.####.exr' -- --reproducible 2>&1)" ||
   fail "every frame rendered, but: $out"
+grep -q -- ' --reproducible --threads "\$threads"' "$s" || fail "the options after -- are not spangle's: $(cat "$s")"
 echo "$out" | grep -q "every frame is complete" || fail "$out"
 grep -q "skipped" "$t/shot/logs/task-0.log" || fail "frames already complete were rendered again"
 for i in 1 2 3 4; do [ -s "$t/shot/shot.000$i.exr" ] || fail "frame $i not written"; done

@@ -4,7 +4,8 @@
 # slurm-wlm, configured for localhost in a temporary directory), submits a
 # 4-task job array rendering an 8-frame sequence through farm/spangle-farm,
 # waits, checks every frame against the same frames rendered in one
-# process (byte-identical files), and stops the daemons it started.
+# process (byte-identical files: both --reproducible, so no date, host or
+# render time in the headers), and stops the daemons it started.
 # Exit 77 (ctest: skipped, with the reason printed) where it cannot run.
 #   tests/slurm_array.sh SPANGLE_BINARY SOURCE_DIR
 set -euo pipefail
@@ -103,10 +104,10 @@ cp "$t/seq.rib" "$t/farm/" && cp "$t/seq.rib" "$t/one/"
 chmod -R a+rwX "$t"
 
 # On the farm: 4 array tasks, waited for, then every frame checked.
-(cd "$t/farm" && SPANGLE="$spangle" timeout 180 "$src/farm/spangle-farm" --tasks 4 --wait --frames 1-8 seq.rib shot.####.exr) ||
+(cd "$t/farm" && SPANGLE="$spangle" timeout 180 "$src/farm/spangle-farm" --tasks 4 --wait --frames 1-8 seq.rib shot.####.exr -- --reproducible) ||
   { echo "farm run failed; logs:" >&2; tail -n 5 "$t"/farm/logs/* "$t/slurmctld.log" >&2 || true; exit 1; }
 # In one process.
-(cd "$t/one" && "$spangle" render seq.rib --frames 1-8 -q)
+(cd "$t/one" && "$spangle" render seq.rib --frames 1-8 -q --reproducible)
 n=0
 for i in 1 2 3 4 5 6 7 8; do
   f="shot.000$i.exr"

@@ -6,8 +6,11 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <OpenImageIO/imageio.h>
+
 #include <chrono>
 #include <csignal>
+#include <ctime>
 #include <fcntl.h>
 #include <filesystem>
 #include <fstream>
@@ -272,4 +275,86 @@ TEST(Users, PluginsListWhatDidNotLoadAndWhy) {
   EXPECT_NE(r.out.find("not loaded (3):"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("badabi.so was built for plugin ABI version 999"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("noentry.so has no spangle_plugin_query() entry point"), std::string::npos) << r.out;
+}
+
+// OpenEXR headers say when, where and how long (what compositors and farm
+// tools read); --reproducible and SOURCE_DATE_EPOCH keep the bytes the same.
+TEST(Users, ExrHeadersSayWhenWhereAndHowLong) {
+  TempDir d;
+  d.write("s.rib", "Format 32 24 1\nDisplay \"flat.exr\" \"openexr\" \"rgba\"\nDisplay \"+deep.exr\" \"deepexr\" \"rgba\"\n"
+                   "Projection \"perspective\" \"fov\" [40]\nTranslate 0 0 4\nWorldBegin\nSurface \"plastic\"\n"
+                   "Sphere 1 -1 1 360\nWorldEnd\n");
+  char host[256] = {0};
+  ASSERT_EQ(gethostname(host, sizeof host - 1), 0);
+  const std::time_t before = std::time(nullptr);
+  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_EQ(runSpangle("render s.rib -q", d.str()).code, 0);
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  for (const char* f : {"flat.exr", "deep.exr"}) {
+    auto in = OIIO::ImageInput::open(d / f);
+    ASSERT_TRUE(in) << f;
+    const OIIO::ImageSpec& sp = in->spec();
+    // capDate, read by OIIO as DateTime: the local time of the render, to the second.
+    const std::string date = sp.get_string_attribute("DateTime");
+    std::tm tm{};
+    ASSERT_NE(strptime(date.c_str(), "%Y:%m:%d %H:%M:%S", &tm), nullptr) << f << ": " << date;
+    tm.tm_isdst = -1;
+    const std::time_t when = std::mktime(&tm);
+    EXPECT_GE(when, before - 1) << date;
+    EXPECT_LE(when, std::time(nullptr)) << date;
+    EXPECT_EQ(sp.get_string_attribute("HostComputer"), std::string(host)) << f;
+    const float secs = sp.get_float_attribute("spangle:renderSeconds", -1.f);
+    EXPECT_GT(secs, 0.f) << f;
+    EXPECT_LT(secs, wall) << f;
+    // And the pixels are whole after the header was added.
+    std::vector<float> px(size_t(sp.image_pixels()) * size_t(sp.nchannels));
+    if (!sp.deep) {
+      EXPECT_TRUE(in->read_image(0, 0, 0, -1, OIIO::TypeDesc::FLOAT, px.data())) << in->geterror();
+    }
+  }
+  // --reproducible: none of it, and the same bytes every time.
+  ASSERT_EQ(runSpangle("render s.rib -q --reproducible", d.str()).code, 0);
+  const std::string a = slurp(d.path / "flat.exr"), ad = slurp(d.path / "deep.exr");
+  std::this_thread::sleep_for(std::chrono::milliseconds(1100));
+  ASSERT_EQ(runSpangle("render s.rib -q --reproducible", d.str()).code, 0);
+  EXPECT_EQ(a, slurp(d.path / "flat.exr"));
+  EXPECT_EQ(ad, slurp(d.path / "deep.exr"));
+  {
+    auto in = OIIO::ImageInput::open(d / "flat.exr");
+    ASSERT_TRUE(in);
+    EXPECT_EQ(in->spec().find_attribute("DateTime"), nullptr);
+    EXPECT_EQ(in->spec().find_attribute("HostComputer"), nullptr);
+    EXPECT_EQ(in->spec().find_attribute("spangle:renderSeconds"), nullptr);
+  }
+  // SOURCE_DATE_EPOCH: that date (UTC), no host or time, the same bytes.
+  ASSERT_EQ(runSpangle("render s.rib -q", d.str(), 120, "SOURCE_DATE_EPOCH=1700000000").code, 0);
+  const std::string e = slurp(d.path / "flat.exr");
+  std::this_thread::sleep_for(std::chrono::milliseconds(1100));
+  ASSERT_EQ(runSpangle("render s.rib -q", d.str(), 120, "SOURCE_DATE_EPOCH=1700000000").code, 0);
+  EXPECT_EQ(e, slurp(d.path / "flat.exr"));
+  auto in = OIIO::ImageInput::open(d / "flat.exr");
+  ASSERT_TRUE(in);
+  EXPECT_EQ(in->spec().get_string_attribute("DateTime"), "2023:11:14 22:13:20");
+  EXPECT_EQ(in->spec().find_attribute("HostComputer"), nullptr);
+  EXPECT_EQ(in->spec().find_attribute("spangle:renderSeconds"), nullptr);
+  EXPECT_EQ(runSpangle("render s.rib -q", d.str(), 120, "SOURCE_DATE_EPOCH=soon").code, 2);
+}
+
+// A missing texture is said once, each place searched once and absolute.
+TEST(Users, AMissingTextureIsSaidOnceWithAbsolutePlaces) {
+  TempDir d;
+  fs::create_directories(d.path / "shot");
+  d.write("shot/t.rib", "Format 32 24 1\nProjection \"perspective\" \"fov\" [40]\nTranslate 0 0 4\nWorldBegin\n"
+                        "Surface \"paintedplastic\" \"texturename\" \"maps/none.tx\"\nSphere 1 -1 1 360\nWorldEnd\n");
+  CliRun r = runSpangle("render shot/t.rib -o t.exr", d.str());
+  EXPECT_EQ(r.code, 1);
+  EXPECT_EQ(countOf(r.err, "texture \"maps/none.tx\" not found"), 1u) << r.err;
+  const std::string where = "searched for none.tx (or its source image none.tif, .tiff, .exr, .png) in " +
+                            (d.path / "shot/maps").string() + ", " + (d.path / "maps").string() + ")";
+  EXPECT_NE(r.err.find(where), std::string::npos) << r.err;
+  EXPECT_EQ(countOf(r.err, "none.tif"), 1u) << r.err;
+  CliRun w = runSpangle("render shot/t.rib -o t.exr --missing-textures warn", d.str());
+  EXPECT_EQ(w.code, 0);
+  EXPECT_EQ(countOf(w.err, "not found"), 1u) << w.err;
+  EXPECT_NE(w.err.find(where), std::string::npos) << w.err;
 }

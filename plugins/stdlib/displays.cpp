@@ -27,6 +27,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <deque>
 #include <memory>
 #include <string>
@@ -140,7 +142,13 @@ Imf::Header exrHeader(const SpImageSpec* spec, bool screenAttr) {
     h.screenWindowWidth() = sw[1] - sw[0];
     if (screenAttr) h.insert("spangle:screenWindow", Imf::FloatVectorAttribute(std::vector<float>(sw, sw + 4)));
   }
-  for (int a = 0; a < spec->nattribs; ++a) h.insert(spec->attrib_names[a], Imf::StringAttribute(spec->attrib_values[a]));
+  for (int a = 0; a < spec->nattribs; ++a) {
+    // The host's metadata is text; OpenEXR's utcOffset is a float.
+    if (std::strcmp(spec->attrib_names[a], "utcOffset") == 0)
+      h.insert("utcOffset", Imf::FloatAttribute(std::strtof(spec->attrib_values[a], nullptr)));
+    else
+      h.insert(spec->attrib_names[a], Imf::StringAttribute(spec->attrib_values[a]));
+  }
   return h;
 }
 
