@@ -124,6 +124,22 @@ struct Options {
   int statsEndOfFrame = 0;
   double relativeDetail = 1;  ///< RelativeDetail
   double exposureGain = 1, exposureGamma = 1;  ///< Exposure
+  /// Quantize TYPE one min max ditheramplitude: how a display of that
+  /// type ("rgba": colour and alpha; a variable's name: its display) that
+  /// writes integers (TIFF) rounds the values. None given: 255 0 255 0.5.
+  struct Quantize {
+    std::string type;
+    float one = 255, min = 0, max = 255, dither = 0.5f;
+  };
+  std::vector<Quantize> quantize;
+  /// The Quantize for `type`, or the default.
+  Quantize quantizeFor(const std::string& type) const {
+    for (const Quantize& q : quantize)
+      if (q.type == type) return q;
+    Quantize d;
+    d.type = type;
+    return d;
+  }
   /// Shutter open and close times; motion blur only where close > open.
   double shutterOpen = 0, shutterClose = 0;
   bool motionBlur() const { return shutterClose > shutterOpen; }

@@ -66,10 +66,43 @@ std::vector<std::string> channelNames(Channels ch) {
 
 std::string fmtId(float id) { return std::to_string(uint32_t(id)); }
 
-std::string driverFor(const std::string& type) {
-  if (type == "openexr" || type == "exr" || type == "file" || type.empty()) return "openexr";
+std::string lowerExtension(const std::string& name) {
+  std::string ext = fs::path(name).extension().string();
+  for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
+  return ext;
+}
+
+/// The driver of a display type. "file" is PRMan's and Aqsis's default
+/// driver: TIFF, unless the name says another format spangle writes.
+std::string driverFor(const std::string& type, const std::string& name) {
+  if (type == "openexr" || type == "exr" || type.empty()) return "openexr";
   if (type == "tif") return "tiff";
+  if (type == "file") {
+    const std::string ext = lowerExtension(name);
+    return ext == ".exr" ? "openexr" : ext == ".png" ? "png" : ext == ".xpm" ? "xpm" : "tiff";
+  }
   return type;
+}
+
+/// The image format a file name's extension says, or "" if it names none.
+std::string formatOfName(const std::string& name) {
+  const std::string ext = lowerExtension(name);
+  if (ext == ".exr") return "OpenEXR";
+  if (ext == ".tif" || ext == ".tiff") return "TIFF";
+  if (ext == ".png") return "PNG";
+  if (ext == ".jpg" || ext == ".jpeg") return "JPEG";
+  if (ext == ".xpm") return "XPM";
+  return "";
+}
+
+/// The format a driver writes.
+std::string formatOfDriver(const std::string& driverName) {
+  if (driverName == "openexr" || driverName == "deepexr" || driverName == "zfile" || driverName == "shadow")
+    return "OpenEXR";
+  if (driverName == "tiff") return "TIFF";
+  if (driverName == "png") return "PNG";
+  if (driverName == "xpm") return "XPM";
+  return "";
 }
 
 }  // namespace
@@ -128,17 +161,11 @@ std::vector<Display> resolvedDisplays(const Scene& scene, const OutputSettings& 
   return displays;
 }
 
-/// A display's file: its name for the frame, written as .exr where the
-/// OpenEXR driver writes it.
-std::string displayFile(const Display& d, int frame, int frameCount, const std::string& driverName) {
-  std::string name = frameFileName(d.name, frame, frameCount);
-  const std::string ext = fs::path(name).extension().string();
-  const char* want = driverName == "openexr" || driverName == "deepexr" ? ".exr"
-                     : driverName == "tiff" ? (ext == ".tiff" ? ".tiff" : ".tif")
-                     : driverName == "png"  ? ".png"
-                                            : nullptr;
-  if (want && ext != want) name = (fs::path(name).parent_path() / (fs::path(name).stem().string() + want)).string();
-  return name;
+/// A display's file: the scene's name for it, numbered for the frame (the
+/// name is never changed to suit the driver: scenes and pipelines look for
+/// the files they named).
+std::string displayFile(const Display& d, int frame, int frameCount) {
+  return frameFileName(d.name, frame, frameCount);
 }
 
 }  // namespace
@@ -147,9 +174,7 @@ std::vector<std::string> plannedImageFiles(const Scene& scene, const OutputSetti
   std::vector<std::string> files;
   for (const Display& d : resolvedDisplays(scene, s, nullptr)) {
     if (d.type == "framebuffer") continue;
-    std::string driverName = driverFor(d.type);
-    if (!drivers.find(driverName, PluginKind::Display)) driverName = "openexr";
-    files.push_back(displayFile(d, scene.options.frame, s.framesWriting(d.name), driverName));
+    files.push_back(displayFile(d, scene.options.frame, s.framesWriting(d.name)));
   }
   return files;
 }
@@ -231,12 +256,20 @@ struct DriverParams {
   std::vector<SpParamValue> values;
   std::vector<std::vector<float>> nums;
 
-  DriverParams(const Display& d, const PluginDesc& drv, Diagnostics& diag)
+  /// `sceneNums` and `sceneStrs`: what the scene or the command line sets
+  /// for the driver's parameters that the display does not give (a
+  /// TIFF's Quantize).
+  DriverParams(const Display& d, const PluginDesc& drv, Diagnostics& diag,
+               const std::map<std::string, std::vector<float>>& sceneNums = {},
+               const std::map<std::string, std::string>& sceneStrs = {})
       : values(drv.params.size()), nums(drv.params.size()) {
     for (size_t i = 0; i < values.size(); ++i) {
       const PluginParamDecl& pd = drv.params[i];
       values[i].str = pd.defString.c_str();
+      if (auto it = sceneStrs.find(pd.name); it != sceneStrs.end()) values[i].str = it->second.c_str();
       nums[i] = pd.def;
+      if (auto it = sceneNums.find(pd.name); it != sceneNums.end() && it->second.size() == pd.def.size())
+        nums[i] = it->second;
       if (const Param* p = d.params.find(pd.name)) {
         if (pd.type == PType::String && p->strs.size() == 1) values[i].str = p->strs[0].c_str();
         else if (pd.type != PType::String && p->nums.size() == size_t(pd.components()))
@@ -254,9 +287,8 @@ struct DriverParams {
   }
 };
 
-bool eightBit(const std::string& driverName) {
-  return driverName == "png" || driverName == "tiff" || driverName == "xpm";
-}
+/// Drivers of display-referred RGBA (through the OCIO view), whatever the mode.
+bool eightBit(const std::string& driverName) { return driverName == "png" || driverName == "xpm"; }
 
 /// An OpenEXR file by its magic number (what a driver wrote, whatever its name).
 bool isOpenExr(const std::string& path) {
@@ -302,6 +334,13 @@ std::vector<std::string> FrameWriter::channels(const Display& d, const std::stri
     addAovChannels(o.aovs[size_t(d.aov)], names);
   } else {
     out.channels = eightBit(driverName) ? Channels::RGBA : channelsFromMode(d.mode);
+    if (driverName == "tiff" && (out.channels == Channels::RGBAZ || out.channels == Channels::RGBZ)) {
+      // One TIFF holds one type: colour is quantized, depth is float.
+      diag_.warn("display tiff depth " + d.name, d.loc,
+                 "display \"" + d.name + "\" (tiff): its depth channel is left out (a TIFF's channels share one "
+                 "type; write z to a display of its own)");
+      out.channels = out.channels == Channels::RGBAZ ? Channels::RGBA : Channels::RGB;
+    }
     names = channelNames(out.channels);
   }
   // A channel list's further output variables, layer.channel after the
@@ -327,7 +366,7 @@ std::unique_ptr<FrameWriter::Out> FrameWriter::open(const Display& d, const Scen
   const Options& o = opts_;
   auto out = std::make_unique<Out>();
   out->name = frameFileName(d.name, o.frame, s.framesWriting(d.name));
-  std::string driverName = driverFor(d.type);
+  std::string driverName = driverFor(d.type, d.name);
   out->drv = drivers.find(driverName, PluginKind::Display, d.loc);
   if (!out->drv) {
     diag_.warn("display type " + d.type, d.loc,
@@ -336,11 +375,13 @@ std::unique_ptr<FrameWriter::Out> FrameWriter::open(const Display& d, const Scen
     driverName = "openexr";
     out->drv = drivers.find(driverName, PluginKind::Display);
   }
-  if (const std::string fixed = displayFile(d, o.frame, s.framesWriting(d.name), driverName); fixed != out->name) {
+  // The name is the scene's; where its extension names another format than
+  // the driver writes, say so (tools that trust the extension misread it).
+  if (const std::string named = formatOfName(out->name), written = formatOfDriver(driverName);
+      !named.empty() && !written.empty() && named != written)
     diag_.warn("display name extension", d.loc,
-               "display \"" + out->name + "\" is written by the " + driverName + " driver to \"" + fixed + "\"");
-    out->name = fixed;
-  }
+               "display \"" + out->name + "\" (driver \"" + driverName + "\") holds " + written + " data, not " + named +
+                   " as its name says");
   const std::vector<std::string> names = channels(d, driverName, *out);
   out->nch = int(names.size());
   std::vector<const char*> cnames;
@@ -382,7 +423,21 @@ std::unique_ptr<FrameWriter::Out> FrameWriter::open(const Display& d, const Scen
   img.screen_window[2] = cam_.bottom(), img.screen_window[3] = cam_.top();
   img.chromaticities = meta.hasChroma ? meta.chroma : nullptr;
   const PluginDesc* drv = out->drv;
-  DriverParams params(d, *drv, diag_);
+  // A TIFF's quantization: the scene's Quantize for the display's type.
+  std::map<std::string, std::vector<float>> sceneNums;
+  std::map<std::string, std::string> sceneStrs;
+  if (driverName == "tiff") {
+    const std::string type = out->aov >= 0 ? o.aovs[size_t(out->aov)].name
+                             : out->channels == Channels::Z ? "z" : "rgba";
+    Options::Quantize q = o.quantizeFor(type);
+    if (type == "z" && o.quantize.end() == std::find_if(o.quantize.begin(), o.quantize.end(),
+                                                         [](const Options::Quantize& x) { return x.type == "z"; }))
+      q.one = q.min = q.max = q.dither = 0;  // depth: float unless the scene says (RISpec's default for z)
+    sceneNums["quantize"] = {0.f, q.one, q.min, q.max};
+    sceneNums["dither"] = {q.dither};
+    if (s.tiffDisplayView) sceneStrs["view"] = "display";
+  }
+  DriverParams params(d, *drv, diag_, sceneNums, sceneStrs);
   // Scenes name absolute paths in real pipelines: they may replace an
   // image, never another kind of file, unless the user says so.
   checkReplaceable(out->name, s.overwriteAny, d.loc, "display");

@@ -32,6 +32,9 @@ struct OutputSettings {
   std::map<std::string, int> nameFrames;
   /// --overwrite-any: displays may replace files that are not images.
   bool overwriteAny = false;
+  /// --tiff-view: TIFF displays write the display view (as the PNG
+  /// preview) instead of the quantized values, unless the display says.
+  bool tiffDisplayView = false;
   /// Where and when in OpenEXR headers: Full writes capDate and utcOffset
   /// (the frame's start, local time: OIIO's DateTime), HostComputer and,
   /// when the image is done, spangle:renderSeconds; Date writes only the

@@ -185,6 +185,7 @@ class Ri {
   virtual void DetailRange(double minVisible, double lowerTransition, double upperTransition, double maxVisible) {}
   virtual void RelativeDetail(double relative) {}
   virtual void Exposure(double gain, double gamma) {}
+  virtual void Quantize(const std::string& type, double one, double min, double max, double dither) {}
   /// MakeShadow picturename texturename: a depth image into a shadow map.
   virtual void MakeShadow(const std::string& picture, const std::string& texture, const ParamList& params) {}
   virtual void Curves(const std::string& type, const std::vector<int>& nvertices, const std::string& wrap,
@@ -317,6 +318,7 @@ class RiBuilder final : public Ri {
   void DetailRange(double minVisible, double lowerTransition, double upperTransition, double maxVisible) override;
   void RelativeDetail(double relative) override;
   void Exposure(double gain, double gamma) override;
+  void Quantize(const std::string& type, double one, double min, double max, double dither) override;
   void MakeShadow(const std::string& picture, const std::string& texture, const ParamList& params) override;
   void Atmosphere(const std::string& name, const ParamList& params) override;
   void DisplayChannel(const std::string& channel, const ParamList& params) override;

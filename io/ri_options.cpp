@@ -410,4 +410,14 @@ void RiBuilder::Exposure(double gain, double gamma) {
   options_.exposureGamma = gamma;
 }
 
+void RiBuilder::Quantize(const std::string& type, double one, double min, double max, double dither) {
+  Options::Quantize q;
+  q.type = type;
+  q.one = float(one), q.min = float(min), q.max = float(max), q.dither = float(dither);
+  auto& all = options_.quantize;
+  all.erase(std::remove_if(all.begin(), all.end(), [&](const Options::Quantize& o) { return o.type == type; }),
+            all.end());
+  all.push_back(q);
+}
+
 }  // namespace spangle

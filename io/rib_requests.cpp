@@ -109,6 +109,18 @@ void addCameraAndOutputRequests(Table& h) {
        std::string n = r.str();
        ri.Hider(n, r.params());
      }},
+    {"Quantize", [](Request& r, Ri& ri) {
+       // Quantize type one min max ditheramplitude (RISpec 3.2, 4.1.3);
+       // one 0: no quantization (floats).
+       std::string type = r.str();
+       const double one = r.num(), mn = r.num(), mx = r.num(), dither = r.num();
+       r.end();
+       for (double v : {one, mn, mx, dither})
+         if (!std::isfinite(v)) r.fail(r.loc, "needs finite numbers");
+       if (one < 0 || dither < 0 || (one > 0 && !(mn >= 0 && mn <= mx && mx <= 65535)))
+         r.fail(r.loc, "needs one >= 0, 0 <= min <= max <= 65535 and ditheramplitude >= 0");
+       ri.Quantize(type, one, mn, mx, dither);
+     }},
     {"Exposure", [](Request& r, Ri& ri) {
        double g = r.num(), gm = r.num();
        r.end();
@@ -415,7 +427,7 @@ const std::unordered_map<std::string, Handler>& handlers() {
 
 const std::unordered_set<std::string>& unsupported() {
   static const std::unordered_set<std::string> s = {
-      "Quantize", "Interior", "Exterior",
+      "Interior", "Exterior",
       "Blobby", "MakeTexture", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
       "TextureCoordinates", "Bound",
       "ColorSamples", "AreaLightSource", "Deformation", "ArchiveRecord",

@@ -55,6 +55,9 @@ CLI::App* addRenderCommand(CLI::App& app, RenderArgs& ra) {
   render->add_flag("-q,--quiet", ra.quiet, "Only errors on stderr");
   render->add_flag("-v,--verbose", ra.verbose,
                    "Also say where each shader, texture and archive was found (once each)");
+  render->add_flag("--tiff-view", ra.tiffView,
+                   "TIFF displays (\"tiff\", \"file\") write the OCIO display view in 8 bits, as the PNG preview, instead "
+                   "of the rendered values quantized as PRMan's (Quantize); a display's \"string view\" says too");
   render->add_flag("--reproducible", ra.reproducible,
                    "Leave the date, host and render time out of OpenEXR headers, so the same scene gives the same "
                    "bytes on any machine (SOURCE_DATE_EPOCH: that date, without host or time)");

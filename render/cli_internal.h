@@ -16,6 +16,7 @@ struct RenderArgs {
   bool quiet = false, progress = false;
   bool verbose = false;  ///< -v: where textures, shaders and archives came from
   bool strict = false;   ///< --strict: every warning is an error (exit 2)
+  bool tiffView = false;      ///< --tiff-view: TIFF displays through the display view
   bool reproducible = false;  ///< --reproducible: no date, host or render time in headers
   std::vector<float> crop;
   std::vector<std::string> pluginPath;

@@ -309,6 +309,7 @@ class SequenceRender {
     os_.frameCount = pattern_ ? 1 : int(all_.size());
     os_.nameFrames = nameFrames_;
     os_.overwriteAny = a_.overwriteAny;
+    os_.tiffDisplayView = a_.tiffView;
     // Provenance in the headers: none with --reproducible; with
     // SOURCE_DATE_EPOCH (reproducible-builds.org) that date alone.
     if (a_.reproducible) {

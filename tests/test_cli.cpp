@@ -12,7 +12,9 @@
 #include <OpenImageIO/imagebufalgo.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -300,27 +302,119 @@ TEST(RegressionImage, DefaultSceneMatchesReference) {
   EXPECT_FALSE(matchesReference(toBuf(w.result.image), ref, &why)) << why;
 }
 
-TEST(Cli, TiffDisplaysAreWrittenAsTiffLikeThePngPreview) {
-  const fs::path d = fs::path(::testing::TempDir()) / "spangle_tiff";
-  fs::remove_all(d);
-  fs::create_directories(d);
-  std::ofstream(d / "t.rib") << "Display \"t.tif\" \"tiff\" \"rgba\"\nFormat 32 24 1\nProjection \"perspective\" \"fov\" [40]\n"
-                                "Translate 0 0 4\nWorldBegin\nSurface \"plastic\"\nSphere 1 -1 1 360\nWorldEnd\n";
-  const std::string cmd = "cd '" + d.string() + "' && " + SPANGLE_BINARY + " render t.rib -q --preview t.png";
-  ASSERT_EQ(std::system(cmd.c_str()), 0);
-  OIIO::ImageBuf tif((d / "t.tif").string()), png((d / "t.png").string());
-  ASSERT_TRUE(tif.read()) << tif.geterror();
-  EXPECT_EQ(tif.file_format_name(), std::string("tiff"));
-  EXPECT_EQ(tif.spec().format, OIIO::TypeDesc::UINT8);
-  EXPECT_EQ(tif.spec().nchannels, 4);
-  // The same 8-bit display-referred pixels as the PNG.
-  std::vector<float> a(32 * 24 * 4), b(a.size());
-  tif.get_pixels(tif.roi(), OIIO::TypeDesc::FLOAT, a.data());
-  png.get_pixels(png.roi(), OIIO::TypeDesc::FLOAT, b.data());
-  EXPECT_EQ(a, b);
-  double sum = 0;
-  for (float v : a) sum += v;
+namespace {
+/// An image's pixels as floats in [0, 1] (integers divided by their maximum), its format, its type.
+struct Pixels {
+  std::vector<float> v;
+  std::string format;
+  OIIO::TypeDesc type;
+  int nch = 0;
+};
+Pixels readPixels(const fs::path& p) {
+  // The stored values: unassociated alpha is not multiplied in on reading.
+  OIIO::ImageSpec config;
+  config.attribute("oiio:UnassociatedAlpha", 1);
+  OIIO::ImageBuf b(p.string(), 0, 0, nullptr, &config);
+  EXPECT_TRUE(b.read()) << p << ": " << b.geterror();
+  Pixels out;
+  out.format = b.file_format_name();
+  out.type = b.spec().format;
+  out.nch = b.spec().nchannels;
+  out.v.resize(size_t(b.spec().image_pixels()) * size_t(out.nch));
+  b.get_pixels(b.roi(), OIIO::TypeDesc::FLOAT, out.v.data());
+  return out;
+}
+}  // namespace
+
+// PRMan's and Aqsis's TIFF: the scene's name kept ("file" writes TIFF, as
+// theirs do), the rendered values quantized as Quantize says (8 bits by
+// default, within one step of the linear values, dithered), 16 bits or
+// float when asked; the display view (as the PNG preview) when asked.
+TEST(Cli, TiffDisplaysAreTheQuantizedValuesAsPRManWrites) {
+  TempDir d;
+  const std::string body = "Format 32 24 1\nProjection \"perspective\" \"fov\" [40]\nTranslate 0 0 4\nWorldBegin\n"
+                           "LightSource \"distantlight\" 1\nSurface \"plastic\"\nSphere 1 -1 1 360\nWorldEnd\n";
+  const std::string exr = "Display \"+lin.exr\" \"openexr\" \"rgba\" \"string type\" \"float\"\n";
+  d.write("t.rib", "Display \"t.tif\" \"file\" \"rgba\"\n" + exr + body);
+  CliRun r = runSpangle("render t.rib --preview t.png", d.str());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_FALSE(fs::exists(d.path / "t.exr"));
+  EXPECT_EQ(r.err.find("display name extension"), std::string::npos) << r.err;
+  const Pixels tif = readPixels(d.path / "t.tif"), lin = readPixels(d.path / "lin.exr"),
+               png = readPixels(d.path / "t.png");
+  EXPECT_EQ(tif.format, "tiff");
+  EXPECT_EQ(tif.type, OIIO::TypeDesc::UINT8);
+  ASSERT_EQ(tif.v.size(), lin.v.size());
+  double sum = 0, worst = 0, bias = 0;
+  for (size_t i = 0; i < tif.v.size(); ++i) {
+    const double want = std::clamp(double(lin.v[i]), 0.0, 1.0) * 255, got = double(tif.v[i]) * 255;
+    worst = std::max(worst, std::abs(got - want));
+    bias += got - want;
+    sum += tif.v[i];
+  }
+  EXPECT_LE(worst, 1.0 + 1e-3) << "8-bit values more than a step from the linear ones";
+  EXPECT_LT(std::abs(bias / double(tif.v.size())), 0.1) << "the dither is not centred";
   EXPECT_GT(sum, 10);
+  EXPECT_NE(tif.v, png.v) << "the TIFF is the display view, not the values";
+  // The same bits at any thread count (the dither is a function of the pixel).
+  ASSERT_EQ(runSpangle("render t.rib -q --reproducible --threads 1", d.str()).code, 0);
+  const std::string one = slurp(d.path / "t.tif");
+  ASSERT_EQ(runSpangle("render t.rib -q --reproducible --threads 2", d.str()).code, 0);
+  EXPECT_EQ(one, slurp(d.path / "t.tif"));
+  // The display view: --tiff-view, or the display's "view".
+  ASSERT_EQ(runSpangle("render t.rib -q --preview t.png --tiff-view", d.str()).code, 0);
+  EXPECT_EQ(readPixels(d.path / "t.tif").v, readPixels(d.path / "t.png").v);
+  d.write("v.rib", "Display \"v.tif\" \"tiff\" \"rgba\" \"string view\" \"display\"\n" + body);
+  ASSERT_EQ(runSpangle("render v.rib -q --preview v.png", d.str()).code, 0);
+  EXPECT_EQ(readPixels(d.path / "v.tif").v, readPixels(d.path / "v.png").v);
+  // Quantize: 16 bits, and float (one 0: the values themselves).
+  d.write("q16.rib", "Quantize \"rgba\" 65535 0 65535 0.5\nDisplay \"q.tif\" \"tiff\" \"rgba\"\n" + exr + body);
+  ASSERT_EQ(runSpangle("render q16.rib -q", d.str()).code, 0);
+  const Pixels q16 = readPixels(d.path / "q.tif"), lin16 = readPixels(d.path / "lin.exr");
+  EXPECT_EQ(q16.type, OIIO::TypeDesc::UINT16);
+  for (size_t i = 0; i < q16.v.size(); ++i)
+    ASSERT_LE(std::abs(double(q16.v[i]) - std::clamp(double(lin16.v[i]), 0.0, 1.0)) * 65535, 1.0 + 1e-3) << i;
+  d.write("qf.rib", "Quantize \"rgba\" 0 0 0 0\nDisplay \"f.tif\" \"file\" \"rgb\"\n" + exr + body);
+  ASSERT_EQ(runSpangle("render qf.rib -q", d.str()).code, 0);
+  const Pixels qf = readPixels(d.path / "f.tif"), linf = readPixels(d.path / "lin.exr");
+  EXPECT_EQ(qf.type, OIIO::TypeDesc::FLOAT);
+  ASSERT_EQ(qf.nch, 3);  // the mode's channels
+  for (size_t p = 0; p < qf.v.size() / 3; ++p)
+    for (int c = 0; c < 3; ++c) ASSERT_EQ(qf.v[p * 3 + size_t(c)], linf.v[p * 4 + size_t(c)]) << p;
+  // "file" by the name's extension; a driver whose format the name
+  // contradicts keeps the name and says so.
+  d.write("e.rib", "Display \"e.exr\" \"file\" \"rgba\"\nDisplay \"+e.png\" \"file\" \"rgba\"\n"
+                   "Display \"+o.tif\" \"openexr\" \"rgba\"\n" + body);
+  CliRun e = runSpangle("render e.rib", d.str());
+  ASSERT_EQ(e.code, 0) << e.err;
+  EXPECT_EQ(readPixels(d.path / "e.exr").format, "openexr");
+  EXPECT_EQ(readPixels(d.path / "e.png").format, "png");
+  EXPECT_EQ(readPixels(d.path / "o.tif").format, "openexr");
+  EXPECT_NE(e.err.find("display \"o.tif\" (driver \"openexr\") holds OpenEXR data, not TIFF as its name says"),
+            std::string::npos)
+      << e.err;
+}
+
+// A display's "quantize" [zero one min max] (PRMan's): an output variable
+// (N in [-1, 1]) into 8 bits around 128.
+TEST(Cli, TiffQuantizeOfAVariableHasItsZero) {
+  TempDir d;
+  d.write("n.rib", "Display \"n.tif\" \"file\" \"N\" \"quantize\" [128 255 0 255] \"dither\" [0]\n"
+                   "Display \"+n.exr\" \"openexr\" \"N\" \"string type\" \"float\"\n"
+                   "Format 32 24 1\nProjection \"perspective\" \"fov\" [40]\nTranslate 0 0 4\nWorldBegin\n"
+                   "Surface \"matte\"\nSphere 1 -1 1 360\nWorldEnd\n");
+  CliRun r = runSpangle("render n.rib", d.str());
+  ASSERT_EQ(r.code, 0) << r.err;
+  const Pixels t = readPixels(d.path / "n.tif"), n = readPixels(d.path / "n.exr");
+  ASSERT_EQ(t.nch, 3);
+  ASSERT_EQ(t.v.size(), n.v.size());
+  int lit = 0;
+  for (size_t i = 0; i < t.v.size(); ++i) {
+    const double want = std::clamp(std::round(128 + double(n.v[i]) * 127), 0.0, 255.0);
+    ASSERT_NEAR(double(t.v[i]) * 255, want, 1e-3) << i;
+    lit += n.v[i] != 0;
+  }
+  EXPECT_GT(lit, 100);
 }
 
 TEST(Cli, ExposureScalesAndCurvesTheColourNotTheAlpha) {

@@ -72,10 +72,6 @@ const std::map<std::string, Exception>& exceptions() {
       {"more/aq_pbgi_cornell/lights.rib", archive("the Cornell box's lights, read by its passes")},
       {"more/aq_pointcloud/world.rib", archive("the point-cloud scene's world, read by its passes")},
       {"more/aq_occlusion/world.rib", archive("the occlusion scene's world, read by its passes")},
-      {"more/aq_aov/aov.rib",
-       warns("Quantize (issue 25); its .tif displays are written as EXR under .exr names (issue 27); its surface "
-             "myval is RSL written here (tests/data/rsl)",
-             {"unsupported request Quantize", "display name extension", "display param unknown quantize"})},
       {"more/aq_autoshadow/examples/features/shadows/autoshadow.rib",
        fails("Attribute \"autoshadows\" (Aqsis makes the shadow map itself in a pass of its own) is not made "
              "(issue 25)",
@@ -120,21 +116,25 @@ const std::map<std::string, Exception>& exceptions() {
        warns("its surfaces bake_points and indirect (bake3d, point-based indirect light) exist only as RSL "
              "(issues 20, 25); PRMan's cull and dice attributes",
              {"missing surface bake_points", "missing surface indirect", "unknown attribute cull.backfacing",
-              "unknown attribute cull.hidden", "unknown attribute dice.rasterorient", "display name extension"})},
+              "unknown attribute cull.hidden", "unknown attribute dice.rasterorient"})},
       {"more/aq_pbgi_cornell/bake_pass.rib",
        warns("its surface bake_points (bake3d) exists only as RSL (issues 20, 25); PRMan's cull and dice attributes",
              {"missing surface bake_points", "unknown attribute cull.backfacing", "unknown attribute cull.hidden",
               "unknown attribute dice.rasterorient"})},
       {"more/aq_pbgi_cornell/beauty_pass.rib",
        warns("its surface indirect (point-based indirect light) exists only as RSL (issues 20, 25)",
-             {"missing surface indirect", "display name extension"})},
+             {"missing surface indirect"})},
       {"more/aq_pbgi_cornell/beauty_pass_ao.rib",
        warns("its surface ao (point-based occlusion) exists only as RSL (issues 20, 25)",
-             {"missing surface ao", "display name extension"})},
+             {"missing surface ao"})},
       {"more/lucille_mosaic/Scene_DEFAULT_Set0.rib",
-       warns("its .tif display is written as EXR (issue 27); the texture cache's size; its MOSAIC shaders are RSL "
+       warns("the texture cache's size (Option \"limits\" \"texturememory\"); its MOSAIC shaders are RSL "
              "written here (tests/data/rsl)",
-             {"display name extension", "unknown option limits.texturememory"})},
+             {"unknown option limits.texturememory"})},
+      {"aqsis/scenes/tenpatch.rib",
+       warns("its zfile is named tenpatch_z.tif: spangle's depth images are OpenEXR (as PRMan's zfiles are its own "
+             "format, never TIFF), which it says",
+             {"display name extension"})},
   };
   return e;
 }

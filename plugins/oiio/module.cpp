@@ -136,28 +136,39 @@ int verifyImage(const char* path, char* err, int errlen) {
 
 struct Png {
   std::unique_ptr<OIIO::ImageOutput> out;
-  int width = 0, height = 0, next = 0;
+  OIIO::TypeDesc type;
+  int width = 0, height = 0, nch = 0, next = 0;
 };
 
-void* pngOpen(const char* path, int w, int h, const char* software, char* err, int errlen) {
+void* pngOpen(const char* path, int w, int h, int nch, int format, const char* compression, int nattribs,
+              const char* const* names, const char* const* values, char* err, int errlen) {
   auto png = std::make_unique<Png>();
   // The format from the file's extension (.png, .tif).
   png->out = OIIO::ImageOutput::create(path);
   if (!png->out) return fail(err, errlen, std::string("no image writer for \"") + path + "\": " + OIIO::geterror()), nullptr;
-  OIIO::ImageSpec spec(w, h, 4, OIIO::TypeDesc::UINT8);
-  spec.alpha_channel = 3;
-  spec.attribute("oiio:UnassociatedAlpha", 1);  // already unpremultiplied: OIIO must not do it again
-  if (software && *software) spec.attribute("Software", software);
+  const int type = format & 0xff;
+  png->type = type == SP_OIIO_FLOAT ? OIIO::TypeDesc::FLOAT : type == SP_OIIO_UINT16 ? OIIO::TypeDesc::UINT16
+                                                                                      : OIIO::TypeDesc::UINT8;
+  OIIO::ImageSpec spec(w, h, nch, png->type);
+  if (nch == 4) {
+    spec.alpha_channel = 3;
+    // Unassociated: as given (OIIO must not unpremultiply it again).
+    if (format & SP_OIIO_UNASSOCIATED) spec.attribute("oiio:UnassociatedAlpha", 1);
+  }
+  for (int a = 0; a < nattribs; ++a)
+    if (names[a] && values[a]) spec.attribute(names[a], values[a]);
+  if (compression && *compression) spec.attribute("compression", compression);
   if (!png->out->open(path, spec)) return fail(err, errlen, png->out->geterror()), nullptr;
-  png->width = w, png->height = h;
+  png->width = w, png->height = h, png->nch = nch;
   return png.release();
 }
 
-int pngRows(void* p, int y0, int y1, const unsigned char* rgba, char* err, int errlen) {
+int pngRows(void* p, int y0, int y1, const void* pixels, char* err, int errlen) {
   Png& png = *static_cast<Png*>(p);
-  if (y0 != png.next || y1 < y0 || y1 > png.height) return fail(err, errlen, "PNG rows out of order");
+  if (y0 != png.next || y1 < y0 || y1 > png.height) return fail(err, errlen, "image rows out of order");
+  const size_t row = size_t(png.width) * size_t(png.nch) * png.type.size();
   for (int y = y0; y < y1; ++y)
-    if (!png.out->write_scanline(y, 0, OIIO::TypeDesc::UINT8, rgba + size_t(y - y0) * size_t(png.width) * 4))
+    if (!png.out->write_scanline(y, 0, png.type, static_cast<const unsigned char*>(pixels) + size_t(y - y0) * row))
       return fail(err, errlen, png.out->geterror());
   png.next = y1;
   return 0;
@@ -165,14 +176,14 @@ int pngRows(void* p, int y0, int y1, const unsigned char* rgba, char* err, int e
 
 int pngClose(void* p, int abandon, char* err, int errlen) {
   std::unique_ptr<Png> png(static_cast<Png*>(p));
-  if (!abandon && png->next != png->height) return fail(err, errlen, "PNG closed before its last row");
+  if (!abandon && png->next != png->height) return fail(err, errlen, "image closed before its last row");
   if (abandon && png->next != png->height) {
     // An abandoned file (an interrupt; it is removed) is still closed by
     // libpng, which reports a file without all its rows on stderr ("No
     // IDATs written"): the rest are written blank first, silently.
-    const std::vector<unsigned char> blank(size_t(png->width) * 4, 0);
+    const std::vector<unsigned char> blank(size_t(png->width) * size_t(png->nch) * png->type.size(), 0);
     for (int y = png->next; y < png->height; ++y)
-      if (!png->out->write_scanline(y, 0, OIIO::TypeDesc::UINT8, blank.data())) break;
+      if (!png->out->write_scanline(y, 0, png->type, blank.data())) break;
   }
   if (!png->out->close() && !abandon) return fail(err, errlen, png->out->geterror());
   return 0;

@@ -13,7 +13,9 @@
 extern "C" {
 #endif
 
-#define SPANGLE_OIIO_VERSION 2
+#define SPANGLE_OIIO_VERSION 3
+
+enum { SP_OIIO_UINT8 = 0, SP_OIIO_UINT16 = 1, SP_OIIO_FLOAT = 2, SP_OIIO_UNASSOCIATED = 0x100 };
 
 typedef struct SpOiioTexInfo {
   int nchannels;
@@ -44,12 +46,19 @@ typedef struct SpOiio {
   /* A tiled (64), mip-mapped, half float, zip OpenEXR texture from float pixels. */
   int (*make_texture)(const float* pixels, int width, int height, int nch, const char* path, char* err, int errlen);
 
-  /* An 8-bit RGBA PNG, written row by row: open, rows in order, close. */
-  /* An 8-bit RGBA image written row by row, its format from the path's
-   * extension (.png, .tif): the png and tiff display drivers. */
-  void* (*png_open)(const char* path, int width, int height, const char* software, char* err, int errlen);
-  int (*png_rows)(void* png, int y0, int y1, const unsigned char* rgba, char* err, int errlen);
-  int (*png_close)(void* png, int abandon, char* err, int errlen);
+  /* An image written row by row (open, rows in order, close), its file
+   * format from the path's extension (.png, .tif): the png and tiff
+   * display drivers. nch channels (the 4th, if any, alpha, already
+   * associated unless format has SP_OIIO_UNASSOCIATED), each `format`:
+   * SP_OIIO_UINT8, _UINT16 or _FLOAT; compression: the format's name for
+   * it, or NULL for its default; string attributes by OIIO's names
+   * ("Software", "DateTime", "HostComputer"; a DateTime given empty is not
+   * filled in with the time) (version 3: channels, format, compression and
+   * attributes). */
+  void* (*image_open)(const char* path, int width, int height, int nch, int format, const char* compression,
+                      int nattribs, const char* const* names, const char* const* values, char* err, int errlen);
+  int (*image_rows)(void* image, int y0, int y1, const void* pixels, char* err, int errlen);
+  int (*image_close)(void* image, int abandon, char* err, int errlen);
 
   /* Reads every subimage, MIP level, scanline and tile of an image file;
    * 0 if all of it reads (version 2: a file is trusted only when whole). */

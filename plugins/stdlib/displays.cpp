@@ -377,7 +377,10 @@ int pngOpen(const SpHost* host, const SpImageSpec* spec, const char* filename, c
   for (int a = 0; a < spec->nattribs; ++a)
     if (std::string(spec->attrib_names[a]) == "Software") software = spec->attrib_values[a];
   // PNG has no data window: the image is the crop.
-  void* out = oiio->png_open(filename, spec->width, spec->height, software.c_str(), err, errlen);
+  const char* names[] = {"Software"};
+  const char* values[] = {software.c_str()};
+  void* out = oiio->image_open(filename, spec->width, spec->height, 4, SP_OIIO_UINT8 | SP_OIIO_UNASSOCIATED, nullptr,
+                               software.empty() ? 0 : 1, names, values, err, errlen);
   if (!out) return 1;
   auto png = std::make_unique<Png>();
   png->host = host, png->oiio = oiio, png->out = out;
@@ -398,16 +401,138 @@ int pngWrite(void* h, int x0, int y0, int x1, int y1, const float* px, char* err
       const float x = std::isfinite(png.disp[i]) ? std::clamp(png.disp[i], 0.f, 1.f) : 0.f;
       png.bytes[i] = static_cast<unsigned char>(std::lround(x * 255.f));
     }
-    return png.oiio->png_rows(png.out, y, y + 1, png.bytes.data(), err, errlen) == 0;
+    return png.oiio->image_rows(png.out, y, y + 1, png.bytes.data(), err, errlen) == 0;
   });
   return ok ? 0 : 1;
 }
 
 int pngClose(void* h, int abandon, char* err, int errlen) {
   std::unique_ptr<Png> png(static_cast<Png*>(h));
-  return png->oiio->png_close(png->out, abandon, err, errlen);
+  return png->oiio->image_close(png->out, abandon, err, errlen);
 }
 const SpDisplayFns pngFns = {pngOpen, pngWrite, pngClose, nullptr};
+
+// ------------------------------------------------------------ TIFF
+
+// PRMan's and Aqsis's "tiff" (and "file") driver: the values as rendered
+// (linear, after Exposure), quantized as Quantize / the display's
+// "quantize" [zero one min max] and "dither" say: v = round(zero + v * (one
+// - zero) + dither * r), r a per-pixel pseudo-random number in [-1, 1)
+// (the same for every run and thread count), clamped to [min, max]; 8 bits
+// where max <= 255, else 16; one = 0 writes float. Every channel the mode
+// names (a variable's too). "view" "display" writes what the PNG preview
+// does instead (RGBA through the OCIO display view, 8 bits).
+const float kQuantizeDefault[4] = {0.f, 255.f, 0.f, 255.f};
+const SpParamDecl tiffParams[] = {
+    {"quantize", SP_TYPE_FLOAT, SP_STORAGE_UNIFORM, 0, {0.f, 0.f, 0.f}, nullptr, 4, kQuantizeDefault, nullptr},
+    SPANGLE_FLOAT("dither", 0.5f), SPANGLE_STRING("compression", "lzw"), SPANGLE_STRING("view", "")};
+
+struct Tiff {
+  const SpHost* host = nullptr;
+  const SpOiio* oiio = nullptr;
+  void* out = nullptr;
+  RowBuffer rows;
+  int format = SP_OIIO_UINT8;
+  bool displayView = false;
+  float zero = 0, one = 255, lo = 0, hi = 255, dither = 0.5f;
+  std::vector<float> disp;
+  std::vector<unsigned char> bytes;
+};
+
+/// A pseudo-random number in [-1, 1) of a pixel's channel (a hash: the same
+/// bits whatever order the rows come in).
+float ditherNoise(int x, int y, int c) {
+  uint32_t h = uint32_t(x) * 0x8da6b343u ^ uint32_t(y) * 0xd8163841u ^ uint32_t(c) * 0xcb1ab31fu;
+  h ^= h >> 16, h *= 0x7feb352du, h ^= h >> 15, h *= 0x846ca68bu, h ^= h >> 16;
+  return float(h >> 8) * (2.f / 16777216.f) - 1.f;
+}
+
+int tiffOpen(const SpHost* host, const SpImageSpec* spec, const char* filename, const SpParamValue* params,
+             void** handle, char* err, int errlen) {
+  std::string why;
+  const SpOiio* oiio = spangle::oiioModule(&why);
+  if (!oiio) return fail(err, errlen, why);
+  auto t = std::make_unique<Tiff>();
+  t->host = host, t->oiio = oiio;
+  const float* q = params[0].data;
+  t->zero = q[0], t->one = q[1], t->lo = q[2], t->hi = q[3];
+  t->dither = params[1].data[0];
+  const std::string view = params[3].str ? params[3].str : "";
+  if (!view.empty() && view != "display")
+    return fail(err, errlen, "\"view\" \"" + view + "\": expected \"display\" (the OCIO display view) or \"\" (the values)");
+  t->displayView = !view.empty();
+  if (t->displayView && spec->nchannels != 4)
+    return fail(err, errlen, "\"view\" \"display\" needs the mode rgba (the display view takes colour and alpha)");
+  if (!t->displayView && !(t->one == 0.f) && !(t->hi >= t->lo && t->lo >= 0.f && t->hi <= 65535.f))
+    return fail(err, errlen, "quantize [zero one min max]: min and max must be within 0 .. 65535 (or one 0: float)");
+  t->format = t->displayView || (t->one != 0.f && t->hi <= 255.f) ? SP_OIIO_UINT8
+              : t->one != 0.f                                    ? SP_OIIO_UINT16
+                                                                 : SP_OIIO_FLOAT;
+  // Software, and where and when as the host says (its capDate is TIFF's
+  // DateTime; none given: an empty one, so the file is the same each run).
+  std::vector<const char*> names, values;
+  names.push_back("DateTime"), values.push_back("");
+  for (int a = 0; a < spec->nattribs; ++a) {
+    const std::string n = spec->attrib_names[a];
+    if (n == "Software" || n == "HostComputer") names.push_back(spec->attrib_names[a]), values.push_back(spec->attrib_values[a]);
+    if (n == "capDate") values[0] = spec->attrib_values[a];
+  }
+  // The image is the crop (no data window). Its colour is premultiplied
+  // (associated alpha) as rendered; the display view's is not.
+  t->out = oiio->image_open(filename, spec->width, spec->height, spec->nchannels,
+                            t->format | (t->displayView ? SP_OIIO_UNASSOCIATED : 0), params[2].str, int(names.size()),
+                            names.data(), values.data(), err, errlen);
+  if (!t->out) return 1;
+  t->rows.init(spec->width, spec->height, spec->nchannels);
+  *handle = t.release();
+  return 0;
+}
+
+int tiffWrite(void* h, int x0, int y0, int x1, int y1, const float* px, char* err, int errlen) {
+  Tiff& t = *static_cast<Tiff*>(h);
+  if (!t.rows.put(x0, y0, x1, y1, px)) return fail(err, errlen, "rectangle outside the image or written twice");
+  const int w = t.rows.width(), nch = t.rows.nch();
+  const size_t n = size_t(w) * size_t(nch);
+  bool ok = t.rows.drain([&](int y, const float* row) {
+    if (t.displayView) {
+      t.disp.resize(n);
+      t.bytes.resize(n);
+      if (w && !t.host->to_display(t.host, row, w, t.disp.data()))
+        return fail(err, errlen, "display transform failed"), false;
+      for (size_t i = 0; i < n; ++i) {
+        const float x = std::isfinite(t.disp[i]) ? std::clamp(t.disp[i], 0.f, 1.f) : 0.f;
+        t.bytes[i] = static_cast<unsigned char>(std::lround(x * 255.f));
+      }
+    } else if (t.format == SP_OIIO_FLOAT) {
+      t.bytes.resize(n * sizeof(float));
+      std::memcpy(t.bytes.data(), row, n * sizeof(float));
+    } else {
+      const bool eight = t.format == SP_OIIO_UINT8;
+      t.bytes.resize(n * (eight ? 1 : 2));
+      for (int x = 0; x < w; ++x)
+        for (int c = 0; c < nch; ++c) {
+          const size_t i = size_t(x) * size_t(nch) + size_t(c);
+          const float v = std::isfinite(row[i]) ? row[i] : 0.f;
+          float qv = std::round(t.zero + v * (t.one - t.zero) + t.dither * ditherNoise(x, y, c));
+          qv = std::clamp(qv, t.lo, t.hi);
+          if (eight) {
+            t.bytes[i] = static_cast<unsigned char>(qv);
+          } else {
+            const uint16_t u = static_cast<uint16_t>(qv);
+            std::memcpy(&t.bytes[i * 2], &u, 2);
+          }
+        }
+    }
+    return t.oiio->image_rows(t.out, y, y + 1, t.bytes.data(), err, errlen) == 0;
+  });
+  return ok ? 0 : 1;
+}
+
+int tiffClose(void* h, int abandon, char* err, int errlen) {
+  std::unique_ptr<Tiff> t(static_cast<Tiff*>(h));
+  return t->oiio->image_close(t->out, abandon, err, errlen);
+}
+const SpDisplayFns tiffFns = {tiffOpen, tiffWrite, tiffClose, nullptr};
 
 // ------------------------------------------------------------ XPM
 
@@ -498,10 +623,10 @@ SPANGLE_DISPLAY(spExr, "openexr", "Scene-linear OpenEXR, half or float, with chr
 // No parameters: the colour config's default display and view are used.
 static const SpPluginDesc spPng = {SP_KIND_DISPLAY, "png", "8-bit sRGB PNG through the OCIO display view", 0, nullptr,
                                    nullptr, &pngFns, nullptr};
-// "tiff": the same, as an 8-bit TIFF (the scenes written for PRMan and Aqsis
-// ask for it).
-static const SpPluginDesc spTiff = {SP_KIND_DISPLAY, "tiff", "8-bit TIFF through the OCIO display view", 0, nullptr,
-                                    nullptr, &pngFns, nullptr};
+// "tiff": PRMan's and Aqsis's (the scenes written for them ask for it, as
+// "file").
+SPANGLE_DISPLAY(spTiff, "tiff", "TIFF of the values as rendered, quantized as PRMan's (\"view\" \"display\": as the PNG)",
+                tiffParams, &tiffFns)
 
 // Depth maps for shadows: "zfile" (PRMan's depth image, made into a shadow
 // map by MakeShadow) and "shadow" (a shadow map directly).
