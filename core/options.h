@@ -117,6 +117,7 @@ struct Options {
   /// textures that declare none, for colour lookups ("": sRGB; "raw": none).
   std::string textureColorSpace;
   int frame = 0;           ///< FrameBegin number
+  bool framed = false;     ///< inside FrameBegin / FrameEnd (a numbered frame of a sequence)
   uint32_t seed = 0;       ///< sample jitter seed (mixed with frame)
   bool jitter = true;
   /// Option "statistics" "endofframe" [level]: print the frame's statistics

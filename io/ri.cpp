@@ -319,6 +319,7 @@ void RiBuilder::FrameBegin(int frame) {
   stack_.push_back(cur_);
   stack_.back().barrier = true;
   options_.frame = frame;
+  options_.framed = true;
 }
 
 void RiBuilder::FrameEnd() {

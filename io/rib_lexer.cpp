@@ -142,7 +142,8 @@ class TextInput final : public RibInput {
 std::unique_ptr<RibInput> ribText(std::string_view text) { return std::make_unique<TextInput>(text); }
 
 std::unique_ptr<RibInput> openRibFile(const std::string& path, const char* what) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  // "-": standard input (a pipe, a file redirected in), read as it comes.
+  const int fd = path == "-" ? ::fcntl(0, F_DUPFD_CLOEXEC, 0) : ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) throw SceneError(FileLoc{path, 0, 0}, std::string("cannot open ") + what + ": " + std::strerror(errno));
   struct stat st {};
   if (fstat(fd, &st) != 0 || S_ISDIR(st.st_mode) || S_ISBLK(st.st_mode)) {

@@ -40,8 +40,11 @@ using namespace rib_detail;
 
 void RibParser::parseFile(const std::string& path) {
   const auto in = openRibFile(path, "scene file");
-  lexRequests(*in, path, &ri_, [&](Request& req) { execute(req, path, 0); });
-  checkClosed(path);
+  // Standard input is named so in messages; what it reads is found from
+  // the working folder.
+  const std::string name = path == "-" ? "<stdin>" : path;
+  lexRequests(*in, name, &ri_, [&](Request& req) { execute(req, name, 0); });
+  checkClosed(name);
   ri_.finish();
 }
 

@@ -24,7 +24,8 @@ class RibParser {
   explicit RibParser(Ri& ri);
   ~RibParser();
   /// Parses a file (and the archives it reads), then checks the blocks are
-  /// closed. Throws SceneError.
+  /// closed; "-" is standard input, read as it comes (frames are handed on
+  /// as each ends). Throws SceneError.
   void parseFile(const std::string& path);
   /// Parses text as if it were a file named `name`.
   void parseString(std::string_view src, const std::string& name);

@@ -43,7 +43,7 @@ int checkedStdout(int code) {
 /// `spangle render` and its options, into `ra`.
 CLI::App* addRenderCommand(CLI::App& app, RenderArgs& ra) {
   auto* render = app.add_subcommand("render", "Render a RIB scene to images");
-  render->add_option("scene", ra.scene, "RIB scene file")->required();
+  render->add_option("scene", ra.scene, "RIB scene file (- or a pipe: read as a stream, each frame rendered as it ends)")->required();
   render->add_option("-o,--output", ra.output,
                      "Output image (replaces the first Display; '#' runs become the frame number)");
   render->add_option("--threads", ra.threads, "Worker threads (0: all cores)")->check(CLI::Range(0, 1024));

@@ -69,8 +69,19 @@ struct StopSequence {};
 /// A scene name with a frame pattern (#### or %04d): one file per frame.
 /// (The pattern is whatever frameFileName would number.)
 bool isFilePattern(const std::string& scene) {
+  if (scene == "-") return false;
   const std::string name = fs::path(scene).filename().string();
   return frameFileName(name, 0, 1) != name;
+}
+
+/// A scene read as it comes, not checked whole first: standard input ("-"),
+/// or a name that is no regular file (a pipe, /dev/stdin, <(...)), which
+/// can be read once only.
+bool isStream(const std::string& scene) {
+  if (scene == "-") return true;
+  std::error_code ec;
+  const auto st = fs::status(scene, ec);
+  return !ec && fs::exists(st) && !fs::is_regular_file(st) && !fs::is_directory(st);
 }
 
 /// This process's share of the frames: --chunk K/N (K from 1), else a Slurm
@@ -284,7 +295,10 @@ std::vector<int> validate(const RenderArgs& a, const std::string& file, const Pl
 class SequenceRender {
  public:
   explicit SequenceRender(const RenderArgs& a)
-      : a_(a), registry_(PluginRegistry::defaultSearchPath(a.pluginPath)), pattern_(isFilePattern(a.scene)) {
+      : a_(a),
+        registry_(PluginRegistry::defaultSearchPath(a.pluginPath)),
+        pattern_(isFilePattern(a.scene)),
+        stream_(isStream(a.scene)) {
     if (a.quiet) diag_.setLevel(Diagnostics::Level::Error);
     else if (a.verbose) diag_.setLevel(Diagnostics::Level::Info);
     diag_.setStrict(a.strict);
@@ -292,20 +306,30 @@ class SequenceRender {
 
   int run() {
     auto cm = ColorManager::fromEnvironment();
-    collectFrames();
-    selected_ = a_.frames.empty() || pattern_ ? all_ : selectFrames(all_, parseFrameList(a_.frames));
     std::string share;
-    selected_ = myShare(selected_, a_.chunk, &share);
+    if (stream_) {
+      // Frames are rendered as they arrive: no list of them to choose from
+      // or share beforehand.
+      if (!a_.chunk.empty() || std::getenv("SLURM_ARRAY_TASK_COUNT"))
+        throw SceneError(FileLoc{}, "a scene read as a stream (" + escapeForMessage(a_.scene) +
+                                        ") cannot be shared (--chunk, a Slurm array): its frames are not known "
+                                        "beforehand; render a file");
+      if (!a_.frames.empty()) streamFrames_ = parseFrameList(a_.frames);
+    } else {
+      collectFrames();
+      selected_ = a_.frames.empty() || pattern_ ? all_ : selectFrames(all_, parseFrameList(a_.frames));
+      selected_ = myShare(selected_, a_.chunk, &share);
+    }
     if (!share.empty() && !a_.quiet)
       std::fprintf(stderr, "%s: %zu frame%s\n", share.c_str(), selected_.size(), selected_.size() == 1 ? "" : "s");
     ShadingHost::Settings hs;
     hs.missingTextureIsError = a_.missingTextures != "warn";
     hs.maxWholeTextureBytes = size_t(a_.maxTextureMB) << 20;
-    hs.textureDirs.push_back(fs::path(a_.scene).parent_path().string());
+    if (a_.scene != "-") hs.textureDirs.push_back(fs::path(a_.scene).parent_path().string());
     host_ = std::make_unique<ShadingHost>(cm, diag_, hs);
     os_.outputOverride = a_.output;
     os_.preview = a_.preview;
-    os_.sceneFile = a_.scene;
+    os_.sceneFile = a_.scene == "-" ? "stdin" : a_.scene;
     os_.frameCount = pattern_ ? 1 : int(all_.size());
     os_.nameFrames = nameFrames_;
     os_.overwriteAny = a_.overwriteAny;
@@ -376,6 +400,20 @@ class SequenceRender {
           RiBuilder one(diag_, registry_, frame, policyOf(a_), onFile);
           RibParser(one).parseFile(files_[i]);
         }
+      } else if (stream_) {
+        // Each frame rendered when its world ends, before the rest is read.
+        RiBuilder ri(diag_, registry_, frame, policyOf(a_), onFile);
+        try {
+          RibParser(ri).parseFile(a_.scene);
+        } catch (const SceneError& e) {
+          if (!streamSeen_) throw;
+          // The frames before the error were rendered: say how far it got.
+          throw SceneError(e.loc(), e.message() + fmt::format(" (after {} frame{} of the stream)", streamSeen_,
+                                                             streamSeen_ == 1 ? "" : "s"));
+        }
+        if (!streamSeen_)
+          throw SceneError(FileLoc{a_.scene == "-" ? "<stdin>" : a_.scene, 0, 0},
+                           "no frame to render: the stream has no WorldBegin ... WorldEnd");
       } else if (kept_.scene) {
         // One frame, built by the check: rendered as it is, its parse's
         // warnings issued now, the file not parsed again.
@@ -390,14 +428,29 @@ class SequenceRender {
     }
   }
 
-  bool wanted(int f) const { return std::find(selected_.begin(), selected_.end(), f) != selected_.end(); }
+  bool wanted(int f) const {
+    if (stream_) return a_.frames.empty() || std::find(streamFrames_.begin(), streamFrames_.end(), f) != streamFrames_.end();
+    return std::find(selected_.begin(), selected_.end(), f) != selected_.end();
+  }
 
   /// A frame the builder finished: listed, skipped or rendered.
   void onFrame(Scene& scene) {
     if (interruptRequested()) throw StopSequence{};
     if (pattern_) scene.options.frame = patternFrame_;  // the file's number
     const int fnum = scene.options.frame;
-    if (!wanted(fnum)) return;
+    if (stream_) {
+      ++streamSeen_;
+      if (!wanted(fnum)) return;
+      selected_.push_back(fnum);
+      // A frame of a sequence (FrameBegin) numbers its image names as a
+      // file of several frames does; depth maps keep theirs (later frames
+      // read them by name).
+      os_.frameCount = scene.options.framed ? 2 : 1;
+      for (const Display& d : scene.options.displays)
+        if (d.depthMap()) os_.nameFrames[d.name] = 1;
+    } else if (!wanted(fnum)) {
+      return;
+    }
     if (a_.listMissing) {
       const auto planned = plannedImageFiles(scene, os_, registry_);
       if (planned.empty() || !std::all_of(planned.begin(), planned.end(), imageFileComplete)) missing_.push_back(fnum);
@@ -412,7 +465,7 @@ class SequenceRender {
       }
     }
     try {
-      progress_.count = int(selected_.size());
+      progress_.count = stream_ ? 1 : int(selected_.size());
       renderOne(scene);
       ++progress_.index;
       done_.push_back(fnum);
@@ -554,6 +607,9 @@ class SequenceRender {
   Diagnostics diag_;
   PluginRegistry registry_;
   const bool pattern_;
+  const bool stream_;                 // read as it comes (stdin, a pipe)
+  std::vector<int> streamFrames_;     // --frames for a stream
+  int streamSeen_ = 0;                // frames the stream has given
   std::vector<int> all_;                    // the frames of the file, or of the pattern
   std::vector<std::string> files_;          // per frame for a pattern
   std::vector<int> selected_;               // this process's share

@@ -358,3 +358,55 @@ TEST(Users, AMissingTextureIsSaidOnceWithAbsolutePlaces) {
   EXPECT_EQ(countOf(w.err, "not found"), 1u) << w.err;
   EXPECT_NE(w.err.find(where), std::string::npos) << w.err;
 }
+
+// RIB through a pipe: read as it comes, each frame rendered when its world
+// ends (before the next is sent), the same images as the file gives.
+TEST(Users, AStreamOnStandardInputRendersEachFrameAsItArrives) {
+  TempDir d;
+  std::string seq;
+  for (int i = 1; i <= 3; ++i) seq += sphereFrame(i, "shot.exr");
+  d.write("seq.rib", seq);
+  d.write("f1.rib", sphereFrame(1, "live.exr"));
+  d.write("f2.rib", sphereFrame(2, "live.exr"));
+  auto pixels = [&](const std::string& f) {
+    auto in = OIIO::ImageInput::open(d / f);
+    EXPECT_TRUE(in) << f;
+    std::vector<float> px;
+    if (!in) return px;
+    px.resize(size_t(in->spec().image_pixels()) * size_t(in->spec().nchannels));
+    EXPECT_TRUE(in->read_image(0, 0, 0, -1, OIIO::TypeDesc::FLOAT, px.data()));
+    return px;
+  };
+  ASSERT_EQ(runSpangle("render seq.rib -q", d.str()).code, 0);
+  std::vector<std::vector<float>> fromFile;
+  for (int i = 1; i <= 3; ++i) fromFile.push_back(pixels("shot.000" + std::to_string(i) + ".exr"));
+  for (int i = 1; i <= 3; ++i) fs::remove(d.path / ("shot.000" + std::to_string(i) + ".exr"));
+  CliRun r = runSpangle("render -", d.str(), 120, "cat seq.rib |");
+  ASSERT_EQ(r.code, 0) << r.err;
+  for (int i = 1; i <= 3; ++i) EXPECT_TRUE(pixels("shot.000" + std::to_string(i) + ".exr") == fromFile[size_t(i - 1)]) << i;
+  EXPECT_NE(r.err.find("sequence: 3 of 3 frames rendered"), std::string::npos) << r.err;
+  // A pipe by its name (/dev/stdin of a pipe): the same, and --frames chooses.
+  for (int i = 1; i <= 3; ++i) fs::remove(d.path / ("shot.000" + std::to_string(i) + ".exr"));
+  CliRun p = runSpangle("render /dev/stdin -q --frames 2", d.str(), 120, "cat seq.rib |");
+  ASSERT_EQ(p.code, 0) << p.err;
+  EXPECT_FALSE(fs::exists(d.path / "shot.0001.exr"));
+  EXPECT_TRUE(fs::exists(d.path / "shot.0002.exr"));
+  // Live: frame 1 is on disk before frame 2 is sent.
+  CliRun live = runSpangle("render -", d.str(), 120,
+                           "(cat f1.rib; for i in $(seq 1 100); do [ -f live.0001.exr ] && break; sleep 0.1; done; "
+                           "[ -f live.0001.exr ] && touch first.ok; cat f2.rib) |");
+  ASSERT_EQ(live.code, 0) << live.err;
+  EXPECT_TRUE(fs::exists(d.path / "first.ok")) << "frame 1 was not written before frame 2 was sent";
+  EXPECT_TRUE(fs::exists(d.path / "live.0002.exr"));
+  // An error later in the stream: the frames before it are rendered, the
+  // error is located in <stdin> and the exit is 2.
+  d.write("bad.rib", sphereFrame(7, "bad.exr") + "FrameBegin 8\nWorldBegin\nSphere 1 -1\nWorldEnd\nFrameEnd\n");
+  CliRun b = runSpangle("render -", d.str(), 120, "cat bad.rib |");
+  EXPECT_EQ(b.code, 2) << b.err;
+  EXPECT_TRUE(fs::exists(d.path / "bad.0007.exr"));
+  EXPECT_NE(b.err.find("<stdin>:14:"), std::string::npos) << b.err;
+  EXPECT_NE(b.err.find("(after 1 frame of the stream)"), std::string::npos) << b.err;
+  // Nothing in it is an error; a stream cannot be shared.
+  EXPECT_EQ(runSpangle("render -", d.str(), 120, "printf 'Format 8 8 1\\n' |").code, 2);
+  EXPECT_EQ(runSpangle("render - --chunk 1/2", d.str(), 120, "cat seq.rib |").code, 2);
+}
