@@ -26,6 +26,7 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <sched.h>
 #include <sstream>
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -129,8 +130,45 @@ Spawner& spawner() {
   return s;
 }
 
+namespace {
+int gThreads = 2;
+Busy gBusy;
+const auto gStart = std::chrono::steady_clock::now();
+
+/// The threads a render asks for (its --threads), else every core.
+int threadsOf(const std::vector<std::string>& argv) {
+  for (size_t i = 0; i + 1 < argv.size(); ++i)
+    if (argv[i] == "--threads") return std::max(1, std::atoi(argv[i + 1].c_str()));
+  return int(std::max(1u, std::thread::hardware_concurrency()));
+}
+}  // namespace
+
+std::string threadsArg() { return std::to_string(gThreads); }
+const Busy& busyRenders() { return gBusy; }
+
 Proc run(const std::vector<std::string>& argv) {
-  return spawner().running() ? spawner().run(argv) : runHere(argv);
+  Proc p = spawner().running() ? spawner().run(argv) : runHere(argv);
+  // Progress: the suite runs for minutes; a line per render, with its time.
+  ++gBusy.renders;
+  std::string what;
+  for (size_t i = 1; i < argv.size() && what.size() < 100; ++i)
+    what += (i > 1 ? " " : "") + (i == 2 ? fs::path(argv[i]).filename().string() : argv[i]);
+  const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - gStart).count();
+  // A render of a second or more whose CPU time is well under what its
+  // threads ask for (capped at the CPUs it may use) waited for the machine.
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  const int allowed = sched_getaffinity(0, sizeof set, &set) == 0 ? CPU_COUNT(&set) : 1;
+  const double want = double(std::min(threadsOf(argv), allowed));
+  const bool busy = p.wall >= 1.0 && p.cpu < 0.7 * want * p.wall;
+  if (busy) {
+    ++gBusy.busy;
+    if (gBusy.examples.size() < 5)
+      gBusy.examples.push_back(fmt::format("{} ({:.2f} s wall, {:.2f} s CPU)", what, p.wall, p.cpu));
+  }
+  std::fprintf(stderr, "bench: [%dm%02ds] render %d: %s: %.2f s%s\n", int(el / 60), int(el) % 60, gBusy.renders,
+               what.c_str(), p.wall, busy ? " (busy: CPU well under wall)" : "");
+  return p;
 }
 
 /// Runs argv `runs` times; each wall time goes to `walls`; the last run's
@@ -255,6 +293,13 @@ json readStats(const std::string& path) {
   }
 }
 
+double loadAverage() {
+  std::ifstream in("/proc/loadavg");
+  double l = 0;
+  in >> l;
+  return l;
+}
+
 std::string machine() {
   std::ifstream in("/proc/cpuinfo");
   for (std::string line; std::getline(in, line);)
@@ -353,6 +398,20 @@ int runSuite(const SuiteArgs& args) {
   fs::create_directories(out / "images");
   fs::create_directories(out / "plots");
   const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
+  // What the machine gives the suite: the CPUs this process may run on
+  // (taskset, a cpuset) and how loaded it is.
+  cpu_set_t cpuSet;
+  CPU_ZERO(&cpuSet);
+  const int allowed = sched_getaffinity(0, sizeof cpuSet, &cpuSet) == 0 ? CPU_COUNT(&cpuSet) : int(cores);
+  const double loadStart = loadAverage();
+  if (allowed < args.threads)
+    std::fprintf(stderr, "bench: warning: --threads %d but this process may use %d CPU%s (taskset, a cpuset): the "
+                         "thread figures will say so\n",
+                 args.threads, allowed, allowed == 1 ? "" : "s");
+  if (loadStart > 0.5 * allowed)
+    std::fprintf(stderr, "bench: warning: the machine is busy (load average %.2f on %d CPUs): times will be slow "
+                         "and noisy\n",
+                 loadStart, allowed);
 
   struct SceneDef {
     std::string name, path;
@@ -371,13 +430,16 @@ int runSuite(const SuiteArgs& args) {
   std::vector<int> grids = quick ? std::vector<int>{16, 256, 1024} : std::vector<int>{16, 64, 256, 1024};
   std::vector<int> buckets = quick ? std::vector<int>{8, 32, 64} : std::vector<int>{8, 16, 32, 64};
   std::vector<int> widths = quick ? std::vector<int>{128, 256, 512} : std::vector<int>{512, 1024, 2048, 4096};
-  std::vector<int> threads = {1, 2};
-  if (!quick && cores >= 4) threads.push_back(4);
+  gThreads = args.threads;
+  std::vector<int> threads = {1, args.threads};
+  if (args.threads == 1) threads = {1};
+  if (!quick && cores >= 4 && args.threads < 4) threads.push_back(4);
 
   json report;
   report["spangle"] = kVersion;
   report["profile"] = quick ? "quick" : "full";
-  report["machine"] = {{"cpu", machine()}, {"cores", cores}};
+  report["machine"] = {{"cpu", machine()}, {"cores", cores}, {"cpus_allowed", allowed}, {"load_average_start", loadStart}};
+  report["threads"] = args.threads;
   report["build_type"] = SPANGLE_BUILD_TYPE;
   report["runs_per_setting"] = runs;
   report["default_settings"] = {{"ShadingRate", 1}, {"PixelSamples", 4}, {"filter", "gaussian:2"},
@@ -506,6 +568,23 @@ int runSuite(const SuiteArgs& args) {
   report["particles"] = particlesSection(args, out, quick, runs, prodMd);
   report["scale"] = scaleSection(args, out, quick, runs, prodMd);
   report["parser"] = parserSection(out, quick, std::max(runs, 3), prodMd);
+  // How the machine behaved while the suite ran: its load at the end, and
+  // the renders that had well under the CPU time their threads ask for.
+  const double loadEnd = loadAverage();
+  const Busy& busy = busyRenders();
+  report["machine"]["load_average_end"] = loadEnd;
+  report["renders"] = {{"count", busy.renders}, {"busy", busy.busy}, {"busy_examples", busy.examples}};
+  std::string busyNote;
+  if (busy.busy > 0) {
+    busyNote = fmt::format("**WARNING**: {} of {} renders had under 70% of the CPU time their threads ask for (a "
+                           "loaded machine, or fewer CPUs than threads): their times are slower and noisier than "
+                           "this machine's, and ratios with them are not comparable. For example: ",
+                           busy.busy, busy.renders);
+    for (size_t i = 0; i < busy.examples.size(); ++i) busyNote += (i ? "; " : "") + busy.examples[i];
+    busyNote += ".\n\n";
+    std::fprintf(stderr, "bench: warning: %d of %d renders were busy (CPU time well under wall time): see report.md\n",
+                 busy.busy, busy.renders);
+  }
   std::ofstream(out / "report.json") << report.dump(2) << "\n";
 
   // ----------------------------------------------------------- plots
@@ -646,7 +725,11 @@ int runSuite(const SuiteArgs& args) {
        << "fraction of pixels differing by more than 0.01. 'render s' is the frame's own wall time from its stats "
        << "(no process start-up), used for the ratios and plots. Sweeps at " << width << " pixels wide; the default "
        << "settings are ShadingRate 1, PixelSamples 4, gaussian 2, gridsize 256, bucket 32 (marked *).";
-  md << "\n\n";
+  md << fmt::format(" Renders ran on {} thread{} ({} CPU{} allowed of {}; load average {:.2f} at the start, {:.2f} at "
+                    "the end).",
+                    args.threads, args.threads == 1 ? "" : "s", allowed, allowed == 1 ? "" : "s", cores, loadStart,
+                    loadEnd);
+  md << "\n\n" << busyNote;
   for (const SceneDef& sc : scenes) {
     md << "## " << sc.name << "\n\nReference: " << report["references"][sc.name].get<std::string>() << "\n\n";
     if (plotted && sc.sweeps)
@@ -682,8 +765,18 @@ int runSuite(const SuiteArgs& args) {
         md << fmt::format("\nspangle at its highest settings (ShadingRate 0.25, PixelSamples 8) against the "
                           "reference: RMSE {:.5f}; the reference's own noise is about {:.5f}.\n",
                           r["error"]["rmse"].get<double>(), report["reference_noise_rmse"][sc.name].get<double>());
-    double t1 = wallOf("threads", "1"), t2 = wallOf("threads", "2");
-    if (t1 > 0 && t2 > 0) md << fmt::format("Threads: 1 -> 2 is a {:.2f}x speed-up.\n", t1 / t2);
+    double t1 = wallOf("threads", "1"), t2 = wallOf("threads", std::to_string(args.threads));
+    if (t1 > 0 && t2 > 0 && args.threads > 1) {
+      md << fmt::format("Threads: 1 -> {} is a {:.2f}x speed-up", args.threads, t1 / t2);
+      // A speed-up the machine did not allow is not the renderer's.
+      if (allowed < args.threads)
+        md << fmt::format(" (WARNING: this process may run on {} CPU{} only: taskset or a container's cpuset)",
+                          allowed, allowed == 1 ? "" : "s");
+      else if (t1 / t2 < 1.2)
+        md << fmt::format(" (WARNING: little speed-up; the load average was {:.2f} at the start on {} CPUs: see "
+                          "the busy renders above)", loadStart, allowed);
+      md << ".\n";
+    }
     md << "\n";
   }
   if (!args.productionOnly) {
@@ -712,7 +805,8 @@ namespace {
 CliSubcommand benchSubcommand(CLI::App& app) {
   static SuiteArgs ba;
   auto* cmd = app.add_subcommand("bench", "Run the benchmark suite: speed against error, memory, threads");
-  cmd->add_flag("--quick", ba.quick, "CI-sized profile (a minute or two)");
+  cmd->add_flag("--quick", ba.quick,
+                "CI-sized profile (about half a minute on 2 cores; the full profile takes about 8 minutes)");
   cmd->add_option("--out", ba.out, "Output directory for report.json/csv/md and plots")->required();
   cmd->add_option("--runs", ba.runs, "Runs per setting (default 1 quick, 3 full)")->check(CLI::Range(1, 20));
   cmd->add_option("--scenes", ba.scenes, "Directory of the benchmark scenes");
@@ -721,6 +815,10 @@ CliSubcommand benchSubcommand(CLI::App& app) {
   cmd->add_flag("--production-only", ba.productionOnly,
                "Only the production scenes (sphere grid, bunny) against --baseline: no quality sweeps");
   cmd->add_option("--shared", ba.shared, "The shared scenes directory (the sphere grid and the bunny model)");
+  cmd->add_option("--threads", ba.threads,
+                  "Threads of each render (default 2; the thread sweep also runs 1): the figures of a run are "
+                  "comparable with another's at the same --threads")
+      ->check(CLI::Range(1, 1024));
   return CliSubcommand{cmd, [] {
                          ba.spangle = fs::read_symlink("/proc/self/exe").string();
                          if (ba.scenes.empty()) {

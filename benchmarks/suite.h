@@ -14,6 +14,7 @@ struct SuiteArgs {
   std::string baseline;     ///< an older spangle binary to time in the same run (e.g. a build of 31992b6)
   bool productionOnly = false;  ///< skip the quality sweeps
   std::string shared;       ///< ../shared/scenes: the sphere grid and the bunny model
+  int threads = 2;          ///< --threads: the threads of every render but the thread sweep's one-thread runs
 };
 
 /// Runs the suite; returns the process exit code.

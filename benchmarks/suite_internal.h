@@ -28,8 +28,20 @@ struct Metrics {
   double rmse = 0, maxerr = 0, psnr = 0, over = 0;
 };
 
-/// Runs argv as its own process (stdout and stderr discarded); measures it.
+/// Runs argv as its own process (stdout and stderr discarded); measures it,
+/// says on stderr that it ran (with the suite's time so far), and counts
+/// it as busy when it had well under the CPU time its threads ask for.
 Proc run(const std::vector<std::string>& argv);
+/// --threads, as the argument of a render's --threads.
+std::string threadsArg();
+/// What the machine gave the suite: renders run, and those that had under
+/// 70% of the CPU time their threads ask for (a loaded machine, or fewer
+/// CPUs than threads: their times are not comparable).
+struct Busy {
+  int renders = 0, busy = 0;
+  std::vector<std::string> examples;  // a few of the busy ones
+};
+const Busy& busyRenders();
 /// The same `runs` times: the walls of each, the last's result.
 Proc runRepeated(const std::vector<std::string>& argv, int runs, std::vector<double>& walls);
 Metrics compare(const std::string& img, const std::string& ref);
@@ -39,6 +51,8 @@ double statOf(const json& st, const char* group, const char* key);
 json readStats(const std::string& path);
 /// The CPU's name.
 std::string machine();
+/// The one-minute load average (0 if unknown).
+double loadAverage();
 double median(std::vector<double> v);
 std::string writeScene(const fs::path& out, const std::string& name, const std::string& text);
 

@@ -114,10 +114,11 @@ json production(const SuiteArgs& args, const fs::path& out, bool quick, int runs
     j["image"] = img;
     return j;
   };
-  // Side by side: each scene, each binary, one and two threads.
+  // Side by side: each scene, each binary, one thread and --threads.
+  const int many = std::atoi(threadsArg().c_str());
   for (const Scene& sc : scenes)
     for (auto& [who, bin] : bins)
-      for (int t : {1, 2}) {
+      for (int t : many > 1 ? std::vector<int>{1, many} : std::vector<int>{1}) {
         std::fprintf(stderr, "bench: production %s, %s, %d thread(s)\n", sc.name.c_str(), who.c_str(), t);
         json j = render(bin, sc.path, {"--threads", std::to_string(t)}, fmt::format("{}_{}_{}", sc.name, who, t));
         j["scene"] = sc.name, j["binary"] = who, j["threads"] = t;
@@ -145,11 +146,11 @@ json production(const SuiteArgs& args, const fs::path& out, bool quick, int runs
   md += "\n";
   json ratios = json::object();
   for (const Scene& sc : scenes) {
-    const json *a1 = get(sc.name, "spangle", 1), *a2 = get(sc.name, "spangle", 2);
+    const json *a1 = get(sc.name, "spangle", 1), *a2 = many > 1 ? get(sc.name, "spangle", many) : nullptr;
     if (a1 && a2 && (*a2)["wall_s"].get<double>() > 0) {
       const double sp = (*a1)["wall_s"].get<double>() / (*a2)["wall_s"].get<double>();
-      ratios[sc.name]["two_threads_speedup"] = sp;
-      md += fmt::format("- {}: two threads {:.2f}x one thread.\n", sc.name, sp);
+      ratios[sc.name][many == 2 ? "two_threads_speedup" : fmt::format("threads_{}_speedup", many)] = sp;
+      md += fmt::format("- {}: {} threads {:.2f}x one thread.\n", sc.name, many, sp);
     }
     const json* b1 = get(sc.name, "baseline", 1);
     if (a1 && b1 && (*a1)["wall_s"].get<double>() > 0) {
@@ -196,8 +197,8 @@ json production(const SuiteArgs& args, const fs::path& out, bool quick, int runs
   // Shade once: the same grids and pixels at bucket size 8 and 128.
   if (!scenes.empty()) {
     const Scene& sc = scenes.front();
-    json b8 = render(args.spangle, sc.path, {"--threads", "2", "--bucket-size", "8"}, "bucket8");
-    json b128 = render(args.spangle, sc.path, {"--threads", "2", "--bucket-size", "128"}, "bucket128");
+    json b8 = render(args.spangle, sc.path, {"--threads", threadsArg(), "--bucket-size", "8"}, "bucket8");
+    json b128 = render(args.spangle, sc.path, {"--threads", threadsArg(), "--bucket-size", "128"}, "bucket128");
     Metrics m = compare(b8["image"], b128["image"]);
     const double ratio = b8["shaded_points"].get<double>() / std::max(1.0, b128["shaded_points"].get<double>());
     ratios["shade_once"] = {{"scene", sc.name},
@@ -286,7 +287,7 @@ Timed timedRender(const SuiteArgs& args, const std::string& rib, const std::stri
   std::vector<double> walls;
   Timed t;
   for (int r = 0; r < runs; ++r) {
-    std::vector<std::string> cmd = {args.spangle, "render", rib, "-o", img, "--stats", st, "-q", "--threads", "2"};
+    std::vector<std::string> cmd = {args.spangle, "render", rib, "-o", img, "--stats", st, "-q", "--threads", threadsArg()};
     cmd.insert(cmd.end(), extra.begin(), extra.end());
     t.proc = run(cmd);
     t.stats = readStats(st);
@@ -363,9 +364,9 @@ json particlesSection(const SuiteArgs& args, const fs::path& out, bool quick, in
        write("particles_points.rib",
              head + "Points \"P\" [" + P + "] \"constantwidth\" [" + fmt::format("{:.6f}", width) + "]\nWorldEnd\n")}};
   md += fmt::format("## Particles (issue 21)\n\n{} points 1.6 pixels wide against as many quads of that size, at {} x {}, "
-                    "PixelSamples 4 4, 2 threads, {} run(s) each (median):\n\n| frame | render s | x quads | peak MB |\n"
+                    "PixelSamples 4 4, {} threads, {} run(s) each (median):\n\n| frame | render s | x quads | peak MB |\n"
                     "|---|---|---|---|\n",
-                    n, w, h, runs);
+                    n, w, h, threadsArg(), runs);
   sec["frames"] = timeCases(args, out, "particles", cases, runs, false, md);
   md += "\n";
   return sec;
@@ -410,9 +411,9 @@ json scaleSection(const SuiteArgs& args, const fs::path& out, bool quick, int ru
                   head + "Translate 0 0 2.2\nRotate -40 1 0 0\n" + light + sheet(side) + "WorldEnd\n")},
       {fmt::format("{} instances of 1,024 quads", count), writeScene(out, "scale_instances.rib", inst + "WorldEnd\n")}};
   md += fmt::format("## Geometry at scale (issue 24)\n\nOne mesh of {} quads, and {} instances of one 1,024-quad "
-                    "object, at {} x {}, PixelSamples 4 4, 2 threads, {} run(s) each (median):\n\n"
+                    "object, at {} x {}, PixelSamples 4 4, {} threads, {} run(s) each (median):\n\n"
                     "| frame | render s | x mesh | peak MB |\n|---|---|---|---|\n",
-                    side * side, count, w, h, runs);
+                    side * side, count, w, h, threadsArg(), runs);
   sec["frames"] = timeCases(args, out, "scale", cases, runs, false, md);
   md += "\n";
   return sec;
@@ -575,9 +576,9 @@ json abufferSection(const SuiteArgs& args, const fs::path& out, bool quick, int 
       {"opaque union + deep display", write("ab_deep.rib", edit(true, false, true)), {}},
       {"glass: translucent CSG", write("ab_glass.rib", edit(false, true, false)), {}}};
   md += fmt::format("## The A-buffer: fragment lists, CSG, deep output (issue 12)\n\nscenes/glass.rib's sphere, "
-                    "capsule and cylinder at {} x {}, PixelSamples 4 4, 2 threads, {} run(s) each (median):\n\n"
+                    "capsule and cylinder at {} x {}, PixelSamples 4 4, {} threads, {} run(s) each (median):\n\n"
                     "| frame | render s | x z-buffer | peak MB | fragments |\n|---|---|---|---|---|\n",
-                    w, h, runs);
+                    w, h, threadsArg(), runs);
   sec["frames"] = timeCases(args, out, "ab", cases, runs, true, md);
   md += "\n";
   return sec;
@@ -697,7 +698,7 @@ json blurPeers(const SuiteArgs& args, const fs::path& out, bool quick, int runs,
       return variant(fmt::format("{}_{}", tag, f), editRib(p.src, {}, fmt::format("GeometricApproximation \"{}\" {}\n", p.knob, f)));
     };
     const std::string ref = (out / "images" / ("peer_" + tag + "_ref.exr")).string();
-    run({args.spangle, "render", withFactor(0), "-o", ref, "-q", "--threads", "2", "--width", std::to_string(p.width),
+    run({args.spangle, "render", withFactor(0), "-o", ref, "-q", "--threads", threadsArg(), "--width", std::to_string(p.width),
          "--pixel-samples", std::to_string(p.refSamples)});
     const std::string img = (out / "images" / ("peer_" + tag + ".exr")).string();
     const BlurRun st = blurRun(args, still, img, p.width, runs, "");
@@ -778,9 +779,9 @@ json blurSection(const SuiteArgs& args, const fs::path& out, bool quick, int run
                                    {"depth of field", write("blur_dof.rib", scene("DepthOfField 2 1 6\n", 0, 0, false))},
                                    {"both", write("blur_both.rib", scene("DepthOfField 2 1 6\n", 0, 1, true))}};
   md += fmt::format("## Motion blur and depth of field (issue 10)\n\nNine moving plastic spheres at {} x {}, "
-                    "PixelSamples 4 4, 2 threads, {} run(s) each (median):\n\n| frame | render s | x still | peak MB |\n"
+                    "PixelSamples 4 4, {} threads, {} run(s) each (median):\n\n| frame | render s | x still | peak MB |\n"
                     "|---|---|---|---|\n",
-                    w, h, runs);
+                    w, h, threadsArg(), runs);
   sec["frames"] = timeCases(args, out, "blur", cases, runs, false, md);
   // The motion-blurred frame against the average of still instants.
   std::vector<double> acc;
@@ -790,7 +791,7 @@ json blurSection(const SuiteArgs& args, const fs::path& out, bool quick, int run
     const double f = (i + 0.5) / instants;
     const std::string rib = write("blur_instant.rib", scene("", f, f, false));
     const std::string img = (out / "images" / "blur_instant.exr").string();
-    run({args.spangle, "render", rib, "-o", img, "-q", "--threads", "2", "--pixel-samples", "8"});
+    run({args.spangle, "render", rib, "-o", img, "-q", "--threads", threadsArg(), "--pixel-samples", "8"});
     std::vector<float> px;
     ok = readRgba(img, px, rw, rh);
     if (acc.empty()) acc.assign(px.size(), 0.0);
@@ -798,7 +799,7 @@ json blurSection(const SuiteArgs& args, const fs::path& out, bool quick, int run
   }
   auto errorOf = [&](int samples) {
     const std::string img = (out / "images" / "blur_check.exr").string();
-    run({args.spangle, "render", cases[1].rib, "-o", img, "-q", "--threads", "2", "--pixel-samples",
+    run({args.spangle, "render", cases[1].rib, "-o", img, "-q", "--threads", threadsArg(), "--pixel-samples",
          std::to_string(samples)});
     std::vector<float> px;
     int iw, ih;
@@ -829,11 +830,11 @@ json blurSection(const SuiteArgs& args, const fs::path& out, bool quick, int run
     const std::string off = "GeometricApproximation \"motionfactor\" 0\nGeometricApproximation \"focusfactor\" 0\n";
     const std::string offRib = writeScene(out, "blur_off.rib", editRib(cases[c].rib, {}, off));
     const std::string ref = (out / "images" / "blur_ref.exr").string();
-    run({args.spangle, "render", offRib, "-o", ref, "-q", "--threads", "2", "--pixel-samples", refSamples});
+    run({args.spangle, "render", offRib, "-o", ref, "-q", "--threads", threadsArg(), "--pixel-samples", refSamples});
     double e[2];
     for (int k = 0; k < 2; ++k) {
       const std::string img = (out / "images" / "blur_check.exr").string();
-      run({args.spangle, "render", k ? offRib : cases[c].rib, "-o", img, "-q", "--threads", "2"});
+      run({args.spangle, "render", k ? offRib : cases[c].rib, "-o", img, "-q", "--threads", threadsArg()});
       const Metrics m = compare(img, ref);
       e[k] = m.ok ? m.rmse : -1;
     }

@@ -8,15 +8,39 @@
 
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 namespace fs = std::filesystem;
 using json = nlohmann::json;
 
 TEST(BenchSuite, QuickProfileWritesReportsAndShowsTheTrends) {
   fs::path out = fs::path(::testing::TempDir()) / "spangle_bench_quick";
+  fs::path here = fs::path(::testing::TempDir()) / "spangle_bench_cwd";
   fs::remove_all(out);
-  std::string cmd = std::string(SPANGLE_BINARY) + " bench --quick --out " + out.string() + " 2>/dev/null";
+  fs::remove_all(here);
+  fs::create_directories(here);
+  // On one CPU (as a taskset or a container's cpuset gives), from a folder
+  // of its own: the report must say the thread figures are not the
+  // renderer's, and nothing may land in the folder it was started from.
+  const fs::path err = out.string() + ".err";
+  std::string cmd = "cd '" + here.string() + "' && taskset -c 0 " + std::string(SPANGLE_BINARY) + " bench --quick --out " +
+                    out.string() + " 2>" + err.string();
   ASSERT_EQ(std::system(cmd.c_str()), 0);
+  EXPECT_TRUE(fs::is_empty(here)) << "the bench wrote into the folder it was started from";
+  {
+    std::ifstream e(err);
+    std::stringstream es;
+    es << e.rdbuf();
+    EXPECT_NE(es.str().find("] render 1: "), std::string::npos) << "no progress per render";
+    EXPECT_NE(es.str().find("may use 1 CPU"), std::string::npos) << es.str().substr(0, 2000);
+    std::ifstream m(out / "report.md");
+    std::stringstream ms;
+    ms << m.rdbuf();
+    EXPECT_NE(ms.str().find("WARNING: this process may run on 1 CPU only"), std::string::npos);
+    EXPECT_NE(ms.str().find("Renders ran on 2 threads (1 CPU allowed of"), std::string::npos);
+  }
+  fs::remove(err);
+  fs::remove_all(here);
   for (const char* f : {"report.json", "report.csv", "report.md", "plots/pareto_quadrics.png", "plots/memory.png",
                         "plots/threads.png", "plots/mps.png"})
     EXPECT_TRUE(fs::exists(out / f)) << f;
@@ -25,6 +49,11 @@ TEST(BenchSuite, QuickProfileWritesReportsAndShowsTheTrends) {
   EXPECT_EQ(r["profile"], "quick");
   EXPECT_TRUE(r.contains("machine"));
   EXPECT_TRUE(r.contains("build_type"));
+  EXPECT_EQ(r["machine"]["cpus_allowed"], 1);
+  EXPECT_TRUE(r["machine"].contains("load_average_start"));
+  EXPECT_TRUE(r["machine"].contains("load_average_end"));
+  EXPECT_EQ(r["threads"], 2);
+  EXPECT_GT(r["renders"]["count"].get<int>(), 50);
   auto find = [&](const std::string& scene, const std::string& sweep, const std::string& setting) -> const json& {
     for (const json& x : r["runs"])
       if (x["scene"] == scene && x["sweep"] == sweep && x["setting"] == setting) return x;
