@@ -194,14 +194,14 @@ TEST(Rsl, TheComparisonSeesAWrongShader) {
             1e-3);
 }
 
-// The RSL noise is the SDK's, bit for bit: rslNoise, rsl::noise and a
+// The RSL noise is the SDK's, bit for bit: unitNoise, rsl::noise and a
 // compiled noise(point) agree.
 TEST(Rsl, NoiseIsTheSdksFunction) {
   std::mt19937 rng(5);
   std::uniform_real_distribution<float> u(-50.f, 50.f);
   for (int k = 0; k < 2000; ++k) {
     const sdk::V3f p(u(rng), u(rng), u(rng));
-    ASSERT_EQ(sdk::rslNoise(p), sdk::rsl::noise(p)) << p.x << " " << p.y << " " << p.z;
+    ASSERT_EQ(sdk::unitNoise(p), sdk::rsl::noise(p)) << p.x << " " << p.y << " " << p.z;
   }
 }
 

@@ -88,26 +88,26 @@ Shaded run(const std::string& name, PluginKind kind, const M44d& toCamera, bool 
 }  // namespace
 
 TEST(RslNoise, RangeLatticeAndSmoothness) {
-  using spangle::sdk::rslNoise;
+  using spangle::sdk::unitNoise;
   std::mt19937 rng(7);
   std::uniform_real_distribution<float> u(-50.f, 50.f);
   double sum = 0, sum2 = 0, maxJump = 0;
   const int n = 20000;
   for (int i = 0; i < n; ++i) {
     const V3f p(u(rng), u(rng), u(rng));
-    const float v = rslNoise(p);
+    const float v = unitNoise(p);
     ASSERT_GE(v, 0.f);
     ASSERT_LE(v, 1.f);
     sum += v, sum2 += double(v) * v;
-    maxJump = std::max(maxJump, double(std::abs(rslNoise(p + V3f(1e-3f, 0, 0)) - v)));
+    maxJump = std::max(maxJump, double(std::abs(unitNoise(p + V3f(1e-3f, 0, 0)) - v)));
   }
   const double mean = sum / n, sd = std::sqrt(sum2 / n - mean * mean);
-  std::printf("rslNoise: mean %.4f, sd %.4f, largest change over 0.001: %.5f\n", mean, sd, maxJump);
+  std::printf("unitNoise: mean %.4f, sd %.4f, largest change over 0.001: %.5f\n", mean, sd, maxJump);
   EXPECT_NEAR(mean, 0.5, 0.01);
   EXPECT_GT(sd, 0.05);  // RSL's noise: mostly within 0.5 +- 0.25
   EXPECT_LT(sd, 0.2);
   EXPECT_LT(maxJump, 2e-3);  // continuous: the gradient is bounded
-  for (int i = -3; i <= 3; ++i) EXPECT_FLOAT_EQ(rslNoise(V3f(float(i), 2.f, float(-i))), 0.5f);
+  for (int i = -3; i <= 3; ++i) EXPECT_FLOAT_EQ(unitNoise(V3f(float(i), 2.f, float(-i))), 0.5f);
 }
 
 TEST(SceneShaders, MicroBumpsFollowObjectSpace) {

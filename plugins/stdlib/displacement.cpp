@@ -62,7 +62,7 @@ int dentedShade(SpGlobals* g) {
     const int octaves = std::clamp(int(sh.f(D_OCT, i)), 0, 24);
     float magnitude = 0.f, size = 1.f;
     for (int k = 0; k < octaves; ++k) {
-      magnitude += std::abs(0.5f - rslNoise(p * size)) / size;
+      magnitude += std::abs(0.5f - unitNoise(p * size)) / size;
       size *= 2.f;
     }
     sh.P(i) -= unit(sh.N(i), unit(sh.Ng(i))) * (sh.f(D_KM, i) * std::pow(magnitude, sh.f(D_POWER, i)));
@@ -78,7 +78,7 @@ int microBumpsShade(SpGlobals* g) {
   Shading sh(g);
   for (int i = 0; i < sh.size(); ++i) {
     const V3f po = sh.toSpace(Shading::Space::Object, sh.P(i)) * sh.f(0, i);
-    const float a = rslNoise(po), b = rslNoise(po * 10.f);
+    const float a = unitNoise(po), b = unitNoise(po * 10.f);
     const float d = -(a * a) - 0.4f * (b * b);
     sh.P(i) += unit(sh.N(i), unit(sh.Ng(i))) * (sh.f(1, i) * d);
   }

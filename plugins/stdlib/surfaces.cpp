@@ -268,12 +268,12 @@ int wood2Shade(SpGlobals* g) {
   for (int i = 0; i < sh.size(); ++i) {
     const V3f pp = sh.toSpace(Shading::Space::Shader, sh.P(i)) * sh.f(W_SCALE, i);
     const float ringscale = sh.f(W_RING, i);
-    float myT = pp.z / ringscale + rslNoise(V3f(pp.x * 8.f, pp.y * 8.f, pp.z)) / 16.f;
-    float r = ringscale * rslNoise(V3f(pp.x, myT, pp.y + 12.93f));
+    float myT = pp.z / ringscale + unitNoise(V3f(pp.x * 8.f, pp.y * 8.f, pp.z)) / 16.f;
+    float r = ringscale * unitNoise(V3f(pp.x, myT, pp.y + 12.93f));
     r -= std::floor(r);
     r = 0.2f + 0.8f * smoothstep(0.2f, 0.55f, r) * (1.f - smoothstep(0.75f, 0.8f, r));
     const float grainy = sh.f(W_GRAIN, i);
-    const float r2 = grainy * (1.3f - rslNoise(V3f(pp.x * 128.f + 5.f, pp.z * 8.f - 3.f, pp.y * 128.f + 1.f))) +
+    const float r2 = grainy * (1.3f - unitNoise(V3f(pp.x * 128.f + 5.f, pp.z * 8.f - 3.f, pp.y * 128.f + 1.f))) +
                      (1.f - grainy);
     const float k = r * r2 * r2;
     const C3f ct = sh.c(W_LIGHT, i) * (1.f - k) + sh.c(W_DARK, i) * k;

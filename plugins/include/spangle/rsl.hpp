@@ -77,7 +77,7 @@ inline int wrap(int i, int period) {
   const int r = i % period;
   return r < 0 ? r + period : r;
 }
-/// rslNoise's gradient noise with the lattice repeating every period
+/// unitNoise's gradient noise with the lattice repeating every period
 /// (0: not at all) along each axis.
 inline float gradient(const V3f& p, int px, int py, int pz) {
   auto grad = [](uint32_t h, float x, float y, float z) {
@@ -123,7 +123,7 @@ inline float gradient4(const V3f& p, float t, int px, int py, int pz, int pt) {
 }  // namespace detail
 
 /// RSL's noise: smooth, deterministic, in [0, 1] (mean 0.5). noise(point)
-/// is the SDK's rslNoise, bit for bit.
+/// is the SDK's unitNoise, bit for bit.
 inline float noise(const V3f& p) { return detail::gradient(p, 0, 0, 0); }
 inline float noise(float x) { return noise(V3f(x, detail::kUnused, detail::kUnused)); }
 inline float noise(float x, float y) { return noise(V3f(x, y, detail::kUnused)); }

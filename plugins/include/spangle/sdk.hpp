@@ -1,19 +1,23 @@
 // spangle shader SDK: a header-only C++ layer over the C ABI in plugin.h.
 //
 //   #include <spangle/sdk.hpp>
-//   enum { KD, TINT };
-//   static const SpParamDecl params[] = {SPANGLE_FLOAT("Kd", 0.8f), SPANGLE_COLOR("tint", 1, 1, 1)};
+//   #define MINE_PARAMS(P) P(FLOAT, Kd, 0.8f) P(COLOR, tint, 1.f, 1.f, 1.f)
+//   SPANGLE_PARAMETERS(Mine, MINE_PARAMS)   // MineParams[] and Mine::Kd, Mine::tint
 //   static int shade(SpGlobals* g) {
 //     spangle::sdk::Shading sh(g);
 //     for (int i = 0; i < sh.size(); ++i) {
 //       Imath::V3f n = sh.Nf(i);
-//       sh.Ci(i) = sh.Os(i) * sh.Cs(i) * sh.c(TINT, i) * (sh.f(KD, i) * sh.diffuse(i, n));
+//       sh.Ci(i) = sh.Os(i) * sh.Cs(i) * sh.c(Mine::tint, i) * (sh.f(Mine::Kd, i) * sh.diffuse(i, n));
 //       sh.Oi(i) = sh.Os(i);
 //     }
 //     return 0;
 //   }
-//   SPANGLE_SURFACE(mine, "mine", "what it does", params, shade)
+//   SPANGLE_SURFACE(mine, "mine", "what it does", MineParams, shade)
 //   SPANGLE_PLUGIN("mine", &mine)
+//
+// RSL's functions (mix, clamp, noise, spline, fresnel, colour spaces, ...)
+// are in <spangle/rsl.hpp>; docs/sdk.md lists every function with an
+// example.
 //
 // Nothing here throws across the ABI; `Shading` only wraps pointers.
 #pragma once
@@ -338,6 +342,31 @@ class Shading {
         dfdy = (xu * fv - xv * fu) / det;
       }
   }
+  /// RSL's Du(f): the derivative of f (f[i * stride], per point) along u
+  /// at point i, per unit of u: central differences inside the grid,
+  /// one-sided at its edges (0 where the grid has one column).
+  float Du(const float* f, int i, int stride = 1) const {
+    const int w = g_->nu + 1, x = i % w;
+    if (g_->nu < 1 || !(g_->du > 0.f)) return 0.f;
+    const int a = x > 0 ? i - 1 : i, b = x < g_->nu ? i + 1 : i;
+    return (f[size_t(b) * size_t(stride)] - f[size_t(a) * size_t(stride)]) / (float(b - a) * g_->du);
+  }
+  /// RSL's Dv(f): the same along v.
+  float Dv(const float* f, int i, int stride = 1) const {
+    const int w = g_->nu + 1, y = i / w;
+    if (g_->nv < 1 || !(g_->dv > 0.f)) return 0.f;
+    const int a = y > 0 ? i - w : i, b = y < g_->nv ? i + w : i;
+    return (f[size_t(b) * size_t(stride)] - f[size_t(a) * size_t(stride)]) / (float((b - a) / w) * g_->dv);
+  }
+  /// Du and Dv of a point, vector or colour per point (p[i]).
+  V3f Du(const V3f* p, int i) const { return V3f(Du(&p[0].x, i, 3), Du(&p[0].y, i, 3), Du(&p[0].z, i, 3)); }
+  V3f Dv(const V3f* p, int i) const { return V3f(Dv(&p[0].x, i, 3), Dv(&p[0].y, i, 3), Dv(&p[0].z, i, 3)); }
+  /// RSL's calculatenormal(p): Du(p) x Dv(p) at point i (p per point: a
+  /// displaced P), facing the side the surface's Ng faces (unnormalised).
+  V3f calculatenormal(const V3f* p, int i) const {
+    V3f n = Du(p, i).cross(Dv(p, i));
+    return n.dot(Ng(i)) < 0.f ? -n : n;
+  }
   /// Screen-space derivatives of s and t at point i.
   void stDerivatives(int i, float& dsdx, float& dtdx, float& dsdy, float& dtdy) const {
     derivatives(g_->s, 1, i, dsdx, dsdy);
@@ -410,6 +439,29 @@ class Shading {
     return h->shadow(h, map, n, sv(p), sv(dx), sv(dy), &o, out) != 0;
   }
 
+  /// environment(map, R): out[i * nchannels + c] = the environment map's
+  /// channels along camera-space direction r[i] (per point), filtered over
+  /// the direction's screen-space footprint. Returns false (out all 0) if
+  /// the map is missing or the renderer has none.
+  bool environment(const char* map, int channel, int nchannels, const V3f* r, float* out) const {
+    const int n = size();
+    const SpHost* h = g_->host;
+    if (!h || !h->environment || !map || !*map) {
+      std::fill(out, out + size_t(n) * size_t(nchannels), 0.f);
+      return false;
+    }
+    V3f *dx = temp<V3f>(n), *dy = temp<V3f>(n);
+    for (int i = 0; i < n; ++i) {
+      derivatives(&r[0].x, 3, i, dx[i].x, dy[i].x);
+      derivatives(&r[0].y, 3, i, dx[i].y, dy[i].y);
+      derivatives(&r[0].z, 3, i, dx[i].z, dy[i].z);
+    }
+    auto sv = [](const V3f* v) { return reinterpret_cast<const SpVec3*>(v); };
+    if (h->environment(h, map, channel, nchannels, n, sv(r), sv(dx), sv(dy), out) != 0) return true;
+    std::fill(out, out + size_t(n) * size_t(nchannels), 0.f);
+    return false;
+  }
+
   void warning(const char* msg) const { g_->host->warning(g_->host, msg); }
   bool supports(const char* feature) const { return g_->host->supports(g_->host, feature) != 0; }
 
@@ -476,8 +528,9 @@ class Shading {
   size_t mark_;
 };
 
-/// A value-noise in [-1, 1] (smooth, deterministic), for procedural shaders.
-inline float noise(float x, float y, float z) {
+/// Value noise in [-1, 1] (smooth, deterministic), for procedural shaders
+/// (not RSL's noise: that is unitNoise, in [0, 1]).
+inline float signedValueNoise(float x, float y, float z) {
   auto h = [](int i, int j, int k) {
     unsigned n = unsigned(i) * 73856093u ^ unsigned(j) * 19349663u ^ unsigned(k) * 83492791u;
     n = (n ^ (n >> 13)) * 0x5bd1e995u;
@@ -499,7 +552,7 @@ inline float noise(float x, float y, float z) {
 /// lattice corner's gradient is one of Perlin's 12 cube-edge directions
 /// (made unit length), chosen by a hash of the corner; the blend is
 /// 6t^5 - 15t^4 + 10t^3.
-inline float rslNoise(const V3f& p) {
+inline float unitNoise(const V3f& p) {
   auto hash = [](int i, int j, int k) {
     uint32_t h = uint32_t(i) * 0x8da6b343u ^ uint32_t(j) * 0xd8163841u ^ uint32_t(k) * 0xcb1ab31fu;
     h ^= h >> 16;
@@ -531,6 +584,15 @@ inline float rslNoise(const V3f& p) {
   // Perlin's edge gradients are sqrt(2) long: unit gradients keep the
   // value near 0.5 +- 0.25, the range RSL's noise is written for.
   return std::min(1.f, std::max(0.f, 0.5f + 0.35355339f * n));
+}
+
+/// The names these had before their ranges were in them.
+[[deprecated("noise() is value noise in [-1, 1]: call signedValueNoise(); RSL's noise is unitNoise()")]] inline float
+noise(float x, float y, float z) {
+  return signedValueNoise(x, y, z);
+}
+[[deprecated("rslNoise() is unitNoise() (RSL's noise, in [0, 1])")]] inline float rslNoise(const V3f& p) {
+  return unitNoise(p);
 }
 
 /// Whether wide<F> takes the AVX2 build of a shader: the CPU has AVX2 and
@@ -586,8 +648,26 @@ int wide(SpGlobals* g) {
 #define SPANGLE_VECTOR(name, x, y, z) SPANGLE_PARAM_(name, SP_TYPE_VECTOR, SP_STORAGE_UNIFORM, 0, x, y, z, nullptr)
 #define SPANGLE_NORMAL(name, x, y, z) SPANGLE_PARAM_(name, SP_TYPE_NORMAL, SP_STORAGE_UNIFORM, 0, x, y, z, nullptr)
 #define SPANGLE_STRING(name, s) SPANGLE_PARAM_(name, SP_TYPE_STRING, SP_STORAGE_UNIFORM, 0, 0.f, 0.f, 0.f, s)
-#define SPANGLE_OUTPUT_FLOAT(name) SPANGLE_PARAM_(name, SP_TYPE_FLOAT, SP_STORAGE_VARYING, 1, 0.f, 0.f, 0.f, nullptr)
-#define SPANGLE_OUTPUT_COLOR(name) SPANGLE_PARAM_(name, SP_TYPE_COLOR, SP_STORAGE_VARYING, 1, 0.f, 0.f, 0.f, nullptr)
+#define SPANGLE_OUTPUT_FLOAT(name, ...) SPANGLE_PARAM_(name, SP_TYPE_FLOAT, SP_STORAGE_VARYING, 1, 0.f, 0.f, 0.f, nullptr)
+#define SPANGLE_OUTPUT_COLOR(name, ...) SPANGLE_PARAM_(name, SP_TYPE_COLOR, SP_STORAGE_VARYING, 1, 0.f, 0.f, 0.f, nullptr)
+
+/// A shader's parameters declared once, as a list LIST(P) of P(KIND, name,
+/// defaults...) (KIND: FLOAT, COLOR, POINT, VECTOR, NORMAL, STRING,
+/// OUTPUT_FLOAT, OUTPUT_COLOR): makes the declarations `Name##Params[]` and
+/// `struct Name` with an enum of their indices in the same order, so the
+/// index a shader reads with is never out of step with the declaration:
+///
+///   #define TOON_PARAMS(P) P(FLOAT, bands, 3.f) P(COLOR, tint, 1.f, 1.f, 1.f)
+///   SPANGLE_PARAMETERS(Toon, TOON_PARAMS)   // ToonParams[], Toon::bands, Toon::tint, Toon::count
+///   ... sh.f(Toon::bands, i) ...
+///   SPANGLE_SURFACE(toon, "toon", "banded diffuse", ToonParams, shade)
+#define SPANGLE_PARAM_INDEX_(kind, name, ...) name,
+#define SPANGLE_PARAM_DECL_(kind, name, ...) SPANGLE_##kind(#name, __VA_ARGS__),
+#define SPANGLE_PARAMETERS(Name, LIST)                       \
+  struct Name {                                              \
+    enum : int { LIST(SPANGLE_PARAM_INDEX_) count };         \
+  };                                                         \
+  static const SpParamDecl Name##Params[] = {LIST(SPANGLE_PARAM_DECL_)};
 
 /// Each descriptor's record in the plugin's name index (plugin.h), read by
 /// the renderer from the file without loading it.
