@@ -221,6 +221,14 @@ TEST(Sdk, ShadingMethodsDoWhatTheReferenceSays) {
   sh.derivatives(grid.u, 1, i, dudx, dudy);
   EXPECT_FLOAT_EQ(dudx, 0.1f);
   // end
+  // example: sh.screenDerivatives
+  const V3f* Pg = reinterpret_cast<const V3f*>(g->P);
+  V3f* dPdx = sh.temp<V3f>(sh.size());
+  V3f* dPdy = sh.temp<V3f>(sh.size());
+  sh.screenDerivatives(Pg, dPdx, dPdy);  // P moves 0.1 in x per pixel along x
+  EXPECT_FLOAT_EQ(dPdx[i].x, 0.1f);
+  EXPECT_FLOAT_EQ(dPdy[i].y, 0.2f);
+  // end
   // example: sh.Du sh.Dv sh.calculatenormal
   // RSL's Du, Dv over the grid, per unit of u and v; the normal of P as it is:
   const V3f* P = reinterpret_cast<const V3f*>(g->P);

@@ -367,6 +367,15 @@ class Shading {
     V3f n = Du(p, i).cross(Dv(p, i));
     return n.dot(Ng(i)) < 0.f ? -n : n;
   }
+  /// Screen-space derivatives of a point or vector per point (v[i]) at
+  /// every point: dx[i], dy[i] (the footprint of a lookup along it).
+  void screenDerivatives(const V3f* v, V3f* dx, V3f* dy) const {
+    for (int i = 0; i < size(); ++i) {
+      derivatives(&v[0].x, 3, i, dx[i].x, dy[i].x);
+      derivatives(&v[0].y, 3, i, dx[i].y, dy[i].y);
+      derivatives(&v[0].z, 3, i, dx[i].z, dy[i].z);
+    }
+  }
   /// Screen-space derivatives of s and t at point i.
   void stDerivatives(int i, float& dsdx, float& dtdx, float& dsdy, float& dtdy) const {
     derivatives(g_->s, 1, i, dsdx, dsdy);
@@ -430,11 +439,7 @@ class Shading {
       return false;
     }
     V3f *dx = temp<V3f>(n), *dy = temp<V3f>(n);
-    for (int i = 0; i < n; ++i) {
-      derivatives(&p[0].x, 3, i, dx[i].x, dy[i].x);
-      derivatives(&p[0].y, 3, i, dx[i].y, dy[i].y);
-      derivatives(&p[0].z, 3, i, dx[i].z, dy[i].z);
-    }
+    screenDerivatives(p, dx, dy);
     auto sv = [](const V3f* v) { return reinterpret_cast<const SpVec3*>(v); };
     return h->shadow(h, map, n, sv(p), sv(dx), sv(dy), &o, out) != 0;
   }
@@ -451,11 +456,7 @@ class Shading {
       return false;
     }
     V3f *dx = temp<V3f>(n), *dy = temp<V3f>(n);
-    for (int i = 0; i < n; ++i) {
-      derivatives(&r[0].x, 3, i, dx[i].x, dy[i].x);
-      derivatives(&r[0].y, 3, i, dx[i].y, dy[i].y);
-      derivatives(&r[0].z, 3, i, dx[i].z, dy[i].z);
-    }
+    screenDerivatives(r, dx, dy);
     auto sv = [](const V3f* v) { return reinterpret_cast<const SpVec3*>(v); };
     if (h->environment(h, map, channel, nchannels, n, sv(r), sv(dx), sv(dy), out) != 0) return true;
     std::fill(out, out + size_t(n) * size_t(nchannels), 0.f);
