@@ -121,6 +121,9 @@ struct FrameWriter::Out {
 
 namespace {
 
+/// A display that is a window ("framebuffer", or PRMan's "it"): not a file.
+bool isWindow(const Display& d) { return d.type == "framebuffer" || d.type == "it"; }
+
 /// The displays a frame writes: the scene's, the -o override, a file where
 /// only windows were asked for, the preview. Warns through diag if given.
 std::vector<Display> resolvedDisplays(const Scene& scene, const OutputSettings& s, Diagnostics* diagp) {
@@ -143,7 +146,7 @@ std::vector<Display> resolvedDisplays(const Scene& scene, const OutputSettings& 
     first->type = ext == ".png" ? "png" : (ext == ".tif" || ext == ".tiff") ? "tiff" : "openexr";
   }
   // Only windows asked for: the image still goes to a file, named after the scene.
-  if (std::all_of(displays.begin(), displays.end(), [](const Display& d) { return d.type == "framebuffer"; })) {
+  if (std::all_of(displays.begin(), displays.end(), [](const Display& d) { return isWindow(d); })) {
     Display d = displays[0];
     d.name = fs::path(s.sceneFile).stem().string() + ".exr";
     d.type = "openexr";
@@ -173,7 +176,7 @@ std::string displayFile(const Display& d, int frame, int frameCount) {
 std::vector<std::string> plannedImageFiles(const Scene& scene, const OutputSettings& s, const PluginRegistry& drivers) {
   std::vector<std::string> files;
   for (const Display& d : resolvedDisplays(scene, s, nullptr)) {
-    if (d.type == "framebuffer") continue;
+    if (isWindow(d)) continue;
     files.push_back(displayFile(d, scene.options.frame, s.framesWriting(d.name)));
   }
   return files;
@@ -307,9 +310,11 @@ FrameWriter::FrameWriter(const Scene& scene, const OutputSettings& s, const Plug
   const Metadata meta(opts_, cam_, s, host, diag);
   try {
     for (const Display& d : displays) {
-      if (d.type == "framebuffer") {
+      if (isWindow(d)) {
         // A window on the screen: a batch renderer has none (use --preview).
-        diag.warn("framebuffer display", d.loc, "display \"" + d.name + "\" is a framebuffer (a window): not written");
+        diag.warn("framebuffer display", d.loc,
+                  "display \"" + d.name + "\" is a framebuffer (a window): not written; spangle opens no "
+                  "windows: pass --view to watch the render in a browser, --preview for a PNG");
         continue;
       }
       outs_.push_back(open(d, scene, s, drivers, host, meta));

@@ -55,6 +55,12 @@ CLI::App* addRenderCommand(CLI::App& app, RenderArgs& ra) {
   render->add_flag("-q,--quiet", ra.quiet, "Only errors on stderr");
   render->add_flag("-v,--verbose", ra.verbose,
                    "Also say where each shader, texture and archive was found (once each)");
+  render->add_flag("--view", ra.view,
+                   "Watch the render in a browser: serves the running frame, buckets as they finish, as a web page "
+                   "on 127.0.0.1 under a random token (the address is printed); after the last frame the page "
+                   "stays until Ctrl-C");
+  render->add_option("--view-port", ra.viewPort, "The port of --view's page (default: any free one)")
+      ->check(CLI::Range(1, 65535));
   render->add_flag("--tiff-view", ra.tiffView,
                    "TIFF displays (\"tiff\", \"file\") write the OCIO display view in 8 bits, as the PNG preview, instead "
                    "of the rendered values quantized as PRMan's (Quantize); a display's \"string view\" says too");

@@ -17,7 +17,9 @@ struct RenderArgs {
   bool verbose = false;  ///< -v: where textures, shaders and archives came from
   bool strict = false;   ///< --strict: every warning is an error (exit 2)
   bool tiffView = false;      ///< --tiff-view: TIFF displays through the display view
-  bool reproducible = false;  ///< --reproducible: no date, host or render time in headers
+  bool reproducible = false;
+  bool view = false;          ///< --view: serve the running frame as a local web page
+  int viewPort = 0;           ///< --view-port (0: any free one)  ///< --reproducible: no date, host or render time in headers
   std::vector<float> crop;
   std::vector<std::string> pluginPath;
   std::vector<std::string> shaderPath;  ///< --shader-path: RSL sources and compiled shaders

@@ -12,6 +12,7 @@
 #include "render/frame.h"
 #include "render/frames.h"
 #include "render/make_files.h"
+#include "render/view_server.h"
 #include "rsl/compiler.h"
 #include "rsl/shaders.h"
 #include "shading/color.h"
@@ -347,9 +348,16 @@ class SequenceRender {
       os_.provenance = OutputSettings::Provenance::Date;
       os_.dateEpoch = v;
     }
+    if (a_.view) {
+      std::string why;
+      viewer_ = ViewServer::start(a_.viewPort, &why);
+      if (!viewer_) throw RenderError("--view: " + why);
+      std::fprintf(stderr, "view: %s\n", viewer_->url().c_str());
+    }
     progress_.terminal = isatty(STDERR_FILENO);
     progress_.enabled = a_.progress || (!a_.quiet && progress_.terminal);
     renderSequence();
+    lingerForTheView();
     warnUnusedOutputs();
     diag_.throwIfStrictFailed();
     if (!a_.stats.empty()) writeStats();
@@ -496,9 +504,18 @@ class SequenceRender {
     RenderSettings rs;
     rs.threads = a_.threads;
     rs.host = host_.get();
-    rs.progress = [&](int d, int t) { progress_(d, t); };
-    rs.onBucket = [&](const FrameBuffer& tile) { writer.write(tile); };
+    rs.progress = [&](int d, int t) {
+      progress_(d, t);
+      if (viewer_) viewer_->total(t);
+    };
+    const Camera cam(scene.options);
+    if (viewer_) viewer_->beginFrame(scene.options.frame, scene.options.xres, scene.options.yres, 0);
+    rs.onBucket = [&](const FrameBuffer& tile) {
+      writer.write(tile);
+      if (viewer_) viewer_->bucket(tile, cam.cropX0, cam.cropY0, cam.cropX1, cam.cropY1);
+    };
     FrameResult r = renderFrame(scene, rs, diag_);
+    if (viewer_) viewer_->endFrame();
     diag_.throwIfStrictFailed();  // a warning while rendering (a shader's), under --strict
     auto files = writer.finish(r.seconds_total);
     threadsUsed_ = r.threads;
@@ -591,6 +608,17 @@ class SequenceRender {
     return kExitOk;
   }
 
+  /// --view: the sequence is over; the page stays (the last frame, done)
+  /// until the user interrupts, which is then the end, not a failure.
+  void lingerForTheView() {
+    if (!viewer_ || interruptRequested()) return;
+    viewer_->finish();
+    progress_.endLine();
+    std::fprintf(stderr, "view: the render is done; the page stays at %s until Ctrl-C\n", viewer_->url().c_str());
+    while (!interruptRequested()) usleep(100 * 1000);
+    clearInterrupt();
+  }
+
   /// A sequence of more than one frame ends with what became of each.
   void printSequenceSummary() const {
     if (a_.quiet || selected_.size() < 2) return;
@@ -620,7 +648,8 @@ class SequenceRender {
   Progress progress_;
   nlohmann::json statsFrames_ = nlohmann::json::array();
   bool imageRendered_ = false;
-  int threadsUsed_ = 0;  // the threads the last frame ran on  // some frame was not a depth pass (-o and --preview are an image's)
+  int threadsUsed_ = 0;  // the threads the last frame ran on
+  std::unique_ptr<ViewServer> viewer_;  // --view  // some frame was not a depth pass (-o and --preview are an image's)
   int patternFrame_ = 0;
   std::vector<int> done_, skipped_, failed_, missing_;
 };

@@ -34,6 +34,7 @@ echo "$centre" | grep -Eq "Avg: 0\.(19|20)[0-9]* 0\.(59|60)[0-9]* (0\.99|1\.00)"
 # The install: spangle-farm beside the program; the config's plugin folder
 # is under this prefix.
 [[ -x "$work/prefix/bin/spangle-farm" ]] || { echo "spangle-farm is not installed beside the program"; exit 1; }
+[[ -f "$work/prefix/lib/spangle/spangle_view.so" ]] || { echo "--view's module is not installed"; exit 1; }
 grep -q 'SPANGLE_PLUGIN_INSTALL_DIR "${PACKAGE_PREFIX_DIR}/lib' "$work/prefix/lib/cmake/spangle/spangleConfig.cmake" ||
   { echo "spangleConfig.cmake does not put plugins under its prefix:"; grep PLUGIN_INSTALL "$work/prefix/lib/cmake/spangle/spangleConfig.cmake"; exit 1; }
 # Built exactly as the README shows (no build type): optimised.

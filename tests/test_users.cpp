@@ -14,7 +14,11 @@
 #include <fcntl.h>
 #include <filesystem>
 #include <fstream>
+#include <arpa/inet.h>
+#include <cstring>
+#include <netinet/in.h>
 #include <sched.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <thread>
 #include <unistd.h>
@@ -31,6 +35,23 @@ std::string sphereFrame(int frame, const std::string& display, int w = 32, int h
          " 1\nProjection \"perspective\" \"fov\" [40]\nTranslate 0 0 4\nWorldBegin\n"
          "LightSource \"distantlight\" 1\n" +
          surface + "\nSphere 1 -1 1 360\nWorldEnd\nFrameEnd\n";
+}
+
+/// spangle ARGS started in the background in `d`, its stderr into `errFile`.
+pid_t startSpangle(const TempDir& d, const std::string& errFile, const std::vector<std::string>& args) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    if (chdir(d.str().c_str()) != 0) _exit(126);
+    const int fd = open(errFile.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    dup2(fd, 2);
+    const std::string bin = spangleBinary();
+    std::vector<char*> argv{const_cast<char*>(bin.c_str())};
+    for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    execv(bin.c_str(), argv.data());
+    _exit(127);
+  }
+  return pid;
 }
 
 size_t countOf(const std::string& s, const std::string& what) {
@@ -116,16 +137,8 @@ TEST(Users, AnInterruptIsOneCleanMessage) {
   d.write("slow.rib", "Format 1280 960 1\nPixelSamples 6 6\nShadingRate 0.25\nProjection \"perspective\" \"fov\" [40]\n"
                       "Translate 0 0 5\nWorldBegin\nSurface \"plastic\"\nSphere 1.5 -1.5 1.5 360\nWorldEnd\n");
   const std::string err = d / "err.txt";
-  const pid_t pid = fork();
-  if (pid == 0) {
-    if (chdir(d.str().c_str()) != 0) _exit(126);
-    int fd = open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    dup2(fd, 2);
-    const std::string bin = spangleBinary();
-    execl(bin.c_str(), bin.c_str(), "render", "slow.rib", "-o", "slow.exr", "--preview", "slow.png", "--progress",
-          "--threads", "1", (char*)nullptr);
-    _exit(127);
-  }
+  const pid_t pid = startSpangle(d, err, {"render", "slow.rib", "-o", "slow.exr", "--preview", "slow.png", "--progress",
+                                          "--threads", "1"});
   // At the first progress line (a bucket done, no preview row yet).
   for (int i = 0; i < 3000 && slurp(err).find("buckets]") == std::string::npos; ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
@@ -409,4 +422,129 @@ TEST(Users, AStreamOnStandardInputRendersEachFrameAsItArrives) {
   // Nothing in it is an error; a stream cannot be shared.
   EXPECT_EQ(runSpangle("render -", d.str(), 120, "printf 'Format 8 8 1\\n' |").code, 2);
   EXPECT_EQ(runSpangle("render - --chunk 1/2", d.str(), 120, "cat seq.rib |").code, 2);
+}
+
+namespace {
+/// GET http://127.0.0.1:port/path: the status code and the body ("" and 0 if no answer).
+std::pair<int, std::string> httpGet(int port, const std::string& path) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(uint16_t(port));
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
+    close(fd);
+    return {0, ""};
+  }
+  const std::string req = "GET " + path + " HTTP/1.0\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n";
+  if (write(fd, req.data(), req.size()) != ssize_t(req.size())) {
+    close(fd);
+    return {0, ""};
+  }
+  std::string resp;
+  char buf[65536];
+  for (ssize_t n; (n = read(fd, buf, sizeof buf)) > 0;) resp.append(buf, size_t(n));
+  close(fd);
+  int code = 0;
+  std::sscanf(resp.c_str(), "HTTP/%*s %d", &code);
+  const size_t body = resp.find("\r\n\r\n");
+  return {code, body == std::string::npos ? "" : resp.substr(body + 4)};
+}
+}  // namespace
+
+// --view: the running frame in a browser. Loopback only, under a random
+// token; buckets arrive while the frame renders; the page (in headless
+// Chromium) holds the frame the EXR holds; the page stays after the render
+// until Ctrl-C, which then ends the process cleanly. A scene's framebuffer
+// display alone starts no server and says how to see it.
+TEST(Users, ViewServesTheRunningFrameToABrowser) {
+  if (std::system("command -v chromium >/dev/null 2>&1") != 0)
+    GTEST_SKIP() << "chromium is not installed (apt install chromium; .ci/setup installs it)";
+  TempDir d;
+  d.write("v.rib", "Display \"v.exr\" \"openexr\" \"rgba\" \"string type\" \"float\"\n"
+                   "Display \"+win\" \"framebuffer\" \"rgb\"\nFormat 320 240 1\nPixelSamples 6 6\nShadingRate 0.25\n"
+                   "Projection \"perspective\" \"fov\" [40]\nTranslate 0 0 4\nWorldBegin\nLightSource \"distantlight\" 1\n"
+                   "Surface \"plastic\"\nColor [1 0.5 0.2]\nSphere 1 -1 1 360\nWorldEnd\n");
+  const std::string err = d / "err.txt";
+  const pid_t pid = startSpangle(d, err, {"render", "v.rib", "--view", "--threads", "1", "--bucket-size", "16"});
+  std::string url;
+  for (int i = 0; i < 2000 && url.empty(); ++i) {
+    const std::string t = slurp(err);
+    const size_t at = t.find("view: http://");
+    if (at != std::string::npos && t.find('\n', at) != std::string::npos)
+      url = t.substr(at + 6, t.find('\n', at) - at - 6);
+    else
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ASSERT_FALSE(url.empty()) << slurp(err);
+  int port = 0;
+  char token[64] = {0};
+  ASSERT_EQ(std::sscanf(url.c_str(), "http://127.0.0.1:%d/%63[0-9a-f]/", &port, token), 2) << url;
+  EXPECT_EQ(std::strlen(token), 32u);  // 128 random bits
+  const std::string root = std::string("/") + token;
+  // While the frame renders: buckets arrive one by one.
+  bool partial = false;
+  for (int i = 0; i < 4000 && slurp(err).find("render is done") == std::string::npos; ++i) {
+    const auto [code, body] = httpGet(port, root + "/state");
+    int b = 0, t = 0;
+    const size_t bp = body.find("\"buckets\":"), tp = body.find("\"total\":");
+    if (code == 200 && bp != std::string::npos && tp != std::string::npos) {
+      b = std::atoi(body.c_str() + bp + 10), t = std::atoi(body.c_str() + tp + 8);
+      partial |= b > 0 && t > 0 && b < t;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  EXPECT_TRUE(partial) << "no state with some but not all buckets done was seen";
+  ASSERT_NE(slurp(err).find("view: the render is done; the page stays at " + url), std::string::npos) << slurp(err);
+  EXPECT_NE(slurp(err).find("pass --view to watch the render in a browser"), std::string::npos);
+  // Only for the token, only on the loopback interface.
+  EXPECT_EQ(httpGet(port, "/" + std::string(32, '0') + "/state").first, 404);
+  EXPECT_EQ(httpGet(port, "/").first, 404);
+  EXPECT_EQ(httpGet(port, root + "/").first, 200);
+  {
+    char hex[16];
+    std::snprintf(hex, sizeof hex, ":%04X", port);
+    const std::string tcp = slurp("/proc/net/tcp");
+    EXPECT_NE(tcp.find("0100007F" + std::string(hex)), std::string::npos) << "not listening on 127.0.0.1";
+    EXPECT_EQ(tcp.find("00000000" + std::string(hex)), std::string::npos) << "listening on every interface";
+  }
+  // The page in a browser holds the frame the EXR holds (each channel's mean).
+  const std::string dom = d / "dom.html";
+  ASSERT_EQ(std::system(("timeout 60 chromium --headless=new --no-sandbox --disable-gpu --virtual-time-budget=8000 "
+                         "--dump-dom '" + url + "' > '" + dom + "' 2>/dev/null").c_str()),
+            0);
+  const std::string page = slurp(dom);
+  const size_t at = page.find("<pre id=\"stats\">");
+  ASSERT_NE(at, std::string::npos) << page.substr(0, 500);
+  int frame = -1, buckets = 0, w = 0, h = 0;
+  float m[4] = {0, 0, 0, 0};
+  ASSERT_EQ(std::sscanf(page.c_str() + at + 16, "frame %d buckets %d size %dx%d mean %f %f %f %f", &frame, &buckets, &w,
+                        &h, &m[0], &m[1], &m[2], &m[3]),
+            8)
+      << page.substr(at, 200);
+  EXPECT_NE(page.find(" done</pre>", at), std::string::npos) << page.substr(at, 200);
+  EXPECT_EQ(w, 320);
+  EXPECT_EQ(h, 240);
+  EXPECT_EQ(buckets, 20 * 15);
+  auto in = OIIO::ImageInput::open(d / "v.exr");
+  ASSERT_TRUE(in);
+  std::vector<float> px(320 * 240 * 4);
+  ASSERT_TRUE(in->read_image(0, 0, 0, 4, OIIO::TypeDesc::FLOAT, px.data()));
+  for (int c = 0; c < 4; ++c) {
+    double mean = 0;
+    for (size_t k = size_t(c); k < px.size(); k += 4) mean += px[k];
+    mean /= 320.0 * 240.0;
+    EXPECT_NEAR(m[c], mean, 2e-6) << "channel " << c;  // the page prints 6 decimals
+  }
+  EXPECT_GT(m[3], 0.1f);
+  // Ctrl-C after the render: the end, not a failure.
+  kill(pid, SIGINT);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0) << slurp(err);
+  // Without --view no server starts, whatever the scene's displays.
+  CliRun plain = runSpangle("render v.rib", d.str());
+  EXPECT_EQ(plain.code, 0) << plain.err;
+  EXPECT_EQ(plain.err.find("view: "), std::string::npos) << plain.err;
 }
