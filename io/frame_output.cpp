@@ -95,10 +95,11 @@ std::string formatOfName(const std::string& name) {
   return "";
 }
 
-/// The format a driver writes.
-std::string formatOfDriver(const std::string& driverName) {
-  if (driverName == "openexr" || driverName == "deepexr" || driverName == "zfile" || driverName == "shadow")
-    return "OpenEXR";
+/// The format a driver writes to a file of that name (depth maps named
+/// .tif are TIFF).
+std::string formatOfDriver(const std::string& driverName, const std::string& name) {
+  if (driverName == "zfile" || driverName == "shadow") return formatOfName(name) == "TIFF" ? "TIFF" : "OpenEXR";
+  if (driverName == "openexr" || driverName == "deepexr") return "OpenEXR";
   if (driverName == "tiff") return "TIFF";
   if (driverName == "png") return "PNG";
   if (driverName == "xpm") return "XPM";
@@ -382,7 +383,7 @@ std::unique_ptr<FrameWriter::Out> FrameWriter::open(const Display& d, const Scen
   }
   // The name is the scene's; where its extension names another format than
   // the driver writes, say so (tools that trust the extension misread it).
-  if (const std::string named = formatOfName(out->name), written = formatOfDriver(driverName);
+  if (const std::string named = formatOfName(out->name), written = formatOfDriver(driverName, out->name);
       !named.empty() && !written.empty() && named != written)
     diag_.warn("display name extension", d.loc,
                "display \"" + out->name + "\" (driver \"" + driverName + "\") holds " + written + " data, not " + named +

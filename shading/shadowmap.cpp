@@ -2,6 +2,8 @@
 
 #include "core/error.h"
 
+#include "plugins/oiio/loader.h"
+
 #include <spangle/plugin.h>
 
 #include <OpenEXR/ImfChannelList.h>
@@ -17,6 +19,8 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <limits>
 
 namespace spangle {
@@ -148,6 +152,73 @@ float DepthMap::occlusion(const V3d& p, const V3d& dx, const V3d& dy, const SpSh
   return float(shadowed) / float(m * m);
 }
 
+namespace {
+
+/// A float TIFF depth map (a zfile named .tif): its depths through the
+/// OpenImageIO module, what it is from its ImageDescription (written by the
+/// zfile and shadow drivers: kind, display window, data window origin,
+/// screen window, the two matrices).
+std::shared_ptr<const DepthMap> readTiffDepthMap(const std::string& path, std::string* why) {
+  auto fail = [&](const std::string& m) {
+    if (why) *why = m;
+    return std::shared_ptr<const DepthMap>();
+  };
+  std::string noModule;
+  const SpOiio* oiio = oiioModule(&noModule);
+  if (!oiio || oiio->version < 4) return fail(noModule);
+  char desc[2048] = {0}, err[512] = {0};
+  if (oiio->string_attribute(path.c_str(), "ImageDescription", desc, int(sizeof desc), err, int(sizeof err)) != 0)
+    return fail("not a depth map: a TIFF without spangle's description of its camera");
+  std::istringstream in(desc);
+  std::string word, kind;
+  auto map = std::make_shared<DepthMap>();
+  int x0 = 0, y0 = 0;
+  bool w2c = false, w2s = false;
+  in >> word >> kind;
+  if (word != "spangle:depthmap" || (kind != "zfile" && kind != "shadow"))
+    return fail("not a depth map: a TIFF without spangle's description of its camera");
+  map->kind = kind;
+  while (in >> word) {
+    if (word == "display") in >> map->width >> map->height;
+    else if (word == "origin") in >> x0 >> y0;
+    else if (word == "screenWindow") in >> map->screen[0] >> map->screen[1] >> map->screen[2] >> map->screen[3];
+    else if (word == "worldToCamera" || word == "worldToScreen") {
+      M44d& m = word == "worldToCamera" ? map->worldToCamera : map->worldToScreen;
+      for (int k = 0; k < 16; ++k) in >> m[k / 4][k % 4];
+      (word == "worldToCamera" ? w2c : w2s) = true;
+    } else {
+      return fail("not a depth map: an unknown word \"" + word + "\" in its description");
+    }
+    if (!in) return fail("not a depth map: its description is cut short");
+  }
+  if (!w2c || !w2s) return fail("not a depth map: no worldToCamera and worldToScreen matrices");
+  if (map->width <= 0 || map->height <= 0 || size_t(map->width) * size_t(map->height) > (size_t(1) << 28))
+    return fail("bad size");
+  int w = 0, h = 0, nch = 0;
+  float* px = nullptr;
+  if (oiio->read_image(path.c_str(), &w, &h, &nch, &px, err, int(sizeof err)) != 0) return fail(err);
+  map->z.assign(size_t(map->width) * size_t(map->height), kInf);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const int X = x + x0, Y = y + y0;
+      if (X < 0 || Y < 0 || X >= map->width || Y >= map->height || nch < 1) continue;
+      const float v = px[(size_t(y) * size_t(w) + size_t(x)) * size_t(nch)];
+      map->z[size_t(Y) * size_t(map->width) + size_t(X)] = std::isnan(v) ? kInf : v;
+    }
+  oiio->free_pixels(px);
+  return map;
+}
+
+bool tiffMagic(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  char m[4] = {0, 0, 0, 0};
+  f.read(m, 4);
+  return f.gcount() == 4 && ((m[0] == 'I' && m[1] == 'I' && m[2] == 42 && m[3] == 0) ||
+                             (m[0] == 'M' && m[1] == 'M' && m[2] == 0 && m[3] == 42));
+}
+
+}  // namespace
+
 std::shared_ptr<const DepthMap> readDepthMap(const std::string& path, std::string* why) {
   auto fail = [&](const std::string& m) {
     if (why) *why = m;
@@ -155,6 +226,7 @@ std::shared_ptr<const DepthMap> readDepthMap(const std::string& path, std::strin
   };
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) return fail("no such file");
+  if (tiffMagic(path)) return readTiffDepthMap(path, why);
   try {
     Imf::InputFile in(path.c_str());
     const Imf::Header& h = in.header();

@@ -131,10 +131,6 @@ const std::map<std::string, Exception>& exceptions() {
        warns("the texture cache's size (Option \"limits\" \"texturememory\"); its MOSAIC shaders are RSL "
              "written here (tests/data/rsl)",
              {"unknown option limits.texturememory"})},
-      {"aqsis/scenes/tenpatch.rib",
-       warns("its zfile is named tenpatch_z.tif: spangle's depth images are OpenEXR (as PRMan's zfiles are its own "
-             "format, never TIFF), which it says",
-             {"display name extension"})},
   };
   return e;
 }

@@ -8,7 +8,9 @@
 
 #include <OpenImageIO/imageio.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <ctime>
 #include <fcntl.h>
@@ -547,4 +549,56 @@ TEST(Users, ViewServesTheRunningFrameToABrowser) {
   CliRun plain = runSpangle("render v.rib", d.str());
   EXPECT_EQ(plain.code, 0) << plain.err;
   EXPECT_EQ(plain.err.find("view: "), std::string::npos) << plain.err;
+}
+
+// A zfile named .tif holds a TIFF (float depth), and MakeShadow reads it to
+// the same shadow map as from an OpenEXR zfile: the same shadowed pixels.
+TEST(Users, AZfileNamedTifIsATiffThatMakeShadowReads) {
+  TempDir d;
+  auto scene = [](const std::string& zname) {
+    return "FrameBegin 1\nDisplay \"" + zname + "\" \"zfile\" \"z\"\nFormat 64 64 1\nProjection \"perspective\" "
+           "\"fov\" [50]\nTranslate 0 0 6\nWorldBegin\nSphere 0.8 -0.8 0.8 360\nTranslate 0 0 1.5\n"
+           "Patch \"bilinear\" \"P\" [-3 -3 0  3 -3 0  -3 3 0  3 3 0]\nWorldEnd\nFrameEnd\n"
+           "MakeShadow \"" + zname + "\" \"map.shad\"\n"
+           "FrameBegin 2\nDisplay \"lit.exr\" \"openexr\" \"rgba\"\nFormat 48 48 1\nProjection \"perspective\" "
+           "\"fov\" [45]\nRotate 20 1 0 0\nTranslate 0 -1 7\nWorldBegin\nLightSource \"shadowspot\" 1 \"from\" [0 0 -6] "
+           "\"to\" [0 0 0] \"coneangle\" [0.6] \"intensity\" [40] \"shadowname\" [\"map.shad\"]\nSurface \"matte\"\n"
+           "Sphere 0.8 -0.8 0.8 360\nTranslate 0 0 1.5\nPatch \"bilinear\" \"P\" [-3 -3 0  3 -3 0  -3 3 0  3 3 0]\n"
+           "WorldEnd\nFrameEnd\n";
+  };
+  d.write("exr.rib", scene("depth.zfile"));
+  d.write("tif.rib", scene("depth_z.tif"));
+  ASSERT_EQ(runSpangle("render exr.rib -q", d.str()).code, 0);
+  CliRun t = runSpangle("render tif.rib", d.str());
+  ASSERT_EQ(t.code, 0) << t.err;
+  EXPECT_EQ(t.err.find("display name extension"), std::string::npos) << t.err;
+  EXPECT_EQ(t.err.find("holds OpenEXR data"), std::string::npos) << t.err;
+  auto in = OIIO::ImageInput::open(d / "depth_z.tif");
+  ASSERT_TRUE(in);
+  EXPECT_EQ(std::string(in->format_name()), "tiff");
+  EXPECT_EQ(in->spec().nchannels, 1);
+  EXPECT_EQ(in->spec().format, OIIO::TypeDesc::FLOAT);
+  // Its depths are the OpenEXR zfile's, and so is the picture they shadow.
+  auto ex = OIIO::ImageInput::open(d / "depth.zfile");
+  ASSERT_TRUE(ex);
+  std::vector<float> a(64 * 64), b(64 * 64);
+  ASSERT_TRUE(in->read_image(0, 0, 0, 1, OIIO::TypeDesc::FLOAT, a.data()));
+  ASSERT_TRUE(ex->read_image(0, 0, 0, 1, OIIO::TypeDesc::FLOAT, b.data()));
+  EXPECT_EQ(a, b);
+  EXPECT_TRUE(std::any_of(a.begin(), a.end(), [](float z) { return std::isfinite(z); }));
+  auto pix = [&](const std::string& f) {
+    auto im = OIIO::ImageInput::open(d / f);
+    std::vector<float> p(48 * 48 * 4);
+    EXPECT_TRUE(im && im->read_image(0, 0, 0, 4, OIIO::TypeDesc::FLOAT, p.data()));
+    return p;
+  };
+  const std::vector<float> lit = pix("lit.exr");
+  ASSERT_EQ(runSpangle("render exr.rib -q", d.str()).code, 0);
+  EXPECT_TRUE(lit == pix("lit.exr")) << "the shadow from the TIFF zfile differs from the OpenEXR one";
+  // (And the map shadows something: without it the picture is another.)
+  std::string unshadowed = scene("depth.zfile");
+  unshadowed.replace(unshadowed.find("\"shadowname\" [\"map.shad\"]"), 26, "");
+  d.write("none.rib", unshadowed);
+  ASSERT_EQ(runSpangle("render none.rib -q", d.str()).code, 0);
+  EXPECT_FALSE(lit == pix("lit.exr"));
 }

@@ -93,6 +93,15 @@ int readImage(const char* path, int* w, int* h, int* nch, float** pixels, char* 
 
 void freePixels(float* p) { std::free(p); }
 
+int stringAttribute(const char* path, const char* name, char* out, int outlen, char* err, int errlen) {
+  auto in = OIIO::ImageInput::open(path);
+  if (!in) return fail(err, errlen, OIIO::geterror());
+  const OIIO::ParamValue* p = in->spec().find_attribute(name, OIIO::TypeDesc::STRING);
+  if (!p) return fail(err, errlen, std::string("no ") + name);
+  std::snprintf(out, size_t(outlen), "%s", p->get_string().c_str());
+  return 0;
+}
+
 int makeTexture(const float* px, int w, int h, int nch, const char* path, char* err, int errlen) {
   OIIO::ImageBuf lin(OIIO::ImageSpec(w, h, nch, OIIO::TypeDesc::FLOAT));
   lin.set_pixels(OIIO::ROI::All(), OIIO::TypeDesc::FLOAT, px);
@@ -206,7 +215,7 @@ int compare(const char* a, const char* b, float failthresh, double* rms, double*
 
 const SpOiio kModule = {SPANGLE_OIIO_VERSION, tsCreate, tsRelease, tsInfo,   tsTexture,   tsEnvironment,
                         readImage,            freePixels, makeTexture, pngOpen, pngRows, pngClose, verifyImage,
-                        compare};
+                        stringAttribute,      compare};
 
 }  // namespace
 

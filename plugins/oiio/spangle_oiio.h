@@ -13,7 +13,7 @@
 extern "C" {
 #endif
 
-#define SPANGLE_OIIO_VERSION 3
+#define SPANGLE_OIIO_VERSION 4
 
 enum { SP_OIIO_UINT8 = 0, SP_OIIO_UINT16 = 1, SP_OIIO_FLOAT = 2, SP_OIIO_UNASSOCIATED = 0x100 };
 
@@ -63,6 +63,10 @@ typedef struct SpOiio {
   /* Reads every subimage, MIP level, scanline and tile of an image file;
    * 0 if all of it reads (version 2: a file is trusted only when whole). */
   int (*verify_image)(const char* path, char* err, int errlen);
+
+  /* A string attribute of an image file's header (OIIO's name for it:
+   * "ImageDescription") into out; 0 if it has it (version 4). */
+  int (*string_attribute)(const char* path, const char* name, char* out, int outlen, char* err, int errlen);
 
   /* Pixel comparison (ImageBufAlgo::compare) of two image files. */
   int (*compare)(const char* a, const char* b, float failthresh, double* rms, double* maxerr, double* psnr,

@@ -25,6 +25,7 @@
 #include <OpenEXR/ImfStringAttribute.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -192,18 +193,6 @@ int exrOpen(const SpHost*, const SpImageSpec* spec, const char* filename, const 
   return openExr(spec, filename, params, nullptr, handle, err, errlen);
 }
 
-/// "zfile" and "shadow": depth maps from a depth pass (mode "z").
-template <bool Shadow>
-int depthOpen(const SpHost*, const SpImageSpec* spec, const char* filename, const SpParamValue* params, void** handle,
-              char* err, int errlen) {
-  const char* kind = Shadow ? "shadow" : "zfile";
-  if (spec->nchannels != 1 || std::string(spec->channel_names[0]) != "Z")
-    return fail(err, errlen, std::string("the ") + kind + " driver writes depth only: use mode \"z\"");
-  SpImageSpec z = *spec;
-  z.half_float = 0;
-  return openExr(&z, filename, params, kind, handle, err, errlen);
-}
-
 int exrWrite(void* h, int x0, int y0, int x1, int y1, const float* px, char* err, int errlen) {
   Exr& exr = *static_cast<Exr*>(h);
   if (!exr.rows.put(x0, y0, x1, y1, px)) return fail(err, errlen, "rectangle outside the data window or written twice");
@@ -254,8 +243,6 @@ int exrClose(void* h, int abandon, char* err, int errlen) {
   return closeExrFile(exr->file, exr->rows.complete(), abandon, err, errlen);
 }
 const SpDisplayFns exrFns = {exrOpen, exrWrite, exrClose, nullptr};
-const SpDisplayFns zfileFns = {depthOpen<false>, exrWrite, exrClose, nullptr};
-const SpDisplayFns shadowFns = {depthOpen<true>, exrWrite, exrClose, nullptr};
 
 // ------------------------------------------------------------ deep OpenEXR
 
@@ -534,6 +521,97 @@ int tiffClose(void* h, int abandon, char* err, int errlen) {
 }
 const SpDisplayFns tiffFns = {tiffOpen, tiffWrite, tiffClose, nullptr};
 
+// ------------------------------------------------------------ depth maps
+
+// "zfile" and "shadow": depth maps from a depth pass (mode "z"), OpenEXR,
+// or a float TIFF where the name says .tif / .tiff (the file holds what its
+// name says). A TIFF keeps what spangle reads a depth map by (its kind, the
+// camera's matrices and screen window, the display window) in its
+// ImageDescription, as text (shading/shadowmap.cpp reads it).
+struct Depth {
+  std::unique_ptr<Exr> exr;
+  std::unique_ptr<Tiff> tiff;
+};
+
+bool tiffName(const char* filename) {
+  std::string ext = filename;
+  const size_t dot = ext.rfind('.');
+  ext = dot == std::string::npos ? "" : ext.substr(dot);
+  for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
+  return ext == ".tif" || ext == ".tiff";
+}
+
+std::string depthDescription(const SpImageSpec* spec, const char* kind) {
+  std::string d = std::string("spangle:depthmap ") + kind;
+  char buf[64];
+  auto num = [&](double v) {
+    std::snprintf(buf, sizeof buf, " %.9g", v);
+    d += buf;
+  };
+  d += " display";
+  num(spec->full_width), num(spec->full_height);
+  d += " origin";
+  num(spec->x_origin), num(spec->y_origin);
+  d += " screenWindow";
+  for (int k = 0; k < 4; ++k) num(spec->screen_window[k]);
+  for (const auto& [name, m] : {std::make_pair("worldToCamera", spec->world_to_camera),
+                                std::make_pair("worldToScreen", spec->world_to_screen)}) {
+    d += std::string(" ") + name;
+    for (int k = 0; k < 16; ++k) num(m ? m[k] : (k % 5 == 0 ? 1.f : 0.f));
+  }
+  return d;
+}
+
+template <bool Shadow>
+int depthOpen(const SpHost* host, const SpImageSpec* spec, const char* filename, const SpParamValue* params,
+              void** handle, char* err, int errlen) {
+  const char* kind = Shadow ? "shadow" : "zfile";
+  if (spec->nchannels != 1 || std::string(spec->channel_names[0]) != "Z")
+    return fail(err, errlen, std::string("the ") + kind + " driver writes depth only: use mode \"z\"");
+  auto d = std::make_unique<Depth>();
+  if (!tiffName(filename)) {
+    SpImageSpec z = *spec;
+    z.half_float = 0;
+    void* e = nullptr;
+    if (openExr(&z, filename, params, kind, &e, err, errlen) != 0) return 1;
+    d->exr.reset(static_cast<Exr*>(e));
+  } else {
+    std::string why;
+    const SpOiio* oiio = spangle::oiioModule(&why);
+    if (!oiio) return fail(err, errlen, why);
+    d->tiff = std::make_unique<Tiff>();
+    Tiff& t = *d->tiff;
+    t.host = host, t.oiio = oiio, t.format = SP_OIIO_FLOAT;
+    const std::string desc = depthDescription(spec, kind);
+    std::vector<const char*> names{"ImageDescription", "DateTime"}, values{desc.c_str(), ""};
+    for (int a = 0; a < spec->nattribs; ++a) {
+      const std::string n = spec->attrib_names[a];
+      if (n == "Software" || n == "HostComputer") names.push_back(spec->attrib_names[a]), values.push_back(spec->attrib_values[a]);
+      if (n == "capDate") values[1] = spec->attrib_values[a];
+    }
+    const char* comp = params[0].str && *params[0].str && std::string(params[0].str) != "zip" ? params[0].str : "lzw";
+    t.out = oiio->image_open(filename, spec->width, spec->height, 1, SP_OIIO_FLOAT, comp, int(names.size()),
+                             names.data(), values.data(), err, errlen);
+    if (!t.out) return 1;
+    t.rows.init(spec->width, spec->height, 1);
+  }
+  *handle = d.release();
+  return 0;
+}
+
+int depthWrite(void* h, int x0, int y0, int x1, int y1, const float* px, char* err, int errlen) {
+  Depth& d = *static_cast<Depth*>(h);
+  return d.exr ? exrWrite(d.exr.get(), x0, y0, x1, y1, px, err, errlen)
+               : tiffWrite(d.tiff.get(), x0, y0, x1, y1, px, err, errlen);
+}
+
+int depthClose(void* h, int abandon, char* err, int errlen) {
+  std::unique_ptr<Depth> d(static_cast<Depth*>(h));
+  return d->exr ? exrClose(d->exr.release(), abandon, err, errlen) : tiffClose(d->tiff.release(), abandon, err, errlen);
+}
+const SpDisplayFns zfileFns = {depthOpen<false>, depthWrite, depthClose, nullptr};
+const SpDisplayFns shadowFns = {depthOpen<true>, depthWrite, depthClose, nullptr};
+
 // ------------------------------------------------------------ XPM
 
 // X PixMap (XPM3): a C source text of the image through the display view,
@@ -632,8 +710,10 @@ SPANGLE_DISPLAY(spTiff, "tiff", "TIFF of the values as rendered, quantized as PR
 // map by MakeShadow) and "shadow" (a shadow map directly).
 SPANGLE_DISPLAY(spDeep, "deepexr", "Deep scanline OpenEXR: every pixel's samples (R, G, B, A, Z, ZBack)", exrParams,
                 &deepFns)
-SPANGLE_DISPLAY(spZfile, "zfile", "Depth image (mode \"z\") for MakeShadow, as float OpenEXR", exrParams, &zfileFns)
-SPANGLE_DISPLAY(spShadow, "shadow", "Shadow map (mode \"z\") for shadow(), as float OpenEXR", exrParams, &shadowFns)
+SPANGLE_DISPLAY(spZfile, "zfile", "Depth image (mode \"z\") for MakeShadow: float OpenEXR (float TIFF if named .tif)",
+                exrParams, &zfileFns)
+SPANGLE_DISPLAY(spShadow, "shadow", "Shadow map (mode \"z\") for shadow(): float OpenEXR (float TIFF if named .tif)",
+                exrParams, &shadowFns)
 
 static const SpPluginDesc spXpm = {SP_KIND_DISPLAY, "xpm", "X PixMap (XPM3) through the OCIO display view", 0, nullptr,
                                    nullptr, &xpmFns, nullptr};
