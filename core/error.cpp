@@ -40,20 +40,23 @@ SceneError::SceneError(FileLoc loc, const std::string& msg)
       loc_(std::move(loc)),
       msg_(msg) {}
 
-void Diagnostics::warn(const std::string& key, const FileLoc& loc, const std::string& msg) {
+void Diagnostics::warn(const std::string& key, const FileLoc& loc, const std::string& msg, int shown) {
   std::lock_guard<std::mutex> lock(mu_);
   if (recordLimit_) {
-    if (recorded_.size() < recordLimit_) recorded_.push_back(Event{key, loc, msg});
+    if (recorded_.size() < recordLimit_) recorded_.push_back(Event{key, loc, msg, shown});
     else recordFull_ = true;
   }
   int n = ++counts_[key];
   if (strict_) {
     if (strictFirst_.msg.empty()) {
-      strictFirst_ = Event{key, loc, msg};
+      strictFirst_ = Event{key, loc, msg, shown};
       return;  // said once, as the error it becomes
     }
   }
-  if (n > kMaxRepeats) return;
+  if (n > shown) {
+    if (shown < kMaxRepeats && n == shown + 1) shownOnce_.insert(key);  // its summary counts from `shown`
+    return;
+  }
   std::string text = escapeControls(
       (loc.valid() || !loc.file.empty() ? loc.str() + ": " : std::string()) + "warning: " + msg, true);
   if (messages_.size() < 10000) messages_.push_back(text);
@@ -76,7 +79,7 @@ bool Diagnostics::replay(Diagnostics& into) const {
     if (recordFull_) return false;
     events = recorded_;
   }
-  for (const Event& e : events) into.warn(e.key, e.loc, e.msg);
+  for (const Event& e : events) into.warn(e.key, e.loc, e.msg, e.shown);
   return true;
 }
 
@@ -104,9 +107,10 @@ int Diagnostics::totalWarnings() const {
 void Diagnostics::printSummary() const {
   if (level_ < Level::Warning) return;
   std::lock_guard<std::mutex> lock(mu_);
-  for (auto& [k, n] : counts_)
-    if (n > kMaxRepeats)
-      std::fprintf(stderr, "warning: %d more of \"%s\" not shown\n", n - kMaxRepeats, k.c_str());
+  for (auto& [k, n] : counts_) {
+    const int shown = shownOnce_.count(k) ? 1 : kMaxRepeats;
+    if (n > shown) std::fprintf(stderr, "warning: %d more of \"%s\" not shown\n", n - shown, k.c_str());
+  }
 }
 
 std::map<std::string, int> Diagnostics::counts() const {

@@ -54,7 +54,9 @@ class Diagnostics {
   void setLevel(Level l) { level_ = l; }
   Level level() const { return level_; }
   /// `key` groups repeats (e.g. "unknown request Patch").
-  void warn(const std::string& key, const FileLoc& loc, const std::string& msg);
+  void warn(const std::string& key, const FileLoc& loc, const std::string& msg) { warn(key, loc, msg, kMaxRepeats); }
+  /// The same, printed at most `shown` times (1: once; the rest counted).
+  void warn(const std::string& key, const FileLoc& loc, const std::string& msg, int shown);
   void warn(const std::string& key, const std::string& msg) { warn(key, FileLoc{}, msg); }
   /// A message for -v (which file a texture or shader came from): printed
   /// at Level::Info, each text once; sent on to `infoTo` where one is set.
@@ -103,10 +105,12 @@ class Diagnostics {
     std::string key;
     FileLoc loc;
     std::string msg;
+    int shown = kMaxRepeats;
   };
   size_t recordLimit_ = 0;
   std::vector<Event> recorded_;
   std::set<std::string> infoSeen_;
+  std::set<std::string> shownOnce_;  // keys printed once (warn with shown 1)
   bool strict_ = false;
   Event strictFirst_;
   Diagnostics* infoTo_ = nullptr;

@@ -36,10 +36,11 @@ struct PolygonShape;
 /// (the output may be replaced); whoever drives the frames makes it, in
 /// order with them: the depth image it reads is an earlier frame's.
 struct FileRequest {
-  std::string request;  ///< "MakeShadow"
+  std::string request;  ///< "MakeShadow", "MakeTexture"
   std::string input;    ///< the picture read
   std::string output;   ///< the file written
   FileLoc loc;          ///< where the scene asks for it
+  std::string filter;   ///< MakeTexture: the filter of its levels
 };
 
 /// What the user allows a scene to do and how strict to be.
@@ -188,6 +189,11 @@ class Ri {
   virtual void Quantize(const std::string& type, double one, double min, double max, double dither) {}
   /// MakeShadow picturename texturename: a depth image into a shadow map.
   virtual void MakeShadow(const std::string& picture, const std::string& texture, const ParamList& params) {}
+  /// MakeTexture picturename texturename swrap twrap filter swidth twidth:
+  /// an image into a tiled, mip-mapped texture.
+  virtual void MakeTexture(const std::string& picture, const std::string& texture, const std::string& swrap,
+                           const std::string& twrap, const std::string& filter, double swidth, double twidth,
+                           const ParamList& params) {}
   virtual void Curves(const std::string& type, const std::vector<int>& nvertices, const std::string& wrap,
                       const ParamList& params) {}
   /// Procedural "DelayedReadArchive" [path] [xmin xmax ymin ymax zmin zmax]
@@ -320,6 +326,9 @@ class RiBuilder final : public Ri {
   void Exposure(double gain, double gamma) override;
   void Quantize(const std::string& type, double one, double min, double max, double dither) override;
   void MakeShadow(const std::string& picture, const std::string& texture, const ParamList& params) override;
+  void MakeTexture(const std::string& picture, const std::string& texture, const std::string& swrap,
+                   const std::string& twrap, const std::string& filter, double swidth, double twidth,
+                   const ParamList& params) override;
   void Atmosphere(const std::string& name, const ParamList& params) override;
   void DisplayChannel(const std::string& channel, const ParamList& params) override;
   void SolidBegin(const std::string& op) override;

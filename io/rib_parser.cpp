@@ -343,6 +343,20 @@ void RibParser::runProgram(const Request& req, const std::vector<std::string>& a
 }
 
 namespace {
+/// Why a known request is ignored: those a REYES renderer without rays or
+/// adaptive sampling has no use for say why; the rest are not done yet.
+std::string unsupportedWhy(const std::string& name) {
+  if (name == "PixelVariance")
+    return " is ignored: spangle takes PixelSamples in every pixel (no adaptive sampling to stop early)";
+  if (name == "Interior" || name == "Exterior")
+    return " is ignored: volume shaders inside and outside surfaces are run along rays, which spangle does not "
+           "trace (Atmosphere runs)";
+  if (name == "Camera")
+    return " is ignored: spangle renders from the one camera of the frame (a named camera is for other views "
+           "and rays)";
+  return " is not supported yet; ignored";
+}
+
 /// The file an archive request names: beside the file that names it, then
 /// as given. A directory is not an archive; a missing one names every
 /// place searched.
@@ -621,9 +635,8 @@ void RibParser::execute(Request& req, const std::string& name, int depth) {
         throw SceneError(req.loc, "ReadArchive nested deeper than " + std::to_string(kMaxArchiveDepth));
       if (!readInline(file, req, depth))
         parseCached(findArchive(file, name, req.loc, "ReadArchive", ri_.archiveSearchPath(), ri_.diag()), depth + 1);
-    } else if (req.info) {  // known, not supported yet
-      ri_.diag().warn("unsupported request " + req.name, req.loc,
-                      req.name + " is not supported yet; ignored");
+    } else if (req.info) {  // known, not supported (yet, or here)
+      ri_.diag().warn("unsupported request " + req.name, req.loc, req.name + unsupportedWhy(req.name), 1);
     } else {
       ri_.diag().warn("unknown request " + req.name, req.loc, "unknown request \"" + req.name + "\"; skipped");
     }

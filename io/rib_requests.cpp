@@ -97,6 +97,13 @@ void addCameraAndOutputRequests(Table& h) {
        std::string n = r.str(), t = r.str(), m = r.str();
        ri.Display(n, t, m, r.params());
      }},
+    {"MakeTexture", [](Request& r, Ri& ri) {
+       std::string pic = r.str(), tex = r.str(), sw = r.str(), tw = r.str(), filter = r.str();
+       const double swidth = r.num(), twidth = r.num();
+       if (!(swidth > 0) || !(twidth > 0) || !std::isfinite(swidth) || !std::isfinite(twidth))
+         r.fail(r.loc, "needs filter widths > 0");
+       ri.MakeTexture(pic, tex, sw, tw, filter, swidth, twidth, r.params());
+     }},
     {"MakeShadow", [](Request& r, Ri& ri) {
        std::string pic = r.str(), tex = r.str();
        ri.MakeShadow(pic, tex, r.params());
@@ -428,7 +435,7 @@ const std::unordered_map<std::string, Handler>& handlers() {
 const std::unordered_set<std::string>& unsupported() {
   static const std::unordered_set<std::string> s = {
       "Interior", "Exterior",
-      "Blobby", "MakeTexture", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
+      "Blobby", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
       "TextureCoordinates", "Bound",
       "ColorSamples", "AreaLightSource", "Deformation", "ArchiveRecord",
       "ShadingModel", "Resource", "ResourceBegin", "ResourceEnd", "IfBegin", "IfEnd",

@@ -4,10 +4,27 @@
 #include "io/image_output.h"
 #include "io/ri.h"
 #include "shading/shadowmap.h"
+#include "plugins/oiio/loader.h"
 
 namespace spangle {
 
 void makeFile(const FileRequest& r) {
+  if (r.request == "MakeTexture") {
+    std::string why;
+    const SpOiio* oiio = oiioModule(&why);
+    if (!oiio || oiio->version < 5) throw SceneError(r.loc, "MakeTexture: " + why);
+    try {
+      writeAtomically(r.output, [&](const std::string& tmp) {
+        char err[2048] = {0};
+        if (oiio->make_texture_file(r.input.c_str(), tmp.c_str(), r.filter.c_str(), err, int(sizeof err)) != 0)
+          throw RenderError(std::string("cannot make it from \"") + r.input + "\": " + err);
+        if (std::string bad; !imageFileWhole(tmp, &bad)) throw RenderError("the file written is not whole (" + bad + ")");
+      });
+    } catch (const std::exception& e) {
+      throw SceneError(r.loc, "MakeTexture \"" + r.output + "\": " + e.what());
+    }
+    return;
+  }
   std::string why;
   std::shared_ptr<const DepthMap> in = readDepthMap(r.input, &why);
   if (!in)

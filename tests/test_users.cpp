@@ -602,3 +602,82 @@ TEST(Users, AZfileNamedTifIsATiffThatMakeShadowReads) {
   ASSERT_EQ(runSpangle("render none.rib -q", d.str()).code, 0);
   EXPECT_FALSE(lit == pix("lit.exr"));
 }
+
+// MakeTexture (issue 25, item 3): a picture into a tiled, mip-mapped texture
+// of the same type and colour space, which looks up as the picture does; a
+// missing picture is a located error, and nothing is written.
+TEST(SceneRequests, MakeTextureMakesAMipMappedTextureThatLooksUpAsItsPicture) {
+  TempDir d;
+  // The picture: an 8-bit checker (sRGB-encoded, as 8-bit pictures are taken).
+  {
+    auto out = OIIO::ImageOutput::create(d / "grid.tif");
+    ASSERT_TRUE(out);
+    OIIO::ImageSpec spec(64, 64, 3, OIIO::TypeDesc::UINT8);
+    std::vector<unsigned char> px(64 * 64 * 3);
+    for (int y = 0; y < 64; ++y)
+      for (int x = 0; x < 64; ++x)
+        for (int c = 0; c < 3; ++c)
+          px[size_t((y * 64 + x) * 3 + c)] = ((x / 8 + y / 8) % 2) ? (c == 0 ? 230 : 40) : (c == 2 ? 200 : 30);
+    ASSERT_TRUE(out->open(d / "grid.tif", spec));
+    ASSERT_TRUE(out->write_image(OIIO::TypeDesc::UINT8, px.data()));
+    ASSERT_TRUE(out->close());
+  }
+  const std::string world = "Format 48 36 1\nProjection \"perspective\" \"fov\" [40]\nTranslate 0 0 4\nWorldBegin\n"
+                            "LightSource \"ambientlight\" 1\nSurface \"paintedplastic\" \"texturename\" \"TEX\" \"Ka\" 1 "
+                            "\"Kd\" 0 \"Ks\" 0\nPatch \"bilinear\" \"P\" [-1.5 -1 0  1.5 -1 0  -1.5 1 0  1.5 1 0]\n"
+                            "WorldEnd\n";
+  auto with = [&](const std::string& tex) {
+    std::string w = world;
+    w.replace(w.find("TEX"), 3, tex);
+    return w;
+  };
+  d.write("made.rib", "MakeTexture \"grid.tif\" \"grid.tx\" \"periodic\" \"periodic\" \"gaussian\" 2 2\n"
+                      "Display \"made.exr\" \"openexr\" \"rgba\"\n" + with("grid.tx"));
+  d.write("direct.rib", "Display \"direct.exr\" \"openexr\" \"rgba\"\n" + with("grid.tif"));
+  CliRun m = runSpangle("render made.rib", d.str());
+  ASSERT_EQ(m.code, 0) << m.err;
+  EXPECT_EQ(m.err.find("MakeTexture"), std::string::npos) << m.err;  // no "not supported" warning
+  auto tx = OIIO::ImageInput::open(d / "grid.tx");
+  ASSERT_TRUE(tx);
+  EXPECT_GT(tx->spec().tile_width, 0);
+  EXPECT_TRUE(tx->seek_subimage(0, 1)) << "no MIP levels";
+  EXPECT_EQ(tx->spec(0, 0).format, OIIO::TypeDesc::UINT8);
+  ASSERT_EQ(runSpangle("render direct.rib -q", d.str()).code, 0);
+  auto px = [&](const std::string& f) {
+    auto in = OIIO::ImageInput::open(d / f);
+    std::vector<float> p(48 * 36 * 4);
+    EXPECT_TRUE(in && in->read_image(0, 0, 0, 4, OIIO::TypeDesc::FLOAT, p.data()));
+    return p;
+  };
+  const std::vector<float> a = px("made.exr"), b = px("direct.exr");
+  double worst = 0, sum = 0;
+  for (size_t i = 0; i < a.size(); ++i) worst = std::max(worst, double(std::abs(a[i] - b[i]))), sum += a[i];
+  EXPECT_LT(worst, 2e-3) << "the made texture looks up otherwise than its picture";
+  EXPECT_GT(sum, 100);
+  // A missing picture: located, nothing written, the frames after not rendered.
+  d.write("bad.rib", "MakeTexture \"nosuch.tif\" \"no.tx\" \"periodic\" \"periodic\" \"box\" 1 1\n"
+                     "Display \"bad.exr\" \"openexr\" \"rgba\"\n" + with("no.tx"));
+  CliRun bad = runSpangle("render bad.rib", d.str());
+  EXPECT_EQ(bad.code, 2) << bad.err;
+  EXPECT_NE(bad.err.find("bad.rib:1:1: error: MakeTexture \"no.tx\""), std::string::npos) << bad.err;
+  EXPECT_FALSE(fs::exists(d.path / "no.tx"));
+  EXPECT_FALSE(fs::exists(d.path / "bad.exr"));
+}
+
+// Requests a REYES renderer without rays or adaptive sampling has no use for
+// say why, once each, where they are (issue 25, item 3).
+TEST(SceneRequests, RequestsWithoutMeaningHereSayWhyOnce) {
+  TempDir d;
+  d.write("w.rib", "Camera \"left\"\nPixelVariance 0.01\nPixelVariance 0.02\nWorldBegin\nInterior \"fog\"\n"
+                   "Exterior \"fog\"\nWorldEnd\n");
+  CliRun r = runSpangle("render w.rib -o w.exr", d.str());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("w.rib:1:1: warning: Camera is ignored: spangle renders from the one camera"), std::string::npos)
+      << r.err;
+  EXPECT_EQ(countOf(r.err, "PixelVariance is ignored: spangle takes PixelSamples in every pixel"), 1u) << r.err;
+  EXPECT_NE(r.err.find("warning: 1 more of \"unsupported request PixelVariance\" not shown"), std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("w.rib:5:1: warning: Interior is ignored: volume shaders"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("w.rib:6:1: warning: Exterior is ignored"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("not supported yet"), std::string::npos) << r.err;
+}

@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <cstring>
 #include <memory>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -92,6 +93,17 @@ int readImage(const char* path, int* w, int* h, int* nch, float** pixels, char* 
 }
 
 void freePixels(float* p) { std::free(p); }
+
+int makeTextureFile(const char* in, const char* out, const char* filter, char* err, int errlen) {
+  OIIO::ImageSpec config;
+  config.attribute("maketx:filtername", filter && *filter ? filter : "box");
+  // The file's format from its name (a .tx is a TIFF), its type and colour
+  // space as the picture's: looked up later as the picture would be.
+  std::stringstream log;
+  if (!OIIO::ImageBufAlgo::make_texture(OIIO::ImageBufAlgo::MakeTxTexture, in, out, config, &log))
+    return fail(err, errlen, OIIO::geterror() + log.str());
+  return 0;
+}
 
 int stringAttribute(const char* path, const char* name, char* out, int outlen, char* err, int errlen) {
   auto in = OIIO::ImageInput::open(path);
@@ -215,7 +227,7 @@ int compare(const char* a, const char* b, float failthresh, double* rms, double*
 
 const SpOiio kModule = {SPANGLE_OIIO_VERSION, tsCreate, tsRelease, tsInfo,   tsTexture,   tsEnvironment,
                         readImage,            freePixels, makeTexture, pngOpen, pngRows, pngClose, verifyImage,
-                        stringAttribute,      compare};
+                        stringAttribute,      makeTextureFile, compare};
 
 }  // namespace
 

@@ -13,7 +13,7 @@
 extern "C" {
 #endif
 
-#define SPANGLE_OIIO_VERSION 4
+#define SPANGLE_OIIO_VERSION 5
 
 enum { SP_OIIO_UINT8 = 0, SP_OIIO_UINT16 = 1, SP_OIIO_FLOAT = 2, SP_OIIO_UNASSOCIATED = 0x100 };
 
@@ -67,6 +67,11 @@ typedef struct SpOiio {
   /* A string attribute of an image file's header (OIIO's name for it:
    * "ImageDescription") into out; 0 if it has it (version 4). */
   int (*string_attribute)(const char* path, const char* name, char* out, int outlen, char* err, int errlen);
+
+  /* MakeTexture: the image file `in` as a tiled, mip-mapped texture at
+   * `out` (its pixels' type and colour space kept), the levels filtered by
+   * `filter` (OIIO's name; "" for box) (version 5). */
+  int (*make_texture_file)(const char* in, const char* out, const char* filter, char* err, int errlen);
 
   /* Pixel comparison (ImageBufAlgo::compare) of two image files. */
   int (*compare)(const char* a, const char* b, float failthresh, double* rms, double* maxerr, double* psnr,
