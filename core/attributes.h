@@ -39,6 +39,21 @@ struct Attributes {
   double ubasis[16] = {-1, 3, -3, 1, 3, -6, 3, 0, -3, 3, 0, 0, 1, 0, 0, 0};
   double vbasis[16] = {-1, 3, -3, 1, 3, -6, 3, 0, -3, 3, 0, 0, 1, 0, 0, 0};
   int ustep = 3, vstep = 3;
+  /// TextureCoordinates s1 t1 s2 t2 s3 t3 s4 t4: the (s, t) of parametric
+  /// surfaces (quadrics, patches, NURBS) at their (u, v) corners (0, 0),
+  /// (1, 0), (0, 1), (1, 1), bilinear between; where a surface gives st
+  /// of its own, that is used.
+  float texCoords[8] = {0, 0, 1, 0, 0, 1, 1, 1};
+  /// (s, t) at (u, v) through TextureCoordinates.
+  void stAt(float u, float v, float& s, float& t) const {
+    const float* c = texCoords;
+    if (c[0] == 0 && c[1] == 0 && c[2] == 1 && c[3] == 0 && c[4] == 0 && c[5] == 1 && c[6] == 1 && c[7] == 1) {
+      s = u, t = v;  // the default: exactly (u, v)
+      return;
+    }
+    s = (c[0] * (1 - u) + c[2] * u) * (1 - v) + (c[4] * (1 - u) + c[6] * u) * v;
+    t = (c[1] * (1 - u) + c[3] * u) * (1 - v) + (c[5] * (1 - u) + c[7] * u) * v;
+  }
   std::shared_ptr<const ShaderInstance> surface;       ///< null: defaultsurface
   std::shared_ptr<const ShaderInstance> displacement;  ///< may be null
   std::shared_ptr<const ShaderInstance> atmosphere;    ///< Atmosphere (a volume shader), may be null

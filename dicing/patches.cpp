@@ -263,8 +263,10 @@ void BezierPatch::fillVariables(Grid& g) const {
     g.Cs[k] = color(nCs, cCs, at.Cs);
     g.Os[k] = color(nOs, cOs, at.Os);
     const float mu = float(range_[0] + (range_[1] - range_[0]) * u), mv = float(range_[2] + (range_[3] - range_[2]) * v);
-    g.s[k] = ns ? float(netValue(*ns, 0, u, v)) : cs ? bilerpCorner(*cs, 0, u, v) : mu;
-    g.t[k] = nt ? float(netValue(*nt, 0, u, v)) : ct ? bilerpCorner(*ct, 0, u, v) : mv;
+    float ds, dt;  // TextureCoordinates over the mesh's (u, v)
+    at.stAt(mu, mv, ds, dt);
+    g.s[k] = ns ? float(netValue(*ns, 0, u, v)) : cs ? bilerpCorner(*cs, 0, u, v) : ds;
+    g.t[k] = nt ? float(netValue(*nt, 0, u, v)) : ct ? bilerpCorner(*ct, 0, u, v) : dt;
     for (size_t q = 0; q < user.size(); ++q)
       for (int c = 0; c < user[q]->comps; ++c)
         g.vars[size_t(base) + q].data[k * size_t(user[q]->comps) + size_t(c)] = float(netValue(*user[q], c, u, v));

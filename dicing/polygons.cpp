@@ -87,9 +87,9 @@ void BilinearPatch::fillVariables(Grid& g) const {
     if (has_ & kST) {
       g.s[k] = bilerp(c_[0].s, c_[1].s, c_[2].s, c_[3].s, u, v);
       g.t[k] = bilerp(c_[0].t, c_[1].t, c_[2].t, c_[3].t, u, v);
-    } else {
-      g.s[k] = float(range_[0] + (range_[1] - range_[0]) * u);
-      g.t[k] = float(range_[2] + (range_[3] - range_[2]) * v);
+    } else {  // TextureCoordinates over the (mesh's) (u, v)
+      at.stAt(float(range_[0] + (range_[1] - range_[0]) * u), float(range_[2] + (range_[3] - range_[2]) * v), g.s[k],
+              g.t[k]);
     }
   }
   fillVars(g);

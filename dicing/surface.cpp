@@ -133,8 +133,7 @@ void Surface::fillVariables(Grid& g) const {
   const size_t n = size_t(g.verts());
   const Attributes& a = attributes();
   for (size_t k = 0; k < n; ++k) {
-    g.s[k] = g.u[k];
-    g.t[k] = g.v[k];
+    a.stAt(g.u[k], g.v[k], g.s[k], g.t[k]);
     g.Cs[k] = a.Cs;
     g.Os[k] = a.Os;
   }

@@ -151,6 +151,7 @@ class Ri {
   virtual void Orientation(const std::string& o) {}
   virtual void ReverseOrientation() {}
   virtual void Matte(bool on) {}
+  virtual void TextureCoordinates(const double st[8]) {}
   virtual void Surface(const std::string& name, const ParamList& params) {}
   virtual void Displacement(const std::string& name, const ParamList& params) {}
   virtual void Atmosphere(const std::string& name, const ParamList& params) {}
@@ -299,6 +300,7 @@ class RiBuilder final : public Ri {
   void Orientation(const std::string& o) override;
   void ReverseOrientation() override;
   void Matte(bool on) override;
+  void TextureCoordinates(const double st[8]) override;
   void Surface(const std::string& name, const ParamList& params) override;
   void Displacement(const std::string& name, const ParamList& params) override;
   void LightSource(const std::string& name, const std::string& handle, const ParamList& params) override;

@@ -156,6 +156,11 @@ void RiBuilder::ReverseOrientation() { mutAttrs().orientationInside = !cur_.attr
 
 void RiBuilder::Matte(bool on) { mutAttrs().matte = on; }
 
+void RiBuilder::TextureCoordinates(const double st[8]) {
+  Attributes& a = mutAttrs();
+  for (int k = 0; k < 8; ++k) a.texCoords[k] = float(st[k]);
+}
+
 const PluginDesc* RiBuilder::lookup(const std::string& name, PluginKind kind, const char* fallback) {
   auto found = [&](const PluginDesc* d) {
     std::error_code ec;

@@ -405,7 +405,8 @@ int requestKind(const std::string& n) {
     for (const char* r : {"AttributeBegin", "AttributeEnd", "TransformBegin", "TransformEnd", "ConcatTransform",
                           "Translate", "Rotate", "Scale", "Skew", "Attribute", "Color", "Opacity", "ShadingRate",
                           "GeometricApproximation", "ShadingInterpolation", "Sides", "Orientation",
-                          "ReverseOrientation", "Matte", "Surface", "Displacement", "Atmosphere", "Illuminate", "Basis",
+                          "ReverseOrientation", "Matte", "TextureCoordinates", "Surface", "Displacement", "Atmosphere",
+                          "Illuminate", "Basis",
                           "Sphere", "Cylinder", "Cone", "Disk", "Paraboloid", "Hyperboloid", "Torus", "Polygon",
                           "GeneralPolygon", "PointsPolygons", "PointsGeneralPolygons", "Patch", "PatchMesh", "NuPatch",
                           "TrimCurve", "SubdivisionMesh", "Geometry", "ObjectInstance"})

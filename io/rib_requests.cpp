@@ -227,6 +227,14 @@ void addAttributeRequests(Table& h) {
     {"Orientation", [](Request& r, Ri& ri) { std::string o = r.str(); r.end(); ri.Orientation(o); }},
     {"ReverseOrientation", [](Request& r, Ri& ri) { r.end(); ri.ReverseOrientation(); }},
     {"Matte", [](Request& r, Ri& ri) { int m = r.integer(); r.end(); ri.Matte(m != 0); }},
+    {"TextureCoordinates", [](Request& r, Ri& ri) {
+       double st[8];
+       r.nums(st, 8);
+       r.end();
+       for (double v : st)
+         if (!std::isfinite(v)) r.fail(r.loc, "needs finite numbers");
+       ri.TextureCoordinates(st);
+     }},
     {"Surface", [](Request& r, Ri& ri) {
        std::string n = r.str();
        ri.Surface(n, r.params());
@@ -436,7 +444,7 @@ const std::unordered_set<std::string>& unsupported() {
   static const std::unordered_set<std::string> s = {
       "Interior", "Exterior",
       "Blobby", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
-      "TextureCoordinates", "Bound",
+      "Bound",
       "ColorSamples", "AreaLightSource", "Deformation", "ArchiveRecord",
       "ShadingModel", "Resource", "ResourceBegin", "ResourceEnd", "IfBegin", "IfEnd",
       "Else", "ElseIf", "Camera", "Volume", "VPAtmosphere", "PixelVariance",

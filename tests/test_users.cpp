@@ -681,3 +681,46 @@ TEST(SceneRequests, RequestsWithoutMeaningHereSayWhyOnce) {
   EXPECT_NE(r.err.find("w.rib:6:1: warning: Exterior is ignored"), std::string::npos) << r.err;
   EXPECT_EQ(r.err.find("not supported yet"), std::string::npos) << r.err;
 }
+
+// TextureCoordinates (issue 25, item 3): the (s, t) of parametric surfaces
+// at their (u, v) corners, bilinear between: flipped in s, a patch's and a
+// sphere's s is 1 - their s without it, t unchanged (every covered pixel),
+// and an attribute (AttributeEnd restores it).
+TEST(SceneRequests, TextureCoordinatesMapTheCornersOfParametricSurfaces) {
+  TempDir d;
+  auto scene = [](const std::string& tc) {
+    return "Display \"rgba.exr\" \"openexr\" \"rgba\" \"string type\" \"float\"\n"
+           "Display \"+s.exr\" \"openexr\" \"s\" \"string type\" \"float\"\n"
+           "Display \"+t.exr\" \"openexr\" \"t\" \"string type\" \"float\"\nFormat 64 32 1\nPixelSamples 1 1\n"
+           "PixelFilter \"box\" 1 1\nProjection \"orthographic\"\nScreenWindow -2 2 -1 1\nWorldBegin\n"
+           "Translate 0 0 5\nAttributeBegin\n" + tc + "\nTranslate -1 0 0\n"
+           "Patch \"bilinear\" \"P\" [-0.8 -0.8 0  0.8 -0.8 0  -0.8 0.8 0  0.8 0.8 0]\nTranslate 2 0 0\n"
+           "Sphere 0.9 -0.9 0.9 360\nAttributeEnd\nWorldEnd\n";
+  };
+  auto read = [&](const std::string& f) {
+    auto in = OIIO::ImageInput::open(d / f);
+    std::vector<float> p(size_t(64 * 32 * in->spec().nchannels));
+    EXPECT_TRUE(in->read_image(0, 0, 0, -1, OIIO::TypeDesc::FLOAT, p.data()));
+    return p;
+  };
+  d.write("plain.rib", scene(""));
+  ASSERT_EQ(runSpangle("render plain.rib -q", d.str()).code, 0);
+  const auto s0 = read("s.exr"), t0 = read("t.exr"), a0 = read("rgba.exr");
+  d.write("flip.rib", scene("TextureCoordinates 1 0 0 0 1 1 0 1"));
+  CliRun r = runSpangle("render flip.rib", d.str());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err.find("TextureCoordinates"), std::string::npos) << r.err;
+  const auto s1 = read("s.exr"), t1 = read("t.exr");
+  int covered = 0;
+  for (size_t i = 0; i < s0.size(); ++i) {
+    if (a0[i * 4 + 3] < 1.f) continue;
+    ++covered;
+    ASSERT_NEAR(s1[i], 1.f - s0[i], 1e-5f) << i;
+    ASSERT_NEAR(t1[i], t0[i], 1e-6f) << i;
+  }
+  EXPECT_GT(covered, 500);
+  // Outside its AttributeBegin the mapping is the default again.
+  d.write("scoped.rib", scene("AttributeBegin\nTextureCoordinates 1 0 0 0 1 1 0 1\nAttributeEnd"));
+  ASSERT_EQ(runSpangle("render scoped.rib -q", d.str()).code, 0);
+  EXPECT_TRUE(read("s.exr") == s0);
+}
