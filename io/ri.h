@@ -224,6 +224,11 @@ class Ri {
 
   /// Called at the end of the input: checks the blocks are balanced.
   virtual void finish() {}
+  /// A variable of RIB conditionals (IfBegin): "Frame", "user:NAME" (the
+  /// attribute's, else the option's). False if not defined.
+  virtual bool conditionValue(const std::string& name, std::string* str, double* num, bool* isNum) const {
+    return false;
+  }
 
  protected:
   Diagnostics& diag_;
@@ -327,6 +332,7 @@ class RiBuilder final : public Ri {
   void RelativeDetail(double relative) override;
   void Exposure(double gain, double gamma) override;
   void Quantize(const std::string& type, double one, double min, double max, double dither) override;
+  bool conditionValue(const std::string& name, std::string* str, double* num, bool* isNum) const override;
   void MakeShadow(const std::string& picture, const std::string& texture, const ParamList& params) override;
   void MakeTexture(const std::string& picture, const std::string& texture, const std::string& swrap,
                    const std::string& twrap, const std::string& filter, double swidth, double twidth,

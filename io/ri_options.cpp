@@ -410,6 +410,24 @@ void RiBuilder::Exposure(double gain, double gamma) {
   options_.exposureGamma = gamma;
 }
 
+bool RiBuilder::conditionValue(const std::string& name, std::string* str, double* num, bool* isNum) const {
+  if (name == "Frame") {
+    *num = options_.frame, *isNum = true;
+    return true;
+  }
+  if (name.rfind("user:", 0) != 0) return false;
+  const std::string key = name.substr(5);
+  auto from = [&](const ParamList& l) {
+    const Param* p = l.find(key);
+    if (!p) return false;
+    if (!p->strs.empty()) *str = p->strs[0], *isNum = false;
+    else if (!p->nums.empty()) *num = p->nums[0], *isNum = true;
+    else return false;
+    return true;
+  };
+  return (cur_.attrs->user && from(*cur_.attrs->user)) || from(options_.user);
+}
+
 void RiBuilder::Quantize(const std::string& type, double one, double min, double max, double dither) {
   Options::Quantize q;
   q.type = type;

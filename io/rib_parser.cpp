@@ -1,4 +1,5 @@
 #include "io/rib_parser.h"
+#include "io/rib_conditions.h"
 
 #include "io/rib_lexer.h"
 #include "io/rib_requests.h"
@@ -60,6 +61,7 @@ void RibParser::checkClosed(const std::string& name) const {
   if (inObject_) throw SceneError(FileLoc{name, 0, 0}, "end of input inside ObjectBegin \"" + recording_ + "\" (missing ObjectEnd)");
   if (archiveDepth_ > 0)
     throw SceneError(FileLoc{name, 0, 0}, "end of input inside ArchiveBegin \"" + archiveName_ + "\" (missing ArchiveEnd)");
+  if (!conds_.empty()) throw SceneError(conds_.back().loc, "IfBegin without IfEnd before the end of input");
 }
 
 namespace rib_detail {
@@ -527,7 +529,48 @@ bool RibParser::readInline(const std::string& archive, const Request& req, int d
   return true;
 }
 
+bool RibParser::conditional(Request& req) {
+  const std::string& n = req.name;
+  const bool active = conds_.empty() || conds_.back().active;
+  auto eval = [&](const std::string& expr) {
+    return evaluateCondition(expr, [&](const std::string& v, CondValue& out) {
+      bool isNum = false;
+      if (!ri_.conditionValue(v, &out.str, &out.num, &isNum)) return false;
+      out.isNum = isNum;
+      return true;
+    }, req.loc);
+  };
+  if (n == "IfBegin") {
+    const std::string expr = req.str();
+    req.end();
+    const bool take = active && eval(expr);
+    conds_.push_back(Cond{active, take, take, req.loc});
+    return true;
+  }
+  if (n == "ElseIf" || n == "Else" || n == "IfEnd") {
+    if (conds_.empty()) throw SceneError(req.loc, n + " without IfBegin");
+    Cond& c = conds_.back();
+    if (n == "IfEnd") {
+      req.end();
+      conds_.pop_back();
+    } else if (n == "ElseIf") {
+      const std::string expr = req.str();
+      req.end();
+      c.active = !c.taken && c.outer && eval(expr);
+      c.taken = c.taken || c.active;
+    } else {
+      req.end();
+      c.active = !c.taken && c.outer;
+      c.taken = true;
+    }
+    return true;
+  }
+  return !active;  // a request in a branch not taken: skipped
+}
+
 void RibParser::execute(Request& req, const std::string& name, int depth) {
+  // RIB conditionals, where a request is not being recorded for later.
+  if (!inObject_ && archiveDepth_ == 0 && conditional(req)) return;
   // Object definitions: recorded, replayed by ObjectInstance.
   if (inObject_ && !(req.info && req.info->own == RequestInfo::ObjectEnd)) {
     if (req.info && req.info->own == RequestInfo::ObjectBegin) throw SceneError(req.loc, "ObjectBegin inside ObjectBegin (missing ObjectEnd)");

@@ -58,6 +58,15 @@ class RibParser {
   Ri& ri_;
   std::string recording_;  ///< the object being defined ("" outside one)
   bool inObject_ = false;
+  /// IfBegin ... IfEnd blocks open: whether the block around is read,
+  /// whether this branch is, whether a branch of it was taken.
+  struct Cond {
+    bool outer, active, taken;
+    FileLoc loc;
+  };
+  std::vector<Cond> conds_;
+  /// IfBegin, ElseIf, Else, IfEnd: true if `req` was one (or is skipped by one).
+  bool conditional(rib_detail::Request& req);
   /// ArchiveBegin ... ArchiveEnd being recorded (nested pairs inside it are
   /// part of it): its name, depth and requests.
   std::string archiveName_;

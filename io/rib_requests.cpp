@@ -446,8 +446,7 @@ const std::unordered_set<std::string>& unsupported() {
       "Blobby", "MakeCubeFaceEnvironment", "MakeLatLongEnvironment",
       "Bound",
       "ColorSamples", "AreaLightSource", "Deformation", "ArchiveRecord",
-      "ShadingModel", "Resource", "ResourceBegin", "ResourceEnd", "IfBegin", "IfEnd",
-      "Else", "ElseIf", "Camera", "Volume", "VPAtmosphere", "PixelVariance",
+      "ShadingModel", "Resource", "ResourceBegin", "ResourceEnd", "Camera", "Volume", "VPAtmosphere", "PixelVariance",
       "PixelFidelity", "Integrator", "Bxdf", "Pattern", "Light", "EditBegin", "EditEnd",
       "DelayedReadArchive"};
   return s;

@@ -9,13 +9,16 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <unistd.h>
 
 namespace fs = std::filesystem;
 using json = nlohmann::json;
 
 TEST(BenchSuite, QuickProfileWritesReportsAndShowsTheTrends) {
-  fs::path out = fs::path(::testing::TempDir()) / "spangle_bench_quick";
-  fs::path here = fs::path(::testing::TempDir()) / "spangle_bench_cwd";
+  // Names of this process's own: two suites on one machine must not share them.
+  const std::string me = std::to_string(getpid());
+  fs::path out = fs::path(::testing::TempDir()) / ("spangle_bench_quick_" + me);
+  fs::path here = fs::path(::testing::TempDir()) / ("spangle_bench_cwd_" + me);
   fs::remove_all(out);
   fs::remove_all(here);
   fs::create_directories(here);

@@ -56,6 +56,13 @@ pid_t startSpangle(const TempDir& d, const std::string& errFile, const std::vect
   return pid;
 }
 
+struct C3 {
+  float r, g, b;
+  C3(float r_, float g_, float b_) : r(r_), g(g_), b(b_) {}
+  bool operator==(const C3& o) const { return r == o.r && g == o.g && b == o.b; }
+};
+std::ostream& operator<<(std::ostream& os, const C3& c) { return os << c.r << " " << c.g << " " << c.b; }
+
 size_t countOf(const std::string& s, const std::string& what) {
   size_t n = 0;
   for (size_t p = s.find(what); p != std::string::npos; p = s.find(what, p + 1)) ++n;
@@ -723,4 +730,54 @@ TEST(SceneRequests, TextureCoordinatesMapTheCornersOfParametricSurfaces) {
   d.write("scoped.rib", scene("AttributeBegin\nTextureCoordinates 1 0 0 0 1 1 0 1\nAttributeEnd"));
   ASSERT_EQ(runSpangle("render scoped.rib -q", d.str()).code, 0);
   EXPECT_TRUE(read("s.exr") == s0);
+}
+
+// RIB conditionals (issue 25, item 3; PRMan's IfBegin / ElseIf / Else /
+// IfEnd): the branch the expression picks is read, the others skipped;
+// variables are $Frame and $user:NAME (the attribute's, else the option's).
+TEST(SceneRequests, IfBeginReadsTheBranchItsExpressionPicks) {
+  TempDir d;
+  auto colourOf = [&](const std::string& head, const std::string& world, const std::string& tail = "") {
+    d.write("c.rib", head + "Display \"c.exr\" \"openexr\" \"rgba\" \"string type\" \"float\"\nFormat 8 8 1\n"
+                            "Projection \"perspective\" \"fov\" [40]\nTranslate 0 0 3\nWorldBegin\n" + world +
+                            "Surface \"constant\"\nSphere 1 -1 1 360\nWorldEnd\n" + tail);
+    CliRun r = runSpangle("render c.rib", d.str());
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_EQ(r.err.find("unknown request"), std::string::npos) << r.err;
+    auto in = OIIO::ImageInput::open(d / "c.exr");
+    std::vector<float> row(8 * 4);  // the middle row; its middle pixel
+    if (in) in->read_scanline(4, 0, OIIO::TypeDesc::FLOAT, row.data());
+    return C3(row[4 * 4 + 0], row[4 * 4 + 1], row[4 * 4 + 2]);
+  };
+  const std::string branches = "IfBegin \"$user:pass == 'shadow'\"\nColor [1 0 0]\n"
+                               "ElseIf \"$user:pass == 'beauty' && $user:level >= 2\"\nColor [0 1 0]\n"
+                               "IfBegin \"$(user:level) > 5\"\nColor [1 1 1]\nIfEnd\n"
+                               "Else\nColor [0 0 1]\nIfEnd\n";
+  EXPECT_EQ(colourOf("Option \"user\" \"string pass\" [\"shadow\"]\n", branches), C3(1, 0, 0));
+  EXPECT_EQ(colourOf("Option \"user\" \"string pass\" [\"beauty\"] \"float level\" [2]\n", branches), C3(0, 1, 0));
+  EXPECT_EQ(colourOf("Option \"user\" \"string pass\" [\"beauty\"] \"float level\" [9]\n", branches), C3(1, 1, 1));
+  EXPECT_EQ(colourOf("", branches), C3(0, 0, 1));  // undefined: the empty string
+  // The attribute's value before the option's; regular expressions; !; $Frame.
+  EXPECT_EQ(colourOf("Option \"user\" \"string pass\" [\"shadow\"]\n",
+                     "Attribute \"user\" \"string pass\" [\"beauty\"] \"float level\" [3]\n" + branches),
+            C3(0, 1, 0));
+  EXPECT_EQ(colourOf("Option \"user\" \"string shot\" [\"sq010_sh0040\"]\n",
+                     "IfBegin \"$user:shot =~ '^sq010_' && !($user:shot == 'x')\"\nColor [1 0 1]\nIfEnd\n"),
+            C3(1, 0, 1));
+  EXPECT_EQ(colourOf("FrameBegin 7\n", "IfBegin \"$Frame == 7\"\nColor [0 1 1]\nIfEnd\n", "FrameEnd\n"), C3(0, 1, 1));
+  // Malformed: located errors.
+  d.write("e1.rib", "WorldBegin\nElseIf \"1\"\nWorldEnd\n");
+  CliRun e1 = runSpangle("render e1.rib -o e.exr", d.str());
+  EXPECT_EQ(e1.code, 2);
+  EXPECT_NE(e1.err.find("e1.rib:2:1: error: ElseIf without IfBegin"), std::string::npos) << e1.err;
+  d.write("e2.rib", "WorldBegin\nIfBegin \"1\"\nWorldEnd\n");
+  CliRun e2 = runSpangle("render e2.rib -o e.exr", d.str());
+  EXPECT_EQ(e2.code, 2);
+  EXPECT_NE(e2.err.find("e2.rib:2:1: error: IfBegin without IfEnd"), std::string::npos) << e2.err;
+  d.write("e3.rib", "WorldBegin\nIfBegin \"$user:a == \"\nIfEnd\nWorldEnd\n");
+  CliRun e3 = runSpangle("render e3.rib -o e.exr", d.str());
+  EXPECT_EQ(e3.code, 2);
+  EXPECT_NE(e3.err.find("e3.rib:2:1: error: IfBegin/ElseIf \"$user:a == \": ends where a value was expected"),
+            std::string::npos)
+      << e3.err;
 }
