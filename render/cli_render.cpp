@@ -509,7 +509,7 @@ class SequenceRender {
       if (viewer_) viewer_->total(t);
     };
     const Camera cam(scene.options);
-    if (viewer_) viewer_->beginFrame(scene.options.frame, scene.options.xres, scene.options.yres, 0);
+    if (viewer_) viewer_->beginFrame(scene.options.frame, scene.options.xres, scene.options.yres);
     rs.onBucket = [&](const FrameBuffer& tile) {
       writer.write(tile);
       if (viewer_) viewer_->bucket(tile, cam.cropX0, cam.cropY0, cam.cropX1, cam.cropY1);

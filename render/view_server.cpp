@@ -42,10 +42,7 @@ std::unique_ptr<ViewServer> ViewServer::start(int port, std::string* why) {
 
 std::string ViewServer::url() const { return s_->url; }
 
-void ViewServer::beginFrame(int frame, int width, int height, int buckets) {
-  s_->api->begin_frame(s_->handle, frame, width, height);
-  if (buckets > 0) s_->api->total(s_->handle, buckets);
-}
+void ViewServer::beginFrame(int frame, int width, int height) { s_->api->begin_frame(s_->handle, frame, width, height); }
 
 void ViewServer::total(int buckets) { s_->api->total(s_->handle, buckets); }
 

@@ -27,7 +27,7 @@ class ViewServer {
   std::string url() const;
   /// A new frame of `width` x `height` pixels (the display window); the
   /// page starts it afresh.
-  void beginFrame(int frame, int width, int height, int buckets);
+  void beginFrame(int frame, int width, int height);
   /// A finished bucket: its RGBA (premultiplied, scene-linear) within
   /// [x0, x1) x [y0, y1) of the frame.
   void bucket(const FrameBuffer& tile, int x0, int y0, int x1, int y1);

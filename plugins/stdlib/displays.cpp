@@ -345,6 +345,21 @@ const SpDisplayFns deepFns = {deepOpen, deepFlatWrite, deepClose, deepWrite};
 
 // ------------------------------------------------------------ PNG
 
+/// A row of w RGBA pixels through the OCIO display view into 8-bit bytes
+/// (the PNG's, and a TIFF's that asks for the view); false if the host's
+/// transform fails.
+bool displayBytes(const SpHost* host, const float* row, int w, std::vector<float>& disp,
+                  std::vector<unsigned char>& bytes) {
+  disp.resize(size_t(w) * 4);
+  bytes.resize(size_t(w) * 4);
+  if (w && !host->to_display(host, row, w, disp.data())) return false;
+  for (size_t i = 0; i < disp.size(); ++i) {
+    const float x = std::isfinite(disp[i]) ? std::clamp(disp[i], 0.f, 1.f) : 0.f;
+    bytes[i] = static_cast<unsigned char>(std::lround(x * 255.f));
+  }
+  return true;
+}
+
 struct Png {
   const SpHost* host = nullptr;
   const SpOiio* oiio = nullptr;
@@ -381,13 +396,7 @@ int pngWrite(void* h, int x0, int y0, int x1, int y1, const float* px, char* err
   if (!png.rows.put(x0, y0, x1, y1, px)) return fail(err, errlen, "rectangle outside the image or written twice");
   const int w = png.rows.width();
   bool ok = png.rows.drain([&](int y, const float* row) {
-    png.disp.resize(size_t(w) * 4);
-    png.bytes.resize(size_t(w) * 4);
-    if (w && !png.host->to_display(png.host, row, w, png.disp.data())) return fail(err, errlen, "display transform failed"), false;
-    for (size_t i = 0; i < png.disp.size(); ++i) {
-      const float x = std::isfinite(png.disp[i]) ? std::clamp(png.disp[i], 0.f, 1.f) : 0.f;
-      png.bytes[i] = static_cast<unsigned char>(std::lround(x * 255.f));
-    }
+    if (!displayBytes(png.host, row, w, png.disp, png.bytes)) return fail(err, errlen, "display transform failed"), false;
     return png.oiio->image_rows(png.out, y, y + 1, png.bytes.data(), err, errlen) == 0;
   });
   return ok ? 0 : 1;
@@ -482,14 +491,7 @@ int tiffWrite(void* h, int x0, int y0, int x1, int y1, const float* px, char* er
   const size_t n = size_t(w) * size_t(nch);
   bool ok = t.rows.drain([&](int y, const float* row) {
     if (t.displayView) {
-      t.disp.resize(n);
-      t.bytes.resize(n);
-      if (w && !t.host->to_display(t.host, row, w, t.disp.data()))
-        return fail(err, errlen, "display transform failed"), false;
-      for (size_t i = 0; i < n; ++i) {
-        const float x = std::isfinite(t.disp[i]) ? std::clamp(t.disp[i], 0.f, 1.f) : 0.f;
-        t.bytes[i] = static_cast<unsigned char>(std::lround(x * 255.f));
-      }
+      if (!displayBytes(t.host, row, w, t.disp, t.bytes)) return fail(err, errlen, "display transform failed"), false;
     } else if (t.format == SP_OIIO_FLOAT) {
       t.bytes.resize(n * sizeof(float));
       std::memcpy(t.bytes.data(), row, n * sizeof(float));
