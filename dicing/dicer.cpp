@@ -58,27 +58,52 @@ bool canonicalSwap(const Surface& surf, const ParamPoint& a, const ParamPoint& b
   return b.u < a.u || (b.u == a.u && b.v < a.v);
 }
 
+/// The vertices of one edge, a to b (canonical order): edgeVertex's
+/// points, the same numbers, with the side they share found once.
+class EdgeWalk {
+ public:
+  EdgeWalk(const Surface& surf, const ParamPoint& a, const ParamPoint& b) : surf_(surf), a_(a), b_(b) {
+    side_ = commonSide(a, b);
+    if (side_ >= 0) ta_ = sideT(surf, a, side_), tb_ = sideT(surf, b, side_);
+  }
+  /// Vertex k of n.
+  ParamPoint vertex(int k, int n) const {
+    if (k <= 0) return a_;
+    if (k >= n) return b_;
+    return at(double(k) / double(n));
+  }
+  /// The point at fraction f in (0,1) from a to b.
+  ParamPoint at(double f) const {
+    ParamPoint p;
+    if (side_ >= 0) {
+      p.side = int8_t(side_);
+      p.t = ta_ + (tb_ - ta_) * f;
+      surf_.sideParam(side_, p.t, p.u, p.v);
+    } else {
+      p.u = a_.u + (b_.u - a_.u) * f;
+      p.v = a_.v + (b_.v - a_.v) * f;
+    }
+    return p;
+  }
+  /// Its camera-space point (pointAt's), without the parameters a side
+  /// point does not need.
+  V3f point(int k, int n, V3f* N) const;
+
+ private:
+  const Surface& surf_;
+  const ParamPoint &a_, &b_;
+  int side_;
+  double ta_ = 0, tb_ = 0;
+};
+
 /// The point at fraction f in (0,1) from a to b (canonical order).
 ParamPoint lerpPoint(const Surface& surf, const ParamPoint& a, const ParamPoint& b, double f) {
-  ParamPoint p;
-  int s = commonSide(a, b);
-  if (s >= 0) {
-    double ta = sideT(surf, a, s), tb = sideT(surf, b, s);
-    p.side = int8_t(s);
-    p.t = ta + (tb - ta) * f;
-    surf.sideParam(s, p.t, p.u, p.v);
-  } else {
-    p.u = a.u + (b.u - a.u) * f;
-    p.v = a.v + (b.v - a.v) * f;
-  }
-  return p;
+  return EdgeWalk(surf, a, b).at(f);
 }
 
 /// Vertex k of n of the edge from a to b (canonical order).
 ParamPoint edgeVertex(const Surface& surf, const ParamPoint& a, const ParamPoint& b, int k, int n) {
-  if (k <= 0) return a;
-  if (k >= n) return b;
-  return lerpPoint(surf, a, b, double(k) / double(n));
+  return EdgeWalk(surf, a, b).vertex(k, n);
 }
 
 ParamPoint runVertex(const Surface& surf, const EdgeRun& r, int j) {
@@ -94,10 +119,16 @@ V3f pointAt(const Surface& surf, const ParamPoint& p, V3f* N = nullptr) {
     int s = p.v == 0.0 ? 0 : 2;
     return surf.sidePoint(s, sideT(surf, p, s), N);
   }
+  if (!N) return surf.position(p.u, p.v);
   V3f P, du, dv;
   surf.eval(p.u, p.v, P, du, dv);
-  if (N) *N = normalizeOr(du.cross(dv), V3f(0.f));
+  *N = normalizeOr(du.cross(dv), V3f(0.f));
   return P;
+}
+
+V3f EdgeWalk::point(int k, int n, V3f* N) const {
+  if (k > 0 && k < n && side_ >= 0) return surf_.sidePoint(side_, ta_ + (tb_ - ta_) * (double(k) / double(n)), N);
+  return pointAt(surf_, vertex(k, n), N);
 }
 
 /// Whether the edge from a to b runs along a side of the domain that may be
@@ -158,7 +189,8 @@ Dicer::Edge Dicer::measure(const Surface& s, const ParamPoint& a0, const ParamPo
   // (Normals only where blur may coarsen: flatnessLoosening's.)
   const bool blurs = opts_.motionBlur() || opts_.depthOfField();
   V3f P[kSamples + 1], N[kSamples + 1];
-  for (int k = 0; k <= kSamples; ++k) P[k] = pointAt(s, edgeVertex(s, a, b, k, kSamples), blurs ? &N[k] : nullptr);
+  const EdgeWalk walk(s, a, b);
+  for (int k = 0; k <= kSamples; ++k) P[k] = walk.point(k, kSamples, blurs ? &N[k] : nullptr);
   bool cut = false;
   for (int k = 0; k <= kSamples; ++k) {
     if (!isFinite(P[k])) e.eye = true;

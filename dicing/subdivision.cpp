@@ -308,6 +308,17 @@ class SubdivMesh {
     dv = V3f(float(pu[0] * J[1] + pv[0] * J[3]), float(pu[1] * J[1] + pv[1] * J[3]), float(pu[2] * J[1] + pv[2] * J[3]));
   }
 
+  /// The position alone (eval's bits: Bfr's position weights do not depend
+  /// on the derivatives asked for).
+  V3f position(int sub, double u, double v) const {
+    const Sub& s = subs[size_t(sub)];
+    const Face& f = face(s.face);
+    double uv[2], J[4], p[3];
+    toFace(s, u, v, uv, J);
+    f.vtx.Evaluate(uv, f.P.data(), PD(3), p);
+    return V3f(float(p[0]), float(p[1]), float(p[2]));
+  }
+
   /// Variable q at (u, v) of sub-face `sub`: `out` gets comps values.
   void evalVar(int sub, size_t q, double u, double v, double* out) const {
     const Sub& s = subs[size_t(sub)];
@@ -337,9 +348,10 @@ class SubdivMesh {
     if (t <= 0 || t >= 1) {
       int a = s.corner[kSideEnds[side][0]], b = s.corner[kSideEnds[side][1]];
       const auto [o, c] = cornerOwner[size_t(t <= 0 ? std::min(a, b) : std::max(a, b))];
+      if (!normal) return position(o, kCornerUV[c][0], kCornerUV[c][1]);
       V3f P, du, dv;
       eval(o, kCornerUV[c][0], kCornerUV[c][1], P, du, dv);
-      if (normal) *normal = unitNormal(du, dv);
+      *normal = unitNormal(du, dv);
       return P;
     }
     const int o = s.ownerSub[side], os = s.ownerSide[side];
@@ -351,9 +363,10 @@ class SubdivMesh {
       case 2: u = x, v = 1; break;
       default: u = 0, v = x; break;
     }
+    if (!normal) return position(o, u, v);
     V3f P, du, dv;
     eval(o, u, v, P, du, dv);
-    if (normal) *normal = unitNormal(du, dv);
+    *normal = unitNormal(du, dv);
     return P;
   }
   static V3f unitNormal(const V3f& du, const V3f& dv) {
@@ -370,6 +383,7 @@ class SubdivFace final : public Surface {
       : Surface(std::move(attrs), flip), mesh_(std::move(mesh)), sub_(sub) {}
   const char* typeName() const override { return "subdivision mesh"; }
   void eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const override { mesh_->eval(sub_, u, v, P, dPdu, dPdv); }
+  V3f position(double u, double v) const override { return mesh_->position(sub_, u, v); }
   const SubdivMesh& mesh() const { return *mesh_; }
   bool quickBound(Box3f& b) const override {
     b = mesh_->faces[size_t(mesh_->subs[size_t(sub_)].face)].ring;

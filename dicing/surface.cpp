@@ -8,8 +8,7 @@ Box3f Surface::bound(double u0, double u1, double v0, double v1) const {
   Box3f b;
   for (int j = 0; j <= K; ++j)
     for (int i = 0; i <= K; ++i) {
-      V3f du, dv;
-      eval(i == K ? u1 : u0 + (u1 - u0) * i / K, j == K ? v1 : v0 + (v1 - v0) * j / K, pts[j][i], du, dv);
+      pts[j][i] = position(i == K ? u1 : u0 + (u1 - u0) * i / K, j == K ? v1 : v0 + (v1 - v0) * j / K);
       b.extendBy(pts[j][i]);
     }
   if (straightEdged()) return b;
@@ -34,8 +33,7 @@ Box3f Surface::boundQuad(const double u[4], const double v[4]) const {
       const double x = double(i) / K, y = double(j) / K;
       const double uu = (u[0] * (1 - x) + u[1] * x) * (1 - y) + (u[2] * (1 - x) + u[3] * x) * y;
       const double vv = (v[0] * (1 - x) + v[1] * x) * (1 - y) + (v[2] * (1 - x) + v[3] * x) * y;
-      V3f du, dv;
-      eval(uu, vv, pts[j][i], du, dv);
+      pts[j][i] = position(uu, vv);
       b.extendBy(pts[j][i]);
     }
   float step2 = 0.f;
@@ -63,6 +61,7 @@ void Surface::sideParam(int s, double t, double& u, double& v) const {
 V3f Surface::sidePoint(int s, double t, V3f* N) const {
   double u, v;
   sideParam(s, t, u, v);
+  if (!N) return position(u, v);
   V3f P, du, dv;
   eval(u, v, P, du, dv);
   if (N) *N = normalizeOr(du.cross(dv), V3f(0.f));

@@ -75,6 +75,14 @@ class Surface {
   virtual const char* typeName() const = 0;
   /// Camera-space position and derivatives at (u, v), computed in double.
   virtual void eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const = 0;
+  /// The position alone at (u, v), the same bits as eval's: for bounds and
+  /// measuring, where a surface can skip its derivatives (a subdivision
+  /// face's limit evaluation is a third of the work without them).
+  virtual V3f position(double u, double v) const {
+    V3f P, du, dv;
+    eval(u, v, P, du, dv);
+    return P;
+  }
   /// Conservative camera-space bound of the parametric rectangle. The default
   /// samples a 9x9 lattice and pads by a quarter of the largest step, which
   /// covers the sagitta of any arc of up to a full turn sampled 8 times.
