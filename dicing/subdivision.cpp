@@ -11,7 +11,6 @@
 #include <cmath>
 #include <map>
 #include <mutex>
-#include <set>
 #include <shared_mutex>
 
 namespace spangle {
@@ -74,29 +73,63 @@ Topology validate(const SubdivMeshDesc& m, int numVerts, const FileLoc& loc, Dia
   // meet along the edge's sharp limit curve (Far makes it a sharp crease,
   // its vertices non-manifold corners), each face shaded on its own. Said
   // once, with the first such edge.
-  std::map<std::pair<int, int>, int> directed;
-  std::string nonManifold;
   size_t at = 0;
   for (size_t f = 0; f < m.nverts.size(); ++f) {
     const int n = m.nverts[f];
-    std::set<int> seen;
+    const int* fv = m.verts.data() + at;
     for (int k = 0; k < n; ++k) {
-      const int v = m.verts[at + size_t(k)];
+      const int v = fv[k];
       if (v < 0 || v >= numVerts)
         throw SceneError(loc, "SubdivisionMesh vertex index " + std::to_string(v) + " out of range (" +
                                   std::to_string(numVerts) + " points)");
-      if (!seen.insert(v).second)
-        throw SceneError(loc, "SubdivisionMesh face " + std::to_string(f) + " uses vertex " + std::to_string(v) + " twice");
-      const int w = m.verts[at + size_t((k + 1) % n)];
-      const int here = ++directed[{v, w}];
-      const auto back = directed.find({w, v});
-      const bool twice = here > 1, many = here + (back == directed.end() ? 0 : back->second) > 2;
-      if ((twice || many) && nonManifold.empty())
-        nonManifold = "edge " + std::to_string(v) + "-" + std::to_string(w) +
-                      (many ? " is shared by more than two faces" : " is used twice in the same direction");
+      for (int j = 0; j < k; ++j)
+        if (fv[j] == v)
+          throw SceneError(loc, "SubdivisionMesh face " + std::to_string(f) + " uses vertex " + std::to_string(v) +
+                                    " twice");
     }
     at += size_t(n);
   }
+  // Each use of an edge, in the faces' order: sorted by the edge, the
+  // first use at which it has been used twice in one direction or more
+  // than twice in all is the one said.
+  struct Use {
+    uint64_t edge;  // (lo << 32) | hi
+    size_t order;
+    bool forward;   // lo to hi
+  };
+  std::vector<Use> uses;
+  uses.reserve(m.verts.size());
+  at = 0;
+  for (size_t f = 0; f < m.nverts.size(); ++f) {
+    const int n = m.nverts[f];
+    for (int k = 0; k < n; ++k) {
+      const uint32_t v = uint32_t(m.verts[at + size_t(k)]), w = uint32_t(m.verts[at + size_t((k + 1) % n)]);
+      uses.push_back({(uint64_t(std::min(v, w)) << 32) | std::max(v, w), at + size_t(k), v < w});
+    }
+    at += size_t(n);
+  }
+  std::sort(uses.begin(), uses.end(), [](const Use& a, const Use& b) {
+    return a.edge != b.edge ? a.edge < b.edge : a.order < b.order;
+  });
+  size_t firstBad = SIZE_MAX;
+  std::string nonManifold;
+  for (size_t i = 0; i < uses.size();) {
+    size_t j = i;
+    int fwd = 0, back = 0;
+    for (; j < uses.size() && uses[j].edge == uses[i].edge; ++j) {
+      const int here = uses[j].forward ? ++fwd : ++back, other = uses[j].forward ? back : fwd;
+      const bool twice = here > 1, many = here + other > 2;
+      if ((twice || many) && uses[j].order < firstBad) {
+        firstBad = uses[j].order;
+        const uint32_t lo = uint32_t(uses[j].edge >> 32), hi = uint32_t(uses[j].edge);
+        const uint32_t v = uses[j].forward ? lo : hi, w = uses[j].forward ? hi : lo;
+        nonManifold = "edge " + std::to_string(v) + "-" + std::to_string(w) +
+                      (many ? " is shared by more than two faces" : " is used twice in the same direction");
+      }
+    }
+    i = j;
+  }
+  std::vector<Use>().swap(uses);
   if (!nonManifold.empty())
     diag.warn("subdivision non-manifold", loc,
               "SubdivisionMesh " + nonManifold + " (non-manifold or inconsistently oriented faces): rendered as "
@@ -220,17 +253,25 @@ class SubdivMesh {
     mutable std::vector<double> P;                   // patch points of P (camera space)
     mutable std::vector<std::vector<double>> vars;   // patch points per vertex/varying/facevarying variable
   };
-  struct Sub {
-    int face = 0, k = 0, n = 0;
-    int corner[4];  // ids of corners 00 10 01 11
-    // The sub-face coordinates -> the face's Bfr (u, v): a bilinear map of
-    // four points, then the sub-face conversion for n-gons.
+  /// The sub-face coordinates -> the face's Bfr (u, v): a bilinear map of
+  /// four points (then the sub-face conversion for n-gons). The same few
+  /// for every face of a kind (quad corner k, triangle corner k, n-gon).
+  struct Corners {
     double cu[4], cv[4];
-    int bfrSub = -1;  // Bfr sub-face for n-gons (-1: none)
-    int ownerSub[4], ownerSide[4];
+  };
+  /// One corner's quarter of a face (52 bytes: a mesh has one per face
+  /// corner).
+  struct Sub {
+    int face = 0;
+    int16_t corners = 0;  // its Corners in cornerSets
+    int16_t bfrSub = -1;  // Bfr sub-face for n-gons (-1: none)
+    int corner[4];        // ids of corners 00 10 01 11
+    int ownerSub[4];
+    int8_t ownerSide[4];
     bool reversed[4];
     bool open[4];  // no other sub-face has this side (the mesh's boundary)
   };
+  std::vector<Corners> cornerSets;
 
   std::unique_ptr<Far::TopologyRefiner> refiner;
   std::unique_ptr<SurfaceFactory> factory;
@@ -275,11 +316,12 @@ class SubdivMesh {
 
   /// (u, v) of sub-face s to the face's Bfr coordinates, with the Jacobian.
   void toFace(const Sub& s, double u, double v, double uv[2], double J[4]) const {
+    const Corners& k = cornerSets[size_t(s.corners)];
     const double a = (1 - u) * (1 - v), b = u * (1 - v), c = (1 - u) * v, d = u * v;
-    double x = s.cu[0] * a + s.cu[1] * b + s.cu[2] * c + s.cu[3] * d;
-    double y = s.cv[0] * a + s.cv[1] * b + s.cv[2] * c + s.cv[3] * d;
-    double xu = (s.cu[1] - s.cu[0]) * (1 - v) + (s.cu[3] - s.cu[2]) * v, xv = (s.cu[2] - s.cu[0]) * (1 - u) + (s.cu[3] - s.cu[1]) * u;
-    double yu = (s.cv[1] - s.cv[0]) * (1 - v) + (s.cv[3] - s.cv[2]) * v, yv = (s.cv[2] - s.cv[0]) * (1 - u) + (s.cv[3] - s.cv[1]) * u;
+    double x = k.cu[0] * a + k.cu[1] * b + k.cu[2] * c + k.cu[3] * d;
+    double y = k.cv[0] * a + k.cv[1] * b + k.cv[2] * c + k.cv[3] * d;
+    double xu = (k.cu[1] - k.cu[0]) * (1 - v) + (k.cu[3] - k.cu[2]) * v, xv = (k.cu[2] - k.cu[0]) * (1 - u) + (k.cu[3] - k.cu[1]) * u;
+    double yu = (k.cv[1] - k.cv[0]) * (1 - v) + (k.cv[3] - k.cv[2]) * v, yv = (k.cv[2] - k.cv[0]) * (1 - u) + (k.cv[3] - k.cv[1]) * u;
     if (s.bfrSub >= 0) {
       // Normalized sub-face coordinates to the face's: affine.
       const Bfr::Parameterization p = faces[size_t(s.face)].param;
@@ -559,7 +601,40 @@ void makeSubdivisionMesh(const SubdivMeshDesc& m, const M44d& toCamera, std::sha
   const Far::TopologyLevel& base = mesh->refiner->GetLevel(0);
   const int NV = numVerts, NE = base.GetNumEdges();
   mesh->faces = std::make_unique<SubdivMesh::Face[]>(size_t(nfaces));
-  std::map<std::pair<int, int>, std::pair<int, int>> sideOwner;  // (lo id, hi id) -> (sub, side)
+  mesh->subs.reserve(nfv);
+  // Who owns each side a sub-face can have, by what it joins: a vertex and
+  // the midpoint of one of its edges (2 per edge: which end), or the
+  // midpoint of a face's edge and the face's centre (one per face corner).
+  // The first sub-face to have a side owns it. Entries: sub * 4 + side, + 1.
+  std::vector<int> halfEdgeOwner(size_t(NE) * 2, 0), spokeOwner(nfv, 0);
+  std::vector<size_t> firstCorner(size_t(nfaces) + 1, 0);
+  for (int f = 0; f < nfaces; ++f) firstCorner[size_t(f) + 1] = firstCorner[size_t(f)] + size_t(m.nverts[size_t(f)]);
+  // The sub-faces' corner coordinates, one set per kind of face and corner.
+  std::map<std::pair<int, int>, int16_t> cornerSetOf;  // (face size, corner; -1: n-gon) -> set
+  auto cornerSet = [&](const Bfr::Parameterization& param, int k) {
+    const int n = param.GetFaceSize();
+    const auto key = std::make_pair(param.HasSubFaces() ? -1 : n, param.HasSubFaces() ? 0 : k);
+    auto it = cornerSetOf.find(key);
+    if (it != cornerSetOf.end()) return it->second;
+    SubdivMesh::Corners c;
+    if (param.HasSubFaces()) {
+      // Bfr's sub-face k of an n-gon, normalized (the Ptex convention):
+      // (0,0) vertex k, (1,0) the midpoint of edge k, (0,1) that of edge
+      // k-1, (1,1) the centre: our corners exactly.
+      const double su[4] = {0, 1, 0, 1}, sv[4] = {0, 0, 1, 1};
+      for (int q = 0; q < 4; ++q) c.cu[q] = su[q], c.cv[q] = sv[q];
+    } else {
+      // A quad (or a Loop triangle): the four features' coordinates.
+      double uv[4][2];
+      param.GetVertexCoord(k, uv[0]);
+      param.GetEdgeCoord(k, 0.5, uv[1]);
+      param.GetCenterCoord(uv[3]);
+      param.GetEdgeCoord((k + n - 1) % n, 0.5, uv[2]);
+      for (int q = 0; q < 4; ++q) c.cu[q] = uv[q][0], c.cv[q] = uv[q][1];
+    }
+    mesh->cornerSets.push_back(c);
+    return cornerSetOf[key] = int16_t(mesh->cornerSets.size() - 1);
+  };
   for (int f = 0; f < nfaces; ++f) {
     SubdivMesh::Face& face = mesh->faces[size_t(f)];
     if (!mesh->factory->FaceHasLimitSurface(f)) continue;  // a hole, or a boundary face without a rule
@@ -581,36 +656,29 @@ void makeSubdivisionMesh(const SubdivMeshDesc& m, const M44d& toCamera, std::sha
     auto fedges = base.GetFaceEdges(f);
     for (int k = 0; k < n; ++k) {
       SubdivMesh::Sub s;
-      s.face = f, s.k = k, s.n = n;
+      s.face = f;
       s.corner[0] = fverts[k];
       s.corner[1] = NV + fedges[k];
       s.corner[3] = NV + NE + f;
       s.corner[2] = NV + fedges[(k + n - 1) % n];
-      double c[4][2];
-      param.GetVertexCoord(k, c[0]);
-      param.GetEdgeCoord(k, 0.5, c[1]);
-      param.GetCenterCoord(c[3]);
-      param.GetEdgeCoord((k + n - 1) % n, 0.5, c[2]);
-      if (param.HasSubFaces()) {
-        // Bfr's sub-face k of an n-gon, normalized (the Ptex convention):
-        // (0,0) vertex k, (1,0) the midpoint of edge k, (0,1) that of edge
-        // k-1, (1,1) the centre: our corners exactly.
-        s.bfrSub = k;
-        const double su[4] = {0, 1, 0, 1}, sv[4] = {0, 0, 1, 1};
-        for (int q = 0; q < 4; ++q) s.cu[q] = su[q], s.cv[q] = sv[q];
-      } else {
-        // A quad (or a Loop triangle): the four features' coordinates.
-        for (int q = 0; q < 4; ++q) s.cu[q] = c[q][0], s.cv[q] = c[q][1];
-      }
+      s.corners = cornerSet(param, k);
+      if (param.HasSubFaces()) s.bfrSub = int16_t(k);
       const int id = int(mesh->subs.size());
       for (int side = 0; side < 4; ++side) {
         const int a = s.corner[kSideEnds[side][0]], b = s.corner[kSideEnds[side][1]];
         s.reversed[side] = b < a;
-        auto key = std::make_pair(std::min(a, b), std::max(a, b));
-        auto it = sideOwner.find(key);
-        if (it == sideOwner.end()) it = sideOwner.emplace(key, std::make_pair(id, side)).first;
-        s.ownerSub[side] = it->second.first;
-        s.ownerSide[side] = it->second.second;
+        const int lo = std::min(a, b), hi = std::max(a, b);
+        int* owner;
+        if (hi < NV + NE) {  // vertex lo, the midpoint of edge hi - NV
+          const int e = hi - NV;
+          owner = &halfEdgeOwner[size_t(e) * 2 + (base.GetEdgeVertices(e)[0] == lo ? 0 : 1)];
+        } else {  // the midpoint of edge lo - NV of face f, its centre
+          const int e = lo - NV;
+          owner = &spokeOwner[firstCorner[size_t(f)] + size_t(e == fedges[k] ? k : (k + n - 1) % n)];
+        }
+        if (!*owner) *owner = id * 4 + side + 1;
+        s.ownerSub[side] = (*owner - 1) / 4;
+        s.ownerSide[side] = int8_t((*owner - 1) % 4);
       }
       mesh->subs.push_back(s);
     }
