@@ -412,43 +412,25 @@ PolygonShape::PolygonShape(PolygonMesh m, const FileLoc& loc, Diagnostics& diag)
   loop0.resize(nf), corner0.resize(nf);
   Imath::Box3d box;
   for (int i = 0; i < nP; ++i) box.extendBy(V3d(pp.nums[size_t(i) * 3], pp.nums[size_t(i) * 3 + 1], pp.nums[size_t(i) * 3 + 2]));
-  const V3d size = box.size();
-  auto spread = [](uint64_t x) {  // 10 bits to every third of 30
-    uint64_t r = 0;
-    for (int b = 0; b < 10; ++b) r |= ((x >> b) & 1u) << (3 * b);
-    return r;
-  };
-  auto cell = [](double p, double lo, double extent) {
-    return extent > 0 ? uint64_t(std::clamp((p - lo) / extent * 1023.0, 0.0, 1023.0)) : uint64_t(0);
-  };
-  std::vector<uint64_t> key(nf);
+  std::vector<V3d> first(nf);
   size_t loop = 0, corner = 0;
   for (size_t f = 0; f < nf; ++f) {
     loop0[f] = uint32_t(loop), corner0[f] = uint32_t(corner);
     const double* p = &pp.nums[size_t(mesh.indices[corner]) * 3];
-    key[f] = (spread(cell(p[0], box.min.x, size.x)) | spread(cell(p[1], box.min.y, size.y)) << 1 |
-              spread(cell(p[2], box.min.z, size.z)) << 2)
-                 << 32 |
-             f;
+    first[f] = V3d(p[0], p[1], p[2]);
     for (int l = 0; l < mesh.loopsPerFace[f]; ++l) corner += size_t(mesh.vertsPerLoop[loop++]);
   }
-  std::sort(key.begin(), key.end());
-  order.resize(nf);
-  for (size_t i = 0; i < nf; ++i) order[i] = uint32_t(key[i] & 0xffffffffu);
+  order = mortonOrder(first, box);
 }
 
 PolygonFaces::PolygonFaces(std::shared_ptr<const PolygonShape> shape, const M44d& toCamera,
                            std::shared_ptr<const Attributes> attrs, bool flip, const FileLoc& loc)
     : shape_(std::move(shape)), toCamera_(toCamera), invT_(toCamera.inverse()), attrs_(std::move(attrs)), flip_(flip),
       loc_(loc) {
-  // The box of each block of kBlock faces of the shape's order, where this
-  // mesh is.
-  const size_t nf = size();
-  blocks_.resize((nf + kBlock - 1) / kBlock);
-  for (size_t k = 0; k < blocks_.size(); ++k) blocks_[k] = facesBound(k * kBlock, std::min(nf, (k + 1) * kBlock));
+  boxBlocks();
 }
 
-Box3f PolygonFaces::facesBound(size_t i0, size_t i1) const {
+Box3f PolygonFaces::piecesBound(size_t i0, size_t i1) const {
   const PolygonMesh& mesh = shape_->mesh;
   const Param& pp = *mesh.params.find("P");
   Box3f b;
@@ -463,16 +445,6 @@ Box3f PolygonFaces::facesBound(size_t i0, size_t i1) const {
         b.extendBy(V3f(c));
       }
   }
-  return b;
-}
-
-Box3f PolygonFaces::bound(size_t i0, size_t i1) const {
-  // Whole blocks from their boxes, the ends face by face.
-  Box3f b;
-  size_t i = i0;
-  for (; i < i1 && i % kBlock != 0; ++i) b.extendBy(facesBound(i, i + 1));
-  for (; i + kBlock <= i1; i += kBlock) b.extendBy(blocks_[i / kBlock]);
-  if (i < i1) b.extendBy(facesBound(i, i1));
   return b;
 }
 

@@ -8,6 +8,7 @@
 
 #include "core/error.h"
 #include "core/params.h"
+#include "dicing/face_source.h"
 #include "dicing/surface.h"
 
 #include <memory>
@@ -94,28 +95,23 @@ struct PolygonShape {
 /// (issue 24): its shape held once (and shared by an object's instances),
 /// here with where it is drawn: its transform, attributes and the
 /// camera-space box of every block of its faces.
-class PolygonFaces {
+class PolygonFaces final : public FaceSource {
  public:
   PolygonFaces(std::shared_ptr<const PolygonShape> shape, const M44d& objectToCamera,
                std::shared_ptr<const Attributes> attrs, bool flipNormals, const FileLoc& loc);
-  size_t size() const { return shape_->order.size(); }
-  const Attributes& attributes() const { return *attrs_; }
-  /// The camera-space box of the corners of faces [i0, i1) of that order
-  /// (it holds every surface they make): from the boxes of the blocks of
-  /// kBlock faces it covers, the rest face by face.
-  Box3f bound(size_t i0, size_t i1) const;
-  static constexpr size_t kBlock = 64;
+  size_t size() const override { return shape_->order.size(); }
+  const Attributes& attributes() const override { return *attrs_; }
   /// Appends the surfaces of faces [i0, i1), as makePolygons makes them.
-  void make(size_t i0, size_t i1, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out) const;
+  void make(size_t i0, size_t i1, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out) const override;
 
  private:
+  /// The camera-space box of the corners of faces [i0, i1) of that order.
+  Box3f piecesBound(size_t i0, size_t i1) const override;
   std::shared_ptr<const PolygonShape> shape_;
   M44d toCamera_, invT_;
   std::shared_ptr<const Attributes> attrs_;
   bool flip_;
   FileLoc loc_;
-  std::vector<Box3f> blocks_;
-  Box3f facesBound(size_t i0, size_t i1) const;
 };
 
 /// Triangulates a simple polygon with holes given in 2D (the outline first,

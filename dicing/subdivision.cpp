@@ -1,5 +1,7 @@
 #include "dicing/subdivision.h"
 
+#include "dicing/face_source.h"
+
 #include <opensubdiv/bfr/refinerSurfaceFactory.h>
 #include <opensubdiv/bfr/surfaceFactoryCache.h>
 #include <opensubdiv/bfr/surface.h>
@@ -510,8 +512,11 @@ class SubdivFace final : public Surface {
 
 }  // namespace
 
-void makeSubdivisionMesh(const SubdivMeshDesc& m, const M44d& toCamera, std::shared_ptr<const Attributes> attrs,
-                         bool flip, const FileLoc& loc, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out) {
+namespace {
+
+/// The mesh, checked, with its sub-faces and their sides' owners.
+std::shared_ptr<const SubdivMesh> buildMesh(const SubdivMeshDesc& m, const M44d& toCamera, const FileLoc& loc,
+                                            Diagnostics& diag) {
   const Param* P = m.params.find("P");
   if (!P) throw SceneError(loc, "SubdivisionMesh has no \"P\"");
   if (P->nums.size() % 3) throw SceneError(P->loc, "\"P\" needs a multiple of 3 values");
@@ -698,7 +703,57 @@ void makeSubdivisionMesh(const SubdivMeshDesc& m, const M44d& toCamera, std::sha
       auto& o = mesh->cornerOwner[size_t(mesh->subs[i].corner[c])];
       if (o.first < 0) o = {int(i), c};
     }
+  return mesh;
+}
+
+/// A large mesh's sub-faces, made into surfaces where buckets need them, in
+/// the Morton order of their corner vertices.
+class SubdivFaces final : public FaceSource {
+ public:
+  SubdivFaces(std::shared_ptr<const SubdivMesh> mesh, std::shared_ptr<const Attributes> attrs, bool flip)
+      : mesh_(std::move(mesh)), attrs_(std::move(attrs)), flip_(flip) {
+    const std::vector<double>& Pc = mesh_->Pc;
+    Imath::Box3d box;
+    for (size_t i = 0; i + 2 < Pc.size(); i += 3) box.extendBy(V3d(Pc[i], Pc[i + 1], Pc[i + 2]));
+    std::vector<V3d> first(mesh_->subs.size());
+    for (size_t i = 0; i < first.size(); ++i) {
+      const size_t v = size_t(mesh_->subs[i].corner[0]);
+      first[i] = V3d(Pc[v * 3], Pc[v * 3 + 1], Pc[v * 3 + 2]);
+    }
+    order_ = mortonOrder(first, box);
+    boxBlocks();
+  }
+  size_t size() const override { return order_.size(); }
+  const Attributes& attributes() const override { return *attrs_; }
+  void make(size_t i0, size_t i1, Diagnostics&, std::vector<std::unique_ptr<Surface>>& out) const override {
+    for (size_t i = i0; i < i1; ++i) out.push_back(std::make_unique<SubdivFace>(mesh_, int(order_[i]), attrs_, flip_));
+  }
+
+ private:
+  Box3f piecesBound(size_t i0, size_t i1) const override {
+    // Each sub-face's quick bound: its face's ring.
+    Box3f b;
+    for (size_t i = i0; i < i1; ++i) b.extendBy(mesh_->faces[size_t(mesh_->subs[order_[i]].face)].ring);
+    return b;
+  }
+  std::shared_ptr<const SubdivMesh> mesh_;
+  std::shared_ptr<const Attributes> attrs_;
+  bool flip_;
+  std::vector<uint32_t> order_;
+};
+
+}  // namespace
+
+void makeSubdivisionMesh(const SubdivMeshDesc& m, const M44d& toCamera, std::shared_ptr<const Attributes> attrs,
+                         bool flip, const FileLoc& loc, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out) {
+  const std::shared_ptr<const SubdivMesh> mesh = buildMesh(m, toCamera, loc, diag);
   for (size_t i = 0; i < mesh->subs.size(); ++i) out.push_back(std::make_unique<SubdivFace>(mesh, int(i), attrs, flip));
+}
+
+std::shared_ptr<const FaceSource> makeSubdivisionFaces(const SubdivMeshDesc& m, const M44d& toCamera,
+                                                       std::shared_ptr<const Attributes> attrs, bool flip,
+                                                       const FileLoc& loc, Diagnostics& diag) {
+  return std::make_shared<const SubdivFaces>(buildMesh(m, toCamera, loc, diag), std::move(attrs), flip);
 }
 
 int limitSurfacesMade(const Surface& s) {

@@ -25,6 +25,7 @@
 namespace spangle {
 
 class Diagnostics;
+class FaceSource;
 
 struct SubdivMeshDesc {
   std::string scheme;  ///< "catmull-clark", "loop" or "bilinear"
@@ -41,6 +42,12 @@ struct SubdivMeshDesc {
 void makeSubdivisionMesh(const SubdivMeshDesc& mesh, const M44d& toCamera, std::shared_ptr<const Attributes> attrs,
                          bool flipNormals, const FileLoc& loc, Diagnostics& diag,
                          std::vector<std::unique_ptr<Surface>>& out);
+
+/// The same mesh's sub-faces held once, made into surfaces where buckets
+/// need them (a large mesh: the scene keeps runs of them).
+std::shared_ptr<const FaceSource> makeSubdivisionFaces(const SubdivMeshDesc& mesh, const M44d& toCamera,
+                                                       std::shared_ptr<const Attributes> attrs, bool flipNormals,
+                                                       const FileLoc& loc, Diagnostics& diag);
 
 /// How many faces of the mesh that `s` belongs to have had their limit
 /// surfaces made (they are made when first evaluated); 0 for other surfaces.

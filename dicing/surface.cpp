@@ -1,4 +1,7 @@
 #include "dicing/surface.h"
+#include "dicing/face_source.h"
+
+#include <algorithm>
 
 namespace spangle {
 
@@ -181,6 +184,45 @@ Box3f motionBound(const SurfaceMotion* m, const Box3f& b) {
       out.extendBy(V3f(p * m->deltas[k]));
     }
   return out;
+}
+
+Box3f FaceSource::bound(size_t i0, size_t i1) const {
+  Box3f b;
+  size_t i = i0;
+  for (; i < i1 && i % kBlock != 0; ++i) b.extendBy(piecesBound(i, i + 1));
+  for (; i + kBlock <= i1; i += kBlock) b.extendBy(blocks_[i / kBlock]);
+  if (i < i1) b.extendBy(piecesBound(i, i1));
+  return b;
+}
+
+void FaceSource::boxBlocks() {
+  const size_t n = size();
+  blocks_.resize((n + kBlock - 1) / kBlock);
+  for (size_t k = 0; k < blocks_.size(); ++k) blocks_[k] = piecesBound(k * kBlock, std::min(n, (k + 1) * kBlock));
+}
+
+std::vector<uint32_t> mortonOrder(const std::vector<V3d>& points, const Imath::Box3d& box) {
+  const V3d size = box.size();
+  auto spread = [](uint64_t x) {  // 10 bits to every third of 30
+    uint64_t r = 0;
+    for (int b = 0; b < 10; ++b) r |= ((x >> b) & 1u) << (3 * b);
+    return r;
+  };
+  auto cell = [](double p, double lo, double extent) {
+    return extent > 0 ? uint64_t(std::clamp((p - lo) / extent * 1023.0, 0.0, 1023.0)) : uint64_t(0);
+  };
+  std::vector<uint64_t> key(points.size());
+  for (size_t i = 0; i < points.size(); ++i) {
+    const V3d& p = points[i];
+    key[i] = (spread(cell(p.x, box.min.x, size.x)) | spread(cell(p.y, box.min.y, size.y)) << 1 |
+              spread(cell(p.z, box.min.z, size.z)) << 2)
+                 << 32 |
+             i;
+  }
+  std::sort(key.begin(), key.end());
+  std::vector<uint32_t> order(points.size());
+  for (size_t i = 0; i < points.size(); ++i) order[i] = uint32_t(key[i] & 0xffffffffu);
+  return order;
 }
 
 }  // namespace spangle

@@ -460,6 +460,8 @@ class RiBuilder final : public Ri {
   /// `shareable`: it has no primitive variables carried into camera space
   /// (so its shape may be shared by all instances of the object it is in).
   void addPolygons(PolygonMesh&& m, const char* request, bool shareable = false);
+  /// A large mesh held once: its pieces in runs the buckets make surfaces of.
+  void addFaceRuns(std::shared_ptr<const FaceSource> faces, const char* request);
   /// The shape made at an instance's object's request `key` (null if none
   /// yet), or, given `made`, the one kept for all instances (the first).
   std::shared_ptr<const PolygonShape> sharedShape(const void* key, std::shared_ptr<const PolygonShape> made = nullptr);

@@ -19,6 +19,19 @@ std::string ri_detail::besideScene(const std::string& picture, const FileLoc& lo
 }
 using ri_detail::besideScene;
 
+namespace {
+FileRequest fileRequest(const char* request, std::string input, std::string output, const FileLoc& loc,
+                        std::string filter) {
+  FileRequest r;
+  r.request = request;
+  r.input = std::move(input);
+  r.output = std::move(output);
+  r.loc = loc;
+  r.filter = std::move(filter);
+  return r;
+}
+}  // namespace
+
 bool RiBuilder::fileRequestTaken(const char* request, const std::string& texture, const ParamList& params) {
   for (const Param& p : params.items())
     diag_.warn(std::string(request) + " " + p.name, p.loc,
@@ -44,13 +57,13 @@ void RiBuilder::MakeTexture(const std::string& picture, const std::string& textu
                  "MakeTexture \"" + texture + "\": wrap \"" + *w + "\" is not kept: spangle's texture lookups "
                  "wrap periodically");
   if (!fileRequestTaken("MakeTexture", texture, params)) return;
-  onFile_(FileRequest{"MakeTexture", besideScene(picture, loc_), texture, loc_, filter});
+  onFile_(fileRequest("MakeTexture", besideScene(picture, loc_), texture, loc_, filter));
 }
 
 void RiBuilder::MakeLatLongEnvironment(const std::string& picture, const std::string& texture,
                                        const std::string& filter, double, double, const ParamList& params) {
   if (!fileRequestTaken("MakeLatLongEnvironment", texture, params)) return;
-  FileRequest r{"MakeLatLongEnvironment", besideScene(picture, loc_), texture, loc_, filter};
+  FileRequest r = fileRequest("MakeLatLongEnvironment", besideScene(picture, loc_), texture, loc_, filter);
   r.textureColorSpace = options_.textureColorSpace;
   onFile_(r);
 }
@@ -59,7 +72,7 @@ void RiBuilder::MakeCubeFaceEnvironment(const std::vector<std::string>& faces, c
                                         double fov, const std::string& filter, double, double,
                                         const ParamList& params) {
   if (!fileRequestTaken("MakeCubeFaceEnvironment", texture, params)) return;
-  FileRequest r{"MakeCubeFaceEnvironment", besideScene(faces[0], loc_), texture, loc_, filter};
+  FileRequest r = fileRequest("MakeCubeFaceEnvironment", besideScene(faces[0], loc_), texture, loc_, filter);
   for (size_t i = 1; i < faces.size(); ++i) r.faces.push_back(besideScene(faces[i], loc_));
   r.fov = fov;
   r.textureColorSpace = options_.textureColorSpace;
@@ -78,7 +91,7 @@ void RiBuilder::MakeShadow(const std::string& picture, const std::string& textur
     ++filesNotMade_;
     return;
   }
-  onFile_(FileRequest{"MakeShadow", picture, texture, loc_, ""});
+  onFile_(fileRequest("MakeShadow", picture, texture, loc_, ""));
 }
 
 }  // namespace spangle

@@ -97,16 +97,16 @@ std::shared_ptr<const SpaceXform> RiBuilder::objectSpaceShared() {
 }
 
 namespace {
-/// Faces [i0, i1) of a polygon mesh, made when a bucket first needs them:
+/// Faces [i0, i1) of a large mesh, made when a bucket first needs them:
 /// runs of more than kFacesALeaf faces are halved first (a node each), so
 /// only the regions a bucket reaches are made into surfaces.
 struct FaceRun {
-  std::shared_ptr<const PolygonFaces> faces;
+  std::shared_ptr<const FaceSource> faces;
   size_t i0 = 0, i1 = 0;
   std::shared_ptr<const SurfaceMotion> motion;
   std::shared_ptr<const SpaceXform> space;
 };
-constexpr size_t kFacesALeaf = PolygonFaces::kBlock;
+constexpr size_t kFacesALeaf = FaceSource::kBlock;
 
 DelayedArchive faceRun(FaceRun run, const FileLoc& loc, const std::string& what) {
   // The run's corners over the shutter, grown by the displacement bound:
@@ -143,10 +143,15 @@ void RiBuilder::addPolygons(PolygonMesh&& m, const char* request, bool shareable
     shape = std::make_shared<const PolygonShape>(std::move(m), loc_, diag_);
     if (key) shape = sharedShape(key, std::move(shape));  // (another thread's, if it came first)
   }
-  FaceRun run;
-  run.faces = std::make_shared<const PolygonFaces>(std::move(shape), cur_.xform, sharedAttrs(), flipNormals(), loc_);
+  addFaceRuns(std::make_shared<const PolygonFaces>(std::move(shape), cur_.xform, sharedAttrs(), flipNormals(), loc_),
+              request);
+}
+
+void RiBuilder::addFaceRuns(std::shared_ptr<const FaceSource> faces, const char* request) {
   if (cur_.lodWeight <= 0) return;  // outside this level's DetailRange: checked, not drawn (as makePolygons)
   if (!seenInThisFrame()) return;
+  FaceRun run;
+  run.faces = std::move(faces);
   run.i1 = run.faces->size();
   run.motion = transformMotion();
   run.space = objectSpaceShared();
@@ -655,6 +660,11 @@ void RiBuilder::SubdivisionMesh(const SubdivMeshDesc& given) {
   SubdivMeshDesc own;
   const SubdivMeshDesc* m = &given;
   if (hasTypedPrimvars(given.params)) own = given, typedToCamera(own.params), m = &own;
+  if (!inMotion_ && solids_.empty() && m->verts.size() > 2 * kFacesALeaf) {
+    // Held once; its sub-faces (one per face corner) made where buckets need them.
+    addFaceRuns(makeSubdivisionFaces(*m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_), "SubdivisionMesh");
+    return;
+  }
   std::vector<std::unique_ptr<spangle::Surface>> v;
   makeSubdivisionMesh(*m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
   addSurfaces(std::move(v), "SubdivisionMesh");

@@ -364,12 +364,25 @@ struct Counted {
   Rendered r;
   size_t surfaces = 0, deferred = 0;
 };
-Counted renderCounted(const std::string& rib, int threads) {
+/// With madeAtOnce, a large mesh's runs are all made into surfaces before
+/// the frame (as a scene of small meshes would be), not by the buckets.
+Counted renderCounted(const std::string& rib, int threads, bool madeAtOnce = false) {
   Diagnostics diag;
   diag.setLevel(Diagnostics::Level::Quiet);
   Counted c;
   RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) {
     c.surfaces = s.surfaces.size(), c.deferred = s.delayed.size();
+    std::vector<DelayedArchive> runs;
+    if (madeAtOnce) runs = std::move(s.delayed), s.delayed.clear();
+    while (!runs.empty()) {
+      std::vector<DelayedArchive> next;
+      for (const DelayedArchive& a : runs) {
+        RiBuilder::ArchiveContents made = RiBuilder::readDelayedArchive(a, diag);
+        for (auto& x : made.surfaces) s.surfaces.push_back(std::move(x));
+        for (auto& d : made.delayed) next.push_back(std::move(d));
+      }
+      runs = std::move(next);
+    }
     RenderSettings rs;
     rs.threads = threads;
     c.r.options = s.options;
@@ -531,6 +544,61 @@ TEST(PolygonMesh, ALargeMeshMakesItsFacesWhereBucketsNeedThem) {
   EXPECT_EQ(eager.deferred, 0u);
   EXPECT_EQ(eager.surfaces, faces.size());
   EXPECT_EQ(lazy.r.result.stats.primitives, eager.r.result.stats.primitives);
+  EXPECT_GT(eager.r.result.stats.micropolygons, 3000u);
+  EXPECT_TRUE(samePixels(lazy.r, eager.r));
+  EXPECT_TRUE(samePixels(lazy.r, lazy2.r));
+}
+
+TEST(SubdivisionMesh, ALargeMeshMakesItsSubFacesWhereBucketsNeedThem) {
+  // A subdivision mesh of thousands of sub-faces is held once, its sub-faces
+  // in runs of the Morton order of their corner vertices, made into
+  // surfaces when a bucket first needs a run (its bound: the rings of its
+  // faces). The same pixels as every run made at once before the frame
+  // (a run's bound short of what it makes loses its pieces at bucket
+  // edges): quads, triangles and a pentagon, a crease, vertex colours, a
+  // wavy sheet turned towards the eye (its boundary interpolated, so every
+  // face has a limit surface), 8-pixel buckets.
+  const int nx = 30, ny = 20;
+  std::string P, Cs, nv, idx;
+  for (int j = 0; j <= ny; ++j)
+    for (int i = 0; i <= nx; ++i) {
+      const double x = 4.0 * i / nx - 2, y = 2.6 * j / ny - 1.3;
+      P += std::to_string(x) + " " + std::to_string(y) + " " + std::to_string(0.3 * std::sin(3 * x) * std::cos(2 * y)) + " ";
+      Cs += std::to_string(double(i) / nx) + " " + std::to_string(double(j) / ny) + " 0.5 ";
+    }
+  size_t corners = 0;
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      const int a = j * (nx + 1) + i, b = a + 1, c = a + nx + 2, d = a + nx + 1;
+      auto add = [&](std::initializer_list<int> v) {
+        nv += std::to_string(v.size()) + " ";
+        for (int x : v) idx += std::to_string(x) + " ";
+        corners += v.size();
+      };
+      if (i == 10 && j == 10) {
+        add({a, b, c});  // a triangle and a pentagon (its fifth corner the next square's)
+        add({a, c, d});
+      } else if (i == 12 && j == 10) {
+        add({a, b, b + 1, c + 1, c, d});  // a hexagon over two squares
+        ++i;
+      } else {
+        add({a, b, c, d});
+      }
+    }
+  const std::string mesh = "SubdivisionMesh \"catmull-clark\" [" + nv + "] [" + idx + "] [\"crease\" \"interpolateboundary\"] [2 1 0 0] [" +
+                           std::to_string(5 * (nx + 1) + 3) + " " + std::to_string(5 * (nx + 1) + 4) +
+                           "] [3] \"P\" [" + P + "] \"Cs\" [" + Cs + "]\n";
+  const std::string rib =
+      "Format 96 64 1\nPixelSamples 2 2\nOption \"limits\" \"bucketsize\" [8]\nProjection \"perspective\" \"fov\" "
+      "[40]\nTranslate 0 0 4\nRotate -35 1 0 0\nRotate 20 0 1 0\nWorldBegin\nLightSource \"distantlight\" 1 \"from\" "
+      "[1 1 -2]\nSurface \"plastic\"\n" + mesh + "WorldEnd\n";
+  Counted lazy = renderCounted(rib, 1);
+  Counted lazy2 = renderCounted(rib, 2);
+  Counted eager = renderCounted(rib, 2, true);
+  EXPECT_EQ(lazy.surfaces, 0u);
+  EXPECT_EQ(lazy.deferred, 1u);
+  EXPECT_EQ(lazy.r.result.stats.primitives, corners);  // a sub-face a corner, each made once
+  EXPECT_EQ(eager.r.result.stats.primitives, corners);
   EXPECT_GT(eager.r.result.stats.micropolygons, 3000u);
   EXPECT_TRUE(samePixels(lazy.r, eager.r));
   EXPECT_TRUE(samePixels(lazy.r, lazy2.r));

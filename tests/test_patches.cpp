@@ -332,7 +332,7 @@ TEST(RealScenes, PatchAndSubdivisionScenesRenderWhole) {
     RiBuilder ri(diag, PluginRegistry::standard(), [&](Scene& s) {
       s.options.xres = std::max(1, s.options.xres / 4);
       s.options.yres = std::max(1, s.options.yres / 4);
-      surfaces += s.surfaces.size();
+      surfaces += s.surfaces.size() + s.delayed.size();  // (a large mesh's faces come in delayed runs)
       RenderSettings rs;
       rs.threads = 2;
       ShadingHost::Settings hs;
