@@ -70,6 +70,8 @@ class CurveRibbon final : public Surface {
               std::shared_ptr<const Attributes> attrs, bool flip, std::vector<Var> vars = {});
   const char* typeName() const override { return "curve"; }
   void eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const override;
+  /// eval's P without its differences (a fifth of the work).
+  V3f position(double u, double v) const override { return V3f(at(u, v)); }
   bool quickBound(Box3f& b) const override;
   /// The surface's variables, then the curve's own at each vertex's v.
   void fillVariables(Grid& g) const override;
