@@ -188,17 +188,84 @@ void CurveRibbon::eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const {
   diffs([&](double x, double y) { return at(x, y); }, u, v, P, dPdu, dPdv);
 }
 
-bool CurveRibbon::quickBound(Box3f& b) const {
-  // The control hull (it holds the curve for the standard bases; padded by
-  // a control segment for the others) grown by half the widest width.
+namespace {
+/// A curve's bound: its control hull (it holds the curve for the standard
+/// bases; padded by a control segment for the others) grown by half the
+/// widest width.
+Box3f ribbonBound(const V3d* cps, size_t ncps, const double* widths, size_t nw, bool cubic) {
   Imath::Box3d h;
-  for (const V3d& p : cps_) h.extendBy(p);
+  for (size_t k = 0; k < ncps; ++k) h.extendBy(cps[k]);
   double wmax = 0;
-  for (double w : widths_) wmax = std::max(wmax, w);
+  for (size_t k = 0; k < nw; ++k) wmax = std::max(wmax, widths[k]);
   double pad = 0.5 * wmax;
-  if (cubic_) pad += 0.25 * (h.max - h.min).length();  // catmull-rom and hermite overshoot their hull a little
-  b = Box3f(V3f(h.min - V3d(pad)), V3f(h.max + V3d(pad)));
+  if (cubic) pad += 0.25 * (h.max - h.min).length();  // catmull-rom and hermite overshoot their hull a little
+  return Box3f(V3f(h.min - V3d(pad)), V3f(h.max + V3d(pad)));
+}
+}  // namespace
+
+bool CurveRibbon::quickBound(Box3f& b) const {
+  b = ribbonBound(cps_.data(), cps_.size(), widths_.data(), widths_.size(), cubic_);
   return true;
+}
+
+CurveSet::CurveSet(std::vector<V3d> cps, std::vector<int> nverts, bool cubic, const PatchBasis& basis, bool periodic,
+                   std::vector<double> widths, std::vector<Var> vars, std::shared_ptr<const Attributes> attrs,
+                   bool flip)
+    : cps_(std::move(cps)), nverts_(std::move(nverts)), cubic_(cubic), periodic_(periodic), basis_(basis),
+      widths_(std::move(widths)), vars_(std::move(vars)), attrs_(std::move(attrs)), flip_(flip) {
+  const size_t n = nverts_.size();
+  cp0_.resize(n + 1), w0_.resize(n + 1);
+  for (size_t c = 0; c < n; ++c) {
+    cp0_[c + 1] = cp0_[c] + size_t(nverts_[c]);
+    w0_[c + 1] = w0_[c] + (periodic_ ? segments(c) : segments(c) + 1);
+  }
+  Imath::Box3d box;
+  for (const V3d& p : cps_) box.extendBy(p);
+  std::vector<V3d> first(n);
+  for (size_t c = 0; c < n; ++c) first[c] = cps_[cp0_[c]];
+  order_ = mortonOrder(first, box);
+  boxBlocks();
+}
+
+size_t CurveSet::segments(size_t c) const {
+  const int nv = nverts_[c];
+  return size_t(!cubic_ ? (periodic_ ? nv : nv - 1) : (periodic_ ? nv / basis_.step : (nv - 4) / basis_.step + 1));
+}
+
+std::unique_ptr<CurveRibbon> CurveSet::ribbon(size_t c) const {
+  // This curve's share of each variable.
+  std::vector<CurveRibbon::Var> vars;
+  const size_t nw = w0_[c + 1] - w0_[c];
+  for (const Var& v : vars_) {
+    const size_t from = v.kind == CurveRibbon::Var::Vertex    ? cp0_[c]
+                        : v.kind == CurveRibbon::Var::Varying ? w0_[c]
+                        : v.perCurve                          ? c
+                                                              : 0;
+    const size_t count = v.kind == CurveRibbon::Var::Vertex ? size_t(nverts_[c]) : v.kind == CurveRibbon::Var::Varying ? nw : 1;
+    const size_t k = size_t(v.comps);
+    vars.push_back({v.name, v.comps, v.kind,
+                    std::vector<float>(v.values.begin() + long(from * k), v.values.begin() + long((from + count) * k))});
+  }
+  std::vector<V3d> cps(cps_.begin() + long(cp0_[c]), cps_.begin() + long(cp0_[c + 1]));
+  std::vector<double> cw(widths_.begin() + long(w0_[c]), widths_.begin() + long(w0_[c + 1]));
+  if (periodic_) cw.push_back(cw.front());
+  return std::make_unique<CurveRibbon>(std::move(cps), cubic_, basis_, periodic_, std::move(cw), attrs_, flip_,
+                                       std::move(vars));
+}
+
+void CurveSet::make(size_t i0, size_t i1, Diagnostics&, std::vector<std::unique_ptr<Surface>>& out) const {
+  for (size_t i = i0; i < i1; ++i) out.push_back(ribbon(order_[i]));
+}
+
+Box3f CurveSet::piecesBound(size_t i0, size_t i1) const {
+  // Each curve's CurveRibbon::quickBound (its periodic width repeated at the
+  // end changes no maximum).
+  Box3f b;
+  for (size_t i = i0; i < i1; ++i) {
+    const size_t c = order_[i];
+    b.extendBy(ribbonBound(&cps_[cp0_[c]], size_t(nverts_[c]), &widths_[w0_[c]], w0_[c + 1] - w0_[c], cubic_));
+  }
+  return b;
 }
 
 }  // namespace spangle

@@ -3,6 +3,7 @@
 /// Points and Curves, the REYES way: each point a disk and each curve a
 /// ribbon, both facing the camera, diced like any other surface.
 
+#include "dicing/face_source.h"
 #include "dicing/patches.h"
 #include "dicing/surface.h"
 
@@ -91,6 +92,47 @@ class CurveRibbon final : public Surface {
   int nseg_ = 0;
   std::vector<double> widths_;
   std::vector<Var> vars_;
+};
+
+/// A Curves request held once (issue 24): its camera-space points, widths
+/// and variables in shared arrays, each curve made into its CurveRibbon
+/// where buckets need it, the curves in the Morton order of their first
+/// points.
+class CurveSet final : public FaceSource {
+ public:
+  /// A variable of the whole request: values for every curve (constant:
+  /// one; perCurve: one a curve; varying: one a segment end; vertex: one a
+  /// control point), comps floats each.
+  struct Var {
+    std::string name;
+    int comps = 1;
+    CurveRibbon::Var::Kind kind = CurveRibbon::Var::Constant;
+    bool perCurve = false;
+    std::vector<float> values;
+  };
+  /// cps: every curve's control points, camera space; nverts: each curve's
+  /// count; widths: one per varying point of every curve (camera space).
+  CurveSet(std::vector<V3d> cps, std::vector<int> nverts, bool cubic, const PatchBasis& basis, bool periodic,
+           std::vector<double> widths, std::vector<Var> vars, std::shared_ptr<const Attributes> attrs, bool flip);
+  size_t size() const override { return order_.size(); }
+  const Attributes& attributes() const override { return *attrs_; }
+  void make(size_t i0, size_t i1, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out) const override;
+  /// Curve c as its own ribbon.
+  std::unique_ptr<CurveRibbon> ribbon(size_t c) const;
+
+ private:
+  Box3f piecesBound(size_t i0, size_t i1) const override;
+  size_t segments(size_t c) const;
+  std::vector<V3d> cps_;
+  std::vector<int> nverts_;
+  std::vector<size_t> cp0_, w0_;  // each curve's first control point and first varying point
+  bool cubic_, periodic_;
+  PatchBasis basis_;
+  std::vector<double> widths_;
+  std::vector<Var> vars_;
+  std::shared_ptr<const Attributes> attrs_;
+  bool flip_;
+  std::vector<uint32_t> order_;
 };
 
 }  // namespace spangle

@@ -398,7 +398,6 @@ void RiBuilder::Curves(const std::string& type, const std::vector<int>& nvertice
   const Param* P = params.find("P");
   if (!P || P->nums.size() % 3 != 0) throw SceneError(loc_, "Curves needs \"P\" (3 numbers a point)");
   size_t total = 0, varying = 0;
-  std::vector<int> segs;
   for (int n : nvertices) {
     if (n < (cubic ? 4 : 2) || n > (1 << 24)) throw SceneError(loc_, "Curves: a curve needs at least " +
                                                                       std::string(cubic ? "4" : "2") + " vertices");
@@ -406,7 +405,6 @@ void RiBuilder::Curves(const std::string& type, const std::vector<int>& nvertice
       throw SceneError(loc_, "Curves: a nonperiodic cubic curve of " + std::to_string(n) +
                                  " vertices does not fit the basis step " + std::to_string(basis.step));
     const int s = !cubic ? (periodic ? n : n - 1) : (periodic ? n / basis.step : (n - 4) / basis.step + 1);
-    segs.push_back(s);
     total += size_t(n);
     varying += size_t(periodic ? s : s + 1);
   }
@@ -454,39 +452,29 @@ void RiBuilder::Curves(const std::string& type, const std::vector<int>& nvertice
                      cls == PClass::Uniform});
   }
   const double scale = meanStretch(cur_.xform);
-  std::vector<std::unique_ptr<spangle::Surface>> v;
-  size_t at = 0, wat = 0;
-  for (size_t c = 0; c < nvertices.size(); ++c) {
-    // This curve's share of each variable.
-    std::vector<CurveRibbon::Var> vars;
-    const size_t nw0 = size_t(periodic ? segs[c] : segs[c] + 1);
-    for (const CurveParam& cp : cvars) {
-      CurveRibbon::Var var{cp.p->name, cp.comps, cp.kind, {}};
-      const size_t from = cp.kind == CurveRibbon::Var::Vertex    ? at
-                          : cp.kind == CurveRibbon::Var::Varying ? wat
-                          : cp.perCurve                          ? c
-                                                                 : 0;
-      const size_t count = cp.kind == CurveRibbon::Var::Vertex    ? size_t(nvertices[c])
-                           : cp.kind == CurveRibbon::Var::Varying ? nw0
-                                                                  : 1;
-      const size_t k = size_t(cp.comps);
-      for (size_t i = from * k; i < (from + count) * k; ++i) var.values.push_back(float(cp.p->nums[i]));
-      vars.push_back(std::move(var));
-    }
-    std::vector<V3d> cps;
-    for (int k = 0; k < nvertices[c]; ++k, ++at) {
-      const V3d p = V3d(P->nums[at * 3], P->nums[at * 3 + 1], P->nums[at * 3 + 2]) * cur_.xform;
-      if (!finite(p.x) || !finite(p.y) || !finite(p.z)) throw SceneError(loc_, "Curves: a point is not finite");
-      cps.push_back(p);
-    }
-    const size_t nw = size_t(periodic ? segs[c] : segs[c] + 1);
-    std::vector<double> cw(w.begin() + long(wat), w.begin() + long(wat + nw));
-    if (periodic) cw.push_back(cw.front());
-    for (double& x : cw) x *= scale;
-    wat += nw;
-    v.push_back(std::make_unique<CurveRibbon>(std::move(cps), cubic, basis, periodic, std::move(cw), sharedAttrs(),
-                                              flipNormals(), std::move(vars)));
+  std::vector<CurveSet::Var> vars;
+  for (const CurveParam& cp : cvars) {
+    CurveSet::Var var{cp.p->name, cp.comps, cp.kind, cp.perCurve, {}};
+    var.values.reserve(cp.p->nums.size());
+    for (double x : cp.p->nums) var.values.push_back(float(x));
+    vars.push_back(std::move(var));
   }
+  std::vector<V3d> cps(total);
+  for (size_t k = 0; k < total; ++k) {
+    const V3d p = V3d(P->nums[k * 3], P->nums[k * 3 + 1], P->nums[k * 3 + 2]) * cur_.xform;
+    if (!finite(p.x) || !finite(p.y) || !finite(p.z)) throw SceneError(loc_, "Curves: a point is not finite");
+    cps[k] = p;
+  }
+  for (double& x : w) x *= scale;
+  auto set = std::make_shared<const CurveSet>(std::move(cps), nvertices, cubic, basis, periodic, std::move(w),
+                                              std::move(vars), sharedAttrs(), flipNormals());
+  if (!inMotion_ && solids_.empty() && nvertices.size() > 2 * kFacesALeaf) {
+    // Held once; its curves made into ribbons where buckets need them.
+    addFaceRuns(std::move(set), "Curves");
+    return;
+  }
+  std::vector<std::unique_ptr<spangle::Surface>> v;
+  for (size_t c = 0; c < nvertices.size(); ++c) v.push_back(set->ribbon(c));
   addSurfaces(std::move(v), "Curves");
 }
 

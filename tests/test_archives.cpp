@@ -604,6 +604,45 @@ TEST(SubdivisionMesh, ALargeMeshMakesItsSubFacesWhereBucketsNeedThem) {
   EXPECT_TRUE(samePixels(lazy.r, lazy2.r));
 }
 
+TEST(Curves, ALargeRequestMakesItsCurvesWhereBucketsNeedThem) {
+  // A Curves request of hundreds of curves is held once (points, widths
+  // and variables in shared arrays), its curves in runs of the Morton order
+  // of their first points made into ribbons when a bucket first needs a
+  // run. The same pixels as every run made at once: cubic b-spline curves
+  // of 4 to 7 points with varying widths, vertex colours and a uniform
+  // float, 4-pixel buckets.
+  std::string nv, P, width, Cs, id;
+  size_t curves = 0;
+  for (int j = 0; j < 18; ++j)
+    for (int i = 0; i < 16; ++i, ++curves) {
+      const int n = 4 + (i + j) % 4;
+      nv += std::to_string(n) + " ";
+      const double x0 = -1.6 + 0.2 * i, y0 = -1.2 + 0.14 * j;
+      for (int k = 0; k < n; ++k) {
+        P += std::to_string(x0 + 0.05 * std::sin(k + i)) + " " + std::to_string(y0 + 0.06 * k) + " " +
+             std::to_string(0.1 * std::cos(k * 0.7 + j)) + " ";
+        Cs += std::to_string(double(k) / n) + " " + std::to_string(double(i) / 16) + " " + std::to_string(double(j) / 18) + " ";
+      }
+      for (int k = 0; k < n - 2; ++k) width += std::to_string(0.02 + 0.01 * ((k + i) % 3)) + " ";  // segments + 1
+      id += std::to_string(double(curves % 5) / 4) + " ";
+    }
+  const std::string rib =
+      "Format 96 64 1\nPixelSamples 2 2\nOption \"limits\" \"bucketsize\" [4]\nProjection \"perspective\" \"fov\" "
+      "[40]\nTranslate 0 0 4\nRotate -20 1 0 0\nWorldBegin\nSurface \"constant\"\nBasis \"b-spline\" 1 \"b-spline\" 1\n"
+      "Declare \"id\" \"uniform float\"\nCurves \"cubic\" [" + nv + "] \"nonperiodic\" \"P\" [" + P + "] \"width\" [" +
+      width + "] \"vertex color Cs\" [" + Cs + "] \"id\" [" + id + "]\nWorldEnd\n";
+  Counted lazy = renderCounted(rib, 1);
+  Counted lazy2 = renderCounted(rib, 2);
+  Counted eager = renderCounted(rib, 2, true);
+  EXPECT_EQ(lazy.surfaces, 0u);
+  EXPECT_EQ(lazy.deferred, 1u);
+  EXPECT_EQ(lazy.r.result.stats.primitives, curves);
+  EXPECT_EQ(eager.r.result.stats.primitives, curves);
+  EXPECT_GT(eager.r.result.stats.micropolygons, 1000u);
+  EXPECT_TRUE(samePixels(lazy.r, eager.r));
+  EXPECT_TRUE(samePixels(lazy.r, lazy2.r));
+}
+
 TEST(ObjectInstance, InstancesOfALargeMeshShareItsShape) {
   // An object's large mesh is kept once, in its own space: every instance
   // (turned, scaled, coloured) makes its faces from that one shape, with
