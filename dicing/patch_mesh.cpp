@@ -4,6 +4,7 @@
 #include "dicing/patches.h"
 #include "dicing/patches_internal.h"
 #include "dicing/polygons.h"
+#include "dicing/primvars.h"
 
 #include <string>
 
@@ -81,39 +82,22 @@ MeshShape shapeOf(const PatchMeshDesc& m, const FileLoc& loc, const char* what) 
 /// malformed one is warned and left out).
 std::vector<MeshVar> meshVars(const PatchMeshDesc& m, const MeshShape& sh, Diagnostics& diag) {
   std::vector<MeshVar> vars;
+  ClassCounts n;
+  n.uniform = size_t(sh.nup) * size_t(sh.nvp);
+  n.varying = size_t(sh.nuv) * size_t(sh.nvv);
+  n.vertex = size_t(sh.nu) * size_t(sh.nv);
+  n.faceVarying = n.faceVertex = n.uniform * 4;
   for (const Param& p : m.params.items()) {
     if (p.name == "P" || p.name == "Pw" || p.name == "Pz") continue;
-    MeshVar v;
-    v.p = &p;
-    if (p.name == "st") v.cls = p.decl ? p.decl->cls : PClass::Varying, v.comps = 2;
-    else if (p.name == "Cs" || p.name == "Os") v.cls = p.decl ? p.decl->cls : PClass::Varying, v.comps = 3;
-    else if (p.name == "s" || p.name == "t") v.cls = p.decl ? p.decl->cls : PClass::Varying, v.comps = 1;
-    else if (p.name == "N") {
+    if (p.name == "N") {
       diag.warn("patch N", p.loc, "\"N\" on patches is not used: normals come from the surface");
       continue;
-    } else if (!p.decl || p.decl->isString() || p.decl->arraySize != 1 ||
-               (p.decl->components() != 1 && p.decl->components() != 3)) {
-      diag.warn("primvar undeclared " + p.name, p.loc,
-                "primitive variable \"" + p.name + "\" needs a float, color, point, vector or normal declaration; ignored");
-      continue;
-    } else {
-      v.cls = p.decl->cls, v.comps = p.decl->components();
     }
-    size_t expect = 0;
-    switch (v.cls) {
-      case PClass::Constant: expect = 1; break;
-      case PClass::Uniform: expect = size_t(sh.nup) * size_t(sh.nvp); break;
-      case PClass::Varying: expect = size_t(sh.nuv) * size_t(sh.nvv); break;
-      case PClass::FaceVarying:
-      case PClass::FaceVertex: expect = size_t(sh.nup) * size_t(sh.nvp) * 4; break;
-      default: expect = size_t(sh.nu) * size_t(sh.nv); break;
-    }
-    if (p.nums.size() != expect * size_t(v.comps)) {
-      diag.warn("primvar size " + p.name, p.loc,
-                "\"" + p.name + "\" (" + className(v.cls) + ") needs " + std::to_string(expect * size_t(v.comps)) +
-                    " values on this patch mesh, got " + std::to_string(p.nums.size()) + "; ignored");
-      continue;
-    }
+    const std::optional<CheckedVar> c = checkVar(p, n, "patch mesh", UserComps::FloatsAndTriples, diag);
+    if (!c) continue;
+    MeshVar v;
+    v.p = &p;
+    v.cls = c->cls, v.comps = c->comps;
     vars.push_back(v);
   }
   return vars;

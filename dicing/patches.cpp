@@ -2,6 +2,7 @@
 
 #include "dicing/patches_internal.h"
 #include "dicing/polygons.h"
+#include "dicing/primvars.h"
 
 #include <algorithm>
 #include <cmath>
@@ -228,7 +229,7 @@ float bilerpCorner(const CornerVar& c, int k, float u, float v) {
 }  // namespace
 
 namespace patch_detail {
-bool isStd(const std::string& n) { return n == "Cs" || n == "Os" || n == "s" || n == "t"; }
+bool isStd(const std::string& n) { return standardComponents(n) > 0; }
 }  // namespace patch_detail
 
 void BezierPatch::fillVariables(Grid& g) const {

@@ -10,7 +10,7 @@
 
 namespace spangle::patch_detail {
 
-/// Cs, Os, s or t: a standard variable, not a user one.
+/// A standard variable (Cs, Os, s, t: standardComponents), not a user one.
 bool isStd(const std::string& n);
 /// Point i of "P" (comps 3), "Pw" (4) or "Pz" (1, on an nu x nv lattice
 /// over the unit square) as a homogeneous point through `m`.

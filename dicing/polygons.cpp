@@ -1,5 +1,7 @@
 #include "dicing/polygons.h"
 
+#include "dicing/primvars.h"
+
 #include <algorithm>
 #include <atomic>
 #include <string>
@@ -184,47 +186,27 @@ struct MeshPrimvars {
   unsigned has = 0;  ///< BilinearPatch::kN, kCs, kOs, kST
 
   MeshPrimvars(const PolygonMesh& mesh, int nP, size_t nFaces, size_t corners, Diagnostics& diag) {
-    auto primvar = [&](const char* name, PClass defCls, int comps) {
+    ClassCounts n;
+    n.uniform = nFaces;
+    n.varying = n.vertex = size_t(nP);
+    n.faceVarying = n.faceVertex = corners;
+    auto primvar = [&](const Param* p) {
       Primvar v;
-      const Param* p = mesh.params.find(name);
       if (!p) return v;
-      v.cls = p->decl ? p->decl->cls : defCls;
-      v.comps = comps;
-      size_t expect = 0;
-      switch (v.cls) {
-        case PClass::Constant: expect = 1; break;
-        case PClass::Uniform: expect = nFaces; break;
-        case PClass::FaceVarying:
-        case PClass::FaceVertex: expect = corners; break;
-        default: expect = size_t(nP); break;
-      }
-      if (p->nums.size() != expect * size_t(comps)) {
-        diag.warn("primvar size " + std::string(name), p->loc,
-                  std::string("\"") + name + "\" (" + className(v.cls) + ") needs " +
-                      std::to_string(expect * size_t(comps)) + " values, got " + std::to_string(p->nums.size()) +
-                      "; ignored");
-        return Primvar{};
-      }
-      v.p = p;
+      const std::optional<CheckedVar> c = checkVar(*p, n, "mesh", UserComps::FloatsAndTriples, diag);
+      if (!c) return v;
+      v.p = p, v.cls = c->cls, v.comps = c->comps;
       return v;
     };
-    N = primvar("N", PClass::Varying, 3), Cs = primvar("Cs", PClass::Varying, 3);
-    Os = primvar("Os", PClass::Varying, 3), st = primvar("st", PClass::Varying, 2);
-    s = primvar("s", PClass::Varying, 1), t = primvar("t", PClass::Varying, 1);
+    const ParamList& l = mesh.params;
+    N = primvar(l.find("N")), Cs = primvar(l.find("Cs")), Os = primvar(l.find("Os"));
+    st = primvar(l.find("st")), s = primvar(l.find("s")), t = primvar(l.find("t"));
     has = (N.present() ? BilinearPatch::kN : 0u) | (Cs.present() ? BilinearPatch::kCs : 0u) |
           (Os.present() ? BilinearPatch::kOs : 0u) |
           (st.present() || (s.present() && t.present()) ? BilinearPatch::kST : 0u);
-    static const char* standard[] = {"P", "N", "Cs", "Os", "st", "s", "t", "Pw", "Pz", "Np"};
-    for (const Param& p : mesh.params.items()) {
-      if (std::find(std::begin(standard), std::end(standard), p.name) != std::end(standard)) continue;
-      if (!p.decl || p.decl->isString() || p.decl->arraySize != 1 ||
-          (p.decl->components() != 1 && p.decl->components() != 3)) {
-        diag.warn("primvar undeclared " + p.name, p.loc,
-                  "primitive variable \"" + p.name +
-                      "\" needs a float, color, point, vector or normal declaration; ignored");
-        continue;
-      }
-      Primvar v = primvar(p.name.c_str(), PClass::Varying, p.decl->components());
+    for (const Param& p : l.items()) {
+      if (standardComponents(p.name) || p.name == "P" || p.name == "Pw" || p.name == "Pz" || p.name == "Np") continue;
+      Primvar v = primvar(&p);
       if (!v.present()) continue;
       user.push_back(v);
       userNames.push_back(p.name);

@@ -1,6 +1,7 @@
 #include "dicing/subdivision.h"
 
 #include "dicing/face_source.h"
+#include "dicing/primvars.h"
 
 #include <opensubdiv/bfr/refinerSurfaceFactory.h>
 #include <opensubdiv/bfr/surfaceFactoryCache.h>
@@ -481,7 +482,8 @@ class SubdivFace final : public Surface {
   }
 
  private:
-  static bool isStd(const std::string& n) { return n == "Cs" || n == "Os" || n == "st" || n == "s" || n == "t"; }
+  /// Cs, Os, st, s, t: the grid's own (N is never one of the mesh's variables).
+  static bool isStd(const std::string& n) { return standardComponents(n) > 0; }
   /// Writes the variables of sub-face `sub` at (u, v) into vertex k of g.
   void fillAt(int sub, double u, double v, Grid& g, size_t k, bool continuousOnly) const {
     double val[16];
@@ -528,38 +530,21 @@ std::shared_ptr<const SubdivMesh> buildMesh(const SubdivMeshDesc& m, const M44d&
   auto mesh = std::make_shared<SubdivMesh>();
   // Primitive variables (their classes and sizes checked); facevarying ones
   // become face-varying channels, values welded where a vertex's values agree.
+  ClassCounts counts;
+  counts.uniform = size_t(nfaces);
+  counts.varying = counts.vertex = size_t(numVerts);
+  counts.faceVarying = counts.faceVertex = nfv;
   for (const Param& p : m.params.items()) {
     if (p.name == "P") continue;
-    SubdivVar v;
-    v.name = p.name;
-    if (p.name == "st") v.cls = p.decl ? p.decl->cls : PClass::Varying, v.comps = 2;
-    else if (p.name == "Cs" || p.name == "Os") v.cls = p.decl ? p.decl->cls : PClass::Varying, v.comps = 3;
-    else if (p.name == "s" || p.name == "t") v.cls = p.decl ? p.decl->cls : PClass::Varying, v.comps = 1;
-    else if (!p.decl || p.decl->isString() || p.decl->arraySize != 1 || p.decl->components() > 16) {
-      diag.warn("primvar undeclared " + p.name, p.loc,
-                "primitive variable \"" + p.name + "\" needs a numeric declaration; ignored");
-      continue;
-    } else {
-      v.cls = p.decl->cls, v.comps = p.decl->components();
-    }
     if (p.name == "N") {
       diag.warn("subdiv N", p.loc, "\"N\" on subdivision meshes is not used: normals come from the limit surface");
       continue;
     }
-    size_t expect = 0;
-    switch (v.cls) {
-      case PClass::Constant: expect = 1; break;
-      case PClass::Uniform: expect = size_t(nfaces); break;
-      case PClass::FaceVarying:
-      case PClass::FaceVertex: expect = nfv; break;
-      default: expect = size_t(numVerts); break;
-    }
-    if (p.nums.size() != expect * size_t(v.comps)) {
-      diag.warn("primvar size " + p.name, p.loc,
-                "\"" + p.name + "\" (" + className(v.cls) + ") needs " + std::to_string(expect * size_t(v.comps)) +
-                    " values on this mesh, got " + std::to_string(p.nums.size()) + "; ignored");
-      continue;
-    }
+    const std::optional<CheckedVar> c = checkVar(p, counts, "subdivision mesh", UserComps::AnyNumeric, diag);
+    if (!c) continue;
+    SubdivVar v;
+    v.name = p.name;
+    v.cls = c->cls, v.comps = c->comps;
     if (v.cls == PClass::FaceVertex) v.cls = PClass::FaceVarying;
     if (v.cls == PClass::FaceVarying) {
       std::map<std::pair<int, std::vector<double>>, int> weld;

@@ -6,6 +6,7 @@
 #include "dicing/blobby.h"
 #include "dicing/curves.h"
 #include "dicing/polygons.h"
+#include "dicing/primvars.h"
 #include "dicing/teapot.h"
 #include "io/ri_internal.h"
 #include "shading/registry.h"
@@ -431,25 +432,24 @@ void RiBuilder::Curves(const std::string& type, const std::vector<int>& nvertice
     CurveRibbon::Var::Kind kind;
     bool perCurve;  // uniform
   };
+  ClassCounts counts;
+  counts.uniform = nvertices.size();
+  counts.varying = counts.faceVarying = varying;
+  counts.vertex = counts.faceVertex = total;
   std::vector<CurveParam> cvars;
   for (const Param& p : params.items()) {
     if (p.name == "P" || p.name == "width" || p.name == "constantwidth" || p.name == "N") continue;
-    const bool colour = p.name == "Cs" || p.name == "Os";
-    const int comps = colour ? 3 : p.decl && !p.decl->isString() && p.decl->arraySize == 1 ? p.decl->components() : 0;
-    const PClass cls = p.decl ? p.decl->cls : PClass::Uniform;
-    const bool vertex = cls == PClass::Vertex || cls == PClass::FaceVertex;
-    const bool vary = cls == PClass::Varying || cls == PClass::FaceVarying;
-    const size_t want = size_t(comps) * (vertex ? total : vary ? varying : cls == PClass::Uniform ? nvertices.size() : 1);
-    if ((comps != 1 && comps != 3) || p.nums.size() != want) {
-      diag_.warn("curves primvar " + p.name, p.loc,
-                 "primitive variable \"" + p.name + "\" on Curves needs a float or triple declaration and one value "
-                 "for the request (constant), each curve (uniform), each segment end (varying: " +
-                     std::to_string(varying) + ") or each vertex (vertex: " + std::to_string(total) + "); ignored");
+    if (p.name == "st") {
+      diag_.warn("curves st", p.loc, "\"st\" on Curves is not used: a ribbon's s and t are its u and v; ignored");
       continue;
     }
-    cvars.push_back({&p, comps,
+    const std::optional<CheckedVar> c = checkVar(p, counts, "Curves request", UserComps::FloatsAndTriples, diag_);
+    if (!c) continue;
+    const bool vertex = c->cls == PClass::Vertex || c->cls == PClass::FaceVertex;
+    const bool vary = c->cls == PClass::Varying || c->cls == PClass::FaceVarying;
+    cvars.push_back({&p, c->comps,
                      vertex ? CurveRibbon::Var::Vertex : vary ? CurveRibbon::Var::Varying : CurveRibbon::Var::Constant,
-                     cls == PClass::Uniform});
+                     c->cls == PClass::Uniform});
   }
   const double scale = meanStretch(cur_.xform);
   std::vector<CurveSet::Var> vars;

@@ -244,5 +244,5 @@ TEST(Curves, PrimitiveVariablesFollowTheirStorageClass) {
   EXPECT_NEAR(a[2], 0.f, 1e-4f);
   EXPECT_NEAR(b[0], 0.f, 1e-4f);
   EXPECT_NEAR(b[2], 1.f, 1e-4f);
-  EXPECT_EQ(diag.count("curves primvar k"), 1);
+  EXPECT_EQ(diag.count("primvar size k"), 1);
 }

@@ -544,3 +544,63 @@ TEST(PrimitiveVariables, TypedPointsReachShadersInCameraSpaceAsPDoes) {
     EXPECT_NEAR(nrm->data[2], 0.f, 1e-5f);
   });
 }
+
+TEST(PrimitiveVariables, EveryMeshLikePrimitiveSizesThemByTheSameRules) {
+  // Polygons, patch meshes, subdivision meshes and curves check their
+  // primitive variables in one place (dicing/primvars.h): a variable whose
+  // size is not what its class asks on that primitive is said once, with
+  // the count it needs, and left out; an undeclared user name too; a
+  // right-sized one is used without a word; a standard name (Cs) is typed
+  // by its name. The counts: two quads on 6 points (varying 6, uniform 2,
+  // facevarying 8), a bicubic 4 x 4 patch mesh (one patch: varying 4,
+  // vertex 16), the quads as a subdivision mesh, two cubic curves of 4
+  // points (varying 4: two segment ends each, vertex 8, uniform 2).
+  struct Case {
+    std::string request;  // with %v: the variables
+    int varying, vertex, uniform;
+  };
+  const std::string p6 = "\"P\" [0 0 0 1 0 0 2 0 0 0 1 0 1 1 0 2 1 0]";
+  std::string p16, p8;
+  for (int j = 0; j < 4; ++j)
+    for (int i = 0; i < 4; ++i) p16 += std::to_string(i) + " " + std::to_string(j) + " 0 ";
+  for (int k = 0; k < 8; ++k) p8 += std::to_string(k % 4) + " " + std::to_string(k / 4) + " 0 ";
+  const std::vector<Case> cases = {
+      {"PointsPolygons [4 4] [0 1 4 3 1 2 5 4] " + p6 + " %v", 6, 6, 2},
+      {"Basis \"b-spline\" 1 \"b-spline\" 1 PatchMesh \"bicubic\" 4 \"nonperiodic\" 4 \"nonperiodic\" \"P\" [" + p16 +
+           "] %v",
+       4, 16, 1},
+      {"SubdivisionMesh \"catmull-clark\" [4 4] [0 1 4 3 1 2 5 4] [\"interpolateboundary\"] [0 0] [] [] " + p6 + " %v", 6,
+       6, 2},
+      {"Basis \"b-spline\" 1 \"b-spline\" 1 Curves \"cubic\" [4 4] \"nonperiodic\" \"P\" [" + p8 +
+           "] \"constantwidth\" [0.1] %v",
+       4, 8, 2}};
+  for (const Case& c : cases) {
+    auto vals = [](int n) {
+      std::string s;
+      for (int i = 0; i < n; ++i) s += "0.5 ";
+      return "[" + s + "]";
+    };
+    std::string vars = "\"varying float ok\" " + vals(c.varying) + " \"vertex float okv\" " + vals(c.vertex) +
+                       " \"uniform float oku\" " + vals(c.uniform) + " \"varying float k\" " + vals(c.varying + 1) +
+                       " \"vertex color kc\" " + vals(c.vertex) + " \"q\" [1] \"Cs\" " + vals(3 * c.varying);
+    std::string req = c.request;
+    req.replace(req.find("%v"), 2, vars);
+    Diagnostics diag;
+    diag.setLevel(Diagnostics::Level::Quiet);
+    renderRib("Format 16 16 1\nProjection \"perspective\" \"fov\" 60\nTranslate -1 -0.5 4\nWorldBegin\n" + req +
+                  "\nWorldEnd\n",
+              1, &diag);
+    SCOPED_TRACE(c.request.substr(0, 30));
+    EXPECT_EQ(diag.count("primvar size k"), 1);
+    EXPECT_EQ(diag.count("primvar size kc"), 1);  // a colour needs three values a vertex
+    EXPECT_EQ(diag.count("primvar undeclared q"), 1);
+    for (const char* fine : {"ok", "okv", "oku", "Cs"}) {
+      EXPECT_EQ(diag.count(std::string("primvar size ") + fine), 0) << fine;
+      EXPECT_EQ(diag.count(std::string("primvar undeclared ") + fine), 0) << fine;
+    }
+    bool said = false;
+    for (const std::string& m : diag.messages())
+      said |= m.find("\"k\" (varying) needs " + std::to_string(c.varying) + " values") != std::string::npos;
+    EXPECT_TRUE(said) << "the varying count of this primitive is not in the warning";
+  }
+}
