@@ -2,6 +2,8 @@
 // (each through its basis to Bezier form), with the primitive variables of
 // every storage class and neighbours linked so shared sides agree bit for bit.
 #include "dicing/patches.h"
+
+#include "dicing/face_source.h"
 #include "dicing/patches_internal.h"
 #include "dicing/polygons.h"
 #include "dicing/primvars.h"
@@ -125,12 +127,12 @@ void cornerValues(const MeshVar& v, const MeshShape& sh, int iu, int iv, int com
   }
 }
 
-/// Bilinear: each cell a BilinearPatch, its corners the mesh points.
-void makeBilinearCells(const MeshShape& sh, const std::vector<V4d>& pts, const std::vector<MeshVar>& vars,
-                       const std::shared_ptr<const Attributes>& attrs, bool flip,
-                       std::vector<std::unique_ptr<Surface>>& out) {
-  for (int iv = 0; iv < sh.nvp; ++iv)
-    for (int iu = 0; iu < sh.nup; ++iu) {
+/// Bilinear cell (iu, iv) as a BilinearPatch, its corners the mesh points.
+std::unique_ptr<BilinearPatch> bilinearCell(const MeshShape& sh, const std::vector<V4d>& pts,
+                                            const std::vector<MeshVar>& vars,
+                                            const std::shared_ptr<const Attributes>& attrs, bool flip, int iu, int iv) {
+  {
+    {
       Corner c[4];
       unsigned has = 0;
       const int ci[4] = {sh.wrapU(iu), sh.wrapU(iu + 1), sh.wrapU(iu), sh.wrapU(iu + 1)};
@@ -175,8 +177,17 @@ void makeBilinearCells(const MeshShape& sh, const std::vector<V4d>& pts, const s
       auto bp = std::make_unique<BilinearPatch>(c, has, V3f(0.f), attrs, flip);
       bp->setRange(range);
       for (auto& cv : user) bp->vars().push_back(cv);
-      out.push_back(std::move(bp));
+      return bp;
     }
+  }
+}
+
+/// Bilinear: each cell a BilinearPatch.
+void makeBilinearCells(const MeshShape& sh, const std::vector<V4d>& pts, const std::vector<MeshVar>& vars,
+                       const std::shared_ptr<const Attributes>& attrs, bool flip,
+                       std::vector<std::unique_ptr<Surface>>& out) {
+  for (int iv = 0; iv < sh.nvp; ++iv)
+    for (int iu = 0; iu < sh.nup; ++iu) out.push_back(bilinearCell(sh, pts, vars, attrs, flip, iu, iv));
 }
 
 /// The Bezier control nets of a bicubic mesh's patches (points, and each
@@ -329,22 +340,95 @@ void makeBicubicPatches(const PatchMeshDesc& m, const MeshShape& sh, const std::
 
 }  // namespace
 
-void makePatchMesh(const PatchMeshDesc& m, const M44d& toCamera, std::shared_ptr<const Attributes> attrs,
-                   bool flip, const FileLoc& loc, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out) {
-  const char* what = m.bicubic ? "bicubic patch" : "bilinear patch";
-  const MeshShape sh = shapeOf(m, loc, what);
+namespace {
+
+/// A patch mesh checked, its points in camera space (homogeneous) and its
+/// variables sized.
+struct PreparedMesh {
+  MeshShape sh;
   int pcomps = 3;
-  const Param* P = positions(m.params, pcomps, loc, what);
+  std::vector<MeshVar> vars;
+  std::vector<V4d> pts;
+};
+
+PreparedMesh prepare(const PatchMeshDesc& m, const M44d& toCamera, const FileLoc& loc, Diagnostics& diag) {
+  const char* what = m.bicubic ? "bicubic patch" : "bilinear patch";
+  PreparedMesh r;
+  r.sh = shapeOf(m, loc, what);
+  const Param* P = positions(m.params, r.pcomps, loc, what);
   const size_t npts = size_t(m.nu) * size_t(m.nv);
-  if (P->nums.size() != npts * size_t(pcomps))
-    throw SceneError(P->loc, std::string("\"") + P->name + "\" needs " + std::to_string(npts * size_t(pcomps)) +
+  if (P->nums.size() != npts * size_t(r.pcomps))
+    throw SceneError(P->loc, std::string("\"") + P->name + "\" needs " + std::to_string(npts * size_t(r.pcomps)) +
                                  " values for " + std::to_string(m.nu) + " x " + std::to_string(m.nv) + " points, got " +
                                  std::to_string(P->nums.size()));
-  const std::vector<MeshVar> vars = meshVars(m, sh, diag);
-  std::vector<V4d> pts(npts);
-  for (size_t i = 0; i < npts; ++i) pts[i] = homogeneous(*P, i, pcomps, m.nu, m.nv, toCamera);
-  if (m.bicubic) makeBicubicPatches(m, sh, pts, pcomps, vars, attrs, flip, out);
-  else makeBilinearCells(sh, pts, vars, attrs, flip, out);
+  r.vars = meshVars(m, r.sh, diag);
+  r.pts.resize(npts);
+  for (size_t i = 0; i < npts; ++i) r.pts[i] = homogeneous(*P, i, r.pcomps, m.nu, m.nv, toCamera);
+  return r;
+}
+
+/// A large bilinear patch mesh held once (its request, camera-space points
+/// and checked variables), its cells made into BilinearPatches where
+/// buckets need them, in the Morton order of their first corners.
+class BilinearCells final : public FaceSource {
+ public:
+  BilinearCells(PatchMeshDesc m, const M44d& toCamera, std::shared_ptr<const Attributes> attrs, bool flip,
+                const FileLoc& loc, Diagnostics& diag)
+      : desc_(std::move(m)), attrs_(std::move(attrs)), flip_(flip) {
+    mesh_ = prepare(desc_, toCamera, loc, diag);  // (its variables point into desc_'s parameters)
+    const MeshShape& sh = mesh_.sh;
+    Imath::Box3d box;
+    for (const V4d& h : mesh_.pts) box.extendBy(V3d(h.x / h.w, h.y / h.w, h.z / h.w));
+    std::vector<V3d> first(size_t(sh.nup) * size_t(sh.nvp));
+    for (size_t k = 0; k < first.size(); ++k) {
+      const V4d& h = mesh_.pts[sh.point(int(k % size_t(sh.nup)), int(k / size_t(sh.nup)))];
+      first[k] = V3d(h.x / h.w, h.y / h.w, h.z / h.w);
+    }
+    order_ = mortonOrder(first, box);
+    boxBlocks();
+  }
+  size_t size() const override { return order_.size(); }
+  const Attributes& attributes() const override { return *attrs_; }
+  void make(size_t i0, size_t i1, Diagnostics&, std::vector<std::unique_ptr<Surface>>& out) const override {
+    const size_t nup = size_t(mesh_.sh.nup);
+    for (size_t i = i0; i < i1; ++i)
+      out.push_back(bilinearCell(mesh_.sh, mesh_.pts, mesh_.vars, attrs_, flip_, int(order_[i] % nup), int(order_[i] / nup)));
+  }
+
+ private:
+  Box3f piecesBound(size_t i0, size_t i1) const override {
+    // A cell's corners (BilinearPatch's own bound, before its rounding pad).
+    const MeshShape& sh = mesh_.sh;
+    Box3f b;
+    for (size_t i = i0; i < i1; ++i) {
+      const int iu = int(order_[i] % size_t(sh.nup)), iv = int(order_[i] / size_t(sh.nup));
+      for (int k = 0; k < 4; ++k) {
+        const V4d& h = mesh_.pts[sh.point(sh.wrapU(iu + (k & 1)), sh.wrapV(iv + (k >> 1)))];
+        b.extendBy(V3f(V3d(h.x / h.w, h.y / h.w, h.z / h.w)));
+      }
+    }
+    return b;
+  }
+  PatchMeshDesc desc_;
+  PreparedMesh mesh_;
+  std::shared_ptr<const Attributes> attrs_;
+  bool flip_;
+  std::vector<uint32_t> order_;
+};
+
+}  // namespace
+
+void makePatchMesh(const PatchMeshDesc& m, const M44d& toCamera, std::shared_ptr<const Attributes> attrs,
+                   bool flip, const FileLoc& loc, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out) {
+  const PreparedMesh pm = prepare(m, toCamera, loc, diag);
+  if (m.bicubic) makeBicubicPatches(m, pm.sh, pm.pts, pm.pcomps, pm.vars, attrs, flip, out);
+  else makeBilinearCells(pm.sh, pm.pts, pm.vars, attrs, flip, out);
+}
+
+std::shared_ptr<const FaceSource> makeBilinearPatchCells(PatchMeshDesc m, const M44d& toCamera,
+                                                         std::shared_ptr<const Attributes> attrs, bool flip,
+                                                         const FileLoc& loc, Diagnostics& diag) {
+  return std::make_shared<const BilinearCells>(std::move(m), toCamera, std::move(attrs), flip, loc, diag);
 }
 
 }  // namespace spangle

@@ -25,6 +25,7 @@
 namespace spangle {
 
 class Diagnostics;
+class FaceSource;
 using V4d = Imath::V4d;
 
 /// A primitive variable given at a patch's control points: interpolated
@@ -121,6 +122,11 @@ struct PatchMeshDesc {
 /// Validates and appends one surface per patch. Throws SceneError at loc.
 void makePatchMesh(const PatchMeshDesc& mesh, const M44d& toCamera, std::shared_ptr<const Attributes> attrs,
                    bool flipNormals, const FileLoc& loc, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out);
+/// A bilinear mesh (not bicubic) held once, its cells made where buckets
+/// need them (a large mesh: the scene keeps runs of them).
+std::shared_ptr<const FaceSource> makeBilinearPatchCells(PatchMeshDesc mesh, const M44d& toCamera,
+                                                         std::shared_ptr<const Attributes> attrs, bool flipNormals,
+                                                         const FileLoc& loc, Diagnostics& diag);
 
 /// A NuPatch request.
 struct NuPatchDesc {

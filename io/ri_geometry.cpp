@@ -579,6 +579,13 @@ void RiBuilder::patchMesh(const char* request, const std::string& type, int nu, 
   m.ubasis = basisOf(a.ubasis, a.ustep);
   m.vbasis = basisOf(a.vbasis, a.vstep);
   m.params = params;
+  if (!m.bicubic && !inMotion_ && solids_.empty() && size_t(nu) * size_t(nv) > 2 * kFacesALeaf) {
+    // Held once; its cells made where buckets need them. (A bicubic mesh's
+    // Bezier nets share their boundary rows in mesh order, so its patches
+    // are made together.)
+    addFaceRuns(makeBilinearPatchCells(std::move(m), cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_), request);
+    return;
+  }
   std::vector<std::unique_ptr<spangle::Surface>> v;
   makePatchMesh(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
   addSurfaces(std::move(v), request);

@@ -549,6 +549,25 @@ TEST(PolygonMesh, ALargeMeshMakesItsFacesWhereBucketsNeedThem) {
   EXPECT_TRUE(samePixels(lazy.r, lazy2.r));
 }
 
+namespace {
+/// A large mesh's runs, made by the buckets that reach them, draw the
+/// pixels of the same runs all made before the frame, at 1 and 2 threads:
+/// the scene holds one deferred run and no surface, and `pieces` surfaces
+/// are made (each once).
+void expectRunsDrawWhatTheyMake(const std::string& rib, size_t pieces, uint64_t minMicropolygons) {
+  Counted lazy = renderCounted(rib, 1);
+  Counted lazy2 = renderCounted(rib, 2);
+  Counted eager = renderCounted(rib, 2, true);
+  EXPECT_EQ(lazy.surfaces, 0u);
+  EXPECT_EQ(lazy.deferred, 1u);
+  EXPECT_EQ(lazy.r.result.stats.primitives, pieces);
+  EXPECT_EQ(eager.r.result.stats.primitives, pieces);
+  EXPECT_GT(eager.r.result.stats.micropolygons, minMicropolygons);
+  EXPECT_TRUE(samePixels(lazy.r, eager.r));
+  EXPECT_TRUE(samePixels(lazy.r, lazy2.r));
+}
+}  // namespace
+
 TEST(SubdivisionMesh, ALargeMeshMakesItsSubFacesWhereBucketsNeedThem) {
   // A subdivision mesh of thousands of sub-faces is held once, its sub-faces
   // in runs of the Morton order of their corner vertices, made into
@@ -592,16 +611,7 @@ TEST(SubdivisionMesh, ALargeMeshMakesItsSubFacesWhereBucketsNeedThem) {
       "Format 96 64 1\nPixelSamples 2 2\nOption \"limits\" \"bucketsize\" [8]\nProjection \"perspective\" \"fov\" "
       "[40]\nTranslate 0 0 4\nRotate -35 1 0 0\nRotate 20 0 1 0\nWorldBegin\nLightSource \"distantlight\" 1 \"from\" "
       "[1 1 -2]\nSurface \"plastic\"\n" + mesh + "WorldEnd\n";
-  Counted lazy = renderCounted(rib, 1);
-  Counted lazy2 = renderCounted(rib, 2);
-  Counted eager = renderCounted(rib, 2, true);
-  EXPECT_EQ(lazy.surfaces, 0u);
-  EXPECT_EQ(lazy.deferred, 1u);
-  EXPECT_EQ(lazy.r.result.stats.primitives, corners);  // a sub-face a corner, each made once
-  EXPECT_EQ(eager.r.result.stats.primitives, corners);
-  EXPECT_GT(eager.r.result.stats.micropolygons, 3000u);
-  EXPECT_TRUE(samePixels(lazy.r, eager.r));
-  EXPECT_TRUE(samePixels(lazy.r, lazy2.r));
+  expectRunsDrawWhatTheyMake(rib, corners /* a sub-face a corner */, 3000);
 }
 
 TEST(Curves, ALargeRequestMakesItsCurvesWhereBucketsNeedThem) {
@@ -631,16 +641,32 @@ TEST(Curves, ALargeRequestMakesItsCurvesWhereBucketsNeedThem) {
       "[40]\nTranslate 0 0 4\nRotate -20 1 0 0\nWorldBegin\nSurface \"constant\"\nBasis \"b-spline\" 1 \"b-spline\" 1\n"
       "Declare \"id\" \"uniform float\"\nCurves \"cubic\" [" + nv + "] \"nonperiodic\" \"P\" [" + P + "] \"width\" [" +
       width + "] \"vertex color Cs\" [" + Cs + "] \"id\" [" + id + "]\nWorldEnd\n";
-  Counted lazy = renderCounted(rib, 1);
-  Counted lazy2 = renderCounted(rib, 2);
-  Counted eager = renderCounted(rib, 2, true);
-  EXPECT_EQ(lazy.surfaces, 0u);
-  EXPECT_EQ(lazy.deferred, 1u);
-  EXPECT_EQ(lazy.r.result.stats.primitives, curves);
-  EXPECT_EQ(eager.r.result.stats.primitives, curves);
-  EXPECT_GT(eager.r.result.stats.micropolygons, 1000u);
-  EXPECT_TRUE(samePixels(lazy.r, eager.r));
-  EXPECT_TRUE(samePixels(lazy.r, lazy2.r));
+  expectRunsDrawWhatTheyMake(rib, curves, 1000);
+}
+
+TEST(PatchMesh, ALargeBilinearMeshMakesItsCellsWhereBucketsNeedThem) {
+  // A bilinear patch mesh of hundreds of cells is held once (its points in
+  // camera space, its variables checked), its cells in runs of the Morton
+  // order of their first corners made when a bucket first needs a run. The
+  // same pixels as every run made at once: a wavy sheet periodic in u,
+  // vertex colours, varying st, 4-pixel buckets.
+  const int nu = 24, nv = 16;
+  std::string P, Cs, st;
+  for (int j = 0; j < nv; ++j)
+    for (int i = 0; i < nu; ++i) {
+      const double a = 2 * M_PI * i / nu, y = 2.4 * j / (nv - 1) - 1.2;
+      P += std::to_string(1.4 * std::cos(a)) + " " + std::to_string(y) + " " +
+           std::to_string(1.4 * std::sin(a) + 0.1 * std::sin(5 * y)) + " ";
+      Cs += std::to_string(double(i) / nu) + " " + std::to_string(double(j) / nv) + " 0.5 ";
+    }
+  for (int j = 0; j < nv; ++j)
+    for (int i = 0; i < nu; ++i) st += std::to_string(double(i) / nu) + " " + std::to_string(double(j) / nv) + " ";
+  const std::string rib =
+      "Format 96 64 1\nPixelSamples 2 2\nOption \"limits\" \"bucketsize\" [4]\nProjection \"perspective\" \"fov\" "
+      "[40]\nTranslate 0 0 5\nRotate -25 1 0 0\nWorldBegin\nLightSource \"distantlight\" 1 \"from\" [1 1 -2]\n"
+      "Surface \"plastic\"\nPatchMesh \"bilinear\" " + std::to_string(nu) + " \"periodic\" " + std::to_string(nv) +
+      " \"nonperiodic\" \"P\" [" + P + "] \"vertex color Cs\" [" + Cs + "] \"st\" [" + st + "]\nWorldEnd\n";
+  expectRunsDrawWhatTheyMake(rib, size_t(nu) * size_t(nv - 1), 1000);
 }
 
 TEST(ObjectInstance, InstancesOfALargeMeshShareItsShape) {
