@@ -416,6 +416,74 @@ class BilinearCells final : public FaceSource {
   std::vector<uint32_t> order_;
 };
 
+/// A large bicubic patch mesh held once: its patches' Bezier nets (made
+/// together, their shared rows copied in mesh order) and who shares each
+/// side and corner, its patches made where buckets need them, in the Morton
+/// order of their first corners, pointing into the nets for their
+/// neighbours' normals.
+class BicubicPatches final : public FaceSource, public std::enable_shared_from_this<BicubicPatches> {
+ public:
+  BicubicPatches(PatchMeshDesc m, const M44d& toCamera, std::shared_ptr<const Attributes> attrs, bool flip,
+                 const FileLoc& loc, Diagnostics& diag)
+      : desc_(std::move(m)), attrs_(std::move(attrs)), flip_(flip) {
+    mesh_ = prepare(desc_, toCamera, loc, diag);  // (its variables point into desc_'s parameters)
+    nets_ = bezierNets(desc_, mesh_.sh, mesh_.pts, mesh_.pcomps, mesh_.vars);
+    std::vector<V4d>().swap(mesh_.pts);
+    for (const auto& n : nets_.points) netPtrs_.push_back(n.data());
+    const MeshShape& sh = mesh_.sh;
+    links_ = linkNets(netPtrs_, 3, 3, sh.nup, sh.nvp, desc_.uperiodic, desc_.vperiodic);
+    Imath::Box3d box;
+    std::vector<V3d> first(nets_.points.size());
+    for (size_t k = 0; k < first.size(); ++k) {
+      const V4d& h = nets_.points[k][0];
+      first[k] = V3d(h.x / h.w, h.y / h.w, h.z / h.w);
+      box.extendBy(first[k]);
+    }
+    order_ = mortonOrder(first, box);
+    boxBlocks();
+  }
+  size_t size() const override { return order_.size(); }
+  const Attributes& attributes() const override { return *attrs_; }
+  void make(size_t i0, size_t i1, Diagnostics&, std::vector<std::unique_ptr<Surface>>& out) const override {
+    for (size_t i = i0; i < i1; ++i) {
+      auto bp = patch(order_[i]);
+      bp->keep(shared_from_this());
+      out.push_back(std::move(bp));
+    }
+  }
+
+ private:
+  std::unique_ptr<BezierPatch> patch(size_t k) const {
+    const MeshShape& sh = mesh_.sh;
+    const int iu = int(k % size_t(sh.nup)), iv = int(k / size_t(sh.nup));
+    const double range[4] = {double(iu) / sh.nup, double(iu + 1) / sh.nup, double(iv) / sh.nvp,
+                             double(iv + 1) / sh.nvp};
+    auto bp = std::make_unique<BezierPatch>(3, 3, nets_.points[k], range, attrs_, flip_);
+    bp->setOrder(int(k));
+    attachVars(*bp, sh, mesh_.vars, nets_.vars[k], iu, iv);
+    applyLinks(*bp, k, links_, netPtrs_);
+    return bp;
+  }
+  Box3f piecesBound(size_t i0, size_t i1) const override {
+    // Each patch's own bound (its net's hull where the weights are positive).
+    Box3f b;
+    for (size_t i = i0; i < i1; ++i) {
+      const BezierPatch bp(3, 3, nets_.points[order_[i]], kWhole, attrs_, flip_);
+      b.extendBy(bp.bound(0, 1, 0, 1));
+    }
+    return b;
+  }
+  static constexpr double kWhole[4] = {0, 1, 0, 1};
+  PatchMeshDesc desc_;
+  PreparedMesh mesh_;
+  BezierNets nets_;
+  std::vector<const V4d*> netPtrs_;
+  MeshLinks links_;
+  std::shared_ptr<const Attributes> attrs_;
+  bool flip_;
+  std::vector<uint32_t> order_;
+};
+
 }  // namespace
 
 void makePatchMesh(const PatchMeshDesc& m, const M44d& toCamera, std::shared_ptr<const Attributes> attrs,
@@ -425,9 +493,12 @@ void makePatchMesh(const PatchMeshDesc& m, const M44d& toCamera, std::shared_ptr
   else makeBilinearCells(pm.sh, pm.pts, pm.vars, attrs, flip, out);
 }
 
-std::shared_ptr<const FaceSource> makeBilinearPatchCells(PatchMeshDesc m, const M44d& toCamera,
-                                                         std::shared_ptr<const Attributes> attrs, bool flip,
-                                                         const FileLoc& loc, Diagnostics& diag) {
+std::shared_ptr<const FaceSource> makePatchMeshFaces(PatchMeshDesc&& m, const M44d& toCamera,
+                                                     std::shared_ptr<const Attributes> attrs, bool flip,
+                                                     const FileLoc& loc, Diagnostics& diag, size_t atLeast) {
+  const MeshShape sh = shapeOf(m, loc, m.bicubic ? "bicubic patch" : "bilinear patch");
+  if (size_t(sh.nup) * size_t(sh.nvp) <= atLeast) return nullptr;
+  if (m.bicubic) return std::make_shared<const BicubicPatches>(std::move(m), toCamera, std::move(attrs), flip, loc, diag);
   return std::make_shared<const BilinearCells>(std::move(m), toCamera, std::move(attrs), flip, loc, diag);
 }
 

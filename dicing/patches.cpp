@@ -97,25 +97,48 @@ BezierPatch::BezierPatch(int degU, int degV, std::vector<V4d> cp, const double r
     : Surface(std::move(attrs), flipNormals), degU_(degU), degV_(degV), cp_(std::move(cp)) {
   for (int k = 0; k < 4; ++k) range_[k] = range[k];
   for (const V4d& p : cp_) rational_ |= p.w != 1.0;
-  const int nu = degU_ + 1;
-  auto at = [&](int i, int j) { return cp_[size_t(j) * size_t(nu) + size_t(i)]; };
-  // Canonical direction of each side: from the smaller end control point.
-  reversed_[0] = lessPos(at(degU_, 0), at(0, 0));
-  reversed_[1] = lessPos(at(degU_, degV_), at(degU_, 0));
-  reversed_[2] = lessPos(at(degU_, degV_), at(0, degV_));
-  reversed_[3] = lessPos(at(0, degV_), at(0, 0));
+  netReversed(cp_.data(), degU_, degV_, reversed_);
 }
 
-void BezierPatch::evalHomogeneous(double u, double v, V4d& S, V4d& Su, V4d& Sv) const {
+namespace patch_detail {
+
+void netReversed(const V4d* cp, int degU, int degV, bool reversed[4]) {
+  const int nu = degU + 1;
+  auto at = [&](int i, int j) { return cp[size_t(j) * size_t(nu) + size_t(i)]; };
+  // Canonical direction of each side: from the smaller end control point.
+  reversed[0] = lessPos(at(degU, 0), at(0, 0));
+  reversed[1] = lessPos(at(degU, degV), at(degU, 0));
+  reversed[2] = lessPos(at(degU, degV), at(0, degV));
+  reversed[3] = lessPos(at(0, degV), at(0, 0));
+}
+
+void netSideRow(const V4d* cp, int degU, int degV, const bool reversed[4], int s, std::vector<V4d>& row) {
+  const int nu = degU + 1;
+  row.clear();
+  if (s == 0 || s == 2) {
+    const int j = s == 0 ? 0 : degV;
+    for (int i = 0; i <= degU; ++i) row.push_back(cp[size_t(j) * size_t(nu) + size_t(i)]);
+  } else {
+    const int i = s == 3 ? 0 : degU;
+    for (int j = 0; j <= degV; ++j) row.push_back(cp[size_t(j) * size_t(nu) + size_t(i)]);
+  }
+  if (reversed[s]) std::reverse(row.begin(), row.end());
+}
+
+}  // namespace patch_detail
+
+namespace {
+/// A net's homogeneous point and partial derivatives at (u, v).
+void netHomogeneous(const V4d* cp, int degU, int degV, double u, double v, V4d& S, V4d& Su, V4d& Sv) {
   double bu[kMaxOrder + 1], dbu[kMaxOrder + 1], bv[kMaxOrder + 1], dbv[kMaxOrder + 1];
-  bernstein(degU_, u, bu, dbu);
-  bernstein(degV_, v, bv, dbv);
+  bernstein(degU, u, bu, dbu);
+  bernstein(degV, v, bv, dbv);
   S = Su = Sv = V4d(0, 0, 0, 0);
-  const int nu = degU_ + 1;
-  for (int j = 0; j <= degV_; ++j) {
+  const int nu = degU + 1;
+  for (int j = 0; j <= degV; ++j) {
     V4d row(0, 0, 0, 0), rowU(0, 0, 0, 0);
-    for (int i = 0; i <= degU_; ++i) {
-      const V4d& p = cp_[size_t(j) * size_t(nu) + size_t(i)];
+    for (int i = 0; i <= degU; ++i) {
+      const V4d& p = cp[size_t(j) * size_t(nu) + size_t(i)];
       row += p * bu[i];
       rowU += p * dbu[i];
     }
@@ -125,14 +148,31 @@ void BezierPatch::evalHomogeneous(double u, double v, V4d& S, V4d& Su, V4d& Sv) 
   }
 }
 
-void BezierPatch::eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const {
+/// A net's point and derivatives at (u, v), projected.
+void netEval(const V4d* cp, int degU, int degV, double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) {
   V4d S, Su, Sv;
-  evalHomogeneous(u, v, S, Su, Sv);
+  netHomogeneous(cp, degU, degV, u, v, S, Su, Sv);
   const double w = S.w;
   const V3d p(S.x / w, S.y / w, S.z / w);
   P = toFloat(p);
   dPdu = toFloat((V3d(Su.x, Su.y, Su.z) - p * Su.w) / w);
   dPdv = toFloat((V3d(Sv.x, Sv.y, Sv.z) - p * Sv.w) / w);
+}
+}  // namespace
+
+void BezierPatch::evalHomogeneous(double u, double v, V4d& S, V4d& Su, V4d& Sv) const {
+  netHomogeneous(cp_.data(), degU_, degV_, u, v, S, Su, Sv);
+}
+
+void BezierPatch::eval(double u, double v, V3f& P, V3f& dPdu, V3f& dPdv) const {
+  netEval(cp_.data(), degU_, degV_, u, v, P, dPdu, dPdv);
+}
+
+V3f patch_detail::netUnitNormal(const V4d* cp, int degU, int degV, double u, double v) {
+  V3f P, du, dv;
+  netEval(cp, degU, degV, u, v, P, du, dv);
+  const V3f n = du.cross(dv);
+  return n.length2() > 1e-30f ? n.normalized() : V3f(0.f);
 }
 
 Box3f BezierPatch::bound(double u0, double u1, double v0, double v1) const {
@@ -156,30 +196,7 @@ Box3f BezierPatch::bound(double u0, double u1, double v0, double v1) const {
   return b;
 }
 
-void BezierPatch::sideRow(int s, std::vector<V4d>& row) const {
-  const int nu = degU_ + 1;
-  row.clear();
-  if (s == 0 || s == 2) {
-    const int j = s == 0 ? 0 : degV_;
-    for (int i = 0; i <= degU_; ++i) row.push_back(cp_[size_t(j) * size_t(nu) + size_t(i)]);
-  } else {
-    const int i = s == 3 ? 0 : degU_;
-    for (int j = 0; j <= degV_; ++j) row.push_back(cp_[size_t(j) * size_t(nu) + size_t(i)]);
-  }
-  if (reversed_[s]) std::reverse(row.begin(), row.end());
-}
-
-bool BezierPatch::sameSide(int s, const BezierPatch& o, int os) const {
-  std::vector<V4d> a, b;
-  sideRow(s, a);
-  o.sideRow(os, b);
-  return a == b;
-}
-
-const V4d& BezierPatch::cornerPoint(int c) const {
-  const int nu = degU_ + 1;
-  return cp_[size_t((c >> 1) * degV_ * nu + (c & 1) * degU_)];
-}
+void BezierPatch::sideRow(int s, std::vector<V4d>& row) const { netSideRow(cp_.data(), degU_, degV_, reversed_, s, row); }
 
 V3f BezierPatch::sidePoint(int s, double t, V3f* N) const {
   if (N) *N = V3f(0.f);  // (the neighbour's normal there depends on its own points)
@@ -281,12 +298,7 @@ void BezierPatch::fillVariables(Grid& g) const {
   g.dv *= float(range_[3] - range_[2]);
 }
 
-V3f BezierPatch::unitNormal(double u, double v) const {
-  V3f P, du, dv;
-  eval(u, v, P, du, dv);
-  const V3f n = du.cross(dv);
-  return n.length2() > 1e-30f ? n.normalized() : V3f(0.f);
-}
+V3f BezierPatch::unitNormal(double u, double v) const { return netUnitNormal(cp_.data(), degU_, degV_, u, v); }
 
 void BezierPatch::sideVertex(int s, double t, Grid& g, size_t k) const {
   g.P[k] = sidePoint(s, t);
@@ -294,15 +306,17 @@ void BezierPatch::sideVertex(int s, double t, Grid& g, size_t k) const {
   // vertex: a corner's owner, else the first of the side's two patches.
   V3f n(0.f);
   const int endCorner = t <= 0 ? kSideEnds[s][reversed_[s] ? 1 : 0] : t >= 1 ? kSideEnds[s][reversed_[s] ? 0 : 1] : -1;
-  if (endCorner >= 0 && corner_[endCorner].owner) {
-    n = corner_[endCorner].owner->unitNormal(corner_[endCorner].u, corner_[endCorner].v);
+  if (endCorner >= 0 && corner_[endCorner].net) {
+    n = netUnitNormal(corner_[endCorner].net, degU_, degV_, corner_[endCorner].u, corner_[endCorner].v);
   } else {
-    const BezierPatch* who = this;
+    const V4d* net = cp_.data();
     int side = s;
-    if (link_[s].other && link_[s].other->order_ < order_) who = link_[s].other, side = link_[s].side;
-    double u, v;
-    who->sideParam(side, t, u, v);
-    n = who->unitNormal(u, v);
+    bool rev = reversed_[s];
+    if (link_[s].net && link_[s].order < order_) net = link_[s].net, side = link_[s].side, rev = link_[s].reversed;
+    // (Surface::sideParam for that patch's side)
+    const double x = rev ? 1.0 - t : t;
+    const double u = side == 1 ? 1.0 : side == 3 ? 0.0 : x, v = side == 0 ? 0.0 : side == 2 ? 1.0 : x;
+    n = netUnitNormal(net, degU_, degV_, u, v);
   }
   if (n.length2() > 0.f) g.N[k] = g.Ng[k] = flipNormals() ? -n : n;
   const int ia = kSideEnds[s][reversed_[s] ? 1 : 0], ib = kSideEnds[s][reversed_[s] ? 0 : 1];
@@ -382,43 +396,80 @@ const Param* positions(const ParamList& pl, int& comps, const FileLoc& loc, cons
   throw SceneError(loc, std::string(what) + " has no \"P\", \"Pw\" or \"Pz\"");
 }
 
-void linkMesh(const std::vector<BezierPatch*>& p, int nup, int nvp, bool uper, bool vper) {
-  auto at = [&](int iu, int iv) -> BezierPatch* {
+MeshLinks linkNets(const std::vector<const V4d*>& nets, int degU, int degV, int nup, int nvp, bool uper, bool vper) {
+  MeshLinks L;
+  const size_t n = nets.size();
+  L.sides.resize(n * 4), L.corners.resize(n * 4), L.reversed.resize(n * 4);
+  std::vector<bool> rev(n * 4);
+  for (size_t k = 0; k < n; ++k) {
+    bool r[4];
+    netReversed(nets[k], degU, degV, r);
+    for (int c = 0; c < 4; ++c) L.reversed[k * 4 + size_t(c)] = r[c];
+  }
+  const int nu = degU + 1;
+  auto cornerPoint = [&](int k, int c) -> const V4d& {
+    return nets[size_t(k)][size_t((c >> 1) * degV * nu + (c & 1) * degU)];
+  };
+  auto at = [&](int iu, int iv) {
     if (uper) iu = (iu % nup + nup) % nup;
     if (vper) iv = (iv % nvp + nvp) % nvp;
-    if (iu < 0 || iu >= nup || iv < 0 || iv >= nvp) return nullptr;
-    return p[size_t(iv) * size_t(nup) + size_t(iu)];
+    if (iu < 0 || iu >= nup || iv < 0 || iv >= nvp) return -1;
+    return iv * nup + iu;
   };
+  std::vector<V4d> a, b;
   for (int iv = 0; iv < nvp; ++iv)
     for (int iu = 0; iu < nup; ++iu) {
-      BezierPatch* me = at(iu, iv);
+      const int me = at(iu, iv);
       // Sides: 0 v=0, 1 u=1, 2 v=1, 3 u=0. Neighbours only where the sides
       // are one curve (a knot of full multiplicity leaves a gap).
-      auto link = [&](int s, BezierPatch* o, int os) {
-        if (o && o != me && me->sameSide(s, *o, os)) me->setNeighbour(s, o, os);
+      auto link = [&](int s, int o, int os) {
+        if (o < 0 || o == me) return;
+        bool rm[4], ro[4];
+        for (int c = 0; c < 4; ++c) rm[c] = L.reversed[size_t(me) * 4 + size_t(c)], ro[c] = L.reversed[size_t(o) * 4 + size_t(c)];
+        netSideRow(nets[size_t(me)], degU, degV, rm, s, a);
+        netSideRow(nets[size_t(o)], degU, degV, ro, os, b);
+        if (a == b) L.sides[size_t(me) * 4 + size_t(s)] = {o, os};
       };
       link(0, at(iu, iv - 1), 2), link(1, at(iu + 1, iv), 3), link(2, at(iu, iv + 1), 0), link(3, at(iu - 1, iv), 1);
       for (int c = 0; c < 4; ++c) {
-        const int a = iu + (c & 1), b = iv + (c >> 1);  // the corner's mesh vertex
+        const int ca = iu + (c & 1), cb = iv + (c >> 1);  // the corner's mesh vertex
         // The first patch (in mesh order) around it, and the corner there.
-        BezierPatch* owner = nullptr;
         int best = 1 << 30;
-        double ou = 0, ov = 0;
+        MeshLinks::Corner owner;
         for (int dv = -1; dv <= 0; ++dv)
           for (int du = -1; du <= 0; ++du) {
-            int qu = a + du, qv = b + dv;
+            int qu = ca + du, qv = cb + dv;
             if (uper) qu = (qu % nup + nup) % nup;
             if (vper) qv = (qv % nvp + nvp) % nvp;
             if (qu < 0 || qu >= nup || qv < 0 || qv >= nvp) continue;
             const int idx = qv * nup + qu;
             // (the corner there: (-du, -dv); the same point, or not one corner)
             const int oc = (du == 0 ? 0 : 1) + (dv == 0 ? 0 : 2);
-            if (idx < best && p[size_t(idx)]->cornerPoint(oc) == me->cornerPoint(c))
-              best = idx, owner = p[size_t(idx)], ou = double(-du), ov = double(-dv);
+            if (idx < best && cornerPoint(idx, oc) == cornerPoint(me, c))
+              best = idx, owner = {idx, double(-du), double(-dv)};
           }
-        if (owner) me->setCornerOwner(c, owner, ou, ov);
+        L.corners[size_t(me) * 4 + size_t(c)] = owner;
       }
     }
+  return L;
+}
+
+void applyLinks(BezierPatch& p, size_t k, const MeshLinks& L, const std::vector<const V4d*>& nets) {
+  for (int s = 0; s < 4; ++s) {
+    const MeshLinks::Side& sd = L.sides[k * 4 + size_t(s)];
+    if (sd.other >= 0)
+      p.setNeighbour(s, nets[size_t(sd.other)], sd.other, sd.side, L.reversed[size_t(sd.other) * 4 + size_t(sd.side)] != 0);
+    const MeshLinks::Corner& c = L.corners[k * 4 + size_t(s)];
+    if (c.owner >= 0) p.setCornerOwner(s, nets[size_t(c.owner)], c.u, c.v);
+  }
+}
+
+void linkMesh(const std::vector<BezierPatch*>& p, int nup, int nvp, bool uper, bool vper) {
+  if (p.empty()) return;
+  std::vector<const V4d*> nets;
+  for (BezierPatch* q : p) nets.push_back(q->controlPoints().data());
+  const MeshLinks L = linkNets(nets, p[0]->degreeU(), p[0]->degreeV(), nup, nvp, uper, vper);
+  for (size_t k = 0; k < p.size(); ++k) applyLinks(*p[k], k, L, nets);
 }
 
 }  // namespace patch_detail

@@ -53,18 +53,21 @@ class BezierPatch final : public Surface {
   void sideVertex(int s, double t, Grid& g, size_t k) const override;
 
   /// Neighbours in a mesh, so that shared vertices get one normal (the one
-  /// displacement moves them along): across side s lies `other`'s side
-  /// `otherSide`; the side's normals come from whichever of the two is
-  /// first in the mesh (`order`). Corner c's normal comes from `owner` at
-  /// its (u, v).
+  /// displacement moves them along): across side s lies the side
+  /// `otherSide` of the patch of control net `otherNet` (the same degrees),
+  /// whose canonical direction there is `otherReversed`; the side's
+  /// normals come from whichever of the two is first in the mesh
+  /// (`order`). Corner c's normal comes from the patch of net `ownerNet` at
+  /// its (u, v). The nets are the neighbours' own (or the mesh's shared
+  /// copy of them) and outlive this patch.
   void setOrder(int k) { order_ = k; }
-  void setNeighbour(int s, const BezierPatch* other, int otherSide) { link_[s] = {other, otherSide}; }
-  void setCornerOwner(int c, const BezierPatch* owner, double u, double v) { corner_[c] = {owner, u, v}; }
-  /// Whether side s and o's side os are one curve (the same control
-  /// points): pieces a knot of full multiplicity disconnects are not.
-  bool sameSide(int s, const BezierPatch& o, int os) const;
-  /// The control point at corner c (00, 10, 01, 11).
-  const V4d& cornerPoint(int c) const;
+  int order() const { return order_; }
+  void setNeighbour(int s, const V4d* otherNet, int otherOrder, int otherSide, bool otherReversed) {
+    link_[s] = {otherNet, otherOrder, otherSide, otherReversed};
+  }
+  void setCornerOwner(int c, const V4d* ownerNet, double u, double v) { corner_[c] = {ownerNet, u, v}; }
+  /// Keeps what the neighbours' nets belong to alive as long as this patch.
+  void keep(std::shared_ptr<const void> owner) { keep_ = std::move(owner); }
   /// The unit normal at (u, v) (zero where the derivatives degenerate).
   V3f unitNormal(double u, double v) const;
 
@@ -93,13 +96,15 @@ class BezierPatch final : public Surface {
   std::vector<CornerVar> cornerStd_;
   int order_ = 0;
   struct Link {
-    const BezierPatch* other = nullptr;
-    int side = -1;
+    const V4d* net = nullptr;
+    int order = 0, side = -1;
+    bool reversed = false;
   } link_[4];
   struct CornerOwner {
-    const BezierPatch* owner = nullptr;
+    const V4d* net = nullptr;
     double u = 0, v = 0;
   } corner_[4];
+  std::shared_ptr<const void> keep_;
 };
 
 /// The basis of a bicubic patch: RenderMan's matrix M with P(u) =
@@ -122,11 +127,13 @@ struct PatchMeshDesc {
 /// Validates and appends one surface per patch. Throws SceneError at loc.
 void makePatchMesh(const PatchMeshDesc& mesh, const M44d& toCamera, std::shared_ptr<const Attributes> attrs,
                    bool flipNormals, const FileLoc& loc, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out);
-/// A bilinear mesh (not bicubic) held once, its cells made where buckets
-/// need them (a large mesh: the scene keeps runs of them).
-std::shared_ptr<const FaceSource> makeBilinearPatchCells(PatchMeshDesc mesh, const M44d& toCamera,
-                                                         std::shared_ptr<const Attributes> attrs, bool flipNormals,
-                                                         const FileLoc& loc, Diagnostics& diag);
+/// The same mesh held once, its patches made where buckets need them (the
+/// scene keeps runs of them); null, and nothing checked, if it has at
+/// most `atLeast` patches (then `mesh` is left as it was, for
+/// makePatchMesh).
+std::shared_ptr<const FaceSource> makePatchMeshFaces(PatchMeshDesc&& mesh, const M44d& toCamera,
+                                                     std::shared_ptr<const Attributes> attrs, bool flipNormals,
+                                                     const FileLoc& loc, Diagnostics& diag, size_t atLeast);
 
 /// A NuPatch request.
 struct NuPatchDesc {

@@ -579,12 +579,12 @@ void RiBuilder::patchMesh(const char* request, const std::string& type, int nu, 
   m.ubasis = basisOf(a.ubasis, a.ustep);
   m.vbasis = basisOf(a.vbasis, a.vstep);
   m.params = params;
-  if (!m.bicubic && !inMotion_ && solids_.empty() && size_t(nu) * size_t(nv) > 2 * kFacesALeaf) {
-    // Held once; its cells made where buckets need them. (A bicubic mesh's
-    // Bezier nets share their boundary rows in mesh order, so its patches
-    // are made together.)
-    addFaceRuns(makeBilinearPatchCells(std::move(m), cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_), request);
-    return;
+  if (!inMotion_ && solids_.empty()) {
+    // A large mesh is held once; its patches made where buckets need them.
+    if (auto faces = makePatchMeshFaces(std::move(m), cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, 2 * kFacesALeaf)) {
+      addFaceRuns(std::move(faces), request);
+      return;
+    }
   }
   std::vector<std::unique_ptr<spangle::Surface>> v;
   makePatchMesh(m, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);

@@ -644,12 +644,14 @@ TEST(Curves, ALargeRequestMakesItsCurvesWhereBucketsNeedThem) {
   expectRunsDrawWhatTheyMake(rib, curves, 1000);
 }
 
-TEST(PatchMesh, ALargeBilinearMeshMakesItsCellsWhereBucketsNeedThem) {
-  // A bilinear patch mesh of hundreds of cells is held once (its points in
-  // camera space, its variables checked), its cells in runs of the Morton
+TEST(PatchMesh, ALargeMeshMakesItsPatchesWhereBucketsNeedThem) {
+  // A patch mesh of hundreds of patches is held once (bilinear: its points
+  // in camera space; bicubic: its Bezier nets and who shares each side and
+  // corner; its variables checked), its patches in runs of the Morton
   // order of their first corners made when a bucket first needs a run. The
   // same pixels as every run made at once: a wavy sheet periodic in u,
-  // vertex colours, varying st, 4-pixel buckets.
+  // vertex colours, varying st, 4-pixel buckets; bilinear, and bicubic
+  // b-spline (its shared sides' normals from neighbours in other runs).
   const int nu = 24, nv = 16;
   std::string P, Cs, st;
   for (int j = 0; j < nv; ++j)
@@ -661,12 +663,20 @@ TEST(PatchMesh, ALargeBilinearMeshMakesItsCellsWhereBucketsNeedThem) {
     }
   for (int j = 0; j < nv; ++j)
     for (int i = 0; i < nu; ++i) st += std::to_string(double(i) / nu) + " " + std::to_string(double(j) / nv) + " ";
-  const std::string rib =
-      "Format 96 64 1\nPixelSamples 2 2\nOption \"limits\" \"bucketsize\" [4]\nProjection \"perspective\" \"fov\" "
-      "[40]\nTranslate 0 0 5\nRotate -25 1 0 0\nWorldBegin\nLightSource \"distantlight\" 1 \"from\" [1 1 -2]\n"
-      "Surface \"plastic\"\nPatchMesh \"bilinear\" " + std::to_string(nu) + " \"periodic\" " + std::to_string(nv) +
-      " \"nonperiodic\" \"P\" [" + P + "] \"vertex color Cs\" [" + Cs + "] \"st\" [" + st + "]\nWorldEnd\n";
-  expectRunsDrawWhatTheyMake(rib, size_t(nu) * size_t(nv - 1), 1000);
+  std::string varying;  // bicubic b-spline: 24 x 14 varying points (13 patches in v)
+  for (int j = 0; j < nv - 2; ++j)
+    for (int i = 0; i < nu; ++i) varying += std::to_string(double(i) / nu) + " " + std::to_string(double(j) / nv) + " ";
+  for (const bool bicubic : {false, true}) {
+    SCOPED_TRACE(bicubic ? "bicubic" : "bilinear");
+    const std::string rib =
+        "Format 96 64 1\nPixelSamples 2 2\nOption \"limits\" \"bucketsize\" [4]\nProjection \"perspective\" \"fov\" "
+        "[40]\nTranslate 0 0 5\nRotate -25 1 0 0\nWorldBegin\nLightSource \"distantlight\" 1 \"from\" [1 1 -2]\n"
+        "Surface \"plastic\"\nBasis \"b-spline\" 1 \"b-spline\" 1\nPatchMesh \"" +
+        std::string(bicubic ? "bicubic" : "bilinear") + "\" " + std::to_string(nu) + " \"periodic\" " +
+        std::to_string(nv) + " \"nonperiodic\" \"P\" [" + P + "] \"vertex color Cs\" [" + Cs + "] \"st\" [" +
+        (bicubic ? varying : st) + "]\nWorldEnd\n";
+    expectRunsDrawWhatTheyMake(rib, size_t(nu) * size_t(bicubic ? nv - 3 : nv - 1), 1000);
+  }
 }
 
 TEST(ObjectInstance, InstancesOfALargeMeshShareItsShape) {

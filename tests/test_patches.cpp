@@ -4,6 +4,7 @@
 // layer, an overlap doubles one) at any shading rate and distance.
 
 #include "dicing/dicer.h"
+#include "dicing/face_source.h"
 #include "dicing/patches.h"
 #include "surface_util.h"
 #include "shading/color.h"
@@ -355,5 +356,75 @@ TEST(RealScenes, PatchAndSubdivisionScenesRenderWhole) {
     EXPECT_GT(surfaces, 0u) << scene;
     EXPECT_EQ(nan, 0) << scene;
     EXPECT_GT(sum, 1.0) << scene;
+  }
+}
+
+TEST(PatchMesh, PatchesMadeFromTheSharedNetsAreThePatchesMadeTogether) {
+  // A large bicubic mesh's patches are made where buckets need them from
+  // nets kept once (BicubicPatches), their neighbours and corner owners
+  // pointing into those nets; made together (makePatchMesh) they point into
+  // each other. Every point, every shared side's vertex (the position and
+  // the one normal displacement moves it along: a neighbour's, or a corner
+  // owner's) and every bound must be the same bits either way: a periodic
+  // b-spline mesh (wrapping in u, so the seam's neighbours too) with vertex
+  // colours and a Bezier mesh with a C0 row (a crease: no shared normal).
+  struct Mesh {
+    const char* basis;
+    int step, nu, nv;
+    bool uper;
+  };
+  for (const Mesh& mc : {Mesh{"b-spline", 1, 24, 12, true}, Mesh{"bezier", 3, 34, 16, false}}) {
+    PatchMeshDesc m;
+    m.bicubic = true;
+    m.nu = mc.nu, m.nv = mc.nv;
+    m.uperiodic = mc.uper;
+    ASSERT_TRUE(basisFromName(mc.basis, m.ubasis));
+    ASSERT_TRUE(basisFromName(mc.basis, m.vbasis));
+    m.ubasis.step = m.vbasis.step = mc.step;
+    ParamList& pl = m.params;
+    Param P, Cs;
+    P.name = "P";
+    Cs.name = "Cs";
+    Cs.decl = parseDeclaration("vertex color")->decl;
+    for (int j = 0; j < mc.nv; ++j)
+      for (int i = 0; i < mc.nu; ++i) {
+        const double a = 2 * M_PI * i / mc.nu, y = 0.2 * j;
+        const double r = mc.uper ? 1.5 : 1.0, x = mc.uper ? r * std::cos(a) : 0.1 * i;
+        const double z = (mc.uper ? r * std::sin(a) : 0.3 * std::sin(0.7 * i)) + (j == 6 ? 0.2 : 0.0) + 5;
+        for (double c : {x, y - 1.0, z}) P.nums.push_back(c);
+        for (double c : {double(i) / mc.nu, double(j) / mc.nv, 0.5}) Cs.nums.push_back(c);
+      }
+    pl.items().push_back(std::move(P));
+    pl.items().push_back(std::move(Cs));
+    auto attrs = std::make_shared<Attributes>();
+    Diagnostics diag;
+    std::vector<std::unique_ptr<Surface>> together;
+    makePatchMesh(m, M44d(), attrs, false, FileLoc{}, diag, together);
+    PatchMeshDesc copy = m;
+    std::shared_ptr<const FaceSource> src = makePatchMeshFaces(std::move(copy), M44d(), attrs, false, FileLoc{}, diag, 16);
+    ASSERT_TRUE(src);
+    ASSERT_EQ(src->size(), together.size());
+    std::vector<std::unique_ptr<Surface>> made;
+    src->make(0, src->size(), diag, made);
+    int compared = 0;
+    for (const auto& s : made) {
+      const auto* a = dynamic_cast<const BezierPatch*>(s.get());
+      ASSERT_TRUE(a);
+      const auto* b = dynamic_cast<const BezierPatch*>(together[size_t(a->order())].get());
+      ASSERT_TRUE(b);
+      const Box3f ba = a->bound(0, 1, 0, 1), bb = b->bound(0, 1, 0, 1);
+      EXPECT_TRUE(ba.min == bb.min && ba.max == bb.max);
+      for (int side = 0; side < 4; ++side)
+        for (double t : {0.0, 0.3, 1.0}) {
+          Grid ga, gb;
+          for (Grid* g : {&ga, &gb}) g->resize(1, 1);
+          a->sideVertex(side, t, ga, 0);
+          b->sideVertex(side, t, gb, 0);
+          EXPECT_TRUE(ga.P[0] == gb.P[0] && ga.N[0] == gb.N[0] && ga.Cs[0] == gb.Cs[0])
+              << mc.basis << " patch " << a->order() << " side " << side << " t " << t;
+          ++compared;
+        }
+    }
+    EXPECT_EQ(compared, int(together.size()) * 12);
   }
 }
