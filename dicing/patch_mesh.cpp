@@ -432,14 +432,7 @@ class BicubicPatches final : public FaceSource, public std::enable_shared_from_t
     for (const auto& n : nets_.points) netPtrs_.push_back(n.data());
     const MeshShape& sh = mesh_.sh;
     links_ = linkNets(netPtrs_, 3, 3, sh.nup, sh.nvp, desc_.uperiodic, desc_.vperiodic);
-    Imath::Box3d box;
-    std::vector<V3d> first(nets_.points.size());
-    for (size_t k = 0; k < first.size(); ++k) {
-      const V4d& h = nets_.points[k][0];
-      first[k] = V3d(h.x / h.w, h.y / h.w, h.z / h.w);
-      box.extendBy(first[k]);
-    }
-    order_ = mortonOrder(first, box);
+    order_ = netsOrder(nets_.points);
     boxBlocks();
   }
   size_t size() const override { return order_.size(); }

@@ -1,10 +1,13 @@
 #include "dicing/patches.h"
 
+#include "dicing/face_source.h"
+
 #include "dicing/patches_internal.h"
 #include "dicing/polygons.h"
 #include "dicing/primvars.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <string>
 
@@ -123,6 +126,17 @@ void netSideRow(const V4d* cp, int degU, int degV, const bool reversed[4], int s
     for (int j = 0; j <= degV; ++j) row.push_back(cp[size_t(j) * size_t(nu) + size_t(i)]);
   }
   if (reversed[s]) std::reverse(row.begin(), row.end());
+}
+
+std::vector<uint32_t> netsOrder(const std::vector<std::vector<V4d>>& nets) {
+  Imath::Box3d box;
+  std::vector<V3d> first(nets.size());
+  for (size_t k = 0; k < first.size(); ++k) {
+    const V4d& h = nets[k][0];
+    first[k] = V3d(h.x / h.w, h.y / h.w, h.z / h.w);
+    box.extendBy(first[k]);
+  }
+  return mortonOrder(first, box);
 }
 
 }  // namespace patch_detail
@@ -536,8 +550,19 @@ void bezierSegments(std::vector<double>& knots, std::vector<std::vector<V4d>>& r
 
 }  // namespace
 
-void makeNuPatch(const NuPatchDesc& n, const M44d& toCamera, std::shared_ptr<const Attributes> attrs, bool flip,
-                 const FileLoc& loc, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out) {
+namespace {
+
+/// A NuPatch's knot spans inside its ranges as Bezier nets of its degrees,
+/// row-major (nus x nvs), with each span's range of the knots.
+struct NuSpans {
+  int du = 0, dv = 0, nus = 0, nvs = 0;
+  std::vector<std::vector<V4d>> nets;
+  std::vector<std::array<double, 4>> ranges;
+};
+
+/// Checks the NuPatch and cuts it into spans; none if nothing is in range.
+NuSpans nuSpans(const NuPatchDesc& n, const M44d& toCamera, const FileLoc& loc, Diagnostics& diag) {
+  NuSpans out;
   if (n.uorder < 2 || n.vorder < 2 || n.uorder > kMaxOrder || n.vorder > kMaxOrder)
     throw SceneError(loc, "NuPatch orders must be 2.." + std::to_string(kMaxOrder));
   if (n.nu < n.uorder || n.nv < n.vorder || double(n.nu) * n.nv > 1e7)
@@ -549,7 +574,7 @@ void makeNuPatch(const NuPatchDesc& n, const M44d& toCamera, std::shared_ptr<con
       if (!((*k)[i] >= (*k)[i - 1])) throw SceneError(loc, "NuPatch knots must not decrease");
   const double u0 = std::max(n.umin, n.uknot[size_t(n.uorder - 1)]), u1 = std::min(n.umax, n.uknot[size_t(n.nu)]);
   const double v0 = std::max(n.vmin, n.vknot[size_t(n.vorder - 1)]), v1 = std::min(n.vmax, n.vknot[size_t(n.nv)]);
-  if (!(u1 > u0) || !(v1 > v0)) return;  // nothing in range
+  if (!(u1 > u0) || !(v1 > v0)) return out;  // nothing in range
   int pcomps = 3;
   const Param* P = positions(n.params, pcomps, loc, "NuPatch");
   const size_t npts = size_t(n.nu) * size_t(n.nv);
@@ -573,20 +598,87 @@ void makeNuPatch(const NuPatchDesc& n, const M44d& toCamera, std::shared_ptr<con
   for (size_t i = 0; i < nuRef; ++i)
     for (int j = 0; j < n.nv; ++j) cols[i][size_t(j)] = rows[size_t(j)][i];
   bezierSegments(vk, cols, n.vorder, v0, v1, vfirst, vspans);
-  const int du = n.uorder - 1, dv = n.vorder - 1;
-  std::vector<BezierPatch*> made;
+  out.du = n.uorder - 1, out.dv = n.vorder - 1;
+  out.nus = int(ufirst.size()), out.nvs = int(vfirst.size());
   for (size_t sv = 0; sv < vfirst.size(); ++sv)
     for (size_t su = 0; su < ufirst.size(); ++su) {
       std::vector<V4d> net;
-      for (int j = 0; j <= dv; ++j)
-        for (int i = 0; i <= du; ++i) net.push_back(cols[size_t(ufirst[su] + i)][size_t(vfirst[sv] + j)]);
-      const double range[4] = {uspans[su].first, uspans[su].second, vspans[sv].first, vspans[sv].second};
-      auto bp = std::make_unique<BezierPatch>(du, dv, std::move(net), range, attrs, flip);
-      bp->setOrder(int(made.size()));
-      made.push_back(bp.get());
+      for (int j = 0; j <= out.dv; ++j)
+        for (int i = 0; i <= out.du; ++i) net.push_back(cols[size_t(ufirst[su] + i)][size_t(vfirst[sv] + j)]);
+      out.nets.push_back(std::move(net));
+      out.ranges.push_back({uspans[su].first, uspans[su].second, vspans[sv].first, vspans[sv].second});
+    }
+  return out;
+}
+
+/// A large NuPatch held once: its spans' nets and who shares each side and
+/// corner, its spans made into patches where buckets need them (in the
+/// Morton order of their first corners), pointing into the nets for their
+/// neighbours' normals.
+class NuPatchSpans final : public FaceSource, public std::enable_shared_from_this<NuPatchSpans> {
+ public:
+  NuPatchSpans(NuSpans spans, std::shared_ptr<const Attributes> attrs, bool flip)
+      : s_(std::move(spans)), attrs_(std::move(attrs)), flip_(flip) {
+    for (const auto& net : s_.nets) nets_.push_back(net.data());
+    links_ = linkNets(nets_, s_.du, s_.dv, s_.nus, s_.nvs, false, false);
+    order_ = netsOrder(s_.nets);
+    boxBlocks();
+  }
+  size_t size() const override { return order_.size(); }
+  const Attributes& attributes() const override { return *attrs_; }
+  void make(size_t i0, size_t i1, Diagnostics&, std::vector<std::unique_ptr<Surface>>& out) const override {
+    for (size_t i = i0; i < i1; ++i) {
+      const size_t k = order_[i];
+      auto bp = std::make_unique<BezierPatch>(s_.du, s_.dv, s_.nets[k], s_.ranges[k].data(), attrs_, flip_);
+      bp->setOrder(int(k));
+      applyLinks(*bp, k, links_, nets_);
+      bp->keep(shared_from_this());
       out.push_back(std::move(bp));
     }
-  linkMesh(made, int(ufirst.size()), int(vfirst.size()), false, false);
+  }
+
+ private:
+  Box3f piecesBound(size_t i0, size_t i1) const override {
+    Box3f b;
+    for (size_t i = i0; i < i1; ++i) {
+      const size_t k = order_[i];
+      b.extendBy(BezierPatch(s_.du, s_.dv, s_.nets[k], s_.ranges[k].data(), attrs_, flip_).bound(0, 1, 0, 1));
+    }
+    return b;
+  }
+  NuSpans s_;
+  std::vector<const V4d*> nets_;
+  MeshLinks links_;
+  std::shared_ptr<const Attributes> attrs_;
+  bool flip_;
+  std::vector<uint32_t> order_;
+};
+
+}  // namespace
+
+void makeNuPatch(const NuPatchDesc& n, const M44d& toCamera, std::shared_ptr<const Attributes> attrs, bool flip,
+                 const FileLoc& loc, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out) {
+  NuSpans sp = nuSpans(n, toCamera, loc, diag);
+  std::vector<BezierPatch*> made;
+  for (size_t k = 0; k < sp.nets.size(); ++k) {
+    auto bp = std::make_unique<BezierPatch>(sp.du, sp.dv, std::move(sp.nets[k]), sp.ranges[k].data(), attrs, flip);
+    bp->setOrder(int(made.size()));
+    made.push_back(bp.get());
+    out.push_back(std::move(bp));
+  }
+  linkMesh(made, sp.nus, sp.nvs, false, false);
+}
+
+std::shared_ptr<const FaceSource> makeNuPatchFaces(const NuPatchDesc& n, const M44d& toCamera,
+                                                   std::shared_ptr<const Attributes> attrs, bool flip,
+                                                   const FileLoc& loc, Diagnostics& diag, size_t atLeast) {
+  // (At most this many spans: knots of higher multiplicity make fewer.)
+  if (n.nu < n.uorder || n.nv < n.vorder ||
+      size_t(n.nu - n.uorder + 1) * size_t(n.nv - n.vorder + 1) <= atLeast)
+    return nullptr;
+  NuSpans sp = nuSpans(n, toCamera, loc, diag);
+  if (sp.nets.empty()) return nullptr;
+  return std::make_shared<const NuPatchSpans>(std::move(sp), std::move(attrs), flip);
 }
 
 }  // namespace spangle

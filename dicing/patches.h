@@ -146,5 +146,11 @@ struct NuPatchDesc {
 /// Bezier patch, and appends them. Throws SceneError at loc.
 void makeNuPatch(const NuPatchDesc& nurb, const M44d& toCamera, std::shared_ptr<const Attributes> attrs,
                  bool flipNormals, const FileLoc& loc, Diagnostics& diag, std::vector<std::unique_ptr<Surface>>& out);
+/// The same NuPatch held once, its spans made where buckets need them (the
+/// scene keeps runs of them); null, and nothing checked, if it has at most
+/// `atLeast` spans (made at once: makeNuPatch) or nothing in range.
+std::shared_ptr<const FaceSource> makeNuPatchFaces(const NuPatchDesc& nurb, const M44d& toCamera,
+                                                   std::shared_ptr<const Attributes> attrs, bool flipNormals,
+                                                   const FileLoc& loc, Diagnostics& diag, size_t atLeast);
 
 }  // namespace spangle

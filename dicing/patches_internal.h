@@ -26,6 +26,10 @@ void netReversed(const V4d* cp, int degU, int degV, bool reversed[4]);
 void netSideRow(const V4d* cp, int degU, int degV, const bool reversed[4], int s, std::vector<V4d>& row);
 V3f netUnitNormal(const V4d* cp, int degU, int degV, double u, double v);
 
+/// Patches 0 .. n-1 in the Morton order of their nets' first corners
+/// (FaceSource runs of them are regions).
+std::vector<uint32_t> netsOrder(const std::vector<std::vector<V4d>>& nets);
+
 /// Who an nup x nvp mesh's patches (row-major, nets of one degree) share
 /// their sides and corners with: across side s the patch and side whose
 /// row is the same points (a knot of full multiplicity disconnects), and

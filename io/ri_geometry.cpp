@@ -645,6 +645,13 @@ void RiBuilder::NuPatch(const NuPatchDesc& given) {
   NuPatchDesc own;
   const NuPatchDesc* n = &given;
   if (hasTypedPrimvars(given.params)) own = given, typedToCamera(own.params), n = &own;
+  if (!inMotion_ && solids_.empty()) {
+    // A large NuPatch is held once; its spans made where buckets need them.
+    if (auto faces = makeNuPatchFaces(*n, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, 2 * kFacesALeaf)) {
+      addFaceRuns(std::move(faces), "NuPatch");
+      return;
+    }
+  }
   std::vector<std::unique_ptr<spangle::Surface>> v;
   makeNuPatch(*n, cur_.xform, sharedAttrs(), flipNormals(), loc_, diag_, v);
   addSurfaces(std::move(v), "NuPatch");

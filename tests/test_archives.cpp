@@ -679,6 +679,33 @@ TEST(PatchMesh, ALargeMeshMakesItsPatchesWhereBucketsNeedThem) {
   }
 }
 
+TEST(NuPatch, ALargeNuPatchMakesItsSpansWhereBucketsNeedThem) {
+  // A NuPatch of hundreds of knot spans is held once (its spans' Bezier
+  // nets and who shares each side and corner), its spans made into patches
+  // when a bucket first needs their run. The same pixels as every run made
+  // at once: a cubic rational surface (weights 1 and 1.4) with a knot of
+  // multiplicity 3 in u (a C0 crease: no shared normal across it).
+  const int nu = 21, nv = 16, order = 4;
+  std::string uk, vk, Pw;
+  for (int i = 0; i < nu + order; ++i) uk += std::to_string(i < 10 ? i : i < 12 ? 10 : i - 2) + " ";
+  for (int i = 0; i < nv + order; ++i) vk += std::to_string(i) + " ";
+  for (int j = 0; j < nv; ++j)
+    for (int i = 0; i < nu; ++i) {
+      const double x = 3.0 * i / (nu - 1) - 1.5, y = 2.2 * j / (nv - 1) - 1.1, w = (i + 2 * j) % 3 ? 1.0 : 1.4;
+      const double z = 0.3 * std::sin(3 * x) * std::cos(2 * y);
+      Pw += std::to_string(x * w) + " " + std::to_string(y * w) + " " + std::to_string(z * w) + " " + std::to_string(w) + " ";
+    }
+  const std::string rib =
+      "Format 96 64 1\nPixelSamples 2 2\nOption \"limits\" \"bucketsize\" [4]\nProjection \"perspective\" \"fov\" "
+      "[40]\nTranslate 0 0 4\nRotate -25 1 0 0\nWorldBegin\nLightSource \"distantlight\" 1 \"from\" [1 1 -2]\n"
+      "Surface \"plastic\"\nNuPatch " + std::to_string(nu) + " " + std::to_string(order) + " [" + uk + "] 3 " +
+      std::to_string(nu - 2) + " " + std::to_string(nv) + " " + std::to_string(order) + " [" + vk + "] 3 " +
+      std::to_string(nv) + " \"Pw\" [" + Pw + "]\nWorldEnd\n";
+  // Spans: the knot intervals inside the ranges, 16 unit ones in u's 3..19
+  // (the triple knot repeats a value and adds none) by 13 in v's 3..16.
+  expectRunsDrawWhatTheyMake(rib, size_t(16) * size_t(13), 1000);
+}
+
 TEST(ObjectInstance, InstancesOfALargeMeshShareItsShape) {
   // An object's large mesh is kept once, in its own space: every instance
   // (turned, scaled, coloured) makes its faces from that one shape, with
