@@ -131,55 +131,51 @@ void cornerValues(const MeshVar& v, const MeshShape& sh, int iu, int iv, int com
 std::unique_ptr<BilinearPatch> bilinearCell(const MeshShape& sh, const std::vector<V4d>& pts,
                                             const std::vector<MeshVar>& vars,
                                             const std::shared_ptr<const Attributes>& attrs, bool flip, int iu, int iv) {
-  {
-    {
-      Corner c[4];
-      unsigned has = 0;
-      const int ci[4] = {sh.wrapU(iu), sh.wrapU(iu + 1), sh.wrapU(iu), sh.wrapU(iu + 1)};
-      const int cj[4] = {sh.wrapV(iv), sh.wrapV(iv), sh.wrapV(iv + 1), sh.wrapV(iv + 1)};
+  Corner c[4];
+  unsigned has = 0;
+  const int ci[4] = {sh.wrapU(iu), sh.wrapU(iu + 1), sh.wrapU(iu), sh.wrapU(iu + 1)};
+  const int cj[4] = {sh.wrapV(iv), sh.wrapV(iv), sh.wrapV(iv + 1), sh.wrapV(iv + 1)};
+  for (int k = 0; k < 4; ++k) {
+    const V4d& h = pts[sh.point(ci[k], cj[k])];
+    c[k].P = V3d(h.x / h.w, h.y / h.w, h.z / h.w);
+    c[k].Cs = attrs->Cs, c[k].Os = attrs->Os;
+  }
+  std::vector<CornerVar> user;
+  for (const MeshVar& v : vars) {
+    float val[3][4];
+    for (int comp = 0; comp < v.comps; ++comp) {
+      if (v.cls == PClass::Vertex) {
+        for (int k = 0; k < 4; ++k)
+          val[comp][k] = float(v.p->nums[sh.point(ci[k], cj[k]) * size_t(v.comps) + size_t(comp)]);
+      } else {
+        cornerValues(v, sh, iu, iv, comp, val[comp]);
+      }
+    }
+    const std::string& n = v.p->name;
+    if (n == "Cs" || n == "Os") {
+      for (int k = 0; k < 4; ++k) (n == "Cs" ? c[k].Cs : c[k].Os) = C3f(val[0][k], val[1][k], val[2][k]);
+      has |= n == "Cs" ? BilinearPatch::kCs : BilinearPatch::kOs;
+    } else if (n == "st" || n == "s" || n == "t") {
       for (int k = 0; k < 4; ++k) {
-        const V4d& h = pts[sh.point(ci[k], cj[k])];
-        c[k].P = V3d(h.x / h.w, h.y / h.w, h.z / h.w);
-        c[k].Cs = attrs->Cs, c[k].Os = attrs->Os;
+        if (n == "st") c[k].s = val[0][k], c[k].t = val[1][k];
+        else (n == "s" ? c[k].s : c[k].t) = val[0][k];
       }
-      std::vector<CornerVar> user;
-      for (const MeshVar& v : vars) {
-        float val[3][4];
-        for (int comp = 0; comp < v.comps; ++comp) {
-          if (v.cls == PClass::Vertex) {
-            for (int k = 0; k < 4; ++k)
-              val[comp][k] = float(v.p->nums[sh.point(ci[k], cj[k]) * size_t(v.comps) + size_t(comp)]);
-          } else {
-            cornerValues(v, sh, iu, iv, comp, val[comp]);
-          }
-        }
-        const std::string& n = v.p->name;
-        if (n == "Cs" || n == "Os") {
-          for (int k = 0; k < 4; ++k) (n == "Cs" ? c[k].Cs : c[k].Os) = C3f(val[0][k], val[1][k], val[2][k]);
-          has |= n == "Cs" ? BilinearPatch::kCs : BilinearPatch::kOs;
-        } else if (n == "st" || n == "s" || n == "t") {
-          for (int k = 0; k < 4; ++k) {
-            if (n == "st") c[k].s = val[0][k], c[k].t = val[1][k];
-            else (n == "s" ? c[k].s : c[k].t) = val[0][k];
-          }
-          has |= BilinearPatch::kST;
-        } else {
-          CornerVar cv;
-          cv.name = n;
-          cv.comps = v.comps;
-          for (int k = 0; k < 4; ++k)
-            for (int comp = 0; comp < v.comps; ++comp) cv.corner[k][comp] = val[comp][k];
-          user.push_back(cv);
-        }
-      }
-      const double range[4] = {double(iu) / sh.nup, double(iu + 1) / sh.nup, double(iv) / sh.nvp,
-                               double(iv + 1) / sh.nvp};
-      auto bp = std::make_unique<BilinearPatch>(c, has, V3f(0.f), attrs, flip);
-      bp->setRange(range);
-      for (auto& cv : user) bp->vars().push_back(cv);
-      return bp;
+      has |= BilinearPatch::kST;
+    } else {
+      CornerVar cv;
+      cv.name = n;
+      cv.comps = v.comps;
+      for (int k = 0; k < 4; ++k)
+        for (int comp = 0; comp < v.comps; ++comp) cv.corner[k][comp] = val[comp][k];
+      user.push_back(cv);
     }
   }
+  const double range[4] = {double(iu) / sh.nup, double(iu + 1) / sh.nup, double(iv) / sh.nvp,
+                           double(iv + 1) / sh.nvp};
+  auto bp = std::make_unique<BilinearPatch>(c, has, V3f(0.f), attrs, flip);
+  bp->setRange(range);
+  for (auto& cv : user) bp->vars().push_back(cv);
+  return bp;
 }
 
 /// Bilinear: each cell a BilinearPatch.
@@ -319,22 +315,29 @@ void attachVars(BezierPatch& bp, const MeshShape& sh, const std::vector<MeshVar>
 
 /// Bicubic: each patch's 4x4 points through its basis to Bezier form, the
 /// patches linked as neighbours.
+/// Patch k (row-major) of a bicubic mesh from its net, with its variables:
+/// its neighbours are told after (linkMesh or applyLinks).
+std::unique_ptr<BezierPatch> bicubicPatch(const MeshShape& sh, const BezierNets& b, const std::vector<MeshVar>& vars,
+                                          const std::shared_ptr<const Attributes>& attrs, bool flip, size_t k) {
+  const int iu = int(k % size_t(sh.nup)), iv = int(k / size_t(sh.nup));
+  const double range[4] = {double(iu) / sh.nup, double(iu + 1) / sh.nup, double(iv) / sh.nvp,
+                           double(iv + 1) / sh.nvp};
+  auto bp = std::make_unique<BezierPatch>(3, 3, b.points[k], range, attrs, flip);
+  bp->setOrder(int(k));
+  attachVars(*bp, sh, vars, b.vars[k], iu, iv);
+  return bp;
+}
+
 void makeBicubicPatches(const PatchMeshDesc& m, const MeshShape& sh, const std::vector<V4d>& pts, int pcomps,
                         const std::vector<MeshVar>& vars, const std::shared_ptr<const Attributes>& attrs, bool flip,
                         std::vector<std::unique_ptr<Surface>>& out) {
   BezierNets b = bezierNets(m, sh, pts, pcomps, vars);
   std::vector<BezierPatch*> made(b.points.size());
-  for (int iv = 0; iv < sh.nvp; ++iv)
-    for (int iu = 0; iu < sh.nup; ++iu) {
-      const size_t k = sh.patch(iu, iv);
-      const double range[4] = {double(iu) / sh.nup, double(iu + 1) / sh.nup, double(iv) / sh.nvp,
-                               double(iv + 1) / sh.nvp};
-      auto bp = std::make_unique<BezierPatch>(3, 3, b.points[k], range, attrs, flip);
-      made[k] = bp.get();
-      bp->setOrder(int(k));
-      attachVars(*bp, sh, vars, b.vars[k], iu, iv);
-      out.push_back(std::move(bp));
-    }
+  for (size_t k = 0; k < made.size(); ++k) {
+    auto bp = bicubicPatch(sh, b, vars, attrs, flip, k);
+    made[k] = bp.get();
+    out.push_back(std::move(bp));
+  }
   linkMesh(made, sh.nup, sh.nvp, m.uperiodic, m.vperiodic);
 }
 
@@ -439,24 +442,14 @@ class BicubicPatches final : public FaceSource, public std::enable_shared_from_t
   const Attributes& attributes() const override { return *attrs_; }
   void make(size_t i0, size_t i1, Diagnostics&, std::vector<std::unique_ptr<Surface>>& out) const override {
     for (size_t i = i0; i < i1; ++i) {
-      auto bp = patch(order_[i]);
+      auto bp = bicubicPatch(mesh_.sh, nets_, mesh_.vars, attrs_, flip_, order_[i]);
+      applyLinks(*bp, order_[i], links_, netPtrs_);
       bp->keep(shared_from_this());
       out.push_back(std::move(bp));
     }
   }
 
  private:
-  std::unique_ptr<BezierPatch> patch(size_t k) const {
-    const MeshShape& sh = mesh_.sh;
-    const int iu = int(k % size_t(sh.nup)), iv = int(k / size_t(sh.nup));
-    const double range[4] = {double(iu) / sh.nup, double(iu + 1) / sh.nup, double(iv) / sh.nvp,
-                             double(iv + 1) / sh.nvp};
-    auto bp = std::make_unique<BezierPatch>(3, 3, nets_.points[k], range, attrs_, flip_);
-    bp->setOrder(int(k));
-    attachVars(*bp, sh, mesh_.vars, nets_.vars[k], iu, iv);
-    applyLinks(*bp, k, links_, netPtrs_);
-    return bp;
-  }
   Box3f piecesBound(size_t i0, size_t i1) const override {
     // Each patch's own bound (its net's hull where the weights are positive).
     Box3f b;
